@@ -1,0 +1,92 @@
+"""The package's exception hierarchy.
+
+Every error fpik_pin raises on purpose derives from :class:`FpikError`, so a caller can catch
+all of them at once and the CLI can turn them into one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+def _name_list(names: Iterable[str], limit: int = 40) -> str:
+    """Joins names for an error message, eliding the middle of very long lists."""
+    names = list(names)
+    if len(names) > limit:
+        head, tail = names[: limit // 2], names[-limit // 4 :]
+        return ", ".join([*head, f"... ({len(names) - len(head) - len(tail)} more)", *tail])
+    return ", ".join(names)
+
+
+class FpikError(Exception):
+    """Base class of every error raised by fpik_pin."""
+
+
+class URDFError(FpikError):
+    """A URDF file is missing, unreadable or malformed."""
+
+
+class FrameNotFoundError(FpikError):
+    """A frame name that the model does not have.
+
+    Attributes:
+        name: The requested frame name.
+        valid: The frame names the model has.
+    """
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f'Frame "{name}" not found; frames: {_name_list(self.valid)}')
+
+
+class UnsupportedJointError(FpikError):
+    """A joint type (or feature, such as mimic) that the solvers cannot handle."""
+
+
+class RobotNotFoundError(FpikError):
+    """An example-robot-data name that is unknown or not a supported serial arm."""
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f'Robot "{name}" not available; arms: {_name_list(self.valid)}')
+
+
+class ConfigurationError(FpikError):
+    """A joint configuration of the wrong size or with non-finite entries."""
+
+
+class PoseError(FpikError):
+    """A target or measured pose that is not a valid pose12 vector."""
+
+
+class ParameterError(FpikError):
+    """A solver, plant or schedule parameter outside its valid range."""
+
+
+class TrajectoryError(FpikError):
+    """A trajectory (array or file) that is empty, malformed or inconsistent."""
+
+
+class MeasurementError(FpikError):
+    """A plant could not deliver a measurement (a lost or invalid sensor reading)."""
+
+
+class ResultFileError(FpikError):
+    """A saved result file that is missing, truncated or does not match the robot."""
+
+
+__all__ = [
+    "ConfigurationError",
+    "FpikError",
+    "FrameNotFoundError",
+    "MeasurementError",
+    "ParameterError",
+    "PoseError",
+    "ResultFileError",
+    "RobotNotFoundError",
+    "TrajectoryError",
+    "URDFError",
+    "UnsupportedJointError",
+]

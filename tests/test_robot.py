@@ -1,0 +1,165 @@
+"""The Pinocchio-backed robot model: loading, frames, FK and Jacobians."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    FrameNotFoundError,
+    RobotNotFoundError,
+    UnsupportedJointError,
+    URDFError,
+)
+from fpik_pin.robot import EXAMPLE_ARMS
+
+from .conftest import FD_TOL, chain_urdf, finite_difference_jacobian
+
+PRISMATIC_CHAIN = [
+    ("revolute", [0, 0, 0.3], [0, 0, 1]),
+    ("prismatic", [0.2, 0, 0], [1, 0.2, 0]),
+    ("revolute", [0, 0.1, 0.4], [0, 1, 0]),
+    ("continuous", [0.1, 0, 0.2], [1, 1, 0]),
+]
+
+
+@pytest.fixture(scope="module")
+def prismatic_robot():
+    return fp.Robot.from_urdf_string(chain_urdf(PRISMATIC_CHAIN, tool=[0, 0, 0.1]))
+
+
+def _check_jacobian(robot, rng, samples=5):
+    for _ in range(samples):
+        q = robot.random_configuration(rng)
+        J = robot.jacobian12(q)
+        assert J.shape == (12, robot.nq)
+        np.testing.assert_allclose(J, finite_difference_jacobian(robot, q), atol=FD_TOL, rtol=0)
+
+
+@pytest.mark.parametrize("variant", ["nominal", "exact"])
+def test_paper_arm_jacobian_matches_finite_differences(variant, rng):
+    _check_jacobian(fp.paper_arm(variant), rng, samples=10)
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLE_ARMS))
+def test_example_robot_data_arms_load_with_correct_jacobians(name, rng):
+    robot = fp.Robot.from_example_robot_data(name)
+    assert robot.frame == EXAMPLE_ARMS[name].frame
+    assert robot.nq >= 5
+    assert "finger" not in robot.frame
+    _check_jacobian(robot, rng, samples=2)
+
+
+def test_prismatic_and_continuous_chain(prismatic_robot, rng):
+    assert prismatic_robot.joint_types == ["revolute", "prismatic", "revolute", "continuous"]
+    assert prismatic_robot.nq == 4  # the continuous joint is one angle
+    assert prismatic_robot.frame == "tool"
+    assert prismatic_robot.frame_was_default
+    assert np.isinf(prismatic_robot.upper[3])
+    _check_jacobian(prismatic_robot, rng, samples=10)
+    q = prismatic_robot.random_configuration(rng)
+    np.testing.assert_allclose(
+        prismatic_robot.pose12(q),
+        prismatic_robot.pose12(q + np.array([0, 0, 0, 2 * np.pi])),
+        atol=1e-12,
+    )
+
+
+def test_pose12_layout_is_rowmajor_rotation_then_position(exact, rng):
+    q = exact.random_configuration(rng)
+    placement = exact.placement(q)
+    x = exact.pose12(q)
+    np.testing.assert_array_equal(x[:9], placement.rotation.reshape(9))
+    np.testing.assert_array_equal(x[9:], placement.translation)
+    x2, _ = exact.pose12_and_jacobian12(q)
+    np.testing.assert_allclose(x2, x, atol=1e-14)
+
+
+def test_jacobian6_is_pinocchio_local_world_aligned(exact, rng):
+    q = exact.random_configuration(rng)
+    J6 = exact.jacobian6(q)
+    J12 = exact.jacobian12(q)
+    np.testing.assert_allclose(J6[:3], J12[9:], atol=1e-14)
+
+
+def test_default_frame_is_chain_tip_before_fingers():
+    robot = fp.Robot.from_urdf(fp.robot.example_robot_data_urdf("panda")[0])
+    assert robot.frame == "panda_hand_tcp"
+    assert robot.nq == 7  # the fingers are locked
+    robot = fp.Robot.from_urdf(fp.robot.example_robot_data_urdf("ur5")[0])
+    assert robot.frame == "tool0"
+
+
+def test_frame_override_and_unknown_frame_lists_valid_names():
+    robot = fp.Robot.from_example_robot_data("panda", frame="panda_link8")
+    assert robot.frame == "panda_link8"
+    with pytest.raises(FrameNotFoundError, match=r'Frame "tol" not found; frames: .*tool'):
+        fp.paper_arm("nominal").__class__.from_urdf_string(
+            fp.paper_arms.arm_urdf_string("nominal"), frame="tol"
+        )
+
+
+def test_unknown_example_robot_lists_arms():
+    with pytest.raises(RobotNotFoundError, match="panda"):
+        fp.Robot.from_example_robot_data("pandaa")
+    with pytest.raises(RobotNotFoundError):
+        fp.Robot.from_example_robot_data("solo12")  # a quadruped, not an arm
+
+
+def test_mimic_on_chain_is_rejected_off_chain_is_locked():
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    with pytest.raises(UnsupportedJointError, match='mimic joint on the chain to "tool"'):
+        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}))
+    # Frame on the first link: the mimic joint is off the chain and gets locked.
+    robot = fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}), frame="l1")
+    assert robot.nq == 1
+
+
+@pytest.mark.parametrize("jtype", ["floating", "planar"])
+def test_floating_and_planar_joints_are_rejected(jtype):
+    chain = [(jtype, [0, 0, 0], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    with pytest.raises(UnsupportedJointError, match="supported: revolute"):
+        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1]))
+
+
+def test_no_movable_joint_is_rejected():
+    with pytest.raises(UnsupportedJointError, match="no movable joint"):
+        fp.Robot.from_urdf_string(chain_urdf([], tool=[0, 0, 0.1]))
+
+
+def test_missing_empty_and_malformed_urdf(tmp_path):
+    with pytest.raises(URDFError, match="does not exist"):
+        fp.Robot.from_urdf(tmp_path / "nope.urdf")
+    empty = tmp_path / "empty.urdf"
+    empty.write_text("")
+    with pytest.raises(URDFError, match="empty"):
+        fp.Robot.from_urdf(empty)
+    broken = tmp_path / "broken.urdf"
+    broken.write_text(fp.paper_arms.arm_urdf_string("nominal")[:700])
+    with pytest.raises(URDFError, match=r"broken\.urdf"):
+        fp.Robot.from_urdf(broken)
+    notxml = tmp_path / "notxml.urdf"
+    notxml.write_text("this is not xml")
+    with pytest.raises(URDFError, match=r"notxml\.urdf"):
+        fp.Robot.from_urdf(notxml)
+
+
+def test_bad_configurations_name_the_expected_size(exact):
+    with pytest.raises(ConfigurationError, match=r"expects shape \(8,\)"):
+        exact.pose12(np.zeros(7))
+    with pytest.raises(ConfigurationError, match="non-finite"):
+        exact.jacobian12(np.array([0, 0, np.nan, 0, 0, 0, 0, 0]))
+
+
+def test_random_configuration_within_limits(rng):
+    robot = fp.Robot.from_example_robot_data("panda")
+    qs = np.array([robot.random_configuration(rng) for _ in range(200)])
+    assert np.all(qs >= robot.lower) and np.all(qs <= robot.upper)
+    mid = robot.middle_configuration()
+    np.testing.assert_allclose(mid, 0.5 * (robot.lower + robot.upper))
+
+
+def test_repr_reports_frame_choice(prismatic_robot):
+    assert "frame='tool' (default)" in repr(prismatic_robot)
