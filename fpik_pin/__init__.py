@@ -1,9 +1,88 @@
-"""fpik_pin: adaptive, matrix-inversion-free inverse kinematics for redundant arms."""
+"""fpik_pin: adaptive, matrix-inversion-free inverse kinematics for redundant arms.
 
-from fpik_pin.exceptions import FpikError
+The public API: models (:class:`Robot`, :func:`paper_arm`), the sensor boundary
+(:class:`Plant`, :class:`ModelPlant`), the solvers, the tracking driver (:func:`track`,
+:func:`solve`, :class:`TrackResult`) and the error hierarchy (:class:`FpikError`).
+"""
+
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    FpikError,
+    FrameNotFoundError,
+    MeasurementError,
+    ParameterError,
+    PoseError,
+    ResultFileError,
+    RobotNotFoundError,
+    TrajectoryError,
+    UnsupportedJointError,
+    URDFError,
+)
 from fpik_pin.paper_arms import paper_arm
+from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.robot import Robot
+from fpik_pin.rotations import PlaneRotation, abstract_rotation, plane_rotation
+from fpik_pin.solvers import (
+    SOLVERS,
+    BroydenSolver,
+    DampedLeastSquaresSolver,
+    FPISolver,
+    JacobianTransposeSolver,
+    KrylovFPISolver,
+    OracleSolver,
+    PseudoinverseSolver,
+    Solver,
+    TruncatedSVDSolver,
+    make_solver,
+)
+from fpik_pin.tracking import (
+    PAPER_SCHEDULE,
+    Schedule,
+    SolveResult,
+    TrackResult,
+    solve,
+    track,
+    track_open_loop,
+)
 
 __version__ = "0.1.0"
 
-__all__ = ["FpikError", "Robot", "__version__", "paper_arm"]
+__all__ = [
+    "PAPER_SCHEDULE",
+    "SOLVERS",
+    "BroydenSolver",
+    "ConfigurationError",
+    "DampedLeastSquaresSolver",
+    "FPISolver",
+    "FpikError",
+    "FrameNotFoundError",
+    "JacobianTransposeSolver",
+    "KrylovFPISolver",
+    "MeasurementError",
+    "ModelPlant",
+    "OracleSolver",
+    "ParameterError",
+    "PlaneRotation",
+    "Plant",
+    "PoseError",
+    "PseudoinverseSolver",
+    "ResultFileError",
+    "Robot",
+    "RobotNotFoundError",
+    "Schedule",
+    "SolveResult",
+    "Solver",
+    "TrackResult",
+    "TrajectoryError",
+    "TruncatedSVDSolver",
+    "URDFError",
+    "UnsupportedJointError",
+    "__version__",
+    "abstract_rotation",
+    "make_solver",
+    "paper_arm",
+    "plane_rotation",
+    "solve",
+    "track",
+    "track_open_loop",
+]

@@ -1,0 +1,106 @@
+"""The sensor boundary: the real arm is reachable only through ``measure(q)``.
+
+A :class:`Plant` is anything with ``nq`` and ``measure(q) -> pose12``: a real arm with a tracker,
+or :class:`ModelPlant`, which measures with a model (the paper's exact arm or any URDF). Solvers
+and the tracking driver receive a Plant and the *nominal* :class:`~fpik_pin.robot.Robot`;
+nothing else of the real arm, so the exact model cannot leak into a solver by accident.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
+from fpik_pin.pose import pose12, small_rotation
+from fpik_pin.robot import Robot
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """The real arm as a sensor.
+
+    Attributes:
+        nq: Number of joint coordinates the plant accepts.
+    """
+
+    nq: int
+
+    def measure(self, q: np.ndarray) -> np.ndarray:
+        """Moves to (or is at) joint position q and returns the measured pose12.
+
+        Args:
+            q: Joint coordinates [rad or m], shape (nq,).
+
+        Returns:
+            The measured pose of the end effector, pose12 order, shape (12,).
+
+        Raises:
+            MeasurementError: The measurement was lost (the driver counts it and goes on).
+        """
+        ...
+
+
+class ModelPlant:
+    """A plant that measures with a model, optionally with Gaussian sensor noise.
+
+    Args:
+        robot: The model of the real arm (e.g. ``paper_arm("exact")``).
+        noise_std_position: Standard deviation of the position noise [m], ≥ 0.
+        noise_std_rotation: Standard deviation of the rotation noise [rad], ≥ 0: the measured
+            rotation is R · exp([w]x), w ~ N(0, σ² I), so it stays orthonormal.
+        rng: Random generator for the noise (required when there is noise).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        noise_std_position: float = 0.0,
+        noise_std_rotation: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ):
+        for name, value in (
+            ("noise_std_position", noise_std_position),
+            ("noise_std_rotation", noise_std_rotation),
+        ):
+            if not (np.isfinite(value) and value >= 0):
+                raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
+        if (noise_std_position > 0 or noise_std_rotation > 0) and rng is None:
+            rng = np.random.default_rng(0)
+        self.robot = robot
+        self.nq = robot.nq
+        self.noise_std_position = float(noise_std_position)
+        self.noise_std_rotation = float(noise_std_rotation)
+        self._rng = rng
+        self.calls = 0
+
+    def measure(self, q: np.ndarray) -> np.ndarray:
+        """The model's pose12 at q, plus noise; see :meth:`Plant.measure`."""
+        try:
+            x = self.robot.pose12(q)
+        except ConfigurationError as exc:
+            raise MeasurementError(f"plant cannot measure at this q: {exc}") from exc
+        self.calls += 1
+        if self._rng is None:
+            return x
+        rotation = x[:9].reshape(3, 3)
+        position = x[9:]
+        if self.noise_std_rotation > 0:
+            rotation = rotation @ small_rotation(self._rng, self.noise_std_rotation)
+        if self.noise_std_position > 0:
+            position = position + self._rng.normal(0.0, self.noise_std_position, 3)
+        return pose12(rotation, position)
+
+    def params(self) -> dict[str, object]:
+        """The plant's description for result metadata."""
+        return {
+            "type": type(self).__name__,
+            "robot": self.robot.source,
+            "frame": self.robot.frame,
+            "noise_std_position": self.noise_std_position,
+            "noise_std_rotation": self.noise_std_rotation,
+        }
+
+
+__all__ = ["MeasurementError", "ModelPlant", "Plant"]

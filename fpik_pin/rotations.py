@@ -1,0 +1,183 @@
+"""Rotations in n dimensions: the generalized Rodrigues formula and the abstract rotation.
+
+* :class:`PlaneRotation` / :func:`plane_rotation`: eq. (2.10)-(2.11). For unit vectors
+  e_b (the start direction) and e_a ⟂ e_b, ``G = e_a e_bᵀ - e_b e_aᵀ`` generates rotations in
+  their plane and ``O = exp(ξG) = I + sin ξ G + (1 - cos ξ) G²``. O maps e_b to
+  ``cos ξ e_b + sin ξ e_a``, so it turns the direction of u toward v.
+* :func:`abstract_rotation`: the listing ``AdaptiveDeform`` of Section 4.1: three n-vectors
+  are augmented by one buffer component to a common norm R_a, the rotation taking B (realized)
+  to A (desired) is found, and λ_a times its angle is applied to C (deformed).
+
+Both are applied as rank-2 updates; no n×n matrix is formed unless asked for.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from fpik_pin.exceptions import ParameterError
+
+#: Below this norm a vector has no direction: the rotation is the identity.
+DEGENERATE_NORM = 1e-14
+
+AortBRule = Literal["orthogonal", "listing"]
+AORTB_RULES: tuple[str, ...] = ("orthogonal", "listing")
+
+
+@dataclass(frozen=True)
+class PlaneRotation:
+    """The rotation exp(ξ G), G = e_a e_bᵀ - e_b e_aᵀ, stored by its plane and angle.
+
+    Attributes:
+        e_a: Unit vector ⟂ e_b (zero for the identity).
+        e_b: Unit start direction (zero for the identity).
+        angle: ξ [rad].
+    """
+
+    e_a: np.ndarray
+    e_b: np.ndarray
+    angle: float
+
+    @classmethod
+    def identity(cls, n: int) -> PlaneRotation:
+        """The identity rotation of R^n."""
+        zero = np.zeros(n)
+        return cls(zero, zero, 0.0)
+
+    @classmethod
+    def between(cls, u: np.ndarray, v: np.ndarray, fraction: float = 1.0) -> PlaneRotation:
+        """The rotation in the plane of u and v turning u's direction toward v's.
+
+        Args:
+            u: Start vector.
+            v: Goal vector (same length as u).
+            fraction: Part of the angle between u and v to rotate by (1: all the way).
+
+        Returns:
+            The rotation; the identity when u or v is (near) zero or they are (anti)parallel,
+            where the plane is undefined.
+        """
+        u = np.asarray(u, dtype=float)
+        v = np.asarray(v, dtype=float)
+        nu = math.sqrt(float(u @ u))
+        nv = math.sqrt(float(v @ v))
+        if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
+            return cls.identity(u.size)
+        e_b = u / nu
+        v_perp = v - float(e_b @ v) * e_b
+        n_perp = math.sqrt(float(v_perp @ v_perp))
+        if n_perp <= DEGENERATE_NORM * nv:
+            return cls.identity(u.size)
+        angle = math.atan2(n_perp, float(e_b @ v))
+        return cls(v_perp / n_perp, e_b, fraction * angle)
+
+    def apply(self, x: np.ndarray) -> np.ndarray:
+        """O x as a rank-2 update: x + sin ξ G x + (1 - cos ξ) G² x."""
+        if self.angle == 0.0:
+            return np.array(x, dtype=float, copy=True)
+        return _rodrigues_apply(self.e_a, self.e_b, self.angle, x)
+
+    def matrix(self) -> np.ndarray:
+        """O as an explicit n×n matrix (for tests and diagnostics)."""
+        return _rodrigues_matrix(self.e_a, self.e_b, self.angle)
+
+
+def _rodrigues_apply(e_a: np.ndarray, e_b: np.ndarray, angle: float, x: np.ndarray) -> np.ndarray:
+    # G x = e_a (e_b·x) - e_b (e_a·x);  G² x = -(e_a (e_a·x) + e_b (e_b·x)) for e_a ⟂ e_b.
+    # The listing's vectors need not be orthonormal, so G² is expanded in general form.
+    ax = float(e_a @ x)
+    bx = float(e_b @ x)
+    gx = e_a * bx - e_b * ax
+    g2x = e_a * float(e_b @ gx) - e_b * float(e_a @ gx)
+    return x + math.sin(angle) * gx + (1.0 - math.cos(angle)) * g2x
+
+
+def _rodrigues_matrix(e_a: np.ndarray, e_b: np.ndarray, angle: float) -> np.ndarray:
+    G = np.outer(e_a, e_b) - np.outer(e_b, e_a)
+    return np.eye(e_a.size) + math.sin(angle) * G + (1.0 - math.cos(angle)) * (G @ G)
+
+
+def plane_rotation(u: np.ndarray, v: np.ndarray, fraction: float = 1.0) -> np.ndarray:
+    """The matrix of :meth:`PlaneRotation.between` (eq. 2.10-2.11), shape (n, n)."""
+    return PlaneRotation.between(u, v, fraction).matrix()
+
+
+@dataclass(frozen=True)
+class AbstractRotationResult:
+    """What :func:`abstract_rotation` returns.
+
+    Attributes:
+        deformed: The new deformed vector (the first n components of O C), shape (n,).
+        angle: λ_a times the angle between B and A [rad] (the listing's second output).
+        overflow: True when a vector was longer than R_a, so the listing's ``abs()`` was
+            needed and the augmented vectors no longer share the norm R_a.
+    """
+
+    deformed: np.ndarray
+    angle: float
+    overflow: bool
+
+
+def _augment(v: np.ndarray, radius: float) -> tuple[np.ndarray, bool]:
+    sq = float(v @ v)
+    # The listing takes abs(): for |v| > R the buffer is sqrt(|v|² - R²), not an equal norm.
+    return np.append(v, math.sqrt(abs(radius * radius - sq))), sq > radius * radius
+
+
+def abstract_rotation(
+    realized: np.ndarray,
+    deformed: np.ndarray,
+    desired: np.ndarray,
+    R_a: float,
+    lambda_a: float,
+    eps_a: float = 1e-12,
+    *,
+    aortb: AortBRule = "orthogonal",
+) -> AbstractRotationResult:
+    """The listing ``AdaptiveDeform`` of Section 4.1.
+
+    Args:
+        realized: b, what the previous deformation produced (the listing's ``realized_prev``).
+        deformed: c, the vector to transform (``deformed_prev``; in the FPI: q).
+        desired: a, the goal for b (``desired_now``).
+        R_a: The abstract radius [same unit as the vectors], > 0.
+        lambda_a: The fraction of the B→A angle applied to C.
+        eps_a: Regularizer of the unit vector e_a (``epsa``), ≥ 0.
+        aortb: ``"orthogonal"`` (default): A⊥B = A - (Bᵀ A) B / |B|², the part of A
+            orthogonal to B. ``"listing"``: the listing's ``A - (Bᵀ B) B / R²``, which is
+            A - B whenever |B| = R (see docs/paper.md).
+
+    Returns:
+        The new deformed vector (no limiter applied), the angle used, and the overflow flag.
+    """
+    if not R_a > 0:
+        raise ParameterError(f"R_a must be > 0, got {R_a}")
+    if aortb not in AORTB_RULES:
+        raise ParameterError(f'aortb "{aortb}" unknown; valid: {", ".join(AORTB_RULES)}')
+    A, over_a = _augment(np.asarray(desired, dtype=float), R_a)
+    B, over_b = _augment(np.asarray(realized, dtype=float), R_a)
+    C, over_c = _augment(np.asarray(deformed, dtype=float), R_a)
+    if aortb == "orthogonal":
+        AortB = A - (float(B @ A) / float(B @ B)) * B
+    else:
+        AortB = A - (float(B @ B) / (R_a * R_a)) * B
+    norm_aortb = math.sqrt(float(AortB @ AortB))
+    e_a = AortB / (eps_a + norm_aortb)
+    e_b = B / R_a
+    fi = math.asin(min(1.0, norm_aortb / R_a))
+    angle = lambda_a * fi
+    transformed = _rodrigues_apply(e_a, e_b, angle, C) if angle != 0.0 else C
+    return AbstractRotationResult(transformed[:-1].copy(), angle, over_a or over_b or over_c)
+
+
+__all__ = [
+    "AORTB_RULES",
+    "AbstractRotationResult",
+    "PlaneRotation",
+    "abstract_rotation",
+    "plane_rotation",
+]

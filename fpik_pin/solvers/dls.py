@@ -1,0 +1,92 @@
+"""Damped least squares, with a fixed or an adaptive damping."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from fpik_pin.robot import Robot
+from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+
+#: Rank of the pose12 Jacobian's row space: 3 rotation + 3 translation directions.
+TASK_RANK = 6
+
+
+class DampedLeastSquaresSolver(Solver):
+    """``q ← q + gain · W½ Ĵᵀ (Ĵ Ĵᵀ + μ I)⁻¹ F½ (x^N - f(q))``, Ĵ = F½ J̆ W½ (Section 2).
+
+    Computed as (ĴᵀĴ + μI)⁻¹ Ĵᵀ, the same matrix in n×n form.
+
+    Adaptive damping (``adaptive=True``): the numerical-filtering rule of Maciejewski and
+    Klein (1988) in the form given by Chiaverini (1997, IEEE Trans. Robot. Autom. 13(3)):
+    μ = (1 - (σ_min/ε)²) μ_max when the smallest task singular value σ_min (the 6th, or the
+    nq-th when nq < 6) drops below ε, else 0 (plus the floor ``mu``).
+
+    Args:
+        mu: Damping μ [same unit as J², i.e. m²], ≥ 0 (a floor when adaptive). Default 1e-4.
+        adaptive: Use the singular-value-dependent rule.
+        sigma_threshold: ε of the adaptive rule, > 0. Default 0.1.
+        mu_max: μ_max of the adaptive rule, > 0. Default 1e-2.
+        gain: Step fraction, > 0. Default 1.
+        F: Task weights. W: joint weights.
+    """
+
+    name: ClassVar[str] = "dls"
+
+    def __init__(
+        self,
+        mu: float = 1e-4,
+        adaptive: bool = False,
+        sigma_threshold: float = 0.1,
+        mu_max: float = 1e-2,
+        gain: float = 1.0,
+        F: WeightSpec = None,
+        W: WeightSpec = None,
+    ):
+        super().__init__(F=F, W=W)
+        self.mu = check_positive("mu", mu, allow_zero=True)
+        self.adaptive = bool(adaptive)
+        self.sigma_threshold = check_positive("sigma_threshold", sigma_threshold)
+        self.mu_max = check_positive("mu_max", mu_max)
+        self.gain = check_positive("gain", gain)
+
+    def params(self) -> dict[str, Any]:
+        """See :meth:`Solver.params`."""
+        return {
+            **super().params(),
+            "mu": self.mu,
+            "adaptive": self.adaptive,
+            "sigma_threshold": self.sigma_threshold,
+            "mu_max": self.mu_max,
+            "gain": self.gain,
+        }
+
+    def damping(self, Jh: np.ndarray) -> float:
+        """μ for this Jacobian (constant unless adaptive)."""
+        if not self.adaptive:
+            return self.mu
+        sigma = np.linalg.svd(Jh, compute_uv=False)
+        smin = float(sigma[min(TASK_RANK, Jh.shape[1]) - 1])
+        if smin >= self.sigma_threshold:
+            return self.mu
+        return self.mu + (1.0 - (smin / self.sigma_threshold) ** 2) * self.mu_max
+
+    def direction(self, J: np.ndarray, error: np.ndarray) -> tuple[np.ndarray, float]:
+        """The damped correction for a pose error and the μ used."""
+        Jh, sf, sw = self._scaled_jacobian(J)
+        mu = self.damping(Jh)
+        A = Jh.T @ Jh + mu * np.eye(Jh.shape[1])
+        dq = (
+            np.linalg.lstsq(A, Jh.T @ (sf * error), rcond=None)[0]
+            if mu == 0
+            else np.linalg.solve(A, Jh.T @ (sf * error))
+        )
+        return sw * dq, mu
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """See :meth:`Solver.step`."""
+        dq, mu = self.direction(robot.jacobian12(q), target - measured)
+        return StepResult(q + self.gain * dq, {"mu": mu})

@@ -1,0 +1,190 @@
+"""The paper's method: fixed point iteration with a counter-rotation and abstract rotations.
+
+Eq. (3.16) is the fixed-point form ``W N(n+1) J̆ᵀ(q) F x^N = W N(n+1) J̆ᵀ(q) F f(q)``; the
+iteration is the listing's call
+
+    q ← AdaptiveDeform(realized = W N J̆ᵀ F f(q), deformed = q, desired = W N J̆ᵀ F x^N)
+
+with the nominal Jacobian J̆ only. For vectors much shorter than R_a this is, to first order,
+``q ← q + λ_a W N J̆ᵀ F (x^N - f(q))``: a transpose-Jacobian step turned by N and taken by an
+n+1-dimensional rotation. No matrix is inverted.
+
+See docs/paper.md for every choice made where the paper is ambiguous.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.robot import Robot
+from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation, abstract_rotation
+from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_choice, check_positive
+
+CounterRotation = Literal["joint", "task", "off"]
+COUNTER_ROTATIONS: tuple[str, ...] = ("joint", "task", "off")
+Limiter = Literal["step", "position", "off"]
+LIMITERS: tuple[str, ...] = ("step", "position", "off")
+
+#: With ``R_a="auto"`` the radius is this many times the largest vector norm seen (and at
+#: least the paper's 100), so every augmented vector keeps the common norm R_a.
+AUTO_RADIUS_MARGIN = 2.0
+PAPER_R_A = 100.0
+
+
+class AbstractRadiusWarning(UserWarning):
+    """A vector of the abstract rotation was longer than R_a (the listing's abs() case)."""
+
+
+class FPISolver(Solver):
+    """Fixed point iteration with abstract rotations (the paper's AdaptiveDeform).
+
+    Args:
+        R_a: Abstract radius, > 0, or ``"auto"`` (a radius from the norms seen; see
+            :data:`AUTO_RADIUS_MARGIN`). Paper: 100.
+        lambda_a: Fraction of the abstract angle applied, > 0. Paper: 5e-4.
+        F: 12 task weights in (0, 1]; see :class:`~fpik_pin.solvers.base.Solver`.
+        W: nq joint weights in (0, 1].
+        counter_rotation: Where N lives: ``"joint"`` (n-dim, between W and J̆ᵀ as in eq. 3.16:
+            it turns the observed response J̆ᵀ F Δf onto the previous step Δq), ``"task"``
+            (12-dim: it turns the measured Δf onto the model's J̆ Δq and acts on the poses
+            before projection) or ``"off"``.
+        q_pp_max: Bound of the listing's tanh limiter, > 0 [rad or m]. Default 0.1.
+        limiter: ``"step"`` (default: bounds the correction q_new - q, as the listing's comment
+            says), ``"position"`` (the listing's code: bounds q itself, then q_pp_max is a
+            joint range) or ``"off"``.
+        eps_a: The listing's ``epsa`` regularizer of e_a, ≥ 0. Default 1e-12.
+        aortb: ``"orthogonal"`` (default, the true part of A orthogonal to B) or
+            ``"listing"`` (the listing's formula as printed).
+    """
+
+    name: ClassVar[str] = "fpi"
+
+    def __init__(
+        self,
+        R_a: float | Literal["auto"] = PAPER_R_A,
+        lambda_a: float = 5e-4,
+        F: WeightSpec = None,
+        W: WeightSpec = None,
+        counter_rotation: CounterRotation = "joint",
+        q_pp_max: float = 0.1,
+        limiter: Limiter = "step",
+        eps_a: float = 1e-12,
+        aortb: AortBRule = "orthogonal",
+    ):
+        super().__init__(F=F, W=W)
+        if isinstance(R_a, str):
+            if R_a != "auto":
+                raise ParameterError(f'R_a must be a number > 0 or "auto", got "{R_a}"')
+            self.R_a: float | str = "auto"
+        else:
+            self.R_a = check_positive("R_a", R_a)
+        self.lambda_a = check_positive("lambda_a", lambda_a)
+        self.counter_rotation = check_choice(
+            "counter_rotation", counter_rotation, COUNTER_ROTATIONS
+        )
+        self.q_pp_max = check_positive("q_pp_max", q_pp_max)
+        self.limiter = check_choice("limiter", limiter, LIMITERS)
+        self.eps_a = check_positive("eps_a", eps_a, allow_zero=True)
+        self.aortb = check_choice("aortb", aortb, AORTB_RULES)
+
+    def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
+        self._q_prev: np.ndarray | None = None
+        self._f_prev: np.ndarray | None = None
+        self._norm_seen = 0.0
+        self._warned = False
+        self.overflows = 0
+
+    def params(self) -> dict[str, Any]:
+        """See :meth:`Solver.params`."""
+        return {
+            **super().params(),
+            "R_a": self.R_a,
+            "lambda_a": self.lambda_a,
+            "counter_rotation": self.counter_rotation,
+            "q_pp_max": self.q_pp_max,
+            "limiter": self.limiter,
+            "eps_a": self.eps_a,
+            "aortb": self.aortb,
+        }
+
+    # -- the pieces, separately testable ------------------------------------------------
+    def counter_rotation_for(
+        self, J: np.ndarray, q: np.ndarray, measured: np.ndarray
+    ) -> PlaneRotation | None:
+        """N(n+1) from the previous step and its measured response (None before one exists)."""
+        if self.counter_rotation == "off" or self._q_prev is None:
+            return None
+        dq = q - self._q_prev
+        df = measured - self._f_prev
+        if self.counter_rotation == "joint":
+            return PlaneRotation.between((J.T * self.F) @ df, dq)
+        return PlaneRotation.between(df, J @ dq)
+
+    def projected(self, J: np.ndarray, N: PlaneRotation | None, pose: np.ndarray) -> np.ndarray:
+        """W N J̆ᵀ F pose (joint N) or W J̆ᵀ F N pose (task N): an n-vector."""
+        if N is not None and self.counter_rotation == "task":
+            pose = N.apply(pose)
+        v = (J.T * self.F) @ pose
+        if N is not None and self.counter_rotation == "joint":
+            v = N.apply(v)
+        return self.W * v
+
+    def radius(self, *vectors: np.ndarray) -> float:
+        """The abstract radius for this iteration."""
+        if self.R_a != "auto":
+            return float(self.R_a)
+        largest = max(math.sqrt(float(v @ v)) for v in vectors)
+        self._norm_seen = max(self._norm_seen, largest)
+        return max(PAPER_R_A, AUTO_RADIUS_MARGIN * self._norm_seen)
+
+    def limit(self, q: np.ndarray, proposed: np.ndarray) -> np.ndarray:
+        """The listing's tanh limiter, in the chosen reading."""
+        m = self.q_pp_max
+        if self.limiter == "step":
+            return q + m * np.tanh((proposed - q) / m)
+        if self.limiter == "position":
+            return m * np.tanh(proposed / m)
+        return proposed
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """One FPI iteration; see :meth:`Solver.step`."""
+        J = robot.jacobian12(q)
+        N = self.counter_rotation_for(J, q, measured)
+        realized = self.projected(J, N, measured)
+        desired = self.projected(J, N, target)
+        R = self.radius(realized, desired, q)
+        res = abstract_rotation(
+            realized, q, desired, R, self.lambda_a, self.eps_a, aortb=self.aortb
+        )
+        if res.overflow:
+            self.overflows += 1
+            if not self._warned:
+                self._warned = True
+                warnings.warn(
+                    f"abstract rotation: a vector is longer than R_a = {R:g}; the listing's "
+                    'abs() no longer gives equal norms (consider R_a="auto")',
+                    AbstractRadiusWarning,
+                    stacklevel=2,
+                )
+        q_new = self.limit(q, res.deformed)
+        self._q_prev = q.copy()
+        self._f_prev = np.array(measured, dtype=float, copy=True)
+        return StepResult(
+            q_new,
+            {
+                "n_angle": 0.0 if N is None else float(N.angle),
+                "abstract_angle": float(res.angle),
+                "radius": R,
+                "overflow": float(res.overflow),
+            },
+        )
+
+
+__all__ = ["COUNTER_ROTATIONS", "LIMITERS", "AbstractRadiusWarning", "FPISolver"]

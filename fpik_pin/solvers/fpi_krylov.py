@@ -1,0 +1,80 @@
+"""An inversion-free improvement of the FPI: Krylov (CGLS) steps on the nominal model.
+
+Not the paper's method. The fixed point is the same as eq. (3.16) with N = I (the measured
+error satisfies J̆ᵀ F (x^N - f(q)) = 0), but each iteration's correction is built from
+``sweeps`` conjugate-gradient sweeps on the nominal linear model
+``min_y |F½ (x^N - f(q)) - F½ J̆ W½ y|²``: products with J̆ and J̆ᵀ only, no matrix inverse and no
+factorization. With ``sweeps`` ≥ the task rank (6) the step equals the weighted pseudoinverse
+step in exact arithmetic; fewer sweeps give a cheaper, more cautious step.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.robot import Robot
+from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+
+#: Stop the sweeps once the normal-equation residual |Ĵᵀ r|² falls below this [m²·...].
+CGLS_TOL = 1e-30
+
+
+def cgls(A: np.ndarray, b: np.ndarray, sweeps: int) -> tuple[np.ndarray, int]:
+    """``sweeps`` CGLS iterations for min |A y - b|, from y = 0.
+
+    Returns:
+        (y, sweeps actually run).
+    """
+    y = np.zeros(A.shape[1])
+    r = b.copy()
+    s = A.T @ r
+    p = s.copy()
+    gamma = float(s @ s)
+    done = 0
+    while done < sweeps and gamma >= CGLS_TOL:
+        Ap = A @ p
+        alpha = gamma / float(Ap @ Ap)
+        y += alpha * p
+        r -= alpha * Ap
+        s = A.T @ r
+        gamma_new = float(s @ s)
+        p = s + (gamma_new / gamma) * p
+        gamma = gamma_new
+        done += 1
+    return y, done
+
+
+class KrylovFPISolver(Solver):
+    """Fixed point iteration of eq. (3.16) with a matrix-free conjugate-gradient step.
+
+    Args:
+        sweeps: CGLS sweeps per iteration (per measurement), ≥ 1. Default 6 (the task rank).
+        gain: Step fraction, > 0. Default 1.
+        F: Task weights. W: joint weights.
+    """
+
+    name: ClassVar[str] = "fpi-krylov"
+
+    def __init__(
+        self, sweeps: int = 6, gain: float = 1.0, F: WeightSpec = None, W: WeightSpec = None
+    ):
+        super().__init__(F=F, W=W)
+        if int(sweeps) != sweeps or sweeps < 1:
+            raise ParameterError(f"sweeps must be an integer >= 1, got {sweeps}")
+        self.sweeps = int(sweeps)
+        self.gain = check_positive("gain", gain)
+
+    def params(self) -> dict[str, Any]:
+        """See :meth:`Solver.params`."""
+        return {**super().params(), "sweeps": self.sweeps, "gain": self.gain}
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """See :meth:`Solver.step`."""
+        Jh, sf, sw = self._scaled_jacobian(robot.jacobian12(q))
+        y, used = cgls(Jh, sf * (target - measured), self.sweeps)
+        return StepResult(q + self.gain * sw * y, {"sweeps": float(used)})

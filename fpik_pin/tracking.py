@@ -1,0 +1,541 @@
+"""The tracking driver: a grid of targets, internal iterations, one measurement per iteration.
+
+The paper (Section 4.1) maps a Cartesian trajectory x^N(s) on a grid of s to joint positions:
+at each grid point the solver iterates, warm-started from the previous grid point's answer, and
+every iteration reads the real arm's pose once. :func:`track` does exactly that and returns a
+:class:`TrackResult`; :func:`solve` is the single-target version (point IK).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    MeasurementError,
+    ParameterError,
+    ResultFileError,
+)
+from fpik_pin.plant import ModelPlant, Plant
+from fpik_pin.pose import (
+    check_pose12,
+    check_pose_array,
+    frobenius_orientation_error,
+    orientation_error,
+    position_error,
+)
+from fpik_pin.robot import Robot
+from fpik_pin.solvers import PseudoinverseSolver, Solver
+
+#: A joint coordinate beyond this magnitude [rad or m] means the iteration diverged.
+DIVERGED_Q = 1e4
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """How many internal iterations each grid point gets.
+
+    The paper (Section 3): 60 at the first 10 grid points, then 10.
+
+    Attributes:
+        first: Iterations at each of the first ``first_points`` grid points.
+        first_points: How many grid points get ``first``.
+        rest: Iterations at every later grid point.
+    """
+
+    first: int = 60
+    first_points: int = 10
+    rest: int = 10
+
+    def __post_init__(self):
+        for name in ("first", "first_points", "rest"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or value < (
+                0 if name == "first_points" else 1
+            ):
+                raise ParameterError(f"schedule {name} must be an integer >= 1, got {value!r}")
+
+    def __call__(self, k: int) -> int:
+        """Iterations at grid point k."""
+        return self.first if k < self.first_points else self.rest
+
+    def to_dict(self) -> dict[str, int]:
+        """For result metadata."""
+        return {
+            "first": int(self.first),
+            "first_points": int(self.first_points),
+            "rest": int(self.rest),
+        }
+
+
+PAPER_SCHEDULE = Schedule()
+
+
+@dataclass
+class TrackResult:
+    """The outcome of :func:`track`.
+
+    Arrays cover the grid points completed (all of them unless ``status != "ok"``).
+
+    Attributes:
+        s: Grid parameter values, shape (K,).
+        targets: Target poses x^N, pose12, shape (K, 12).
+        q: Joint positions after each grid point's iterations [rad or m], shape (K, nq).
+        measured: Measured pose f(q) at each q, pose12, shape (K, 12).
+        position_error: |p_target - p_measured| [m], shape (K,).
+        orientation_error: Geodesic angle of R_targetᵀ R_measured [rad], shape (K,).
+        orientation_error_frobenius: The paper's norm of the 9 rotation entries' difference.
+        iterations: Internal iterations used at each grid point, shape (K,).
+        diagnostics: Per-iteration values (``step_norm``, solver-specific keys such as
+            ``n_angle`` and ``abstract_angle``; ``grid_index`` maps them to grid points).
+        q0: The start configuration.
+        measurements: How many times the plant was read.
+        dropped: Measurements lost (MeasurementError or non-finite readings).
+        status: ``"ok"`` or why the run stopped early.
+        solver: The solver's name. solver_params: its parameters.
+        robot: Name, source, frame, nq and joint names of the nominal model.
+        plant: The plant's description (when it offers ``params()``).
+        schedule: The iteration schedule.
+        wall_time: Seconds spent in the loop.
+        meta: Free-form extra metadata (scenario name, package versions, ...).
+    """
+
+    s: np.ndarray
+    targets: np.ndarray
+    q: np.ndarray
+    measured: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    orientation_error_frobenius: np.ndarray
+    iterations: np.ndarray
+    diagnostics: dict[str, np.ndarray]
+    q0: np.ndarray
+    measurements: int
+    dropped: int
+    status: str
+    solver: str
+    solver_params: dict[str, Any]
+    robot: dict[str, Any]
+    plant: dict[str, Any] = field(default_factory=dict)
+    schedule: dict[str, int] = field(default_factory=dict)
+    wall_time: float = 0.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    _ARRAYS = (
+        "s",
+        "targets",
+        "q",
+        "measured",
+        "position_error",
+        "orientation_error",
+        "orientation_error_frobenius",
+        "iterations",
+        "q0",
+    )
+    _SCALARS = (
+        "measurements",
+        "dropped",
+        "status",
+        "solver",
+        "solver_params",
+        "robot",
+        "plant",
+        "schedule",
+        "wall_time",
+        "meta",
+    )
+
+    @property
+    def ok(self) -> bool:
+        """True when every grid point was tracked without a numerical failure."""
+        return self.status == "ok"
+
+    @property
+    def joint_steps(self) -> np.ndarray:
+        """|q_k - q_(k-1)|_∞ per grid point [rad or m], shape (K,) (the first from q0)."""
+        prev = np.vstack([self.q0[None, :], self.q[:-1]])
+        return np.abs(self.q - prev).max(axis=1) if len(self.q) else np.zeros(0)
+
+    def save(self, path: str | Path) -> Path:
+        """Writes the result as ``.npz`` (arrays + JSON metadata), atomically.
+
+        Returns:
+            The path written.
+        """
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in self._ARRAYS}
+        arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
+        meta = {name: getattr(self, name) for name in self._SCALARS}
+        arrays["meta_json"] = np.array(json.dumps(meta, default=_json_default))
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrackResult:
+        """Reads a result written by :meth:`save`.
+
+        Raises:
+            ResultFileError: Missing, truncated or not a TrackResult file.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ResultFileError(f"result file {str(path)!r} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                missing = [n for n in (*cls._ARRAYS, "meta_json") if n not in data.files]
+                if missing:
+                    raise ResultFileError(
+                        f"{str(path)!r} is not a fpik_pin result: missing {', '.join(missing)}"
+                    )
+                arrays = {n: np.array(data[n]) for n in cls._ARRAYS}
+                diagnostics = {
+                    n.removeprefix("diag_"): np.array(data[n])
+                    for n in data.files
+                    if n.startswith("diag_")
+                }
+                meta = json.loads(str(data["meta_json"]))
+        except ResultFileError:
+            raise
+        except (
+            OSError,
+            ValueError,
+            zipfile.BadZipFile,
+            EOFError,
+            KeyError,
+            json.JSONDecodeError,
+        ) as exc:
+            raise ResultFileError(
+                f"result file {str(path)!r} is unreadable or truncated: {exc}"
+            ) from exc
+        return cls(
+            **arrays, diagnostics=diagnostics, **{k: meta[k] for k in cls._SCALARS if k in meta}
+        )
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return str(obj)
+
+
+def robot_info(robot: Robot) -> dict[str, Any]:
+    """The nominal model's identity for result metadata."""
+    return {
+        "name": robot.name,
+        "source": robot.source,
+        "frame": robot.frame,
+        "nq": robot.nq,
+        "joint_names": list(robot.joint_names),
+    }
+
+
+class _Reader:
+    """Reads the plant, counting measurements and turning faults into drops."""
+
+    def __init__(self, plant: Plant):
+        self.plant = plant
+        self.measurements = 0
+        self.dropped = 0
+
+    def read(self, q: np.ndarray) -> np.ndarray | None:
+        self.measurements += 1
+        try:
+            f = np.asarray(self.plant.measure(q), dtype=float)
+        except MeasurementError:
+            self.dropped += 1
+            return None
+        if f.shape != (12,) or not np.all(np.isfinite(f)):
+            if f.shape != (12,):
+                raise MeasurementError(
+                    f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed"
+                )
+            self.dropped += 1
+            return None
+        return f
+
+
+def _collect(infos: list[dict[str, float]]) -> dict[str, np.ndarray]:
+    """Per-iteration dicts to arrays; a key missing in an iteration is NaN there."""
+    keys = dict.fromkeys(k for info in infos for k in info)
+    return {k: np.array([info.get(k, math.nan) for info in infos], dtype=float) for k in keys}
+
+
+def _check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
+    q0 = robot.check_q(q0)
+    nq = getattr(plant, "nq", None)
+    if nq != robot.nq:
+        raise ConfigurationError(
+            f"plant has nq = {nq}, the nominal robot {robot.name} has nq = {robot.nq}"
+        )
+    return q0.copy()
+
+
+def track(
+    robot: Robot,
+    plant: Plant,
+    targets: np.ndarray,
+    q0: np.ndarray,
+    solver: Solver | None = None,
+    schedule: Schedule | Callable[[int], int] = PAPER_SCHEDULE,
+    *,
+    s: np.ndarray | None = None,
+    progress: bool = False,
+) -> TrackResult:
+    """Tracks a trajectory of target poses with measured-pose feedback.
+
+    Args:
+        robot: The nominal model (the only model the solver sees).
+        plant: The real arm as a sensor.
+        targets: Target poses x^N over the grid of s, pose12 rows, shape (K, 12).
+        q0: Start configuration, shape (nq,); its measured pose need not equal targets[0].
+        solver: Default: the paper's :class:`~fpik_pin.solvers.FPISolver`.
+        schedule: Iterations per grid point; default the paper's 60 × 10 then 10.
+        s: Grid values, shape (K,); default 0, 1e-3, 2e-3, ... (the paper's resolution).
+        progress: Show a tqdm progress bar over the grid points.
+
+    Returns:
+        The result. A run whose step turns non-finite or diverges stops there, keeps the grid
+        points already tracked and says why in ``status``; ``q`` never contains NaN.
+
+    Raises:
+        PoseError: Targets of the wrong shape, non-finite or not rotations.
+        ConfigurationError: Bad q0, or a plant of another size.
+    """
+    from fpik_pin.solvers import FPISolver
+
+    targets = check_pose_array(targets, "targets")
+    q = _check_inputs(robot, plant, q0)
+    K = len(targets)
+    if s is None:
+        s = np.arange(K) * 1e-3
+    s = np.asarray(s, dtype=float)
+    if s.shape != (K,) or not np.all(np.isfinite(s)):
+        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+    solver = solver if solver is not None else FPISolver()
+    solver.reset(robot, q)
+    reader = _Reader(plant)
+    f = reader.read(q)
+    if f is None:
+        raise MeasurementError("the first measurement (at q0) failed; cannot start")
+    Q, M, iters = [], [], []
+    infos: list[dict[str, float]] = []
+    status = "ok"
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=K, desc=f"track ({solver.name})", unit="pt", leave=False)
+    t0 = time.perf_counter()
+    for k in range(K):
+        n_it = int(schedule(k))
+        for _ in range(n_it):
+            result = solver.step(robot, q, f, targets[k])
+            q_new = np.asarray(result.q, dtype=float)
+            if not np.all(np.isfinite(q_new)):
+                status = f"non-finite step at grid point {k}"
+                break
+            if np.max(np.abs(q_new)) > DIVERGED_Q:
+                status = f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
+                break
+            infos.append(
+                {**result.info, "step_norm": float(np.linalg.norm(q_new - q)), "grid_index": k}
+            )
+            f_new = reader.read(q_new)
+            if f_new is not None:  # a lost reading keeps the last measured state
+                q, f = q_new, f_new
+        if status != "ok":
+            break
+        Q.append(q.copy())
+        M.append(f.copy())
+        iters.append(n_it)
+        if bar is not None:
+            bar.update(1)
+    wall = time.perf_counter() - t0
+    if bar is not None:
+        bar.close()
+    done = len(Q)
+    Qa = np.array(Q).reshape(done, robot.nq)
+    Ma = np.array(M).reshape(done, 12)
+    T = targets[:done]
+    plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
+    return TrackResult(
+        s=s[:done],
+        targets=T,
+        q=Qa,
+        measured=Ma,
+        position_error=position_error(T, Ma),
+        orientation_error=orientation_error(T, Ma) if done else np.zeros(0),
+        orientation_error_frobenius=frobenius_orientation_error(T, Ma),
+        iterations=np.array(iters, dtype=int),
+        diagnostics=_collect(infos),
+        q0=np.asarray(q0, dtype=float).copy(),
+        measurements=reader.measurements,
+        dropped=reader.dropped,
+        status=status,
+        solver=solver.name,
+        solver_params=solver.params(),
+        robot=robot_info(robot),
+        plant=plant_params,
+        schedule=schedule.to_dict() if isinstance(schedule, Schedule) else {},
+        wall_time=wall,
+    )
+
+
+def track_open_loop(
+    robot: Robot,
+    plant: Plant,
+    targets: np.ndarray,
+    q0: np.ndarray,
+    solver: Solver | None = None,
+    schedule: Schedule | Callable[[int], int] = PAPER_SCHEDULE,
+    **kwargs: Any,
+) -> TrackResult:
+    """IK on the nominal model alone (no feedback), then evaluated on the real arm.
+
+    What the model error costs: the trajectory is solved with the nominal model as its own
+    plant (default solver: pseudoinverse), and the answers q are measured once each on
+    ``plant``. ``measurements`` counts only those K readings of the real arm.
+    """
+    solver = solver if solver is not None else PseudoinverseSolver()
+    result = track(robot, ModelPlant(robot), targets, q0, solver, schedule, **kwargs)
+    reader = _Reader(plant)
+    measured = []
+    for q in result.q:
+        f = reader.read(q)
+        measured.append(np.full(12, np.nan) if f is None else f)
+    M = np.array(measured).reshape(len(result.q), 12)
+    result.measured = M
+    result.position_error = position_error(result.targets, M)
+    result.orientation_error = orientation_error(result.targets, M) if len(M) else np.zeros(0)
+    result.orientation_error_frobenius = frobenius_orientation_error(result.targets, M)
+    result.measurements = reader.measurements
+    result.dropped = reader.dropped
+    result.solver = f"open-loop-{solver.name}"
+    result.plant = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
+    return result
+
+
+@dataclass
+class SolveResult:
+    """The outcome of :func:`solve` (point IK).
+
+    Attributes:
+        q: Final joint position. position_error [m], orientation_error [rad]: at q, measured.
+        iterations: Iterations run. measurements: Plant readings. status: ``"converged"``,
+            ``"max_iter"``, or why it stopped early.
+    """
+
+    q: np.ndarray
+    position_error: float
+    orientation_error: float
+    iterations: int
+    measurements: int
+    status: str
+
+    @property
+    def converged(self) -> bool:
+        """True when both tolerances were met."""
+        return self.status == "converged"
+
+
+def solve(
+    robot: Robot,
+    plant: Plant,
+    target: np.ndarray,
+    q0: np.ndarray,
+    solver: Solver | None = None,
+    *,
+    tol_position: float = 1e-6,
+    tol_orientation: float = 1e-6,
+    max_iter: int = 500,
+) -> SolveResult:
+    """Point IK: iterate toward one target pose until both tolerances hold.
+
+    Args:
+        robot: The nominal model.
+        plant: The real arm (``ModelPlant(robot)`` for plain IK).
+        target: Target pose, pose12, shape (12,).
+        q0: Start configuration, shape (nq,).
+        solver: Default the pseudoinverse (point IK wants fast convergence).
+        tol_position: Position tolerance [m], > 0.
+        tol_orientation: Orientation tolerance [rad], > 0.
+        max_iter: Iteration budget, >= 1.
+
+    Returns:
+        The final q, errors, iteration count and status.
+    """
+    target = check_pose12(target, "target")
+    q = _check_inputs(robot, plant, q0)
+    if max_iter < 1:
+        raise ParameterError(f"max_iter must be >= 1, got {max_iter}")
+    for name, tol in (("tol_position", tol_position), ("tol_orientation", tol_orientation)):
+        if not (np.isfinite(tol) and tol > 0):
+            raise ParameterError(f"{name} must be > 0, got {tol}")
+    solver = solver if solver is not None else PseudoinverseSolver()
+    solver.reset(robot, q)
+    reader = _Reader(plant)
+    f = reader.read(q)
+    if f is None:
+        raise MeasurementError("the first measurement (at q0) failed; cannot start")
+
+    def reached(pose: np.ndarray) -> bool:
+        return bool(
+            position_error(target, pose) <= tol_position
+            and orientation_error(target, pose) <= tol_orientation
+        )
+
+    it = 0
+    status = "max_iter"
+    while it < max_iter:
+        if reached(f):
+            status = "converged"
+            break
+        q_new = np.asarray(solver.step(robot, q, f, target).q, dtype=float)
+        it += 1
+        if not np.all(np.isfinite(q_new)):
+            status = "non-finite step"
+            break
+        if np.max(np.abs(q_new)) > DIVERGED_Q:
+            status = f"diverged: |q| > {DIVERGED_Q:g}"
+            break
+        f_new = reader.read(q_new)
+        if f_new is not None:
+            q, f = q_new, f_new
+    else:
+        if reached(f):
+            status = "converged"
+    return SolveResult(
+        q=q,
+        position_error=float(position_error(target, f)),
+        orientation_error=float(orientation_error(target, f)),
+        iterations=it,
+        measurements=reader.measurements,
+        status=status,
+    )
+
+
+__all__ = [
+    "DIVERGED_Q",
+    "PAPER_SCHEDULE",
+    "Schedule",
+    "SolveResult",
+    "TrackResult",
+    "robot_info",
+    "solve",
+    "track",
+    "track_open_loop",
+]
