@@ -115,11 +115,13 @@ class AbstractRotationResult:
         angle: λ_a times the angle between B and A [rad] (the listing's second output).
         overflow: True when a vector was longer than R_a, so the listing's ``abs()`` was
             needed and the augmented vectors no longer share the norm R_a.
+        augmented: The whole rotated (n+1)-vector O C, buffer component last.
     """
 
     deformed: np.ndarray
     angle: float
     overflow: bool
+    augmented: np.ndarray
 
 
 def _augment(v: np.ndarray, radius: float) -> tuple[np.ndarray, bool]:
@@ -166,12 +168,15 @@ def abstract_rotation(
     else:
         AortB = A - (float(B @ B) / (R_a * R_a)) * B
     norm_aortb = math.sqrt(float(AortB @ AortB))
+    overflow = over_a or over_b or over_c
+    if norm_aortb + eps_a <= DEGENERATE_NORM:  # A ∥ B: nothing to rotate (and no 0/0)
+        return AbstractRotationResult(C[:-1].copy(), 0.0, overflow, C)
     e_a = AortB / (eps_a + norm_aortb)
     e_b = B / R_a
     fi = math.asin(min(1.0, norm_aortb / R_a))
     angle = lambda_a * fi
     transformed = _rodrigues_apply(e_a, e_b, angle, C) if angle != 0.0 else C
-    return AbstractRotationResult(transformed[:-1].copy(), angle, over_a or over_b or over_c)
+    return AbstractRotationResult(transformed[:-1].copy(), angle, overflow, transformed)
 
 
 __all__ = [

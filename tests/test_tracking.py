@@ -1,0 +1,167 @@
+"""The tracking driver, results on disk, point IK."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.solvers.base import Solver, StepResult
+
+from .test_solvers import Q0, scenario1_targets
+
+SMALL = fp.Schedule(first=5, first_points=2, rest=3)
+
+
+class ExplodingSolver(Solver):
+    """Doubles its distance from q0 each step, then returns NaN."""
+
+    name = "exploding"
+
+    def __init__(self, nan_after=None):
+        super().__init__()
+        self.nan_after = nan_after
+        self.calls = 0
+
+    def step(self, robot, q, measured, target):
+        self.calls += 1
+        if self.nan_after is not None and self.calls > self.nan_after:
+            return StepResult(np.full_like(q, np.nan))
+        return StepResult(q + 10.0 * (1 + np.abs(q)))
+
+
+def test_paper_schedule_is_60_then_10():
+    assert [fp.PAPER_SCHEDULE(k) for k in (0, 9, 10, 500)] == [60, 60, 10, 10]
+
+
+def test_bad_schedule_is_rejected():
+    with pytest.raises(fp.ParameterError, match="schedule rest"):
+        fp.Schedule(rest=0)
+
+
+def test_result_fields_and_counts(nominal, exact):
+    targets = scenario1_targets(nominal, 12)
+    r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(), SMALL)
+    assert r.q.shape == (12, 8) and r.measured.shape == (12, 12)
+    assert r.iterations.tolist() == [5, 5] + [3] * 10
+    assert r.measurements == 1 + r.iterations.sum()
+    assert len(r.diagnostics["step_norm"]) == r.iterations.sum()
+    assert r.diagnostics["grid_index"][-1] == 11
+    np.testing.assert_allclose(r.s, np.arange(12) * 1e-3)
+    assert r.robot["frame"] == "tool" and r.solver == "pinv"
+    # The measured pose at each grid point is the exact arm's pose at q.
+    np.testing.assert_allclose(r.measured[-1], exact.pose12(r.q[-1]), atol=1e-12)
+    assert r.joint_steps.shape == (12,)
+
+
+def test_divergence_stops_cleanly_without_nan(nominal, exact):
+    targets = scenario1_targets(nominal, 10)
+    r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, ExplodingSolver(), SMALL)
+    assert r.status.startswith("diverged")
+    assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.measured))
+    r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, ExplodingSolver(nan_after=0), SMALL)
+    assert r.status.startswith("non-finite step at grid point 0")
+    assert r.q.shape == (0, 8)
+
+
+def test_save_load_round_trip(nominal, exact, tmp_path):
+    r = fp.track(
+        nominal, fp.ModelPlant(exact), scenario1_targets(nominal, 6), Q0, fp.FPISolver(), SMALL
+    )
+    path = r.save(tmp_path / "run.npz")
+    back = fp.TrackResult.load(path)
+    for name in ("q", "targets", "measured", "position_error", "orientation_error", "iterations"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name))
+    for key, value in r.diagnostics.items():
+        np.testing.assert_array_equal(back.diagnostics[key], value)
+    assert back.solver_params == r.solver_params
+    assert back.schedule == SMALL.to_dict()
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_loading_bad_files_raises_result_file_error(tmp_path):
+    with pytest.raises(fp.ResultFileError, match="does not exist"):
+        fp.TrackResult.load(tmp_path / "none.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(fp.ResultFileError, match="unreadable or truncated"):
+        fp.TrackResult.load(junk)
+    other = tmp_path / "other.npz"
+    np.savez(other, a=np.zeros(3))
+    with pytest.raises(fp.ResultFileError, match="missing"):
+        fp.TrackResult.load(other)
+
+
+def test_truncated_result_file(nominal, exact, tmp_path):
+    r = fp.track(
+        nominal,
+        fp.ModelPlant(exact),
+        scenario1_targets(nominal, 4),
+        Q0,
+        fp.PseudoinverseSolver(),
+        SMALL,
+    )
+    path = r.save(tmp_path / "run.npz")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(fp.ResultFileError):
+        fp.TrackResult.load(path)
+
+
+@pytest.mark.parametrize(
+    ("targets", "match"),
+    [
+        (np.zeros((0, 12)), "empty"),
+        (np.zeros((3, 11)), r"\(K, 12\)"),
+        (np.full((2, 12), np.nan), "non-finite"),
+        (np.tile(np.r_[2 * np.eye(3).ravel(), 0, 0, 0], (2, 1)), "not a rotation"),
+    ],
+)
+def test_bad_targets_are_rejected_first(nominal, exact, targets, match):
+    with pytest.raises(fp.PoseError, match=match):
+        fp.track(nominal, fp.ModelPlant(exact), targets, Q0)
+
+
+def test_plant_of_another_size_is_rejected(nominal):
+    panda = fp.ModelPlant(fp.Robot.from_example_robot_data("panda"))
+    with pytest.raises(fp.ConfigurationError, match="nq = 7"):
+        fp.track(nominal, panda, scenario1_targets(nominal, 2), Q0)
+
+
+class DroppingPlant:
+    def __init__(self, robot, every):
+        self.robot, self.nq, self.every, self.calls = robot, robot.nq, every, 0
+
+    def measure(self, q):
+        self.calls += 1
+        if self.calls % self.every == 0:
+            raise fp.MeasurementError("lost")
+        if self.calls % self.every == 1 and self.calls > 1:
+            return np.full(12, np.nan)
+        return self.robot.pose12(q)
+
+
+def test_lost_and_nan_measurements_are_counted_and_survived(nominal, exact):
+    plant = DroppingPlant(exact, every=7)
+    r = fp.track(
+        nominal, plant, scenario1_targets(nominal, 30), Q0, fp.PseudoinverseSolver(), SMALL
+    )
+    assert r.ok and r.dropped > 0
+    assert np.all(np.isfinite(r.q))
+    assert r.position_error[-1] < 1e-3
+
+
+def test_point_ik_converges_on_the_exact_model(exact, rng):
+    target = exact.pose12(Q0 + 0.1)
+    res = fp.solve(exact, fp.ModelPlant(exact), target, Q0)
+    assert res.converged and res.position_error < 1e-6 and res.orientation_error < 1e-6
+    assert res.measurements == res.iterations + 1
+    already = fp.solve(exact, fp.ModelPlant(exact), exact.pose12(Q0), Q0)
+    assert already.converged and already.iterations == 0
+
+
+def test_point_ik_reports_max_iter(nominal, exact):
+    res = fp.solve(
+        nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.5), Q0, fp.FPISolver(), max_iter=3
+    )
+    assert res.status == "max_iter" and res.iterations == 3
