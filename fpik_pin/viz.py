@@ -35,6 +35,7 @@ import logging
 import math
 import os
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import meshcat
@@ -439,6 +440,27 @@ def result_robots(
 
 
 # ---------------------------------------------------------------------------- the scene
+@dataclass(frozen=True)
+class SceneInfo:
+    """What :func:`build_scene` drew.
+
+    Attributes:
+        arm: The robot drawn solid (the real arm when known, else the nominal model).
+        ghost: The nominal model drawn as a ghost, or None.
+        meshes: Whether the arm is drawn with its URDF meshes (else simple geometry).
+        frames: The grid-point indices animated.
+        target: The scene centre the camera looks at [m], world coordinates.
+        eye: The camera position [m], world coordinates.
+    """
+
+    arm: Robot
+    ghost: Robot | None
+    meshes: bool
+    frames: np.ndarray
+    target: np.ndarray
+    eye: np.ndarray
+
+
 def animation_frames(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     """Evenly spaced grid-point indices, first and last included, at most ``max_frames``.
 
@@ -485,7 +507,7 @@ def build_scene(
     fps: float = 30.0,
     repetitions: float = math.inf,
     play: bool = True,
-) -> tuple[Robot, Robot | None]:
+) -> SceneInfo:
     """Draws a result into a meshcat viewer and sets its animation.
 
     Args:
@@ -500,7 +522,7 @@ def build_scene(
         play: Start playing on load.
 
     Returns:
-        (arm, ghost): the robot drawn solid and the one drawn as a ghost (or None).
+        What was drawn and where the camera is.
 
     Raises:
         ResultFileError: Empty result or a result for another robot.
@@ -563,7 +585,8 @@ def build_scene(
             for name, T in frame_transforms(int(k)):
                 frame_vis[name].set_transform(T)
     vis.set_animation(anim, play=play, repetitions=repetitions)
-    return arm_robot, ghost_robot
+    meshes = isinstance(figures[0], _MeshFigure)
+    return SceneInfo(arm_robot, ghost_robot, meshes, frames, target, eye)
 
 
 def _new_visualizer() -> meshcat.Visualizer:
@@ -630,15 +653,16 @@ def show(
     return vis
 
 
-def _legend(title: str, has_ghost: bool) -> str:
+def _legend(title: str, info: SceneInfo) -> str:
     def swatch(color: int, label: str) -> str:
         return (
             f'<div><span style="display:inline-block;width:12px;height:12px;margin-right:6px;'
             f'background:#{color:06x}"></span>{html.escape(label)}</div>'
         )
 
-    rows = [swatch(ARM_COLOR, "arm (real)")]
-    if has_ghost:
+    label = "arm (real)" if info.ghost is not None else "arm"
+    rows = [swatch(0xFFFFFF if info.meshes else ARM_COLOR, label)]
+    if info.ghost is not None:
         rows.append(swatch(GHOST_COLOR, "nominal model (ghost)"))
     rows += [
         swatch(TARGET_PATH_COLOR, "target path"),
@@ -664,7 +688,7 @@ def static_page(
     """The self-contained HTML page of a result (see :func:`write_html`)."""
     vis = _new_visualizer()
     try:
-        arm, ghost_robot = build_scene(
+        info = build_scene(
             vis,
             result,
             robot,
@@ -676,8 +700,8 @@ def static_page(
         page = vis.static_html()
     finally:
         _stop_server(vis)
-    name = title or str((result.meta or {}).get("scenario") or (ghost_robot or arm).name)
-    legend = _legend(f"fpik_pin: {name}", ghost_robot is not None)
+    name = title or str((result.meta or {}).get("scenario") or (info.ghost or info.arm).name)
+    legend = _legend(f"fpik_pin: {name}", info)
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(name)}</title>", 1)
     head, sep, tail = page.rpartition("</body>")
     return head + legend + sep + tail if sep else page + legend
@@ -739,6 +763,7 @@ def write_html(
 __all__ = [
     "ARM_COLOR",
     "MAX_FRAMES",
+    "SceneInfo",
     "animation_frames",
     "build_scene",
     "camera_view",

@@ -1,0 +1,103 @@
+"""``fpik view``: watch a saved tracking result in a browser (meshcat), live or as a page."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from fpik_pin.cli import add_common, say
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.robot import Robot
+from fpik_pin.tracking import TrackResult
+
+ORDER = 40
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Adds the ``view`` subcommand."""
+    p = sub.add_parser(
+        "view",
+        help="show a tracking result in a browser (live meshcat viewer or a standalone page)",
+        description=(
+            "Animates the arm through a saved result's joint path, with the target and "
+            "measured tool paths and, beside the real arm, the nominal model's ghost. "
+            "Live: starts a meshcat server on localhost, prints its URL and waits for Ctrl-C. "
+            "With --html: writes one self-contained page that plays offline."
+        ),
+    )
+    p.add_argument("result", metavar="RESULT.npz", help="a result saved by fpik (TrackResult)")
+    p.add_argument(
+        "--html", metavar="OUT.html", help="write a standalone page instead of serving live"
+    )
+    who = p.add_mutually_exclusive_group()
+    who.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="the nominal model: paper:nominal, paper:exact or an example-robot-data arm "
+        "(default: the one recorded in the result)",
+    )
+    who.add_argument("--urdf", metavar="PATH", help="the nominal model from a URDF file")
+    p.add_argument("--frame", help="end-effector frame for --urdf / --robot")
+    p.add_argument(
+        "--no-ghost", action="store_true", help="do not draw the nominal model beside the arm"
+    )
+    p.add_argument(
+        "--max-frames",
+        type=int,
+        default=200,
+        metavar="N",
+        help="at most N animation frames; grid points are subsampled evenly (default 200)",
+    )
+    p.add_argument(
+        "--fps", type=float, default=30.0, help="animation frames per second (default 30)"
+    )
+    p.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="live mode: return right after the scene is sent (the server stops on exit)",
+    )
+    add_common(p)
+    p.set_defaults(handler=run)
+
+
+def _nominal(args: argparse.Namespace) -> Robot | None:
+    from fpik_pin.viz import robot_from_source
+
+    if args.urdf:
+        return Robot.from_urdf(args.urdf, frame=args.frame)
+    if args.robot:
+        name = args.robot
+        if ":" not in name and name in ("nominal", "exact"):
+            name = f"paper:{name}"
+        elif ":" not in name:
+            name = f"example-robot-data:{name}"
+        return robot_from_source(name, args.frame)
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Loads the result, checks it against the robot and shows or writes it."""
+    if args.max_frames < 1:
+        raise ParameterError(f"--max-frames must be >= 1, got {args.max_frames}")
+    if not args.fps > 0:
+        raise ParameterError(f"--fps must be > 0, got {args.fps}")
+    result = TrackResult.load(args.result)
+    robot = _nominal(args)
+    from fpik_pin import viz
+
+    options = {"ghost": not args.no_ghost, "max_frames": args.max_frames, "fps": args.fps}
+    if args.html:
+        path = viz.write_html(result, robot, args.html, **options)
+        say(args, f"wrote {path}")
+        return 0
+    vis = viz.show(result, robot, **options)
+    # The URL is the point of live mode: printed even with --quiet.
+    print(f"meshcat viewer: {vis.url()}", flush=True)
+    if args.no_wait:
+        return 0
+    say(args, "playing; press Ctrl-C to stop the server")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        return 0
