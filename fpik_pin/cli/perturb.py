@@ -1,0 +1,114 @@
+"""``fpik perturb``: write a realistic exact twin of a nominal URDF arm."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fpik_pin.cli import EXIT_OK, add_common, say
+from fpik_pin.cli.track import PAPER_ROBOT, jsonable, nonnegative_float
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.perturb import DEFAULTS, perturb_urdf_file, perturb_urdf_string, write_text_atomic
+from fpik_pin.robot import EXAMPLE_ARMS, Robot
+
+ORDER = 50
+
+_DESCRIPTION = """\
+Write an "exact" twin of a nominal arm: every joint on the chain to the end-effector frame gets
+its axis tilted by a random rotation of up to --axis-deg, its origin translation scaled by up to
++-(--length-pct) and shifted by up to --offset-mm; the fixed joint that carries the frame (the
+tool offset) is shifted by up to --tool-mm. Meshes, inertias, limits, mimic joints,
+transmissions and everything else are kept.
+
+The paper's exact arm tilts its axes by 1.8-15.4 deg, makes its links 10-20 % longer and moves
+its 4.3 m tool by 245 mm; the defaults are of that order for a metre-scale arm. Real calibration
+errors are smaller (about 1 deg and 1 %)."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Adds the ``perturb`` subcommand."""
+    p = sub.add_parser(
+        "perturb",
+        help="write a perturbed exact twin of a nominal URDF",
+        description=_DESCRIPTION,
+        epilog="example: fpik perturb --robot panda -o panda_exact.urdf --seed 3",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("nominal", nargs="?", metavar="NOMINAL.urdf", help="the nominal URDF file")
+    p.add_argument(
+        "--robot",
+        metavar="NAME",
+        help=f"an example-robot-data arm instead of a file: {', '.join(EXAMPLE_ARMS)}",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="EXACT.urdf", help="the twin's file")
+    p.add_argument(
+        "--frame",
+        metavar="NAME",
+        help="end-effector frame whose chain is perturbed (default: the arm's flange/hand, or "
+        "the URDF's chain tip)",
+    )
+    p.add_argument(
+        "--axis-deg",
+        type=nonnegative_float,
+        default=DEFAULTS["axis_deg"],
+        metavar="DEG",
+        help=f"largest joint axis tilt [deg], <= 90 (default {DEFAULTS['axis_deg']:g})",
+    )
+    p.add_argument(
+        "--offset-mm",
+        type=nonnegative_float,
+        default=DEFAULTS["offset_mm"],
+        metavar="MM",
+        help=f"largest joint origin shift [mm] (default {DEFAULTS['offset_mm']:g})",
+    )
+    p.add_argument(
+        "--length-pct",
+        type=nonnegative_float,
+        default=DEFAULTS["length_pct"],
+        metavar="PCT",
+        help=f"largest change of each link length [%%], < 100 (default {DEFAULTS['length_pct']:g})",
+    )
+    p.add_argument(
+        "--tool-mm",
+        type=nonnegative_float,
+        default=DEFAULTS["tool_mm"],
+        metavar="MM",
+        help=f"largest tool offset shift [mm] (default {DEFAULTS['tool_mm']:g})",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print the changes as JSON")
+    add_common(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs ``fpik perturb``."""
+    if (args.nominal is None) == (args.robot is None):
+        raise ParameterError("give a NOMINAL.urdf file or --robot NAME (one of them)")
+    magnitudes = {k: getattr(args, k) for k in DEFAULTS}
+    rng = np.random.default_rng(args.seed)
+    out = Path(args.output)
+    if args.robot is not None:
+        if args.robot == PAPER_ROBOT:
+            raise ParameterError(
+                "--robot paper: the paper's exact arm already exists (robots/8dof_exact.urdf); "
+                "give robots/8dof_nominal.urdf as NOMINAL.urdf to perturb it"
+            )
+        nominal = Robot.from_example_robot_data(args.robot, frame=args.frame)
+        if not out.parent.is_dir():
+            raise ParameterError(f"output directory {str(out.parent)!r} does not exist")
+        xml, report = perturb_urdf_string(
+            nominal.urdf_xml, rng, frame=nominal.frame, source=nominal.source, **magnitudes
+        )
+        write_text_atomic(out, xml)
+    else:
+        report = perturb_urdf_file(args.nominal, out, rng, frame=args.frame, **magnitudes)
+    if args.json:
+        print(json.dumps(jsonable({**report.to_dict(), "output": str(out)}), indent=2))
+    else:
+        say(args, report.format())
+        say(args, f"wrote {out}")
+    return EXIT_OK

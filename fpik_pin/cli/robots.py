@@ -1,0 +1,74 @@
+"""``fpik robots``: the arms ``--robot`` accepts, with their joints and default frames."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from fpik_pin.cli import EXIT_OK, add_common, say
+from fpik_pin.cli.track import PAPER_ROBOT
+from fpik_pin.exceptions import FpikError
+from fpik_pin.robot import EXAMPLE_ARMS, Robot
+
+ORDER = 60
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Adds the ``robots`` subcommand."""
+    p = sub.add_parser(
+        "robots",
+        help="list the arms --robot accepts (example-robot-data arms that load, and paper)",
+        description="Load every example-robot-data arm fpik_pin knows and list those that "
+        "load, with their degrees of freedom and default end-effector frame; 'paper' is the "
+        "built-in 8-DoF arm of the paper.",
+    )
+    p.add_argument("--json", action="store_true", help="print the list as JSON")
+    add_common(p)
+    p.set_defaults(handler=run)
+
+
+def available_robots() -> tuple[list[dict], list[dict]]:
+    """(arms that load, arms that do not), each a dict of name, dof, frame, joints, source."""
+    from fpik_pin.paper_arms import paper_arm
+
+    paper = paper_arm("nominal")
+    ok = [
+        {
+            "name": PAPER_ROBOT,
+            "dof": paper.nq,
+            "frame": paper.frame,
+            "joints": paper.joint_names,
+            "source": "built-in (the paper's nominal 8-DoF arm; its exact arm is the twin)",
+        }
+    ]
+    failed = []
+    for name, spec in EXAMPLE_ARMS.items():
+        try:
+            robot = Robot.from_example_robot_data(name)
+        except (FpikError, OSError, ValueError, RuntimeError) as exc:
+            failed.append({"name": name, "frame": spec.frame, "error": str(exc)})
+            continue
+        ok.append(
+            {
+                "name": name,
+                "dof": robot.nq,
+                "frame": robot.frame,
+                "joints": robot.joint_names,
+                "source": robot.source,
+            }
+        )
+    return ok, failed
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs ``fpik robots``."""
+    ok, failed = available_robots()
+    if args.json:
+        print(json.dumps({"robots": ok, "unavailable": failed}, indent=2))
+        return EXIT_OK
+    say(args, f"{'name':<16} {'dof':>3}  default frame")
+    for r in ok:
+        say(args, f"{r['name']:<16} {r['dof']:>3}  {r['frame']}")
+    for r in failed:
+        say(args, f"{r['name']:<16}   -  does not load: {r['error']}")
+    return EXIT_OK

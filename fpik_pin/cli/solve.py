@@ -1,0 +1,182 @@
+"""``fpik solve``: point IK for one target pose, printing q and the final errors."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
+from fpik_pin.cli.track import (
+    add_model_options,
+    add_solver_options,
+    build_solver,
+    float_list,
+    jsonable,
+    load_models,
+    make_plant,
+    nonnegative_int,
+    parse_q,
+    positive_float,
+    positive_int,
+)
+from fpik_pin.exceptions import ParameterError, PoseError
+from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
+
+ORDER = 30
+
+_EPILOG = """\
+the target: --position X,Y,Z [m] with --quat QX,QY,QZ,QW (a unit quaternion), or --target FILE:
+a trajectory .csv/.npz (see `fpik track --help`) holding one pose, or several and --row.
+
+exit codes: 0 converged; 1 the tolerances were not met within --max-iter (q and the errors are
+still printed); 2 bad input.
+
+example:
+  fpik solve --robot panda --position 0.4,0.1,0.5 --quat 1,0,0,0
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Adds the ``solve`` subcommand."""
+    p = sub.add_parser(
+        "solve",
+        help="point IK: joint positions for one target pose",
+        description="Iterate toward one target pose of the end effector, measuring the real "
+        "arm (--exact / --perturb-seed; default the nominal model) once per iteration.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_model_options(p)
+    g = p.add_argument_group("target")
+    g.add_argument("--position", type=float_list, metavar="X,Y,Z", help="target position [m]")
+    g.add_argument(
+        "--quat", type=float_list, metavar="QX,QY,QZ,QW", help="target orientation, unit quaternion"
+    )
+    g.add_argument("--target", metavar="FILE", help="a .csv/.npz trajectory file instead")
+    g.add_argument(
+        "--row", type=nonnegative_int, metavar="K", help="the pose of --target to use (0-based)"
+    )
+    g.add_argument(
+        "--q0",
+        metavar="Q",
+        help="start configuration, comma list [rad or m] (default 'home': the middle of the "
+        "joint ranges +-0.4 rad alternating)",
+    )
+    add_solver_options(p, default="pinv")
+    g = p.add_argument_group("stopping")
+    g.add_argument(
+        "--tol-position",
+        type=positive_float,
+        default=1e-6,
+        metavar="M",
+        help="position tolerance [m] (default 1e-6)",
+    )
+    g.add_argument(
+        "--tol-orientation",
+        type=positive_float,
+        default=1e-6,
+        metavar="RAD",
+        help="orientation tolerance [rad] (default 1e-6)",
+    )
+    g.add_argument(
+        "--max-iter",
+        type=positive_int,
+        default=500,
+        metavar="N",
+        help="iteration budget (default 500)",
+    )
+    g.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_common(p)
+    p.set_defaults(handler=run)
+
+
+def _target(args: argparse.Namespace) -> np.ndarray:
+    """The target pose12 from the options."""
+    if args.target is not None:
+        if args.position is not None or args.quat is not None:
+            raise ParameterError("give either --target or --position/--quat, not both")
+        from fpik_pin.trajectories import read_trajectory
+
+        traj = read_trajectory(args.target)
+        if args.row is None:
+            if len(traj) != 1:
+                raise ParameterError(
+                    f"--target {args.target} has {len(traj)} poses; choose one with --row"
+                )
+            return traj.poses[0]
+        if args.row >= len(traj):
+            raise ParameterError(
+                f"--row {args.row} is out of range: {args.target} has {len(traj)} poses"
+            )
+        return traj.poses[args.row]
+    if args.row is not None:
+        raise ParameterError("--row only applies with --target")
+    if args.position is None or args.quat is None:
+        raise ParameterError(
+            "give the target as --position X,Y,Z and --quat QX,QY,QZ,QW (or --target FILE)"
+        )
+    if len(args.position) != 3:
+        raise PoseError(f"--position needs 3 values (x, y, z [m]), got {len(args.position)}")
+    if len(args.quat) != 4:
+        raise PoseError(f"--quat needs 4 values (qx, qy, qz, qw), got {len(args.quat)}")
+    return check_pose12(from_quaternion(np.array(args.position), np.array(args.quat), tol=1e-3))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs ``fpik solve``."""
+    from fpik_pin.tracking import solve
+    from fpik_pin.trajectories import home_configuration
+
+    target = _target(args)
+    models = load_models(args)
+    nominal = models.nominal
+    plant = make_plant(args, models.exact)
+    solver = build_solver(args, plant)
+    q0 = parse_q(args.q0, nominal)
+    if q0 is None:
+        q0 = home_configuration(nominal)
+    res = solve(
+        nominal,
+        plant,
+        target,
+        q0,
+        solver,
+        tol_position=args.tol_position,
+        tol_orientation=args.tol_orientation,
+        max_iter=args.max_iter,
+    )
+    reached = models.exact.pose12(res.q)
+    out = {
+        "status": res.status,
+        "converged": res.converged,
+        "q": res.q.tolist(),
+        "joint_names": nominal.joint_names,
+        "position_error": res.position_error,
+        "orientation_error": res.orientation_error,
+        "iterations": res.iterations,
+        "measurements": res.measurements,
+        "solver": solver.name,
+        "robot": nominal.source,
+        "frame": nominal.frame,
+        "exact": models.exact.source,
+        "reached_position": reached[9:].tolist(),
+        "reached_quat": to_quaternion(reached).tolist(),
+    }
+    if args.json:
+        print(json.dumps(jsonable(out), indent=2))
+    else:
+        say(
+            args,
+            f"{res.status} after {res.iterations} iterations ({solver.name} on "
+            f"{nominal.name}, frame {nominal.frame})",
+        )
+        width = max(len(n) for n in nominal.joint_names)
+        for name, value in zip(nominal.joint_names, res.q, strict=True):
+            say(args, f"  {name:<{width}} {value: .9f}")
+        say(args, f"  position error    {res.position_error:.3e} m")
+        say(args, f"  orientation error {res.orientation_error:.3e} rad")
+        if args.quiet:
+            print(",".join(repr(float(v)) for v in res.q))
+    return EXIT_OK if res.converged else EXIT_FAILED

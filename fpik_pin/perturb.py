@@ -1,0 +1,424 @@
+"""Exact twins: a realistic "real arm" made from a nominal URDF by small random changes.
+
+The paper's exact arm differs from its nominal model by tilted joint axes, longer links and a
+moved tool. :func:`perturb_urdf_string` does the same to any URDF arm:
+
+* every joint on the chain to the end-effector frame gets its axis tilted by a rotation about a
+  random direction perpendicular to it, by an angle drawn uniformly in [0, ``axis_deg``];
+* its origin translation t (the link before it) is scaled, t ← (1 + u) t with u uniform in
+  [-``length_pct``, ``length_pct``] %, and shifted by a vector of random direction and a length
+  uniform in [0, ``offset_mm``];
+* the fixed joint that carries the end-effector frame (the tool offset) is shifted by a vector
+  of random direction and a length uniform in [0, ``tool_mm``].
+
+Everything else (meshes, inertias, limits, joints off the chain, mimic, transmissions, Gazebo
+tags) is kept. The URDF is read and written with yourdfpy; what yourdfpy's writer drops
+(``<mimic>``, ``<safety_controller>``, ``<transmission>``, ``<gazebo>``, ...) is copied back from
+the input document. Randomness comes only from the numpy Generator passed in.
+
+The paper's exact arm (Table 1, eqs. 3.13-3.15) tilts its axes by 1.8°-15.4° (median 8°), makes
+its links 10-20 % longer and moves its 4.3 m tool by 245 mm (5.7 %). The defaults
+(:data:`DEFAULTS`) are of that order for a metre-scale arm: 5° of tilt, ±10 % lengths, 5 mm of
+origin shift and 10 mm of tool shift. Real calibration errors are smaller (≈1°, ≈1 %).
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import math
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+from lxml import etree
+
+from fpik_pin.exceptions import ParameterError, URDFError
+from fpik_pin.robot import Robot, _check_tree, _read_text
+
+#: Default perturbation magnitudes: axis tilt [deg], origin shift [mm], link length [%], tool
+#: shift [mm]. See the module docstring for how they compare with the paper's exact arm.
+DEFAULTS: dict[str, float] = {
+    "axis_deg": 5.0,
+    "offset_mm": 5.0,
+    "length_pct": 10.0,
+    "tool_mm": 10.0,
+}
+
+#: Top-level URDF elements yourdfpy's object model holds (everything else is copied back).
+_MODELLED_TOP = {"link", "joint", "material"}
+
+
+@dataclass
+class JointChange:
+    """What :func:`perturb_urdf_string` did to one chain joint.
+
+    Attributes:
+        name: The joint's name.
+        type: revolute, continuous or prismatic.
+        tilt_deg: Angle between the old and the new axis [deg].
+        shift_mm: Length of the added origin shift [mm].
+        scale: The factor applied to the origin translation.
+        axis_before: Unit axis in the joint frame, before. axis_after: after.
+        xyz_before: Origin translation [m] in the parent link frame, before. xyz_after: after.
+    """
+
+    name: str
+    type: str
+    tilt_deg: float
+    shift_mm: float
+    scale: float
+    axis_before: list[float]
+    axis_after: list[float]
+    xyz_before: list[float]
+    xyz_after: list[float]
+
+
+@dataclass
+class ToolChange:
+    """The tool offset's change: the fixed joint ``joint`` that carries the frame's link.
+
+    Attributes:
+        joint: The fixed joint's name.
+        shift_mm: Length of the shift [mm].
+        xyz_before: Origin translation [m], before. xyz_after: after.
+    """
+
+    joint: str
+    shift_mm: float
+    xyz_before: list[float]
+    xyz_after: list[float]
+
+
+@dataclass
+class PerturbReport:
+    """What changed between a nominal URDF and its exact twin.
+
+    Attributes:
+        source: Where the nominal URDF came from.
+        frame: The end-effector frame whose chain was perturbed.
+        params: The magnitudes used (``axis_deg``, ``offset_mm``, ``length_pct``, ``tool_mm``).
+        joints: One entry per chain joint, base to tip.
+        tool: The tool offset's change, or None when the frame's link hangs on a moving joint.
+    """
+
+    source: str
+    frame: str
+    params: dict[str, float]
+    joints: list[JointChange] = field(default_factory=list)
+    tool: ToolChange | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return asdict(self)
+
+    def format(self) -> str:
+        """A human-readable table of the changes."""
+        p = self.params
+        lines = [
+            f"exact twin of {self.source} (frame {self.frame}): "
+            f"axis tilt <= {p['axis_deg']:g} deg, origin shift <= {p['offset_mm']:g} mm, "
+            f"lengths +-{p['length_pct']:g} %, "
+            f"tool shift <= {p['tool_mm']:g} mm",
+            f"  {'joint':<28} {'tilt [deg]':>10} {'shift [mm]':>10} {'length x':>9}",
+        ]
+        for j in self.joints:
+            lines.append(f"  {j.name:<28} {j.tilt_deg:>10.3f} {j.shift_mm:>10.3f} {j.scale:>9.4f}")
+        if self.tool is None:
+            lines.append("  tool: the frame's link hangs on a moving joint; no tool offset moved")
+        else:
+            lines.append(
+                f"  tool ({self.tool.joint}): shifted {self.tool.shift_mm:.3f} mm, "
+                f"{_fmt(self.tool.xyz_before)} -> {_fmt(self.tool.xyz_after)} m"
+            )
+        return "\n".join(lines)
+
+
+def _fmt(v: list[float]) -> str:
+    return "(" + ", ".join(f"{x:.5f}" for x in v) + ")"
+
+
+def check_magnitudes(
+    axis_deg: float, offset_mm: float, length_pct: float, tool_mm: float
+) -> dict[str, float]:
+    """Validates perturbation magnitudes.
+
+    Raises:
+        ParameterError: A value is not finite, negative, ``axis_deg`` > 90 or
+            ``length_pct`` >= 100.
+    """
+    values = {
+        "axis_deg": axis_deg,
+        "offset_mm": offset_mm,
+        "length_pct": length_pct,
+        "tool_mm": tool_mm,
+    }
+    out = {}
+    for name, value in values.items():
+        try:
+            v = float(value)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"{name} must be a number, got {value!r}") from exc
+        if not (math.isfinite(v) and v >= 0):
+            raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
+        out[name] = v
+    if out["axis_deg"] > 90:
+        raise ParameterError(f"axis_deg must be <= 90, got {axis_deg}")
+    if out["length_pct"] >= 100:
+        raise ParameterError(f"length_pct must be < 100, got {length_pct}")
+    return out
+
+
+def _random_direction(rng: np.random.Generator) -> np.ndarray:
+    while True:
+        v = rng.normal(size=3)
+        n = float(np.linalg.norm(v))
+        if n > 1e-9:
+            return v / n
+
+
+def _perpendicular_direction(rng: np.random.Generator, axis: np.ndarray) -> np.ndarray:
+    while True:
+        v = rng.normal(size=3)
+        v = v - (v @ axis) * axis
+        n = float(np.linalg.norm(v))
+        if n > 1e-9:
+            return v / n
+
+
+def _load(xml: str, source: str) -> yourdfpy.URDF:
+    """The yourdfpy model of ``xml``, mesh file names kept verbatim."""
+    if not xml.strip():
+        raise URDFError(f"URDF {source} is empty")
+    try:
+        return yourdfpy.URDF.load(
+            io.BytesIO(xml.encode("utf-8")),
+            build_scene_graph=False,
+            build_collision_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
+            filename_handler=lambda fname: fname,
+        )
+    except Exception as exc:  # lxml and yourdfpy raise many unrelated types
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+
+
+def _frame_link(urdf: yourdfpy.URDF, frame: str) -> str | None:
+    """The URDF link the end-effector frame belongs to (None if it is neither link nor joint)."""
+    links = {link.name for link in urdf.robot.links}
+    if frame in links:
+        return frame
+    for joint in urdf.robot.joints:
+        if joint.name == frame:
+            return joint.child
+    return None
+
+
+def _restore_dropped(original: etree._Element, written: etree._Element) -> None:
+    """Copies back what yourdfpy's writer does not write (mimic, transmissions, ...)."""
+    joints = {j.get("name"): j for j in written.findall("joint")}
+    for joint in original.findall("joint"):
+        target = joints.get(joint.get("name"))
+        if target is None:
+            continue
+        present = {child.tag for child in target}
+        for child in joint:
+            if isinstance(child.tag, str) and child.tag not in present:
+                target.append(copy.deepcopy(child))
+    for child in original:
+        if isinstance(child.tag, str) and child.tag not in _MODELLED_TOP:
+            written.append(copy.deepcopy(child))
+
+
+def perturb_urdf_string(
+    xml: str,
+    rng: np.random.Generator,
+    *,
+    frame: str | None = None,
+    axis_deg: float = DEFAULTS["axis_deg"],
+    offset_mm: float = DEFAULTS["offset_mm"],
+    length_pct: float = DEFAULTS["length_pct"],
+    tool_mm: float = DEFAULTS["tool_mm"],
+    source: str = "<string>",
+    mesh_filename: Callable[[str], str] | None = None,
+) -> tuple[str, PerturbReport]:
+    """The URDF text of an exact twin of ``xml``.
+
+    Args:
+        xml: The nominal URDF text.
+        rng: The only source of randomness.
+        frame: The end-effector frame; by default the chain tip (as :class:`Robot` chooses).
+        axis_deg: Largest axis tilt [deg], in [0, 90].
+        offset_mm: Largest origin shift [mm], >= 0.
+        length_pct: Largest relative change of each origin translation [%], in [0, 100).
+        tool_mm: Largest shift of the tool offset [mm], >= 0.
+        source: How to name the input in messages and in the report.
+        mesh_filename: Maps each mesh file name to the one written (default: unchanged).
+
+    Returns:
+        (twin URDF text, report of what changed).
+
+    Raises:
+        URDFError: The URDF is malformed. FrameNotFoundError: Unknown frame.
+        UnsupportedJointError: The chain has a joint the solvers do not handle.
+        ParameterError: A bad magnitude.
+    """
+    params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm)
+    nominal = Robot.from_urdf_string(xml, frame=frame, source=source)
+    urdf = _load(xml, source)
+    _check_tree(urdf, source)
+    chain = set(nominal.joint_names)
+    by_name = {j.name: j for j in urdf.robot.joints}
+    report = PerturbReport(source=source, frame=nominal.frame, params=params)
+    max_tilt = math.radians(params["axis_deg"])
+    for name in nominal.joint_names:  # base to tip, the order of Pinocchio's chain model
+        joint = by_name[name]
+        axis = np.asarray(joint.axis if joint.axis is not None else [1.0, 0.0, 0.0], dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        origin = np.array(joint.origin if joint.origin is not None else np.eye(4), dtype=float)
+        tilt = rng.uniform(0.0, max_tilt)
+        new_axis = pin.exp3(tilt * _perpendicular_direction(rng, axis)) @ axis
+        shift = rng.uniform(0.0, params["offset_mm"]) * 1e-3 * _random_direction(rng)
+        scale = 1.0 + rng.uniform(-1.0, 1.0) * params["length_pct"] / 100.0
+        xyz = origin[:3, 3].copy()
+        origin[:3, 3] = scale * xyz + shift
+        joint.axis = new_axis
+        joint.origin = origin
+        report.joints.append(
+            JointChange(
+                name=name,
+                type=joint.type,
+                tilt_deg=math.degrees(float(np.arccos(np.clip(new_axis @ axis, -1.0, 1.0)))),
+                shift_mm=float(np.linalg.norm(shift) * 1e3),
+                scale=float(scale),
+                axis_before=axis.tolist(),
+                axis_after=new_axis.tolist(),
+                xyz_before=xyz.tolist(),
+                xyz_after=origin[:3, 3].tolist(),
+            )
+        )
+    link = _frame_link(urdf, nominal.frame)
+    parent = next((j for j in urdf.robot.joints if j.child == link), None)
+    if parent is not None and parent.type == "fixed" and parent.name not in chain:
+        origin = np.array(parent.origin if parent.origin is not None else np.eye(4), dtype=float)
+        shift = rng.uniform(0.0, params["tool_mm"]) * 1e-3 * _random_direction(rng)
+        xyz = origin[:3, 3].copy()
+        origin[:3, 3] = xyz + shift
+        parent.origin = origin
+        report.tool = ToolChange(
+            joint=parent.name,
+            shift_mm=float(np.linalg.norm(shift) * 1e3),
+            xyz_before=xyz.tolist(),
+            xyz_after=origin[:3, 3].tolist(),
+        )
+    if mesh_filename is not None:
+        for ulink in urdf.robot.links:
+            for item in ulink.visuals + ulink.collisions:
+                mesh = item.geometry.mesh if item.geometry is not None else None
+                if mesh is not None and mesh.filename:
+                    mesh.filename = mesh_filename(mesh.filename)
+    tree = urdf.write_xml()
+    original = etree.fromstring(xml.encode("utf-8"), parser=etree.XMLParser(remove_comments=False))
+    _restore_dropped(original, tree.getroot())
+    p = params
+    comment = etree.Comment(
+        f" exact twin of {Path(source).name} made by fpik perturb: axis tilt <= {p['axis_deg']:g}"
+        f" deg, origin shift <= {p['offset_mm']:g} mm, lengths +-{p['length_pct']:g} %, tool"
+        f" shift <= {p['tool_mm']:g} mm "
+    )
+    tree.getroot().insert(0, comment)
+    buf = io.BytesIO()
+    tree.write(buf, xml_declaration=True, pretty_print=True, encoding="utf-8")
+    return buf.getvalue().decode("utf-8"), report
+
+
+def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
+    """Rewrites relative mesh paths so they still point at the same files from ``out_dir``."""
+
+    def fix(fname: str) -> str:
+        if "://" in fname or os.path.isabs(fname):
+            return fname
+        return os.path.relpath(in_dir / fname, out_dir)
+
+    return fix
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Writes ``text`` to ``path`` via ``path.tmp`` and a rename: never half a file."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise URDFError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+    return path
+
+
+def perturb_urdf_file(
+    path: str | Path,
+    out_path: str | Path,
+    rng: np.random.Generator,
+    *,
+    frame: str | None = None,
+    **magnitudes: float,
+) -> PerturbReport:
+    """Reads a URDF file, writes its exact twin atomically; see :func:`perturb_urdf_string`.
+
+    Relative mesh file names are rewritten to point at the same files from the output's
+    directory; ``package://`` and absolute names are kept.
+
+    Returns:
+        The report of what changed.
+    """
+    path, out_path = Path(path), Path(out_path)
+    xml = _read_text(path)
+    if not out_path.parent.is_dir():
+        raise URDFError(f"output directory {str(out_path.parent)!r} does not exist")
+    mapper = _relocate(path.resolve().parent, out_path.resolve().parent)
+    twin, report = perturb_urdf_string(
+        xml, rng, frame=frame, source=str(path), mesh_filename=mapper, **magnitudes
+    )
+    write_text_atomic(out_path, twin)
+    return report
+
+
+def perturbed_twin(
+    robot: Robot, rng: np.random.Generator, **magnitudes: float
+) -> tuple[Robot, PerturbReport]:
+    """An exact twin of a loaded robot, same frame; see :func:`perturb_urdf_string`.
+
+    Returns:
+        (the twin as a Robot with source ``perturbed:<robot.source>``, the report).
+    """
+    twin_xml, report = perturb_urdf_string(
+        robot.urdf_xml, rng, frame=robot.frame, source=robot.source, **magnitudes
+    )
+    twin = Robot.from_urdf_string(
+        twin_xml,
+        frame=robot.frame,
+        source=f"perturbed:{robot.source}",
+        package_dirs=robot.package_dirs,
+    )
+    twin.name = f"{robot.name}_twin"
+    return twin, report
+
+
+__all__ = [
+    "DEFAULTS",
+    "JointChange",
+    "PerturbReport",
+    "ToolChange",
+    "check_magnitudes",
+    "perturb_urdf_file",
+    "perturb_urdf_string",
+    "perturbed_twin",
+    "write_text_atomic",
+]
