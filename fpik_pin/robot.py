@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import yourdfpy
+from lxml import etree
 
 from fpik_pin.exceptions import (
     ConfigurationError,
@@ -52,6 +53,11 @@ _CONTINUOUS = {
 
 # Sampling range [rad] for joints without finite limits.
 _UNBOUNDED_SAMPLE = math.pi
+
+# The joint types of the URDF specification.
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+# A joint axis shorter than this has no usable direction (Pinocchio would build a wrong model).
+_MIN_AXIS_NORM = 1e-6
 
 
 @dataclass(frozen=True)
@@ -105,14 +111,23 @@ def _read_text(path: Path) -> str:
 def _parse_with_yourdfpy(xml: str, source: str) -> yourdfpy.URDF:
     if not xml.strip():
         raise URDFError(f"URDF {source} is empty")
+    # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two
+    # errors) and hands a partial document on, which then fails later with a misleading message.
     try:
-        return yourdfpy.URDF.load(
-            io.BytesIO(xml.encode("utf-8")),
-            build_scene_graph=False,
-            build_collision_scene_graph=False,
-            load_meshes=False,
-            load_collision_meshes=False,
-        )
+        root = etree.fromstring(xml.encode("utf-8"))
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from exc
+    if root.tag != "robot":
+        raise URDFError(f"URDF {source} has root element <{root.tag}>; a URDF has <robot>")
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite origins: see _check_joint
+            return yourdfpy.URDF.load(
+                io.BytesIO(xml.encode("utf-8")),
+                build_scene_graph=False,
+                build_collision_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
     except Exception as exc:  # lxml and yourdfpy raise many unrelated types
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise URDFError(f"URDF {source} is malformed: {msg}") from exc
@@ -143,12 +158,37 @@ def _check_tree(urdf: yourdfpy.URDF, source: str) -> None:
                 raise URDFError(
                     f'URDF {source}: joint "{joint.name}" names link "{end}", which does not exist'
                 )
+    for joint in robot.joints:
+        _check_joint(joint, source)
     roots = [name for name in link_names if name not in children]
     if len(roots) != 1:
         raise URDFError(
             f"URDF {source} must have exactly one root link, found {len(roots)}: "
             f"{', '.join(roots) or 'none (every link has a parent: a loop)'}"
         )
+
+
+def _check_joint(joint: yourdfpy.Joint, source: str) -> None:
+    """Rejects joint data Pinocchio would reject with a vague message or accept as nonsense."""
+    where = f'URDF {source}: joint "{joint.name}"'
+    if joint.type not in _URDF_JOINT_TYPES:
+        raise URDFError(
+            f'{where} has type "{joint.type}"; URDF joint types: {", ".join(_URDF_JOINT_TYPES)}'
+        )
+    if joint.origin is not None and not np.all(np.isfinite(joint.origin)):
+        raise URDFError(f"{where} has a non-finite origin")
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        return
+    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+    if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) >= _MIN_AXIS_NORM):
+        raise URDFError(f"{where} has axis {axis.tolist()}, which has no direction")
+    limit = joint.limit
+    if joint.type != "continuous" and limit is not None:
+        lower, upper = limit.lower, limit.upper
+        if lower is not None and upper is not None and not lower <= upper:
+            raise URDFError(
+                f"{where} has limits lower = {lower}, upper = {upper}; need lower <= upper"
+            )
 
 
 class Robot:
