@@ -1,0 +1,284 @@
+"""Visualization: camera framing, the static page's contents, ``fpik view`` and a real browser."""
+
+from __future__ import annotations
+
+import base64
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+import umsgpack
+
+import fpik_pin as fp
+from fpik_pin import viz
+from fpik_pin.cli import main
+from fpik_pin.paper_arms import arm_urdf_string
+from tests.conftest import chain_urdf
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+#: Grid points of the test trajectory (more than the frame cap used in one test).
+N_POINTS = 60
+
+
+def _circle_result(nominal: fp.Robot, plant_robot: fp.Robot, n: int = N_POINTS) -> fp.TrackResult:
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    x0 = nominal.pose12(q0)
+    s = np.linspace(0.0, 2.0 * np.pi, n)
+    targets = np.repeat(x0[None, :], n, axis=0)
+    targets[:, 9] += 1.5 * np.sin(s)
+    targets[:, 10] += 1.5 * (1.0 - np.cos(s))
+    return fp.track(nominal, fp.ModelPlant(plant_robot), targets, q0)
+
+
+@pytest.fixture(scope="module")
+def result(nominal, exact) -> fp.TrackResult:
+    return _circle_result(nominal, exact)
+
+
+@pytest.fixture(scope="module")
+def result_file(result, tmp_path_factory) -> Path:
+    return result.save(tmp_path_factory.mktemp("viz") / "circle.npz")
+
+
+@pytest.fixture(scope="module")
+def page(result, tmp_path_factory) -> Path:
+    return viz.write_html(result, None, tmp_path_factory.mktemp("page") / "circle.html")
+
+
+def _commands(html: str) -> list[dict]:
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+# ---------------------------------------------------------------------------- camera framing
+def _in_view(points, target, eye, fov_deg=viz.CAMERA_FOV_DEG, aspect=4 / 3):
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = np.asarray(points) - eye
+    depth = rel @ forward
+    tan_v = math.tan(math.radians(fov_deg) / 2)
+    return (
+        (depth > 0)
+        & (np.abs(rel @ up) <= depth * tan_v)
+        & (np.abs(rel @ right) <= depth * tan_v * aspect)
+    )
+
+
+@pytest.mark.parametrize("extent", [0.01, 1.0, 15.0, 200.0])
+def test_camera_view_sees_the_whole_bounding_box(rng, extent):
+    points = rng.uniform(-extent, extent, size=(300, 3)) + np.array([extent, 3.0, 0.5 * extent])
+    target, eye = viz.camera_view(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    np.testing.assert_allclose(target, 0.5 * (lo + hi))
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    assert _in_view(corners, target, eye).all()
+    assert _in_view(points, target, eye).all()
+    # Not absurdly far: within 3 bounding-sphere radii of the centre (a 1 m default would fail).
+    radius = max(0.5 * np.linalg.norm(hi - lo), 0.05)
+    assert np.linalg.norm(eye - target) < 3 * radius
+
+
+def test_camera_view_frames_the_paper_arm_run(result, nominal, exact):
+    frames = viz.animation_frames(len(result.q))
+    points = viz.scene_points(result, [exact, nominal], frames)
+    assert np.ptp(points, axis=0).max() > 10.0  # the paper arm spans metres, not 1 m
+    target, eye = viz.camera_view(points)
+    assert _in_view(points, target, eye).all()
+
+
+def test_camera_view_rejects_no_points():
+    with pytest.raises(ValueError, match="finite point"):
+        viz.camera_view(np.full((2, 3), np.nan))
+
+
+def test_animation_frames_subsample_evenly():
+    assert viz.animation_frames(5).tolist() == [0, 1, 2, 3, 4]
+    frames = viz.animation_frames(1000, 200)
+    assert len(frames) == 200 and frames[0] == 0 and frames[-1] == 999
+    assert np.all(np.diff(frames) > 0)
+    assert viz.animation_frames(0).size == 0
+
+
+# ---------------------------------------------------------------------------- which robots
+def test_result_robots_draws_the_exact_arm_and_the_nominal_ghost(result):
+    nominal, real = viz.result_robots(result)
+    assert nominal.source == "paper:nominal"
+    assert real is not None and real.source == "paper:exact"
+
+
+def test_result_robots_without_model_mismatch_has_no_ghost(nominal):
+    same = _circle_result(nominal, nominal, n=5)
+    _, real = viz.result_robots(same)
+    assert real is None
+
+
+def test_robot_from_source_reads_urdf_files(tmp_path):
+    path = tmp_path / "arm.urdf"
+    path.write_text(arm_urdf_string("nominal"))
+    robot = viz.robot_from_source(str(path), "tool")
+    assert robot.nq == 8 and robot.frame == "tool"
+    with pytest.raises(fp.URDFError):
+        viz.robot_from_source(str(tmp_path / "missing.urdf"))
+
+
+def test_result_for_another_robot_is_refused(result):
+    panda = fp.Robot.from_example_robot_data("panda")
+    with pytest.raises(fp.ResultFileError, match="7 joints"):
+        viz.check_result_robot(result, panda)
+    # Same joint count, other joint names.
+    joints = [("revolute", [0.0, 0.0, 0.5], [0.0, 0.0, 1.0])] * 8
+    other = fp.Robot.from_urdf_string(chain_urdf(joints, tool=[0.1, 0.0, 0.0]), frame="tool")
+    with pytest.raises(fp.ResultFileError, match="joints"):
+        viz.check_result_robot(result, other)
+
+
+# ---------------------------------------------------------------------------- static page
+def test_static_page_is_self_contained_and_animated(page, result):
+    html = page.read_text(encoding="utf-8")
+    assert not page.with_name(page.name + ".tmp").exists()
+    assert "MeshCat.Viewer" in html
+    assert not re.search(r"<script[^>]+src=", html), "the page must not load scripts"
+    assert not re.search(r"""(src|href)=["']https?:""", html), "the page must not use the network"
+    cmds = _commands(html)
+    paths = {c.get("path") for c in cmds}
+    for node in ("arm/link_1", "ghost/link_1", "target_path/line", "measured_path/line"):
+        assert f"/meshcat/fpik/{node}" in paths
+    animations = [c for c in cmds if c["type"] == "set_animation"]
+    assert len(animations) == 1
+    anim = animations[0]
+    assert anim["options"]["play"] is True
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
+    arm = tracks["/meshcat/fpik/arm/link_1"]
+    assert {t["name"] for t in arm} == {".position", ".quaternion"}
+    assert len(arm[0]["keys"]) == len(result.q)  # N_POINTS < MAX_FRAMES: one frame per point
+    assert "/meshcat/fpik/measured_frame" in tracks and "/meshcat/fpik/target_frame" in tracks
+
+
+def test_static_page_camera_frames_the_scene(page, result, nominal, exact):
+    cmds = _commands(page.read_text(encoding="utf-8"))
+    camera = {
+        c["property"]: c["value"]
+        for c in cmds
+        if c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>"
+    }
+    root = next(c for c in cmds if c["type"] == "set_transform" and c["path"] == "/meshcat/fpik")
+    shift = np.array(root["matrix"]).reshape(4, 4).T[:3, 3]
+    x, z, minus_y = camera["position"]
+    eye = -shift + np.array([x, -minus_y, z])  # back to world coordinates
+    points = viz.scene_points(result, [exact, nominal], viz.animation_frames(len(result.q)))
+    assert _in_view(points, -shift, eye).all()
+    assert camera["far"] > np.linalg.norm(eye + shift)
+
+
+def test_max_frames_caps_the_animation(result, tmp_path):
+    html = viz.write_html(result, None, tmp_path / "p.html", max_frames=10).read_text()
+    anim = next(c for c in _commands(html) if c["type"] == "set_animation")
+    lengths = {len(t["keys"]) for a in anim["animations"] for t in a["clip"]["tracks"]}
+    assert lengths == {10}
+
+
+def test_mesh_arm_shows_its_meshes(tmp_path):
+    panda = fp.Robot.from_example_robot_data("panda")
+    q0 = panda.middle_configuration()
+    targets = np.repeat(panda.pose12(q0)[None, :], 3, axis=0)
+    res = fp.track(panda, fp.ModelPlant(panda), targets, q0)
+    html = viz.write_html(res, panda, tmp_path / "panda.html").read_text()
+    paths = {c.get("path", "") for c in _commands(html)}
+    assert any(p.startswith("/meshcat/fpik/arm/visuals/") for p in paths)
+
+
+# ---------------------------------------------------------------------------- fpik view
+def test_cli_view_missing_file(tmp_path, capsys):
+    assert main(["view", str(tmp_path / "nope.npz")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_cli_view_truncated_file(result_file, tmp_path, capsys):
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(result_file.read_bytes()[: result_file.stat().st_size // 2])
+    assert main(["view", str(cut), "--html", str(tmp_path / "x.html")]) == 2
+    assert "truncated" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_cli_view_wrong_robot(result_file, tmp_path, capsys):
+    out = tmp_path / "x.html"
+    assert main(["view", str(result_file), "--robot", "panda", "--html", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not for the robot panda" in err
+    assert not out.exists()
+
+
+def test_cli_view_html(result_file, tmp_path, capsys):
+    out = tmp_path / "sub" / "view.html"
+    assert main(["view", str(result_file), "--html", str(out), "--no-ghost"]) == 0
+    assert out.is_file() and f"wrote {out}" in capsys.readouterr().out
+    paths = {c.get("path") for c in _commands(out.read_text())}
+    assert "/meshcat/fpik/arm/link_1" in paths
+    assert not any(str(p).startswith("/meshcat/fpik/ghost") for p in paths)
+
+
+def test_cli_view_live_prints_the_url(result_file, capsys, monkeypatch):
+    started = []
+    new = viz._new_visualizer
+
+    def recording():
+        vis = new()
+        started.append(vis)
+        return vis
+
+    monkeypatch.setattr(viz, "_new_visualizer", recording)
+    try:
+        assert main(["view", str(result_file), "--no-wait", "--quiet"]) == 0
+    finally:
+        for vis in started:
+            viz._stop_server(vis)
+    out = capsys.readouterr().out
+    assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+/static/", out)
+
+
+# ---------------------------------------------------------------------------- a real browser
+def screenshot(page: Path, png: Path, profile: Path) -> np.ndarray:
+    """Renders ``page`` in headless chromium and returns the RGB image (floats in [0, 1])."""
+    cmd = [
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+        f"--screenshot={png}",
+        "--window-size=1024,768",
+        "--virtual-time-budget=4000",
+        page.resolve().as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=False)
+    assert png.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr}"
+    return matplotlib.image.imread(str(png))[..., :3]
+
+
+def orange_pixels(image: np.ndarray) -> int:
+    """Pixels of the arm's orange (0xff7f0e under meshcat's lights: g ~ r/2, little blue)."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return int(np.count_nonzero((r > 0.55) & (g > 0.3 * r) & (g < 0.7 * r) & (b < 0.25 * r)))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
+def test_static_page_renders_in_chromium(page, tmp_path):
+    image = screenshot(page, tmp_path / "shot.png", tmp_path / "profile")
+    assert image.shape == (768, 1024, 3)
+    assert image.std() > 0.05, "blank screenshot"
+    assert len(np.unique((image * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
+    assert orange_pixels(image) > 1000, "the arm's orange is missing: the scene did not render"
