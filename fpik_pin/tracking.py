@@ -254,10 +254,21 @@ class _Reader:
     def read(self, q: np.ndarray) -> np.ndarray | None:
         self.measurements += 1
         try:
-            f = np.asarray(self.plant.measure(q), dtype=float)
+            reading = self.plant.measure(q)
         except MeasurementError:
             self.dropped += 1
             return None
+        except Exception as exc:  # a plant fault, not a lost reading: stop with a clear error
+            first_line = (str(exc).splitlines() or [""])[0]
+            raise MeasurementError(
+                f"{type(self.plant).__name__}.measure raised {type(exc).__name__}: {first_line}"
+            ) from exc
+        try:
+            f = np.asarray(reading, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise MeasurementError(
+                f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
+            ) from exc
         if f.shape != (12,) or not np.all(np.isfinite(f)):
             if f.shape != (12,):
                 raise MeasurementError(
