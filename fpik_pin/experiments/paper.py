@@ -1,0 +1,223 @@
+"""``fpik paper``: every result figure of Section 4, the saved runs and the report.
+
+Outputs in the chosen directory:
+
+* ``fig03_*.png`` ... ``fig19_*.png``: the paper's figures, numbered as in the paper;
+* ``comparison_*.png``: our extra figures (all solvers on one plot, the singularity study);
+* ``results/<scenario>_<solver>.npz``: every run's :class:`~fpik_pin.tracking.TrackResult`;
+* ``pages/<scenario>.html``: standalone meshcat pages of the paper FPI runs (when available);
+* ``report.md``: the tables and the verdict on each claim.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpik_pin import plots
+from fpik_pin.experiments import report
+from fpik_pin.experiments.runs import (
+    RIVALS,
+    SINGULAR,
+    RunSpec,
+    _arm,
+    eigenvalue_range,
+    run_all,
+    scenario_inputs,
+)
+from fpik_pin.experiments.scenarios import SCENARIOS
+from fpik_pin.experiments.singularity import sigma6
+from fpik_pin.tracking import TrackResult
+
+_KIND_NAMES = {
+    "tracking": "tracking",
+    "errors": "errors",
+    "joints": "joints",
+    "angles": "rotation_angles",
+    "generating": "generating_joints",
+    "eigenvalues": "eigenvalues",
+}
+#: Rivals drawn on the comparison figures (all rivals are in the tables).
+COMPARED = ("fpi", "fpi-off", "fpi-krylov", "pinv", "dls-adaptive", "jt", "broyden", "open-loop")
+
+
+@dataclass
+class PaperOutputs:
+    """What :func:`reproduce_paper` wrote."""
+
+    out: Path
+    report: Path
+    figures: list[Path] = field(default_factory=list)
+    results: list[Path] = field(default_factory=list)
+    pages: list[Path] = field(default_factory=list)
+    wall_time: float = 0.0
+
+
+def all_specs(quick: bool = False) -> list[RunSpec]:
+    """Every scenario (S1-S5 and the singularity study) with every rival."""
+    return [RunSpec(key, label, quick) for key in (*SCENARIOS, SINGULAR) for label in RIVALS]
+
+
+def _versions() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    parts = []
+    for pkg in ("fpik_pin", "pin", "numpy"):
+        try:
+            parts.append(f"{pkg} {version(pkg)}")
+        except PackageNotFoundError:
+            parts.append(f"{pkg} ?")
+    return ", ".join(parts)
+
+
+def machine() -> str:
+    """A one-line description of this machine."""
+    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def _figure_name(number: int, key: str, kind: str) -> str:
+    return f"fig{number:02d}_{key}_{_KIND_NAMES[kind]}.png"
+
+
+def write_figures(
+    results: dict[RunSpec, TrackResult],
+    out: Path,
+    eigen: tuple[np.ndarray, np.ndarray] | None,
+    quick: bool,
+) -> dict[str, list[str]]:
+    """The paper's figures from the "fpi" runs, and our comparison figures."""
+    by = {(spec.scenario, spec.label): r for spec, r in results.items()}
+    names: dict[str, list[str]] = {}
+    for key, sc in SCENARIOS.items():
+        r = by.get((key, "fpi"))
+        if r is None:
+            continue
+        names[key] = []
+        for kind, number in sorted(sc.figures.items(), key=lambda kv: kv[1]):
+            name = _figure_name(number, key, kind)
+            path = out / name
+            label = f"Fig. {number} ({key}, paper FPI): "
+            if kind == "tracking":
+                plots.plot_tracking(r, path, label + "tool position, nominal vs realized")
+            elif kind == "errors":
+                plots.plot_errors(r, path, label + "tracking errors")
+            elif kind == "joints":
+                plots.plot_joints(r, path, label + "joint coordinates of the solution")
+            elif kind == "angles":
+                plots.plot_angles(r, path, label + "angles of N and of the abstract rotation")
+            elif kind == "generating":
+                inputs = scenario_inputs(key, quick)
+                plots.plot_generating(
+                    inputs["s"],
+                    inputs["q_generating"],
+                    sc.moving,
+                    path,
+                    label + "generating joint motion (nominal model)",
+                )
+            elif kind == "eigenvalues" and eigen is not None:
+                plots.plot_eigenvalues(
+                    r.s, eigen[0], eigen[1], path, label + "min / max Re λ(J̆ᵀ J)"
+                )
+            names[key].append(name)
+        rivals = {lab: by[(key, lab)] for lab in COMPARED if (key, lab) in by}
+        name = f"comparison_{key}_position.png"
+        plots.plot_comparison(rivals, out / name, f"{key}: position error of each solver")
+        names[key].append(name)
+    sing = {lab: by[(SINGULAR, lab)] for lab in RIVALS if (SINGULAR, lab) in by}
+    if sing:
+        exact = _arm("exact")
+        inputs = scenario_inputs(SINGULAR, quick)
+        sig = np.array([sigma6(exact, q) for q in inputs["q_generating"]])
+        shown = {lab: r for lab, r in sing.items() if lab in (*COMPARED, "svd", "dls")}
+        names[SINGULAR] = [
+            plots.plot_joint_steps(
+                shown,
+                sig,
+                out / "comparison_singular_joint_steps.png",
+                "Singularity study: joint steps",
+            ).name,
+            plots.plot_comparison(
+                shown, out / "comparison_singular_position.png", "Singularity study: position error"
+            ).name,
+        ]
+    return names
+
+
+def reproduce_paper(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    progress: bool = True,
+    workers: int | None = None,
+    html: bool = True,
+    command: str = "fpik paper",
+) -> PaperOutputs:
+    """Runs Section 4 and the comparison, writes figures, results, pages and the report.
+
+    Args:
+        out: Output directory (created).
+        quick: Short trajectories (every figure still written; for tests and smoke checks).
+        progress: tqdm progress bar over the runs.
+        workers: Processes (default: the machine's cores).
+        html: Write a standalone meshcat page per paper scenario (if visualization is available).
+        command: The command line quoted in the report.
+
+    Returns:
+        The paths written.
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    (out / "results").mkdir(parents=True, exist_ok=True)
+    results = run_all(all_specs(quick), workers=workers, progress=progress)
+    outputs = PaperOutputs(out=out, report=out / "report.md")
+    for spec, r in results.items():
+        outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
+    s5 = results.get(RunSpec("S5", "fpi", quick))
+    eigen = eigenvalue_range(s5) if s5 is not None else None
+    names = write_figures(results, out, eigen, quick)
+    outputs.figures = [out / n for group in names.values() for n in group]
+    if html:
+        outputs.pages = write_pages(results, out / "pages")
+    outputs.wall_time = time.perf_counter() - t0
+    header: dict[str, Any] = {
+        "date": _dt.date.today().isoformat(),
+        "machine": machine(),
+        "command": command,
+        "versions": _versions(),
+        "grid_points": len(next(iter(results.values())).s),
+        "quick": quick,
+        "wall_time": outputs.wall_time,
+    }
+    text = report.render(results, eigen=eigen, figures=names, header=header)
+    tmp = outputs.report.with_name("report.md.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(outputs.report)
+    return outputs
+
+
+def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Path]:
+    """One standalone meshcat page per paper scenario (paper FPI run), if viz is available."""
+    try:
+        from fpik_pin import viz
+    except ImportError:
+        return []
+    writer = getattr(viz, "write_html", None)
+    if writer is None:
+        return []
+    directory.mkdir(parents=True, exist_ok=True)
+    nominal = _arm("nominal")
+    pages = []
+    for spec, r in results.items():
+        if spec.label == "fpi":
+            pages.append(writer(r, nominal, directory / f"{spec.scenario}.html"))
+    return pages
+
+
+__all__ = ["COMPARED", "PaperOutputs", "all_specs", "machine", "reproduce_paper", "write_figures"]

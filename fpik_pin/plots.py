@@ -1,0 +1,210 @@
+"""Matplotlib figures from tracking results (PNG, readable: titles, units, legends).
+
+Plots only read results; they never run a solver. Every function writes one PNG atomically
+and returns its path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from fpik_pin.tracking import TrackResult
+
+DPI = 110
+FIGSIZE = (8.0, 5.0)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.tight_layout()
+    fig.savefig(tmp, dpi=DPI)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
+    """X1, X2, X3 of the tool: target (nominal trajectory) vs measured (realized) over s."""
+    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.plot(result.s, result.targets[:, 9 + i], "k--", lw=1.5, label="nominal $x^N$ (target)")
+        ax.plot(
+            result.s,
+            result.measured[:, 9 + i],
+            color="tab:orange",
+            lw=1.2,
+            label="realized (measured)",
+        )
+        ax.set_ylabel(f"$X_{i + 1}$ [m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=9)
+    axes[-1].set_xlabel("s [-]")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
+    """Position error [m] and orientation error [rad] over s, log scale."""
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    floor = 1e-16
+    ax.semilogy(result.s, np.maximum(result.position_error, floor), label="position error [m]")
+    ax.semilogy(
+        result.s,
+        np.maximum(result.orientation_error, floor),
+        label="orientation error (geodesic) [rad]",
+    )
+    ax.semilogy(
+        result.s,
+        np.maximum(result.orientation_error_frobenius, floor),
+        ":",
+        label="orientation error (paper: |ΔR| Frobenius) [-]",
+    )
+    ax.set_xlabel("s [-]")
+    ax.set_ylabel("error [m] / [rad]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best", fontsize=9)
+    return _save(fig, path)
+
+
+def plot_joints(
+    result: TrackResult, path: str | Path, title: str, names: Sequence[str] | None = None
+) -> Path:
+    """Joint coordinates q_i(s) [rad] of the solution."""
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    names = names or [f"$q_{i + 1}$" for i in range(result.q.shape[1])]
+    for i in range(result.q.shape[1]):
+        ax.plot(result.s, result.q[:, i], label=names[i])
+    ax.set_xlabel("s [-]")
+    ax.set_ylabel("joint coordinate [rad]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=9)
+    return _save(fig, path)
+
+
+def plot_generating(
+    s: np.ndarray, q: np.ndarray, moving: Sequence[int], path: str | Path, title: str
+) -> Path:
+    """The joint coordinates that generate the nominal trajectory (Fig. 11)."""
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    for i in moving:
+        ax.plot(s, q[:, i], label=f"$q_{i + 1}$ (generating)")
+    ax.set_xlabel("s [-]")
+    ax.set_ylabel("joint coordinate [rad]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    return _save(fig, path)
+
+
+def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
+    """Per iteration: the angle of the counter-rotation N and of the abstract rotation [rad]."""
+    diag = result.diagnostics
+    k = diag["grid_index"]
+    # Spread each grid point's iterations across its s interval so they are all visible.
+    s_step = float(result.s[1] - result.s[0]) if len(result.s) > 1 else 1.0
+    frac = np.zeros_like(k)
+    starts = np.flatnonzero(np.r_[True, np.diff(k) != 0])
+    counts = np.diff(np.r_[starts, len(k)])
+    for start, count in zip(starts, counts, strict=True):
+        frac[start : start + count] = np.arange(count) / count
+    x = result.s[0] + (k + frac) * s_step
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    ax1.plot(x, diag["n_angle"], lw=0.6, color="tab:blue", label="counter-rotation N")
+    ax1.set_ylabel("angle of N [rad]")
+    ax1.grid(alpha=0.3)
+    ax1.legend(loc="best")
+    ax2.semilogy(
+        x,
+        np.maximum(np.abs(diag["abstract_angle"]), 1e-18),
+        lw=0.6,
+        color="tab:red",
+        label="abstract rotation (λ_a φ)",
+    )
+    ax2.set_ylabel("abstract angle [rad]")
+    ax2.set_xlabel("s [-] (iterations spread over each grid step)")
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(loc="best")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_eigenvalues(
+    s: np.ndarray, lo: np.ndarray, hi: np.ndarray, path: str | Path, title: str
+) -> Path:
+    """Min and max Re λ(J̆ᵀ J) along a run (Fig. 19), min on a symmetric-log axis."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    ax1.plot(s, lo, ".", ms=2, label="min Re λ")
+    ax1.set_yscale("symlog", linthresh=1e-16)
+    ax1.set_ylabel("min Re λ [m²]")
+    ax1.grid(alpha=0.3)
+    ax1.legend(loc="best")
+    ax2.plot(s, hi, color="tab:green", label="max Re λ")
+    ax2.set_ylabel("max Re λ [m²]")
+    ax2.set_xlabel("s [-]")
+    ax2.grid(alpha=0.3)
+    ax2.legend(loc="best")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_comparison(
+    results: Mapping[str, TrackResult],
+    path: str | Path,
+    title: str,
+    *,
+    field: str = "position_error",
+) -> Path:
+    """One error curve per solver on a log scale (``field``: position_error or orientation_error)."""
+    unit = "[m]" if field == "position_error" else "[rad]"
+    fig, ax = plt.subplots(figsize=(9.0, 5.5))
+    for label, result in results.items():
+        ax.semilogy(result.s, np.maximum(getattr(result, field), 1e-16), lw=1.0, label=label)
+    ax.set_xlabel("s [-]")
+    ax.set_ylabel(f"{field.replace('_', ' ')} {unit}")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    return _save(fig, path)
+
+
+def plot_joint_steps(
+    results: Mapping[str, TrackResult], sigma6: np.ndarray, path: str | Path, title: str
+) -> Path:
+    """Joint step per grid point [rad] of each solver, and σ6 of the exact arm along the path."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9.0, 7.0), sharex=True)
+    s = next(iter(results.values())).s
+    for label, result in results.items():
+        ax1.semilogy(result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label)
+    ax1.set_ylabel("max |Δq| per grid point [rad]")
+    ax1.grid(alpha=0.3, which="both")
+    ax1.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    ax2.semilogy(s, sigma6[: len(s)], color="k", label="σ6 of the exact Jacobian")
+    ax2.set_ylabel("σ6 [m or rad per rad]")
+    ax2.set_xlabel("s [-]")
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(loc="best")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+__all__ = [
+    "plot_angles",
+    "plot_comparison",
+    "plot_eigenvalues",
+    "plot_errors",
+    "plot_generating",
+    "plot_joint_steps",
+    "plot_joints",
+    "plot_tracking",
+]
