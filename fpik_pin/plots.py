@@ -187,9 +187,12 @@ def plot_joint_steps(
     for label, result in results.items():
         ax1.semilogy(result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label)
     ax1.set_ylabel("max |Δq| per grid point [rad]")
+    ax1.set_ylim(bottom=1e-6)
     ax1.grid(alpha=0.3, which="both")
     ax1.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
-    ax2.semilogy(s, sigma6[: len(s)], color="k", label="σ6 of the exact Jacobian")
+    ax2.semilogy(
+        s, sigma6[: len(s)], color="k", label="σ6 of the exact Jacobian on the generating path"
+    )
     ax2.set_ylabel("σ6 [m or rad per rad]")
     ax2.set_xlabel("s [-]")
     ax2.grid(alpha=0.3, which="both")

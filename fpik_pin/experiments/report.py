@@ -15,7 +15,7 @@ import numpy as np
 
 from fpik_pin.experiments.runs import RIVAL_NOTES, RIVALS, SINGULAR, RunSpec
 from fpik_pin.experiments.scenarios import SCENARIOS
-from fpik_pin.experiments.singularity import S_MID
+from fpik_pin.experiments.singularity import S_MID, path_sigma6
 from fpik_pin.metrics import SETTLING_POINTS, summary
 from fpik_pin.tracking import TrackResult
 
@@ -130,14 +130,19 @@ def claims(
     sing = {label: r for (key, label), r in by.items() if key == SINGULAR}
     if "fpi" in sing and any(k in sing for k in INVERSION_BASED):
         fpi_step = float(sing["fpi"].joint_steps.max())
-        inv = {k: float(sing[k].joint_steps.max()) for k in INVERSION_BASED if k in sing}
-        smallest = min(inv.values())
+        inv = {k: sing[k] for k in INVERSION_BASED if k in sing}
+        peaks = {k: float(r.joint_steps.max()) for k, r in inv.items()}
+        where = {k: float(r.s[int(np.argmax(r.joint_steps))]) for k, r in inv.items()}
+        smallest = min(peaks.values())
         out.append(
             Claim(
                 "Singularity: inversion-based solvers jump near a singularity, the FPI does not",
                 f"peak joint step per grid point: FPI {_fmt(fpi_step)} rad; "
-                + ", ".join(f"{k} {_fmt(v)}" for k, v in inv.items())
-                + f" rad; FPI max position error after the crossing {_fmt(after_crossing(sing['fpi'])[0])} m",
+                + ", ".join(f"{k} {_fmt(v)} (at s = {where[k]:.3f})" for k, v in peaks.items())
+                + f" rad; FPI max position error after the crossing {_fmt(after_crossing(sing['fpi'])[0])} m. "
+                "The jumps are branch switches where the nominal model's σ6 on that solver's own "
+                "path is smallest; no solver's path reaches the exact arm's singular pose (see the "
+                "singularity table)",
                 "confirmed" if fpi_step < NO_JUMP_FRACTION * smallest else "not confirmed",
             )
         )
@@ -171,18 +176,25 @@ def scenario_table(results: Mapping[RunSpec, TrackResult], key: str) -> str:
 
 
 def singularity_table(results: Mapping[RunSpec, TrackResult]) -> str:
-    """Markdown table of the singularity study."""
+    """Markdown table of the singularity study, with σ6 along each solver's own joint path."""
+    from fpik_pin.experiments.runs import _arm
+
+    nominal, exact = _arm("nominal"), _arm("exact")
     rows = [
-        "| solver | status | peak joint step [rad] | max pos error after crossing [m] | max ori error after [rad] | pos RMS [m] |",
-        "|---|---|---|---|---|---|",
+        "| solver | status | peak joint step [rad] | at s | max pos error after crossing [m] | "
+        "max ori error after [rad] | pos RMS [m] | min σ6 exact on its path | min σ6 nominal on its path |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for spec, r in results.items():
-        if spec.scenario != SINGULAR:
+        if spec.scenario != SINGULAR or not len(r.q):
             continue
         pe, oe = after_crossing(r)
+        k = int(np.argmax(r.joint_steps))
+        se, sn = path_sigma6(exact, r.q), path_sigma6(nominal, r.q)
         rows.append(
-            f"| {spec.label} | {r.status} | {_fmt(float(r.joint_steps.max()))} | {_fmt(pe)} | {_fmt(oe)} | "
-            f"{_fmt(summary(r)['position_rms'])} |"
+            f"| {spec.label} | {r.status} | {_fmt(float(r.joint_steps[k]))} | {r.s[k]:.3f} | {_fmt(pe)} | "
+            f"{_fmt(oe)} | {_fmt(summary(r)['position_rms'])} | {_fmt(float(se.min()))} | "
+            f"{_fmt(float(sn.min()))} |"
         )
     return "\n".join(rows)
 
@@ -234,7 +246,11 @@ def render(
         "",
         "The exact arm follows a straight joint path through a configuration where the sixth singular "
         "value of its Jacobian is ~1e-9 (found numerically, `fpik_pin.experiments.singularity`); the "
-        "targets are its exact poses, so every target is reachable.",
+        "targets are its exact poses, so every target is reachable. The arm is redundant (8 joints, "
+        "6-dim task): a solver need not follow the generating joint path, and the last two columns "
+        "show how close each solver's own path comes to a singularity of the exact arm and of the "
+        "nominal model. A jump away from the generating path (a switch to another branch of the "
+        "self-motion manifold) can happen before the crossing.",
         "",
         singularity_table(results),
     ]

@@ -109,12 +109,18 @@ def singular_trajectory(exact: Robot, s: np.ndarray) -> tuple[np.ndarray, np.nda
     return q, np.array([exact.pose12(qk) for qk in q])
 
 
+def path_sigma6(robot: Robot, q_path: np.ndarray) -> np.ndarray:
+    """σ6 of ``robot`` at each configuration of a solver's joint path, shape (K,)."""
+    return np.array([sigma6(robot, q) for q in q_path])
+
+
 __all__ = [
     "PATH_AMPLITUDE",
     "Q_SINGULAR",
     "S_MID",
     "find_singular_configuration",
     "path_direction",
+    "path_sigma6",
     "sigma6",
     "singular_trajectory",
 ]
