@@ -546,3 +546,141 @@ def test_broken_xml_does_not_log_a_recovery_attempt(caplog):
     with pytest.raises(URDFError):
         fp.Robot.from_urdf(BAD / "truncated.urdf")
     assert not caplog.records
+
+
+# ------------------------------------------------------------------------------------ CLI
+def bad(name: str) -> str:
+    return str(BAD / name)
+
+
+#: Keeps the CLI runs of the corpus short.
+QUICK = ["--quiet", "--no-plots", "--iters-first", "2", "--first-points", "1", "--iters", "1"]
+
+
+def track_args(*extra: str, trajectory: str = bad("traj_good.csv")) -> list[str]:
+    """``fpik track`` on the paper arm with a valid trajectory unless overridden."""
+    return ["track", "--robot", "paper", "--trajectory", trajectory, *QUICK, *extra]
+
+
+def cli_track_file(name: str, fragment: str) -> tuple[str, list[str], str]:
+    return (f"track-{name}", track_args(trajectory=bad(name)), fragment)
+
+
+CLI_CASES = [
+    # --- trajectory files -----------------------------------------------------------
+    cli_track_file("traj_empty.csv", "is empty (a header row is needed)"),
+    cli_track_file("traj_header_only.csv", "no data rows"),
+    cli_track_file("traj_no_orientation.csv", "missing column(s) qx, qy, qz, qw"),
+    cli_track_file("traj_euler_angles.csv", "missing column(s) qx, qy, qz, qw"),
+    cli_track_file("traj_extra_column.csv", "unknown column(s) speed"),
+    cli_track_file("traj_short_row.csv", "line 4: 7 fields, the header has 8"),
+    cli_track_file("traj_not_a_number.csv", "line 4, column x: 'abc' is not a number"),
+    cli_track_file("traj_nan.csv", "line 4, column x: nan is not finite"),
+    cli_track_file("traj_s_not_increasing.csv", "s must increase strictly"),
+    cli_track_file("traj_quaternion_not_unit.csv", "has norm 100; a unit quaternion is needed"),
+    cli_track_file("traj_matrix_not_rotation.csv", "not a rotation matrix"),
+    cli_track_file("traj_wrong_arrays.npz", "missing array(s) s, poses"),
+    cli_track_file("traj_wrong_shape.npz", r"poses has shape (3, 7)"),
+    cli_track_file("traj_truncated.npz", "is not a readable .npz"),
+    cli_track_file("traj_unknown_kind.txt", "unknown kind"),
+    cli_track_file("traj_missing.csv", "does not exist"),
+    ("track-bad-spec", track_args(trajectory="spiral:3"), "unknown kind"),
+    ("track-bad-joint-spec", track_args(trajectory="joint:9:0.5sin"), "joint"),
+    # --- models ---------------------------------------------------------------------
+    (
+        "track-urdf-loop",
+        ["track", "--nominal", bad("loop.urdf"), "--trajectory", "line:0.1,0,0", *QUICK],
+        "kinematic loop",
+    ),
+    (
+        "track-urdf-truncated",
+        ["track", "--nominal", bad("truncated.urdf"), "--trajectory", "line:0.1,0,0", *QUICK],
+        "not well-formed XML",
+    ),
+    (
+        "track-urdf-unknown-joint-type",
+        [
+            "track",
+            "--nominal",
+            bad("unknown_joint_type.urdf"),
+            "--trajectory",
+            "line:0.1,0,0",
+            *QUICK,
+        ],
+        'has type "hinge"',
+    ),
+    (
+        "track-urdf-missing",
+        ["track", "--nominal", bad("missing.urdf"), "--trajectory", "line:0.1,0,0", *QUICK],
+        "does not exist",
+    ),
+    (
+        "track-urdf-floating",
+        ["track", "--nominal", bad("floating_joint.urdf"), "--trajectory", "line:0.1,0,0", *QUICK],
+        "FreeFlyer",
+    ),
+    (
+        "track-robot-unknown",
+        ["track", "--robot", "pandaa", "--trajectory", "line:0,0,0.1"],
+        "pandaa",
+    ),
+    ("track-frame-unknown", track_args("--frame", "gripper"), 'Frame "gripper" not found'),
+    (
+        "perturb-urdf-mimic",
+        ["perturb", bad("mimic_joint.urdf"), "-o", bad("never_written.urdf"), "--quiet"],
+        "mimic joint",
+    ),
+    # --- configurations and targets -------------------------------------------------
+    ("track-q0-short", track_args("--q0", "0,0,0"), "--q0 has 3 values; paper_nominal has 8"),
+    ("track-q0-nan", track_args("--q0", "0,0,0,0,0,0,0,nan"), "non-finite"),
+    (
+        "solve-quaternion-not-unit",
+        ["solve", "--robot", "paper", "--position", "7,0,12", "--quat", "0,0,0,2", "--quiet"],
+        "unit quaternion",
+    ),
+    (
+        "solve-position-two-values",
+        ["solve", "--robot", "paper", "--position", "7,0", "--quat", "0,0,0,1", "--quiet"],
+        "--position needs 3 values",
+    ),
+    # --- parameters -----------------------------------------------------------------
+    ("track-R_a-zero", track_args("--R-a", "0"), "--R-a: '0' must be > 0"),
+    ("track-lambda_a-negative", track_args("--lambda-a", "-1e-4"), "lambda"),
+    ("track-F-above-one", track_args("--F", "1.5"), "(0, 1]"),
+    ("track-W-zero", track_args("--W", "0"), "(0, 1]"),
+    ("track-noise-negative", track_args("--noise-position", "-1e-3"), "noise"),
+    ("track-solver-unknown", track_args("--solver", "newton"), "newton"),
+    ("track-option-of-another-solver", track_args("--solver", "pinv", "--R-a", "50"), "--R-a"),
+    ("track-iters-zero", track_args("--iters", "0"), "--iters"),
+    # --- results and usage ----------------------------------------------------------
+    ("view-result-missing", ["view", bad("no_such_result.npz"), "--no-wait"], "does not exist"),
+    ("view-result-not-npz", ["view", bad("chain.urdf"), "--no-wait"], "unreadable"),
+    ("command-unknown", ["teleport"], "teleport"),
+    ("option-missing", ["track", "--robot", "paper"], "--trajectory"),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"), [c[1:] for c in CLI_CASES], ids=[c[0] for c in CLI_CASES]
+)
+def test_cli_bad_input_exits_2_with_one_line(args, fragment, tmp_path, capfd):
+    from fpik_pin.cli import main
+
+    if args[0] == "track" and "--out" not in args:
+        args = [*args, "--out", str(tmp_path / "out")]
+    code = main(args)
+    out, err = capfd.readouterr()
+    assert code == 2, f"exit {code}; stderr: {err!r}"
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, f"expected one line on stderr, got {lines!r}"
+    assert "Traceback" not in err and "Traceback" not in out
+    assert fragment in lines[0]
+    assert not (BAD / "never_written.urdf").exists()
+
+
+def test_cli_corpus_is_large_and_ids_are_unique():
+    ids = [c[0] for c in CLI_CASES]
+    assert len(ids) == len(set(ids)) and len(ids) >= 30
+    used = {c[1][c[1].index("--trajectory") + 1] for c in CLI_CASES if "--trajectory" in c[1]}
+    files = {bad(p.name) for p in BAD.glob("traj_*")} - {bad("traj_good.csv")}
+    assert files <= used, f"trajectory files without a CLI case: {sorted(files - used)}"
