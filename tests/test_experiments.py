@@ -1,0 +1,128 @@
+"""The paper reproduction: scenarios, singular configuration, `fpik paper --quick`."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.cli import main
+from fpik_pin.experiments import report
+from fpik_pin.experiments.runs import RIVALS, SINGULAR, RunSpec, run_one, scenario_inputs
+from fpik_pin.experiments.scenarios import Q_INI, QUICK_POINTS, SCENARIOS, scenario
+from fpik_pin.experiments.singularity import Q_SINGULAR, find_singular_configuration, sigma6
+from fpik_pin.metrics import summary
+
+SINGULAR_TOL = 1e-8
+PAPER_FIGURES = list(range(3, 20))
+
+
+def test_scenarios_follow_the_paper(nominal):
+    assert list(SCENARIOS) == ["S1", "S2", "S3", "S4", "S5"]
+    assert sorted(n for sc in SCENARIOS.values() for n in sc.figures.values()) == PAPER_FIGURES
+    assert np.all(SCENARIOS["S2"].F[:9] == 0.5) and np.all(SCENARIOS["S2"].F[9:] == 1)
+    assert SCENARIOS["S3"].W.tolist() == [1] * 6 + [0.01, 0.01]
+    s, q, targets = SCENARIOS["S1"].trajectory(nominal)
+    assert len(s) == 1001 and s[1] - s[0] == pytest.approx(1e-3)
+    np.testing.assert_allclose(q[0], Q_INI)
+    # S1 moves only q1, about the vertical axis: X3 stays constant (Section 4.2).
+    assert np.all(np.ptp(q[:, 1:], axis=0) == 0)
+    assert np.ptp(targets[:, 11]) < 1e-12
+    s, q, _ = SCENARIOS["S4"].trajectory(nominal, quick=True)
+    assert len(s) == QUICK_POINTS
+    assert np.all(np.ptp(q[:, :6], axis=0) == 0) and np.ptp(q[:, 6]) > 0 and np.ptp(q[:, 7]) > 0
+
+
+def test_unknown_scenario_and_rival_list_valid_names():
+    with pytest.raises(fp.ParameterError, match="S1, S2, S3, S4, S5"):
+        scenario("S9")
+    with pytest.raises(fp.ParameterError, match="fpi, fpi-task"):
+        RunSpec("S1", "magic")
+
+
+def test_singular_configuration_is_singular_and_reproducible(exact):
+    assert sigma6(exact, Q_SINGULAR) < SINGULAR_TOL
+    q, value = find_singular_configuration(exact, np.random.default_rng(0))
+    assert value < SINGULAR_TOL
+    np.testing.assert_allclose(q, Q_SINGULAR, atol=1e-6)
+    inputs = scenario_inputs(SINGULAR)
+    mid = np.argmin(np.abs(inputs["s"] - 0.5))
+    np.testing.assert_allclose(inputs["q_generating"][mid], Q_SINGULAR, atol=1e-12)
+    # The generating path is the exact arm's: its first target is where the tracking starts.
+    np.testing.assert_allclose(inputs["targets"][0], exact.pose12(inputs["q0"]), atol=1e-12)
+
+
+def test_every_rival_runs_quick_and_oracle_beats_open_loop():
+    results = {
+        label: run_one(RunSpec("S1", label, quick=True)) for label in ("oracle", "open-loop", "fpi")
+    }
+    for r in results.values():
+        assert r.ok and np.all(np.isfinite(r.q))
+    assert summary(results["oracle"])["position_max"] < 1e-9
+    assert summary(results["open-loop"])["position_rms"] > 0.5  # the model error costs ~1 m
+    assert results["open-loop"].measurements == QUICK_POINTS
+    assert results["fpi"].meta["scenario"] == "S1"
+    assert set(RIVALS) >= {
+        "fpi",
+        "fpi-task",
+        "fpi-off",
+        "pinv",
+        "dls",
+        "svd",
+        "jt",
+        "broyden",
+        "oracle",
+    }
+
+
+@pytest.fixture(scope="module")
+def quick_paper(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    code = main(["paper", "--quick", "--out", str(out), "--quiet", "--workers", "2", "--no-html"])
+    assert code == 0
+    return out
+
+
+def test_quick_paper_writes_all_17_figures_and_the_report(quick_paper):
+    numbers = sorted(int(p.name[3:5]) for p in quick_paper.glob("fig*.png"))
+    assert numbers == PAPER_FIGURES
+    for png in quick_paper.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    text = (quick_paper / "report.md").read_text()
+    assert "## Claims of Section 4" in text and "## Singularity study" in text
+    assert len(list((quick_paper / "results").glob("*.npz"))) == 6 * len(RIVALS)
+    assert not list(quick_paper.rglob("*.tmp*"))
+
+
+def test_report_number_is_recomputed_from_the_saved_result(quick_paper):
+    saved = fp.TrackResult.load(quick_paper / "results" / "S1_pinv.npz")
+    text = (quick_paper / "report.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| pinv |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    expected = summary(saved)
+    assert cells[2] == f"{expected['position_rms']:.3g}"
+    assert cells[7] == str(expected["measurements"])
+    pe = saved.position_error[10:]
+    assert float(cells[2]) == pytest.approx(np.sqrt(np.mean(pe**2)), rel=1e-2)
+
+
+def test_claims_have_verdicts(quick_paper):
+    text = (quick_paper / "report.md").read_text()
+    verdicts = re.findall(r"\*\*(confirmed|not confirmed|partly)\*\*", text)
+    assert len(verdicts) == 6
+
+
+def test_claim_logic_reports_not_confirmed_when_false(nominal, exact):
+    # Feed S1 as S2: identical orientation errors cannot "degrade".
+    r = run_one(RunSpec("S1", "fpi", quick=True))
+    fake = {RunSpec("S1", "fpi", True): r, RunSpec("S2", "fpi", True): r}
+    claims = {c.text[:2]: c for c in report.claims(fake, None)}
+    assert claims["S2"].verdict == "not confirmed"
+
+
+def test_bad_workers_is_exit_2(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path), "--workers", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--workers" in err[0]
