@@ -595,7 +595,11 @@ def _new_visualizer() -> meshcat.Visualizer:
         return meshcat.Visualizer()
 
 
-def _stop_server(vis: meshcat.Visualizer) -> None:
+def close(vis: meshcat.Visualizer) -> None:
+    """Stops the meshcat server that :func:`show` started for ``vis`` (no-op otherwise).
+
+    The server also stops when the Python process exits normally.
+    """
     proc = getattr(vis.window, "server_proc", None)
     if proc is not None and proc.poll() is None:
         proc.kill()
@@ -648,7 +652,7 @@ def show(
         )
     except BaseException:
         if viewer is None:
-            _stop_server(vis)
+            close(vis)
         raise
     return vis
 
@@ -699,7 +703,7 @@ def static_page(
         )
         page = vis.static_html()
     finally:
-        _stop_server(vis)
+        close(vis)
     name = title or str((result.meta or {}).get("scenario") or (info.ghost or info.arm).name)
     legend = _legend(f"fpik_pin: {name}", info)
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(name)}</title>", 1)
@@ -768,6 +772,7 @@ __all__ = [
     "build_scene",
     "camera_view",
     "check_result_robot",
+    "close",
     "result_robots",
     "robot_from_source",
     "scene_points",

@@ -6,7 +6,11 @@ import base64
 import math
 import re
 import shutil
+import signal
+import socket
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import matplotlib.image
@@ -241,9 +245,39 @@ def test_cli_view_live_prints_the_url(result_file, capsys, monkeypatch):
         assert main(["view", str(result_file), "--no-wait", "--quiet"]) == 0
     finally:
         for vis in started:
-            viz._stop_server(vis)
+            viz.close(vis)
     out = capsys.readouterr().out
     assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+/static/", out)
+
+
+def test_cli_view_live_stops_its_server_on_sigterm(result_file):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fpik_pin.cli", "view", str(result_file)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline()
+        match = re.search(r"http://127\.0\.0\.1:(\d+)/static/", line)
+        assert match, line + proc.stderr.read()
+        port = int(match.group(1))
+        with socket.create_connection(("127.0.0.1", port), timeout=5):
+            pass  # the viewer is being served
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        except OSError:
+            return  # the server is gone
+        time.sleep(0.2)
+    pytest.fail("the meshcat server outlived fpik view")
 
 
 # ---------------------------------------------------------------------------- a real browser

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 
 from fpik_pin.cli import add_common, say
@@ -11,6 +12,10 @@ from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
 
 ORDER = 40
+
+_STOP_SIGNALS = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -96,8 +101,18 @@ def run(args: argparse.Namespace) -> int:
     if args.no_wait:
         return 0
     say(args, "playing; press Ctrl-C to stop the server")
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    # SIGTERM / SIGHUP stop the server too (the default would leave it running).
+    previous = {sig: signal.signal(sig, stop) for sig in _STOP_SIGNALS}
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        viz.close(vis)
