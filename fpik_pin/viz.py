@@ -533,6 +533,9 @@ def build_scene(
     arm_robot = real if real is not None else nominal
     ghost_robot = nominal if (ghost and real is not None) else None
     frames = animation_frames(len(result.q), max_frames)
+    frames = frames[np.all(np.isfinite(result.q[frames]), axis=1)]  # skip diverged rows
+    if len(frames) == 0:
+        raise ResultFileError("the result has no finite joint positions to show")
     drawn = [arm_robot] + ([ghost_robot] if ghost_robot is not None else [])
     points = scene_points(result, drawn, frames)
     lo, hi = points.min(axis=0), points.max(axis=0)
