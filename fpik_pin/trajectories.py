@@ -492,21 +492,48 @@ def generate(
     return Trajectory(s=s, poses=poses, source=spec)
 
 
-def home_configuration(robot: Robot, offset: float = 0.4) -> np.ndarray:
-    """A generic start configuration away from the usual singularities.
+#: Offsets [rad or m] from the middle of the joint ranges that :func:`home_configuration` tries.
+HOME_OFFSETS = (0.3, 0.6, 0.9, 1.2)
 
-    The middle of each joint range plus ``offset`` [rad or m] with alternating sign (+, -, +,
-    ...), kept inside the limits by 10 % of the range; a straight arm (UR at q = 0) or aligned
-    wrist axes are avoided this way.
-    """
-    mid = robot.middle_configuration()
-    signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.nq)])
-    q = mid + offset * signs
+
+def _clip_inside(robot: Robot, q: np.ndarray) -> np.ndarray:
     lo, hi = robot.lower, robot.upper
-    margin = np.where(np.isfinite(hi - lo), 0.1 * (hi - lo), 0.0)
+    span = hi - lo
+    margin = np.where(np.isfinite(span), 0.1 * np.where(np.isfinite(span), span, 0.0), 0.0)
     lo_m = np.where(np.isfinite(lo), lo + margin, -np.inf)
     hi_m = np.where(np.isfinite(hi), hi - margin, np.inf)
     return np.clip(q, lo_m, hi_m)
+
+
+def dexterity(robot: Robot, q: np.ndarray, length: float = 1.0) -> float:
+    """The smallest singular value of the frame Jacobian, position rows divided by ``length``.
+
+    Zero at a singularity; ``length`` [m] (the arm's size) makes the rows comparable.
+    """
+    J = robot.jacobian6(q).copy()
+    J[:3] /= length
+    return float(np.linalg.svd(J, compute_uv=False)[-1])
+
+
+def home_configuration(robot: Robot) -> np.ndarray:
+    """A deterministic start configuration well away from singularities.
+
+    Candidates: the middle of each joint range plus an offset of :data:`HOME_OFFSETS` with
+    alternating sign (+, -, +, ... and -, +, -, ...), kept inside the limits by 10 % of the
+    range. The one with the largest :func:`dexterity` wins, so a straight arm (UR at q = 0) or
+    aligned wrist axes are avoided.
+    """
+    with np.errstate(invalid="ignore"):  # inf + (-inf) of unbounded joints: 0 there
+        mid = robot.middle_configuration()
+    signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.nq)])
+    points = robot.joint_positions(robot.neutral())
+    length = max(float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()), 1e-9)
+    candidates = [
+        _clip_inside(robot, mid + sign * offset * signs)
+        for offset in HOME_OFFSETS
+        for sign in (1.0, -1.0)
+    ]
+    return max(candidates, key=lambda q: dexterity(robot, q, length))
 
 
 def load(
@@ -528,6 +555,7 @@ def load(
 
 __all__ = [
     "GRAMMAR",
+    "HOME_OFFSETS",
     "MATRIX_COLUMNS",
     "MAX_POINTS",
     "QUAT_COLUMNS",
@@ -535,6 +563,7 @@ __all__ = [
     "ROTATION_TOL",
     "JointTerm",
     "Trajectory",
+    "dexterity",
     "generate",
     "grid",
     "home_configuration",

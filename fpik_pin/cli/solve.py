@@ -62,7 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--q0",
         metavar="Q",
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
-        "joint ranges +-0.4 rad alternating)",
+        "joint ranges +- an alternating offset, the least singular of a few)",
     )
     add_solver_options(p, default="pinv")
     g = p.add_argument_group("stopping")

@@ -474,6 +474,16 @@ def write_atomic(path: Path, text: str) -> Path:
     return path
 
 
+def info(args: argparse.Namespace, message: str) -> None:
+    """A progress / summary line: stdout, or stderr with ``--json``, nothing with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return
+    if getattr(args, "json", False):
+        print(message, file=sys.stderr)
+    else:
+        say(args, message)
+
+
 def chain_length(robot: Robot) -> float:
     """Sum of the distances between successive joint origins and the frame [m]."""
     points = robot.joint_positions(robot.neutral())
@@ -542,8 +552,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--q0",
         metavar="Q",
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
-        "joint ranges +-0.4 rad alternating; for a file, the nominal IK of its first pose "
-        "from there)",
+        "joint ranges +- an alternating offset, the least singular of a few; for a file, "
+        "the nominal IK of its first pose from there)",
     )
     add_solver_options(p, default="fpi")
     g = p.add_argument_group("schedule (paper: 60 iterations at the first 10 points, then 10)")
@@ -635,7 +645,7 @@ def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> n
         max_iter=300,
     )
     if not res.converged:
-        say(
+        info(
             args,
             f"note: the first pose is {res.position_error:.3g} m / {res.orientation_error:.3g} "
             "rad away from the nominal IK's best start; starting there",
@@ -707,9 +717,9 @@ def run(args: argparse.Namespace) -> int:
         q0_kind = "nominal IK of the first pose"
     tol_position = args.tol_position or TOL_POSITION_FRACTION * chain_length(nominal)
     if models.exact_kind == "nominal":
-        say(args, "note: no --exact or --perturb-seed: the plant is the nominal model itself")
+        info(args, "note: no --exact or --perturb-seed: the plant is the nominal model itself")
     out = _output_dir(args.out)
-    say(
+    info(
         args,
         f"tracking {len(traj)} grid points of {traj.source} on {nominal.name} "
         f"(frame {nominal.frame}, {nominal.nq} joints) with {solver.name}; real arm: "
@@ -769,16 +779,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_html(writer, result, models: Models, path: Path) -> None:
+    """Calls viz.write_html (atomic itself) with the real arm when it takes one."""
     params = inspect.signature(writer).parameters
     kwargs = {}
-    if "ghost_robot" in params and models.exact is not models.nominal:
-        kwargs["ghost_robot"] = models.exact
-    tmp = path.with_name(path.name + ".tmp.html")
-    try:
-        writer(result, models.nominal, tmp, **kwargs)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    if models.exact is not models.nominal:
+        if "real_robot" in params:
+            kwargs["real_robot"] = models.exact
+        elif "ghost_robot" in params:
+            kwargs["ghost_robot"] = models.exact
+    writer(result, models.nominal, path, **kwargs)
 
 
 def _failure_line(result, m: dict[str, Any]) -> str:
@@ -826,6 +835,7 @@ __all__ = [
     "build_solver",
     "finite_float",
     "float_list",
+    "info",
     "jsonable",
     "load_models",
     "make_plant",

@@ -1,0 +1,223 @@
+"""Trajectory files (CSV / NPZ), generated trajectories and the start configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.exceptions import PoseError, TrajectoryError
+from fpik_pin.pose import to_quaternion
+from fpik_pin.trajectories import (
+    dexterity,
+    generate,
+    grid,
+    home_configuration,
+    is_generated,
+    load,
+    parse_joint_spec,
+    read_csv,
+    read_npz,
+    read_trajectory,
+    write_csv,
+)
+
+#: Round trip through a CSV written with repr() floats.
+ROUNDTRIP_TOL = 1e-12
+#: Geometry of generated paths [m].
+PATH_TOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return fp.Robot.from_example_robot_data("panda")
+
+
+@pytest.fixture
+def poses(nominal, rng):
+    q0 = nominal.random_configuration(rng) * 0.3
+    qs = q0 + np.outer(np.linspace(0, 0.2, 6), np.ones(nominal.nq))
+    return np.linspace(0, 0.5, 6), np.array([nominal.pose12(q) for q in qs])
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("quaternion", [True, False])
+def test_csv_round_trip(tmp_path, poses, quaternion):
+    s, P = poses
+    write_csv(tmp_path / "t.csv", s, P, quaternion=quaternion)
+    traj = read_trajectory(tmp_path / "t.csv")
+    np.testing.assert_allclose(traj.s, s, atol=0)
+    np.testing.assert_allclose(traj.poses, P, atol=ROUNDTRIP_TOL)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_csv_columns_in_any_order_case_and_comments(tmp_path, poses):
+    s, P = poses
+    quats = [to_quaternion(x) for x in P]
+    lines = ["# a comment", " QW, z ,y,x,S,qx,qy,qz", ""]
+    for sk, x, q in zip(s, P, quats, strict=True):
+        lines.append(",".join(repr(float(v)) for v in [q[3], x[11], x[10], x[9], sk, *q[:3]]))
+    traj = read_csv(_write(tmp_path / "t.csv", "\n".join(lines)))
+    np.testing.assert_allclose(traj.poses, P, atol=ROUNDTRIP_TOL)
+
+
+def test_csv_normalizes_slightly_off_quaternions(tmp_path):
+    path = _write(tmp_path / "t.csv", "s,x,y,z,qx,qy,qz,qw\n0,1,2,3,0,0,0,1.0004\n")
+    R = read_csv(path).poses[0, :9].reshape(3, 3)
+    np.testing.assert_allclose(R, np.eye(3), atol=1e-15)
+
+
+HEADER = "s,x,y,z,qx,qy,qz,qw\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "error", "words"),
+    [
+        ("", TrajectoryError, ["empty"]),
+        (HEADER, TrajectoryError, ["no data rows"]),
+        ("s,x,y,z\n0,1,2,3\n", TrajectoryError, ["missing", "qx", "orientation"]),
+        ("s,x,y,qx,qy,qz,qw\n0,0,0,0,0,0,1\n", TrajectoryError, ["missing", "z"]),
+        ("s,x,y,z,qx,qy,qz,qw,speed\n0,0,0,0,0,0,0,1,2\n", TrajectoryError, ["unknown", "speed"]),
+        ("s,x,y,z,qx,qy,qz,qw,r11\n0,0,0,0,0,0,0,1,1\n", TrajectoryError, ["not both"]),
+        ("s,x,x,y,z,qx,qy,qz,qw\n", TrajectoryError, ["twice", "x"]),
+        (HEADER + "0,0,0,0,0,0,0\n", TrajectoryError, ["line 2", "7 fields"]),
+        (HEADER + "0,0,0,0,0,0,0,1\n1,0,abc,0,0,0,0,1\n", TrajectoryError, ["line 3", "y", "abc"]),
+        (HEADER + "0,0,0,nan,0,0,0,1\n", TrajectoryError, ["line 2", "z", "not finite"]),
+        (HEADER + "0,0,0,0,0,0,0,0.5\n", PoseError, ["line 2", "norm 0.5", "unit"]),
+        (HEADER + "0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,1\n", TrajectoryError, ["line 3", "increase"]),
+        (
+            "s,x,y,z," + ",".join(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
+            + "\n0,0,0,0,1,0,0,0,1,0,0,0,2\n",
+            PoseError,
+            ["line 2", "not a rotation"],
+        ),
+    ],
+)
+def test_csv_errors_name_the_problem(tmp_path, text, error, words):
+    path = _write(tmp_path / "bad.csv", text)
+    with pytest.raises(error) as info:
+        read_csv(path)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_missing_files_and_unknown_suffix(tmp_path):
+    for reader in (read_csv, read_npz, read_trajectory):
+        with pytest.raises(TrajectoryError, match="does not exist"):
+            reader(tmp_path / "nope.csv")
+    with pytest.raises(TrajectoryError, match="unknown kind"):
+        read_trajectory(_write(tmp_path / "t.txt", "x"))
+
+
+def test_npz_round_trip_and_errors(tmp_path, poses):
+    s, P = poses
+    np.savez(tmp_path / "t.npz", s=s, poses=P)
+    traj = read_npz(tmp_path / "t.npz")
+    np.testing.assert_allclose(traj.poses, P, atol=ROUNDTRIP_TOL)
+    np.savez(tmp_path / "a.npz", s=s)
+    with pytest.raises(TrajectoryError, match="missing array.*poses"):
+        read_npz(tmp_path / "a.npz")
+    np.savez(tmp_path / "b.npz", s=s, poses=P[:, :9])
+    with pytest.raises(TrajectoryError, match=r"\(K, 12\)"):
+        read_npz(tmp_path / "b.npz")
+    bad = P.copy()
+    bad[2, 10] = np.nan
+    np.savez(tmp_path / "c.npz", s=s, poses=bad)
+    with pytest.raises(TrajectoryError, match="row 2, column 10"):
+        read_npz(tmp_path / "c.npz")
+    bad = P.copy()
+    bad[3, :9] *= 2
+    np.savez(tmp_path / "d.npz", s=s, poses=bad)
+    with pytest.raises(PoseError, match="row 3"):
+        read_npz(tmp_path / "d.npz")
+    np.savez(tmp_path / "e.npz", s=s[::-1], poses=P)
+    with pytest.raises(TrajectoryError, match="increase"):
+        read_npz(tmp_path / "e.npz")
+    with pytest.raises(TrajectoryError, match="not a readable"):
+        read_npz(_write(tmp_path / "f.npz", "garbage"))
+
+
+def test_joint_spec_grammar():
+    terms = parse_joint_spec("1:0.5sin, 3:-0.2cos2,2:1e-1ramp", nq=4)
+    assert [(t.index, t.amplitude, t.shape, t.cycles) for t in terms] == [
+        (0, 0.5, "sin", 1.0),
+        (2, -0.2, "cos", 2.0),
+        (1, 0.1, "ramp", 1.0),
+    ]
+    for bad, match in (("0:0.5sin", "out of range"), ("5:1sin", "out of range"),
+                       ("1:0.5tri", "malformed"), ("1-0.5sin", "malformed"), ("", "malformed")):
+        with pytest.raises(TrajectoryError, match=match):
+            parse_joint_spec(bad, nq=4)
+
+
+def test_generated_joint_motion_follows_the_nominal_model(nominal):
+    q0 = home_configuration(nominal)
+    traj = generate("joint:1:0.5sin,4:0.2cos", nominal, q0, duration=2.0, resolution=0.1)
+    assert len(traj) == 21 and traj.s[-1] == pytest.approx(2.0)
+    t = traj.s / 2.0
+    np.testing.assert_allclose(traj.q[:, 0] - q0[0], 0.5 * np.sin(2 * np.pi * t), atol=1e-15)
+    np.testing.assert_allclose(traj.q[:, 3] - q0[3], 0.1 * (1 - np.cos(2 * np.pi * t)), atol=1e-15)
+    np.testing.assert_allclose(traj.poses, [nominal.pose12(q) for q in traj.q], atol=0)
+
+
+def test_generated_line_and_circle(panda):
+    q0 = home_configuration(panda)
+    start = panda.pose12(q0)
+    line = generate("line:0.1,0,-0.05", panda, q0, resolution=0.1)
+    np.testing.assert_allclose(line.poses[0], start, atol=PATH_TOL)
+    np.testing.assert_allclose(line.poses[-1, 9:] - start[9:], [0.1, 0, -0.05], atol=PATH_TOL)
+    np.testing.assert_allclose(line.poses[:, :9], np.tile(start[:9], (len(line), 1)), atol=0)
+    circle = generate("circle:0.05:yz:2", panda, q0, resolution=0.01)
+    p = circle.poses[:, 9:]
+    center = start[9:] - [0, 0.05, 0]
+    np.testing.assert_allclose(np.linalg.norm(p - center, axis=1), 0.05, atol=PATH_TOL)
+    np.testing.assert_allclose(p[:, 0], start[9], atol=PATH_TOL)  # stays in the yz plane
+    np.testing.assert_allclose(p[0], p[-1], atol=PATH_TOL)
+    np.testing.assert_allclose(p[25], p[75], atol=PATH_TOL)  # two turns
+
+
+@pytest.mark.parametrize(
+    ("spec", "match"),
+    [
+        ("circle:0", "radius"),
+        ("circle:0.1:ab", "plane"),
+        ("circle:x", "numbers"),
+        ("circle:0.1:xy:0", "turns"),
+        ("line:0,1", "3"),
+        ("line:a,b,c", "numbers"),
+        ("spiral:1", "unknown"),
+    ],
+)
+def test_generated_spec_errors(panda, spec, match):
+    with pytest.raises(TrajectoryError, match=match):
+        generate(spec, panda, home_configuration(panda))
+
+
+def test_grid_and_spec_detection():
+    np.testing.assert_allclose(grid(1.0, 0.25), [0, 0.25, 0.5, 0.75, 1.0])
+    for d, r in ((0.0, 0.1), (1.0, -1.0), (float("nan"), 0.1), (0.1, 1.0), (1e9, 1e-9)):
+        with pytest.raises(TrajectoryError):
+            grid(d, r)
+    assert is_generated("joint:1:0.5sin") and is_generated("Circle:0.1")
+    assert not is_generated("path/to/file.csv") and not is_generated("joint")
+
+
+def test_load_dispatches(tmp_path, panda, poses):
+    q0 = home_configuration(panda)
+    assert load("line:0,0,0.01", panda, q0, resolution=0.5).source == "line:0,0,0.01"
+    s, P = poses
+    write_csv(tmp_path / "t.csv", s, P)
+    assert len(load(str(tmp_path / "t.csv"), panda, q0)) == len(s)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
+def test_home_configuration_is_inside_the_limits_and_not_singular(name):
+    robot = fp.Robot.from_example_robot_data(name)
+    q = home_configuration(robot)
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
+    assert dexterity(robot, q) > 0.05
+    assert dexterity(robot, q) > dexterity(robot, robot.neutral())
