@@ -71,7 +71,8 @@ def claims(
         out.append(
             Claim(
                 "S1: the inevitable initial tracking error rapidly decreases (Figs. 3, 4)",
-                f"position error {_fmt(e0)} m at s = 0, {_fmt(e_end)} m at the end ({when}); "
+                f"position error {_fmt(start)} m at q_ini before any iteration, {_fmt(e0)} m after "
+                f"the 60 iterations of s = 0, {_fmt(e_end)} m at the end ({when} of the latter); "
                 f"orientation error at the end {_fmt(float(s1.orientation_error[-1]))} rad",
                 "confirmed" if ok else ("partly" if e_end < e0 else "not confirmed"),
             )
