@@ -60,6 +60,9 @@ def claims(
     out: list[Claim] = []
     s1, s2, s3, s4, s5 = (by.get((k, "fpi")) for k in ("S1", "S2", "S3", "S4", "S5"))
     if s1 is not None:
+        from fpik_pin.experiments.runs import _arm
+
+        start = float(np.linalg.norm(_arm("exact").pose12(s1.q0)[9:] - s1.targets[0, 9:]))
         e0, e_end = float(s1.position_error[0]), float(s1.position_error[-1])
         below = np.flatnonzero(s1.position_error < RELAX_FRACTION * e0)
         when = (
