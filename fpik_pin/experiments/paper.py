@@ -27,7 +27,7 @@ from fpik_pin.experiments.runs import (
     RIVALS,
     SINGULAR,
     RunSpec,
-    _arm,
+    cached_arm,
     eigenvalue_range,
     run_all,
     scenario_inputs,
@@ -132,7 +132,7 @@ def write_figures(
         names[key].append(name)
     sing = {lab: by[(SINGULAR, lab)] for lab in RIVALS if (SINGULAR, lab) in by}
     if sing:
-        exact = _arm("exact")
+        exact = cached_arm("exact")
         inputs = scenario_inputs(SINGULAR, quick)
         sig = np.array([sigma6(exact, q) for q in inputs["q_generating"]])
         shown = {lab: r for lab, r in sing.items() if lab in (*COMPARED, "svd", "dls")}
@@ -212,7 +212,7 @@ def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Pa
     if writer is None:
         return []
     directory.mkdir(parents=True, exist_ok=True)
-    nominal = _arm("nominal")
+    nominal = cached_arm("nominal")
     pages = []
     for spec, r in results.items():
         if spec.label == "fpi":

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin.experiments.runs import RIVAL_NOTES, RIVALS, SINGULAR, RunSpec
+from fpik_pin.experiments.runs import RIVAL_NOTES, RIVALS, SINGULAR, RunSpec, cached_arm
 from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.experiments.singularity import S_MID, path_sigma6
 from fpik_pin.metrics import SETTLING_POINTS, summary
@@ -60,9 +60,7 @@ def claims(
     out: list[Claim] = []
     s1, s2, s3, s4, s5 = (by.get((k, "fpi")) for k in ("S1", "S2", "S3", "S4", "S5"))
     if s1 is not None:
-        from fpik_pin.experiments.runs import _arm
-
-        start = float(np.linalg.norm(_arm("exact").pose12(s1.q0)[9:] - s1.targets[0, 9:]))
+        start = float(np.linalg.norm(cached_arm("exact").pose12(s1.q0)[9:] - s1.targets[0, 9:]))
         e0, e_end = float(s1.position_error[0]), float(s1.position_error[-1])
         below = np.flatnonzero(s1.position_error < RELAX_FRACTION * e0)
         when = (
@@ -181,9 +179,7 @@ def scenario_table(results: Mapping[RunSpec, TrackResult], key: str) -> str:
 
 def singularity_table(results: Mapping[RunSpec, TrackResult]) -> str:
     """Markdown table of the singularity study, with σ6 along each solver's own joint path."""
-    from fpik_pin.experiments.runs import _arm
-
-    nominal, exact = _arm("nominal"), _arm("exact")
+    nominal, exact = cached_arm("nominal"), cached_arm("exact")
     rows = [
         "| solver | status | peak joint step [rad] | at s | max pos error after crossing [m] | "
         "max ori error after [rad] | pos RMS [m] | min σ6 exact on its path | min σ6 nominal on its path |",

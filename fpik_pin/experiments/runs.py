@@ -91,13 +91,14 @@ class RunSpec:
 
 
 @functools.lru_cache(maxsize=2)
-def _arm(variant: str) -> Robot:
+def cached_arm(variant: str) -> Robot:
+    """The paper arm of a variant, built once per process."""
     return paper_arm(variant)
 
 
 def scenario_inputs(key: str, quick: bool = False) -> dict[str, Any]:
     """s, targets, q0, generating q, F, W of a scenario (paper or singular)."""
-    nominal, exact = _arm("nominal"), _arm("exact")
+    nominal, exact = cached_arm("nominal"), cached_arm("exact")
     if key == SINGULAR:
         s = SCENARIOS["S1"].grid(quick)
         if quick:  # keep the crossing inside the short grid
@@ -131,7 +132,7 @@ def run_one(spec: RunSpec) -> TrackResult:
     import warnings
 
     inputs = scenario_inputs(spec.scenario, spec.quick)
-    nominal, exact = _arm("nominal"), _arm("exact")
+    nominal, exact = cached_arm("nominal"), cached_arm("exact")
     plant = ModelPlant(exact)
     solver = make_rival(spec.label, plant, inputs["F"], inputs["W"])
     with warnings.catch_warnings():
@@ -207,7 +208,7 @@ def eigenvalue_range(result: TrackResult) -> tuple[np.ndarray, np.ndarray]:
 
     J, the exact arm's Jacobian, is used here as a diagnostic only; no solver sees it.
     """
-    nominal, exact = _arm("nominal"), _arm("exact")
+    nominal, exact = cached_arm("nominal"), cached_arm("exact")
     lo, hi = [], []
     for q in result.q:
         ev = np.linalg.eigvals(nominal.jacobian12(q).T @ exact.jacobian12(q)).real
@@ -221,6 +222,7 @@ __all__ = [
     "RIVAL_NOTES",
     "SINGULAR",
     "RunSpec",
+    "cached_arm",
     "default_workers",
     "eigenvalue_range",
     "make_rival",
