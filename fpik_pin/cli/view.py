@@ -59,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-wait",
         action="store_true",
-        help="live mode: return right after the scene is sent (the server stops on exit)",
+        help="live mode: stop the server and return once the scene is sent (for scripts)",
     )
     add_common(p)
     p.set_defaults(handler=run)
@@ -91,28 +91,39 @@ def run(args: argparse.Namespace) -> int:
     from fpik_pin import viz
 
     options = {"ghost": not args.no_ghost, "max_frames": args.max_frames, "fps": args.fps}
-    if args.html:
-        path = viz.write_html(result, robot, args.html, **options)
-        say(args, f"wrote {path}")
-        return 0
-    vis = viz.show(result, robot, **options)
-    # The URL is the point of live mode: printed even with --quiet.
-    print(f"meshcat viewer: {vis.url()}", flush=True)
-    if args.no_wait:
-        return 0
-    say(args, "playing; press Ctrl-C to stop the server")
-
-    def stop(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    # SIGTERM / SIGHUP stop the server too (the default would leave it running).
-    previous = {sig: signal.signal(sig, stop) for sig in _STOP_SIGNALS}
+    # SIGTERM / SIGHUP act like Ctrl-C, so that the meshcat server (a subprocess) is stopped;
+    # by default they would end fpik and leave the server running.
+    previous = {sig: signal.signal(sig, _interrupt) for sig in _STOP_SIGNALS}
     try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        return 0
+        if args.html:
+            path = viz.write_html(result, robot, args.html, **options)
+            say(args, f"wrote {path}")
+            return 0
+        return _live(args, result, robot, options)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        viz.close(vis)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _live(args: argparse.Namespace, result: TrackResult, robot: Robot | None, options: dict) -> int:
+    """Serves the scene until Ctrl-C (or SIGTERM); the server is stopped on the way out."""
+    from fpik_pin import viz
+
+    try:
+        vis = viz.show(result, robot, **options)
+        try:
+            # The URL is the point of live mode: printed even with --quiet.
+            print(f"meshcat viewer: {vis.url()}", flush=True)
+            if args.no_wait:
+                return 0
+            say(args, "playing; press Ctrl-C to stop the server")
+            while True:
+                time.sleep(1.0)
+        finally:
+            viz.close(vis)
+    except KeyboardInterrupt:
+        return 0
