@@ -69,6 +69,10 @@ class PlaneRotation:
             return cls.identity(u.size)
         e_b = u / nu
         v_perp = v - float(e_b @ v) * e_b
+        # A second Gram-Schmidt pass: for nearly (anti)parallel u and v the first leaves v_perp
+        # with a component along e_b of order eps |v|, which is not small relative to v_perp
+        # and would make O non-orthogonal (by up to 1e-3 when turning by ~π).
+        v_perp = v_perp - float(e_b @ v_perp) * e_b
         n_perp = math.sqrt(float(v_perp @ v_perp))
         if n_perp <= DEGENERATE_NORM * nv:
             return cls.identity(u.size)
