@@ -177,6 +177,27 @@ def scenario_table(results: Mapping[RunSpec, TrackResult], key: str) -> str:
     return "\n".join(rows)
 
 
+def main_table(results: Mapping[RunSpec, TrackResult]) -> str:
+    """Solvers × scenarios: steady-state RMS position error [m] (and the singular run's peak step)."""
+    keys = [*SCENARIOS, SINGULAR]
+    by = {(spec.scenario, spec.label): r for spec, r in results.items()}
+    head = (
+        "| solver | "
+        + " | ".join(f"{k} pos RMS [m]" for k in keys)
+        + " | singular: peak step [rad] |"
+    )
+    rows = [head, "|---" * (len(keys) + 2) + "|"]
+    for label in RIVALS:
+        cells = []
+        for key in keys:
+            r = by.get((key, label))
+            cells.append(_fmt(summary(r)["position_rms"]) if r is not None else "n/a")
+        r = by.get((SINGULAR, label))
+        peak = _fmt(float(r.joint_steps.max())) if r is not None and len(r.q) else "n/a"
+        rows.append(f"| {label} | " + " | ".join(cells) + f" | {peak} |")
+    return "\n".join(rows)
+
+
 def singularity_table(results: Mapping[RunSpec, TrackResult]) -> str:
     """Markdown table of the singularity study, with σ6 along each solver's own joint path."""
     nominal, exact = cached_arm("nominal"), cached_arm("exact")
@@ -228,6 +249,7 @@ def render(
     ]
     for c in claims(results, eigen):
         lines.append(f"| {c.text} | {c.evidence} | **{c.verdict}** |")
+    lines += ["", "## All solvers at a glance", "", main_table(results)]
     lines += ["", "## Solvers", ""]
     lines += [f"- `{label}`: {RIVAL_NOTES[label]}" for label in RIVALS]
     for key, sc in SCENARIOS.items():
