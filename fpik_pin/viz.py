@@ -34,15 +34,20 @@ import io
 import logging
 import math
 import os
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
-from meshcat.animation import Animation
+
+with warnings.catch_warnings():
+    # meshcat 0.3.2 imports pyzmq's deprecated zmq.eventloop.ioloop; nothing to act on.
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
 
 from fpik_pin.exceptions import FpikError, ResultFileError
 from fpik_pin.paper_arms import paper_arm
