@@ -42,9 +42,7 @@ def _parse(xml: str) -> yourdfpy.URDF:
 
 @pytest.mark.parametrize("name", ["paper", "panda", "ur5", "kinova"])
 def test_zero_perturbation_keeps_the_kinematics(name, rng):
-    robot = (
-        fp.paper_arm("nominal") if name == "paper" else fp.Robot.from_example_robot_data(name)
-    )
+    robot = fp.paper_arm("nominal") if name == "paper" else fp.Robot.from_example_robot_data(name)
     xml, report = perturb_urdf_string(robot.urdf_xml, rng, frame=robot.frame, **ZERO)
     twin = fp.Robot.from_urdf_string(xml, frame=robot.frame)
     assert twin.joint_names == robot.joint_names
@@ -64,7 +62,9 @@ def test_changes_stay_within_the_bounds_and_match_the_file(panda, rng):
         assert abs(change.scale - 1) <= mags["length_pct"] / 100 + BOUND_TOL
         np.testing.assert_allclose(parsed[change.name].axis, change.axis_after, atol=1e-12)
         np.testing.assert_allclose(parsed[change.name].origin[:3, 3], change.xyz_after, atol=1e-12)
-        axis_angle = np.degrees(np.arccos(np.clip(np.dot(change.axis_before, change.axis_after), -1, 1)))
+        axis_angle = np.degrees(
+            np.arccos(np.clip(np.dot(change.axis_before, change.axis_after), -1, 1))
+        )
         assert axis_angle == pytest.approx(change.tilt_deg, abs=1e-9)
     assert report.tool is not None and report.tool.joint == "panda_hand_joint"
     assert report.tool.shift_mm <= mags["tool_mm"] + BOUND_TOL
@@ -85,8 +85,10 @@ def test_twin_moves_the_tool_by_a_realistic_amount(panda, rng):
     twin, report = perturbed_twin(panda, np.random.default_rng(0))
     assert report.params == DEFAULTS
     assert twin.joint_names == panda.joint_names and twin.frame == panda.frame
-    d = [np.linalg.norm(panda.pose12(q)[9:] - twin.pose12(q)[9:]) for q in
-         (panda.random_configuration(rng) for _ in range(10))]
+    d = [
+        np.linalg.norm(panda.pose12(q)[9:] - twin.pose12(q)[9:])
+        for q in (panda.random_configuration(rng) for _ in range(10))
+    ]
     assert 1e-3 < np.mean(d) < 0.3  # mm to decimetres for a metre-scale arm
 
 
@@ -101,8 +103,11 @@ def test_meshes_inertias_mimic_and_transmissions_are_kept(rng):
         assert sorted(m.get("filename") for m in after.iter("mesh")) == meshes
         masses = sorted(float(m.get("value")) for m in before.iter("mass"))
         assert sorted(float(m.get("value")) for m in after.iter("mass")) == masses
-    panda_twin = _parse(perturb_urdf_string(
-        fp.Robot.from_example_robot_data("panda").urdf_xml, rng, frame="panda_hand")[0])
+    panda_twin = _parse(
+        perturb_urdf_string(
+            fp.Robot.from_example_robot_data("panda").urdf_xml, rng, frame="panda_hand"
+        )[0]
+    )
     mimic = {j.name: j.mimic for j in panda_twin.robot.joints if j.mimic is not None}
     assert mimic["panda_finger_joint2"].joint == "panda_finger_joint1"
 
@@ -138,8 +143,13 @@ def test_report_formats_and_serializes(panda, rng):
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"axis_deg": -1.0}, {"axis_deg": 91.0}, {"length_pct": 100.0}, {"tool_mm": float("nan")},
-     {"offset_mm": "x"}],
+    [
+        {"axis_deg": -1.0},
+        {"axis_deg": 91.0},
+        {"length_pct": 100.0},
+        {"tool_mm": float("nan")},
+        {"offset_mm": "x"},
+    ],
 )
 def test_bad_magnitudes(panda, rng, kwargs):
     with pytest.raises(ParameterError):

@@ -90,7 +90,8 @@ HEADER = "s,x,y,z,qx,qy,qz,qw\n"
         (HEADER + "0,0,0,0,0,0,0,0.5\n", PoseError, ["line 2", "norm 0.5", "unit"]),
         (HEADER + "0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,1\n", TrajectoryError, ["line 3", "increase"]),
         (
-            "s,x,y,z," + ",".join(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
+            "s,x,y,z,"
+            + ",".join(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
             + "\n0,0,0,0,1,0,0,0,1,0,0,0,2\n",
             PoseError,
             ["line 2", "not a rotation"],
@@ -148,8 +149,13 @@ def test_joint_spec_grammar():
         (2, -0.2, "cos", 2.0),
         (1, 0.1, "ramp", 1.0),
     ]
-    for bad, match in (("0:0.5sin", "out of range"), ("5:1sin", "out of range"),
-                       ("1:0.5tri", "malformed"), ("1-0.5sin", "malformed"), ("", "malformed")):
+    for bad, match in (
+        ("0:0.5sin", "out of range"),
+        ("5:1sin", "out of range"),
+        ("1:0.5tri", "malformed"),
+        ("1-0.5sin", "malformed"),
+        ("", "malformed"),
+    ):
         with pytest.raises(TrajectoryError, match=match):
             parse_joint_spec(bad, nq=4)
 

@@ -19,7 +19,12 @@ from typing import Any
 import numpy as np
 
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
-from fpik_pin.exceptions import ConfigurationError, FpikError, ParameterError
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    FpikError,
+    FrameNotFoundError,
+    ParameterError,
+)
 from fpik_pin.perturb import DEFAULTS as PERTURB_DEFAULTS
 from fpik_pin.perturb import PerturbReport
 from fpik_pin.robot import EXAMPLE_ARMS, Robot
@@ -187,7 +192,6 @@ def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None
 
 def _load_nominal(args: argparse.Namespace) -> Robot:
     if args.robot == PAPER_ROBOT:
-        from fpik_pin.exceptions import FrameNotFoundError
         from fpik_pin.paper_arms import paper_arm
 
         robot = paper_arm("nominal")
@@ -218,10 +222,16 @@ def load_models(args: argparse.Namespace) -> Models:
         raise ParameterError("give either --exact or --perturb-seed, not both")
     if given and args.perturb_seed is None:
         flags = ", ".join("--" + k.replace("_", "-") for k in given)
-        raise ParameterError(f"{flags} only apply with --perturb-seed")
+        raise ParameterError(f"{flags}: perturbation options need --perturb-seed")
     nominal = _load_nominal(args)
     if args.exact is not None:
-        exact = Robot.from_urdf(args.exact, frame=nominal.frame)
+        try:
+            exact = Robot.from_urdf(args.exact, frame=nominal.frame)
+        except FrameNotFoundError as exc:
+            raise ConfigurationError(
+                f'exact arm {args.exact} has no frame "{nominal.frame}" (the nominal model\'s '
+                "end-effector frame); the two must describe the same arm"
+            ) from exc
         if exact.nq != nominal.nq or exact.joint_names != nominal.joint_names:
             raise ConfigurationError(
                 f"exact arm {args.exact} has joints {', '.join(exact.joint_names)}; the nominal "

@@ -1,0 +1,84 @@
+"""``fpik perturb``: exact twins from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from lxml import etree
+
+import fpik_pin as fp
+
+from .test_cli_track import NOMINAL, assert_bad_input, run_cli
+
+
+def test_perturb_a_urdf_file(tmp_path, capsys):
+    out = tmp_path / "exact.urdf"
+    code, stdout, _ = run_cli(["perturb", NOMINAL, "-o", out, "--seed", "7", "--json"], capsys)
+    assert code == 0
+    report = json.loads(stdout)
+    assert report["frame"] == "tool" and len(report["joints"]) == 8
+    assert report["params"] == {
+        "axis_deg": 5.0,
+        "offset_mm": 5.0,
+        "length_pct": 10.0,
+        "tool_mm": 10.0,
+    }
+    twin = fp.Robot.from_urdf(out, frame="tool")
+    nominal = fp.paper_arm("nominal")
+    assert twin.joint_names == nominal.joint_names
+    q = np.full(8, 0.2)
+    assert np.linalg.norm(twin.pose12(q)[9:] - nominal.pose12(q)[9:]) > 1e-3
+    code, again, _ = run_cli(
+        ["perturb", NOMINAL, "-o", tmp_path / "b.urdf", "--seed", "7", "--json"], capsys
+    )
+    assert (tmp_path / "b.urdf").read_text() == out.read_text()
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_perturb_panda_keeps_mimic_and_prints_the_changes(tmp_path, capsys):
+    out = tmp_path / "panda_exact.urdf"
+    code, stdout, _ = run_cli(
+        [
+            "perturb",
+            "--robot",
+            "panda",
+            "-o",
+            out,
+            "--axis-deg",
+            "1",
+            "--length-pct",
+            "2",
+            "--offset-mm",
+            "1",
+            "--tool-mm",
+            "3",
+        ],
+        capsys,
+    )
+    assert code == 0
+    assert "panda_joint4" in stdout and "tilt [deg]" in stdout and "wrote" in stdout
+    root = etree.parse(str(out)).getroot()
+    mimic = root.find("joint[@name='panda_finger_joint2']/mimic")
+    assert mimic is not None and mimic.get("joint") == "panda_finger_joint1"
+    twin = fp.Robot.from_urdf(out, frame="panda_hand")
+    assert twin.nq == 7
+    code, stdout, _ = run_cli(["perturb", "--robot", "panda", "-o", out, "--quiet"], capsys)
+    assert code == 0 and stdout == ""
+
+
+def test_perturb_bad_inputs(tmp_path, capsys):
+    cases = [
+        (["perturb", tmp_path / "missing.urdf", "-o", tmp_path / "x.urdf"], "does not exist"),
+        (["perturb", NOMINAL, "-o", tmp_path / "no" / "x.urdf"], "does not exist"),
+        (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--axis-deg", "120"], "axis_deg"),
+        (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--tool-mm", "-1"], ">= 0"),
+        (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--frame", "hand"], "hand"),
+        (["perturb", "-o", tmp_path / "x.urdf"], "NOMINAL.urdf"),
+        (["perturb", NOMINAL, "--robot", "panda", "-o", tmp_path / "x.urdf"], "one of them"),
+        (["perturb", "--robot", "r2d2", "-o", tmp_path / "x.urdf"], "r2d2"),
+        (["perturb", NOMINAL], "-o"),
+    ]
+    for argv, word in cases:
+        assert_bad_input(argv, capsys, word)
+    assert not (tmp_path / "x.urdf").exists()

@@ -1,0 +1,131 @@
+"""``fpik solve``: point IK from the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.pose import to_quaternion
+from fpik_pin.trajectories import write_csv
+
+from .test_cli_track import EXACT, NOMINAL, _fpik, assert_bad_input, run_cli
+
+#: The default tolerances of fpik solve [m, rad].
+SOLVE_TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def panda_target():
+    panda = fp.Robot.from_example_robot_data("panda")
+    q = np.array([0.2, -0.3, 0.1, -2.0, 0.3, 1.8, 0.5])
+    return panda.pose12(q)
+
+
+def _target_args(x):
+    return [
+        "--position",
+        ",".join(map(repr, x[9:].tolist())),
+        "--quat",
+        ",".join(map(repr, to_quaternion(x).tolist())),
+    ]
+
+
+def test_solve_on_panda_prints_q_and_errors(capsys, panda_target):
+    code, out, _ = run_cli(["solve", "--robot", "panda", *_target_args(panda_target)], capsys)
+    assert code == 0
+    assert "converged" in out and "panda_joint7" in out and "position error" in out
+    code, out, _ = run_cli(
+        ["solve", "--robot", "panda", *_target_args(panda_target), "--json"], capsys
+    )
+    res = json.loads(out)
+    assert res["converged"] and res["position_error"] <= SOLVE_TOL
+    panda = fp.Robot.from_example_robot_data("panda")
+    np.testing.assert_allclose(panda.pose12(np.array(res["q"]))[9:], panda_target[9:], atol=1e-6)
+
+
+def test_solve_with_a_perturbed_twin_and_the_paper_arms(capsys, panda_target):
+    code, out, _ = run_cli(
+        ["solve", "--robot", "panda", "--perturb-seed", "4", "--json", *_target_args(panda_target)],
+        capsys,
+    )
+    res = json.loads(out)
+    assert code == 0 and res["converged"] and res["exact"].startswith("perturbed:")
+    paper = fp.paper_arm("nominal")
+    target = paper.pose12(np.full(8, 0.3))
+    code, out, _ = run_cli(
+        ["solve", "--nominal", NOMINAL, "--exact", EXACT, "--json", *_target_args(target)], capsys
+    )
+    res = json.loads(out)
+    assert code == 0 and res["converged"]
+    exact = fp.paper_arm("exact")
+    assert np.linalg.norm(exact.pose12(np.array(res["q"]))[9:] - target[9:]) <= SOLVE_TOL
+
+
+def test_solve_from_a_file_row(tmp_path, capsys, panda_target):
+    write_csv(tmp_path / "t.csv", np.array([0.0, 1.0]), np.vstack([panda_target] * 2))
+    code, out, _ = run_cli(
+        ["solve", "--robot", "panda", "--target", tmp_path / "t.csv", "--row", "1", "--quiet"],
+        capsys,
+    )
+    assert code == 0 and len(out.strip().split(",")) == 7  # --quiet: just q
+    assert_bad_input(["solve", "--robot", "panda", "--target", tmp_path / "t.csv"], capsys, "--row")
+    assert_bad_input(
+        ["solve", "--robot", "panda", "--target", tmp_path / "t.csv", "--row", "5"],
+        capsys,
+        "out of range",
+    )
+
+
+def test_unreachable_target_exits_1(capsys):
+    code, out, _ = run_cli(
+        [
+            "solve",
+            "--robot",
+            "ur5",
+            "--position",
+            "3,0,0",
+            "--quat",
+            "0,0,0,1",
+            "--max-iter",
+            "50",
+            "--json",
+        ],
+        capsys,
+    )
+    res = json.loads(out)
+    assert code == 1 and not res["converged"] and res["position_error"] > 1.0
+
+
+def test_solve_bad_inputs(capsys, panda_target):
+    t = _target_args(panda_target)
+    cases = [
+        (
+            ["solve", "--robot", "panda", "--position", "0.3,0,0.5", "--quat", "0,0,0,2"],
+            "unit quaternion",
+        ),
+        (["solve", "--robot", "panda", "--position", "0.3,0", "--quat", "0,0,0,1"], "3 values"),
+        (["solve", "--robot", "panda", "--position", "0.3,0,nan", "--quat", "0,0,0,1"], "finite"),
+        (["solve", "--robot", "panda", "--position", "0.3,0,0.5"], "--quat"),
+        (["solve", "--robot", "panda", *t, "--solver", "fpi", "--mu", "1"], "does not apply"),
+        (["solve", "--robot", "panda", *t, "--q0", "0,0"], "7"),
+        (["solve", "--robot", "panda", *t, "--target", "x.csv"], "not both"),
+        (["solve", "--robot", "nope", *t], "nope"),
+    ]
+    for argv, word in cases:
+        assert_bad_input(argv, capsys, word)
+
+
+def test_solve_console_script(panda_target):
+    proc = subprocess.run(
+        [_fpik(), "solve", "--robot", "panda", "--json", *_target_args(panda_target)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["converged"]

@@ -1,0 +1,481 @@
+"""``fpik track`` through main(argv) and through the installed console script."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.cli import main
+from fpik_pin.cli.track import write_atomic
+from fpik_pin.figures import error_figure, save_png
+from fpik_pin.trajectories import home_configuration, write_csv
+
+from .conftest import chain_urdf
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+NOMINAL = str(ROBOTS / "8dof_nominal.urdf")
+EXACT = str(ROBOTS / "8dof_exact.urdf")
+#: A short run: 21 grid points, a small schedule.
+SHORT = ["--resolution", "0.05", "--iters-first", "20", "--first-points", "2", "--iters", "5"]
+#: pinv with measured feedback tracks a reachable path to round-off [m].
+TRACKED_TOL = 1e-6
+#: pinv with the nominal Jacobian of the 10 m paper arm converges linearly: 5 iterations
+#: per grid point leave sub-centimetre errors [m].
+PAPER_TOL = 1e-2
+#: Perturbed example-robot-data twins after 5 iterations per point [m].
+TWIN_TOL = 1e-4
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+OUTPUTS = ("result.npz", "metrics.json", "joints.csv", "errors.png", "joints.png")
+
+
+def run_cli(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_bad_input(argv, capsys, *words):
+    code, _, err = run_cli(argv, capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    lines = path.read_text().splitlines()
+    return lines[0].split(","), np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+
+
+def check_outputs(out: Path, nq: int, k: int) -> dict:
+    for name in OUTPUTS:
+        assert (out / name).is_file(), name
+    assert not list(out.glob("*.tmp"))
+    for png in ("errors.png", "joints.png"):
+        assert (out / png).read_bytes()[:8] == PNG_MAGIC
+    header, data = read_joints_csv(out / "joints.csv")
+    assert header == ["s", *(f"q{i + 1}" for i in range(nq))]
+    assert data.shape == (k, nq + 1)
+    result = fp.TrackResult.load(out / "result.npz")
+    np.testing.assert_array_equal(data[:, 1:], result.q)
+    np.testing.assert_array_equal(data[:, 0], result.s)
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in (
+        "position_rms",
+        "position_max",
+        "orientation_rms",
+        "orientation_max",
+        "peak_joint_step",
+        "measurements",
+        "dropped",
+        "status",
+        "wall_time",
+        "passed",
+    ):
+        assert key in metrics
+    return metrics
+
+
+def test_paper_arms_from_urdf_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = run_cli(
+        [
+            "track",
+            "--nominal",
+            NOMINAL,
+            "--exact",
+            EXACT,
+            "--frame",
+            "tool",
+            "--trajectory",
+            "joint:1:0.3ramp",
+            "--solver",
+            "pinv",
+            "--out",
+            out,
+            *SHORT,
+        ],
+        capsys,
+    )
+    assert code == 0
+    metrics = check_outputs(out, 8, 21)
+    assert metrics["passed"] and metrics["position_max"] < PAPER_TOL
+    assert metrics["measurements"] == 1 + 2 * 20 + 19 * 5
+    assert "outputs in" in stdout
+
+
+def test_paper_robot_with_fpi_defaults_writes_its_numbers(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = run_cli(
+        [
+            "track",
+            "--robot",
+            "paper",
+            "--trajectory",
+            "joint:1:0.3ramp",
+            "--resolution",
+            "0.02",
+            "--out",
+            out,
+            "--json",
+        ],
+        capsys,
+    )
+    metrics = json.loads(stdout)
+    assert code == (0 if metrics["passed"] else 1)
+    assert metrics["solver"] == "fpi" and metrics["solver_params"]["R_a"] == 100.0
+    assert metrics["solver_params"]["lambda_a"] == 5e-4
+    assert metrics["schedule"] == {"first": 60, "first_points": 10, "rest": 10}
+    assert metrics["exact"] == "paper:exact"
+
+
+@pytest.mark.parametrize(
+    ("robot", "trajectory", "solver"),
+    [
+        ("panda", "circle:0.03:yz", "pinv"),
+        ("ur5", "line:0,0.05,0.02", "dls"),
+        ("kinova", "joint:1:0.4sin,3:0.2cos", "oracle"),
+    ],
+)
+def test_example_robot_data_arms_with_perturbed_twins(tmp_path, capsys, robot, trajectory, solver):
+    out = tmp_path / robot
+    code, _, err = run_cli(
+        [
+            "track",
+            "--robot",
+            robot,
+            "--perturb-seed",
+            3,
+            "--trajectory",
+            trajectory,
+            "--solver",
+            solver,
+            "--out",
+            out,
+            "--quiet",
+            *SHORT,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    nq = fp.Robot.from_example_robot_data(robot).nq
+    metrics = check_outputs(out, nq, 21)
+    assert metrics["passed"] and metrics["position_max"] < TWIN_TOL
+    assert metrics["perturbation"]["params"]["axis_deg"] == 5.0
+    twin = fp.Robot.from_urdf(out / "exact.urdf", frame=metrics["robot"]["frame"])
+    result = fp.TrackResult.load(out / "result.npz")
+    measured = np.array([twin.pose12(q) for q in result.q])
+    np.testing.assert_allclose(measured, result.measured, atol=1e-12)
+
+
+def test_csv_and_npz_trajectories(tmp_path, capsys):
+    panda = fp.Robot.from_example_robot_data("panda")
+    q0 = home_configuration(panda)
+    qs = q0 + np.outer(np.linspace(0, 0.2, 15), np.eye(7)[1])
+    poses = np.array([panda.pose12(q) for q in qs])
+    s = np.linspace(0, 1.4, 15)
+    write_csv(tmp_path / "t.csv", s, poses)
+    np.savez(tmp_path / "t.npz", s=s, poses=poses)
+    for name in ("t.csv", "t.npz"):
+        out = tmp_path / name.replace(".", "_")
+        code, _, err = run_cli(
+            [
+                "track",
+                "--robot",
+                "panda",
+                "--perturb-seed",
+                0,
+                "--trajectory",
+                tmp_path / name,
+                "--solver",
+                "pinv",
+                "--out",
+                out,
+                "--quiet",
+                *SHORT,
+            ],
+            capsys,
+        )
+        assert code == 0, err
+        metrics = check_outputs(out, 7, 15)
+        assert metrics["position_max_all"] < TRACKED_TOL
+        np.testing.assert_allclose(fp.TrackResult.load(out / "result.npz").s, s)
+
+
+def test_unreachable_circle_runs_to_the_end_and_reports(tmp_path, capsys):
+    out = tmp_path / "far"
+    code, _, err = run_cli(
+        [
+            "track",
+            "--robot",
+            "panda",
+            "--perturb-seed",
+            0,
+            "--trajectory",
+            "circle:3",
+            "--solver",
+            "dls",
+            "--out",
+            out,
+            *SHORT,
+        ],
+        capsys,
+    )
+    assert code == 1
+    line = err.strip().splitlines()[-1]
+    assert "max position error" in line and "at s =" in line and "Traceback" not in err
+    metrics = check_outputs(out, 7, 21)
+    assert not metrics["passed"] and metrics["position_max"] > 1.0
+    assert metrics["status"] == "ok" and metrics["grid_points"] == 21
+    assert metrics["points_over_tolerance"] > 0
+
+
+def test_option_values_reach_the_solver(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = run_cli(
+        [
+            "track",
+            "--robot",
+            "paper",
+            "--trajectory",
+            "joint:2:0.1sin",
+            "--R-a",
+            "auto",
+            "--lambda-a",
+            "1e-3",
+            "--F",
+            "0.5",
+            "--W",
+            ",".join(["1"] * 8),
+            "--limiter",
+            "off",
+            "--out",
+            out,
+            "--json",
+            "--no-plots",
+            *SHORT,
+        ],
+        capsys,
+    )
+    params = json.loads(stdout)["solver_params"]
+    assert params["R_a"] == "auto" and params["lambda_a"] == 1e-3 and params["limiter"] == "off"
+    assert params["F"] == [0.5] * 12
+    assert not (out / "errors.png").exists()
+    code, stdout, _ = run_cli(
+        [
+            "track",
+            "--robot",
+            "paper",
+            "--trajectory",
+            "joint:2:0.1sin",
+            "--solver",
+            "dls",
+            "--mu",
+            "1e-3",
+            "--adaptive",
+            "--out",
+            out,
+            "--json",
+            "--no-plots",
+            *SHORT,
+        ],
+        capsys,
+    )
+    params = json.loads(stdout)["solver_params"]
+    assert params["mu"] == 1e-3 and params["adaptive"] is True
+
+
+def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
+    base = ["track", "--robot", "panda", "--out", tmp_path / "o", *SHORT]
+    traj = ["--trajectory", "joint:1:0.1sin"]
+    bad_csv = tmp_path / "bad.csv"
+    bad_csv.write_text("s,x,y,z\n0,0,0,0\n")
+    quat_csv = tmp_path / "quat.csv"
+    quat_csv.write_text("s,x,y,z,qx,qy,qz,qw\n0,0.3,0,0.5,0,0,0,0.9\n")
+    nan_csv = tmp_path / "nan.csv"
+    nan_csv.write_text("s,x,y,z,qx,qy,qz,qw\n0,0.3,nan,0.5,0,0,0,1\n")
+    two_joints = tmp_path / "two.urdf"
+    two_joints.write_text(chain_urdf([("revolute", [0, 0, 0.1], [0, 0, 1])] * 2, tool=[0, 0, 1]))
+    malformed = tmp_path / "bad.urdf"
+    malformed.write_text("<robot name='x'><link name='a'>")
+    cases = [
+        (
+            ["track", "--nominal", tmp_path / "missing.urdf", "--out", tmp_path / "o", *traj],
+            "does not exist",
+        ),
+        (["track", "--nominal", malformed, "--out", tmp_path / "o", *traj], "bad.urdf"),
+        ([*base, *traj, "--frame", "no_frame"], "no_frame"),
+        (["track", "--robot", "robby", "--out", tmp_path / "o", *traj], "robby"),
+        ([*base, "--trajectory", bad_csv], "missing column"),
+        ([*base, "--trajectory", quat_csv], "unit quaternion"),
+        ([*base, "--trajectory", nan_csv], "column y"),
+        ([*base, "--trajectory", "joint:12:0.1sin"], "out of range"),
+        ([*base, "--trajectory", "circle:-1"], "radius"),
+        ([*base, *traj, "--solver", "newton"], "invalid choice"),
+        ([*base, *traj, "--mu", "1e-3"], "does not apply to solver fpi"),
+        ([*base, *traj, "--lambda-a", "nan"], "finite"),
+        ([*base, *traj, "--lambda-a", "-1"], "> 0"),
+        ([*base, *traj, "--F", "0.5,0.5"], "F has 2 entries"),
+        ([*base, *traj, "--W", "2"], "(0, 1]"),
+        ([*base, *traj, "--limiter", "soft"], "invalid choice"),
+        ([*base, *traj, "--axis-deg", "2"], "--perturb-seed"),
+        ([*base, *traj, "--perturb-seed", "1", "--exact", EXACT], "not both"),
+        ([*base, *traj, "--exact", EXACT], "exact arm"),
+        (
+            ["track", "--robot", "paper", "--out", tmp_path / "o", *traj, "--exact", two_joints],
+            "must be the same",
+        ),
+        ([*base, *traj, "--q0", "1,2"], "7"),
+        ([*base, *traj, "--perturb-seed", "1", "--length-pct", "150"], "length_pct"),
+        (["track", "--robot", "panda", *traj], "--out"),
+        (["track", "--robot", "panda", "--out", bad_csv, *traj], "not a directory"),
+    ]
+    for argv, word in cases:
+        assert_bad_input(argv, capsys, word)
+    assert not (tmp_path / "o").exists()  # nothing written for bad input
+
+
+def test_html_flag(tmp_path, capsys):
+    pytest.importorskip("fpik_pin.viz")
+    out = tmp_path / "html"
+    code, _, err = run_cli(
+        [
+            "track",
+            "--robot",
+            "paper",
+            "--trajectory",
+            "joint:1:0.2sin",
+            "--solver",
+            "pinv",
+            "--resolution",
+            "0.1",
+            "--iters-first",
+            "5",
+            "--first-points",
+            "1",
+            "--iters",
+            "2",
+            "--out",
+            out,
+            "--html",
+            "--quiet",
+            "--no-plots",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    text = (out / "trajectory.html").read_text()
+    assert text.lstrip().lower().startswith("<!doctype html") or "<html" in text[:2000].lower()
+
+
+def test_writers_are_atomic(tmp_path, monkeypatch):
+    target = tmp_path / "metrics.json"
+    target.write_text("old")
+
+    def broken_write(self, text, encoding=None):
+        Path.write_bytes(self, text[:3].encode())
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Path, "write_text", broken_write)
+    with pytest.raises(OSError):
+        write_atomic(target, "new content")
+    monkeypatch.undo()
+    assert target.read_text() == "old"
+    assert not list(tmp_path.glob("*.tmp"))
+    result = fp.track(
+        fp.paper_arm(),
+        fp.ModelPlant(fp.paper_arm()),
+        np.tile(fp.paper_arm().pose12(np.zeros(8)), (3, 1)),
+        np.zeros(8),
+        fp.make_solver("pinv"),
+        fp.Schedule(2, 1, 1),
+    )
+    fig = error_figure(result)
+    png = tmp_path / "e.png"
+    monkeypatch.setattr(fig, "savefig", lambda *a, **k: (_ for _ in ()).throw(OSError("no")))
+    with pytest.raises(OSError):
+        save_png(fig, png)
+    assert not png.exists() and not list(tmp_path.glob("*.tmp"))
+
+
+def test_help_texts(capsys):
+    for command in ("track", "solve", "perturb", "robots"):
+        code, out, _ = run_cli([command, "--help"], capsys)
+        assert code == 0 and "--quiet" in out
+    _, out, _ = run_cli(["track", "--help"], capsys)
+    for word in (
+        "joint:INDEX",
+        "circle:RADIUS",
+        "qx,qy,qz,qw",
+        "--R-a",
+        "--lambda-a",
+        "--iters-first",
+        "exit codes",
+    ):
+        assert word in out
+
+
+def _fpik() -> str:
+    script = Path(sys.executable).parent / "fpik"
+    if script.exists():
+        return str(script)
+    found = shutil.which("fpik")
+    if found is None:
+        pytest.skip("the fpik console script is not installed")
+    return found
+
+
+def test_installed_console_script(tmp_path):
+    out = tmp_path / "sub"
+    proc = subprocess.run(
+        [
+            _fpik(),
+            "track",
+            "--robot",
+            "ur5",
+            "--perturb-seed",
+            "2",
+            "--trajectory",
+            "joint:2:0.2cos",
+            "--solver",
+            "pinv",
+            "--out",
+            str(out),
+            "--json",
+            *SHORT,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["passed"]
+    check_outputs(out, 6, 21)
+    proc = subprocess.run(
+        [
+            _fpik(),
+            "track",
+            "--robot",
+            "ur5",
+            "--trajectory",
+            str(tmp_path / "none.csv"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "none.csv" in proc.stderr
