@@ -29,10 +29,10 @@ def test_perturb_a_urdf_file(tmp_path, capsys):
     assert twin.joint_names == nominal.joint_names
     q = np.full(8, 0.2)
     assert np.linalg.norm(twin.pose12(q)[9:] - nominal.pose12(q)[9:]) > 1e-3
-    code, again, _ = run_cli(
+    code, _, _ = run_cli(
         ["perturb", NOMINAL, "-o", tmp_path / "b.urdf", "--seed", "7", "--json"], capsys
     )
-    assert (tmp_path / "b.urdf").read_text() == out.read_text()
+    assert code == 0 and (tmp_path / "b.urdf").read_text() == out.read_text()
     assert not list(tmp_path.glob("*.tmp"))
 
 

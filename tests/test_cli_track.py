@@ -241,7 +241,7 @@ def test_unreachable_circle_runs_to_the_end_and_reports(tmp_path, capsys):
 
 def test_option_values_reach_the_solver(tmp_path, capsys):
     out = tmp_path / "run"
-    code, stdout, _ = run_cli(
+    _, stdout, _ = run_cli(
         [
             "track",
             "--robot",
@@ -270,7 +270,7 @@ def test_option_values_reach_the_solver(tmp_path, capsys):
     assert params["R_a"] == "auto" and params["lambda_a"] == 1e-3 and params["limiter"] == "off"
     assert params["F"] == [0.5] * 12
     assert not (out / "errors.png").exists()
-    code, stdout, _ = run_cli(
+    _, stdout, _ = run_cli(
         [
             "track",
             "--robot",

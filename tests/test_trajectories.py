@@ -120,7 +120,7 @@ def test_npz_round_trip_and_errors(tmp_path, poses):
     traj = read_npz(tmp_path / "t.npz")
     np.testing.assert_allclose(traj.poses, P, atol=ROUNDTRIP_TOL)
     np.savez(tmp_path / "a.npz", s=s)
-    with pytest.raises(TrajectoryError, match="missing array.*poses"):
+    with pytest.raises(TrajectoryError, match=r"missing array.*poses"):
         read_npz(tmp_path / "a.npz")
     np.savez(tmp_path / "b.npz", s=s, poses=P[:, :9])
     with pytest.raises(TrajectoryError, match=r"\(K, 12\)"):
