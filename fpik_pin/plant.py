@@ -75,6 +75,39 @@ class ModelPlant:
         self._rng = rng
         self.calls = 0
 
+    def __getstate__(self) -> dict:
+        """Pickles without the fast path's Pinocchio data (rebuilt when needed)."""
+        state = self.__dict__.copy()
+        state.pop("_fast", None)
+        return state
+
+    def _fast_kinematics(self) -> tuple[object, object, int, np.ndarray, np.ndarray] | None:
+        """The tracking driver's shortcut past :meth:`measure`, when it measures the same.
+
+        For a noise-free ModelPlant (not a subclass overriding :meth:`measure`) of a robot
+        without continuous joints: ``(model, data, frame_id, R, p)`` with the plant's own
+        Pinocchio data (never shared with the nominal robot, even when it is the same
+        :class:`~fpik_pin.robot.Robot`); R and p are live views of the frame's placement that
+        ``forwardKinematics`` + ``updateFramePlacement`` fill with exactly the numbers
+        :meth:`measure` returns. The caller adds its measurements to :attr:`calls`.
+        None when the shortcut does not apply.
+        """
+        if (
+            self._rng is not None
+            or type(self).measure is not ModelPlant.measure
+            or self.robot._has_continuous
+        ):
+            return None
+        fast = getattr(self, "_fast", None)
+        if fast is None:
+            model = self.robot.model
+            data = model.createData()
+            fid = self.robot._fid
+            placement = data.oMf[fid]
+            fast = (model, data, fid, placement.rotation, placement.translation)
+            self._fast = fast
+        return fast
+
     def measure(self, q: np.ndarray) -> np.ndarray:
         """The model's pose12 at q, plus noise; see :meth:`Plant.measure`."""
         try:

@@ -228,6 +228,32 @@ class Robot:
         self._fid = _frame_id(model, frame)
         self.frame = frame
         self._setup_joints()
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Live views of the frame's placement and the joint Jacobians in ``self._data``.
+
+        Pinocchio updates these arrays in place (they are the data's own memory), so the hot
+        path reads its results without a copy. Views do not survive pickling: see
+        :meth:`__getstate__`.
+        """
+        frame_placement = self._data.oMf[self._fid]
+        self._R_view = frame_placement.rotation
+        self._p_view = frame_placement.translation
+        self._J_view = self._data.J
+
+    def __getstate__(self) -> dict:
+        """Pickles without the Pinocchio data and its views (rebuilt on unpickling)."""
+        state = self.__dict__.copy()
+        for key in ("_data", "_R_view", "_p_view", "_J_view"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restores a pickled robot with fresh Pinocchio data."""
+        self.__dict__.update(state)
+        self._data = self._model.createData()
+        self._bind_views()
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -450,8 +476,8 @@ class Robot:
             ``oMf``: rotation (frame axes in world coordinates) and translation [m].
         """
         qp = self._to_pin(self.check_q(q))
-        pin.framesForwardKinematics(self._model, self._data, qp)
-        return self._data.oMf[self._fid].copy()
+        pin.forwardKinematics(self._model, self._data, qp)
+        return pin.updateFramePlacement(self._model, self._data, self._fid).copy()
 
     def pose12(self, q: np.ndarray) -> np.ndarray:
         """The paper's pose vector x = f(q) of the end-effector frame.
@@ -463,8 +489,10 @@ class Robot:
             Shape (12,): the rotation matrix's 9 entries row-major, then the position [m],
             all in the world (base) frame.
         """
-        placement = self.placement(q)
-        return np.concatenate([placement.rotation.reshape(9), placement.translation])
+        qp = self._to_pin(self.check_q(q))
+        pin.forwardKinematics(self._model, self._data, qp)
+        pin.updateFramePlacement(self._model, self._data, self._fid)
+        return np.concatenate((self._R_view.reshape(9), self._p_view))
 
     def jacobian6(self, q: np.ndarray) -> np.ndarray:
         """The frame Jacobian in LOCAL_WORLD_ALIGNED, shape (6, nq).
@@ -487,16 +515,34 @@ class Robot:
         J6 = pin.computeFrameJacobian(
             self._model, self._data, qp, self._fid, pin.LOCAL_WORLD_ALIGNED
         )
-        # computeFrameJacobian leaves the joint placements in data; the frame's is one product.
-        frame = self._model.frames[self._fid]
-        oMf = self._data.oMi[frame.parentJoint] * frame.placement
-        R = oMf.rotation
+        # computeFrameJacobian also updates the frame's placement (read through the views).
+        R = self._R_view
         J = np.empty((12, self.nq))
         # Column i of the rotation rows is vec_rowmajor([w_i]x R) (d R / d q_i = [w_i]x R).
         J[:9] = np.einsum("rlk,kj->rjl", _EPS, R).reshape(9, 3) @ J6[3:]
         J[9:] = J6[:3]
-        x = np.concatenate([R.reshape(9), oMf.translation])
+        x = np.concatenate((R.reshape(9), self._p_view))
         return x, J
+
+    def _world_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The hot path of the FPI: joint Jacobians and frame placement, no copy.
+
+        One kinematics pass (``computeJointJacobians``, then the frame's placement). The
+        returned arrays are live views of the Pinocchio data: valid until the next kinematics
+        call on this robot.
+
+        Args:
+            q: Joint coordinates, shape (nq,) (not validated: callers check it).
+
+        Returns:
+            (J, R, p): the joint Jacobians in the world frame at its origin, shape (6, nq)
+            (Pinocchio's ``data.J``; every joint of the chain supports the frame), the frame's
+            rotation (3, 3) and position (3,) [m].
+        """
+        qp = self._to_pin(q)
+        pin.computeJointJacobians(self._model, self._data, qp)
+        pin.updateFramePlacement(self._model, self._data, self._fid)
+        return self._J_view, self._R_view, self._p_view
 
     def jacobian12(self, q: np.ndarray) -> np.ndarray:
         """dx/dq of :meth:`pose12`, shape (12, nq), in the same row order."""

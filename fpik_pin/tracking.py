@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fpik_pin.exceptions import (
     ConfigurationError,
@@ -338,6 +339,9 @@ def track(
         raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
     solver = solver if solver is not None else FPISolver()
     solver.reset(robot, q)
+    fast = _fused_fpi(robot, plant, solver)
+    if fast is not None:
+        return _track_fused(robot, plant, fast, solver, targets, q, s, schedule, progress)
     reader = _Reader(plant)
     f = reader.read(q)
     if f is None:
@@ -381,6 +385,133 @@ def track(
     done = len(Q)
     Qa = np.array(Q).reshape(done, robot.nq)
     Ma = np.array(M).reshape(done, 12)
+    return _result(
+        robot, plant, solver, schedule, s, targets, q0, Qa, Ma, iters, _collect(infos),
+        reader.measurements, reader.dropped, status, wall,
+    )  # fmt: skip
+
+
+def _fused_fpi(robot: Robot, plant: Plant, solver: Solver) -> tuple | None:
+    """The plant's fast kinematics when the FPI's fused loop applies, else None.
+
+    It applies to the FPI (not a subclass with its own ``step``) on a noise-free
+    :class:`ModelPlant`, for a nominal robot without continuous joints.
+    """
+    from fpik_pin.solvers import FPISolver
+
+    if type(solver).step is not FPISolver.step or robot._has_continuous:
+        return None
+    if not isinstance(plant, ModelPlant):
+        return None
+    return plant._fast_kinematics()
+
+
+def _track_fused(
+    robot: Robot,
+    plant: ModelPlant,
+    fast: tuple,
+    solver: Solver,
+    targets: np.ndarray,
+    q0: np.ndarray,
+    s: np.ndarray,
+    schedule: Schedule | Callable[[int], int],
+    progress: bool,
+) -> TrackResult:
+    """:func:`track` for the FPI on a model plant: the same iterations, without the wrappers.
+
+    Per iteration: one ``computeJointJacobians`` + frame placement of the nominal model, one
+    kernel call (:func:`fpik_pin._kernels.fpi_step`), one ``forwardKinematics`` + frame
+    placement of the plant's model. Pinocchio's results are read through live views; the
+    diagnostics go straight into one preallocated array. Identical numbers to the generic
+    loop's solver steps (the same kernel on the same inputs).
+    """
+    from fpik_pin import _kernels
+
+    me, de, fe, Re, pe = fast
+    K = len(targets)
+    counts = [int(schedule(k)) for k in range(K)]
+    diag = np.empty((sum(counts), len(_kernels.DIAG_KEYS)))
+    TR = np.ascontiguousarray(targets[:, :9].reshape(K, 3, 3))
+    TP = np.ascontiguousarray(targets[:, 9:12])
+    Q = np.empty((K, robot.nq))
+    M = np.empty((K, 12))
+    q = np.array(q0, dtype=float)
+    qn = np.empty_like(q)
+    par, st = solver._par, solver._st
+    kernel = _kernels.fpi_step
+    jacobians = robot._world_jacobians
+    fk, ufp = pin.forwardKinematics, pin.updateFramePlacement
+    fk(me, de, q)
+    ufp(me, de, fe)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=K, desc=f"track ({solver.name})", unit="pt", leave=False)
+    status = "ok"
+    i = 0
+    done = 0
+    t0 = time.perf_counter()
+    for k in range(K):
+        tR, tp = TR[k], TP[k]
+        for _ in range(counts[k]):
+            Jw, Rn, pn = jacobians(q)
+            code = kernel(q, Re, pe, tR, tp, Jw, Rn, pn, par, st, qn, diag, i)
+            if code:
+                status = (
+                    f"non-finite step at grid point {k}"
+                    if code == _kernels.NON_FINITE
+                    else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
+                )
+                break
+            i += 1
+            q, qn = qn, q
+            fk(me, de, q)
+            ufp(me, de, fe)
+        if status != "ok":
+            break
+        Q[k] = q
+        M[k, :9] = Re.reshape(9)
+        M[k, 9:] = pe
+        done += 1
+        if bar is not None:
+            bar.update(1)
+    wall = time.perf_counter() - t0
+    if bar is not None:
+        bar.close()
+    plant.calls += 1 + i
+    overflow = diag[:i, 3] != 0.0
+    if overflow.any():
+        solver._note_overflows(
+            int(overflow.sum()), float(diag[int(np.argmax(overflow)), 2]), stacklevel=3
+        )
+    diagnostics = {key: diag[:i, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
+    diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:i].astype(float)
+    return _result(
+        robot, plant, solver, schedule, s, targets, q0, Q[:done], M[:done], counts[:done],
+        diagnostics, 1 + i, 0, status, wall,
+    )  # fmt: skip
+
+
+def _result(
+    robot: Robot,
+    plant: Plant,
+    solver: Solver,
+    schedule: Schedule | Callable[[int], int],
+    s: np.ndarray,
+    targets: np.ndarray,
+    q0: np.ndarray,
+    Qa: np.ndarray,
+    Ma: np.ndarray,
+    iters: list[int],
+    diagnostics: dict[str, np.ndarray],
+    measurements: int,
+    dropped: int,
+    status: str,
+    wall: float,
+) -> TrackResult:
+    """Assembles a :class:`TrackResult` from the grid points completed."""
+    done = len(Qa)
     T = targets[:done]
     plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
     return TrackResult(
@@ -392,10 +523,10 @@ def track(
         orientation_error=orientation_error(T, Ma) if done else np.zeros(0),
         orientation_error_frobenius=frobenius_orientation_error(T, Ma),
         iterations=np.array(iters, dtype=int),
-        diagnostics=_collect(infos),
+        diagnostics=diagnostics,
         q0=np.asarray(q0, dtype=float).copy(),
-        measurements=reader.measurements,
-        dropped=reader.dropped,
+        measurements=measurements,
+        dropped=dropped,
         status=status,
         solver=solver.name,
         solver_params=solver.params(),

@@ -20,9 +20,10 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from fpik_pin import _kernels
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
-from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation, abstract_rotation
+from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation
 from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_choice, check_positive
 
 CounterRotation = Literal["joint", "task", "off"]
@@ -32,8 +33,10 @@ LIMITERS: tuple[str, ...] = ("step", "position", "off")
 
 #: With ``R_a="auto"`` the radius is this many times the largest vector norm seen (and at
 #: least the paper's 100), so every augmented vector keeps the common norm R_a.
-AUTO_RADIUS_MARGIN = 2.0
-PAPER_R_A = 100.0
+AUTO_RADIUS_MARGIN = _kernels.AUTO_RADIUS_MARGIN
+PAPER_R_A = _kernels.AUTO_RADIUS_FLOOR
+#: The tracking driver's divergence bound (same value as :data:`fpik_pin.tracking.DIVERGED_Q`).
+DIVERGED_Q = 1e4
 
 
 class AbstractRadiusWarning(UserWarning):
@@ -93,11 +96,40 @@ class FPISolver(Solver):
         self.aortb = check_choice("aortb", aortb, AORTB_RULES)
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
-        self._q_prev: np.ndarray | None = None
-        self._f_prev: np.ndarray | None = None
-        self._norm_seen = 0.0
+        n = robot.nq
+        self._par = _kernels.pack_params(
+            counter_rotation=self.counter_rotation,
+            limiter=self.limiter,
+            aortb=self.aortb,
+            R_a=None if self.R_a == "auto" else float(self.R_a),
+            lambda_a=self.lambda_a,
+            eps_a=self.eps_a,
+            q_pp_max=self.q_pp_max,
+            diverged_q=DIVERGED_Q,
+            F=self.F,
+            W=self.W,
+        )
+        # [has_prev, norm_seen, q_prev, f_prev, scratch]: the kernel's state, updated in place.
+        self._st = np.zeros(_kernels.state_size(n))
+        self._diag = np.zeros((1, len(_kernels.DIAG_KEYS)))
         self._warned = False
         self.overflows = 0
+
+    # The iteration state lives in the kernel's array; these views keep the readable pieces.
+    @property
+    def _q_prev(self) -> np.ndarray | None:
+        st = getattr(self, "_st", None)
+        return None if st is None or st[0] == 0.0 else st[2 : 2 + self.nq]
+
+    @property
+    def _f_prev(self) -> np.ndarray | None:
+        st = getattr(self, "_st", None)
+        return None if st is None or st[0] == 0.0 else st[2 + self.nq : 14 + self.nq]
+
+    @property
+    def _norm_seen(self) -> float:
+        st = getattr(self, "_st", None)
+        return 0.0 if st is None else float(st[1])
 
     def params(self) -> dict[str, Any]:
         """See :meth:`Solver.params`."""
@@ -112,7 +144,7 @@ class FPISolver(Solver):
             "aortb": self.aortb,
         }
 
-    # -- the pieces, separately testable ------------------------------------------------
+    # -- the pieces, separately testable (the readable form of the kernel's arithmetic) ----
     def counter_rotation_for(
         self, J: np.ndarray, q: np.ndarray, measured: np.ndarray
     ) -> PlaneRotation | None:
@@ -139,8 +171,7 @@ class FPISolver(Solver):
         if self.R_a != "auto":
             return float(self.R_a)
         largest = max(math.sqrt(float(v @ v)) for v in vectors)
-        self._norm_seen = max(self._norm_seen, largest)
-        return max(PAPER_R_A, AUTO_RADIUS_MARGIN * self._norm_seen)
+        return max(PAPER_R_A, AUTO_RADIUS_MARGIN * max(self._norm_seen, largest))
 
     def limit(self, q: np.ndarray, proposed: np.ndarray) -> np.ndarray:
         """The listing's tanh limiter, in the chosen reading."""
@@ -154,37 +185,51 @@ class FPISolver(Solver):
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """One FPI iteration; see :meth:`Solver.step`."""
-        J = robot.jacobian12(q)
-        N = self.counter_rotation_for(J, q, measured)
-        realized = self.projected(J, N, measured)
-        desired = self.projected(J, N, target)
-        R = self.radius(realized, desired, q)
-        res = abstract_rotation(
-            realized, q, desired, R, self.lambda_a, self.eps_a, aortb=self.aortb
-        )
-        if res.overflow:
-            self.overflows += 1
-            if not self._warned:
-                self._warned = True
-                warnings.warn(
-                    f"abstract rotation: a vector is longer than R_a = {R:g}; the listing's "
-                    'abs() no longer gives equal norms (consider R_a="auto")',
-                    AbstractRadiusWarning,
-                    stacklevel=2,
-                )
-        q_new = self.limit(q, res.deformed)
-        self._q_prev = q.copy()
-        self._f_prev = np.array(measured, dtype=float, copy=True)
-        return StepResult(
+        """One FPI iteration; see :meth:`Solver.step`.
+
+        The arithmetic is :func:`fpik_pin._kernels.fpi_step` (numba when installed) on
+        Pinocchio's data: one kinematics pass of the nominal model, no pose Jacobian formed.
+        """
+        q = np.asarray(q, dtype=float)
+        measured = np.asarray(measured, dtype=float)
+        target = np.asarray(target, dtype=float)
+        J, Rn, pn = robot._world_jacobians(q)
+        q_new = np.empty(q.size)
+        diag = self._diag
+        _kernels.fpi_step(
+            q,
+            measured[:9].reshape(3, 3),
+            measured[9:12],
+            target[:9].reshape(3, 3),
+            target[9:12],
+            J,
+            Rn,
+            pn,
+            self._par,
+            self._st,
             q_new,
-            {
-                "n_angle": 0.0 if N is None else float(N.angle),
-                "abstract_angle": float(res.angle),
-                "radius": R,
-                "overflow": float(res.overflow),
-            },
+            diag,
+            0,
         )
+        if diag[0, 3] != 0.0:
+            self._note_overflows(1, float(diag[0, 2]), stacklevel=2)
+        return StepResult(q_new, dict(zip(_STEP_KEYS, diag[0, :4].tolist(), strict=True)))
+
+    def _note_overflows(self, count: int, radius: float, *, stacklevel: int = 2) -> None:
+        """Counts abstract-radius overflows and warns at the first one of a run."""
+        self.overflows += count
+        if not self._warned:
+            self._warned = True
+            warnings.warn(
+                f"abstract rotation: a vector is longer than R_a = {radius:g}; the listing's "
+                'abs() no longer gives equal norms (consider R_a="auto")',
+                AbstractRadiusWarning,
+                stacklevel=stacklevel + 1,
+            )
+
+
+#: The diagnostics of one step, in the kernel's order (step_norm is the driver's).
+_STEP_KEYS = _kernels.DIAG_KEYS[:4]
 
 
 __all__ = ["COUNTER_ROTATIONS", "LIMITERS", "AbstractRadiusWarning", "FPISolver"]
