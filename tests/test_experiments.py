@@ -99,7 +99,8 @@ def test_quick_paper_writes_all_17_figures_and_the_report(quick_paper):
 def test_report_number_is_recomputed_from_the_saved_result(quick_paper):
     saved = fp.TrackResult.load(quick_paper / "results" / "S1_pinv.npz")
     text = (quick_paper / "report.md").read_text()
-    row = next(line for line in text.splitlines() if line.startswith("| pinv |"))
+    section = text.split("## S1:", 1)[1].split("## S2:", 1)[0]
+    row = next(line for line in section.splitlines() if line.startswith("| pinv |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     expected = summary(saved)
     assert cells[2] == f"{expected['position_rms']:.3g}"
