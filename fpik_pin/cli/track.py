@@ -628,7 +628,7 @@ def _html_writer():
     return writer
 
 
-def _start(args, models: Models, traj_spec: str):
+def _start(args, models: Models):
     """(q0, how it was chosen) before the trajectory is known."""
     from fpik_pin.trajectories import home_configuration
 
@@ -720,7 +720,7 @@ def run(args: argparse.Namespace) -> int:
     plant = make_plant(args, models.exact)
     solver = build_solver(args, plant)
     schedule = Schedule(first=args.iters_first, first_points=args.first_points, rest=args.iters)
-    q0, q0_kind = _start(args, models, args.trajectory)
+    q0, q0_kind = _start(args, models)
     traj = trajectories.load(args.trajectory, nominal, q0, args.duration, args.resolution)
     if not trajectories.is_generated(args.trajectory) and q0_kind == "home":
         q0 = _refine_start(args, nominal, q0, traj.poses[0])
