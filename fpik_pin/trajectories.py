@@ -550,7 +550,47 @@ def load(
     """
     if is_generated(spec):
         return generate(spec, robot, q0, duration, resolution)
-    return read_trajectory(spec)
+    return check_reach(read_trajectory(spec), robot)
+
+
+#: A file pose farther than this many times the arm's reach from its first joint is taken for a
+#: unit error (millimetres or centimetres given for metres) and rejected.
+REACH_FACTOR = 10.0
+
+
+def reach(robot: Robot) -> float:
+    """An upper bound [m] of the end-effector frame's distance from the first joint's origin.
+
+    The sum of the distances between successive joint origins and the frame at q = 0, plus the
+    largest travel of each prismatic joint (inf when one is unbounded).
+    """
+    points = robot.joint_positions(robot.neutral())
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    for kind, lo, hi in zip(robot.joint_types, robot.lower, robot.upper, strict=True):
+        if kind == "prismatic":
+            length += max(abs(lo), abs(hi))
+    return length
+
+
+def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) -> Trajectory:
+    """Rejects a trajectory whose positions are far out of the arm's reach (wrong units).
+
+    Raises:
+        TrajectoryError: A pose farther than ``factor`` × :func:`reach` from the first joint.
+    """
+    bound = reach(robot)
+    if not math.isfinite(bound):
+        return traj
+    origin = robot.joint_positions(robot.neutral())[0]
+    distance = np.linalg.norm(traj.poses[:, 9:12] - origin, axis=1)
+    k = int(np.argmax(distance))
+    if distance[k] > factor * bound:
+        raise TrajectoryError(
+            f"{traj.source}: pose {k} is {distance[k]:.4g} m from the first joint of "
+            f"{robot.name}, which reaches {bound:.3g} m; positions must be in metres "
+            "(millimetres or centimetres given?)"
+        )
+    return traj
 
 
 __all__ = [
@@ -560,9 +600,11 @@ __all__ = [
     "MAX_POINTS",
     "QUAT_COLUMNS",
     "QUAT_TOL",
+    "REACH_FACTOR",
     "ROTATION_TOL",
     "JointTerm",
     "Trajectory",
+    "check_reach",
     "dexterity",
     "generate",
     "grid",
@@ -571,6 +613,7 @@ __all__ = [
     "joint_motion",
     "load",
     "parse_joint_spec",
+    "reach",
     "read_csv",
     "read_npz",
     "read_trajectory",

@@ -579,6 +579,7 @@ CLI_CASES = [
     cli_track_file("traj_s_not_increasing.csv", "s must increase strictly"),
     cli_track_file("traj_quaternion_not_unit.csv", "has norm 100; a unit quaternion is needed"),
     cli_track_file("traj_matrix_not_rotation.csv", "not a rotation matrix"),
+    cli_track_file("traj_millimetres.csv", "positions must be in metres"),
     cli_track_file("traj_wrong_arrays.npz", "missing array(s) s, poses"),
     cli_track_file("traj_wrong_shape.npz", r"poses has shape (3, 7)"),
     cli_track_file("traj_truncated.npz", "is not a readable .npz"),
@@ -684,3 +685,17 @@ def test_cli_corpus_is_large_and_ids_are_unique():
     used = {c[1][c[1].index("--trajectory") + 1] for c in CLI_CASES if "--trajectory" in c[1]}
     files = {bad(p.name) for p in BAD.glob("traj_*")} - {bad("traj_good.csv")}
     assert files <= used, f"trajectory files without a CLI case: {sorted(files - used)}"
+
+
+def test_trajectory_in_millimetres_is_caught_by_the_library():
+    from fpik_pin import trajectories
+    from fpik_pin.exceptions import TrajectoryError
+
+    with pytest.raises(TrajectoryError, match=r"pose \d is .* m from the first joint"):
+        trajectories.load(bad("traj_millimetres.csv"), nominal(), Q0)
+    # The same file in metres passes, and so does a far but plausible (unreachable) target.
+    assert len(trajectories.load(bad("traj_good.csv"), nominal(), Q0)) == 3
+    reach = trajectories.reach(nominal())
+    far = trajectories.Trajectory(np.zeros(1), good_targets(1), "far")
+    far.poses[0, 9:] = [3.0 * reach, 0.0, 0.0]
+    assert trajectories.check_reach(far, nominal()) is far

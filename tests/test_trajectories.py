@@ -212,12 +212,12 @@ def test_grid_and_spec_detection():
     assert not is_generated("path/to/file.csv") and not is_generated("joint")
 
 
-def test_load_dispatches(tmp_path, panda, poses):
+def test_load_dispatches(tmp_path, panda, nominal, poses):
     q0 = home_configuration(panda)
     assert load("line:0,0,0.01", panda, q0, resolution=0.5).source == "line:0,0,0.01"
-    s, P = poses
+    s, P = poses  # poses of the paper arm: load them for it (panda cannot reach 14 m)
     write_csv(tmp_path / "t.csv", s, P)
-    assert len(load(str(tmp_path / "t.csv"), panda, q0)) == len(s)
+    assert len(load(str(tmp_path / "t.csv"), nominal, nominal.neutral())) == len(s)
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
