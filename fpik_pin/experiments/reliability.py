@@ -205,11 +205,19 @@ def noise_study(
     )
 
 
-def noise_figure(study: NoiseStudy, path=None):
-    """Log-log plot of the settled true position error vs the noise level, one line per solver.
+#: Line styles per solver, so that solvers with equal curves stay distinguishable.
+_STYLES = ("o-", "s--", "^-.", "v:", "D-", "x--", "P-.", "*:")
+
+
+def noise_figure(studies: NoiseStudy | Sequence[NoiseStudy], path=None):
+    """Log-log plots of the settled true position error vs the noise level, one per study.
+
+    Each panel has one line per solver (the median) with a band up to the 95th percentile and
+    the line error = σ for reference.
 
     Args:
-        study: A :class:`NoiseStudy`.
+        studies: One :class:`NoiseStudy` or several (e.g. position and rotation noise, and
+            position noise alone), drawn side by side with a shared error axis.
         path: Where to write a PNG (optional).
 
     Returns:
@@ -220,26 +228,41 @@ def noise_figure(study: NoiseStudy, path=None):
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.0, 4.8), dpi=120)
-    for i, name in enumerate(study.solvers):
-        (line,) = ax.loglog(study.levels, study.position_error[i], "o-", label=name)
-        ax.fill_between(
-            study.levels,
-            study.position_error[i],
-            study.position_error_p95[i],
-            color=line.get_color(),
-            alpha=0.12,
-            linewidth=0,
-        )
-    ax.loglog(study.levels, study.levels, "k--", linewidth=1, label="error = σ")
-    kind = "position σ [m] and rotation σ [rad]" if study.rotation_noise else "position σ [m]"
-    ax.set_xlabel(f"sensor noise: {kind}")
-    ax.set_ylabel("settled true position error [m] (median; band to 95 %)")
-    ax.set_title(
-        f"Paper arm, S1 (first {study.points} grid points): tracking error vs sensor noise"
+    studies = [studies] if isinstance(studies, NoiseStudy) else list(studies)
+    fig, axes = plt.subplots(
+        1, len(studies), figsize=(6.2 * len(studies), 4.8), dpi=110, sharey=True, squeeze=False
     )
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
+    for ax, study in zip(axes[0], studies, strict=True):
+        for i, name in enumerate(study.solvers):
+            (line,) = ax.loglog(
+                study.levels,
+                study.position_error[i],
+                _STYLES[i % len(_STYLES)],
+                label=name,
+                markersize=5,
+            )
+            ax.fill_between(
+                study.levels,
+                study.position_error[i],
+                study.position_error_p95[i],
+                color=line.get_color(),
+                alpha=0.08,
+                linewidth=0,
+            )
+        ax.loglog(study.levels, study.levels, "k-", linewidth=0.8, alpha=0.6, label="error = σ")
+        if study.rotation_noise:
+            ax.set_xlabel("sensor noise σ: position [m] and rotation [rad]")
+            ax.set_title("noise on position and rotation")
+        else:
+            ax.set_xlabel("sensor noise σ: position [m] (rotation exact)")
+            ax.set_title("noise on position only")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, ncol=2, loc="upper left")
+    axes[0][0].set_ylabel("settled true position error [m]\n(median; band up to 95th percentile)")
+    fig.suptitle(
+        f"Paper arm, S1 (first {studies[0].points} grid points, paper schedule): "
+        "tracking error vs sensor noise"
+    )
     fig.tight_layout()
     if path is not None:
         fig.savefig(path)
