@@ -8,13 +8,12 @@ between the comparison's process pool and a serial loop. ``fpik_pin.batch.track_
 from __future__ import annotations
 
 import hashlib
-import inspect
 import os
 import subprocess
 import sys
 import textwrap
 import warnings
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -105,8 +104,39 @@ def test_process_pool_and_serial_comparison_runs_are_bit_identical():
         assert digest(serial[spec]) == digest(parallel[spec]), spec.name
 
 
+def batch_tasks(nominal, exact, batch) -> list:
+    """Fresh tasks: FPI runs that go in lockstep, other solvers and a noisy plant."""
+    qs = np.tile(Q0, (20, 1))
+    qs[:, 0] += 1e-3 * np.arange(20)
+    targets = np.array([nominal.pose12(q) for q in qs])
+    tasks = [
+        batch.TrackTask(
+            nominal, fp.ModelPlant(exact), targets, Q0 + 0.01 * i, fp.FPISolver(), SHORT
+        )
+        for i in range(3)
+    ]
+    tasks.append(
+        batch.TrackTask(
+            nominal, fp.ModelPlant(exact), targets, Q0, fp.DampedLeastSquaresSolver(), SHORT
+        )
+    )
+    noisy = fp.ModelPlant(exact, NOISE, NOISE, np.random.default_rng(SEED))
+    tasks.append(batch.TrackTask(nominal, noisy, targets, Q0, fp.PseudoinverseSolver(), SHORT))
+    tasks.append(
+        batch.TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, fp.FPISolver(R_a="auto"), SHORT)
+    )
+    return tasks
+
+
 def test_batch_and_serial_tracking_are_bit_identical(nominal, exact):
     batch = pytest.importorskip("fpik_pin.batch", reason="fpik_pin.batch is not there yet")
-    track_batch = batch.track_batch
-    params = list(inspect.signature(track_batch).parameters)
-    pytest.skip(f"track_batch{tuple(params)}: compare against serial track() once its API is fixed")
+    serial = [digest(task.run()) for task in batch_tasks(nominal, exact, batch)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fp.solvers.AbstractRadiusWarning)
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            pooled = batch.track_batch(batch_tasks(nominal, exact, batch), pool, chunk_size=4)
+        in_process = batch.track_batch(
+            batch_tasks(nominal, exact, batch), ThreadPoolExecutor(max_workers=1), chunk_size=6
+        )
+    assert [digest(r) for r in pooled] == serial
+    assert [digest(r) for r in in_process] == serial
