@@ -1,0 +1,361 @@
+"""Many independent runs: :func:`track_batch` on any executor, and point IK with restarts.
+
+:func:`track_batch` runs independent :func:`~fpik_pin.tracking.track` calls (several
+trajectories, or one trajectory against many model-error samples: a Monte-Carlo over
+:func:`fpik_pin.perturb.perturbed_twin` plants) on a :class:`concurrent.futures.Executor`:
+a process pool by default, or e.g. a dask.distributed client's ``client.get_executor()``.
+The tasks are cut into chunks, one per submission. Inside a chunk, runs of the FPI on noise-free
+model plants with the same grid and schedule go in lockstep: each iteration is one Python pass
+over the runs for the Pinocchio calls and one compiled call (numba) for the arithmetic of all
+of them, instead of one kernel call per run. Every result is bit-identical to the serial
+``track`` call of the same task (only ``wall_time`` differs).
+
+:func:`solve_with_restarts` is point IK that restarts from random configurations within the
+joint limits until one run converges, as one uses a local IK solver on reachable targets.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from fpik_pin import _kernels
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.plant import ModelPlant, Plant
+from fpik_pin.pose import check_pose_array
+from fpik_pin.robot import Robot
+from fpik_pin.solvers import FPISolver, Solver
+from fpik_pin.tracking import (
+    DIVERGED_Q,
+    PAPER_SCHEDULE,
+    Schedule,
+    SolveResult,
+    TrackResult,
+    _result,
+    solve,
+    track,
+)
+
+
+@dataclass
+class TrackTask:
+    """The arguments of one :func:`~fpik_pin.tracking.track` call.
+
+    Attributes:
+        robot: The nominal model.
+        plant: The real arm (must be picklable for a process pool or a cluster).
+        targets: Target poses, pose12 rows, shape (K, 12).
+        q0: Start configuration, shape (nq,).
+        solver: Default: the paper's FPI. Each run works on its own copy.
+        schedule: Iterations per grid point.
+        s: Grid values (default as in ``track``).
+    """
+
+    robot: Robot
+    plant: Plant
+    targets: np.ndarray
+    q0: np.ndarray
+    solver: Solver | None = None
+    schedule: Schedule | Callable[[int], int] = field(default=PAPER_SCHEDULE)
+    s: np.ndarray | None = None
+
+    def run(self) -> TrackResult:
+        """The serial run: ``track`` on a fresh copy of the solver."""
+        solver = copy.deepcopy(self.solver) if self.solver is not None else None
+        return track(self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s)
+
+
+def _lockstep_key(task: TrackTask) -> tuple | None:
+    """What runs must share to go in lockstep; None when a run cannot."""
+    solver = task.solver if task.solver is not None else FPISolver()
+    plant = task.plant
+    if (
+        _kernels.fpi_batch_numba is None
+        or type(solver).step is not FPISolver.step
+        or type(plant) is not ModelPlant
+        or plant._fast_kinematics() is None
+        or task.robot._has_continuous
+    ):
+        return None
+    K = len(task.targets)
+    return (task.robot.nq, tuple(int(task.schedule(k)) for k in range(K)))
+
+
+def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
+    """Runs FPI tasks with the same nq and iteration counts together; see the module doc."""
+    B = len(tasks)
+    first = tasks[0]
+    n = first.robot.nq
+    K = len(first.targets)
+    counts = [int(first.schedule(k)) for k in range(K)]
+    total = sum(counts)
+    solvers, targets, q0s, grids = [], [], [], []
+    for task in tasks:
+        solver = copy.deepcopy(task.solver) if task.solver is not None else FPISolver()
+        targets.append(check_pose_array(task.targets, "targets"))
+        q0 = task.robot.check_q(task.q0).copy()
+        solver.reset(task.robot, q0)
+        solvers.append(solver)
+        q0s.append(q0)
+        s = np.arange(K) * 1e-3 if task.s is None else np.asarray(task.s, dtype=float)
+        if s.shape != (K,) or not np.all(np.isfinite(s)):
+            raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+        grids.append(s)
+    T = np.array(targets)
+    TR = np.ascontiguousarray(T[:, :, :9].reshape(B, K, 3, 3).transpose(1, 0, 2, 3))
+    TP = np.ascontiguousarray(T[:, :, 9:12].transpose(1, 0, 2))
+    PAR = np.array([sv._par for sv in solvers])
+    ST = np.array([sv._st for sv in solvers])
+    DIAG = np.empty((B, total, len(_kernels.DIAG_KEYS)))
+    Q = np.array(q0s)
+    QN = np.empty_like(Q)
+    Qk = np.empty((B, K, n))
+    Mk = np.empty((B, K, 12))
+    # Every run gets its own Pinocchio data for both models: the kernel reads them in place.
+    members, views, addr = [], [], np.empty((B, 5), dtype=np.int64)
+    fk, ufp, cjj = pin.forwardKinematics, pin.updateFramePlacement, pin.computeJointJacobians
+    for b, task in enumerate(tasks):
+        mn, fn = task.robot.model, task.robot._fid
+        me, fe = task.plant.robot.model, task.plant.robot._fid
+        dn, de = mn.createData(), me.createData()
+        on, oe = dn.oMf[fn], de.oMf[fe]
+        arrays = (dn.J, on.rotation, on.translation, oe.rotation, oe.translation)
+        for a, arr in zip(range(5), arrays, strict=True):
+            assert arr.flags.f_contiguous  # Eigen's column-major memory
+            addr[b, a] = arr.ctypes.data
+        views.append((dn, de, arrays))
+        members.append((me, de, fe, mn, dn, fn, Q[b]))
+    active = np.ones(B, dtype=np.bool_)
+    codes = np.zeros(B, dtype=np.int64)
+    iterations = np.zeros(B, dtype=int)
+    done = np.zeros(B, dtype=int)
+    status = ["ok"] * B
+    running = list(members)
+    kernel = _kernels.fpi_batch_numba
+    t0 = time.perf_counter()
+    for me, de, fe, mn, dn, fn, qb in running:
+        fk(me, de, qb)
+        ufp(me, de, fe)
+        cjj(mn, dn, qb)
+        ufp(mn, dn, fn)
+    i = 0
+    for k in range(K):
+        tR, tp = TR[k], TP[k]
+        for _ in range(counts[k]):
+            kernel(addr, Q, QN, tR, tp, PAR, ST, DIAG, i, active, codes)
+            i += 1
+            if codes.any():
+                for b in np.flatnonzero(codes):
+                    active[b] = False
+                    iterations[b] = i - 1
+                    status[b] = (
+                        f"non-finite step at grid point {k}"
+                        if codes[b] == _kernels.NON_FINITE
+                        else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
+                    )
+                codes[:] = 0
+                running = [m for b, m in enumerate(members) if active[b]]
+            for me, de, fe, mn, dn, fn, qb in running:
+                fk(me, de, qb)
+                ufp(me, de, fe)
+                cjj(mn, dn, qb)
+                ufp(mn, dn, fn)
+        for b in np.flatnonzero(active):
+            Qk[b, k] = Q[b]
+            R, p = views[b][2][3], views[b][2][4]
+            Mk[b, k, :9] = R.reshape(9)
+            Mk[b, k, 9:] = p
+            done[b] = k + 1
+    wall = (time.perf_counter() - t0) / B
+    iterations[active] = i
+    results = []
+    for b, task in enumerate(tasks):
+        solver, it = solvers[b], int(iterations[b])
+        solver._st[:] = ST[b]
+        task.plant.calls += 1 + it
+        diag = DIAG[b]
+        overflow = diag[:it, 3] != 0.0
+        if overflow.any():
+            solver._note_overflows(
+                int(overflow.sum()), float(diag[int(np.argmax(overflow)), 2]), stacklevel=4
+            )
+        diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
+        diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:it].astype(float)
+        d = int(done[b])
+        results.append(
+            _result(
+                task.robot,
+                task.plant,
+                solver,
+                task.schedule,
+                grids[b],
+                targets[b],
+                q0s[b],
+                Qk[b, :d].copy(),
+                Mk[b, :d].copy(),
+                counts[:d],
+                diagnostics,
+                1 + it,
+                0,
+                status[b],
+                wall,
+            )
+        )
+    return results
+
+
+def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackResult]:
+    """Runs tasks in this process: lockstep groups where possible, the rest one by one.
+
+    Args:
+        tasks: The runs.
+        lockstep: Allow lockstep groups (False: every task through ``track``).
+
+    Returns:
+        The results, in the order of ``tasks``.
+    """
+    results: list[TrackResult | None] = [None] * len(tasks)
+    groups: dict[tuple, list[int]] = {}
+    for idx, task in enumerate(tasks):
+        key = _lockstep_key(task) if lockstep else None
+        if key is None:
+            results[idx] = task.run()
+        else:
+            groups.setdefault(key, []).append(idx)
+    for idxs in groups.values():
+        if len(idxs) == 1:
+            results[idxs[0]] = tasks[idxs[0]].run()
+            continue
+        for idx, result in zip(idxs, _track_lockstep([tasks[i] for i in idxs]), strict=True):
+            results[idx] = result
+    return results  # type: ignore[return-value]
+
+
+def track_batch(
+    tasks: Sequence[TrackTask],
+    executor: Executor | None = None,
+    *,
+    chunk_size: int | None = None,
+    lockstep: bool = True,
+    progress: bool = False,
+) -> list[TrackResult]:
+    """Runs many independent tracking tasks, in parallel, with results equal to serial runs.
+
+    Args:
+        tasks: The runs (see :class:`TrackTask`); robots, plants and solvers must pickle for
+            executors that run elsewhere (Robot and ModelPlant do).
+        executor: Where chunks run. Default: a process pool with one worker per CPU (created
+            and shut down here). Any :class:`concurrent.futures.Executor` works, for example
+            ``distributed.Client(...).get_executor()`` for a dask cluster, or a
+            ``ThreadPoolExecutor`` (no parallelism for the Python parts).
+        chunk_size: Tasks per submission (default: the tasks spread evenly, four chunks per
+            worker). Larger chunks amortize more per lockstep iteration.
+        lockstep: Run compatible FPI tasks of a chunk together (see the module doc).
+        progress: A tqdm bar over the chunks.
+
+    Returns:
+        One :class:`~fpik_pin.tracking.TrackResult` per task, in order. ``wall_time`` of a
+        lockstep run is its group's time divided by the group's size.
+
+    Raises:
+        ParameterError: ``chunk_size`` < 1.
+    """
+    tasks = list(tasks)
+    if not tasks:
+        return []
+    own = executor is None
+    workers = os.cpu_count() or 1
+    if chunk_size is None:
+        chunk_size = max(1, -(-len(tasks) // (4 * workers)))
+    if chunk_size < 1:
+        raise ParameterError(f"chunk_size must be >= 1, got {chunk_size}")
+    chunks = [tasks[i : i + chunk_size] for i in range(0, len(tasks), chunk_size)]
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
+    try:
+        futures = [pool.submit(run_chunk, chunk, lockstep) for chunk in chunks]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(futures), desc="track_batch", unit="chunk", leave=False)
+        out: list[TrackResult] = []
+        for future in futures:
+            out.extend(future.result())
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        return out
+    finally:
+        if own:
+            pool.shutdown()
+
+
+def solve_with_restarts(
+    robot: Robot,
+    plant: Plant,
+    target: np.ndarray,
+    q0: np.ndarray,
+    solver: Solver | None = None,
+    *,
+    restarts: int = 0,
+    rng: np.random.Generator | None = None,
+    tol_position: float = 1e-6,
+    tol_orientation: float = 1e-6,
+    max_iter: int = 500,
+) -> tuple[SolveResult, int]:
+    """Point IK from q0, then from random configurations until one run converges.
+
+    Args:
+        robot: The nominal model.
+        plant: The real arm (``ModelPlant(robot)`` for plain IK).
+        target: Target pose, pose12, shape (12,).
+        q0: The first start configuration.
+        solver: As in :func:`~fpik_pin.tracking.solve` (default: pseudoinverse).
+        restarts: How many extra starts, drawn by ``robot.random_configuration``, ≥ 0.
+        rng: Their random generator (default: seeded with 0, so runs repeat exactly).
+        tol_position: Position tolerance [m].
+        tol_orientation: Orientation tolerance (geodesic) [rad].
+        max_iter: Iterations per start.
+
+    Returns:
+        (the first converged result, or the one with the smallest position error when none
+        converged; the number of starts used).
+
+    Raises:
+        ParameterError: ``restarts`` < 0.
+    """
+    if restarts < 0:
+        raise ParameterError(f"restarts must be >= 0, got {restarts}")
+    rng = rng if rng is not None else np.random.default_rng(0)
+    best: SolveResult | None = None
+    start = np.asarray(q0, dtype=float)
+    for attempt in range(restarts + 1):
+        if attempt:
+            start = robot.random_configuration(rng)
+        result = solve(
+            robot,
+            plant,
+            target,
+            start,
+            solver,
+            tol_position=tol_position,
+            tol_orientation=tol_orientation,
+            max_iter=max_iter,
+        )
+        if result.converged:
+            return result, attempt + 1
+        if best is None or result.position_error < best.position_error:
+            best = result
+    assert best is not None
+    return best, restarts + 1
+
+
+__all__ = ["TrackTask", "run_chunk", "solve_with_restarts", "track_batch"]

@@ -1,0 +1,161 @@
+"""track_batch: results bit-identical to serial runs, on a process pool, threads and dask."""
+
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin import _kernels
+from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
+from fpik_pin.perturb import perturbed_twin
+from fpik_pin.solvers.fpi import AbstractRadiusWarning
+from tests.test_solvers import Q0, scenario1_targets
+
+SCHEDULE = fp.Schedule(first=8, first_points=2, rest=3)
+
+
+def _tasks(nominal, exact):
+    """A Monte-Carlo over twins (one lockstep group), a diverging FPI, and other solvers."""
+    rng = np.random.default_rng(7)
+    targets = scenario1_targets(nominal, 15)
+    twins = [perturbed_twin(nominal, rng)[0] for _ in range(3)]
+    tasks = [TrackTask(nominal, fp.ModelPlant(t), targets, Q0, None, SCHEDULE) for t in twins]
+    wild = fp.FPISolver(R_a=1e9, lambda_a=1.0, limiter="off")
+    tasks.append(
+        TrackTask(nominal, fp.ModelPlant(exact), targets, np.full(8, 9999.0), wild, SCHEDULE)
+    )
+    tasks.append(
+        TrackTask(
+            nominal,
+            fp.ModelPlant(exact),
+            targets[:7],
+            Q0,
+            fp.FPISolver(counter_rotation="task", R_a="auto"),
+            SCHEDULE,
+        )
+    )
+    tasks.append(
+        TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(), SCHEDULE)
+    )
+    noisy = fp.ModelPlant(exact, noise_std_position=1e-4, rng=np.random.default_rng(3))
+    tasks.append(TrackTask(nominal, noisy, targets, Q0, fp.FPISolver(), SCHEDULE))
+    return tasks
+
+
+def _assert_identical(a: fp.TrackResult, b: fp.TrackResult) -> None:
+    assert a.status == b.status
+    assert a.measurements == b.measurements
+    for name in ("q", "measured", "position_error", "orientation_error", "iterations", "s"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert list(a.diagnostics) == list(b.diagnostics)
+    for key in a.diagnostics:
+        np.testing.assert_array_equal(a.diagnostics[key], b.diagnostics[key], err_msg=key)
+    assert a.solver_params == b.solver_params and a.plant == b.plant
+
+
+@pytest.fixture(scope="module")
+def serial(nominal, exact):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        return [task.run() for task in _tasks(nominal, exact)]
+
+
+def test_the_serial_runs_cover_the_interesting_cases(serial):
+    assert [r.ok for r in serial] == [True, True, True, False, True, True, True]
+    assert "diverged" in serial[3].status
+
+
+def test_lockstep_chunk_equals_serial_runs(nominal, exact, serial):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        chunk = run_chunk(_tasks(nominal, exact))
+    for a, b in zip(chunk, serial, strict=True):
+        _assert_identical(a, b)
+
+
+@pytest.mark.parametrize("pool", ["process", "thread"])
+def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, pool):
+    cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
+    with cls(max_workers=2) as executor, warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        results = track_batch(_tasks(nominal, exact), executor, chunk_size=4)
+    for a, b in zip(results, serial, strict=True):
+        _assert_identical(a, b)
+
+
+def test_track_batch_default_pool_and_no_lockstep(nominal, exact, serial):
+    tasks = _tasks(nominal, exact)[:3]
+    for results in (track_batch(tasks), track_batch(tasks, lockstep=False, chunk_size=1)):
+        for a, b in zip(results, serial[:3], strict=True):
+            _assert_identical(a, b)
+    assert track_batch([]) == []
+    with pytest.raises(fp.ParameterError, match="chunk_size"):
+        track_batch(tasks, chunk_size=0)
+
+
+def test_plant_calls_are_counted_in_lockstep(nominal, exact):
+    tasks = _tasks(nominal, exact)[:3]
+    run_chunk(tasks)
+    assert [t.plant.calls for t in tasks] == [1 + 8 * 2 + 3 * 13] * 3
+
+
+@pytest.mark.skipif(_kernels.fpi_batch_numba is None, reason="lockstep needs numba")
+def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
+    from fpik_pin.batch import _lockstep_key
+
+    keys = [_lockstep_key(t) for t in _tasks(nominal, exact)]
+    assert keys[0] == keys[1] == keys[2] == keys[3] is not None
+    assert keys[5] is None and keys[6] is None
+
+
+def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        results = track_batch(_tasks(nominal, exact), client.get_executor(), chunk_size=4)
+    for a, b in zip(results, serial, strict=True):
+        _assert_identical(a, b)
+
+
+def test_solve_with_restarts_converges_from_a_bad_start():
+    panda = fp.Robot.from_example_robot_data("panda")
+    rng = np.random.default_rng(11)
+    target = panda.pose12(panda.random_configuration(rng))
+    plant = fp.ModelPlant(panda)
+    result, starts = solve_with_restarts(
+        panda,
+        plant,
+        target,
+        panda.middle_configuration(),
+        fp.PseudoinverseSolver(),
+        restarts=20,
+        tol_position=1e-5,
+        tol_orientation=1e-5,
+        max_iter=100,
+    )
+    assert result.converged and 1 <= starts <= 21
+    again, starts_again = solve_with_restarts(
+        panda,
+        plant,
+        target,
+        panda.middle_configuration(),
+        fp.PseudoinverseSolver(),
+        restarts=20,
+        tol_position=1e-5,
+        tol_orientation=1e-5,
+        max_iter=100,
+    )
+    np.testing.assert_array_equal(result.q, again.q)
+    assert starts == starts_again
+    with pytest.raises(fp.ParameterError, match="restarts"):
+        solve_with_restarts(panda, plant, target, panda.middle_configuration(), restarts=-1)
