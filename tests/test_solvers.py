@@ -234,3 +234,20 @@ def test_make_solver_lists_names():
     assert isinstance(fp.make_solver("dls", mu=1e-3), fp.DampedLeastSquaresSolver)
     with pytest.raises(fp.ParameterError, match="bad parameters"):
         fp.make_solver("dls", R_a=3)
+
+
+def test_broyden_reset_on_growth_survives_noise_textbook_does_not(nominal, exact):
+    targets = scenario1_targets(nominal, 200)
+    true_errors = {}
+    for reset in (None, 2.0):
+        plant = fp.ModelPlant(exact, 1e-3, 0.0, rng=np.random.default_rng(1))
+        r = fp.track(nominal, plant, targets, Q0, fp.BroydenSolver(reset_on_growth=reset))
+        true = fp.pose.position_error(targets, np.array([exact.pose12(q) for q in r.q]))
+        true_errors[reset] = float(np.median(true[100:]))
+    assert true_errors[2.0] < 1e-2  # within ~10x of the 1e-3 m noise
+    assert true_errors[None] > 10 * true_errors[2.0]
+
+
+def test_broyden_reset_factor_is_validated():
+    with pytest.raises(fp.ParameterError, match="reset_on_growth"):
+        fp.BroydenSolver(reset_on_growth=0.5)
