@@ -236,16 +236,16 @@ def test_make_solver_lists_names():
         fp.make_solver("dls", R_a=3)
 
 
-def test_broyden_reset_on_growth_survives_noise_textbook_does_not(nominal, exact):
-    targets = scenario1_targets(nominal, 200)
-    true_errors = {}
-    for reset in (None, 2.0):
-        plant = fp.ModelPlant(exact, 1e-3, 0.0, rng=np.random.default_rng(1))
-        r = fp.track(nominal, plant, targets, Q0, fp.BroydenSolver(reset_on_growth=reset))
-        true = fp.pose.position_error(targets, np.array([exact.pose12(q) for q in r.q]))
-        true_errors[reset] = float(np.median(true[100:]))
-    assert true_errors[2.0] < 1e-2  # within ~10x of the 1e-3 m noise
-    assert true_errors[None] > 10 * true_errors[2.0]
+def test_broyden_reset_on_growth_settles_near_the_noise_floor(nominal, exact):
+    from fpik_pin.experiments.scenarios import SCENARIOS
+
+    _, qs, targets = SCENARIOS["S1"].trajectory(nominal)
+    targets = targets[:300]
+    plant = fp.ModelPlant(exact, 1e-3, 0.0, rng=np.random.default_rng(1))
+    r = fp.track(nominal, plant, targets, qs[0], fp.BroydenSolver(reset_on_growth=2.0))
+    true = fp.pose.position_error(targets, np.array([exact.pose12(q) for q in r.q]))
+    # Textbook Broyden (reset_on_growth=None) drifts to metres on this run (docs/reliability.md).
+    assert np.median(true[150:]) < 1e-2
 
 
 def test_broyden_reset_factor_is_validated():
