@@ -439,8 +439,10 @@ def _track_fused(
     qn = np.empty_like(q)
     par, st = solver._par, solver._st
     kernel = _kernels.fpi_step
-    jacobians = robot._world_jacobians
-    fk, ufp = pin.forwardKinematics, pin.updateFramePlacement
+    # robot._world_jacobians inlined (no continuous joints here: q is Pinocchio's q).
+    mn, dn, fn = robot.model, robot._data, robot._fid
+    Jw, Rn, pn = robot._J_view, robot._R_view, robot._p_view
+    fk, ufp, cjj = pin.forwardKinematics, pin.updateFramePlacement, pin.computeJointJacobians
     fk(me, de, q)
     ufp(me, de, fe)
     bar = None
@@ -455,7 +457,8 @@ def _track_fused(
     for k in range(K):
         tR, tp = TR[k], TP[k]
         for _ in range(counts[k]):
-            Jw, Rn, pn = jacobians(q)
+            cjj(mn, dn, q)
+            ufp(mn, dn, fn)
             code = kernel(q, Re, pe, tR, tp, Jw, Rn, pn, par, st, qn, diag, i)
             if code:
                 status = (

@@ -1,0 +1,551 @@
+"""Speed benchmarks of fpik_pin: one command, writes benchmarks/RESULTS.md.
+
+    python benchmarks/run.py [--quick] [--quiet] [--skip-paper] [--out PATH]
+
+1. Per-iteration cost of every solver in ``track`` (paper arm, panda) divided by the cost of
+   the bare Pinocchio calls that iteration needs, measured in the same process: the exact
+   model's FK + frame placement (the measurement) and the nominal model's frame Jacobian
+   (``computeFrameJacobian``, which includes its FK). Also the FPI's numpy fallback, the
+   previous straightforward numpy FPI, and many runs together (lockstep, process pool).
+2. The wall time of ``fpik paper`` (``--quick`` runs ``fpik paper --quick``).
+3. Point IK on exact models, TRAC-IK's protocol: random reachable targets (FK of uniform
+   samples within the joint limits), seed at the middle of the joint ranges, success within
+   1e-5 m and 1e-5 rad per axis and within 1 mm / 0.01 rad per axis; our solvers (with random
+   restarts) and the peers installed by the ``bench`` extra.
+
+Every number is a ratio or a time measured here; no test asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import math
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import fpik_pin as fp
+from fpik_pin import _kernels
+from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
+from fpik_pin.perturb import perturbed_twin
+from fpik_pin.rotations import PlaneRotation, abstract_rotation
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.fpi import AbstractRadiusWarning
+
+HERE = Path(__file__).resolve().parent
+Q0_PAPER = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+STRICT = (1e-5, 1e-5)  # [m], [rad] per axis
+LOOSE = (1e-3, 1e-2)
+
+
+def _bar(iterable, quiet: bool, **kw):
+    if quiet:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, leave=False, **kw)
+
+
+# ----------------------------------------------------------------------------- references
+class NumpyFPI(Solver):
+    """The previous, straightforward numpy FPI (J12 formed, dataclass rotations): the baseline."""
+
+    name = "fpi-numpy-plain"
+
+    def __init__(self, R_a=100.0, lambda_a=5e-4, q_pp_max=0.1):
+        super().__init__()
+        self.R_a, self.lambda_a, self.q_pp_max = R_a, lambda_a, q_pp_max
+
+    def _reset_state(self, robot, q0):
+        self.q_prev = self.f_prev = None
+
+    def step(self, robot, q, measured, target):
+        J = robot.jacobian12(q)
+        N = None
+        if self.q_prev is not None:
+            N = PlaneRotation.between((J.T * self.F) @ (measured - self.f_prev), q - self.q_prev)
+
+        def project(pose):
+            v = (J.T * self.F) @ pose
+            return self.W * (N.apply(v) if N is not None else v)
+
+        res = abstract_rotation(project(measured), q, project(target), self.R_a, self.lambda_a)
+        m = self.q_pp_max
+        self.q_prev, self.f_prev = q.copy(), measured.copy()
+        return StepResult(q + m * np.tanh((res.deformed - q) / m), {"n_angle": 0.0})
+
+
+def clik_example(robot: fp.Robot, target: np.ndarray, q0: np.ndarray, tol, max_iter=1000):
+    """Pinocchio's inverse-kinematics example algorithm (CLIK), written from its description.
+
+    Error: the 6-D log of the frame's placement relative to the target, in the frame; step:
+    damped pseudo-inverse of the log-corrected frame Jacobian, v = -Jᵀ (J Jᵀ + λI)⁻¹ e;
+    integrate q ← q ⊕ v·DT, with the documented DT = 0.1, λ = 1e-12.
+    """
+    model, data, fid = robot.model, robot.model.createData(), robot._fid
+    oMdes = fp.pose.to_se3(target)
+    q = robot.pinocchio_configuration(q0)
+    DT, damp = 1e-1, 1e-12
+    for it in range(max_iter):
+        pin.forwardKinematics(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        if _per_axis_ok(oMf.rotation, oMf.translation, oMdes, tol):
+            return q, it
+        dMf = oMdes.actInv(oMf)
+        err = pin.log6(dMf).vector
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+        J = pin.Jlog6(dMf) @ J
+        v = -J.T @ np.linalg.solve(J @ J.T + damp * np.eye(6), err)
+        q = pin.integrate(model, q, v * DT)
+    return q, max_iter
+
+
+def _per_axis_ok(R, p, oMdes, tol) -> bool:
+    dp = np.abs(p - oMdes.translation)
+    dr = np.abs(pin.log3(oMdes.rotation.T @ R))
+    return bool(dp.max() <= tol[0] and dr.max() <= tol[1])
+
+
+def per_axis_error(robot: fp.Robot, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    """Largest per-axis position [m] and rotation [rad] error (rotation vector of R_tᵀR)."""
+    x = robot.pose12(q)
+    dp = np.abs(x[9:] - target[9:]).max()
+    dr = np.abs(pin.log3(target[:9].reshape(3, 3).T @ x[:9].reshape(3, 3))).max()
+    return float(dp), float(dr)
+
+
+# ----------------------------------------------------------------------------- part 1
+def bare_cost(nominal: fp.Robot, exact: fp.Robot, q: np.ndarray, n: int) -> float:
+    mn, dn, fn = nominal.model, nominal.model.createData(), nominal._fid
+    me, de, fe = exact.model, exact.model.createData(), exact._fid
+    fk, ufp, cfj, lwa = (
+        pin.forwardKinematics,
+        pin.updateFramePlacement,
+        pin.computeFrameJacobian,
+        pin.LOCAL_WORLD_ALIGNED,
+    )
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fk(me, de, q)
+        ufp(me, de, fe)
+        cfj(mn, dn, q, fn, lwa)
+    return (time.perf_counter() - t0) / n
+
+
+def _trajectory(robot: fp.Robot, q0: np.ndarray, points: int, rate: float) -> np.ndarray:
+    qs = np.tile(q0, (points, 1))
+    qs[:, 0] += rate * np.arange(points)
+    qs[:, 1] += 0.5 * rate * np.arange(points)
+    return np.array([robot.pose12(q) for q in qs])
+
+
+def _setups(quick: bool):
+    points = 60 if quick else 300
+    nominal, exact = fp.paper_arm("nominal"), fp.paper_arm("exact")
+    panda = fp.Robot.from_example_robot_data("panda")
+    twin, _ = perturbed_twin(panda, np.random.default_rng(0))
+    qp = panda.middle_configuration()
+    return {
+        "paper arm (8 DoF)": (
+            nominal,
+            exact,
+            _trajectory(nominal, Q0_PAPER, points, 1e-3),
+            Q0_PAPER,
+            1.0,
+        ),
+        "panda (7 DoF, perturbed twin)": (
+            panda,
+            twin,
+            _trajectory(panda, qp, points, 1e-3),
+            qp,
+            200.0,
+        ),
+    }
+
+
+def _solver_for(name: str, plant, scale: float) -> Solver:
+    if name == "oracle":
+        return fp.OracleSolver.from_plant(plant)
+    if name == "fpi":
+        return fp.FPISolver(lambda_a=5e-4 * scale)
+    if name == "jt":
+        return fp.JacobianTransposeSolver(gain=5e-4 * scale)
+    if name == "fpi-numpy-plain":
+        return NumpyFPI(lambda_a=5e-4 * scale)
+    return fp.make_solver(name)
+
+
+def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
+    rows = []
+    repeats = 2 if quick else 5
+    names = [*fp.SOLVERS, "fpi (numpy fallback)", "fpi-numpy-plain"]
+    for label, (nominal, exact, targets, q0, scale) in _setups(quick).items():
+        bare, found = [], []
+        for name in _bar(names, quiet, desc=f"per-iteration {label}"):
+            best = math.inf
+            for _ in range(repeats):
+                bare.append(bare_cost(nominal, exact, q0, 20000 if not quick else 4000))
+                plant = fp.ModelPlant(exact)
+                solver = _solver_for(name.split(" ")[0], plant, scale)
+                saved = _kernels.fpi_step
+                if "fallback" in name:
+                    _kernels.fpi_step = _kernels.fpi_step_numpy
+                try:
+                    res = fp.track(nominal, plant, targets, q0, solver)
+                finally:
+                    _kernels.fpi_step = saved
+                best = min(best, res.wall_time / (res.measurements - 1))
+            found.append((name, best))
+        b = min(bare)
+        rows += [(label, name, t, t / b, b) for name, t in found]
+    return rows
+
+
+def many_runs(quick: bool, quiet: bool) -> list[tuple]:
+    """Per-trajectory per-iteration cost of FPI Monte-Carlo runs over perturbed twins."""
+    nominal = fp.paper_arm("nominal")
+    targets = _trajectory(nominal, Q0_PAPER, 40 if quick else 150, 1e-3)
+    rng = np.random.default_rng(1)
+    sizes = (8, 32) if quick else (8, 64)
+    twins = [perturbed_twin(nominal, rng)[0] for _ in range(max(sizes))]
+    rows = []
+    bare = min(bare_cost(nominal, twins[0], Q0_PAPER, 20000) for _ in range(3))
+    for B in _bar(sizes, quiet, desc="many runs"):
+        tasks = [TrackTask(nominal, fp.ModelPlant(t), targets, Q0_PAPER) for t in twins[:B]]
+        its = sum(fp.PAPER_SCHEDULE(k) for k in range(len(targets)))
+        serial = min(_timed(_serial_runs, tasks) for _ in range(2)) / (B * its)
+        lock = min(_timed(run_chunk, tasks) for _ in range(3)) / (B * its)
+        pool = _timed(track_batch, tasks) / (B * its)
+        rows.append((B, serial / bare, lock / bare, pool / bare, bare))
+    return rows
+
+
+def _serial_runs(tasks: list[TrackTask]) -> list[fp.TrackResult]:
+    return [t.run() for t in tasks]
+
+
+def _timed(fn: Callable[..., object], *args: object) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------- part 2
+def paper_wall_time(quick: bool) -> tuple[str, float | None, str]:
+    fpik = shutil.which("fpik") or str(Path(sys.executable).with_name("fpik"))
+    probe = subprocess.run([fpik, "paper", "--help"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        return "fpik paper", None, "TODO: `fpik paper --help` failed; not measured"
+    with tempfile.TemporaryDirectory() as out:
+        cmd = [fpik, "paper", "--out", out, "--quiet", "--no-html"] + (["--quick"] if quick else [])
+        t0 = time.perf_counter()
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    shown = "fpik paper --out DIR --quiet --no-html" + (" --quick" if quick else "")
+    note = "ok" if run.returncode == 0 else f"exit {run.returncode}: {run.stderr[-200:]}"
+    return shown, wall, note
+
+
+# ----------------------------------------------------------------------------- part 3
+def _ours(name: str, robot: fp.Robot, tol, restarts: int):
+    plant = fp.ModelPlant(robot)
+    scale = 1.0
+    factories = {
+        "fpik pinv": lambda: fp.PseudoinverseSolver(),
+        "fpik dls": lambda: fp.DampedLeastSquaresSolver(mu=1e-8),
+        "fpik fpi-krylov": lambda: fp.KrylovFPISolver(),
+        "fpik fpi (paper method)": lambda: fp.FPISolver(lambda_a=0.1 * scale, R_a="auto"),
+    }
+    max_iter = 2000 if "fpi (" in name else 60
+    rng = np.random.default_rng(5)
+
+    def run(target, seed):
+        # The solver's tolerances are Euclidean / geodesic: tol per axis is implied by them.
+        res, _ = solve_with_restarts(
+            robot,
+            plant,
+            target,
+            seed,
+            factories[name](),
+            restarts=restarts,
+            rng=rng,
+            tol_position=tol[0],
+            tol_orientation=tol[1],
+            max_iter=max_iter,
+        )
+        return res.q
+
+    return run
+
+
+def _tracik(robot: fp.Robot, urdf: str, base: str, tol):
+    import pytracik
+
+    solver = pytracik.TRAC_IK(base, robot.frame, urdf, 0.005, tol[0], pytracik.SolveType.Speed)
+    # The binding's limit getters return zeros here: give it the URDF limits explicitly.
+    pytracik.set_joint_limits(solver, list(robot.lower), list(robot.upper))
+
+    def run(target, seed):
+        quat = fp.pose.to_quaternion(target)  # x, y, z, w: the binding's order
+        out = pytracik.ik(solver, seed, *target[9:], *quat)
+        return np.asarray(out[1:]) if len(out) > robot.nq else seed
+
+    return run
+
+
+def _pink(robot: fp.Robot, tol):
+    import pink
+    import pink.exceptions
+
+    model = robot.model
+
+    def run(target, seed):
+        config = pink.Configuration(model, model.createData(), seed.copy())
+        task = pink.tasks.FrameTask(robot.frame, position_cost=1.0, orientation_cost=1.0)
+        task.set_target(fp.pose.to_se3(target))
+        for _ in range(200):
+            oMf = config.get_transform_frame_to_world(robot.frame)
+            if _per_axis_ok(oMf.rotation, oMf.translation, task.transform_target_to_world, tol):
+                break
+            try:
+                v = pink.solve_ik(config, [task], 1.0, solver="daqp", safety_break=False)
+            except pink.exceptions.NoSolutionFound:
+                break  # the QP has no solution within the limits from here: a failure
+            config.integrate_inplace(v, 1.0)
+        return config.q
+
+    return run
+
+
+def _ikpy(robot: fp.Robot, urdf_path: str, base: str):
+    import ikpy.chain
+    import ikpy.link
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the parse marks every link active at first
+        full = ikpy.chain.Chain.from_urdf_file(urdf_path, base_elements=[base])
+    names = [link.name for link in full.links]
+    joints = robot.joint_names
+    last = max(names.index(j) for j in joints)
+    links = full.links[: last + 1]
+    mask = [link.name in joints for link in links]
+    chain = ikpy.chain.Chain(links, active_links_mask=mask)
+    cols = [i for i, m in enumerate(mask) if m]
+    # ikpy's chain ends at the last joint's link; our frame is a fixed offset from it.
+    q = robot.middle_configuration()
+    full_q = np.zeros(len(links))
+    full_q[cols] = q
+    tip = chain.forward_kinematics(full_q)
+    offset = np.linalg.inv(robot.placement(q).homogeneous) @ tip
+
+    def run(target, seed):
+        init = np.zeros(len(links))
+        init[cols] = seed
+        goal = fp.pose.to_se3(target).homogeneous @ offset
+        sol = chain.inverse_kinematics_frame(goal, initial_position=init, orientation_mode="all")
+        return np.asarray(sol)[cols]
+
+    return run
+
+
+def point_ik(quick: bool, quiet: bool) -> list[tuple]:
+    n_targets = 50 if quick else 1000
+    rows = []
+    for name in ("panda", "ur5"):
+        robot = fp.Robot.from_example_robot_data(name)
+        path, _ = fp.robot.example_robot_data_urdf(name)
+        urdf = Path(path).read_text()
+        base = robot.model.frames[1].name
+        rng = np.random.default_rng(2026)
+        targets = [robot.pose12(robot.random_configuration(rng)) for _ in range(n_targets)]
+        seed = robot.middle_configuration()
+        for tol_name, tol in (("1e-5 m, 1e-5 rad", STRICT), ("1 mm, 0.01 rad", LOOSE)):
+            solvers: dict[str, Callable] = {
+                "fpik pinv + restarts": _ours("fpik pinv", robot, tol, 20),
+                "fpik dls + restarts": _ours("fpik dls", robot, tol, 20),
+                "fpik fpi-krylov + restarts": _ours("fpik fpi-krylov", robot, tol, 20),
+                "fpik fpi (paper method)": _ours("fpik fpi (paper method)", robot, tol, 0),
+                "Pinocchio CLIK example": lambda t, s, r=robot, tl=tol: clik_example(r, t, s, tl)[
+                    0
+                ],
+            }
+            for peer, make, make_args in (
+                ("TRAC-IK (pytracik, Speed, 5 ms)", _tracik, (robot, urdf, base, tol)),
+                ("pink + daqp", _pink, (robot, tol)),
+                ("IKPy", _ikpy, (robot, path, base)),
+            ):
+                try:
+                    solvers[peer] = make(*make_args)
+                except Exception as exc:  # a peer that is not installed or cannot load
+                    rows.append((name, tol_name, peer, None, None, None, f"skipped: {exc}"))
+            for label, run in solvers.items():
+                n = (
+                    n_targets
+                    if "IKPy" not in label and "paper" not in label
+                    else min(n_targets, 200)
+                )
+                ok, times = 0, []
+                for target in _bar(targets[:n], quiet, desc=f"{name} {label} {tol_name}"):
+                    t0 = time.perf_counter()
+                    q = run(target, seed.copy())
+                    times.append(time.perf_counter() - t0)
+                    dp, dr = per_axis_error(robot, robot.check_q(q), target)
+                    ok += dp <= tol[0] and dr <= tol[1]
+                t = np.array(times) * 1e3
+                note = "" if n == n_targets else f"{n} targets"
+                rows.append(
+                    (
+                        name,
+                        tol_name,
+                        label,
+                        100.0 * ok / n,
+                        float(np.median(t)),
+                        float(np.percentile(t, 95)),
+                        note,
+                    )
+                )
+    return rows
+
+
+# ----------------------------------------------------------------------------- report
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (
+        f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} logical CPUs; "
+        f"Python {platform.python_version()}, numpy {np.__version__}, pinocchio "
+        f"{pin.__version__}, FPI kernel: {_kernels.BACKEND}"
+    )
+
+
+def write(path: Path, command: str, parts: dict) -> None:
+    out = [
+        "# fpik_pin speed benchmarks",
+        "",
+        f"- Date: {dt.datetime.now().astimezone().isoformat(timespec='seconds')}",
+        f"- Machine: {machine()}",
+        f"- Command: `{command}`",
+        "",
+        "Ratios are to the bare Pinocchio calls of one iteration, timed in the same process "
+        "(minimum over repeats): FK + frame placement of the exact model (the measurement) and "
+        "`computeFrameJacobian` of the nominal model (its FK included). See docs/speed.md.",
+        "",
+    ]
+    if "iter" in parts:
+        out += [
+            "## 1. Per-iteration cost in `track` (one trajectory)",
+            "",
+            "| robot | solver | µs / iteration | ratio to bare Pinocchio | bare [µs] |",
+            "| --- | --- | ---: | ---: | ---: |",
+        ]
+        for label, name, t, ratio, bare in parts["iter"]:
+            out.append(f"| {label} | {name} | {t * 1e6:.2f} | {ratio:.2f} | {bare * 1e6:.2f} |")
+        out += [
+            "",
+            "`fpi (numpy fallback)`: the same kernel without numba. `fpi-numpy-plain`: "
+            "the previous straightforward numpy FPI (pose Jacobian formed, rotations as "
+            "objects), kept in this script as the baseline.",
+            "",
+        ]
+    if "many" in parts:
+        out += [
+            "## 1b. Many FPI runs (Monte-Carlo over perturbed twins of the paper arm)",
+            "",
+            "Per trajectory and iteration, as a ratio to the bare Pinocchio calls:",
+            "",
+            "| runs | one by one (`track`) | lockstep in one process (`run_chunk`) | "
+            "`track_batch`, default process pool (throughput) | bare [µs] |",
+            "| ---: | ---: | ---: | ---: | ---: |",
+        ]
+        for B, s, lk, pool, bare in parts["many"]:
+            out.append(f"| {B} | {s:.2f} | {lk:.2f} | {pool:.2f} | {bare * 1e6:.2f} |")
+        out += [
+            "",
+            "The pool's figure is wall time over all runs, so it divides by the "
+            "number of workers (and includes starting them).",
+            "",
+        ]
+    if "paper" in parts:
+        shown, wall, note = parts["paper"]
+        out += ["## 2. `fpik paper` wall time", "", f"- Command: `{shown}`"]
+        out.append(f"- Wall time: {wall:.1f} s ({note})" if wall is not None else f"- {note}")
+        out.append("")
+    if "ik" in parts:
+        out += [
+            "## 3. Point IK on exact models (TRAC-IK's protocol)",
+            "",
+            "Targets: FK of uniform samples within the joint limits (joints wider than ±π "
+            "drawn in ±π); seed: the middle of the joint ranges; success: every position "
+            "axis and every component of the rotation vector log(R_tᵀR) within the "
+            "tolerance. Our solvers stop on the Euclidean position error and the geodesic "
+            "angle being below the same numbers, which implies the per-axis criterion. "
+            "Restarts: up to 20, from random configurations within the limits. Times "
+            "include each library's Python call overhead.",
+            "",
+            "| robot | tolerance | solver | success [%] | median [ms] | p95 [ms] | note |",
+            "| --- | --- | --- | ---: | ---: | ---: | --- |",
+        ]
+        for robot, tol, label, rate, med, p95, note in parts["ik"]:
+            if rate is None:
+                out.append(f"| {robot} | {tol} | {label} | - | - | - | {note} |")
+            else:
+                out.append(
+                    f"| {robot} | {tol} | {label} | {rate:.1f} | {med:.3f} | {p95:.3f} | {note} |"
+                )
+        out += [
+            "",
+            "TRAC-IK's published Panda figure: 99.7 % at 0.38 ms (its own C++ "
+            "benchmark, 1e-5 tolerance).",
+            "",
+        ]
+    path.write_text("\n".join(out) + "\n", encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--skip-paper", action="store_true", help="do not time `fpik paper`")
+    parser.add_argument("--only", choices=["iter", "many", "paper", "ik"], action="append")
+    parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
+    args = parser.parse_args(argv)
+    command = "python benchmarks/run.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    warnings.simplefilter("ignore", AbstractRadiusWarning)
+    wanted = set(args.only or ["iter", "many", "paper", "ik"])
+    if args.skip_paper:
+        wanted.discard("paper")
+    parts: dict = {}
+    if "iter" in wanted:
+        parts["iter"] = per_iteration(args.quick, args.quiet)
+    if "many" in wanted:
+        parts["many"] = many_runs(args.quick, args.quiet)
+    if "paper" in wanted:
+        parts["paper"] = paper_wall_time(args.quick)
+    if "ik" in wanted:
+        parts["ik"] = point_ik(args.quick, args.quiet)
+    write(args.out, command.strip(), parts)
+    if not args.quiet:
+        print(args.out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
