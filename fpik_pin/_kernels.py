@@ -82,13 +82,17 @@ def state_size(n: int) -> int:
     return 14 + n + 8 * (n + 1) + 5 * 12 + 2 * max(12, n)
 
 
-def _numpy_project(J6w, Rn, pn, F, x):
-    """J̆ᵀ F x for a pose12 x, from the world joint Jacobian (numpy)."""
-    lin = J6w[:3] - np.cross(pn, J6w[3:].T).T
-    M = (F[:9] * x[:9]).reshape(3, 3)
-    P = M @ Rn.T
+def _numpy_frame_rows(J6w, pn):
+    """(angular rows, linear rows of the frame Jacobian in LOCAL_WORLD_ALIGNED) (numpy)."""
+    skew = np.array([[0.0, -pn[2], pn[1]], [pn[2], 0.0, -pn[0]], [-pn[1], pn[0], 0.0]])
+    return J6w[3:], J6w[:3] - skew @ J6w[3:]
+
+
+def _numpy_project(ang, lin, Rn, F, x):
+    """J̆ᵀ F x for a pose12 x, without forming the 12×n pose Jacobian (numpy)."""
+    P = (F[:9] * x[:9]).reshape(3, 3) @ Rn.T
     a = np.array([P[2, 1] - P[1, 2], P[0, 2] - P[2, 0], P[1, 0] - P[0, 1]])
-    return J6w[3:].T @ a + lin.T @ (F[9:] * x[9:])
+    return a @ ang + (F[9:] * x[9:]) @ lin
 
 
 def _numpy_between(u, v):
@@ -139,15 +143,15 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     cr = int(par[PAR_CR])
     measured = np.concatenate((fR.reshape(9), fp))
     target = np.concatenate((tR.reshape(9), tp))
+    ang, lin = _numpy_frame_rows(J6w, pn)
     rot = None
     if cr != CR_CODES["off"] and st[0] != 0.0:
         dq = q - st[2 : 2 + n]
         df = measured - st[2 + n : 14 + n]
         if cr == CR_CODES["joint"]:
-            rot = _numpy_between(_numpy_project(J6w, Rn, pn, F, df), dq)
+            rot = _numpy_between(_numpy_project(ang, lin, Rn, F, df), dq)
         else:
-            lin = J6w[:3] - np.cross(pn, J6w[3:].T).T
-            w = J6w[3:] @ dq
+            w = ang @ dq
             S = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
             Jdq = np.concatenate(((S @ Rn).reshape(9), lin @ dq))
             rot = _numpy_between(df, Jdq)
@@ -155,7 +159,7 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     for pose in (measured, target):
         if rot is not None and cr == CR_CODES["task"]:
             pose = _numpy_rodrigues(*rot, pose)
-        v = _numpy_project(J6w, Rn, pn, F, pose)
+        v = _numpy_project(ang, lin, Rn, F, pose)
         if rot is not None and cr == CR_CODES["joint"]:
             v = _numpy_rodrigues(*rot, v)
         proj.append(W * v)
@@ -171,7 +175,10 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     overflow = False
     for v in (desired, realized, q):
         sq = float(v @ v)
-        aug.append(np.append(v, math.sqrt(abs(R2 - sq))))
+        a = np.empty(n + 1)
+        a[:n] = v
+        a[n] = math.sqrt(abs(R2 - sq))
+        aug.append(a)
         overflow = overflow or sq > R2
     A, B, C = aug
     if int(par[PAR_AORTB]) == AORTB_CODES["orthogonal"]:
@@ -204,9 +211,10 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     diag[i, 3] = 1.0 if overflow else 0.0
     d = qn - q
     diag[i, 4] = math.sqrt(float(d @ d))
-    if not np.all(np.isfinite(qn)):
+    big = float(np.abs(qn).max())
+    if not math.isfinite(big):
         return NON_FINITE
-    if np.max(np.abs(qn)) > par[PAR_DIV]:
+    if big > par[PAR_DIV]:
         return DIVERGED
     return OK
 
