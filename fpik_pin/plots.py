@@ -1,19 +1,20 @@
 """Matplotlib figures from tracking results (PNG, readable: titles, units, legends).
 
-Plots only read results; they never run a solver. Every function writes one PNG atomically
-and returns its path.
+Figures only read results; they never run a solver. They use matplotlib's object API with the
+Agg canvas (no pyplot, no display, no global state), so they work headless and in threads.
+The ``plot_*`` functions write one PNG atomically and return its path; ``error_figure`` and
+``joints_figure`` return the figure for :func:`save_png`.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from fpik_pin.tracking import TrackResult
 
@@ -21,20 +22,35 @@ DPI = 110
 FIGSIZE = (8.0, 5.0)
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+#: Errors below this are drawn at this value on the log axes [m or rad].
+LOG_FLOOR = 1e-12
+
+
+def _subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, 1, **kwargs)
+
+
+def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
+    """Writes ``fig`` as PNG atomically (``path.tmp``, then a rename); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.tight_layout()
-    fig.savefig(tmp, dpi=DPI)
-    plt.close(fig)
-    tmp.replace(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        fig.savefig(tmp, format="png", dpi=dpi)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
+
+
+_save = save_png
 
 
 def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
     """X1, X2, X3 of the tool: target (nominal trajectory) vs measured (realized) over s."""
-    fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.0), sharex=True)
+    fig, axes = _subplots(3, (8.0, 7.0), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(result.s, result.targets[:, 9 + i], "k--", lw=1.5, label="nominal $x^N$ (target)")
         ax.plot(
@@ -54,7 +70,7 @@ def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
 
 def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
     """Position error [m] and orientation error [rad] over s, log scale."""
-    fig, ax = plt.subplots(figsize=FIGSIZE)
+    fig, ax = _subplots(figsize=FIGSIZE)
     floor = 1e-16
     ax.semilogy(result.s, np.maximum(result.position_error, floor), label="position error [m]")
     ax.semilogy(
@@ -80,7 +96,7 @@ def plot_joints(
     result: TrackResult, path: str | Path, title: str, names: Sequence[str] | None = None
 ) -> Path:
     """Joint coordinates q_i(s) [rad] of the solution."""
-    fig, ax = plt.subplots(figsize=FIGSIZE)
+    fig, ax = _subplots(figsize=FIGSIZE)
     names = names or [f"$q_{i + 1}$" for i in range(result.q.shape[1])]
     for i in range(result.q.shape[1]):
         ax.plot(result.s, result.q[:, i], label=names[i])
@@ -96,7 +112,7 @@ def plot_generating(
     s: np.ndarray, q: np.ndarray, moving: Sequence[int], path: str | Path, title: str
 ) -> Path:
     """The joint coordinates that generate the nominal trajectory (Fig. 11)."""
-    fig, ax = plt.subplots(figsize=FIGSIZE)
+    fig, ax = _subplots(figsize=FIGSIZE)
     for i in moving:
         ax.plot(s, q[:, i], label=f"$q_{i + 1}$ (generating)")
     ax.set_xlabel("s [-]")
@@ -119,7 +135,7 @@ def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
     for start, count in zip(starts, counts, strict=True):
         frac[start : start + count] = np.arange(count) / count
     x = result.s[0] + (k + frac) * s_step
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    fig, (ax1, ax2) = _subplots(2, (8.0, 6.0), sharex=True)
     ax1.plot(x, diag["n_angle"], lw=0.6, color="tab:blue", label="counter-rotation N")
     ax1.set_ylabel("angle of N [rad]")
     ax1.grid(alpha=0.3)
@@ -143,7 +159,7 @@ def plot_eigenvalues(
     s: np.ndarray, lo: np.ndarray, hi: np.ndarray, path: str | Path, title: str
 ) -> Path:
     """Min and max Re λ(J̆ᵀ J) along a run (Fig. 19), min on a symmetric-log axis."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
+    fig, (ax1, ax2) = _subplots(2, (8.0, 6.0), sharex=True)
     ax1.plot(s, lo, ".", ms=2, label="min Re λ")
     ax1.set_yscale("symlog", linthresh=1e-16)
     ax1.set_ylabel("min Re λ [m²]")
@@ -167,7 +183,7 @@ def plot_comparison(
 ) -> Path:
     """One error curve per solver on a log scale (``field``: position_error or orientation_error)."""
     unit = "[m]" if field == "position_error" else "[rad]"
-    fig, ax = plt.subplots(figsize=(9.0, 5.5))
+    fig, ax = _subplots(figsize=(9.0, 5.5))
     for label, result in results.items():
         ax.semilogy(result.s, np.maximum(getattr(result, field), 1e-16), lw=1.0, label=label)
     ax.set_xlabel("s [-]")
@@ -182,7 +198,7 @@ def plot_joint_steps(
     results: Mapping[str, TrackResult], sigma6: np.ndarray, path: str | Path, title: str
 ) -> Path:
     """Joint step per grid point [rad] of each solver, and σ6 of the exact arm along the path."""
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9.0, 7.0), sharex=True)
+    fig, (ax1, ax2) = _subplots(2, (9.0, 7.0), sharex=True)
     s = next(iter(results.values())).s
     for label, result in results.items():
         ax1.semilogy(result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label)
@@ -201,7 +217,85 @@ def plot_joint_steps(
     return _save(fig, path)
 
 
+def _title(result: TrackResult) -> str:
+    name = result.robot.get("name", "robot") if isinstance(result.robot, dict) else "robot"
+    return f"{name}: {result.solver}"
+
+
+def error_figure(result: TrackResult, warmup: int = 0) -> Figure:
+    """Position and orientation error against s.
+
+    Args:
+        result: The run.
+        warmup: Grid points of initial relaxation, shaded (the paper's: 10).
+
+    Returns:
+        A figure with two log-scale panels: position error [m] and orientation error [rad].
+    """
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_p, ax_o = fig.subplots(2, 1, sharex=True)
+    s = result.s
+    panels = (
+        (ax_p, result.position_error, "position error [m]", "|p_target - p_measured|"),
+        (ax_o, result.orientation_error, "orientation error [rad]", "angle of R_targetᵀ R_meas."),
+    )
+    for ax, err, label, legend in panels:
+        ax.semilogy(s, np.maximum(err, LOG_FLOOR), color="C0", lw=1.2, label=legend)
+        if 0 < warmup < len(s):
+            ax.axvspan(s[0], s[warmup], color="0.85", label=f"first {warmup} grid points")
+        if len(err):
+            k = int(np.argmax(err[warmup:] if warmup < len(err) else err))
+            k += warmup if warmup < len(err) else 0
+            ax.plot(s[k], max(err[k], LOG_FLOOR), "o", color="C3", label=f"max {err[k]:.3g}")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    ax_o.set_xlabel("s")
+    fig.suptitle(f"{_title(result)}: tracking error ({result.status})")
+    return fig
+
+
+def joints_figure(
+    result: TrackResult,
+    reference: np.ndarray | None = None,
+    names: Sequence[str] | None = None,
+) -> Figure:
+    """Joint positions against s (what a controller would be sent).
+
+    Args:
+        result: The run.
+        reference: Optional nominal joint path of the same shape as ``result.q`` (a generated
+            joint motion), drawn dashed.
+        names: Joint names for the legend (default from the result, else q1..qn).
+
+    Returns:
+        The figure: one line per joint [rad or m].
+    """
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    nq = result.q.shape[1] if result.q.ndim == 2 else 0
+    if names is None:
+        names = (result.robot or {}).get("joint_names") or [f"q{i + 1}" for i in range(nq)]
+    for i in range(nq):
+        ax.plot(result.s, result.q[:, i], color=f"C{i % 10}", lw=1.2, label=names[i])
+        if reference is not None and len(reference) == len(result.s):
+            ax.plot(result.s, reference[:, i], "--", color=f"C{i % 10}", lw=0.8, alpha=0.7)
+    if reference is not None:
+        ax.plot([], [], "--", color="0.4", lw=0.8, label="nominal joint path")
+    ax.set_xlabel("s")
+    ax.set_ylabel("joint position [rad or m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+    ax.set_title(f"{_title(result)}: joint positions")
+    return fig
+
+
 __all__ = [
+    "LOG_FLOOR",
+    "error_figure",
+    "joints_figure",
     "plot_angles",
     "plot_comparison",
     "plot_eigenvalues",
@@ -210,4 +304,5 @@ __all__ = [
     "plot_joint_steps",
     "plot_joints",
     "plot_tracking",
+    "save_png",
 ]

@@ -711,7 +711,7 @@ def _output_dir(text: str) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik track``; see the parser's help."""
     from fpik_pin import trajectories
-    from fpik_pin.figures import error_figure, joints_figure, save_png
+    from fpik_pin.plots import error_figure, joints_figure, save_png
     from fpik_pin.tracking import Schedule, track
 
     html_writer = _html_writer() if args.html else None
