@@ -5,6 +5,7 @@ The public API: models (:class:`Robot`, :func:`paper_arm`), the sensor boundary
 :func:`solve`, :class:`TrackResult`) and the error hierarchy (:class:`FpikError`).
 """
 
+from fpik_pin.batch import track_batch
 from fpik_pin.exceptions import (
     ConfigurationError,
     FpikError,
@@ -84,5 +85,6 @@ __all__ = [
     "plane_rotation",
     "solve",
     "track",
+    "track_batch",
     "track_open_loop",
 ]

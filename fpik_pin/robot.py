@@ -451,9 +451,11 @@ class Robot:
 
     def middle_configuration(self) -> np.ndarray:
         """The middle of the joint ranges (0 for unbounded or very wide joints)."""
-        mid = 0.5 * (self.lower + self.upper)
-        ok = np.isfinite(mid) & ((self.upper - self.lower) <= 2 * _UNBOUNDED_SAMPLE)
-        return np.where(ok, mid, 0.0)
+        finite = np.isfinite(self.lower) & np.isfinite(self.upper)
+        lo = np.where(finite, self.lower, 0.0)
+        hi = np.where(finite, self.upper, 0.0)
+        ok = finite & ((hi - lo) <= 2 * _UNBOUNDED_SAMPLE)
+        return np.where(ok, 0.5 * (lo + hi), 0.0)
 
     def _to_pin(self, q: np.ndarray) -> np.ndarray:
         if not self._has_continuous:
