@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 import yourdfpy
 
+from fpik_pin import atomic
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 
@@ -173,10 +174,7 @@ def write_arm_urdfs(directory: str | Path = ROBOTS_DIR) -> list[Path]:
     paths = []
     for variant in VARIANTS:
         path = directory / f"8dof_{variant}.urdf"
-        tmp = path.with_suffix(".urdf.tmp")
-        tmp.write_text(arm_urdf_string(variant), encoding="utf-8")
-        tmp.replace(path)
-        paths.append(path)
+        paths.append(atomic.write_text(path, arm_urdf_string(variant)))
     return paths
 
 

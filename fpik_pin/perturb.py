@@ -38,6 +38,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
+from fpik_pin import atomic
 from fpik_pin.exceptions import ParameterError, URDFError
 from fpik_pin.robot import Robot, _check_tree, _read_text
 
@@ -352,12 +353,9 @@ def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Writes ``text`` to ``path`` via ``path.tmp`` and a rename: never half a file."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
     try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
+        atomic.write_text(path, text)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
         raise URDFError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
     return path
 

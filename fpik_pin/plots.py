@@ -8,7 +8,6 @@ The ``plot_*`` functions write one PNG atomically and return its path; ``error_f
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from fpik_pin.atomic import atomic_path
 from fpik_pin.tracking import TrackResult
 
 DPI = 110
@@ -35,13 +35,8 @@ def _subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
 def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     """Writes ``fig`` as PNG atomically (``path.tmp``, then a rename); returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

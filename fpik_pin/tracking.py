@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from fpik_pin import atomic
 from fpik_pin.exceptions import (
     ConfigurationError,
     MeasurementError,
@@ -177,10 +178,8 @@ class TrackResult:
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
         meta = {name: getattr(self, name) for name in self._SCALARS}
         arrays["meta_json"] = np.array(json.dumps(meta, default=_json_default))
-        tmp = path.with_name(path.name + ".tmp")
-        with tmp.open("wb") as fh:
+        with atomic.atomic_path(path) as tmp, tmp.open("wb") as fh:
             np.savez_compressed(fh, **arrays)
-        tmp.replace(path)
         return path
 
     @classmethod

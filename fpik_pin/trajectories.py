@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpik_pin import atomic
 from fpik_pin.exceptions import PoseError, TrajectoryError
 from fpik_pin.pose import from_quaternion, pose12, to_quaternion
 from fpik_pin.robot import Robot
@@ -321,9 +322,7 @@ def write_csv(path: str | Path, s: np.ndarray, poses: np.ndarray, *, quaternion:
     for sk, x in zip(np.asarray(s, float), np.asarray(poses, float), strict=True):
         rot = to_quaternion(x) if quaternion else x[:9]
         lines.append(",".join(repr(float(v)) for v in (sk, *x[9:12], *rot)))
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    atomic.write_text(path, "\n".join(lines) + "\n")
 
 
 # ---------------------------------------------------------------------------------- generated

@@ -49,6 +49,7 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
     from meshcat.animation import Animation
 
+from fpik_pin import atomic
 from fpik_pin.exceptions import FpikError, ResultFileError
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.pose import position_of, rotation_of
@@ -764,12 +765,7 @@ def write_html(
         fps=fps,
         title=title,
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(path)
-    return path
+    return atomic.write_text(path, page)
 
 
 __all__ = [

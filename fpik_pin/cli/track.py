@@ -10,7 +10,6 @@ import argparse
 import inspect
 import json
 import math
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import atomic
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.exceptions import (
     ConfigurationError,
@@ -475,13 +475,7 @@ def jsonable(obj: Any) -> Any:
 
 def write_atomic(path: Path, text: str) -> Path:
     """Writes text via ``name.tmp`` and ``os.replace``: never half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return atomic.write_text(path, text)
 
 
 def info(args: argparse.Namespace, message: str) -> None:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin import plots
+from fpik_pin import atomic, plots
 from fpik_pin.experiments import report
 from fpik_pin.experiments.runs import (
     RIVALS,
@@ -196,9 +196,7 @@ def reproduce_paper(
         "wall_time": outputs.wall_time,
     }
     text = report.render(results, eigen=eigen, figures=names, header=header)
-    tmp = outputs.report.with_name("report.md.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(outputs.report)
+    atomic.write_text(outputs.report, text)
     return outputs
 
 
@@ -277,10 +275,7 @@ def publish_results(outputs: PaperOutputs, readme: str | Path, docs_dir: str | P
         text = head + "\n".join(block) + tail
     else:
         text = text.rstrip("\n") + "\n\n## Results\n\n" + "\n".join(block) + "\n"
-    tmp = readme.with_name(readme.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(readme)
-    return readme
+    return atomic.write_text(readme, text)
 
 
 __all__ = [
