@@ -32,7 +32,9 @@ def summary(result: TrackResult, skip: int = SETTLING_POINTS) -> dict[str, Any]:
         JSON-serializable numbers: ``position_rms`` / ``position_max`` [m],
         ``orientation_rms`` / ``orientation_max`` [rad] (geodesic), their values over the whole
         run (``*_all``), ``peak_joint_step`` [rad per grid point] after ``skip``,
-        ``initial_position_error`` [m], ``final_position_error`` [m], ``measurements``,
+        ``joint_travel`` (max |q - q0| [rad or m]: large values flag joints wound up along
+        the self-motion of a redundant arm), ``initial_position_error`` [m],
+        ``final_position_error`` [m], ``measurements``,
         ``dropped``, ``status``, ``wall_time`` [s], ``grid_points``.
     """
     pe, oe = result.position_error, result.orientation_error
@@ -51,6 +53,9 @@ def summary(result: TrackResult, skip: int = SETTLING_POINTS) -> dict[str, Any]:
         "final_position_error": float(pe[-1]) if pe.size else float("nan"),
         "peak_joint_step": _max(steps[skip:]),
         "peak_joint_step_all": _max(steps),
+        "joint_travel": _max(np.abs(result.q - result.q0).max(axis=1))
+        if len(result.q)
+        else float("nan"),
         "measurements": int(result.measurements),
         "dropped": int(result.dropped),
         "wall_time": float(result.wall_time),

@@ -165,3 +165,13 @@ def test_point_ik_reports_max_iter(nominal, exact):
         nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.5), Q0, fp.FPISolver(), max_iter=3
     )
     assert res.status == "max_iter" and res.iterations == 3
+
+
+def test_summary_reports_joint_travel(nominal, exact):
+    from fpik_pin.metrics import summary
+
+    targets = scenario1_targets(nominal, 12)
+    r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(), SMALL)
+    m = summary(r)
+    assert m["joint_travel"] == pytest.approx(np.abs(r.q - Q0).max())
+    assert m["measurements"] == r.measurements
