@@ -127,3 +127,21 @@ def test_bad_workers_is_exit_2(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path), "--workers", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--workers" in err[0]
+
+
+def test_reuse_rebuilds_figures_and_report_without_running(quick_paper, capsys):
+    for png in quick_paper.glob("fig*.png"):
+        png.unlink()
+    before = {p.name: p.stat().st_mtime_ns for p in (quick_paper / "results").glob("*.npz")}
+    args = ["paper", "--quick", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html"]
+    assert main(args) == 0
+    assert sorted(int(p.name[3:5]) for p in quick_paper.glob("fig*.png")) == PAPER_FIGURES
+    after = {p.name: p.stat().st_mtime_ns for p in (quick_paper / "results").glob("*.npz")}
+    assert after == before  # nothing was rerun or rewritten
+
+
+def test_reuse_without_saved_runs_or_of_the_other_length_is_exit_2(quick_paper, tmp_path, capsys):
+    assert main(["paper", "--reuse", "--quick", "--out", str(tmp_path), "--quiet"]) == 2
+    assert "saved runs missing" in capsys.readouterr().err
+    assert main(["paper", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html"]) == 2
+    assert "quick" in capsys.readouterr().err

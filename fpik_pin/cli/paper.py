@@ -27,6 +27,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick", action="store_true", help="short trajectories (smoke test)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     p.add_argument("--no-html", action="store_true", help="skip the standalone meshcat pages")
+    p.add_argument(
+        "--reuse",
+        action="store_true",
+        help="do not run: rebuild figures, pages and report from OUT/results/*.npz",
+    )
     add_common(p)
     p.set_defaults(handler=run)
 
@@ -44,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         workers=args.workers,
         html=not args.no_html,
+        reuse=args.reuse,
         command="fpik " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         if sys.argv[1:2] == ["paper"]
         else "fpik paper",

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import atomic, plots
+from fpik_pin.exceptions import ResultFileError
 from fpik_pin.experiments import report
 from fpik_pin.experiments.runs import (
     RIVALS,
@@ -150,6 +151,34 @@ def write_figures(
     return names
 
 
+def load_results(out: str | Path, quick: bool = False) -> dict[RunSpec, TrackResult]:
+    """The saved runs of an earlier :func:`reproduce_paper` in ``out``.
+
+    Raises:
+        ResultFileError: A run is missing (the message names how many and the first) or
+            unreadable, or was saved from a run of the other length (``--quick`` or not).
+    """
+    results = {}
+    missing = []
+    for spec in all_specs(quick):
+        path = Path(out) / "results" / f"{spec.name}.npz"
+        if not path.exists():
+            missing.append(path.name)
+            continue
+        results[spec] = TrackResult.load(path)
+        if bool(results[spec].meta.get("quick", quick)) != quick:
+            raise ResultFileError(
+                f"{path.name} was saved by a {'quick' if not quick else 'full'} run; "
+                f"rerun without --reuse or {'drop' if not quick else 'add'} --quick"
+            )
+    if missing:
+        raise ResultFileError(
+            f"{len(missing)} saved runs missing in {str(Path(out) / 'results')!r} "
+            f"(first: {missing[0]}); run `fpik paper --out {out}` first"
+        )
+    return results
+
+
 def reproduce_paper(
     out: str | Path,
     *,
@@ -158,6 +187,7 @@ def reproduce_paper(
     workers: int | None = None,
     html: bool = True,
     command: str = "fpik paper",
+    reuse: bool = False,
 ) -> PaperOutputs:
     """Runs Section 4 and the comparison, writes figures, results, pages and the report.
 
@@ -168,17 +198,26 @@ def reproduce_paper(
         workers: Processes (default: the machine's cores).
         html: Write a standalone meshcat page per paper scenario (if visualization is available).
         command: The command line quoted in the report.
+        reuse: Do not run: load ``out/results/*.npz`` from an earlier run and rebuild the
+            figures, pages and report from them.
 
     Returns:
         The paths written.
+
+    Raises:
+        ResultFileError: With ``reuse``, a saved run that is missing or unreadable.
     """
     t0 = time.perf_counter()
     out = Path(out)
     (out / "results").mkdir(parents=True, exist_ok=True)
-    results = run_all(all_specs(quick), workers=workers, progress=progress)
     outputs = PaperOutputs(out=out, report=out / "report.md")
-    for spec, r in results.items():
-        outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
+    if reuse:
+        results = load_results(out, quick)
+        outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
+    else:
+        results = run_all(all_specs(quick), workers=workers, progress=progress)
+        for spec, r in results.items():
+            outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
     s5 = results.get(RunSpec("S5", "fpi", quick))
     eigen = eigenvalue_range(s5) if s5 is not None else None
     names = write_figures(results, out, eigen, quick)
@@ -283,6 +322,7 @@ __all__ = [
     "README_FIGURES",
     "PaperOutputs",
     "all_specs",
+    "load_results",
     "machine",
     "publish_results",
     "reproduce_paper",
