@@ -24,7 +24,6 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from fpik_pin import _kernels
 from fpik_pin.exceptions import ParameterError
@@ -120,18 +119,15 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
     Mk = np.empty((B, K, 12))
     # Every run gets its own Pinocchio data for both models: the kernel reads them in place.
     members, views, addr = [], [], np.empty((B, 5), dtype=np.int64)
-    fk, ufp, cjj = pin.forwardKinematics, pin.updateFramePlacement, pin.computeJointJacobians
     for b, task in enumerate(tasks):
-        mn, fn = task.robot.model, task.robot._fid
-        me, fe = task.plant.robot.model, task.plant.robot._fid
-        dn, de = mn.createData(), me.createData()
-        on, oe = dn.oMf[fn], de.oMf[fe]
-        arrays = (dn.J, on.rotation, on.translation, oe.rotation, oe.translation)
+        nominal = task.robot.kinematics_buffers(own_data=True)
+        real = task.plant.robot.kinematics_buffers(own_data=True)
+        arrays = (nominal.J, nominal.R, nominal.p, real.R, real.p)
         for a, arr in zip(range(5), arrays, strict=True):
             assert arr.flags.f_contiguous  # Eigen's column-major memory
             addr[b, a] = arr.ctypes.data
-        views.append((dn, de, arrays))
-        members.append((me, de, fe, mn, dn, fn, Q[b]))
+        views.append((nominal, real, arrays))
+        members.append((real.update_pose, nominal.update_jacobian, Q[b]))
     active = np.ones(B, dtype=np.bool_)
     codes = np.zeros(B, dtype=np.int64)
     iterations = np.zeros(B, dtype=int)
@@ -140,11 +136,9 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
     running = list(members)
     kernel = _kernels.fpi_batch_numba
     t0 = time.perf_counter()
-    for me, de, fe, mn, dn, fn, qb in running:
-        fk(me, de, qb)
-        ufp(me, de, fe)
-        cjj(mn, dn, qb)
-        ufp(mn, dn, fn)
+    for measure, update_jacobian, qb in running:
+        measure(qb)
+        update_jacobian(qb)
     i = 0
     for k in range(K):
         tR, tp = TR[k], TP[k]
@@ -162,11 +156,9 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
                     )
                 codes[:] = 0
                 running = [m for b, m in enumerate(members) if active[b]]
-            for me, de, fe, mn, dn, fn, qb in running:
-                fk(me, de, qb)
-                ufp(me, de, fe)
-                cjj(mn, dn, qb)
-                ufp(mn, dn, fn)
+            for measure, update_jacobian, qb in running:
+                measure(qb)
+                update_jacobian(qb)
         for b in np.flatnonzero(active):
             Qk[b, k] = Q[b]
             R, p = views[b][2][3], views[b][2][4]

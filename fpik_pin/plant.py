@@ -14,7 +14,7 @@ import numpy as np
 
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
 from fpik_pin.pose import pose12, small_rotation
-from fpik_pin.robot import Robot
+from fpik_pin.robot import KinematicsBuffers, Robot
 
 
 @runtime_checkable
@@ -81,16 +81,15 @@ class ModelPlant:
         state.pop("_fast", None)
         return state
 
-    def _fast_kinematics(self) -> tuple[object, object, int, np.ndarray, np.ndarray] | None:
+    def _fast_kinematics(self) -> KinematicsBuffers | None:
         """The tracking driver's shortcut past :meth:`measure`, when it measures the same.
 
         For a noise-free ModelPlant (not a subclass overriding :meth:`measure`) of a robot
-        without continuous joints: ``(model, data, frame_id, R, p)`` with the plant's own
-        Pinocchio data (never shared with the nominal robot, even when it is the same
-        :class:`~fpik_pin.robot.Robot`); R and p are live views of the frame's placement that
-        ``forwardKinematics`` + ``updateFramePlacement`` fill with exactly the numbers
-        :meth:`measure` returns. The caller adds its measurements to :attr:`calls`.
-        None when the shortcut does not apply.
+        without continuous joints: the plant's own
+        :class:`~fpik_pin.robot.KinematicsBuffers` (never shared with the nominal robot, even
+        when it is the same :class:`~fpik_pin.robot.Robot`), whose ``update_pose`` fills R and
+        p with exactly the numbers :meth:`measure` returns. The caller adds its measurements
+        to :attr:`calls`. None when the shortcut does not apply.
         """
         if (
             self._rng is not None
@@ -100,11 +99,7 @@ class ModelPlant:
             return None
         fast = getattr(self, "_fast", None)
         if fast is None:
-            model = self.robot.model
-            data = model.createData()
-            fid = self.robot._fid
-            placement = data.oMf[fid]
-            fast = (model, data, fid, placement.rotation, placement.translation)
+            fast = self.robot.kinematics_buffers(own_data=True)
             self._fast = fast
         return fast
 

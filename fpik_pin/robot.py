@@ -191,6 +191,38 @@ def _check_joint(joint: yourdfpy.Joint, source: str) -> None:
             )
 
 
+class KinematicsBuffers:
+    """One Pinocchio data of a robot, for compiled loops that read results in place.
+
+    The loops of :mod:`fpik_pin.tracking` and :mod:`fpik_pin.batch` hand these arrays to the
+    FPI kernel by address; the update methods keep every Pinocchio call in this module.
+    ``q`` is Pinocchio's own configuration (the fused loops run only on robots without
+    continuous joints, where it equals fpik_pin's q).
+
+    Attributes:
+        J: Joint Jacobians in the world frame, (6, nv), filled by :meth:`update_jacobian`.
+        R: The frame's rotation (3, 3), filled by both updates.
+        p: The frame's position [m] (3,), filled by both updates.
+    """
+
+    def __init__(self, model: pin.Model, data: pin.Data, frame_id: int):
+        self._model, self._data, self._fid = model, data, frame_id
+        placement = data.oMf[frame_id]
+        self.R = placement.rotation
+        self.p = placement.translation
+        self.J = data.J
+
+    def update_pose(self, q: np.ndarray) -> None:
+        """Forward kinematics and the frame placement (R, p) at q."""
+        pin.forwardKinematics(self._model, self._data, q)
+        pin.updateFramePlacement(self._model, self._data, self._fid)
+
+    def update_jacobian(self, q: np.ndarray) -> None:
+        """Joint Jacobians (J) and the frame placement (R, p) at q."""
+        pin.computeJointJacobians(self._model, self._data, q)
+        pin.updateFramePlacement(self._model, self._data, self._fid)
+
+
 class Robot:
     """A serial kinematic chain with one end-effector frame, backed by Pinocchio.
 
@@ -241,6 +273,16 @@ class Robot:
         self._R_view = frame_placement.rotation
         self._p_view = frame_placement.translation
         self._J_view = self._data.J
+
+    def kinematics_buffers(self, own_data: bool = True) -> KinematicsBuffers:
+        """Pinocchio data with live result views for a compiled loop.
+
+        Args:
+            own_data: A fresh data (default), or this robot's own (its views are then shared
+                with :meth:`pose12` and friends, which overwrite them).
+        """
+        data = self._model.createData() if own_data else self._data
+        return KinematicsBuffers(self._model, data, self._fid)
 
     def __getstate__(self) -> dict:
         """Pickles without the Pinocchio data and its views (rebuilt on unpickling)."""
@@ -678,4 +720,4 @@ def example_robot_data_urdf(name: str) -> tuple[str, str]:
     return str(Path(model_path) / rel), str(Path(model_path).parent.parent)
 
 
-__all__ = ["EXAMPLE_ARMS", "ArmSpec", "Robot", "example_robot_data_urdf"]
+__all__ = ["EXAMPLE_ARMS", "ArmSpec", "KinematicsBuffers", "Robot", "example_robot_data_urdf"]

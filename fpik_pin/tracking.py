@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from fpik_pin import atomic
 from fpik_pin.exceptions import (
@@ -426,7 +425,7 @@ def _track_fused(
     """
     from fpik_pin import _kernels
 
-    me, de, fe, Re, pe = fast
+    Re, pe = fast.R, fast.p
     K = len(targets)
     counts = [int(schedule(k)) for k in range(K)]
     diag = np.empty((sum(counts), len(_kernels.DIAG_KEYS)))
@@ -438,12 +437,10 @@ def _track_fused(
     qn = np.empty_like(q)
     par, st = solver._par, solver._st
     kernel = _kernels.fpi_step
-    # robot._world_jacobians inlined (no continuous joints here: q is Pinocchio's q).
-    mn, dn, fn = robot.model, robot._data, robot._fid
-    Jw, Rn, pn = robot._J_view, robot._R_view, robot._p_view
-    fk, ufp, cjj = pin.forwardKinematics, pin.updateFramePlacement, pin.computeJointJacobians
-    fk(me, de, q)
-    ufp(me, de, fe)
+    nominal = robot.kinematics_buffers(own_data=False)
+    Jw, Rn, pn = nominal.J, nominal.R, nominal.p
+    update_jacobian, measure = nominal.update_jacobian, fast.update_pose
+    measure(q)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -456,8 +453,7 @@ def _track_fused(
     for k in range(K):
         tR, tp = TR[k], TP[k]
         for _ in range(counts[k]):
-            cjj(mn, dn, q)
-            ufp(mn, dn, fn)
+            update_jacobian(q)
             code = kernel(q, Re, pe, tR, tp, Jw, Rn, pn, par, st, qn, diag, i)
             if code:
                 status = (
@@ -468,8 +464,7 @@ def _track_fused(
                 break
             i += 1
             q, qn = qn, q
-            fk(me, de, q)
-            ufp(me, de, fe)
+            measure(q)
         if status != "ok":
             break
         Q[k] = q
