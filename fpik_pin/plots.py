@@ -207,7 +207,7 @@ def plot_joint_steps(
     ax2.set_ylabel("σ6 [m or rad per rad]")
     ax2.set_xlabel("s [-]")
     ax2.grid(alpha=0.3, which="both")
-    ax2.legend(loc="best")
+    ax2.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
     fig.suptitle(title)
     return _save(fig, path)
 

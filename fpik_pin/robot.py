@@ -274,6 +274,46 @@ class Robot:
         self._p_view = frame_placement.translation
         self._J_view = self._data.J
 
+    def with_locked_joints(self, values: dict[str, float]) -> Robot:
+        """This arm with some joints locked at fixed values: fewer degrees of freedom.
+
+        Args:
+            values: Joint name -> locked position [rad or m]; continuous joints cannot be locked.
+
+        Returns:
+            A new robot (same frame) whose q leaves those joints out.
+
+        Raises:
+            ConfigurationError: An unknown joint name (the message lists the valid ones), a
+                non-finite value, a continuous joint, or every joint locked.
+        """
+        unknown = [name for name in values if name not in self.joint_names]
+        if unknown:
+            raise ConfigurationError(
+                f"cannot lock unknown joint(s) {', '.join(unknown)}; joints: "
+                f"{', '.join(self.joint_names)}"
+            )
+        if len(values) >= self.nq:
+            raise ConfigurationError("locking every joint leaves nothing to solve for")
+        q_ref = self.neutral()
+        for name, value in values.items():
+            i = self.joint_names.index(name)
+            if self.joint_types[i] == "continuous" or not np.isfinite(value):
+                raise ConfigurationError(f'joint "{name}" cannot be locked at {value}')
+            q_ref[i] = value
+        ids = [self._model.getJointId(name) for name in values]
+        reduced = pin.buildReducedModel(self._model, ids, self._to_pin(q_ref).copy())
+        locked = ", ".join(f"{name}={value:g}" for name, value in values.items())
+        return Robot(
+            reduced,
+            self.frame,
+            name=f"{self.name}[{locked}]",
+            source=f"{self.source}[locked {locked}]",
+            urdf_xml=self.urdf_xml,
+            package_dirs=self.package_dirs,
+            full_model=self.full_model,
+        )
+
     def kinematics_buffers(self, own_data: bool = True) -> KinematicsBuffers:
         """Pinocchio data with live result views for a compiled loop.
 

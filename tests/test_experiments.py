@@ -10,9 +10,22 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.cli import main
 from fpik_pin.experiments import report
-from fpik_pin.experiments.runs import RIVALS, SINGULAR, RunSpec, run_one, scenario_inputs
+from fpik_pin.experiments.runs import (
+    RIVALS,
+    SINGULAR,
+    SINGULAR_8DOF,
+    RunSpec,
+    run_one,
+    scenario_inputs,
+)
 from fpik_pin.experiments.scenarios import Q_INI, QUICK_POINTS, SCENARIOS, scenario
-from fpik_pin.experiments.singularity import Q_SINGULAR, find_singular_configuration, sigma6
+from fpik_pin.experiments.singularity import (
+    Q_SINGULAR,
+    Q_SINGULAR_8DOF,
+    find_singular_configuration,
+    sigma6,
+    singular_arms,
+)
 from fpik_pin.metrics import summary
 
 SINGULAR_TOL = 1e-8
@@ -42,16 +55,29 @@ def test_unknown_scenario_and_rival_list_valid_names():
         RunSpec("S1", "magic")
 
 
-def test_singular_configuration_is_singular_and_reproducible(exact):
-    assert sigma6(exact, Q_SINGULAR) < SINGULAR_TOL
-    q, value = find_singular_configuration(exact, np.random.default_rng(0))
+@pytest.mark.parametrize("key", [SINGULAR, SINGULAR_8DOF])
+def test_singular_configurations_are_singular_and_reproducible(key, exact):
+    arm = singular_arms()[1] if key == SINGULAR else exact
+    q_sing = Q_SINGULAR if key == SINGULAR else Q_SINGULAR_8DOF
+    assert arm.nq == q_sing.size == (6 if key == SINGULAR else 8)
+    assert sigma6(arm, q_sing) < SINGULAR_TOL
+    q, value = find_singular_configuration(arm, np.random.default_rng(0))
     assert value < SINGULAR_TOL
-    np.testing.assert_allclose(q, Q_SINGULAR, atol=1e-6)
-    inputs = scenario_inputs(SINGULAR)
+    np.testing.assert_allclose(q, q_sing, atol=1e-6)
+    inputs = scenario_inputs(key)
     mid = np.argmin(np.abs(inputs["s"] - 0.5))
-    np.testing.assert_allclose(inputs["q_generating"][mid], Q_SINGULAR, atol=1e-12)
+    np.testing.assert_allclose(inputs["q_generating"][mid], q_sing, atol=1e-12)
     # The generating path is the exact arm's: its first target is where the tracking starts.
-    np.testing.assert_allclose(inputs["targets"][0], exact.pose12(inputs["q0"]), atol=1e-12)
+    np.testing.assert_allclose(inputs["targets"][0], arm.pose12(inputs["q0"]), atol=1e-12)
+
+
+def test_locked_arm_is_the_full_arm_with_fixed_joints(exact, rng):
+    locked = singular_arms()[1]
+    for _ in range(10):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        np.testing.assert_allclose(locked.pose12(q), exact.pose12(np.r_[q, 0.5, 0.4]), atol=1e-12)
+    with pytest.raises(fp.ConfigurationError, match="joints: joint1"):
+        exact.with_locked_joints({"joint9": 0.0})
 
 
 def test_every_rival_runs_quick_and_oracle_beats_open_loop():
@@ -91,8 +117,8 @@ def test_quick_paper_writes_all_17_figures_and_the_report(quick_paper):
     for png in quick_paper.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = (quick_paper / "report.md").read_text()
-    assert "## Claims of Section 4" in text and "## Singularity study" in text
-    assert len(list((quick_paper / "results").glob("*.npz"))) == 6 * len(RIVALS)
+    assert "## Claims of Section 4" in text and "## Singularity studies" in text
+    assert len(list((quick_paper / "results").glob("*.npz"))) == 7 * len(RIVALS)
     assert not list(quick_paper.rglob("*.tmp*"))
 
 
@@ -112,7 +138,7 @@ def test_report_number_is_recomputed_from_the_saved_result(quick_paper):
 def test_claims_have_verdicts(quick_paper):
     text = (quick_paper / "report.md").read_text()
     verdicts = re.findall(r"\*\*(confirmed|not confirmed|partly)\*\*", text)
-    assert len(verdicts) == 6
+    assert len(verdicts) == 8
 
 
 def test_claim_logic_reports_not_confirmed_when_false(nominal, exact):

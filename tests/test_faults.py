@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.experiments.singularity import Q_SINGULAR, sigma6
+from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, sigma6
 
 #: The paper scenarios' start configuration [rad].
 Q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
@@ -225,7 +225,7 @@ def ur5_wrist_aligned() -> np.ndarray:
 
 SINGULAR_STARTS = {
     "paper-nominal-singular": ("paper", lambda: Q_SINGULAR_NOMINAL),
-    "paper-exact-singular": ("paper", lambda: Q_SINGULAR),
+    "paper-exact-singular": ("paper", lambda: Q_SINGULAR_8DOF),
     "panda-zero": ("panda", lambda: np.zeros(7)),
     "ur5-zero": ("ur5", lambda: np.zeros(6)),
     "ur5-wrist": ("ur5", ur5_wrist_aligned),

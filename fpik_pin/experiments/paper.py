@@ -27,8 +27,9 @@ from fpik_pin.experiments import report
 from fpik_pin.experiments.runs import (
     RIVALS,
     SINGULAR,
+    STUDIES,
     RunSpec,
-    cached_arm,
+    arms,
     eigenvalue_range,
     run_all,
     scenario_inputs,
@@ -63,7 +64,7 @@ class PaperOutputs:
 
 def all_specs(quick: bool = False) -> list[RunSpec]:
     """Every scenario (S1-S5 and the singularity study) with every rival."""
-    return [RunSpec(key, label, quick) for key in (*SCENARIOS, SINGULAR) for label in RIVALS]
+    return [RunSpec(key, label, quick) for key in (*SCENARIOS, *STUDIES) for label in RIVALS]
 
 
 def _versions() -> str:
@@ -131,21 +132,24 @@ def write_figures(
         name = f"comparison_{key}_position.png"
         plots.plot_comparison(rivals, out / name, f"{key}: position error of each solver")
         names[key].append(name)
-    sing = {lab: by[(SINGULAR, lab)] for lab in RIVALS if (SINGULAR, lab) in by}
-    if sing:
-        exact = cached_arm("exact")
-        inputs = scenario_inputs(SINGULAR, quick)
+    for key in STUDIES:
+        runs = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
+        if not runs:
+            continue
+        exact = arms(key)[1]
+        inputs = scenario_inputs(key, quick)
         sig = np.array([sigma6(exact, q) for q in inputs["q_generating"]])
-        shown = {lab: r for lab, r in sing.items() if lab in (*COMPARED, "svd", "dls")}
-        names[SINGULAR] = [
+        stem = f"comparison_{key.replace('-', '_')}"
+        title = "6-DoF arm" if key == SINGULAR else "redundant 8-DoF arm"
+        names[key] = [
             plots.plot_joint_steps(
-                shown,
+                runs,
                 sig,
-                out / "comparison_singular_joint_steps.png",
-                "Singularity study: joint steps",
+                out / f"{stem}_joint_steps.png",
+                f"Singularity study ({title}): joint steps",
             ).name,
             plots.plot_comparison(
-                shown, out / "comparison_singular_position.png", "Singularity study: position error"
+                runs, out / f"{stem}_position.png", f"Singularity study ({title}): position error"
             ).name,
         ]
     return names
@@ -249,11 +253,11 @@ def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Pa
     if writer is None:
         return []
     directory.mkdir(parents=True, exist_ok=True)
-    nominal = cached_arm("nominal")
     pages = []
     for spec, r in results.items():
         if spec.label == "fpi":
-            pages.append(writer(r, nominal, directory / f"{spec.scenario}.html"))
+            nominal, exact = arms(spec.scenario)
+            pages.append(writer(r, nominal, directory / f"{spec.scenario}.html", real_robot=exact))
     return pages
 
 
@@ -262,6 +266,7 @@ README_FIGURES = (
     "comparison_S1_position.png",
     "fig06_S1_rotation_angles.png",
     "comparison_singular_joint_steps.png",
+    "comparison_singular_8dof_joint_steps.png",
 )
 README_START = "<!-- results:start -->"
 README_END = "<!-- results:end -->"

@@ -13,7 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin.experiments.runs import RIVAL_NOTES, RIVALS, SINGULAR, RunSpec, cached_arm
+from fpik_pin.experiments.runs import (
+    RIVAL_NOTES,
+    RIVALS,
+    SINGULAR,
+    SINGULAR_8DOF,
+    STUDIES,
+    RunSpec,
+    arms,
+    cached_arm,
+)
 from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.experiments.singularity import S_MID, path_sigma6
 from fpik_pin.metrics import SETTLING_POINTS, summary
@@ -25,6 +34,8 @@ RELAX_FRACTION = 0.1
 BLOCKED_FRACTION = 0.1
 #: "Tracking stays good": RMS position error at most this factor above the unweighted run's.
 GOOD_TRACKING_FACTOR = 2.0
+#: "The orientation error is small": RMS below this [rad] (0.57°).
+SMALL_ORIENTATION = 1e-2
 #: "min Re λ ≈ 0": |min Re λ| below this fraction of max Re λ.
 ZERO_EIG_FRACTION = 1e-10
 #: "No jump": the FPI's peak joint step below this fraction of the inversion solvers' smallest.
@@ -78,6 +89,18 @@ def claims(
                 "confirmed" if ok else ("partly" if e_end < e0 else "not confirmed"),
             )
         )
+    if s1 is not None:
+        o_rms = summary(s1)["orientation_rms"]
+        o_end = float(s1.orientation_error[-1])
+        out.append(
+            Claim(
+                "S1: the orientation error is small, too (Fig. 4)",
+                f"orientation RMS {_fmt(o_rms)} rad after the first {SETTLING_POINTS} grid points, "
+                f"{_fmt(o_end)} rad at the end (criterion for 'small': RMS below "
+                f"{SMALL_ORIENTATION:g} rad)",
+                "confirmed" if o_rms < SMALL_ORIENTATION else "not confirmed",
+            )
+        )
     if s1 is not None and s2 is not None:
         o1, o2 = summary(s1)["orientation_rms"], summary(s2)["orientation_rms"]
         out.append(
@@ -95,8 +118,9 @@ def claims(
         out.append(
             Claim(
                 "S3: W_77 = W_88 = 0.01 blocks q7 and q8 while the tracking stays good (Figs. 9, 10)",
-                f"q7/q8 excursion {_fmt(m3)} rad vs {_fmt(m1)} rad in S1; position RMS "
-                f"{_fmt(p3)} m vs {_fmt(p1)} m",
+                f"q7/q8 excursion {_fmt(m3)} rad vs {_fmt(m1)} rad in S1 (criterion: below "
+                f"{BLOCKED_FRACTION:g}×); position RMS {_fmt(p3)} m vs {_fmt(p1)} m in S1 "
+                f"(criterion for 'good': at most {GOOD_TRACKING_FACTOR:g}× S1's)",
                 "confirmed"
                 if blocked and good
                 else ("partly" if blocked or good else "not confirmed"),
@@ -129,26 +153,38 @@ def claims(
                 "confirmed" if stable and zero else "not confirmed",
             )
         )
-    sing = {label: r for (key, label), r in by.items() if key == SINGULAR}
-    if "fpi" in sing and any(k in sing for k in INVERSION_BASED):
-        fpi_step = float(sing["fpi"].joint_steps.max())
-        inv = {k: sing[k] for k in INVERSION_BASED if k in sing}
-        peaks = {k: float(r.joint_steps.max()) for k, r in inv.items()}
-        where = {k: float(r.s[int(np.argmax(r.joint_steps))]) for k, r in inv.items()}
-        smallest = min(peaks.values())
-        out.append(
-            Claim(
-                "Singularity: inversion-based solvers jump near a singularity, the FPI does not",
-                f"peak joint step per grid point: FPI {_fmt(fpi_step)} rad; "
-                + ", ".join(f"{k} {_fmt(v)} (at s = {where[k]:.3f})" for k, v in peaks.items())
-                + f" rad; FPI max position error after the crossing {_fmt(after_crossing(sing['fpi'])[0])} m. "
-                "The jumps are branch switches where the nominal model's σ6 on that solver's own "
-                "path is smallest; no solver's path reaches the exact arm's singular pose (see the "
-                "singularity table)",
-                "confirmed" if fpi_step < NO_JUMP_FRACTION * smallest else "not confirmed",
-            )
-        )
+    for key in STUDIES:
+        claim = _singularity_claim(key, {lab: r for (k, lab), r in by.items() if k == key})
+        if claim is not None:
+            out.append(claim)
     return out
+
+
+_STUDY_TEXT = {
+    SINGULAR: "Singularity (6-DoF, forced crossing): inversion-based solvers jump near a "
+    "singularity, the FPI does not",
+    SINGULAR_8DOF: "Singularity (redundant 8-DoF arm): inversion-based solvers jump near a "
+    "singularity, the FPI does not",
+}
+
+
+def _singularity_claim(key: str, runs: Mapping[str, TrackResult]) -> Claim | None:
+    if "fpi" not in runs or not any(k in runs for k in INVERSION_BASED):
+        return None
+    fpi_step = float(runs["fpi"].joint_steps.max())
+    inv = {k: runs[k] for k in INVERSION_BASED if k in runs and len(runs[k].q)}
+    peaks = {k: float(r.joint_steps.max()) for k, r in inv.items()}
+    where = {k: float(r.s[int(np.argmax(r.joint_steps))]) for k, r in inv.items()}
+    smallest = min(peaks.values())
+    return Claim(
+        _STUDY_TEXT[key],
+        f"peak joint step per grid point: FPI {_fmt(fpi_step)} rad; "
+        + ", ".join(f"{k} {_fmt(v)} (at s = {where[k]:.3f})" for k, v in peaks.items())
+        + f" rad (the path crosses the singular pose at s = {S_MID}); criterion: FPI below "
+        f"{NO_JUMP_FRACTION:g}× the smallest of them; FPI max position error after the crossing "
+        f"{_fmt(after_crossing(runs['fpi'])[0])} m",
+        "confirmed" if fpi_step < NO_JUMP_FRACTION * smallest else "not confirmed",
+    )
 
 
 def after_crossing(result: TrackResult) -> tuple[float, float]:
@@ -179,35 +215,38 @@ def scenario_table(results: Mapping[RunSpec, TrackResult], key: str) -> str:
 
 def main_table(results: Mapping[RunSpec, TrackResult]) -> str:
     """Solvers × scenarios: steady-state RMS position error [m] (and the singular run's peak step)."""
-    keys = [*SCENARIOS, SINGULAR]
+    keys = [*SCENARIOS, *STUDIES]
     by = {(spec.scenario, spec.label): r for spec, r in results.items()}
     head = (
         "| solver | "
         + " | ".join(f"{k} pos RMS [m]" for k in keys)
-        + " | singular: peak step [rad] |"
+        + " | "
+        + " | ".join(f"{k}: peak step [rad]" for k in STUDIES)
+        + " |"
     )
-    rows = [head, "|---" * (len(keys) + 2) + "|"]
+    rows = [head, "|---" * (len(keys) + len(STUDIES) + 1) + "|"]
     for label in RIVALS:
         cells = []
         for key in keys:
             r = by.get((key, label))
             cells.append(_fmt(summary(r)["position_rms"]) if r is not None else "n/a")
-        r = by.get((SINGULAR, label))
-        peak = _fmt(float(r.joint_steps.max())) if r is not None and len(r.q) else "n/a"
-        rows.append(f"| {label} | " + " | ".join(cells) + f" | {peak} |")
+        for key in STUDIES:
+            r = by.get((key, label))
+            cells.append(_fmt(float(r.joint_steps.max())) if r is not None and len(r.q) else "n/a")
+        rows.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
-def singularity_table(results: Mapping[RunSpec, TrackResult]) -> str:
-    """Markdown table of the singularity study, with σ6 along each solver's own joint path."""
-    nominal, exact = cached_arm("nominal"), cached_arm("exact")
+def singularity_table(results: Mapping[RunSpec, TrackResult], key: str = SINGULAR) -> str:
+    """Markdown table of a singularity study, with σ6 along each solver's own joint path."""
+    nominal, exact = arms(key)
     rows = [
         "| solver | status | peak joint step [rad] | at s | max pos error after crossing [m] | "
         "max ori error after [rad] | pos RMS [m] | min σ6 exact on its path | min σ6 nominal on its path |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for spec, r in results.items():
-        if spec.scenario != SINGULAR or not len(r.q):
+        if spec.scenario != key or not len(r.q):
             continue
         pe, oe = after_crossing(r)
         k = int(np.argmax(r.joint_steps))
@@ -236,7 +275,12 @@ def render(
         f"- command: `{header.get('command')}`",
         f"- versions: {header.get('versions')}",
         f"- grid: s from 0 with resolution 1e-3, {header.get('grid_points')} points"
-        + (" (quick run: shortened trajectories)" if header.get("quick") else ""),
+        + (
+            " (QUICK RUN: shortened trajectories; the verdicts below are for these short runs "
+            "and can differ from the full run's)"
+            if header.get("quick")
+            else ""
+        ),
         f"- steady-state numbers leave out the first {SETTLING_POINTS} grid points (the initial relaxation)",
         "- every run: the nominal model's Jacobian only, one measurement of the exact arm per iteration, "
         "60 iterations at the first 10 grid points then 10",
@@ -264,19 +308,35 @@ def render(
             lines += ["", "Figures: " + ", ".join(figs)]
     lines += [
         "",
-        "## Singularity study",
+        "## Singularity studies",
         "",
-        "The exact arm follows a straight joint path through a configuration where the sixth singular "
-        "value of its Jacobian is ~1e-9 (found numerically, `fpik_pin.experiments.singularity`); the "
-        "targets are its exact poses, so every target is reachable. The arm is redundant (8 joints, "
-        "6-dim task): a solver need not follow the generating joint path, and the last two columns "
-        "show how close each solver's own path comes to a singularity of the exact arm and of the "
-        "nominal model. A jump away from the generating path (a switch to another branch of the "
-        "self-motion manifold) can happen before the crossing.",
+        f"### {SINGULAR}: 6-DoF arm, forced crossing",
         "",
-        singularity_table(results),
+        "Both models with q7 = 0.5 rad and q8 = 0.4 rad locked (6 DoF, so the IK solutions are "
+        "isolated and a tracking solver cannot steer around the singular pose). The exact arm "
+        "follows a straight joint path through a configuration where the sixth singular value of "
+        "its Jacobian is ~2e-10 (found numerically, `fpik_pin.experiments.singularity`), reached at "
+        "s = 0.5; the targets are its exact poses, so every target is reachable. The last two "
+        "columns give the smallest σ6 of the exact arm and of the nominal model along each "
+        "solver's own joint path.",
+        "",
+        singularity_table(results, SINGULAR),
     ]
     figs = [f"[{name}]({name})" for name in figures.get(SINGULAR, [])]
+    if figs:
+        lines += ["", "Figures: " + ", ".join(figs)]
+    lines += [
+        "",
+        f"### {SINGULAR_8DOF}: the redundant 8-DoF arm",
+        "",
+        "The same construction on the unlocked arm (σ6 ≈ 9e-10 at s = 0.5). With 8 joints for a "
+        "6-dim task a solver need not follow the generating joint path: the σ6 columns show how "
+        "close each solver's own path comes to a singular pose. Jumps here are switches to "
+        "another branch of the self-motion manifold.",
+        "",
+        singularity_table(results, SINGULAR_8DOF),
+    ]
+    figs = [f"[{name}]({name})" for name in figures.get(SINGULAR_8DOF, [])]
     if figs:
         lines += ["", "Figures: " + ", ".join(figs)]
     if eigen is not None:

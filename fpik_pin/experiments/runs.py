@@ -17,15 +17,18 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.experiments.scenarios import SCENARIOS, scenario
-from fpik_pin.experiments.singularity import singular_trajectory
+from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, singular_arms, singular_trajectory
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import OracleSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loop
 
-#: Key of the singularity-study scenario (not one of the paper's).
+#: Keys of the singularity studies (not the paper's): the locked 6-DoF arm through its singular
+#: pose, and the redundant 8-DoF arm along a path through one of its singular poses.
 SINGULAR = "singular"
+SINGULAR_8DOF = "singular-8dof"
+STUDIES = (SINGULAR, SINGULAR_8DOF)
 
 #: label -> (solver registry name, parameters). "fpi" is the paper's method with its defaults.
 RIVALS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -77,9 +80,9 @@ class RunSpec:
     quick: bool = False
 
     def __post_init__(self):
-        if self.scenario not in (*SCENARIOS, SINGULAR):
+        if self.scenario not in (*SCENARIOS, *STUDIES):
             raise ParameterError(
-                f'scenario "{self.scenario}" unknown; scenarios: {", ".join([*SCENARIOS, SINGULAR])}'
+                f'scenario "{self.scenario}" unknown; scenarios: {", ".join([*SCENARIOS, *STUDIES])}'
             )
         if self.label not in RIVALS:
             raise ParameterError(f'rival "{self.label}" unknown; rivals: {", ".join(RIVALS)}')
@@ -96,14 +99,22 @@ def cached_arm(variant: str) -> Robot:
     return paper_arm(variant)
 
 
+def arms(key: str) -> tuple[Robot, Robot]:
+    """(nominal, exact) models of a scenario: the paper arms, or the locked 6-DoF pair."""
+    if key == SINGULAR:
+        return singular_arms()
+    return cached_arm("nominal"), cached_arm("exact")
+
+
 def scenario_inputs(key: str, quick: bool = False) -> dict[str, Any]:
     """s, targets, q0, generating q, F, W of a scenario (paper or singular)."""
-    nominal, exact = cached_arm("nominal"), cached_arm("exact")
-    if key == SINGULAR:
+    nominal, exact = arms(key)
+    if key in STUDIES:
         s = SCENARIOS["S1"].grid(quick)
         if quick:  # keep the crossing inside the short grid
             s = s - s[len(s) // 2] + 0.5
-        q, targets = singular_trajectory(exact, s)
+        q_sing = Q_SINGULAR_8DOF if key == SINGULAR_8DOF else None
+        q, targets = singular_trajectory(exact, s, q_sing)
         return {
             "s": s,
             "targets": targets,
@@ -132,7 +143,7 @@ def run_one(spec: RunSpec) -> TrackResult:
     import warnings
 
     inputs = scenario_inputs(spec.scenario, spec.quick)
-    nominal, exact = cached_arm("nominal"), cached_arm("exact")
+    nominal, exact = arms(spec.scenario)
     plant = ModelPlant(exact)
     solver = make_rival(spec.label, plant, inputs["F"], inputs["W"])
     with warnings.catch_warnings():

@@ -1,25 +1,47 @@
 """The singularity study: a trajectory of the real arm through a singular configuration.
 
 The paper's central claim is that inversion-based solvers jump near singularities while the FPI
-does not. To test it we need a singular configuration of the *exact* arm: σ6, the sixth
-singular value of its frame Jacobian, ≈ 0. :func:`find_singular_configuration` finds one by
-descending σ6 from random starts; :data:`Q_SINGULAR` is the configuration it finds with the
-default seed, kept as data so the scenario does not depend on the search (a test re-runs the
-search and checks both).
+does not. Testing it needs a path that the solvers cannot steer around. The 8-joint arm can: a
+redundant solver follows its own joint path on the self-motion manifold and never comes near
+the exact arm's singular poses (we tried; docs/paper.md). So the study locks the last two joints
+(:data:`LOCKED`, both models alike) and uses the 6-DoF remainder, whose IK solutions are
+isolated: a continuous tracking of the path below must pass the singular pose.
+
+:func:`find_singular_configuration` finds a configuration where σ6, the sixth singular value of
+the *exact* arm's frame Jacobian, is ≈ 0, by descending σ6 from random starts;
+:data:`Q_SINGULAR` is what it finds with the default seed, kept as data so the scenario does not
+depend on the search (a test re-runs the search and checks both).
 
 The trajectory: q(s) = Q_SINGULAR + (s - s_mid) A d on the exact arm, with d a fixed unit
-direction, so the target poses x^N(s) = f(q(s)) are exactly reachable and pass through the
-singular pose at s = s_mid.
+direction, so the targets x^N(s) = f(q(s)) are exactly reachable and pass through the singular
+pose at s = s_mid.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
+from fpik_pin.paper_arms import paper_arm
 from fpik_pin.robot import Robot
 
-#: Found by ``find_singular_configuration(paper_arm("exact"), np.random.default_rng(0))``.
+#: Joints locked for the study (both models): the remaining 6-DoF arm cannot avoid the pose.
+LOCKED = {"joint7": 0.5, "joint8": 0.4}
+#: Found by ``find_singular_configuration(singular_arms()[1], np.random.default_rng(0))``.
 Q_SINGULAR = np.array(
+    [
+        0.8605556615083984,
+        -1.6660827869938424,
+        -3.110433222025779,
+        -2.581696415979561,
+        1.9660765200676689,
+        2.5536155254186887,
+    ]
+)
+#: The same search on the unlocked 8-DoF exact arm (``paper_arm("exact")``, seed 0): the
+#: redundant variant of the study, where the solvers can and do steer around the pose.
+Q_SINGULAR_8DOF = np.array(
     [
         0.8605556615217174,
         -1.390155442385623,
@@ -31,12 +53,22 @@ Q_SINGULAR = np.array(
         1.3256501803561627,
     ]
 )
+
 #: Direction of the joint path through Q_SINGULAR (unit, drawn once with seed 1).
 DIRECTION_SEED = 1
 #: Joint travel along the path [rad] over s in [0, 1].
 PATH_AMPLITUDE = 0.4
 #: Where the path crosses Q_SINGULAR.
 S_MID = 0.5
+
+
+@functools.lru_cache(maxsize=1)
+def singular_arms() -> tuple[Robot, Robot]:
+    """(nominal, exact) paper arms with :data:`LOCKED` joints locked: 6 DoF each."""
+    return (
+        paper_arm("nominal").with_locked_joints(LOCKED),
+        paper_arm("exact").with_locked_joints(LOCKED),
+    )
 
 
 def sigma6(robot: Robot, q: np.ndarray) -> float:
@@ -97,15 +129,25 @@ def find_singular_configuration(
     return best_q, float(best)
 
 
-def path_direction() -> np.ndarray:
-    """The unit joint direction d of the path through :data:`Q_SINGULAR`."""
-    d = np.random.default_rng(DIRECTION_SEED).normal(size=Q_SINGULAR.size)
+def path_direction(n: int) -> np.ndarray:
+    """The unit joint direction d (n components) of the path through the singular pose."""
+    d = np.random.default_rng(DIRECTION_SEED).normal(size=n)
     return d / np.linalg.norm(d)
 
 
-def singular_trajectory(exact: Robot, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(q(s) (K, 8), targets (K, 12)) of the real arm's path through the singularity."""
-    q = Q_SINGULAR[None, :] + ((s - S_MID) * PATH_AMPLITUDE)[:, None] * path_direction()[None, :]
+def singular_trajectory(
+    exact: Robot, s: np.ndarray, q_singular: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q(s) (K, n), targets (K, 12)) of the real arm's path through a singular pose.
+
+    Args:
+        exact: The real arm (the locked 6-DoF one, or the 8-DoF one with Q_SINGULAR_8DOF).
+        s: Grid values.
+        q_singular: The singular configuration (default :data:`Q_SINGULAR`).
+    """
+    q_sing = Q_SINGULAR if q_singular is None else np.asarray(q_singular, dtype=float)
+    d = path_direction(q_sing.size)
+    q = q_sing[None, :] + ((s - S_MID) * PATH_AMPLITUDE)[:, None] * d[None, :]
     return q, np.array([exact.pose12(qk) for qk in q])
 
 
@@ -115,12 +157,15 @@ def path_sigma6(robot: Robot, q_path: np.ndarray) -> np.ndarray:
 
 
 __all__ = [
+    "LOCKED",
     "PATH_AMPLITUDE",
     "Q_SINGULAR",
+    "Q_SINGULAR_8DOF",
     "S_MID",
     "find_singular_configuration",
     "path_direction",
     "path_sigma6",
     "sigma6",
+    "singular_arms",
     "singular_trajectory",
 ]
