@@ -64,6 +64,8 @@ class ModelPlant:
             ("noise_std_position", noise_std_position),
             ("noise_std_rotation", noise_std_rotation),
         ):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise ParameterError(f"{name} must be a number >= 0, got {value!r}")
             if not (np.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
         if (noise_std_position > 0 or noise_std_rotation > 0) and rng is None:

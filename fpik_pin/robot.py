@@ -499,7 +499,14 @@ class Robot:
         Raises:
             ConfigurationError: Wrong size or a non-finite entry.
         """
-        arr = np.asarray(q, dtype=float)
+        if np.iscomplexobj(q):
+            raise ConfigurationError("q has complex entries; joint coordinates are real numbers")
+        try:
+            arr = np.asarray(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigurationError(
+                f"q must be {self.nq} numbers for {self.name}, got {q!r:.60}"
+            ) from exc
         if arr.shape != (self.nq,):
             raise ConfigurationError(
                 f"q has shape {arr.shape}; {self.name} expects shape ({self.nq},)"

@@ -37,6 +37,8 @@ from fpik_pin.pose import (
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 
+#: A measured rotation further than this from orthonormal (max |RᵀR - I|) is a dropped reading.
+MEASURED_ROTATION_TOL = 1e-3
 #: A joint coordinate beyond this magnitude [rad or m] means the iteration diverged.
 DIVERGED_Q = 1e4
 
@@ -275,6 +277,10 @@ class _Reader:
                 )
             self.dropped += 1
             return None
+        R = f[:9].reshape(3, 3)
+        if np.abs(R.T @ R - np.eye(3)).max() > MEASURED_ROTATION_TOL or np.linalg.det(R) <= 0:
+            self.dropped += 1  # a reading whose rotation is not one is as good as lost
+            return None
         return f
 
 
@@ -367,7 +373,11 @@ def track(
             infos.append(
                 {**result.info, "step_norm": float(np.linalg.norm(q_new - q)), "grid_index": k}
             )
-            f_new = reader.read(q_new)
+            try:
+                f_new = reader.read(q_new)
+            except MeasurementError as exc:  # a plant fault: keep what was tracked, say why
+                status = f"plant fault at grid point {k}: {exc}"
+                break
             if f_new is not None:  # a lost reading keeps the last measured state
                 q, f = q_new, f_new
         if status != "ok":
@@ -531,7 +541,21 @@ def _result(
         plant=plant_params,
         schedule=schedule.to_dict() if isinstance(schedule, Schedule) else {},
         wall_time=wall,
+        meta={"versions": package_versions()},
     )
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of fpik_pin and the packages its numbers depend on, for result metadata."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in ("fpik_pin", "pin", "numpy", "numba"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
 
 
 def track_open_loop(
@@ -651,7 +675,11 @@ def solve(
         if np.max(np.abs(q_new)) > DIVERGED_Q:
             status = f"diverged: |q| > {DIVERGED_Q:g}"
             break
-        f_new = reader.read(q_new)
+        try:
+            f_new = reader.read(q_new)
+        except MeasurementError as exc:
+            status = f"plant fault: {exc}"
+            break
         if f_new is not None:
             q, f = q_new, f_new
     else:
@@ -669,10 +697,12 @@ def solve(
 
 __all__ = [
     "DIVERGED_Q",
+    "MEASURED_ROTATION_TOL",
     "PAPER_SCHEDULE",
     "Schedule",
     "SolveResult",
     "TrackResult",
+    "package_versions",
     "robot_info",
     "solve",
     "track",

@@ -123,16 +123,6 @@ def short_reading(call, q):
     return exact().pose12(q)[:9]
 
 
-def short_after_first(call, q):
-    return exact().pose12(q) if call == 1 else exact().pose12(q)[:9]
-
-
-def crashing(call, q):
-    if call > 1:
-        raise RuntimeError("USB tracker unplugged")
-    return exact().pose12(q)
-
-
 def text_reading(call, q):
     return "pose unavailable"
 
@@ -471,18 +461,8 @@ LIBRARY_CASES = [
         MeasurementError,
         r"plant returned shape \(9,\); a pose12 of shape \(12,\) is needed",
     ),
-    Case(
-        "plant-wrong-shape-later",
-        lambda: run_track(plant=Plant(short_after_first)),
-        MeasurementError,
-        r"plant returned shape \(9,\)",
-    ),
-    Case(
-        "plant-crashes",
-        lambda: run_track(plant=Plant(crashing)),
-        MeasurementError,
-        "Plant.measure raised RuntimeError: USB tracker unplugged",
-    ),
+    # A plant that fails after a good start stops the run with a status and keeps what was
+    # tracked: tests/test_tracking.py::test_a_plant_fault_mid_run_keeps_the_tracked_points.
     Case(
         "plant-returns-text",
         lambda: run_track(plant=Plant(text_reading)),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -175,3 +177,64 @@ def test_summary_reports_joint_travel(nominal, exact):
     m = summary(r)
     assert m["joint_travel"] == pytest.approx(np.abs(r.q - Q0).max())
     assert m["measurements"] == r.measurements
+
+
+class FaultyPlant:
+    """Good readings for ``good`` calls, then a fault (an exception or a wrong shape)."""
+
+    def __init__(self, robot, good, fault):
+        self.robot, self.nq, self.good, self.fault, self.calls = robot, robot.nq, good, fault, 0
+
+    def measure(self, q):
+        self.calls += 1
+        if self.calls <= self.good:
+            return self.robot.pose12(q)
+        if self.fault == "crash":
+            raise RuntimeError("USB tracker unplugged")
+        return self.robot.pose12(q)[:9]
+
+
+@pytest.mark.parametrize(
+    ("fault", "cause"),
+    [("crash", "RuntimeError: USB tracker unplugged"), ("shape", r"shape \(9,\)")],
+)
+def test_a_plant_fault_mid_run_keeps_the_tracked_points(nominal, exact, fault, cause):
+    plant = FaultyPlant(exact, good=1 + 2 * 5 + 3 * 3, fault=fault)  # through grid point 4
+    r = fp.track(
+        nominal, plant, scenario1_targets(nominal, 12), Q0, fp.PseudoinverseSolver(), SMALL
+    )
+    assert r.status.startswith("plant fault at grid point 5")
+    assert re.search(cause, r.status)
+    assert len(r.q) == 5 and np.all(np.isfinite(r.q))
+    with pytest.raises(fp.MeasurementError, match="USB tracker"):
+        fp.track(nominal, FaultyPlant(exact, 0, "crash"), scenario1_targets(nominal, 3), Q0)
+
+
+def test_a_reading_that_is_not_a_rotation_is_dropped(nominal, exact):
+    class Skewed:
+        nq, calls = 8, 0
+
+        def measure(self, q):
+            self.calls += 1
+            x = exact.pose12(q)
+            if self.calls % 5 == 0:
+                x[:9] *= 2.0  # scaled "rotation"
+            return x
+
+    r = fp.track(
+        nominal, Skewed(), scenario1_targets(nominal, 10), Q0, fp.PseudoinverseSolver(), SMALL
+    )
+    assert r.ok and r.dropped == (r.measurements // 5)
+
+
+def test_results_carry_package_versions(nominal, exact):
+    r = fp.track(
+        nominal,
+        fp.ModelPlant(exact),
+        scenario1_targets(nominal, 3),
+        Q0,
+        fp.PseudoinverseSolver(),
+        SMALL,
+    )
+    assert r.meta["versions"]["pin"] == fp.tracking.package_versions()["pin"]
+    assert "fpik_pin" in r.meta["versions"]

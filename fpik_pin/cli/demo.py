@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 
+from fpik_pin.cli.track import nonnegative_int
 from fpik_pin.paper_arms import paper_arm
 
 ORDER = 90
@@ -14,7 +15,12 @@ ORDER = 90
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds the ``demo`` subcommand."""
     p = sub.add_parser("demo", help="print the paper arms' tool poses at a few configurations")
-    p.add_argument("--seed", type=int, default=0, help="random configurations' seed (default 0)")
+    p.add_argument(
+        "--seed",
+        type=nonnegative_int,
+        default=0,
+        help="random configurations' seed >= 0 (default 0)",
+    )
     p.set_defaults(handler=run)
 
 

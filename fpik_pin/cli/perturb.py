@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fpik_pin.cli import EXIT_OK, add_common, say
-from fpik_pin.cli.track import PAPER_ROBOT, jsonable, nonnegative_float
+from fpik_pin.cli.track import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.perturb import DEFAULTS, perturb_urdf_file, perturb_urdf_string, write_text_atomic
 from fpik_pin.robot import EXAMPLE_ARMS, Robot
@@ -78,7 +78,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MM",
         help=f"largest tool offset shift [mm] (default {DEFAULTS['tool_mm']:g})",
     )
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
+    p.add_argument(
+        "--seed", type=nonnegative_int, default=0, metavar="N", help="random seed >= 0 (default 0)"
+    )
     p.add_argument("--json", action="store_true", help="print the changes as JSON")
     add_common(p)
     p.set_defaults(handler=run)

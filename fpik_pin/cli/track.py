@@ -153,7 +153,7 @@ def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None
     )
     g.add_argument(
         "--perturb-seed",
-        type=int,
+        type=nonnegative_int,
         metavar="N",
         help="instead of --exact: make an exact twin of the nominal model on the fly with this "
         "seed (see `fpik perturb`). Without --exact and --perturb-seed the plant is the "

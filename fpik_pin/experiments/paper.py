@@ -36,7 +36,7 @@ from fpik_pin.experiments.runs import (
 )
 from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.experiments.singularity import sigma6
-from fpik_pin.tracking import TrackResult
+from fpik_pin.tracking import TrackResult, package_versions
 
 _KIND_NAMES = {
     "tracking": "tracking",
@@ -68,15 +68,7 @@ def all_specs(quick: bool = False) -> list[RunSpec]:
 
 
 def _versions() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    parts = []
-    for pkg in ("fpik_pin", "pin", "numpy"):
-        try:
-            parts.append(f"{pkg} {version(pkg)}")
-        except PackageNotFoundError:
-            parts.append(f"{pkg} ?")
-    return ", ".join(parts)
+    return ", ".join(f"{name} {v}" for name, v in package_versions().items())
 
 
 def machine() -> str:

@@ -54,6 +54,8 @@ def _weights(spec: WeightSpec, size: int | None, name: str) -> np.ndarray | None
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
     """A finite number > 0 (or ≥ 0), else :class:`ParameterError` naming it."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:

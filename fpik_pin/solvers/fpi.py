@@ -35,6 +35,8 @@ LIMITERS: tuple[str, ...] = ("step", "position", "off")
 #: least the paper's 100), so every augmented vector keeps the common norm R_a.
 AUTO_RADIUS_MARGIN = _kernels.AUTO_RADIUS_MARGIN
 PAPER_R_A = _kernels.AUTO_RADIUS_FLOOR
+#: Smallest accepted R_a: below it the listing's arithmetic under- and overflows.
+MIN_R_A = 1e-9
 #: The tracking driver's divergence bound (same value as :data:`fpik_pin.tracking.DIVERGED_Q`).
 DIVERGED_Q = 1e4
 
@@ -86,6 +88,10 @@ class FPISolver(Solver):
             self.R_a: float | str = "auto"
         else:
             self.R_a = check_positive("R_a", R_a)
+            if self.R_a < MIN_R_A:
+                raise ParameterError(
+                    f"R_a must be >= {MIN_R_A:g} (a radius in the unit of J̆ᵀ F x), got {R_a}"
+                )
         self.lambda_a = check_positive("lambda_a", lambda_a)
         self.counter_rotation = check_choice(
             "counter_rotation", counter_rotation, COUNTER_ROTATIONS
