@@ -316,3 +316,20 @@ def test_static_page_renders_in_chromium(page, tmp_path):
     assert image.std() > 0.05, "blank screenshot"
     assert len(np.unique((image * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
     assert orange_pixels(image) > 1000, "the arm's orange is missing: the scene did not render"
+
+
+def test_view_accepts_paper_as_the_nominal_arm(tmp_path):
+    import numpy as np
+
+    import fpik_pin as fp
+    from fpik_pin.cli import main
+
+    nominal = fp.paper_arm("nominal")
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    targets = np.array([nominal.pose12(q0 + 1e-3 * k) for k in range(4)])
+    schedule = fp.Schedule(first=2, first_points=1, rest=2)
+    result = fp.track(nominal, fp.ModelPlant(fp.paper_arm("exact")), targets, q0, None, schedule)
+    path = result.save(tmp_path / "r.npz")
+    out = tmp_path / "r.html"
+    assert main(["view", str(path), "--robot", "paper", "--html", str(out), "--quiet"]) == 0
+    assert out.exists()

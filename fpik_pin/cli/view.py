@@ -38,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument(
         "--robot",
         metavar="NAME",
-        help="the nominal model: paper:nominal, paper:exact or an example-robot-data arm "
-        "(default: the one recorded in the result)",
+        help="the nominal model: paper (= paper:nominal), paper:exact, nominal, exact or an "
+        "example-robot-data arm (default: the one recorded in the result)",
     )
     who.add_argument("--urdf", metavar="PATH", help="the nominal model from a URDF file")
     p.add_argument("--frame", help="end-effector frame for --urdf / --robot")
@@ -72,8 +72,8 @@ def _nominal(args: argparse.Namespace) -> Robot | None:
         return Robot.from_urdf(args.urdf, frame=args.frame)
     if args.robot:
         name = args.robot
-        if ":" not in name and name in ("nominal", "exact"):
-            name = f"paper:{name}"
+        if ":" not in name and name in ("nominal", "exact", "paper"):
+            name = "paper:nominal" if name == "paper" else f"paper:{name}"
         elif ":" not in name:
             name = f"example-robot-data:{name}"
         return robot_from_source(name, args.frame)
