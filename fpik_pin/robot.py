@@ -92,6 +92,11 @@ EXAMPLE_ARMS: dict[str, ArmSpec] = {
         ArmSpec("z1", "gripperStator"),
         ArmSpec("talos_arm", "gripper_left_base_link"),
         ArmSpec("bravo7_no_ee", "end_effector_ball"),
+        ArmSpec("bravo7_gripper", "grasping_poing"),  # sic: the URDF's grasp-point frame
+        ArmSpec("falcon_bravo7_no_ee", "end_effector_ball"),
+        ArmSpec("falcon_bravo7_gripper", "grasping_poing"),
+        ArmSpec("bluevolta_bravo7_no_ee", "end_effector_ball"),
+        ArmSpec("bluevolta_bravo7_gripper", "grasping_poing"),
         ArmSpec("so101", "gripper_frame_link"),
     )
 }

@@ -66,9 +66,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"robots": ok, "unavailable": failed}, indent=2))
         return EXIT_OK
-    say(args, f"{'name':<16} {'dof':>3}  default frame")
+    width = max(len(r["name"]) for r in [*ok, *failed, {"name": "name"}])
+    say(args, f"{'name':<{width}} {'dof':>3}  default frame")
     for r in ok:
-        say(args, f"{r['name']:<16} {r['dof']:>3}  {r['frame']}")
+        say(args, f"{r['name']:<{width}} {r['dof']:>3}  {r['frame']}")
     for r in failed:
-        say(args, f"{r['name']:<16}   -  does not load: {r['error']}")
+        say(args, f"{r['name']:<{width}}   -  does not load: {r['error']}")
     return EXIT_OK
