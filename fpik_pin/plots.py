@@ -43,6 +43,11 @@ def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
 _save = save_png
 
 
+def _style(i: int) -> dict[str, str]:
+    """Colour and line style of curve i: more than 10 curves never share both."""
+    return {"color": f"C{i % 10}", "linestyle": ("-", "--", ":")[(i // 10) % 3]}
+
+
 def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
     """X1, X2, X3 of the tool: target (nominal trajectory) vs measured (realized) over s."""
     fig, axes = _subplots(3, (8.0, 7.0), sharex=True)
@@ -179,8 +184,10 @@ def plot_comparison(
     """One error curve per solver on a log scale (``field``: position_error or orientation_error)."""
     unit = "[m]" if field == "position_error" else "[rad]"
     fig, ax = _subplots(figsize=(9.0, 5.5))
-    for label, result in results.items():
-        ax.semilogy(result.s, np.maximum(getattr(result, field), 1e-16), lw=1.0, label=label)
+    for i, (label, result) in enumerate(results.items()):
+        ax.semilogy(
+            result.s, np.maximum(getattr(result, field), 1e-16), lw=1.0, label=label, **_style(i)
+        )
     ax.set_xlabel("s [-]")
     ax.set_ylabel(f"{field.replace('_', ' ')} {unit}")
     ax.set_title(title)
@@ -195,8 +202,10 @@ def plot_joint_steps(
     """Joint step per grid point [rad] of each solver, and σ6 of the exact arm along the path."""
     fig, (ax1, ax2) = _subplots(2, (9.0, 7.0), sharex=True)
     s = next(iter(results.values())).s
-    for label, result in results.items():
-        ax1.semilogy(result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label)
+    for i, (label, result) in enumerate(results.items()):
+        ax1.semilogy(
+            result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label, **_style(i)
+        )
     ax1.set_ylabel("max |Δq| per grid point [rad]")
     ax1.set_ylim(bottom=1e-6)
     ax1.grid(alpha=0.3, which="both")
