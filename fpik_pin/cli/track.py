@@ -824,9 +824,9 @@ def _print_summary(args, m: dict[str, Any], out: Path) -> None:
         f"  status {m['status']}: {m['grid_points']} points, {m['measurements']} measurements "
         f"({m['dropped']} dropped), {m['wall_time']:.2f} s\n"
         f"  after the first {m['warmup_points']} points: position error rms "
-        f"{m['position_rms']:.3g} m, max {m['position_max']:.3g} m (s = {m['position_max_s']}); "
+        f"{m['position_rms']:.3g} m, max {m['position_max']:.3g} m (s = {m['position_max_s']:g}); "
         f"orientation error rms {m['orientation_rms']:.3g} rad, max {m['orientation_max']:.3g} "
-        f"rad; peak joint step {m['peak_joint_step']:.3g}\n"
+        f"rad; peak joint step {m['peak_joint_step']:.3g} rad (or m)\n"
         f"  outputs in {out}",
     )
 
