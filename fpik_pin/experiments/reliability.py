@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fpik_pin.atomic import atomic_path
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.experiments.scenarios import Q_INI, scenario
 from fpik_pin.paper_arms import paper_arm
@@ -265,7 +266,8 @@ def noise_figure(studies: NoiseStudy | Sequence[NoiseStudy], path=None):
     )
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
     return fig
 
 
