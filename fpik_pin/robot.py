@@ -97,6 +97,7 @@ EXAMPLE_ARMS: dict[str, ArmSpec] = {
         ArmSpec("falcon_bravo7_gripper", "grasping_poing"),
         ArmSpec("bluevolta_bravo7_no_ee", "end_effector_ball"),
         ArmSpec("bluevolta_bravo7_gripper", "grasping_poing"),
+        ArmSpec("so100", "gripper"),
         ArmSpec("so101", "gripper_frame_link"),
     )
 }
@@ -386,7 +387,7 @@ class Robot:
         urdf = _parse_with_yourdfpy(xml, source)
         _check_tree(urdf, source)
         try:
-            full = pin.buildModelFromXML(xml)
+            full = pin.buildModelFromXML(_distinct_joint_names(xml, urdf, source))
         except Exception as exc:  # Pinocchio raises ValueError / RuntimeError
             raise URDFError(f"URDF {source} cannot be read by Pinocchio: {exc}") from exc
         mimic = {j.name for j in urdf.robot.joints if j.mimic is not None}
@@ -673,6 +674,35 @@ class Robot:
     def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
         """``q`` in Pinocchio's own layout for :attr:`model` (cos/sin for continuous joints)."""
         return np.array(self._to_pin(self.check_q(q)), copy=True)
+
+
+def _distinct_joint_names(xml: str, urdf: yourdfpy.URDF, source: str) -> str:
+    """``xml`` with every joint that shares its name with a link renamed ``<name>_joint``.
+
+    URDF allows a joint and a link of the same name (so100 has both a "gripper" joint and link);
+    Pinocchio then has two frames of that name and cannot build a reduced model. Link (body)
+    frames keep their names; the renamed joints are logged.
+    """
+    links = {link.name for link in urdf.robot.links}
+    joints = {joint.name for joint in urdf.robot.joints}
+    clashes = sorted(links & joints)
+    if not clashes:
+        return xml
+    root = etree.fromstring(xml.encode("utf-8"))
+    renamed = {}
+    for name in clashes:
+        new = f"{name}_joint"
+        while new in links or new in joints:
+            new += "_"
+        renamed[name] = new
+    for element in root.iter("joint"):
+        if element.get("name") in renamed and element.getparent() is root:
+            element.set("name", renamed[element.get("name")])
+    for element in root.iter("mimic"):
+        if element.get("joint") in renamed:
+            element.set("joint", renamed[element.get("joint")])
+    _LOG.info("%s: joints renamed where a link has the same name: %s", source, renamed)
+    return etree.tostring(root, encoding="unicode")
 
 
 def _frame_id(model: pin.Model, name: str) -> int:

@@ -163,3 +163,20 @@ def test_random_configuration_within_limits(rng):
 
 def test_repr_reports_frame_choice(prismatic_robot):
     assert "frame='tool' (default)" in repr(prismatic_robot)
+
+
+def test_a_joint_named_like_a_link_is_renamed_not_rejected(rng):
+    xml = chain_urdf(
+        [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])],
+        tool=[0, 0, 0.1],
+    ).replace('joint name="j2"', 'joint name="l1"')
+    robot = fp.Robot.from_urdf_string(xml)
+    assert robot.joint_names == ["j1", "l1_joint"]
+    assert robot.frame == "tool" and "l1" in robot.frame_names
+    _check_jacobian(robot, rng, samples=2)
+    fp.Robot.from_urdf_string(xml, frame="l1")  # the link keeps its frame name
+
+
+def test_so100_loads_with_its_gripper_frame():
+    robot = fp.Robot.from_example_robot_data("so100")
+    assert robot.frame == "gripper" and robot.nq == 5
