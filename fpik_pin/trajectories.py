@@ -140,6 +140,19 @@ def _check_s(s: np.ndarray, where: str) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- files
+def _existing_file(path: str | Path) -> tuple[Path, str]:
+    """(path, its name for messages); TrajectoryError when it is missing or not a file."""
+    path = Path(path)
+    name = str(path)
+    if not path.is_file():
+        raise TrajectoryError(
+            f"trajectory file {name!r} does not exist"
+            if not path.exists()
+            else f"trajectory path {name!r} is not a file"
+        )
+    return path, name
+
+
 def read_csv(path: str | Path) -> Trajectory:
     """Reads a CSV trajectory (see the module docstring for the format).
 
@@ -155,14 +168,7 @@ def read_csv(path: str | Path) -> Trajectory:
             strictly increasing, no data row. The message names the line and column.
         PoseError: A non-unit quaternion or a rotation matrix that is not a rotation.
     """
-    path = Path(path)
-    name = str(path)
-    if not path.is_file():
-        raise TrajectoryError(
-            f"trajectory file {name!r} does not exist"
-            if not path.exists()
-            else f"trajectory path {name!r} is not a file"
-        )
+    path, name = _existing_file(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
@@ -246,14 +252,7 @@ def read_npz(path: str | Path) -> Trajectory:
             non-finite values, s not strictly increasing.
         PoseError: A row whose rotation entries are not a rotation.
     """
-    path = Path(path)
-    name = str(path)
-    if not path.is_file():
-        raise TrajectoryError(
-            f"trajectory file {name!r} does not exist"
-            if not path.exists()
-            else f"trajectory path {name!r} is not a file"
-        )
+    path, name = _existing_file(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             files = list(data.files)
