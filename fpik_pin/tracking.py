@@ -110,6 +110,9 @@ class TrackResult:
         schedule: The iteration schedule.
         wall_time: Seconds spent in the loop.
         meta: Free-form extra metadata (scenario name, package versions, ...).
+        warnings: What a run with status "ok" may still hide (see :func:`run_warnings`):
+            an error that grew far above its best value (a jump or a divergence the solver
+            recovered from, or not), joints wound far from q0.
     """
 
     s: np.ndarray
@@ -132,6 +135,7 @@ class TrackResult:
     schedule: dict[str, int] = field(default_factory=dict)
     wall_time: float = 0.0
     meta: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     _ARRAYS = (
         "s",
@@ -155,6 +159,7 @@ class TrackResult:
         "schedule",
         "wall_time",
         "meta",
+        "warnings",
     )
 
     @property
@@ -521,7 +526,7 @@ def _result(
     done = len(Qa)
     T = targets[:done]
     plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
-    return TrackResult(
+    result = TrackResult(
         s=s[:done],
         targets=T,
         q=Qa,
@@ -543,6 +548,48 @@ def _result(
         wall_time=wall,
         meta={"versions": package_versions()},
     )
+    result.warnings = run_warnings(result)
+    return result
+
+
+#: Warn when the position error rises this many times above its best value so far ...
+ERROR_GROWTH_WARN = 100.0
+#: ... counted from at least this level [m]: so the warning needs an error of >= 0.1 m.
+ERROR_GROWTH_FLOOR = 1e-3
+#: Warn when a joint ends up this far from q0 [rad or m]: two full turns.
+JOINT_TRAVEL_WARN = 4 * math.pi
+
+
+def run_warnings(result: TrackResult) -> list[str]:
+    """Signs of trouble in a run that finished: error growth and joint wind-up.
+
+    Returns:
+        Human-readable warnings (empty for a clean run).
+    """
+    out = []
+    pe = np.asarray(result.position_error, dtype=float)
+    if pe.size > 1:
+        best = np.minimum.accumulate(pe)
+        # Growth is measured from max(best, floor): a run that starts on its target (error 0)
+        # and lags a little is not diverging.
+        bad = pe[1:] > ERROR_GROWTH_WARN * np.maximum(best[:-1], ERROR_GROWTH_FLOOR)
+        if np.any(bad):
+            k = int(np.argmax(np.where(bad, pe[1:], -np.inf))) + 1
+            out.append(
+                f"position error grew to {pe[k]:.3g} m at grid point {k} (s = {result.s[k]:g}), "
+                f"more than {ERROR_GROWTH_WARN:g}x its best value before ({best[k - 1]:.3g} m, "
+                f"counted from at least {ERROR_GROWTH_FLOOR:g} m)"
+            )
+    if len(result.q):
+        travel = np.abs(result.q - result.q0).max(axis=0)
+        j = int(np.argmax(travel))
+        if travel[j] > JOINT_TRAVEL_WARN:
+            name = (result.robot.get("joint_names") or [f"q{j + 1}"] * (j + 1))[j]
+            out.append(
+                f"joint {name} moved {travel[j]:.3g} (rad or m) away from q0: wound up along the "
+                "self-motion or through several turns"
+            )
+    return out
 
 
 def package_versions() -> dict[str, str]:
@@ -589,6 +636,7 @@ def track_open_loop(
     result.dropped = reader.dropped
     result.solver = f"open-loop-{solver.name}"
     result.plant = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
+    result.warnings = run_warnings(result)
     return result
 
 
@@ -704,6 +752,7 @@ __all__ = [
     "TrackResult",
     "package_versions",
     "robot_info",
+    "run_warnings",
     "solve",
     "track",
     "track_open_loop",

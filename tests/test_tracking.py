@@ -238,3 +238,30 @@ def test_results_carry_package_versions(nominal, exact):
     )
     assert r.meta["versions"]["pin"] == fp.tracking.package_versions()["pin"]
     assert "fpik_pin" in r.meta["versions"]
+
+
+def test_clean_runs_have_no_warnings_a_noisy_textbook_broyden_has(nominal, exact):
+    from fpik_pin.experiments.scenarios import SCENARIOS
+
+    _, qs, targets = SCENARIOS["S1"].trajectory(nominal)
+    targets = targets[:300]
+    clean = fp.track(nominal, fp.ModelPlant(exact), targets, qs[0], fp.PseudoinverseSolver())
+    assert clean.warnings == []
+    plant = fp.ModelPlant(exact, 1e-3, 0.0, rng=np.random.default_rng(1))
+    noisy = fp.track(nominal, plant, targets, qs[0], fp.BroydenSolver())
+    assert noisy.ok  # it finishes ...
+    assert any("position error grew" in w for w in noisy.warnings)  # ... but not silently
+    assert any("away from q0" in w for w in noisy.warnings)
+
+
+def test_warnings_survive_save_and_load(tmp_path):
+    r = fp.TrackResult.load(
+        fp.TrackResult(
+            s=np.zeros(1), targets=np.zeros((1, 12)), q=np.zeros((1, 2)), measured=np.zeros((1, 12)),
+            position_error=np.zeros(1), orientation_error=np.zeros(1),
+            orientation_error_frobenius=np.zeros(1), iterations=np.ones(1, int), diagnostics={},
+            q0=np.zeros(2), measurements=2, dropped=0, status="ok", solver="x", solver_params={},
+            robot={}, warnings=["something"],
+        ).save(tmp_path / "w.npz")
+    )  # fmt: skip
+    assert r.warnings == ["something"]

@@ -680,6 +680,7 @@ def run_metrics(result, models: Models, args, tol_position: float) -> dict[str, 
     }
     steps = result.joint_steps[skip:]
     out["peak_joint_step_s"] = float(s[int(np.argmax(steps))]) if steps.size else None
+    out["warnings"] = list(result.warnings)
     return out
 
 
@@ -776,6 +777,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(jsonable(metrics), indent=2))
     else:
         _print_summary(args, metrics, out)
+    for warning in result.warnings:
+        if not args.quiet:
+            print(f"fpik track: warning: {warning}", file=sys.stderr)
     if metrics["passed"]:
         return EXIT_OK
     print(f"fpik track: {_failure_line(result, metrics)}", file=sys.stderr)

@@ -294,6 +294,16 @@ def render(
     for c in claims(results, eigen):
         lines.append(f"| {c.text} | {c.evidence} | **{c.verdict}** |")
     lines += ["", "## All solvers at a glance", "", main_table(results)]
+    warned = [(spec, r.warnings) for spec, r in results.items() if r.warnings]
+    lines += ["", "## Warnings", ""]
+    if warned:
+        lines += [
+            "Runs that finished but show signs of trouble (`fpik_pin.tracking.run_warnings`):",
+            "",
+        ]
+        lines += [f"- `{spec.name}`: " + "; ".join(ws) for spec, ws in warned]
+    else:
+        lines.append("No run shows error growth or joint wind-up.")
     lines += ["", "## Solvers", ""]
     lines += [f"- `{label}`: {RIVAL_NOTES[label]}" for label in RIVALS]
     for key, sc in SCENARIOS.items():
