@@ -391,11 +391,7 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
                 except Exception as exc:  # a peer that is not installed or cannot load
                     rows.append((name, tol_name, peer, None, None, None, f"skipped: {exc}"))
             for label, run in solvers.items():
-                n = (
-                    n_targets
-                    if "IKPy" not in label and "paper" not in label
-                    else min(n_targets, 200)
-                )
+                n = n_targets  # every solver gets the protocol's full set
                 ok, times = 0, []
                 for target in _bar(targets[:n], quiet, desc=f"{name} {label} {tol_name}"):
                     t0 = time.perf_counter()

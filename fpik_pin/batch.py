@@ -127,7 +127,7 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
             assert arr.flags.f_contiguous  # Eigen's column-major memory
             addr[b, a] = arr.ctypes.data
         views.append((nominal, real, arrays))
-        members.append((real.update_pose, nominal.update_jacobian, Q[b]))
+        members.append((real.forward, real.place, nominal.jacobians, nominal.place, Q[b]))
     active = np.ones(B, dtype=np.bool_)
     codes = np.zeros(B, dtype=np.int64)
     iterations = np.zeros(B, dtype=int)
@@ -136,9 +136,11 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
     running = list(members)
     kernel = _kernels.fpi_batch_numba
     t0 = time.perf_counter()
-    for measure, update_jacobian, qb in running:
-        measure(qb)
-        update_jacobian(qb)
+    for forward, place_real, jacobians, place_nominal, qb in running:
+        forward(qb)
+        place_real()
+        jacobians(qb)
+        place_nominal()
     i = 0
     for k in range(K):
         tR, tp = TR[k], TP[k]
@@ -156,9 +158,11 @@ def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
                     )
                 codes[:] = 0
                 running = [m for b, m in enumerate(members) if active[b]]
-            for measure, update_jacobian, qb in running:
-                measure(qb)
-                update_jacobian(qb)
+            for forward, place_real, jacobians, place_nominal, qb in running:
+                forward(qb)
+                place_real()
+                jacobians(qb)
+                place_nominal()
         for b in np.flatnonzero(active):
             Qk[b, k] = Q[b]
             R, p = views[b][2][3], views[b][2][4]

@@ -15,6 +15,7 @@ locked at their neutral value.
 
 from __future__ import annotations
 
+import functools
 import io
 import logging
 import math
@@ -217,16 +218,23 @@ class KinematicsBuffers:
         self.R = placement.rotation
         self.p = placement.translation
         self.J = data.J
+        # Bound Pinocchio calls: partial objects cost no Python frame in the hot loops.
+        #: forward(q): forward kinematics into the data.
+        self.forward = functools.partial(pin.forwardKinematics, model, data)
+        #: jacobians(q): forward kinematics and the joint Jacobians (J).
+        self.jacobians = functools.partial(pin.computeJointJacobians, model, data)
+        #: place(): the frame placement (R, p) from the last forward / jacobians call.
+        self.place = functools.partial(pin.updateFramePlacement, model, data, frame_id)
 
     def update_pose(self, q: np.ndarray) -> None:
         """Forward kinematics and the frame placement (R, p) at q."""
-        pin.forwardKinematics(self._model, self._data, q)
-        pin.updateFramePlacement(self._model, self._data, self._fid)
+        self.forward(q)
+        self.place()
 
     def update_jacobian(self, q: np.ndarray) -> None:
         """Joint Jacobians (J) and the frame placement (R, p) at q."""
-        pin.computeJointJacobians(self._model, self._data, q)
-        pin.updateFramePlacement(self._model, self._data, self._fid)
+        self.jacobians(q)
+        self.place()
 
 
 class Robot:

@@ -454,8 +454,10 @@ def _track_fused(
     kernel = _kernels.fpi_step
     nominal = robot.kinematics_buffers(own_data=False)
     Jw, Rn, pn = nominal.J, nominal.R, nominal.p
-    update_jacobian, measure = nominal.update_jacobian, fast.update_pose
-    measure(q)
+    jacobians, place_nominal = nominal.jacobians, nominal.place
+    forward, place_real = fast.forward, fast.place
+    forward(q)
+    place_real()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -468,7 +470,8 @@ def _track_fused(
     for k in range(K):
         tR, tp = TR[k], TP[k]
         for _ in range(counts[k]):
-            update_jacobian(q)
+            jacobians(q)
+            place_nominal()
             code = kernel(q, Re, pe, tR, tp, Jw, Rn, pn, par, st, qn, diag, i)
             if code:
                 status = (
@@ -479,7 +482,8 @@ def _track_fused(
                 break
             i += 1
             q, qn = qn, q
-            measure(q)
+            forward(q)
+            place_real()
         if status != "ok":
             break
         Q[k] = q
