@@ -8,6 +8,7 @@ every iteration reads the real arm's pose once. :func:`track` does exactly that 
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -598,15 +599,21 @@ def run_warnings(result: TrackResult) -> list[str]:
 
 def package_versions() -> dict[str, str]:
     """Versions of fpik_pin and the packages its numbers depend on, for result metadata."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> tuple[tuple[str, str], ...]:
+    # Looked up once per process: importlib.metadata costs about a millisecond per call.
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {}
+    out = []
     for name in ("fpik_pin", "pin", "numpy", "numba"):
         try:
-            out[name] = version(name)
+            out.append((name, version(name)))
         except PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+            out.append((name, "not installed"))
+    return tuple(out)
 
 
 def track_open_loop(
