@@ -168,6 +168,27 @@ _STUDY_TEXT = {
 }
 
 
+_STUDY_SECTIONS = {
+    SINGULAR: (
+        "6-DoF arm, forced crossing",
+        "Both models with q7 = 0.5 rad and q8 = 0.4 rad locked (6 DoF, so the IK solutions are "
+        "isolated and a tracking solver cannot steer around the singular pose). The exact arm "
+        "follows a straight joint path through a configuration where the sixth singular value of "
+        "its Jacobian is ~2e-10 (found numerically, `fpik_pin.experiments.singularity`), reached at "
+        "s = 0.5; the targets are its exact poses, so every target is reachable. The last two "
+        "columns give the smallest σ6 of the exact arm and of the nominal model along each "
+        "solver's own joint path.",
+    ),
+    SINGULAR_8DOF: (
+        "the redundant 8-DoF arm",
+        "The same construction on the unlocked arm (σ6 ≈ 9e-10 at s = 0.5). With 8 joints for a "
+        "6-dim task a solver need not follow the generating joint path: the σ6 columns show how "
+        "close each solver's own path comes to a singular pose. Jumps here are switches to "
+        "another branch of the self-motion manifold.",
+    ),
+}
+
+
 def _singularity_claim(key: str, runs: Mapping[str, TrackResult]) -> Claim | None:
     if "fpi" not in runs or not any(k in runs for k in INVERSION_BASED):
         return None
@@ -316,39 +337,13 @@ def render(
         figs = [f"[{name}]({name})" for name in figures.get(key, [])]
         if figs:
             lines += ["", "Figures: " + ", ".join(figs)]
-    lines += [
-        "",
-        "## Singularity studies",
-        "",
-        f"### {SINGULAR}: 6-DoF arm, forced crossing",
-        "",
-        "Both models with q7 = 0.5 rad and q8 = 0.4 rad locked (6 DoF, so the IK solutions are "
-        "isolated and a tracking solver cannot steer around the singular pose). The exact arm "
-        "follows a straight joint path through a configuration where the sixth singular value of "
-        "its Jacobian is ~2e-10 (found numerically, `fpik_pin.experiments.singularity`), reached at "
-        "s = 0.5; the targets are its exact poses, so every target is reachable. The last two "
-        "columns give the smallest σ6 of the exact arm and of the nominal model along each "
-        "solver's own joint path.",
-        "",
-        singularity_table(results, SINGULAR),
-    ]
-    figs = [f"[{name}]({name})" for name in figures.get(SINGULAR, [])]
-    if figs:
-        lines += ["", "Figures: " + ", ".join(figs)]
-    lines += [
-        "",
-        f"### {SINGULAR_8DOF}: the redundant 8-DoF arm",
-        "",
-        "The same construction on the unlocked arm (σ6 ≈ 9e-10 at s = 0.5). With 8 joints for a "
-        "6-dim task a solver need not follow the generating joint path: the σ6 columns show how "
-        "close each solver's own path comes to a singular pose. Jumps here are switches to "
-        "another branch of the self-motion manifold.",
-        "",
-        singularity_table(results, SINGULAR_8DOF),
-    ]
-    figs = [f"[{name}]({name})" for name in figures.get(SINGULAR_8DOF, [])]
-    if figs:
-        lines += ["", "Figures: " + ", ".join(figs)]
+    lines += ["", "## Singularity studies"]
+    for key in STUDIES:
+        title, text = _STUDY_SECTIONS[key]
+        lines += ["", f"### {key}: {title}", "", text, "", singularity_table(results, key)]
+        figs = [f"[{name}]({name})" for name in figures.get(key, [])]
+        if figs:
+            lines += ["", "Figures: " + ", ".join(figs)]
     if eigen is not None:
         lo, hi = eigen
         lines += [
