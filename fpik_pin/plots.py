@@ -40,9 +40,6 @@ def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     return path
 
 
-_save = save_png
-
-
 def _style(i: int) -> dict[str, str]:
     """Colour and line style of curve i: more than 10 curves never share both."""
     return {"color": f"C{i % 10}", "linestyle": ("-", "--", ":")[(i // 10) % 3]}
@@ -65,7 +62,7 @@ def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
     axes[0].legend(loc="best", fontsize=9)
     axes[-1].set_xlabel("s [-]")
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
@@ -89,7 +86,7 @@ def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=9)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_joints(
@@ -105,7 +102,7 @@ def plot_joints(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=9)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_generating(
@@ -120,7 +117,7 @@ def plot_generating(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
@@ -152,7 +149,7 @@ def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
     ax2.grid(alpha=0.3, which="both")
     ax2.legend(loc="best")
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_eigenvalues(
@@ -171,7 +168,7 @@ def plot_eigenvalues(
     ax2.grid(alpha=0.3)
     ax2.legend(loc="best")
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_comparison(
@@ -193,7 +190,7 @@ def plot_comparison(
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_joint_steps(
@@ -218,7 +215,7 @@ def plot_joint_steps(
     ax2.grid(alpha=0.3, which="both")
     ax2.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _title(result: TrackResult) -> str:

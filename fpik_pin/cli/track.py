@@ -21,7 +21,6 @@ from fpik_pin import atomic
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.exceptions import (
     ConfigurationError,
-    FpikError,
     FrameNotFoundError,
     ParameterError,
 )
@@ -608,18 +607,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def _html_writer():
-    """viz.write_html, or an FpikError saying visualization is not available."""
-    try:
-        from fpik_pin import viz
-    except ImportError as exc:
-        raise FpikError(f"--html: visualization not available ({exc})") from exc
-    writer = getattr(viz, "write_html", None)
-    if writer is None:
-        raise FpikError("--html: visualization not available (fpik_pin.viz has no write_html)")
-    return writer
-
-
 def _start(args, models: Models):
     """(q0, how it was chosen) before the trajectory is known."""
     from fpik_pin.trajectories import home_configuration
@@ -707,7 +694,6 @@ def run(args: argparse.Namespace) -> int:
     from fpik_pin.plots import error_figure, joints_figure, save_png
     from fpik_pin.tracking import Schedule, track
 
-    html_writer = _html_writer() if args.html else None
     models = load_models(args)
     nominal = models.nominal
     plant = make_plant(args, models.exact)
@@ -768,8 +754,8 @@ def run(args: argparse.Namespace) -> int:
         save_png(error_figure(result, warmup=metrics["warmup_points"]), out / "errors.png")
         reference = traj.q[: len(result.s)] if traj.q is not None else None
         save_png(joints_figure(result, reference), out / "joints.png")
-    if html_writer is not None:
-        _write_html(html_writer, result, models, out / "trajectory.html")
+    if args.html:
+        _write_html(result, models, out / "trajectory.html")
     write_atomic(out / "metrics.json", json.dumps(jsonable(metrics), indent=2) + "\n")
     if args.json:
         print(json.dumps(jsonable(metrics), indent=2))
@@ -784,16 +770,12 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_FAILED
 
 
-def _write_html(writer, result, models: Models, path: Path) -> None:
-    """Calls viz.write_html (atomic itself) with the real arm when it takes one."""
-    params = inspect.signature(writer).parameters
-    kwargs = {}
-    if models.exact is not models.nominal:
-        if "real_robot" in params:
-            kwargs["real_robot"] = models.exact
-        elif "ghost_robot" in params:
-            kwargs["ghost_robot"] = models.exact
-    writer(result, models.nominal, path, **kwargs)
+def _write_html(result, models: Models, path: Path) -> None:
+    """The standalone page (viz.write_html is atomic), with the real arm drawn solid."""
+    from fpik_pin import viz
+
+    real = models.exact if models.exact is not models.nominal else None
+    viz.write_html(result, models.nominal, path, real_robot=real)
 
 
 def _failure_line(result, m: dict[str, Any]) -> str:

@@ -236,20 +236,17 @@ def reproduce_paper(
 
 
 def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Path]:
-    """One standalone meshcat page per paper scenario (paper FPI run), if viz is available."""
-    try:
-        from fpik_pin import viz
-    except ImportError:
-        return []
-    writer = getattr(viz, "write_html", None)
-    if writer is None:
-        return []
+    """One standalone meshcat page per scenario (its paper-FPI run)."""
+    from fpik_pin import viz
+
     directory.mkdir(parents=True, exist_ok=True)
     pages = []
     for spec, r in results.items():
         if spec.label == "fpi":
             nominal, exact = arms(spec.scenario)
-            pages.append(writer(r, nominal, directory / f"{spec.scenario}.html", real_robot=exact))
+            pages.append(
+                viz.write_html(r, nominal, directory / f"{spec.scenario}.html", real_robot=exact)
+            )
     return pages
 
 
