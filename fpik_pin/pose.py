@@ -8,7 +8,9 @@ the 9 entries of the frame's rotation matrix R (columns: the frame's axes in wor
 coordinates) in row-major order, then the frame origin's position p [m] in the world frame.
 Diagonal weights F of the paper follow this order: F[:9] weigh orientation, F[9:] position.
 
-Rotation algebra (log, quaternions) is Pinocchio's; this module only adapts it to pose12.
+Rotation algebra (exp, quaternions, SE(3)) is Pinocchio's; this module adapts it to pose12.
+The one exception is :func:`orientation_error`, the angle of ``pin.log3`` computed for all
+rows of an array at once (a per-row ``log3`` cost more than a whole tracking run's results).
 """
 
 from __future__ import annotations
@@ -139,12 +141,21 @@ def position_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def orientation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Geodesic angle [rad] of R_aᵀ R_b, row-wise; in [0, π]."""
+    """Geodesic angle [rad] of R_aᵀ R_b, row-wise; in [0, π].
+
+    The angle of M = R_aᵀ R_b is atan2(|vee(M - Mᵀ)| / 2, (tr M - 1) / 2): both its sine and
+    its cosine, so it keeps full precision near 0 and near π (the norm of ``pin.log3``, for
+    all rows at once).
+    """
     Ra, Rb = rotation_of(a), rotation_of(b)
-    if Ra.ndim == 2:
-        return np.float64(np.linalg.norm(pin.log3(Ra.T @ Rb)))
-    rel = np.einsum("kji,kjl->kil", Ra, Rb)
-    return np.array([np.linalg.norm(pin.log3(m)) for m in rel])
+    rel = np.einsum("...ji,...jl->...il", Ra, Rb)
+    skew = np.stack(
+        (rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0],
+         rel[..., 1, 0] - rel[..., 0, 1]),
+        axis=-1,
+    )  # fmt: skip
+    cos = (np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.arctan2(np.linalg.norm(skew, axis=-1) / 2.0, cos)
 
 
 def frobenius_orientation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
