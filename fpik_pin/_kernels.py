@@ -1,8 +1,9 @@
 """The FPI iteration's arithmetic as one kernel call: compiled with numba when it is installed.
 
 One call of :func:`fpi_step` is everything :class:`~fpik_pin.solvers.FPISolver` computes per
-iteration once Pinocchio has filled its data: the frame Jacobian in LOCAL_WORLD_ALIGNED from
-the joint Jacobians, the projections J̆ᵀ F x without forming the 12×n pose Jacobian, the
+iteration once Pinocchio has run ``computeJointJacobians`` on the nominal model: the frame's
+placement from its parent joint's, the frame Jacobian in LOCAL_WORLD_ALIGNED from the joint
+Jacobians, the projections J̆ᵀ F x without forming the 12×n pose Jacobian, the
 counter-rotation N and the abstract rotation as rank-2 updates (no (n+1)×(n+1) matrix), the
 tanh limiter, and the step's diagnostics. The caller owns every array (no allocation per
 iteration with numba).
@@ -14,20 +15,25 @@ Two implementations of the same arithmetic:
 
 :func:`fpi_step` is the numba one when available (and not disabled by the environment
 variable ``FPIK_PIN_NUMBA=0``), else the fallback. They agree to rounding (~1e-15); each is
-deterministic. ``fpi_batch_numba`` runs one iteration of many independent runs in one call
-(used by :func:`fpik_pin.batch.track_batch`): it reads each run's Pinocchio data through the
-raw addresses of its arrays and gives bit-identical results to ``fpi_step_numba`` per run.
+deterministic.
+
+``fused_step`` / ``fused_record`` (numba only) drive whole tracking runs, one or many in
+lockstep (:func:`fpik_pin.tracking.track`, :func:`fpik_pin.batch.track_batch`): one call
+makes one iteration of every run, reading each run's Pinocchio results through the raw
+addresses of their arrays, and keeping everything else of the run in one row of a float
+array (:func:`fused_layout`). Two array arguments keep numba's per-call dispatch small.
 
 Array layouts (n = number of joints):
 
 * ``par`` (float64, ``PAR_F + 12 + n``): the solver's constants, see :func:`pack_params`,
 * ``st`` (float64, :func:`state_size`): ``[has_prev, norm_seen, q_prev (n), f_prev (12)]``
   then scratch space,
-* ``diag`` (float64, (iterations, 5)): row ``i`` gets ``DIAG_KEYS`` of iteration ``i``.
+* ``d`` (float64, 5): the step's ``DIAG_KEYS``.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -48,6 +54,15 @@ OK, NON_FINITE, DIVERGED = 0, 1, 2
 #: The paper's radius, the floor of ``R_a="auto"`` (see :mod:`fpik_pin.solvers.fpi`).
 AUTO_RADIUS_FLOOR = 100.0
 AUTO_RADIUS_MARGIN = 2.0
+#: A fused run's row of ``W`` starts with [active (1/0), stop code]; then the fields below.
+FUSED_FIELDS = ("q", "qn", "offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag")
+#: Columns of a fused run's row of ``tab`` (int64): n, the offsets of FUSED_FIELDS in its row
+#: of ``W``, then the addresses of the nominal model's data.J (6, n), parent-joint rotation
+#: and position, and of the plant's frame rotation and position (all Eigen column-major).
+T_N = 0
+T_Q, T_QN, T_OFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG = range(1, 11)
+T_J, T_RJ, T_PJ, T_R, T_P = range(11, 16)
+TAB_WIDTH = 16
 
 
 def pack_params(
@@ -79,7 +94,39 @@ def pack_params(
 
 def state_size(n: int) -> int:
     """Length of the ``st`` array for n joints (state, then scratch)."""
-    return 14 + n + 8 * (n + 1) + 5 * 12 + 2 * max(12, n)
+    return 14 + n + 8 * (n + 1) + 5 * 12 + 3 * n + 2 * max(12, n)
+
+
+def fused_layout(n: int, grid_points: int, iterations: int) -> tuple[dict[str, int], int]:
+    """Where each field of a fused run lives in its row of ``W``, and the row's length.
+
+    Args:
+        n: Joints.
+        grid_points: K, the targets of the run (pose12 rows).
+        iterations: The run's iterations in all (rows of its diagnostics).
+    """
+    sizes = {
+        "q": n,
+        "qn": n,
+        "offset": 12,
+        "par": PAR_F + 12 + n,
+        "st": state_size(n),
+        "xm": 12,
+        "targets": 12 * grid_points,
+        "q_rec": n * grid_points,
+        "m_rec": 12 * grid_points,
+        "diag": len(DIAG_KEYS) * iterations,
+    }
+    offsets, at = {}, 2
+    for name in FUSED_FIELDS:
+        offsets[name] = at
+        at += sizes[name]
+    return offsets, at
+
+
+def _numpy_frame(Rj, pj, off):
+    """The frame's rotation and position from its parent joint's placement (numpy)."""
+    return Rj @ off[:9].reshape(3, 3), pj + Rj @ off[9:]
 
 
 def _numpy_frame_rows(J6w, pn):
@@ -115,24 +162,22 @@ def _numpy_rodrigues(e_a, e_b, angle, x):
     return x + math.sin(angle) * gx + (1.0 - math.cos(angle)) * g2x
 
 
-def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
+def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
     """One FPI iteration (pure numpy); see the module docstring for the arrays.
 
     Args:
         q: Current joint position, shape (n,).
-        fR: Measured rotation, shape (3, 3).
-        fp: Measured position [m], shape (3,).
-        tR: Target rotation, shape (3, 3).
-        tp: Target position [m], shape (3,).
+        xm: The measured pose f(q), pose12 (12,).
+        xt: The target pose, pose12 (12,).
         J6w: The nominal model's joint Jacobians in the world frame (Pinocchio's ``data.J``
             after ``computeJointJacobians``), shape (6, n).
-        Rn: Nominal frame rotation at q, shape (3, 3).
-        pn: Nominal frame position at q [m], shape (3,).
+        Rj: Rotation of the frame's parent joint at q (nominal model), shape (3, 3).
+        pj: Position of the frame's parent joint at q [m], shape (3,).
+        off: The frame's fixed placement in its parent joint, pose12 (12,).
         par: Constants (:func:`pack_params`).
         st: State and scratch, updated in place.
         qn: Output: the next q, shape (n,).
-        diag: Diagnostics; row ``i`` is written.
-        i: The iteration's row of ``diag``.
+        d: Output: the step's diagnostics ``DIAG_KEYS``, shape (5,).
 
     Returns:
         ``OK``, ``NON_FINITE`` or ``DIVERGED`` (|q| beyond ``par[PAR_DIV]``).
@@ -141,8 +186,9 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     F = par[PAR_F : PAR_F + 12]
     W = par[PAR_F + 12 : PAR_F + 12 + n]
     cr = int(par[PAR_CR])
-    measured = np.concatenate((fR.reshape(9), fp))
-    target = np.concatenate((tR.reshape(9), tp))
+    measured = np.asarray(xm, dtype=float)
+    target = np.asarray(xt, dtype=float)
+    Rn, pn = _numpy_frame(Rj, pj, off)
     ang, lin = _numpy_frame_rows(J6w, pn)
     rot = None
     if cr != CR_CODES["off"] and st[0] != 0.0:
@@ -205,12 +251,12 @@ def fpi_step_numpy(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
     st[0] = 1.0
     st[2 : 2 + n] = q
     st[2 + n : 14 + n] = measured
-    diag[i, 0] = 0.0 if rot is None else rot[2]
-    diag[i, 1] = angle
-    diag[i, 2] = R
-    diag[i, 3] = 1.0 if overflow else 0.0
-    d = qn - q
-    diag[i, 4] = math.sqrt(float(d @ d))
+    d[0] = 0.0 if rot is None else rot[2]
+    d[1] = angle
+    d[2] = R
+    d[3] = 1.0 if overflow else 0.0
+    step = qn - q
+    d[4] = math.sqrt(float(step @ step))
     big = float(np.abs(qn).max())
     if not math.isfinite(big):
         return NON_FINITE
@@ -234,228 +280,315 @@ except ImportError:  # numba is an optional extra
     numba = None
 
 fpi_step_numba = None
-fpi_batch_numba = None
+fused_step = None
+fused_record = None
 if numba is not None:
     jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+    # Helpers are inlined in numba's IR. Everything works on offsets into the run's row b of
+    # the workspace w, never on slices: a slice is a new array whose reference count numba
+    # updates atomically, and that cost more than the arithmetic.
+    inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
-    @jit
-    def dot(a, b, m):
+    @inline
+    def dot(w, b, i, j, m):
         s = 0.0
-        for j in range(m):
-            s += a[j] * b[j]
+        for x in range(m):
+            s += w[b, i + x] * w[b, j + x]
         return s
 
-    @jit
-    def project(J6w, Rn, pn, F, x, out, n):
-        # P = (F∘X) Rnᵀ; (J12ᵀ F x)_i = ω_i · axial(P) + (v_i - pn × ω_i) · (F∘x_p).
-        P00 = P01 = P02 = P10 = P11 = P12 = P20 = P21 = P22 = 0.0
-        for c in range(3):
-            m0 = F[c] * x[c]
-            m1 = F[3 + c] * x[3 + c]
-            m2 = F[6 + c] * x[6 + c]
-            P00 += m0 * Rn[0, c]
-            P01 += m0 * Rn[1, c]
-            P02 += m0 * Rn[2, c]
-            P10 += m1 * Rn[0, c]
-            P11 += m1 * Rn[1, c]
-            P12 += m1 * Rn[2, c]
-            P20 += m2 * Rn[0, c]
-            P21 += m2 * Rn[1, c]
-            P22 += m2 * Rn[2, c]
-        a0 = P21 - P12
-        a1 = P02 - P20
-        a2 = P10 - P01
-        y0 = F[9] * x[9]
-        y1 = F[10] * x[10]
-        y2 = F[11] * x[11]
+    @inline
+    def frame_pose(Rj, pj, w, b, o_off, o_xn):
+        # xn = pose12 of (Rj, pj) ∘ off: the frame's placement from its parent joint's.
+        for r in range(3):
+            a0 = Rj[r, 0]
+            a1 = Rj[r, 1]
+            a2 = Rj[r, 2]
+            for c in range(3):
+                w[b, o_xn + 3 * r + c] = (
+                    a0 * w[b, o_off + c] + a1 * w[b, o_off + 3 + c] + a2 * w[b, o_off + 6 + c]
+                )
+            w[b, o_xn + 9 + r] = pj[r] + (
+                a0 * w[b, o_off + 9] + a1 * w[b, o_off + 10] + a2 * w[b, o_off + 11]
+            )
+
+    @inline
+    def frame_rows(J6w, w, b, o_xn, o_lin, n):
+        # The linear rows of the frame Jacobian in LOCAL_WORLD_ALIGNED, v_i - p × ω_i, once
+        # per iteration (row r of the 3×n block at o_lin + r n).
+        p0 = w[b, o_xn + 9]
+        p1 = w[b, o_xn + 10]
+        p2 = w[b, o_xn + 11]
         for i in range(n):
             w0 = J6w[3, i]
             w1 = J6w[4, i]
             w2 = J6w[5, i]
-            l0 = J6w[0, i] - (pn[1] * w2 - pn[2] * w1)
-            l1 = J6w[1, i] - (pn[2] * w0 - pn[0] * w2)
-            l2 = J6w[2, i] - (pn[0] * w1 - pn[1] * w0)
-            out[i] = (w0 * a0 + w1 * a1 + w2 * a2) + (l0 * y0 + l1 * y1 + l2 * y2)
+            w[b, o_lin + i] = J6w[0, i] - (p1 * w2 - p2 * w1)
+            w[b, o_lin + n + i] = J6w[1, i] - (p2 * w0 - p0 * w2)
+            w[b, o_lin + 2 * n + i] = J6w[2, i] - (p0 * w1 - p1 * w0)
 
-    @jit
-    def between(u, v, m, e_a, e_b):
-        nu = math.sqrt(dot(u, u, m))
-        nv = math.sqrt(dot(v, v, m))
+    @inline
+    def task_factors(w, b, o_xn, o_F, o_x):
+        # P = (F∘X) Rnᵀ; (J12ᵀ F x)_i = ω_i · axial(P) + lin_i · (F∘x_p).
+        P00 = P01 = P02 = P10 = P11 = P12 = P20 = P21 = P22 = 0.0
+        for c in range(3):
+            m0 = w[b, o_F + c] * w[b, o_x + c]
+            m1 = w[b, o_F + 3 + c] * w[b, o_x + 3 + c]
+            m2 = w[b, o_F + 6 + c] * w[b, o_x + 6 + c]
+            r0 = w[b, o_xn + c]
+            r1 = w[b, o_xn + 3 + c]
+            r2 = w[b, o_xn + 6 + c]
+            P00 += m0 * r0
+            P01 += m0 * r1
+            P02 += m0 * r2
+            P10 += m1 * r0
+            P11 += m1 * r1
+            P12 += m1 * r2
+            P20 += m2 * r0
+            P21 += m2 * r1
+            P22 += m2 * r2
+        return (
+            P21 - P12,
+            P02 - P20,
+            P10 - P01,
+            w[b, o_F + 9] * w[b, o_x + 9],
+            w[b, o_F + 10] * w[b, o_x + 10],
+            w[b, o_F + 11] * w[b, o_x + 11],
+        )
+
+    @inline
+    def project(J6w, w, b, o_lin, o_xn, o_F, o_x, o_out, n):
+        a0, a1, a2, y0, y1, y2 = task_factors(w, b, o_xn, o_F, o_x)
+        for i in range(n):
+            w[b, o_out + i] = (J6w[3, i] * a0 + J6w[4, i] * a1 + J6w[5, i] * a2) + (
+                w[b, o_lin + i] * y0 + w[b, o_lin + n + i] * y1 + w[b, o_lin + 2 * n + i] * y2
+            )
+
+    @inline
+    def project2(J6w, w, b, o_lin, o_xn, o_F, o_x, o_out, o_x2, o_out2, n):
+        # project() of two poses in one pass over the joints.
+        a0, a1, a2, y0, y1, y2 = task_factors(w, b, o_xn, o_F, o_x)
+        c0, c1, c2, z0, z1, z2 = task_factors(w, b, o_xn, o_F, o_x2)
+        for i in range(n):
+            w0 = J6w[3, i]
+            w1 = J6w[4, i]
+            w2 = J6w[5, i]
+            l0 = w[b, o_lin + i]
+            l1 = w[b, o_lin + n + i]
+            l2 = w[b, o_lin + 2 * n + i]
+            w[b, o_out + i] = (w0 * a0 + w1 * a1 + w2 * a2) + (l0 * y0 + l1 * y1 + l2 * y2)
+            w[b, o_out2 + i] = (w0 * c0 + w1 * c1 + w2 * c2) + (l0 * z0 + l1 * z1 + l2 * z2)
+
+    @inline
+    def between(w, b, o_u, o_v, m, o_ea, o_eb):
+        # The plane rotation taking u's direction to v's: e_a, e_b and the angle (0: none).
+        nu = math.sqrt(dot(w, b, o_u, o_u, m))
+        nv = math.sqrt(dot(w, b, o_v, o_v, m))
         if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
             return 0.0
         for j in range(m):
-            e_b[j] = u[j] / nu
-        c = dot(e_b, v, m)
+            w[b, o_eb + j] = w[b, o_u + j] / nu
+        c = dot(w, b, o_eb, o_v, m)
         for j in range(m):
-            e_a[j] = v[j] - c * e_b[j]
-        n_perp = math.sqrt(dot(e_a, e_a, m))
+            w[b, o_ea + j] = w[b, o_v + j] - c * w[b, o_eb + j]
+        n_perp = math.sqrt(dot(w, b, o_ea, o_ea, m))
         if n_perp <= DEGENERATE_NORM * nv:
             return 0.0
         for j in range(m):
-            e_a[j] = e_a[j] / n_perp
+            w[b, o_ea + j] = w[b, o_ea + j] / n_perp
         return math.atan2(n_perp, c)
 
-    @jit
-    def rodrigues(e_a, e_b, angle, x, out, gx, m):
-        # out = x + sin ξ G x + (1 - cos ξ) G² x, G = e_a e_bᵀ - e_b e_aᵀ; out may alias x.
-        ax = dot(e_a, x, m)
-        bx = dot(e_b, x, m)
+    @inline
+    def rodrigues(w, b, o_ea, o_eb, s, c1, o_x, o_out, o_gx, m):
+        # out = x + s G x + c1 G² x, G = e_a e_bᵀ - e_b e_aᵀ, s = sin ξ, c1 = 1 - cos ξ;
+        # out may be x.
+        ax = dot(w, b, o_ea, o_x, m)
+        bx = dot(w, b, o_eb, o_x, m)
         for j in range(m):
-            gx[j] = e_a[j] * bx - e_b[j] * ax
-        bg = dot(e_b, gx, m)
-        ag = dot(e_a, gx, m)
-        s = math.sin(angle)
-        c1 = 1.0 - math.cos(angle)
+            w[b, o_gx + j] = w[b, o_ea + j] * bx - w[b, o_eb + j] * ax
+        bg = dot(w, b, o_eb, o_gx, m)
+        ag = dot(w, b, o_ea, o_gx, m)
         for j in range(m):
-            out[j] = x[j] + s * gx[j] + c1 * (e_a[j] * bg - e_b[j] * ag)
+            w[b, o_out + j] = (
+                w[b, o_x + j]
+                + s * w[b, o_gx + j]
+                + c1 * (w[b, o_ea + j] * bg - w[b, o_eb + j] * ag)
+            )
 
     @jit
-    def core(q, fR, fp, tR, tp, J6w, Rn, pn, par, st, qn, diag, i):
-        n = q.size
-        F = par[PAR_F : PAR_F + 12]
-        W = par[PAR_F + 12 : PAR_F + 12 + n]
-        cr = int(par[PAR_CR])
+    def core(w, b, t, J6w, Rj, pj, k, i):
+        # Iteration i of run b at grid point k: reads q, the measured pose, target k, the
+        # frame offset, par and st at the offsets in t[b]; writes qn, st and diag row i.
+        n = t[b, T_N]
+        o_q = t[b, T_Q]
+        o_qn = t[b, T_QN]
+        o_xm = t[b, T_XM]
+        o_xt = t[b, T_TARGETS] + 12 * k
+        o_p = t[b, T_PAR]
+        o_st = t[b, T_ST]
+        o_d = t[b, T_DIAG] + len(DIAG_KEYS) * i
+        o_F = o_p + PAR_F
+        o_W = o_F + 12
+        cr = int(w[b, o_p + PAR_CR])
         n1 = n + 1
-        q_prev = st[2 : 2 + n]
-        f_prev = st[2 + n : 14 + n]
-        o = 14 + n
-        A = st[o : o + n1]
-        B = st[o + n1 : o + 2 * n1]
-        C = st[o + 2 * n1 : o + 3 * n1]
-        Ao = st[o + 3 * n1 : o + 4 * n1]
-        ea = st[o + 4 * n1 : o + 5 * n1]
-        eb = st[o + 5 * n1 : o + 6 * n1]
-        gx = st[o + 6 * n1 : o + 7 * n1]
-        un = st[o + 7 * n1 : o + 8 * n1]
+        o_qp = o_st + 2
+        o_fp = o_st + 2 + n
+        o = o_st + 14 + n
+        o_A = o
+        o_B = o + n1
+        o_C = o + 2 * n1
+        o_Ao = o + 3 * n1
+        o_ea = o + 4 * n1
+        o_eb = o + 5 * n1
+        o_gx = o + 6 * n1
+        o_un = o + 7 * n1
         o2 = o + 8 * n1
-        xm = st[o2 : o2 + 12]
-        xt = st[o2 + 12 : o2 + 24]
-        w12a = st[o2 + 24 : o2 + 36]
-        w12b = st[o2 + 36 : o2 + 48]
-        g12 = st[o2 + 48 : o2 + 60]
-        o3 = o2 + 60
-        L = max(12, n)
-        na = st[o3 : o3 + L]  # N's plane (12-dim in task space, n-dim in joint space)
-        nb = st[o3 + L : o3 + 2 * L]
-        for r in range(3):
-            for c in range(3):
-                xm[3 * r + c] = fR[r, c]
-                xt[3 * r + c] = tR[r, c]
-            xm[9 + r] = fp[r]
-            xt[9 + r] = tp[r]
+        o_xn = o2
+        o_12a = o2 + 12
+        o_12b = o2 + 24
+        o_g12 = o2 + 36
+        o_lin = o2 + 60
+        o_na = o_lin + 3 * n  # N's plane (12-dim in task space, n-dim in joint space)
+        o_nb = o_na + max(12, n)
+        frame_pose(Rj, pj, w, b, t[b, T_OFF], o_xn)
+        frame_rows(J6w, w, b, o_xn, o_lin, n)
         n_angle = 0.0
-        if cr != 2 and st[0] != 0.0:
+        if cr != 2 and w[b, o_st] != 0.0:
+            for x in range(12):
+                w[b, o_12a + x] = w[b, o_xm + x] - w[b, o_fp + x]  # Δf
             if cr == 0:
-                for k in range(12):
-                    w12a[k] = xm[k] - f_prev[k]
-                project(J6w, Rn, pn, F, w12a, un, n)  # u = J̆ᵀ F Δf
+                project(J6w, w, b, o_lin, o_xn, o_F, o_12a, o_un, n)  # u = J̆ᵀ F Δf
                 for j in range(n):
-                    gx[j] = q[j] - q_prev[j]  # v = Δq
-                n_angle = between(un, gx, n, na, nb)
+                    w[b, o_gx + j] = w[b, o_q + j] - w[b, o_qp + j]  # v = Δq
+                n_angle = between(w, b, o_un, o_gx, n, o_na, o_nb)
             else:
-                for k in range(12):
-                    w12a[k] = xm[k] - f_prev[k]  # u = Δf
                 w0 = w1 = w2 = 0.0
                 l0 = l1 = l2 = 0.0
                 for j in range(n):
-                    dq = q[j] - q_prev[j]
-                    ww0 = J6w[3, j]
-                    ww1 = J6w[4, j]
-                    ww2 = J6w[5, j]
-                    w0 += ww0 * dq
-                    w1 += ww1 * dq
-                    w2 += ww2 * dq
-                    l0 += (J6w[0, j] - (pn[1] * ww2 - pn[2] * ww1)) * dq
-                    l1 += (J6w[1, j] - (pn[2] * ww0 - pn[0] * ww2)) * dq
-                    l2 += (J6w[2, j] - (pn[0] * ww1 - pn[1] * ww0)) * dq
+                    dq = w[b, o_q + j] - w[b, o_qp + j]
+                    w0 += J6w[3, j] * dq
+                    w1 += J6w[4, j] * dq
+                    w2 += J6w[5, j] * dq
+                    l0 += w[b, o_lin + j] * dq
+                    l1 += w[b, o_lin + n + j] * dq
+                    l2 += w[b, o_lin + 2 * n + j] * dq
                 for c in range(3):  # vec_rowmajor([w]x Rn)
-                    w12b[c] = -w2 * Rn[1, c] + w1 * Rn[2, c]
-                    w12b[3 + c] = w2 * Rn[0, c] - w0 * Rn[2, c]
-                    w12b[6 + c] = -w1 * Rn[0, c] + w0 * Rn[1, c]
-                w12b[9] = l0
-                w12b[10] = l1
-                w12b[11] = l2
-                n_angle = between(w12a, w12b, 12, na, nb)
-        # realized (into A's slot B), desired (into A)
-        if n_angle != 0.0 and cr == 1:
-            rodrigues(na, nb, n_angle, xm, w12a, g12, 12)
-            project(J6w, Rn, pn, F, w12a, B, n)
-            rodrigues(na, nb, n_angle, xt, w12a, g12, 12)
-            project(J6w, Rn, pn, F, w12a, A, n)
+                    r0 = w[b, o_xn + c]
+                    r1 = w[b, o_xn + 3 + c]
+                    r2 = w[b, o_xn + 6 + c]
+                    w[b, o_12b + c] = -w2 * r1 + w1 * r2
+                    w[b, o_12b + 3 + c] = w2 * r0 - w0 * r2
+                    w[b, o_12b + 6 + c] = -w1 * r0 + w0 * r1
+                w[b, o_12b + 9] = l0
+                w[b, o_12b + 10] = l1
+                w[b, o_12b + 11] = l2
+                n_angle = between(w, b, o_12a, o_12b, 12, o_na, o_nb)  # Δf onto J̆ Δq
+        # realized into B, desired into A
+        if n_angle != 0.0:
+            s = math.sin(n_angle)
+            c1 = 1.0 - math.cos(n_angle)
+            if cr == 1:
+                rodrigues(w, b, o_na, o_nb, s, c1, o_xm, o_12a, o_g12, 12)
+                rodrigues(w, b, o_na, o_nb, s, c1, o_xt, o_12b, o_g12, 12)
+                project2(J6w, w, b, o_lin, o_xn, o_F, o_12a, o_B, o_12b, o_A, n)
+            else:
+                project2(J6w, w, b, o_lin, o_xn, o_F, o_xm, o_B, o_xt, o_A, n)
+                rodrigues(w, b, o_na, o_nb, s, c1, o_B, o_B, o_gx, n)
+                rodrigues(w, b, o_na, o_nb, s, c1, o_A, o_A, o_gx, n)
         else:
-            project(J6w, Rn, pn, F, xm, B, n)
-            project(J6w, Rn, pn, F, xt, A, n)
-            if n_angle != 0.0:
-                rodrigues(na, nb, n_angle, B, B, gx, n)
-                rodrigues(na, nb, n_angle, A, A, gx, n)
+            project2(J6w, w, b, o_lin, o_xn, o_F, o_xm, o_B, o_xt, o_A, n)
         for j in range(n):
-            B[j] = W[j] * B[j]
-            A[j] = W[j] * A[j]
-            C[j] = q[j]
-        sa = dot(A, A, n)
-        sb = dot(B, B, n)
-        sc = dot(C, C, n)
-        if par[PAR_RA] > 0:
-            R = par[PAR_RA]
+            w[b, o_B + j] = w[b, o_W + j] * w[b, o_B + j]
+            w[b, o_A + j] = w[b, o_W + j] * w[b, o_A + j]
+            w[b, o_C + j] = w[b, o_q + j]
+        sa = dot(w, b, o_A, o_A, n)
+        sb = dot(w, b, o_B, o_B, n)
+        sc = dot(w, b, o_C, o_C, n)
+        if w[b, o_p + PAR_RA] > 0:
+            R = w[b, o_p + PAR_RA]
         else:
             largest = max(math.sqrt(sb), math.sqrt(sa), math.sqrt(sc))
-            st[1] = max(st[1], largest)
-            R = max(AUTO_RADIUS_FLOOR, AUTO_RADIUS_MARGIN * st[1])
+            w[b, o_st + 1] = max(w[b, o_st + 1], largest)
+            R = max(AUTO_RADIUS_FLOOR, AUTO_RADIUS_MARGIN * w[b, o_st + 1])
         R2 = R * R
-        A[n] = math.sqrt(abs(R2 - sa))
-        B[n] = math.sqrt(abs(R2 - sb))
-        C[n] = math.sqrt(abs(R2 - sc))
+        w[b, o_A + n] = math.sqrt(abs(R2 - sa))
+        w[b, o_B + n] = math.sqrt(abs(R2 - sb))
+        w[b, o_C + n] = math.sqrt(abs(R2 - sc))
         overflow = sa > R2 or sb > R2 or sc > R2
-        if int(par[PAR_AORTB]) == 0:
-            coef = dot(B, A, n1) / dot(B, B, n1)
+        if int(w[b, o_p + PAR_AORTB]) == 0:
+            coef = dot(w, b, o_B, o_A, n1) / dot(w, b, o_B, o_B, n1)
         else:
-            coef = dot(B, B, n1) / R2
+            coef = dot(w, b, o_B, o_B, n1) / R2
         for j in range(n1):
-            Ao[j] = A[j] - coef * B[j]
-        norm = math.sqrt(dot(Ao, Ao, n1))
-        eps = par[PAR_EPS]
+            w[b, o_Ao + j] = w[b, o_A + j] - coef * w[b, o_B + j]
+        norm = math.sqrt(dot(w, b, o_Ao, o_Ao, n1))
+        eps = w[b, o_p + PAR_EPS]
         angle = 0.0
         if norm + eps > DEGENERATE_NORM:
-            angle = par[PAR_LAMBDA] * math.asin(min(1.0, norm / R))
+            angle = w[b, o_p + PAR_LAMBDA] * math.asin(min(1.0, norm / R))
             if angle != 0.0:
                 for j in range(n1):
-                    ea[j] = Ao[j] / (eps + norm)
-                    eb[j] = B[j] / R
-                rodrigues(ea, eb, angle, C, C, gx, n1)
-        m = par[PAR_QPP]
-        lim = int(par[PAR_LIM])
+                    w[b, o_ea + j] = w[b, o_Ao + j] / (eps + norm)
+                    w[b, o_eb + j] = w[b, o_B + j] / R
+                s = math.sin(angle)
+                c1 = 1.0 - math.cos(angle)
+                rodrigues(w, b, o_ea, o_eb, s, c1, o_C, o_C, o_gx, n1)
+        m = w[b, o_p + PAR_QPP]
+        lim = int(w[b, o_p + PAR_LIM])
         step2 = 0.0
         finite = True
         big = 0.0
         for j in range(n):
+            qj = w[b, o_q + j]
             if lim == 0:
-                v = q[j] + m * np.tanh((C[j] - q[j]) / m)
+                v = qj + m * np.tanh((w[b, o_C + j] - qj) / m)
             elif lim == 1:
-                v = m * np.tanh(C[j] / m)
+                v = m * np.tanh(w[b, o_C + j] / m)
             else:
-                v = C[j]
-            qn[j] = v
-            d = v - q[j]
-            step2 += d * d
+                v = w[b, o_C + j]
+            w[b, o_qn + j] = v
+            dj = v - qj
+            step2 += dj * dj
             if not math.isfinite(v):
                 finite = False
             elif abs(v) > big:
                 big = abs(v)
-        st[0] = 1.0
+        w[b, o_st] = 1.0
         for j in range(n):
-            q_prev[j] = q[j]
-        for k in range(12):
-            f_prev[k] = xm[k]
-        diag[i, 0] = n_angle
-        diag[i, 1] = angle
-        diag[i, 2] = R
-        diag[i, 3] = 1.0 if overflow else 0.0
-        diag[i, 4] = math.sqrt(step2)
+            w[b, o_qp + j] = w[b, o_q + j]
+        for x in range(12):
+            w[b, o_fp + x] = w[b, o_xm + x]
+        w[b, o_d] = n_angle
+        w[b, o_d + 1] = angle
+        w[b, o_d + 2] = R
+        w[b, o_d + 3] = 1.0 if overflow else 0.0
+        w[b, o_d + 4] = math.sqrt(step2)
         if not finite:
             return NON_FINITE
-        if big > par[PAR_DIV]:
+        if big > w[b, o_p + PAR_DIV]:
             return DIVERGED
         return OK
+
+    @jit
+    def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t):
+        # fpi_step's arguments copied into a one-run workspace (w, t), one core() call.
+        for x in range(q.size):
+            w[0, t[0, T_Q] + x] = q[x]
+        for x in range(12):
+            w[0, t[0, T_XM] + x] = xm[x]
+            w[0, t[0, T_TARGETS] + x] = xt[x]
+            w[0, t[0, T_OFF] + x] = off[x]
+        for x in range(par.size):
+            w[0, t[0, T_PAR] + x] = par[x]
+        for x in range(st.size):
+            w[0, t[0, T_ST] + x] = st[x]
+        code = core(w, 0, t, J6w, Rj, pj, 0, 0)
+        for x in range(st.size):
+            st[x] = w[0, t[0, T_ST] + x]
+        for x in range(q.size):
+            qn[x] = w[0, t[0, T_QN] + x]
+        for x in range(d.size):
+            d[x] = w[0, t[0, T_DIAG] + x]
+        return code
 
     @intrinsic
     def _as_pointer(typingctx, address):
@@ -466,27 +599,73 @@ if numba is not None:
 
         return sig, codegen
 
-    @jit
-    def batch(addr, Q, QN, tR, tp, par, ST, DIAG, i, active, codes):
-        # addr[b]: addresses of the nominal data.J (6, n), Rn, pn and the measured R, p,
-        # all column-major (Eigen) memory that Pinocchio updates in place.
-        n = Q.shape[1]
-        for b in range(Q.shape[0]):
-            if not active[b]:
-                continue
-            J6w = numba.farray(_as_pointer(addr[b, 0]), (6, n))
-            Rn = numba.farray(_as_pointer(addr[b, 1]), (3, 3))
-            pn = numba.carray(_as_pointer(addr[b, 2]), (3,))
-            fR = numba.farray(_as_pointer(addr[b, 3]), (3, 3))
-            fp = numba.carray(_as_pointer(addr[b, 4]), (3,))
-            code = core(Q[b], fR, fp, tR[b], tp[b], J6w, Rn, pn, par[b], ST[b], QN[b], DIAG[b], i)
-            codes[b] = code
-            if code == OK:
-                for j in range(n):
-                    Q[b, j] = QN[b, j]
+    @inline
+    def read_measurement(tab, b, W, o):
+        # The plant's frame placement (Pinocchio's memory, column-major) as pose12 at W[b, o].
+        R = numba.farray(_as_pointer(tab[b, T_R]), (3, 3))
+        p = numba.carray(_as_pointer(tab[b, T_P]), (3,))
+        for r in range(3):
+            for c in range(3):
+                W[b, o + 3 * r + c] = R[r, c]
+            W[b, o + 9 + r] = p[r]
 
-    fpi_step_numba = core
-    fpi_batch_numba = batch
+    @jit
+    def _fused_step(tab, W, i, k):
+        # Iteration i (at grid point k) of every active run; returns how many stopped.
+        stopped = 0
+        for b in range(W.shape[0]):
+            if W[b, 0] == 0.0:
+                continue
+            n = tab[b, T_N]
+            read_measurement(tab, b, W, tab[b, T_XM])
+            J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
+            Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
+            pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
+            code = core(W, b, tab, J6w, Rj, pj, k, i)
+            if code == OK:
+                o_q = tab[b, T_Q]
+                o_qn = tab[b, T_QN]
+                for j in range(n):
+                    W[b, o_q + j] = W[b, o_qn + j]
+            else:
+                W[b, 0] = 0.0
+                W[b, 1] = code
+                stopped += 1
+        return stopped
+
+    @jit
+    def _fused_record(tab, W, k):
+        # Grid point k's joint position and measured pose of every active run.
+        for b in range(W.shape[0]):
+            if W[b, 0] == 0.0:
+                continue
+            n = tab[b, T_N]
+            at = tab[b, T_QREC] + n * k
+            for j in range(n):
+                W[b, at + j] = W[b, tab[b, T_Q] + j]
+            read_measurement(tab, b, W, tab[b, T_MREC] + 12 * k)
+
+    def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
+        """:func:`fpi_step_numpy`'s contract, computed by the compiled kernel."""
+        t = _one_run_table(q.size)
+        w = np.zeros((1, int(t[0, -1])))
+        return _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t)
+
+    fpi_step_numba = _fpi_step_numba
+    fused_step = _fused_step
+    fused_record = _fused_record
+
+
+@functools.cache
+def _one_run_table(n: int) -> np.ndarray:
+    """The table of a one-run, one-iteration workspace for n joints (last column: its width)."""
+    at, width = fused_layout(n, 1, 1)
+    t = np.zeros((1, TAB_WIDTH + 1), dtype=np.int64)
+    t[0, T_N] = n
+    t[0, T_Q : T_DIAG + 1] = [at[name] for name in FUSED_FIELDS]
+    t[0, -1] = width
+    return t
+
 
 #: The kernel in use: numba's when available, else numpy's.
 fpi_step = fpi_step_numba if fpi_step_numba is not None else fpi_step_numpy
@@ -496,10 +675,12 @@ BACKEND = "numba" if fpi_step_numba is not None else "numpy"
 __all__ = [
     "BACKEND",
     "DIAG_KEYS",
-    "fpi_batch_numba",
     "fpi_step",
     "fpi_step_numba",
     "fpi_step_numpy",
+    "fused_layout",
+    "fused_record",
+    "fused_step",
     "pack_params",
     "state_size",
 ]

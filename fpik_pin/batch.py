@@ -18,26 +18,25 @@ from __future__ import annotations
 
 import copy
 import os
-import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from fpik_pin import _kernels
 from fpik_pin.exceptions import ParameterError
-from fpik_pin.plant import ModelPlant, Plant
-from fpik_pin.pose import check_pose_array
+from fpik_pin.plant import Plant
 from fpik_pin.robot import Robot
-from fpik_pin.solvers import FPISolver, Solver
+from fpik_pin.solvers import Solver
 from fpik_pin.tracking import (
-    DIVERGED_Q,
     PAPER_SCHEDULE,
     Schedule,
     SolveResult,
     TrackResult,
-    _result,
+    _fusable,
+    _FusedRun,
+    _prepare,
+    _track_fused,
     solve,
     track,
 )
@@ -70,141 +69,20 @@ class TrackTask:
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
         return track(self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s)
 
-
-def _lockstep_key(task: TrackTask) -> tuple | None:
-    """What runs must share to go in lockstep; None when a run cannot."""
-    solver = task.solver if task.solver is not None else FPISolver()
-    plant = task.plant
-    if (
-        _kernels.fpi_batch_numba is None
-        or type(solver).step is not FPISolver.step
-        or type(plant) is not ModelPlant
-        or plant._fast_kinematics() is None
-        or task.robot._has_continuous
-    ):
-        return None
-    K = len(task.targets)
-    return (task.robot.nq, tuple(int(task.schedule(k)) for k in range(K)))
-
-
-def _track_lockstep(tasks: Sequence[TrackTask]) -> list[TrackResult]:
-    """Runs FPI tasks with the same nq and iteration counts together; see the module doc."""
-    B = len(tasks)
-    first = tasks[0]
-    n = first.robot.nq
-    K = len(first.targets)
-    counts = [int(first.schedule(k)) for k in range(K)]
-    total = sum(counts)
-    solvers, targets, q0s, grids = [], [], [], []
-    for task in tasks:
-        solver = copy.deepcopy(task.solver) if task.solver is not None else FPISolver()
-        targets.append(check_pose_array(task.targets, "targets"))
-        q0 = task.robot.check_q(task.q0).copy()
-        solver.reset(task.robot, q0)
-        solvers.append(solver)
-        q0s.append(q0)
-        s = np.arange(K) * 1e-3 if task.s is None else np.asarray(task.s, dtype=float)
-        if s.shape != (K,) or not np.all(np.isfinite(s)):
-            raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
-        grids.append(s)
-    T = np.array(targets)
-    TR = np.ascontiguousarray(T[:, :, :9].reshape(B, K, 3, 3).transpose(1, 0, 2, 3))
-    TP = np.ascontiguousarray(T[:, :, 9:12].transpose(1, 0, 2))
-    PAR = np.array([sv._par for sv in solvers])
-    ST = np.array([sv._st for sv in solvers])
-    DIAG = np.empty((B, total, len(_kernels.DIAG_KEYS)))
-    Q = np.array(q0s)
-    QN = np.empty_like(Q)
-    Qk = np.empty((B, K, n))
-    Mk = np.empty((B, K, 12))
-    # Every run gets its own Pinocchio data for both models: the kernel reads them in place.
-    members, views, addr = [], [], np.empty((B, 5), dtype=np.int64)
-    for b, task in enumerate(tasks):
-        nominal = task.robot.kinematics_buffers(own_data=True)
-        real = task.plant.robot.kinematics_buffers(own_data=True)
-        arrays = (nominal.J, nominal.R, nominal.p, real.R, real.p)
-        for a, arr in zip(range(5), arrays, strict=True):
-            assert arr.flags.f_contiguous  # Eigen's column-major memory
-            addr[b, a] = arr.ctypes.data
-        views.append((nominal, real, arrays))
-        members.append((real.forward, real.place, nominal.jacobians, nominal.place, Q[b]))
-    active = np.ones(B, dtype=np.bool_)
-    codes = np.zeros(B, dtype=np.int64)
-    iterations = np.zeros(B, dtype=int)
-    done = np.zeros(B, dtype=int)
-    status = ["ok"] * B
-    running = list(members)
-    kernel = _kernels.fpi_batch_numba
-    t0 = time.perf_counter()
-    for forward, place_real, jacobians, place_nominal, qb in running:
-        forward(qb)
-        place_real()
-        jacobians(qb)
-        place_nominal()
-    i = 0
-    for k in range(K):
-        tR, tp = TR[k], TP[k]
-        for _ in range(counts[k]):
-            kernel(addr, Q, QN, tR, tp, PAR, ST, DIAG, i, active, codes)
-            i += 1
-            if codes.any():
-                for b in np.flatnonzero(codes):
-                    active[b] = False
-                    iterations[b] = i - 1
-                    status[b] = (
-                        f"non-finite step at grid point {k}"
-                        if codes[b] == _kernels.NON_FINITE
-                        else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
-                    )
-                codes[:] = 0
-                running = [m for b, m in enumerate(members) if active[b]]
-            for forward, place_real, jacobians, place_nominal, qb in running:
-                forward(qb)
-                place_real()
-                jacobians(qb)
-                place_nominal()
-        for b in np.flatnonzero(active):
-            Qk[b, k] = Q[b]
-            R, p = views[b][2][3], views[b][2][4]
-            Mk[b, k, :9] = R.reshape(9)
-            Mk[b, k, 9:] = p
-            done[b] = k + 1
-    wall = (time.perf_counter() - t0) / B
-    iterations[active] = i
-    results = []
-    for b, task in enumerate(tasks):
-        solver, it = solvers[b], int(iterations[b])
-        solver._st[:] = ST[b]
-        task.plant.calls += 1 + it
-        diag = DIAG[b]
-        overflow = diag[:it, 3] != 0.0
-        if overflow.any():
-            solver._note_overflows(
-                int(overflow.sum()), float(diag[int(np.argmax(overflow)), 2]), stacklevel=4
-            )
-        diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
-        diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:it].astype(float)
-        d = int(done[b])
-        results.append(
-            _result(
-                task.robot,
-                task.plant,
-                solver,
-                task.schedule,
-                grids[b],
-                targets[b],
-                q0s[b],
-                Qk[b, :d].copy(),
-                Mk[b, :d].copy(),
-                counts[:d],
-                diagnostics,
-                1 + it,
-                0,
-                status[b],
-                wall,
-            )
+    def _prepared(self) -> _FusedRun:
+        """The run's checked inputs, on a fresh copy of the solver (reset at q0)."""
+        solver = copy.deepcopy(self.solver) if self.solver is not None else None
+        return _prepare(
+            self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s
         )
-    return results
+
+
+def _lockstep_key(run: _FusedRun) -> tuple | None:
+    """What runs must share to go in lockstep; None when a run cannot."""
+    if not _fusable(run.robot, run.plant, run.solver):
+        return None
+    K = len(run.targets)
+    return (run.robot.nq, tuple(int(run.schedule(k)) for k in range(K)))
 
 
 def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackResult]:
@@ -218,18 +96,19 @@ def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackRe
         The results, in the order of ``tasks``.
     """
     results: list[TrackResult | None] = [None] * len(tasks)
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[tuple, list[_FusedRun]] = {}
     for idx, task in enumerate(tasks):
-        key = _lockstep_key(task) if lockstep else None
+        key = None
+        if lockstep:
+            run = task._prepared()
+            key = _lockstep_key(run)
         if key is None:
             results[idx] = task.run()
         else:
-            groups.setdefault(key, []).append(idx)
-    for idxs in groups.values():
-        if len(idxs) == 1:
-            results[idxs[0]] = tasks[idxs[0]].run()
-            continue
-        for idx, result in zip(idxs, _track_lockstep([tasks[i] for i in idxs]), strict=True):
+            groups.setdefault(key, []).append((idx, run))
+    for members in groups.values():
+        idxs, runs = zip(*members, strict=True)
+        for idx, result in zip(idxs, _track_fused(runs, stacklevel=4), strict=True):
             results[idx] = result
     return results  # type: ignore[return-value]
 

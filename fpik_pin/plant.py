@@ -77,33 +77,28 @@ class ModelPlant:
         self._rng = rng
         self.calls = 0
 
-    def __getstate__(self) -> dict:
-        """Pickles without the fast path's Pinocchio data (rebuilt when needed)."""
-        state = self.__dict__.copy()
-        state.pop("_fast", None)
-        return state
-
     def _fast_kinematics(self) -> KinematicsBuffers | None:
         """The tracking driver's shortcut past :meth:`measure`, when it measures the same.
 
         For a noise-free ModelPlant (not a subclass overriding :meth:`measure`) of a robot
-        without continuous joints: the plant's own
-        :class:`~fpik_pin.robot.KinematicsBuffers` (never shared with the nominal robot, even
-        when it is the same :class:`~fpik_pin.robot.Robot`), whose ``update_pose`` fills R and
-        p with exactly the numbers :meth:`measure` returns. The caller adds its measurements
-        to :attr:`calls`. None when the shortcut does not apply.
+        without continuous joints: fresh :class:`~fpik_pin.robot.KinematicsBuffers` of the
+        plant's robot (their own Pinocchio data, never shared with the nominal robot or with
+        another run), whose ``forward`` then ``place`` fill R and p with exactly the numbers
+        :meth:`measure` returns. The caller adds its measurements to :attr:`calls`. None
+        when the shortcut does not apply.
         """
-        if (
-            self._rng is not None
-            or type(self).measure is not ModelPlant.measure
-            or self.robot._has_continuous
-        ):
+        if not self._measures_by_fk:
             return None
-        fast = getattr(self, "_fast", None)
-        if fast is None:
-            fast = self.robot.kinematics_buffers(own_data=True)
-            self._fast = fast
-        return fast
+        return self.robot.kinematics_buffers(own_data=True)
+
+    @property
+    def _measures_by_fk(self) -> bool:
+        """Whether :meth:`measure` is the model's FK alone (see :meth:`_fast_kinematics`)."""
+        return (
+            self._rng is None
+            and type(self).measure is ModelPlant.measure
+            and not self.robot._has_continuous
+        )
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         """The model's pose12 at q, plus noise; see :meth:`Plant.measure`."""

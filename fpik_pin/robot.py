@@ -201,15 +201,20 @@ def _check_joint(joint: yourdfpy.Joint, source: str) -> None:
 class KinematicsBuffers:
     """One Pinocchio data of a robot, for compiled loops that read results in place.
 
-    The loops of :mod:`fpik_pin.tracking` and :mod:`fpik_pin.batch` hand these arrays to the
-    FPI kernel by address; the update methods keep every Pinocchio call in this module.
-    ``q`` is Pinocchio's own configuration (the fused loops run only on robots without
-    continuous joints, where it equals fpik_pin's q).
+    The fused loops of :mod:`fpik_pin.tracking` hand these arrays to the FPI kernel by
+    address; the bound calls keep every Pinocchio call in this module. Their ``q`` is
+    Pinocchio's own configuration (the fused loops run only on robots without continuous
+    joints, where it equals fpik_pin's q). The arrays are the data's own memory (Eigen,
+    column-major): they stay valid as long as this object lives.
 
     Attributes:
-        J: Joint Jacobians in the world frame, (6, nv), filled by :meth:`update_jacobian`.
-        R: The frame's rotation (3, 3), filled by both updates.
-        p: The frame's position [m] (3,), filled by both updates.
+        J: Joint Jacobians in the world frame at its origin, (6, nv), filled by ``jacobians``.
+        joint_R: Rotation (3, 3) of the frame's parent joint in the world, filled by both
+            ``forward`` and ``jacobians``.
+        joint_p: Position [m] (3,) of the frame's parent joint, filled likewise.
+        R: The frame's rotation (3, 3), filled by ``place``.
+        p: The frame's position [m] (3,), filled by ``place``.
+        offset: The frame's fixed placement in its parent joint, pose12 (12,).
     """
 
     def __init__(self, model: pin.Model, data: pin.Data, frame_id: int):
@@ -218,6 +223,10 @@ class KinematicsBuffers:
         self.R = placement.rotation
         self.p = placement.translation
         self.J = data.J
+        joint = data.oMi[model.frames[frame_id].parentJoint]
+        self.joint_R = joint.rotation
+        self.joint_p = joint.translation
+        self.offset = _frame_offset(model, frame_id)
         # Bound Pinocchio calls: partial objects cost no Python frame in the hot loops.
         #: forward(q): forward kinematics into the data.
         self.forward = functools.partial(pin.forwardKinematics, model, data)
@@ -226,15 +235,11 @@ class KinematicsBuffers:
         #: place(): the frame placement (R, p) from the last forward / jacobians call.
         self.place = functools.partial(pin.updateFramePlacement, model, data, frame_id)
 
-    def update_pose(self, q: np.ndarray) -> None:
-        """Forward kinematics and the frame placement (R, p) at q."""
-        self.forward(q)
-        self.place()
 
-    def update_jacobian(self, q: np.ndarray) -> None:
-        """Joint Jacobians (J) and the frame placement (R, p) at q."""
-        self.jacobians(q)
-        self.place()
+def _frame_offset(model: pin.Model, frame_id: int) -> np.ndarray:
+    """The frame's placement in its parent joint as pose12 (rotation row-major, then [m])."""
+    placement = model.frames[frame_id].placement
+    return np.concatenate((placement.rotation.reshape(9), placement.translation))
 
 
 class Robot:
@@ -287,6 +292,10 @@ class Robot:
         self._R_view = frame_placement.rotation
         self._p_view = frame_placement.translation
         self._J_view = self._data.J
+        joint = self._data.oMi[self._model.frames[self._fid].parentJoint]
+        self._joint_R_view = joint.rotation
+        self._joint_p_view = joint.translation
+        self._offset = _frame_offset(self._model, self._fid)
 
     def with_locked_joints(self, values: dict[str, float]) -> Robot:
         """This arm with some joints locked at fixed values: fewer degrees of freedom.
@@ -341,7 +350,7 @@ class Robot:
     def __getstate__(self) -> dict:
         """Pickles without the Pinocchio data and its views (rebuilt on unpickling)."""
         state = self.__dict__.copy()
-        for key in ("_data", "_R_view", "_p_view", "_J_view"):
+        for key in ("_data", "_R_view", "_p_view", "_J_view", "_joint_R_view", "_joint_p_view"):
             state.pop(key, None)
         return state
 
@@ -629,25 +638,28 @@ class Robot:
         x = np.concatenate((R.reshape(9), self._p_view))
         return x, J
 
-    def _world_jacobians(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The hot path of the FPI: joint Jacobians and frame placement, no copy.
+    def _world_jacobians(
+        self, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The hot path of the FPI: joint Jacobians and the parent joint's placement, no copy.
 
-        One kinematics pass (``computeJointJacobians``, then the frame's placement). The
-        returned arrays are live views of the Pinocchio data: valid until the next kinematics
-        call on this robot.
+        One kinematics pass (``computeJointJacobians``). The frame's own placement is left to
+        the FPI kernel, which composes it from the parent joint's and the fixed offset (one
+        Pinocchio call fewer per iteration). The returned arrays are live views of the
+        Pinocchio data: valid until the next kinematics call on this robot.
 
         Args:
             q: Joint coordinates, shape (nq,) (not validated: callers check it).
 
         Returns:
-            (J, R, p): the joint Jacobians in the world frame at its origin, shape (6, nq)
-            (Pinocchio's ``data.J``; every joint of the chain supports the frame), the frame's
-            rotation (3, 3) and position (3,) [m].
+            (J, R_j, p_j, offset): the joint Jacobians in the world frame at its origin, shape
+            (6, nq) (Pinocchio's ``data.J``; every joint of the chain supports the frame), the
+            parent joint's rotation (3, 3) and position (3,) [m] in the world, and the frame's
+            fixed placement in that joint as pose12 (12,).
         """
         qp = self._to_pin(q)
         pin.computeJointJacobians(self._model, self._data, qp)
-        pin.updateFramePlacement(self._model, self._data, self._fid)
-        return self._J_view, self._R_view, self._p_view
+        return self._J_view, self._joint_R_view, self._joint_p_view, self._offset
 
     def jacobian12(self, q: np.ndarray) -> np.ndarray:
         """dx/dq of :meth:`pose12`, shape (12, nq), in the same row order."""

@@ -13,14 +13,14 @@ import json
 import math
 import time
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from fpik_pin import atomic
+from fpik_pin import _kernels, atomic
 from fpik_pin.exceptions import (
     ConfigurationError,
     MeasurementError,
@@ -306,6 +306,29 @@ def _check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
     return q0.copy()
 
 
+def _prepare(
+    robot: Robot,
+    plant: Plant,
+    targets: np.ndarray,
+    q0: np.ndarray,
+    solver: Solver | None,
+    schedule: Schedule | Callable[[int], int],
+    s: np.ndarray | None,
+) -> _FusedRun:
+    """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0."""
+    from fpik_pin.solvers import FPISolver
+
+    targets = check_pose_array(targets, "targets")
+    q = _check_inputs(robot, plant, q0)
+    K = len(targets)
+    s = np.arange(K) * 1e-3 if s is None else np.asarray(s, dtype=float)
+    if s.shape != (K,) or not np.all(np.isfinite(s)):
+        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+    solver = solver if solver is not None else FPISolver()
+    solver.reset(robot, q)
+    return _FusedRun(robot, plant, solver, targets, q, s, schedule)  # type: ignore[arg-type]
+
+
 def track(
     robot: Robot,
     plant: Plant,
@@ -337,21 +360,11 @@ def track(
         PoseError: Targets of the wrong shape, non-finite or not rotations.
         ConfigurationError: Bad q0, or a plant of another size.
     """
-    from fpik_pin.solvers import FPISolver
-
-    targets = check_pose_array(targets, "targets")
-    q = _check_inputs(robot, plant, q0)
+    run = _prepare(robot, plant, targets, q0, solver, schedule, s)
+    if _fusable(robot, plant, run.solver):
+        return _track_fused([run], progress=progress)[0]
+    solver, targets, q, s = run.solver, run.targets, run.q0.copy(), run.s
     K = len(targets)
-    if s is None:
-        s = np.arange(K) * 1e-3
-    s = np.asarray(s, dtype=float)
-    if s.shape != (K,) or not np.all(np.isfinite(s)):
-        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
-    solver = solver if solver is not None else FPISolver()
-    solver.reset(robot, q)
-    fast = _fused_fpi(robot, plant, solver)
-    if fast is not None:
-        return _track_fused(robot, plant, fast, solver, targets, q, s, schedule, progress)
     reader = _Reader(plant)
     f = reader.read(q)
     if f is None:
@@ -405,109 +418,140 @@ def track(
     )  # fmt: skip
 
 
-def _fused_fpi(robot: Robot, plant: Plant, solver: Solver) -> tuple | None:
-    """The plant's fast kinematics when the FPI's fused loop applies, else None.
+class _FusedRun(NamedTuple):
+    """One run of the fused FPI loop: inputs checked, solver reset (see :func:`_track_fused`)."""
+
+    robot: Robot
+    plant: ModelPlant
+    solver: Solver
+    targets: np.ndarray
+    q0: np.ndarray
+    s: np.ndarray
+    schedule: Schedule | Callable[[int], int]
+
+
+def _fusable(robot: Robot, plant: Plant, solver: Solver) -> bool:
+    """Whether the fused loop runs this: it gives the same numbers as the generic loop.
 
     It applies to the FPI (not a subclass with its own ``step``) on a noise-free
-    :class:`ModelPlant`, for a nominal robot without continuous joints.
+    :class:`ModelPlant`, for a nominal robot without continuous joints, with numba.
     """
     from fpik_pin.solvers import FPISolver
 
-    if type(solver).step is not FPISolver.step or robot._has_continuous:
-        return None
-    if not isinstance(plant, ModelPlant):
-        return None
-    return plant._fast_kinematics()
+    return (
+        _kernels.fused_step is not None
+        and type(solver).step is FPISolver.step
+        and not robot._has_continuous
+        and isinstance(plant, ModelPlant)
+        and plant._measures_by_fk
+    )
 
 
 def _track_fused(
-    robot: Robot,
-    plant: ModelPlant,
-    fast: tuple,
-    solver: Solver,
-    targets: np.ndarray,
-    q0: np.ndarray,
-    s: np.ndarray,
-    schedule: Schedule | Callable[[int], int],
-    progress: bool,
-) -> TrackResult:
-    """:func:`track` for the FPI on a model plant: the same iterations, without the wrappers.
+    runs: Sequence[_FusedRun], *, progress: bool = False, stacklevel: int = 3
+) -> list[TrackResult]:
+    """:func:`track` for FPI runs on model plants, one run or many in lockstep.
 
-    Per iteration: one ``computeJointJacobians`` + frame placement of the nominal model, one
-    kernel call (:func:`fpik_pin._kernels.fpi_step`), one ``forwardKinematics`` + frame
-    placement of the plant's model. Pinocchio's results are read through live views; the
-    diagnostics go straight into one preallocated array. Identical numbers to the generic
-    loop's solver steps (the same kernel on the same inputs).
+    The runs share nq, the number of grid points and the schedule. Per iteration, for each
+    run: the plant's ``forwardKinematics`` + frame placement (its measurement, the numbers
+    :meth:`ModelPlant.measure` returns) and the nominal model's ``computeJointJacobians``;
+    then one compiled call (:func:`fpik_pin._kernels.fused_step`) makes the iteration of
+    every run, reading Pinocchio's results in place. Each run's numbers are identical to
+    the generic loop's solver steps (the same kernel on the same inputs) and do not depend on
+    the other runs.
     """
-    from fpik_pin import _kernels
-
-    Re, pe = fast.R, fast.p
-    K = len(targets)
-    counts = [int(schedule(k)) for k in range(K)]
-    diag = np.empty((sum(counts), len(_kernels.DIAG_KEYS)))
-    TR = np.ascontiguousarray(targets[:, :9].reshape(K, 3, 3))
-    TP = np.ascontiguousarray(targets[:, 9:12])
-    Q = np.empty((K, robot.nq))
-    M = np.empty((K, 12))
-    q = np.array(q0, dtype=float)
-    qn = np.empty_like(q)
-    par, st = solver._par, solver._st
-    kernel = _kernels.fpi_step
-    nominal = robot.kinematics_buffers(own_data=False)
-    Jw, Rn, pn = nominal.J, nominal.R, nominal.p
-    jacobians, place_nominal = nominal.jacobians, nominal.place
-    forward, place_real = fast.forward, fast.place
-    forward(q)
-    place_real()
+    B, first = len(runs), runs[0]
+    n, K = first.robot.nq, len(first.targets)
+    counts = [int(first.schedule(k)) for k in range(K)]
+    total = sum(counts)
+    at, width = _kernels.fused_layout(n, K, total)
+    W = np.zeros((B, width))
+    tab = np.zeros((B, _kernels.TAB_WIDTH), dtype=np.int64)
+    tab[:, _kernels.T_N] = n
+    tab[:, _kernels.T_Q : _kernels.T_DIAG + 1] = [at[name] for name in _kernels.FUSED_FIELDS]
+    buffers, members = [], []
+    for b, run in enumerate(runs):
+        nominal = run.robot.kinematics_buffers(own_data=True)
+        real = run.plant._fast_kinematics()
+        w = W[b]
+        w[0] = 1.0
+        q = w[at["q"] : at["q"] + n]
+        q[:] = run.q0
+        w[at["offset"] : at["offset"] + 12] = nominal.offset
+        w[at["par"] : at["st"]] = run.solver._par
+        w[at["st"] : at["xm"]] = run.solver._st
+        w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
+        arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.R, real.p)
+        for column, array in enumerate(arrays, start=_kernels.T_J):
+            assert array.flags.f_contiguous  # Eigen's column-major memory, read in place
+            tab[b, column] = array.ctypes.data
+        buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
+        members.append((real.forward, real.place, nominal.jacobians, q))
+    status = ["ok"] * B
+    iterations = [total] * B
+    done = [K] * B
+    step, record = _kernels.fused_step, _kernels.fused_record
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=K, desc=f"track ({solver.name})", unit="pt", leave=False)
-    status = "ok"
-    i = 0
-    done = 0
+        bar = tqdm(total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False)
     t0 = time.perf_counter()
+    running = members
+    for forward, place, jacobians, q in running:
+        forward(q)
+        place()
+        jacobians(q)
+    i = 0
     for k in range(K):
-        tR, tp = TR[k], TP[k]
         for _ in range(counts[k]):
-            jacobians(q)
-            place_nominal()
-            code = kernel(q, Re, pe, tR, tp, Jw, Rn, pn, par, st, qn, diag, i)
-            if code:
-                status = (
-                    f"non-finite step at grid point {k}"
-                    if code == _kernels.NON_FINITE
-                    else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
-                )
-                break
+            if step(tab, W, i, k):
+                for b in range(B):
+                    if status[b] == "ok" and W[b, 0] == 0.0:
+                        iterations[b], done[b] = i, k
+                        status[b] = (
+                            f"non-finite step at grid point {k}"
+                            if W[b, 1] == _kernels.NON_FINITE
+                            else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
+                        )
+                running = [m for b, m in enumerate(members) if W[b, 0] != 0.0]
+                if not running:
+                    break
             i += 1
-            q, qn = qn, q
-            forward(q)
-            place_real()
-        if status != "ok":
+            for forward, place, jacobians, q in running:
+                forward(q)
+                place()
+                jacobians(q)
+        if not running:
             break
-        Q[k] = q
-        M[k, :9] = Re.reshape(9)
-        M[k, 9:] = pe
-        done += 1
+        record(tab, W, k)
         if bar is not None:
             bar.update(1)
-    wall = time.perf_counter() - t0
+    wall = (time.perf_counter() - t0) / B
     if bar is not None:
         bar.close()
-    plant.calls += 1 + i
-    overflow = diag[:i, 3] != 0.0
-    if overflow.any():
-        solver._note_overflows(
-            int(overflow.sum()), float(diag[int(np.argmax(overflow)), 2]), stacklevel=3
-        )
-    diagnostics = {key: diag[:i, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
-    diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:i].astype(float)
-    return _result(
-        robot, plant, solver, schedule, s, targets, q0, Q[:done], M[:done], counts[:done],
-        diagnostics, 1 + i, 0, status, wall,
-    )  # fmt: skip
+    results = []
+    for b, run in enumerate(runs):
+        w, it, d = W[b], iterations[b], done[b]
+        run.solver._st[:] = w[at["st"] : at["xm"]]
+        run.plant.calls += 1 + it
+        diag = w[at["diag"] : at["diag"] + len(_kernels.DIAG_KEYS) * total].reshape(total, -1)
+        overflow = diag[:it, 3] != 0.0
+        if overflow.any():
+            run.solver._note_overflows(
+                int(overflow.sum()), float(diag[int(np.argmax(overflow)), 2]),
+                stacklevel=stacklevel,
+            )  # fmt: skip
+        diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
+        diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:it].astype(float)
+        Q = w[at["q_rec"] : at["q_rec"] + n * K].reshape(K, n)[:d].copy()
+        M = w[at["m_rec"] : at["m_rec"] + 12 * K].reshape(K, 12)[:d].copy()
+        result = _result(
+            run.robot, run.plant, run.solver, run.schedule, run.s, run.targets, run.q0,
+            Q, M, counts[:d], diagnostics, 1 + it, 0, status[b], wall,
+        )  # fmt: skip
+        results.append(result)
+    return results
 
 
 def _result(

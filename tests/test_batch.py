@@ -103,11 +103,11 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
     assert [t.plant.calls for t in tasks] == [1 + 8 * 2 + 3 * 13] * 3
 
 
-@pytest.mark.skipif(_kernels.fpi_batch_numba is None, reason="lockstep needs numba")
+@pytest.mark.skipif(_kernels.fused_step is None, reason="lockstep needs numba")
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
     from fpik_pin.batch import _lockstep_key
 
-    keys = [_lockstep_key(t) for t in _tasks(nominal, exact)]
+    keys = [_lockstep_key(t._prepared()) for t in _tasks(nominal, exact)]
     assert keys[0] == keys[1] == keys[2] == keys[3] is not None
     assert keys[5] is None and keys[6] is None
 

@@ -241,10 +241,10 @@ def test_plant_sharing_the_nominal_robot(nominal):
 
 def _random_inputs(rng, n, robot):
     q = rng.uniform(-1, 1, n)
-    J, Rn, pn = (np.array(a, copy=True) for a in robot._world_jacobians(q))
+    J, Rj, pj, offset = (np.array(a, copy=True) for a in robot._world_jacobians(q))
     f = robot.pose12(q + rng.normal(0, 0.1, n))
     t = robot.pose12(q + rng.normal(0, 0.1, n))
-    return q, f[:9].reshape(3, 3), f[9:], t[:9].reshape(3, 3), t[9:], J, Rn, pn
+    return q, f, t, J, Rj, pj, offset
 
 
 @pytest.mark.skipif(_kernels.fpi_step_numba is None, reason="numba is not installed")
@@ -270,8 +270,8 @@ def test_numba_and_numpy_kernels_agree(nominal, rng, params):
         for kernel, st in zip(
             (_kernels.fpi_step_numba, _kernels.fpi_step_numpy), states, strict=True
         ):
-            qn, diag = np.empty(n), np.zeros((1, 5))
-            code = kernel(*args, par, st, qn, diag, 0)
+            qn, diag = np.empty(n), np.zeros(5)
+            code = kernel(*args, par, st, qn, diag)
             outs.append((code, qn, diag, st[: 14 + n].copy()))
         (c1, q1, d1, s1), (c2, q2, d2, s2) = outs
         assert c1 == c2 == _kernels.OK
@@ -279,7 +279,7 @@ def test_numba_and_numpy_kernels_agree(nominal, rng, params):
         np.testing.assert_allclose(d1, d2, rtol=0, atol=REFERENCE_TOL)
         np.testing.assert_allclose(s1, s2, rtol=0, atol=REFERENCE_TOL)
         if it and params["counter_rotation"] != "off":
-            assert d1[0, 0] > 0
+            assert d1[0] > 0
 
 
 def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng):
@@ -300,9 +300,7 @@ def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng):
             )
             args = list(_random_inputs(rng, n, nominal))
             args[0] = np.full(n, q_scale)
-            code = kernel(
-                *args, par, np.zeros(_kernels.state_size(n)), np.empty(n), np.zeros((1, 5)), 0
-            )
+            code = kernel(*args, par, np.zeros(_kernels.state_size(n)), np.empty(n), np.zeros(5))
             assert code == expected
 
 

@@ -117,7 +117,7 @@ class FPISolver(Solver):
         )
         # [has_prev, norm_seen, q_prev, f_prev, scratch]: the kernel's state, updated in place.
         self._st = np.zeros(_kernels.state_size(n))
-        self._diag = np.zeros((1, len(_kernels.DIAG_KEYS)))
+        self._diag = np.zeros(len(_kernels.DIAG_KEYS))
         self._warned = False
         self.overflows = 0
 
@@ -196,30 +196,18 @@ class FPISolver(Solver):
         The arithmetic is :func:`fpik_pin._kernels.fpi_step` (numba when installed) on
         Pinocchio's data: one kinematics pass of the nominal model, no pose Jacobian formed.
         """
-        q = np.asarray(q, dtype=float)
-        measured = np.asarray(measured, dtype=float)
-        target = np.asarray(target, dtype=float)
-        J, Rn, pn = robot._world_jacobians(q)
+        q = np.ascontiguousarray(q, dtype=float)
+        measured = np.ascontiguousarray(measured, dtype=float)
+        target = np.ascontiguousarray(target, dtype=float)
+        J, Rj, pj, offset = robot._world_jacobians(q)
         q_new = np.empty(q.size)
         diag = self._diag
         _kernels.fpi_step(
-            q,
-            measured[:9].reshape(3, 3),
-            measured[9:12],
-            target[:9].reshape(3, 3),
-            target[9:12],
-            J,
-            Rn,
-            pn,
-            self._par,
-            self._st,
-            q_new,
-            diag,
-            0,
-        )
-        if diag[0, 3] != 0.0:
-            self._note_overflows(1, float(diag[0, 2]), stacklevel=2)
-        return StepResult(q_new, dict(zip(_STEP_KEYS, diag[0, :4].tolist(), strict=True)))
+            q, measured, target, J, Rj, pj, offset, self._par, self._st, q_new, diag
+        )  # fmt: skip
+        if diag[3] != 0.0:
+            self._note_overflows(1, float(diag[2]), stacklevel=2)
+        return StepResult(q_new, dict(zip(_STEP_KEYS, diag[:4].tolist(), strict=True)))
 
     def _note_overflows(self, count: int, radius: float, *, stacklevel: int = 2) -> None:
         """Counts abstract-radius overflows and warns at the first one of a run."""
