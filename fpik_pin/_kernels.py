@@ -55,14 +55,17 @@ OK, NON_FINITE, DIVERGED = 0, 1, 2
 AUTO_RADIUS_FLOOR = 100.0
 AUTO_RADIUS_MARGIN = 2.0
 #: A fused run's row of ``W`` starts with [active (1/0), stop code]; then the fields below.
-FUSED_FIELDS = ("q", "qn", "offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag")
+FUSED_FIELDS = (
+    "q", "qn", "offset", "plant_offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag",
+)  # fmt: skip
 #: Columns of a fused run's row of ``tab`` (int64): n, the offsets of FUSED_FIELDS in its row
-#: of ``W``, then the addresses of the nominal model's data.J (6, n), parent-joint rotation
-#: and position, and of the plant's frame rotation and position (all Eigen column-major).
+#: of ``W``, then the addresses of the nominal model's data.J (6, n) and the rotation and
+#: position of the frame's parent joint, in the nominal model's data and in the plant's (all
+#: Eigen column-major).
 T_N = 0
-T_Q, T_QN, T_OFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG = range(1, 11)
-T_J, T_RJ, T_PJ, T_R, T_P = range(11, 16)
-TAB_WIDTH = 16
+T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG = range(1, 12)
+T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(12, 17)
+TAB_WIDTH = 17
 
 
 def pack_params(
@@ -109,6 +112,7 @@ def fused_layout(n: int, grid_points: int, iterations: int) -> tuple[dict[str, i
         "q": n,
         "qn": n,
         "offset": 12,
+        "plant_offset": 12,
         "par": PAR_F + 12 + n,
         "st": state_size(n),
         "xm": 12,
@@ -414,7 +418,7 @@ if numba is not None:
                 + c1 * (w[b, o_ea + j] * bg - w[b, o_eb + j] * ag)
             )
 
-    @jit
+    @inline
     def core(w, b, t, J6w, Rj, pj, k, i):
         # Iteration i of run b at grid point k: reads q, the measured pose, target k, the
         # frame offset, par and st at the offsets in t[b]; writes qn, st and diag row i.
@@ -600,14 +604,12 @@ if numba is not None:
         return sig, codegen
 
     @inline
-    def read_measurement(tab, b, W, o):
-        # The plant's frame placement (Pinocchio's memory, column-major) as pose12 at W[b, o].
-        R = numba.farray(_as_pointer(tab[b, T_R]), (3, 3))
-        p = numba.carray(_as_pointer(tab[b, T_P]), (3,))
-        for r in range(3):
-            for c in range(3):
-                W[b, o + 3 * r + c] = R[r, c]
-            W[b, o + 9 + r] = p[r]
+    def measure(tab, b, W, o):
+        # The plant's frame pose12 at W[b, o]: its parent joint's placement, which the plant's
+        # forwardKinematics wrote into Pinocchio's memory, composed with the frame offset.
+        Rj = numba.farray(_as_pointer(tab[b, T_PRJ]), (3, 3))
+        pj = numba.carray(_as_pointer(tab[b, T_PPJ]), (3,))
+        frame_pose(Rj, pj, W, b, tab[b, T_POFF], o)
 
     @jit
     def _fused_step(tab, W, i, k):
@@ -617,7 +619,7 @@ if numba is not None:
             if W[b, 0] == 0.0:
                 continue
             n = tab[b, T_N]
-            read_measurement(tab, b, W, tab[b, T_XM])
+            measure(tab, b, W, tab[b, T_XM])
             J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
             Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
             pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
@@ -643,7 +645,7 @@ if numba is not None:
             at = tab[b, T_QREC] + n * k
             for j in range(n):
                 W[b, at + j] = W[b, tab[b, T_Q] + j]
-            read_measurement(tab, b, W, tab[b, T_MREC] + 12 * k)
+            measure(tab, b, W, tab[b, T_MREC] + 12 * k)
 
     def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
         """:func:`fpi_step_numpy`'s contract, computed by the compiled kernel."""

@@ -453,12 +453,13 @@ def _track_fused(
     """:func:`track` for FPI runs on model plants, one run or many in lockstep.
 
     The runs share nq, the number of grid points and the schedule. Per iteration, for each
-    run: the plant's ``forwardKinematics`` + frame placement (its measurement, the numbers
-    :meth:`ModelPlant.measure` returns) and the nominal model's ``computeJointJacobians``;
-    then one compiled call (:func:`fpik_pin._kernels.fused_step`) makes the iteration of
-    every run, reading Pinocchio's results in place. Each run's numbers are identical to
-    the generic loop's solver steps (the same kernel on the same inputs) and do not depend on
-    the other runs.
+    run: the plant's ``forwardKinematics`` (its measurement) and the nominal model's
+    ``computeJointJacobians``; then one compiled call (:func:`fpik_pin._kernels.fused_step`)
+    makes the iteration of every run, reading Pinocchio's results in place. Both frame poses
+    are composed in the kernel from the parent joint's placement and the frame's offset, so
+    the measured pose can differ from :meth:`ModelPlant.measure` (Pinocchio's
+    ``updateFramePlacement``) in the last bit. A run's numbers do not depend on the other
+    runs of its group: a run alone and in a group of 64 are bit-identical.
     """
     B, first = len(runs), runs[0]
     n, K = first.robot.nq, len(first.targets)
@@ -469,7 +470,7 @@ def _track_fused(
     tab = np.zeros((B, _kernels.TAB_WIDTH), dtype=np.int64)
     tab[:, _kernels.T_N] = n
     tab[:, _kernels.T_Q : _kernels.T_DIAG + 1] = [at[name] for name in _kernels.FUSED_FIELDS]
-    buffers, members = [], []
+    buffers, plants, nominals = [], [], []
     for b, run in enumerate(runs):
         nominal = run.robot.kinematics_buffers(own_data=True)
         real = run.plant._fast_kinematics()
@@ -478,15 +479,17 @@ def _track_fused(
         q = w[at["q"] : at["q"] + n]
         q[:] = run.q0
         w[at["offset"] : at["offset"] + 12] = nominal.offset
+        w[at["plant_offset"] : at["plant_offset"] + 12] = real.offset
         w[at["par"] : at["st"]] = run.solver._par
         w[at["st"] : at["xm"]] = run.solver._st
         w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
-        arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.R, real.p)
+        arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.joint_R, real.joint_p)
         for column, array in enumerate(arrays, start=_kernels.T_J):
             assert array.flags.f_contiguous  # Eigen's column-major memory, read in place
             tab[b, column] = array.ctypes.data
         buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
-        members.append((real.forward, real.place, nominal.jacobians, q))
+        plants.append((real.forward, q))
+        nominals.append((nominal.jacobians, q))
     status = ["ok"] * B
     iterations = [total] * B
     done = [K] * B
@@ -497,10 +500,11 @@ def _track_fused(
 
         bar = tqdm(total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False)
     t0 = time.perf_counter()
-    running = members
-    for forward, place, jacobians, q in running:
+    live_plants, live_nominals = plants, nominals
+    # All plants' calls, then all nominal models': each Pinocchio routine runs back to back.
+    for forward, q in live_plants:
         forward(q)
-        place()
+    for jacobians, q in live_nominals:
         jacobians(q)
     i = 0
     for k in range(K):
@@ -514,15 +518,17 @@ def _track_fused(
                             if W[b, 1] == _kernels.NON_FINITE
                             else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
                         )
-                running = [m for b, m in enumerate(members) if W[b, 0] != 0.0]
-                if not running:
+                live = [b for b in range(B) if W[b, 0] != 0.0]
+                live_plants = [plants[b] for b in live]
+                live_nominals = [nominals[b] for b in live]
+                if not live:
                     break
             i += 1
-            for forward, place, jacobians, q in running:
+            for forward, q in live_plants:
                 forward(q)
-                place()
+            for jacobians, q in live_nominals:
                 jacobians(q)
-        if not running:
+        if not live_plants:
             break
         record(tab, W, k)
         if bar is not None:
@@ -531,6 +537,7 @@ def _track_fused(
     if bar is not None:
         bar.close()
     results = []
+    grid_index = np.repeat(np.arange(K), counts).astype(float)
     for b, run in enumerate(runs):
         w, it, d = W[b], iterations[b], done[b]
         run.solver._st[:] = w[at["st"] : at["xm"]]
@@ -543,7 +550,7 @@ def _track_fused(
                 stacklevel=stacklevel,
             )  # fmt: skip
         diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(_kernels.DIAG_KEYS)}
-        diagnostics["grid_index"] = np.repeat(np.arange(K), counts)[:it].astype(float)
+        diagnostics["grid_index"] = grid_index[:it].copy()
         Q = w[at["q_rec"] : at["q_rec"] + n * K].reshape(K, n)[:d].copy()
         M = w[at["m_rec"] : at["m_rec"] + 12 * K].reshape(K, 12)[:d].copy()
         result = _result(

@@ -23,6 +23,9 @@ REFERENCE_TOL = 1e-12
 #: O(1e-5) apart: rounding of 1e-16 in q is 1e-11 relative in Δq, so the angle agrees to ~1e-10.
 N_ANGLE_TOL = 1e-9
 SCHEDULE = fp.Schedule(first=20, first_points=3, rest=5)
+#: A frame pose composed from its parent joint's placement vs Pinocchio's: a few ulps, relative
+#: to the arm's reach.
+FRAME_TOL = 1e-15
 
 
 class ReferenceFPI(Solver):
@@ -198,7 +201,7 @@ def test_fpi_steps_match_the_reference_on_panda_with_weights(counter_rotation):
     _check_steps(panda, panda, targets, q0, params)
 
 
-def test_generic_step_equals_the_fused_loop(nominal, exact):
+def test_generic_step_matches_the_fused_loop(nominal, exact):
     """A plant that is not a ModelPlant goes through solver.step: the same numbers."""
 
     class Sensor:
@@ -214,10 +217,24 @@ def test_generic_step_equals_the_fused_loop(nominal, exact):
         generic = _run(
             fp.FPISolver(counter_rotation=cr), nominal, exact, targets, plant=Sensor(exact)
         )
-        np.testing.assert_array_equal(fused.q, generic.q)
-        np.testing.assert_array_equal(
-            fused.diagnostics["abstract_angle"], generic.diagnostics["abstract_angle"]
-        )
+        # The fused loop composes the measured frame pose itself: the same to rounding.
+        _compare(fused, generic, REFERENCE_TOL)
+
+
+@pytest.mark.parametrize("arm", ["paper", "panda"])
+def test_fused_measurements_are_the_plants(nominal, exact, arm):
+    """The fused loop's reading of the plant is ModelPlant.measure to rounding."""
+    if arm == "panda":  # a frame offset with a rotation, not only a translation
+        nominal = exact = fp.Robot.from_example_robot_data("panda")
+        q0 = nominal.middle_configuration()
+        targets = np.array([nominal.pose12(q0 + 0.01 * t) for t in range(5)])
+    else:
+        q0, targets = Q0, scenario1_targets(nominal, 20)
+    result = _run(fp.FPISolver(lambda_a=0.1), nominal, exact, targets, q0=q0)
+    plant = fp.ModelPlant(exact)
+    measured = np.array([plant.measure(q) for q in result.q])
+    reach = np.abs(measured[:, 9:]).max()
+    np.testing.assert_allclose(result.measured, measured, rtol=0, atol=FRAME_TOL * reach)
 
 
 def test_runs_are_bit_identical_and_survive_pickling(nominal, exact):

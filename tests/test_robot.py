@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import fpik_pin as fp
@@ -38,9 +39,26 @@ def _check_jacobian(robot, rng, samples=5):
         np.testing.assert_allclose(J, finite_difference_jacobian(robot, q), atol=FD_TOL, rtol=0)
 
 
+def _check_hot_path(robot, rng, samples=3):
+    """_world_jacobians: data.J and the parent joint's placement, which with the frame's
+    offset give the frame's pose (the FPI kernel composes them)."""
+    for _ in range(samples):
+        q = robot.random_configuration(rng)
+        J, Rj, pj, offset = robot._world_jacobians(q)
+        frame = pin.SE3(Rj.copy(), pj.copy()) * fp.pose.to_se3(offset)
+        x = robot.pose12(q)
+        np.testing.assert_allclose(fp.pose.from_se3(frame), x, rtol=0, atol=1e-12)
+        J6 = robot.jacobian6(q)
+        np.testing.assert_allclose(J[3:], J6[3:], rtol=0, atol=1e-12)  # angular rows
+        np.testing.assert_allclose(
+            J[:3] - np.cross(x[9:], J[3:], axis=0), J6[:3], rtol=0, atol=1e-12
+        )  # linear rows, shifted from the world origin to the frame
+
+
 @pytest.mark.parametrize("variant", ["nominal", "exact"])
 def test_paper_arm_jacobian_matches_finite_differences(variant, rng):
     _check_jacobian(fp.paper_arm(variant), rng, samples=10)
+    _check_hot_path(fp.paper_arm(variant), rng)
 
 
 @pytest.mark.parametrize("name", sorted(EXAMPLE_ARMS))
@@ -50,6 +68,8 @@ def test_example_robot_data_arms_load_with_correct_jacobians(name, rng):
     assert robot.nq >= 5
     assert "finger" not in robot.frame
     _check_jacobian(robot, rng, samples=2)
+    if not robot._has_continuous:
+        _check_hot_path(robot, rng)
 
 
 def test_prismatic_and_continuous_chain(prismatic_robot, rng):
