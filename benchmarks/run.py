@@ -199,13 +199,13 @@ def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
                 bare.append(bare_cost(nominal, exact, q0, 20000 if not quick else 4000))
                 plant = fp.ModelPlant(exact)
                 solver = _solver_for(name.split(" ")[0], plant, scale)
-                saved = _kernels.fpi_step
-                if "fallback" in name:
-                    _kernels.fpi_step = _kernels.fpi_step_numpy
+                saved = _kernels.fpi_step, _kernels.fused_step
+                if "fallback" in name:  # as without numba: the numpy kernel in the same loop
+                    _kernels.fpi_step, _kernels.fused_step = _kernels.fpi_step_numpy, None
                 try:
                     res = fp.track(nominal, plant, targets, q0, solver)
                 finally:
-                    _kernels.fpi_step = saved
+                    _kernels.fpi_step, _kernels.fused_step = saved
                 best = min(best, res.wall_time / (res.measurements - 1))
             found.append((name, best))
         b = min(bare)
@@ -224,16 +224,28 @@ def many_runs(quick: bool, quiet: bool) -> list[tuple]:
     bare = min(bare_cost(nominal, twins[0], Q0_PAPER, 20000) for _ in range(3))
     for B in _bar(sizes, quiet, desc="many runs"):
         tasks = [TrackTask(nominal, fp.ModelPlant(t), targets, Q0_PAPER) for t in twins[:B]]
-        its = sum(fp.PAPER_SCHEDULE(k) for k in range(len(targets)))
-        serial = min(_timed(_serial_runs, tasks) for _ in range(2)) / (B * its)
-        lock = min(_timed(run_chunk, tasks) for _ in range(3)) / (B * its)
-        pool = _timed(track_batch, tasks) / (B * its)
-        rows.append((B, serial / bare, lock / bare, pool / bare, bare))
+        its = B * sum(fp.PAPER_SCHEDULE(k) for k in range(len(targets)))
+        # Iteration loops only (TrackResult.wall_time, as in part 1), and whole calls.
+        serial = min(_loops(_serial_runs(tasks)) for _ in range(2)) / its
+        lock_loop, lock_call = math.inf, math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            results = run_chunk(tasks)
+            lock_call = min(lock_call, time.perf_counter() - t0)
+            lock_loop = min(lock_loop, _loops(results))
+        pool = _timed(track_batch, tasks) / its
+        rows.append((B, serial / bare, lock_loop / its / bare, lock_call / its / bare,
+                     pool / bare, bare))  # fmt: skip
     return rows
 
 
 def _serial_runs(tasks: list[TrackTask]) -> list[fp.TrackResult]:
     return [t.run() for t in tasks]
+
+
+def _loops(results: list[fp.TrackResult]) -> float:
+    """The time spent in the runs' iteration loops (a lockstep group's, shared out)."""
+    return sum(r.wall_time for r in results)
 
 
 def _timed(fn: Callable[..., object], *args: object) -> float:
@@ -467,16 +479,19 @@ def write(path: Path, command: str, parts: dict) -> None:
             "",
             "Per trajectory and iteration, as a ratio to the bare Pinocchio calls:",
             "",
-            "| runs | one by one (`track`) | lockstep in one process (`run_chunk`) | "
-            "`track_batch`, default process pool (throughput) | bare [µs] |",
-            "| ---: | ---: | ---: | ---: | ---: |",
+            "| runs | one by one (`track`), loops | lockstep in one process, loops | "
+            "lockstep, whole `run_chunk` call | `track_batch`, default process pool "
+            "(throughput) | bare [µs] |",
+            "| ---: | ---: | ---: | ---: | ---: | ---: |",
         ]
-        for B, s, lk, pool, bare in parts["many"]:
-            out.append(f"| {B} | {s:.2f} | {lk:.2f} | {pool:.2f} | {bare * 1e6:.2f} |")
+        for B, s, lk, call, pool, bare in parts["many"]:
+            out.append(f"| {B} | {s:.2f} | {lk:.2f} | {call:.2f} | {pool:.2f} | {bare * 1e6:.2f} |")
         out += [
             "",
-            "The pool's figure is wall time over all runs, so it divides by the "
-            "number of workers (and includes starting them).",
+            '"Loops": the time in the iteration loops (`TrackResult.wall_time`, as in part '
+            "1). The whole call adds checking the inputs, Pinocchio data for every run and "
+            "assembling the results. The pool's figure is wall time over all runs, so it "
+            "divides by the number of workers (and includes starting them).",
             "",
         ]
     if "paper" in parts:

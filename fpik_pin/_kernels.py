@@ -269,6 +269,50 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
     return OK
 
 
+def fused_step_numpy(tab, W, i, k, views):
+    """``fused_step`` without numba: the same loop over runs, with :func:`fpi_step_numpy`.
+
+    ``views[b]`` holds run b's Pinocchio arrays that ``tab`` addresses (data.J, the nominal
+    and the plant's parent-joint rotation and position), since numpy reads no raw address.
+    """
+    stopped = 0
+    for b, (J, Rj, pj, plant_R, plant_p) in enumerate(views):
+        t, w = tab[b], W[b]
+        if w[0] == 0.0:
+            continue
+        _numpy_measure(t, w, plant_R, plant_p, t[T_XM])
+        n, o_xt, o_d = t[T_N], t[T_TARGETS] + 12 * k, t[T_DIAG] + len(DIAG_KEYS) * i
+        q, qn = w[t[T_Q] : t[T_Q] + n], w[t[T_QN] : t[T_QN] + n]
+        code = fpi_step_numpy(
+            q, w[t[T_XM] : t[T_XM] + 12], w[o_xt : o_xt + 12], J, Rj, pj,
+            w[t[T_OFF] : t[T_OFF] + 12], w[t[T_PAR] : t[T_ST]], w[t[T_ST] : t[T_XM]], qn,
+            w[o_d : o_d + len(DIAG_KEYS)],
+        )  # fmt: skip
+        if code == OK:
+            q[:] = qn
+        else:
+            w[0], w[1] = 0.0, code
+            stopped += 1
+    return stopped
+
+
+def fused_record_numpy(tab, W, k, views):
+    """``fused_record`` without numba (see :func:`fused_step_numpy`)."""
+    for b, (_, _, _, plant_R, plant_p) in enumerate(views):
+        t, w = tab[b], W[b]
+        if w[0] == 0.0:
+            continue
+        n = t[T_N]
+        w[t[T_QREC] + n * k : t[T_QREC] + n * (k + 1)] = w[t[T_Q] : t[T_Q] + n]
+        _numpy_measure(t, w, plant_R, plant_p, t[T_MREC] + 12 * k)
+
+
+def _numpy_measure(t, w, plant_R, plant_p, o):
+    R, p = _numpy_frame(plant_R, plant_p, w[t[T_POFF] : t[T_POFF] + 12])
+    w[o : o + 9] = R.reshape(9)
+    w[o + 9 : o + 12] = p
+
+
 def _numba_wanted() -> bool:
     return os.environ.get("FPIK_PIN_NUMBA", "1") != "0"
 
@@ -682,7 +726,9 @@ __all__ = [
     "fpi_step_numpy",
     "fused_layout",
     "fused_record",
+    "fused_record_numpy",
     "fused_step",
+    "fused_step_numpy",
     "pack_params",
     "state_size",
 ]

@@ -7,8 +7,9 @@ a process pool by default, or e.g. a dask.distributed client's ``client.get_exec
 The tasks are cut into chunks, one per submission. Inside a chunk, runs of the FPI on noise-free
 model plants with the same grid and schedule go in lockstep: each iteration is one Python pass
 over the runs for the Pinocchio calls and one compiled call (numba) for the arithmetic of all
-of them, instead of one kernel call per run. Every result is bit-identical to the serial
-``track`` call of the same task (only ``wall_time`` differs).
+of them, instead of one kernel call per run (:func:`fpik_pin.tracking._track_fused`; without
+numba the numpy kernel runs per run). Every result is bit-identical to the serial ``track``
+call of the same task (only ``wall_time`` differs).
 
 :func:`solve_with_restarts` is point IK that restarts from random configurations within the
 joint limits until one run converges, as one uses a local IK solver on reachable targets.

@@ -434,13 +434,12 @@ def _fusable(robot: Robot, plant: Plant, solver: Solver) -> bool:
     """Whether the fused loop runs this: it gives the same numbers as the generic loop.
 
     It applies to the FPI (not a subclass with its own ``step``) on a noise-free
-    :class:`ModelPlant`, for a nominal robot without continuous joints, with numba.
+    :class:`ModelPlant`, for a nominal robot without continuous joints.
     """
     from fpik_pin.solvers import FPISolver
 
     return (
-        _kernels.fused_step is not None
-        and type(solver).step is FPISolver.step
+        type(solver).step is FPISolver.step
         and not robot._has_continuous
         and isinstance(plant, ModelPlant)
         and plant._measures_by_fk
@@ -493,7 +492,14 @@ def _track_fused(
     status = ["ok"] * B
     iterations = [total] * B
     done = [K] * B
-    step, record = _kernels.fused_step, _kernels.fused_record
+    if _kernels.fused_step is not None:
+        step, record = _kernels.fused_step, _kernels.fused_record
+    else:  # no numba: the same loop, the numpy kernel on views of the same arrays
+        views = [
+            (nom.J, nom.joint_R, nom.joint_p, real.joint_R, real.joint_p) for nom, real in buffers
+        ]
+        step = functools.partial(_kernels.fused_step_numpy, views=views)
+        record = functools.partial(_kernels.fused_record_numpy, views=views)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin import _kernels
 from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
@@ -103,7 +102,6 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
     assert [t.plant.calls for t in tasks] == [1 + 8 * 2 + 3 * 13] * 3
 
 
-@pytest.mark.skipif(_kernels.fused_step is None, reason="lockstep needs numba")
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
     from fpik_pin.batch import _lockstep_key
 
