@@ -522,6 +522,9 @@ class Robot:
         Raises:
             ConfigurationError: Wrong size or a non-finite entry.
         """
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
+            if np.isfinite(q).all():  # the common case, checked cheaply (hot loops call this)
+                return q
         if np.iscomplexobj(q):
             raise ConfigurationError("q has complex entries; joint coordinates are real numbers")
         try:

@@ -276,18 +276,32 @@ class _Reader:
             raise MeasurementError(
                 f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
             ) from exc
-        if f.shape != (12,) or not np.all(np.isfinite(f)):
+        if f.shape != (12,) or not np.isfinite(f).all():
             if f.shape != (12,):
                 raise MeasurementError(
                     f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed"
                 )
             self.dropped += 1
             return None
-        R = f[:9].reshape(3, 3)
-        if np.abs(R.T @ R - np.eye(3)).max() > MEASURED_ROTATION_TOL or np.linalg.det(R) <= 0:
+        if not _is_rotation(f[:9].tolist()):
             self.dropped += 1  # a reading whose rotation is not one is as good as lost
             return None
         return f
+
+
+def _is_rotation(r: list[float]) -> bool:
+    """Whether row-major 3×3 entries are a rotation (max |RᵀR - I| within tolerance, det > 0).
+
+    Scalar arithmetic: it runs once per measurement, where numpy's per-call cost would
+    dominate. The tolerance is :data:`MEASURED_ROTATION_TOL`.
+    """
+    a, b, c, d, e, f, g, h, i = r
+    gram = (
+        a * a + d * d + g * g - 1.0, b * b + e * e + h * h - 1.0, c * c + f * f + i * i - 1.0,
+        a * b + d * e + g * h, a * c + d * f + g * i, b * c + e * f + h * i,
+    )  # fmt: skip
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return max(map(abs, gram)) <= MEASURED_ROTATION_TOL and det > 0
 
 
 def _collect(infos: list[dict[str, float]]) -> dict[str, np.ndarray]:
@@ -383,10 +397,10 @@ def track(
         for _ in range(n_it):
             result = solver.step(robot, q, f, targets[k])
             q_new = np.asarray(result.q, dtype=float)
-            if not np.all(np.isfinite(q_new)):
+            if not np.isfinite(q_new).all():
                 status = f"non-finite step at grid point {k}"
                 break
-            if np.max(np.abs(q_new)) > DIVERGED_Q:
+            if abs(q_new).max() > DIVERGED_Q:
                 status = f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
                 break
             infos.append(
@@ -785,10 +799,10 @@ def solve(
             break
         q_new = np.asarray(solver.step(robot, q, f, target).q, dtype=float)
         it += 1
-        if not np.all(np.isfinite(q_new)):
+        if not np.isfinite(q_new).all():
             status = "non-finite step"
             break
-        if np.max(np.abs(q_new)) > DIVERGED_Q:
+        if abs(q_new).max() > DIVERGED_Q:
             status = f"diverged: |q| > {DIVERGED_Q:g}"
             break
         try:
