@@ -227,6 +227,21 @@ def test_a_reading_that_is_not_a_rotation_is_dropped(nominal, exact):
     assert r.ok and r.dropped == (r.measurements // 5)
 
 
+def test_the_scalar_rotation_check_is_the_matrix_rule(rng):
+    from fpik_pin.tracking import MEASURED_ROTATION_TOL, _is_rotation
+
+    seen = set()
+    for _ in range(200):
+        R = fp.pose.small_rotation(rng, 2.0)
+        R = R * rng.choice([1.0, -1.0]) + rng.normal(0, 0.3 * MEASURED_ROTATION_TOL, (3, 3))
+        expected = bool(
+            np.abs(R.T @ R - np.eye(3)).max() <= MEASURED_ROTATION_TOL and np.linalg.det(R) > 0
+        )
+        assert _is_rotation(R.reshape(9).tolist()) == expected
+        seen.add((expected, np.linalg.det(R) > 0))
+    assert len(seen) == 3  # accepted, too skewed, reflected
+
+
 def test_results_carry_package_versions(nominal, exact):
     r = fp.track(
         nominal,
