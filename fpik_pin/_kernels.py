@@ -345,6 +345,15 @@ if numba is not None:
         return s
 
     @inline
+    def dot2(w, b, i, j, k, l, m):
+        # Two dot products in one loop: independent sums overlap, each keeps dot()'s order.
+        s = t = 0.0
+        for x in range(m):
+            s += w[b, i + x] * w[b, j + x]
+            t += w[b, k + x] * w[b, l + x]
+        return s, t
+
+    @inline
     def frame_pose(Rj, pj, w, b, o_off, o_xn):
         # xn = pose12 of (Rj, pj) ∘ off: the frame's placement from its parent joint's.
         for r in range(3):
@@ -429,8 +438,9 @@ if numba is not None:
     @inline
     def between(w, b, o_u, o_v, m, o_ea, o_eb):
         # The plane rotation taking u's direction to v's: e_a, e_b and the angle (0: none).
-        nu = math.sqrt(dot(w, b, o_u, o_u, m))
-        nv = math.sqrt(dot(w, b, o_v, o_v, m))
+        uu, vv = dot2(w, b, o_u, o_u, o_v, o_v, m)
+        nu = math.sqrt(uu)
+        nv = math.sqrt(vv)
         if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
             return 0.0
         for j in range(m):
@@ -449,12 +459,10 @@ if numba is not None:
     def rodrigues(w, b, o_ea, o_eb, s, c1, o_x, o_out, o_gx, m):
         # out = x + s G x + c1 G² x, G = e_a e_bᵀ - e_b e_aᵀ, s = sin ξ, c1 = 1 - cos ξ;
         # out may be x.
-        ax = dot(w, b, o_ea, o_x, m)
-        bx = dot(w, b, o_eb, o_x, m)
+        ax, bx = dot2(w, b, o_ea, o_x, o_eb, o_x, m)
         for j in range(m):
             w[b, o_gx + j] = w[b, o_ea + j] * bx - w[b, o_eb + j] * ax
-        bg = dot(w, b, o_eb, o_gx, m)
-        ag = dot(w, b, o_ea, o_gx, m)
+        bg, ag = dot2(w, b, o_eb, o_gx, o_ea, o_gx, m)
         for j in range(m):
             w[b, o_out + j] = (
                 w[b, o_x + j]
@@ -548,8 +556,7 @@ if numba is not None:
             w[b, o_B + j] = w[b, o_W + j] * w[b, o_B + j]
             w[b, o_A + j] = w[b, o_W + j] * w[b, o_A + j]
             w[b, o_C + j] = w[b, o_q + j]
-        sa = dot(w, b, o_A, o_A, n)
-        sb = dot(w, b, o_B, o_B, n)
+        sa, sb = dot2(w, b, o_A, o_A, o_B, o_B, n)
         sc = dot(w, b, o_C, o_C, n)
         if w[b, o_p + PAR_RA] > 0:
             R = w[b, o_p + PAR_RA]
@@ -563,7 +570,8 @@ if numba is not None:
         w[b, o_C + n] = math.sqrt(abs(R2 - sc))
         overflow = sa > R2 or sb > R2 or sc > R2
         if int(w[b, o_p + PAR_AORTB]) == 0:
-            coef = dot(w, b, o_B, o_A, n1) / dot(w, b, o_B, o_B, n1)
+            ba, bb = dot2(w, b, o_B, o_A, o_B, o_B, n1)
+            coef = ba / bb
         else:
             coef = dot(w, b, o_B, o_B, n1) / R2
         for j in range(n1):

@@ -42,6 +42,10 @@ from fpik_pin.tracking import (
     track,
 )
 
+#: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
+#: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
+LOCKSTEP_MAX_RUNS = 32
+
 
 @dataclass
 class TrackTask:
@@ -108,9 +112,10 @@ def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackRe
         else:
             groups.setdefault(key, []).append((idx, run))
     for members in groups.values():
-        idxs, runs = zip(*members, strict=True)
-        for idx, result in zip(idxs, _track_fused(runs, stacklevel=4), strict=True):
-            results[idx] = result
+        for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
+            idxs, runs = zip(*members[at : at + LOCKSTEP_MAX_RUNS], strict=True)
+            for idx, result in zip(idxs, _track_fused(runs, stacklevel=4), strict=True):
+                results[idx] = result
     return results  # type: ignore[return-value]
 
 

@@ -76,6 +76,22 @@ def test_lockstep_chunk_equals_serial_runs(nominal, exact, serial):
         _assert_identical(a, b)
 
 
+def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, monkeypatch):
+    import fpik_pin.batch
+
+    monkeypatch.setattr(fpik_pin.batch, "LOCKSTEP_MAX_RUNS", 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        chunk = run_chunk(_tasks(nominal, exact))
+        # One plant object for several runs of a group: each run still gets its own data.
+        task = _tasks(nominal, exact)[0]
+        shared = run_chunk([task] * 3)
+    for a, b in zip(chunk, serial, strict=True):
+        _assert_identical(a, b)
+    for result in shared:
+        _assert_identical(result, serial[0])
+
+
 @pytest.mark.parametrize("pool", ["process", "thread"])
 def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, pool):
     cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
