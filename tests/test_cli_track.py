@@ -13,7 +13,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.cli import main
-from fpik_pin.cli.track import write_atomic
+from fpik_pin.cli._options import write_atomic
 from fpik_pin.plots import error_figure, save_png
 from fpik_pin.trajectories import home_configuration, write_csv
 

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from fpik_pin.cli.track import nonnegative_int
+from fpik_pin.cli._options import nonnegative_int
 from fpik_pin.paper_arms import paper_arm
 
 ORDER = 90

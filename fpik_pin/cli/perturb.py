@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fpik_pin.cli import EXIT_OK, add_common, say
-from fpik_pin.cli.track import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
+from fpik_pin.cli._options import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.perturb import DEFAULTS, perturb_urdf_file, perturb_urdf_string, write_text_atomic
 from fpik_pin.robot import EXAMPLE_ARMS, Robot

@@ -6,7 +6,7 @@ import argparse
 import json
 
 from fpik_pin.cli import EXIT_OK, add_common, say
-from fpik_pin.cli.track import PAPER_ROBOT
+from fpik_pin.cli._options import PAPER_ROBOT
 from fpik_pin.exceptions import FpikError
 from fpik_pin.robot import EXAMPLE_ARMS, Robot
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
-from fpik_pin.cli.track import (
+from fpik_pin.cli._options import (
     add_model_options,
     add_solver_options,
     build_solver,

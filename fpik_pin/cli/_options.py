@@ -1,0 +1,510 @@
+"""Option groups and helpers the ``fpik`` subcommands share.
+
+Argument types for argparse (each raises ``ArgumentTypeError`` with the valid range), the
+models (``--robot``, the exact twin, ``--perturb``), the solver and its options, ``--q0``
+parsing, and small output helpers (strict JSON, atomic writes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpik_pin import atomic
+from fpik_pin.cli import say
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    FrameNotFoundError,
+    ParameterError,
+)
+from fpik_pin.perturb import DEFAULTS as PERTURB_DEFAULTS
+from fpik_pin.perturb import PerturbReport
+from fpik_pin.robot import EXAMPLE_ARMS, Robot
+from fpik_pin.rotations import AORTB_RULES
+from fpik_pin.solvers import SOLVERS, OracleSolver, Solver, make_solver
+from fpik_pin.solvers.broyden import ANCHORS
+from fpik_pin.solvers.fpi import COUNTER_ROTATIONS, LIMITERS
+
+#: The built-in paper arm's name for ``--robot`` (nominal; its exact arm is the default twin).
+PAPER_ROBOT = "paper"
+
+
+# ------------------------------------------------------------------------ argument types
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def _int_at_least(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    return _int_at_least(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    return _int_at_least(text, 0)
+
+
+def float_list(text: str) -> list[float]:
+    """An argparse type: one number or a comma list of finite numbers."""
+    parts = [p for p in text.replace(" ", "").split(",")]
+    if not parts or any(p == "" for p in parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of numbers")
+    return [finite_float(p) for p in parts]
+
+
+def radius_value(text: str) -> float | str:
+    """An argparse type for ``--R-a``: a number > 0 or ``auto``."""
+    return "auto" if text.strip().lower() == "auto" else positive_float(text)
+
+
+# ------------------------------------------------------------------------ models
+@dataclass
+class Models:
+    """The nominal model, the real arm's model and how the latter was made.
+
+    Attributes:
+        nominal: What the solver knows. exact: What the plant measures with.
+        exact_kind: ``"file"``, ``"perturbed"``, ``"paper"`` or ``"nominal"`` (no model error).
+        report: The perturbation report when the twin was made on the fly.
+        exact_xml: The twin's URDF text when made on the fly.
+    """
+
+    nominal: Robot
+    exact: Robot
+    exact_kind: str
+    report: PerturbReport | None = None
+    exact_xml: str | None = None
+
+
+def _robot_names_help() -> str:
+    return ", ".join([PAPER_ROBOT, *EXAMPLE_ARMS])
+
+
+def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None:
+    """``--nominal`` / ``--robot``, ``--frame``, and (``exact``) the exact-arm options."""
+    g = p.add_argument_group("models")
+    which = g.add_mutually_exclusive_group(required=True)
+    which.add_argument("--nominal", metavar="URDF", help="the nominal model's URDF file")
+    which.add_argument(
+        "--robot",
+        metavar="NAME",
+        help=f"a known arm instead of --nominal: {_robot_names_help()} (see `fpik robots`)",
+    )
+    g.add_argument(
+        "--frame",
+        metavar="NAME",
+        help="end-effector frame (default: the arm's flange/hand, or the URDF's chain tip)",
+    )
+    if not exact:
+        return
+    g.add_argument(
+        "--exact",
+        metavar="URDF",
+        help="the real arm's URDF (same joints; made with `fpik perturb`, or measured)",
+    )
+    g.add_argument(
+        "--perturb-seed",
+        type=nonnegative_int,
+        metavar="N",
+        help="instead of --exact: make an exact twin of the nominal model on the fly with this "
+        "seed (see `fpik perturb`). Without --exact and --perturb-seed the plant is the "
+        "nominal model itself (for --robot paper: the paper's exact arm)",
+    )
+    for flag, key, unit in (
+        ("--axis-deg", "axis_deg", "largest joint axis tilt [deg]"),
+        ("--offset-mm", "offset_mm", "largest joint origin shift [mm]"),
+        ("--length-pct", "length_pct", "largest link length change [%%]"),
+        ("--tool-mm", "tool_mm", "largest tool offset shift [mm]"),
+    ):
+        g.add_argument(
+            flag,
+            type=nonnegative_float,
+            metavar="X",
+            help=f"with --perturb-seed: {unit} (default {PERTURB_DEFAULTS[key]:g})",
+        )
+    g.add_argument(
+        "--noise-position",
+        type=nonnegative_float,
+        default=0.0,
+        metavar="M",
+        help="sensor noise std of the measured position [m] (default 0)",
+    )
+    g.add_argument(
+        "--noise-rotation",
+        type=nonnegative_float,
+        default=0.0,
+        metavar="RAD",
+        help="sensor noise std of the measured rotation [rad] (default 0)",
+    )
+    g.add_argument(
+        "--noise-seed", type=int, default=0, metavar="N", help="sensor noise seed (default 0)"
+    )
+
+
+def _load_nominal(args: argparse.Namespace) -> Robot:
+    if args.robot == PAPER_ROBOT:
+        from fpik_pin.paper_arms import paper_arm
+
+        robot = paper_arm("nominal")
+        if args.frame not in (None, robot.frame):
+            raise FrameNotFoundError(args.frame, robot.frame_names)
+        return robot
+    if args.robot is not None:
+        return Robot.from_example_robot_data(args.robot, frame=args.frame)
+    return Robot.from_urdf(args.nominal, frame=args.frame)
+
+
+def perturb_magnitudes(args: argparse.Namespace) -> dict[str, float]:
+    """The perturbation options given, with the defaults for the rest."""
+    return {
+        key: (PERTURB_DEFAULTS[key] if getattr(args, key, None) is None else getattr(args, key))
+        for key in PERTURB_DEFAULTS
+    }
+
+
+def load_models(args: argparse.Namespace) -> Models:
+    """The nominal model and the real arm's model from the model options.
+
+    Raises:
+        FpikError: Bad files, names or option combinations.
+    """
+    given = [k for k in PERTURB_DEFAULTS if getattr(args, k, None) is not None]
+    if args.exact is not None and args.perturb_seed is not None:
+        raise ParameterError("give either --exact or --perturb-seed, not both")
+    if given and args.perturb_seed is None:
+        flags = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise ParameterError(f"{flags}: perturbation options need --perturb-seed")
+    nominal = _load_nominal(args)
+    if args.exact is not None:
+        try:
+            exact = Robot.from_urdf(args.exact, frame=nominal.frame)
+        except FrameNotFoundError as exc:
+            raise ConfigurationError(
+                f'exact arm {args.exact} has no frame "{nominal.frame}" (the nominal model\'s '
+                "end-effector frame); the two must describe the same arm"
+            ) from exc
+        if exact.nq != nominal.nq or exact.joint_names != nominal.joint_names:
+            raise ConfigurationError(
+                f"exact arm {args.exact} has joints {', '.join(exact.joint_names)}; the nominal "
+                f"model has {', '.join(nominal.joint_names)} (they must be the same)"
+            )
+        return Models(nominal, exact, "file")
+    if args.perturb_seed is not None:
+        from fpik_pin.perturb import perturb_urdf_string
+
+        xml, report = perturb_urdf_string(
+            nominal.urdf_xml,
+            np.random.default_rng(args.perturb_seed),
+            frame=nominal.frame,
+            source=nominal.source,
+            **perturb_magnitudes(args),
+        )
+        exact = Robot.from_urdf_string(
+            xml,
+            frame=nominal.frame,
+            source=f"perturbed:{nominal.source}:seed{args.perturb_seed}",
+            package_dirs=nominal.package_dirs,
+        )
+        exact.name = f"{nominal.name}_twin"
+        return Models(nominal, exact, "perturbed", report, xml)
+    if args.robot == PAPER_ROBOT:
+        from fpik_pin.paper_arms import paper_arm
+
+        return Models(nominal, paper_arm("exact"), "paper")
+    return Models(nominal, nominal, "nominal")
+
+
+def make_plant(args: argparse.Namespace, exact: Robot):
+    """The ModelPlant of the real arm with the requested sensor noise."""
+    from fpik_pin.plant import ModelPlant
+
+    noisy = args.noise_position > 0 or args.noise_rotation > 0
+    return ModelPlant(
+        exact,
+        noise_std_position=args.noise_position,
+        noise_std_rotation=args.noise_rotation,
+        rng=np.random.default_rng(args.noise_seed) if noisy else None,
+    )
+
+
+def parse_q(text: str | None, robot: Robot, what: str = "--q0") -> np.ndarray | None:
+    """A comma list of joint values [rad or m] for ``robot``, or None for ``home``/absent.
+
+    Raises:
+        ConfigurationError: Not numbers, wrong count, not finite.
+    """
+    if text is None or text.strip().lower() == "home":
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigurationError(f"{what} {text!r} is not a comma list of numbers") from None
+    if len(values) != robot.nq:
+        raise ConfigurationError(f"{what} has {len(values)} values; {robot.name} has {robot.nq}")
+    return robot.check_q(np.array(values))
+
+
+# ------------------------------------------------------------------------ solver options
+@dataclass(frozen=True)
+class SolverOption:
+    """A CLI flag that maps onto a solver constructor parameter."""
+
+    flag: str
+    param: str
+    kwargs: dict[str, Any]
+    help: str
+
+
+SOLVER_OPTIONS: tuple[SolverOption, ...] = (
+    SolverOption(
+        "--R-a",
+        "R_a",
+        {"type": radius_value, "metavar": "R"},
+        "abstract radius R_a (> 0, or 'auto')",
+    ),
+    SolverOption(
+        "--lambda-a",
+        "lambda_a",
+        {"type": positive_float, "metavar": "X"},
+        "fraction of the abstract angle applied",
+    ),
+    SolverOption(
+        "--counter-rotation",
+        "counter_rotation",
+        {"choices": COUNTER_ROTATIONS},
+        "where the counter-rotation N acts",
+    ),
+    SolverOption(
+        "--q-pp-max",
+        "q_pp_max",
+        {"type": positive_float, "metavar": "X"},
+        "bound of the tanh step limiter [rad or m]",
+    ),
+    SolverOption("--limiter", "limiter", {"choices": LIMITERS}, "what the tanh limiter bounds"),
+    SolverOption(
+        "--eps-a",
+        "eps_a",
+        {"type": nonnegative_float, "metavar": "X"},
+        "regularizer of the abstract rotation",
+    ),
+    SolverOption("--aortb", "aortb", {"choices": AORTB_RULES}, "the A-orthogonal-to-B rule"),
+    SolverOption(
+        "--gain", "gain", {"type": positive_float, "metavar": "X"}, "step fraction / gain"
+    ),
+    SolverOption(
+        "--rcond",
+        "rcond",
+        {"type": positive_float, "metavar": "X"},
+        "relative cut-off of small singular values",
+    ),
+    SolverOption("--mu", "mu", {"type": nonnegative_float, "metavar": "X"}, "damping"),
+    SolverOption(
+        "--adaptive",
+        "adaptive",
+        {"action": "store_const", "const": True},
+        "singular-value-dependent damping",
+    ),
+    SolverOption(
+        "--sigma-threshold",
+        "sigma_threshold",
+        {"type": positive_float, "metavar": "X"},
+        "singular value below which damping grows",
+    ),
+    SolverOption(
+        "--mu-max", "mu_max", {"type": positive_float, "metavar": "X"}, "largest adaptive damping"
+    ),
+    SolverOption(
+        "--threshold",
+        "threshold",
+        {"type": positive_float, "metavar": "X"},
+        "smallest singular value kept",
+    ),
+    SolverOption(
+        "--sweeps", "sweeps", {"type": positive_int, "metavar": "N"}, "CGLS sweeps per iteration"
+    ),
+    SolverOption("--anchor", "anchor", {"choices": ANCHORS}, "Broyden's anchor to the model"),
+    SolverOption(
+        "--F",
+        "F",
+        {"type": float_list, "metavar": "F"},
+        "task weights in (0, 1]: one number or 12 comma-separated (9 rotation entries, "
+        "then x, y, z)",
+    ),
+    SolverOption(
+        "--W",
+        "W",
+        {"type": float_list, "metavar": "W"},
+        "joint weights in (0, 1]: one number or nq comma-separated",
+    ),
+)
+
+
+def _solver_params(name: str) -> dict[str, inspect.Parameter]:
+    params = dict(inspect.signature(SOLVERS[name].__init__).parameters)
+    params.pop("self", None)
+    params.pop("exact", None)
+    return params
+
+
+def _dest(option: SolverOption) -> str:
+    return "solver_" + option.param
+
+
+def _option_help(option: SolverOption) -> str:
+    users = []
+    for name in SOLVERS:
+        params = _solver_params(name)
+        if option.param in params:
+            default = params[option.param].default
+            if default is None or isinstance(default, bool):
+                users.append(name)
+            elif isinstance(default, float):
+                users.append(f"{name} {default:g}")
+            else:
+                users.append(f"{name} {default}")
+    return f"{option.help}; solvers (default): {', '.join(users)}"
+
+
+def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
+    """``--solver`` and every solver option, each saying which solvers take it."""
+    g = p.add_argument_group(
+        "solver", "options apply only to the solvers listed; another one is an error"
+    )
+    g.add_argument(
+        "--solver",
+        default=default,
+        choices=list(SOLVERS),
+        help=f"the IK method (default {default}; fpi is the paper's, oracle uses the exact model)",
+    )
+    for option in SOLVER_OPTIONS:
+        g.add_argument(option.flag, dest=_dest(option), help=_option_help(option), **option.kwargs)
+
+
+def build_solver(args: argparse.Namespace, plant: Any) -> Solver:
+    """The solver named by ``--solver`` with the options given.
+
+    Raises:
+        ParameterError: An option that the solver does not take, or a bad value.
+    """
+    name = args.solver
+    accepted = _solver_params(name)
+    params: dict[str, Any] = {}
+    for option in SOLVER_OPTIONS:
+        value = getattr(args, _dest(option), None)
+        if value is None:
+            continue
+        if option.param not in accepted:
+            valid = [o.flag for o in SOLVER_OPTIONS if o.param in accepted]
+            raise ParameterError(
+                f"option {option.flag} does not apply to solver {name}; its options: "
+                f"{', '.join(valid)}"
+            )
+        params[option.param] = value
+    if name == OracleSolver.name:
+        return OracleSolver.from_plant(plant, **params)
+    return make_solver(name, **params)
+
+
+# ------------------------------------------------------------------------ output helpers
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy values made plain and NaN / inf replaced by None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj
+
+
+def write_atomic(path: Path, text: str) -> Path:
+    """Writes text via ``name.tmp`` and ``os.replace``: never half a file."""
+    return atomic.write_text(path, text)
+
+
+def info(args: argparse.Namespace, message: str) -> None:
+    """A progress / summary line: stdout, or stderr with ``--json``, nothing with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return
+    if getattr(args, "json", False):
+        print(message, file=sys.stderr)
+    else:
+        say(args, message)
+
+
+def chain_length(robot: Robot) -> float:
+    """Sum of the distances between successive joint origins and the frame [m]."""
+    points = robot.joint_positions(robot.neutral())
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+__all__ = [
+    "PAPER_ROBOT",
+    "Models",
+    "SolverOption",
+    "add_model_options",
+    "add_solver_options",
+    "build_solver",
+    "chain_length",
+    "finite_float",
+    "float_list",
+    "info",
+    "jsonable",
+    "load_models",
+    "make_plant",
+    "nonnegative_float",
+    "nonnegative_int",
+    "parse_q",
+    "perturb_magnitudes",
+    "positive_float",
+    "positive_int",
+    "radius_value",
+    "write_atomic",
+]
