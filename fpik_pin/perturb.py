@@ -368,7 +368,9 @@ def perturb_urdf_file(
     frame: str | None = None,
     **magnitudes: float,
 ) -> PerturbReport:
-    """Reads a URDF file, writes its exact twin atomically; see :func:`perturb_urdf_string`.
+    """Reads a URDF file, writes its exact twin atomically (parent directories created).
+
+    See :func:`perturb_urdf_string`.
 
     Relative mesh file names are rewritten to point at the same files from the output's
     directory; ``package://`` and absolute names are kept.
@@ -378,8 +380,6 @@ def perturb_urdf_file(
     """
     path, out_path = Path(path), Path(out_path)
     xml = _read_text(path)
-    if not out_path.parent.is_dir():
-        raise URDFError(f"output directory {str(out_path.parent)!r} does not exist")
     mapper = _relocate(path.resolve().parent, out_path.resolve().parent)
     twin, report = perturb_urdf_string(
         xml, rng, frame=frame, source=str(path), mesh_filename=mapper, **magnitudes

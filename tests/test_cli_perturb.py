@@ -70,8 +70,7 @@ def test_perturb_panda_keeps_mimic_and_prints_the_changes(tmp_path, capsys):
 def test_perturb_bad_inputs(tmp_path, capsys):
     cases = [
         (["perturb", tmp_path / "missing.urdf", "-o", tmp_path / "x.urdf"], "does not exist"),
-        (["perturb", NOMINAL, "-o", tmp_path / "no" / "x.urdf"], "does not exist"),
-        (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--axis-deg", "120"], "axis_deg"),
+        (["perturb", NOMINAL, "-o", tmp_path / "new" / "x.urdf", "--axis-deg", "120"], "axis_deg"),
         (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--tool-mm", "-1"], ">= 0"),
         (["perturb", NOMINAL, "-o", tmp_path / "x.urdf", "--frame", "hand"], "hand"),
         (["perturb", "-o", tmp_path / "x.urdf"], "NOMINAL.urdf"),
@@ -82,3 +81,11 @@ def test_perturb_bad_inputs(tmp_path, capsys):
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)
     assert not (tmp_path / "x.urdf").exists()
+    assert not (tmp_path / "new").exists()  # a failed run creates no directory either
+
+
+def test_perturb_creates_the_output_directory(tmp_path, capsys):
+    """The rule of every fpik output: missing parent directories are created."""
+    out = tmp_path / "twins" / "x.urdf"
+    code, _, _ = run_cli(["perturb", NOMINAL, "-o", out, "--quiet"], capsys)
+    assert code == 0 and fp.Robot.from_urdf(out).nq == 8

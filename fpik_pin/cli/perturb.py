@@ -43,7 +43,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME",
         help=f"an example-robot-data arm instead of a file: {', '.join(EXAMPLE_ARMS)}",
     )
-    p.add_argument("-o", "--output", required=True, metavar="EXACT.urdf", help="the twin's file")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="EXACT.urdf",
+        help="the twin's file (its directory is created if missing)",
+    )
     p.add_argument(
         "--frame",
         metavar="NAME",
@@ -100,8 +106,6 @@ def run(args: argparse.Namespace) -> int:
                 "give robots/8dof_nominal.urdf as NOMINAL.urdf to perturb it"
             )
         nominal = Robot.from_example_robot_data(args.robot, frame=args.frame)
-        if not out.parent.is_dir():
-            raise ParameterError(f"output directory {str(out.parent)!r} does not exist")
         xml, report = perturb_urdf_string(
             nominal.urdf_xml, rng, frame=nominal.frame, source=nominal.source, **magnitudes
         )
