@@ -5,23 +5,27 @@ iteration once Pinocchio has run ``computeJointJacobians`` on the nominal model:
 placement from its parent joint's, the frame Jacobian in LOCAL_WORLD_ALIGNED from the joint
 Jacobians, the projections J̆ᵀ F x without forming the 12×n pose Jacobian, the
 counter-rotation N and the abstract rotation as rank-2 updates (no (n+1)×(n+1) matrix), the
-tanh limiter, and the step's diagnostics. The caller owns every array (no allocation per
-iteration with numba).
+tanh limiter, and the step's diagnostics. The caller owns every array.
 
 Two implementations of the same arithmetic:
 
-* ``fpi_step_numba``: scalar loops, compiled by numba (``None`` when numba is missing),
+* ``fpi_step_numba``: the compiled kernel (scalar loops, numba) behind a Python entry point
+  with the fallback's contract; it copies its arguments into a one-run workspace
+  (:func:`step_workspace`, allocated per call unless the caller passes one). ``None`` when
+  numba is missing.
 * ``fpi_step_numpy``: the pure-numpy fallback.
 
 :func:`fpi_step` is the numba one when available (and not disabled by the environment
 variable ``FPIK_PIN_NUMBA=0``), else the fallback. They agree to rounding (~1e-15); each is
 deterministic.
 
-``fused_step`` / ``fused_record`` (numba only) drive whole tracking runs, one or many in
-lockstep (:func:`fpik_pin.tracking.track`, :func:`fpik_pin.batch.track_batch`): one call
-makes one iteration of every run, reading each run's Pinocchio results through the raw
-addresses of their arrays, and keeping everything else of the run in one row of a float
-array (:func:`fused_layout`). Two array arguments keep numba's per-call dispatch small.
+``fused_step`` / ``fused_record`` (compiled; ``fused_step_numpy`` / ``fused_record_numpy``
+without numba) drive whole tracking runs, one or many in lockstep
+(:func:`fpik_pin.tracking.track`, :func:`fpik_pin.batch.track_batch`): one call makes one
+iteration of every run, reading each run's Pinocchio results through the raw addresses of
+their arrays, and keeping everything else of the run in one row of a float array
+(:func:`fused_layout`); nothing is allocated per iteration. Two array arguments keep numba's
+per-call dispatch small.
 
 Array layouts (n = number of joints):
 
@@ -166,7 +170,7 @@ def _numpy_rodrigues(e_a, e_b, angle, x):
     return x + math.sin(angle) * gx + (1.0 - math.cos(angle)) * g2x
 
 
-def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
+def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
     """One FPI iteration (pure numpy); see the module docstring for the arrays.
 
     Args:
@@ -182,6 +186,7 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
         st: State and scratch, updated in place.
         qn: Output: the next q, shape (n,).
         d: Output: the step's diagnostics ``DIAG_KEYS``, shape (5,).
+        workspace: Scratch for the compiled version (:func:`step_workspace`); unused here.
 
     Returns:
         ``OK``, ``NON_FINITE`` or ``DIVERGED`` (|q| beyond ``par[PAR_DIV]``).
@@ -699,10 +704,9 @@ if numba is not None:
                 W[b, at + j] = W[b, tab[b, T_Q] + j]
             measure(tab, b, W, tab[b, T_MREC] + 12 * k)
 
-    def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d):
+    def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
         """:func:`fpi_step_numpy`'s contract, computed by the compiled kernel."""
-        t = _one_run_table(q.size)
-        w = np.zeros((1, int(t[0, -1])))
+        w, t = workspace if workspace is not None else step_workspace(q.size)
         return _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t)
 
     fpi_step_numba = _fpi_step_numba
@@ -710,15 +714,23 @@ if numba is not None:
     fused_record = _fused_record
 
 
+def step_workspace(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A one-run, one-iteration workspace for n joints: (float row, its table).
+
+    ``fpi_step_numba`` writes its inputs into it; one workspace serves one caller at a time.
+    """
+    w = np.zeros((1, _one_run_layout(n)[1]))
+    return w, _one_run_layout(n)[0]
+
+
 @functools.cache
-def _one_run_table(n: int) -> np.ndarray:
-    """The table of a one-run, one-iteration workspace for n joints (last column: its width)."""
+def _one_run_layout(n: int) -> tuple[np.ndarray, int]:
+    # The table is only read, so one per n is shared.
     at, width = fused_layout(n, 1, 1)
-    t = np.zeros((1, TAB_WIDTH + 1), dtype=np.int64)
+    t = np.zeros((1, TAB_WIDTH), dtype=np.int64)
     t[0, T_N] = n
     t[0, T_Q : T_DIAG + 1] = [at[name] for name in FUSED_FIELDS]
-    t[0, -1] = width
-    return t
+    return t, width
 
 
 #: The kernel in use: numba's when available, else numpy's.
@@ -739,4 +751,5 @@ __all__ = [
     "fused_step_numpy",
     "pack_params",
     "state_size",
+    "step_workspace",
 ]

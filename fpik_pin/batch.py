@@ -5,11 +5,12 @@ trajectories, or one trajectory against many model-error samples: a Monte-Carlo 
 :func:`fpik_pin.perturb.perturbed_twin` plants) on a :class:`concurrent.futures.Executor`:
 a process pool by default, or e.g. a dask.distributed client's ``client.get_executor()``.
 The tasks are cut into chunks, one per submission. Inside a chunk, runs of the FPI on noise-free
-model plants with the same grid and schedule go in lockstep: each iteration is one Python pass
-over the runs for the Pinocchio calls and one compiled call (numba) for the arithmetic of all
-of them, instead of one kernel call per run (:func:`fpik_pin.tracking._track_fused`; without
-numba the numpy kernel runs per run). Every result is bit-identical to the serial ``track``
-call of the same task (only ``wall_time`` differs).
+model plants with the same grid and schedule go in lockstep, in groups of at most
+:data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call (numba) for the arithmetic of
+all of them, instead of one kernel call per run, then one Python pass over the runs per
+Pinocchio routine (:func:`fpik_pin.tracking._track_fused`; without numba the numpy kernel
+runs per run). Every result is bit-identical to the serial ``track`` call of the same task
+(only ``wall_time`` differs).
 
 :func:`solve_with_restarts` is point IK that restarts from random configurations within the
 joint limits until one run converges, as one uses a local IK solver on reachable targets.
@@ -35,9 +36,10 @@ from fpik_pin.tracking import (
     SolveResult,
     TrackResult,
     _fusable,
-    _FusedRun,
     _prepare,
+    _Run,
     _track_fused,
+    _track_generic,
     solve,
     track,
 )
@@ -74,7 +76,7 @@ class TrackTask:
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
         return track(self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s)
 
-    def _prepared(self) -> _FusedRun:
+    def _prepared(self) -> _Run:
         """The run's checked inputs, on a fresh copy of the solver (reset at q0)."""
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
         return _prepare(
@@ -82,9 +84,9 @@ class TrackTask:
         )
 
 
-def _lockstep_key(run: _FusedRun) -> tuple | None:
+def _lockstep_key(run: _Run) -> tuple | None:
     """What runs must share to go in lockstep; None when a run cannot."""
-    if not _fusable(run.robot, run.plant, run.solver):
+    if not _fusable(run):
         return None
     K = len(run.targets)
     return (run.robot.nq, tuple(int(run.schedule(k)) for k in range(K)))
@@ -101,20 +103,21 @@ def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackRe
         The results, in the order of ``tasks``.
     """
     results: list[TrackResult | None] = [None] * len(tasks)
-    groups: dict[tuple, list[_FusedRun]] = {}
+    groups: dict[tuple, list[tuple[int, _Run]]] = {}
     for idx, task in enumerate(tasks):
-        key = None
-        if lockstep:
-            run = task._prepared()
-            key = _lockstep_key(run)
-        if key is None:
+        if not lockstep:
             results[idx] = task.run()
+            continue
+        run = task._prepared()
+        key = _lockstep_key(run)
+        if key is None:  # not an FPI run on a model plant: the generic loop
+            results[idx] = _track_generic(run)
         else:
             groups.setdefault(key, []).append((idx, run))
     for members in groups.values():
         for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
             idxs, runs = zip(*members[at : at + LOCKSTEP_MAX_RUNS], strict=True)
-            for idx, result in zip(idxs, _track_fused(runs, stacklevel=4), strict=True):
+            for idx, result in zip(idxs, _track_fused(runs), strict=True):
                 results[idx] = result
     return results  # type: ignore[return-value]
 

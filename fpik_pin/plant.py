@@ -83,9 +83,9 @@ class ModelPlant:
         For a noise-free ModelPlant (not a subclass overriding :meth:`measure`) of a robot
         without continuous joints: fresh :class:`~fpik_pin.robot.KinematicsBuffers` of the
         plant's robot (their own Pinocchio data, never shared with the nominal robot or with
-        another run), whose ``forward`` then ``place`` fill R and p with exactly the numbers
-        :meth:`measure` returns. The caller adds its measurements to :attr:`calls`. None
-        when the shortcut does not apply.
+        another run). After their ``forward(q)``, the parent joint's placement composed with
+        the frame's offset is the pose :meth:`measure` returns, to rounding. The caller adds
+        its measurements to :attr:`calls`. None when the shortcut does not apply.
         """
         if not self._measures_by_fk:
             return None

@@ -212,16 +212,12 @@ class KinematicsBuffers:
         joint_R: Rotation (3, 3) of the frame's parent joint in the world, filled by both
             ``forward`` and ``jacobians``.
         joint_p: Position [m] (3,) of the frame's parent joint, filled likewise.
-        R: The frame's rotation (3, 3), filled by ``place``.
-        p: The frame's position [m] (3,), filled by ``place``.
-        offset: The frame's fixed placement in its parent joint, pose12 (12,).
+        offset: The frame's fixed placement in its parent joint, pose12 (12,): the frame's
+            pose is the parent joint's placement composed with it.
     """
 
     def __init__(self, model: pin.Model, data: pin.Data, frame_id: int):
         self._model, self._data, self._fid = model, data, frame_id
-        placement = data.oMf[frame_id]
-        self.R = placement.rotation
-        self.p = placement.translation
         self.J = data.J
         joint = data.oMi[model.frames[frame_id].parentJoint]
         self.joint_R = joint.rotation
@@ -232,8 +228,6 @@ class KinematicsBuffers:
         self.forward = functools.partial(pin.forwardKinematics, model, data)
         #: jacobians(q): forward kinematics and the joint Jacobians (J).
         self.jacobians = functools.partial(pin.computeJointJacobians, model, data)
-        #: place(): the frame placement (R, p) from the last forward / jacobians call.
-        self.place = functools.partial(pin.updateFramePlacement, model, data, frame_id)
 
 
 def _frame_offset(model: pin.Model, frame_id: int) -> np.ndarray:

@@ -328,7 +328,7 @@ def _prepare(
     solver: Solver | None,
     schedule: Schedule | Callable[[int], int],
     s: np.ndarray | None,
-) -> _FusedRun:
+) -> _Run:
     """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0."""
     from fpik_pin.solvers import FPISolver
 
@@ -340,7 +340,7 @@ def _prepare(
         raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
     solver = solver if solver is not None else FPISolver()
     solver.reset(robot, q)
-    return _FusedRun(robot, plant, solver, targets, q, s, schedule)  # type: ignore[arg-type]
+    return _Run(robot, plant, solver, targets, q, s, schedule)
 
 
 def track(
@@ -375,9 +375,15 @@ def track(
         ConfigurationError: Bad q0, or a plant of another size.
     """
     run = _prepare(robot, plant, targets, q0, solver, schedule, s)
-    if _fusable(robot, plant, run.solver):
+    if _fusable(run):
         return _track_fused([run], progress=progress)[0]
-    solver, targets, q, s = run.solver, run.targets, run.q0.copy(), run.s
+    return _track_generic(run, progress=progress)
+
+
+def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
+    """:func:`track`'s loop for any plant and solver: ``solver.step``, then ``plant.measure``."""
+    robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
+    targets, s, q0, q = run.targets, run.s, run.q0, run.q0.copy()
     K = len(targets)
     reader = _Reader(plant)
     f = reader.read(q)
@@ -432,11 +438,11 @@ def track(
     )  # fmt: skip
 
 
-class _FusedRun(NamedTuple):
-    """One run of the fused FPI loop: inputs checked, solver reset (see :func:`_track_fused`)."""
+class _Run(NamedTuple):
+    """One tracking run's inputs, checked, with the solver reset at q0 (see :func:`_prepare`)."""
 
     robot: Robot
-    plant: ModelPlant
+    plant: Plant
     solver: Solver
     targets: np.ndarray
     q0: np.ndarray
@@ -444,35 +450,38 @@ class _FusedRun(NamedTuple):
     schedule: Schedule | Callable[[int], int]
 
 
-def _fusable(robot: Robot, plant: Plant, solver: Solver) -> bool:
-    """Whether the fused loop runs this: it gives the same numbers as the generic loop.
+def _fusable(run: _Run) -> bool:
+    """Whether the fused loop runs this: the generic loop's numbers, to rounding.
 
     It applies to the FPI (not a subclass with its own ``step``) on a noise-free
-    :class:`ModelPlant`, for a nominal robot without continuous joints.
+    :class:`ModelPlant` (not a subclass with its own ``measure``), for a nominal robot
+    without continuous joints.
     """
     from fpik_pin.solvers import FPISolver
 
+    plant = run.plant
     return (
-        type(solver).step is FPISolver.step
-        and not robot._has_continuous
+        type(run.solver).step is FPISolver.step
+        and not run.robot._has_continuous
         and isinstance(plant, ModelPlant)
         and plant._measures_by_fk
     )
 
 
 def _track_fused(
-    runs: Sequence[_FusedRun], *, progress: bool = False, stacklevel: int = 3
+    runs: Sequence[_Run], *, progress: bool = False, stacklevel: int = 3
 ) -> list[TrackResult]:
-    """:func:`track` for FPI runs on model plants, one run or many in lockstep.
+    """:func:`track` for FPI runs on model plants (see :func:`_fusable`), one or many at once.
 
-    The runs share nq, the number of grid points and the schedule. Per iteration, for each
-    run: the plant's ``forwardKinematics`` (its measurement) and the nominal model's
-    ``computeJointJacobians``; then one compiled call (:func:`fpik_pin._kernels.fused_step`)
-    makes the iteration of every run, reading Pinocchio's results in place. Both frame poses
-    are composed in the kernel from the parent joint's placement and the frame's offset, so
-    the measured pose can differ from :meth:`ModelPlant.measure` (Pinocchio's
+    The runs share nq, the number of grid points and the schedule. Each iteration is one call
+    of :func:`fpik_pin._kernels.fused_step` (compiled; without numba its numpy version) that
+    makes the step of every run, reading Pinocchio's results in place; then every plant's
+    ``forwardKinematics`` (the measurement) and every nominal model's
+    ``computeJointJacobians``, each routine for all runs back to back. Both frame poses are
+    composed in the kernel from the parent joint's placement and the frame's offset, so the
+    measured pose can differ from :meth:`ModelPlant.measure` (Pinocchio's
     ``updateFramePlacement``) in the last bit. A run's numbers do not depend on the other
-    runs of its group: a run alone and in a group of 64 are bit-identical.
+    runs of its group: a run alone and in a group are bit-identical.
     """
     B, first = len(runs), runs[0]
     n, K = first.robot.nq, len(first.targets)
@@ -498,7 +507,8 @@ def _track_fused(
         w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
         arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.joint_R, real.joint_p)
         for column, array in enumerate(arrays, start=_kernels.T_J):
-            assert array.flags.f_contiguous  # Eigen's column-major memory, read in place
+            if not (array.flags.f_contiguous and array.dtype == np.float64):
+                raise RuntimeError("Pinocchio's arrays are not column-major float64 memory")
             tab[b, column] = array.ctypes.data
         buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
         plants.append((real.forward, q))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -9,9 +10,11 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin import _kernels
 from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
+from fpik_pin.tracking import _track_fused
 from tests.test_solvers import Q0, scenario1_targets
 
 SCHEDULE = fp.Schedule(first=8, first_points=2, rest=3)
@@ -79,17 +82,57 @@ def test_lockstep_chunk_equals_serial_runs(nominal, exact, serial):
 def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, monkeypatch):
     import fpik_pin.batch
 
+    sizes = []
+
+    def counted(runs, **kwargs):
+        sizes.append(len(runs))
+        return _track_fused(runs, **kwargs)
+
     monkeypatch.setattr(fpik_pin.batch, "LOCKSTEP_MAX_RUNS", 2)
+    monkeypatch.setattr(fpik_pin.batch, "_track_fused", counted)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         chunk = run_chunk(_tasks(nominal, exact))
         # One plant object for several runs of a group: each run still gets its own data.
         task = _tasks(nominal, exact)[0]
         shared = run_chunk([task] * 3)
+    # The twins and the diverging FPI (4 runs, one grid) in twos, the 7-point run alone; then
+    # the three copies of one task.
+    assert sizes == [2, 2, 1, 2, 1]
     for a, b in zip(chunk, serial, strict=True):
         _assert_identical(a, b)
     for result in shared:
         _assert_identical(result, serial[0])
+
+
+class _Fragile(fp.FPISolver):
+    """The paper's FPI with a lower divergence bound: it stops part way through a run."""
+
+    bound = math.inf
+
+    def _reset_state(self, robot, q0):
+        super()._reset_state(robot, q0)
+        self._par[_kernels.PAR_DIV] = self.bound
+
+
+def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
+    targets = scenario1_targets(nominal, 15)
+    free = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE).run()
+    peak = np.abs(free.q).max(axis=1)
+    assert peak[-1] > peak[0] + 1e-3  # |q| grows along the run: a bound between stops it
+    fragile = _Fragile()
+    fragile.bound = 0.5 * (peak[0] + peak[-1])
+    tasks = [
+        TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, s, SCHEDULE)
+        for s in (None, fragile, None)
+    ]
+    alone = [task.run() for task in tasks]
+    assert alone[1].status.startswith("diverged at grid point ")
+    assert 0 < len(alone[1].q) < len(targets) and alone[0].ok and alone[2].ok
+    group = run_chunk(tasks)
+    for a, b in zip(group, alone, strict=True):
+        _assert_identical(a, b)
+    assert [t.plant.calls for t in tasks] == [2 * r.measurements for r in alone]
 
 
 @pytest.mark.parametrize("pool", ["process", "thread"])

@@ -237,22 +237,25 @@ def test_fused_measurements_are_the_plants(nominal, exact, arm):
     np.testing.assert_allclose(result.measured, measured, rtol=0, atol=FRAME_TOL * reach)
 
 
+#: The well-conditioned settings: N in joint space or off, the step limiter or none. (The task
+#: counter-rotation and the position limiter are chaotic over whole runs; every single step of
+#: theirs is checked by the tests above.)
+WELL_CONDITIONED = [
+    p for p in CASES if p["counter_rotation"] != "task" and p["limiter"] != "position"
+]
+
+
 @pytest.mark.skipif(_kernels.fused_step is None, reason="numba is not installed")
-@pytest.mark.parametrize("params", CASES[::5], ids=_ids)
+@pytest.mark.parametrize("params", WELL_CONDITIONED[::2], ids=_ids)
 def test_fused_loop_without_numba_matches_the_compiled_one(nominal, exact, params, monkeypatch):
     targets = scenario1_targets(nominal, 30)
     compiled = _run(fp.FPISolver(**params), nominal, exact, targets)
+    ulp = _run(fp.FPISolver(**params), nominal, exact, targets, q0=np.nextafter(Q0, 1))
+    assert np.abs(compiled.q - ulp.q).max() < 1e-11  # these settings are well conditioned
     monkeypatch.setattr(_kernels, "fused_step", None)
     monkeypatch.setattr(_kernels, "fused_record", None)
-    monkeypatch.setattr(_kernels, "fpi_step", _kernels.fpi_step_numpy)
     plain = _run(fp.FPISolver(**params), nominal, exact, targets)
-    ulp = _run(fp.FPISolver(**params), nominal, exact, targets, q0=np.nextafter(Q0, 1))
-    sensitivity = np.abs(plain.q - ulp.q).max()
-    assert plain.status == compiled.status and plain.measurements == compiled.measurements
-    if sensitivity < 1e-13:
-        _compare(plain, compiled, REFERENCE_TOL)
-    else:  # the chaotic cases: see test_fpi_runs_match_the_reference_runs
-        assert np.abs(plain.q - compiled.q).max() <= max(REFERENCE_TOL, 100 * sensitivity)
+    _compare(plain, compiled, REFERENCE_TOL)
 
 
 def test_runs_are_bit_identical_and_survive_pickling(nominal, exact):

@@ -118,6 +118,7 @@ class FPISolver(Solver):
         # [has_prev, norm_seen, q_prev, f_prev, scratch]: the kernel's state, updated in place.
         self._st = np.zeros(_kernels.state_size(n))
         self._diag = np.zeros(len(_kernels.DIAG_KEYS))
+        self._workspace = _kernels.step_workspace(n)
         self._warned = False
         self.overflows = 0
 
@@ -203,7 +204,8 @@ class FPISolver(Solver):
         q_new = np.empty(q.size)
         diag = self._diag
         _kernels.fpi_step(
-            q, measured, target, J, Rj, pj, offset, self._par, self._st, q_new, diag
+            q, measured, target, J, Rj, pj, offset, self._par, self._st, q_new, diag,
+            workspace=self._workspace,
         )  # fmt: skip
         if diag[3] != 0.0:
             self._note_overflows(1, float(diag[2]), stacklevel=2)
