@@ -163,9 +163,13 @@ def test_point_ik_converges_on_the_exact_model(exact, rng):
 
 
 def test_point_ik_reports_max_iter(nominal, exact):
-    res = fp.solve(
-        nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.5), Q0, fp.FPISolver(), max_iter=3
-    )
+    from fpik_pin.solvers.fpi import AbstractRadiusWarning
+
+    # A target 0.5 rad per joint away: J̆ᵀ F x is longer than the paper's R_a = 100 here.
+    with pytest.warns(AbstractRadiusWarning, match="longer than R_a = 100"):
+        res = fp.solve(
+            nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.5), Q0, fp.FPISolver(), max_iter=3
+        )
     assert res.status == "max_iter" and res.iterations == 3
 
 
