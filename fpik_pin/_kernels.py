@@ -61,15 +61,20 @@ AUTO_RADIUS_MARGIN = 2.0
 #: A fused run's row of ``W`` starts with [active (1/0), stop code]; then the fields below.
 FUSED_FIELDS = (
     "q", "qn", "offset", "plant_offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag",
+    "limits",
 )  # fmt: skip
 #: Columns of a fused run's row of ``tab`` (int64): n, the offsets of FUSED_FIELDS in its row
 #: of ``W``, then the addresses of the nominal model's data.J (6, n) and the rotation and
 #: position of the frame's parent joint, in the nominal model's data and in the plant's (all
-#: Eigen column-major).
+#: Eigen column-major), then 1 to clamp the step into the joint limits (lower, upper at
+#: "limits"), else 0.
 T_N = 0
-T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG = range(1, 12)
-T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(12, 17)
-TAB_WIDTH = 17
+T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
+    1, 13
+)
+T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(13, 18)
+T_CLAMP = 18
+TAB_WIDTH = 19
 
 
 def pack_params(
@@ -124,6 +129,7 @@ def fused_layout(n: int, grid_points: int, iterations: int) -> tuple[dict[str, i
         "q_rec": n * grid_points,
         "m_rec": 12 * grid_points,
         "diag": len(DIAG_KEYS) * iterations,
+        "limits": 2 * n,
     }
     offsets, at = {}, 2
     for name in FUSED_FIELDS:
@@ -170,7 +176,7 @@ def _numpy_rodrigues(e_a, e_b, angle, x):
     return x + math.sin(angle) * gx + (1.0 - math.cos(angle)) * g2x
 
 
-def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
+def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, limits=None):
     """One FPI iteration (pure numpy); see the module docstring for the arrays.
 
     Args:
@@ -187,6 +193,8 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
         qn: Output: the next q, shape (n,).
         d: Output: the step's diagnostics ``DIAG_KEYS``, shape (5,).
         workspace: Scratch for the compiled version (:func:`step_workspace`); unused here.
+        limits: (lower, upper) to clamp the next q into, after the finite check (the fused
+            loop's ``joint_limits="clamp"``); None: no clamping.
 
     Returns:
         ``OK``, ``NON_FINITE`` or ``DIVERGED`` (|q| beyond ``par[PAR_DIV]``).
@@ -257,6 +265,9 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
         qn[:] = m * np.tanh(proposed / m)
     else:
         qn[:] = proposed
+    finite = bool(np.isfinite(qn).all())
+    if limits is not None and finite:
+        np.clip(qn, limits[0], limits[1], out=qn)
     st[0] = 1.0
     st[2 : 2 + n] = q
     st[2 + n : 14 + n] = measured
@@ -266,10 +277,9 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
     d[3] = 1.0 if overflow else 0.0
     step = qn - q
     d[4] = math.sqrt(float(step @ step))
-    big = float(np.abs(qn).max())
-    if not math.isfinite(big):
+    if not finite:
         return NON_FINITE
-    if big > par[PAR_DIV]:
+    if float(np.abs(qn).max()) > par[PAR_DIV]:
         return DIVERGED
     return OK
 
@@ -288,10 +298,12 @@ def fused_step_numpy(tab, W, i, k, views):
         _numpy_measure(t, w, plant_R, plant_p, t[T_XM])
         n, o_xt, o_d = t[T_N], t[T_TARGETS] + 12 * k, t[T_DIAG] + len(DIAG_KEYS) * i
         q, qn = w[t[T_Q] : t[T_Q] + n], w[t[T_QN] : t[T_QN] + n]
+        o_lim = t[T_LIMITS]
+        limits = (w[o_lim : o_lim + n], w[o_lim + n : o_lim + 2 * n]) if t[T_CLAMP] else None
         code = fpi_step_numpy(
             q, w[t[T_XM] : t[T_XM] + 12], w[o_xt : o_xt + 12], J, Rj, pj,
             w[t[T_OFF] : t[T_OFF] + 12], w[t[T_PAR] : t[T_ST]], w[t[T_ST] : t[T_XM]], qn,
-            w[o_d : o_d + len(DIAG_KEYS)],
+            w[o_d : o_d + len(DIAG_KEYS)], limits=limits,
         )  # fmt: skip
         if code == OK:
             q[:] = qn
@@ -595,6 +607,8 @@ if numba is not None:
                 rodrigues(w, b, o_ea, o_eb, s, c1, o_C, o_C, o_gx, n1)
         m = w[b, o_p + PAR_QPP]
         lim = int(w[b, o_p + PAR_LIM])
+        clamp = t[b, T_CLAMP] != 0
+        o_lo = t[b, T_LIMITS]
         step2 = 0.0
         finite = True
         big = 0.0
@@ -606,12 +620,14 @@ if numba is not None:
                 v = m * np.tanh(w[b, o_C + j] / m)
             else:
                 v = w[b, o_C + j]
+            if not math.isfinite(v):
+                finite = False
+            elif clamp:  # the driver's joint_limits="clamp", after the finite check as there
+                v = min(max(v, w[b, o_lo + j]), w[b, o_lo + n + j])
             w[b, o_qn + j] = v
             dj = v - qj
             step2 += dj * dj
-            if not math.isfinite(v):
-                finite = False
-            elif abs(v) > big:
+            if finite and abs(v) > big:
                 big = abs(v)
         w[b, o_st] = 1.0
         for j in range(n):
@@ -729,7 +745,7 @@ def _one_run_layout(n: int) -> tuple[np.ndarray, int]:
     at, width = fused_layout(n, 1, 1)
     t = np.zeros((1, TAB_WIDTH), dtype=np.int64)
     t[0, T_N] = n
-    t[0, T_Q : T_DIAG + 1] = [at[name] for name in FUSED_FIELDS]
+    t[0, T_Q : T_Q + len(FUSED_FIELDS)] = [at[name] for name in FUSED_FIELDS]
     return t, width
 
 

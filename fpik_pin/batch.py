@@ -61,6 +61,7 @@ class TrackTask:
         solver: Default: the paper's FPI. Each run works on its own copy.
         schedule: Iterations per grid point.
         s: Grid values (default as in ``track``).
+        joint_limits: ``"ignore"`` or ``"clamp"`` (as in ``track``).
     """
 
     robot: Robot
@@ -70,18 +71,23 @@ class TrackTask:
     solver: Solver | None = None
     schedule: Schedule | Callable[[int], int] = field(default=PAPER_SCHEDULE)
     s: np.ndarray | None = None
+    joint_limits: str = "ignore"
 
     def run(self) -> TrackResult:
         """The serial run: ``track`` on a fresh copy of the solver."""
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
-        return track(self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s)
+        return track(
+            self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s,
+            joint_limits=self.joint_limits,  # type: ignore[arg-type]
+        )  # fmt: skip
 
     def _prepared(self) -> _Run:
         """The run's checked inputs, on a fresh copy of the solver (reset at q0)."""
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
         return _prepare(
-            self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s
-        )
+            self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s,
+            self.joint_limits,
+        )  # fmt: skip
 
 
 def _lockstep_key(run: _Run) -> tuple | None:
@@ -194,6 +200,7 @@ def solve_with_restarts(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
+    joint_limits: str = "ignore",
 ) -> tuple[SolveResult, int]:
     """Point IK from q0, then from random configurations until one run converges.
 
@@ -208,6 +215,7 @@ def solve_with_restarts(
         tol_position: Position tolerance [m].
         tol_orientation: Orientation tolerance (geodesic) [rad].
         max_iter: Iterations per start.
+        joint_limits: ``"ignore"`` or ``"clamp"`` (as in :func:`~fpik_pin.tracking.solve`).
 
     Returns:
         (the first converged result, or the one with the smallest position error when none
@@ -233,6 +241,7 @@ def solve_with_restarts(
             tol_position=tol_position,
             tol_orientation=tol_orientation,
             max_iter=max_iter,
+            joint_limits=joint_limits,  # type: ignore[arg-type]
         )
         if result.converged:
             return result, attempt + 1

@@ -16,7 +16,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -42,6 +42,9 @@ from fpik_pin.solvers import PseudoinverseSolver, Solver
 MEASURED_ROTATION_TOL = 1e-3
 #: A joint coordinate beyond this magnitude [rad or m] means the iteration diverged.
 DIVERGED_Q = 1e4
+#: What the driver does with joint limits: nothing (the paper), or clamp each proposed q.
+JointLimits = Literal["ignore", "clamp"]
+JOINT_LIMITS: tuple[str, ...] = ("ignore", "clamp")
 
 
 @dataclass(frozen=True)
@@ -328,10 +331,12 @@ def _prepare(
     solver: Solver | None,
     schedule: Schedule | Callable[[int], int],
     s: np.ndarray | None,
+    joint_limits: str = "ignore",
 ) -> _Run:
     """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0."""
     from fpik_pin.solvers import FPISolver
 
+    _check_joint_limits(joint_limits)
     targets = check_pose_array(targets, "targets")
     q = _check_inputs(robot, plant, q0)
     K = len(targets)
@@ -340,7 +345,12 @@ def _prepare(
         raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
     solver = solver if solver is not None else FPISolver()
     solver.reset(robot, q)
-    return _Run(robot, plant, solver, targets, q, s, schedule)
+    return _Run(robot, plant, solver, targets, q, s, schedule, joint_limits)
+
+
+def _check_joint_limits(mode: str) -> None:
+    if mode not in JOINT_LIMITS:
+        raise ParameterError(f"joint_limits {mode!r} is not one of: {', '.join(JOINT_LIMITS)}")
 
 
 def track(
@@ -353,6 +363,7 @@ def track(
     *,
     s: np.ndarray | None = None,
     progress: bool = False,
+    joint_limits: JointLimits = "ignore",
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
 
@@ -365,6 +376,10 @@ def track(
         schedule: Iterations per grid point; default the paper's 60 × 10 then 10.
         s: Grid values, shape (K,); default 0, 1e-3, 2e-3, ... (the paper's resolution).
         progress: Show a tqdm progress bar over the grid points.
+        joint_limits: ``"ignore"`` (the paper: q is whatever the solver proposes) or
+            ``"clamp"``: every proposed q is clamped into the nominal model's joint limits
+            before it is commanded (continuous joints have none). Not the paper's method: an
+            option for real arms.
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
@@ -374,7 +389,7 @@ def track(
         PoseError: Targets of the wrong shape, non-finite or not rotations.
         ConfigurationError: Bad q0, or a plant of another size.
     """
-    run = _prepare(robot, plant, targets, q0, solver, schedule, s)
+    run = _prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits)
     if _fusable(run):
         return _track_fused([run], progress=progress)[0]
     return _track_generic(run, progress=progress)
@@ -383,7 +398,8 @@ def track(
 def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
     """:func:`track`'s loop for any plant and solver: ``solver.step``, then ``plant.measure``."""
     robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
-    targets, s, q0, q = run.targets, run.s, run.q0, run.q0.copy()
+    targets, q = run.targets, run.q0.copy()
+    clamp = run.joint_limits == "clamp"
     K = len(targets)
     reader = _Reader(plant)
     f = reader.read(q)
@@ -406,6 +422,8 @@ def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
             if not np.isfinite(q_new).all():
                 status = f"non-finite step at grid point {k}"
                 break
+            if clamp:
+                q_new = np.clip(q_new, robot.lower, robot.upper)
             if abs(q_new).max() > DIVERGED_Q:
                 status = f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
                 break
@@ -433,9 +451,8 @@ def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
     Qa = np.array(Q).reshape(done, robot.nq)
     Ma = np.array(M).reshape(done, 12)
     return _result(
-        robot, plant, solver, schedule, s, targets, q0, Qa, Ma, iters, _collect(infos),
-        reader.measurements, reader.dropped, status, wall,
-    )  # fmt: skip
+        run, Qa, Ma, iters, _collect(infos), reader.measurements, reader.dropped, status, wall
+    )
 
 
 class _Run(NamedTuple):
@@ -448,6 +465,7 @@ class _Run(NamedTuple):
     q0: np.ndarray
     s: np.ndarray
     schedule: Schedule | Callable[[int], int]
+    joint_limits: str = "ignore"
 
 
 def _fusable(run: _Run) -> bool:
@@ -491,7 +509,8 @@ def _track_fused(
     W = np.zeros((B, width))
     tab = np.zeros((B, _kernels.TAB_WIDTH), dtype=np.int64)
     tab[:, _kernels.T_N] = n
-    tab[:, _kernels.T_Q : _kernels.T_DIAG + 1] = [at[name] for name in _kernels.FUSED_FIELDS]
+    fields = _kernels.FUSED_FIELDS
+    tab[:, _kernels.T_Q : _kernels.T_Q + len(fields)] = [at[name] for name in fields]
     buffers, plants, nominals = [], [], []
     for b, run in enumerate(runs):
         nominal = run.robot.kinematics_buffers(own_data=True)
@@ -505,6 +524,8 @@ def _track_fused(
         w[at["par"] : at["st"]] = run.solver._par
         w[at["st"] : at["xm"]] = run.solver._st
         w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
+        w[at["limits"] : at["limits"] + 2 * n] = np.concatenate((run.robot.lower, run.robot.upper))
+        tab[b, _kernels.T_CLAMP] = run.joint_limits == "clamp"
         arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.joint_R, real.joint_p)
         for column, array in enumerate(arrays, start=_kernels.T_J):
             if not (array.flags.f_contiguous and array.dtype == np.float64):
@@ -583,22 +604,12 @@ def _track_fused(
         diagnostics["grid_index"] = grid_index[:it].copy()
         Q = w[at["q_rec"] : at["q_rec"] + n * K].reshape(K, n)[:d].copy()
         M = w[at["m_rec"] : at["m_rec"] + 12 * K].reshape(K, 12)[:d].copy()
-        result = _result(
-            run.robot, run.plant, run.solver, run.schedule, run.s, run.targets, run.q0,
-            Q, M, counts[:d], diagnostics, 1 + it, 0, status[b], wall,
-        )  # fmt: skip
-        results.append(result)
+        results.append(_result(run, Q, M, counts[:d], diagnostics, 1 + it, 0, status[b], wall))
     return results
 
 
 def _result(
-    robot: Robot,
-    plant: Plant,
-    solver: Solver,
-    schedule: Schedule | Callable[[int], int],
-    s: np.ndarray,
-    targets: np.ndarray,
-    q0: np.ndarray,
+    run: _Run,
     Qa: np.ndarray,
     Ma: np.ndarray,
     iters: list[int],
@@ -609,11 +620,12 @@ def _result(
     wall: float,
 ) -> TrackResult:
     """Assembles a :class:`TrackResult` from the grid points completed."""
+    robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
     done = len(Qa)
-    T = targets[:done]
+    T = run.targets[:done]
     plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
     result = TrackResult(
-        s=s[:done],
+        s=run.s[:done],
         targets=T,
         q=Qa,
         measured=Ma,
@@ -622,7 +634,7 @@ def _result(
         orientation_error_frobenius=frobenius_orientation_error(T, Ma),
         iterations=np.array(iters, dtype=int),
         diagnostics=diagnostics,
-        q0=np.asarray(q0, dtype=float).copy(),
+        q0=run.q0.copy(),
         measurements=measurements,
         dropped=dropped,
         status=status,
@@ -632,7 +644,7 @@ def _result(
         plant=plant_params,
         schedule=schedule.to_dict() if isinstance(schedule, Schedule) else {},
         wall_time=wall,
-        meta={"versions": package_versions()},
+        meta={"versions": package_versions(), "joint_limits": run.joint_limits},
     )
     result.warnings = run_warnings(result)
     return result
@@ -765,6 +777,7 @@ def solve(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
+    joint_limits: JointLimits = "ignore",
 ) -> SolveResult:
     """Point IK: iterate toward one target pose until both tolerances hold.
 
@@ -777,10 +790,13 @@ def solve(
         tol_position: Position tolerance [m], > 0.
         tol_orientation: Orientation tolerance [rad], > 0.
         max_iter: Iteration budget, >= 1.
+        joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
+            limits (see :func:`track`).
 
     Returns:
         The final q, errors, iteration count and status.
     """
+    _check_joint_limits(joint_limits)
     target = check_pose12(target, "target")
     q = _check_inputs(robot, plant, q0)
     if max_iter < 1:
@@ -812,6 +828,8 @@ def solve(
         if not np.isfinite(q_new).all():
             status = "non-finite step"
             break
+        if joint_limits == "clamp":
+            q_new = np.clip(q_new, robot.lower, robot.upper)
         if abs(q_new).max() > DIVERGED_Q:
             status = f"diverged: |q| > {DIVERGED_Q:g}"
             break
@@ -837,6 +855,7 @@ def solve(
 
 __all__ = [
     "DIVERGED_Q",
+    "JOINT_LIMITS",
     "MEASURED_ROTATION_TOL",
     "PAPER_SCHEDULE",
     "Schedule",

@@ -216,3 +216,21 @@ def test_solve_with_restarts_converges_from_a_bad_start():
     assert starts == starts_again
     with pytest.raises(fp.ParameterError, match="restarts"):
         solve_with_restarts(panda, plant, target, panda.middle_configuration(), restarts=-1)
+
+
+def test_lockstep_with_and_without_clamping_equals_serial_runs():
+    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
+    q0 = arm.middle_configuration() + np.array([0.03, -0.02, 0.05, 0.01, -0.04, 0.02])
+    goal = q0.copy()
+    goal[3] = arm.upper[3] + 0.3  # joint 4 past its limit: the clamp acts
+    targets = np.array([arm.pose12(q0 + t * (goal - q0)) for t in np.linspace(0, 1, 30)])
+    schedule = fp.Schedule(first=20, first_points=2, rest=5)
+    tasks = [
+        TrackTask(arm, fp.ModelPlant(arm), targets, q0, fp.FPISolver(lambda_a=0.1),
+                  schedule, joint_limits=mode)
+        for mode in ("clamp", "ignore", "clamp")
+    ]  # fmt: skip
+    group = run_chunk(tasks)
+    assert group[0].q[:, 3].max() <= arm.upper[3] < group[1].q[:, 3].max()
+    for a, task in zip(group, tasks, strict=True):
+        _assert_identical(a, task.run())

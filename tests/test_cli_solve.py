@@ -47,6 +47,19 @@ def test_solve_on_panda_prints_q_and_errors(capsys, panda_target):
     np.testing.assert_allclose(panda.pose12(np.array(res["q"]))[9:], panda_target[9:], atol=1e-6)
 
 
+def test_solve_clamped_into_the_joint_limits(capsys, panda_target):
+    panda = fp.Robot.from_example_robot_data("panda")
+    code, out, _ = run_cli(
+        ["solve", "--robot", "panda", *_target_args(panda_target), "--json",
+         "--joint-limits", "clamp"],
+        capsys,
+    )  # fmt: skip
+    res = json.loads(out)
+    assert code == 0 and res["converged"] and res["joint_limits"] == "clamp"
+    q = np.array(res["q"])
+    assert np.all(q >= panda.lower) and np.all(q <= panda.upper)
+
+
 def test_solve_with_a_perturbed_twin_and_the_paper_arms(capsys, panda_target):
     code, out, _ = run_cli(
         ["solve", "--robot", "panda", "--perturb-seed", "4", "--json", *_target_args(panda_target)],
@@ -114,6 +127,7 @@ def test_solve_bad_inputs(capsys, panda_target):
         (["solve", "--robot", "panda", *t, "--q0", "0,0"], "7"),
         (["solve", "--robot", "panda", *t, "--target", "x.csv"], "not both"),
         (["solve", "--robot", "nope", *t], "nope"),
+        (["solve", "--robot", "panda", *t, "--joint-limits", "soft"], "clamp"),
     ]
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)

@@ -284,3 +284,85 @@ def test_warnings_survive_save_and_load(tmp_path):
         ).save(tmp_path / "w.npz")
     )  # fmt: skip
     assert r.warnings == ["something"]
+
+
+# ------------------------------------------------------------------------ joint limits
+#: A few iterations per grid point, enough for the FPI to reach joint 4's limit.
+LIMIT_SCHEDULE = fp.Schedule(first=20, first_points=2, rest=5)
+#: Two implementations of the clamped FPI run (rounding-level differences, amplified by N).
+LIMIT_RUN_TOL = 1e-10
+
+
+@pytest.fixture(scope="module")
+def limited_case():
+    """A 6-DoF panda (joint 7 locked) asked to follow joint 4 past its upper limit."""
+    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
+    # Off the symmetric middle configuration, where N's direction hangs on rounding.
+    q0 = arm.middle_configuration() + np.array([0.03, -0.02, 0.05, 0.01, -0.04, 0.02])
+    goal = q0.copy()
+    goal[3] = arm.upper[3] + 0.3
+    targets = np.array([arm.pose12(q0 + t * (goal - q0)) for t in np.linspace(0, 1, 30)])
+    return arm, q0, targets
+
+
+def _within(arm, q):
+    return bool(np.all(q >= arm.lower) and np.all(q <= arm.upper))
+
+
+@pytest.mark.parametrize("name", ["fpi", "broyden"])
+def test_clamped_runs_stay_within_the_joint_limits(limited_case, name):
+    """The fused loop (fpi) and the generic loop (broyden): both follow joint 4 past its limit
+    when free (pinv, dls and a slow JT take another IK branch or lag here)."""
+    arm, q0, targets = limited_case
+
+    def make():
+        return fp.FPISolver(lambda_a=0.1) if name == "fpi" else fp.make_solver(name)
+
+    free = fp.track(arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE)
+    clamped = fp.track(
+        arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE, joint_limits="clamp"
+    )
+    assert not _within(arm, free.q)  # the paper's driver follows the targets past the limit
+    assert _within(arm, clamped.q) and clamped.ok
+    assert np.isclose(clamped.q[:, 3].max(), arm.upper[3], rtol=0, atol=1e-9)  # held there
+    assert free.meta["joint_limits"] == "ignore" and clamped.meta["joint_limits"] == "clamp"
+
+
+def test_clamped_fused_loop_matches_the_generic_loop(limited_case, monkeypatch):
+    from fpik_pin import _kernels
+
+    arm, q0, targets = limited_case
+
+    class Sensor:  # not a ModelPlant: the generic loop
+        nq = arm.nq
+
+        def measure(self, q):
+            return arm.pose12(q)
+
+    def run(plant):
+        solver = fp.FPISolver(lambda_a=0.1)
+        return fp.track(arm, plant, targets, q0, solver, LIMIT_SCHEDULE, joint_limits="clamp")
+
+    fused, generic = run(fp.ModelPlant(arm)), run(Sensor())
+    monkeypatch.setattr(_kernels, "fused_step", None)
+    monkeypatch.setattr(_kernels, "fused_record", None)
+    plain = run(fp.ModelPlant(arm))
+    assert np.isclose(fused.q[:, 3].max(), arm.upper[3], atol=1e-9)  # the clamp was active
+    for other in (generic, plain):
+        assert other.status == fused.status and other.measurements == fused.measurements
+        # N's angle amplifies rounding ~10x here (q0 one ulp away moves q by ~5e-13).
+        np.testing.assert_allclose(other.q, fused.q, rtol=0, atol=LIMIT_RUN_TOL)
+        for key in ("abstract_angle", "step_norm"):
+            np.testing.assert_allclose(
+                other.diagnostics[key], fused.diagnostics[key], rtol=0, atol=LIMIT_RUN_TOL
+            )
+
+
+def test_clamped_point_ik_and_a_bad_mode(limited_case):
+    arm, q0, targets = limited_case
+    res = fp.solve(arm, fp.ModelPlant(arm), targets[-1], q0, joint_limits="clamp", max_iter=50)
+    assert _within(arm, res.q)
+    with pytest.raises(fp.ParameterError, match="ignore, clamp"):
+        fp.track(arm, fp.ModelPlant(arm), targets, q0, joint_limits="limit")
+    with pytest.raises(fp.ParameterError, match="ignore, clamp"):
+        fp.solve(arm, fp.ModelPlant(arm), targets[-1], q0, joint_limits="soft")

@@ -31,6 +31,7 @@ from fpik_pin.rotations import AORTB_RULES
 from fpik_pin.solvers import SOLVERS, OracleSolver, Solver, make_solver
 from fpik_pin.solvers.broyden import ANCHORS
 from fpik_pin.solvers.fpi import COUNTER_ROTATIONS, LIMITERS
+from fpik_pin.tracking import JOINT_LIMITS
 
 #: The built-in paper arm's name for ``--robot`` (nominal; its exact arm is the default twin).
 PAPER_ROBOT = "paper"
@@ -415,6 +416,13 @@ def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
         default=default,
         choices=list(SOLVERS),
         help=f"the IK method (default {default}; fpi is the paper's, oracle uses the exact model)",
+    )
+    g.add_argument(
+        "--joint-limits",
+        default="ignore",
+        choices=list(JOINT_LIMITS),
+        help="ignore (default, the paper) or clamp every commanded q into the nominal model's "
+        "joint limits",
     )
     for option in SOLVER_OPTIONS:
         g.add_argument(option.flag, dest=_dest(option), help=_option_help(option), **option.kwargs)

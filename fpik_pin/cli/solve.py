@@ -146,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         tol_position=args.tol_position,
         tol_orientation=args.tol_orientation,
         max_iter=args.max_iter,
+        joint_limits=args.joint_limits,
     )
     reached = models.exact.pose12(res.q)
     out = {
@@ -158,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
         "iterations": res.iterations,
         "measurements": res.measurements,
         "solver": solver.name,
+        "joint_limits": args.joint_limits,
         "robot": nominal.source,
         "frame": nominal.frame,
         "exact": models.exact.source,

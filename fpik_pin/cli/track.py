@@ -181,6 +181,7 @@ def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> n
         tol_position=1e-9,
         tol_orientation=1e-9,
         max_iter=300,
+        joint_limits=args.joint_limits,
     )
     if not res.converged:
         info(
@@ -272,6 +273,7 @@ def run(args: argparse.Namespace) -> int:
         schedule,
         s=traj.s,
         progress=not args.quiet and sys.stderr.isatty(),
+        joint_limits=args.joint_limits,
     )
     result.meta.update(
         {
@@ -289,6 +291,7 @@ def run(args: argparse.Namespace) -> int:
             "exact": models.exact.source,
             "trajectory": traj.source,
             "solver_params": result.solver_params,
+            "joint_limits": args.joint_limits,
             "schedule": result.schedule,
             "q0": result.q0.tolist(),
             "perturbation": result.meta["perturbation"],
