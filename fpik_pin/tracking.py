@@ -116,7 +116,8 @@ class TrackResult:
         meta: Free-form extra metadata (scenario name, package versions, ...).
         warnings: What a run with status "ok" may still hide (see :func:`run_warnings`):
             an error that grew far above its best value (a jump or a divergence the solver
-            recovered from, or not), joints wound far from q0.
+            recovered from, or not), joints wound far from q0, a q beyond the nominal
+            model's joint limits.
     """
 
     s: np.ndarray
@@ -646,7 +647,7 @@ def _result(
         wall_time=wall,
         meta={"versions": package_versions(), "joint_limits": run.joint_limits},
     )
-    result.warnings = run_warnings(result)
+    result.warnings = run_warnings(result, (robot.lower, robot.upper))
     return result
 
 
@@ -658,8 +659,15 @@ ERROR_GROWTH_FLOOR = 1e-3
 JOINT_TRAVEL_WARN = 4 * math.pi
 
 
-def run_warnings(result: TrackResult) -> list[str]:
-    """Signs of trouble in a run that finished: error growth and joint wind-up.
+def run_warnings(
+    result: TrackResult, limits: tuple[np.ndarray, np.ndarray] | None = None
+) -> list[str]:
+    """Signs of trouble in a run that finished: error growth, joint wind-up, joint limits.
+
+    Args:
+        result: The run.
+        limits: The nominal model's (lower, upper) joint limits, to flag a run whose q left
+            them.
 
     Returns:
         Human-readable warnings (empty for a clean run).
@@ -686,6 +694,17 @@ def run_warnings(result: TrackResult) -> list[str]:
             out.append(
                 f"joint {name} moved {travel[j]:.3g} (rad or m) away from q0: wound up along the "
                 "self-motion or through several turns"
+            )
+    if limits is not None and len(result.q):
+        lower, upper = (np.asarray(a, dtype=float) for a in limits)
+        beyond = np.maximum(lower - result.q, result.q - upper)  # > 0 outside the limits
+        k, j = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
+        if beyond[k, j] > 0:
+            name = (result.robot.get("joint_names") or [f"q{j + 1}"] * (j + 1))[j]
+            out.append(
+                f"joint {name} left its limits [{lower[j]:g}, {upper[j]:g}] (q = "
+                f"{result.q[k, j]:.4g} at grid point {k}); joint_limits='clamp' keeps the "
+                "commands within them"
             )
     return out
 
@@ -740,7 +759,7 @@ def track_open_loop(
     result.dropped = reader.dropped
     result.solver = f"open-loop-{solver.name}"
     result.plant = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
-    result.warnings = run_warnings(result)
+    result.warnings = run_warnings(result, (robot.lower, robot.upper))
     return result
 
 

@@ -326,6 +326,8 @@ def test_clamped_runs_stay_within_the_joint_limits(limited_case, name):
     assert _within(arm, clamped.q) and clamped.ok
     assert np.isclose(clamped.q[:, 3].max(), arm.upper[3], rtol=0, atol=1e-9)  # held there
     assert free.meta["joint_limits"] == "ignore" and clamped.meta["joint_limits"] == "clamp"
+    assert any("panda_joint4 left its limits" in w for w in free.warnings)
+    assert not any("left its limits" in w for w in clamped.warnings)
 
 
 def test_clamped_fused_loop_matches_the_generic_loop(limited_case, monkeypatch):
