@@ -27,9 +27,7 @@ from fpik_pin.cli._options import (
     positive_int,
     write_atomic,
 )
-from fpik_pin.exceptions import (
-    ParameterError,
-)
+from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 
 ORDER = 20
