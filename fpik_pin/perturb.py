@@ -389,12 +389,19 @@ def perturb_urdf_file(
 
 
 def perturbed_twin(
-    robot: Robot, rng: np.random.Generator, **magnitudes: float
+    robot: Robot, rng: np.random.Generator, *, label: str = "", **magnitudes: float
 ) -> tuple[Robot, PerturbReport]:
     """An exact twin of a loaded robot, same frame; see :func:`perturb_urdf_string`.
 
+    Args:
+        robot: The nominal model.
+        rng: Where the perturbation comes from.
+        label: Appended to the twin's source (for example ``":seed3"``).
+        **magnitudes: See :func:`perturb_urdf_string`.
+
     Returns:
-        (the twin as a Robot with source ``perturbed:<robot.source>``, the report).
+        (the twin as a Robot with source ``perturbed:<robot.source><label>`` and its URDF
+        text in ``urdf_xml``, the report).
     """
     twin_xml, report = perturb_urdf_string(
         robot.urdf_xml, rng, frame=robot.frame, source=robot.source, **magnitudes
@@ -402,7 +409,7 @@ def perturbed_twin(
     twin = Robot.from_urdf_string(
         twin_xml,
         frame=robot.frame,
-        source=f"perturbed:{robot.source}",
+        source=f"perturbed:{robot.source}{label}",
         package_dirs=robot.package_dirs,
     )
     twin.name = f"{robot.name}_twin"

@@ -231,23 +231,15 @@ def load_models(args: argparse.Namespace) -> Models:
             )
         return Models(nominal, exact, "file")
     if args.perturb_seed is not None:
-        from fpik_pin.perturb import perturb_urdf_string
+        from fpik_pin.perturb import perturbed_twin
 
-        xml, report = perturb_urdf_string(
-            nominal.urdf_xml,
+        exact, report = perturbed_twin(
+            nominal,
             np.random.default_rng(args.perturb_seed),
-            frame=nominal.frame,
-            source=nominal.source,
+            label=f":seed{args.perturb_seed}",
             **perturb_magnitudes(args),
         )
-        exact = Robot.from_urdf_string(
-            xml,
-            frame=nominal.frame,
-            source=f"perturbed:{nominal.source}:seed{args.perturb_seed}",
-            package_dirs=nominal.package_dirs,
-        )
-        exact.name = f"{nominal.name}_twin"
-        return Models(nominal, exact, "perturbed", report, xml)
+        return Models(nominal, exact, "perturbed", report, exact.urdf_xml)
     if args.robot == PAPER_ROBOT:
         from fpik_pin.paper_arms import paper_arm
 
