@@ -487,7 +487,7 @@ if numba is not None:
                 + c1 * (w[b, o_ea + j] * bg - w[b, o_eb + j] * ag)
             )
 
-    @inline
+    @jit
     def core(w, b, t, J6w, Rj, pj, k, i):
         # Iteration i of run b at grid point k: reads q, the measured pose, target k, the
         # frame offset, par and st at the offsets in t[b]; writes qn, st and diag row i.
@@ -646,7 +646,7 @@ if numba is not None:
         return OK
 
     @jit
-    def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t):
+    def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, zero):
         # fpi_step's arguments copied into a one-run workspace (w, t), one core() call.
         for x in range(q.size):
             w[0, t[0, T_Q] + x] = q[x]
@@ -658,7 +658,8 @@ if numba is not None:
             w[0, t[0, T_PAR] + x] = par[x]
         for x in range(st.size):
             w[0, t[0, T_ST] + x] = st[x]
-        code = core(w, 0, t, J6w, Rj, pj, 0, 0)
+        # zero is a run-time 0: with literal zeros numba would compile core a second time.
+        code = core(w, zero, t, J6w, Rj, pj, zero, zero)
         for x in range(st.size):
             st[x] = w[0, t[0, T_ST] + x]
         for x in range(q.size):
@@ -723,7 +724,7 @@ if numba is not None:
     def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
         """:func:`fpi_step_numpy`'s contract, computed by the compiled kernel."""
         w, t = workspace if workspace is not None else step_workspace(q.size)
-        return _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t)
+        return _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, 0)
 
     fpi_step_numba = _fpi_step_numba
     fused_step = _fused_step
