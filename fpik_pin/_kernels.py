@@ -193,12 +193,18 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, 
         qn: Output: the next q, shape (n,).
         d: Output: the step's diagnostics ``DIAG_KEYS``, shape (5,).
         workspace: Scratch for the compiled version (:func:`step_workspace`); unused here.
-        limits: (lower, upper) to clamp the next q into, after the finite check (the fused
-            loop's ``joint_limits="clamp"``); None: no clamping.
+        limits: (lower, upper) to clamp the next q into, after the finite and divergence
+            checks (the fused loop's ``joint_limits="clamp"``); None: no clamping.
 
     Returns:
         ``OK``, ``NON_FINITE`` or ``DIVERGED`` (|q| beyond ``par[PAR_DIV]``).
     """
+    # Non-finite inputs are reported by the return code, not by numpy's warnings.
+    with np.errstate(all="ignore"):
+        return _fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, limits)
+
+
+def _fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, limits):
     n = q.size
     F = par[PAR_F : PAR_F + 12]
     W = par[PAR_F + 12 : PAR_F + 12 + n]
@@ -265,9 +271,11 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, 
         qn[:] = m * np.tanh(proposed / m)
     else:
         qn[:] = proposed
-    finite = bool(np.isfinite(qn).all())
-    if limits is not None and finite:
-        np.clip(qn, limits[0], limits[1], out=qn)
+    ok = np.isfinite(qn)
+    finite = bool(ok.all())
+    big = float(np.abs(qn[ok]).max(initial=0.0))  # divergence: judged on the proposal
+    if limits is not None:
+        np.clip(qn, limits[0], limits[1], out=qn, where=ok)
     st[0] = 1.0
     st[2 : 2 + n] = q
     st[2 + n : 14 + n] = measured
@@ -279,7 +287,7 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, 
     d[4] = math.sqrt(float(step @ step))
     if not finite:
         return NON_FINITE
-    if float(np.abs(qn).max()) > par[PAR_DIV]:
+    if big > par[PAR_DIV]:
         return DIVERGED
     return OK
 
@@ -622,13 +630,13 @@ if numba is not None:
                 v = w[b, o_C + j]
             if not math.isfinite(v):
                 finite = False
-            elif clamp:  # the driver's joint_limits="clamp", after the finite check as there
-                v = min(max(v, w[b, o_lo + j]), w[b, o_lo + n + j])
+            else:
+                big = max(big, abs(v))  # divergence is judged on the proposal, unclamped
+                if clamp:  # the driver's joint_limits="clamp", in the same order as there
+                    v = min(max(v, w[b, o_lo + j]), w[b, o_lo + n + j])
             w[b, o_qn + j] = v
             dj = v - qj
             step2 += dj * dj
-            if finite and abs(v) > big:
-                big = abs(v)
         w[b, o_st] = 1.0
         for j in range(n):
             w[b, o_qp + j] = w[b, o_q + j]
@@ -721,9 +729,15 @@ if numba is not None:
                 W[b, at + j] = W[b, tab[b, T_Q] + j]
             measure(tab, b, W, tab[b, T_MREC] + 12 * k)
 
-    def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None):
+    def _fpi_step_numba(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, limits=None):
         """:func:`fpi_step_numpy`'s contract, computed by the compiled kernel."""
         w, t = workspace if workspace is not None else step_workspace(q.size)
+        if limits is not None:
+            n = q.size
+            t = t.copy()  # the shared table says "no clamping"
+            t[0, T_CLAMP] = 1
+            w[0, t[0, T_LIMITS] : t[0, T_LIMITS] + n] = limits[0]
+            w[0, t[0, T_LIMITS] + n : t[0, T_LIMITS] + 2 * n] = limits[1]
         return _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, 0)
 
     fpi_step_numba = _fpi_step_numba

@@ -116,8 +116,8 @@ class TrackResult:
         meta: Free-form extra metadata (scenario name, package versions, ...).
         warnings: What a run with status "ok" may still hide (see :func:`run_warnings`):
             an error that grew far above its best value (a jump or a divergence the solver
-            recovered from, or not), joints wound far from q0, a q beyond the nominal
-            model's joint limits.
+            recovered from, or not), joints wound far from q0, a grid point's q beyond the
+            nominal model's joint limits.
     """
 
     s: np.ndarray
@@ -337,7 +337,7 @@ def _prepare(
     """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0."""
     from fpik_pin.solvers import FPISolver
 
-    _check_joint_limits(joint_limits)
+    _check_joint_limits(joint_limits, robot)
     targets = check_pose_array(targets, "targets")
     q = _check_inputs(robot, plant, q0)
     K = len(targets)
@@ -349,9 +349,18 @@ def _prepare(
     return _Run(robot, plant, solver, targets, q, s, schedule, joint_limits)
 
 
-def _check_joint_limits(mode: str) -> None:
+def _check_joint_limits(mode: str, robot: Robot) -> None:
     if mode not in JOINT_LIMITS:
         raise ParameterError(f"joint_limits {mode!r} is not one of: {', '.join(JOINT_LIMITS)}")
+    if mode == "clamp":
+        # A URDF <limit> without lower/upper reads as [0, 0]: clamping would freeze the joint.
+        ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
+        stuck = [name for name, lo, hi in ranges if lo >= hi]
+        if stuck:
+            raise ParameterError(
+                f"joint_limits='clamp' needs a range for every joint; {', '.join(stuck)} "
+                "of the URDF have lower >= upper (a <limit> without lower/upper reads as 0, 0)"
+            )
 
 
 def track(
@@ -379,8 +388,9 @@ def track(
         progress: Show a tqdm progress bar over the grid points.
         joint_limits: ``"ignore"`` (the paper: q is whatever the solver proposes) or
             ``"clamp"``: every proposed q is clamped into the nominal model's joint limits
-            before it is commanded (continuous joints have none). Not the paper's method: an
-            option for real arms.
+            before it is commanded (continuous joints have none; q0 is taken as given).
+            The finite and divergence checks judge the proposal before clamping. Not the
+            paper's method: an option for real arms.
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
@@ -423,11 +433,11 @@ def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
             if not np.isfinite(q_new).all():
                 status = f"non-finite step at grid point {k}"
                 break
-            if clamp:
-                q_new = np.clip(q_new, robot.lower, robot.upper)
-            if abs(q_new).max() > DIVERGED_Q:
+            if abs(q_new).max() > DIVERGED_Q:  # the proposal's, before any clamping
                 status = f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
                 break
+            if clamp:
+                q_new = np.clip(q_new, robot.lower, robot.upper)
             infos.append(
                 {**result.info, "step_norm": float(np.linalg.norm(q_new - q)), "grid_index": k}
             )
@@ -657,6 +667,8 @@ ERROR_GROWTH_WARN = 100.0
 ERROR_GROWTH_FLOOR = 1e-3
 #: Warn when a joint ends up this far from q0 [rad or m]: two full turns.
 JOINT_TRAVEL_WARN = 4 * math.pi
+#: A joint range wider than this [rad or m] stands for no limit (the paper arms: ±100 rad).
+UNLIMITED_RANGE = 100.0
 
 
 def run_warnings(
@@ -666,8 +678,9 @@ def run_warnings(
 
     Args:
         result: The run.
-        limits: The nominal model's (lower, upper) joint limits, to flag a run whose q left
-            them.
+        limits: The nominal model's (lower, upper) joint limits, to flag a grid point whose
+            q left them (joints with no range, or one wider than :data:`UNLIMITED_RANGE`,
+            are not checked).
 
     Returns:
         Human-readable warnings (empty for a clean run).
@@ -697,7 +710,9 @@ def run_warnings(
             )
     if limits is not None and len(result.q):
         lower, upper = (np.asarray(a, dtype=float) for a in limits)
-        beyond = np.maximum(lower - result.q, result.q - upper)  # > 0 outside the limits
+        # No range, or one that stands for none (the paper arms' ±100 rad), is no limit.
+        real = (lower < upper) & (upper - lower <= UNLIMITED_RANGE)
+        beyond = np.where(real, np.maximum(lower - result.q, result.q - upper), 0.0)
         k, j = np.unravel_index(int(np.argmax(beyond)), beyond.shape)
         if beyond[k, j] > 0:
             name = (result.robot.get("joint_names") or [f"q{j + 1}"] * (j + 1))[j]
@@ -815,7 +830,7 @@ def solve(
     Returns:
         The final q, errors, iteration count and status.
     """
-    _check_joint_limits(joint_limits)
+    _check_joint_limits(joint_limits, robot)
     target = check_pose12(target, "target")
     q = _check_inputs(robot, plant, q0)
     if max_iter < 1:
@@ -847,11 +862,11 @@ def solve(
         if not np.isfinite(q_new).all():
             status = "non-finite step"
             break
-        if joint_limits == "clamp":
-            q_new = np.clip(q_new, robot.lower, robot.upper)
         if abs(q_new).max() > DIVERGED_Q:
             status = f"diverged: |q| > {DIVERGED_Q:g}"
             break
+        if joint_limits == "clamp":
+            q_new = np.clip(q_new, robot.lower, robot.upper)
         try:
             f_new = reader.read(q_new)
         except MeasurementError as exc:

@@ -234,3 +234,20 @@ def test_lockstep_with_and_without_clamping_equals_serial_runs():
     assert group[0].q[:, 3].max() <= arm.upper[3] < group[1].q[:, 3].max()
     for a, task in zip(group, tasks, strict=True):
         _assert_identical(a, task.run())
+
+
+def test_solve_with_restarts_clamps_into_the_limits():
+    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
+    beyond = arm.middle_configuration()
+    beyond[3] = arm.upper[3] + 0.3  # a pose whose nearby solution lies past joint 4's limit
+    target = arm.pose12(beyond)
+    q0 = beyond.copy()
+    q0[3] -= 0.1  # near it (q0 itself is taken as given, even past a limit)
+    plant = fp.ModelPlant(arm)
+    free, _ = solve_with_restarts(arm, plant, target, q0, fp.PseudoinverseSolver())
+    clamped, _ = solve_with_restarts(
+        arm, plant, target, q0, fp.PseudoinverseSolver(), max_iter=50, joint_limits="clamp",
+        restarts=3, rng=np.random.default_rng(2),
+    )  # fmt: skip
+    assert free.converged and free.q[3] > arm.upper[3]
+    assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)

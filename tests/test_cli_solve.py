@@ -60,6 +60,23 @@ def test_solve_clamped_into_the_joint_limits(capsys, panda_target):
     assert np.all(q >= panda.lower) and np.all(q <= panda.upper)
 
 
+def test_joint_limits_reach_the_point_ik(capsys, panda_target, monkeypatch):
+    import fpik_pin.tracking
+
+    seen = []
+    real = fpik_pin.tracking.solve
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("joint_limits"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fpik_pin.tracking, "solve", spy)
+    for mode in ("clamp", "ignore"):
+        run_cli(["solve", "--robot", "panda", *_target_args(panda_target), "--joint-limits",
+                 mode, "--quiet"], capsys)  # fmt: skip
+    assert seen == ["clamp", "ignore"]
+
+
 def test_solve_with_a_perturbed_twin_and_the_paper_arms(capsys, panda_target):
     code, out, _ = run_cli(
         ["solve", "--robot", "panda", "--perturb-seed", "4", "--json", *_target_args(panda_target)],

@@ -320,10 +320,14 @@ def test_numba_and_numpy_kernels_agree(nominal, rng, params):
             assert d1[0] > 0
 
 
-def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng):
+@pytest.mark.parametrize("clamped", [False, True])
+def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng, clamped):
+    """Also with clamping into [-1, 1]: the checks judge the proposal, before the clamp."""
     n = nominal.nq
+    limits = (np.full(n, -1.0), np.full(n, 1.0)) if clamped else None
+    cases = ((np.nan, _kernels.NON_FINITE), (np.inf, _kernels.NON_FINITE), (1e5, _kernels.DIVERGED))
     for kernel in filter(None, (_kernels.fpi_step_numba, _kernels.fpi_step_numpy)):
-        for q_scale, expected in ((np.nan, _kernels.NON_FINITE), (1e5, _kernels.DIVERGED)):
+        for q_scale, expected in cases:
             par = _kernels.pack_params(
                 counter_rotation="off",
                 limiter="off",
@@ -338,8 +342,12 @@ def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng):
             )
             args = list(_random_inputs(rng, n, nominal))
             args[0] = np.full(n, q_scale)
-            code = kernel(*args, par, np.zeros(_kernels.state_size(n)), np.empty(n), np.zeros(5))
-            assert code == expected
+            qn = np.empty(n)
+            st = np.zeros(_kernels.state_size(n))
+            code = kernel(*args, par, st, qn, np.zeros(5), limits=limits)
+            assert code == expected, (kernel, q_scale)
+            if clamped and expected == _kernels.DIVERGED:
+                np.testing.assert_array_equal(qn, limits[1])  # clamped, yet reported
 
 
 def test_fused_track_reports_divergence_like_the_generic_loop(nominal, exact):

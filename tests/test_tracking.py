@@ -368,3 +368,24 @@ def test_clamped_point_ik_and_a_bad_mode(limited_case):
         fp.track(arm, fp.ModelPlant(arm), targets, q0, joint_limits="limit")
     with pytest.raises(fp.ParameterError, match="ignore, clamp"):
         fp.solve(arm, fp.ModelPlant(arm), targets[-1], q0, joint_limits="soft")
+
+
+def test_clamping_refuses_a_joint_without_a_range():
+    import io
+
+    import yourdfpy
+
+    from .conftest import chain_urdf
+
+    xml = chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 1, 0])],
+                     tool=[0.2, 0, 0])  # fmt: skip
+    urdf = yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=False, load_meshes=False)
+    urdf.robot.joints[0].limit.lower = urdf.robot.joints[0].limit.upper = None
+    arm = fp.Robot.from_urdf_string(urdf.write_xml_string().decode())
+    assert arm.lower[0] == arm.upper[0] == 0.0  # how Pinocchio reads the missing range
+    q0 = np.array([0.3, 0.2])
+    targets = np.array([arm.pose12(q0)])
+    with pytest.raises(fp.ParameterError, match="j1 of the URDF have lower >= upper"):
+        fp.track(arm, fp.ModelPlant(arm), targets, q0, joint_limits="clamp")
+    result = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.PseudoinverseSolver(), SMALL)
+    assert not any("left its limits" in w for w in result.warnings)  # no range, no limit

@@ -324,7 +324,7 @@ def render(
         ]
         lines += [f"- `{spec.name}`: " + "; ".join(ws) for spec, ws in warned]
     else:
-        lines.append("No run shows error growth or joint wind-up.")
+        lines.append("No run shows error growth, joint wind-up or a joint beyond its limits.")
     lines += ["", "## Solvers", ""]
     lines += [f"- `{label}`: {RIVAL_NOTES[label]}" for label in RIVALS]
     for key, sc in SCENARIOS.items():
