@@ -199,12 +199,6 @@ def fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, workspace=None, 
     Returns:
         ``OK``, ``NON_FINITE`` or ``DIVERGED`` (|q| beyond ``par[PAR_DIV]``).
     """
-    # Non-finite inputs are reported by the return code, not by numpy's warnings.
-    with np.errstate(all="ignore"):
-        return _fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, limits)
-
-
-def _fpi_step_numpy(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, limits):
     n = q.size
     F = par[PAR_F : PAR_F + 12]
     W = par[PAR_F + 12 : PAR_F + 12 + n]

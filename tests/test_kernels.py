@@ -344,7 +344,9 @@ def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng, clamped):
             args[0] = np.full(n, q_scale)
             qn = np.empty(n)
             st = np.zeros(_kernels.state_size(n))
-            code = kernel(*args, par, st, qn, np.zeros(5), limits=limits)
+            with warnings.catch_warnings():  # numpy says "invalid value" on inf inputs
+                warnings.simplefilter("ignore", RuntimeWarning)
+                code = kernel(*args, par, st, qn, np.zeros(5), limits=limits)
             assert code == expected, (kernel, q_scale)
             if clamped and expected == _kernels.DIVERGED:
                 np.testing.assert_array_equal(qn, limits[1])  # clamped, yet reported
