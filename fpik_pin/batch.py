@@ -81,21 +81,30 @@ class TrackTask:
             joint_limits=self.joint_limits,  # type: ignore[arg-type]
         )  # fmt: skip
 
-    def _prepared(self) -> _Run:
-        """The run's checked inputs, on a fresh copy of the solver (reset at q0)."""
+    def _prepared(self, checked: dict[int, np.ndarray] | None = None) -> _Run:
+        """The run's checked inputs, on a fresh copy of the solver (reset at q0).
+
+        ``checked``: targets arrays already validated, by ``id`` (see ``tracking._prepare``).
+        """
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
         return _prepare(
             self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s,
-            self.joint_limits,
+            self.joint_limits, checked=checked,
         )  # fmt: skip
 
 
-def _lockstep_key(run: _Run) -> tuple | None:
-    """What runs must share to go in lockstep; None when a run cannot."""
+def _lockstep_key(run: _Run, counts: dict[tuple[int, int], tuple[int, ...]]) -> tuple | None:
+    """What runs must share to go in lockstep; None when a run cannot.
+
+    ``counts`` caches each schedule's iteration counts (by ``id`` of the schedule and K).
+    """
     if not _fusable(run):
         return None
     K = len(run.targets)
-    return (run.robot.nq, tuple(int(run.schedule(k)) for k in range(K)))
+    key = (id(run.schedule), K)
+    if key not in counts:
+        counts[key] = tuple(int(run.schedule(k)) for k in range(K))
+    return (run.robot.nq, counts[key])
 
 
 def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackResult]:
@@ -110,12 +119,15 @@ def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackRe
     """
     results: list[TrackResult | None] = [None] * len(tasks)
     groups: dict[tuple, list[tuple[int, _Run]]] = {}
+    # The tasks keep their targets and schedules alive, so their ids stay unique here.
+    checked: dict[int, np.ndarray] = {}
+    counts: dict[tuple[int, int], tuple[int, ...]] = {}
     for idx, task in enumerate(tasks):
         if not lockstep:
             results[idx] = task.run()
             continue
-        run = task._prepared()
-        key = _lockstep_key(run)
+        run = task._prepared(checked)
+        key = _lockstep_key(run, counts)
         if key is None:  # not an FPI run on a model plant: the generic loop
             results[idx] = _track_generic(run)
         else:

@@ -148,7 +148,7 @@ def orientation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     all rows at once).
     """
     Ra, Rb = rotation_of(a), rotation_of(b)
-    rel = np.einsum("...ji,...jl->...il", Ra, Rb)
+    rel = np.matmul(np.swapaxes(Ra, -1, -2), Rb)
     skew = np.stack(
         (rel[..., 2, 1] - rel[..., 1, 2], rel[..., 0, 2] - rel[..., 2, 0],
          rel[..., 1, 0] - rel[..., 0, 1]),

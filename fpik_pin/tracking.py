@@ -333,12 +333,23 @@ def _prepare(
     schedule: Schedule | Callable[[int], int],
     s: np.ndarray | None,
     joint_limits: str = "ignore",
+    *,
+    checked: dict[int, np.ndarray] | None = None,
 ) -> _Run:
-    """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0."""
+    """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0.
+
+    ``checked`` maps ``id(targets)`` to an already validated copy: runs that share one
+    targets array (a Monte-Carlo over model errors) check it once.
+    """
     from fpik_pin.solvers import FPISolver
 
     _check_joint_limits(joint_limits, robot)
-    targets = check_pose_array(targets, "targets")
+    if checked is None:
+        targets = check_pose_array(targets, "targets")
+    else:
+        if id(targets) not in checked:
+            checked[id(targets)] = check_pose_array(targets, "targets")
+        targets = checked[id(targets)]
     q = _check_inputs(robot, plant, q0)
     K = len(targets)
     s = np.arange(K) * 1e-3 if s is None else np.asarray(s, dtype=float)

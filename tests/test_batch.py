@@ -164,7 +164,7 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
     from fpik_pin.batch import _lockstep_key
 
-    keys = [_lockstep_key(t._prepared()) for t in _tasks(nominal, exact)]
+    keys = [_lockstep_key(t._prepared(), {}) for t in _tasks(nominal, exact)]
     assert keys[0] == keys[1] == keys[2] == keys[3] is not None
     assert keys[5] is None and keys[6] is None
 
