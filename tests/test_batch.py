@@ -251,3 +251,15 @@ def test_solve_with_restarts_clamps_into_the_limits():
     )  # fmt: skip
     assert free.converged and free.q[3] > arm.upper[3]
     assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)
+
+
+def test_a_chunk_checks_shared_targets_once_and_bad_ones_still_fail(nominal, exact):
+    targets = scenario1_targets(nominal, 5)
+    tasks = [TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE)] * 2
+    checked: dict = {}
+    runs = [task._prepared(checked) for task in tasks]
+    assert len(checked) == 1 and runs[0].targets is runs[1].targets
+    bad = targets.copy()
+    bad[2, :9] *= 2.0  # row 2 is no rotation
+    with pytest.raises(fp.PoseError, match="targets row 2"):
+        run_chunk([tasks[0], TrackTask(nominal, fp.ModelPlant(exact), bad, Q0, None, SCHEDULE)])
