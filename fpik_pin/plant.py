@@ -89,7 +89,7 @@ class ModelPlant:
         """
         if not self._measures_by_fk:
             return None
-        return self.robot.kinematics_buffers(own_data=True)
+        return self.robot.kinematics_buffers()
 
     @property
     def _measures_by_fk(self) -> bool:

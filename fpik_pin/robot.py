@@ -276,7 +276,7 @@ class Robot:
         self._bind_views()
 
     def _bind_views(self) -> None:
-        """Live views of the frame's placement and the joint Jacobians in ``self._data``.
+        """Live views of the frame's placement, and the FPI's buffers, in ``self._data``.
 
         Pinocchio updates these arrays in place (they are the data's own memory), so the hot
         path reads its results without a copy. Views do not survive pickling: see
@@ -285,11 +285,7 @@ class Robot:
         frame_placement = self._data.oMf[self._fid]
         self._R_view = frame_placement.rotation
         self._p_view = frame_placement.translation
-        self._J_view = self._data.J
-        joint = self._data.oMi[self._model.frames[self._fid].parentJoint]
-        self._joint_R_view = joint.rotation
-        self._joint_p_view = joint.translation
-        self._offset = _frame_offset(self._model, self._fid)
+        self._own_buffers = KinematicsBuffers(self._model, self._data, self._fid)
 
     def with_locked_joints(self, values: dict[str, float]) -> Robot:
         """This arm with some joints locked at fixed values: fewer degrees of freedom.
@@ -331,20 +327,14 @@ class Robot:
             full_model=self.full_model,
         )
 
-    def kinematics_buffers(self, own_data: bool = True) -> KinematicsBuffers:
-        """Pinocchio data with live result views for a compiled loop.
-
-        Args:
-            own_data: A fresh data (default), or this robot's own (its views are then shared
-                with :meth:`pose12` and friends, which overwrite them).
-        """
-        data = self._model.createData() if own_data else self._data
-        return KinematicsBuffers(self._model, data, self._fid)
+    def kinematics_buffers(self) -> KinematicsBuffers:
+        """A fresh Pinocchio data with live result views, for one run of a compiled loop."""
+        return KinematicsBuffers(self._model, self._model.createData(), self._fid)
 
     def __getstate__(self) -> dict:
         """Pickles without the Pinocchio data and its views (rebuilt on unpickling)."""
         state = self.__dict__.copy()
-        for key in ("_data", "_R_view", "_p_view", "_J_view", "_joint_R_view", "_joint_p_view"):
+        for key in ("_data", "_R_view", "_p_view", "_own_buffers"):
             state.pop(key, None)
         return state
 
@@ -654,9 +644,9 @@ class Robot:
             parent joint's rotation (3, 3) and position (3,) [m] in the world, and the frame's
             fixed placement in that joint as pose12 (12,).
         """
-        qp = self._to_pin(q)
-        pin.computeJointJacobians(self._model, self._data, qp)
-        return self._J_view, self._joint_R_view, self._joint_p_view, self._offset
+        views = self._own_buffers
+        views.jacobians(self._to_pin(q))
+        return views.J, views.joint_R, views.joint_p, views.offset
 
     def jacobian12(self, q: np.ndarray) -> np.ndarray:
         """dx/dq of :meth:`pose12`, shape (12, nq), in the same row order."""

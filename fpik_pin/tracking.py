@@ -535,7 +535,7 @@ def _track_fused(
     tab[:, _kernels.T_Q : _kernels.T_Q + len(fields)] = [at[name] for name in fields]
     buffers, plants, nominals = [], [], []
     for b, run in enumerate(runs):
-        nominal = run.robot.kinematics_buffers(own_data=True)
+        nominal = run.robot.kinematics_buffers()
         real = run.plant._fast_kinematics()
         w = W[b]
         w[0] = 1.0
