@@ -417,6 +417,32 @@ def track(
     return _track_generic(run, progress=progress)
 
 
+#: Why a solver's proposal is not commanded (see :func:`_commanded`).
+_NON_FINITE, _DIVERGED = "non-finite", "diverged"
+
+
+def _commanded(proposal: np.ndarray, robot: Robot, clamp: bool) -> tuple[np.ndarray, str]:
+    """The q to command for a solver's proposal, and ``""`` or why there is none.
+
+    The checks judge the proposal itself, before any clamping into the joint limits, so a
+    blown-up step is reported rather than pinned to a limit (the fused kernel does the same).
+    """
+    q_new = np.asarray(proposal, dtype=float)
+    if not np.isfinite(q_new).all():
+        return q_new, _NON_FINITE
+    if abs(q_new).max() > DIVERGED_Q:
+        return q_new, _DIVERGED
+    return (np.clip(q_new, robot.lower, robot.upper) if clamp else q_new), ""
+
+
+def _failure_status(failure: str, k: int | None = None) -> str:
+    """A run's status for a proposal that was not commanded (at grid point k, if given)."""
+    where = "" if k is None else f" at grid point {k}"
+    if failure == _NON_FINITE:
+        return f"non-finite step{where}"
+    return f"diverged{where}: |q| > {DIVERGED_Q:g}"
+
+
 def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
     """:func:`track`'s loop for any plant and solver: ``solver.step``, then ``plant.measure``."""
     robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
@@ -440,15 +466,10 @@ def _track_generic(run: _Run, *, progress: bool = False) -> TrackResult:
         n_it = int(schedule(k))
         for _ in range(n_it):
             result = solver.step(robot, q, f, targets[k])
-            q_new = np.asarray(result.q, dtype=float)
-            if not np.isfinite(q_new).all():
-                status = f"non-finite step at grid point {k}"
+            q_new, failure = _commanded(result.q, robot, clamp)
+            if failure:
+                status = _failure_status(failure, k)
                 break
-            if abs(q_new).max() > DIVERGED_Q:  # the proposal's, before any clamping
-                status = f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
-                break
-            if clamp:
-                q_new = np.clip(q_new, robot.lower, robot.upper)
             infos.append(
                 {**result.info, "step_norm": float(np.linalg.norm(q_new - q)), "grid_index": k}
             )
@@ -586,11 +607,8 @@ def _track_fused(
                 for b in range(B):
                     if status[b] == "ok" and W[b, 0] == 0.0:
                         iterations[b], done[b] = i, k
-                        status[b] = (
-                            f"non-finite step at grid point {k}"
-                            if W[b, 1] == _kernels.NON_FINITE
-                            else f"diverged at grid point {k}: |q| > {DIVERGED_Q:g}"
-                        )
+                        failure = _NON_FINITE if W[b, 1] == _kernels.NON_FINITE else _DIVERGED
+                        status[b] = _failure_status(failure, k)
                 live = [b for b in range(B) if W[b, 0] != 0.0]
                 live_plants = [plants[b] for b in live]
                 live_nominals = [nominals[b] for b in live]
@@ -842,6 +860,7 @@ def solve(
         The final q, errors, iteration count and status.
     """
     _check_joint_limits(joint_limits, robot)
+    clamp = joint_limits == "clamp"
     target = check_pose12(target, "target")
     q = _check_inputs(robot, plant, q0)
     if max_iter < 1:
@@ -868,16 +887,11 @@ def solve(
         if reached(f):
             status = "converged"
             break
-        q_new = np.asarray(solver.step(robot, q, f, target).q, dtype=float)
+        q_new, failure = _commanded(solver.step(robot, q, f, target).q, robot, clamp)
         it += 1
-        if not np.isfinite(q_new).all():
-            status = "non-finite step"
+        if failure:
+            status = _failure_status(failure)
             break
-        if abs(q_new).max() > DIVERGED_Q:
-            status = f"diverged: |q| > {DIVERGED_Q:g}"
-            break
-        if joint_limits == "clamp":
-            q_new = np.clip(q_new, robot.lower, robot.upper)
         try:
             f_new = reader.read(q_new)
         except MeasurementError as exc:
