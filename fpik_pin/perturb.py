@@ -40,7 +40,7 @@ from lxml import etree
 
 from fpik_pin import atomic
 from fpik_pin.exceptions import ParameterError, URDFError
-from fpik_pin.robot import Robot, _check_tree, _read_text
+from fpik_pin.robot import Robot, _check_tree, _parse_with_yourdfpy, _read_text
 
 #: Default perturbation magnitudes: axis tilt [deg], origin shift [mm], link length [%], tool
 #: shift [mm]. See the module docstring for how they compare with the paper's exact arm.
@@ -194,20 +194,7 @@ def _perpendicular_direction(rng: np.random.Generator, axis: np.ndarray) -> np.n
 
 def _load(xml: str, source: str) -> yourdfpy.URDF:
     """The yourdfpy model of ``xml``, mesh file names kept verbatim."""
-    if not xml.strip():
-        raise URDFError(f"URDF {source} is empty")
-    try:
-        return yourdfpy.URDF.load(
-            io.BytesIO(xml.encode("utf-8")),
-            build_scene_graph=False,
-            build_collision_scene_graph=False,
-            load_meshes=False,
-            load_collision_meshes=False,
-            filename_handler=lambda fname: fname,
-        )
-    except Exception as exc:  # lxml and yourdfpy raise many unrelated types
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+    return _parse_with_yourdfpy(xml, source, filename_handler=lambda fname: fname)
 
 
 def _frame_link(urdf: yourdfpy.URDF, frame: str) -> str | None:

@@ -22,6 +22,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -115,7 +116,8 @@ def _read_text(path: Path) -> str:
         raise URDFError(f"URDF file {str(path)!r} cannot be read: {exc}") from exc
 
 
-def _parse_with_yourdfpy(xml: str, source: str) -> yourdfpy.URDF:
+def _parse_with_yourdfpy(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
+    """The yourdfpy model of ``xml`` (no meshes); ``load_options`` go to ``URDF.load``."""
     if not xml.strip():
         raise URDFError(f"URDF {source} is empty")
     # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two
@@ -134,6 +136,7 @@ def _parse_with_yourdfpy(xml: str, source: str) -> yourdfpy.URDF:
                 build_collision_scene_graph=False,
                 load_meshes=False,
                 load_collision_meshes=False,
+                **load_options,
             )
     except Exception as exc:  # lxml and yourdfpy raise many unrelated types
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
