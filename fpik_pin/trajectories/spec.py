@@ -1,0 +1,87 @@
+"""A trajectory from a spec: a generated one or a file, checked against the arm's reach."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from fpik_pin.exceptions import TrajectoryError
+from fpik_pin.robot import Robot
+from fpik_pin.trajectories.files import Trajectory, read_csv, read_npz
+from fpik_pin.trajectories.generated import GRAMMAR, generate, is_generated
+
+
+def read_trajectory(path: str | Path) -> Trajectory:
+    """Reads a ``.csv`` or ``.npz`` trajectory by its suffix.
+
+    Raises:
+        TrajectoryError: Another suffix, or see :func:`read_csv` / :func:`read_npz`.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        return read_csv(path)
+    if suffix == ".npz":
+        return read_npz(path)
+    raise TrajectoryError(
+        f"trajectory {str(path)!r}: unknown kind; use a .csv or .npz file or a generated spec: "
+        f"{GRAMMAR}"
+    )
+
+
+def load(
+    spec: str,
+    robot: Robot,
+    q0: np.ndarray,
+    duration: float = 1.0,
+    resolution: float = 1e-3,
+) -> Trajectory:
+    """A generated trajectory (``joint:``, ``line:``, ``circle:``) or a ``.csv``/``.npz`` file.
+
+    Raises:
+        TrajectoryError, PoseError: See :func:`generate` and :func:`read_trajectory`.
+    """
+    if is_generated(spec):
+        return generate(spec, robot, q0, duration, resolution)
+    return check_reach(read_trajectory(spec), robot)
+
+
+#: A file pose farther than this many times the arm's reach from its first joint is taken for a
+#: unit error (millimetres or centimetres given for metres) and rejected.
+REACH_FACTOR = 10.0
+
+
+def reach(robot: Robot) -> float:
+    """An upper bound [m] of the end-effector frame's distance from the first joint's origin.
+
+    The sum of the distances between successive joint origins and the frame at q = 0, plus the
+    largest travel of each prismatic joint (inf when one is unbounded).
+    """
+    points = robot.joint_positions(robot.neutral())
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    for kind, lo, hi in zip(robot.joint_types, robot.lower, robot.upper, strict=True):
+        if kind == "prismatic":
+            length += max(abs(lo), abs(hi))
+    return length
+
+
+def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) -> Trajectory:
+    """Rejects a trajectory whose positions are far out of the arm's reach (wrong units).
+
+    Raises:
+        TrajectoryError: A pose farther than ``factor`` × :func:`reach` from the first joint.
+    """
+    bound = reach(robot)
+    if not math.isfinite(bound):
+        return traj
+    origin = robot.joint_positions(robot.neutral())[0]
+    distance = np.linalg.norm(traj.poses[:, 9:12] - origin, axis=1)
+    k = int(np.argmax(distance))
+    if distance[k] > factor * bound:
+        raise TrajectoryError(
+            f"{traj.source}: pose {k} is {distance[k]:.4g} m from the first joint of "
+            f"{robot.name}, which reaches {bound:.3g} m; positions must be in metres "
+            "(millimetres or centimetres given?)"
+        )
+    return traj
