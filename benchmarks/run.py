@@ -5,8 +5,8 @@
 1. Per-iteration cost of every solver in ``track`` (paper arm, panda) divided by the cost of
    the bare Pinocchio calls that iteration needs, measured in the same process: the exact
    model's FK + frame placement (the measurement) and the nominal model's frame Jacobian
-   (``computeFrameJacobian``, which includes its FK). Also the FPI's numpy fallback, the
-   previous straightforward numpy FPI, and many runs together (lockstep, process pool).
+   (``computeFrameJacobian``, which includes its FK). Also the FPI's readable numpy
+   reference, and many runs together (lockstep, process pool).
 2. The wall time of ``fpik paper`` (``--quick`` runs ``fpik paper --quick``).
 3. Point IK on exact models, TRAC-IK's protocol: random reachable targets (FK of uniform
    samples within the joint limits), seed at the middle of the joint ranges, success within
@@ -33,16 +33,16 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import numba
 import numpy as np
 import pinocchio as pin
 
 import fpik_pin as fp
-from fpik_pin import _kernels
-from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
+from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
-from fpik_pin.rotations import PlaneRotation, abstract_rotation
-from fpik_pin.solvers.base import Solver, StepResult
-from fpik_pin.solvers.fpi import AbstractRadiusWarning
+from fpik_pin.solvers.base import Solver
+from fpik_pin.solvers.fpi import AbstractRadiusWarning, ReferenceFPISolver
+from fpik_pin.tracking import solve_with_restarts
 
 HERE = Path(__file__).resolve().parent
 Q0_PAPER = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
@@ -59,34 +59,6 @@ def _bar(iterable, quiet: bool, **kw):
 
 
 # ----------------------------------------------------------------------------- references
-class NumpyFPI(Solver):
-    """The previous, straightforward numpy FPI (J12 formed, dataclass rotations): the baseline."""
-
-    name = "fpi-numpy-plain"
-
-    def __init__(self, R_a=100.0, lambda_a=5e-4, q_pp_max=0.1):
-        super().__init__()
-        self.R_a, self.lambda_a, self.q_pp_max = R_a, lambda_a, q_pp_max
-
-    def _reset_state(self, robot, q0):
-        self.q_prev = self.f_prev = None
-
-    def step(self, robot, q, measured, target):
-        J = robot.jacobian12(q)
-        N = None
-        if self.q_prev is not None:
-            N = PlaneRotation.between((J.T * self.F) @ (measured - self.f_prev), q - self.q_prev)
-
-        def project(pose):
-            v = (J.T * self.F) @ pose
-            return self.W * (N.apply(v) if N is not None else v)
-
-        res = abstract_rotation(project(measured), q, project(target), self.R_a, self.lambda_a)
-        m = self.q_pp_max
-        self.q_prev, self.f_prev = q.copy(), measured.copy()
-        return StepResult(q + m * np.tanh((res.deformed - q) / m), {"n_angle": 0.0})
-
-
 def clik_example(robot: fp.Robot, target: np.ndarray, q0: np.ndarray, tol, max_iter=1000):
     """Pinocchio's inverse-kinematics example algorithm (CLIK), written from its description.
 
@@ -182,15 +154,15 @@ def _solver_for(name: str, plant, scale: float) -> Solver:
         return fp.FPISolver(lambda_a=5e-4 * scale)
     if name == "jt":
         return fp.JacobianTransposeSolver(gain=5e-4 * scale)
-    if name == "fpi-numpy-plain":
-        return NumpyFPI(lambda_a=5e-4 * scale)
+    if name == "fpi-reference":  # the readable numpy twin of the compiled FPI
+        return ReferenceFPISolver(lambda_a=5e-4 * scale)
     return fp.make_solver(name)
 
 
 def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
     rows = []
     repeats = 2 if quick else 5
-    names = [*fp.SOLVERS, "fpi (numpy fallback)", "fpi-numpy-plain"]
+    names = [*fp.SOLVERS, "fpi-reference"]
     for label, (nominal, exact, targets, q0, scale) in _setups(quick).items():
         bare, found = [], []
         for name in _bar(names, quiet, desc=f"per-iteration {label}"):
@@ -198,14 +170,8 @@ def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
             for _ in range(repeats):
                 bare.append(bare_cost(nominal, exact, q0, 20000 if not quick else 4000))
                 plant = fp.ModelPlant(exact)
-                solver = _solver_for(name.split(" ")[0], plant, scale)
-                saved = _kernels.fpi_step, _kernels.fused_step
-                if "fallback" in name:  # as without numba: the numpy kernel in the same loop
-                    _kernels.fpi_step, _kernels.fused_step = _kernels.fpi_step_numpy, None
-                try:
-                    res = fp.track(nominal, plant, targets, q0, solver)
-                finally:
-                    _kernels.fpi_step, _kernels.fused_step = saved
+                solver = _solver_for(name, plant, scale)
+                res = fp.track(nominal, plant, targets, q0, solver)
                 best = min(best, res.wall_time / (res.measurements - 1))
             found.append((name, best))
         b = min(bare)
@@ -440,7 +406,7 @@ def machine() -> str:
     return (
         f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} logical CPUs; "
         f"Python {platform.python_version()}, numpy {np.__version__}, pinocchio "
-        f"{pin.__version__}, FPI kernel: {_kernels.BACKEND}"
+        f"{pin.__version__}, numba {numba.__version__}"
     )
 
 
@@ -468,9 +434,9 @@ def write(path: Path, command: str, parts: dict) -> None:
             out.append(f"| {label} | {name} | {t * 1e6:.2f} | {ratio:.2f} | {bare * 1e6:.2f} |")
         out += [
             "",
-            "`fpi (numpy fallback)`: the same kernel without numba. `fpi-numpy-plain`: "
-            "the previous straightforward numpy FPI (pose Jacobian formed, rotations as "
-            "objects), kept in this script as the baseline.",
+            "`fpi-reference`: the FPI's readable numpy twin "
+            "(`fpik_pin.solvers.fpi.ReferenceFPISolver`: pose Jacobian formed, rotations as "
+            "objects), the baseline of the compiled kernel.",
             "",
         ]
     if "many" in parts:

@@ -42,6 +42,7 @@ from fpik_pin.tracking import (
     SolveResult,
     TrackResult,
     solve,
+    solve_with_restarts,
     track,
     track_open_loop,
 )
@@ -84,6 +85,7 @@ __all__ = [
     "paper_arm",
     "plane_rotation",
     "solve",
+    "solve_with_restarts",
     "track",
     "track_batch",
     "track_open_loop",

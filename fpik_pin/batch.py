@@ -1,19 +1,15 @@
-"""Many independent runs: :func:`track_batch` on any executor, and point IK with restarts.
+"""Many independent runs: :func:`track_batch` on any executor, lockstep groups per chunk.
 
 :func:`track_batch` runs independent :func:`~fpik_pin.tracking.track` calls (several
 trajectories, or one trajectory against many model-error samples: a Monte-Carlo over
 :func:`fpik_pin.perturb.perturbed_twin` plants) on a :class:`concurrent.futures.Executor`:
 a process pool by default, or e.g. a dask.distributed client's ``client.get_executor()``.
-The tasks are cut into chunks, one per submission. Inside a chunk, runs of the FPI on noise-free
-model plants with the same grid and schedule go in lockstep, in groups of at most
-:data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call (numba) for the arithmetic of
-all of them, instead of one kernel call per run, then one Python pass over the runs per
-Pinocchio routine (:func:`fpik_pin.tracking._track_fused`; without numba the numpy kernel
-runs per run). Every result is bit-identical to the serial ``track`` call of the same task
-(only ``wall_time`` differs).
-
-:func:`solve_with_restarts` is point IK that restarts from random configurations within the
-joint limits until one run converges, as one uses a local IK solver on reachable targets.
+The tasks are cut into chunks, one per submission. Inside a chunk, runs of the compiled lane
+(:mod:`fpik_pin.tracking.fast`: a solver with a compiled kernel on a noise-free model plant)
+that share the kernel, grid and schedule go in lockstep, in groups of at most
+:data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call for all of them, then one
+Python pass over the runs per Pinocchio routine. Every result is bit-identical to the serial
+``track`` call of the same task (only ``wall_time`` differs).
 """
 
 from __future__ import annotations
@@ -30,19 +26,8 @@ from fpik_pin.exceptions import ParameterError
 from fpik_pin.plant import Plant
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
-from fpik_pin.tracking import (
-    PAPER_SCHEDULE,
-    Schedule,
-    SolveResult,
-    TrackResult,
-    _fusable,
-    _prepare,
-    _Run,
-    _track_fused,
-    _track_generic,
-    solve,
-    track,
-)
+from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
+from fpik_pin.tracking.driver import Run, prepare, run_one
 
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
@@ -75,36 +60,19 @@ class TrackTask:
 
     def run(self) -> TrackResult:
         """The serial run: ``track`` on a fresh copy of the solver."""
-        solver = copy.deepcopy(self.solver) if self.solver is not None else None
-        return track(
-            self.robot, self.plant, self.targets, self.q0, solver, self.schedule, s=self.s,
-            joint_limits=self.joint_limits,  # type: ignore[arg-type]
-        )  # fmt: skip
+        return run_one(self.prepared())
 
-    def _prepared(self, checked: dict[int, np.ndarray] | None = None) -> _Run:
+    def prepared(self, checked: dict[int, np.ndarray] | None = None) -> Run:
         """The run's checked inputs, on a fresh copy of the solver (reset at q0).
 
-        ``checked``: targets arrays already validated, by ``id`` (see ``tracking._prepare``).
+        ``checked``: targets arrays already validated, by ``id`` (see
+        :func:`fpik_pin.tracking.driver.prepare`).
         """
         solver = copy.deepcopy(self.solver) if self.solver is not None else None
-        return _prepare(
+        return prepare(
             self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s,
             self.joint_limits, checked=checked,
         )  # fmt: skip
-
-
-def _lockstep_key(run: _Run, counts: dict[tuple[int, int], tuple[int, ...]]) -> tuple | None:
-    """What runs must share to go in lockstep; None when a run cannot.
-
-    ``counts`` caches each schedule's iteration counts (by ``id`` of the schedule and K).
-    """
-    if not _fusable(run):
-        return None
-    K = len(run.targets)
-    key = (id(run.schedule), K)
-    if key not in counts:
-        counts[key] = tuple(int(run.schedule(k)) for k in range(K))
-    return (run.robot.nq, counts[key])
 
 
 def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackResult]:
@@ -112,30 +80,26 @@ def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackRe
 
     Args:
         tasks: The runs.
-        lockstep: Allow lockstep groups (False: every task through ``track``).
+        lockstep: Allow lockstep groups (False: every task alone, as ``track`` runs it).
 
     Returns:
         The results, in the order of ``tasks``.
     """
     results: list[TrackResult | None] = [None] * len(tasks)
-    groups: dict[tuple, list[tuple[int, _Run]]] = {}
-    # The tasks keep their targets and schedules alive, so their ids stay unique here.
+    groups: dict[tuple, list[tuple[int, Run]]] = {}
+    # The tasks keep their targets alive, so their ids stay unique here.
     checked: dict[int, np.ndarray] = {}
-    counts: dict[tuple[int, int], tuple[int, ...]] = {}
     for idx, task in enumerate(tasks):
-        if not lockstep:
-            results[idx] = task.run()
-            continue
-        run = task._prepared(checked)
-        key = _lockstep_key(run, counts)
-        if key is None:  # not an FPI run on a model plant: the generic loop
-            results[idx] = _track_generic(run)
+        run = task.prepared(checked)
+        key = fast.lockstep_key(run) if lockstep else None
+        if key is None:  # alone: in the compiled lane when it can, else the generic one
+            results[idx] = run_one(run)
         else:
             groups.setdefault(key, []).append((idx, run))
     for members in groups.values():
         for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
             idxs, runs = zip(*members[at : at + LOCKSTEP_MAX_RUNS], strict=True)
-            for idx, result in zip(idxs, _track_fused(runs), strict=True):
+            for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
                 results[idx] = result
     return results  # type: ignore[return-value]
 
@@ -200,67 +164,4 @@ def track_batch(
             pool.shutdown()
 
 
-def solve_with_restarts(
-    robot: Robot,
-    plant: Plant,
-    target: np.ndarray,
-    q0: np.ndarray,
-    solver: Solver | None = None,
-    *,
-    restarts: int = 0,
-    rng: np.random.Generator | None = None,
-    tol_position: float = 1e-6,
-    tol_orientation: float = 1e-6,
-    max_iter: int = 500,
-    joint_limits: str = "ignore",
-) -> tuple[SolveResult, int]:
-    """Point IK from q0, then from random configurations until one run converges.
-
-    Args:
-        robot: The nominal model.
-        plant: The real arm (``ModelPlant(robot)`` for plain IK).
-        target: Target pose, pose12, shape (12,).
-        q0: The first start configuration.
-        solver: As in :func:`~fpik_pin.tracking.solve` (default: pseudoinverse).
-        restarts: How many extra starts, drawn by ``robot.random_configuration``, ≥ 0.
-        rng: Their random generator (default: seeded with 0, so runs repeat exactly).
-        tol_position: Position tolerance [m].
-        tol_orientation: Orientation tolerance (geodesic) [rad].
-        max_iter: Iterations per start.
-        joint_limits: ``"ignore"`` or ``"clamp"`` (as in :func:`~fpik_pin.tracking.solve`).
-
-    Returns:
-        (the first converged result, or the one with the smallest position error when none
-        converged; the number of starts used).
-
-    Raises:
-        ParameterError: ``restarts`` < 0.
-    """
-    if restarts < 0:
-        raise ParameterError(f"restarts must be >= 0, got {restarts}")
-    rng = rng if rng is not None else np.random.default_rng(0)
-    best: SolveResult | None = None
-    start = np.asarray(q0, dtype=float)
-    for attempt in range(restarts + 1):
-        if attempt:
-            start = robot.random_configuration(rng)
-        result = solve(
-            robot,
-            plant,
-            target,
-            start,
-            solver,
-            tol_position=tol_position,
-            tol_orientation=tol_orientation,
-            max_iter=max_iter,
-            joint_limits=joint_limits,  # type: ignore[arg-type]
-        )
-        if result.converged:
-            return result, attempt + 1
-        if best is None or result.position_error < best.position_error:
-            best = result
-    assert best is not None
-    return best, restarts + 1
-
-
-__all__ = ["TrackTask", "run_chunk", "solve_with_restarts", "track_batch"]
+__all__ = ["LOCKSTEP_MAX_RUNS", "TrackTask", "run_chunk", "track_batch"]

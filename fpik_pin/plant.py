@@ -77,28 +77,32 @@ class ModelPlant:
         self._rng = rng
         self.calls = 0
 
-    def _fast_kinematics(self) -> KinematicsBuffers | None:
-        """The tracking driver's shortcut past :meth:`measure`, when it measures the same.
+    def kinematics_buffers(self) -> KinematicsBuffers | None:
+        """The compiled lane's way past :meth:`measure`, when it measures the same.
 
-        For a noise-free ModelPlant (not a subclass overriding :meth:`measure`) of a robot
-        without continuous joints: fresh :class:`~fpik_pin.robot.KinematicsBuffers` of the
-        plant's robot (their own Pinocchio data, never shared with the nominal robot or with
-        another run). After their ``forward(q)``, the parent joint's placement composed with
-        the frame's offset is the pose :meth:`measure` returns, to rounding. The caller adds
-        its measurements to :attr:`calls`. None when the shortcut does not apply.
+        For a noise-free ModelPlant (zero noise levels; not a subclass overriding
+        :meth:`measure`) of a robot without continuous joints: fresh
+        :class:`~fpik_pin.robot.KinematicsBuffers` of the plant's robot (their own Pinocchio
+        data, never shared with the nominal robot or with another run). After their
+        ``forward(q)``, the parent joint's placement composed with the frame's offset is the
+        pose :meth:`measure` returns, to rounding. The caller adds its measurements to
+        :attr:`calls`. None when the shortcut does not apply.
         """
-        if not self._measures_by_fk:
+        if (
+            not self._noise_free
+            or type(self).measure is not ModelPlant.measure
+            or self.robot.has_continuous
+        ):
             return None
         return self.robot.kinematics_buffers()
 
     @property
-    def _measures_by_fk(self) -> bool:
-        """Whether :meth:`measure` is the model's FK alone (see :meth:`_fast_kinematics`)."""
-        return (
-            self._rng is None
-            and type(self).measure is ModelPlant.measure
-            and not self.robot._has_continuous
-        )
+    def _noise_free(self) -> bool:
+        return self.noise_std_position == 0.0 and self.noise_std_rotation == 0.0
+
+    def true_pose(self, q: np.ndarray) -> np.ndarray:
+        """The model's pose12 at q without sensor noise: what the arm really did."""
+        return self.robot.pose12(q)
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         """The model's pose12 at q, plus noise; see :meth:`Plant.measure`."""
@@ -107,7 +111,7 @@ class ModelPlant:
         except ConfigurationError as exc:
             raise MeasurementError(f"plant cannot measure at this q: {exc}") from exc
         self.calls += 1
-        if self._rng is None:
+        if self._noise_free:
             return x
         rotation = x[:9].reshape(3, 3)
         position = x[9:]

@@ -480,6 +480,11 @@ class Robot:
         return self._model.nv
 
     @property
+    def has_continuous(self) -> bool:
+        """Whether a joint of the chain is continuous (Pinocchio stores it as cos, sin)."""
+        return self._has_continuous
+
+    @property
     def frame_names(self) -> list[str]:
         """Every frame name of the chain model, in Pinocchio's order."""
         return [f.name for f in self._model.frames]
@@ -628,7 +633,7 @@ class Robot:
         x = np.concatenate((R.reshape(9), self._p_view))
         return x, J
 
-    def _world_jacobians(
+    def world_jacobians(
         self, q: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The hot path of the FPI: joint Jacobians and the parent joint's placement, no copy.

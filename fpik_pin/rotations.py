@@ -28,6 +28,19 @@ AortBRule = Literal["orthogonal", "listing"]
 AORTB_RULES: tuple[str, ...] = ("orthogonal", "listing")
 
 
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    """X · y summed in index order, as the compiled kernels sum.
+
+    BLAS may sum in another order; near an undefined plane (u, v antiparallel to 1e-13) the
+    rotation hangs on the last bits of these sums, and a fixed order lets the kernels be
+    checked against this reference there too (tests/test_kernels.py).
+    """
+    s = 0.0
+    for a, b in zip(x.tolist(), y.tolist(), strict=True):
+        s += a * b
+    return s
+
+
 @dataclass(frozen=True)
 class PlaneRotation:
     """The rotation exp(ξ G), G = e_a e_bᵀ - e_b e_aᵀ, stored by its plane and angle.
@@ -63,20 +76,21 @@ class PlaneRotation:
         """
         u = np.asarray(u, dtype=float)
         v = np.asarray(v, dtype=float)
-        nu = math.sqrt(float(u @ u))
-        nv = math.sqrt(float(v @ v))
+        nu = math.sqrt(_dot(u, u))
+        nv = math.sqrt(_dot(v, v))
         if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
             return cls.identity(u.size)
         e_b = u / nu
-        v_perp = v - float(e_b @ v) * e_b
+        c = _dot(e_b, v)
+        v_perp = v - c * e_b
         # A second Gram-Schmidt pass: for nearly (anti)parallel u and v the first leaves v_perp
         # with a component along e_b of order eps |v|, which is not small relative to v_perp
         # and would make O non-orthogonal (by up to 1e-3 when turning by ~π).
-        v_perp = v_perp - float(e_b @ v_perp) * e_b
-        n_perp = math.sqrt(float(v_perp @ v_perp))
+        v_perp = v_perp - _dot(e_b, v_perp) * e_b
+        n_perp = math.sqrt(_dot(v_perp, v_perp))
         if n_perp <= DEGENERATE_NORM * nv:
             return cls.identity(u.size)
-        angle = math.atan2(n_perp, float(e_b @ v))
+        angle = math.atan2(n_perp, c)
         return cls(v_perp / n_perp, e_b, fraction * angle)
 
     def apply(self, x: np.ndarray) -> np.ndarray:
@@ -93,10 +107,10 @@ class PlaneRotation:
 def _rodrigues_apply(e_a: np.ndarray, e_b: np.ndarray, angle: float, x: np.ndarray) -> np.ndarray:
     # G x = e_a (e_b·x) - e_b (e_a·x);  G² x = -(e_a (e_a·x) + e_b (e_b·x)) for e_a ⟂ e_b.
     # The listing's vectors need not be orthonormal, so G² is expanded in general form.
-    ax = float(e_a @ x)
-    bx = float(e_b @ x)
+    ax = _dot(e_a, x)
+    bx = _dot(e_b, x)
     gx = e_a * bx - e_b * ax
-    g2x = e_a * float(e_b @ gx) - e_b * float(e_a @ gx)
+    g2x = e_a * _dot(e_b, gx) - e_b * _dot(e_a, gx)
     return x + math.sin(angle) * gx + (1.0 - math.cos(angle)) * g2x
 
 
@@ -129,7 +143,7 @@ class AbstractRotationResult:
 
 
 def _augment(v: np.ndarray, radius: float) -> tuple[np.ndarray, bool]:
-    sq = float(v @ v)
+    sq = _dot(v, v)
     # The listing takes abs(): for |v| > R the buffer is sqrt(|v|² - R²), not an equal norm.
     return np.append(v, math.sqrt(abs(radius * radius - sq))), sq > radius * radius
 
@@ -168,10 +182,10 @@ def abstract_rotation(
     B, over_b = _augment(np.asarray(realized, dtype=float), R_a)
     C, over_c = _augment(np.asarray(deformed, dtype=float), R_a)
     if aortb == "orthogonal":
-        AortB = A - (float(B @ A) / float(B @ B)) * B
+        AortB = A - (_dot(B, A) / _dot(B, B)) * B
     else:
-        AortB = A - (float(B @ B) / (R_a * R_a)) * B
-    norm_aortb = math.sqrt(float(AortB @ AortB))
+        AortB = A - (_dot(B, B) / (R_a * R_a)) * B
+    norm_aortb = math.sqrt(_dot(AortB, AortB))
     overflow = over_a or over_b or over_c
     if norm_aortb + eps_a <= DEGENERATE_NORM:  # A ∥ B: nothing to rotate (and no 0/0)
         return AbstractRotationResult(C[:-1].copy(), 0.0, overflow, C)

@@ -392,7 +392,7 @@ LIBRARY_CASES = [
         "schedule-zero",
         lambda: fp.Schedule(first=0),
         ParameterError,
-        "schedule first must be an integer >= 1",
+        "schedule first must be an integer from 1",
     ),
     Case(
         "schedule-float",
@@ -422,7 +422,7 @@ LIBRARY_CASES = [
         "solve-tolerance",
         lambda: run_solve(tol_position=-1e-6),
         ParameterError,
-        "tol_position must be > 0",
+        "tol_position must be a finite number > 0",
     ),
     Case(
         "oracle-without-model",

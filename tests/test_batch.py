@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -10,12 +9,11 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin import _kernels
-from fpik_pin.batch import TrackTask, run_chunk, solve_with_restarts, track_batch
+from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
-from fpik_pin.tracking import _track_fused
-from tests.test_solvers import Q0, scenario1_targets
+from fpik_pin.tracking import fast, solve_with_restarts
+from tests.helpers import Q0, scenario1_targets
 
 SCHEDULE = fp.Schedule(first=8, first_points=2, rest=3)
 
@@ -84,12 +82,14 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
 
     sizes = []
 
+    compiled = fast.track_compiled
+
     def counted(runs, **kwargs):
         sizes.append(len(runs))
-        return _track_fused(runs, **kwargs)
+        return compiled(runs, **kwargs)
 
     monkeypatch.setattr(fpik_pin.batch, "LOCKSTEP_MAX_RUNS", 2)
-    monkeypatch.setattr(fpik_pin.batch, "_track_fused", counted)
+    monkeypatch.setattr(fast, "track_compiled", counted)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         chunk = run_chunk(_tasks(nominal, exact))
@@ -105,27 +105,18 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         _assert_identical(result, serial[0])
 
 
-class _Fragile(fp.FPISolver):
-    """The paper's FPI with a lower divergence bound: it stops part way through a run."""
-
-    bound = math.inf
-
-    def _reset_state(self, robot, q0):
-        super()._reset_state(robot, q0)
-        self._par[_kernels.PAR_DIV] = self.bound
-
-
 def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     targets = scenario1_targets(nominal, 15)
-    free = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE).run()
-    peak = np.abs(free.q).max(axis=1)
-    assert peak[-1] > peak[0] + 1e-3  # |q| grows along the run: a bound between stops it
-    fragile = _Fragile()
-    fragile.bound = 0.5 * (peak[0] + peak[-1])
+    # Started near the divergence bound with a large gain, |q| crosses it part way through.
+    fragile = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0 + 9900.0,
+                        fp.FPISolver(R_a=1e9, lambda_a=0.3, limiter="off"), SCHEDULE)  # fmt: skip
     tasks = [
-        TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, s, SCHEDULE)
-        for s in (None, fragile, None)
+        TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE),
+        fragile,
+        TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE),
     ]
+    keys = {fast.lockstep_key(task.prepared()) for task in tasks}
+    assert len(keys) == 1 and None not in keys  # one lockstep group
     alone = [task.run() for task in tasks]
     assert alone[1].status.startswith("diverged at grid point ")
     assert 0 < len(alone[1].q) < len(targets) and alone[0].ok and alone[2].ok
@@ -162,9 +153,7 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
 
 
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
-    from fpik_pin.batch import _lockstep_key
-
-    keys = [_lockstep_key(t._prepared(), {}) for t in _tasks(nominal, exact)]
+    keys = [fast.lockstep_key(t.prepared()) for t in _tasks(nominal, exact)]
     assert keys[0] == keys[1] == keys[2] == keys[3] is not None
     assert keys[5] is None and keys[6] is None
 
@@ -257,7 +246,7 @@ def test_a_chunk_checks_shared_targets_once_and_bad_ones_still_fail(nominal, exa
     targets = scenario1_targets(nominal, 5)
     tasks = [TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE)] * 2
     checked: dict = {}
-    runs = [task._prepared(checked) for task in tasks]
+    runs = [task.prepared(checked) for task in tasks]
     assert len(checked) == 1 and runs[0].targets is runs[1].targets
     bad = targets.copy()
     bad[2, :9] *= 2.0  # row 2 is no rotation

@@ -1,4 +1,4 @@
-"""The FPI kernel against a straightforward reference, numba against numpy, determinism."""
+"""The compiled FPI against its readable reference, on whole runs and adversarial steps."""
 
 from __future__ import annotations
 
@@ -7,15 +7,16 @@ import math
 import pickle
 import warnings
 
+import numba
 import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin import _kernels
-from fpik_pin.rotations import PlaneRotation, abstract_rotation
-from fpik_pin.solvers.base import Solver, StepResult
-from fpik_pin.solvers.fpi import AbstractRadiusWarning
-from tests.test_solvers import Q0, scenario1_targets
+from fpik_pin.kernels import common as kc
+from fpik_pin.kernels.common import DIVERGED, NON_FINITE, OK, commit_proposal
+from fpik_pin.rotations import PlaneRotation
+from fpik_pin.solvers.fpi import AbstractRadiusWarning, FPIState, ReferenceFPISolver, reference_step
+from tests.helpers import Q0, Sensor, scenario1_targets
 
 #: The kernel's arithmetic differs from the reference's only in rounding.
 REFERENCE_TOL = 1e-12
@@ -26,77 +27,6 @@ SCHEDULE = fp.Schedule(first=20, first_points=3, rest=5)
 #: A frame pose composed from its parent joint's placement vs Pinocchio's: a few ulps, relative
 #: to the arm's reach.
 FRAME_TOL = 1e-15
-
-
-class ReferenceFPI(Solver):
-    """The FPI step written out plainly: the pose Jacobian J12, n×n-free rotations."""
-
-    name = "fpi-reference"
-
-    def __init__(
-        self,
-        R_a=100.0,
-        lambda_a=5e-4,
-        counter_rotation="joint",
-        q_pp_max=0.1,
-        limiter="step",
-        eps_a=1e-12,
-        aortb="orthogonal",
-        F=None,
-        W=None,
-    ):
-        super().__init__(F=F, W=W)
-        self.R_a, self.lambda_a, self.cr = R_a, lambda_a, counter_rotation
-        self.q_pp_max, self.limiter, self.eps_a, self.aortb = q_pp_max, limiter, eps_a, aortb
-
-    def _reset_state(self, robot, q0):
-        self.q_prev = self.f_prev = None
-        self.norm_seen = 0.0
-
-    def step(self, robot, q, measured, target):
-        J = robot.jacobian12(q)
-        N = None
-        if self.cr != "off" and self.q_prev is not None:
-            dq, df = q - self.q_prev, measured - self.f_prev
-            if self.cr == "joint":
-                N = PlaneRotation.between((J.T * self.F) @ df, dq)
-            else:
-                N = PlaneRotation.between(df, J @ dq)
-
-        def project(pose):
-            if N is not None and self.cr == "task":
-                pose = N.apply(pose)
-            v = (J.T * self.F) @ pose
-            if N is not None and self.cr == "joint":
-                v = N.apply(v)
-            return self.W * v
-
-        realized, desired = project(measured), project(target)
-        if self.R_a == "auto":
-            largest = max(math.sqrt(v @ v) for v in (realized, desired, q))
-            self.norm_seen = max(self.norm_seen, largest)
-            R = max(100.0, 2.0 * self.norm_seen)
-        else:
-            R = self.R_a
-        res = abstract_rotation(
-            realized, q, desired, R, self.lambda_a, self.eps_a, aortb=self.aortb
-        )
-        m = self.q_pp_max
-        if self.limiter == "step":
-            q_new = q + m * np.tanh((res.deformed - q) / m)
-        elif self.limiter == "position":
-            q_new = m * np.tanh(res.deformed / m)
-        else:
-            q_new = res.deformed
-        self.q_prev, self.f_prev = q.copy(), measured.copy()
-        info = {
-            "n_angle": 0.0 if N is None else N.angle,
-            "abstract_angle": res.angle,
-            "radius": R,
-            "overflow": float(res.overflow),
-        }
-        return StepResult(q_new, info)
-
 
 CASES = [
     {"counter_rotation": cr, "limiter": lim, "aortb": ab, "R_a": ra}
@@ -133,11 +63,24 @@ def _ids(p):
     return "-".join(map(str, p.values()))
 
 
+def _compiled_vs_reference(robot, solver, q, f, target, state):
+    """One step from the same state: (compiled q, info), (reference q, info)."""
+    solver.state = state
+    a = solver.step(robot, q, f, target)
+    b_q, b_info, _ = reference_step(solver, robot.jacobian12(q), q, f, target, state)
+    return a, (b_q, b_info)
+
+
+def _assert_same_step(a, b, tol=REFERENCE_TOL):
+    np.testing.assert_allclose(a.q, b[0], rtol=0, atol=tol)
+    for key, value in b[1].items():
+        assert a.info[key] == pytest.approx(value, rel=0, abs=tol), key
+
+
 def _check_steps(nominal, exact, targets, q0, params, iterations=6):
     """Along the reference's own run, the kernel's step from the same state agrees to 1e-12."""
-    n = nominal.nq
     plant = fp.ModelPlant(exact)
-    ref, fast = ReferenceFPI(**params), fp.FPISolver(**params)
+    ref, fast = ReferenceFPISolver(**params), fp.FPISolver(**params)
     ref.reset(nominal, q0)
     fast.reset(nominal, q0)
     q, f = q0.copy(), plant.measure(q0)
@@ -146,14 +89,10 @@ def _check_steps(nominal, exact, targets, q0, params, iterations=6):
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         for target in targets:
             for _ in range(iterations):
-                if ref.q_prev is not None:  # the kernel's state := the reference's
-                    fast._st[0], fast._st[1] = 1.0, ref.norm_seen
-                    fast._st[2 : 2 + n], fast._st[2 + n : 14 + n] = ref.q_prev, ref.f_prev
+                fast.state = ref.state
                 a = fast.step(nominal, q, f, target)
                 b = ref.step(nominal, q, f, target)
-                np.testing.assert_allclose(a.q, b.q, rtol=0, atol=REFERENCE_TOL)
-                for key, value in b.info.items():
-                    assert a.info[key] == pytest.approx(value, rel=0, abs=REFERENCE_TOL), key
+                _assert_same_step(a, (b.q, b.info))
                 rotated += a.info["n_angle"] > 0
                 q, f = b.q, plant.measure(b.q)
     assert rotated > 0 or params.get("counter_rotation") == "off"
@@ -173,8 +112,8 @@ def test_fpi_runs_match_the_reference_runs(nominal, exact, params):
     moves by one ulp, and only the per-step test above can hold to 1e-12.
     """
     targets = scenario1_targets(nominal, 40)
-    ref = _run(ReferenceFPI(**params), nominal, exact, targets)
-    ulp = _run(ReferenceFPI(**params), nominal, exact, targets, q0=np.nextafter(Q0, 1))
+    ref = _run(ReferenceFPISolver(**params), nominal, exact, targets)
+    ulp = _run(ReferenceFPISolver(**params), nominal, exact, targets, q0=np.nextafter(Q0, 1))
     fast = _run(fp.FPISolver(**params), nominal, exact, targets)
     sensitivity = np.abs(ref.q - ulp.q).max()
     gap = np.abs(fast.q - ref.q).max()
@@ -201,29 +140,154 @@ def test_fpi_steps_match_the_reference_on_panda_with_weights(counter_rotation):
     _check_steps(panda, panda, targets, q0, params)
 
 
-def test_generic_step_matches_the_fused_loop(nominal, exact):
-    """A plant that is not a ModelPlant goes through solver.step: the same numbers."""
+@numba.njit(cache=False)
+def _kernel_plane_rotation(u, v, x):
+    # The kernel's own helpers (between, rodrigues) on one workspace row: (angle, O x).
+    m = u.size
+    w = np.zeros((1, 7 * m))
+    w[0, :m], w[0, m : 2 * m], w[0, 2 * m : 3 * m] = u, v, x
+    angle = kc.between(w, 0, 0, m, m, 3 * m, 4 * m)
+    if angle == 0.0:
+        return 0.0, x.copy()
+    kc.rodrigues(w, 0, 3 * m, 4 * m, math.sin(angle), 1.0 - math.cos(angle), 2 * m, 5 * m,
+                 6 * m, m)  # fmt: skip
+    return angle, w[0, 5 * m : 6 * m].copy()
 
-    class Sensor:
-        def __init__(self, robot):
-            self.robot, self.nq = robot, robot.nq
 
-        def measure(self, q):
-            return self.robot.pose12(q)
+#: (u, v) pairs the plane rotation finds hard: N turning by nearly π, (anti)parallel to 1e-13,
+#: zero vectors, extreme scales.
+ADVERSARIAL = {
+    "antiparallel-1e-13": lambda u, w: (u, -2.0 * u + 1e-13 * w),
+    "antiparallel-1e-9": lambda u, w: (u, -u + 1e-9 * w),
+    "near-pi-1e-6": lambda u, w: (u, -3.0 * u + 1e-6 * w),
+    "exactly-antiparallel": lambda u, w: (u, -u),
+    "parallel-1e-13": lambda u, w: (u, 5.0 * u + 1e-13 * w),
+    "zero-u": lambda u, w: (0.0 * u, w),
+    "zero-v": lambda u, w: (u, 0.0 * w),
+    "tiny-and-huge": lambda u, w: (1e-12 * u, 1e9 * (w - u)),
+}
 
+
+@pytest.mark.parametrize("case", ADVERSARIAL, ids=list(ADVERSARIAL))
+@pytest.mark.parametrize("m", [8, 12])  # the joint-space and the task-space N
+def test_kernel_plane_rotation_matches_the_reference_on_adversarial_inputs(case, m):
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        u, v = ADVERSARIAL[case](rng.normal(size=m), rng.normal(size=m))
+        x = rng.normal(size=m) * 10.0
+        angle, Ox = _kernel_plane_rotation(u, v, x)
+        ref = PlaneRotation.between(u, v)
+        assert angle == pytest.approx(ref.angle, rel=0, abs=REFERENCE_TOL)
+        np.testing.assert_allclose(Ox, ref.apply(x), rtol=0, atol=REFERENCE_TOL * 10.0)
+        if case.startswith("near-pi") or case == "antiparallel-1e-9":
+            assert angle > np.pi - 1e-5  # N really turns by nearly π here
+
+
+def _adversarial_state(robot, solver, q, f, rng, *, cosine, perp):
+    """A previous (q, f) whose Δq makes the given angle with u = J̆ᵀ F Δf (joint N).
+
+    ``cosine`` -1 is antiparallel; ``perp`` is the size of Δq's part orthogonal to u,
+    relative to |u|.
+    """
+    J = robot.jacobian12(q)
+    df = rng.normal(0.0, 1e-3, 12)
+    u = (J.T * solver.F) @ df
+    other = rng.normal(size=u.size)
+    other -= (other @ u) / (u @ u) * u
+    dq = cosine * u + perp * np.linalg.norm(u) * other / np.linalg.norm(other)
+    return FPIState(q - dq, f - df, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("cosine", "perp"), [(-1.0, 1e-2), (-1.0, 1e-3), (1.0, 1e-3), (0.0, 1.0)],
+    ids=["near-pi-1e-2", "near-pi-1e-3", "near-parallel", "orthogonal"],
+)  # fmt: skip
+def test_whole_steps_agree_when_n_turns_by_nearly_pi(nominal, rng, cosine, perp):
+    """A whole step with Δq nearly antiparallel to J̆ᵀ F Δf: N turns by nearly π.
+
+    Closer to π than ~1e-3 the plane of N is set by the rounding of u = J̆ᵀ F Δf, which the
+    kernel (from the 6×n joint Jacobians) and the reference (from the 12×n pose Jacobian)
+    compute in different, equally exact ways; the rotation itself is compared on identical
+    inputs down to 1e-13 above.
+    """
+    solver = fp.FPISolver(lambda_a=0.3)
+    solver.reset(nominal, Q0)
+    for _ in range(5):
+        q = Q0 + rng.normal(0, 0.2, 8)
+        f = nominal.pose12(q + rng.normal(0, 0.05, 8))
+        target = nominal.pose12(q + rng.normal(0, 0.05, 8))
+        state = _adversarial_state(nominal, solver, q, f, rng, cosine=cosine, perp=perp)
+        a, b = _compiled_vs_reference(nominal, solver, q, f, target, state)
+        _assert_same_step(a, b)
+        if cosine == -1.0:
+            assert a.info["n_angle"] > np.pi - 2 * perp
+
+
+@pytest.mark.parametrize("case", ["zero-df", "zero-dq", "both-zero", "first-step"])
+def test_kernel_and_reference_agree_on_zero_vectors(nominal, rng, case):
+    solver = fp.FPISolver(counter_rotation="joint")
+    solver.reset(nominal, Q0)
+    q = Q0 + rng.normal(0, 0.2, 8)
+    f = nominal.pose12(q)
+    target = nominal.pose12(q + rng.normal(0, 0.05, 8))
+    q_prev = q if case in ("zero-dq", "both-zero") else q - rng.normal(0, 1e-3, 8)
+    f_prev = f if case in ("zero-df", "both-zero") else f - rng.normal(0, 1e-3, 12)
+    state = FPIState() if case == "first-step" else FPIState(q_prev, f_prev, 0.0)
+    a, b = _compiled_vs_reference(nominal, solver, q, f, target, state)
+    _assert_same_step(a, b)
+    assert a.info["n_angle"] == 0.0 or case not in ("zero-df", "zero-dq", "both-zero")
+
+
+@pytest.mark.parametrize("aortb", ["orthogonal", "listing"])
+def test_kernel_and_reference_agree_past_the_abstract_radius(nominal, rng, aortb):
+    """Vectors longer than R_a: the listing's abs() case, flagged as an overflow."""
+    solver = fp.FPISolver(R_a=2.0, lambda_a=0.2, aortb=aortb)
+    solver.reset(nominal, Q0)
+    overflows = 0
+    for _ in range(5):
+        q = Q0 + rng.normal(0, 0.2, 8)
+        f = nominal.pose12(q)
+        target = nominal.pose12(q + rng.normal(0, 0.3, 8))
+        state = FPIState(q - rng.normal(0, 1e-3, 8), f - rng.normal(0, 1e-3, 12), 0.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AbstractRadiusWarning)
+            a, b = _compiled_vs_reference(nominal, solver, q, f, target, state)
+        _assert_same_step(a, b)
+        overflows += a.info["overflow"] == 1.0
+    assert overflows == 5
+
+
+@pytest.mark.parametrize("counter_rotation", ["joint", "task"])
+def test_generic_lane_matches_the_compiled_lane(nominal, exact, counter_rotation):
+    """The same solver through solver.step (a plant that is not a ModelPlant): same numbers.
+
+    The compiled lane composes the measured frame pose itself: the same to rounding, which
+    the task-space N amplifies over a run as much as a one-ulp change of q0 does.
+    """
     targets = scenario1_targets(nominal, 30)
-    for cr in ("joint", "task"):
-        fused = _run(fp.FPISolver(counter_rotation=cr), nominal, exact, targets)
-        generic = _run(
-            fp.FPISolver(counter_rotation=cr), nominal, exact, targets, plant=Sensor(exact)
-        )
-        # The fused loop composes the measured frame pose itself: the same to rounding.
-        _compare(fused, generic, REFERENCE_TOL)
+
+    def run(**kwargs):
+        return _run(fp.FPISolver(counter_rotation=counter_rotation), nominal, exact, targets,
+                    **kwargs)  # fmt: skip
+
+    compiled, generic = run(), run(plant=Sensor(exact))
+    sensitivity = np.abs(run(q0=np.nextafter(Q0, 1)).q - compiled.q).max()
+    _compare(compiled, generic, max(REFERENCE_TOL, 100 * sensitivity))
+
+
+def test_a_zero_noise_model_plant_with_a_generator_takes_the_compiled_lane(nominal, exact):
+    plant = fp.ModelPlant(exact, 0.0, 0.0, rng=np.random.default_rng(1))
+    assert plant.kinematics_buffers() is not None
+    assert fp.ModelPlant(exact, 1e-6, rng=np.random.default_rng(1)).kinematics_buffers() is None
+    targets = scenario1_targets(nominal, 10)
+    a = _run(fp.FPISolver(), nominal, exact, targets, plant=plant)
+    b = _run(fp.FPISolver(), nominal, exact, targets)
+    np.testing.assert_array_equal(a.q, b.q)
 
 
 @pytest.mark.parametrize("arm", ["paper", "panda"])
-def test_fused_measurements_are_the_plants(nominal, exact, arm):
-    """The fused loop's reading of the plant is ModelPlant.measure to rounding."""
+def test_compiled_measurements_are_the_plants(nominal, exact, arm):
+    """The compiled lane's reading of the plant is ModelPlant.measure to rounding."""
     if arm == "panda":  # a frame offset with a rotation, not only a translation
         nominal = exact = fp.Robot.from_example_robot_data("panda")
         q0 = nominal.middle_configuration()
@@ -235,27 +299,6 @@ def test_fused_measurements_are_the_plants(nominal, exact, arm):
     measured = np.array([plant.measure(q) for q in result.q])
     reach = np.abs(measured[:, 9:]).max()
     np.testing.assert_allclose(result.measured, measured, rtol=0, atol=FRAME_TOL * reach)
-
-
-#: The well-conditioned settings: N in joint space or off, the step limiter or none. (The task
-#: counter-rotation and the position limiter are chaotic over whole runs; every single step of
-#: theirs is checked by the tests above.)
-WELL_CONDITIONED = [
-    p for p in CASES if p["counter_rotation"] != "task" and p["limiter"] != "position"
-]
-
-
-@pytest.mark.skipif(_kernels.fused_step is None, reason="numba is not installed")
-@pytest.mark.parametrize("params", WELL_CONDITIONED[::2], ids=_ids)
-def test_fused_loop_without_numba_matches_the_compiled_one(nominal, exact, params, monkeypatch):
-    targets = scenario1_targets(nominal, 30)
-    compiled = _run(fp.FPISolver(**params), nominal, exact, targets)
-    ulp = _run(fp.FPISolver(**params), nominal, exact, targets, q0=np.nextafter(Q0, 1))
-    assert np.abs(compiled.q - ulp.q).max() < 1e-11  # these settings are well conditioned
-    monkeypatch.setattr(_kernels, "fused_step", None)
-    monkeypatch.setattr(_kernels, "fused_record", None)
-    plain = _run(fp.FPISolver(**params), nominal, exact, targets)
-    _compare(plain, compiled, REFERENCE_TOL)
 
 
 def test_runs_are_bit_identical_and_survive_pickling(nominal, exact):
@@ -273,95 +316,38 @@ def test_plant_sharing_the_nominal_robot(nominal):
     """Point IK measures with the nominal robot itself: the plant keeps its own data."""
     target = nominal.pose12(Q0 + 0.05)
     a = _run(fp.FPISolver(lambda_a=0.05), nominal, nominal, target[None, :])
-    b = _run(ReferenceFPI(lambda_a=0.05), nominal, nominal, target[None, :])
+    b = _run(ReferenceFPISolver(lambda_a=0.05), nominal, nominal, target[None, :])
     _compare(a, b, REFERENCE_TOL)
 
 
-def _random_inputs(rng, n, robot):
-    q = rng.uniform(-1, 1, n)
-    J, Rj, pj, offset = (np.array(a, copy=True) for a in robot._world_jacobians(q))
-    f = robot.pose12(q + rng.normal(0, 0.1, n))
-    t = robot.pose12(q + rng.normal(0, 0.1, n))
-    return q, f, t, J, Rj, pj, offset
+@pytest.mark.parametrize("clamp", [False, True])
+def test_commit_rule_judges_the_proposal_before_the_clamp(rng, clamp):
+    n = 5
+    q = rng.uniform(-0.5, 0.5, n)
+    limits = np.concatenate((np.full(n, -1.0), np.full(n, 1.0)))
+    cases = (
+        (np.full(n, np.nan), NON_FINITE), (np.full(n, np.inf), NON_FINITE),
+        (np.full(n, 1e5), DIVERGED), (np.full(n, 3.0), OK), (q + 0.1, OK),
+    )  # fmt: skip
+    for proposal, expected in cases:
+        out = np.empty(n)
+        code, norm = commit_proposal(proposal, q, limits, clamp, out)
+        assert code == expected, proposal
+        if expected == OK:
+            want = np.clip(proposal, -1.0, 1.0) if clamp else proposal
+            np.testing.assert_array_equal(out, want)
+            assert norm == pytest.approx(np.linalg.norm(want - q), rel=1e-15)
+        if clamp and expected == DIVERGED:
+            np.testing.assert_array_equal(out, limits[n:])  # clamped, yet reported
 
 
-@pytest.mark.skipif(_kernels.fpi_step_numba is None, reason="numba is not installed")
-@pytest.mark.parametrize("params", CASES[::3], ids=lambda p: "-".join(map(str, p.values())))
-def test_numba_and_numpy_kernels_agree(nominal, rng, params):
-    n = nominal.nq
-    par = _kernels.pack_params(
-        counter_rotation=params["counter_rotation"],
-        limiter=params["limiter"],
-        aortb=params["aortb"],
-        R_a=None if params["R_a"] == "auto" else params["R_a"],
-        lambda_a=0.3,
-        eps_a=1e-12,
-        q_pp_max=0.1,
-        diverged_q=1e4,
-        F=np.linspace(0.3, 1, 12),
-        W=np.linspace(0.5, 1, n),
-    )
-    states = [np.zeros(_kernels.state_size(n)) for _ in range(2)]
-    for it in range(6):
-        args = _random_inputs(rng, n, nominal)
-        outs = []
-        for kernel, st in zip(
-            (_kernels.fpi_step_numba, _kernels.fpi_step_numpy), states, strict=True
-        ):
-            qn, diag = np.empty(n), np.zeros(5)
-            code = kernel(*args, par, st, qn, diag)
-            outs.append((code, qn, diag, st[: 14 + n].copy()))
-        (c1, q1, d1, s1), (c2, q2, d2, s2) = outs
-        assert c1 == c2 == _kernels.OK
-        np.testing.assert_allclose(q1, q2, rtol=0, atol=REFERENCE_TOL)
-        np.testing.assert_allclose(d1, d2, rtol=0, atol=REFERENCE_TOL)
-        np.testing.assert_allclose(s1, s2, rtol=0, atol=REFERENCE_TOL)
-        if it and params["counter_rotation"] != "off":
-            assert d1[0] > 0
-
-
-@pytest.mark.parametrize("clamped", [False, True])
-def test_kernel_reports_non_finite_and_diverged_steps(nominal, rng, clamped):
-    """Also with clamping into [-1, 1]: the checks judge the proposal, before the clamp."""
-    n = nominal.nq
-    limits = (np.full(n, -1.0), np.full(n, 1.0)) if clamped else None
-    cases = ((np.nan, _kernels.NON_FINITE), (np.inf, _kernels.NON_FINITE), (1e5, _kernels.DIVERGED))
-    for kernel in filter(None, (_kernels.fpi_step_numba, _kernels.fpi_step_numpy)):
-        for q_scale, expected in cases:
-            par = _kernels.pack_params(
-                counter_rotation="off",
-                limiter="off",
-                aortb="orthogonal",
-                R_a=1e6,
-                lambda_a=5e-4,
-                eps_a=1e-12,
-                q_pp_max=0.1,
-                diverged_q=1e4,
-                F=np.ones(12),
-                W=np.ones(n),
-            )
-            args = list(_random_inputs(rng, n, nominal))
-            args[0] = np.full(n, q_scale)
-            qn = np.empty(n)
-            st = np.zeros(_kernels.state_size(n))
-            with warnings.catch_warnings():  # numpy says "invalid value" on inf inputs
-                warnings.simplefilter("ignore", RuntimeWarning)
-                code = kernel(*args, par, st, qn, np.zeros(5), limits=limits)
-            assert code == expected, (kernel, q_scale)
-            if clamped and expected == _kernels.DIVERGED:
-                np.testing.assert_array_equal(qn, limits[1])  # clamped, yet reported
-
-
-def test_fused_track_reports_divergence_like_the_generic_loop(nominal, exact):
+def test_compiled_track_reports_divergence_like_the_generic_lane(nominal, exact):
     targets = scenario1_targets(nominal, 5)
-    solver = fp.FPISolver(R_a=1e9, lambda_a=1.0, limiter="off")
-    result = _run(solver, nominal, exact, targets, q0=np.full(8, 9999.0))
-    ref = _run(
-        ReferenceFPI(R_a=1e9, lambda_a=1.0, limiter="off"),
-        nominal,
-        exact,
-        targets,
-        q0=np.full(8, 9999.0),
-    )
-    assert result.status == ref.status
-    assert len(result.q) == len(ref.q)
+    params = {"R_a": 1e9, "lambda_a": 1.0, "limiter": "off"}
+    q0 = np.full(8, 9999.0)
+    result = _run(fp.FPISolver(**params), nominal, exact, targets, q0=q0)
+    ref = _run(ReferenceFPISolver(**params), nominal, exact, targets, q0=q0)
+    generic = _run(fp.FPISolver(**params), nominal, exact, targets, q0=q0, plant=Sensor(exact))
+    assert result.status == ref.status == generic.status
+    assert result.status.startswith("diverged at grid point")
+    assert len(result.q) == len(ref.q) == len(generic.q)

@@ -40,11 +40,11 @@ def _check_jacobian(robot, rng, samples=5):
 
 
 def _check_hot_path(robot, rng, samples=3):
-    """_world_jacobians: data.J and the parent joint's placement, which with the frame's
+    """world_jacobians: data.J and the parent joint's placement, which with the frame's
     offset give the frame's pose (the FPI kernel composes them)."""
     for _ in range(samples):
         q = robot.random_configuration(rng)
-        J, Rj, pj, offset = robot._world_jacobians(q)
+        J, Rj, pj, offset = robot.world_jacobians(q)
         frame = pin.SE3(Rj.copy(), pj.copy()) * fp.pose.to_se3(offset)
         x = robot.pose12(q)
         np.testing.assert_allclose(fp.pose.from_se3(frame), x, rtol=0, atol=1e-12)

@@ -9,34 +9,12 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
+from tests.helpers import Q0, scenario1_targets
+from tests.helpers import Sensor as CountingPlant
 
-#: Scenario-1-like run: q1 moves by this much per grid point [rad] (s resolution 1e-3).
-Q1_RATE = 1e-3
-GRID_POINTS = 120
 PINV_TRACKING_TOL = 1e-4  # [m], the issue's bound
 BROYDEN_TRACKING_TOL = 1e-6  # [m]
 FPI_BOUND = 2.0  # [m] the FPI's error must stay below its initial error (~1.6 m) bound
-
-Q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
-
-
-class CountingPlant:
-    """A plant with only ``nq`` and ``measure``: nothing else of the real arm leaks."""
-
-    def __init__(self, robot):
-        self._robot = robot
-        self.nq = robot.nq
-        self.calls = 0
-
-    def measure(self, q):
-        self.calls += 1
-        return self._robot.pose12(q)
-
-
-def scenario1_targets(nominal, points=GRID_POINTS):
-    qs = np.tile(Q0, (points, 1))
-    qs[:, 0] += Q1_RATE * np.arange(points)
-    return np.array([nominal.pose12(q) for q in qs])
 
 
 def all_solvers(plant, gain_scale=1.0):

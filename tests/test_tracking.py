@@ -9,8 +9,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.solvers.base import Solver, StepResult
-
-from .test_solvers import Q0, scenario1_targets
+from tests.helpers import Q0, Sensor, scenario1_targets
 
 SMALL = fp.Schedule(first=5, first_points=2, rest=3)
 
@@ -232,7 +231,7 @@ def test_a_reading_that_is_not_a_rotation_is_dropped(nominal, exact):
 
 
 def test_the_scalar_rotation_check_is_the_matrix_rule(rng):
-    from fpik_pin.tracking import MEASURED_ROTATION_TOL, _is_rotation
+    from fpik_pin.tracking.sensor import MEASURED_ROTATION_TOL, is_rotation
 
     seen = set()
     for _ in range(200):
@@ -241,7 +240,7 @@ def test_the_scalar_rotation_check_is_the_matrix_rule(rng):
         expected = bool(
             np.abs(R.T @ R - np.eye(3)).max() <= MEASURED_ROTATION_TOL and np.linalg.det(R) > 0
         )
-        assert _is_rotation(R.reshape(9).tolist()) == expected
+        assert is_rotation(R.reshape(9).tolist()) == expected
         seen.add((expected, np.linalg.det(R) > 0))
     assert len(seen) == 3  # accepted, too skewed, reflected
 
@@ -330,34 +329,22 @@ def test_clamped_runs_stay_within_the_joint_limits(limited_case, name):
     assert not any("left its limits" in w for w in clamped.warnings)
 
 
-def test_clamped_fused_loop_matches_the_generic_loop(limited_case, monkeypatch):
-    from fpik_pin import _kernels
-
+def test_clamped_compiled_lane_matches_the_generic_lane(limited_case):
     arm, q0, targets = limited_case
-
-    class Sensor:  # not a ModelPlant: the generic loop
-        nq = arm.nq
-
-        def measure(self, q):
-            return arm.pose12(q)
 
     def run(plant):
         solver = fp.FPISolver(lambda_a=0.1)
         return fp.track(arm, plant, targets, q0, solver, LIMIT_SCHEDULE, joint_limits="clamp")
 
-    fused, generic = run(fp.ModelPlant(arm)), run(Sensor())
-    monkeypatch.setattr(_kernels, "fused_step", None)
-    monkeypatch.setattr(_kernels, "fused_record", None)
-    plain = run(fp.ModelPlant(arm))
-    assert np.isclose(fused.q[:, 3].max(), arm.upper[3], atol=1e-9)  # the clamp was active
-    for other in (generic, plain):
-        assert other.status == fused.status and other.measurements == fused.measurements
-        # N's angle amplifies rounding ~10x here (q0 one ulp away moves q by ~5e-13).
-        np.testing.assert_allclose(other.q, fused.q, rtol=0, atol=LIMIT_RUN_TOL)
-        for key in ("abstract_angle", "step_norm"):
-            np.testing.assert_allclose(
-                other.diagnostics[key], fused.diagnostics[key], rtol=0, atol=LIMIT_RUN_TOL
-            )
+    compiled, generic = run(fp.ModelPlant(arm)), run(Sensor(arm))
+    assert np.isclose(compiled.q[:, 3].max(), arm.upper[3], atol=1e-9)  # the clamp was active
+    assert generic.status == compiled.status and generic.measurements == compiled.measurements
+    # N's angle amplifies rounding ~10x here (q0 one ulp away moves q by ~5e-13).
+    np.testing.assert_allclose(generic.q, compiled.q, rtol=0, atol=LIMIT_RUN_TOL)
+    for key in ("abstract_angle", "step_norm"):
+        np.testing.assert_allclose(
+            generic.diagnostics[key], compiled.diagnostics[key], rtol=0, atol=LIMIT_RUN_TOL
+        )
 
 
 def test_clamped_point_ik_and_a_bad_mode(limited_case):

@@ -9,7 +9,7 @@ iteration and consumes one measurement.
 from __future__ import annotations
 
 import abc
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -32,6 +32,26 @@ class StepResult:
 
     q: np.ndarray
     info: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CompiledStep:
+    """A solver's way into the compiled lane (see :mod:`fpik_pin.kernels.common`).
+
+    Attributes:
+        core: The numba kernel ``core(W, b, tab, J6w, Rj, pj, k, i)`` of one iteration.
+        par: The run's constants, copied into the run's row.
+        state: The solver's state and scratch: copied into the row, and the row's copied
+            back into this very array when the run ends, so the solver holds its final state.
+        diag_keys: Names of the kernel's diagnostics, in order (the driver adds step_norm).
+        finish: Called with the run's diagnostics when it ends (e.g. to warn), or None.
+    """
+
+    core: Any
+    par: np.ndarray
+    state: np.ndarray
+    diag_keys: tuple[str, ...]
+    finish: Callable[[dict[str, np.ndarray]], None] | None = None
 
 
 def _weights(spec: WeightSpec, size: int | None, name: str) -> np.ndarray | None:
@@ -121,6 +141,14 @@ class Solver(abc.ABC):
             The next q and this iteration's diagnostics.
         """
 
+    def compiled_step(self) -> CompiledStep | None:
+        """This run's compiled kernel, or None when the solver has none (the generic lane).
+
+        Called after :meth:`reset`. A solver that returns one promises the kernel computes
+        what :meth:`step` does, to rounding.
+        """
+        return None
+
     def params(self) -> dict[str, Any]:
         """The solver's parameters, JSON-serializable, for result metadata."""
         out: dict[str, Any] = {"F": self.F.tolist()}
@@ -135,4 +163,4 @@ class Solver(abc.ABC):
         return sf[:, None] * J * sw[None, :], sf, sw
 
 
-__all__ = ["Solver", "StepResult", "check_choice", "check_positive"]
+__all__ = ["CompiledStep", "Solver", "StepResult", "check_choice", "check_positive"]

@@ -16,15 +16,23 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from fpik_pin import _kernels
 from fpik_pin.exceptions import ParameterError
+from fpik_pin.kernels import fpi as kernel
 from fpik_pin.robot import Robot
-from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_choice, check_positive
+from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation, abstract_rotation
+from fpik_pin.solvers.base import (
+    CompiledStep,
+    Solver,
+    StepResult,
+    WeightSpec,
+    check_choice,
+    check_positive,
+)
 
 CounterRotation = Literal["joint", "task", "off"]
 COUNTER_ROTATIONS: tuple[str, ...] = ("joint", "task", "off")
@@ -33,12 +41,10 @@ LIMITERS: tuple[str, ...] = ("step", "position", "off")
 
 #: With ``R_a="auto"`` the radius is this many times the largest vector norm seen (and at
 #: least the paper's 100), so every augmented vector keeps the common norm R_a.
-AUTO_RADIUS_MARGIN = _kernels.AUTO_RADIUS_MARGIN
-PAPER_R_A = _kernels.AUTO_RADIUS_FLOOR
+AUTO_RADIUS_MARGIN = kernel.AUTO_RADIUS_MARGIN
+PAPER_R_A = kernel.AUTO_RADIUS_FLOOR
 #: Smallest accepted R_a: below it the listing's arithmetic under- and overflows.
 MIN_R_A = 1e-9
-#: The tracking driver's divergence bound (same value as :data:`fpik_pin.tracking.DIVERGED_Q`).
-DIVERGED_Q = 1e4
 
 
 class AbstractRadiusWarning(UserWarning):
@@ -103,7 +109,7 @@ class FPISolver(Solver):
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         n = robot.nq
-        self._par = _kernels.pack_params(
+        self._par = kernel.pack_params(
             counter_rotation=self.counter_rotation,
             limiter=self.limiter,
             aortb=self.aortb,
@@ -111,32 +117,46 @@ class FPISolver(Solver):
             lambda_a=self.lambda_a,
             eps_a=self.eps_a,
             q_pp_max=self.q_pp_max,
-            diverged_q=DIVERGED_Q,
             F=self.F,
             W=self.W,
         )
         # [has_prev, norm_seen, q_prev, f_prev, scratch]: the kernel's state, updated in place.
-        self._st = np.zeros(_kernels.state_size(n))
-        self._diag = np.zeros(len(_kernels.DIAG_KEYS))
-        self._workspace = _kernels.step_workspace(n)
+        self._st = np.zeros(kernel.state_size(n))
+        self._diag = np.zeros(len(kernel.DIAG_KEYS))
+        self._workspace = kernel.workspace(n)
         self._warned = False
         self.overflows = 0
 
-    # The iteration state lives in the kernel's array; these views keep the readable pieces.
     @property
-    def _q_prev(self) -> np.ndarray | None:
-        st = getattr(self, "_st", None)
-        return None if st is None or st[0] == 0.0 else st[2 : 2 + self.nq]
+    def state(self) -> FPIState:
+        """The iteration state (a copy): the previous q and measurement, the largest norm."""
+        st, n = self._st, self.nq
+        if st[0] == 0.0:
+            return FPIState(norm_seen=float(st[1]))
+        return FPIState(st[2 : 2 + n].copy(), st[2 + n : 14 + n].copy(), float(st[1]))
 
-    @property
-    def _f_prev(self) -> np.ndarray | None:
-        st = getattr(self, "_st", None)
-        return None if st is None or st[0] == 0.0 else st[2 + self.nq : 14 + self.nq]
+    @state.setter
+    def state(self, value: FPIState) -> None:
+        st, n = self._st, self.nq
+        st[0] = 0.0 if value.q_prev is None else 1.0
+        st[1] = value.norm_seen
+        if value.q_prev is not None:
+            st[2 : 2 + n] = value.q_prev
+            st[2 + n : 14 + n] = value.f_prev
 
-    @property
-    def _norm_seen(self) -> float:
-        st = getattr(self, "_st", None)
-        return 0.0 if st is None else float(st[1])
+    def compiled_step(self) -> CompiledStep | None:
+        """The kernel of :mod:`fpik_pin.kernels.fpi` on this run's constants and state."""
+        if type(self).step is not FPISolver.step:  # a subclass with its own arithmetic
+            return None
+        return CompiledStep(
+            kernel.core, self._par, self._st, kernel.DIAG_KEYS, self._finish_compiled
+        )
+
+    def _finish_compiled(self, diagnostics: dict[str, np.ndarray]) -> None:
+        overflow = diagnostics["overflow"] != 0.0
+        if overflow.any():
+            radius = float(diagnostics["radius"][int(np.argmax(overflow))])
+            self._note_overflows(int(overflow.sum()), radius, stacklevel=4)
 
     def params(self) -> dict[str, Any]:
         """See :meth:`Solver.params`."""
@@ -151,65 +171,28 @@ class FPISolver(Solver):
             "aortb": self.aortb,
         }
 
-    # -- the pieces, separately testable (the readable form of the kernel's arithmetic) ----
-    def counter_rotation_for(
-        self, J: np.ndarray, q: np.ndarray, measured: np.ndarray
-    ) -> PlaneRotation | None:
-        """N(n+1) from the previous step and its measured response (None before one exists)."""
-        if self.counter_rotation == "off" or self._q_prev is None:
-            return None
-        dq = q - self._q_prev
-        df = measured - self._f_prev
-        if self.counter_rotation == "joint":
-            return PlaneRotation.between((J.T * self.F) @ df, dq)
-        return PlaneRotation.between(df, J @ dq)
-
-    def projected(self, J: np.ndarray, N: PlaneRotation | None, pose: np.ndarray) -> np.ndarray:
-        """W N J̆ᵀ F pose (joint N) or W J̆ᵀ F N pose (task N): an n-vector."""
-        if N is not None and self.counter_rotation == "task":
-            pose = N.apply(pose)
-        v = (J.T * self.F) @ pose
-        if N is not None and self.counter_rotation == "joint":
-            v = N.apply(v)
-        return self.W * v
-
-    def radius(self, *vectors: np.ndarray) -> float:
-        """The abstract radius for this iteration."""
-        if self.R_a != "auto":
-            return float(self.R_a)
-        largest = max(math.sqrt(float(v @ v)) for v in vectors)
-        return max(PAPER_R_A, AUTO_RADIUS_MARGIN * max(self._norm_seen, largest))
-
-    def limit(self, q: np.ndarray, proposed: np.ndarray) -> np.ndarray:
-        """The listing's tanh limiter, in the chosen reading."""
-        m = self.q_pp_max
-        if self.limiter == "step":
-            return q + m * np.tanh((proposed - q) / m)
-        if self.limiter == "position":
-            return m * np.tanh(proposed / m)
-        return proposed
-
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
         """One FPI iteration; see :meth:`Solver.step`.
 
-        The arithmetic is :func:`fpik_pin._kernels.fpi_step` (numba when installed) on
-        Pinocchio's data: one kinematics pass of the nominal model, no pose Jacobian formed.
+        The arithmetic is the compiled :func:`fpik_pin.kernels.fpi.step` on Pinocchio's data:
+        one kinematics pass of the nominal model, no pose Jacobian formed. Its readable twin
+        is :func:`reference_step`.
         """
         q = np.ascontiguousarray(q, dtype=float)
         measured = np.ascontiguousarray(measured, dtype=float)
         target = np.ascontiguousarray(target, dtype=float)
-        J, Rj, pj, offset = robot._world_jacobians(q)
+        J, Rj, pj, offset = robot.world_jacobians(q)
         q_new = np.empty(q.size)
         diag = self._diag
-        _kernels.fpi_step(
+        kernel.step(
             q, measured, target, J, Rj, pj, offset, self._par, self._st, q_new, diag,
-            workspace=self._workspace,
+            self._workspace,
         )  # fmt: skip
         if diag[3] != 0.0:
             self._note_overflows(1, float(diag[2]), stacklevel=2)
-        return StepResult(q_new, dict(zip(_STEP_KEYS, diag[:4].tolist(), strict=True)))
+        return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, diag.tolist(), strict=True)))
 
     def _note_overflows(self, count: int, radius: float, *, stacklevel: int = 2) -> None:
         """Counts abstract-radius overflows and warns at the first one of a run."""
@@ -224,8 +207,129 @@ class FPISolver(Solver):
             )
 
 
-#: The diagnostics of one step, in the kernel's order (step_norm is the driver's).
-_STEP_KEYS = _kernels.DIAG_KEYS[:4]
+@dataclass
+class FPIState:
+    """What an FPI iteration carries to the next one.
+
+    Attributes:
+        q_prev: The previous iteration's q (None before the first step).
+        f_prev: The previous iteration's measured pose12.
+        norm_seen: The largest norm seen (the ``R_a="auto"`` radius grows with it).
+    """
+
+    q_prev: np.ndarray | None = None
+    f_prev: np.ndarray | None = None
+    norm_seen: float = 0.0
 
 
-__all__ = ["COUNTER_ROTATIONS", "LIMITERS", "AbstractRadiusWarning", "FPISolver"]
+def reference_step(
+    solver: FPISolver,
+    J: np.ndarray,
+    q: np.ndarray,
+    measured: np.ndarray,
+    target: np.ndarray,
+    state: FPIState,
+) -> tuple[np.ndarray, dict[str, float], FPIState]:
+    """One FPI iteration written out plainly: the readable twin of the compiled kernel.
+
+    Built from :class:`~fpik_pin.rotations.PlaneRotation` (N, eq. 2.9-2.11) and
+    :func:`~fpik_pin.rotations.abstract_rotation` (the listing), with the 12×n pose Jacobian.
+
+    Args:
+        solver: The parameters (R_a, λ_a, F, W, counter_rotation, limiter, ...); after reset.
+        J: The nominal pose Jacobian J̆(q), shape (12, n).
+        q: Current joint position, shape (n,).
+        measured: The measured pose f(q), pose12 (12,).
+        target: The target pose x^N, pose12 (12,).
+        state: The previous iteration's (see :class:`FPIState`).
+
+    Returns:
+        The proposed next q (not yet judged or clamped by the driver), the diagnostics
+        ``n_angle``, ``abstract_angle``, ``radius``, ``overflow``, and the next state.
+    """
+    F, W, cr = solver.F, solver.W, solver.counter_rotation
+    N = None
+    if cr != "off" and state.q_prev is not None:
+        dq, df = q - state.q_prev, measured - state.f_prev
+        if cr == "joint":  # turns the observed response J̆ᵀ F Δf onto the step Δq
+            N = PlaneRotation.between((J.T * F) @ df, dq)
+        else:  # turns the measured Δf onto the model's J̆ Δq
+            N = PlaneRotation.between(df, J @ dq)
+
+    def project(pose: np.ndarray) -> np.ndarray:  # W N J̆ᵀ F pose, or W J̆ᵀ F N pose
+        if N is not None and cr == "task":
+            pose = N.apply(pose)
+        v = (J.T * F) @ pose
+        if N is not None and cr == "joint":
+            v = N.apply(v)
+        return W * v
+
+    realized, desired = project(measured), project(target)
+    norm_seen = state.norm_seen
+    if solver.R_a == "auto":
+        norm_seen = max(norm_seen, *(math.sqrt(float(v @ v)) for v in (realized, desired, q)))
+        radius = max(PAPER_R_A, AUTO_RADIUS_MARGIN * norm_seen)
+    else:
+        radius = float(solver.R_a)
+    rot = abstract_rotation(
+        realized, q, desired, radius, solver.lambda_a, solver.eps_a, aortb=solver.aortb
+    )
+    m = solver.q_pp_max
+    if solver.limiter == "step":  # the listing's tanh, on the correction
+        proposal = q + m * np.tanh((rot.deformed - q) / m)
+    elif solver.limiter == "position":  # the listing's tanh as printed, on q itself
+        proposal = m * np.tanh(rot.deformed / m)
+    else:
+        proposal = rot.deformed
+    info = {
+        "n_angle": 0.0 if N is None else N.angle,
+        "abstract_angle": rot.angle,
+        "radius": radius,
+        "overflow": float(rot.overflow),
+    }
+    return proposal, info, FPIState(q.copy(), np.array(measured, dtype=float), norm_seen)
+
+
+class ReferenceFPISolver(FPISolver):
+    """:class:`FPISolver` computed by :func:`reference_step` (numpy, no kernel).
+
+    For tests and benchmarks: the same parameters and numbers (to rounding) as the compiled
+    solver, in readable form. Not in the registry.
+    """
+
+    name: ClassVar[str] = "fpi-reference"
+
+    def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
+        super()._reset_state(robot, q0)
+        self._ref_state = FPIState()
+
+    @property
+    def state(self) -> FPIState:
+        """See :attr:`FPISolver.state`."""
+        return self._ref_state
+
+    @state.setter
+    def state(self, value: FPIState) -> None:
+        self._ref_state = value
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """One FPI iteration by :func:`reference_step`; see :meth:`Solver.step`."""
+        proposal, info, self._ref_state = reference_step(
+            self, robot.jacobian12(q), q, measured, target, self._ref_state
+        )
+        if info["overflow"]:
+            self._note_overflows(1, info["radius"], stacklevel=2)
+        return StepResult(proposal, info)
+
+
+__all__ = [
+    "COUNTER_ROTATIONS",
+    "LIMITERS",
+    "AbstractRadiusWarning",
+    "FPISolver",
+    "FPIState",
+    "ReferenceFPISolver",
+    "reference_step",
+]

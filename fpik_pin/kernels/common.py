@@ -1,0 +1,324 @@
+"""The compiled lane's shared pieces: run-row layout, numba helpers, the commit rule, the loop.
+
+A run of the compiled lane lives in one row ``W[b]`` of a float array and one row ``tab[b]``
+of an int64 table: the table holds n, the offsets of the row's fields (:data:`FIELDS`, sized by
+:func:`layout`) and the raw addresses of the Pinocchio arrays the kernels read in place (the
+nominal model's joint Jacobians and the frame's parent-joint placement, the plant's parent-joint
+placement). ``W[b, 0]`` is 1 while the run is live, ``W[b, 1]`` the code it stopped with.
+
+A solver's kernel ("core") has the signature ``core(W, b, tab, J6w, Rj, pj, k, i)``: iteration
+i at grid point k of run b. It reads q, the measured pose, target k, the frame offset, its
+constants and its state at the row's offsets, and writes its proposal to ``qn`` and its
+diagnostics to row i of ``diag`` (all columns but the last, which is the driver's step norm).
+Judging and committing the proposal is the driver's: :func:`commit_rule`, the one definition of
+the order "finite, then divergence, then clamp", used by both lanes. The lockstep loop that
+calls the kernels is :mod:`fpik_pin.kernels.lockstep`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from fpik_pin.rotations import DEGENERATE_NORM
+
+#: A joint coordinate beyond this magnitude [rad or m] means the iteration diverged.
+DIVERGED_Q = 1e4
+#: What the commit rule returns.
+OK, NON_FINITE, DIVERGED = 0, 1, 2
+#: The fields of a run's row of ``W``, after the header [active, stop code].
+FIELDS = (
+    "q", "qn", "offset", "plant_offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag",
+    "limits",
+)  # fmt: skip
+#: Columns of ``tab``: n, the offsets of FIELDS, the Pinocchio addresses (data.J (6, n), the
+#: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width.
+T_N = 0
+T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
+    1, 13
+)
+T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(13, 18)
+T_CLAMP = 18
+T_NDIAG = 19
+TAB_WIDTH = 20
+
+
+def layout(
+    n: int, grid_points: int, iterations: int, par_size: int, state_size: int, n_diag: int
+) -> tuple[dict[str, int], int]:
+    """Where each field of a run lives in its row of ``W``, and the row's length.
+
+    Args:
+        n: Joints.
+        grid_points: K, the run's targets.
+        iterations: The run's iterations in all (rows of its diagnostics).
+        par_size: Length of the solver's constants.
+        state_size: Length of the solver's state and scratch.
+        n_diag: Diagnostics per iteration, the driver's step norm included.
+    """
+    sizes = {
+        "q": n,
+        "qn": n,
+        "offset": 12,
+        "plant_offset": 12,
+        "par": par_size,
+        "st": state_size,
+        "xm": 12,
+        "targets": 12 * grid_points,
+        "q_rec": n * grid_points,
+        "m_rec": 12 * grid_points,
+        "diag": n_diag * iterations,
+        "limits": 2 * n,
+    }
+    offsets, at = {}, 2
+    for name in FIELDS:
+        offsets[name] = at
+        at += sizes[name]
+    return offsets, at
+
+
+jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+# Helpers are inlined in numba's IR. They work on offsets into row b of w, never on slices:
+# a slice is a new array whose reference count numba updates atomically, and in the kernels'
+# inner loops that cost more than the arithmetic.
+inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+@inline
+def dot(w, b, i, j, m):
+    """The dot product of w[b, i:i+m] and w[b, j:j+m], summed in index order."""
+    s = 0.0
+    for x in range(m):
+        s += w[b, i + x] * w[b, j + x]
+    return s
+
+
+@inline
+def dot2(w, b, i, j, k, l, m):
+    """Two dot products in one loop: independent sums overlap, each keeps dot()'s order."""
+    s = t = 0.0
+    for x in range(m):
+        s += w[b, i + x] * w[b, j + x]
+        t += w[b, k + x] * w[b, l + x]
+    return s, t
+
+
+@inline
+def frame_pose(Rj, pj, w, b, o_off, o_xn):
+    """Frame pose: xn = pose12 of (Rj, pj) ∘ off: the frame's placement from its parent joint's."""
+    for r in range(3):
+        a0 = Rj[r, 0]
+        a1 = Rj[r, 1]
+        a2 = Rj[r, 2]
+        for c in range(3):
+            w[b, o_xn + 3 * r + c] = (
+                a0 * w[b, o_off + c] + a1 * w[b, o_off + 3 + c] + a2 * w[b, o_off + 6 + c]
+            )
+        w[b, o_xn + 9 + r] = pj[r] + (
+            a0 * w[b, o_off + 9] + a1 * w[b, o_off + 10] + a2 * w[b, o_off + 11]
+        )
+
+
+@inline
+def frame_rows(J6w, w, b, o_xn, o_lin, n):
+    """The linear rows of the frame Jacobian in LOCAL_WORLD_ALIGNED, v_i - p × ω_i.
+
+    Row r of the 3×n block goes to o_lin + r n; the angular rows are J6w[3:].
+    """
+    p0 = w[b, o_xn + 9]
+    p1 = w[b, o_xn + 10]
+    p2 = w[b, o_xn + 11]
+    for i in range(n):
+        w0 = J6w[3, i]
+        w1 = J6w[4, i]
+        w2 = J6w[5, i]
+        w[b, o_lin + i] = J6w[0, i] - (p1 * w2 - p2 * w1)
+        w[b, o_lin + n + i] = J6w[1, i] - (p2 * w0 - p0 * w2)
+        w[b, o_lin + 2 * n + i] = J6w[2, i] - (p0 * w1 - p1 * w0)
+
+
+@inline
+def task_factors(w, b, o_xn, o_F, o_x):
+    """P = (F∘X) Rnᵀ; (J12ᵀ F x)_i = ω_i · axial(P) + lin_i · (F∘x_p)."""
+    P00 = P01 = P02 = P10 = P11 = P12 = P20 = P21 = P22 = 0.0
+    for c in range(3):
+        m0 = w[b, o_F + c] * w[b, o_x + c]
+        m1 = w[b, o_F + 3 + c] * w[b, o_x + 3 + c]
+        m2 = w[b, o_F + 6 + c] * w[b, o_x + 6 + c]
+        r0 = w[b, o_xn + c]
+        r1 = w[b, o_xn + 3 + c]
+        r2 = w[b, o_xn + 6 + c]
+        P00 += m0 * r0
+        P01 += m0 * r1
+        P02 += m0 * r2
+        P10 += m1 * r0
+        P11 += m1 * r1
+        P12 += m1 * r2
+        P20 += m2 * r0
+        P21 += m2 * r1
+        P22 += m2 * r2
+    return (
+        P21 - P12,
+        P02 - P20,
+        P10 - P01,
+        w[b, o_F + 9] * w[b, o_x + 9],
+        w[b, o_F + 10] * w[b, o_x + 10],
+        w[b, o_F + 11] * w[b, o_x + 11],
+    )
+
+
+@inline
+def project(J6w, w, b, o_lin, o_xn, o_F, o_x, o_out, n):
+    """Projection: out = J12ᵀ F x for a pose12 x, without forming the 12×n pose Jacobian."""
+    a0, a1, a2, y0, y1, y2 = task_factors(w, b, o_xn, o_F, o_x)
+    for i in range(n):
+        w[b, o_out + i] = (J6w[3, i] * a0 + J6w[4, i] * a1 + J6w[5, i] * a2) + (
+            w[b, o_lin + i] * y0 + w[b, o_lin + n + i] * y1 + w[b, o_lin + 2 * n + i] * y2
+        )
+
+
+@inline
+def project2(J6w, w, b, o_lin, o_xn, o_F, o_x, o_out, o_x2, o_out2, n):
+    """project() of two poses in one pass over the joints."""
+    a0, a1, a2, y0, y1, y2 = task_factors(w, b, o_xn, o_F, o_x)
+    c0, c1, c2, z0, z1, z2 = task_factors(w, b, o_xn, o_F, o_x2)
+    for i in range(n):
+        w0 = J6w[3, i]
+        w1 = J6w[4, i]
+        w2 = J6w[5, i]
+        l0 = w[b, o_lin + i]
+        l1 = w[b, o_lin + n + i]
+        l2 = w[b, o_lin + 2 * n + i]
+        w[b, o_out + i] = (w0 * a0 + w1 * a1 + w2 * a2) + (l0 * y0 + l1 * y1 + l2 * y2)
+        w[b, o_out2 + i] = (w0 * c0 + w1 * c1 + w2 * c2) + (l0 * z0 + l1 * z1 + l2 * z2)
+
+
+@inline
+def between(w, b, o_u, o_v, m, o_ea, o_eb):
+    """The plane rotation turning u's direction toward v's: e_a, e_b and the angle.
+
+    The twin of :meth:`fpik_pin.rotations.PlaneRotation.between`; angle 0 is the identity.
+    """
+    uu, vv = dot2(w, b, o_u, o_u, o_v, o_v, m)
+    nu = math.sqrt(uu)
+    nv = math.sqrt(vv)
+    if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
+        return 0.0
+    for j in range(m):
+        w[b, o_eb + j] = w[b, o_u + j] / nu
+    c = dot(w, b, o_eb, o_v, m)
+    for j in range(m):
+        w[b, o_ea + j] = w[b, o_v + j] - c * w[b, o_eb + j]
+    # The second Gram-Schmidt pass, as in PlaneRotation.between: for nearly (anti)parallel u
+    # and v one pass leaves a component along e_b that makes the rotation non-orthogonal.
+    c2 = dot(w, b, o_eb, o_ea, m)
+    for j in range(m):
+        w[b, o_ea + j] = w[b, o_ea + j] - c2 * w[b, o_eb + j]
+    n_perp = math.sqrt(dot(w, b, o_ea, o_ea, m))
+    if n_perp <= DEGENERATE_NORM * nv:
+        return 0.0
+    for j in range(m):
+        w[b, o_ea + j] = w[b, o_ea + j] / n_perp
+    return math.atan2(n_perp, c)
+
+
+@inline
+def rodrigues(w, b, o_ea, o_eb, s, c1, o_x, o_out, o_gx, m):
+    """Rotation applied: out = x + s G x + c1 G² x (out may be x).
+
+    G = e_a e_bᵀ - e_b e_aᵀ, s = sin ξ, c1 = 1 - cos ξ. G² is expanded in general form: the
+    listing's e_a, e_b need not be orthonormal.
+    """
+    ax, bx = dot2(w, b, o_ea, o_x, o_eb, o_x, m)
+    for j in range(m):
+        w[b, o_gx + j] = w[b, o_ea + j] * bx - w[b, o_eb + j] * ax
+    bg, ag = dot2(w, b, o_eb, o_gx, o_ea, o_gx, m)
+    for j in range(m):
+        w[b, o_out + j] = (
+            w[b, o_x + j] + s * w[b, o_gx + j] + c1 * (w[b, o_ea + j] * bg - w[b, o_eb + j] * ag)
+        )
+
+
+@inline
+def commit_rule(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out):
+    """The driver's rule for a proposal: non-finite, then diverged, then the clamp.
+
+    Divergence is judged on the proposal itself, so a blown-up step is reported, not pinned to
+    a limit; the clamp is into [lower, upper] (at lim[o_lim:], n each). Writes the commanded
+    q to out (may be prop) and returns (code, |commanded - q|).
+    """
+    finite = True
+    big = 0.0
+    step2 = 0.0
+    for j in range(n):
+        v = prop[o_prop + j]
+        if not math.isfinite(v):
+            finite = False
+        else:
+            big = max(big, abs(v))
+            if clamp:
+                v = min(max(v, lim[o_lim + j]), lim[o_lim + n + j])
+        out[o_out + j] = v
+        d = v - q[o_q + j]
+        step2 += d * d
+    if not finite:
+        return NON_FINITE, math.sqrt(step2)
+    if big > DIVERGED_Q:
+        return DIVERGED, math.sqrt(step2)
+    return OK, math.sqrt(step2)
+
+
+@jit
+def commit_proposal(proposal, q, limits, clamp, out):
+    """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m])."""
+    return commit_rule(proposal, 0, q, 0, limits, 0, q.size, clamp, out, 0)
+
+
+@intrinsic
+def _as_pointer(typingctx, address):
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
+
+    return sig, codegen
+
+
+@inline
+def measure(tab, b, W, o):
+    """The plant's frame pose12 into W[b, o:].
+
+    Its parent joint's placement, which the plant's forwardKinematics wrote into Pinocchio's
+    memory, composed with the frame offset.
+    """
+    Rj = numba.farray(_as_pointer(tab[b, T_PRJ]), (3, 3))
+    pj = numba.carray(_as_pointer(tab[b, T_PPJ]), (3,))
+    frame_pose(Rj, pj, W, b, tab[b, T_POFF], o)
+
+
+@jit
+def lockstep_record(tab, W, k):
+    """Grid point k's joint position and measured pose of every live run of a group."""
+    for b in range(W.shape[0]):
+        if W[b, 0] == 0.0:
+            continue
+        n = tab[b, T_N]
+        at = tab[b, T_QREC] + n * k
+        for j in range(n):
+            W[b, at + j] = W[b, tab[b, T_Q] + j]
+        measure(tab, b, W, tab[b, T_MREC] + 12 * k)
+
+
+def one_run_table(n: int, par_size: int, state_size: int, n_diag: int) -> tuple[np.ndarray, int]:
+    """The table of a one-run, one-iteration workspace (a solver's own step call), and width."""
+    at, width = layout(n, 1, 1, par_size, state_size, n_diag)
+    t = np.zeros((1, TAB_WIDTH), dtype=np.int64)
+    t[0, T_N] = n
+    t[0, T_Q : T_Q + len(FIELDS)] = [at[name] for name in FIELDS]
+    t[0, T_NDIAG] = n_diag
+    return t, width

@@ -1,0 +1,83 @@
+"""The compiled iteration of a lockstep group: measure, the solver's kernel, commit.
+
+Every compiled solver kernel has one entry in :data:`KERNELS` and one branch in
+:func:`lockstep_step`. The branch is written out, not passed in as a function: numba caches a
+function that calls fixed kernels, while one that takes a kernel as an argument (or closes
+over it) is compiled anew in every process (about 2 s) and dispatched slowly.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from fpik_pin.kernels import fpi
+from fpik_pin.kernels.common import (
+    OK,
+    T_CLAMP,
+    T_DIAG,
+    T_J,
+    T_LIMITS,
+    T_N,
+    T_NDIAG,
+    T_PJ,
+    T_Q,
+    T_QN,
+    T_RJ,
+    T_XM,
+    _as_pointer,
+    commit_rule,
+    jit,
+    measure,
+)
+
+#: The compiled kernels, by the number the lockstep loop knows them by.
+KERNELS = (fpi.core,)
+
+
+def kernel_id(core) -> int:
+    """The number of a registered kernel.
+
+    Raises:
+        KeyError: ``core`` is not in :data:`KERNELS`.
+    """
+    for index, known in enumerate(KERNELS):
+        if known is core:
+            return index
+    raise KeyError(f"kernel {core!r} is not registered in fpik_pin.kernels.lockstep.KERNELS")
+
+
+@jit
+def lockstep_step(tab, W, i, k, kernel):
+    """Iteration i (at grid point k) of every live run of a group; returns how many stopped.
+
+    Measures each live run's plant (from the Pinocchio data its ``forwardKinematics``
+    filled), calls the kernel numbered ``kernel``, then the commit rule; a run whose proposal
+    fails it stops with its code in ``W[b, 1]``.
+    """
+    stopped = 0
+    for b in range(W.shape[0]):
+        if W[b, 0] == 0.0:
+            continue
+        n = tab[b, T_N]
+        measure(tab, b, W, tab[b, T_XM])
+        J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
+        Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
+        pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
+        if kernel == 0:
+            fpi.core(W, b, tab, J6w, Rj, pj, k, i)
+        row = W[b]
+        o_qn = tab[b, T_QN]
+        code, norm = commit_rule(
+            row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
+            row, o_qn,
+        )  # fmt: skip
+        W[b, tab[b, T_DIAG] + tab[b, T_NDIAG] * (i + 1) - 1] = norm
+        if code == OK:
+            o_q = tab[b, T_Q]
+            for j in range(n):
+                W[b, o_q + j] = W[b, o_qn + j]
+        else:
+            W[b, 0] = 0.0
+            W[b, 1] = code
+            stopped += 1
+    return stopped

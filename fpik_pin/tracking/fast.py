@@ -1,0 +1,162 @@
+"""The compiled lane: a solver's kernel on plants that measure by forward kinematics.
+
+A run goes here when its solver offers a compiled kernel
+(:meth:`~fpik_pin.solvers.base.Solver.compiled_step`), its plant hands out kinematics buffers
+(:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a noise-free model plant), the nominal
+robot has no continuous joints (the kernels write fpik_pin's q as Pinocchio's) and only the
+grid points are recorded. Per iteration, for one run or a lockstep group: one compiled call
+(:func:`fpik_pin.kernels.lockstep.lockstep_step`) makes every run's measurement, step and commit,
+reading Pinocchio's results in place; then every plant's ``forwardKinematics`` and every
+nominal model's ``computeJointJacobians``, each routine for all runs back to back. The loop,
+statuses and results are the driver's (:func:`fpik_pin.tracking.driver.drive`).
+
+The measured frame pose is composed in the kernel from the parent joint's placement and the
+frame's offset, so it can differ from :meth:`ModelPlant.measure` in the last bit. A run's
+numbers do not depend on the other runs of its group.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from fpik_pin.kernels import common as kc
+from fpik_pin.kernels import lockstep
+from fpik_pin.tracking.driver import Outcome, Run, drive
+from fpik_pin.tracking.result import TrackResult
+
+
+def fusable(run: Run) -> bool:
+    """Whether the compiled lane runs this (the generic lane's numbers, to rounding)."""
+    buffers = getattr(run.plant, "kinematics_buffers", None)
+    compiled = run.solver.compiled_step()
+    return (
+        run.record == "grid"
+        and compiled is not None
+        and compiled.core in lockstep.KERNELS
+        and not run.robot.has_continuous
+        and callable(buffers)
+        and buffers() is not None
+    )
+
+
+def lockstep_key(run: Run) -> tuple | None:
+    """What runs must share to go in lockstep (None: the run cannot)."""
+    if not fusable(run):
+        return None
+    compiled = run.solver.compiled_step()
+    return (run.robot.nq, tuple(run.counts), compiled.core, compiled.par.size, compiled.state.size)
+
+
+class CompiledLane:
+    """One run or a lockstep group in the compiled lane (see the module doc)."""
+
+    def __init__(self, runs: Sequence[Run]):
+        first = runs[0]
+        self.runs = runs
+        self.compiled = [run.solver.compiled_step() for run in runs]
+        c0 = self.compiled[0]
+        n, K = first.robot.nq, len(first.targets)
+        self.n, self.K, self.total = n, K, sum(first.counts)
+        self.n_diag = len(c0.diag_keys) + 1
+        at, width = kc.layout(n, K, self.total, c0.par.size, c0.state.size, self.n_diag)
+        self.at = at
+        B = len(runs)
+        W = np.zeros((B, width))
+        tab = np.zeros((B, kc.TAB_WIDTH), dtype=np.int64)
+        tab[:, kc.T_N] = n
+        tab[:, kc.T_Q : kc.T_Q + len(kc.FIELDS)] = [at[name] for name in kc.FIELDS]
+        tab[:, kc.T_NDIAG] = self.n_diag
+        self.buffers, self.plants, self.nominals = [], [], []
+        for b, (run, compiled) in enumerate(zip(runs, self.compiled, strict=True)):
+            nominal = run.robot.kinematics_buffers()
+            real = run.plant.kinematics_buffers()
+            w = W[b]
+            w[0] = 1.0
+            q = w[at["q"] : at["q"] + n]
+            q[:] = run.q0
+            w[at["offset"] : at["offset"] + 12] = nominal.offset
+            w[at["plant_offset"] : at["plant_offset"] + 12] = real.offset
+            w[at["par"] : at["st"]] = compiled.par
+            w[at["st"] : at["xm"]] = compiled.state
+            w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
+            w[at["limits"] : at["limits"] + 2 * n] = run.limits
+            tab[b, kc.T_CLAMP] = run.joint_limits == "clamp"
+            arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.joint_R, real.joint_p)
+            for column, array in enumerate(arrays, start=kc.T_J):
+                if not (array.flags.f_contiguous and array.dtype == np.float64):
+                    raise RuntimeError("Pinocchio's arrays are not column-major float64 memory")
+                tab[b, column] = array.ctypes.data
+            self.buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
+            self.plants.append((real.forward, q))
+            self.nominals.append((nominal.jacobians, q))
+        self.W, self.tab = W, tab
+        self.kernel = lockstep.kernel_id(c0.core)
+        self.iterations = [self.total] * B
+        self.done = [K] * B
+        self.live_runs = list(range(B))
+        self._kinematics()
+
+    def _kinematics(self) -> None:
+        # All plants' calls, then all nominal models': each Pinocchio routine back to back.
+        for b in self.live_runs:
+            forward, q = self.plants[b]
+            forward(q)
+        for b in self.live_runs:
+            jacobians, q = self.nominals[b]
+            jacobians(q)
+
+    def live(self) -> bool:
+        """See :meth:`~fpik_pin.tracking.driver.Lane.live`."""
+        return bool(self.live_runs)
+
+    def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
+        """See :meth:`~fpik_pin.tracking.driver.Lane.iterate`."""
+        from fpik_pin.tracking.driver import stop_status
+
+        stopped = []
+        if lockstep.lockstep_step(self.tab, self.W, i, k, self.kernel):
+            for b in self.live_runs:
+                if self.W[b, 0] == 0.0:
+                    self.iterations[b], self.done[b] = i, k
+                    stopped.append((b, stop_status(int(self.W[b, 1]), k)))
+            self.live_runs = [b for b in self.live_runs if self.W[b, 0] != 0.0]
+        if self.live_runs:
+            self._kinematics()
+        return stopped
+
+    def record(self, k: int) -> None:
+        """See :meth:`~fpik_pin.tracking.driver.Lane.record`."""
+        kc.lockstep_record(self.tab, self.W, k)
+
+    def outcome(self, b: int) -> Outcome:
+        """See :meth:`~fpik_pin.tracking.driver.Lane.outcome`."""
+        at, n, K = self.at, self.n, self.K
+        w, it, d = self.W[b], self.iterations[b], self.done[b]
+        compiled, run = self.compiled[b], self.runs[b]
+        compiled.state[:] = w[at["st"] : at["xm"]]
+        run.plant.calls += 1 + it
+        diag = w[at["diag"] : at["diag"] + self.n_diag * self.total].reshape(self.total, -1)
+        keys = (*compiled.diag_keys, "step_norm")
+        diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(keys)}
+        diagnostics["grid_index"] = np.repeat(np.arange(K), run.counts)[:it].astype(float)
+        if compiled.finish is not None:
+            compiled.finish(diagnostics)
+        return Outcome(
+            w[at["q_rec"] : at["q_rec"] + n * K].reshape(K, n)[:d].copy(),
+            w[at["m_rec"] : at["m_rec"] + 12 * K].reshape(K, 12)[:d].copy(),
+            diagnostics,
+            1 + it,
+            0,
+            np.zeros((0, n)),
+            np.zeros((0, 12)),
+        )
+
+
+def track_compiled(runs: Sequence[Run], *, progress: bool = False) -> list[TrackResult]:
+    """Fusable runs (see :func:`fusable`) sharing nq, grid and schedule, in lockstep."""
+    return drive(runs, CompiledLane(runs), progress=progress)
+
+
+__all__ = ["CompiledLane", "fusable", "lockstep_key", "track_compiled"]

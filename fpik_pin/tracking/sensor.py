@@ -1,0 +1,103 @@
+"""The driver's side of the sensor boundary: reading the plant, and what counts as a reading."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fpik_pin.exceptions import MeasurementError
+from fpik_pin.plant import Plant
+
+#: A measured rotation further than this from orthonormal (max |RᵀR - I|) is a dropped reading.
+MEASURED_ROTATION_TOL = 1e-3
+
+
+class Reader:
+    """Reads the plant, counting measurements and turning lost readings into drops.
+
+    Attributes:
+        measurements: Readings asked for.
+        dropped: Readings lost: a :class:`~fpik_pin.exceptions.MeasurementError`, a
+            non-finite pose, or a rotation that is not one.
+        last_drop: Why the last reading was dropped ("" before any).
+    """
+
+    def __init__(self, plant: Plant):
+        self.plant = plant
+        self.measurements = 0
+        self.dropped = 0
+        self.last_drop = ""
+
+    def _drop(self, why: str) -> None:
+        self.dropped += 1
+        self.last_drop = why
+
+    def read(self, q: np.ndarray) -> np.ndarray | None:
+        """The measured pose12 at q (a copy the plant cannot change), or None when lost.
+
+        Raises:
+            MeasurementError: The plant failed in a way that is not a lost reading (any
+                other exception), or returned something that is not a pose12.
+        """
+        self.measurements += 1
+        try:
+            reading = self.plant.measure(q)
+        except MeasurementError as exc:
+            self._drop(f"the plant said: {exc}")
+            return None
+        except Exception as exc:  # a plant fault, not a lost reading: stop with a clear error
+            first_line = (str(exc).splitlines() or [""])[0]
+            raise MeasurementError(
+                f"{type(self.plant).__name__}.measure raised {type(exc).__name__}: {first_line}"
+            ) from exc
+        try:
+            # A copy: a plant may hand out one buffer and overwrite it on the next reading.
+            f = np.array(reading, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise MeasurementError(
+                f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
+            ) from exc
+        if f.shape != (12,):
+            raise MeasurementError(
+                f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed"
+            )
+        if not np.isfinite(f).all():
+            self._drop("the reading was not finite")
+            return None
+        if not is_rotation(f[:9].tolist()):
+            self._drop(
+                f"its rotation was not orthonormal with det +1 (within {MEASURED_ROTATION_TOL:g})"
+            )
+            return None
+        return f
+
+
+def is_rotation(r: list[float]) -> bool:
+    """Whether row-major 3×3 entries are a rotation (max |RᵀR - I| within tolerance, det > 0).
+
+    Scalar arithmetic: it runs once per measurement, where numpy's per-call cost would
+    dominate. The tolerance is :data:`MEASURED_ROTATION_TOL`.
+    """
+    a, b, c, d, e, f, g, h, i = r
+    gram = (
+        a * a + d * d + g * g - 1.0, b * b + e * e + h * h - 1.0, c * c + f * f + i * i - 1.0,
+        a * b + d * e + g * h, a * c + d * f + g * i, b * c + e * f + h * i,
+    )  # fmt: skip
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return max(map(abs, gram)) <= MEASURED_ROTATION_TOL and det > 0
+
+
+def first_reading(reader: Reader, q0: np.ndarray) -> np.ndarray:
+    """The reading at q0, which a run cannot start without.
+
+    Raises:
+        MeasurementError: It was lost (the message says why).
+    """
+    f = reader.read(q0)
+    if f is None:
+        raise MeasurementError(
+            f"the first measurement (at q0) failed: {reader.last_drop}; cannot start"
+        )
+    return f
+
+
+__all__ = ["MEASURED_ROTATION_TOL", "Reader", "first_reading", "is_rotation"]
