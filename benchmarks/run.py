@@ -377,7 +377,7 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
     rows = []
     for name in ("panda", "ur5"):
         robot = fp.Robot.from_example_robot_data(name)
-        path, _ = fp.robot.example_robot_data_urdf(name)
+        path, _ = fp.catalog.example_robot_data_urdf(name)
         urdf = Path(path).read_text()
         base = robot.model.frames[1].name
         rng = np.random.default_rng(2026)

@@ -1,11 +1,12 @@
 """fpik_pin: adaptive, matrix-inversion-free inverse kinematics for redundant arms.
 
-The public API: models (:class:`Robot`, :func:`paper_arm`), the sensor boundary
-(:class:`Plant`, :class:`ModelPlant`), the solvers, the tracking driver (:func:`track`,
+The public API: models (:class:`Robot`, :func:`load_robot`, :func:`paper_arm`), the sensor
+boundary (:class:`Plant`, :class:`ModelPlant`), the solvers, the tracking driver (:func:`track`,
 :func:`solve`, :class:`TrackResult`) and the error hierarchy (:class:`FpikError`).
 """
 
 from fpik_pin.batch import track_batch
+from fpik_pin.catalog import load_robot
 from fpik_pin.exceptions import (
     ConfigurationError,
     FpikError,
@@ -80,6 +81,7 @@ __all__ = [
     "UnsupportedJointError",
     "__version__",
     "abstract_rotation",
+    "load_robot",
     "make_solver",
     "paper_arm",
     "plane_rotation",

@@ -45,12 +45,18 @@ class UnsupportedJointError(FpikError):
 
 
 class RobotNotFoundError(FpikError):
-    """An example-robot-data name that is unknown or not a supported serial arm."""
+    """A robot name or source that is unknown or not a supported serial arm.
 
-    def __init__(self, name: str, valid: Iterable[str]):
+    Attributes:
+        name: The requested name.
+        valid: The names that would be accepted.
+    """
+
+    def __init__(self, name: str, valid: Iterable[str], *, hint: str = ""):
         self.name = name
         self.valid = list(valid)
-        super().__init__(f'Robot "{name}" not available; arms: {_name_list(self.valid)}')
+        message = f'Robot "{name}" not available; arms: {_name_list(self.valid)}'
+        super().__init__(f"{message}; {hint}" if hint else message)
 
 
 class ConfigurationError(FpikError):

@@ -178,17 +178,23 @@ def write_arm_urdfs(directory: str | Path = ROBOTS_DIR) -> list[Path]:
     return paths
 
 
-def paper_arm(variant: Variant = "nominal") -> Robot:
-    """The paper's 8-DoF arm as a :class:`Robot` with end-effector frame ``tool``.
+def paper_arm(variant: Variant = "nominal", frame: str = "tool") -> Robot:
+    """The paper's 8-DoF arm as a :class:`Robot`, by default with end-effector frame ``tool``.
 
     Args:
         variant: ``"nominal"`` (the model the solver knows) or ``"exact"`` (the real arm).
+        frame: The end-effector frame (``tool``, the paper's; or a link such as ``link5``).
 
     Returns:
-        The robot, built from the same URDF text as ``robots/8dof_<variant>.urdf``.
+        The robot, built from the same URDF text as ``robots/8dof_<variant>.urdf``, with
+        ``source == "paper:<variant>"``.
+
+    Raises:
+        ParameterError: ``variant`` is neither "nominal" nor "exact".
+        FrameNotFoundError: ``frame`` is not a frame of the arm (the message lists them).
     """
     xml = arm_urdf_string(variant)
-    robot = Robot.from_urdf_string(xml, frame="tool", source=f"paper:{variant}")
+    robot = Robot.from_urdf_string(xml, frame=frame, source=f"paper:{variant}")
     robot.name = f"paper_{variant}"
     return robot
 

@@ -40,7 +40,8 @@ from lxml import etree
 
 from fpik_pin import atomic
 from fpik_pin.exceptions import ParameterError, URDFError
-from fpik_pin.robot import Robot, _check_tree, _parse_with_yourdfpy, _read_text
+from fpik_pin.robot import Robot
+from fpik_pin.urdf import check_tree, parse_urdf, read_urdf_text
 
 #: Default perturbation magnitudes: axis tilt [deg], origin shift [mm], link length [%], tool
 #: shift [mm]. See the module docstring for how they compare with the paper's exact arm.
@@ -194,7 +195,7 @@ def _perpendicular_direction(rng: np.random.Generator, axis: np.ndarray) -> np.n
 
 def _load(xml: str, source: str) -> yourdfpy.URDF:
     """The yourdfpy model of ``xml``, mesh file names kept verbatim."""
-    return _parse_with_yourdfpy(xml, source, filename_handler=lambda fname: fname)
+    return parse_urdf(xml, source, filename_handler=lambda fname: fname)
 
 
 def _frame_link(urdf: yourdfpy.URDF, frame: str) -> str | None:
@@ -260,7 +261,7 @@ def perturb_urdf_string(
     params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm)
     nominal = Robot.from_urdf_string(xml, frame=frame, source=source)
     urdf = _load(xml, source)
-    _check_tree(urdf, source)
+    check_tree(urdf, source)
     chain = set(nominal.joint_names)
     by_name = {j.name: j for j in urdf.robot.joints}
     report = PerturbReport(source=source, frame=nominal.frame, params=params)
@@ -366,7 +367,7 @@ def perturb_urdf_file(
         The report of what changed.
     """
     path, out_path = Path(path), Path(out_path)
-    xml = _read_text(path)
+    xml = read_urdf_text(path)
     mapper = _relocate(path.resolve().parent, out_path.resolve().parent)
     twin, report = perturb_urdf_string(
         xml, rng, frame=frame, source=str(path), mesh_filename=mapper, **magnitudes

@@ -11,194 +11,32 @@ Joint coordinates q always have one entry per degree of freedom (``nq == nv``): 
 ``continuous`` joint is one unbounded angle [rad] here, although Pinocchio stores it as
 (cos, sin). Joints that are not on the chain to the chosen frame (fingers, other arms) are
 locked at their neutral value.
+
+Reading and checking URDF text is :mod:`fpik_pin.urdf`'s job, building the chain's model
+:mod:`fpik_pin.chain`'s, and "which robot is that name" :mod:`fpik_pin.catalog`'s.
 """
 
 from __future__ import annotations
 
 import functools
-import io
-import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
-from lxml import etree
 
-from fpik_pin.exceptions import (
-    ConfigurationError,
-    FrameNotFoundError,
-    RobotNotFoundError,
-    UnsupportedJointError,
-    URDFError,
-)
-
-_LOG = logging.getLogger(__name__)
+from fpik_pin.chain import CONTINUOUS, REVOLUTE, build_chain, frame_id
+from fpik_pin.exceptions import ConfigurationError
+from fpik_pin.urdf import read_urdf_text
 
 # Levi-Civita symbol: vec_rowmajor([w]x R) = einsum("rlk,kj->rjl", EPS, R) @ w.
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
-_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
-_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-_CONTINUOUS = {
-    "JointModelRUBX",
-    "JointModelRUBY",
-    "JointModelRUBZ",
-    "JointModelRevoluteUnboundedUnaligned",
-}
-
 # Sampling range [rad] for joints without finite limits.
 _UNBOUNDED_SAMPLE = math.pi
-
-# The joint types of the URDF specification.
-_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-# A joint axis shorter than this has no usable direction (Pinocchio would build a wrong model).
-_MIN_AXIS_NORM = 1e-6
-
-
-@dataclass(frozen=True)
-class ArmSpec:
-    """An example-robot-data arm that fpik_pin loads as a serial chain.
-
-    Attributes:
-        name: The name in example-robot-data's ``ROBOTS`` table.
-        frame: The default end-effector frame (flange or hand, never a finger).
-    """
-
-    name: str
-    frame: str
-
-
-# Default end-effector frames: the flange / hand of each serial arm that example-robot-data ships.
-EXAMPLE_ARMS: dict[str, ArmSpec] = {
-    spec.name: spec
-    for spec in (
-        ArmSpec("panda", "panda_hand"),
-        ArmSpec("panda_collision", "panda_hand"),
-        ArmSpec("ur3", "tool0"),
-        ArmSpec("ur3_limited", "tool0"),
-        ArmSpec("ur3_gripper", "tool0"),
-        ArmSpec("ur5", "tool0"),
-        ArmSpec("ur5_limited", "tool0"),
-        ArmSpec("ur5_gripper", "tool0"),
-        ArmSpec("ur10", "tool0"),
-        ArmSpec("ur10_limited", "tool0"),
-        ArmSpec("kinova", "j2s6s200_end_effector"),
-        ArmSpec("xarm7", "link_eef"),
-        ArmSpec("z1", "gripperStator"),
-        ArmSpec("talos_arm", "gripper_left_base_link"),
-        ArmSpec("bravo7_no_ee", "end_effector_ball"),
-        ArmSpec("bravo7_gripper", "grasping_poing"),  # sic: the URDF's grasp-point frame
-        ArmSpec("falcon_bravo7_no_ee", "end_effector_ball"),
-        ArmSpec("falcon_bravo7_gripper", "grasping_poing"),
-        ArmSpec("bluevolta_bravo7_no_ee", "end_effector_ball"),
-        ArmSpec("bluevolta_bravo7_gripper", "grasping_poing"),
-        ArmSpec("so100", "gripper"),
-        ArmSpec("so101", "gripper_frame_link"),
-    )
-}
-
-
-def _read_text(path: Path) -> str:
-    if not path.exists():
-        raise URDFError(f"URDF file {str(path)!r} does not exist")
-    if not path.is_file():
-        raise URDFError(f"URDF path {str(path)!r} is not a file")
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise URDFError(f"URDF file {str(path)!r} cannot be read: {exc}") from exc
-
-
-def _parse_with_yourdfpy(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
-    """The yourdfpy model of ``xml`` (no meshes); ``load_options`` go to ``URDF.load``."""
-    if not xml.strip():
-        raise URDFError(f"URDF {source} is empty")
-    # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two
-    # errors) and hands a partial document on, which then fails later with a misleading message.
-    try:
-        root = etree.fromstring(xml.encode("utf-8"))
-    except etree.XMLSyntaxError as exc:
-        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from exc
-    if root.tag != "robot":
-        raise URDFError(f"URDF {source} has root element <{root.tag}>; a URDF has <robot>")
-    try:
-        with np.errstate(invalid="ignore", over="ignore"):  # non-finite origins: see _check_joint
-            return yourdfpy.URDF.load(
-                io.BytesIO(xml.encode("utf-8")),
-                build_scene_graph=False,
-                build_collision_scene_graph=False,
-                load_meshes=False,
-                load_collision_meshes=False,
-                **load_options,
-            )
-    except Exception as exc:  # lxml and yourdfpy raise many unrelated types
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise URDFError(f"URDF {source} is malformed: {msg}") from exc
-
-
-def _check_tree(urdf: yourdfpy.URDF, source: str) -> None:
-    """Rejects what Pinocchio would mis-read silently: loops and duplicate names."""
-    robot = urdf.robot
-    link_names = [link.name for link in robot.links]
-    joint_names = [joint.name for joint in robot.joints]
-    for kind, names in (("link", link_names), ("joint", joint_names)):
-        seen: set[str] = set()
-        for name in names:
-            if name in seen:
-                raise URDFError(f'URDF {source} has two {kind}s named "{name}"')
-            seen.add(name)
-    children: dict[str, str] = {}
-    for joint in robot.joints:
-        if joint.child in children:
-            raise URDFError(
-                f'URDF {source} has a kinematic loop: link "{joint.child}" is the child of both '
-                f'"{children[joint.child]}" and "{joint.name}"; only trees are supported'
-            )
-        children[joint.child] = joint.name
-    for joint in robot.joints:
-        for end in (joint.parent, joint.child):
-            if end not in link_names:
-                raise URDFError(
-                    f'URDF {source}: joint "{joint.name}" names link "{end}", which does not exist'
-                )
-    for joint in robot.joints:
-        _check_joint(joint, source)
-    roots = [name for name in link_names if name not in children]
-    if len(roots) != 1:
-        raise URDFError(
-            f"URDF {source} must have exactly one root link, found {len(roots)}: "
-            f"{', '.join(roots) or 'none (every link has a parent: a loop)'}"
-        )
-
-
-def _check_joint(joint: yourdfpy.Joint, source: str) -> None:
-    """Rejects joint data Pinocchio would reject with a vague message or accept as nonsense."""
-    where = f'URDF {source}: joint "{joint.name}"'
-    if joint.type not in _URDF_JOINT_TYPES:
-        raise URDFError(
-            f'{where} has type "{joint.type}"; URDF joint types: {", ".join(_URDF_JOINT_TYPES)}'
-        )
-    if joint.origin is not None and not np.all(np.isfinite(joint.origin)):
-        raise URDFError(f"{where} has a non-finite origin")
-    if joint.type not in ("revolute", "continuous", "prismatic"):
-        return
-    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
-    if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) >= _MIN_AXIS_NORM):
-        raise URDFError(f"{where} has axis {axis.tolist()}, which has no direction")
-    limit = joint.limit
-    if joint.type != "continuous" and limit is not None:
-        lower, upper = limit.lower, limit.upper
-        if lower is not None and upper is not None and not lower <= upper:
-            raise URDFError(
-                f"{where} has limits lower = {lower}, upper = {upper}; need lower <= upper"
-            )
 
 
 class KinematicsBuffers:
@@ -243,7 +81,9 @@ class Robot:
     """A serial kinematic chain with one end-effector frame, backed by Pinocchio.
 
     Build one with :meth:`from_urdf`, :meth:`from_urdf_string` or
-    :meth:`from_example_robot_data`; the paper's arms come from :func:`fpik_pin.paper_arm`.
+    :meth:`from_example_robot_data`; the paper's arms come from :func:`fpik_pin.paper_arm`,
+    and :func:`fpik_pin.load_robot` resolves any of them from a name, a path or a result's
+    ``source``.
 
     Attributes:
         name: A short name (URDF robot name or example-robot-data name).
@@ -273,7 +113,7 @@ class Robot:
         self.package_dirs = [str(p) for p in package_dirs]
         self.full_model = full_model if full_model is not None else model
         self.frame_was_default = frame_was_default
-        self._fid = _frame_id(model, frame)
+        self._fid = frame_id(model, frame)
         self.frame = frame
         self._setup_joints()
         self._bind_views()
@@ -374,7 +214,7 @@ class Robot:
             UnsupportedJointError: The chain has a floating, planar, spherical or mimic joint.
         """
         path = Path(path)
-        xml = _read_text(path)
+        xml = read_urdf_text(path)
         dirs = [str(d) for d in (package_dirs or [])] or [str(path.resolve().parent)]
         return cls.from_urdf_string(xml, frame=frame, source=str(path), package_dirs=dirs)
 
@@ -388,56 +228,38 @@ class Robot:
         package_dirs: Sequence[str | Path] = (),
     ) -> Robot:
         """Loads a serial arm from URDF text; see :meth:`from_urdf` for the arguments."""
-        urdf = _parse_with_yourdfpy(xml, source)
-        _check_tree(urdf, source)
-        try:
-            full = pin.buildModelFromXML(_distinct_joint_names(xml, urdf, source))
-        except Exception as exc:  # Pinocchio raises ValueError / RuntimeError
-            raise URDFError(f"URDF {source} cannot be read by Pinocchio: {exc}") from exc
-        mimic = {j.name for j in urdf.robot.joints if j.mimic is not None}
-        if frame is None:
-            frame = _default_frame(full)
-            _LOG.info("%s: end-effector frame not given, using the chain tip %r", source, frame)
-            was_default = True
-        else:
-            was_default = False
-        _frame_id(full, frame)  # raises FrameNotFoundError with the valid names
-        model = _chain_model(full, frame, mimic, source)
+        chain = build_chain(xml, frame, source)
         return cls(
-            model,
-            frame,
-            name=urdf.robot.name or Path(source).stem,
+            chain.model,
+            chain.frame,
+            name=chain.name or Path(source).stem,
             source=source,
             urdf_xml=xml,
             package_dirs=[str(p) for p in package_dirs],
-            full_model=full,
-            frame_was_default=was_default,
+            full_model=chain.full_model,
+            frame_was_default=chain.frame_was_default,
         )
 
     @classmethod
     def from_example_robot_data(cls, name: str, frame: str | None = None) -> Robot:
         """Loads a serial arm that example-robot-data ships, by its name there.
 
+        The same as :func:`fpik_pin.load_robot` with that name.
+
         Args:
             name: For example ``"panda"``, ``"ur5"``, ``"ur10"``, ``"kinova"``; see
-                :data:`EXAMPLE_ARMS` (or ``fpik robots``).
+                :data:`fpik_pin.catalog.EXAMPLE_ARMS` (or ``fpik robots``).
             frame: The end-effector frame; by default the arm's flange or hand.
 
         Returns:
             The robot, with ``source == "example-robot-data:<name>"``.
 
         Raises:
-            RobotNotFoundError: ``name`` is not one of :data:`EXAMPLE_ARMS`.
+            RobotNotFoundError: ``name`` is not one of the catalog's example-robot-data arms.
         """
-        if name not in EXAMPLE_ARMS:
-            raise RobotNotFoundError(name, sorted(EXAMPLE_ARMS))
-        path, package_dir = example_robot_data_urdf(name)
-        robot = cls.from_urdf(
-            path, frame=frame or EXAMPLE_ARMS[name].frame, package_dirs=[package_dir]
-        )
-        robot.name = name
-        robot.source = f"example-robot-data:{name}"
-        return robot
+        from fpik_pin.catalog import example_arm  # the catalog builds on this module
+
+        return example_arm(name, frame)
 
     def _setup_joints(self) -> None:
         model = self._model
@@ -448,14 +270,14 @@ class Robot:
             short = joint.shortname()
             iq, iv = joint.idx_q, joint.idx_v
             names.append(model.names[jid])
-            if short in _CONTINUOUS:
+            if short in CONTINUOUS:
                 kinds.append("continuous")
                 cont_v.append(iv)
                 cont_q.append(iq)
                 lower.append(-np.inf)
                 upper.append(np.inf)
             else:
-                kinds.append("revolute" if short in _REVOLUTE else "prismatic")
+                kinds.append("revolute" if short in REVOLUTE else "prismatic")
                 plain_v.append(iv)
                 plain_q.append(iq)
                 lower.append(float(model.lowerPositionLimit[iq]))
@@ -478,6 +300,11 @@ class Robot:
     def nq(self) -> int:
         """Number of joint coordinates (== degrees of freedom)."""
         return self._model.nv
+
+    @property
+    def has_continuous(self) -> bool:
+        """Whether a joint is ``continuous``: then Pinocchio's q (cos, sin) differs from q."""
+        return self._has_continuous
 
     @property
     def frame_names(self) -> list[str]:
@@ -681,135 +508,27 @@ class Robot:
         pin.forwardKinematics(self._model, self._data, qp)
         return [self._data.oMi[j].copy() for j in range(1, self._model.njoints)]
 
+    def geometry_placements(
+        self, geometry: pin.GeometryModel, geometry_data: pin.GeometryData, q: np.ndarray
+    ) -> list[np.ndarray]:
+        """World transforms of every object of a geometry model at ``q`` (for visualization).
+
+        Args:
+            geometry: A geometry model built for :attr:`model` (e.g. the URDF's visuals).
+            geometry_data: Its data, updated in place.
+            q: Joint coordinates, shape (nq,).
+
+        Returns:
+            One homogeneous matrix (4, 4) per geometry object, in its order.
+        """
+        qp = self._to_pin(self.check_q(q))
+        pin.forwardKinematics(self._model, self._data, qp)
+        pin.updateGeometryPlacements(self._model, self._data, geometry, geometry_data)
+        return [geometry_data.oMg[i].homogeneous for i in range(len(geometry.geometryObjects))]
+
     def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
         """``q`` in Pinocchio's own layout for :attr:`model` (cos/sin for continuous joints)."""
         return np.array(self._to_pin(self.check_q(q)), copy=True)
 
 
-def _distinct_joint_names(xml: str, urdf: yourdfpy.URDF, source: str) -> str:
-    """``xml`` with every joint that shares its name with a link renamed ``<name>_joint``.
-
-    URDF allows a joint and a link of the same name (so100 has both a "gripper" joint and link);
-    Pinocchio then has two frames of that name and cannot build a reduced model. Link (body)
-    frames keep their names; the renamed joints are logged.
-    """
-    links = {link.name for link in urdf.robot.links}
-    joints = {joint.name for joint in urdf.robot.joints}
-    clashes = sorted(links & joints)
-    if not clashes:
-        return xml
-    root = etree.fromstring(xml.encode("utf-8"))
-    renamed = {}
-    for name in clashes:
-        new = f"{name}_joint"
-        while new in links or new in joints:
-            new += "_"
-        renamed[name] = new
-    for element in root.iter("joint"):
-        if element.get("name") in renamed and element.getparent() is root:
-            element.set("name", renamed[element.get("name")])
-    for element in root.iter("mimic"):
-        if element.get("joint") in renamed:
-            element.set("joint", renamed[element.get("joint")])
-    _LOG.info("%s: joints renamed where a link has the same name: %s", source, renamed)
-    return etree.tostring(root, encoding="unicode")
-
-
-def _frame_id(model: pin.Model, name: str) -> int:
-    """The id of frame ``name``; a body frame wins when a joint shares its name (as in z1)."""
-    matches = [fid for fid, f in enumerate(model.frames) if f.name == name]
-    if not matches:
-        raise FrameNotFoundError(name, [f.name for f in model.frames])
-    rank = {pin.FrameType.OP_FRAME: 0, pin.FrameType.BODY: 1}
-    return min(matches, key=lambda fid: (rank.get(model.frames[fid].type, 2), fid))
-
-
-def _frame_depth(model: pin.Model, fid: int) -> int:
-    depth = 0
-    while fid != 0 and depth < len(model.frames):
-        fid = model.frames[fid].parentFrame
-        depth += 1
-    return depth
-
-
-def _default_frame(model: pin.Model) -> str:
-    """The tip of the serial chain: the deepest frame of the last joint before any branch."""
-    if model.njoints <= 1:
-        raise UnsupportedJointError("the URDF has no movable joint; nothing to solve for")
-    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
-    for jid in range(1, model.njoints):
-        children[model.parents[jid]].append(jid)
-    jid = 0
-    while len(children[jid]) == 1:
-        jid = children[jid][0]
-    candidates = [
-        fid
-        for fid, f in enumerate(model.frames)
-        if f.parentJoint == jid and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
-    ]
-    if not candidates:
-        candidates = [fid for fid, f in enumerate(model.frames) if f.parentJoint == jid]
-    best = max(candidates, key=lambda fid: (_frame_depth(model, fid), fid))
-    return model.frames[best].name
-
-
-def _chain_model(full: pin.Model, frame: str, mimic: set[str], source: str) -> pin.Model:
-    """Locks every joint that does not move ``frame`` and checks the remaining joint types."""
-    fid = _frame_id(full, frame)
-    support = set(full.supports[full.frames[fid].parentJoint])
-    support.discard(0)
-    if not support:
-        raise UnsupportedJointError(
-            f'frame "{frame}" of {source} is not moved by any joint; choose a frame on the arm'
-        )
-    for jid in sorted(support):
-        name = full.names[jid]
-        short = full.joints[jid].shortname()
-        if name in mimic:
-            raise UnsupportedJointError(
-                f'joint "{name}" of {source} is a mimic joint on the chain to "{frame}"; '
-                "mimic joints are not supported on the chain (off the chain they are locked)"
-            )
-        if short not in _REVOLUTE | _PRISMATIC | _CONTINUOUS:
-            kind = short.removeprefix("JointModel")
-            raise UnsupportedJointError(
-                f'joint "{name}" of {source} is of type {kind}; supported: revolute, '
-                "continuous, prismatic (no floating, planar or spherical joints)"
-            )
-    locked = [jid for jid in range(1, full.njoints) if jid not in support]
-    if not locked:
-        return full
-    try:
-        return pin.buildReducedModel(full, locked, pin.neutral(full))
-    except ValueError as exc:  # e.g. a joint and a link with the same name
-        raise URDFError(
-            f"Pinocchio cannot lock the joints off the chain of {source}: {exc}"
-        ) from exc
-
-
-def example_robot_data_urdf(name: str) -> tuple[str, str]:
-    """The URDF path of an example-robot-data robot and the directory for its meshes.
-
-    Args:
-        name: A name of example-robot-data's ``ROBOTS`` table.
-
-    Returns:
-        (urdf_path, package_dir).
-
-    Raises:
-        RobotNotFoundError: Unknown name or example-robot-data is not installed.
-    """
-    try:
-        import example_robot_data as erd
-        from example_robot_data.robots_loader import ROBOTS
-    except ImportError as exc:  # pragma: no cover - it is a dependency
-        raise RobotNotFoundError(name, []) from exc
-    if name not in ROBOTS:
-        raise RobotNotFoundError(name, sorted(EXAMPLE_ARMS))
-    loader = ROBOTS[name]
-    rel = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
-    model_path = erd.getModelPath(rel)
-    return str(Path(model_path) / rel), str(Path(model_path).parent.parent)
-
-
-__all__ = ["EXAMPLE_ARMS", "ArmSpec", "KinematicsBuffers", "Robot", "example_robot_data_urdf"]
+__all__ = ["KinematicsBuffers", "Robot"]

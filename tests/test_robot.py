@@ -7,14 +7,11 @@ import pinocchio as pin
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.catalog import EXAMPLE_ARMS
 from fpik_pin.exceptions import (
     ConfigurationError,
     FrameNotFoundError,
-    RobotNotFoundError,
-    UnsupportedJointError,
-    URDFError,
 )
-from fpik_pin.robot import EXAMPLE_ARMS
 
 from .conftest import FD_TOL, chain_urdf, finite_difference_jacobian
 
@@ -68,7 +65,8 @@ def test_example_robot_data_arms_load_with_correct_jacobians(name, rng):
     assert robot.nq >= 5
     assert "finger" not in robot.frame
     _check_jacobian(robot, rng, samples=2)
-    if not robot._has_continuous:
+    assert robot.has_continuous == robot._has_continuous
+    if not robot.has_continuous:
         _check_hot_path(robot, rng)
 
 
@@ -104,14 +102,6 @@ def test_jacobian6_is_pinocchio_local_world_aligned(exact, rng):
     np.testing.assert_allclose(J6[:3], J12[9:], atol=1e-14)
 
 
-def test_default_frame_is_chain_tip_before_fingers():
-    robot = fp.Robot.from_urdf(fp.robot.example_robot_data_urdf("panda")[0])
-    assert robot.frame == "panda_hand_tcp"
-    assert robot.nq == 7  # the fingers are locked
-    robot = fp.Robot.from_urdf(fp.robot.example_robot_data_urdf("ur5")[0])
-    assert robot.frame == "tool0"
-
-
 def test_frame_override_and_unknown_frame_lists_valid_names():
     robot = fp.Robot.from_example_robot_data("panda", frame="panda_link8")
     assert robot.frame == "panda_link8"
@@ -119,51 +109,6 @@ def test_frame_override_and_unknown_frame_lists_valid_names():
         fp.paper_arm("nominal").__class__.from_urdf_string(
             fp.paper_arms.arm_urdf_string("nominal"), frame="tol"
         )
-
-
-def test_unknown_example_robot_lists_arms():
-    with pytest.raises(RobotNotFoundError, match="panda"):
-        fp.Robot.from_example_robot_data("pandaa")
-    with pytest.raises(RobotNotFoundError):
-        fp.Robot.from_example_robot_data("solo12")  # a quadruped, not an arm
-
-
-def test_mimic_on_chain_is_rejected_off_chain_is_locked():
-    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
-    with pytest.raises(UnsupportedJointError, match='mimic joint on the chain to "tool"'):
-        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}))
-    # Frame on the first link: the mimic joint is off the chain and gets locked.
-    robot = fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}), frame="l1")
-    assert robot.nq == 1
-
-
-@pytest.mark.parametrize("jtype", ["floating", "planar"])
-def test_floating_and_planar_joints_are_rejected(jtype):
-    chain = [(jtype, [0, 0, 0], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
-    with pytest.raises(UnsupportedJointError, match="supported: revolute"):
-        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1]))
-
-
-def test_no_movable_joint_is_rejected():
-    with pytest.raises(UnsupportedJointError, match="no movable joint"):
-        fp.Robot.from_urdf_string(chain_urdf([], tool=[0, 0, 0.1]))
-
-
-def test_missing_empty_and_malformed_urdf(tmp_path):
-    with pytest.raises(URDFError, match="does not exist"):
-        fp.Robot.from_urdf(tmp_path / "nope.urdf")
-    empty = tmp_path / "empty.urdf"
-    empty.write_text("")
-    with pytest.raises(URDFError, match="empty"):
-        fp.Robot.from_urdf(empty)
-    broken = tmp_path / "broken.urdf"
-    broken.write_text(fp.paper_arms.arm_urdf_string("nominal")[:700])
-    with pytest.raises(URDFError, match=r"broken\.urdf"):
-        fp.Robot.from_urdf(broken)
-    notxml = tmp_path / "notxml.urdf"
-    notxml.write_text("this is not xml")
-    with pytest.raises(URDFError, match=r"notxml\.urdf"):
-        fp.Robot.from_urdf(notxml)
 
 
 def test_bad_configurations_name_the_expected_size(exact):
@@ -185,18 +130,23 @@ def test_repr_reports_frame_choice(prismatic_robot):
     assert "frame='tool' (default)" in repr(prismatic_robot)
 
 
-def test_a_joint_named_like_a_link_is_renamed_not_rejected(rng):
-    xml = chain_urdf(
-        [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])],
-        tool=[0, 0, 0.1],
-    ).replace('joint name="j2"', 'joint name="l1"')
-    robot = fp.Robot.from_urdf_string(xml)
-    assert robot.joint_names == ["j1", "l1_joint"]
-    assert robot.frame == "tool" and "l1" in robot.frame_names
-    _check_jacobian(robot, rng, samples=2)
-    fp.Robot.from_urdf_string(xml, frame="l1")  # the link keeps its frame name
+def test_has_continuous_is_a_read_only_property(prismatic_robot, exact):
+    assert prismatic_robot.has_continuous and not exact.has_continuous
+    with pytest.raises(AttributeError):
+        exact.has_continuous = True  # type: ignore[misc]
 
 
-def test_so100_loads_with_its_gripper_frame():
-    robot = fp.Robot.from_example_robot_data("so100")
-    assert robot.frame == "gripper" and robot.nq == 5
+def test_geometry_placements_compose_joint_placements_and_offsets(rng):
+    panda = fp.Robot.from_example_robot_data("panda")
+    geometry = pin.buildGeomFromUrdfString(
+        panda.model, panda.urdf_xml, pin.GeometryType.VISUAL, package_dirs=panda.package_dirs
+    )
+    assert len(geometry.geometryObjects) > 5
+    data = pin.GeometryData(geometry)
+    for _ in range(2):
+        q = panda.random_configuration(rng)
+        joints = panda.joint_placements(q)
+        placements = panda.geometry_placements(geometry, data, q)
+        for obj, T in zip(geometry.geometryObjects, placements, strict=True):
+            parent = joints[obj.parentJoint - 1] if obj.parentJoint > 0 else pin.SE3.Identity()
+            np.testing.assert_allclose(T, (parent * obj.placement).homogeneous, atol=1e-12)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import atomic
+from fpik_pin.catalog import PAPER, PAPER_PREFIX, load_robot, robot_names
 from fpik_pin.cli import say
 from fpik_pin.exceptions import (
     ConfigurationError,
@@ -26,7 +27,7 @@ from fpik_pin.exceptions import (
 )
 from fpik_pin.perturb import DEFAULTS as PERTURB_DEFAULTS
 from fpik_pin.perturb import PerturbReport
-from fpik_pin.robot import EXAMPLE_ARMS, Robot
+from fpik_pin.robot import Robot
 from fpik_pin.rotations import AORTB_RULES
 from fpik_pin.solvers import SOLVERS, OracleSolver, Solver, make_solver
 from fpik_pin.solvers.broyden import ANCHORS
@@ -34,7 +35,10 @@ from fpik_pin.solvers.fpi import COUNTER_ROTATIONS, LIMITERS
 from fpik_pin.tracking import JOINT_LIMITS
 
 #: The built-in paper arm's name for ``--robot`` (nominal; its exact arm is the default twin).
-PAPER_ROBOT = "paper"
+PAPER_ROBOT = PAPER
+# The nominal paper arm's source: its default twin is the paper's exact arm.
+_PAPER_NOMINAL = PAPER_PREFIX + "nominal"
+_PAPER_EXACT = PAPER_PREFIX + "exact"
 
 
 # ------------------------------------------------------------------------ argument types
@@ -118,7 +122,7 @@ class Models:
 
 
 def _robot_names_help() -> str:
-    return ", ".join([PAPER_ROBOT, *EXAMPLE_ARMS])
+    return ", ".join(robot_names())
 
 
 def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None:
@@ -183,16 +187,8 @@ def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None
 
 
 def _load_nominal(args: argparse.Namespace) -> Robot:
-    if args.robot == PAPER_ROBOT:
-        from fpik_pin.paper_arms import paper_arm
-
-        robot = paper_arm("nominal")
-        if args.frame not in (None, robot.frame):
-            raise FrameNotFoundError(args.frame, robot.frame_names)
-        return robot
-    if args.robot is not None:
-        return Robot.from_example_robot_data(args.robot, frame=args.frame)
-    return Robot.from_urdf(args.nominal, frame=args.frame)
+    spec = Path(args.nominal) if args.nominal is not None else args.robot
+    return load_robot(spec, frame=args.frame)
 
 
 def perturb_magnitudes(args: argparse.Namespace) -> dict[str, float]:
@@ -218,7 +214,7 @@ def load_models(args: argparse.Namespace) -> Models:
     nominal = _load_nominal(args)
     if args.exact is not None:
         try:
-            exact = Robot.from_urdf(args.exact, frame=nominal.frame)
+            exact = load_robot(Path(args.exact), frame=nominal.frame)
         except FrameNotFoundError as exc:
             raise ConfigurationError(
                 f'exact arm {args.exact} has no frame "{nominal.frame}" (the nominal model\'s '
@@ -240,10 +236,8 @@ def load_models(args: argparse.Namespace) -> Models:
             **perturb_magnitudes(args),
         )
         return Models(nominal, exact, "perturbed", report, exact.urdf_xml)
-    if args.robot == PAPER_ROBOT:
-        from fpik_pin.paper_arms import paper_arm
-
-        return Models(nominal, paper_arm("exact"), "paper")
+    if nominal.source == _PAPER_NOMINAL:
+        return Models(nominal, load_robot(_PAPER_EXACT, frame=nominal.frame), "paper")
     return Models(nominal, nominal, "nominal")
 
 

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
+from fpik_pin.catalog import EXAMPLE_ARMS, PAPER_PREFIX, load_robot
 from fpik_pin.cli import EXIT_OK, add_common, say
 from fpik_pin.cli._options import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.perturb import DEFAULTS, perturb_urdf_file, perturb_urdf_string, write_text_atomic
-from fpik_pin.robot import EXAMPLE_ARMS, Robot
 
 ORDER = 50
 
@@ -100,12 +100,12 @@ def run(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     out = Path(args.output)
     if args.robot is not None:
-        if args.robot == PAPER_ROBOT:
+        if args.robot == PAPER_ROBOT or args.robot.startswith(PAPER_PREFIX):
             raise ParameterError(
                 "--robot paper: the paper's exact arm already exists (robots/8dof_exact.urdf); "
                 "give robots/8dof_nominal.urdf as NOMINAL.urdf to perturb it"
             )
-        nominal = Robot.from_example_robot_data(args.robot, frame=args.frame)
+        nominal = load_robot(args.robot, frame=args.frame)
         xml, report = perturb_urdf_string(
             nominal.urdf_xml, rng, frame=nominal.frame, source=nominal.source, **magnitudes
         )

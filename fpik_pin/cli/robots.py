@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 
+from fpik_pin.catalog import EXAMPLE_ARMS, load_robot
 from fpik_pin.cli import EXIT_OK, add_common, say
 from fpik_pin.cli._options import PAPER_ROBOT
 from fpik_pin.exceptions import FpikError
-from fpik_pin.robot import EXAMPLE_ARMS, Robot
 
 ORDER = 60
+
+_PAPER_SOURCE = "built-in (the paper's nominal 8-DoF arm; its exact arm is the twin)"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,32 +31,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def available_robots() -> tuple[list[dict], list[dict]]:
     """(arms that load, arms that do not), each a dict of name, dof, frame, joints, source."""
-    from fpik_pin.paper_arms import paper_arm
-
-    paper = paper_arm("nominal")
-    ok = [
-        {
-            "name": PAPER_ROBOT,
-            "dof": paper.nq,
-            "frame": paper.frame,
-            "joints": paper.joint_names,
-            "source": "built-in (the paper's nominal 8-DoF arm; its exact arm is the twin)",
-        }
-    ]
-    failed = []
-    for name, spec in EXAMPLE_ARMS.items():
+    ok, failed = [], []
+    for name in (PAPER_ROBOT, *EXAMPLE_ARMS):
         try:
-            robot = Robot.from_example_robot_data(name)
+            robot = load_robot(name)
         except (FpikError, OSError, ValueError, RuntimeError) as exc:
-            failed.append({"name": name, "frame": spec.frame, "error": str(exc)})
+            frame = EXAMPLE_ARMS[name].frame if name in EXAMPLE_ARMS else "tool"
+            failed.append({"name": name, "frame": frame, "error": str(exc)})
             continue
+        source = _PAPER_SOURCE if name == PAPER_ROBOT else robot.source
         ok.append(
             {
                 "name": name,
                 "dof": robot.nq,
                 "frame": robot.frame,
                 "joints": robot.joint_names,
-                "source": robot.source,
+                "source": source,
             }
         )
     return ok, failed

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import signal
 import time
+from pathlib import Path
 
+from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
@@ -38,8 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument(
         "--robot",
         metavar="NAME",
-        help="the nominal model: paper (= paper:nominal), paper:exact, nominal, exact or an "
-        "example-robot-data arm (default: the one recorded in the result)",
+        help="the nominal model: paper (= paper:nominal), paper:exact or an example-robot-data "
+        "arm (default: the one recorded in the result)",
     )
     who.add_argument("--urdf", metavar="PATH", help="the nominal model from a URDF file")
     p.add_argument("--frame", help="end-effector frame for --urdf / --robot")
@@ -66,17 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _nominal(args: argparse.Namespace) -> Robot | None:
-    from fpik_pin.viz import robot_from_source
-
     if args.urdf:
-        return Robot.from_urdf(args.urdf, frame=args.frame)
+        return load_robot(Path(args.urdf), frame=args.frame)
     if args.robot:
-        name = args.robot
-        if ":" not in name and name in ("nominal", "exact", "paper"):
-            name = "paper:nominal" if name == "paper" else f"paper:{name}"
-        elif ":" not in name:
-            name = f"example-robot-data:{name}"
-        return robot_from_source(name, args.frame)
+        return load_robot(args.robot, frame=args.frame)
     return None
 
 

@@ -1,0 +1,161 @@
+"""From URDF text to the serial chain's Pinocchio model.
+
+Pinocchio builds the full model (every joint of the URDF); the chain model keeps the joints
+that move the chosen end-effector frame and locks the others (fingers, other arms) at their
+neutral value. Only model construction happens here: kinematics (FK, Jacobians) is
+:mod:`fpik_pin.robot`'s.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import pinocchio as pin
+
+from fpik_pin.exceptions import FrameNotFoundError, UnsupportedJointError, URDFError
+from fpik_pin.urdf import check_tree, distinct_joint_names, mimic_joint_names, parse_urdf
+
+_LOG = logging.getLogger(__name__)
+
+#: Pinocchio joint models fpik_pin supports on the chain, by kind.
+REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+CONTINUOUS = {
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+}
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The models of one URDF for one end-effector frame.
+
+    Attributes:
+        model: The chain model (off-chain joints locked).
+        full_model: Every joint of the URDF.
+        frame: The end-effector frame's name.
+        frame_was_default: Whether ``frame`` was chosen as the chain tip (none was given).
+        name: The URDF's robot name (may be empty).
+    """
+
+    model: pin.Model
+    full_model: pin.Model
+    frame: str
+    frame_was_default: bool
+    name: str
+
+
+def build_chain(xml: str, frame: str | None, source: str) -> Chain:
+    """Parses and checks ``xml``, builds its Pinocchio model and reduces it to the chain.
+
+    Args:
+        xml: The URDF text.
+        frame: The end-effector frame; None: the chain tip (see :func:`default_frame`).
+        source: How to name the URDF in messages.
+
+    Raises:
+        URDFError: Malformed or inconsistent URDF, or rejected by Pinocchio.
+        FrameNotFoundError: ``frame`` is not in the model (the message lists the frames).
+        UnsupportedJointError: No movable joint, or a floating, planar, spherical or mimic
+            joint on the chain.
+    """
+    urdf = parse_urdf(xml, source)
+    check_tree(urdf, source)
+    try:
+        full = pin.buildModelFromXML(distinct_joint_names(xml, urdf, source))
+    except Exception as exc:  # Pinocchio raises ValueError / RuntimeError
+        raise URDFError(f"URDF {source} cannot be read by Pinocchio: {exc}") from exc
+    was_default = frame is None
+    if frame is None:
+        frame = default_frame(full)
+        _LOG.info("%s: end-effector frame not given, using the chain tip %r", source, frame)
+    frame_id(full, frame)  # raises FrameNotFoundError with the valid names
+    model = chain_model(full, frame, mimic_joint_names(urdf), source)
+    return Chain(model, full, frame, was_default, urdf.robot.name)
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """The id of frame ``name``; a body frame wins when a joint shares its name (as in z1)."""
+    matches = [fid for fid, f in enumerate(model.frames) if f.name == name]
+    if not matches:
+        raise FrameNotFoundError(name, [f.name for f in model.frames])
+    rank = {pin.FrameType.OP_FRAME: 0, pin.FrameType.BODY: 1}
+    return min(matches, key=lambda fid: (rank.get(model.frames[fid].type, 2), fid))
+
+
+def _frame_depth(model: pin.Model, fid: int) -> int:
+    depth = 0
+    while fid != 0 and depth < len(model.frames):
+        fid = model.frames[fid].parentFrame
+        depth += 1
+    return depth
+
+
+def default_frame(model: pin.Model) -> str:
+    """The tip of the serial chain: the deepest frame of the last joint before any branch."""
+    if model.njoints <= 1:
+        raise UnsupportedJointError("the URDF has no movable joint; nothing to solve for")
+    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
+    for jid in range(1, model.njoints):
+        children[model.parents[jid]].append(jid)
+    jid = 0
+    while len(children[jid]) == 1:
+        jid = children[jid][0]
+    candidates = [
+        fid
+        for fid, f in enumerate(model.frames)
+        if f.parentJoint == jid and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    ]
+    if not candidates:
+        candidates = [fid for fid, f in enumerate(model.frames) if f.parentJoint == jid]
+    best = max(candidates, key=lambda fid: (_frame_depth(model, fid), fid))
+    return model.frames[best].name
+
+
+def chain_model(full: pin.Model, frame: str, mimic: set[str], source: str) -> pin.Model:
+    """Locks every joint that does not move ``frame`` and checks the remaining joint types."""
+    fid = frame_id(full, frame)
+    support = set(full.supports[full.frames[fid].parentJoint])
+    support.discard(0)
+    if not support:
+        raise UnsupportedJointError(
+            f'frame "{frame}" of {source} is not moved by any joint; choose a frame on the arm'
+        )
+    for jid in sorted(support):
+        name = full.names[jid]
+        short = full.joints[jid].shortname()
+        if name in mimic:
+            raise UnsupportedJointError(
+                f'joint "{name}" of {source} is a mimic joint on the chain to "{frame}"; '
+                "mimic joints are not supported on the chain (off the chain they are locked)"
+            )
+        if short not in REVOLUTE | PRISMATIC | CONTINUOUS:
+            kind = short.removeprefix("JointModel")
+            raise UnsupportedJointError(
+                f'joint "{name}" of {source} is of type {kind}; supported: revolute, '
+                "continuous, prismatic (no floating, planar or spherical joints)"
+            )
+    locked = [jid for jid in range(1, full.njoints) if jid not in support]
+    if not locked:
+        return full
+    try:
+        return pin.buildReducedModel(full, locked, pin.neutral(full))
+    except ValueError as exc:  # e.g. a joint and a link with the same name
+        raise URDFError(
+            f"Pinocchio cannot lock the joints off the chain of {source}: {exc}"
+        ) from exc
+
+
+__all__ = [
+    "CONTINUOUS",
+    "PRISMATIC",
+    "REVOLUTE",
+    "Chain",
+    "build_chain",
+    "chain_model",
+    "default_frame",
+    "frame_id",
+]

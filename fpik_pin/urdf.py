@@ -1,0 +1,192 @@
+"""URDF text: reading, parsing (yourdfpy) and the checks Pinocchio does not make.
+
+Everything here works on the XML and yourdfpy's model only; building the Pinocchio model is
+:mod:`fpik_pin.robot`'s job. The checks reject what Pinocchio would mis-read silently or
+report with a vague message: kinematic loops, duplicate names, dangling links, unknown joint
+types, non-finite origins, zero axes and inverted limits.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yourdfpy
+from lxml import etree
+
+from fpik_pin.exceptions import URDFError
+
+_LOG = logging.getLogger(__name__)
+
+#: The joint types of the URDF specification.
+URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+# A joint axis shorter than this has no usable direction (Pinocchio would build a wrong model).
+_MIN_AXIS_NORM = 1e-6
+
+
+def read_urdf_text(path: Path) -> str:
+    """The text of a URDF file.
+
+    Raises:
+        URDFError: The path does not exist, is not a file, or cannot be read as UTF-8.
+    """
+    if not path.exists():
+        raise URDFError(f"URDF file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise URDFError(f"URDF path {str(path)!r} is not a file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise URDFError(f"URDF file {str(path)!r} cannot be read: {exc}") from exc
+
+
+def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
+    """The yourdfpy model of ``xml`` (no meshes); ``load_options`` go to ``URDF.load``.
+
+    Args:
+        xml: The URDF text.
+        source: How to name it in messages (a file path, ``<string>``, ...).
+        **load_options: Passed to ``yourdfpy.URDF.load`` (e.g. a ``filename_handler``).
+
+    Raises:
+        URDFError: Empty, not well-formed XML, no ``<robot>`` root, or rejected by yourdfpy.
+    """
+    if not xml.strip():
+        raise URDFError(f"URDF {source} is empty")
+    # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two
+    # errors) and hands a partial document on, which then fails later with a misleading message.
+    try:
+        root = etree.fromstring(xml.encode("utf-8"))
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from exc
+    if root.tag != "robot":
+        raise URDFError(f"URDF {source} has root element <{root.tag}>; a URDF has <robot>")
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite origins: see _check_joint
+            return yourdfpy.URDF.load(
+                io.BytesIO(xml.encode("utf-8")),
+                build_scene_graph=False,
+                build_collision_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+                **load_options,
+            )
+    except Exception as exc:  # lxml and yourdfpy raise many unrelated types
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+
+
+def check_tree(urdf: yourdfpy.URDF, source: str) -> None:
+    """Rejects what Pinocchio would mis-read silently: loops and duplicate names.
+
+    Raises:
+        URDFError: Duplicate link or joint names, a link with two parents, a joint naming a
+            missing link, bad joint data (see :func:`check_joint`), or not exactly one root.
+    """
+    robot = urdf.robot
+    link_names = [link.name for link in robot.links]
+    joint_names = [joint.name for joint in robot.joints]
+    for kind, names in (("link", link_names), ("joint", joint_names)):
+        seen: set[str] = set()
+        for name in names:
+            if name in seen:
+                raise URDFError(f'URDF {source} has two {kind}s named "{name}"')
+            seen.add(name)
+    children: dict[str, str] = {}
+    for joint in robot.joints:
+        if joint.child in children:
+            raise URDFError(
+                f'URDF {source} has a kinematic loop: link "{joint.child}" is the child of both '
+                f'"{children[joint.child]}" and "{joint.name}"; only trees are supported'
+            )
+        children[joint.child] = joint.name
+    for joint in robot.joints:
+        for end in (joint.parent, joint.child):
+            if end not in link_names:
+                raise URDFError(
+                    f'URDF {source}: joint "{joint.name}" names link "{end}", which does not exist'
+                )
+    for joint in robot.joints:
+        check_joint(joint, source)
+    roots = [name for name in link_names if name not in children]
+    if len(roots) != 1:
+        raise URDFError(
+            f"URDF {source} must have exactly one root link, found {len(roots)}: "
+            f"{', '.join(roots) or 'none (every link has a parent: a loop)'}"
+        )
+
+
+def check_joint(joint: yourdfpy.Joint, source: str) -> None:
+    """Rejects joint data Pinocchio would reject with a vague message or accept as nonsense.
+
+    Raises:
+        URDFError: An unknown type, a non-finite origin, an axis without direction, or
+            lower > upper.
+    """
+    where = f'URDF {source}: joint "{joint.name}"'
+    if joint.type not in URDF_JOINT_TYPES:
+        raise URDFError(
+            f'{where} has type "{joint.type}"; URDF joint types: {", ".join(URDF_JOINT_TYPES)}'
+        )
+    if joint.origin is not None and not np.all(np.isfinite(joint.origin)):
+        raise URDFError(f"{where} has a non-finite origin")
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        return
+    axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+    if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) >= _MIN_AXIS_NORM):
+        raise URDFError(f"{where} has axis {axis.tolist()}, which has no direction")
+    limit = joint.limit
+    if joint.type != "continuous" and limit is not None:
+        lower, upper = limit.lower, limit.upper
+        if lower is not None and upper is not None and not lower <= upper:
+            raise URDFError(
+                f"{where} has limits lower = {lower}, upper = {upper}; need lower <= upper"
+            )
+
+
+def distinct_joint_names(xml: str, urdf: yourdfpy.URDF, source: str) -> str:
+    """``xml`` with every joint that shares its name with a link renamed ``<name>_joint``.
+
+    URDF allows a joint and a link of the same name (so100 has both a "gripper" joint and link);
+    Pinocchio then has two frames of that name and cannot build a reduced model. Link (body)
+    frames keep their names; the renamed joints are logged.
+    """
+    links = {link.name for link in urdf.robot.links}
+    joints = {joint.name for joint in urdf.robot.joints}
+    clashes = sorted(links & joints)
+    if not clashes:
+        return xml
+    root = etree.fromstring(xml.encode("utf-8"))
+    renamed = {}
+    for name in clashes:
+        new = f"{name}_joint"
+        while new in links or new in joints:
+            new += "_"
+        renamed[name] = new
+    for element in root.iter("joint"):
+        if element.get("name") in renamed and element.getparent() is root:
+            element.set("name", renamed[element.get("name")])
+    for element in root.iter("mimic"):
+        if element.get("joint") in renamed:
+            element.set("joint", renamed[element.get("joint")])
+    _LOG.info("%s: joints renamed where a link has the same name: %s", source, renamed)
+    return etree.tostring(root, encoding="unicode")
+
+
+def mimic_joint_names(urdf: yourdfpy.URDF) -> set[str]:
+    """The names of the joints that mimic another joint."""
+    return {j.name for j in urdf.robot.joints if j.mimic is not None}
+
+
+__all__ = [
+    "URDF_JOINT_TYPES",
+    "check_joint",
+    "check_tree",
+    "distinct_joint_names",
+    "mimic_joint_names",
+    "parse_urdf",
+    "read_urdf_text",
+]

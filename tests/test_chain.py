@@ -1,0 +1,60 @@
+"""From URDF text to the chain model: default frame, locked branches, unsupported joints."""
+
+from __future__ import annotations
+
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.catalog import example_robot_data_urdf
+from fpik_pin.chain import build_chain
+from fpik_pin.exceptions import FrameNotFoundError, UnsupportedJointError
+
+from .conftest import chain_urdf
+
+TWO_JOINTS = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+
+
+def test_default_frame_is_chain_tip_before_fingers():
+    robot = fp.Robot.from_urdf(example_robot_data_urdf("panda")[0])
+    assert robot.frame == "panda_hand_tcp"
+    assert robot.nq == 7  # the fingers are locked
+    robot = fp.Robot.from_urdf(example_robot_data_urdf("ur5")[0])
+    assert robot.frame == "tool0"
+
+
+def test_mimic_on_chain_is_rejected_off_chain_is_locked():
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    with pytest.raises(UnsupportedJointError, match='mimic joint on the chain to "tool"'):
+        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}))
+    # Frame on the first link: the mimic joint is off the chain and gets locked.
+    robot = fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1], mimic={1: 0}), frame="l1")
+    assert robot.nq == 1
+
+
+@pytest.mark.parametrize("jtype", ["floating", "planar"])
+def test_floating_and_planar_joints_are_rejected(jtype):
+    chain = [(jtype, [0, 0, 0], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    with pytest.raises(UnsupportedJointError, match="supported: revolute"):
+        fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1]))
+
+
+def test_no_movable_joint_is_rejected():
+    with pytest.raises(UnsupportedJointError, match="no movable joint"):
+        fp.Robot.from_urdf_string(chain_urdf([], tool=[0, 0, 0.1]))
+
+
+def test_build_chain_reports_the_frame_and_whether_it_was_chosen():
+    xml = chain_urdf(TWO_JOINTS, tool=[0, 0, 0.1], name="two")
+    tip = build_chain(xml, None, "<test>")
+    assert (tip.frame, tip.frame_was_default, tip.name) == ("tool", True, "two")
+    assert tip.model.nv == 2 and tip.full_model.nv == 2
+    first = build_chain(xml, "l1", "<test>")
+    assert (first.frame, first.frame_was_default) == ("l1", False)
+    assert first.model.nv == 1 and first.full_model.nv == 2  # j2 does not move l1: locked
+    with pytest.raises(FrameNotFoundError, match=r'"l9" not found; frames: .*tool'):
+        build_chain(xml, "l9", "<test>")
+
+
+def test_a_frame_on_the_base_is_rejected():
+    with pytest.raises(UnsupportedJointError, match="not moved by any joint"):
+        fp.Robot.from_urdf_string(chain_urdf(TWO_JOINTS, tool=[0, 0, 0.1]), frame="base")
