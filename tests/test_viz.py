@@ -22,6 +22,7 @@ import fpik_pin as fp
 from fpik_pin import viz
 from fpik_pin.cli import main
 from fpik_pin.paper_arms import arm_urdf_string
+from fpik_pin.viz import live
 from tests.conftest import chain_urdf
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -99,9 +100,11 @@ def test_camera_view_frames_the_paper_arm_run(result, nominal, exact):
     assert _in_view(points, target, eye).all()
 
 
-def test_camera_view_rejects_no_points():
-    with pytest.raises(ValueError, match="finite point"):
+def test_camera_view_rejects_no_points_and_no_direction():
+    with pytest.raises(fp.ParameterError, match="finite point"):
         viz.camera_view(np.full((2, 3), np.nan))
+    with pytest.raises(fp.ParameterError, match="non-zero"):
+        viz.camera_view(np.zeros((2, 3)), direction=(0.0, 0.0, 0.0))
 
 
 def test_animation_frames_subsample_evenly():
@@ -110,6 +113,8 @@ def test_animation_frames_subsample_evenly():
     assert len(frames) == 200 and frames[0] == 0 and frames[-1] == 999
     assert np.all(np.diff(frames) > 0)
     assert viz.animation_frames(0).size == 0
+    with pytest.raises(fp.ParameterError, match="max_frames"):
+        viz.animation_frames(5, 0)
 
 
 # ---------------------------------------------------------------------------- which robots
@@ -233,14 +238,14 @@ def test_cli_view_html(result_file, tmp_path, capsys):
 
 def test_cli_view_live_prints_the_url(result_file, capsys, monkeypatch):
     started = []
-    new = viz._new_visualizer
+    new = live.new_visualizer
 
     def recording():
         vis = new()
         started.append(vis)
         return vis
 
-    monkeypatch.setattr(viz, "_new_visualizer", recording)
+    monkeypatch.setattr(live, "new_visualizer", recording)
     try:
         assert main(["view", str(result_file), "--no-wait", "--quiet"]) == 0
     finally:
