@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.atomic import write_text
 from fpik_pin.cli import main
-from fpik_pin.cli._options import write_atomic
 from fpik_pin.plots import error_figure, save_png
 from fpik_pin.trajectories import home_configuration, write_csv
 
@@ -401,7 +401,7 @@ def test_writers_are_atomic(tmp_path, monkeypatch):
 
     monkeypatch.setattr(Path, "write_text", broken_write)
     with pytest.raises(OSError):
-        write_atomic(target, "new content")
+        write_text(target, "new content")
     monkeypatch.undo()
     assert target.read_text() == "old"
     assert not list(tmp_path.glob("*.tmp"))

@@ -2,7 +2,7 @@
 
 Argument types for argparse (each raises ``ArgumentTypeError`` with the valid range), the
 models (``--robot``, the exact twin, ``--perturb``), the solver and its options, ``--q0``
-parsing, and small output helpers (strict JSON, atomic writes).
+parsing, and small output helpers (strict JSON, progress lines).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin import atomic
 from fpik_pin.catalog import PAPER, PAPER_PREFIX, load_robot, robot_names
 from fpik_pin.cli import say
 from fpik_pin.exceptions import (
@@ -458,11 +457,6 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
-def write_atomic(path: Path, text: str) -> Path:
-    """Writes text via ``name.tmp`` and ``os.replace``: never half a file."""
-    return atomic.write_text(path, text)
-
-
 def info(args: argparse.Namespace, message: str) -> None:
     """A progress / summary line: stdout, or stderr with ``--json``, nothing with ``--quiet``."""
     if getattr(args, "quiet", False):
@@ -500,5 +494,4 @@ __all__ = [
     "positive_float",
     "positive_int",
     "radius_value",
-    "write_atomic",
 ]

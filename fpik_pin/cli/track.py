@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import atomic
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.cli._options import (
     Models,
@@ -25,7 +26,6 @@ from fpik_pin.cli._options import (
     parse_q,
     positive_float,
     positive_int,
-    write_atomic,
 )
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
@@ -222,7 +222,7 @@ def _write_joints_csv(path: Path, result) -> None:
     lines = [",".join(["s", *(f"q{i + 1}" for i in range(nq))])]
     for sk, qk in zip(result.s, result.q, strict=True):
         lines.append(",".join(repr(float(v)) for v in (sk, *qk)))
-    write_atomic(path, "\n".join(lines) + "\n")
+    atomic.write_text(path, "\n".join(lines) + "\n")
 
 
 def _output_dir(text: str) -> Path:
@@ -299,14 +299,14 @@ def run(args: argparse.Namespace) -> int:
     result.save(out / "result.npz")
     _write_joints_csv(out / "joints.csv", result)
     if models.exact_xml is not None:
-        write_atomic(out / "exact.urdf", models.exact_xml)
+        atomic.write_text(out / "exact.urdf", models.exact_xml)
     if not args.no_plots and len(result.s):
         save_png(error_figure(result, warmup=metrics["warmup_points"]), out / "errors.png")
         reference = traj.q[: len(result.s)] if traj.q is not None else None
         save_png(joints_figure(result, reference), out / "joints.png")
     if args.html:
         _write_html(result, models, out / "trajectory.html")
-    write_atomic(out / "metrics.json", json.dumps(jsonable(metrics), indent=2) + "\n")
+    atomic.write_text(out / "metrics.json", json.dumps(jsonable(metrics), indent=2) + "\n")
     if args.json:
         print(json.dumps(jsonable(metrics), indent=2))
     else:
