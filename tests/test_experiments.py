@@ -10,6 +10,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.cli import main
 from fpik_pin.experiments import report
+from fpik_pin.experiments.paper import summary_markdown
 from fpik_pin.experiments.runs import (
     RIVALS,
     SINGULAR,
@@ -171,3 +172,15 @@ def test_reuse_without_saved_runs_or_of_the_other_length_is_exit_2(quick_paper, 
     assert "saved runs missing" in capsys.readouterr().err
     assert main(["paper", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html"]) == 2
     assert "quick" in capsys.readouterr().err
+
+
+def test_summary_markdown_has_the_main_table_and_every_claim(quick_paper, tmp_path):
+    text = summary_markdown(quick_paper, quick=True)
+    tables = text.split("\n\n")
+    assert len(tables) == 2
+    assert tables[0].startswith("| solver | S1 pos RMS [m]")
+    claims = tables[1].splitlines()
+    assert claims[0] == "| claim of Section 4 | verdict |"
+    assert len(claims) == 2 + 8
+    with pytest.raises(fp.ResultFileError, match="S5 fpi"):
+        summary_markdown(tmp_path)  # no saved runs
