@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     if args.robot is not None:
         if args.robot == PAPER_ROBOT or args.robot.startswith(PAPER_PREFIX):
             raise ParameterError(
-                "--robot paper: the paper's exact arm already exists (robots/8dof_exact.urdf); "
+                f"--robot {args.robot}: the paper's exact arm already exists (robots/8dof_exact.urdf); "
                 "give robots/8dof_nominal.urdf as NOMINAL.urdf to perturb it"
             )
         nominal = load_robot(args.robot, frame=args.frame)
