@@ -160,3 +160,15 @@ def test_solve_console_script(panda_target):
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["converged"]
+
+
+@pytest.mark.parametrize(("spec", "frame"), [("paper:nominal", "tool"), ("paper", "link5")])
+def test_paper_specs_get_the_exact_paper_arm_as_twin_on_the_same_frame(spec, frame, capsys):
+    q = np.full(fp.load_robot(spec, frame).nq, 0.3)
+    target = fp.load_robot("paper:exact", frame).pose12(q)
+    code, out, _ = run_cli(
+        ["solve", "--robot", spec, "--frame", frame, "--json", *_target_args(target)], capsys
+    )
+    res = json.loads(out)
+    assert (res["robot"], res["exact"], res["frame"]) == ("paper:nominal", "paper:exact", frame)
+    assert code == 0 and len(res["q"]) == len(q)
