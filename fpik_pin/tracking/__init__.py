@@ -5,6 +5,7 @@
 * :mod:`~fpik_pin.tracking.driver`: :func:`track`, :func:`track_open_loop`, the one loop and
   the generic lane.
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
+* :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
 * :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`.
 * :mod:`~fpik_pin.tracking.result`: :class:`TrackResult` (npz I/O), :class:`SolveResult`.
 """
@@ -12,6 +13,7 @@
 from fpik_pin.kernels.common import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
 from fpik_pin.tracking.driver import JOINT_LIMITS, RECORDS, JointLimits, track, track_open_loop
+from fpik_pin.tracking.online import StepRejectedError, Tracker
 from fpik_pin.tracking.point import solve, solve_with_restarts
 from fpik_pin.tracking.result import SolveResult, TrackResult, package_versions, robot_info
 from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
@@ -26,7 +28,9 @@ __all__ = [
     "JointLimits",
     "Schedule",
     "SolveResult",
+    "StepRejectedError",
     "TrackResult",
+    "Tracker",
     "package_versions",
     "robot_info",
     "run_warnings",

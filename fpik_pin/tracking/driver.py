@@ -21,7 +21,7 @@ from typing import Any, Literal, NamedTuple, Protocol
 import numpy as np
 
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
-from fpik_pin.kernels.common import DIVERGED_Q, NON_FINITE, OK, commit_proposal
+from fpik_pin.kernels.common import DIVERGED_Q, NON_FINITE, commit_proposal
 from fpik_pin.metrics import run_warnings
 from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.pose import (
@@ -138,7 +138,7 @@ def prepare(
 
 
 def commanded(proposal: Any, q: np.ndarray, run: Run) -> tuple[np.ndarray, int, float]:
-    """The generic lane's commit: (the q to command, OK or why not, the step's norm).
+    """Point IK's commit: (the q to command, OK or why not, the step's norm).
 
     The rule is the compiled lane's (:func:`fpik_pin.kernels.common.commit_rule`).
     """
@@ -193,20 +193,22 @@ class Lane(Protocol):
 
 
 class GenericLane:
-    """Any solver, any plant, one run: ``solver.step``, the commit rule, ``plant.measure``."""
+    """Any solver, any plant, one run: an online Tracker fed by ``plant.measure``."""
 
     def __init__(self, run: Run):
+        from fpik_pin.tracking.online import Tracker
+
         self.run = run
         self.reader = Reader(run.plant)
-        self.q = run.q0.copy()
-        self.f = first_reading(self.reader, self.q)
+        f0 = first_reading(self.reader, run.q0)
+        self.tracker = Tracker(
+            run.robot, run.solver, joint_limits=run.joint_limits, record=run.record == "iterations"
+        )
+        self.tracker.start(run.q0.copy(), f0)  # the solver was reset at q0 by prepare()
         self.going = True
         self.Q: list[np.ndarray] = []
         self.M: list[np.ndarray] = []
         self.infos: list[dict[str, float]] = []
-        self.keep = run.record == "iterations"
-        self.iq = [self.q.copy()] if self.keep else []
-        self.im = [self.f.copy()] if self.keep else []
 
     def live(self) -> bool:
         """See :meth:`Lane.live`."""
@@ -214,29 +216,27 @@ class GenericLane:
 
     def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
         """See :meth:`Lane.iterate`."""
-        run = self.run
-        result = run.solver.step(run.robot, self.q, self.f, run.targets[k])
-        q_new, code, norm = commanded(result.q, self.q, run)
-        if code != OK:
-            self.going = False
-            return [(0, stop_status(code, k))]
-        self.infos.append({**result.info, "step_norm": norm, "grid_index": k})
+        from fpik_pin.tracking.online import StepRejectedError
+
+        tracker = self.tracker
         try:
-            f_new = self.reader.read(q_new)
+            command = tracker.step(self.run.targets[k], checked=True)
+        except StepRejectedError as exc:
+            self.going = False
+            return [(0, stop_status(exc.code, k))]
+        self.infos.append({**tracker.last_info, "grid_index": k})
+        try:
+            f_new = self.reader.read(command)
         except MeasurementError as exc:  # a plant fault: keep what was tracked, say why
             self.going = False
             return [(0, f"plant fault at grid point {k}: {exc}")]
-        if f_new is not None:  # a lost reading keeps the last measured state
-            self.q, self.f = q_new, f_new
-            if self.keep:
-                self.iq.append(q_new.copy())
-                self.im.append(f_new)
+        tracker.observe(f_new)  # a lost reading keeps the last measured state
         return []
 
     def record(self, k: int) -> None:
         """See :meth:`Lane.record`."""
-        self.Q.append(self.q.copy())
-        self.M.append(self.f.copy())
+        self.Q.append(self.tracker.q.copy())
+        self.M.append(self.tracker.measured.copy())
 
     def outcome(self, b: int) -> Outcome:
         """See :meth:`Lane.outcome`."""
@@ -246,14 +246,15 @@ class GenericLane:
             key: np.array([info.get(key, np.nan) for info in self.infos], dtype=float)
             for key in keys
         }
+        iq, im = self.tracker.history
         return Outcome(
             np.array(self.Q).reshape(done, n),
             np.array(self.M).reshape(done, 12),
             diagnostics,
             self.reader.measurements,
             self.reader.dropped,
-            np.array(self.iq).reshape(len(self.iq), n),
-            np.array(self.im).reshape(len(self.im), 12),
+            iq,
+            im,
         )
 
 

@@ -49,26 +49,34 @@ class Reader:
             raise MeasurementError(
                 f"{type(self.plant).__name__}.measure raised {type(exc).__name__}: {first_line}"
             ) from exc
-        try:
-            # A copy: a plant may hand out one buffer and overwrite it on the next reading.
-            f = np.array(reading, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise MeasurementError(
-                f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
-            ) from exc
-        if f.shape != (12,):
-            raise MeasurementError(
-                f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed"
-            )
-        if not np.isfinite(f).all():
-            self._drop("the reading was not finite")
-            return None
-        if not is_rotation(f[:9].tolist()):
-            self._drop(
-                f"its rotation was not orthonormal with det +1 (within {MEASURED_ROTATION_TOL:g})"
-            )
-            return None
+        f, why = check_reading(reading)
+        if f is None:
+            self._drop(why)
         return f
+
+
+def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
+    """A plant's reading as a pose12 copy, or (None, why) when it is as good as lost.
+
+    Raises:
+        MeasurementError: Not numeric, or not of shape (12,): a broken plant, not a lost reading.
+    """
+    try:
+        # A copy: a plant may hand out one buffer and overwrite it on the next reading.
+        f = np.array(reading, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise MeasurementError(
+            f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
+        ) from exc
+    if f.shape != (12,):
+        raise MeasurementError(f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed")
+    if not np.isfinite(f).all():
+        return None, "the reading was not finite"
+    if not is_rotation(f[:9].tolist()):
+        return None, (
+            f"its rotation was not orthonormal with det +1 (within {MEASURED_ROTATION_TOL:g})"
+        )
+    return f, ""
 
 
 def is_rotation(r: list[float]) -> bool:
@@ -100,4 +108,4 @@ def first_reading(reader: Reader, q0: np.ndarray) -> np.ndarray:
     return f
 
 
-__all__ = ["MEASURED_ROTATION_TOL", "Reader", "first_reading", "is_rotation"]
+__all__ = ["MEASURED_ROTATION_TOL", "Reader", "check_reading", "first_reading", "is_rotation"]

@@ -1,0 +1,177 @@
+"""The online loop: a controller that commands q and reads its sensor at its own rate.
+
+:class:`Tracker` carries what one run needs between two sensor readings: the solver and its
+state, the last accepted (q, measurement) pair, the commit rule (finite, divergence, joint
+limits), lost readings and, optionally, a record of every accepted pair. The tracking driver's
+generic lane is built on it; a real control loop uses it directly::
+
+    tracker = fp.Tracker(robot, fp.PseudoinverseSolver())
+    tracker.reset(q0, sensor.read())
+    while running:
+        q_cmd = tracker.step(target)        # the next joint command [rad or m]
+        arm.send(q_cmd)
+        tracker.observe(sensor.read())      # the pose reached, or None when the reading is lost
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from fpik_pin.exceptions import FpikError
+from fpik_pin.kernels.common import OK, commit_proposal
+from fpik_pin.pose import check_pose12
+from fpik_pin.robot import Robot
+from fpik_pin.solvers import PseudoinverseSolver, Solver
+from fpik_pin.tracking.sensor import check_reading
+
+
+class StepRejectedError(FpikError):
+    """The solver proposed a q that the commit rule refuses (non-finite, or diverged).
+
+    Attributes:
+        code: :data:`fpik_pin.kernels.common.NON_FINITE` or ``DIVERGED``.
+    """
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+class Tracker:
+    """One run's state between sensor readings (see the module doc for the loop).
+
+    Args:
+        robot: The nominal model (the only model the solver sees).
+        solver: Default: the pseudoinverse with measured feedback.
+        joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
+            ``"ignore"``.
+        record: Keep every accepted (q, measurement) pair (:attr:`history`).
+
+    Attributes:
+        q: The last q whose measurement was accepted [rad or m].
+        measured: That measurement, pose12.
+        steps: Commands issued. dropped: Readings lost (None, non-finite, not a rotation).
+        last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        solver: Solver | None = None,
+        *,
+        joint_limits: str = "clamp",
+        record: bool = False,
+    ):
+        from fpik_pin.tracking.driver import check_joint_limits
+
+        self.robot = robot
+        self.solver = solver if solver is not None else PseudoinverseSolver()
+        if not isinstance(self.solver, Solver):
+            raise FpikError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
+        self.joint_limits = joint_limits
+        self._limits = check_joint_limits(joint_limits, robot)
+        self._clamp = joint_limits == "clamp"
+        self._record = bool(record)
+        self.q: np.ndarray | None = None
+        self.measured: np.ndarray | None = None
+        self._pending: np.ndarray | None = None
+
+    def reset(self, q0: np.ndarray, measured: np.ndarray) -> None:
+        """Starts a run at q0, whose measured pose is ``measured`` (pose12).
+
+        Raises:
+            ConfigurationError: A bad q0.
+            MeasurementError: ``measured`` is not a usable pose12 (a run cannot start
+                without one).
+        """
+        from fpik_pin.exceptions import MeasurementError
+
+        q0 = self.robot.check_q(q0).copy()
+        f, why = check_reading(measured)
+        if f is None:
+            raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
+        self.solver.reset(self.robot, q0)
+        self.start(q0, f)
+
+    def start(self, q0: np.ndarray, measured: np.ndarray) -> None:
+        """:meth:`reset` for a solver already reset at q0 and a checked first reading."""
+        self.q, self.measured = q0, measured
+        self._pending = None
+        self.steps = 0
+        self.dropped = 0
+        self.last_info: dict[str, float] = {}
+        self._history: list[tuple[np.ndarray, np.ndarray]] = (
+            [(q0.copy(), measured.copy())] if self._record else []
+        )
+
+    def step(self, target: np.ndarray, *, checked: bool = False) -> np.ndarray:
+        """The next joint command toward ``target`` (pose12), from the last accepted state.
+
+        Args:
+            target: The target pose x^N, pose12.
+            checked: The target was validated already (the driver checks a trajectory once).
+
+        Returns:
+            The command q [rad or m] (a copy), within the limits when clamping.
+
+        Raises:
+            StepRejectedError: The proposal is non-finite or diverged; the state is unchanged.
+        """
+        from fpik_pin.tracking.driver import stop_status
+
+        if self.q is None:
+            raise FpikError("Tracker.step before reset: call reset(q0, measured) first")
+        if not checked:
+            target = check_pose12(target, "target")
+        result = self.solver.step(self.robot, self.q, self.measured, target)
+        proposal = np.ascontiguousarray(result.q, dtype=float)
+        if proposal.shape != self.q.shape:
+            raise FpikError(
+                f"solver {self.solver.name} proposed a q of shape {proposal.shape}; "
+                f"expected {self.q.shape}"
+            )
+        command = np.empty_like(self.q)
+        code, norm = commit_proposal(proposal, self.q, self._limits, self._clamp, command)
+        if code != OK:
+            raise StepRejectedError(stop_status(code), code)
+        self.steps += 1
+        self.last_info = {**result.info, "step_norm": norm}
+        self._pending = command
+        return command.copy()
+
+    def observe(self, measured: Any) -> bool:
+        """The reading taken at the last command: accepted, or lost (None or unusable).
+
+        A lost reading keeps the last accepted state, so the next step starts from it.
+
+        Returns:
+            Whether the reading was accepted.
+
+        Raises:
+            MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading).
+        """
+        if self._pending is None:
+            raise FpikError("Tracker.observe without a command: call step(target) first")
+        f = None if measured is None else check_reading(measured)[0]
+        command, self._pending = self._pending, None
+        if f is None:
+            self.dropped += 1
+            return False
+        self.q, self.measured = command, f
+        if self._record:
+            self._history.append((command.copy(), f.copy()))
+        return True
+
+    @property
+    def history(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every accepted (q, measured) pair so far: shapes (M, nq) and (M, 12)."""
+        n = self.robot.nq
+        if not self._history:
+            return np.zeros((0, n)), np.zeros((0, 12))
+        qs, fs = zip(*self._history, strict=True)
+        return np.array(qs).reshape(-1, n), np.array(fs).reshape(-1, 12)
+
+
+__all__ = ["StepRejectedError", "Tracker"]

@@ -1,0 +1,100 @@
+"""The online loop (Tracker): reset, step, observe, as a control loop uses it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from tests.helpers import Q0, Sensor, scenario1_targets
+
+#: The same numbers as track's generic lane (it is built on the Tracker).
+SAME_TOL = 0.0
+
+
+def _loop(tracker, plant, targets, per_point=3, lose=()):
+    """A control loop: command, read (some readings lost), observe."""
+    tracker.reset(Q0, plant.measure(Q0))
+    i = 0
+    for target in targets:
+        for _ in range(per_point):
+            q_cmd = tracker.step(target)
+            reading = None if i in lose else plant.measure(q_cmd)
+            tracker.observe(reading)
+            i += 1
+    return tracker
+
+
+def test_a_loop_of_steps_is_track(nominal, exact):
+    targets = scenario1_targets(nominal, 20)
+    schedule = fp.Schedule(first=3, first_points=0, rest=3)
+    tracker = _loop(fp.Tracker(nominal, fp.PseudoinverseSolver(), joint_limits="ignore"),
+                    fp.ModelPlant(exact), targets)  # fmt: skip
+    result = fp.track(nominal, Sensor(exact), targets, Q0, fp.PseudoinverseSolver(), schedule)
+    np.testing.assert_allclose(tracker.q, result.q[-1], rtol=0, atol=SAME_TOL)
+    assert tracker.steps == 60 and tracker.dropped == 0
+
+
+def test_lost_readings_keep_the_last_accepted_state(nominal, exact):
+    targets = scenario1_targets(nominal, 5)
+    plant = fp.ModelPlant(exact)
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), record=True)
+    tracker.reset(Q0, plant.measure(Q0))
+    q_cmd = tracker.step(targets[1])
+    assert not tracker.observe(None)
+    np.testing.assert_array_equal(tracker.q, Q0)  # the command was not accepted
+    bad = plant.measure(q_cmd)
+    bad[:9] *= 2.0  # not a rotation: as good as lost
+    tracker.step(targets[1])
+    assert not tracker.observe(bad) and tracker.dropped == 2
+    q_cmd = tracker.step(targets[1])
+    assert tracker.observe(plant.measure(q_cmd))
+    np.testing.assert_array_equal(tracker.q, q_cmd)
+    qs, fs = tracker.history
+    assert qs.shape == (2, 8) and fs.shape == (2, 12)
+
+
+def test_commands_stay_within_the_limits_by_default():
+    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
+    q0 = arm.middle_configuration() + np.array([0.03, -0.02, 0.05, 0.01, -0.04, 0.02])
+    goal = q0.copy()
+    goal[3] = arm.upper[3] + 0.3  # a path that follows joint 4 past its limit
+    targets = [arm.pose12(q0 + t * (goal - q0)) for t in np.linspace(0, 1, 30)]
+    plant = fp.ModelPlant(arm)
+    for mode, inside in (("clamp", True), ("ignore", False)):
+        tracker = fp.Tracker(arm, fp.FPISolver(lambda_a=0.1), joint_limits=mode)
+        tracker.reset(q0, plant.measure(q0))
+        worst = -np.inf
+        for k, target in enumerate(targets):
+            for _ in range(20 if k < 2 else 5):
+                q_cmd = tracker.step(target)
+                worst = max(worst, float(np.max(q_cmd - arm.upper)))
+                tracker.observe(plant.measure(q_cmd))
+        assert (worst <= 0.0) == inside
+
+
+def test_misuse_and_bad_input_raise_fpik_errors(nominal, exact):
+    tracker = fp.Tracker(nominal)
+    with pytest.raises(fp.FpikError, match="before reset"):
+        tracker.step(nominal.pose12(Q0))
+    with pytest.raises(fp.MeasurementError, match="first measurement"):
+        tracker.reset(Q0, np.full(12, np.nan))
+    tracker.reset(Q0, fp.ModelPlant(exact).measure(Q0))
+    with pytest.raises(fp.FpikError, match="without a command"):
+        tracker.observe(nominal.pose12(Q0))
+    with pytest.raises(fp.PoseError):
+        tracker.step(np.zeros(12))
+    with pytest.raises(fp.MeasurementError, match="shape"):
+        tracker.step(nominal.pose12(Q0))
+        tracker.observe(np.zeros(5))
+
+
+def test_a_diverging_proposal_is_rejected_and_the_state_kept(nominal, exact):
+    solver = fp.FPISolver(R_a=1e9, lambda_a=1.0, limiter="off")
+    tracker = fp.Tracker(nominal, solver, joint_limits="ignore")
+    q0 = np.full(8, 9999.0)
+    tracker.reset(q0, fp.ModelPlant(exact).measure(q0))
+    with pytest.raises(fp.StepRejectedError, match="diverged"):
+        for _ in range(5):
+            tracker.observe(fp.ModelPlant(exact).measure(tracker.step(nominal.pose12(Q0))))
+    assert np.isfinite(tracker.q).all()
