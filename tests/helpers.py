@@ -1,8 +1,32 @@
-"""Helpers shared by test modules: the scenario-1-like run and plants that pick a lane."""
+"""Helpers shared by test modules: tolerances, runs, plants that pick a lane, URDFs, the CLI."""
 
 from __future__ import annotations
 
+import io
+import shutil
+import sys
+from pathlib import Path
+
 import numpy as np
+import pinocchio as pin
+import pytest
+import yourdfpy
+from lxml import etree
+
+import fpik_pin as fp
+from fpik_pin.cli import main
+
+#: Finite-difference step for Jacobian checks [rad or m].
+FD_STEP = 1e-6
+#: Max entry difference allowed between an analytic and a central-difference Jacobian.
+FD_TOL = 1e-7
+#: Agreement of two independent FK implementations of the same chain.
+FK_TOL = 1e-12
+
+
+ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+NOMINAL = str(ROBOTS / "8dof_nominal.urdf")
+EXACT = str(ROBOTS / "8dof_exact.urdf")
 
 #: Scenario-1-like run: q1 moves by this much per grid point [rad] (s resolution 1e-3).
 Q1_RATE = 1e-3
@@ -33,3 +57,94 @@ class Sensor:
     def measure(self, q):
         self.calls += 1
         return self._robot.pose12(q)
+
+
+def finite_difference_jacobian(robot: fp.Robot, q: np.ndarray, h: float = FD_STEP) -> np.ndarray:
+    cols = [(robot.pose12(q + h * e) - robot.pose12(q - h * e)) / (2 * h) for e in np.eye(robot.nq)]
+    return np.array(cols).T
+
+
+def chain_urdf(
+    joints: list[tuple[str, np.ndarray, np.ndarray]],
+    *,
+    tool: np.ndarray | None = None,
+    mimic: dict[int, int] | None = None,
+    name: str = "test_chain",
+) -> str:
+    """URDF text of a serial chain: joints are (type, origin xyz, axis)."""
+    links = [yourdfpy.Link(name="base")]
+    ujoints = []
+    parent = "base"
+    for i, (jtype, xyz, axis) in enumerate(joints):
+        child = f"l{i + 1}"
+        links.append(yourdfpy.Link(name=child))
+        limit = None
+        if jtype in ("revolute", "prismatic"):
+            limit = yourdfpy.Limit(effort=1.0, velocity=1.0, lower=-2.0, upper=2.0)
+        m = None
+        if mimic and i in mimic:
+            m = yourdfpy.Mimic(joint=f"j{mimic[i] + 1}", multiplier=1.0, offset=0.0)
+        ujoints.append(
+            yourdfpy.Joint(
+                name=f"j{i + 1}",
+                type=jtype,
+                parent=parent,
+                child=child,
+                origin=pin.SE3(np.eye(3), np.asarray(xyz, float)).homogeneous,
+                axis=np.asarray(axis, float) / np.linalg.norm(axis),
+                limit=limit,
+                mimic=m,
+            )
+        )
+        parent = child
+    if tool is not None:
+        links.append(yourdfpy.Link(name="tool"))
+        ujoints.append(
+            yourdfpy.Joint(
+                name="tool_joint",
+                type="fixed",
+                parent=parent,
+                child="tool",
+                origin=pin.SE3(np.eye(3), np.asarray(tool, float)).homogeneous,
+            )
+        )
+    urdf = yourdfpy.URDF(
+        robot=yourdfpy.Robot(name=name, links=links, joints=ujoints),
+        build_scene_graph=False,
+        load_meshes=False,
+    )
+    tree = urdf.write_xml()
+    # yourdfpy (0.0.60) does not write <mimic>; add it to the tree it produced.
+    for joint in ujoints:
+        if joint.mimic is not None:
+            element = tree.getroot().find(f"joint[@name='{joint.name}']")
+            etree.SubElement(element, "mimic", joint=joint.mimic.joint, multiplier="1", offset="0")
+    buf = io.BytesIO()
+    tree.write(buf, pretty_print=True)
+    return buf.getvalue().decode()
+
+
+def run_cli(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_bad_input(argv, capsys, *words):
+    code, _, err = run_cli(argv, capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def fpik_script() -> str:
+    script = Path(sys.executable).parent / "fpik"
+    if script.exists():
+        return str(script)
+    found = shutil.which("fpik")
+    if found is None:
+        pytest.skip("the fpik console script is not installed")
+    return found

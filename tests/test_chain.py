@@ -8,8 +8,7 @@ import fpik_pin as fp
 from fpik_pin.catalog import example_robot_data_urdf
 from fpik_pin.chain import build_chain
 from fpik_pin.exceptions import FrameNotFoundError, UnsupportedJointError
-
-from .conftest import chain_urdf
+from tests.helpers import chain_urdf
 
 TWO_JOINTS = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
 

@@ -8,8 +8,7 @@ import numpy as np
 from lxml import etree
 
 import fpik_pin as fp
-
-from .test_cli_track import NOMINAL, assert_bad_input, run_cli
+from tests.helpers import NOMINAL, assert_bad_input, run_cli
 
 
 def test_perturb_a_urdf_file(tmp_path, capsys):

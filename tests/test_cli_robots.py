@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from .test_cli_track import run_cli
+from tests.helpers import run_cli
 
 
 def test_robots_lists_the_arms_with_dof_and_frame(capsys):

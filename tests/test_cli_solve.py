@@ -11,8 +11,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.pose import to_quaternion
 from fpik_pin.trajectories import write_csv
-
-from .test_cli_track import EXACT, NOMINAL, _fpik, assert_bad_input, run_cli
+from tests.helpers import EXACT, NOMINAL, assert_bad_input, fpik_script, run_cli
 
 #: The default tolerances of fpik solve [m, rad].
 SOLVE_TOL = 1e-6
@@ -152,7 +151,7 @@ def test_solve_bad_inputs(capsys, panda_target):
 
 def test_solve_console_script(panda_target):
     proc = subprocess.run(
-        [_fpik(), "solve", "--robot", "panda", "--json", *_target_args(panda_target)],
+        [fpik_script(), "solve", "--robot", "panda", "--json", *_target_args(panda_target)],
         capture_output=True,
         text=True,
         timeout=120,

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,15 +11,10 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.atomic import write_text
-from fpik_pin.cli import main
 from fpik_pin.plots import error_figure, save_png
 from fpik_pin.trajectories import home_configuration, write_csv
+from tests.helpers import EXACT, NOMINAL, assert_bad_input, chain_urdf, fpik_script, run_cli
 
-from .conftest import chain_urdf
-
-ROBOTS = Path(__file__).resolve().parent.parent / "robots"
-NOMINAL = str(ROBOTS / "8dof_nominal.urdf")
-EXACT = str(ROBOTS / "8dof_exact.urdf")
 #: A short run: 21 grid points, a small schedule.
 SHORT = ["--resolution", "0.05", "--iters-first", "20", "--first-points", "2", "--iters", "5"]
 #: pinv with measured feedback tracks a reachable path to round-off [m].
@@ -33,22 +26,6 @@ PAPER_TOL = 1e-2
 TWIN_TOL = 1e-4
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 OUTPUTS = ("result.npz", "metrics.json", "joints.csv", "errors.png", "joints.png")
-
-
-def run_cli(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_bad_input(argv, capsys, *words):
-    code, _, err = run_cli(argv, capsys)
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    for word in words:
-        assert word in lines[0], lines[0]
 
 
 def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
@@ -438,21 +415,11 @@ def test_help_texts(capsys):
         assert word in out
 
 
-def _fpik() -> str:
-    script = Path(sys.executable).parent / "fpik"
-    if script.exists():
-        return str(script)
-    found = shutil.which("fpik")
-    if found is None:
-        pytest.skip("the fpik console script is not installed")
-    return found
-
-
 def test_installed_console_script(tmp_path):
     out = tmp_path / "sub"
     proc = subprocess.run(
         [
-            _fpik(),
+            fpik_script(),
             "track",
             "--robot",
             "ur5",
@@ -477,7 +444,7 @@ def test_installed_console_script(tmp_path):
     check_outputs(out, 6, 21)
     proc = subprocess.run(
         [
-            _fpik(),
+            fpik_script(),
             "track",
             "--robot",
             "ur5",

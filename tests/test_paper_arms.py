@@ -9,8 +9,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin import paper_arms as pa
-
-from .conftest import FK_TOL
+from tests.helpers import FK_TOL
 
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 

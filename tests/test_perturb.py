@@ -18,8 +18,7 @@ from fpik_pin.perturb import (
     perturb_urdf_string,
     perturbed_twin,
 )
-
-from .conftest import FK_TOL
+from tests.helpers import FK_TOL
 
 #: Slack on the reported bounds (floating point of arccos / norms).
 BOUND_TOL = 1e-9

@@ -26,8 +26,7 @@ from hypothesis.extra.numpy import arrays
 
 import fpik_pin as fp
 from fpik_pin.rotations import PlaneRotation, abstract_rotation, plane_rotation
-
-from .conftest import FD_TOL, FK_TOL, chain_urdf, finite_difference_jacobian
+from tests.helpers import FD_TOL, FK_TOL, chain_urdf, finite_difference_jacobian
 
 #: Orthogonality of plane rotations: max |OᵀO - I| entry.
 ORTHO_TOL = 1e-12

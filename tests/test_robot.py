@@ -12,8 +12,7 @@ from fpik_pin.exceptions import (
     ConfigurationError,
     FrameNotFoundError,
 )
-
-from .conftest import FD_TOL, chain_urdf, finite_difference_jacobian
+from tests.helpers import FD_TOL, chain_urdf, finite_difference_jacobian
 
 PRISMATIC_CHAIN = [
     ("revolute", [0, 0, 0.3], [0, 0, 1]),

@@ -362,7 +362,7 @@ def test_clamping_refuses_a_joint_without_a_range():
 
     import yourdfpy
 
-    from .conftest import chain_urdf
+    from tests.helpers import chain_urdf
 
     xml = chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 1, 0])],
                      tool=[0.2, 0, 0])  # fmt: skip

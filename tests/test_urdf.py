@@ -8,8 +8,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.exceptions import URDFError
 from fpik_pin.urdf import check_tree, distinct_joint_names, parse_urdf, read_urdf_text
-
-from .conftest import FD_TOL, chain_urdf, finite_difference_jacobian
+from tests.helpers import FD_TOL, chain_urdf, finite_difference_jacobian
 
 TWO_JOINTS = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
 

@@ -23,7 +23,7 @@ from fpik_pin import viz
 from fpik_pin.cli import main
 from fpik_pin.paper_arms import arm_urdf_string
 from fpik_pin.viz import live
-from tests.conftest import chain_urdf
+from tests.helpers import chain_urdf
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 #: Grid points of the test trajectory (more than the frame cap used in one test).
