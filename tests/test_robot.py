@@ -64,7 +64,7 @@ def test_example_robot_data_arms_load_with_correct_jacobians(name, rng):
     assert robot.nq >= 5
     assert "finger" not in robot.frame
     _check_jacobian(robot, rng, samples=2)
-    assert robot.has_continuous == robot._has_continuous
+    assert robot.has_continuous == ("continuous" in robot.joint_types)
     if not robot.has_continuous:
         _check_hot_path(robot, rng)
 
