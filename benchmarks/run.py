@@ -148,15 +148,13 @@ def _setups(quick: bool):
 
 
 def _solver_for(name: str, plant, scale: float) -> Solver:
-    if name == "oracle":
-        return fp.OracleSolver.from_plant(plant)
     if name == "fpi":
         return fp.FPISolver(lambda_a=5e-4 * scale)
     if name == "jt":
         return fp.JacobianTransposeSolver(gain=5e-4 * scale)
     if name == "fpi-reference":  # the readable numpy twin of the compiled FPI
         return ReferenceFPISolver(lambda_a=5e-4 * scale)
-    return fp.make_solver(name)
+    return fp.make_solver(name, plant=plant)
 
 
 def per_iteration(quick: bool, quiet: bool) -> list[tuple]:

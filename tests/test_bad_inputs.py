@@ -342,7 +342,7 @@ LIBRARY_CASES = [
         "s must be finite",
     ),
     # --- parameters -----------------------------------------------------------------
-    Case("R_a-zero", lambda: fp.FPISolver(R_a=0.0), ParameterError, "R_a must be .* > 0"),
+    Case("R_a-zero", lambda: fp.FPISolver(R_a=0.0), ParameterError, "R_a must be .* >= 1e-09"),
     Case("R_a-negative", lambda: fp.FPISolver(R_a=-100.0), ParameterError, "R_a must be"),
     Case("R_a-nan", lambda: fp.FPISolver(R_a=np.nan), ParameterError, "R_a must be"),
     Case("R_a-word", lambda: fp.FPISolver(R_a="large"), ParameterError, 'R_a .* "auto"'),
@@ -426,9 +426,9 @@ LIBRARY_CASES = [
     ),
     Case(
         "oracle-without-model",
-        lambda: fp.OracleSolver.from_plant(Plant(lost)),
+        lambda: fp.make_solver("oracle", plant=Plant(lost)),
         ParameterError,
-        "the oracle needs a ModelPlant",
+        "needs a ModelPlant",
     ),
     # --- plants ---------------------------------------------------------------------
     Case(
@@ -625,7 +625,7 @@ CLI_CASES = [
         "--position needs 3 values",
     ),
     # --- parameters -----------------------------------------------------------------
-    ("track-R_a-zero", track_args("--R-a", "0"), "--R-a: '0' must be > 0"),
+    ("track-R_a-zero", track_args("--R-a", "0"), "--R-a: R_a must be a finite number >= 1e-09"),
     ("track-lambda_a-negative", track_args("--lambda-a", "-1e-4"), "lambda"),
     ("track-F-above-one", track_args("--F", "1.5"), "(0, 1]"),
     ("track-W-zero", track_args("--W", "0"), "(0, 1]"),

@@ -29,7 +29,7 @@ SEED = 20261213
 
 def run(nominal, exact, name: str, seed: int = SEED) -> fp.TrackResult:
     plant = fp.ModelPlant(exact, NOISE, NOISE, np.random.default_rng(seed))
-    solver = fp.OracleSolver.from_plant(plant) if name == "oracle" else fp.make_solver(name)
+    solver = fp.make_solver(name, plant=plant)
     qs = np.tile(Q0, (25, 1))
     qs[:, 0] += 1e-3 * np.arange(25)
     targets = np.array([nominal.pose12(q) for q in qs])

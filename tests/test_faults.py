@@ -53,10 +53,7 @@ def ur5() -> fp.Robot:
 
 
 def every_solver(plant) -> list[fp.Solver]:
-    return [
-        fp.OracleSolver.from_plant(plant) if name == "oracle" else cls()
-        for name, cls in fp.SOLVERS.items()
-    ]
+    return [fp.make_solver(name, plant=plant) for name in fp.SOLVERS]
 
 
 SOLVER_NAMES = list(fp.SOLVERS)
@@ -64,7 +61,7 @@ SOLVER_NAMES = list(fp.SOLVERS)
 
 def make(name: str, plant) -> fp.Solver:
     """A solver by name; the oracle gets the plant's model (a FaultyPlant has one too)."""
-    return fp.OracleSolver(plant.robot) if name == "oracle" else fp.make_solver(name)
+    return fp.make_solver(name, exact=plant.robot)
 
 
 def scenario_targets(robot: fp.Robot, q0: np.ndarray, points: int, rate: float = 1e-3):

@@ -108,7 +108,7 @@ def test_random_chains_load_with_correct_kinematics(chain, data):
 
 
 def solver_for(name: str, robot: fp.Robot) -> fp.Solver:
-    return fp.OracleSolver(robot) if name == "oracle" else fp.make_solver(name)
+    return fp.make_solver(name, exact=robot)
 
 
 @st.composite

@@ -19,17 +19,8 @@ FPI_BOUND = 2.0  # [m] the FPI's error must stay below its initial error (~1.6 m
 
 def all_solvers(plant, gain_scale=1.0):
     """One of each solver; ``gain_scale`` rescales the transpose-type gains (units 1/m²)."""
-    out = []
-    for name, cls in fp.SOLVERS.items():
-        if name == "oracle":
-            out.append(fp.OracleSolver.from_plant(plant))
-        elif name == "fpi":
-            out.append(cls(lambda_a=5e-4 * gain_scale))
-        elif name == "jt":
-            out.append(cls(gain=5e-4 * gain_scale))
-        else:
-            out.append(cls())
-    return out
+    scaled = {"fpi": {"lambda_a": 5e-4 * gain_scale}, "jt": {"gain": 5e-4 * gain_scale}}
+    return [fp.make_solver(name, plant=plant, **scaled.get(name, {})) for name in fp.SOLVERS]
 
 
 def test_solvers_need_only_measure_and_nq(nominal, exact):
@@ -38,13 +29,14 @@ def test_solvers_need_only_measure_and_nq(nominal, exact):
     schedule = fp.Schedule(first=5, first_points=2, rest=3)
     for name, cls in fp.SOLVERS.items():
         if cls.uses_exact_model:
-            with pytest.raises(fp.ParameterError, match="ModelPlant"):
-                fp.OracleSolver.from_plant(plant)
+            with pytest.raises(fp.ParameterError, match="needs a ModelPlant"):
+                fp.make_solver(name, plant=plant)
             continue
         plant.calls = 0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", AbstractRadiusWarning)
-            result = fp.track(nominal, plant, targets, Q0, cls(), schedule)
+            solver = fp.make_solver(name, plant=plant)
+            result = fp.track(nominal, plant, targets, Q0, solver, schedule)
         expected = 1 + 2 * 5 + 13 * 3  # one at q0, then one per iteration
         assert result.measurements == plant.calls == expected, name
         assert result.ok, name

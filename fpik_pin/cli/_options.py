@@ -8,9 +8,9 @@ parsing, and small output helpers (strict JSON, progress lines).
 from __future__ import annotations
 
 import argparse
-import inspect
 import math
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,10 +27,7 @@ from fpik_pin.exceptions import (
 from fpik_pin.perturb import DEFAULTS as PERTURB_DEFAULTS
 from fpik_pin.perturb import PerturbReport
 from fpik_pin.robot import Robot
-from fpik_pin.rotations import AORTB_RULES
-from fpik_pin.solvers import SOLVERS, OracleSolver, Solver, make_solver
-from fpik_pin.solvers.broyden import ANCHORS
-from fpik_pin.solvers.fpi import COUNTER_ROTATIONS, LIMITERS
+from fpik_pin.solvers import SOLVERS, Flag, Param, Solver, make_solver
 from fpik_pin.tracking import JOINT_LIMITS
 
 #: The built-in paper arm's name for ``--robot`` (nominal; its exact arm is the default twin).
@@ -94,11 +91,6 @@ def float_list(text: str) -> list[float]:
     if not parts or any(p == "" for p in parts):
         raise argparse.ArgumentTypeError(f"{text!r} is not a comma list of numbers")
     return [finite_float(p) for p in parts]
-
-
-def radius_value(text: str) -> float | str:
-    """An argparse type for ``--R-a``: a number > 0 or ``auto``."""
-    return "auto" if text.strip().lower() == "auto" else positive_float(text)
 
 
 # ------------------------------------------------------------------------ models
@@ -273,122 +265,104 @@ def parse_q(text: str | None, robot: Robot, what: str = "--q0") -> np.ndarray | 
 # ------------------------------------------------------------------------ solver options
 @dataclass(frozen=True)
 class SolverOption:
-    """A CLI flag that maps onto a solver constructor parameter."""
+    """A CLI flag for the solver parameters of one name, generated from their declarations.
+
+    Attributes:
+        flag: ``--`` and the parameter name with ``-`` for ``_`` (``--R-a``, ``--lambda-a``).
+        param: The parameter name.
+        kwargs: ``add_argument`` keywords (type, metavar, choices or action).
+        help: What it is, its unit, and which solvers take it with which default.
+        solvers: The registry names of the solvers that declare it.
+        checked: True when argparse validates the value (every solver declares the same
+            rule); else the chosen solver's declaration validates it in :func:`build_solver`.
+    """
 
     flag: str
     param: str
     kwargs: dict[str, Any]
     help: str
+    solvers: tuple[str, ...]
+    checked: bool
 
 
-SOLVER_OPTIONS: tuple[SolverOption, ...] = (
-    SolverOption(
-        "--R-a",
-        "R_a",
-        {"type": radius_value, "metavar": "R"},
-        "abstract radius R_a (> 0, or 'auto')",
-    ),
-    SolverOption(
-        "--lambda-a",
-        "lambda_a",
-        {"type": positive_float, "metavar": "X"},
-        "fraction of the abstract angle applied",
-    ),
-    SolverOption(
-        "--counter-rotation",
-        "counter_rotation",
-        {"choices": COUNTER_ROTATIONS},
-        "where the counter-rotation N acts",
-    ),
-    SolverOption(
-        "--q-pp-max",
-        "q_pp_max",
-        {"type": positive_float, "metavar": "X"},
-        "bound of the tanh step limiter [rad or m]",
-    ),
-    SolverOption("--limiter", "limiter", {"choices": LIMITERS}, "what the tanh limiter bounds"),
-    SolverOption(
-        "--eps-a",
-        "eps_a",
-        {"type": nonnegative_float, "metavar": "X"},
-        "regularizer of the abstract rotation",
-    ),
-    SolverOption("--aortb", "aortb", {"choices": AORTB_RULES}, "the A-orthogonal-to-B rule"),
-    SolverOption(
-        "--gain", "gain", {"type": positive_float, "metavar": "X"}, "step fraction / gain"
-    ),
-    SolverOption(
-        "--rcond",
-        "rcond",
-        {"type": positive_float, "metavar": "X"},
-        "relative cut-off of small singular values",
-    ),
-    SolverOption("--mu", "mu", {"type": nonnegative_float, "metavar": "X"}, "damping"),
-    SolverOption(
-        "--adaptive",
-        "adaptive",
-        {"action": "store_const", "const": True},
-        "singular-value-dependent damping",
-    ),
-    SolverOption(
-        "--sigma-threshold",
-        "sigma_threshold",
-        {"type": positive_float, "metavar": "X"},
-        "singular value below which damping grows",
-    ),
-    SolverOption(
-        "--mu-max", "mu_max", {"type": positive_float, "metavar": "X"}, "largest adaptive damping"
-    ),
-    SolverOption(
-        "--threshold",
-        "threshold",
-        {"type": positive_float, "metavar": "X"},
-        "smallest singular value kept",
-    ),
-    SolverOption(
-        "--sweeps", "sweeps", {"type": positive_int, "metavar": "N"}, "CGLS sweeps per iteration"
-    ),
-    SolverOption("--anchor", "anchor", {"choices": ANCHORS}, "Broyden's anchor to the model"),
-    SolverOption(
-        "--F",
-        "F",
-        {"type": float_list, "metavar": "F"},
-        "task weights in (0, 1]: one number or 12 comma-separated (9 rotation entries, "
-        "then x, y, z)",
-    ),
-    SolverOption(
-        "--W",
-        "W",
-        {"type": float_list, "metavar": "W"},
-        "joint weights in (0, 1]: one number or nq comma-separated",
-    ),
-)
+def _argparse_type(decl: Param):
+    """An argparse type from a declaration: its ParameterError becomes argparse's error."""
+
+    def convert(text: str) -> Any:
+        try:
+            return decl.parse(text)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = decl.name
+    return convert
 
 
-def _solver_params(name: str) -> dict[str, inspect.Parameter]:
-    params = dict(inspect.signature(SOLVERS[name].__init__).parameters)
-    params.pop("self", None)
-    params.pop("exact", None)
-    return params
+def _option_help(declared: list[tuple[str, Param]], every: int) -> str:
+    """Help per distinct (help, unit, rule), each with the solvers and their defaults.
+
+    ``every``: the number of solvers; an option all of them take with one default says so.
+    """
+    groups: dict[tuple[str, str, str], list[tuple[str, str]]] = {}
+    for solver, decl in declared:
+        key = (decl.help, decl.unit, decl.cli_valid())
+        groups.setdefault(key, []).append((solver, decl.default_text()))
+    parts = []
+    for (text, unit, valid), users in groups.items():
+        defaults = {default for _, default in users}
+        if len(users) == every and len(defaults) == 1:
+            who = f"every solver (default {defaults.pop()})"
+        else:
+            who = "solvers (default): " + ", ".join(
+                f"{solver} {default}" if default else solver for solver, default in users
+            )
+        parts.append(f"{text}{f' [{unit}]' if unit else ''}{f', {valid}' if valid else ''}; {who}")
+    return " | ".join(parts).replace("%", "%%")  # argparse formats help with %
+
+
+def solver_options(solvers: Mapping[str, type[Solver]] = SOLVERS) -> tuple[SolverOption, ...]:
+    """One CLI option per parameter name declared by any of ``solvers`` (F and W last).
+
+    Raises:
+        TypeError: Solvers declare a switch (:class:`Flag`) and a valued parameter under one
+            name: the CLI cannot give them one flag (a bug of the declarations).
+    """
+    by_name: dict[str, list[tuple[str, Param]]] = {}
+    for solver, cls in solvers.items():
+        for key, decl in cls.parameters().items():
+            by_name.setdefault(key, []).append((solver, decl))
+    shared = [k for k in by_name if k in Solver.parameters()]
+    options = []
+    for key in [*(k for k in by_name if k not in shared), *shared]:
+        declared = by_name[key]
+        first = declared[0][1]
+        checked = len({decl.rule() for _, decl in declared}) == 1
+        flags = {isinstance(decl, Flag) for _, decl in declared}
+        if len(flags) > 1 or (True in flags and not checked):
+            raise TypeError(f"parameter {key} is declared differently by solvers: {declared}")
+        kwargs = first.cli_kwargs() if checked else {"metavar": first.metavar}
+        if checked and "action" not in kwargs and "choices" not in kwargs:
+            kwargs["type"] = _argparse_type(first)
+        prefix = "--no-" if isinstance(first, Flag) and first.default else "--"
+        options.append(
+            SolverOption(
+                flag=prefix + key.replace("_", "-"),
+                param=key,
+                kwargs=kwargs,
+                help=_option_help(declared, len(solvers)),
+                solvers=tuple(solver for solver, _ in declared),
+                checked=checked,
+            )
+        )
+    return tuple(options)
+
+
+#: The solver options of ``fpik track`` and ``fpik solve``, from the registry's declarations.
+SOLVER_OPTIONS: tuple[SolverOption, ...] = solver_options()
 
 
 def _dest(option: SolverOption) -> str:
     return "solver_" + option.param
-
-
-def _option_help(option: SolverOption) -> str:
-    users = []
-    for name in SOLVERS:
-        params = _solver_params(name)
-        if option.param in params:
-            default = params[option.param].default
-            if default is None or isinstance(default, bool):
-                users.append(name)
-            elif isinstance(default, float):
-                users.append(f"{name} {default:g}")
-            else:
-                users.append(f"{name} {default}")
-    return f"{option.help}; solvers (default): {', '.join(users)}"
 
 
 def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
@@ -396,11 +370,14 @@ def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
     g = p.add_argument_group(
         "solver", "options apply only to the solvers listed; another one is an error"
     )
+    exact_users = [name for name, cls in SOLVERS.items() if cls.uses_exact_model]
     g.add_argument(
         "--solver",
         default=default,
         choices=list(SOLVERS),
-        help=f"the IK method (default {default}; fpi is the paper's, oracle uses the exact model)",
+        help=f"the IK method (default {default}; fpi is the paper's"
+        + "".join(f"; {name} uses the exact model" for name in exact_users)
+        + ")",
     )
     g.add_argument(
         "--joint-limits",
@@ -410,32 +387,35 @@ def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
         "joint limits",
     )
     for option in SOLVER_OPTIONS:
-        g.add_argument(option.flag, dest=_dest(option), help=_option_help(option), **option.kwargs)
+        g.add_argument(option.flag, dest=_dest(option), help=option.help, **option.kwargs)
 
 
 def build_solver(args: argparse.Namespace, plant: Any) -> Solver:
-    """The solver named by ``--solver`` with the options given.
+    """The solver named by ``--solver`` with the options given (the exact model from ``plant``).
 
     Raises:
         ParameterError: An option that the solver does not take, or a bad value.
     """
     name = args.solver
-    accepted = _solver_params(name)
+    declared = SOLVERS[name].parameters()
     params: dict[str, Any] = {}
     for option in SOLVER_OPTIONS:
         value = getattr(args, _dest(option), None)
         if value is None:
             continue
-        if option.param not in accepted:
-            valid = [o.flag for o in SOLVER_OPTIONS if o.param in accepted]
+        if option.param not in declared:
+            valid = [o.flag for o in SOLVER_OPTIONS if o.param in declared]
             raise ParameterError(
                 f"option {option.flag} does not apply to solver {name}; its options: "
                 f"{', '.join(valid)}"
             )
+        if not option.checked:
+            try:
+                value = declared[option.param].parse(value)
+            except ParameterError as exc:
+                raise ParameterError(f"option {option.flag}: {exc}") from None
         params[option.param] = value
-    if name == OracleSolver.name:
-        return OracleSolver.from_plant(plant, **params)
-    return make_solver(name, **params)
+    return make_solver(name, plant=plant, **params)
 
 
 # ------------------------------------------------------------------------ output helpers
@@ -475,6 +455,7 @@ def chain_length(robot: Robot) -> float:
 
 __all__ = [
     "PAPER_ROBOT",
+    "SOLVER_OPTIONS",
     "Models",
     "SolverOption",
     "add_model_options",
@@ -493,5 +474,5 @@ __all__ = [
     "perturb_magnitudes",
     "positive_float",
     "positive_int",
-    "radius_value",
+    "solver_options",
 ]

@@ -30,7 +30,7 @@ from fpik_pin.experiments.scenarios import Q_INI, scenario
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
 from fpik_pin.pose import orientation_error, position_error
-from fpik_pin.solvers import SOLVERS, OracleSolver, make_solver
+from fpik_pin.solvers import SOLVERS, make_solver
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, track
 
@@ -80,12 +80,6 @@ class NoiseStudy:
     def noise_gain(self) -> np.ndarray:
         """Median true position error per unit of noise σ [m/m], (S, L)."""
         return self.position_error / self.levels[None, :]
-
-
-def _solver(name: str, plant: ModelPlant):
-    if name == "oracle":
-        return OracleSolver.from_plant(plant)
-    return make_solver(name)
 
 
 def _settled_errors(exact, targets, result, skip: int) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -165,7 +159,7 @@ def noise_study(
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         for i, name in enumerate(solvers):
             plant = ModelPlant(exact)
-            r = track(nominal, plant, targets, Q_INI, _solver(name, plant), schedule, s=s)
+            r = track(nominal, plant, targets, Q_INI, make_solver(name, plant=plant), schedule, s=s)
             pe, oe, _ = _settled_errors(exact, targets, r, skip)
             base_pos[i], base_ori[i] = np.median(pe), np.median(oe)
             for j, sigma in enumerate(levels_arr):
@@ -177,7 +171,15 @@ def noise_study(
                         noise_std_rotation=sigma if rotation_noise else 0.0,
                         rng=np.random.default_rng([seed, j, rep]),
                     )
-                    r = track(nominal, plant, targets, Q_INI, _solver(name, plant), schedule, s=s)
+                    r = track(
+                        nominal,
+                        plant,
+                        targets,
+                        Q_INI,
+                        make_solver(name, plant=plant),
+                        schedule,
+                        s=s,
+                    )
                     pe, oe, clean = _settled_errors(exact, targets, r, skip)
                     finite[i, j] &= clean
                     pos.append(pe)

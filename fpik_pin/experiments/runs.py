@@ -21,7 +21,7 @@ from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, singular_arms, sin
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import Robot
-from fpik_pin.solvers import OracleSolver, Solver, make_solver
+from fpik_pin.solvers import Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loop
 
 #: Keys of the singularity studies (not the paper's): the locked 6-DoF arm through its singular
@@ -133,9 +133,7 @@ def make_rival(label: str, plant: ModelPlant, F: Any = None, W: Any = None) -> S
     name, params = RIVALS[label]
     if name == "open-loop":
         return None
-    if name == "oracle":
-        return OracleSolver.from_plant(plant, F=F, W=W)
-    return make_solver(name, F=F, W=W, **params)
+    return make_solver(name, plant=plant, F=F, W=W, **params)
 
 
 def run_one(spec: RunSpec) -> TrackResult:

@@ -4,11 +4,17 @@ A solver turns (nominal robot, current q, measured pose f(q), target x^N) into t
 It sees the nominal model only through ``robot.jacobian12`` / ``robot.pose12`` and the real
 arm only through the measured pose the driver hands it: one call of :meth:`Solver.step` is one
 iteration and consumes one measurement.
+
+Each solver declares its parameters once, as :mod:`~fpik_pin.solvers.params` class attributes;
+this base class derives the constructor's validation, :meth:`Solver.params` and the parameter
+list of the class docstring from them.
 """
 
 from __future__ import annotations
 
 import abc
+import functools
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -17,8 +23,12 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
+from fpik_pin.solvers.params import Param, Weights
 
 WeightSpec = float | Sequence[float] | np.ndarray | None
+
+#: Constructor arguments that are not parameters (a declaration may not take these names).
+_RESERVED = ("exact", "plant")
 
 
 @dataclass
@@ -54,73 +64,124 @@ class CompiledStep:
     finish: Callable[[dict[str, np.ndarray]], None] | None = None
 
 
-def _weights(spec: WeightSpec, size: int | None, name: str) -> np.ndarray | None:
-    """Validates diagonal weights in (0, 1]; a scalar fills every entry."""
-    if spec is None:
-        return None if size is None else np.ones(size)
-    arr = np.atleast_1d(np.asarray(spec, dtype=float))
-    if arr.ndim != 1:
-        raise ParameterError(f"{name} must be a scalar or a 1-D sequence, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0) or np.any(arr > 1):
-        raise ParameterError(f"{name} entries must lie in (0, 1], got {arr.tolist()}")
-    if size is None:
-        return arr
-    if arr.size == 1:
-        return np.full(size, float(arr[0]))
-    if arr.size != size:
-        raise ParameterError(f"{name} has {arr.size} entries; expected 1 or {size}")
-    return arr
+def _after_reset(step: Callable) -> Callable:
+    """``step`` that first checks that :meth:`Solver.reset` prepared the run."""
 
+    @functools.wraps(step)
+    def checked(self: Solver, robot: Robot, q: np.ndarray, measured: np.ndarray, target):
+        if not self._ready:
+            raise ParameterError(
+                f"{type(self).__name__}.step called before reset(robot, q0); reset prepares "
+                "a run (sizes W to the robot, clears the iteration state)"
+            )
+        return step(self, robot, q, measured, target)
 
-def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    """A finite number > 0 (or ≥ 0), else :class:`ParameterError` naming it."""
-    if isinstance(value, (bool, np.bool_)):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number, got {value!r}") from exc
-    ok = np.isfinite(v) and (v >= 0 if allow_zero else v > 0)
-    if not ok:
-        raise ParameterError(
-            f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value}"
-        )
-    return v
-
-
-def check_choice(name: str, value: str, valid: Sequence[str]) -> str:
-    """One of ``valid``, else :class:`ParameterError` listing them."""
-    if value not in valid:
-        raise ParameterError(f'{name} "{value}" unknown; valid: {", ".join(valid)}')
-    return value
+    return checked
 
 
 class Solver(abc.ABC):
     """Base class of every IK solver.
 
-    Args:
-        F: 12 diagonal task weights in (0, 1] (pose12 order: 9 rotation entries, then 3
-            position entries), or one scalar for all; default: all 1.
-        W: nq diagonal joint weights in (0, 1] (small = the joint moves less), or a scalar;
-            default: all 1.
+    Parameters are keyword arguments, declared by the class (see "Parameters" below, and
+    :mod:`fpik_pin.solvers.params`); each is validated on construction and then fixed. A solver
+    with ``uses_exact_model`` takes the real arm's model as its first argument ``exact``;
+    :func:`fpik_pin.solvers.make_solver` supplies it from a ``ModelPlant``.
+
+    Raises:
+        ParameterError: An unknown or invalid parameter, or a missing / unexpected ``exact``.
     """
 
     #: Short name used by the registry and the CLI.
     name: ClassVar[str] = "solver"
-    #: True for methods that use information the sensor boundary does not give (the oracle).
+    #: True for methods that use information the sensor boundary does not give (the oracle):
+    #: they are built with the exact model (``exact``), which they may use in ``step``.
     uses_exact_model: ClassVar[bool] = False
 
-    def __init__(self, F: WeightSpec = None, W: WeightSpec = None):
-        self.F = _weights(F, 12, "F")
-        self._W_spec = _weights(W, None, "W")
+    F = Weights(12, "task weights, in pose12 order (9 rotation entries, then x, y, z)")
+    W = Weights(None, "joint weights (small = the joint moves less)")
+
+    _declared: ClassVar[dict[str, Param]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any):
+        super().__init_subclass__(**kwargs)
+        declared: dict[str, Param] = {}
+        for klass in cls.__mro__:  # most derived first: a subclass may redeclare
+            for key, value in vars(klass).items():
+                if isinstance(value, Param) and key not in declared:
+                    declared[key] = value
+        for key in _RESERVED:
+            if key in declared:
+                raise TypeError(f"{cls.__name__}: {key!r} is reserved, not a parameter name")
+        # Own parameters first, the shared weights last (the order of params() and the CLI).
+        shared = [k for k in declared if k in vars(Solver)]
+        cls._declared = {k: declared[k] for k in [*declared] if k not in shared}
+        cls._declared.update({k: declared[k] for k in shared})
+        if "step" in vars(cls) and not getattr(cls.step, "__isabstractmethod__", False):
+            cls.step = _after_reset(cls.step)
+        cls.__doc__ = (inspect.cleandoc(cls.__doc__ or "") + "\n\n" + cls._parameter_doc()).strip()
+        first = (
+            [inspect.Parameter("exact", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=Robot)]
+            if cls.uses_exact_model
+            else []
+        )
+        cls.__signature__ = inspect.Signature(
+            [
+                *first,
+                *(
+                    inspect.Parameter(k, inspect.Parameter.KEYWORD_ONLY, default=p.default)
+                    for k, p in cls._declared.items()
+                ),
+            ]
+        )
+
+    @classmethod
+    def parameters(cls) -> dict[str, Param]:
+        """The declared parameters by name: own ones first, then F and W."""
+        return dict(cls._declared)
+
+    @classmethod
+    def _parameter_doc(cls) -> str:
+        lines = ["Parameters:"]
+        lines += [f"    {k}: {p.describe()}" for k, p in cls._declared.items()]
+        return "\n".join(lines)
+
+    def __init__(self, exact: Robot | None = None, **params: Any):
+        cls = type(self)
+        unknown = [k for k in params if k not in cls._declared]
+        if unknown:
+            raise ParameterError(
+                f'bad parameters for solver "{cls.name}": it takes no {", ".join(unknown)}; '
+                f"its parameters: {', '.join(cls._declared)}"
+            )
+        if cls.uses_exact_model:
+            if not isinstance(exact, Robot):
+                raise ParameterError(
+                    f'solver "{cls.name}" uses the exact model: give it as exact=Robot, or '
+                    f'build it with make_solver("{cls.name}", plant=a ModelPlant); '
+                    f"got {type(exact).__name__}"
+                )
+            self.exact = exact
+        elif exact is not None:
+            raise ParameterError(
+                f'solver "{cls.name}" does not use the exact model (it sees the real arm only '
+                f"through measurements); its parameters are keyword arguments: "
+                f"{', '.join(cls._declared)}"
+            )
+        for key, decl in cls._declared.items():
+            setattr(self, key, decl.validate(params.get(key, decl.default)))
+        # W is sized to the robot at reset; until then it is only the validated spec.
+        self._W_spec: np.ndarray | None = self.W
         self.W: np.ndarray | None = None
         self.nq: int | None = None
+        self._ready = False
 
     def reset(self, robot: Robot, q0: np.ndarray) -> None:
         """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state."""
+        self._ready = False
         self.nq = robot.nq
-        self.W = _weights(self._W_spec, robot.nq, "W")
+        self.W = type(self)._declared["W"].sized(self._W_spec, robot.nq)
         self._reset_state(robot, np.asarray(q0, dtype=float))
+        self._ready = True
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:  # noqa: B027 (optional hook)
         """Clears solver-specific state; subclasses override."""
@@ -129,7 +190,7 @@ class Solver(abc.ABC):
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """One iteration toward ``target``.
+        """One iteration toward ``target`` (after :meth:`reset`).
 
         Args:
             robot: The nominal model (its Jacobian is all a model-based solver may use).
@@ -139,6 +200,9 @@ class Solver(abc.ABC):
 
         Returns:
             The next q and this iteration's diagnostics.
+
+        Raises:
+            ParameterError: Called before :meth:`reset`.
         """
 
     def compiled_step(self) -> CompiledStep | None:
@@ -150,10 +214,15 @@ class Solver(abc.ABC):
         return None
 
     def params(self) -> dict[str, Any]:
-        """The solver's parameters, JSON-serializable, for result metadata."""
-        out: dict[str, Any] = {"F": self.F.tolist()}
-        W = self.W if self.W is not None else self._W_spec
-        out["W"] = None if W is None else np.asarray(W).tolist()
+        """The declared parameters' values, JSON-serializable (W sized once reset).
+
+        ``make_solver(solver.name, **solver.params())`` builds an equal solver (plus the
+        exact model for a solver that ``uses_exact_model``).
+        """
+        out: dict[str, Any] = {}
+        for key, decl in type(self)._declared.items():
+            value = self._W_spec if key == "W" and self.W is None else getattr(self, key)
+            out[key] = decl.to_json(value)
         return out
 
     def _scaled_jacobian(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,4 +232,6 @@ class Solver(abc.ABC):
         return sf[:, None] * J * sw[None, :], sf, sw
 
 
-__all__ = ["CompiledStep", "Solver", "StepResult", "check_choice", "check_positive"]
+Solver._declared = {"F": Solver.F, "W": Solver.W}
+
+__all__ = ["CompiledStep", "Solver", "StepResult", "WeightSpec"]

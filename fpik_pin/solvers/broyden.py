@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_choice, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
 from fpik_pin.solvers.dls import DampedLeastSquaresSolver
+from fpik_pin.solvers.params import Choice, Real
 
 Anchor = Literal["nominal", "none"]
 ANCHORS: tuple[str, ...] = ("nominal", "none")
@@ -34,47 +34,20 @@ class BroydenSolver(Solver):
     pose error grows by more than ``reset_on_growth`` times in one iteration, the learned
     correction is discarded (B falls back to the nominal J̆) and the update is skipped.
 
-    Args:
-        mu: DLS damping of the step on B, ≥ 0. Default 1e-6.
-        anchor: See above.
-        reset_on_growth: Error-growth factor (> 1) that resets the estimate; None: never.
-            Default None (textbook Broyden). 2 keeps S1 under 1e-3 m position noise near the noise
-            floor, but it fights large first steps (point IK from far away).
-        F: Task weights. W: joint weights.
+    ``reset_on_growth`` defaults to None (textbook Broyden). 2 keeps S1 under 1e-3 m position
+    noise near the noise floor, but it fights large first steps (point IK from far away).
     """
 
     name: ClassVar[str] = "broyden"
 
-    def __init__(
-        self,
-        mu: float = 1e-6,
-        anchor: Anchor = "nominal",
-        reset_on_growth: float | None = None,
-        F: WeightSpec = None,
-        W: WeightSpec = None,
-    ):
-        super().__init__(F=F, W=W)
-        self.mu = check_positive("mu", mu, allow_zero=True)
-        self.anchor = check_choice("anchor", anchor, ANCHORS)
-        if reset_on_growth is not None and not (
-            np.isfinite(reset_on_growth) and reset_on_growth > 1
-        ):
-            raise ParameterError(
-                f"reset_on_growth must be a number > 1 or None, got {reset_on_growth}"
-            )
-        self.reset_on_growth = reset_on_growth
-        self._dls = DampedLeastSquaresSolver(mu=self.mu, F=F, W=W)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {
-            **super().params(),
-            "mu": self.mu,
-            "anchor": self.anchor,
-            "reset_on_growth": self.reset_on_growth,
-        }
+    mu = Real(1e-6, "DLS damping of the step on the estimate B", unit="m²", ge=0)
+    anchor = Choice("nominal", "what the estimate is anchored to", ANCHORS)
+    reset_on_growth = Real(
+        None, "error-growth factor that resets the estimate (None: never)", gt=1, optional=True
+    )
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
+        self._dls = DampedLeastSquaresSolver(mu=self.mu, F=self.F, W=self._W_spec)
         self._dls.reset(robot, q0)
         self._q_prev: np.ndarray | None = None
         self._f_prev: np.ndarray | None = None

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Flag, Real
 
 #: Rank of the pose12 Jacobian's row space: 3 rotation + 3 translation directions.
 TASK_RANK = 6
@@ -22,45 +23,15 @@ class DampedLeastSquaresSolver(Solver):
     Klein (1988) in the form given by Chiaverini (1997, IEEE Trans. Robot. Autom. 13(3)):
     μ = (1 - (σ_min/ε)²) μ_max when the smallest task singular value σ_min (the 6th, or the
     nq-th when nq < 6) drops below ε, else 0 (plus the floor ``mu``).
-
-    Args:
-        mu: Damping μ [same unit as J², i.e. m²], ≥ 0 (a floor when adaptive). Default 1e-4.
-        adaptive: Use the singular-value-dependent rule.
-        sigma_threshold: ε of the adaptive rule, > 0. Default 0.1.
-        mu_max: μ_max of the adaptive rule, > 0. Default 1e-2.
-        gain: Step fraction, > 0. Default 1.
-        F: Task weights. W: joint weights.
     """
 
     name: ClassVar[str] = "dls"
 
-    def __init__(
-        self,
-        mu: float = 1e-4,
-        adaptive: bool = False,
-        sigma_threshold: float = 0.1,
-        mu_max: float = 1e-2,
-        gain: float = 1.0,
-        F: WeightSpec = None,
-        W: WeightSpec = None,
-    ):
-        super().__init__(F=F, W=W)
-        self.mu = check_positive("mu", mu, allow_zero=True)
-        self.adaptive = bool(adaptive)
-        self.sigma_threshold = check_positive("sigma_threshold", sigma_threshold)
-        self.mu_max = check_positive("mu_max", mu_max)
-        self.gain = check_positive("gain", gain)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {
-            **super().params(),
-            "mu": self.mu,
-            "adaptive": self.adaptive,
-            "sigma_threshold": self.sigma_threshold,
-            "mu_max": self.mu_max,
-            "gain": self.gain,
-        }
+    mu = Real(1e-4, "damping μ (a floor when adaptive)", unit="m²", ge=0)
+    adaptive = Flag(False, "singular-value-dependent damping")
+    sigma_threshold = Real(0.1, "ε of the adaptive rule", unit="m", gt=0)
+    mu_max = Real(1e-2, "μ_max of the adaptive rule", unit="m²", gt=0)
+    gain = Real(1.0, "fraction of the step taken", gt=0)
 
     def damping(self, Jh: np.ndarray) -> float:
         """μ for this Jacobian (constant unless adaptive)."""

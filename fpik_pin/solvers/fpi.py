@@ -17,22 +17,15 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import fpi as kernel
 from fpik_pin.robot import Robot
-from fpik_pin.rotations import AORTB_RULES, AortBRule, PlaneRotation, abstract_rotation
-from fpik_pin.solvers.base import (
-    CompiledStep,
-    Solver,
-    StepResult,
-    WeightSpec,
-    check_choice,
-    check_positive,
-)
+from fpik_pin.rotations import AORTB_RULES, PlaneRotation, abstract_rotation
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
+from fpik_pin.solvers.params import Choice, Real
 
 CounterRotation = Literal["joint", "task", "off"]
 COUNTER_ROTATIONS: tuple[str, ...] = ("joint", "task", "off")
@@ -54,58 +47,32 @@ class AbstractRadiusWarning(UserWarning):
 class FPISolver(Solver):
     """Fixed point iteration with abstract rotations (the paper's AdaptiveDeform).
 
-    Args:
-        R_a: Abstract radius, > 0, or ``"auto"`` (a radius from the norms seen; see
-            :data:`AUTO_RADIUS_MARGIN`). Paper: 100.
-        lambda_a: Fraction of the abstract angle applied, > 0. Paper: 5e-4.
-        F: 12 task weights in (0, 1]; see :class:`~fpik_pin.solvers.base.Solver`.
-        W: nq joint weights in (0, 1].
-        counter_rotation: Where N lives: ``"joint"`` (n-dim, between W and J̆ᵀ as in eq. 3.16:
-            it turns the observed response J̆ᵀ F Δf onto the previous step Δq), ``"task"``
-            (12-dim: it turns the measured Δf onto the model's J̆ Δq and acts on the poses
-            before projection) or ``"off"``.
-        q_pp_max: Bound of the listing's tanh limiter, > 0 [rad or m]. Default 0.1.
-        limiter: ``"step"`` (default: bounds the correction q_new - q, as the listing's comment
-            says), ``"position"`` (the listing's code: bounds q itself, then q_pp_max is a
-            joint range) or ``"off"``.
-        eps_a: The listing's ``epsa`` regularizer of e_a, ≥ 0. Default 1e-12.
-        aortb: ``"orthogonal"`` (default, the true part of A orthogonal to B) or
-            ``"listing"`` (the listing's formula as printed).
+    The defaults are the paper's. ``R_a="auto"`` takes a radius from the norms seen (see
+    :data:`AUTO_RADIUS_MARGIN`). ``counter_rotation``: where N lives: ``"joint"`` (n-dim,
+    between W and J̆ᵀ as in eq. 3.16: it turns the observed response J̆ᵀ F Δf onto the previous
+    step Δq), ``"task"`` (12-dim: it turns the measured Δf onto the model's J̆ Δq and acts on the
+    poses before projection) or ``"off"``. ``limiter``: ``"step"`` bounds the correction
+    q_new - q, as the listing's comment says; ``"position"`` (the listing's code) bounds q
+    itself, then q_pp_max is a joint range. ``aortb``: ``"orthogonal"`` is the true part of A
+    orthogonal to B, ``"listing"`` the listing's formula as printed.
     """
 
     name: ClassVar[str] = "fpi"
 
-    def __init__(
-        self,
-        R_a: float | Literal["auto"] = PAPER_R_A,
-        lambda_a: float = 5e-4,
-        F: WeightSpec = None,
-        W: WeightSpec = None,
-        counter_rotation: CounterRotation = "joint",
-        q_pp_max: float = 0.1,
-        limiter: Limiter = "step",
-        eps_a: float = 1e-12,
-        aortb: AortBRule = "orthogonal",
-    ):
-        super().__init__(F=F, W=W)
-        if isinstance(R_a, str):
-            if R_a != "auto":
-                raise ParameterError(f'R_a must be a number > 0 or "auto", got "{R_a}"')
-            self.R_a: float | str = "auto"
-        else:
-            self.R_a = check_positive("R_a", R_a)
-            if self.R_a < MIN_R_A:
-                raise ParameterError(
-                    f"R_a must be >= {MIN_R_A:g} (a radius in the unit of J̆ᵀ F x), got {R_a}"
-                )
-        self.lambda_a = check_positive("lambda_a", lambda_a)
-        self.counter_rotation = check_choice(
-            "counter_rotation", counter_rotation, COUNTER_ROTATIONS
-        )
-        self.q_pp_max = check_positive("q_pp_max", q_pp_max)
-        self.limiter = check_choice("limiter", limiter, LIMITERS)
-        self.eps_a = check_positive("eps_a", eps_a, allow_zero=True)
-        self.aortb = check_choice("aortb", aortb, AORTB_RULES)
+    R_a = Real(
+        PAPER_R_A,
+        "abstract radius",
+        unit="unit of J̆ᵀ F x",
+        ge=MIN_R_A,
+        words=("auto",),
+        metavar="R",
+    )
+    lambda_a = Real(5e-4, "fraction of the abstract angle applied per iteration", gt=0)
+    counter_rotation = Choice("joint", "where the counter-rotation N acts", COUNTER_ROTATIONS)
+    q_pp_max = Real(0.1, "bound of the tanh limiter", unit="rad or m", gt=0)
+    limiter = Choice("step", "what the tanh limiter bounds", LIMITERS)
+    eps_a = Real(1e-12, "the listing's epsa regularizer of e_a", unit="unit of J̆ᵀ F x", ge=0)
+    aortb = Choice("orthogonal", "the A-orthogonal-to-B rule", AORTB_RULES)
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         n = robot.nq
@@ -157,19 +124,6 @@ class FPISolver(Solver):
         if overflow.any():
             radius = float(diagnostics["radius"][int(np.argmax(overflow))])
             self._note_overflows(int(overflow.sum()), radius, stacklevel=4)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {
-            **super().params(),
-            "R_a": self.R_a,
-            "lambda_a": self.lambda_a,
-            "counter_rotation": self.counter_rotation,
-            "q_pp_max": self.q_pp_max,
-            "limiter": self.limiter,
-            "eps_a": self.eps_a,
-            "aortb": self.aortb,
-        }
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray

@@ -10,13 +10,13 @@ step in exact arithmetic; fewer sweeps give a cheaper, more cautious step.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Integer, Real
 
 #: Stop the sweeps once the normal-equation residual |Ĵᵀ r|² falls below this [m²·...].
 CGLS_TOL = 1e-30
@@ -50,26 +50,13 @@ def cgls(A: np.ndarray, b: np.ndarray, sweeps: int) -> tuple[np.ndarray, int]:
 class KrylovFPISolver(Solver):
     """Fixed point iteration of eq. (3.16) with a matrix-free conjugate-gradient step.
 
-    Args:
-        sweeps: CGLS sweeps per iteration (per measurement), ≥ 1. Default 6 (the task rank).
-        gain: Step fraction, > 0. Default 1.
-        F: Task weights. W: joint weights.
+    ``sweeps`` defaults to the task rank (6).
     """
 
     name: ClassVar[str] = "fpi-krylov"
 
-    def __init__(
-        self, sweeps: int = 6, gain: float = 1.0, F: WeightSpec = None, W: WeightSpec = None
-    ):
-        super().__init__(F=F, W=W)
-        if int(sweeps) != sweeps or sweeps < 1:
-            raise ParameterError(f"sweeps must be an integer >= 1, got {sweeps}")
-        self.sweeps = int(sweeps)
-        self.gain = check_positive("gain", gain)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {**super().params(), "sweeps": self.sweeps, "gain": self.gain}
+    sweeps = Integer(6, "CGLS sweeps per iteration (per measurement)", ge=1)
+    gain = Real(1.0, "fraction of the step taken", gt=0)
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Real
 
 
 class JacobianTransposeSolver(Solver):
@@ -15,21 +16,12 @@ class JacobianTransposeSolver(Solver):
 
     This is the FPI's first-order step without N and without the abstract rotation, so it
     isolates what those two add. ``gain`` has units 1/m² (position rows dominate).
-
-    Args:
-        gain: Step gain, > 0. Default 5e-4 (the paper's λ_a, for a like-for-like comparison).
-        F: Task weights. W: joint weights.
     """
 
     name: ClassVar[str] = "jt"
 
-    def __init__(self, gain: float = 5e-4, F: WeightSpec = None, W: WeightSpec = None):
-        super().__init__(F=F, W=W)
-        self.gain = check_positive("gain", gain)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {**super().params(), "gain": self.gain}
+    # The paper's λ_a by default, for a like-for-like comparison with the FPI.
+    gain = Real(5e-4, "step gain", unit="1/m²", gt=0)
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Real
 
 
 class PseudoinverseSolver(Solver):
@@ -16,26 +17,12 @@ class PseudoinverseSolver(Solver):
     With F = W = I this is J̆⁺ (x^N - f(q)), the weighted least-squares step otherwise. The
     pseudoinverse is taken by SVD with relative cutoff ``rcond`` (J12 always has rank ≤ 6, so
     (J̆ J̆ᵀ)⁻¹ of eq. 2.3 never exists literally; its least-squares meaning is used).
-
-    Args:
-        gain: Fraction of the Newton step taken, > 0. Default 1.
-        rcond: Singular values below ``rcond · σ_max`` count as zero. Default 1e-12.
-        F: Task weights, see :class:`~fpik_pin.solvers.base.Solver`.
-        W: Joint weights.
     """
 
     name: ClassVar[str] = "pinv"
 
-    def __init__(
-        self, gain: float = 1.0, rcond: float = 1e-12, F: WeightSpec = None, W: WeightSpec = None
-    ):
-        super().__init__(F=F, W=W)
-        self.gain = check_positive("gain", gain)
-        self.rcond = check_positive("rcond", rcond)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {**super().params(), "gain": self.gain, "rcond": self.rcond}
+    gain = Real(1.0, "fraction of the Newton step taken", gt=0)
+    rcond = Real(1e-12, "singular values below rcond · σ_max count as zero", gt=0)
 
     def direction(self, J: np.ndarray, error: np.ndarray) -> np.ndarray:
         """The weighted least-squares correction for a pose error, shape (nq,)."""

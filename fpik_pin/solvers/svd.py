@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Real
 
 
 class TruncatedSVDSolver(Solver):
@@ -15,25 +16,12 @@ class TruncatedSVDSolver(Solver):
 
     The "deformed inverse" of Section 2: reciprocals of singular values below ``threshold``
     (absolute, same unit as J̆: m for position rows) are dropped.
-
-    Args:
-        threshold: Smallest singular value kept, > 0. Default 1e-2.
-        gain: Step fraction, > 0. Default 1.
-        F: Task weights. W: joint weights.
     """
 
     name: ClassVar[str] = "svd"
 
-    def __init__(
-        self, threshold: float = 1e-2, gain: float = 1.0, F: WeightSpec = None, W: WeightSpec = None
-    ):
-        super().__init__(F=F, W=W)
-        self.threshold = check_positive("threshold", threshold)
-        self.gain = check_positive("gain", gain)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        return {**super().params(), "threshold": self.threshold, "gain": self.gain}
+    threshold = Real(1e-2, "smallest singular value kept", unit="m", gt=0)
+    gain = Real(1.0, "fraction of the step taken", gt=0)
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
