@@ -221,3 +221,202 @@ def test_broyden_reset_on_growth_settles_near_the_noise_floor(nominal, exact):
 def test_broyden_reset_factor_is_validated():
     with pytest.raises(fp.ParameterError, match="reset_on_growth"):
         fp.BroydenSolver(reset_on_growth=0.5)
+
+
+# --------------------------------------------------------------------------- declared parameters
+def declared_cases():
+    """(solver name, parameter name) for every parameter every registered solver declares."""
+    return [(s, p) for s, cls in fp.SOLVERS.items() for p in cls.parameters()]
+
+
+def build(name, nominal, **params):
+    """A registered solver by name; one that uses the exact model gets ``nominal`` as it."""
+    return fp.make_solver(name, exact=nominal, **params)
+
+
+def bad_values(decl):
+    """Values a declaration must reject: wrong types, NaN, strings, just outside its range."""
+    bad = [float("nan"), "0.5", object()]
+    if not isinstance(decl, fp.solvers.Flag):
+        bad += [True, np.bool_(False)]  # bools are not numbers, names or weights
+    if decl.default is not None:
+        bad.append(None)
+    if isinstance(decl, fp.solvers.Real):
+        bad += [np.inf, -np.inf, 1j, [0.5]]
+        if decl.gt is not None:
+            bad += [decl.gt, decl.gt - 1.0]
+        if decl.ge is not None:
+            bad += [np.nextafter(decl.ge, -np.inf), decl.ge - 1.0]
+        if decl.lt is not None:
+            bad += [decl.lt, decl.lt + 1.0]
+        if decl.le is not None:
+            bad += [np.nextafter(decl.le, np.inf)]
+    elif isinstance(decl, fp.solvers.Integer):
+        bad += [decl.ge + 0.5, decl.ge - 1, np.int64(decl.ge - 1), np.inf]
+    elif isinstance(decl, fp.solvers.Flag):
+        bad += [0, 1, "no", "False"]
+    elif isinstance(decl, fp.solvers.Choice):
+        bad += ["not-a-choice", decl.choices[0].upper(), 1, [decl.choices[0]]]
+    elif isinstance(decl, fp.solvers.Weights):
+        bad += [
+            0.0,
+            -0.5,
+            1.5,
+            np.inf,
+            [],
+            [[0.5]],
+            [0.5, "a"],
+            [0.5, True],
+            np.array([0.5, np.nan]),
+        ]
+        if decl.size is not None:
+            bad.append([0.5] * (decl.size - 1))
+    else:  # a new kind of declaration needs its bad values here
+        pytest.fail(f"no bad values known for {type(decl).__name__}")
+    return bad
+
+
+def other_value(decl):
+    """A valid value different from the default."""
+    if isinstance(decl, fp.solvers.Real):
+        if decl.default is None or isinstance(decl.default, str):
+            return (decl.gt if decl.gt is not None else decl.ge or 0.0) + 1.5
+        for candidate in (decl.default * 1.5, decl.default * 0.5):
+            try:
+                return decl.validate(candidate)
+            except fp.ParameterError:
+                continue
+        pytest.fail(f"no other value for {decl}")
+    if isinstance(decl, fp.solvers.Integer):
+        return decl.default + 1
+    if isinstance(decl, fp.solvers.Flag):
+        return not decl.default
+    if isinstance(decl, fp.solvers.Choice):
+        return next(c for c in reversed(decl.choices) if c != decl.default)
+    if isinstance(decl, fp.solvers.Weights):
+        return 0.5 if decl.size is None else list(np.linspace(0.25, 1.0, decl.size))
+    pytest.fail(f"no other value known for {type(decl).__name__}")
+
+
+@pytest.mark.parametrize(("solver", "param"), declared_cases())
+def test_every_declared_parameter_rejects_bad_values(nominal, solver, param):
+    decl = fp.SOLVERS[solver].parameters()[param]
+    for value in bad_values(decl):
+        with pytest.raises(fp.ParameterError, match=param) as info:
+            build(solver, nominal, **{param: value})
+        if isinstance(decl, fp.solvers.Choice):
+            assert all(choice in str(info.value) for choice in decl.choices), str(info.value)
+
+
+@pytest.mark.parametrize(("solver", "param"), declared_cases())
+def test_every_declared_parameter_accepts_its_bounds_and_other_values(nominal, solver, param):
+    decl = fp.SOLVERS[solver].parameters()[param]
+    good = [other_value(decl)]
+    if isinstance(decl, fp.solvers.Real):
+        good += [b for b in (decl.ge, decl.le) if b is not None] + list(decl.words)
+        good += [np.float64(good[0]), np.array(good[0])] if not isinstance(good[0], str) else []
+    if isinstance(decl, fp.solvers.Integer):
+        good += [decl.ge, float(decl.ge), np.int64(decl.ge)]
+    if isinstance(decl, fp.solvers.Flag):
+        good += [np.bool_(True), False]
+    for value in good:
+        solver_ = build(solver, nominal, **{param: value})
+        stored = solver_.params()[param]
+        if isinstance(decl, fp.solvers.Weights) and np.ndim(value) == 0:
+            assert np.all(np.asarray(stored) == value)
+        else:
+            assert stored == (value.item() if isinstance(value, np.generic | np.ndarray) else value)
+
+
+def test_fpi_defaults_are_the_papers():
+    params = fp.FPISolver().params()
+    assert params["R_a"] == 100.0 and params["lambda_a"] == 5e-4
+    assert params["counter_rotation"] == "joint" and params["q_pp_max"] == 0.1
+    assert params["F"] == [1.0] * 12 and params["W"] is None
+
+
+@pytest.mark.parametrize("name", list(fp.SOLVERS))
+def test_params_round_trip_rebuilds_an_equal_solver(nominal, name):
+    import json
+
+    decls = fp.SOLVERS[name].parameters()
+    for solver in (
+        build(name, nominal),
+        build(name, nominal, **{k: other_value(d) for k, d in decls.items()}),
+    ):
+        params = solver.params()
+        assert list(params) == list(decls)
+        json.dumps(params, allow_nan=False)  # plain JSON
+        rebuilt = build(name, nominal, **params)
+        assert type(rebuilt) is type(solver) and rebuilt.params() == params
+        solver.reset(nominal, Q0)  # W sized to the robot: still rebuilds an equal one
+        assert build(name, nominal, **solver.params()).params() == solver.params()
+    assert build(name, nominal).params() != solver.params()  # the other values show
+
+
+@pytest.mark.parametrize("name", list(fp.SOLVERS))
+def test_step_before_reset_is_a_clear_error(nominal, exact, name):
+    solver = build(name, nominal)
+    f, target = exact.pose12(Q0), nominal.pose12(Q0)
+    with pytest.raises(fp.ParameterError, match="before reset"):
+        solver.step(nominal, Q0, f, target)
+    solver.reset(nominal, Q0)
+    assert np.all(np.isfinite(solver.step(nominal, Q0, f, target).q))
+
+
+def test_unknown_parameters_and_positional_values_are_rejected(nominal):
+    with pytest.raises(fp.ParameterError, match="takes no lambda_a; its parameters: gain, rcond"):
+        fp.PseudoinverseSolver(lambda_a=1.0)
+    with pytest.raises(fp.ParameterError, match="does not use the exact model"):
+        fp.FPISolver(nominal)
+    with pytest.raises(fp.ParameterError, match="uses the exact model"):
+        fp.OracleSolver()
+    with pytest.raises(fp.ParameterError, match="uses the exact model"):
+        fp.OracleSolver(gain=0.5)
+
+
+def test_the_factory_gives_the_exact_model_only_to_solvers_that_use_it(nominal, exact):
+    plant = fp.ModelPlant(exact)
+    oracle = fp.make_solver("oracle", plant=plant, gain=0.5)
+    assert oracle.exact is exact and oracle.gain == 0.5
+    assert fp.make_solver("oracle", plant=plant, exact=nominal).exact is nominal
+    fpi = fp.make_solver("fpi", plant=plant)
+    assert not hasattr(fpi, "exact")
+    with pytest.raises(fp.ParameterError, match="needs a ModelPlant"):
+        fp.make_solver("oracle")
+
+
+def test_the_issue_examples_are_rejected():
+    with pytest.raises(fp.ParameterError, match="adaptive must be True or False, got 'no'"):
+        fp.DampedLeastSquaresSolver(adaptive="no")
+    with pytest.raises(fp.ParameterError, match="sweeps must be an integer >= 1, got nan"):
+        fp.KrylovFPISolver(sweeps=float("nan"))
+
+
+def test_declarations_show_in_the_signature_and_docstring():
+    import inspect
+
+    sig = inspect.signature(fp.DampedLeastSquaresSolver)
+    assert list(sig.parameters) == ["mu", "adaptive", "sigma_threshold", "mu_max", "gain", "F", "W"]
+    assert sig.parameters["mu"].default == 1e-4
+    assert next(iter(inspect.signature(fp.OracleSolver).parameters)) == "exact"
+    assert "q_pp_max: bound of the tanh limiter [rad or m]" in fp.FPISolver.__doc__
+
+
+def test_a_new_solver_is_one_class_with_declarations(nominal, exact):
+    class HalfStep(fp.Solver):
+        """Half a pseudoinverse step (a test solver)."""
+
+        name = "half"
+        fraction = fp.solvers.Real(0.5, "fraction of the step", gt=0, le=1)
+
+        def step(self, robot, q, measured, target):
+            dq = np.linalg.pinv(robot.jacobian12(q)) @ (target - measured)
+            return fp.solvers.StepResult(q + self.fraction * dq)
+
+    with pytest.raises(fp.ParameterError, match=r"fraction must be a finite number > 0 and <= 1"):
+        HalfStep(fraction=2.0)
+    solver = HalfStep(fraction=0.25)
+    assert solver.params()["fraction"] == 0.25 and "F" in solver.params()
+    result = fp.solve(nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.05), Q0, solver)
+    assert np.all(np.isfinite(result.q))
