@@ -302,7 +302,7 @@ def other_value(decl):
 def test_every_declared_parameter_rejects_bad_values(nominal, solver, param):
     decl = fp.SOLVERS[solver].parameters()[param]
     for value in bad_values(decl):
-        with pytest.raises(fp.ParameterError, match=param) as info:
+        with pytest.raises(fp.ParameterError, match=rf"^{param} ") as info:  # names it first
             build(solver, nominal, **{param: value})
         if isinstance(decl, fp.solvers.Choice):
             assert all(choice in str(info.value) for choice in decl.choices), str(info.value)
