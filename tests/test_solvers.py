@@ -157,7 +157,7 @@ def test_dls_adaptive_damping_grows_near_singularity(nominal):
     solver.reset(nominal, Q0)
     q_singular = np.zeros(8)  # q = 0: the paper arm's axes 2 and 3 are parallel
     J = nominal.jacobian12(q_singular)
-    Jh, _, _ = solver._scaled_jacobian(J)
+    Jh = np.sqrt(solver.F)[:, None] * J * np.sqrt(solver.W)[None, :]  # the weighted Jacobian
     assert solver.damping(Jh) > solver.mu
 
 
