@@ -13,7 +13,7 @@ from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
 from fpik_pin.tracking import fast, solve_with_restarts
-from tests.helpers import Q0, scenario1_targets
+from tests.helpers import Q0, Sensor, scenario1_targets
 
 SCHEDULE = fp.Schedule(first=8, first_points=2, rest=3)
 
@@ -67,6 +67,32 @@ def serial(nominal, exact):
 def test_the_serial_runs_cover_the_interesting_cases(serial):
     assert [r.ok for r in serial] == [True, True, True, False, True, True, True]
     assert "diverged" in serial[3].status
+
+
+#: The compiled lane against the generic lane: the same arithmetic, the measured frame pose
+#: rounded differently (composed in the kernel vs Pinocchio's frame placement) [rad or m].
+LANES_TOL = 1e-12
+
+
+def test_lockstep_groups_equal_generic_lane_runs(nominal, exact):
+    """The compiled lockstep group against the same runs made by solver.step / plant.measure."""
+    tasks = _tasks(nominal, exact)[:4]  # three twins and the diverging FPI: one group
+    assert len({fast.lockstep_key(t.prepared()) for t in tasks}) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        group = run_chunk(tasks)
+        generic = [
+            fp.track(t.robot, Sensor(t.plant.robot), t.targets, t.q0, t.solver, t.schedule)
+            for t in _tasks(nominal, exact)[:4]
+        ]
+    for a, b in zip(group, generic, strict=True):
+        assert a.status == b.status and a.measurements == b.measurements
+        np.testing.assert_allclose(a.q, b.q, rtol=0, atol=LANES_TOL)
+        keys = ("abstract_angle", "step_norm", "grid_index") if len(b.q) else ("step_norm",)
+        for key in keys:
+            np.testing.assert_allclose(
+                a.diagnostics[key], b.diagnostics[key], rtol=0, atol=LANES_TOL
+            )
 
 
 def test_lockstep_chunk_equals_serial_runs(nominal, exact, serial):

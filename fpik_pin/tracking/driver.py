@@ -241,7 +241,8 @@ class GenericLane:
     def outcome(self, b: int) -> Outcome:
         """See :meth:`Lane.outcome`."""
         n, done = self.run.robot.nq, len(self.Q)
-        keys = dict.fromkeys(key for info in self.infos for key in info)
+        # step_norm and grid_index exist even when no step was taken, as in the compiled lane.
+        keys = dict.fromkeys(("step_norm", "grid_index", *(k for i in self.infos for k in i)))
         diagnostics = {
             key: np.array([info.get(key, np.nan) for info in self.infos], dtype=float)
             for key in keys
