@@ -1,0 +1,46 @@
+"""Calibration: from measured poses to a corrected URDF.
+
+``calibrate(robot, q, measured)`` identifies corrections of every chain joint's placement, the
+tool frame, joint zero offsets and the sensor's base frame (as asked) by Levenberg-Marquardt on
+the base parameters (pivoted QR); ``excitation_poses`` chooses poses that identify them well.
+One file per job:
+
+* :mod:`.parameters`: the parameterization and the prediction's exact derivative;
+* :mod:`.reduction`: base parameters by pivoted QR, redundancy, conditioning;
+* :mod:`.identification`: weighted residuals and Levenberg-Marquardt;
+* :mod:`.data`: validated samples from arrays, tracking results and CSV files;
+* :mod:`.calibrate`: the procedure, checks and the result's statistics;
+* :mod:`.excitation`: random and D-optimal excitation poses;
+* :mod:`.result`: :class:`CalibrationResult` (table, residuals, ``robot()``, ``urdf()``, files);
+* :mod:`.urdf`: corrections written into joint origins.
+"""
+
+from fpik_pin.calibration.calibrate import (
+    COND_WARN,
+    CalibrationWarning,
+    calibrate,
+    calibrate_results,
+)
+from fpik_pin.calibration.data import check_samples, load_pairs, read_poses_csv
+from fpik_pin.calibration.excitation import EXCITATION_METHODS, excitation_poses
+from fpik_pin.calibration.parameters import DEFAULT_GROUPS, GROUPS
+from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
+from fpik_pin.calibration.urdf import corrected_urdf
+
+__all__ = [
+    "COND_WARN",
+    "DEFAULT_GROUPS",
+    "EXCITATION_METHODS",
+    "GROUPS",
+    "CalibrationParameter",
+    "CalibrationResult",
+    "CalibrationWarning",
+    "Residuals",
+    "calibrate",
+    "calibrate_results",
+    "check_samples",
+    "corrected_urdf",
+    "excitation_poses",
+    "load_pairs",
+    "read_poses_csv",
+]

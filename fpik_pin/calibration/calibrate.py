@@ -1,0 +1,352 @@
+"""``calibrate``: from measured poses to identified corrections, checked and explained.
+
+1. The structural base parameters: the regressor on a rich reference set of random poses
+   (seeded, independent of the data) is reduced by pivoted QR (:mod:`.reduction`). What
+   drops out is redundant for any poses: 4n + 6 remain for a revolute chain with full poses,
+   4n + 3 with positions only.
+2. The data's own regressor, restricted to those, is reduced the same way: what drops out now
+   is identifiable in principle but not excited by these data.
+3. Levenberg-Marquardt (:mod:`.identification`) over what remains, from the nominal model.
+4. Both selections are repeated at the estimate (the regressor depends on the parameters:
+   e.g. a tool point that lies on the last joint's axis in the nominal model but not in the
+   real arm); when they change, the fit is repeated from the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from fpik_pin.calibration.data import check_samples, load_pairs
+from fpik_pin.calibration.identification import (
+    Samples,
+    levenberg_marquardt,
+    residuals,
+    residuals_and_jacobian,
+)
+from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
+from fpik_pin.calibration.reduction import (
+    RANK_TOL,
+    condition_number,
+    redundancy,
+    select_columns,
+)
+from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
+from fpik_pin.calibration.urdf import tool_joint
+from fpik_pin.exceptions import ConfigurationError, ParameterError
+from fpik_pin.pose import orientation_error
+from fpik_pin.robot import Robot
+from fpik_pin.tracking import TrackResult
+
+#: Condition number of the identified columns above which the result warns.
+COND_WARN = 1e6
+#: 99.9 % quantiles of chi-square with 3 and 6 degrees of freedom (outlier bound per sample).
+CHI2_999 = {3: 16.266, 6: 22.458}
+#: Medians of chi-square with 3 and 6 degrees of freedom (robust noise scale).
+CHI2_MEDIAN = {3: 2.366, 6: 5.348}
+#: Seed of the reference poses that define the structural base parameters.
+REFERENCE_SEED = 15
+#: Selection rounds at most (selection at the nominal model, then at each estimate).
+MAX_ROUNDS = 3
+
+
+class CalibrationWarning(UserWarning):
+    """Data that identify the model poorly (conditioning, unexcited parameters)."""
+
+
+def _reach(robot: Robot) -> float:
+    points = robot.joint_positions(robot.neutral())
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def _jacobian(param: Parameterization, x: np.ndarray, data: Samples) -> np.ndarray:
+    """The regressor's triangular factor: the same column geometry, at most P rows."""
+    _, J = residuals_and_jacobian(param, x, data)
+    J = J.reshape(-1, len(param))
+    return np.linalg.qr(J, mode="r") if J.shape[0] > J.shape[1] else J
+
+
+def _reference(robot: Robot, data: Samples, count: int) -> Samples:
+    rng = np.random.default_rng(REFERENCE_SEED)
+    q = np.array([robot.random_configuration(rng) for _ in range(count)])
+    n = len(q)
+    return Samples(
+        q,
+        np.broadcast_to(np.eye(3), (n, 3, 3)).copy(),
+        np.zeros((n, 3)),
+        data.measure,
+        data.sigma_position,
+        data.sigma_rotation,
+    )
+
+
+def _select(
+    param: Parameterization, x: np.ndarray, data: Samples, ref: Samples, tol: float
+) -> tuple[list[int], list[int], dict[int, tuple[str, list[int]]]]:
+    """(structural base set, the data's selection, reason and partners of every other)."""
+    groups = param.priority()
+    J_ref = _jacobian(param, x, ref)
+    structural = select_columns(J_ref, groups, tol)
+    reasons: dict[int, tuple[str, list[int]]] = {}
+    for j in range(len(param)):
+        if j in structural.selected:
+            continue
+        if structural.norms[j] <= tol:
+            reasons[j] = ("no effect", [])
+        else:
+            reasons[j] = ("redundant", [k for k, _ in redundancy(J_ref, structural.selected, j)])
+    J = _jacobian(param, x, data)
+    base = structural.selected
+    keep = set(base)
+    sub = [[j for j in g if j in keep] for g in groups]
+    own = select_columns(J[:, sorted(keep)], _reindex(sub, sorted(keep)), tol)
+    chosen = [sorted(keep)[k] for k in own.selected]
+    for j in base:
+        if j not in chosen:
+            reasons[j] = ("not excited", [k for k, _ in redundancy(J, chosen, j)])
+    return base, chosen, reasons
+
+
+def _reindex(groups: list[list[int]], columns: list[int]) -> list[list[int]]:
+    where = {c: k for k, c in enumerate(columns)}
+    return [[where[j] for j in g] for g in groups if g]
+
+
+def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residuals:
+    R, pos = param.predict(x, data.q)
+    perr = np.linalg.norm(data.p - pos, axis=1)
+    if data.measure == "position":
+        return Residuals(perr, np.full(len(perr), math.nan))
+    model = np.concatenate((R.reshape(-1, 9), pos), axis=1)
+    meas = np.concatenate((data.R.reshape(-1, 9), data.p), axis=1)
+    return Residuals(perr, orientation_error(model, meas))
+
+
+def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        h = float(holdout)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"holdout must be a fraction in [0, 1), got {holdout!r}") from exc
+    if not (0.0 <= h < 1.0):
+        raise ParameterError(f"holdout must be a fraction in [0, 1), got {holdout}")
+    count = round(h * n)
+    if h > 0 and count == 0:
+        count = 1
+    if count >= n:
+        raise ParameterError(f"holdout {h:g} of {n} samples leaves none to fit")
+    order = rng.permutation(n)
+    return np.sort(order[count:]), np.sort(order[:count])
+
+
+def calibrate(
+    robot: Robot,
+    q: Any,
+    measured: Any,
+    *,
+    measure: str | None = None,
+    params: Iterable[str] | str = DEFAULT_GROUPS,
+    sigma_position: float = 1e-4,
+    sigma_rotation: float = 1e-4,
+    holdout: float = 0.0,
+    rng: np.random.Generator | None = None,
+    rank_tol: float = RANK_TOL,
+    max_iter: int = 100,
+) -> CalibrationResult:
+    """Identifies kinematic corrections of ``robot`` from measured poses.
+
+    Args:
+        robot: The nominal model.
+        q: Joint coordinates of the samples, (N, nq) [rad or m].
+        measured: What the sensor measured there: (N, 12) pose12 rows or (N, 3) positions
+            [m], in the sensor's frame (the robot's base frame unless ``base`` is asked for).
+        measure: ``"pose"`` or ``"position"`` (default from the columns; pose rows may be
+            used as positions only).
+        params: Parameter groups, names or a comma string: ``placements`` (each joint's
+            placement, 6 per joint), ``offsets`` (joint zero offsets), ``tool`` (the
+            end-effector frame, 6), ``base`` (registration of the sensor's frame, 6).
+        sigma_position: Position noise std [m]: weighs position residuals.
+        sigma_rotation: Rotation noise std [rad]: weighs orientation residuals.
+        holdout: Fraction of the samples kept out of the fit and used to validate it.
+        rng: Chooses the held-out samples (default: seed 0).
+        rank_tol: Relative tolerance of the base-parameter selection.
+        max_iter: Levenberg-Marquardt steps per round.
+
+    Returns:
+        The result (its ``warnings`` are also issued as :class:`CalibrationWarning`).
+
+    Raises:
+        ConfigurationError / PoseError: Malformed q or measurements, or data that do not
+            belong to this robot.
+        ParameterError: Unknown groups, bad noise levels or holdout, too few samples for the
+            parameters asked, or a tool correction with no fixed joint to write it into.
+    """
+    t0 = time.perf_counter()
+    samples = check_samples(
+        robot,
+        q,
+        measured,
+        measure=measure,
+        sigma_position=sigma_position,
+        sigma_rotation=sigma_rotation,
+    )
+    param = Parameterization(robot, params)
+    if "tool" in param.groups and tool_joint(robot) is None:
+        raise ParameterError(
+            f'frame "{robot.frame}" of {robot.name} is not carried by a fixed joint, so a tool '
+            "correction cannot be written to the URDF; calibrate without the tool group"
+        )
+    rng = rng if rng is not None else np.random.default_rng(0)
+    train_idx, hold_idx = _split(len(samples.q), holdout, rng)
+    data = samples.subset(train_idx)
+    rows = data.rows
+    x = np.zeros(len(param))
+    before = _residuals(param, x, data)
+    reach = _reach(robot)
+    if "base" not in param.groups and np.median(before.position) > reach:
+        raise ConfigurationError(
+            f"the measured positions are {np.median(before.position):.3g} m (median) from "
+            f"{robot.name}'s predictions, more than its reach of {reach:.3g} m: the data do "
+            "not belong to this robot (or they are in another frame: add the base group)"
+        )
+    ref = _reference(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
+    base, chosen, reasons = _select(param, x, data, ref, rank_tol)
+    if len(data.q) * rows < len(base):
+        need = math.ceil(len(base) / rows)
+        raise ParameterError(
+            f"too few poses: {len(data.q)} fitted samples give {len(data.q) * rows} equations "
+            f"for {len(base)} base parameters; at least {need} {data.measure} samples are needed"
+        )
+    iterations, converged = 0, False
+    for _ in range(MAX_ROUNDS):
+        fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter)
+        x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
+        new_base, new_chosen, new_reasons = _select(param, x, data, ref, rank_tol)
+        if new_chosen == chosen and new_base == base:
+            reasons = new_reasons
+            break
+        base, chosen, reasons = new_base, new_chosen, new_reasons
+        dropped = [j for j in range(len(param)) if j not in chosen]
+        x[dropped] = 0.0
+    after = _residuals(param, x, data)
+    r, J = residuals_and_jacobian(param, x, data)
+    r = r.reshape(-1)
+    Js = J.reshape(len(r), -1)[:, chosen]
+    dof = len(r) - len(chosen)
+    scale = math.sqrt(float(r @ r) / dof) if dof > 0 else math.nan
+    std = np.full(len(param), math.nan)
+    if chosen and dof > 0:
+        try:
+            _, s, Vt = np.linalg.svd(Js, full_matrices=False)
+            cov = (Vt.T / s**2) @ Vt
+            std[chosen] = scale * np.sqrt(np.diag(cov))
+        except np.linalg.LinAlgError:  # pragma: no cover - SVD of a finite matrix
+            pass
+    cond = condition_number(Js)
+    per_sample = (r.reshape(-1, rows) ** 2).sum(axis=1)
+    noise = math.sqrt(np.median(per_sample) / CHI2_MEDIAN[rows])
+    outliers = per_sample > CHI2_999[rows] * max(1.0, noise) ** 2
+    names = param.names
+    table = [
+        CalibrationParameter(
+            name=spec.name,
+            group=spec.group,
+            unit=spec.unit,
+            value=float(x[j]),
+            std=float(std[j]),
+            identified=j in chosen,
+            reason="" if j in chosen else reasons.get(j, ("redundant", []))[0],
+            redundant_with=[names[k] for k in reasons.get(j, ("", []))[1]]
+            if j not in chosen
+            else [],
+        )
+        for j, spec in enumerate(param.specs)
+    ]
+    notes = []
+    unexcited = [p.name for p in table if p.reason == "not excited"]
+    if unexcited:
+        notes.append(
+            f"the data identify {len(chosen)} of the {len(base)} base parameters; not excited "
+            f"(identifiable from other poses): {', '.join(unexcited)}"
+        )
+    if cond > COND_WARN:
+        notes.append(
+            f"poorly conditioned data: condition number {cond:.3g} > {COND_WARN:g}; the "
+            "identified values are sensitive to noise (use more varied poses, e.g. "
+            "excitation_poses(..., method='d-optimal'))"
+        )
+    if not converged:
+        notes.append("Levenberg-Marquardt stopped at max_iter before converging")
+    if np.any(outliers):
+        notes.append(f"{int(outliers.sum())} sample(s) flagged as outliers")
+    for note in notes:
+        warnings.warn(note, CalibrationWarning, stacklevel=2)
+    hb = ha = None
+    if len(hold_idx):
+        held = samples.subset(hold_idx)
+        hb, ha = _residuals(param, np.zeros(len(param)), held), _residuals(param, x, held)
+    joints, tool, base_twist = param.corrections(x)
+    return CalibrationResult(
+        robot_info={
+            "name": robot.name,
+            "source": robot.source,
+            "frame": robot.frame,
+            "nq": robot.nq,
+            "joint_names": list(robot.joint_names),
+        },
+        groups=list(param.groups),
+        measure=data.measure,
+        sigma_position=data.sigma_position,
+        sigma_rotation=data.sigma_rotation,
+        parameters=table,
+        joint_corrections=joints,
+        tool_correction=tool,
+        base_correction=base_twist,
+        rank=len(chosen),
+        structural_rank=len(base),
+        n_parameters=len(param),
+        condition=cond,
+        residual_scale=scale,
+        converged=converged,
+        iterations=iterations,
+        before=before,
+        after=after,
+        outliers=outliers,
+        holdout_before=hb,
+        holdout_after=ha,
+        train_index=train_idx,
+        holdout_index=hold_idx,
+        warnings=notes,
+        wall_time=time.perf_counter() - t0,
+        nominal_urdf=robot.urdf_xml,
+        package_dirs=list(robot.package_dirs),
+    )
+
+
+def calibrate_results(
+    robot: Robot,
+    results: Iterable[str | TrackResult] | str | TrackResult,
+    *,
+    iterations: bool | None = None,
+    **options: Any,
+) -> CalibrationResult:
+    """:func:`calibrate` from tracking results (objects or ``.npz`` files) or pose CSV files.
+
+    Args:
+        robot: The nominal model the runs used.
+        results: One source or several.
+        iterations: Use every iteration's pair (True), the grid points' (False), or the
+            richer record available (None).
+        **options: Passed to :func:`calibrate`.
+    """
+    if isinstance(results, (str, TrackResult)) or not isinstance(results, Iterable):
+        results = [results]
+    q, measured = load_pairs(robot, results, iterations=iterations)
+    return calibrate(robot, q, measured, **options)
+
+
+__all__ = ["COND_WARN", "CalibrationWarning", "calibrate", "calibrate_results"]

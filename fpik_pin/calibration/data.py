@@ -1,0 +1,231 @@
+"""Calibration data: validated (q, measured) samples from arrays, tracking results or CSV files.
+
+A tracking run pairs every commanded q with a measured pose. With ``track(...,
+record="iterations")`` a :class:`~fpik_pin.tracking.TrackResult` keeps every iteration's pair
+(``iteration_q``, ``iteration_measured``); otherwise only the grid points' (``q``,
+``measured``). :func:`from_results` takes the richer one when it is there.
+
+CSV files (``poses.csv``): one sample per row, nq joint values [rad or m] then either the 12
+pose12 entries (rotation row-major, position [m]) or the 3 position entries [m]; an optional
+header line; ``#`` starts a comment.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fpik_pin.calibration.identification import Samples
+from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError, ResultFileError
+from fpik_pin.pose import ORTHONORMAL_TOL
+from fpik_pin.robot import Robot
+from fpik_pin.tracking import TrackResult
+
+#: How measured data may be given.
+MEASURES = ("pose", "position")
+
+
+def _positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number > 0, got {value!r}") from exc
+    if not (np.isfinite(v) and v > 0):
+        raise ParameterError(f"{name} must be a finite number > 0, got {value}")
+    return v
+
+
+def check_samples(
+    robot: Robot,
+    q: Any,
+    measured: Any,
+    *,
+    measure: str | None = None,
+    sigma_position: float = 1e-4,
+    sigma_rotation: float = 1e-4,
+) -> Samples:
+    """Validates joint coordinates and measurements.
+
+    Args:
+        robot: The nominal model (fixes nq).
+        q: (N, nq) joint coordinates [rad or m].
+        measured: (N, 12) pose12 rows or (N, 3) positions [m].
+        measure: ``"pose"`` or ``"position"``; default: ``"pose"`` for 12 columns,
+            ``"position"`` for 3. Pose data may be used as positions only.
+        sigma_position: Position noise std [m] (> 0; weighs the residuals).
+        sigma_rotation: Rotation noise std [rad] (> 0).
+
+    Raises:
+        ConfigurationError: q of the wrong shape or non-finite.
+        PoseError: measured of the wrong shape, length, non-finite, or not rotations.
+        ParameterError: An unknown measure or a bad noise level.
+    """
+    sp = _positive("sigma_position", sigma_position)
+    sr = _positive("sigma_rotation", sigma_rotation)
+    try:
+        Q = np.asarray(q, dtype=float)
+        X = np.asarray(measured, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"q and measured must be numeric arrays: {exc}") from exc
+    if Q.ndim != 2 or Q.shape[1] != robot.nq:
+        raise ConfigurationError(
+            f"q has shape {Q.shape}; {robot.name} needs (N, {robot.nq}) joint coordinates"
+        )
+    if X.ndim != 2 or X.shape[1] not in (3, 12):
+        raise PoseError(
+            f"measured has shape {X.shape}; expected (N, 12) pose12 rows or (N, 3) positions"
+        )
+    if len(Q) != len(X):
+        raise PoseError(f"q has {len(Q)} rows but measured has {len(X)}; they must pair up")
+    if measure is None:
+        measure = "pose" if X.shape[1] == 12 else "position"
+    if measure not in MEASURES:
+        raise ParameterError(f"measure {measure!r} unknown; choose one of {', '.join(MEASURES)}")
+    if measure == "pose" and X.shape[1] != 12:
+        raise PoseError("measure='pose' needs (N, 12) pose12 rows; these are positions only")
+    for name, arr in (("q", Q), ("measured", X)):
+        bad = ~np.all(np.isfinite(arr), axis=1)
+        if np.any(bad):
+            rows = np.flatnonzero(bad)
+            kind = ConfigurationError if name == "q" else PoseError
+            raise kind(
+                f"{name} has non-finite entries in {len(rows)} row(s), first row {int(rows[0])}"
+            )
+    if X.shape[1] == 12:
+        R = X[:, :9].reshape(-1, 3, 3)
+        if measure == "pose":
+            dev = np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).reshape(len(R), 9).max(1)
+            bad = (dev > ORTHONORMAL_TOL) | (np.linalg.det(R) <= 0)
+            if np.any(bad):
+                row = int(np.flatnonzero(bad)[0])
+                raise PoseError(
+                    f"measured row {row}: the rotation entries are not a rotation matrix "
+                    f"(max |RᵀR - I| = {dev[row]:.3g}, tolerance {ORTHONORMAL_TOL:g})"
+                )
+        p = X[:, 9:]
+    else:
+        R = np.broadcast_to(np.eye(3), (len(X), 3, 3)).copy()
+        p = X
+    return Samples(Q.copy(), np.ascontiguousarray(R), p.copy(), measure, sp, sr)
+
+
+def _check_result_robot(result: TrackResult, robot: Robot, where: str) -> None:
+    info = result.robot or {}
+    names = list(info.get("joint_names", []))
+    frame = info.get("frame")
+    if names and names != list(robot.joint_names):
+        raise ResultFileError(
+            f"{where} was recorded with joints {', '.join(names)}; {robot.name} has "
+            f"{', '.join(robot.joint_names)}: the robot does not match the data"
+        )
+    if frame is not None and frame != robot.frame:
+        raise ResultFileError(
+            f'{where} measured frame "{frame}"; {robot.name} uses frame "{robot.frame}": the '
+            "robot does not match the data (choose the same frame)"
+        )
+    if result.q.ndim != 2 or result.q.shape[1] != robot.nq:
+        raise ResultFileError(
+            f"{where} has q of shape {result.q.shape}; {robot.name} has nq = {robot.nq}"
+        )
+
+
+def result_pairs(result: TrackResult, *, iterations: bool | None = None) -> tuple[np.ndarray, ...]:
+    """(q, measured) of a tracking result: every iteration's pairs when recorded.
+
+    Args:
+        result: A tracking result.
+        iterations: True: require the per-iteration record; False: the grid points' pairs;
+            None: the per-iteration record when it is there, else the grid points.
+
+    Raises:
+        ResultFileError: ``iterations=True`` and the result has no per-iteration record.
+    """
+    iq = getattr(result, "iteration_q", None)
+    im = getattr(result, "iteration_measured", None)
+    have = iq is not None and im is not None and len(iq) > 0
+    if iterations and not have:
+        raise ResultFileError(
+            "the result has no per-iteration record; run track(..., record='iterations')"
+        )
+    if have and iterations is not False:
+        return np.asarray(iq, dtype=float), np.asarray(im, dtype=float)
+    return np.asarray(result.q, dtype=float), np.asarray(result.measured, dtype=float)
+
+
+def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
+    """(q (N, nq), measured (N, 12) or (N, 3)) from a CSV file (see the module docstring).
+
+    Raises:
+        ResultFileError: Missing, unreadable, or rows of the wrong width.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ResultFileError(f"pose file {str(path)!r} does not exist")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ResultFileError(f"pose file {str(path)!r} cannot be read: {exc}") from exc
+    rows = []
+    seen = False
+    for number, line in enumerate(lines, start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        first, seen = not seen, True
+        try:
+            rows.append([float(c) for c in text.split(",")])
+        except ValueError:
+            if first:
+                continue  # a header line
+            raise ResultFileError(
+                f"{str(path)!r} line {number} is not a comma list of numbers"
+            ) from None
+    widths = {len(r) for r in rows}
+    if not rows:
+        raise ResultFileError(f"pose file {str(path)!r} has no data rows")
+    if len(widths) != 1 or widths.pop() not in (nq + 12, nq + 3):
+        raise ResultFileError(
+            f"{str(path)!r}: rows need {nq} joint values then 12 pose12 or 3 position entries "
+            f"({nq + 12} or {nq + 3} columns); found widths {sorted({len(r) for r in rows})}"
+        )
+    arr = np.array(rows)
+    return arr[:, :nq], arr[:, nq:]
+
+
+def load_pairs(
+    robot: Robot, sources: Iterable[str | Path | TrackResult], *, iterations: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q, measured) stacked from tracking results (objects or ``.npz`` files) and CSV files.
+
+    Raises:
+        ResultFileError: A file that cannot be read, a result recorded on another robot or
+            frame, or sources that mix poses and positions.
+    """
+    qs, xs = [], []
+    for src in sources:
+        if isinstance(src, TrackResult):
+            where, result = "the tracking result", src
+        else:
+            path = Path(src)
+            if path.suffix.lower() == ".csv":
+                q, x = read_poses_csv(path, robot.nq)
+                qs.append(q)
+                xs.append(x)
+                continue
+            where, result = repr(str(path)), TrackResult.load(path)
+        _check_result_robot(result, robot, where)
+        q, x = result_pairs(result, iterations=iterations)
+        qs.append(q)
+        xs.append(x)
+    if not qs:
+        raise ResultFileError("no calibration data given: pass result or pose files")
+    widths = {x.shape[1] for x in xs}
+    if len(widths) > 1:
+        xs = [x[:, 9:] if x.shape[1] == 12 else x for x in xs]  # positions are common to both
+    return np.vstack(qs), np.vstack(xs)
+
+
+__all__ = ["MEASURES", "check_samples", "load_pairs", "read_poses_csv", "result_pairs"]

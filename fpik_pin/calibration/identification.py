@@ -1,0 +1,179 @@
+"""Identification: weighted residuals of measured against predicted poses, and Levenberg-Marquardt.
+
+Residual of one sample (``pose``: 6 rows, ``position``: the first 3)::
+
+    r = [(p_measured - p_model) / σ_p,  log3(R_measured R_modelᵀ) / σ_r]
+
+in the sensor's frame. Its Jacobian is exact: the position rows from the prediction's
+derivative, the rotation rows through the Jacobian of log3 (``pin.Jlog3``). The step solves
+min |J δ + r|² + λ |S δ|² (S: the columns' norms, Marquardt's scaling) by least squares,
+never by normal equations; λ starts at :data:`LAMBDA0`, nearly undamped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from fpik_pin.calibration.parameters import Parameterization
+
+#: Initial damping, relative to the columns' squared norms.
+LAMBDA0 = 1e-10
+#: Largest damping before the iteration gives up improving.
+LAMBDA_MAX = 1e12
+#: Convergence: a scaled step shorter than this (relative to 1 + the scaled parameters).
+STEP_TOL = 1e-14
+#: Convergence: a cost decrease below this fraction of the cost.
+COST_TOL = 1e-15
+
+
+@dataclass
+class Samples:
+    """Measured data, validated (see :mod:`fpik_pin.calibration.data`).
+
+    Attributes:
+        q: Joint coordinates (N, nq).
+        R: Measured rotations (N, 3, 3) (unused with ``measure="position"``).
+        p: Measured positions (N, 3) [m].
+        measure: ``"pose"`` or ``"position"``.
+        sigma_position: Position noise std [m]. sigma_rotation: rotation noise std [rad].
+    """
+
+    q: np.ndarray
+    R: np.ndarray
+    p: np.ndarray
+    measure: str
+    sigma_position: float
+    sigma_rotation: float
+
+    @property
+    def rows(self) -> int:
+        """Residual rows per sample (6 or 3)."""
+        return 6 if self.measure == "pose" else 3
+
+    def subset(self, index: np.ndarray) -> Samples:
+        """The samples at ``index``."""
+        return Samples(
+            self.q[index],
+            self.R[index],
+            self.p[index],
+            self.measure,
+            self.sigma_position,
+            self.sigma_rotation,
+        )
+
+
+def _log3_rows(E: np.ndarray) -> np.ndarray:
+    return np.array([pin.log3(e) for e in E]).reshape(-1, 3)
+
+
+def residuals(param: Parameterization, x: np.ndarray, data: Samples) -> np.ndarray:
+    """Weighted residuals, shape (N, rows)."""
+    R, pos = param.predict(x, data.q)
+    r_pos = (data.p - pos) / data.sigma_position
+    if data.measure == "position":
+        return r_pos
+    E = np.einsum("nij,nkj->nik", data.R, R)
+    return np.concatenate((r_pos, _log3_rows(E) / data.sigma_rotation), axis=1)
+
+
+def residuals_and_jacobian(
+    param: Parameterization, x: np.ndarray, data: Samples
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residuals (N, rows) and their Jacobian (N, rows, P)."""
+    R, pos, D = param.predict_with_jacobian(x, data.q)
+    r_pos = (data.p - pos) / data.sigma_position
+    J_pos = -D[:, :3] / data.sigma_position
+    if data.measure == "position":
+        return r_pos, J_pos
+    E = np.einsum("nij,nkj->nik", data.R, R)
+    r_rot = _log3_rows(E)
+    # E' = E exp(-δθ): d log3 / dδθ = -Jlog3(E).
+    JL = np.array([pin.Jlog3(e) for e in E]).reshape(-1, 3, 3)
+    J_rot = -np.einsum("nij,njk->nik", JL, D[:, 3:]) / data.sigma_rotation
+    r = np.concatenate((r_pos, r_rot / data.sigma_rotation), axis=1)
+    return r, np.concatenate((J_pos, J_rot), axis=1)
+
+
+@dataclass
+class Fit:
+    """How a Levenberg-Marquardt run went.
+
+    Attributes:
+        x: The parameters at the end (all P; only ``free`` ones changed).
+        cost: ½|r|² at the end. cost0: at the start.
+        iterations: Steps tried. converged: Whether a convergence test was met.
+        history: The cost after each accepted step.
+    """
+
+    x: np.ndarray
+    cost: float
+    cost0: float
+    iterations: int
+    converged: bool
+    history: list[float] = field(default_factory=list)
+
+
+def levenberg_marquardt(
+    param: Parameterization,
+    x0: np.ndarray,
+    data: Samples,
+    free: Sequence[int],
+    *,
+    max_iter: int = 100,
+) -> Fit:
+    """Minimizes ½|r(x)|² over the parameters ``free`` (the others stay at x0)."""
+    x = np.array(x0, dtype=float)
+    free = list(free)
+    r, J = residuals_and_jacobian(param, x, data)
+    r, J = r.reshape(-1), J.reshape(len(r.reshape(-1)), -1)[:, free]
+    cost = cost0 = 0.5 * float(r @ r)
+    lam = LAMBDA0
+    history = [cost]
+    converged = False
+    it = 0
+    while it < max_iter and free:
+        it += 1
+        scale = np.linalg.norm(J, axis=0)
+        scale[scale == 0] = 1.0
+        A = np.vstack((J, np.diag(np.sqrt(lam) * scale)))
+        b = np.concatenate((-r, np.zeros(len(free))))
+        step, *_ = np.linalg.lstsq(A, b, rcond=None)
+        trial = x.copy()
+        trial[free] += step
+        r_new = residuals(param, trial, data).reshape(-1)
+        cost_new = 0.5 * float(r_new @ r_new)
+        small = np.linalg.norm(step * scale) <= STEP_TOL * (1.0 + np.linalg.norm(x[free] * scale))
+        if np.isfinite(cost_new) and cost_new < cost:
+            decrease = cost - cost_new
+            x = trial
+            cost = cost_new
+            history.append(cost)
+            lam = max(lam / 10.0, LAMBDA0)
+            if small or decrease <= COST_TOL * cost_new or cost == 0.0:
+                converged = True
+                break
+            r, J = residuals_and_jacobian(param, x, data)
+            r, J = r.reshape(-1), J.reshape(len(r.reshape(-1)), -1)[:, free]
+        else:
+            if small:
+                converged = True
+                break
+            lam *= 10.0
+            if lam > LAMBDA_MAX:
+                converged = True  # no direction improves the cost: a (local) minimum
+                break
+    return Fit(x, cost, cost0, it, converged, history)
+
+
+__all__ = [
+    "LAMBDA0",
+    "Fit",
+    "Samples",
+    "levenberg_marquardt",
+    "residuals",
+    "residuals_and_jacobian",
+]

@@ -1,0 +1,346 @@
+"""``CalibrationResult``: what :func:`fpik_pin.calibrate` identified, how well, and its products.
+
+Products: :meth:`CalibrationResult.robot` (the corrected model, loaded from the corrected URDF
+text), :meth:`~CalibrationResult.urdf`, :meth:`~CalibrationResult.predict` (poses in the
+sensor's frame, base registration included) and :meth:`~CalibrationResult.save` /
+:meth:`~CalibrationResult.load` (JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from fpik_pin import atomic
+from fpik_pin.calibration.urdf import corrected_urdf
+from fpik_pin.exceptions import ResultFileError
+from fpik_pin.pose import orientation_error, pose12
+from fpik_pin.robot import Robot
+
+#: Format tag of saved results.
+FORMAT = "fpik_pin.calibration/1"
+
+
+@dataclass
+class CalibrationParameter:
+    """One row of the parameter table.
+
+    Attributes:
+        name: E.g. ``joint3.ry``, ``tool.tz``, ``base.rx``, ``joint2.offset``.
+        group: placements, offsets, tool or base.
+        unit: ``m`` or ``rad``.
+        value: The identified value (0 when not identified).
+        std: Its standard deviation (a-posteriori; NaN when not identified).
+        identified: Whether the data determine it.
+        reason: Why not: ``redundant`` (a combination of other parameters for any poses),
+            ``no effect`` (it moves nothing that is measured), ``not excited`` (other poses
+            would identify it; these data cannot tell it from the ones named); empty if
+            identified.
+        redundant_with: The identified parameters it cannot be told apart from.
+    """
+
+    name: str
+    group: str
+    unit: str
+    value: float
+    std: float
+    identified: bool
+    reason: str = ""
+    redundant_with: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Residuals:
+    """Per-sample errors of the model against the measurements.
+
+    Attributes:
+        position: |p_measured - p_model| [m], shape (N,).
+        orientation: Geodesic angle [rad], shape (N,) (NaN with position-only data).
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray
+
+    def summary(self) -> dict[str, float]:
+        """RMS and max of both errors."""
+        out = {}
+        for key, v in (("position", self.position), ("orientation", self.orientation)):
+            ok = np.isfinite(v)
+            out[f"{key}_rms"] = float(np.sqrt(np.mean(v[ok] ** 2))) if ok.any() else math.nan
+            out[f"{key}_max"] = float(v[ok].max()) if ok.any() else math.nan
+        return out
+
+
+@dataclass
+class CalibrationResult:
+    """The outcome of :func:`fpik_pin.calibrate`.
+
+    Attributes:
+        robot_info: Name, source, frame, joint names of the nominal model.
+        groups: The parameter groups asked for. measure: ``pose`` or ``position``.
+        sigma_position: Noise std assumed [m]. sigma_rotation: [rad].
+        parameters: The parameter table.
+        joint_corrections: (nq, 6) twists [m, rad] of the joint placements.
+        tool_correction: (6,) twist of the end-effector frame. base_correction: (6,) twist
+            of the base registration (the sensor's frame: measured = exp6(base) · model).
+        rank: Parameters identified. structural_rank: Parameters any poses could identify
+            (the base parameters). n_parameters: Parameters asked for.
+        condition: Condition number of the identified columns (unit-norm columns).
+        residual_scale: sqrt(SSR / (rows - rank)) of the fit: ≈ 1 when the noise levels
+            given are right.
+        converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
+        before: Residuals of the nominal model on the fitted samples. after: of the result.
+        outliers: Fitted samples whose residual exceeds the 99.9 % chi-square bound.
+        holdout_before / holdout_after: Residuals on the held-out samples (None without).
+        train_index / holdout_index: Which input samples were fitted / held out.
+        warnings: Poor conditioning, parameters the data cannot identify, outliers, ...
+        wall_time: Seconds spent.
+        nominal_urdf: The nominal URDF text. package_dirs: mesh directories.
+    """
+
+    robot_info: dict[str, Any]
+    groups: list[str]
+    measure: str
+    sigma_position: float
+    sigma_rotation: float
+    parameters: list[CalibrationParameter]
+    joint_corrections: np.ndarray
+    tool_correction: np.ndarray
+    base_correction: np.ndarray
+    rank: int
+    structural_rank: int
+    n_parameters: int
+    condition: float
+    residual_scale: float
+    converged: bool
+    iterations: int
+    before: Residuals
+    after: Residuals
+    outliers: np.ndarray
+    holdout_before: Residuals | None
+    holdout_after: Residuals | None
+    train_index: np.ndarray
+    holdout_index: np.ndarray
+    warnings: list[str]
+    wall_time: float
+    nominal_urdf: str
+    package_dirs: list[str] = field(default_factory=list)
+
+    # ------------------------------------------------------------------ products
+    @property
+    def identifiable(self) -> bool:
+        """Whether the data identify every base parameter of the groups asked for."""
+        return self.rank == self.structural_rank
+
+    def nominal(self) -> Robot:
+        """The nominal model the calibration started from."""
+        return Robot.from_urdf_string(
+            self.nominal_urdf,
+            frame=self.robot_info["frame"],
+            source=self.robot_info.get("source", "<calibration>"),
+            package_dirs=self.package_dirs,
+        )
+
+    def urdf(self) -> str:
+        """The corrected URDF text (corrections in joint origins; base not included)."""
+        src = self.robot_info.get("source", "")
+        return corrected_urdf(
+            self.nominal(),
+            self.joint_corrections,
+            self.tool_correction,
+            comment=f"calibrated by fpik_pin from {src}: {self.rank} parameters "
+            f"({', '.join(self.groups)}), {self.measure} data",
+        )
+
+    def robot(self) -> Robot:
+        """The corrected model, loaded from :meth:`urdf` (same frame; no base registration)."""
+        robot = Robot.from_urdf_string(
+            self.urdf(),
+            frame=self.robot_info["frame"],
+            source=f"calibrated:{self.robot_info.get('source', '')}",
+            package_dirs=self.package_dirs,
+        )
+        robot.name = f"{self.robot_info.get('name', robot.name)}_calibrated"
+        return robot
+
+    @property
+    def base_placement(self) -> np.ndarray:
+        """The robot base in the sensor's frame, 4×4 (identity without base registration)."""
+        return pin.exp6(pin.Motion(np.asarray(self.base_correction, dtype=float))).homogeneous
+
+    def predict(self, q: np.ndarray, robot: Robot | None = None) -> np.ndarray:
+        """Poses the sensor would measure at q (N, nq), pose12 rows (N, 12)."""
+        robot = robot or self.robot()
+        B = self.base_placement
+        out = []
+        for qk in np.atleast_2d(q):
+            x = robot.pose12(qk)
+            R, p = B[:3, :3] @ x[:9].reshape(3, 3), B[:3, :3] @ x[9:] + B[:3, 3]
+            out.append(pose12(R, p))
+        return np.array(out)
+
+    def error_against(self, exact: Robot, q: np.ndarray) -> dict[str, float]:
+        """Model error against a known exact model at q (N, nq): RMS and max, [m] and [rad]."""
+        robot = self.robot()
+        model = np.array([robot.pose12(qk) for qk in q])
+        truth = np.array([exact.pose12(qk) for qk in q])
+        res = Residuals(
+            np.linalg.norm(model[:, 9:] - truth[:, 9:], axis=1), orientation_error(model, truth)
+        )
+        return res.summary()
+
+    # ------------------------------------------------------------------ reporting
+    def table(self) -> str:
+        """The parameter table as text."""
+        lines = [
+            f"{'parameter':<30} {'value':>14} {'std':>11}  identified",
+        ]
+        for p in self.parameters:
+            std = "-" if not math.isfinite(p.std) else f"{p.std:.3g}"
+            status = "yes" if p.identified else f"no ({p.reason})"
+            if p.redundant_with:
+                more = len(p.redundant_with) - 3
+                status += " with " + ", ".join(p.redundant_with[:3])
+                status += f" +{more}" if more > 0 else ""
+            lines.append(f"{p.name:<30} {p.value:>14.6g} {std:>11}  {status}")
+        return "\n".join(lines)
+
+    def summary(self) -> dict[str, Any]:
+        """The headline numbers (JSON-ready)."""
+        out: dict[str, Any] = {
+            "robot": self.robot_info.get("name"),
+            "measure": self.measure,
+            "groups": list(self.groups),
+            "samples": len(self.train_index),
+            "holdout_samples": len(self.holdout_index),
+            "parameters": self.n_parameters,
+            "rank": self.rank,
+            "structural_rank": self.structural_rank,
+            "identifiable": self.identifiable,
+            "condition": self.condition,
+            "residual_scale": self.residual_scale,
+            "converged": self.converged,
+            "iterations": self.iterations,
+            "outliers": int(np.count_nonzero(self.outliers)),
+            "before": self.before.summary(),
+            "after": self.after.summary(),
+            "warnings": list(self.warnings),
+            "wall_time": self.wall_time,
+        }
+        if self.holdout_after is not None and self.holdout_before is not None:
+            out["holdout_before"] = self.holdout_before.summary()
+            out["holdout_after"] = self.holdout_after.summary()
+        return out
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        """Everything, JSON-ready (arrays as lists, NaN as None)."""
+        d = {
+            "format": FORMAT,
+            **{k: getattr(self, k) for k in _PLAIN},
+            "parameters": [asdict(p) for p in self.parameters],
+        }
+        for key in _ARRAYS:
+            d[key] = np.asarray(getattr(self, key)).tolist()
+        for key in _RESIDUALS:
+            value = getattr(self, key)
+            d[key] = None if value is None else {k: v.tolist() for k, v in asdict(value).items()}
+        return _clean(d)
+
+    def save(self, path: str | Path) -> Path:
+        """Writes the result as JSON, atomically. Returns the path."""
+        return atomic.write_text(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> CalibrationResult:
+        """Reads a result written by :meth:`save`.
+
+        Raises:
+            ResultFileError: Missing, unreadable or not a calibration result.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ResultFileError(f"calibration file {str(path)!r} does not exist")
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {exc}") from exc
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            raise ResultFileError(f"{str(path)!r} is not a fpik_pin calibration ({FORMAT})")
+        try:
+            kw = {k: d[k] for k in _PLAIN}
+            kw["parameters"] = [
+                CalibrationParameter(**{**p, "std": _num(p["std"])}) for p in d["parameters"]
+            ]
+            for key in _ARRAYS:
+                kw[key] = np.array(d[key], dtype=float if "index" not in key else int)
+            kw["outliers"] = kw["outliers"].astype(bool)
+            for key in _RESIDUALS:
+                v = d[key]
+                kw[key] = None if v is None else Residuals(*(_arr(v[k]) for k in _RES_FIELDS))
+            kw["condition"] = _num(kw["condition"])
+            kw["residual_scale"] = _num(kw["residual_scale"])
+            return cls(**kw)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ResultFileError(f"calibration file {str(path)!r} is incomplete: {exc}") from exc
+
+
+_PLAIN = (
+    "robot_info",
+    "groups",
+    "measure",
+    "sigma_position",
+    "sigma_rotation",
+    "rank",
+    "structural_rank",
+    "n_parameters",
+    "condition",
+    "residual_scale",
+    "converged",
+    "iterations",
+    "warnings",
+    "wall_time",
+    "nominal_urdf",
+    "package_dirs",
+)
+_ARRAYS = (
+    "joint_corrections",
+    "tool_correction",
+    "base_correction",
+    "outliers",
+    "train_index",
+    "holdout_index",
+)
+_RESIDUALS = ("before", "after", "holdout_before", "holdout_after")
+_RES_FIELDS = ("position", "orientation")
+
+
+def _num(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _arr(v: Any) -> np.ndarray:
+    return np.array([math.nan if x is None else x for x in v], dtype=float)
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+__all__ = ["FORMAT", "CalibrationParameter", "CalibrationResult", "Residuals"]
