@@ -9,7 +9,12 @@ moved tool. :func:`perturb_urdf_string` does the same to any URDF arm:
   [-``length_pct``, ``length_pct``] %, and shifted by a vector of random direction and a length
   uniform in [0, ``offset_mm``];
 * the fixed joint that carries the end-effector frame (the tool offset) is shifted by a vector
-  of random direction and a length uniform in [0, ``tool_mm``].
+  of random direction and a length uniform in [0, ``tool_mm``];
+* with ``zero_deg`` > 0 (default 0: off), every revolute or continuous chain joint gets a zero
+  offset uniform in [-``zero_deg``, ``zero_deg``]: its origin turns about its own axis, so the
+  real joint stands at that angle when q = 0 (the most common real calibration error). The
+  offsets are drawn after everything else of a joint, so with ``zero_deg = 0`` the twin of a
+  seed is the same as without the option.
 
 Everything else (meshes, inertias, limits, joints off the chain, mimic, transmissions, Gazebo
 tags) is kept. The URDF is read and written with yourdfpy; what yourdfpy's writer drops
@@ -52,6 +57,12 @@ DEFAULTS: dict[str, float] = {
     "tool_mm": 10.0,
 }
 
+#: Joint zero offset magnitude [deg] by default: none (twins made before the option existed
+#: stay the same).
+ZERO_DEG_DEFAULT = 0.0
+#: Every perturbation magnitude with its default.
+MAGNITUDES: dict[str, float] = {**DEFAULTS, "zero_deg": ZERO_DEG_DEFAULT}
+
 #: Top-level URDF elements yourdfpy's object model holds (everything else is copied back).
 _MODELLED_TOP = {"link", "joint", "material"}
 
@@ -68,6 +79,7 @@ class JointChange:
         scale: The factor applied to the origin translation.
         axis_before: Unit axis in the joint frame, before. axis_after: after.
         xyz_before: Origin translation [m] in the parent link frame, before. xyz_after: after.
+        zero_offset_deg: The joint's zero offset [deg] (0 unless ``zero_deg`` > 0).
     """
 
     name: str
@@ -79,6 +91,7 @@ class JointChange:
     axis_after: list[float]
     xyz_before: list[float]
     xyz_after: list[float]
+    zero_offset_deg: float = 0.0
 
 
 @dataclass
@@ -126,7 +139,8 @@ class PerturbReport:
             f"exact twin of {self.source} (frame {self.frame}): "
             f"axis tilt <= {p['axis_deg']:g} deg, origin shift <= {p['offset_mm']:g} mm, "
             f"lengths +-{p['length_pct']:g} %, "
-            f"tool shift <= {p['tool_mm']:g} mm",
+            f"tool shift <= {p['tool_mm']:g} mm"
+            + (f", joint zero offsets <= {p['zero_deg']:g} deg" if p.get("zero_deg") else ""),
             f"  {'joint':<28} {'tilt [deg]':>10} {'shift [mm]':>10} {'length x':>9}",
         ]
         for j in self.joints:
@@ -146,19 +160,27 @@ def _fmt(v: list[float]) -> str:
 
 
 def check_magnitudes(
-    axis_deg: float, offset_mm: float, length_pct: float, tool_mm: float
+    axis_deg: float,
+    offset_mm: float,
+    length_pct: float,
+    tool_mm: float,
+    zero_deg: float = ZERO_DEG_DEFAULT,
 ) -> dict[str, float]:
     """Validates perturbation magnitudes.
 
+    Returns:
+        The magnitudes as floats; ``zero_deg`` only when it is > 0.
+
     Raises:
-        ParameterError: A value is not finite, negative, ``axis_deg`` > 90 or
-            ``length_pct`` >= 100.
+        ParameterError: A value is not finite, negative, ``axis_deg`` > 90,
+            ``length_pct`` >= 100 or ``zero_deg`` > 180.
     """
     values = {
         "axis_deg": axis_deg,
         "offset_mm": offset_mm,
         "length_pct": length_pct,
         "tool_mm": tool_mm,
+        "zero_deg": zero_deg,
     }
     out = {}
     for name, value in values.items():
@@ -173,6 +195,10 @@ def check_magnitudes(
         raise ParameterError(f"axis_deg must be <= 90, got {axis_deg}")
     if out["length_pct"] >= 100:
         raise ParameterError(f"length_pct must be < 100, got {length_pct}")
+    if out["zero_deg"] > 180:
+        raise ParameterError(f"zero_deg must be <= 180, got {zero_deg}")
+    if out["zero_deg"] == 0:
+        del out["zero_deg"]
     return out
 
 
@@ -234,6 +260,7 @@ def perturb_urdf_string(
     offset_mm: float = DEFAULTS["offset_mm"],
     length_pct: float = DEFAULTS["length_pct"],
     tool_mm: float = DEFAULTS["tool_mm"],
+    zero_deg: float = ZERO_DEG_DEFAULT,
     source: str = "<string>",
     mesh_filename: Callable[[str], str] | None = None,
 ) -> tuple[str, PerturbReport]:
@@ -247,6 +274,8 @@ def perturb_urdf_string(
         offset_mm: Largest origin shift [mm], >= 0.
         length_pct: Largest relative change of each origin translation [%], in [0, 100).
         tool_mm: Largest shift of the tool offset [mm], >= 0.
+        zero_deg: Largest joint zero offset [deg], in [0, 180] (revolute and continuous
+            joints; 0: none).
         source: How to name the input in messages and in the report.
         mesh_filename: Maps each mesh file name to the one written (default: unchanged).
 
@@ -258,7 +287,8 @@ def perturb_urdf_string(
         UnsupportedJointError: The chain has a joint the solvers do not handle.
         ParameterError: A bad magnitude.
     """
-    params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm)
+    params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm, zero_deg)
+    max_zero = math.radians(params.get("zero_deg", 0.0))
     nominal = Robot.from_urdf_string(xml, frame=frame, source=source)
     urdf = _load(xml, source)
     check_tree(urdf, source)
@@ -277,6 +307,11 @@ def perturb_urdf_string(
         scale = 1.0 + rng.uniform(-1.0, 1.0) * params["length_pct"] / 100.0
         xyz = origin[:3, 3].copy()
         origin[:3, 3] = scale * xyz + shift
+        zero = 0.0
+        if max_zero > 0 and joint.type in ("revolute", "continuous"):
+            # Turning the joint frame about its own axis leaves the axis where it is.
+            zero = rng.uniform(-max_zero, max_zero)
+            origin[:3, :3] = origin[:3, :3] @ pin.exp3(zero * new_axis)
         joint.axis = new_axis
         joint.origin = origin
         report.joints.append(
@@ -290,6 +325,7 @@ def perturb_urdf_string(
                 axis_after=new_axis.tolist(),
                 xyz_before=xyz.tolist(),
                 xyz_after=origin[:3, 3].tolist(),
+                zero_offset_deg=math.degrees(zero),
             )
         )
     link = _frame_link(urdf, nominal.frame)
@@ -319,7 +355,9 @@ def perturb_urdf_string(
     comment = etree.Comment(
         f" exact twin of {Path(source).name} made by fpik perturb: axis tilt <= {p['axis_deg']:g}"
         f" deg, origin shift <= {p['offset_mm']:g} mm, lengths +-{p['length_pct']:g} %, tool"
-        f" shift <= {p['tool_mm']:g} mm "
+        f" shift <= {p['tool_mm']:g} mm"
+        + (f", joint zero offsets <= {p['zero_deg']:g} deg" if "zero_deg" in p else "")
+        + " "
     )
     tree.getroot().insert(0, comment)
     buf = io.BytesIO()
@@ -406,6 +444,8 @@ def perturbed_twin(
 
 __all__ = [
     "DEFAULTS",
+    "MAGNITUDES",
+    "ZERO_DEG_DEFAULT",
     "JointChange",
     "PerturbReport",
     "ToolChange",

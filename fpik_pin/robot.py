@@ -606,7 +606,12 @@ def chain_placements(
     joint_corrections: np.ndarray | None = None,
     frame_correction: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World placements where each correction acts, for many configurations.
+    """World placements where each correction acts, for many configurations at once.
+
+    The placements come from Pinocchio's model (joint placements, frame placement, motion
+    subspaces); the product along the chain is done in numpy for all configurations at once
+    (a per-configuration Pinocchio call with its Python overhead cost 50x more). Tests
+    compare it with Pinocchio's forward kinematics.
 
     Args:
         robot: The chain.
@@ -620,19 +625,29 @@ def chain_placements(
         corrected end-effector frame's world placement.
     """
     model = _corrected_model(robot, joint_corrections, frame_correction)
-    data = model.createData()
     q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != robot.nq or not np.isfinite(q).all():
+        raise ConfigurationError(f"q must be finite, of shape (N, {robot.nq}); got {q.shape}")
     n = robot.nq
-    A = np.empty((len(q), n, 4, 4))
-    T = np.empty((len(q), 4, 4))
-    placements = [model.jointPlacements[j] for j in range(1, model.njoints)]
-    parents = [model.parents[j] for j in range(1, model.njoints)]
-    fid = robot._fid
-    for k, qk in enumerate(q):
-        pin.forwardKinematics(model, data, robot._to_pin(robot.check_q(qk)))
-        for i in range(n):
-            A[k, i] = (data.oMi[parents[i]] * placements[i]).homogeneous
-        T[k] = pin.updateFramePlacement(model, data, fid).homogeneous
+    subspaces = joint_motion_subspaces(robot)
+    N = len(q)
+    A = np.empty((N, n, 4, 4))
+    H = np.broadcast_to(np.eye(4), (N, 4, 4))
+    for i in range(n):
+        jid = i + 1
+        if model.parents[jid] != jid - 1:  # pragma: no cover - chain models are serial
+            raise ConfigurationError(f"{robot.name} is not a serial chain")
+        A[:, i] = H @ model.jointPlacements[jid].homogeneous
+        v, w = subspaces[i, :3], subspaces[i, 3:]
+        X = np.broadcast_to(np.eye(4), (N, 4, 4)).copy()
+        if np.any(w):  # revolute: rotation about w through the joint origin (Rodrigues)
+            K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+            s, c = np.sin(q[:, i]), np.cos(q[:, i])
+            X[:, :3, :3] += s[:, None, None] * K + (1.0 - c)[:, None, None] * (K @ K)
+        else:  # prismatic: translation along v
+            X[:, :3, 3] = q[:, i, None] * v
+        H = A[:, i] @ X
+    T = H @ model.frames[robot._fid].placement.homogeneous
     return A, T
 
 

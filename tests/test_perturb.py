@@ -164,3 +164,33 @@ def test_bad_urdf_and_frame(panda, rng, tmp_path):
         perturb_urdf_string(panda.urdf_xml, rng, frame="no_such_frame")
     with pytest.raises(URDFError):
         perturb_urdf_file(tmp_path / "missing.urdf", tmp_path / "out.urdf", rng)
+
+
+def test_zero_offsets_are_off_by_default_and_keep_todays_twins(panda):
+    a, report = perturb_urdf_string(panda.urdf_xml, np.random.default_rng(5), frame=panda.frame)
+    b, _ = perturb_urdf_string(
+        panda.urdf_xml, np.random.default_rng(5), frame=panda.frame, zero_deg=0.0
+    )
+    assert a == b
+    assert "zero_deg" not in report.params
+    assert all(j.zero_offset_deg == 0.0 for j in report.joints)
+
+
+def test_zero_offsets_turn_each_joint_about_its_axis(panda, rng):
+    twin, report = perturbed_twin(
+        panda,
+        np.random.default_rng(2),
+        axis_deg=0,
+        offset_mm=0,
+        length_pct=0,
+        tool_mm=0,
+        zero_deg=4.0,
+    )
+    offsets = np.radians([j.zero_offset_deg for j in report.joints])
+    assert report.params["zero_deg"] == 4.0
+    assert 0 < np.abs(offsets).max() <= np.radians(4.0)
+    for _ in range(5):
+        q = panda.random_configuration(rng)
+        assert np.abs(twin.pose12(q) - panda.pose12(q + offsets)).max() <= 1e-12
+    with pytest.raises(ParameterError, match="zero_deg"):
+        perturbed_twin(panda, np.random.default_rng(2), zero_deg=200.0)

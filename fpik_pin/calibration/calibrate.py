@@ -26,7 +26,6 @@ from fpik_pin.calibration.data import check_samples, load_pairs
 from fpik_pin.calibration.identification import (
     Samples,
     levenberg_marquardt,
-    residuals,
     residuals_and_jacobian,
 )
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization

@@ -59,7 +59,7 @@ def excitation_poses(
     params: Iterable[str] | str = DEFAULT_GROUPS,
     candidates: int | None = None,
 ) -> np.ndarray:
-    """n configurations within the joint limits for calibration measurements.
+    """Configurations (n of them) within the joint limits for calibration measurements.
 
     Args:
         robot: The nominal model.

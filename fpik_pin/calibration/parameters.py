@@ -163,25 +163,29 @@ class Parameterization:
         RT, pT = T[:, :3, :3], T[:, :3, 3]
         N, P = len(q), len(self)
         D = np.zeros((N, 6, P))
-        for k, spec in enumerate(self.specs):
-            if spec.group == "tool":
-                v = _right_jacobian(tool) @ self._D[k]
-                d = np.concatenate(
-                    (np.einsum("nij,j->ni", RT, v[:3]), np.einsum("nij,j->ni", RT, v[3:])), axis=1
-                )
+        targets = [("base", -1, base), ("tool", -1, tool)]
+        targets += [("joint", i, joints[i]) for i in range(self.robot.nq)]
+        for kind, i, x in targets:
+            if kind == "joint":
+                cols = np.flatnonzero(self._joint == i)
             else:
-                if spec.group == "base":
-                    RA = np.broadcast_to(np.eye(3), RT.shape)
-                    pA = np.zeros_like(pT)
-                    x = base
-                else:
-                    RA, pA = A[:, spec.joint, :3, :3], A[:, spec.joint, :3, 3]
-                    x = joints[spec.joint]
-                v = _right_jacobian(x) @ self._D[k]
-                w = np.einsum("nij,j->ni", RA, v[3:])
-                lin = np.einsum("nij,j->ni", RA, v[:3]) + np.cross(w, pT - pA)
-                d = np.concatenate((lin, w), axis=1)
-            D[:, :, k] = d
+                cols = np.flatnonzero(self._group == kind)
+            if not len(cols):
+                continue
+            V = _right_jacobian(x) @ self._D[cols].T  # (6, m) local twists
+            if kind == "tool":
+                D[:, :3, cols] = RT @ V[:3]
+                D[:, 3:, cols] = RT @ V[3:]
+                continue
+            if kind == "base":
+                w = np.broadcast_to(V[3:], (N, 3, len(cols)))
+                lin = V[:3] + np.cross(w, pT[:, :, None], axis=1)
+            else:
+                RA, pA = A[:, i, :3, :3], A[:, i, :3, 3]
+                w = RA @ V[3:]
+                lin = RA @ V[:3] + np.cross(w, (pT - pA)[:, :, None], axis=1)
+            D[:, :3, cols] = lin
+            D[:, 3:, cols] = w
         RB = pin.exp3(base[3:]) if np.any(base) else None
         R, pos = _apply_base(base, RT, pT)
         if RB is not None:

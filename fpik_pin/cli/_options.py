@@ -24,7 +24,7 @@ from fpik_pin.exceptions import (
     FrameNotFoundError,
     ParameterError,
 )
-from fpik_pin.perturb import DEFAULTS as PERTURB_DEFAULTS
+from fpik_pin.perturb import MAGNITUDES as PERTURB_DEFAULTS
 from fpik_pin.perturb import PerturbReport
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import SOLVERS, Flag, Param, Solver, make_solver
@@ -151,6 +151,7 @@ def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None
         ("--offset-mm", "offset_mm", "largest joint origin shift [mm]"),
         ("--length-pct", "length_pct", "largest link length change [%%]"),
         ("--tool-mm", "tool_mm", "largest tool offset shift [mm]"),
+        ("--zero-deg", "zero_deg", "largest joint zero offset [deg]"),
     ):
         g.add_argument(
             flag,

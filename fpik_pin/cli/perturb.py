@@ -12,7 +12,13 @@ from fpik_pin.catalog import EXAMPLE_ARMS, PAPER_PREFIX, load_robot
 from fpik_pin.cli import EXIT_OK, add_common, say
 from fpik_pin.cli._options import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
 from fpik_pin.exceptions import ParameterError
-from fpik_pin.perturb import DEFAULTS, perturb_urdf_file, perturb_urdf_string, write_text_atomic
+from fpik_pin.perturb import (
+    DEFAULTS,
+    MAGNITUDES,
+    perturb_urdf_file,
+    perturb_urdf_string,
+    write_text_atomic,
+)
 
 ORDER = 50
 
@@ -20,8 +26,8 @@ _DESCRIPTION = """\
 Write an "exact" twin of a nominal arm: every joint on the chain to the end-effector frame gets
 its axis tilted by a random rotation of up to --axis-deg, its origin translation scaled by up to
 +-(--length-pct) and shifted by up to --offset-mm; the fixed joint that carries the frame (the
-tool offset) is shifted by up to --tool-mm. Meshes, inertias, limits, mimic joints,
-transmissions and everything else are kept.
+tool offset) is shifted by up to --tool-mm; --zero-deg adds joint zero offsets (default none).
+Meshes, inertias, limits, mimic joints, transmissions and everything else are kept.
 
 The paper's exact arm tilts its axes by 1.8-15.4 deg, makes its links 10-20 % longer and moves
 its 4.3 m tool by 245 mm; the defaults are of that order for a metre-scale arm. Real calibration
@@ -85,6 +91,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"largest tool offset shift [mm] (default {DEFAULTS['tool_mm']:g})",
     )
     p.add_argument(
+        "--zero-deg",
+        type=nonnegative_float,
+        default=MAGNITUDES["zero_deg"],
+        metavar="DEG",
+        help="largest joint zero offset [deg] of revolute/continuous joints, <= 180 (default "
+        f"{MAGNITUDES['zero_deg']:g}: none)",
+    )
+    p.add_argument(
         "--seed", type=nonnegative_int, default=0, metavar="N", help="random seed >= 0 (default 0)"
     )
     p.add_argument("--json", action="store_true", help="print the changes as JSON")
@@ -96,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     """Runs ``fpik perturb``."""
     if (args.nominal is None) == (args.robot is None):
         raise ParameterError("give a NOMINAL.urdf file or --robot NAME (one of them)")
-    magnitudes = {k: getattr(args, k) for k in DEFAULTS}
+    magnitudes = {k: getattr(args, k) for k in MAGNITUDES}
     rng = np.random.default_rng(args.seed)
     out = Path(args.output)
     if args.robot is not None:
