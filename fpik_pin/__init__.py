@@ -1,12 +1,21 @@
 """fpik_pin: adaptive, matrix-inversion-free inverse kinematics for redundant arms.
 
 The public API: models (:class:`Robot`, :func:`load_robot`, :func:`paper_arm`), the sensor
-boundary (:class:`Plant`, :class:`ModelPlant`), the solvers, the tracking driver (:func:`track`,
-:func:`solve`, :class:`TrackResult`) and the error hierarchy (:class:`FpikError`).
+boundary (:class:`Plant`, :class:`ModelPlant`, :class:`GravityCompliancePlant`), the solvers,
+the tracking driver (:func:`track`, :func:`solve`, :class:`TrackResult`), calibration
+(:func:`calibrate`, :func:`excitation_poses`, :class:`CalibrationResult`) and the error
+hierarchy (:class:`FpikError`).
 """
 
 from fpik_pin.batch import track_batch
+from fpik_pin.calibration import (
+    CalibrationResult,
+    calibrate,
+    calibrate_results,
+    excitation_poses,
+)
 from fpik_pin.catalog import load_robot
+from fpik_pin.compliance import GravityCompliancePlant
 from fpik_pin.exceptions import (
     ConfigurationError,
     FpikError,
@@ -56,11 +65,13 @@ __all__ = [
     "PAPER_SCHEDULE",
     "SOLVERS",
     "BroydenSolver",
+    "CalibrationResult",
     "ConfigurationError",
     "DampedLeastSquaresSolver",
     "FPISolver",
     "FpikError",
     "FrameNotFoundError",
+    "GravityCompliancePlant",
     "JacobianTransposeSolver",
     "KrylovFPISolver",
     "MeasurementError",
@@ -86,6 +97,9 @@ __all__ = [
     "UnsupportedJointError",
     "__version__",
     "abstract_rotation",
+    "calibrate",
+    "calibrate_results",
+    "excitation_poses",
     "load_robot",
     "make_solver",
     "paper_arm",

@@ -116,11 +116,23 @@ def _robot_names_help() -> str:
     return ", ".join(robot_names())
 
 
-def add_model_options(p: argparse.ArgumentParser, *, exact: bool = True) -> None:
-    """``--nominal`` / ``--robot``, ``--frame``, and (``exact``) the exact-arm options."""
+def add_model_options(
+    p: argparse.ArgumentParser,
+    *,
+    exact: bool = True,
+    required: bool = True,
+    nominal_flags: tuple[str, ...] = ("--nominal",),
+) -> None:
+    """``--nominal`` / ``--robot``, ``--frame``, and (``exact``) the exact-arm options.
+
+    ``required=False`` lets a command check for the model itself; ``nominal_flags`` adds
+    aliases of ``--nominal`` (e.g. ``--urdf``).
+    """
     g = p.add_argument_group("models")
-    which = g.add_mutually_exclusive_group(required=True)
-    which.add_argument("--nominal", metavar="URDF", help="the nominal model's URDF file")
+    which = g.add_mutually_exclusive_group(required=required)
+    which.add_argument(
+        *nominal_flags, dest="nominal", metavar="URDF", help="the nominal model's URDF file"
+    )
     which.add_argument(
         "--robot",
         metavar="NAME",

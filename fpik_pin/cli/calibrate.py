@@ -1,0 +1,288 @@
+"""``fpik calibrate``: identify a corrected URDF from measured poses (or simulate it)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
+from fpik_pin.cli._options import (
+    PAPER_ROBOT,
+    add_model_options,
+    info,
+    jsonable,
+    load_models,
+    make_plant,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    write_atomic,
+)
+from fpik_pin.exceptions import ParameterError
+
+ORDER = 40
+
+#: Random configurations at which a simulated calibration is compared with its twin.
+TWIN_TEST_POSES = 1000
+#: Seed of those configurations.
+TWIN_TEST_SEED = 2024
+#: Default hold-out tolerance, in units of the position noise std.
+TOLERANCE_SIGMAS = 3.0
+
+_EPILOG = f"""\
+data (--data): tracking results (.npz from `fpik track`; every iteration's (q, measured) pair
+when the run recorded them, else one pair per grid point) or CSV files with one sample per
+row: nq joint values [rad or m], then 12 pose12 entries (rotation row-major, position [m]) or
+3 position entries [m]; an optional header line.
+
+simulation (--excite N): N excitation poses (--excite-method random or d-optimal) measured
+on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact arm for --robot
+{PAPER_ROBOT}) with the sensor noise of --noise-position/--noise-rotation; the result is
+compared with that arm at {TWIN_TEST_POSES} random q.
+
+exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or the
+hold-out (or, simulated, the twin) position RMS exceeds --tolerance (outputs are written);
+2 bad input.
+
+--study writes the calibration experiment (report and figures) into --out.
+
+examples:
+  fpik calibrate --robot panda --perturb-seed 3 --excite 50 --noise-position 1e-4 \\
+      --noise-rotation 1e-4 -o panda_calibrated.urdf
+  fpik calibrate --urdf arm.urdf --data run1.npz run2.npz --holdout 0.2 -o arm_calibrated.urdf
+  fpik calibrate --study --out calibration_study/
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Adds the ``calibrate`` subcommand."""
+    from fpik_pin.calibration import EXCITATION_METHODS, GROUPS
+
+    p = sub.add_parser(
+        "calibrate",
+        help="identify a corrected URDF from measured poses (or a simulated excitation)",
+        description="Identify corrections of the joint placements, the tool frame, joint "
+        "offsets and the sensor's base frame from measured (q, pose) pairs by "
+        "Levenberg-Marquardt on the base parameters, and write a corrected URDF (corrections "
+        "in the joint origins; it goes straight into `fpik track --urdf/--nominal`).",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_model_options(p, required=False, nominal_flags=("--nominal", "--urdf"))
+    g = p.add_argument_group("data")
+    which = g.add_mutually_exclusive_group()
+    which.add_argument(
+        "--data", nargs="+", metavar="FILE", help="result .npz or pose .csv files (see below)"
+    )
+    which.add_argument(
+        "--excite", type=positive_int, metavar="N", help="simulate N excitation poses"
+    )
+    g.add_argument(
+        "--excite-method",
+        choices=EXCITATION_METHODS,
+        default="random",
+        help="how --excite chooses poses (default random)",
+    )
+    g.add_argument(
+        "--excite-seed", type=nonnegative_int, default=0, metavar="N", help="(default 0)"
+    )
+    g.add_argument(
+        "--grid-only",
+        action="store_true",
+        help="from tracking results use one pair per grid point even when every iteration "
+        "was recorded",
+    )
+    g = p.add_argument_group("identification")
+    g.add_argument(
+        "--measure",
+        choices=("pose", "position"),
+        help="use full poses or positions only (default: what the data have)",
+    )
+    g.add_argument(
+        "--params",
+        default="placements,tool",
+        metavar="LIST",
+        help=f"comma list of parameter groups: {', '.join(GROUPS)} (default placements,tool)",
+    )
+    g.add_argument(
+        "--sigma-position",
+        type=positive_float,
+        metavar="M",
+        help="position noise std of the data [m] (default: --noise-position when simulating "
+        "with noise, else 1e-4)",
+    )
+    g.add_argument(
+        "--sigma-rotation",
+        type=positive_float,
+        metavar="RAD",
+        help="rotation noise std [rad] (default: --noise-rotation when simulating, else 1e-4)",
+    )
+    g.add_argument(
+        "--holdout",
+        type=float,
+        default=0.0,
+        metavar="FRAC",
+        help="fraction of the samples kept out of the fit to validate it (default 0)",
+    )
+    g.add_argument(
+        "--tolerance",
+        type=positive_float,
+        metavar="M",
+        help=f"hold-out (simulated: twin) position RMS [m] above which the command fails "
+        f"(default {TOLERANCE_SIGMAS:g} x the position noise std)",
+    )
+    g = p.add_argument_group("outputs")
+    g.add_argument("-o", "--output", metavar="CALIBRATED.urdf", help="the corrected URDF")
+    g.add_argument("--save", metavar="RESULT.json", help="the full calibration result (JSON)")
+    g.add_argument("--json", action="store_true", help="print the summary as JSON")
+    g.add_argument(
+        "--study", action="store_true", help="run the calibration experiment into --out"
+    )
+    g.add_argument("--out", metavar="DIR", help="--study's output directory")
+    g.add_argument("--quick", action="store_true", help="--study with short runs (smoke test)")
+    add_common(p)
+    p.set_defaults(handler=run)
+
+
+def _sigma(args: argparse.Namespace, given: float | None, simulated: float) -> float:
+    if given is not None:
+        return given
+    if args.excite is not None and simulated > 0:
+        return simulated
+    return 1e-4
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs ``fpik calibrate``."""
+    if args.study:
+        return _run_study(args)
+    if args.nominal is None and args.robot is None:
+        raise ParameterError("give the nominal model: --robot NAME or --urdf/--nominal URDF")
+    if (args.data is None) == (args.excite is None):
+        raise ParameterError("give --data FILE ... or --excite N (one of them)")
+    from fpik_pin.calibration import (
+        CalibrationWarning,
+        calibrate,
+        excitation_poses,
+        load_pairs,
+    )
+
+    models = load_models(args)
+    nominal = models.nominal
+    if args.data is not None:
+        if models.exact_kind not in ("nominal", "paper"):
+            raise ParameterError("--exact/--perturb-seed simulate data: use them with --excite")
+        q, measured = load_pairs(nominal, args.data, iterations=False if args.grid_only else None)
+    else:
+        rng = np.random.default_rng(args.excite_seed)
+        measure = args.measure or "pose"
+        q = excitation_poses(
+            nominal, args.excite, args.excite_method, rng=rng, measure=measure, params=args.params
+        )
+        plant = make_plant(args, models.exact)
+        measured = np.array([plant.measure(qk) for qk in q])
+    sp = _sigma(args, args.sigma_position, args.noise_position)
+    sr = _sigma(args, args.sigma_rotation, args.noise_rotation)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always", CalibrationWarning)
+        result = calibrate(
+            nominal,
+            q,
+            measured,
+            measure=args.measure,
+            params=args.params,
+            sigma_position=sp,
+            sigma_rotation=sr,
+            holdout=args.holdout,
+        )
+    summary = result.summary()
+    tolerance = args.tolerance if args.tolerance is not None else TOLERANCE_SIGMAS * sp
+    failures = []
+    if not result.identifiable:
+        failures.append(
+            f"the data identify {result.rank} of {result.structural_rank} base parameters"
+        )
+    if result.holdout_after is not None:
+        rms = result.holdout_after.summary()["position_rms"]
+        if rms > tolerance:
+            failures.append(f"hold-out position RMS {rms:.3g} m > tolerance {tolerance:.3g} m")
+    if args.excite is not None:
+        rng = np.random.default_rng(TWIN_TEST_SEED)
+        qt = np.array([nominal.random_configuration(rng) for _ in range(TWIN_TEST_POSES)])
+        twin = result.error_against(models.exact, qt)
+        summary["against_exact"] = {"poses": TWIN_TEST_POSES, **twin}
+        if twin["position_rms"] > tolerance:
+            failures.append(
+                f"position RMS against the exact arm {twin['position_rms']:.3g} m > tolerance "
+                f"{tolerance:.3g} m"
+            )
+    summary["tolerance"] = tolerance
+    summary["failures"] = failures
+    if args.output:
+        write_atomic(Path(args.output), result.urdf())
+        summary["output"] = str(args.output)
+    if args.save:
+        result.save(args.save)
+        summary["saved"] = str(args.save)
+    if args.json:
+        print(json.dumps(jsonable(summary), indent=2))
+    else:
+        _print_summary(args, result, summary)
+    return EXIT_FAILED if failures else EXIT_OK
+
+
+def _print_summary(args, result, summary) -> None:
+    b, a = summary["before"], summary["after"]
+    info(
+        args,
+        f"calibrated {summary['robot']} from {summary['samples']} {summary['measure']} samples: "
+        f"{result.rank} of {result.structural_rank} base parameters identified "
+        f"({summary['parameters']} asked), condition {result.condition:.3g}, "
+        f"{result.iterations} LM steps, {result.wall_time:.2f} s",
+    )
+    info(
+        args,
+        f"  residual position RMS {b['position_rms']:.3g} m -> {a['position_rms']:.3g} m, "
+        f"orientation RMS {b['orientation_rms']:.3g} rad -> {a['orientation_rms']:.3g} rad",
+    )
+    if "holdout_after" in summary:
+        hb, ha = summary["holdout_before"], summary["holdout_after"]
+        info(
+            args,
+            f"  hold-out ({summary['holdout_samples']} samples) position RMS "
+            f"{hb['position_rms']:.3g} m -> {ha['position_rms']:.3g} m",
+        )
+    if "against_exact" in summary:
+        t = summary["against_exact"]
+        info(
+            args,
+            f"  against the exact arm at {t['poses']} random q: position RMS "
+            f"{t['position_rms']:.3g} m (max {t['position_max']:.3g}), orientation RMS "
+            f"{t['orientation_rms']:.3g} rad",
+        )
+    for note in result.warnings:
+        info(args, f"  warning: {note}")
+    for failure in summary["failures"]:
+        info(args, f"  FAILED: {failure}")
+    if "output" in summary:
+        info(args, f"wrote {summary['output']}")
+    if not getattr(args, "quiet", False) and not args.json:
+        print(result.table())
+
+
+def _run_study(args: argparse.Namespace) -> int:
+    if not args.out:
+        raise ParameterError("--study needs --out DIR")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {args.out!r} exists and is not a directory")
+    from fpik_pin.calibration.study import run_study
+
+    outputs = run_study(out, quick=args.quick, progress=not args.quiet)
+    info(args, f"report:  {outputs['report']}")
+    info(args, f"figures: {', '.join(Path(f).name for f in outputs['figures'])}")
+    return EXIT_OK
