@@ -139,9 +139,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("-o", "--output", metavar="CALIBRATED.urdf", help="the corrected URDF")
     g.add_argument("--save", metavar="RESULT.json", help="the full calibration result (JSON)")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
-    g.add_argument(
-        "--study", action="store_true", help="run the calibration experiment into --out"
-    )
+    g.add_argument("--study", action="store_true", help="run the calibration experiment into --out")
     g.add_argument("--out", metavar="DIR", help="--study's output directory")
     g.add_argument("--quick", action="store_true", help="--study with short runs (smoke test)")
     add_common(p)
@@ -280,7 +278,7 @@ def _run_study(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {args.out!r} exists and is not a directory")
-    from fpik_pin.calibration.study import run_study
+    from fpik_pin.experiments.calibration_study import run_study
 
     outputs = run_study(out, quick=args.quick, progress=not args.quiet)
     info(args, f"report:  {outputs['report']}")
