@@ -5,7 +5,8 @@
 * ``d-optimal``: from a pool of such random configurations, the n that maximize
   log det(JᵀJ), J the regressor of the structural base parameters at the nominal model:
   greedy selection (each step adds the pose with the largest gain
-  log det(I + J_c M⁻¹ J_cᵀ)), then one exchange pass (Fedorov) over the chosen poses.
+  log det(I + J_c M⁻¹ J_cᵀ)), then exchange passes (Fedorov) over the chosen poses until
+  no swap raises the determinant.
   D-optimality does not depend on how the parameters are scaled.
 """
 
@@ -26,6 +27,10 @@ EXCITATION_METHODS = ("random", "d-optimal")
 #: Candidate pool size per requested pose (d-optimal), and its minimum.
 POOL_PER_POSE = 25
 POOL_MIN = 500
+#: Exchange passes at most; a pass that swaps nothing ends them.
+EXCHANGE_PASSES = 10
+#: A swap must raise log det by more than this.
+EXCHANGE_GAIN = 1e-9
 
 
 def _regressors(
@@ -43,7 +48,7 @@ def _regressors(
 
 
 def _gains(J: np.ndarray, Minv: np.ndarray) -> np.ndarray:
-    G = np.einsum("cij,jk,clk->cil", J, Minv, J)
+    G = (J @ Minv) @ J.transpose(0, 2, 1)
     G += np.eye(J.shape[1])
     sign, logdet = np.linalg.slogdet(G)
     return np.where(sign > 0, logdet, -np.inf)
@@ -103,15 +108,21 @@ def excitation_poses(
         best = int(np.argmax(gains))
         chosen.append(best)
         M += J[best].T @ J[best]
-    for slot in range(n):  # one exchange pass: replace each pose by the best one given the rest
-        out = chosen[slot]
-        M_rest = M - J[out].T @ J[out]
-        gains = _gains(J, np.linalg.inv(M_rest))
-        others = [c for k, c in enumerate(chosen) if k != slot]
-        gains[others] = -np.inf
-        best = int(np.argmax(gains))
-        chosen[slot] = best
-        M = M_rest + J[best].T @ J[best]
+    for _ in range(EXCHANGE_PASSES):  # exchange: replace a pose by the best one given the rest
+        swapped = False
+        for slot in range(n):
+            current = chosen[slot]
+            M_rest = M - J[current].T @ J[current]
+            gains = _gains(J, np.linalg.inv(M_rest))
+            others = [c for k, c in enumerate(chosen) if k != slot]
+            gains[others] = -np.inf
+            best = int(np.argmax(gains))
+            if gains[best] > gains[current] + EXCHANGE_GAIN:
+                chosen[slot] = best
+                swapped = True
+            M = M_rest + J[chosen[slot]].T @ J[chosen[slot]]
+        if not swapped:
+            break
     return pool[chosen]
 
 

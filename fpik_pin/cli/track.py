@@ -74,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_model_options(p)
+    add_model_options(p, nominal_flags=("--nominal", "--urdf"))
     g = p.add_argument_group("trajectory")
     g.add_argument(
         "--trajectory",

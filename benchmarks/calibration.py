@@ -1,0 +1,194 @@
+"""Calibration benchmark: measures issue 15's goals 1-4 and 7, writes benchmarks/CALIBRATION.md.
+
+    python benchmarks/calibration.py [--quick] [--out PATH]
+
+Goals 5 and 6 (tracking with the calibrated model, calibration from a run's own data) are
+measured by `fpik calibrate --study`. Every number is measured here; nothing is asserted.
+BLAS runs on one thread (the goal's "one core"): set before numpy is imported.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse
+import datetime as dt
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import fpik_pin as fp
+from fpik_pin.experiments import calibration_runs as runs
+from fpik_pin.perturb import perturbed_twin
+
+HERE = Path(__file__).resolve().parent
+#: Goal 2/3 bounds: N -> (RMS, max) in σ.
+BOUNDS = {20: (2.5, 8.0), 50: (1.2, 3.0), 100: (0.8, 2.0)}
+ORIENTATION_BOUND = 1.2
+
+
+def arms() -> dict[str, tuple[fp.Robot, fp.Robot]]:
+    out = {"paper": (fp.paper_arm("nominal"), fp.paper_arm("exact"))}
+    for name in ("panda", "ur5"):
+        nominal = fp.Robot.from_example_robot_data(name)
+        out[name] = (nominal, perturbed_twin(nominal, np.random.default_rng(0))[0])
+    return out
+
+
+def goal1(models, seeds) -> list[str]:
+    lines = [
+        "## Goal 1: noise-free, N = 20 random poses",
+        "",
+        "Max over seeds of the max error at 1000 random q (goal: 1e-12 m and 1e-12 rad).",
+        "",
+        "| arm | seeds | position max [m] | orientation max [rad] | met |",
+        "|---|---|---|---|---|",
+    ]
+    for arm, (nom, ex) in models.items():
+        q_test = runs.test_configurations(nom)
+        rows = [
+            runs.simulated_calibration(nom, ex, n=20, sigma=0.0, seed=s, test_q=q_test)
+            for s in seeds
+        ]
+        p = max(r["position_max"] for r in rows)
+        o = max(r["orientation_max"] for r in rows)
+        lines.append(
+            f"| {arm} | {len(seeds)} | {p:.3g} | {o:.3g} | {'yes' if max(p, o) <= 1e-12 else 'NO'} |"
+        )
+    return [*lines, ""]
+
+
+def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
+    cases = [
+        ("random", 20, "pose"),
+        ("random", 50, "pose"),
+        ("random", 100, "pose"),
+        ("d-optimal", 20, "pose"),
+        ("random", 20, "position"),
+        ("random", 50, "position"),
+        ("random", 100, "position"),
+        ("d-optimal", 20, "position"),
+    ]
+    lines = [
+        "## Goals 2 and 3: with noise σ (m and rad), worst of the seeds",
+        "",
+        "Position RMS and max of the model error at 1000 random q, in σ; bounds N = 20: "
+        "2.5 / 8, N = 50: 1.2 / 3, N = 100: 0.8 / 2; orientation RMS <= 1.2 σ. D-optimal "
+        "N = 20 is held to the random N = 50 bounds (goal 2's last line).",
+        "",
+        "| arm | data | poses | N | σ | RMS / σ | max / σ | orient. RMS / σ | bound | met |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    all_rows = {}
+    for arm, (nom, ex) in models.items():
+        rows = runs.noise_study(nom, ex, sigmas=sigmas, cases=cases, seeds=seeds)
+        all_rows[arm] = rows
+        for method, n, measure in cases:
+            for sigma in sigmas:
+                m = {"method": method, "n": n, "measure": measure, "sigma": sigma}
+                rms = runs.worst(rows, "position_rms_sigma", **m)
+                mx = runs.worst(rows, "position_max_sigma", **m)
+                bound = BOUNDS[50] if method == "d-optimal" else BOUNDS[n]
+                ok = rms <= bound[0] and mx <= bound[1]
+                orient = "-"
+                if measure == "pose":
+                    o = runs.worst(rows, "orientation_rms_sigma", **m)
+                    orient = f"{o:.2f}"
+                    ok = ok and o <= ORIENTATION_BOUND
+                lines.append(
+                    f"| {arm} | {measure} | {method} | {n} | {sigma:g} | {rms:.2f} | {mx:.2f} | "
+                    f"{orient} | {bound[0]:g} / {bound[1]:g} | {'yes' if ok else 'NO'} |"
+                )
+    return [*lines, ""], all_rows
+
+
+def goal4(models) -> list[str]:
+    lines = [
+        "## Goal 4: base parameter counts",
+        "",
+        "| arm | n | data | base parameters | 4n+6 / 4n+3 | unidentifiable (named) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for arm, (nom, ex) in models.items():
+        for measure in ("pose", "position"):
+            r = runs.simulated_calibration(nom, ex, n=30, sigma=0.0, seed=0, measure=measure)
+            res = r["result"]
+            named = [p for p in res.parameters if not p.identified]
+            expect = 4 * nom.nq + (6 if measure == "pose" else 3)
+            reasons = sorted({p.reason for p in named})
+            lines.append(
+                f"| {arm} | {nom.nq} | {measure} | {res.structural_rank} | {expect} | "
+                f"{len(named)} ({', '.join(reasons)}), e.g. {named[0].name} |"
+            )
+    return [*lines, ""]
+
+
+def goal7(repeats) -> list[str]:
+    nom, ex = fp.paper_arm("nominal"), fp.paper_arm("exact")
+    lines = [
+        "## Goal 7: speed, one core, end to end (`calibrate` on noisy poses)",
+        "",
+        "Median of the repeats. Reference: the same number of `pose12_and_jacobian12` calls "
+        "of the nominal model, timed in the same run.",
+        "",
+        "| N | calibrate [s] | reference [s] | ratio | goal [s] | met |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n, goal in ((50, 0.2), (1000, 2.0)):
+        q = fp.excitation_poses(nom, n, rng=np.random.default_rng(1))
+        plant = fp.ModelPlant(ex, 1e-4, 1e-4, rng=np.random.default_rng(2))
+        X = np.array([plant.measure(qk) for qk in q])
+        times, refs = [], []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            runs._quiet(fp.calibrate, nom, q, X)
+            times.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            for qk in q:
+                nom.pose12_and_jacobian12(qk)
+            refs.append(time.perf_counter() - t)
+        tc, tr = float(np.median(times)), float(np.median(refs))
+        lines.append(
+            f"| {n} | {tc:.3f} | {tr:.4f} | {tc / tr:.0f} | {goal:g} | {'yes' if tc <= goal else 'NO'} |"
+        )
+    return [*lines, ""]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out", default=str(HERE / "CALIBRATION.md"))
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    models = arms()
+    seeds = [0] if args.quick else [0, 1, 2, 3, 4]
+    sigmas = [1e-4] if args.quick else [1e-4, 1e-3]
+    lines = [
+        "# Calibration benchmark (issue 15, goals 1-4 and 7)",
+        "",
+        f"- Date: {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}",
+        f"- Machine: {platform.system()} {platform.machine()}, {os.cpu_count()} logical CPUs; "
+        f"Python {platform.python_version()}, numpy {np.__version__}; BLAS threads: 1",
+        f"- Command: `python benchmarks/calibration.py{' --quick' if args.quick else ''}`",
+        "- Twins: panda and ur5 perturbed with `perturbed_twin(seed 0)` (default magnitudes); "
+        "the paper arm's exact model.",
+        "",
+    ]
+    lines += goal1(models, seeds)
+    part, _ = goal23(models, sigmas, seeds)
+    lines += part
+    lines += goal4(models)
+    lines += goal7(3 if args.quick else 5)
+    lines.append(f"Total {time.perf_counter() - t0:.0f} s.")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

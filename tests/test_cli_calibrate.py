@@ -1,0 +1,158 @@
+"""``fpik calibrate`` through main(argv): simulation, data files, exit codes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import fpik_pin as fp
+from fpik_pin.cli import main
+from fpik_pin.perturb import perturbed_twin
+
+from .test_calibration import _fake_result
+
+#: A simulated noise-free calibration matches its twin to this [m].
+TWIN_TOL = 1e-10
+SHORT = ["--resolution", "0.05", "--iters-first", "20", "--first-points", "2", "--iters", "5"]
+
+
+def run_cli(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_bad_input(argv, capsys, *words):
+    code, _, err = run_cli(argv, capsys)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for word in words:
+        assert word in err, err
+
+
+def test_simulated_calibration_writes_a_urdf_that_fpik_track_takes(tmp_path, capsys):
+    out = tmp_path / "ur5_calibrated.urdf"
+    save = tmp_path / "cal.json"
+    code, stdout, err = run_cli(
+        [
+            "calibrate",
+            "--robot",
+            "ur5",
+            "--perturb-seed",
+            "1",
+            "--excite",
+            "20",
+            "-o",
+            out,
+            "--save",
+            save,
+            "--json",
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    summary = json.loads(stdout)
+    assert summary["identifiable"] and summary["rank"] == 30
+    assert summary["against_exact"]["poses"] == 1000
+    assert summary["against_exact"]["position_max"] <= TWIN_TOL
+    assert "<calibration" not in out.read_text()
+    loaded = fp.calibration.CalibrationResult.load(save)
+    assert loaded.rank == 30
+    twin, _ = perturbed_twin(
+        fp.Robot.from_example_robot_data("ur5"), np.random.default_rng(1), label=":seed1"
+    )
+    exact = tmp_path / "twin.urdf"
+    exact.write_text(twin.urdf_xml)
+    code, _, err = run_cli(
+        [
+            "track",
+            "--urdf",
+            out,
+            "--frame",
+            "tool0",
+            "--exact",
+            exact,
+            "--trajectory",
+            "joint:1:0.2sin",
+            "--solver",
+            "pinv",
+            "--out",
+            tmp_path / "run",
+            "--quiet",
+            *SHORT,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+
+
+def test_exit_1_when_the_tolerance_is_not_met(tmp_path, capsys):
+    code, stdout, _ = run_cli(
+        [
+            "calibrate",
+            "--robot",
+            "ur5",
+            "--perturb-seed",
+            "1",
+            "--excite",
+            "20",
+            "--noise-position",
+            "1e-3",
+            "--noise-rotation",
+            "1e-3",
+            "--holdout",
+            "0.2",
+            "--tolerance",
+            "1e-6",
+            "--json",
+        ],
+        capsys,
+    )
+    assert code == 1
+    failures = json.loads(stdout)["failures"]
+    assert any("hold-out" in f for f in failures)
+
+
+def test_exit_1_when_the_data_cannot_identify_the_model(tmp_path, capsys):
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    twin, _ = perturbed_twin(ur5, np.random.default_rng(2))
+    q = np.tile(ur5.middle_configuration(), (30, 1))
+    q[:, 0] += np.linspace(-1, 1, 30)  # only the first joint moves
+    X = np.array([twin.pose12(qk) for qk in q])
+    path = _fake_result(ur5, q, X).save(tmp_path / "run.npz")
+    code, stdout, err = run_cli(["calibrate", "--robot", "ur5", "--data", path, "--json"], capsys)
+    assert code == 1, err
+    summary = json.loads(stdout)
+    assert not summary["identifiable"]
+    assert any("not excited" in w for w in summary["warnings"])
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    assert_bad_input(["calibrate", "--robot", "ur5"], capsys, "--data", "--excite")
+    assert_bad_input(["calibrate", "--excite", "5"], capsys, "--robot")
+    assert_bad_input(
+        ["calibrate", "--robot", "ur5", "--data", tmp_path / "none.npz"], capsys, "does not exist"
+    )
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04 truncated")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--data", broken], capsys, "broken.npz")
+    panda = fp.Robot.from_example_robot_data("panda")
+    other = _fake_result(panda, np.zeros((3, 7)), np.tile(panda.pose12(np.zeros(7)), (3, 1)))
+    assert_bad_input(
+        ["calibrate", "--robot", "ur5", "--data", other.save(tmp_path / "panda.npz")],
+        capsys,
+        "does not match",
+    )
+    assert_bad_input(
+        ["calibrate", "--robot", "ur5", "--excite", "20", "--params", "links"], capsys, "links"
+    )
+    assert_bad_input(
+        ["calibrate", "--robot", "ur5", "--excite", "20", "--holdout", "1.5"], capsys, "holdout"
+    )
+    assert_bad_input(["calibrate", "--robot", "ur5", "--excite", "2"], capsys, "too few poses")
+    assert_bad_input(["calibrate", "--study"], capsys, "--out")
+    bad_csv = tmp_path / "poses.csv"
+    bad_csv.write_text("1,2,3\n4,5,6\n")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--data", bad_csv], capsys, "columns")
