@@ -6,8 +6,8 @@ Residual of one sample (``pose``: 6 rows, ``position``: the first 3)::
 
 in the sensor's frame. Its Jacobian is exact: the position rows from the prediction's
 derivative, the rotation rows through the Jacobian of log3 (``pin.Jlog3``). The step solves
-min |J δ + r|² + λ |S δ|² (S: the columns' norms, Marquardt's scaling) by least squares,
-never by normal equations; λ starts at :data:`LAMBDA0`, nearly undamped.
+min |J δ + r|² + λ |S δ|² (S: the columns' norms, Marquardt's scaling) by least squares on
+J's QR factors, never by normal equations; λ starts at :data:`LAMBDA0`, nearly undamped.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ LAMBDA_MAX = 1e12
 #: Convergence: a scaled step shorter than this (relative to 1 + the scaled parameters).
 STEP_TOL = 1e-14
 #: Convergence: a cost decrease below this fraction of the cost.
-COST_TOL = 1e-15
+COST_TOL = 1e-12
 
 
 @dataclass
@@ -128,19 +128,31 @@ def levenberg_marquardt(
     """Minimizes ½|r(x)|² over the parameters ``free`` (the others stay at x0)."""
     x = np.array(x0, dtype=float)
     free = list(free)
-    r, J = residuals_and_jacobian(param, x, data)
-    r, J = r.reshape(-1), J.reshape(len(r.reshape(-1)), -1)[:, free]
-    cost = cost0 = 0.5 * float(r @ r)
+
+    def linearize(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        # J = Q R: the step depends on r only through Qᵀ r, so each damping trial solves a
+        # (2P × P) problem instead of one as tall as the data.
+        r, J = residuals_and_jacobian(param, x, data)
+        r, J = r.reshape(-1), J.reshape(r.size, -1)[:, free]
+        P = J.shape[1]
+        if J.shape[0] > P:  # the triangular factor of [J r] holds R and Qᵀ r
+            T = np.linalg.qr(np.column_stack((J, r)), mode="r")
+            R, Qr = T[:P, :P], T[:P, P]
+        else:
+            R, Qr = J, r
+        return R, Qr, np.linalg.norm(J, axis=0), 0.5 * float(r @ r)
+
+    R, Qr, scale, cost = linearize(x)
+    cost0 = cost
+    scale[scale == 0] = 1.0
     lam = LAMBDA0
     history = [cost]
     converged = False
     it = 0
     while it < max_iter and free:
         it += 1
-        scale = np.linalg.norm(J, axis=0)
-        scale[scale == 0] = 1.0
-        A = np.vstack((J, np.diag(np.sqrt(lam) * scale)))
-        b = np.concatenate((-r, np.zeros(len(free))))
+        A = np.vstack((R, np.diag(np.sqrt(lam) * scale)))
+        b = np.concatenate((-Qr, np.zeros(len(free))))
         step, *_ = np.linalg.lstsq(A, b, rcond=None)
         trial = x.copy()
         trial[free] += step
@@ -156,8 +168,8 @@ def levenberg_marquardt(
             if small or decrease <= COST_TOL * cost_new or cost == 0.0:
                 converged = True
                 break
-            r, J = residuals_and_jacobian(param, x, data)
-            r, J = r.reshape(-1), J.reshape(len(r.reshape(-1)), -1)[:, free]
+            R, Qr, scale, _ = linearize(x)
+            scale[scale == 0] = 1.0
         else:
             if small:
                 converged = True

@@ -83,6 +83,16 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
             f"Paper arm, {N_TRACK} random poses, σ = {SIGMA_TRACK:g} m/rad: residuals per sample",
         )
     )
+    param_sets = []
+    for params in ("placements,tool", "offsets,tool", "tool"):
+        row = runs.simulated_calibration(
+            panda, panda_twin, n=N_TRACK, sigma=SIGMA_TRACK, seed=0, params=params
+        )
+        row.pop("result")
+        param_sets.append({"params": params, **row})
+    panda_nominal = runs.model_error(panda, panda_twin.pose12, runs.test_configurations(panda))
+    param_sets.insert(0, {"params": "none (nominal model)", "rank": 0, **panda_nominal})
+    numbers["parameter_sets"] = param_sets
     steps.update()
 
     # 2. error vs noise
@@ -201,6 +211,18 @@ def _report(n: dict[str, Any], figures: list[Path]) -> str:
         f"{ex['position_max_sigma']:.2f} σ), orientation RMS {ex['orientation_rms_sigma']:.2f} σ.",
         "",
         f"![residuals]({figures[0].name})",
+        "",
+        f"Parameter sets on the panda twin ({N_TRACK} random poses, σ = {_g(SIGMA_TRACK)}): "
+        "model error at random q.",
+        "",
+        "| parameters | identified | position RMS [m] | position max [m] |",
+        "|---|---|---|---|",
+    ]
+    for r in n["parameter_sets"]:
+        lines.append(
+            f"| {r['params']} | {r['rank']} | {_g(r['position_rms'])} | {_g(r['position_max'])} |"
+        )
+    lines += [
         "",
         "## 2. Error vs noise (position RMS and max at random q, in σ; worst seed)",
         "",
