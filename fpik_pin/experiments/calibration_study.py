@@ -115,7 +115,9 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
 
     # 3. tracking with the calibrated model
     calibrated = result.robot()
-    numbers["tracking"] = runs.tracking_study(nominal, calibrated, ModelPlant(exact), quick=quick)
+    numbers["tracking"] = runs.tracking_study(
+        nominal, calibrated, ModelPlant(exact), quick=quick, exact=exact
+    )
     pcal = runs.simulated_calibration(panda, panda_twin, n=N_TRACK, sigma=SIGMA_TRACK, seed=0)
     panda_cal = pcal.pop("result").robot()
     q_home = home_configuration(panda)
