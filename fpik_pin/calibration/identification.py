@@ -7,7 +7,8 @@ Residual of one sample (``pose``: 6 rows, ``position``: the first 3)::
 in the sensor's frame. Its Jacobian is exact: the position rows from the prediction's
 derivative, the rotation rows through the Jacobian of log3 (``pin.Jlog3``). The step solves
 min |J δ + r|² + λ |S δ|² (S: the columns' norms, Marquardt's scaling) by least squares on
-J's QR factors, never by normal equations; λ starts at :data:`LAMBDA0`, nearly undamped.
+J's QR factors, never by normal equations; λ starts at :data:`LAMBDA0`, nearly undamped, and
+follows Nielsen's update from the ratio of the actual to the predicted decrease.
 """
 
 from __future__ import annotations
@@ -26,6 +27,18 @@ LAMBDA0 = 1e-10
 LAMBDA_MAX = 1e12
 #: Convergence: a scaled step shorter than this (relative to 1 + the scaled parameters).
 STEP_TOL = 1e-14
+#: Convergence: what is left to gain at the current linear rate is below this fraction of
+#: the cost.
+REMAINING_TOL = 1e-6
+#: Stop (not converged) after this many accepted steps in a row that each lower the cost by
+#: less than this fraction.
+STALL_STEPS = 10
+STALL_TOL = 1e-3
+#: Geodesic acceleration on (see :func:`levenberg_marquardt`), its finite-difference step
+#: (a fraction of the step) and the largest |acceleration| / |step| it is used at.
+GEODESIC = True
+GEODESIC_H = 0.1
+GEODESIC_RATIO = 0.75
 #: Convergence: a cost decrease below this fraction of the cost.
 COST_TOL = 1e-12
 
@@ -129,7 +142,7 @@ def levenberg_marquardt(
     x = np.array(x0, dtype=float)
     free = list(free)
 
-    def linearize(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    def linearize(x: np.ndarray) -> tuple[np.ndarray, ...]:
         # J = Q R: the step depends on r only through Qᵀ r, so each damping trial solves a
         # (2P × P) problem instead of one as tall as the data.
         r, J = residuals_and_jacobian(param, x, data)
@@ -140,41 +153,71 @@ def levenberg_marquardt(
             R, Qr = T[:P, :P], T[:P, P]
         else:
             R, Qr = J, r
-        return R, Qr, np.linalg.norm(J, axis=0), 0.5 * float(r @ r)
+        return R, Qr, np.linalg.norm(J, axis=0), J, r
 
-    R, Qr, scale, cost = linearize(x)
+    R, Qr, scale, J, r = linearize(x)
+    cost = 0.5 * float(r @ r)
     cost0 = cost
     scale[scale == 0] = 1.0
-    lam = LAMBDA0
+    lam, nu = LAMBDA0, 2.0
+    slow, last_decrease = 0, 0.0
     history = [cost]
     converged = False
     it = 0
     while it < max_iter and free:
         it += 1
         A = np.vstack((R, np.diag(np.sqrt(lam) * scale)))
-        b = np.concatenate((-Qr, np.zeros(len(free))))
-        step, *_ = np.linalg.lstsq(A, b, rcond=None)
+        zeros = np.zeros(len(free))
+        step, *_ = np.linalg.lstsq(A, np.concatenate((-Qr, zeros)), rcond=None)
+        predicted = 0.5 * (float(Qr @ Qr) - float(np.sum((Qr + R @ step) ** 2)))
         trial = x.copy()
         trial[free] += step
+        if GEODESIC:
+            # Geodesic acceleration (Transtrum & Sethna 2012): the residuals' second derivative
+            # along the step, by one finite difference, bends the step along a curved valley.
+            probe = x.copy()
+            probe[free] += GEODESIC_H * step
+            r_h = residuals(param, probe, data).reshape(-1)
+            curvature = (2.0 / GEODESIC_H) * ((r_h - r) / GEODESIC_H - J @ step)
+            try:
+                accel = -np.linalg.solve(A.T @ A, J.T @ curvature)
+            except np.linalg.LinAlgError:
+                accel = np.zeros_like(step)
+            if np.linalg.norm(accel * scale) <= GEODESIC_RATIO * np.linalg.norm(step * scale):
+                trial[free] += 0.5 * accel
         r_new = residuals(param, trial, data).reshape(-1)
         cost_new = 0.5 * float(r_new @ r_new)
         small = np.linalg.norm(step * scale) <= STEP_TOL * (1.0 + np.linalg.norm(x[free] * scale))
         if np.isfinite(cost_new) and cost_new < cost:
             decrease = cost - cost_new
+            # Nielsen's damping update from the gain ratio (actual / predicted decrease).
+            rho = decrease / predicted if predicted > 0 else 0.0
+            lam = max(lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3), LAMBDA0)
+            nu = 2.0
             x = trial
             cost = cost_new
             history.append(cost)
-            lam = max(lam / 10.0, LAMBDA0)
             if small or decrease <= COST_TOL * cost_new or cost == 0.0:
                 converged = True
                 break
-            R, Qr, scale, _ = linearize(x)
+            # Linear convergence: the decreases shrink by `ratio` per step, so what is left
+            # to gain is about decrease * ratio / (1 - ratio).
+            ratio = decrease / last_decrease if last_decrease > 0 else 1.0
+            last_decrease = decrease
+            if ratio < 1.0 and decrease * ratio / (1.0 - ratio) <= REMAINING_TOL * cost:
+                converged = True
+                break
+            slow = slow + 1 if decrease <= STALL_TOL * cost_new else 0
+            if slow >= STALL_STEPS:
+                break  # creeping along a flat valley: stop, not converged
+            R, Qr, scale, J, r = linearize(x)
             scale[scale == 0] = 1.0
         else:
             if small:
                 converged = True
                 break
-            lam *= 10.0
+            lam *= nu
+            nu *= 2.0
             if lam > LAMBDA_MAX:
                 converged = True  # no direction improves the cost: a (local) minimum
                 break

@@ -238,12 +238,14 @@ def tracking_study(
     *,
     quick: bool = False,
     solvers: Sequence[str] = TRACKING_SOLVERS,
+    exact: Robot | None = None,
 ) -> list[dict[str, Any]]:
     """Paper scenarios tracked with the nominal and with the calibrated model.
 
     The nominal runs start at the paper's q_ini; the calibrated runs start at the calibrated
     model's IK of the first target (the FPI is lag-limited: a start on the trajectory is what
-    a calibrated model makes possible).
+    a calibrated model makes possible). With ``exact``, the FPI also runs with the exact model
+    as its own model, from its IK: the lag floor no calibration can go below.
     """
     rows = []
     for key in keys:
@@ -251,10 +253,10 @@ def tracking_study(
         s, _, targets = sc.trajectory(nominal, quick=quick)
         q0_cal = ik_start(calibrated, targets[0], Q_INI)
         for name in solvers:
-            for label, model, q0 in (
-                ("nominal", nominal, Q_INI),
-                ("calibrated", calibrated, q0_cal),
-            ):
+            setups = [("nominal", nominal, Q_INI), ("calibrated", calibrated, q0_cal)]
+            if exact is not None and name == "fpi":
+                setups.append(("exact (lag floor)", exact, ik_start(exact, targets[0], Q_INI)))
+            for label, model, q0 in setups:
                 result = track_with(model, plant, targets, q0, name, s=s)
                 m = summary(result)
                 rows.append(
