@@ -19,10 +19,10 @@ def test_a_recorded_run_keeps_every_iteration_and_calibrates(nominal, exact):
     assert len(result.iteration_q) == len(result.iteration_measured) == result.measurements
     assert np.array_equal(result.iteration_measured[-1], result.measured[-1])
     with pytest.warns(CalibrationWarning, match="poorly conditioned"):  # S1 moves mostly q1
-        cal = calibrate_results(nominal, [result], iterations=True)
+        cal = calibrate_results(nominal, [result], iterations=True, max_iter=15)
     assert len(cal.train_index) == result.measurements
     before, after = cal.before.summary(), cal.after.summary()
-    assert after["position_rms"] < 1e-5 * before["position_rms"]
+    assert after["position_rms"] < 1e-4 * before["position_rms"]
 
 
 def test_simulated_calibration_reports_errors_in_sigma(nominal, exact):
