@@ -21,7 +21,6 @@ from fpik_pin.calibration.parameters import Parameterization
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import chain_placements, corrected_robot
-
 from tests.helpers import FK_TOL, chain_urdf
 
 #: Noise-free identification: model error at unseen q [m] and [rad] (the issue's goal 1).

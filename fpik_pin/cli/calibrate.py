@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpik_pin import atomic
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
@@ -20,7 +21,6 @@ from fpik_pin.cli._options import (
     nonnegative_int,
     positive_float,
     positive_int,
-    write_atomic,
 )
 from fpik_pin.exceptions import ParameterError
 
@@ -221,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
     summary["tolerance"] = tolerance
     summary["failures"] = failures
     if args.output:
-        write_atomic(Path(args.output), result.urdf())
+        atomic.write_text(Path(args.output), result.urdf())
         summary["output"] = str(args.output)
     if args.save:
         result.save(args.save)
