@@ -8,7 +8,6 @@ never the poses the calibration saw.
 
 from __future__ import annotations
 
-import inspect
 import time
 import warnings
 from collections.abc import Iterable, Sequence
@@ -194,40 +193,8 @@ def track_with(
         return track_open_loop(model, plant, targets, q0, s=s)
     kwargs: dict[str, Any] = {"s": s}
     if record:
-        return _track_recording(model, plant, targets, q0, make_solver(solver), kwargs)
+        kwargs["record"] = "iterations"
     return track(model, plant, targets, q0, make_solver(solver), PAPER_SCHEDULE, **kwargs)
-
-
-class _Recorder:
-    """A plant that keeps every (q, measured) pair it was asked for.
-
-    Stands in for ``track(..., record="iterations")`` while the driver does not offer it;
-    the pairs are the same: one per iteration, in order.
-    """
-
-    def __init__(self, plant):
-        self.plant = plant
-        self.nq = plant.nq
-        self.q: list[np.ndarray] = []
-        self.measured: list[np.ndarray] = []
-
-    def measure(self, q: np.ndarray) -> np.ndarray:
-        x = self.plant.measure(q)
-        self.q.append(np.array(q, dtype=float))
-        self.measured.append(np.array(x, dtype=float))
-        return x
-
-
-def _track_recording(model, plant, targets, q0, solver, kwargs) -> TrackResult:
-    if "record" in inspect.signature(track).parameters:
-        return track(
-            model, plant, targets, q0, solver, PAPER_SCHEDULE, record="iterations", **kwargs
-        )
-    recorder = _Recorder(plant)
-    result = track(model, recorder, targets, q0, solver, PAPER_SCHEDULE, **kwargs)
-    result.iteration_q = np.array(recorder.q).reshape(-1, model.nq)
-    result.iteration_measured = np.array(recorder.measured).reshape(-1, 12)
-    return result
 
 
 def tracking_study(
