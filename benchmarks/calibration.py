@@ -82,8 +82,8 @@ def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
         "2.5 / 8, N = 50: 1.2 / 3, N = 100: 0.8 / 2; orientation RMS <= 1.2 σ. D-optimal "
         "N = 20 is held to the random N = 50 bounds (goal 2's last line).",
         "",
-        "| arm | data | poses | N | σ | RMS / σ | max / σ | orient. RMS / σ | bound | met |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| arm | data | poses | N | σ | RMS / σ | max / σ | orient. RMS / σ | bound | position met | orientation met |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     all_rows = {}
     for arm, (nom, ex) in models.items():
@@ -96,14 +96,15 @@ def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
                 mx = runs.worst(rows, "position_max_sigma", **m)
                 bound = BOUNDS[50] if method == "d-optimal" else BOUNDS[n]
                 ok = rms <= bound[0] and mx <= bound[1]
-                orient = "-"
+                orient, orient_ok = "-", "-"
                 if measure == "pose":
                     o = runs.worst(rows, "orientation_rms_sigma", **m)
                     orient = f"{o:.2f}"
-                    ok = ok and o <= ORIENTATION_BOUND
+                    orient_ok = "yes" if o <= ORIENTATION_BOUND else "NO"
                 lines.append(
                     f"| {arm} | {measure} | {method} | {n} | {sigma:g} | {rms:.2f} | {mx:.2f} | "
-                    f"{orient} | {bound[0]:g} / {bound[1]:g} | {'yes' if ok else 'NO'} |"
+                    f"{orient} | {bound[0]:g} / {bound[1]:g} | {'yes' if ok else 'NO'} | "
+                    f"{orient_ok} |"
                 )
     return [*lines, ""], all_rows
 

@@ -16,7 +16,12 @@ from fpik_pin.calibration import (
     calibrate_results,
     excitation_poses,
 )
-from fpik_pin.calibration.identification import Samples, residuals, residuals_and_jacobian
+from fpik_pin.calibration.identification import (
+    Samples,
+    regressor,
+    residuals,
+    residuals_and_jacobian,
+)
 from fpik_pin.calibration.parameters import Parameterization
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import ModelPlant
@@ -71,6 +76,25 @@ def test_residual_jacobian_matches_finite_differences(nominal, rng, measure):
         e = np.zeros(len(param))
         e[j] = h
         fd[:, :, j] = (residuals(param, x + e, data) - residuals(param, x - e, data)) / (2 * h)
+    assert np.abs(J - fd).max() <= FD_REL_TOL * np.abs(J).max()
+
+
+def test_regressor_matches_finite_differences_of_the_prediction(panda, rng):
+    param = Parameterization(panda, ("placements", "offsets", "tool", "base"))
+    q = np.array([panda.random_configuration(rng) for _ in range(5)])
+    data = Samples(q, np.tile(np.eye(3), (5, 1, 1)), np.zeros((5, 3)), "pose", 1e-3, 2e-3)
+    x = rng.normal(scale=0.05, size=len(param))
+    J = regressor(param, x, data)
+    h = 1e-6
+    fd = np.empty_like(J)
+    for j in range(len(param)):
+        e = np.zeros(len(param))
+        e[j] = h
+        Rp, pp = param.predict(x + e, q)
+        Rm, pm = param.predict(x - e, q)
+        fd[:, :3, j] = (pp - pm) / (2 * h) / 1e-3
+        turn = [pin.log3(a @ b.T) for a, b in zip(Rp, Rm, strict=True)]
+        fd[:, 3:, j] = np.array(turn) / (2 * h) / 2e-3
     assert np.abs(J - fd).max() <= FD_REL_TOL * np.abs(J).max()
 
 
@@ -320,6 +344,24 @@ def test_poorly_excited_data_name_what_they_cannot_identify(ur5):
     unexcited = [p for p in result.parameters if p.reason == "not excited"]
     assert len(unexcited) == result.structural_rank - result.rank
     assert any(p.redundant_with for p in unexcited)
+
+
+def test_noisy_barely_moving_joints_are_reported_as_poorly_determined(ur5):
+    exact = _twin(ur5)
+    rng = np.random.default_rng(21)
+    q = np.tile(ur5.middle_configuration(), (200, 1))
+    q[:, 0] += rng.uniform(-1, 1, 200)
+    q[:, 1:] += rng.normal(scale=1e-3, size=(200, ur5.nq - 1))  # the rest barely moves
+    plant = ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(22))
+    X = np.array([plant.measure(qk) for qk in q])
+    with pytest.warns(CalibrationWarning, match="poorly determined"):
+        result = calibrate(ur5, q, X)
+    assert result.predicted_error > 10 * 1e-4
+    assert any(p.identified and p.effect > 10 * 1e-4 for p in result.parameters)
+    q_good = excitation_poses(ur5, 50, rng=rng)
+    good = _quiet_calibrate(ur5, q_good, np.array([plant.measure(qk) for qk in q_good]))
+    assert good.predicted_error < 2e-4
+    assert not any("poorly determined" in w for w in good.warnings)
 
 
 def test_tracking_result_files_are_read(tmp_path, ur5):

@@ -26,6 +26,7 @@ from fpik_pin.calibration.data import check_samples, load_pairs
 from fpik_pin.calibration.identification import (
     Samples,
     levenberg_marquardt,
+    regressor,
     residuals_and_jacobian,
 )
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
@@ -44,6 +45,9 @@ from fpik_pin.tracking import TrackResult
 
 #: Condition number of the identified columns above which the result warns.
 COND_WARN = 1e6
+#: An identified parameter whose standard deviation moves the tool at random poses by more
+#: than this many position noise stds is reported as poorly determined.
+POOR_EFFECT = 10.0
 #: 99.9 % quantiles of chi-square with 3 and 6 degrees of freedom (outlier bound per sample).
 CHI2_999 = {3: 16.266, 6: 22.458}
 #: Medians of chi-square with 3 and 6 degrees of freedom (robust noise scale).
@@ -63,9 +67,17 @@ def _reach(robot: Robot) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
-def _jacobian(param: Parameterization, x: np.ndarray, data: Samples) -> np.ndarray:
-    """The regressor's triangular factor: the same column geometry, at most P rows."""
-    _, J = residuals_and_jacobian(param, x, data)
+def _jacobian(
+    param: Parameterization, x: np.ndarray, data: Samples, *, measured: bool = True
+) -> np.ndarray:
+    """The regressor's triangular factor: the same column geometry, at most P rows.
+
+    ``measured=False``: the prediction's derivative alone (reference poses, no measurement).
+    """
+    if measured:
+        _, J = residuals_and_jacobian(param, x, data)
+    else:
+        J = regressor(param, x, data)
     J = J.reshape(-1, len(param))
     return np.linalg.qr(J, mode="r") if J.shape[0] > J.shape[1] else J
 
@@ -89,7 +101,7 @@ def _select(
 ) -> tuple[list[int], list[int], dict[int, tuple[str, list[int]]]]:
     """(structural base set, the data's selection, reason and partners of every other)."""
     groups = param.priority()
-    J_ref = _jacobian(param, x, ref)
+    J_ref = _jacobian(param, x, ref, measured=False)
     structural = select_columns(J_ref, groups, tol)
     reasons: dict[int, tuple[str, list[int]]] = {}
     for j in range(len(param)):
@@ -238,13 +250,16 @@ def calibrate(
     dof = len(r) - len(chosen)
     scale = math.sqrt(float(r @ r) / dof) if dof > 0 else math.nan
     std = np.full(len(param), math.nan)
+    effect = np.full(len(param), math.nan)
+    predicted = math.nan
     if chosen and dof > 0:
-        try:
-            _, s, Vt = np.linalg.svd(Js, full_matrices=False)
-            cov = (Vt.T / s**2) @ Vt
-            std[chosen] = scale * np.sqrt(np.diag(cov))
-        except np.linalg.LinAlgError:  # pragma: no cover - SVD of a finite matrix
-            pass
+        _, s, Vt = np.linalg.svd(Js, full_matrices=False)
+        cov = scale**2 * ((Vt.T / s**2) @ Vt)
+        std[chosen] = np.sqrt(np.diag(cov))
+        # What the uncertainty means at random poses: the tool position's std there [m].
+        Jp = regressor(param, x, ref)[:, :3][:, :, chosen] * data.sigma_position
+        predicted = math.sqrt(float(np.mean(np.einsum("nij,jk,nik->n", Jp, cov, Jp))))
+        effect[chosen] = std[chosen] * np.sqrt(np.mean((Jp**2).sum(axis=1), axis=0))
     cond = condition_number(Js)
     per_sample = (r.reshape(-1, rows) ** 2).sum(axis=1)
     noise = math.sqrt(np.median(per_sample) / CHI2_MEDIAN[rows])
@@ -257,6 +272,7 @@ def calibrate(
             unit=spec.unit,
             value=float(x[j]),
             std=float(std[j]),
+            effect=float(effect[j]),
             identified=j in chosen,
             reason="" if j in chosen else reasons.get(j, ("redundant", []))[0],
             redundant_with=[names[k] for k in reasons.get(j, ("", []))[1]]
@@ -271,6 +287,15 @@ def calibrate(
         notes.append(
             f"the data identify {len(chosen)} of the {len(base)} base parameters; not excited "
             f"(identifiable from other poses): {', '.join(unexcited)}"
+        )
+    poor = [p for p in table if p.identified and p.effect > POOR_EFFECT * data.sigma_position]
+    if poor:
+        poor.sort(key=lambda p: -p.effect)
+        listed = ", ".join(f"{p.name} (±{p.effect:.2g} m)" for p in poor[:8])
+        more = f" and {len(poor) - 8} more" if len(poor) > 8 else ""
+        notes.append(
+            f"poorly determined by these data (their uncertainty alone moves the tool by more "
+            f"than {POOR_EFFECT:g} x the position noise at random poses): {listed}{more}"
         )
     if cond > COND_WARN:
         notes.append(
@@ -310,6 +335,7 @@ def calibrate(
         n_parameters=len(param),
         condition=cond,
         residual_scale=scale,
+        predicted_error=predicted,
         converged=converged,
         iterations=iterations,
         before=before,

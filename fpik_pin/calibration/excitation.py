@@ -16,7 +16,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from fpik_pin.calibration.identification import Samples, residuals_and_jacobian
+from fpik_pin.calibration.identification import Samples, regressor
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
 from fpik_pin.calibration.reduction import RANK_TOL, select_columns
 from fpik_pin.exceptions import ParameterError
@@ -42,7 +42,7 @@ def _regressors(
     data = Samples(
         q, np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros((n, 3)), measure, 1.0, 1.0
     )
-    _, J = residuals_and_jacobian(param, np.zeros(len(param)), data)
+    J = regressor(param, np.zeros(len(param)), data)
     sel = select_columns(J.reshape(-1, len(param)), param.priority(), RANK_TOL)
     return J[:, :, sel.selected]
 

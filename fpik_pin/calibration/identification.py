@@ -111,6 +111,21 @@ def residuals_and_jacobian(
     return r, np.concatenate((J_pos, J_rot), axis=1)
 
 
+def regressor(param: Parameterization, x: np.ndarray, data: Samples) -> np.ndarray:
+    """The weighted derivative of the prediction alone, (N, rows, P).
+
+    The residuals' Jacobian at zero residual (where Jlog3 is the identity), with the
+    measurements ignored: what poses tell about the parameters, before anything is measured
+    there (reference poses, candidate excitation poses).
+    """
+    _, _, D = param.predict_with_jacobian(x, data.q)
+    J = D[:, : data.rows].copy()
+    J[:, :3] /= data.sigma_position
+    if data.rows == 6:
+        J[:, 3:] /= data.sigma_rotation
+    return J
+
+
 @dataclass
 class Fit:
     """How a Levenberg-Marquardt run went.
@@ -229,6 +244,7 @@ __all__ = [
     "Fit",
     "Samples",
     "levenberg_marquardt",
+    "regressor",
     "residuals",
     "residuals_and_jacobian",
 ]

@@ -37,6 +37,8 @@ class CalibrationParameter:
         unit: ``m`` or ``rad``.
         value: The identified value (0 when not identified).
         std: Its standard deviation (a-posteriori; NaN when not identified).
+        effect: How far that standard deviation alone moves the tool at random poses (RMS
+            [m]; NaN when not identified): large values mark poorly determined parameters.
         identified: Whether the data determine it.
         reason: Why not: ``redundant`` (a combination of other parameters for any poses),
             ``no effect`` (it moves nothing that is measured), ``not excited`` (other poses
@@ -52,6 +54,7 @@ class CalibrationParameter:
     std: float
     identified: bool
     reason: str = ""
+    effect: float = math.nan
     redundant_with: list[str] = field(default_factory=list)
 
 
@@ -94,6 +97,8 @@ class CalibrationResult:
         condition: Condition number of the identified columns (unit-norm columns).
         residual_scale: sqrt(SSR / (rows - rank)) of the fit: ≈ 1 when the noise levels
             given are right.
+        predicted_error: The tool position's standard deviation at random poses implied by
+            the parameters' covariance (RMS [m]): the accuracy to expect away from the data.
         converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
         before: Residuals of the nominal model on the fitted samples. after: of the result.
         outliers: Fitted samples whose residual exceeds the 99.9 % chi-square bound.
@@ -118,6 +123,7 @@ class CalibrationResult:
     n_parameters: int
     condition: float
     residual_scale: float
+    predicted_error: float
     converged: bool
     iterations: int
     before: Residuals
@@ -199,16 +205,17 @@ class CalibrationResult:
     def table(self) -> str:
         """The parameter table as text."""
         lines = [
-            f"{'parameter':<30} {'value':>14} {'std':>11}  identified",
+            f"{'parameter':<30} {'value':>14} {'std':>11} {'effect [m]':>11}  identified",
         ]
         for p in self.parameters:
             std = "-" if not math.isfinite(p.std) else f"{p.std:.3g}"
+            effect = "-" if not math.isfinite(p.effect) else f"{p.effect:.3g}"
             status = "yes" if p.identified else f"no ({p.reason})"
             if p.redundant_with:
                 more = len(p.redundant_with) - 3
                 status += " with " + ", ".join(p.redundant_with[:3])
                 status += f" +{more}" if more > 0 else ""
-            lines.append(f"{p.name:<30} {p.value:>14.6g} {std:>11}  {status}")
+            lines.append(f"{p.name:<30} {p.value:>14.6g} {std:>11} {effect:>11}  {status}")
         return "\n".join(lines)
 
     def summary(self) -> dict[str, Any]:
@@ -225,6 +232,7 @@ class CalibrationResult:
             "identifiable": self.identifiable,
             "condition": self.condition,
             "residual_scale": self.residual_scale,
+            "predicted_error": self.predicted_error,
             "converged": self.converged,
             "iterations": self.iterations,
             "outliers": int(np.count_nonzero(self.outliers)),
@@ -276,7 +284,8 @@ class CalibrationResult:
         try:
             kw = {k: d[k] for k in _PLAIN}
             kw["parameters"] = [
-                CalibrationParameter(**{**p, "std": _num(p["std"])}) for p in d["parameters"]
+                CalibrationParameter(**{**p, "std": _num(p["std"]), "effect": _num(p["effect"])})
+                for p in d["parameters"]
             ]
             for key in _ARRAYS:
                 kw[key] = np.array(d[key], dtype=float if "index" not in key else int)
@@ -286,6 +295,7 @@ class CalibrationResult:
                 kw[key] = None if v is None else Residuals(*(_arr(v[k]) for k in _RES_FIELDS))
             kw["condition"] = _num(kw["condition"])
             kw["residual_scale"] = _num(kw["residual_scale"])
+            kw["predicted_error"] = _num(kw["predicted_error"])
             return cls(**kw)
         except (KeyError, TypeError, ValueError) as exc:
             raise ResultFileError(f"calibration file {str(path)!r} is incomplete: {exc}") from exc
@@ -302,6 +312,7 @@ _PLAIN = (
     "n_parameters",
     "condition",
     "residual_scale",
+    "predicted_error",
     "converged",
     "iterations",
     "warnings",

@@ -44,7 +44,8 @@ on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact arm for -
 {PAPER_ROBOT}) with the sensor noise of --noise-position/--noise-rotation; the result is
 compared with that arm at {TWIN_TEST_POSES} random q.
 
-exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or the
+exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
+determine the tool position at random poses only to worse than --tolerance (1 std), or the
 hold-out (or, simulated, the twin) position RMS exceeds --tolerance (outputs are written);
 2 bad input.
 
@@ -88,7 +89,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="how --excite chooses poses (default random)",
     )
     g.add_argument(
-        "--excite-seed", type=nonnegative_int, default=0, metavar="N", help="(default 0)"
+        "--excite-seed",
+        type=nonnegative_int,
+        default=0,
+        metavar="N",
+        help="seed of the excitation poses (default 0)",
     )
     g.add_argument(
         "--grid-only",
@@ -132,7 +137,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--tolerance",
         type=positive_float,
         metavar="M",
-        help=f"hold-out (simulated: twin) position RMS [m] above which the command fails "
+        help=f"predicted, hold-out (simulated: twin) position RMS [m] above which it fails "
         f"(default {TOLERANCE_SIGMAS:g} x the position noise std)",
     )
     g = p.add_argument_group("outputs")
@@ -204,6 +209,11 @@ def run(args: argparse.Namespace) -> int:
         failures.append(
             f"the data identify {result.rank} of {result.structural_rank} base parameters"
         )
+    if result.predicted_error > tolerance:
+        failures.append(
+            f"the data determine the tool position only to {result.predicted_error:.3g} m "
+            f"(1 std, RMS at random poses) > tolerance {tolerance:.3g} m"
+        )
     if result.holdout_after is not None:
         rms = result.holdout_after.summary()["position_rms"]
         if rms > tolerance:
@@ -239,7 +249,8 @@ def _print_summary(args, result, summary) -> None:
         args,
         f"calibrated {summary['robot']} from {summary['samples']} {summary['measure']} samples: "
         f"{result.rank} of {result.structural_rank} base parameters identified "
-        f"({summary['parameters']} asked), condition {result.condition:.3g}, "
+        f"({summary['parameters']} asked), condition {result.condition:.3g}, predicted "
+        f"position error at random poses {result.predicted_error:.3g} m, "
         f"{result.iterations} LM steps, {result.wall_time:.2f} s",
     )
     info(

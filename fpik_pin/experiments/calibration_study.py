@@ -153,6 +153,10 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
             "rank": res.rank,
             "structural_rank": res.structural_rank,
             "condition": res.condition,
+            "predicted_error": res.predicted_error,
+            "poorly_determined": sum(
+                1 for p in res.parameters if p.identified and p.effect > 10 * SIGMA_RUN
+            ),
             "not_excited": [p.name for p in res.parameters if p.reason == "not excited"],
             **runs.model_error(res.robot(), exact.pose12, q_test),
         }
@@ -279,13 +283,15 @@ def _report(n: dict[str, Any], figures: list[Path]) -> str:
         "",
         f"## 4. From the S1 run's own data (pinv, σ = {_g(SIGMA_RUN)} m and rad)",
         "",
-        "| pairs used | samples | identified / base | condition | model position RMS [m] | max [m] |",
-        "|---|---|---|---|---|---|",
+        "| pairs used | samples | identified / base | poorly determined (> 10 σ) | condition "
+        "| predicted error [m] | model position RMS [m] | max [m] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for label, r in n["own_data"].items():
         lines.append(
             f"| {label} | {r['samples']} | {r['rank']} / {r['structural_rank']} | "
-            f"{_g(r['condition'])} | {_g(r['position_rms'])} | {_g(r['position_max'])} |"
+            f"{r['poorly_determined']} | {_g(r['condition'])} | {_g(r['predicted_error'])} | "
+            f"{_g(r['position_rms'])} | {_g(r['position_max'])} |"
         )
     for label, r in n["own_data"].items():
         if r["not_excited"]:
