@@ -1,9 +1,9 @@
-"""Calibration benchmark: measures issue 15's goals 1-4 and 7, writes benchmarks/CALIBRATION.md.
+"""Calibration benchmark: measures issue 15's goals 1-4, 6 and 7 -> benchmarks/CALIBRATION.md.
 
     python benchmarks/calibration.py [--quick] [--out PATH]
 
-Goals 5 and 6 (tracking with the calibrated model, calibration from a run's own data) are
-measured by `fpik calibrate --study`. Every number is measured here; nothing is asserted.
+Goal 5 (tracking with the calibrated model) is measured by `fpik calibrate --study`, which
+also shows goal 6 for one noise seed. Every number is measured here; nothing is asserted.
 BLAS runs on one thread (the goal's "one core"): set before numpy is imported.
 """
 
@@ -130,6 +130,38 @@ def goal4(models) -> list[str]:
     return [*lines, ""]
 
 
+def goal6(seeds) -> list[str]:
+    from fpik_pin.calibration import calibrate_results
+    from fpik_pin.experiments.scenarios import Q_INI, scenario
+
+    nom, ex = fp.paper_arm("nominal"), fp.paper_arm("exact")
+    s, _, targets = scenario("S1").trajectory(nom)
+    q_test = runs.test_configurations(nom)
+    lines = [
+        "## Goal 6: from the S1 run's own data (pinv, σ = 1e-5 m and rad)",
+        "",
+        "The run records every iteration (`track(..., record='iterations')`); one noise "
+        "seed per row. Goal: model position RMS at 1000 random q <= 5 mm.",
+        "",
+        "| noise seed | pairs | condition | poorly determined | predicted [m] | RMS [m] | max [m] | met |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for seed in seeds:
+        plant = fp.ModelPlant(ex, 1e-5, 1e-5, rng=np.random.default_rng(seed))
+        run = runs.track_with(nom, plant, targets, Q_INI, "pinv", s=s, record=True)
+        res = runs._quiet(
+            calibrate_results, nom, [run], iterations=True, sigma_position=1e-5, sigma_rotation=1e-5
+        )
+        err = runs.model_error(res.robot(), ex.pose12, q_test)
+        poor = sum(1 for p in res.parameters if p.identified and p.effect > 1e-4)
+        lines.append(
+            f"| {seed} | {len(res.train_index)} | {res.condition:.3g} | {poor} | "
+            f"{res.predicted_error:.3g} | {err['position_rms']:.3g} | "
+            f"{err['position_max']:.3g} | {'yes' if err['position_rms'] <= 5e-3 else 'NO'} |"
+        )
+    return [*lines, ""]
+
+
 def goal7(repeats) -> list[str]:
     nom, ex = fp.paper_arm("nominal"), fp.paper_arm("exact")
     lines = [
@@ -171,7 +203,7 @@ def main() -> None:
     seeds = [0] if args.quick else [0, 1, 2, 3, 4]
     sigmas = [1e-4] if args.quick else [1e-4, 1e-3]
     lines = [
-        "# Calibration benchmark (issue 15, goals 1-4 and 7)",
+        "# Calibration benchmark (issue 15, goals 1-4, 6 and 7)",
         "",
         f"- Date: {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}",
         f"- Machine: {platform.system()} {platform.machine()}, {os.cpu_count()} logical CPUs; "
@@ -185,6 +217,7 @@ def main() -> None:
     part, _ = goal23(models, sigmas, seeds)
     lines += part
     lines += goal4(models)
+    lines += goal6(seeds)
     lines += goal7(3 if args.quick else 5)
     lines.append(f"Total {time.perf_counter() - t0:.0f} s.")
     Path(args.out).write_text("\n".join(lines) + "\n")
