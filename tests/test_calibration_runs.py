@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-import pytest
 
 import fpik_pin as fp
 from fpik_pin.calibration import CalibrationWarning, calibrate_results
@@ -18,8 +19,10 @@ def test_a_recorded_run_keeps_every_iteration_and_calibrates(nominal, exact):
     )
     assert len(result.iteration_q) == len(result.iteration_measured) == result.measurements
     assert np.array_equal(result.iteration_measured[-1], result.measured[-1])
-    with pytest.warns(CalibrationWarning, match="poorly conditioned"):  # S1 moves mostly q1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
         cal = calibrate_results(nominal, [result], iterations=True, max_iter=15)
+    assert any("poorly conditioned" in w for w in cal.warnings)  # S1 moves mostly q1
     assert len(cal.train_index) == result.measurements
     before, after = cal.before.summary(), cal.after.summary()
     assert after["position_rms"] < 1e-4 * before["position_rms"]
