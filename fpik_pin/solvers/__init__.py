@@ -21,6 +21,7 @@ from fpik_pin.solvers.jt import JacobianTransposeSolver
 from fpik_pin.solvers.oracle import OracleSolver
 from fpik_pin.solvers.params import Choice, Flag, Integer, Param, Real, Weights
 from fpik_pin.solvers.pinv import PseudoinverseSolver
+from fpik_pin.solvers.secant import SecantSolver
 from fpik_pin.solvers.svd import TruncatedSVDSolver
 
 SOLVERS: dict[str, type[Solver]] = {
@@ -33,6 +34,7 @@ SOLVERS: dict[str, type[Solver]] = {
         TruncatedSVDSolver,
         JacobianTransposeSolver,
         BroydenSolver,
+        SecantSolver,
         OracleSolver,
     )
 }
@@ -84,6 +86,7 @@ __all__ = [
     "Param",
     "PseudoinverseSolver",
     "Real",
+    "SecantSolver",
     "Solver",
     "StepResult",
     "TruncatedSVDSolver",

@@ -1,0 +1,444 @@
+"""An inversion-free solver that learns the model error from measurements (beyond the paper).
+
+The model of the real arm is the nominal model plus a learned error in the 6-dim tangent space:
+the measured pose is f(q) = f̆(q) ⊕ e(q) with e = [p - p̆; log(R R̆ᵀ)] (world axes), and e is
+tracked by a Kalman filter whose state per row is [e(q_k), G] with G ≈ ∂e/∂q: prediction along
+each joint step Δq (e ← e + G Δq; G drifts with the distance travelled), update with the
+measured error (noise σ). Each block (3 position rows, 3 rotation rows) shares one (n+1)² covariance,
+so an update is rank-1 products and one scalar division (the Sherman-Morrison form of RLS).
+
+Why the measured error itself and not secants of it: a secant Δf of a noise-driven step
+Δq ∝ -J⁺ n_old carries -n_old as well, so its noise is correlated with its regressor and the
+estimate is biased toward J + M (closed-loop identification); the noise of a fresh reading is
+independent of the q it was taken at. The filter also gives a noise-reduced pose estimate,
+which is what the step aims from (``filtered=True``).
+
+The model Jacobian is J̆6 + [G_lin; J_l(e_ω) G_ang + (exp(e_ω) - I) J̆_ang] (SO(3)'s left
+Jacobian J_l in closed form), mapped to pose12 with the tangent map at the estimated rotation,
+so it has rank ≤ 6 and a null space like the real arm's.
+
+Steps: at most ``sweeps`` CGLS sweeps on min |F½ (x^N - x̂) - F½ T(R̂) J6 W½ y|²: products with
+the model and its transpose only. The sweeps stop once the residual is within ``discrepancy``
+noise stds of the estimate (the discrepancy principle), so weak directions are not resolved
+on noise alone; noise-free that never triggers.
+
+Null-space probes: the steps lie in the model's row space, so nothing but the trajectory's own
+motion would teach G how the real arm responds along the nominal self-motion (where the fold
+det(J J̆ᵀ) = 0 of a row-space solver comes from; docs/paper.md). At iteration ``probe_at`` after
+a target change, when the filter's uncertainty along a null direction v of the model exceeds
+``probe_need`` of its prior, the step adds a probe a·v (v: a CGLS projection of a seeded random
+vector, orthogonal to the previous probe), and the next iteration takes it back. a gives the
+reading a signal-to-noise ratio ``probe_snr`` against the current uncertainty, clipped to
+[probe_min, probe_max]. A probe never reaches the recorded path while every grid point has at
+least ``probe_at`` + 2 iterations. ``info["probe"]`` is its amplitude [rad] (0: none; negative:
+the take-back).
+
+Strictly inversion-free: nothing from numpy.linalg on the solving path (a test enforces it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.robot import Robot
+from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+
+#: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
+ROUNDING = 1e-13
+#: CGLS stops once |Aᵀ r|² falls below this fraction of its start.
+CGLS_RTOL = 1e-28
+#: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
+DISCREPANCY = 1.0
+
+
+def cgls(A: np.ndarray, b: np.ndarray, sweeps: int, floor: float = 0.0) -> np.ndarray:
+    """``sweeps`` CGLS iterations for min |A y - b| from y = 0 (the minimum-norm direction).
+
+    Stops early once |A y - b|² ≤ ``floor`` (the discrepancy principle: a residual within the
+    noise is not chased, so weak directions of A are not resolved on noise alone).
+    """
+    y = np.zeros(A.shape[1])
+    r = b.copy()
+    s = A.T @ r
+    p = s.copy()
+    gamma = gamma0 = float(s @ s)
+    for _ in range(sweeps):
+        if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or float(r @ r) <= floor:
+            break
+        Ap = A @ p
+        denom = float(Ap @ Ap)
+        if denom == 0.0:
+            break
+        alpha = gamma / denom
+        y += alpha * p
+        r -= alpha * Ap
+        s = A.T @ r
+        gamma_new = float(s @ s)
+        p = s + (gamma_new / gamma) * p
+        gamma = gamma_new
+    return y
+
+
+def _vee_log(Q: np.ndarray) -> np.ndarray:
+    """The rotation vector ω [rad] with exp([ω]x) = Q, for rotations of angle < π."""
+    v = 0.5 * np.array([Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]])
+    s = math.sqrt(float(v @ v))
+    c = 0.5 * (Q[0, 0] + Q[1, 1] + Q[2, 2] - 1.0)
+    if s < 1e-12:
+        return v * (1.0 + s * s / 6.0)
+    return v * (math.atan2(s, c) / s)
+
+
+def _tangent_map(R: np.ndarray) -> np.ndarray:
+    """T (12×6): a twist [v; ω] to the pose12 change [vec_rowmajor([ω]x R); v]."""
+    T = np.zeros((12, 6))
+    T[9:, :3] = np.eye(3)
+    for j in range(3):
+        w = np.zeros(3)
+        w[j] = 1.0
+        T[:9, 3 + j] = np.cross(w[:, None], R, axis=0).reshape(9)
+    return T
+
+
+def _angular_rows(x: np.ndarray, J12: np.ndarray) -> np.ndarray:
+    """Angular rows of the frame Jacobian from pose12 rows: [ω_i]x = (dR/dq_i) Rᵀ."""
+    R = x[:9].reshape(3, 3)
+    dR = J12[:9].reshape(3, 3, -1)
+    S = np.einsum("ijn,kj->ikn", dR, R)
+    return 0.5 * np.stack((S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]))
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _exp_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """exp([w]x) and SO(3)'s left Jacobian J_l(w) (d exp(w) = [J_l dw]x exp(w)), closed form."""
+    theta2 = float(w @ w)
+    K = _skew(w)
+    K2 = K @ K
+    if theta2 < 1e-12:
+        return np.eye(3) + K + 0.5 * K2, np.eye(3) + 0.5 * K + K2 / 6.0
+    theta = math.sqrt(theta2)
+    s, c = math.sin(theta), math.cos(theta)
+    R = np.eye(3) + (s / theta) * K + ((1.0 - c) / theta2) * K2
+    Jl = np.eye(3) + ((1.0 - c) / theta2) * K + ((theta - s) / (theta2 * theta)) * K2
+    return R, Jl
+
+
+class _ErrorFilter:
+    """Kalman filter of three rows of the model error e(q) = f(q) ⊖ f̆(q) and its gradient G.
+
+    State per row: [e(q_k), G row] (1 + n); the rows share one covariance (same regressor,
+    same noise). Prediction along a joint step Δq: e ← e + G Δq (G random-walks with the
+    distance travelled); update with the measured error z = e + noise.
+    """
+
+    def __init__(self, n: int, prior: float, noise: float, drift: float):
+        self.theta = np.zeros((3, n + 1))  # [:, 0] = e, [:, 1:] = G
+        self.P = np.zeros((n + 1, n + 1))
+        self.P[1:, 1:] = np.eye(n) * prior**2
+        self.prior, self.noise, self.drift = prior, noise, drift
+        self.started = False
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.theta[:, 0]
+
+    @property
+    def G(self) -> np.ndarray:
+        return self.theta[:, 1:]
+
+    def predict(self, dq: np.ndarray) -> None:
+        """Moves the state along a joint step dq."""
+        dist = math.sqrt(float(dq @ dq))
+        if dist == 0.0:
+            return
+        self.theta[:, 0] += self.theta[:, 1:] @ dq
+        # F = [[1, dqᵀ], [0, I]]: P ← F P Fᵀ, by rank-1 corrections.
+        P = self.P
+        Pd = P[:, 1:] @ dq
+        P[0, :] += Pd
+        P[:, 0] += Pd
+        P[0, 0] += float(dq @ Pd[1:])
+        # Process noise: the linear model's error over the step, G's drift with distance.
+        curvature = 0.5 * self.drift * self.prior * dist * dist
+        P[0, 0] += curvature**2
+        grow = (self.drift * self.prior * dist) ** 2
+        diag = np.diagonal(P)[1:]
+        P[1:, 1:] += np.diag(np.minimum(grow, np.maximum(self.prior**2 - diag, 0.0)))
+
+    def update(self, z: np.ndarray) -> float:
+        """One measured error; returns the gain on the error estimate in [0, 1]."""
+        R = self.noise**2
+        if not self.started:
+            self.theta[:, 0] = z
+            self.P[0, :] = 0.0
+            self.P[:, 0] = 0.0
+            self.P[0, 0] = R
+            self.started = True
+            return 1.0
+        s = self.P[0, 0] + R
+        if not (s > 0.0 and math.isfinite(s)):
+            return 0.0
+        k = self.P[:, 0] / s
+        self.theta += np.outer(z - self.theta[:, 0], k)
+        # Joseph form (H = e_0) keeps P symmetric positive semi-definite in floating point.
+        A = -np.outer(k, np.eye(len(k))[0])
+        A += np.eye(len(k))
+        self.P = A @ self.P @ A.T + R * np.outer(k, k)
+        self.P = 0.5 * (self.P + self.P.T)
+        return float(k[0])
+
+    def uncertainty(self, v: np.ndarray) -> float:
+        """Std of G v [units of G · |v|]."""
+        return math.sqrt(max(float(v @ self.P[1:, 1:] @ v), 0.0))
+
+
+class SecantSolver(Solver):
+    """CGLS steps on the nominal model plus a Kalman-filtered tangent-space error model.
+
+    Args:
+        noise_std: Noise of the position readings σ_p [m], ≥ 0 (0: noise-free, the
+            filter then keeps only the newest reading). :meth:`from_plant` takes the plant's.
+            Too small under real noise: the filter trusts noise-sized steps and the steps
+            chase the noise (still finite; errors grow toward a pinv-like level). Too large:
+            slower learning, larger probes, a lagging estimate.
+        noise_std_rotation: σ_r [rad], ≥ 0; default: the same number as ``noise_std``.
+        sweeps: CGLS sweeps per iteration at most, ≥ 1. Default 6 (the task rank).
+        prior: Prior std of G's entries relative to the nominal Jacobian's RMS entry, > 0.
+            Default 0.3.
+        drift: How fast G changes with q, relative to its prior per rad, ≥ 0. Default 1.
+        probe_at: Iteration after each target change that may probe, ≥ 0 (the next one
+            takes the probe back). Default 1.
+        probe_need: Probe when G's uncertainty along the null direction exceeds this fraction
+            of the prior, ≥ 0. Default 0.05.
+        probe_snr: Signal-to-noise ratio a probe aims at, > 0. Default 3.
+        probe_min: Smallest probe [rad], > 0. Default 1e-4.
+        probe_max: Largest probe [rad], ≥ probe_min. Default 1e-2.
+        probe_seed: Seed of the probe directions. Default 0.
+        filtered: Step from the filtered pose estimate (default) instead of the raw reading;
+            noise-free the two agree to rounding.
+        discrepancy: CGLS stops once the residual is within this many noise stds of the
+            estimate, ≥ 0 (0: always run every sweep). Default 1.
+        F: Task weights. W: joint weights.
+    """
+
+    name: ClassVar[str] = "secant"
+
+    def __init__(
+        self,
+        noise_std: float = 0.0,
+        noise_std_rotation: float | None = None,
+        sweeps: int = 6,
+        prior: float = 0.3,
+        drift: float = 1.0,
+        probe_at: int = 1,
+        probe_need: float = 0.05,
+        probe_snr: float = 3.0,
+        probe_min: float = 1e-4,
+        probe_max: float = 1e-2,
+        probe_seed: int = 0,
+        filtered: bool = True,
+        discrepancy: float = DISCREPANCY,
+        F: WeightSpec = None,
+        W: WeightSpec = None,
+    ):
+        super().__init__(F=F, W=W)
+        self.noise_std = check_positive("noise_std", noise_std, allow_zero=True)
+        self.noise_std_rotation = (
+            self.noise_std
+            if noise_std_rotation is None
+            else check_positive("noise_std_rotation", noise_std_rotation, allow_zero=True)
+        )
+        for name, value, low in (("sweeps", sweeps, 1), ("probe_at", probe_at, 0)):
+            if isinstance(value, bool) or int(value) != value or value < low:
+                raise ParameterError(f"{name} must be an integer >= {low}, got {value!r}")
+        if isinstance(probe_seed, bool) or int(probe_seed) != probe_seed:
+            raise ParameterError(f"probe_seed must be an integer, got {probe_seed!r}")
+        self.sweeps = int(sweeps)
+        self.filtered = bool(filtered)
+        self.discrepancy = check_positive("discrepancy", discrepancy, allow_zero=True)
+        self.probe_at = int(probe_at)
+        self.probe_seed = int(probe_seed)
+        self.prior = check_positive("prior", prior)
+        self.drift = check_positive("drift", drift, allow_zero=True)
+        self.probe_need = check_positive("probe_need", probe_need, allow_zero=True)
+        self.probe_snr = check_positive("probe_snr", probe_snr)
+        self.probe_min = check_positive("probe_min", probe_min)
+        self.probe_max = check_positive("probe_max", probe_max)
+        if self.probe_max < self.probe_min:
+            raise ParameterError(f"probe_max ({probe_max}) must be >= probe_min ({probe_min})")
+
+    @classmethod
+    def from_plant(cls, plant: Any, **kwargs: Any) -> SecantSolver:
+        """A solver whose noise levels default to the plant's.
+
+        Reads ``noise_std_position`` and ``noise_std_rotation`` when the plant has them (as
+        :class:`~fpik_pin.plant.ModelPlant` does); 0 otherwise.
+        """
+        if "noise_std" not in kwargs:
+            kwargs["noise_std"] = float(getattr(plant, "noise_std_position", 0.0))
+            kwargs.setdefault(
+                "noise_std_rotation", float(getattr(plant, "noise_std_rotation", 0.0))
+            )
+        return cls(**kwargs)
+
+    def params(self) -> dict[str, Any]:
+        """See :meth:`Solver.params`."""
+        names = (
+            "noise_std", "noise_std_rotation", "sweeps", "prior", "drift", "probe_at",
+            "probe_need", "probe_snr", "probe_min", "probe_max", "probe_seed", "filtered", "discrepancy",
+        )  # fmt: skip
+        return {**super().params(), **{k: getattr(self, k) for k in names}}
+
+    def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
+        x0, J12 = robot.pose12_and_jacobian12(q0)
+        lin, ang = J12[9:], _angular_rows(x0, J12)
+        scale_lin = max(math.sqrt(float(np.mean(lin * lin))), 1e-12)
+        scale_ang = max(math.sqrt(float(np.mean(ang * ang))), 1e-12)
+        reach = max(1.0, math.sqrt(float(x0[9:] @ x0[9:])))
+        n = robot.nq
+        self._filters = (
+            _ErrorFilter(
+                n, self.prior * scale_lin, math.hypot(self.noise_std, ROUNDING * reach),
+                self.drift,
+            ),
+            _ErrorFilter(
+                n, self.prior * scale_ang, math.hypot(self.noise_std_rotation, ROUNDING),
+                self.drift,
+            ),
+        )  # fmt: skip
+        self._rng = np.random.default_rng(self.probe_seed)
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None  # q, measured
+        self._target: np.ndarray | None = None
+        self._iteration = 0
+        self._commanded: np.ndarray | None = None
+        self._probe: np.ndarray | None = None  # the probe now applied, joint space [rad]
+        self._last_probe_dir: np.ndarray | None = None
+        self.probes = 0
+
+    # ------------------------------------------------------------------ learning
+
+    def _learn(self, q: np.ndarray, measured: np.ndarray, x_nom: np.ndarray) -> float:
+        """Filters the measured model error at q; returns the gain on the error estimate."""
+        lin, ang = self._filters
+        if self._prev is not None:
+            q_old, f_old = self._prev
+            dq = q - q_old
+            if not np.any(dq) and np.array_equal(measured, f_old):
+                return 0.0  # a dropped reading: the driver hands back the same q and pose
+            lin.predict(dq)
+            ang.predict(dq)
+        R_m, R_n = measured[:9].reshape(3, 3), x_nom[:9].reshape(3, 3)
+        gain = lin.update(measured[9:] - x_nom[9:])
+        ang.update(_vee_log(R_m @ R_n.T))
+        return gain
+
+    def model(self, x_nom: np.ndarray, J12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(estimated pose12 of the real arm, its 6×n frame Jacobian) from the filters."""
+        lin, ang = self._filters
+        E, Jl = _exp_and_left_jacobian(ang.error)
+        R = E @ x_nom[:9].reshape(3, 3)
+        # ω = J_l(e) ė + exp(e) ω̆ for R = exp([e]x) R̆; positions add.
+        J6 = np.vstack((J12[9:] + lin.G, Jl @ ang.G + E @ _angular_rows(x_nom, J12)))
+        return np.concatenate((R.reshape(9), x_nom[9:] + lin.error)), J6
+
+    # ------------------------------------------------------------------ probing
+
+    def _null_direction(self, A: np.ndarray) -> np.ndarray | None:
+        """A unit vector (scaled joint coordinates) in the model's null space, or None."""
+        n = A.shape[1]
+        u = self._rng.normal(size=n)
+        if self._last_probe_dir is not None:
+            u -= (u @ self._last_probe_dir) * self._last_probe_dir
+        u /= math.sqrt(float(u @ u))
+        v = u - cgls(A, A @ u, 2 * self.sweeps)
+        norm = math.sqrt(float(v @ v))
+        if norm < 1e-3:  # no null space (non-redundant arm) or lost in rounding
+            return None
+        v /= norm
+        return v
+
+    def _plan_probe(self, robot: Robot, q: np.ndarray, A: np.ndarray) -> np.ndarray | None:
+        """The probe offset in scaled coordinates (W½ · offset is the joint motion), or None."""
+        if A.shape[1] <= 6:
+            return None
+        v = self._null_direction(A)
+        if v is None:
+            return None
+        joint_dir = self.W**0.5 * v
+        lin = self._filters[0]
+        spread = lin.uncertainty(joint_dir)
+        if spread <= self.probe_need * lin.prior * math.sqrt(float(joint_dir @ joint_dir)):
+            return None
+        amp = self.probe_snr * math.sqrt(2.0) * lin.noise / spread
+        amp = min(max(amp, self.probe_min), self.probe_max)
+        offset = amp * joint_dir
+        q_probe = q + offset
+        if np.any(q_probe < robot.lower) or np.any(q_probe > robot.upper):
+            return None
+        self._last_probe_dir = v
+        return amp * v
+
+    # ------------------------------------------------------------------ the step
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """See :meth:`Solver.step`."""
+        q = np.asarray(q, dtype=float)
+        x_nom, J12 = robot.pose12_and_jacobian12(q)
+        realized = self._commanded is not None and np.array_equal(q, self._commanded)
+        trust = self._learn(q, measured, x_nom)
+        if self._target is None or not np.array_equal(target, self._target):
+            self._target = np.array(target, dtype=float, copy=True)
+            self._iteration = 0
+        else:
+            self._iteration += 1
+        estimate, J6 = self.model(x_nom, J12)
+        pose = estimate if self.filtered else measured
+        sf, sw = np.sqrt(self.F), np.sqrt(self.W)
+        A = sf[:, None] * (_tangent_map(pose[:9].reshape(3, 3)) @ J6) * sw
+        offset = np.zeros(robot.nq)
+        probe_amp = 0.0
+        if self._probe is not None:
+            if realized:  # take the probe back (only its null-space part: see cgls below)
+                offset = -self._probe / sw
+                probe_amp = -math.sqrt(float(self._probe @ self._probe))
+            self._probe = None
+        elif self._iteration == self.probe_at:
+            planned = self._plan_probe(robot, q, A)
+            if planned is not None:
+                offset = planned
+                self._probe = sw * planned
+                probe_amp = math.sqrt(float(self._probe @ self._probe))
+                self.probes += 1
+        e = sf * (target - pose)
+        lin, ang = self._filters
+        # Expected |F½ pose12 noise|² of the estimate (a rotation error δω is √2|δω| in R).
+        floor = self.discrepancy**2 * (
+            float(np.sum(self.F[9:])) * lin.P[0, 0]
+            + 2.0 * float(np.sum(self.F[:9])) / 3.0 * ang.P[0, 0]
+        )
+        y = offset + cgls(A, e - A @ offset, self.sweeps, floor)
+        q_new = q + sw * y
+        if self._probe is not None and not np.all(np.isfinite(q_new)):
+            self._probe = None
+        self._prev = (q.copy(), np.array(measured, dtype=float, copy=True))
+        self._commanded = q_new
+        return StepResult(
+            q_new,
+            {
+                "probe": probe_amp,
+                "filter_gain": trust,
+                "correction_norm": math.sqrt(sum(float(np.sum(f.G * f.G)) for f in self._filters)),
+            },
+        )
+
+
+__all__ = ["SecantSolver", "cgls"]
