@@ -55,11 +55,15 @@ CGLS_RTOL = 1e-28
 DISCREPANCY = 1.0
 
 
-def cgls(A: np.ndarray, b: np.ndarray, sweeps: int, floor: float = 0.0) -> np.ndarray:
+def cgls(
+    A: np.ndarray, b: np.ndarray, sweeps: int, floor: float = 0.0, radius: float = math.inf
+) -> np.ndarray:
     """``sweeps`` CGLS iterations for min |A y - b| from y = 0 (the minimum-norm direction).
 
     Stops early once |A y - b|² ≤ ``floor`` (the discrepancy principle: a residual within the
-    noise is not chased, so weak directions of A are not resolved on noise alone).
+    noise is not chased, so weak directions of A are not resolved on noise alone), and where
+    the iterate would leave the ball |y| ≤ ``radius`` (Steihaug's trust-region rule: it stops
+    on the boundary, so a near-singular model cannot command a huge step).
     """
     y = np.zeros(A.shape[1])
     r = b.copy()
@@ -74,7 +78,14 @@ def cgls(A: np.ndarray, b: np.ndarray, sweeps: int, floor: float = 0.0) -> np.nd
         if denom == 0.0:
             break
         alpha = gamma / denom
-        y += alpha * p
+        y_next = y + alpha * p
+        if float(y_next @ y_next) > radius * radius:
+            # The τ ≥ 0 with |y + τ p| = radius (a scalar quadratic).
+            pp, yp, yy = float(p @ p), float(y @ p), float(y @ y)
+            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
+            y += tau * p
+            break
+        y = y_next
         r -= alpha * Ap
         s = A.T @ r
         gamma_new = float(s @ s)
@@ -225,6 +236,8 @@ class SecantSolver(Solver):
             noise-free the two agree to rounding.
         discrepancy: CGLS stops once the residual is within this many noise stds of the
             estimate, ≥ 0 (0: always run every sweep). Default 1.
+        max_step: Trust radius of the CGLS step in W-scaled joint coordinates [rad], > 0
+            (the FPI's q_pp_max plays the same part). Default 0.1.
         F: Task weights. W: joint weights.
     """
 
@@ -245,6 +258,7 @@ class SecantSolver(Solver):
         probe_seed: int = 0,
         filtered: bool = True,
         discrepancy: float = DISCREPANCY,
+        max_step: float = 0.1,
         F: WeightSpec = None,
         W: WeightSpec = None,
     ):
@@ -263,6 +277,7 @@ class SecantSolver(Solver):
         self.sweeps = int(sweeps)
         self.filtered = bool(filtered)
         self.discrepancy = check_positive("discrepancy", discrepancy, allow_zero=True)
+        self.max_step = check_positive("max_step", max_step)
         self.probe_at = int(probe_at)
         self.probe_seed = int(probe_seed)
         self.prior = check_positive("prior", prior)
@@ -293,6 +308,7 @@ class SecantSolver(Solver):
         names = (
             "noise_std", "noise_std_rotation", "sweeps", "prior", "drift", "probe_at",
             "probe_need", "probe_snr", "probe_min", "probe_max", "probe_seed", "filtered", "discrepancy",
+            "max_step",
         )  # fmt: skip
         return {**super().params(), **{k: getattr(self, k) for k in names}}
 
@@ -425,7 +441,7 @@ class SecantSolver(Solver):
             float(np.sum(self.F[9:])) * lin.P[0, 0]
             + 2.0 * float(np.sum(self.F[:9])) / 3.0 * ang.P[0, 0]
         )
-        y = offset + cgls(A, e - A @ offset, self.sweeps, floor)
+        y = offset + cgls(A, e - A @ offset, self.sweeps, floor, self.max_step)
         q_new = q + sw * y
         if self._probe is not None and not np.all(np.isfinite(q_new)):
             self._probe = None
