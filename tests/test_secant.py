@@ -29,7 +29,7 @@ PEAK_RATIO = 1.5
 Q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
 
 
-class _Forbidden(AssertionError):
+class _InversionCalledError(AssertionError):
     pass
 
 
@@ -40,7 +40,7 @@ def _no_inversion():
 
     def raiser(name):
         def fail(*args, **kwargs):
-            raise _Forbidden(f"numpy.linalg.{name} called")
+            raise _InversionCalledError(f"numpy.linalg.{name} called")
 
         return fail
 
@@ -77,7 +77,7 @@ def test_the_solving_path_never_inverts(monkeypatch, nominal, exact):
     _guarded(fp.SecantSolver, monkeypatch)
     _guarded(fp.PseudoinverseSolver, monkeypatch)
     # The guard bites: an inverting solver fails under it.
-    with pytest.raises(_Forbidden):
+    with pytest.raises(_InversionCalledError):
         fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(), schedule)
     noisy = fp.ModelPlant(exact, 1e-5, 1e-5, rng=np.random.default_rng(3))
     for plant in (fp.ModelPlant(exact), noisy):
