@@ -108,10 +108,11 @@ def _tangent_map(R: np.ndarray) -> np.ndarray:
     """T (12×6): a twist [v; ω] to the pose12 change [vec_rowmajor([ω]x R); v]."""
     T = np.zeros((12, 6))
     T[9:, :3] = np.eye(3)
-    for j in range(3):
-        w = np.zeros(3)
-        w[j] = 1.0
-        T[:9, 3 + j] = np.cross(w[:, None], R, axis=0).reshape(9)
+    r1, r2, r3 = R
+    # [e1]x R = [0; -r3; r2], [e2]x R = [r3; 0; -r1], [e3]x R = [-r2; r1; 0] (rows).
+    T[3:6, 3], T[6:9, 3] = -r3, r2
+    T[0:3, 4], T[6:9, 4] = r3, -r1
+    T[0:3, 5], T[3:6, 5] = -r2, r1
     return T
 
 
