@@ -151,6 +151,7 @@ class _ErrorFilter:
     """
 
     def __init__(self, n: int, prior: float, noise: float, drift: float):
+        """prior: std of G's entries; noise: of a reading; drift: G's change per rad."""
         self.theta = np.zeros((3, n + 1))  # [:, 0] = e, [:, 1:] = G
         self.P = np.zeros((n + 1, n + 1))
         self.P[1:, 1:] = np.eye(n) * prior**2
@@ -178,9 +179,9 @@ class _ErrorFilter:
         P[:, 0] += Pd
         P[0, 0] += float(dq @ Pd[1:])
         # Process noise: the linear model's error over the step, G's drift with distance.
-        curvature = 0.5 * self.drift * self.prior * dist * dist
+        curvature = 0.5 * self.drift * dist * dist
         P[0, 0] += curvature**2
-        grow = (self.drift * self.prior * dist) ** 2
+        grow = (self.drift * dist) ** 2
         diag = np.diagonal(P)[1:]
         P[1:, 1:] += np.diag(np.minimum(grow, np.maximum(self.prior**2 - diag, 0.0)))
 
@@ -224,7 +225,8 @@ class SecantSolver(Solver):
         sweeps: CGLS sweeps per iteration at most, ≥ 1. Default 6 (the task rank).
         prior: Prior std of G's entries relative to the nominal Jacobian's RMS entry, > 0.
             Default 0.3.
-        drift: How fast G changes with q, relative to its prior per rad, ≥ 0. Default 1.
+        drift: How fast G changes with q, relative to the nominal Jacobian's RMS entry per
+            rad, ≥ 0 (a Jacobian changes by about its own size per rad). Default 1.
         probe_at: Iteration after each target change that may probe, ≥ 0 (the next one
             takes the probe back). Default 1.
         probe_need: Probe when G's uncertainty along the null direction exceeds this fraction
@@ -323,11 +325,11 @@ class SecantSolver(Solver):
         self._filters = (
             _ErrorFilter(
                 n, self.prior * scale_lin, math.hypot(self.noise_std, ROUNDING * reach),
-                self.drift,
+                self.drift * scale_lin,
             ),
             _ErrorFilter(
                 n, self.prior * scale_ang, math.hypot(self.noise_std_rotation, ROUNDING),
-                self.drift,
+                self.drift * scale_ang,
             ),
         )  # fmt: skip
         self._rng = np.random.default_rng(self.probe_seed)
