@@ -26,6 +26,7 @@ import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -326,6 +327,62 @@ def noise_figure(runs: list[CaseRun], path=None):
     return fig
 
 
+def solver_table(runs: list[CaseRun]) -> str:
+    """Markdown: solvers × (case, σ): TRUE steady-state position RMS in units of σ."""
+    keys = list(dict.fromkeys(r.case for r in runs))
+    solvers = list(dict.fromkeys(r.solver for r in runs))
+    sigmas = sorted({r.sigma for r in runs if r.sigma > 0})
+    cols = [(k, sg) for k in keys for sg in sigmas]
+    lines = [
+        "| solver | " + " | ".join(f"{k} σ={sg:g}" for k, sg in cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
+    for name in solvers:
+        cells = []
+        for key, sigma in cols:
+            cell = _cell(runs, key, name, sigma)
+            if not cell:
+                cells.append("")
+                continue
+            value = np.median([c.true_position_rms for c in cell]) / sigma
+            bad = any(c.status != "ok" or c.warnings for c in cell)
+            cells.append(f"{value:.3g}{' (!)' if bad else ''}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+#: The paper section's cases (quick: S1 alone, one level).
+SECTION_CASES = ("S1", "singular-8dof", "panda")
+
+
+def paper_section(out, *, quick: bool = False, workers: int = 1) -> tuple[str, str]:
+    """Runs every solver for the ``fpik paper`` noise section.
+
+    Returns:
+        (markdown of the section, the figure's file name written in ``out``).
+    """
+    cases, levels = (("S1",), (1e-5,)) if quick else (SECTION_CASES, LEVELS)
+    runs = noise_study(cases, levels, tuple(SOLVERS), quick=quick, workers=workers)
+    name = "noise_true_error.png"
+    noise_figure(runs, Path(out) / name)
+    text = "\n".join(
+        [
+            "## Sensor noise: TRUE error of every solver",
+            "",
+            f"ModelPlant noise σ on position [m] and rotation [rad]; cases {', '.join(cases)}. "
+            "Each cell: steady-state TRUE position RMS (exact model at the recorded q vs the "
+            "target) divided by σ; (!) marks a run with warnings or that stopped. The issue's "
+            "goal for the secant solver is ≤ 2.5.",
+            "",
+            solver_table(runs),
+            "",
+            f"![TRUE error vs noise]({name})",
+            "",
+        ]
+    )
+    return text, name
+
+
 def to_records(runs: list[CaseRun]) -> list[dict]:
     """JSON-serializable rows."""
     return [asdict(r) for r in runs]
@@ -341,6 +398,8 @@ __all__ = [
     "goal_table",
     "noise_figure",
     "noise_study",
+    "paper_section",
     "run_case",
+    "solver_table",
     "to_records",
 ]

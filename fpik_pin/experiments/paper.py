@@ -23,7 +23,7 @@ import numpy as np
 
 from fpik_pin import atomic, plots
 from fpik_pin.exceptions import ResultFileError
-from fpik_pin.experiments import report
+from fpik_pin.experiments import noise, report
 from fpik_pin.experiments.runs import (
     RIVALS,
     SINGULAR,
@@ -47,7 +47,9 @@ _KIND_NAMES = {
     "eigenvalues": "eigenvalues",
 }
 #: Rivals drawn on the comparison figures (all rivals are in the tables).
-COMPARED = ("fpi", "fpi-off", "fpi-krylov", "pinv", "dls-adaptive", "jt", "broyden", "open-loop")
+COMPARED = (
+    "fpi", "fpi-off", "fpi-krylov", "pinv", "dls-adaptive", "jt", "broyden", "secant", "open-loop",
+)  # fmt: skip
 
 
 @dataclass
@@ -231,6 +233,8 @@ def reproduce_paper(
         "wall_time": outputs.wall_time,
     }
     text = report.render(results, eigen=eigen, figures=names, header=header)
+    section, figure = noise.paper_section(out, quick=quick, workers=workers or 1)
+    text, outputs.figures = text + "\n" + section, [*outputs.figures, out / figure]
     atomic.write_text(outputs.report, text)
     return outputs
 

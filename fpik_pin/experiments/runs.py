@@ -21,7 +21,7 @@ from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, singular_arms, sin
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import Robot
-from fpik_pin.solvers import Solver, make_solver
+from fpik_pin.solvers import SecantSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loop
 
 #: Keys of the singularity studies (not the paper's): the locked 6-DoF arm through its singular
@@ -43,6 +43,7 @@ RIVALS: dict[str, tuple[str, dict[str, Any]]] = {
     "svd": ("svd", {}),
     "jt": ("jt", {}),
     "broyden": ("broyden", {}),
+    "secant": ("secant", {}),
     "oracle": ("oracle", {}),
     "open-loop": ("open-loop", {}),
 }
@@ -60,6 +61,7 @@ RIVAL_NOTES: dict[str, str] = {
     "svd": "truncated SVD, σ < 1e-2 dropped",
     "jt": "Jacobian transpose, gain 5e-4 (the FPI's first-order step without N)",
     "broyden": "Broyden rank-1 correction of the nominal Jacobian, DLS steps",
+    "secant": "inversion-free: Kalman-filtered model error, CGLS steps, null-space probes",
     "oracle": "pseudoinverse of the EXACT Jacobian: the unreachable ideal",
     "open-loop": "pseudoinverse IK on the nominal model alone, no measurements",
 }
@@ -133,6 +135,8 @@ def make_rival(label: str, plant: ModelPlant, F: Any = None, W: Any = None) -> S
     name, params = RIVALS[label]
     if name == "open-loop":
         return None
+    if name == "secant":  # its noise level defaults to the plant's
+        return SecantSolver.from_plant(plant, F=F, W=W, **params)
     return make_solver(name, plant=plant, F=F, W=W, **params)
 
 
