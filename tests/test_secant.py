@@ -134,7 +134,7 @@ def test_no_jump_on_a_short_path_through_a_fold_of_the_nominal_model():
         return r, r.joint_steps[FOLD_SCHEDULE.first_points :].max()
 
     _, pinv = peak(lambda plant: fp.PseudoinverseSolver())
-    _, oracle = peak(fp.OracleSolver.from_plant)
+    _, oracle = peak(lambda plant: fp.make_solver("oracle", plant=plant))
     secant, mine = peak(fp.SecantSolver.from_plant)
     assert pinv > PINV_JUMP  # the fold is on this stretch
     assert mine <= PEAK_RATIO * oracle

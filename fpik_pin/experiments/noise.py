@@ -38,7 +38,7 @@ from fpik_pin.metrics import SETTLING_POINTS, summary
 from fpik_pin.plant import ModelPlant
 from fpik_pin.pose import orientation_error, position_error
 from fpik_pin.robot import Robot
-from fpik_pin.solvers import SOLVERS, OracleSolver, SecantSolver, Solver, make_solver
+from fpik_pin.solvers import SOLVERS, SecantSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, track
 
 #: Noise levels of the issue's goals [m and rad].
@@ -87,11 +87,9 @@ def case_inputs(key: str, quick: bool = False) -> dict:
 
 
 def _solver(name: str, plant: ModelPlant, F, W, probe_seed: int) -> Solver:
-    if name == "oracle":
-        return OracleSolver.from_plant(plant, F=F, W=W)
     if name == SecantSolver.name:
         return SecantSolver.from_plant(plant, F=F, W=W, probe_seed=probe_seed)
-    return make_solver(name, F=F, W=W)
+    return make_solver(name, plant=plant, F=F, W=W)
 
 
 @dataclass(frozen=True)

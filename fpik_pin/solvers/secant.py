@@ -45,7 +45,8 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult, WeightSpec, check_positive
+from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.params import Flag, Integer, Real
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
@@ -215,82 +216,46 @@ class _ErrorFilter:
 class SecantSolver(Solver):
     """CGLS steps on the nominal model plus a Kalman-filtered tangent-space error model.
 
-    Args:
-        noise_std: Noise of the position readings σ_p [m], ≥ 0 (0: noise-free, the
-            filter then keeps only the newest reading). :meth:`from_plant` takes the plant's.
-            Too small under real noise: the filter trusts noise-sized steps and the steps
-            chase the noise (still finite; errors grow toward a pinv-like level). Too large:
-            slower learning, larger probes, a lagging estimate.
-        noise_std_rotation: σ_r [rad], ≥ 0; default: the same number as ``noise_std``.
-        sweeps: CGLS sweeps per iteration at most, ≥ 1. Default 6 (the task rank).
-        prior: Prior std of G's entries relative to the nominal Jacobian's RMS entry, > 0.
-            Default 0.3.
-        drift: How fast G changes with q, relative to the nominal Jacobian's RMS entry per
-            rad, ≥ 0 (a Jacobian changes by about its own size per rad). Default 1.
-        probe_at: Iteration after each target change that may probe, ≥ 0 (the next one
-            takes the probe back). Default 1.
-        probe_need: Probe when G's uncertainty along the null direction exceeds this fraction
-            of the prior, ≥ 0. Default 0.05.
-        probe_snr: Signal-to-noise ratio a probe aims at, > 0. Default 3.
-        probe_min: Smallest probe [rad], > 0. Default 1e-4.
-        probe_max: Largest probe [rad], ≥ probe_min. Default 1e-2.
-        probe_seed: Seed of the probe directions. Default 0.
-        filtered: Step from the filtered pose estimate (default) instead of the raw reading;
-            noise-free the two agree to rounding.
-        discrepancy: CGLS stops once the residual is within this many noise stds of the
-            estimate, ≥ 0 (0: always run every sweep). Default 1.
-        max_step: Trust radius of the CGLS step in W-scaled joint coordinates [rad], > 0
-            (the FPI's q_pp_max plays the same part). Default 0.1.
-        F: Task weights. W: joint weights.
+    ``noise_std`` is the noise of the position readings (0: noise-free, the filter then keeps
+    only the newest reading); :meth:`from_plant` takes the plant's. Too small under real noise:
+    the filter trusts noise-sized steps and the steps chase the noise (still finite; the
+    error grows toward a pinv-like level). Too large: slower learning, larger probes, a lagging
+    estimate. ``noise_std_rotation`` None means the same number as ``noise_std``. ``prior``
+    and ``drift`` are relative to the nominal Jacobian's RMS entry (a Jacobian changes by
+    about its own size per rad). ``max_step`` plays the part of the FPI's q_pp_max: a trust
+    radius of the CGLS step (Steihaug), in W-scaled joint coordinates.
     """
 
     name: ClassVar[str] = "secant"
 
-    def __init__(
-        self,
-        noise_std: float = 0.0,
-        noise_std_rotation: float | None = None,
-        sweeps: int = 6,
-        prior: float = 0.3,
-        drift: float = 1.0,
-        probe_at: int = 1,
-        probe_need: float = 0.05,
-        probe_snr: float = 3.0,
-        probe_min: float = 1e-4,
-        probe_max: float = 1e-2,
-        probe_seed: int = 0,
-        filtered: bool = True,
-        discrepancy: float = DISCREPANCY,
-        max_step: float = 0.1,
-        F: WeightSpec = None,
-        W: WeightSpec = None,
-    ):
-        super().__init__(F=F, W=W)
-        self.noise_std = check_positive("noise_std", noise_std, allow_zero=True)
-        self.noise_std_rotation = (
-            self.noise_std
-            if noise_std_rotation is None
-            else check_positive("noise_std_rotation", noise_std_rotation, allow_zero=True)
-        )
-        for name, value, low in (("sweeps", sweeps, 1), ("probe_at", probe_at, 0)):
-            if isinstance(value, bool) or int(value) != value or value < low:
-                raise ParameterError(f"{name} must be an integer >= {low}, got {value!r}")
-        if isinstance(probe_seed, bool) or int(probe_seed) != probe_seed:
-            raise ParameterError(f"probe_seed must be an integer, got {probe_seed!r}")
-        self.sweeps = int(sweeps)
-        self.filtered = bool(filtered)
-        self.discrepancy = check_positive("discrepancy", discrepancy, allow_zero=True)
-        self.max_step = check_positive("max_step", max_step)
-        self.probe_at = int(probe_at)
-        self.probe_seed = int(probe_seed)
-        self.prior = check_positive("prior", prior)
-        self.drift = check_positive("drift", drift, allow_zero=True)
-        self.probe_need = check_positive("probe_need", probe_need, allow_zero=True)
-        self.probe_snr = check_positive("probe_snr", probe_snr)
-        self.probe_min = check_positive("probe_min", probe_min)
-        self.probe_max = check_positive("probe_max", probe_max)
+    noise_std = Real(0.0, "noise of the position readings σ_p", unit="m", ge=0)
+    noise_std_rotation = Real(
+        None, "noise of the rotation readings σ_r (None: noise_std)", unit="rad", ge=0,
+        optional=True,
+    )  # fmt: skip
+    sweeps = Integer(6, "CGLS sweeps per iteration at most", ge=1)
+    prior = Real(0.3, "prior std of the learned error gradient G, relative", gt=0)
+    drift = Real(1.0, "change of G per rad of joint motion, relative", ge=0)
+    probe_at = Integer(1, "iteration after a target change that may probe", ge=0)
+    probe_need = Real(0.05, "probe when G's uncertainty exceeds this fraction of the prior", ge=0)
+    probe_snr = Real(3.0, "signal-to-noise ratio a probe aims at", gt=0)
+    probe_min = Real(1e-4, "smallest probe", unit="rad", gt=0)
+    probe_max = Real(1e-2, "largest probe", unit="rad", gt=0)
+    probe_seed = Integer(0, "seed of the probe directions", ge=0)
+    filtered = Flag(True, "step from the filtered pose estimate, not the raw reading")
+    discrepancy = Real(
+        DISCREPANCY, "CGLS stops once the residual is within this many noise stds", ge=0
+    )
+    max_step = Real(0.1, "trust radius of the CGLS step", unit="rad", gt=0)
+
+    def __init__(self, **params: Any):
+        super().__init__(**params)
+        if self.noise_std_rotation is None:
+            self.noise_std_rotation = self.noise_std
         if self.probe_max < self.probe_min:
-            raise ParameterError(f"probe_max ({probe_max}) must be >= probe_min ({probe_min})")
+            raise ParameterError(
+                f"probe_max ({self.probe_max}) must be >= probe_min ({self.probe_min})"
+            )
 
     @classmethod
     def from_plant(cls, plant: Any, **kwargs: Any) -> SecantSolver:
@@ -305,15 +270,6 @@ class SecantSolver(Solver):
                 "noise_std_rotation", float(getattr(plant, "noise_std_rotation", 0.0))
             )
         return cls(**kwargs)
-
-    def params(self) -> dict[str, Any]:
-        """See :meth:`Solver.params`."""
-        names = (
-            "noise_std", "noise_std_rotation", "sweeps", "prior", "drift", "probe_at",
-            "probe_need", "probe_snr", "probe_min", "probe_max", "probe_seed", "filtered", "discrepancy",
-            "max_step",
-        )  # fmt: skip
-        return {**super().params(), **{k: getattr(self, k) for k in names}}
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         x0, J12 = robot.pose12_and_jacobian12(q0)
