@@ -11,7 +11,7 @@ Why the measured error itself and not secants of it: a secant Δf of a noise-dri
 Δq ∝ -J⁺ n_old carries -n_old as well, so its noise is correlated with its regressor and the
 estimate is biased toward J + M (closed-loop identification); the noise of a fresh reading is
 independent of the q it was taken at. The filter also gives a noise-reduced pose estimate,
-which is what the step aims from (``filtered=True``).
+which is what the step aims from (unless ``raw_reading=True``).
 
 The model Jacobian is J̆6 + [G_lin; J_l(e_ω) G_ang + (exp(e_ω) - I) J̆_ang] (SO(3)'s left
 Jacobian J_l in closed form), mapped to pose12 with the tangent map at the estimated rotation,
@@ -242,7 +242,7 @@ class SecantSolver(Solver):
     probe_min = Real(1e-4, "smallest probe", unit="rad", gt=0)
     probe_max = Real(1e-2, "largest probe", unit="rad", gt=0)
     probe_seed = Integer(0, "seed of the probe directions", ge=0)
-    filtered = Flag(True, "step from the filtered pose estimate, not the raw reading")
+    raw_reading = Flag(False, "step from the raw reading, not the filtered pose estimate")
     discrepancy = Real(
         DISCREPANCY, "CGLS stops once the residual is within this many noise stds", ge=0
     )
@@ -376,7 +376,7 @@ class SecantSolver(Solver):
         else:
             self._iteration += 1
         estimate, J6 = self.model(x_nom, J12)
-        pose = estimate if self.filtered else measured
+        pose = measured if self.raw_reading else estimate
         sf, sw = np.sqrt(self.F), np.sqrt(self.W)
         A = sf[:, None] * (_tangent_map(pose[:9].reshape(3, 3)) @ J6) * sw
         offset = np.zeros(robot.nq)
