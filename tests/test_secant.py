@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 
 import numpy as np
 import pytest
@@ -236,3 +237,18 @@ def test_the_nominal_part_of_the_model_is_pinocchios_frame_jacobian(nominal, rng
 def test_bad_parameters_name_themselves(bad):
     with pytest.raises(fp.ParameterError, match=next(iter(bad)).split("_")[0]):
         fp.SecantSolver(**bad)
+
+
+def test_the_cli_gives_the_secant_the_plants_noise_level(tmp_path, capsys):
+    from tests.helpers import run_cli
+
+    argv = ["track", "--robot", "paper", "--trajectory", "joint:2:0.1sin", "--solver", "secant",
+            "--noise-position", "1e-5", "--noise-rotation", "2e-5", "--out", tmp_path / "o",
+            "--json", "--no-plots", "--resolution", "0.1", "--iters-first", "5", "--iters", "3"]  # fmt: skip
+    code, stdout, err = run_cli(argv, capsys)
+    assert code == 0, err
+    params = json.loads(stdout)["solver_params"]
+    assert params["noise_std"] == 1e-5 and params["noise_std_rotation"] == 2e-5
+    code, stdout, err = run_cli([*argv, "--noise-std", "3e-5"], capsys)
+    assert code == 0, err
+    assert json.loads(stdout)["solver_params"]["noise_std"] == 3e-5

@@ -428,6 +428,8 @@ def build_solver(args: argparse.Namespace, plant: Any) -> Solver:
             except ParameterError as exc:
                 raise ParameterError(f"option {option.flag}: {exc}") from None
         params[option.param] = value
+    if hasattr(SOLVERS[name], "from_plant"):  # defaults taken from the plant (secant: noise)
+        return SOLVERS[name].from_plant(plant, **params)
     return make_solver(name, plant=plant, **params)
 
 
