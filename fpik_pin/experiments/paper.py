@@ -30,6 +30,7 @@ from fpik_pin.experiments.runs import (
     STUDIES,
     RunSpec,
     arms,
+    default_workers,
     eigenvalue_range,
     run_all,
     scenario_inputs,
@@ -233,7 +234,7 @@ def reproduce_paper(
         "wall_time": outputs.wall_time,
     }
     text = report.render(results, eigen=eigen, figures=names, header=header)
-    section, figure = noise.paper_section(out, quick=quick, workers=workers or 1)
+    section, figure = noise.paper_section(out, quick=quick, workers=workers or default_workers())
     text, outputs.figures = text + "\n" + section, [*outputs.figures, out / figure]
     atomic.write_text(outputs.report, text)
     return outputs
