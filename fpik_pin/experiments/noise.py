@@ -226,6 +226,8 @@ def _cell(runs: list[CaseRun], key: str, solver: str, sigma: float) -> list[Case
 
 def _spread(values: list[float], fmt: str = "{:.2g}") -> str:
     arr = np.asarray(values, dtype=float)
+    if not np.any(np.isfinite(arr)):  # e.g. a run that stopped before settling
+        return "nan"
     if arr.size == 1 or np.nanmin(arr) == np.nanmax(arr):
         return fmt.format(float(np.nanmedian(arr)))
     return f"{fmt.format(float(np.nanmedian(arr)))} [{fmt.format(float(np.nanmin(arr)))}, " + (
