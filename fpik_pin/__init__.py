@@ -17,10 +17,12 @@ from fpik_pin.calibration import (
 from fpik_pin.catalog import load_robot
 from fpik_pin.compliance import GravityCompliancePlant
 from fpik_pin.exceptions import (
+    BatchError,
     ConfigurationError,
     FpikError,
     FrameNotFoundError,
     MeasurementError,
+    OutputError,
     ParameterError,
     PoseError,
     ResultFileError,
@@ -65,6 +67,7 @@ __version__ = "0.1.0"
 __all__ = [
     "PAPER_SCHEDULE",
     "SOLVERS",
+    "BatchError",
     "BroydenSolver",
     "CalibrationResult",
     "ConfigurationError",
@@ -78,6 +81,7 @@ __all__ = [
     "MeasurementError",
     "ModelPlant",
     "OracleSolver",
+    "OutputError",
     "ParameterError",
     "PlaneRotation",
     "Plant",

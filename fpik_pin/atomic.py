@@ -1,39 +1,85 @@
-"""Atomic file output: write to ``<name>.tmp`` next to the target, then rename.
+"""Atomic file output: write to a unique temporary file next to the target, then rename.
 
 A run that fails half way never leaves half a file: the target is either the old file, or the
-complete new one, and the temporary file is removed on failure.
+complete new one, and the temporary file is removed on failure. Each write gets its own
+temporary name (``.<name>.<random>.tmp`` in the target's directory), so concurrent writers of
+one path never share a temporary file, and a reader sees one complete version or another.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 from collections.abc import Iterator
 from pathlib import Path
+
+from fpik_pin.exceptions import OutputError
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def check_target(path: Path) -> None:
+    """Raises :class:`OutputError` when ``path`` cannot become a file (a directory is there)."""
+    if path.is_dir():
+        raise OutputError(f"cannot write {str(path)!r}: a directory is in the way")
+
+
+def _fresh_file(path: Path) -> Path:
+    """Creates a new empty file beside ``path`` under an unused random name."""
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            # O_EXCL: never someone else's file; mode 0o666 minus the umask, like open().
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        return tmp
+    raise FileExistsError(f"no free temporary name beside {path}")
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yields a temporary path to write; renames it onto ``path`` when the block succeeds.
+    """Yields a fresh temporary path to write; renames it onto ``path`` when the block succeeds.
 
     The parent directory is created if needed.
+
+    Raises:
+        OutputError: The parent cannot be created (a file in the way, no permission), a
+            directory is where the file should go, or the rename fails.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
+    check_target(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _fresh_file(path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {_reason(exc)}") from exc
     try:
         yield tmp
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise OutputError(f"cannot write {str(path)!r}: {_reason(exc)}") from exc
     finally:
         tmp.unlink(missing_ok=True)
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Writes UTF-8 text to ``path`` atomically; returns the path."""
+    """Writes UTF-8 text to ``path`` atomically; returns the path.
+
+    Raises:
+        OutputError: See :func:`atomic_path`; also when the text cannot be written.
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise OutputError(f"cannot write {str(path)!r}: {_reason(exc)}") from exc
     return path
 
 
-__all__ = ["atomic_path", "write_text"]
+__all__ = ["atomic_path", "check_target", "write_text"]

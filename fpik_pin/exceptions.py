@@ -83,11 +83,34 @@ class ResultFileError(FpikError):
     """A saved result file that is missing, truncated or does not match the robot."""
 
 
+class OutputError(FpikError):
+    """An output file cannot be written: a directory in the way, no permission, disk full."""
+
+
+class BatchError(FpikError):
+    """Tasks of a batch failed; the others' results are kept.
+
+    Attributes:
+        results: One entry per task: its result, or None where it failed.
+        failures: The failed tasks (index, error type, message), in task order.
+    """
+
+    def __init__(self, message: str, results: list, failures: list):
+        super().__init__(message)
+        self.results = results
+        self.failures = failures
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.results, self.failures))
+
+
 __all__ = [
+    "BatchError",
     "ConfigurationError",
     "FpikError",
     "FrameNotFoundError",
     "MeasurementError",
+    "OutputError",
     "ParameterError",
     "PoseError",
     "ResultFileError",

@@ -377,7 +377,7 @@ def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Writes ``text`` to ``path`` via ``path.tmp`` and a rename: never half a file."""
+    """Writes ``text`` to ``path`` via a temporary file and a rename: never half a file."""
     path = Path(path)
     try:
         atomic.write_text(path, text)

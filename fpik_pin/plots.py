@@ -33,7 +33,7 @@ def _subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
 
 
 def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
-    """Writes ``fig`` as PNG atomically (``path.tmp``, then a rename); returns the path."""
+    """Writes ``fig`` as PNG atomically (a temporary file, then a rename); returns the path."""
     path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)

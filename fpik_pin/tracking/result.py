@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import functools
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fpik_pin import atomic
-from fpik_pin.exceptions import ResultFileError
+from fpik_pin import atomic, npzfile
+from fpik_pin.exceptions import OutputError, ParameterError, ResultFileError
 from fpik_pin.robot import Robot
 
 
@@ -133,51 +132,151 @@ class TrackResult:
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
         meta = {name: getattr(self, name) for name in self._SCALARS}
         arrays["meta_json"] = np.array(json.dumps(meta, default=_json_default))
-        with atomic.atomic_path(path) as tmp, tmp.open("wb") as fh:
-            np.savez_compressed(fh, **arrays)
+        with atomic.atomic_path(path) as tmp:
+            try:
+                with tmp.open("wb") as fh:
+                    np.savez_compressed(fh, **arrays)
+            except OSError as exc:
+                raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> TrackResult:
-        """Reads a result written by :meth:`save`.
+    def load(cls, path: str | Path, *, max_bytes: int | None = None) -> TrackResult:
+        """Reads a result written by :meth:`save`, checking every member.
+
+        Args:
+            path: The ``.npz`` file.
+            max_bytes: Bound on its uncompressed size; default 256 MiB or 20 times the file's
+                size, whichever is larger (see :mod:`fpik_pin.npzfile`).
 
         Raises:
-            ResultFileError: Missing, truncated or not a TrackResult file.
+            ResultFileError: Missing, truncated, corrupt, too large when uncompressed, or not
+                a TrackResult file: a member missing or of the wrong dtype or shape, lengths
+                that disagree, metadata of the wrong types. One line naming the problem.
         """
         path = Path(path)
+        what = f"result file {str(path)!r}"
         if not path.is_file():
-            raise ResultFileError(f"result file {str(path)!r} does not exist")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                missing = [n for n in (*cls._ARRAYS, "meta_json") if n not in data.files]
-                if missing:
-                    raise ResultFileError(
-                        f"{str(path)!r} is not a fpik_pin result: missing {', '.join(missing)}"
-                    )
-                names = [*cls._ARRAYS, *(n for n in cls._OPTIONAL_ARRAYS if n in data.files)]
-                arrays = {n: np.array(data[n]) for n in names}
-                diagnostics = {
-                    n.removeprefix("diag_"): np.array(data[n])
-                    for n in data.files
-                    if n.startswith("diag_")
-                }
-                meta = json.loads(str(data["meta_json"]))
-        except ResultFileError:
-            raise
-        except (
-            OSError,
-            ValueError,
-            zipfile.BadZipFile,
-            EOFError,
-            KeyError,
-            json.JSONDecodeError,
-        ) as exc:
             raise ResultFileError(
-                f"result file {str(path)!r} is unreadable or truncated: {exc}"
-            ) from exc
-        return cls(
-            **arrays, diagnostics=diagnostics, **{k: meta[k] for k in cls._SCALARS if k in meta}
+                f"{what} does not exist" if not path.exists() else f"{what} is not a file"
+            )
+        if max_bytes is not None and (
+            isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes < 0
+        ):
+            raise ParameterError(f"max_bytes must be a whole number >= 0, got {max_bytes!r:.40}")
+        data = npzfile.read_arrays(
+            path, ResultFileError, what, text=("meta_json",), max_bytes=max_bytes
         )
+        missing = [n for n in (*cls._ARRAYS, "meta_json") if n not in data]
+        if missing:
+            raise ResultFileError(f"{what} is not a fpik_pin result: missing {', '.join(missing)}")
+        arrays = {n: data[n] for n in (*cls._ARRAYS, *cls._OPTIONAL_ARRAYS) if n in data}
+        diagnostics = {n.removeprefix("diag_"): v for n, v in data.items() if n.startswith("diag_")}
+        _check_arrays(arrays, diagnostics, what)
+        meta = _read_meta(data["meta_json"], what, nq=arrays["q"].shape[1])
+        return cls(**arrays, diagnostics=diagnostics, **meta)
+
+
+#: The metadata of a result file and the JSON types each may have.
+_META_TYPES: dict[str, tuple[type, ...]] = {
+    "measurements": (int,),
+    "dropped": (int,),
+    "status": (str,),
+    "solver": (str,),
+    "solver_params": (dict,),
+    "robot": (dict,),
+    "plant": (dict,),
+    "schedule": (dict,),
+    "wall_time": (int, float),
+    "meta": (dict,),
+    "warnings": (list,),
+}
+_JSON_NAMES = {int: "an integer", float: "a number", str: "a string", dict: "an object",
+               list: "a list"}  # fmt: skip
+
+
+def _shape_error(what: str, name: str, arr: np.ndarray, expected: str) -> ResultFileError:
+    return ResultFileError(f"{what}: {name} has shape {arr.shape}; expected {expected}")
+
+
+def _check_arrays(arrays: dict[str, np.ndarray], diagnostics: dict[str, np.ndarray], what: str):
+    """Shapes and cross-lengths of a result's arrays (K grid points, nq joints, M records)."""
+    q = arrays["q"]
+    if q.ndim != 2 or q.shape[1] < 1:
+        raise _shape_error(what, "q", q, "(K, nq) with nq >= 1")
+    K, nq = q.shape
+    expected = {
+        "s": (K,), "targets": (K, 12), "measured": (K, 12), "position_error": (K,),
+        "orientation_error": (K,), "orientation_error_frobenius": (K,), "iterations": (K,),
+        "q0": (nq,),
+    }  # fmt: skip
+    for name, shape in expected.items():
+        if arrays[name].shape != shape:
+            raise _shape_error(what, name, arrays[name], f"{shape} (q has shape {q.shape})")
+    for name in ("true_position_error", "true_orientation_error"):
+        if name in arrays and arrays[name].shape not in ((K,), (0,)):
+            raise _shape_error(what, name, arrays[name], f"({K},) or (0,)")
+    iq, im = arrays.get("iteration_q"), arrays.get("iteration_measured")
+    if iq is not None and iq.size and (iq.ndim != 2 or iq.shape[1] != nq):
+        raise _shape_error(what, "iteration_q", iq, f"(M, {nq})")
+    if im is not None and im.size and (im.ndim != 2 or im.shape[1] != 12):
+        raise _shape_error(what, "iteration_measured", im, "(M, 12)")
+    if iq is not None and im is not None and len(iq) != len(im):
+        raise ResultFileError(
+            f"{what}: iteration_q has {len(iq)} rows, iteration_measured {len(im)}"
+        )
+    if arrays["iterations"].dtype.kind not in "iu":
+        raise ResultFileError(
+            f"{what}: iterations must be integers, got dtype {arrays['iterations'].dtype}"
+        )
+    lengths = {name: v.shape for name, v in diagnostics.items()}
+    if any(len(shape) != 1 for shape in lengths.values()) or len(set(lengths.values())) > 1:
+        raise ResultFileError(
+            f"{what}: diagnostics must be 1-D arrays of one length, got shapes "
+            f"{', '.join(f'{k} {v}' for k, v in lengths.items())}"
+        )
+    for name in ("s", "q", "q0", "targets"):
+        if not np.isfinite(arrays[name]).all():
+            raise ResultFileError(f"{what}: {name} has non-finite entries")
+
+
+def _read_meta(raw: np.ndarray, what: str, nq: int) -> dict[str, Any]:
+    """The metadata fields of a result file, type-checked."""
+    if raw.shape != ():
+        raise ResultFileError(f"{what}: meta_json has shape {raw.shape}; expected one string")
+    try:
+        meta = json.loads(str(raw))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ResultFileError(f"{what}: meta_json is not valid JSON: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise ResultFileError(
+            f"{what}: meta_json must hold a JSON object, got {type(meta).__name__}"
+        )
+    out = {}
+    for key, types in _META_TYPES.items():
+        if key not in meta:
+            continue
+        value = meta[key]
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise ResultFileError(
+                f"{what}: {key} must be {_JSON_NAMES[types[0]]}, got {value!r:.60}"
+            )
+        out[key] = value
+    for key in ("measurements", "dropped"):
+        if out.get(key, 0) < 0:
+            raise ResultFileError(f"{what}: {key} must be >= 0, got {out[key]!r}")
+    if not all(isinstance(w, str) for w in out.get("warnings", [])):
+        raise ResultFileError(f"{what}: warnings must be a list of strings")
+    robot = out.get("robot", {})
+    if "nq" in robot and (isinstance(robot["nq"], bool) or robot["nq"] != nq):
+        raise ResultFileError(f"{what}: robot nq is {robot['nq']!r:.40}, but q has {nq} columns")
+    for key in ("name", "source", "frame"):
+        if key in robot and not isinstance(robot[key], str):
+            raise ResultFileError(f"{what}: robot {key} must be a string, got {robot[key]!r:.40}")
+    names = robot.get("joint_names", [])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ResultFileError(f"{what}: robot joint_names must be a list of strings")
+    return out
 
 
 def _json_default(obj: Any) -> Any:

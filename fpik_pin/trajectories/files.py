@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import csv
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from fpik_pin import atomic
+from fpik_pin import atomic, npzfile
 from fpik_pin.exceptions import PoseError, TrajectoryError
 from fpik_pin.pose import from_quaternion, pose12, to_quaternion
 
@@ -132,11 +131,15 @@ def read_csv(path: str | Path) -> Trajectory:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise TrajectoryError(f"trajectory file {name!r} cannot be read: {exc}") from exc
-    rows = [
-        (lineno, row)
-        for lineno, row in enumerate(csv.reader(text.splitlines()), start=1)
-        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
-    ]
+    reader = csv.reader(text.splitlines())
+    try:
+        rows = [
+            (lineno, row)
+            for lineno, row in enumerate(reader, start=1)
+            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+        ]
+    except csv.Error as exc:  # e.g. a cell longer than csv.field_size_limit()
+        raise TrajectoryError(f"{name} line {reader.line_num}: not readable CSV: {exc}") from exc
     if not rows:
         raise TrajectoryError(f"trajectory file {name!r} is empty (a header row is needed)")
     header_line, header = rows[0]
@@ -212,21 +215,16 @@ def read_npz(path: str | Path) -> Trajectory:
         PoseError: A row whose rotation entries are not a rotation.
     """
     path, name = _existing_file(path)
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            files = list(data.files)
-            missing = [k for k in ("s", "poses") if k not in files]
-            if missing:
-                raise TrajectoryError(
-                    f"{name}: missing array(s) {', '.join(missing)}; it has "
-                    f"{', '.join(files) or 'none'} (needed: s (K,), poses (K, 12))"
-                )
-            s = np.array(data["s"], dtype=float)
-            poses = np.array(data["poses"], dtype=float)
-    except TrajectoryError:
-        raise
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, TypeError) as exc:
-        raise TrajectoryError(f"trajectory file {name!r} is not a readable .npz: {exc}") from exc
+    # Bounded and dtype-checked (a complex array would lose its imaginary part here).
+    data = npzfile.read_arrays(path, TrajectoryError, f"trajectory file {name!r}")
+    missing = [k for k in ("s", "poses") if k not in data]
+    if missing:
+        raise TrajectoryError(
+            f"{name}: missing array(s) {', '.join(missing)}; it has "
+            f"{', '.join(data) or 'none'} (needed: s (K,), poses (K, 12))"
+        )
+    s = np.asarray(data["s"], dtype=float)
+    poses = np.asarray(data["poses"], dtype=float)
     if poses.ndim != 2 or poses.shape[1] != 12 or poses.shape[0] == 0:
         raise TrajectoryError(f"{name}: poses has shape {poses.shape}; expected (K, 12), K >= 1")
     if s.shape != (poses.shape[0],):
