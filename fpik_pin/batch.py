@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import copy
 import os
+import pickle
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
+from fpik_pin import checks
+from fpik_pin.exceptions import BatchError, ParameterError
 from fpik_pin.plant import Plant
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
@@ -32,6 +34,8 @@ from fpik_pin.tracking.driver import Run, prepare, run_one
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
 LOCKSTEP_MAX_RUNS = 32
+#: What a failing task does in :func:`track_batch`.
+ERRORS = ("raise", "return")
 
 
 @dataclass
@@ -75,33 +79,101 @@ class TrackTask:
         )  # fmt: skip
 
 
-def run_chunk(tasks: Sequence[TrackTask], lockstep: bool = True) -> list[TrackResult]:
+@dataclass(frozen=True)
+class TaskFailure:
+    """A task of :func:`track_batch` that raised instead of returning a result.
+
+    Attributes:
+        index: The task's position in ``tasks``.
+        error: The exception's class name (e.g. ``"ParameterError"``).
+        message: Its message (one line).
+    """
+
+    index: int
+    error: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"task {self.index} failed: {self.error}: {self.message}"
+
+
+def _failure(index: int, exc: BaseException) -> TaskFailure:
+    # Plain data: an exception object may not pickle back from a worker.
+    return TaskFailure(index, type(exc).__name__, (str(exc).splitlines() or [""])[0])
+
+
+def run_chunk(
+    tasks: Sequence[TrackTask], lockstep: bool = True, first: int = 0
+) -> list[TrackResult | TaskFailure]:
     """Runs tasks in this process: lockstep groups where possible, the rest one by one.
 
     Args:
         tasks: The runs.
         lockstep: Allow lockstep groups (False: every task alone, as ``track`` runs it).
+        first: The index of ``tasks[0]`` in the whole batch (for :class:`TaskFailure`).
 
     Returns:
-        The results, in the order of ``tasks``.
+        In the order of ``tasks``: each result, or a :class:`TaskFailure` for a task that
+        raised (the others still run).
     """
-    results: list[TrackResult | None] = [None] * len(tasks)
+    results: list[TrackResult | TaskFailure | None] = [None] * len(tasks)
     groups: dict[tuple, list[tuple[int, Run]]] = {}
     # The tasks keep their targets alive, so their ids stay unique here.
     checked: dict[int, np.ndarray] = {}
     for idx, task in enumerate(tasks):
-        run = task.prepared(checked)
-        key = fast.lockstep_key(run) if lockstep else None
-        if key is None:  # alone: in the compiled lane when it can, else the generic one
-            results[idx] = run_one(run)
-        else:
-            groups.setdefault(key, []).append((idx, run))
+        try:
+            run = task.prepared(checked)
+            key = fast.lockstep_key(run) if lockstep else None
+            if key is None:  # alone: in the compiled lane when it can, else the generic one
+                results[idx] = run_one(run)
+            else:
+                groups.setdefault(key, []).append((idx, run))
+        except Exception as exc:  # one task's failure must not lose the others
+            results[idx] = _failure(first + idx, exc)
     for members in groups.values():
         for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
             idxs, runs = zip(*members[at : at + LOCKSTEP_MAX_RUNS], strict=True)
-            for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
-                results[idx] = result
+            try:
+                for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
+                    results[idx] = result
+            except Exception as exc:
+                for idx in idxs:
+                    results[idx] = _failure(first + idx, exc)
     return results  # type: ignore[return-value]
+
+
+def _check_tasks(tasks: object) -> list[TrackTask]:
+    try:
+        tasks = list(tasks)  # type: ignore[call-overload]
+    except TypeError:
+        raise ParameterError(
+            f"tasks must be a sequence of TrackTask, got {type(tasks).__name__}"
+        ) from None
+    for i, task in enumerate(tasks):
+        if not isinstance(task, TrackTask):
+            raise ParameterError(
+                f"tasks[{i}] is a {type(task).__name__}, not a TrackTask "
+                "(e.g. TrackTask(robot, plant, targets, q0))"
+            )
+    return tasks
+
+
+def _chunk_failed(chunk: list[TrackTask], first: int, exc: BaseException) -> list[TaskFailure]:
+    """Failures for a chunk the executor could not run, naming the tasks that do not pickle."""
+    out = []
+    for offset, task in enumerate(chunk):
+        try:
+            pickle.dumps(task)
+        except Exception as why:
+            cause = (str(why).splitlines() or [""])[0]
+            out.append(TaskFailure(
+                first + offset, "PicklingError",
+                f"the task cannot be sent to the executor ({cause}); its robot, plant and "
+                "solver must pickle",
+            ))  # fmt: skip
+        else:
+            out.append(_failure(first + offset, exc))
+    return out
 
 
 def track_batch(
@@ -111,7 +183,8 @@ def track_batch(
     chunk_size: int | None = None,
     lockstep: bool = True,
     progress: bool = False,
-) -> list[TrackResult]:
+    errors: str = "raise",
+) -> list[TrackResult] | list[TrackResult | TaskFailure]:
     """Runs many independent tracking tasks, in parallel, with results equal to serial runs.
 
     Args:
@@ -121,47 +194,76 @@ def track_batch(
             and shut down here). Any :class:`concurrent.futures.Executor` works, for example
             ``distributed.Client(...).get_executor()`` for a dask cluster, or a
             ``ThreadPoolExecutor`` (no parallelism for the Python parts).
-        chunk_size: Tasks per submission (default: the tasks spread evenly, four chunks per
-            worker). Larger chunks amortize more per lockstep iteration.
+        chunk_size: Tasks per submission, a whole number >= 1 (default: the tasks spread
+            evenly, four chunks per worker). Larger chunks amortize more per lockstep
+            iteration.
         lockstep: Run compatible FPI tasks of a chunk together (see the module doc).
         progress: A tqdm bar over the chunks.
+        errors: What a failing task does. ``"raise"`` (default): every task still runs, then
+            a :class:`~fpik_pin.exceptions.BatchError` names the first failed task's index
+            and carries every finished result (``.results``, None where a task failed) and
+            the failures (``.failures``). ``"return"``: the list holds a
+            :class:`TaskFailure` in place of each failed task's result.
 
     Returns:
-        One :class:`~fpik_pin.tracking.TrackResult` per task, in order. ``wall_time`` of a
+        One :class:`~fpik_pin.tracking.TrackResult` per task, in order (with
+        ``errors="return"``, a :class:`TaskFailure` where a task failed). ``wall_time`` of a
         lockstep run is its group's time divided by the group's size.
 
     Raises:
-        ParameterError: ``chunk_size`` < 1.
+        ParameterError: Tasks that are not :class:`TrackTask` objects, a bad ``chunk_size``,
+            ``lockstep``, ``progress``, ``errors`` or ``executor``.
+        BatchError: With ``errors="raise"``, when any task failed.
     """
-    tasks = list(tasks)
+    tasks = _check_tasks(tasks)
+    lockstep = checks.flag("lockstep", lockstep)
+    progress = checks.flag("progress", progress)
+    checks.choice("errors", errors, ERRORS)
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ParameterError(
+            f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
+        )
+    if chunk_size is not None:
+        chunk_size = checks.whole("chunk_size", chunk_size, 1)
     if not tasks:
         return []
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:
         chunk_size = max(1, -(-len(tasks) // (4 * workers)))
-    if chunk_size < 1:
-        raise ParameterError(f"chunk_size must be >= 1, got {chunk_size}")
-    chunks = [tasks[i : i + chunk_size] for i in range(0, len(tasks), chunk_size)]
+    starts = range(0, len(tasks), chunk_size)
+    chunks = [tasks[i : i + chunk_size] for i in starts]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
+    out: list[TrackResult | TaskFailure] = []
     try:
-        futures = [pool.submit(run_chunk, chunk, lockstep) for chunk in chunks]
+        futures = [
+            pool.submit(run_chunk, chunk, lockstep, i)
+            for i, chunk in zip(starts, chunks, strict=True)
+        ]
         bar = None
         if progress:
             from tqdm import tqdm
 
             bar = tqdm(total=len(futures), desc="track_batch", unit="chunk", leave=False)
-        out: list[TrackResult] = []
-        for future in futures:
-            out.extend(future.result())
+        for first, chunk, future in zip(starts, chunks, futures, strict=True):
+            try:
+                out.extend(future.result())
+            except Exception as exc:  # the chunk never ran or its worker died
+                out.extend(_chunk_failed(chunk, first, exc))
             if bar is not None:
                 bar.update(1)
         if bar is not None:
             bar.close()
-        return out
     finally:
         if own:
             pool.shutdown()
+    failures = [r for r in out if isinstance(r, TaskFailure)]
+    if failures and errors == "raise":
+        more = f" (and {len(failures) - 1} more)" if len(failures) > 1 else ""
+        results = [None if isinstance(r, TaskFailure) else r for r in out]
+        raise BatchError(f"{len(failures)} of {len(tasks)} tasks failed; {failures[0]}{more}",
+                         results, failures)  # fmt: skip
+    return out
 
 
-__all__ = ["LOCKSTEP_MAX_RUNS", "TrackTask", "run_chunk", "track_batch"]
+__all__ = ["ERRORS", "LOCKSTEP_MAX_RUNS", "TaskFailure", "TrackTask", "run_chunk", "track_batch"]

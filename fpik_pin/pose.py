@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from fpik_pin.checks import real_array
 from fpik_pin.exceptions import PoseError
 
 #: Default tolerance on |RᵀR - I| (max entry) for a pose12 to count as a rotation.
@@ -96,7 +97,7 @@ def check_pose12(x: np.ndarray, what: str = "pose", *, tol: float = ORTHONORMAL_
     Raises:
         PoseError: Wrong shape, non-finite entries, or a rotation part that is not a rotation.
     """
-    arr = np.asarray(x, dtype=float)
+    arr = real_array(what, x, PoseError)
     if arr.shape != (12,):
         raise PoseError(f"{what} has shape {arr.shape}; a pose12 vector has shape (12,)")
     check_pose_array(arr[None, :], what, tol=tol)
@@ -112,7 +113,7 @@ def check_pose_array(
         PoseError: Wrong shape, empty, non-finite, or non-orthonormal rotation entries; the
             message names the first bad row.
     """
-    arr = np.asarray(poses, dtype=float)
+    arr = real_array(what, poses, PoseError)
     if arr.ndim != 2 or arr.shape[1] != 12:
         raise PoseError(f"{what} has shape {arr.shape}; expected (K, 12) pose12 rows")
     if arr.shape[0] == 0:

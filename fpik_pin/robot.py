@@ -342,7 +342,10 @@ class Robot:
         if np.iscomplexobj(q):
             raise ConfigurationError("q has complex entries; joint coordinates are real numbers")
         try:
-            arr = np.asarray(q, dtype=float)
+            arr = np.asarray(q)
+            if arr.dtype.kind not in "fiu":  # strings, bools, objects are not joint values
+                raise TypeError(arr.dtype)
+            arr = arr.astype(float, copy=False)
         except (TypeError, ValueError) as exc:
             raise ConfigurationError(
                 f"q must be {self.nq} numbers for {self.name}, got {q!r:.60}"

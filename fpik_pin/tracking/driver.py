@@ -20,6 +20,7 @@ from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
 from fpik_pin.kernels.common import DIVERGED_Q, NON_FINITE, commit_proposal
 from fpik_pin.metrics import run_warnings
@@ -64,8 +65,15 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
     """q0 checked against the nominal model and the plant's size (a copy).
 
     Raises:
-        ConfigurationError: A bad q0, or a plant of another size.
+        ParameterError: ``robot`` is not a Robot.
+        ConfigurationError: A bad q0, a plant without ``measure``, or of another size.
     """
+    if not isinstance(robot, Robot):
+        raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
+    if not callable(getattr(plant, "measure", None)):
+        raise ConfigurationError(
+            f"plant must have a measure(q) method (the Plant protocol), got {type(plant).__name__}"
+        )
     q0 = robot.check_q(q0)
     nq = getattr(plant, "nq", None)
     if isinstance(nq, bool) or nq != robot.nq:
@@ -81,8 +89,7 @@ def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     Raises:
         ParameterError: An unknown mode, or "clamp" on joints without a range.
     """
-    if mode not in JOINT_LIMITS:
-        raise ParameterError(f"joint_limits {mode!r} is not one of: {', '.join(JOINT_LIMITS)}")
+    checks.choice("joint_limits", mode, JOINT_LIMITS)
     if mode == "clamp":
         # A URDF <limit> without lower/upper reads as [0, 0]: clamping would freeze the joint.
         ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
@@ -116,8 +123,7 @@ def prepare(
     from fpik_pin.solvers import FPISolver
 
     limits = check_joint_limits(joint_limits, robot)
-    if record not in RECORDS:
-        raise ParameterError(f"record {record!r} is not one of: {', '.join(RECORDS)}")
+    checks.choice("record", record, RECORDS)
     if checked is None:
         targets = check_pose_array(targets, "targets")
     else:
@@ -126,15 +132,35 @@ def prepare(
         targets = checked[id(targets)]
     q = check_inputs(robot, plant, q0)
     K = len(targets)
-    s = np.arange(K) * 1e-3 if s is None else np.asarray(s, dtype=float)
-    if s.shape != (K,) or not np.all(np.isfinite(s)):
-        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+    s = np.arange(K) * 1e-3 if s is None else check_grid(s, K)
     counts = iteration_counts(schedule, K)
     solver = solver if solver is not None else FPISolver()
     if not isinstance(solver, Solver):
         raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
     solver.reset(robot, q)
     return Run(robot, plant, solver, targets, q, s, schedule, counts, joint_limits, limits, record)
+
+
+def check_grid(s: Any, K: int) -> np.ndarray:
+    """The grid values s checked: K finite real numbers, strictly increasing (a copy).
+
+    The rule of trajectory files: a grid point is a later point of the path.
+
+    Raises:
+        ParameterError: Another shape or dtype, a non-finite entry, or a step that is not
+            forward.
+    """
+    s = checks.real_array("s", s).copy()
+    if s.shape != (K,) or not np.all(np.isfinite(s)):
+        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+    steps = np.diff(s)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ParameterError(
+            f"s must increase strictly: s[{k}] = {float(s[k])!r} is not greater than "
+            f"s[{k - 1}] = {float(s[k - 1])!r}"
+        )
+    return s
 
 
 def commanded(proposal: Any, q: np.ndarray, run: Run) -> tuple[np.ndarray, int, float]:
@@ -385,8 +411,10 @@ def track(
     Raises:
         PoseError: Targets of the wrong shape, non-finite or not rotations.
         ConfigurationError: Bad q0, or a plant of another size.
-        ParameterError: A bad schedule, s, joint_limits or record.
+        ParameterError: A bad schedule, s (K finite values, strictly increasing), solver,
+            joint_limits, record or progress.
     """
+    progress = checks.flag("progress", progress)
     run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
     return run_one(run, progress=progress)
 
@@ -441,6 +469,7 @@ __all__ = [
     "Outcome",
     "Run",
     "assemble",
+    "check_grid",
     "check_inputs",
     "check_joint_limits",
     "commanded",

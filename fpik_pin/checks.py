@@ -1,0 +1,108 @@
+"""Checks of public parameters: type, finiteness and range, with one-line ParameterErrors.
+
+Bools are not numbers here (``True`` is not an iteration count), numpy scalars are, and every
+message shows the value given with ``repr`` (so ``'8'`` is not mistaken for ``8``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from fpik_pin.exceptions import ParameterError
+
+
+def _shown(value: Any) -> str:
+    """The repr of ``value`` on one line, at most 60 characters."""
+    return " ".join(repr(value).split())[:60]
+
+
+def is_whole(value: Any) -> bool:
+    """An int or numpy integer, not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def is_real(value: Any) -> bool:
+    """An int, float or numpy real number, not a bool."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def whole(name: str, value: Any, least: int = 0, most: int | None = None) -> int:
+    """``value`` as an int, checked: a whole number in [least, most].
+
+    Raises:
+        ParameterError: Not a whole number (a bool, a float, a string), or out of range.
+    """
+    upper = "" if most is None else f" and <= {most:g}"
+    if not is_whole(value) or value < least or (most is not None and value > most):
+        raise ParameterError(
+            f"{name} must be a whole number >= {least}{upper}, got {_shown(value)}"
+        )
+    return int(value)
+
+
+def real(
+    name: str,
+    value: Any,
+    *,
+    above: float | None = None,
+    least: float | None = None,
+    most: float | None = None,
+) -> float:
+    """``value`` as a float, checked: a finite real number > above, >= least, <= most.
+
+    Raises:
+        ParameterError: Not a real number (a bool, a string, complex), not finite, or out of
+            range.
+    """
+    parts = [f"> {above:g}"] if above is not None else []
+    parts += [f">= {least:g}"] if least is not None else []
+    parts += [f"<= {most:g}"] if most is not None else []
+    wanted = f"a finite number{' ' + ' and '.join(parts) if parts else ''}"
+    if not is_real(value) or not math.isfinite(value):
+        raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
+    v = float(value)
+    if (
+        (above is not None and not v > above)
+        or (least is not None and v < least)
+        or (most is not None and v > most)
+    ):
+        raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
+    return v
+
+
+def flag(name: str, value: Any) -> bool:
+    """``value`` checked to be a bool (True or False, numpy's too)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name} must be True or False, got {_shown(value)}")
+    return bool(value)
+
+
+def choice(name: str, value: Any, choices: Sequence[str]) -> str:
+    """``value`` checked to be one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f"{name} {_shown(value)} is not one of: {', '.join(choices)}")
+    return value
+
+
+def real_array(name: str, value: Any, error: type[Exception] = ParameterError) -> np.ndarray:
+    """``value`` as a float array; complex, bool, object and string arrays are refused.
+
+    Raises:
+        error: Anything that is not an array of real numbers (its shape is not checked).
+    """
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise error(f"{name} must be an array of real numbers, got {_shown(value)}") from exc
+    if arr.dtype.kind not in "fiu":
+        raise error(f"{name} must hold real numbers, got dtype {arr.dtype} ({_shown(value)})")
+    return arr.astype(float, copy=False)
+
+
+__all__ = ["choice", "flag", "is_real", "is_whole", "real", "real_array", "whole"]
