@@ -1,5 +1,8 @@
 """Atomic file output: write to a unique temporary file next to the target, then rename.
 
+A set of outputs (``fpik track --out``) is staged in a hidden directory and then replaces the
+earlier set as a whole (:func:`output_set`).
+
 A run that fails half way never leaves half a file: the target is either the old file, or the
 complete new one, and the temporary file is removed on failure. Each write gets its own
 temporary name (``.<name>.<random>.tmp`` in the target's directory), so concurrent writers of
@@ -11,14 +14,16 @@ from __future__ import annotations
 import contextlib
 import os
 import secrets
-from collections.abc import Iterator
+import shutil
+import tempfile
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
 from fpik_pin.exceptions import OutputError
 
 
 def _reason(exc: OSError) -> str:
-    return exc.strerror or type(exc).__name__
+    return exc.strerror or str(exc) or type(exc).__name__
 
 
 def check_target(path: Path) -> None:
@@ -82,4 +87,46 @@ def write_text(path: str | Path, text: str) -> Path:
     return path
 
 
-__all__ = ["atomic_path", "check_target", "write_text"]
+@contextlib.contextmanager
+def output_set(directory: str | Path, names: Collection[str]) -> Iterator[Path]:
+    """A command's set of output files, replaced as a whole in ``directory``.
+
+    The block writes its files (by their names in ``names``) into the yielded staging
+    directory, a fresh hidden directory inside ``directory``. When the block succeeds, each file
+    written there replaces its namesake, and every file of ``names`` that this run did not write
+    (left from an earlier run, e.g. a plot now skipped) is removed: ``directory`` then holds
+    exactly this run's set, and files of other names are left alone. When the block fails,
+    ``directory`` is unchanged and the staging directory is removed.
+
+    Raises:
+        OutputError: ``directory`` is a file or cannot be created, or a directory stands
+            where one of ``names`` should go (checked before the block runs).
+    """
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise OutputError(f"output directory {str(directory)!r} exists and is not a directory")
+    for name in names:
+        check_target(directory / name)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".fpik-out-", dir=directory))
+    except OSError as exc:
+        raise OutputError(
+            f"output directory {str(directory)!r} cannot be created: {_reason(exc)}"
+        ) from exc
+    try:
+        yield staging
+        written = {p.name for p in staging.iterdir()}
+        try:
+            for name in names:
+                if name in written:
+                    os.replace(staging / name, directory / name)
+                else:
+                    (directory / name).unlink(missing_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot write {str(directory / name)!r}: {_reason(exc)}") from exc
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+__all__ = ["atomic_path", "check_target", "output_set", "write_text"]

@@ -103,7 +103,10 @@ def _failure(index: int, exc: BaseException) -> TaskFailure:
 
 
 def run_chunk(
-    tasks: Sequence[TrackTask], lockstep: bool = True, first: int = 0
+    tasks: Sequence[TrackTask],
+    lockstep: bool = True,
+    first: int = 0,
+    keep_going: bool = False,
 ) -> list[TrackResult | TaskFailure]:
     """Runs tasks in this process: lockstep groups where possible, the rest one by one.
 
@@ -111,10 +114,11 @@ def run_chunk(
         tasks: The runs.
         lockstep: Allow lockstep groups (False: every task alone, as ``track`` runs it).
         first: The index of ``tasks[0]`` in the whole batch (for :class:`TaskFailure`).
+        keep_going: A task that raises becomes a :class:`TaskFailure` in the list and the
+            others still run (False: the exception propagates).
 
     Returns:
-        In the order of ``tasks``: each result, or a :class:`TaskFailure` for a task that
-        raised (the others still run).
+        The results (or failures), in the order of ``tasks``.
     """
     results: list[TrackResult | TaskFailure | None] = [None] * len(tasks)
     groups: dict[tuple, list[tuple[int, Run]]] = {}
@@ -129,6 +133,8 @@ def run_chunk(
             else:
                 groups.setdefault(key, []).append((idx, run))
         except Exception as exc:  # one task's failure must not lose the others
+            if not keep_going:
+                raise
             results[idx] = _failure(first + idx, exc)
     for members in groups.values():
         for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
@@ -137,6 +143,8 @@ def run_chunk(
                 for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
                     results[idx] = result
             except Exception as exc:
+                if not keep_going:
+                    raise
                 for idx in idxs:
                     results[idx] = _failure(first + idx, exc)
     return results  # type: ignore[return-value]
@@ -237,7 +245,7 @@ def track_batch(
     out: list[TrackResult | TaskFailure] = []
     try:
         futures = [
-            pool.submit(run_chunk, chunk, lockstep, i)
+            pool.submit(run_chunk, chunk, lockstep, i, True)
             for i, chunk in zip(starts, chunks, strict=True)
         ]
         bar = None

@@ -83,8 +83,11 @@ class ResultFileError(FpikError):
     """A saved result file that is missing, truncated or does not match the robot."""
 
 
-class OutputError(FpikError):
-    """An output file cannot be written: a directory in the way, no permission, disk full."""
+class OutputError(FpikError, OSError):
+    """An output file cannot be written: a directory in the way, no permission, disk full.
+
+    Also an :class:`OSError`, which is what callers caught before it existed.
+    """
 
 
 class BatchError(FpikError):

@@ -5,7 +5,9 @@ its parser and sets ``handler`` (a function ``(args) -> int``), and an integer `
 place in ``fpik --help``; modules are discovered, so adding a command touches no other file.
 
 Exit codes: 0 success; 1 the run finished but failed its goal (e.g. an unreachable trajectory;
-outputs are still written); 2 bad input (one line on stderr, no traceback).
+outputs are still written); 2 bad input (one line on stderr, no traceback). An exception the
+library did not turn into an FpikError (an unwrapped OSError, MemoryError or a defect) is also
+one line and exit code 2; ``FPIK_TRACEBACK=1`` re-raises a defect with its traceback.
 """
 
 from __future__ import annotations
@@ -102,6 +104,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_OK
+    except OSError as exc:  # a file the library did not wrap: still one line
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"fpik {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        print(f"fpik {args.command}: error: not enough memory for this input", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # a defect an input has found: one line, not a traceback
+        if os.environ.get("FPIK_TRACEBACK"):
+            raise
+        first = (str(exc).splitlines() or [""])[0][:200]
+        print(
+            f"fpik {args.command}: error: unexpected {type(exc).__name__}: {first} (a defect of "
+            "fpik_pin; FPIK_TRACEBACK=1 shows where)",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
 
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "add_common", "build_parser", "main", "say"]

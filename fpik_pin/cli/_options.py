@@ -43,7 +43,7 @@ def finite_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return value
@@ -65,14 +65,39 @@ def positive_float(text: str) -> float:
     return value
 
 
-def _int_at_least(text: str, minimum: int) -> int:
+def _int_at_least(text: str, minimum: int, maximum: int | None = None) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not an integer") from None
     if value < minimum:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be <= {maximum:g}")
     return value
+
+
+def bounded_int(minimum: int, maximum: int):
+    """An argparse type: an integer in [minimum, maximum]."""
+
+    def parse(text: str) -> int:
+        return _int_at_least(text, minimum, maximum)
+
+    parse.__name__ = f"integer from {minimum} to {maximum:g}"
+    return parse
+
+
+def bounded_float(above: float, maximum: float):
+    """An argparse type: a finite number > above and <= maximum."""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not above < value <= maximum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be > {above:g} and <= {maximum:g}")
+        return value
+
+    parse.__name__ = f"number in ({above:g}, {maximum:g}]"
+    return parse
 
 
 def positive_int(text: str) -> int:
@@ -186,7 +211,11 @@ def add_model_options(
         help="sensor noise std of the measured rotation [rad] (default 0)",
     )
     g.add_argument(
-        "--noise-seed", type=int, default=0, metavar="N", help="sensor noise seed (default 0)"
+        "--noise-seed",
+        type=nonnegative_int,
+        default=0,
+        metavar="N",
+        help="sensor noise seed >= 0 (default 0)",
     )
 
 
@@ -475,6 +504,8 @@ __all__ = [
     "SolverOption",
     "add_model_options",
     "add_solver_options",
+    "bounded_float",
+    "bounded_int",
     "build_solver",
     "chain_length",
     "finite_float",

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from fpik_pin.cli import add_common, say
+from fpik_pin.cli._options import bounded_int
 
 ORDER = 10
 
@@ -26,7 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true", help="short trajectories (smoke test)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument(
+        "--workers",
+        type=bounded_int(1, 1024),
+        default=None,
+        help="processes (default: all cores)",
+    )
     p.add_argument("--no-html", action="store_true", help="skip the standalone meshcat pages")
     p.add_argument(
         "--reuse",

@@ -53,6 +53,8 @@ trajectories (--trajectory):
 
 outputs (in --out): result.npz (the TrackResult), metrics.json, joints.csv (s,q1,...,qn),
 errors.png, joints.png, exact.urdf (a twin made with --perturb-seed), trajectory.html (--html).
+They replace an earlier run's set as a whole: files of these names that this run does not
+write are removed, other files are left alone; a failed run leaves the directory unchanged.
 
 exit codes: 0 tracked; 1 the run finished but an error exceeded --tol-position/--tol-orientation
 after the first --first-points grid points, or it stopped early (outputs are written);
@@ -131,7 +133,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--out",
         required=True,
         metavar="DIR",
-        help="output directory (created if missing; files in it are replaced)",
+        help="output directory (created if missing; an earlier run's outputs there are "
+        "replaced as a set)",
     )
     g.add_argument("--html", action="store_true", help="also write trajectory.html (3-D view)")
     g.add_argument("--no-plots", action="store_true", help="skip errors.png and joints.png")
@@ -225,10 +228,20 @@ def _write_joints_csv(path: Path, result) -> None:
     atomic.write_text(path, "\n".join(lines) + "\n")
 
 
+#: Every file ``fpik track`` may write in --out: the set an earlier run's files are replaced by.
+OUTPUTS = (
+    "result.npz", "metrics.json", "joints.csv", "errors.png", "joints.png", "exact.urdf",
+    "trajectory.html",
+)  # fmt: skip
+
+
 def _output_dir(text: str) -> Path:
+    """--out checked before the run: a directory (made if missing), nothing in the way."""
     out = Path(text)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {text!r} exists and is not a directory")
+    for name in OUTPUTS:
+        atomic.check_target(out / name)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -295,18 +308,19 @@ def run(args: argparse.Namespace) -> int:
             "perturbation": result.meta["perturbation"],
         }
     )
-    # Outputs: every file via a temporary name and a rename.
-    result.save(out / "result.npz")
-    _write_joints_csv(out / "joints.csv", result)
-    if models.exact_xml is not None:
-        atomic.write_text(out / "exact.urdf", models.exact_xml)
-    if not args.no_plots and len(result.s):
-        save_png(error_figure(result, warmup=metrics["warmup_points"]), out / "errors.png")
-        reference = traj.q[: len(result.s)] if traj.q is not None else None
-        save_png(joints_figure(result, reference), out / "joints.png")
-    if args.html:
-        _write_html(result, models, out / "trajectory.html")
-    atomic.write_text(out / "metrics.json", json.dumps(jsonable(metrics), indent=2) + "\n")
+    # Outputs: staged, then they replace an earlier run's set as a whole (atomic.output_set).
+    with atomic.output_set(out, OUTPUTS) as stage:
+        result.save(stage / "result.npz")
+        _write_joints_csv(stage / "joints.csv", result)
+        if models.exact_xml is not None:
+            atomic.write_text(stage / "exact.urdf", models.exact_xml)
+        if not args.no_plots and len(result.s):
+            save_png(error_figure(result, warmup=metrics["warmup_points"]), stage / "errors.png")
+            reference = traj.q[: len(result.s)] if traj.q is not None else None
+            save_png(joints_figure(result, reference), stage / "joints.png")
+        if args.html:
+            _write_html(result, models, stage / "trajectory.html")
+        atomic.write_text(stage / "metrics.json", json.dumps(jsonable(metrics), indent=2) + "\n")
     if args.json:
         print(json.dumps(jsonable(metrics), indent=2))
     else:

@@ -9,11 +9,15 @@ from pathlib import Path
 
 from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
+from fpik_pin.cli._options import bounded_float, bounded_int
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
 
 ORDER = 40
+#: Bounds of the animation options (a page holds every frame: about 4 kB each).
+MAX_FRAMES_CAP = 100_000
+MAX_FPS = 1000.0
 
 _STOP_SIGNALS = tuple(
     getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)
@@ -50,13 +54,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--max-frames",
-        type=int,
+        type=bounded_int(1, MAX_FRAMES_CAP),
         default=200,
         metavar="N",
         help="at most N animation frames; grid points are subsampled evenly (default 200)",
     )
     p.add_argument(
-        "--fps", type=float, default=30.0, help="animation frames per second (default 30)"
+        "--fps",
+        type=bounded_float(0.0, MAX_FPS),
+        default=30.0,
+        help=f"animation frames per second, at most {MAX_FPS:g} (default 30)",
     )
     p.add_argument(
         "--no-wait",

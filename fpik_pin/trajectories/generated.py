@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fpik_pin.checks import is_real
 from fpik_pin.exceptions import TrajectoryError
 from fpik_pin.robot import Robot
 from fpik_pin.trajectories.files import Trajectory
@@ -115,9 +116,14 @@ def grid(duration: float, resolution: float) -> np.ndarray:
         TrajectoryError: Non-positive or non-finite values, or too many points.
     """
     for label, v in (("duration", duration), ("resolution", resolution)):
-        if not (math.isfinite(v) and v > 0):
-            raise TrajectoryError(f"{label} must be a finite number > 0, got {v}")
-    n = round(duration / resolution)
+        if not (is_real(v) and math.isfinite(v) and v > 0):
+            raise TrajectoryError(f"{label} must be a finite number > 0, got {v!r:.40}")
+    ratio = duration / resolution
+    if not ratio <= MAX_POINTS:  # also inf (1e300 / 1e-300): bounded before rounding
+        raise TrajectoryError(
+            f"duration / resolution gives {ratio + 1:.4g} grid points; at most {MAX_POINTS} allowed"
+        )
+    n = round(ratio)
     if n < 1:
         raise TrajectoryError(f"resolution {resolution:g} is longer than the duration {duration:g}")
     if n + 1 > MAX_POINTS:
