@@ -8,7 +8,12 @@ neutral value. Only model construction happens here: kinematics (FK, Jacobians) 
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import pinocchio as pin
@@ -64,10 +69,22 @@ def build_chain(xml: str, frame: str | None, source: str) -> Chain:
     """
     urdf = parse_urdf(xml, source)
     check_tree(urdf, source)
-    try:
-        full = pin.buildModelFromXML(distinct_joint_names(xml, urdf, source))
-    except Exception as exc:  # Pinocchio raises ValueError / RuntimeError
-        raise URDFError(f"URDF {source} cannot be read by Pinocchio: {exc}") from exc
+    text = distinct_joint_names(xml, urdf, source)
+    with _captured_stderr() as noise:
+        try:
+            full = pin.buildModelFromXML(text)
+        except Exception as exc:  # Pinocchio raises ValueError / RuntimeError
+            failure = exc
+        else:
+            failure = None
+    if noise:
+        _LOG.debug("%s: urdfdom said: %s", source, " | ".join(noise))
+    if failure is not None:
+        # urdfdom's first "Error:" line names the joint; Pinocchio's own message does not.
+        said = next((line for line in noise if line.startswith("Error:")), "")
+        said = " ".join(said.removeprefix("Error:").split())
+        detail = f"{said} ({failure})" if said else str(failure)
+        raise URDFError(f"URDF {source} cannot be read by Pinocchio: {detail}") from failure
     was_default = frame is None
     if frame is None:
         frame = default_frame(full)
@@ -75,6 +92,32 @@ def build_chain(xml: str, frame: str | None, source: str) -> Chain:
     frame_id(full, frame)  # raises FrameNotFoundError with the valid names
     model = chain_model(full, frame, mimic_joint_names(urdf), source)
     return Chain(model, full, frame, was_default, urdf.robot.name)
+
+
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[list[str]]:
+    """Captures what C++ code writes to file descriptor 2 (urdfdom logs errors there).
+
+    The yielded list is filled with the captured lines when the block ends. Anything other
+    threads write to stderr meanwhile is captured too (the block is short).
+    """
+    lines: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable fd 2 (an embedded interpreter): do not capture
+        yield lines
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text = sink.read(1 << 16).decode("utf-8", errors="replace")
+            lines.extend(line.strip() for line in text.splitlines() if line.strip())
 
 
 def frame_id(model: pin.Model, name: str) -> int:

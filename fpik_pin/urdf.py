@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -58,12 +59,23 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
         raise URDFError(f"URDF {source} is empty")
     # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two
     # errors) and hands a partial document on, which then fails later with a misleading message.
+    # Entities are not expanded and no DTD is loaded: yourdfpy (lxml) would expand internal
+    # entities and urdfdom would not, so the two would read different documents. A DTD is
+    # therefore refused outright.
+    parser = etree.XMLParser(resolve_entities=False, load_dtd=False, no_network=True)
     try:
-        root = etree.fromstring(xml.encode("utf-8"))
+        root = etree.fromstring(xml.encode("utf-8"), parser=parser)
     except etree.XMLSyntaxError as exc:
         raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from exc
+    docinfo = root.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None:
+        raise URDFError(
+            f"URDF {source} has a document type declaration (<!DOCTYPE ...>); DTDs and "
+            "entities are not allowed in a URDF"
+        )
     if root.tag != "robot":
         raise URDFError(f"URDF {source} has root element <{root.tag}>; a URDF has <robot>")
+    check_joint_elements(root, source)
     try:
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite origins: see _check_joint
             return yourdfpy.URDF.load(
@@ -77,6 +89,71 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
     except Exception as exc:  # lxml and yourdfpy raise many unrelated types
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+
+
+def _numbers(element: Any, attribute: str, count: int | None) -> list[float] | None:
+    """The numbers of an attribute (None when absent); ValueError when malformed."""
+    text = element.get(attribute)
+    if text is None:
+        return None
+    values = [float(v) for v in text.split()]
+    if count is not None and len(values) != count:
+        raise ValueError(f"{len(values)} values, {count} expected")
+    return values
+
+
+def check_joint_elements(root: Any, source: str) -> None:
+    """Checks every ``<joint>`` element's data as urdfdom (Pinocchio's parser) will read it.
+
+    Caught here, each with the joint's name, instead of urdfdom's C++ lines on stderr and
+    Pinocchio's "does not contain a valid URDF model": a joint without a name, an origin or
+    axis without 3 numbers, no parent or child link, a revolute or prismatic joint without
+    ``<limit>``, a non-finite lower or upper limit; and a link without a name.
+
+    Raises:
+        URDFError: The first bad joint, named.
+    """
+    for number, link in enumerate(root.findall("link")):
+        if not link.get("name"):
+            raise URDFError(f"URDF {source}: link number {number + 1} has no name attribute")
+    for number, joint in enumerate(root.findall("joint")):
+        name = joint.get("name")
+        if not name:
+            raise URDFError(f"URDF {source}: joint number {number + 1} has no name attribute")
+        where = f'URDF {source}: joint "{name}"'
+        for tag, attribute in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
+            element = joint.find(tag)
+            if element is None:
+                continue
+            try:
+                _numbers(element, attribute, 3)
+            except ValueError as exc:
+                text = element.get(attribute)
+                raise URDFError(
+                    f'{where} has {tag} {attribute}="{text:.60}": {exc}; need 3 numbers'
+                ) from None
+        for end in ("parent", "child"):
+            element = joint.find(end)
+            if element is None or not element.get("link"):
+                raise URDFError(f'{where} has no <{end} link="..."/>')
+        kind = joint.get("type")
+        limit = joint.find("limit")
+        if kind in ("revolute", "prismatic") and limit is None:
+            raise URDFError(
+                f"{where} is {kind} but has no <limit> (lower, upper, effort, velocity); "
+                "a URDF needs one for revolute and prismatic joints"
+            )
+        if limit is not None:
+            for attribute in ("lower", "upper"):
+                try:
+                    values = _numbers(limit, attribute, 1)
+                except ValueError:
+                    values = [math.nan]
+                if values is not None and not math.isfinite(values[0]):
+                    raise URDFError(
+                        f'{where} has limit {attribute}="{limit.get(attribute):.40}"; '
+                        "need a finite number"
+                    )
 
 
 def check_tree(urdf: yourdfpy.URDF, source: str) -> None:
@@ -136,7 +213,13 @@ def check_joint(joint: yourdfpy.Joint, source: str) -> None:
     if joint.type not in ("revolute", "continuous", "prismatic"):
         return
     axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
-    if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) >= _MIN_AXIS_NORM):
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        squared = float(np.dot(axis, axis)) if np.all(np.isfinite(axis)) else math.nan
+    if math.isinf(squared):  # Pinocchio's normalization would overflow: a dead joint
+        raise URDFError(
+            f"{where} has axis {axis.tolist()}, whose length overflows; give a unit vector"
+        )
+    if not (math.isfinite(squared) and math.sqrt(squared) >= _MIN_AXIS_NORM):
         raise URDFError(f"{where} has axis {axis.tolist()}, which has no direction")
     limit = joint.limit
     if joint.type != "continuous" and limit is not None:
@@ -184,6 +267,7 @@ def mimic_joint_names(urdf: yourdfpy.URDF) -> set[str]:
 __all__ = [
     "URDF_JOINT_TYPES",
     "check_joint",
+    "check_joint_elements",
     "check_tree",
     "distinct_joint_names",
     "mimic_joint_names",
