@@ -43,7 +43,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
-from fpik_pin import atomic
+from fpik_pin import atomic, checks
 from fpik_pin.exceptions import ParameterError, URDFError
 from fpik_pin.robot import Robot
 from fpik_pin.urdf import check_tree, parse_urdf, read_urdf_text
@@ -184,19 +184,13 @@ def check_magnitudes(
     }
     out = {}
     for name, value in values.items():
-        try:
-            v = float(value)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(f"{name} must be a number, got {value!r}") from exc
-        if not (math.isfinite(v) and v >= 0):
-            raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
-        out[name] = v
+        out[name] = checks.real(name, value, least=0.0)
     if out["axis_deg"] > 90:
-        raise ParameterError(f"axis_deg must be <= 90, got {axis_deg}")
+        raise ParameterError(f"axis_deg must be <= 90, got {axis_deg!r}")
     if out["length_pct"] >= 100:
-        raise ParameterError(f"length_pct must be < 100, got {length_pct}")
+        raise ParameterError(f"length_pct must be < 100, got {length_pct!r}")
     if out["zero_deg"] > 180:
-        raise ParameterError(f"zero_deg must be <= 180, got {zero_deg}")
+        raise ParameterError(f"zero_deg must be <= 180, got {zero_deg!r}")
     if out["zero_deg"] == 0:
         del out["zero_deg"]
     return out

@@ -12,6 +12,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
 from fpik_pin.pose import pose12, small_rotation
 from fpik_pin.robot import KinematicsBuffers, Robot
@@ -60,14 +61,15 @@ class ModelPlant:
         noise_std_rotation: float = 0.0,
         rng: np.random.Generator | None = None,
     ):
+        if not isinstance(robot, Robot):
+            raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
         for name, value in (
             ("noise_std_position", noise_std_position),
             ("noise_std_rotation", noise_std_rotation),
         ):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
-                raise ParameterError(f"{name} must be a number >= 0, got {value!r}")
-            if not (np.isfinite(value) and value >= 0):
-                raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
+            checks.real(name, value, least=0.0)
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         if (noise_std_position > 0 or noise_std_rotation > 0) and rng is None:
             rng = np.random.default_rng(0)
         self.robot = robot

@@ -17,7 +17,7 @@ from fpik_pin.tracking import TrackResult
 ORDER = 40
 #: Bounds of the animation options (a page holds every frame: about 4 kB each).
 MAX_FRAMES_CAP = 100_000
-MAX_FPS = 1000.0
+MAX_FPS = 1000.0  # = viz.scene.MAX_FPS (not imported here: meshcat loads slowly)
 
 _STOP_SIGNALS = tuple(
     getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name)

@@ -61,6 +61,12 @@ class Run(NamedTuple):
     record: str = "grid"
 
 
+def check_robot(robot: Any) -> None:
+    """Raises ParameterError unless ``robot`` is a :class:`~fpik_pin.robot.Robot`."""
+    if not isinstance(robot, Robot):
+        raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
+
+
 def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
     """q0 checked against the nominal model and the plant's size (a copy).
 
@@ -68,8 +74,7 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
         ParameterError: ``robot`` is not a Robot.
         ConfigurationError: A bad q0, a plant without ``measure``, or of another size.
     """
-    if not isinstance(robot, Robot):
-        raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
+    check_robot(robot)
     if not callable(getattr(plant, "measure", None)):
         raise ConfigurationError(
             f"plant must have a measure(q) method (the Plant protocol), got {type(plant).__name__}"
@@ -89,6 +94,7 @@ def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     Raises:
         ParameterError: An unknown mode, or "clamp" on joints without a range.
     """
+    check_robot(robot)
     checks.choice("joint_limits", mode, JOINT_LIMITS)
     if mode == "clamp":
         # A URDF <limit> without lower/upper reads as [0, 0]: clamping would freeze the joint.
@@ -472,6 +478,7 @@ __all__ = [
     "check_grid",
     "check_inputs",
     "check_joint_limits",
+    "check_robot",
     "commanded",
     "drive",
     "prepare",

@@ -63,10 +63,14 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
     """
     try:
         # A copy: a plant may hand out one buffer and overwrite it on the next reading.
-        f = np.array(reading, dtype=float)
+        f = np.array(reading)
+        if f.dtype.kind not in "fiu":  # complex (its imaginary part would be lost), text, ...
+            raise TypeError(f.dtype)
+        f = f.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
+        shown = " ".join(repr(reading).split())[:40]
         raise MeasurementError(
-            f"plant returned {type(reading).__name__} {reading!r:.40}, not a numeric pose"
+            f"plant returned {type(reading).__name__} {shown}, not a numeric pose"
         ) from exc
     if f.shape != (12,):
         raise MeasurementError(f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed")

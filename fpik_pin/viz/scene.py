@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.catalog import load_robot
-from fpik_pin.exceptions import FpikError, ParameterError, ResultFileError
+from fpik_pin.exceptions import FpikError, ResultFileError
 from fpik_pin.pose import position_of, rotation_of
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -52,6 +53,8 @@ _LOG = logging.getLogger(__name__)
 
 #: Default cap on animation frames: grid points are subsampled evenly down to this many.
 MAX_FRAMES = 200
+#: The fastest animation [frames per second] a scene accepts.
+MAX_FPS = 1000.0
 
 #: Root node of everything this package draws (under meshcat's ``/meshcat``).
 ROOT = "fpik"
@@ -164,8 +167,7 @@ def animation_frames(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     """
     if n <= 0:
         return np.zeros(0, dtype=int)
-    if max_frames < 1:
-        raise ParameterError(f"max_frames must be >= 1, got {max_frames}")
+    max_frames = checks.whole("max_frames", max_frames, 1)
     count = min(n, max_frames)
     return np.unique(np.linspace(0, n - 1, count).round().astype(int))
 
@@ -216,8 +218,15 @@ def build_scene(
         What was drawn and where the camera is.
 
     Raises:
+        ParameterError: A bad ghost, max_frames, fps (> 0, at most :data:`MAX_FPS`),
+            repetitions (a number > 0 or ``math.inf``) or play.
         ResultFileError: Empty result or a result for another robot.
     """
+    ghost, play = checks.flag("ghost", ghost), checks.flag("play", play)
+    max_frames = checks.whole("max_frames", max_frames, 1)
+    fps = checks.real("fps", fps, above=0.0, most=MAX_FPS)
+    if repetitions != math.inf:
+        repetitions = checks.real("repetitions", repetitions, above=0.0)
     if len(result.q) == 0:
         raise ResultFileError("the result has no grid points to show")
     nominal, real = result_robots(result, robot, real_robot=real_robot)
