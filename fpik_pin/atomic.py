@@ -19,6 +19,7 @@ import tempfile
 from collections.abc import Collection, Iterator
 from pathlib import Path
 
+from fpik_pin import checks
 from fpik_pin.exceptions import OutputError
 
 
@@ -55,7 +56,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         OutputError: The parent cannot be created (a file in the way, no permission), a
             directory is where the file should go, or the rename fails.
     """
-    path = Path(path)
+    path = checks.path("output path", path)
     check_target(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,9 @@ message shows the value given with ``repr`` (so ``'8'`` is not mistaken for ``8`
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -90,6 +92,27 @@ def choice(name: str, value: Any, choices: Sequence[str]) -> str:
     return value
 
 
+def path(name: str, value: Any, error: type[Exception] = ParameterError) -> Path:
+    """``value`` as a Path: a str or os.PathLike (not bytes, not a number, not empty).
+
+    Raises:
+        error: Anything else.
+    """
+    if not isinstance(value, (str, os.PathLike)) or not str(value):
+        raise error(f"{name} must be a file path (str or Path), got {_shown(value)}")
+    return Path(value)
+
+
+def generator(name: str, value: Any) -> np.random.Generator:
+    """``value`` checked to be a numpy.random.Generator."""
+    if not isinstance(value, np.random.Generator):
+        raise ParameterError(
+            f"{name} must be a numpy.random.Generator (numpy.random.default_rng(seed)), got "
+            f"{type(value).__name__}"
+        )
+    return value
+
+
 def real_array(name: str, value: Any, error: type[Exception] = ParameterError) -> np.ndarray:
     """``value`` as a float array; complex, bool, object and string arrays are refused.
 
@@ -105,4 +128,14 @@ def real_array(name: str, value: Any, error: type[Exception] = ParameterError) -
     return arr.astype(float, copy=False)
 
 
-__all__ = ["choice", "flag", "is_real", "is_whole", "real", "real_array", "whole"]
+__all__ = [
+    "choice",
+    "flag",
+    "generator",
+    "is_real",
+    "is_whole",
+    "path",
+    "real",
+    "real_array",
+    "whole",
+]

@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from fpik_pin import checks
+
 if TYPE_CHECKING:  # tracking imports this module for run_warnings
     from fpik_pin.tracking import TrackResult
 
@@ -39,6 +41,7 @@ def summary(result: TrackResult, skip: int = SETTLING_POINTS) -> dict[str, Any]:
         ``final_position_error`` [m], ``measurements``,
         ``dropped``, ``status``, ``wall_time`` [s], ``grid_points``.
     """
+    skip = checks.whole("skip", skip, 0)
     pe, oe = result.position_error, result.orientation_error
     steps = result.joint_steps
     return {

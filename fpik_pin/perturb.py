@@ -281,6 +281,7 @@ def perturb_urdf_string(
         UnsupportedJointError: The chain has a joint the solvers do not handle.
         ParameterError: A bad magnitude.
     """
+    rng = checks.generator("rng", rng)
     params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm, zero_deg)
     max_zero = math.radians(params.get("zero_deg", 0.0))
     nominal = Robot.from_urdf_string(xml, frame=frame, source=source)
@@ -371,13 +372,12 @@ def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Writes ``text`` to ``path`` via a temporary file and a rename: never half a file."""
-    path = Path(path)
-    try:
-        atomic.write_text(path, text)
-    except OSError as exc:
-        raise URDFError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
-    return path
+    """Writes ``text`` to ``path`` via a temporary file and a rename: never half a file.
+
+    Raises:
+        OutputError: The file cannot be written (see :func:`fpik_pin.atomic.write_text`).
+    """
+    return atomic.write_text(path, text)  # OutputError names the path and the cause
 
 
 def perturb_urdf_file(
@@ -398,7 +398,7 @@ def perturb_urdf_file(
     Returns:
         The report of what changed.
     """
-    path, out_path = Path(path), Path(out_path)
+    path, out_path = checks.path("URDF file", path, URDFError), checks.path("out_path", out_path)
     xml = read_urdf_text(path)
     mapper = _relocate(path.resolve().parent, out_path.resolve().parent)
     twin, report = perturb_urdf_string(
@@ -423,6 +423,8 @@ def perturbed_twin(
         (the twin as a Robot with source ``perturbed:<robot.source><label>`` and its URDF
         text in ``urdf_xml``, the report).
     """
+    if not isinstance(robot, Robot):
+        raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
     twin_xml, report = perturb_urdf_string(
         robot.urdf_xml, rng, frame=robot.frame, source=robot.source, **magnitudes
     )

@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from fpik_pin import checks
 from fpik_pin.chain import CONTINUOUS, REVOLUTE, build_chain, frame_id
-from fpik_pin.exceptions import ConfigurationError
+from fpik_pin.exceptions import ConfigurationError, URDFError
 from fpik_pin.urdf import read_urdf_text
 
 # Levi-Civita symbol: vec_rowmajor([w]x R) = einsum("rlk,kj->rjl", EPS, R) @ w.
@@ -213,7 +214,7 @@ class Robot:
             FrameNotFoundError: ``frame`` is not in the model.
             UnsupportedJointError: The chain has a floating, planar, spherical or mimic joint.
         """
-        path = Path(path)
+        path = checks.path("URDF file", path, URDFError)
         xml = read_urdf_text(path)
         dirs = [str(d) for d in (package_dirs or [])] or [str(path.resolve().parent)]
         return cls.from_urdf_string(xml, frame=frame, source=str(path), package_dirs=dirs)
@@ -374,6 +375,7 @@ class Robot:
         Returns:
             Joint coordinates, shape (nq,).
         """
+        rng = checks.generator("rng", rng)
         lo = np.where(np.isfinite(self.lower), self.lower, -_UNBOUNDED_SAMPLE)
         hi = np.where(np.isfinite(self.upper), self.upper, _UNBOUNDED_SAMPLE)
         wide = (hi - lo) > 2 * _UNBOUNDED_SAMPLE

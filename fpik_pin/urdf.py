@@ -18,6 +18,7 @@ import numpy as np
 import yourdfpy
 from lxml import etree
 
+from fpik_pin import checks
 from fpik_pin.exceptions import URDFError
 
 _LOG = logging.getLogger(__name__)
@@ -34,6 +35,7 @@ def read_urdf_text(path: Path) -> str:
     Raises:
         URDFError: The path does not exist, is not a file, or cannot be read as UTF-8.
     """
+    path = checks.path("URDF file", path, URDFError)
     if not path.exists():
         raise URDFError(f"URDF file {str(path)!r} does not exist")
     if not path.is_file():
@@ -55,6 +57,8 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
     Raises:
         URDFError: Empty, not well-formed XML, no ``<robot>`` root, or rejected by yourdfpy.
     """
+    if not isinstance(xml, str):
+        raise URDFError(f"URDF text must be a str, got {type(xml).__name__} ({source})")
     if not xml.strip():
         raise URDFError(f"URDF {source} is empty")
     # Strict parse first: on broken XML yourdfpy falls back to lxml's recover mode (logging two

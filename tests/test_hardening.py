@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin import perturb, trajectories, viz
+from fpik_pin import metrics, perturb, trajectories, viz
 from fpik_pin.batch import TaskFailure, TrackTask, track_batch
 from fpik_pin.cli import main
 from fpik_pin.exceptions import (
@@ -67,8 +67,9 @@ def run_track(plant=None, **kwargs):
     )
 
 
-def run_solve(**kwargs):
-    return fp.solve(nominal(), fp.ModelPlant(exact()), nominal().pose12(Q0), Q0, **kwargs)
+def run_solve(solver=None, **kwargs):
+    plant = fp.ModelPlant(exact())
+    return fp.solve(nominal(), plant, nominal().pose12(Q0), Q0, solver, **kwargs)
 
 
 def chain_text(old: str, new: str) -> str:
@@ -162,6 +163,30 @@ CASES = [
          "executor must be a concurrent.futures.Executor"),
     Case("batch-lockstep-text", lambda: track_batch([], lockstep="yes"), ParameterError,
          "lockstep must be True or False"),
+    Case("urdf-path-number", lambda: fp.Robot.from_urdf(123), URDFError,
+         "URDF file must be a file path"),
+    Case("urdf-text-bytes", lambda: fp.Robot.from_urdf_string(CHAIN.read_bytes()), URDFError,
+         "URDF text must be a str, got bytes"),
+    Case("trajectory-path-none", lambda: trajectories.read_trajectory(None), TrajectoryError,
+         "trajectory file must be a file path"),
+    Case("trajectory-spec-number", lambda: trajectories.load(5, nominal(), Q0), TrajectoryError,
+         "a trajectory spec must be a str or Path, got int"),
+    Case("write-csv-s-too-short", lambda: trajectories.write_csv("never.csv", [0.0, 1.0],
+         targets()), TrajectoryError, r"s has shape \(2,\); expected \(3,\)"),
+    Case("write-csv-complex", lambda: trajectories.write_csv("never.csv", [0.0, 1.0, 2.0],
+         targets() + 0j), PoseError, "poses must hold real numbers"),
+    Case("result-save-path-number", lambda: run_track().save(5), ParameterError,
+         "path must be a file path"),
+    Case("rng-not-a-generator", lambda: nominal().random_configuration(0), ParameterError,
+         r"rng must be a numpy.random.Generator \(numpy.random.default_rng\(seed\)\), got int"),
+    Case("perturb-rng-seed", lambda: perturb.perturbed_twin(chain(), 3), ParameterError,
+         "rng must be a numpy.random.Generator"),
+    Case("summary-skip-negative", lambda: metrics.summary(run_track(), skip=-1),
+         ParameterError, "skip must be a whole number >= 0, got -1"),
+    Case("solve-solver-name", lambda: run_solve(solver="pinv"), ParameterError,
+         "solver must be a fpik_pin Solver, got str"),
+    Case("home-configuration-not-a-robot", lambda: trajectories.home_configuration("paper"),
+         TrajectoryError, "robot must be a fpik_pin Robot"),
     Case("viz-max-frames-float", lambda: viz.animation_frames(10, 2.5), ParameterError,
          "max_frames must be a whole number >= 1, got 2.5"),
     # --- 5. URDF edge cases: named joint, no C++ noise, one rule for DTDs ---------------

@@ -367,6 +367,9 @@ def _failure_line(result, m: dict[str, Any]) -> str:
 
 
 def _print_summary(args, m: dict[str, Any], out: Path) -> None:
+    if not m["grid_points"]:  # stopped at the first grid point: no errors to summarize
+        say(args, f"  status {m['status']}: no grid point tracked\n  outputs in {out}")
+        return
     say(
         args,
         f"  status {m['status']}: {m['grid_points']} points, {m['measurements']} measurements "

@@ -74,6 +74,8 @@ def solve(
     tol_position = _check_tolerance("tol_position", tol_position)
     tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
     solver = solver if solver is not None else PseudoinverseSolver()
+    if not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
     solver.reset(robot, q)
     run = Run(robot, plant, solver, target[None, :], q, np.zeros(1), None, [max_iter],
               joint_limits, limits)  # fmt: skip

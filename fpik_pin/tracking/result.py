@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin import atomic, npzfile
+from fpik_pin import atomic, checks, npzfile
 from fpik_pin.exceptions import OutputError, ParameterError, ResultFileError
 from fpik_pin.robot import Robot
 
@@ -127,7 +127,7 @@ class TrackResult:
         Returns:
             The path written.
         """
-        path = Path(path)
+        path = checks.path("path", path)
         arrays = {name: getattr(self, name) for name in (*self._ARRAYS, *self._OPTIONAL_ARRAYS)}
         arrays.update({f"diag_{k}": v for k, v in self.diagnostics.items()})
         meta = {name: getattr(self, name) for name in self._SCALARS}
@@ -154,7 +154,7 @@ class TrackResult:
                 a TrackResult file: a member missing or of the wrong dtype or shape, lengths
                 that disagree, metadata of the wrong types. One line naming the problem.
         """
-        path = Path(path)
+        path = checks.path("result file", path, ResultFileError)
         what = f"result file {str(path)!r}"
         if not path.is_file():
             raise ResultFileError(

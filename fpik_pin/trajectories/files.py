@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fpik_pin import atomic, npzfile
+from fpik_pin import atomic, checks, npzfile
 from fpik_pin.exceptions import PoseError, TrajectoryError
-from fpik_pin.pose import from_quaternion, pose12, to_quaternion
+from fpik_pin.pose import check_pose_array, from_quaternion, pose12, to_quaternion
 
 #: Allowed | |quaternion| - 1 | in a file.
 QUAT_TOL = 1e-3
@@ -100,7 +100,7 @@ def _check_s(s: np.ndarray, where: str) -> np.ndarray:
 # ---------------------------------------------------------------------------------- files
 def _existing_file(path: str | Path) -> tuple[Path, str]:
     """(path, its name for messages); TrajectoryError when it is missing or not a file."""
-    path = Path(path)
+    path = checks.path("trajectory file", path, TrajectoryError)
     name = str(path)
     if not path.is_file():
         raise TrajectoryError(
@@ -255,7 +255,11 @@ def write_csv(path: str | Path, s: np.ndarray, poses: np.ndarray, *, quaternion:
         poses: pose12 rows, shape (K, 12).
         quaternion: Orientation as qx,qy,qz,qw (default) or as r11..r33.
     """
-    path = Path(path)
+    poses = check_pose_array(poses, "poses")
+    s = checks.real_array("s", s)
+    if s.shape != (len(poses),):
+        raise TrajectoryError(f"s has shape {s.shape}; expected ({len(poses)},) like poses")
+    _check_s(s, lambda k: f"s[{k}]")
     cols = ["s", *POSITION_COLUMNS, *(QUAT_COLUMNS if quaternion else MATRIX_COLUMNS)]
     lines = [",".join(cols)]
     for sk, x in zip(np.asarray(s, float), np.asarray(poses, float), strict=True):

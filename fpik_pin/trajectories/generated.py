@@ -177,6 +177,8 @@ def generate(
     Raises:
         TrajectoryError: A malformed spec or grid.
     """
+    if not isinstance(spec, str):
+        raise TrajectoryError(f"a trajectory spec must be a str, got {type(spec).__name__}")
     kind, _, body = spec.partition(":")
     kind = kind.strip().lower()
     s = grid(duration, resolution)
@@ -251,6 +253,8 @@ def home_configuration(robot: Robot) -> np.ndarray:
     range. The one with the largest :func:`dexterity` wins, so a straight arm (UR at q = 0) or
     aligned wrist axes are avoided.
     """
+    if not isinstance(robot, Robot):
+        raise TrajectoryError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
     with np.errstate(invalid="ignore"):  # inf + (-inf) of unbounded joints: 0 there
         mid = robot.middle_configuration()
     signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.nq)])

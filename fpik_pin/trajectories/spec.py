@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import TrajectoryError
 from fpik_pin.robot import Robot
 from fpik_pin.trajectories.files import Trajectory, read_csv, read_npz
@@ -19,7 +20,8 @@ def read_trajectory(path: str | Path) -> Trajectory:
     Raises:
         TrajectoryError: Another suffix, or see :func:`read_csv` / :func:`read_npz`.
     """
-    suffix = Path(path).suffix.lower()
+    path = checks.path("trajectory file", path, TrajectoryError)
+    suffix = path.suffix.lower()
     if suffix == ".csv":
         return read_csv(path)
     if suffix == ".npz":
@@ -42,7 +44,9 @@ def load(
     Raises:
         TrajectoryError, PoseError: See :func:`generate` and :func:`read_trajectory`.
     """
-    if is_generated(spec):
+    if not isinstance(spec, (str, Path)):
+        raise TrajectoryError(f"a trajectory spec must be a str or Path, got {type(spec).__name__}")
+    if isinstance(spec, str) and is_generated(spec):
         return generate(spec, robot, q0, duration, resolution)
     return check_reach(read_trajectory(spec), robot)
 
@@ -72,6 +76,7 @@ def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) ->
     Raises:
         TrajectoryError: A pose farther than ``factor`` × :func:`reach` from the first joint.
     """
+    factor = checks.real("factor", factor, above=0.0)
     bound = reach(robot)
     if not math.isfinite(bound):
         return traj
