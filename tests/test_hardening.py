@@ -30,6 +30,8 @@ from fpik_pin.exceptions import (
     TrajectoryError,
     URDFError,
 )
+from fpik_pin.experiments.reliability import noise_study
+from fpik_pin.experiments.runs import run_all
 from tests.helpers import Q0, scenario1_targets
 
 CHAIN = Path(__file__).resolve().parent / "bad_inputs" / "chain.urdf"
@@ -187,6 +189,14 @@ CASES = [
          "solver must be a fpik_pin Solver, got str"),
     Case("home-configuration-not-a-robot", lambda: trajectories.home_configuration("paper"),
          TrajectoryError, "robot must be a fpik_pin Robot"),
+    Case("noise-study-levels-text", lambda: noise_study(levels=["1e-3"]), ParameterError,
+         "levels must hold real numbers"),
+    Case("noise-study-solvers-string", lambda: noise_study(solvers="pinv"), ParameterError,
+         "solvers must be a sequence of solver names"),
+    Case("noise-study-repeats-huge", lambda: noise_study(repeats=10**9), ParameterError,
+         "repeats must be a whole number >= 1 and <= 1000"),
+    Case("run-all-workers-zero", lambda: run_all([], workers=0), ParameterError,
+         "workers must be a whole number >= 1, got 0"),
     Case("viz-max-frames-float", lambda: viz.animation_frames(10, 2.5), ParameterError,
          "max_frames must be a whole number >= 1, got 2.5"),
     # --- 5. URDF edge cases: named joint, no C++ noise, one rule for DTDs ---------------

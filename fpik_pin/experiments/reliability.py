@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.atomic import atomic_path
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.experiments.scenarios import Q_INI, scenario
@@ -40,6 +41,8 @@ DEFAULT_LEVELS = tuple(float(v) for v in np.logspace(-5, -2, 7))
 DEFAULT_SOLVERS = ("fpi", "fpi-krylov", "pinv", "dls", "broyden")
 #: Grid points of S1 used (s from 0 to (points - 1) · 1e-3).
 DEFAULT_POINTS = 300
+#: Noise seeds per (solver, level) at most (the study keeps every run's settled errors).
+MAX_REPEATS = 1000
 
 
 @dataclass
@@ -126,21 +129,22 @@ def noise_study(
         ParameterError: A level that is not a finite number > 0, an unknown solver, points < 4
             or repeats < 1.
     """
-    levels_arr = np.asarray(levels, dtype=float)
+    levels_arr = checks.real_array("levels", levels)
     if levels_arr.ndim != 1 or levels_arr.size == 0:
         raise ParameterError(f"levels must be a non-empty 1-D sequence, got {levels!r}")
     if not np.all(np.isfinite(levels_arr) & (levels_arr > 0)):
         raise ParameterError(f"noise levels must be finite numbers > 0, got {levels_arr.tolist()}")
+    if isinstance(solvers, str) or not all(isinstance(name, str) for name in solvers):
+        raise ParameterError(f"solvers must be a sequence of solver names, got {solvers!r:.60}")
     unknown = [name for name in solvers if name not in SOLVERS]
     if unknown:
         raise ParameterError(
             f"unknown solver(s) {', '.join(unknown)}; solvers: {', '.join(SOLVERS)}"
         )
-    if int(points) != points or points < 4:
-        raise ParameterError(f"points must be an integer >= 4, got {points!r}")
-    if int(repeats) != repeats or repeats < 1:
-        raise ParameterError(f"repeats must be an integer >= 1, got {repeats!r}")
-    points, repeats = int(points), int(repeats)
+    points = checks.whole("points", points, 4)
+    repeats = checks.whole("repeats", repeats, 1, MAX_REPEATS)
+    seed = checks.whole("seed", seed, 0)
+    rotation_noise = checks.flag("rotation_noise", rotation_noise)
 
     nominal, exact = paper_arm("nominal"), paper_arm("exact")
     s1 = scenario("S1")

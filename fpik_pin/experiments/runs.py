@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.experiments.scenarios import SCENARIOS, scenario
 from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, singular_arms, singular_trajectory
@@ -191,7 +192,7 @@ def run_all(
 
         bar = tqdm(total=len(specs), desc="fpik paper", unit="run")
     results: dict[RunSpec, TrackResult] = {}
-    workers = workers or default_workers()
+    workers = default_workers() if workers is None else checks.whole("workers", workers, 1)
     if executor is None and workers == 1:
         for spec in specs:
             results[spec] = run_one(spec)
