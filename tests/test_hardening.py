@@ -19,6 +19,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin import metrics, perturb, trajectories, viz
 from fpik_pin.batch import TaskFailure, TrackTask, track_batch
+from fpik_pin.calibration.excitation import excitation_poses
 from fpik_pin.cli import main
 from fpik_pin.exceptions import (
     BatchError,
@@ -197,6 +198,10 @@ CASES = [
          "repeats must be a whole number >= 1 and <= 1000"),
     Case("run-all-workers-zero", lambda: run_all([], workers=0), ParameterError,
          "workers must be a whole number >= 1, got 0"),
+    Case("excitation-poses-huge", lambda: excitation_poses(chain(), 10**11), ParameterError,
+         "n must be an integer from 1 to 100000, got 100000000000"),
+    Case("excitation-pool-huge", lambda: excitation_poses(chain(), 10, "d-optimal",
+         candidates=10**9), ParameterError, "the d-optimal pool would have 1000000000"),
     Case("viz-max-frames-float", lambda: viz.animation_frames(10, 2.5), ParameterError,
          "max_frames must be a whole number >= 1, got 2.5"),
     # --- 5. URDF edge cases: named joint, no C++ noise, one rule for DTDs ---------------

@@ -54,6 +54,12 @@ def _gains(J: np.ndarray, Minv: np.ndarray) -> np.ndarray:
     return np.where(sign > 0, logdet, -np.inf)
 
 
+#: Most excitation poses one call makes (a typo guard: the poses' measurements are simulated).
+MAX_POSES = 100_000
+#: Largest d-optimal candidate pool: its regressors (6 x parameters each) are held at once.
+MAX_POOL = 200_000
+
+
 def excitation_poses(
     robot: Robot,
     n: int,
@@ -81,8 +87,8 @@ def excitation_poses(
     Raises:
         ParameterError: Bad n, method, measure or pool size.
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ParameterError(f"n must be an integer >= 1, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_POSES:
+        raise ParameterError(f"n must be an integer from 1 to {MAX_POSES}, got {n!r}")
     if method not in EXCITATION_METHODS:
         raise ParameterError(
             f"excitation method {method!r} unknown; methods: {', '.join(EXCITATION_METHODS)}"
@@ -95,6 +101,11 @@ def excitation_poses(
     size = candidates if candidates is not None else max(POOL_PER_POSE * n, POOL_MIN)
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < n:
         raise ParameterError(f"candidates must be an integer >= n = {n}, got {candidates!r}")
+    if size > MAX_POOL:  # the pool's regressors are held at once: bounded before they are made
+        raise ParameterError(
+            f"the d-optimal pool would have {size} candidates; at most {MAX_POOL} (fewer poses "
+            "or a smaller candidates=)"
+        )
     pool = np.array([robot.random_configuration(rng) for _ in range(size)])
     J = _regressors(robot, pool, measure, params)
     r = J.shape[2]
