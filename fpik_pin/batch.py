@@ -137,8 +137,9 @@ def run_chunk(
                 raise
             results[idx] = _failure(first + idx, exc)
     for members in groups.values():
-        for at in range(0, len(members), LOCKSTEP_MAX_RUNS):
-            idxs, runs = zip(*members[at : at + LOCKSTEP_MAX_RUNS], strict=True)
+        size = min(LOCKSTEP_MAX_RUNS, fast.group_size(members[0][1]))  # within the memory cap
+        for at in range(0, len(members), size):
+            idxs, runs = zip(*members[at : at + size], strict=True)
             try:
                 for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
                     results[idx] = result

@@ -278,3 +278,23 @@ def test_a_chunk_checks_shared_targets_once_and_bad_ones_still_fail(nominal, exa
     bad[2, :9] *= 2.0  # row 2 is no rotation
     with pytest.raises(fp.PoseError, match="targets row 2"):
         run_chunk([tasks[0], TrackTask(nominal, fp.ModelPlant(exact), bad, Q0, None, SCHEDULE)])
+
+
+def test_lockstep_groups_stay_within_the_workspace_bound(nominal, exact, monkeypatch):
+    """Groups are cut to what fits the compiled lane's memory cap; one run too big is refused."""
+    tasks = _tasks(nominal, exact)[:3]
+    row = fast.row_bytes(tasks[0].prepared())
+    monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", 2 * row)  # room for two runs' rows
+    sizes = []
+    compiled = fast.track_compiled
+
+    def counted(runs, **kwargs):
+        sizes.append(len(runs))
+        return compiled(runs, **kwargs)
+
+    monkeypatch.setattr(fast, "track_compiled", counted)
+    run_chunk(tasks)
+    assert sizes == [2, 1]
+    monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", row // 2)
+    with pytest.raises(fp.ParameterError, match="GiB of workspace"):
+        tasks[0].run()

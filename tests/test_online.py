@@ -98,3 +98,12 @@ def test_a_diverging_proposal_is_rejected_and_the_state_kept(nominal, exact):
         for _ in range(5):
             tracker.observe(fp.ModelPlant(exact).measure(tracker.step(nominal.pose12(Q0))))
     assert np.isfinite(tracker.q).all()
+
+
+def test_tracker_arguments_are_checked(nominal):
+    with pytest.raises(fp.ParameterError, match="record"):
+        fp.Tracker(nominal, record="yes")
+    with pytest.raises(fp.ParameterError, match="robot"):
+        fp.Tracker("paper")
+    with pytest.raises(fp.ParameterError, match="solver"):
+        fp.Tracker(nominal, solver="pinv")

@@ -21,10 +21,31 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep
 from fpik_pin.tracking.driver import Outcome, Run, drive
 from fpik_pin.tracking.result import TrackResult
+
+#: The largest workspace a lockstep group may allocate [bytes]: every run's row holds its
+#: targets, records and per-iteration diagnostics.
+MAX_WORKSPACE_BYTES = 2**30
+
+
+def row_bytes(run: Run) -> int:
+    """The size of one run's workspace row in the compiled lane [bytes] (the run is fusable)."""
+    compiled = run.solver.compiled_step()
+    n_diag = len(compiled.diag_keys) + 1
+    _, width = kc.layout(
+        run.robot.nq, len(run.targets), sum(run.counts), compiled.par.size,
+        compiled.state.size, n_diag,
+    )  # fmt: skip
+    return 8 * width
+
+
+def group_size(run: Run) -> int:
+    """How many runs like this one fit in one lockstep group's workspace (at least 1)."""
+    return max(1, MAX_WORKSPACE_BYTES // row_bytes(run))
 
 
 def fusable(run: Run) -> bool:
@@ -63,6 +84,13 @@ class CompiledLane:
         at, width = kc.layout(n, K, self.total, c0.par.size, c0.state.size, self.n_diag)
         self.at = at
         B = len(runs)
+        if 8 * B * width > MAX_WORKSPACE_BYTES:
+            raise ParameterError(
+                f"{B} run(s) of {len(first.targets)} grid points and {self.total} iterations "
+                f"need {8 * B * width / 2**30:.3g} GiB of workspace; the compiled lane allows "
+                f"{MAX_WORKSPACE_BYTES / 2**30:g} GiB (fewer iterations or grid points, or "
+                "several shorter runs)"
+            )
         W = np.zeros((B, width))
         tab = np.zeros((B, kc.TAB_WIDTH), dtype=np.int64)
         tab[:, kc.T_N] = n
@@ -159,4 +187,12 @@ def track_compiled(runs: Sequence[Run], *, progress: bool = False) -> list[Track
     return drive(runs, CompiledLane(runs), progress=progress)
 
 
-__all__ = ["CompiledLane", "fusable", "lockstep_key", "track_compiled"]
+__all__ = [
+    "MAX_WORKSPACE_BYTES",
+    "CompiledLane",
+    "fusable",
+    "group_size",
+    "lockstep_key",
+    "row_bytes",
+    "track_compiled",
+]

@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin.exceptions import FpikError
+from fpik_pin import checks
+from fpik_pin.exceptions import ConfigurationError, FpikError, ParameterError
 from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
@@ -66,14 +67,16 @@ class Tracker:
     ):
         from fpik_pin.tracking.driver import check_joint_limits
 
+        if not isinstance(robot, Robot):
+            raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
         self.robot = robot
         self.solver = solver if solver is not None else PseudoinverseSolver()
         if not isinstance(self.solver, Solver):
-            raise FpikError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
+            raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
         self.joint_limits = joint_limits
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
-        self._record = bool(record)
+        self._record = checks.flag("record", record)
         self.q: np.ndarray | None = None
         self.measured: np.ndarray | None = None
         self._pending: np.ndarray | None = None
@@ -122,13 +125,13 @@ class Tracker:
         from fpik_pin.tracking.driver import stop_status
 
         if self.q is None:
-            raise FpikError("Tracker.step before reset: call reset(q0, measured) first")
+            raise ConfigurationError("Tracker.step before reset: call reset(q0, measured) first")
         if not checked:
             target = check_pose12(target, "target")
         result = self.solver.step(self.robot, self.q, self.measured, target)
         proposal = np.ascontiguousarray(result.q, dtype=float)
         if proposal.shape != self.q.shape:
-            raise FpikError(
+            raise ConfigurationError(
                 f"solver {self.solver.name} proposed a q of shape {proposal.shape}; "
                 f"expected {self.q.shape}"
             )
@@ -153,7 +156,7 @@ class Tracker:
             MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading).
         """
         if self._pending is None:
-            raise FpikError("Tracker.observe without a command: call step(target) first")
+            raise ConfigurationError("Tracker.observe without a command: call step(target) first")
         f = None if measured is None else check_reading(measured)[0]
         command, self._pending = self._pending, None
         if f is None:
