@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
+from fpik_pin import styles
 from fpik_pin.atomic import atomic_path
 from fpik_pin.tracking import TrackResult
 
@@ -38,11 +40,6 @@ def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     return path
-
-
-def _style(i: int) -> dict[str, str]:
-    """Colour and line style of curve i: more than 10 curves never share both."""
-    return {"color": f"C{i % 10}", "linestyle": ("-", "--", ":")[(i // 10) % 3]}
 
 
 def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
@@ -81,8 +78,11 @@ def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
         ":",
         label="orientation error (paper: |ΔR| Frobenius) [-]",
     )
+    note = styles.floor_note(
+        [result.position_error, result.orientation_error, result.orientation_error_frobenius], floor
+    )
     ax.set_xlabel("s [-]")
-    ax.set_ylabel("error [m] / [rad]")
+    ax.set_ylabel("error [m] / [rad]" + (f"\n({note})" if note else ""))
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="best", fontsize=9)
@@ -144,7 +144,8 @@ def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
         color="tab:red",
         label="abstract rotation (λ_a φ)",
     )
-    ax2.set_ylabel("abstract angle [rad]")
+    note = styles.floor_note([np.abs(diag["abstract_angle"])], 1e-18)
+    ax2.set_ylabel("abstract angle [rad]" + (f"\n({note})" if note else ""))
     ax2.set_xlabel("s [-] (iterations spread over each grid step)")
     ax2.grid(alpha=0.3, which="both")
     ax2.legend(loc="best")
@@ -171,6 +172,112 @@ def plot_eigenvalues(
     return save_png(fig, path)
 
 
+#: Floor of the comparison figures' log axes [m, rad or rad per grid step].
+COMPARISON_FLOOR = 1e-16
+#: Joint steps below this are drawn at it [rad] (the interesting range is far above).
+STEP_FLOOR = 1e-6
+#: Marker of each jump cause on the joint-step figures.
+CAUSE_MARKERS = {
+    "singular pose": "X",
+    "model-mismatch fold": "v",
+    "wind-up": "s",
+    "branch switch": "o",
+    "unclassified": "P",
+}
+
+
+def _family_panels(labels: Sequence[str], figsize: tuple[float, float], **kwargs):
+    """A figure with one panel per solver family (2 columns); returns (fig, {family: ax})."""
+    groups = styles.group(labels)
+    n = len(groups)
+    ncols = 2 if n > 1 else 1
+    nrows = (n + ncols - 1) // ncols
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, **kwargs)).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, groups, dict(zip(groups, axes[:n], strict=False))
+
+
+def family_figure(
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    title: str,
+    ylabel: str,
+    floor: float,
+    *,
+    marks: Mapping[str, Sequence[tuple[float, float, str]]] | None = None,
+    ylim_bottom: float | None = None,
+) -> Path:
+    """Log-scale curves (label -> (x, y)) in one panel per family, the paper FPI in each.
+
+    Args:
+        curves: Solver label -> (s, values).
+        title: Figure title.
+        ylabel: Axis label (with unit).
+        floor: Values below are drawn at it; the axis label says so when it happens.
+        marks: Solver label -> (s, value, cause) markers (jumps), one marker shape per cause.
+        ylim_bottom: Lower end of the shared y-axis.
+
+    Returns:
+        The figure (for :func:`save_png`).
+    """
+    drawn = {lab: (x, np.maximum(y, floor)) for lab, (x, y) in curves.items()}
+    same = styles.coincident({lab: y for lab, (_, y) in drawn.items()})
+    fig, groups, axes = _family_panels(list(curves), (12.0, 7.5), sharex=True, sharey=True)
+    note = styles.floor_note([y for _, y in curves.values()], floor)
+    used_causes: set[str] = set()
+    for fam, ax in axes.items():
+        members = groups[fam]
+        shown = (
+            members
+            if styles.PAPER_FPI in members or styles.PAPER_FPI not in drawn
+            else [styles.PAPER_FPI, *members]
+        )
+        for lab in shown:
+            x, y = drawn[lab]
+            ax.semilogy(x, y, label=styles.legend_label(lab, same), **styles.style(lab))
+            for s, v, cause in (marks or {}).get(lab, []):
+                ax.plot(
+                    s,
+                    max(v, floor),
+                    CAUSE_MARKERS.get(cause, "P"),
+                    color=styles.style(lab)["color"],
+                    markeredgecolor="k",
+                    markersize=8,
+                    zorder=20,
+                )
+                used_causes.add(cause)
+        ax.set_title(fam, fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        # A fixed corner: loc="best" scans every point of every curve (slow on 13 × 1001).
+        ax.legend(loc="lower right", fontsize=8, framealpha=0.85)
+    if ylim_bottom is not None:  # shared axes: one range that holds every curve
+        top = max((float(np.max(y)) for _, y in drawn.values() if len(y)), default=1.0)
+        next(iter(axes.values())).set_ylim(ylim_bottom, 2 * max(top, ylim_bottom))
+    for ax in list(axes.values()):
+        ax.set_xlabel("s [-]")
+        ax.set_ylabel(ylabel + (f"\n({note})" if note else ""), fontsize=9)
+    if used_causes:
+        handles = [
+            Line2D(
+                [],
+                [],
+                linestyle="",
+                marker=CAUSE_MARKERS.get(c, "P"),
+                color="w",
+                markeredgecolor="k",
+                markersize=8,
+                label=f"jump: {c}",
+            )
+            for c in CAUSE_MARKERS
+            if c in used_causes
+        ]
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=9)
+    fig.suptitle(title)
+    return fig
+
+
 def plot_comparison(
     results: Mapping[str, TrackResult],
     path: str | Path,
@@ -178,42 +285,105 @@ def plot_comparison(
     *,
     field: str = "position_error",
 ) -> Path:
-    """One error curve per solver on a log scale (``field``: position_error or orientation_error)."""
+    """Each solver's error on a log scale, one panel per family, the paper FPI in each panel.
+
+    ``field``: ``position_error`` or ``orientation_error``. Curves that coincide are marked
+    in the legend ("svd (= pinv)"); values below :data:`COMPARISON_FLOOR` are drawn at it and
+    the axis says so.
+    """
     unit = "[m]" if field == "position_error" else "[rad]"
-    fig, ax = _subplots(figsize=(9.0, 5.5))
-    for i, (label, result) in enumerate(results.items()):
-        ax.semilogy(
-            result.s, np.maximum(getattr(result, field), 1e-16), lw=1.0, label=label, **_style(i)
-        )
-    ax.set_xlabel("s [-]")
-    ax.set_ylabel(f"{field.replace('_', ' ')} {unit}")
-    ax.set_title(title)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    curves = {lab: (r.s, np.asarray(getattr(r, field), float)) for lab, r in results.items()}
+    fig = family_figure(curves, title, f"{field.replace('_', ' ')} {unit}", COMPARISON_FLOOR)
     return save_png(fig, path)
 
 
 def plot_joint_steps(
-    results: Mapping[str, TrackResult], sigma6: np.ndarray, path: str | Path, title: str
+    results: Mapping[str, TrackResult],
+    path: str | Path,
+    title: str,
+    jumps: Mapping[str, Sequence[tuple[float, float, str]]] | None = None,
 ) -> Path:
-    """Joint step per grid point [rad] of each solver, and σ6 of the exact arm along the path."""
-    fig, (ax1, ax2) = _subplots(2, (9.0, 7.0), sharex=True)
-    s = next(iter(results.values())).s
-    for i, (label, result) in enumerate(results.items()):
-        ax1.semilogy(
-            result.s, np.maximum(result.joint_steps, 1e-16), lw=1.0, label=label, **_style(i)
-        )
-    ax1.set_ylabel("max |Δq| per grid point [rad]")
-    ax1.set_ylim(bottom=1e-6)
-    ax1.grid(alpha=0.3, which="both")
-    ax1.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
-    ax2.semilogy(
-        s, sigma6[: len(s)], color="k", label="σ6 of the exact Jacobian on the generating path"
+    """Joint step per grid point [rad] of each solver, one panel per family.
+
+    Args:
+        results: label -> run.
+        path: PNG to write.
+        title: Figure title.
+        jumps: label -> (s, step, cause) of each jump, drawn as a marker per cause.
+    """
+    curves = {lab: (r.s, r.joint_steps) for lab, r in results.items() if len(r.q)}
+    fig = family_figure(
+        curves,
+        title,
+        "max |Δq| per grid point [rad]",
+        STEP_FLOOR,
+        marks=jumps,
+        ylim_bottom=STEP_FLOOR / 2,
     )
-    ax2.set_ylabel("σ6 [m or rad per rad]")
-    ax2.set_xlabel("s [-]")
-    ax2.grid(alpha=0.3, which="both")
-    ax2.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
+    return save_png(fig, path)
+
+
+def plot_path_diagnostics(
+    s_generating: np.ndarray,
+    generating: Mapping[str, np.ndarray],
+    paths: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]],
+    path: str | Path,
+    title: str,
+    jumps: Mapping[str, Sequence[float]] | None = None,
+) -> Path:
+    """Diagnostics along each solver's own path (σ6 of J and J̆, min Re λ(J J̆⁺), null angle).
+
+    Args:
+        s_generating: s of the generating path.
+        generating: Its diagnostics (same keys as in ``paths``).
+        paths: label -> (s, diagnostics with keys ``sigma_exact``, ``sigma_nominal``,
+            ``min_re_eig``, ``null_angle_deg``).
+        path: PNG to write.
+        title: Figure title.
+        jumps: label -> s of each jump, drawn as a vertical line in the solver's colour.
+    """
+    rows = [
+        ("sigma_exact", "σ6(J), exact [m/rad]", "log"),
+        ("sigma_nominal", "σ6(J̆), nominal [m/rad]", "log"),
+        ("min_re_eig", "min Re λ(J J̆⁺) [-]", "symlog"),
+        ("null_angle_deg", "angle null(J)-null(J̆) [deg]", "linear"),
+    ]
+    if all(np.all(np.isnan(d["null_angle_deg"])) for _, d in paths.values()):
+        rows = rows[:3]
+    fig, axes = _subplots(len(rows), (10.0, 2.4 * len(rows) + 1.0), sharex=True)
+    axes = np.atleast_1d(axes)
+    same = styles.coincident(
+        {lab: np.concatenate([d[key] for key, _, _ in rows]) for lab, (_, d) in paths.items()}
+    )
+    for ax, (key, label, scale) in zip(axes, rows, strict=True):
+        floor = COMPARISON_FLOOR if scale == "log" else None
+        ax.plot(
+            s_generating,
+            generating[key] if floor is None else np.maximum(generating[key], floor),
+            color="0.55",
+            lw=4,
+            alpha=0.35,
+            label="generating path",
+        )
+        for lab, (s, d) in paths.items():
+            y = d[key] if floor is None else np.maximum(d[key], floor)
+            ax.plot(s, y, label=styles.legend_label(lab, same), **styles.style(lab))
+            for sj in (jumps or {}).get(lab, []):
+                ax.axvline(sj, color=styles.style(lab)["color"], lw=0.8, ls=(0, (2, 2)))
+        if scale == "log":
+            ax.set_yscale("log")
+            note = styles.floor_note([d[key] for _, d in paths.values()], COMPARISON_FLOOR)
+            if note:
+                label += f"\n({note})"
+        elif scale == "symlog":
+            ax.set_yscale("symlog", linthresh=1e-2)
+            ax.axhline(0.0, color="k", lw=0.8)
+        else:
+            ax.axhline(90.0, color="k", lw=0.8, ls="--")
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(loc="center left", bbox_to_anchor=(1.0, 0.0), fontsize=8)
+    axes[-1].set_xlabel("s [-] (dashed verticals: jumps)")
     fig.suptitle(title)
     return save_png(fig, path)
 
@@ -249,7 +419,8 @@ def error_figure(result: TrackResult, warmup: int = 0) -> Figure:
             k = int(np.argmax(err[warmup:] if warmup < len(err) else err))
             k += warmup if warmup < len(err) else 0
             ax.plot(s[k], max(err[k], LOG_FLOOR), "o", color="C3", label=f"max {err[k]:.3g}")
-        ax.set_ylabel(label)
+        note = styles.floor_note([err], LOG_FLOOR)
+        ax.set_ylabel(label + (f"\n({note})" if note else ""))
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(loc="best", fontsize="small")
     ax_o.set_xlabel("s")
@@ -296,6 +467,7 @@ def joints_figure(
 __all__ = [
     "LOG_FLOOR",
     "error_figure",
+    "family_figure",
     "joints_figure",
     "plot_angles",
     "plot_comparison",
@@ -304,6 +476,7 @@ __all__ = [
     "plot_generating",
     "plot_joint_steps",
     "plot_joints",
+    "plot_path_diagnostics",
     "plot_tracking",
     "save_png",
 ]

@@ -9,27 +9,38 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.cli import main
-from fpik_pin.experiments import report
-from fpik_pin.experiments.paper import summary_markdown
+from fpik_pin.experiments import criteria, report, study
+from fpik_pin.experiments.paper import load_results, summary_markdown
+from fpik_pin.experiments.pathdiag import Jump, path_diagnostics
 from fpik_pin.experiments.runs import (
+    FOLD_8DOF,
     RIVALS,
     SINGULAR,
     SINGULAR_8DOF,
+    SINGULAR_8DOF_OWN,
+    STUDIES,
     RunSpec,
+    arms,
     run_one,
     scenario_inputs,
 )
 from fpik_pin.experiments.scenarios import Q_INI, QUICK_POINTS, SCENARIOS, scenario
 from fpik_pin.experiments.singularity import (
+    Q_FOLD_8DOF,
     Q_SINGULAR,
     Q_SINGULAR_8DOF,
+    S_MID,
+    find_fold_configuration,
     find_singular_configuration,
+    fold_measure,
     sigma6,
     singular_arms,
 )
 from fpik_pin.metrics import summary
 
 SINGULAR_TOL = 1e-8
+#: Part of a row-space path's grid step outside row(J̆) at the step's midpoint (RK4, h = 1e-3).
+ROW_SPACE_TOL = 1e-5
 PAPER_FIGURES = list(range(3, 20))
 
 
@@ -119,7 +130,7 @@ def test_quick_paper_writes_all_17_figures_and_the_report(quick_paper):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     text = (quick_paper / "report.md").read_text()
     assert "## Claims of Section 4" in text and "## Singularity studies" in text
-    assert len(list((quick_paper / "results").glob("*.npz"))) == 7 * len(RIVALS)
+    assert len(list((quick_paper / "results").glob("*.npz"))) == (5 + len(STUDIES)) * len(RIVALS)
     assert not list(quick_paper.rglob("*.tmp*"))
 
 
@@ -136,10 +147,110 @@ def test_report_number_is_recomputed_from_the_saved_result(quick_paper):
     assert float(cells[2]) == pytest.approx(np.sqrt(np.mean(pe**2)), rel=1e-2)
 
 
-def test_claims_have_verdicts(quick_paper):
-    text = (quick_paper / "report.md").read_text()
-    verdicts = re.findall(r"\*\*(confirmed|not confirmed|partly)\*\*", text)
-    assert len(verdicts) == 8
+def _claim_rows(text: str) -> list[list[str]]:
+    section = text.split("## Claims of Section 4", 1)[1].split("## All solvers", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ") and "**" in ln]
+    return [[c.strip() for c in ln.strip("|").split(" | ")] for ln in rows]
+
+
+def test_each_verdict_cause_and_criterion_follow_from_the_saved_runs(quick_paper):
+    rows = _claim_rows((quick_paper / "report.md").read_text())
+    recomputed = report.claims(*_saved(quick_paper))
+    assert len(rows) == len(recomputed) == 6 + len(STUDIES)
+    for (text, _, cause, criterion, verdict), claim in zip(rows, recomputed, strict=True):
+        assert text == claim.text
+        assert verdict == f"**{claim.verdict}**" and claim.verdict in criteria.OUTCOMES
+        assert criterion == criteria.CLAIM_CRITERIA[claim.key] == claim.criterion
+        assert cause == (claim.cause or "-")
+    by = {c.text.split(":")[0]: c for c in recomputed}
+    # S5's eigenvalue claim is structural on the 8-DoF arm; the fold study's jumps are folds.
+    assert by["S5"].verdict in (criteria.TRIVIAL, criteria.CONFIRMED)
+    assert next(c for c in recomputed if c.key == "S5-eigen").verdict == criteria.TRIVIAL
+    fold = next(c for c in recomputed if c.text.startswith("Model-mismatch fold"))
+    assert fold.cause == criteria.FOLD and fold.verdict == criteria.NOT_CONFIRMED
+
+
+def _saved(out):
+    results = load_results(out, quick=True)
+    from fpik_pin.experiments.runs import eigenvalue_range
+
+    return results, eigenvalue_range(results[RunSpec("S5", "fpi", True)])
+
+
+def test_fold_study_jumps_are_classified_from_the_solvers_own_path(quick_paper):
+    results, _ = _saved(quick_paper)
+    runs = {spec.label: r for spec, r in results.items() if spec.scenario == FOLD_8DOF}
+    analysis = study.analyse(FOLD_8DOF, runs, quick=True)
+    pinv, fpi = analysis.paths["pinv"], analysis.paths["fpi"]
+    assert not fpi.jumps and pinv.jumps
+    jump = max(pinv.jumps, key=lambda j: j.step)
+    assert jump.cause == criteria.FOLD
+    assert jump.step > analysis.threshold and jump.min_re_eig <= criteria.FOLD_EIG
+    assert min(jump.sigma_exact, jump.sigma_model) > criteria.SIGMA_SINGULAR
+    # The deciding numbers are the path's own: recomputed at the configurations before the jump.
+    before = pinv.result.q[max(0, jump.start - 1 - criteria.JUMP_WINDOW) : jump.peak]
+    diag = path_diagnostics(*arms(FOLD_8DOF), before)
+    assert diag.min_re_eig.min() == pytest.approx(jump.min_re_eig)
+    assert diag.sigma_exact.min() == pytest.approx(jump.sigma_exact)
+
+
+def _fake_jump(cause: str) -> Jump:
+    return Jump(5, 5, 5, 0.5, 0.2, cause, 0.01, 0.01, -0.1, 89.0, 0.3, 1e-6, 1e-6)
+
+
+@pytest.mark.parametrize(
+    ("causes", "fpi_jumps", "verdict"),
+    [
+        ({k: criteria.SINGULAR_POSE for k in criteria.INVERSION_BASED}, False, criteria.CONFIRMED),
+        ({"pinv": criteria.SINGULAR_POSE, "dls": criteria.FOLD}, False, criteria.PARTLY),
+        ({k: criteria.FOLD for k in criteria.INVERSION_BASED}, False, criteria.NOT_CONFIRMED),
+        ({}, False, criteria.NOT_CONFIRMED),
+        (
+            {k: criteria.SINGULAR_POSE for k in criteria.INVERSION_BASED},
+            True,
+            criteria.NOT_CONFIRMED,
+        ),
+    ],
+)
+def test_singularity_verdict_follows_the_classification(causes, fpi_jumps, verdict):
+    r = run_one(RunSpec(SINGULAR_8DOF, "fpi", quick=True))
+    analysis = study.analyse(SINGULAR_8DOF, {}, quick=True)
+    for label in ("fpi", *criteria.INVERSION_BASED):
+        jumps = [_fake_jump(causes[label])] if label in causes else []
+        if label == "fpi" and fpi_jumps:
+            jumps = [_fake_jump(criteria.BRANCH_SWITCH)]
+        analysis.paths[label] = study.SolverPath(label, r, None, jumps, 0.0)
+    _, cause, got = study.singularity_claim(analysis)
+    assert got == verdict
+    assert cause == (
+        ", ".join(sorted(set(causes.values()), key=criteria.CAUSES.index)) or "no jump"
+    )
+
+
+def test_fold_configuration_and_row_space_paths(nominal, exact):
+    assert abs(fold_measure(nominal, exact, Q_FOLD_8DOF)) < 1e-9
+    assert min(sigma6(nominal, Q_FOLD_8DOF), sigma6(exact, Q_FOLD_8DOF)) > 0.02
+    q, value = find_fold_configuration(nominal, exact, np.random.default_rng(0), trials=7)
+    np.testing.assert_allclose(q, Q_FOLD_8DOF, atol=1e-9)
+    assert value > 0.02
+    for key, q_mid in ((SINGULAR_8DOF_OWN, Q_SINGULAR_8DOF), (FOLD_8DOF, Q_FOLD_8DOF)):
+        inputs = scenario_inputs(key)
+        s, q = inputs["s"], inputs["q_generating"]
+        mid = int(np.argmin(np.abs(s - S_MID)))
+        np.testing.assert_allclose(q[mid], q_mid, atol=1e-12)
+        # Every step lies in the row space of the nominal Jacobian (to the RK4 step's order).
+        for k in (100, mid + 200):
+            J = nominal.jacobian6(0.5 * (q[k] + q[k + 1]))
+            dq = q[k + 1] - q[k]
+            off = np.linalg.norm(dq - np.linalg.pinv(J) @ J @ dq)
+            assert off < ROW_SPACE_TOL * np.linalg.norm(dq)
+        # det(J J̆ᵀ) is positive before S_MID and changes sign once, there.
+        diag = path_diagnostics(nominal, exact, q[::10])
+        signs = np.sign(diag.det_normalized)
+        assert signs[0] > 0 and np.count_nonzero(np.diff(signs)) == 1
+        assert abs(s[::10][np.flatnonzero(np.diff(signs))[0]] - S_MID) < 0.011
+        if key == FOLD_8DOF:
+            assert min(diag.sigma_exact.min(), diag.sigma_nominal.min()) > 0.02
 
 
 def test_claim_logic_reports_not_confirmed_when_false(nominal, exact):
@@ -180,7 +291,7 @@ def test_summary_markdown_has_the_main_table_and_every_claim(quick_paper, tmp_pa
     assert len(tables) == 2
     assert tables[0].startswith("| solver | S1 pos RMS [m]")
     claims = tables[1].splitlines()
-    assert claims[0] == "| claim of Section 4 | verdict |"
-    assert len(claims) == 2 + 8
+    assert claims[0] == "| claim of Section 4 | cause of the jumps | verdict |"
+    assert len(claims) == 2 + 6 + len(STUDIES)
     with pytest.raises(fp.ResultFileError, match="S5 fpi"):
         summary_markdown(tmp_path)  # no saved runs

@@ -15,6 +15,7 @@ import datetime as _dt
 import os
 import platform
 import time
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,6 @@ from fpik_pin.exceptions import ResultFileError
 from fpik_pin.experiments import noise, report
 from fpik_pin.experiments.runs import (
     RIVALS,
-    SINGULAR,
     STUDIES,
     RunSpec,
     arms,
@@ -36,7 +36,7 @@ from fpik_pin.experiments.runs import (
     scenario_inputs,
 )
 from fpik_pin.experiments.scenarios import SCENARIOS
-from fpik_pin.experiments.singularity import sigma6
+from fpik_pin.experiments.study import StudyAnalysis
 from fpik_pin.tracking import TrackResult, package_versions
 
 _KIND_NAMES = {
@@ -47,10 +47,9 @@ _KIND_NAMES = {
     "generating": "generating_joints",
     "eigenvalues": "eigenvalues",
 }
-#: Rivals drawn on the comparison figures (all rivals are in the tables).
-COMPARED = (
-    "fpi", "fpi-off", "fpi-krylov", "pinv", "dls-adaptive", "jt", "broyden", "secant", "open-loop",
-)  # fmt: skip
+#: Solvers on the own-path diagnostics figures (every solver is in the tables and on the
+#: joint-step and error figures).
+DIAGNOSED = ("fpi", "pinv", "dls", "dls-adaptive", "svd", "fpi-krylov", "secant", "oracle")
 
 
 @dataclass
@@ -83,71 +82,131 @@ def _figure_name(number: int, key: str, kind: str) -> str:
     return f"fig{number:02d}_{key}_{_KIND_NAMES[kind]}.png"
 
 
+def _figure_jobs(
+    results: dict[RunSpec, TrackResult],
+    out: Path,
+    eigen: tuple[np.ndarray, np.ndarray] | None,
+    quick: bool,
+    studies: dict[str, StudyAnalysis],
+) -> dict[str, list[tuple[Any, tuple]]]:
+    """Per scenario, the figures to draw as (plots function, arguments)."""
+    by = {(spec.scenario, spec.label): r for spec, r in results.items()}
+    jobs: dict[str, list[tuple[Any, tuple]]] = {}
+    for key, sc in SCENARIOS.items():
+        r = by.get((key, "fpi"))
+        if r is None:
+            continue
+        jobs[key] = []
+        for kind, number in sorted(sc.figures.items(), key=lambda kv: kv[1]):
+            path = out / _figure_name(number, key, kind)
+            label = f"Fig. {number} ({key}, paper FPI): "
+            if kind == "tracking":
+                job = (plots.plot_tracking, (r, path, label + "tool position, nominal vs realized"))
+            elif kind == "errors":
+                job = (plots.plot_errors, (r, path, label + "tracking errors"))
+            elif kind == "joints":
+                job = (plots.plot_joints, (r, path, label + "joint coordinates of the solution"))
+            elif kind == "angles":
+                text = label + "angles of N and of the abstract rotation"
+                job = (plots.plot_angles, (r, path, text))
+            elif kind == "generating":
+                inputs = scenario_inputs(key, quick)
+                text = label + "generating joint motion (nominal model)"
+                job = (
+                    plots.plot_generating,
+                    (inputs["s"], inputs["q_generating"], sc.moving, path, text),
+                )
+            elif kind == "eigenvalues" and eigen is not None:
+                text = label + "min / max Re λ(J̆ᵀ J)"
+                job = (plots.plot_eigenvalues, (r.s, eigen[0], eigen[1], path, text))
+            else:
+                continue
+            jobs[key].append(job)
+        rivals = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
+        path = out / f"comparison_{key}_position.png"
+        jobs[key].append(
+            (plots.plot_comparison, (rivals, path, f"{key}: position error of each solver"))
+        )
+    for key in STUDIES:
+        runs = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
+        if not runs or key not in studies:
+            continue
+        analysis = studies[key]
+        stem = f"comparison_{key.replace('-', '_')}"
+        title = _STUDY_TITLES[key]
+        marks = {
+            lab: [(j.s, j.step, j.cause) for j in p.jumps] for lab, p in analysis.paths.items()
+        }
+        fields = ("sigma_exact", "sigma_nominal", "min_re_eig", "null_angle_deg")
+        own = {
+            lab: (p.result.s, {f: getattr(p.diag, f) for f in fields})
+            for lab, p in analysis.paths.items()
+            if lab in DIAGNOSED and len(p.result.q)
+        }
+        generating = {f: getattr(analysis.generating, f) for f in fields}
+        s_gen = scenario_inputs(key, quick)["s"]
+        jump_s = {lab: [j.s for j in analysis.paths[lab].jumps] for lab in own}
+        jobs[key] = [
+            (
+                plots.plot_joint_steps,
+                (
+                    runs,
+                    out / f"{stem}_joint_steps.png",
+                    f"{title}: joint step per grid point (markers: jumps by cause)",
+                    marks,
+                ),
+            ),
+            (
+                plots.plot_path_diagnostics,
+                (
+                    s_gen,
+                    generating,
+                    own,
+                    out / f"{stem}_diagnostics.png",
+                    f"{title}: along each solver's own path",
+                    jump_s,
+                ),
+            ),
+            (
+                plots.plot_comparison,
+                (runs, out / f"{stem}_position.png", f"{title}: position error"),
+            ),
+        ]
+    return jobs
+
+
 def write_figures(
     results: dict[RunSpec, TrackResult],
     out: Path,
     eigen: tuple[np.ndarray, np.ndarray] | None,
     quick: bool,
+    studies: dict[str, StudyAnalysis] | None = None,
+    executor: Executor | None = None,
 ) -> dict[str, list[str]]:
-    """The paper's figures from the "fpi" runs, and our comparison figures."""
-    by = {(spec.scenario, spec.label): r for spec, r in results.items()}
-    names: dict[str, list[str]] = {}
-    for key, sc in SCENARIOS.items():
-        r = by.get((key, "fpi"))
-        if r is None:
-            continue
-        names[key] = []
-        for kind, number in sorted(sc.figures.items(), key=lambda kv: kv[1]):
-            name = _figure_name(number, key, kind)
-            path = out / name
-            label = f"Fig. {number} ({key}, paper FPI): "
-            if kind == "tracking":
-                plots.plot_tracking(r, path, label + "tool position, nominal vs realized")
-            elif kind == "errors":
-                plots.plot_errors(r, path, label + "tracking errors")
-            elif kind == "joints":
-                plots.plot_joints(r, path, label + "joint coordinates of the solution")
-            elif kind == "angles":
-                plots.plot_angles(r, path, label + "angles of N and of the abstract rotation")
-            elif kind == "generating":
-                inputs = scenario_inputs(key, quick)
-                plots.plot_generating(
-                    inputs["s"],
-                    inputs["q_generating"],
-                    sc.moving,
-                    path,
-                    label + "generating joint motion (nominal model)",
-                )
-            elif kind == "eigenvalues" and eigen is not None:
-                plots.plot_eigenvalues(
-                    r.s, eigen[0], eigen[1], path, label + "min / max Re λ(J̆ᵀ J)"
-                )
-            names[key].append(name)
-        rivals = {lab: by[(key, lab)] for lab in COMPARED if (key, lab) in by}
-        name = f"comparison_{key}_position.png"
-        plots.plot_comparison(rivals, out / name, f"{key}: position error of each solver")
-        names[key].append(name)
-    for key in STUDIES:
-        runs = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
-        if not runs:
-            continue
-        exact = arms(key)[1]
-        inputs = scenario_inputs(key, quick)
-        sig = np.array([sigma6(exact, q) for q in inputs["q_generating"]])
-        stem = f"comparison_{key.replace('-', '_')}"
-        title = "6-DoF arm" if key == SINGULAR else "redundant 8-DoF arm"
-        names[key] = [
-            plots.plot_joint_steps(
-                runs,
-                sig,
-                out / f"{stem}_joint_steps.png",
-                f"Singularity study ({title}): joint steps",
-            ).name,
-            plots.plot_comparison(
-                runs, out / f"{stem}_position.png", f"Singularity study ({title}): position error"
-            ).name,
-        ]
-    return names
+    """The paper's figures from the "fpi" runs, and our comparison figures.
+
+    Figures are drawn on ``executor`` when given (each is one independent PNG).
+
+    Returns:
+        Scenario key -> the file names written.
+    """
+    if studies is None:
+        studies = report.analyse_studies(results, executor)
+    jobs = _figure_jobs(results, out, eigen, quick, studies)
+    if executor is None:
+        return {key: [fn(*args).name for fn, args in group] for key, group in jobs.items()}
+    futures = {
+        key: [executor.submit(fn, *args) for fn, args in group] for key, group in jobs.items()
+    }
+    return {key: [f.result().name for f in group] for key, group in futures.items()}
+
+
+_STUDY_TITLES = {
+    "singular": "Singularity study (6-DoF arm, forced crossing)",
+    "singular-8dof": "Singularity study (8-DoF arm, straight joint path)",
+    "singular-8dof-own": "Singularity study (8-DoF arm, the solvers' own path through it)",
+    "fold-8dof": "Fold study (8-DoF arm, own path through det(J J̆ᵀ) = 0)",
+}
 
 
 def load_results(out: str | Path, quick: bool = False) -> dict[RunSpec, TrackResult]:
@@ -210,19 +269,40 @@ def reproduce_paper(
     out = Path(out)
     (out / "results").mkdir(parents=True, exist_ok=True)
     outputs = PaperOutputs(out=out, report=out / "report.md")
-    if reuse:
-        results = load_results(out, quick)
-        outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
-    else:
-        results = run_all(all_specs(quick), workers=workers, progress=progress)
-        for spec, r in results.items():
-            outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
-    s5 = results.get(RunSpec("S5", "fpi", quick))
-    eigen = eigenvalue_range(s5) if s5 is not None else None
-    names = write_figures(results, out, eigen, quick)
-    outputs.figures = [out / n for group in names.values() for n in group]
-    if html:
-        outputs.pages = write_pages(results, out / "pages")
+    workers = workers or default_workers()
+    # One pool for the runs, the path diagnostics, the figures and the pages.
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        if reuse:
+            results = load_results(out, quick)
+            outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
+        else:
+            results = run_all(all_specs(quick), executor=pool, workers=1, progress=progress)
+            for spec, r in results.items():
+                outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
+        s5 = results.get(RunSpec("S5", "fpi", quick))
+        eigen = eigenvalue_range(s5) if s5 is not None else None
+        studies = report.analyse_studies(results, pool)
+        pages = (
+            [
+                pool.submit(write_page, r, spec.scenario, out / "pages" / f"{spec.scenario}.html")
+                for spec, r in results.items()
+                if spec.label == "fpi"
+            ]
+            if html and pool is not None
+            else []
+        )
+        names = write_figures(results, out, eigen, quick, studies, pool)
+        outputs.figures = [out / n for group in names.values() for n in group]
+        if html:
+            outputs.pages = (
+                [f.result() for f in pages]
+                if pool is not None
+                else write_pages(results, out / "pages")
+            )
+    finally:
+        if pool is not None:
+            pool.shutdown()
     outputs.wall_time = time.perf_counter() - t0
     header: dict[str, Any] = {
         "date": _dt.date.today().isoformat(),
@@ -233,26 +313,29 @@ def reproduce_paper(
         "quick": quick,
         "wall_time": outputs.wall_time,
     }
-    text = report.render(results, eigen=eigen, figures=names, header=header)
+    text = report.render(results, eigen=eigen, figures=names, header=header, studies=studies)
     section, figure = noise.paper_section(out, quick=quick, workers=workers or default_workers())
     text, outputs.figures = text + "\n" + section, [*outputs.figures, out / figure]
     atomic.write_text(outputs.report, text)
     return outputs
 
 
-def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Path]:
-    """One standalone meshcat page per scenario (its paper-FPI run)."""
+def write_page(result: TrackResult, key: str, path: Path) -> Path:
+    """The standalone meshcat page of one run of scenario ``key``."""
     from fpik_pin import viz
 
-    directory.mkdir(parents=True, exist_ok=True)
-    pages = []
-    for spec, r in results.items():
-        if spec.label == "fpi":
-            nominal, exact = arms(spec.scenario)
-            pages.append(
-                viz.write_html(r, nominal, directory / f"{spec.scenario}.html", real_robot=exact)
-            )
-    return pages
+    path.parent.mkdir(parents=True, exist_ok=True)
+    nominal, exact = arms(key)
+    return viz.write_html(result, nominal, path, real_robot=exact)
+
+
+def write_pages(results: dict[RunSpec, TrackResult], directory: Path) -> list[Path]:
+    """One standalone meshcat page per scenario (its paper-FPI run)."""
+    return [
+        write_page(r, spec.scenario, directory / f"{spec.scenario}.html")
+        for spec, r in results.items()
+        if spec.label == "fpi"
+    ]
 
 
 def summary_markdown(out: str | Path, quick: bool = False) -> str:
@@ -282,15 +365,15 @@ def summary_markdown(out: str | Path, quick: bool = False) -> str:
         [
             report.main_table(results),
             "",
-            "| claim of Section 4 | verdict |",
-            "|---|---|",
-            *[f"| {c.text} | {c.verdict} |" for c in claims],
+            "| claim of Section 4 | cause of the jumps | verdict |",
+            "|---|---|---|",
+            *[f"| {c.text} | {c.cause or '-'} | {c.verdict} |" for c in claims],
         ]
     )
 
 
 __all__ = [
-    "COMPARED",
+    "DIAGNOSED",
     "PaperOutputs",
     "all_specs",
     "load_results",

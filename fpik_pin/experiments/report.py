@@ -8,48 +8,59 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from fpik_pin.experiments import criteria as crit
 from fpik_pin.experiments.runs import (
+    FOLD_8DOF,
     RIVAL_NOTES,
     RIVALS,
     SINGULAR,
     SINGULAR_8DOF,
+    SINGULAR_8DOF_OWN,
     STUDIES,
     RunSpec,
-    arms,
     cached_arm,
 )
 from fpik_pin.experiments.scenarios import SCENARIOS
-from fpik_pin.experiments.singularity import S_MID, path_sigma6
+from fpik_pin.experiments.singularity import S_MID
+from fpik_pin.experiments.study import (
+    StudyAnalysis,
+    analyse,
+    diagnostics_of,
+    jump_table,
+    singularity_claim,
+    study_table,
+)
 from fpik_pin.metrics import SETTLING_POINTS, summary
 from fpik_pin.tracking import TrackResult
-
-#: "The initial error relaxes": the final error is below this fraction of the initial one.
-RELAX_FRACTION = 0.1
-#: "q7, q8 blocked": their excursion is below this fraction of the unweighted run's.
-BLOCKED_FRACTION = 0.1
-#: "Tracking stays good": RMS position error at most this factor above the unweighted run's.
-GOOD_TRACKING_FACTOR = 2.0
-#: "The orientation error is small": RMS below this [rad] (0.57°).
-SMALL_ORIENTATION = 1e-2
-#: "min Re λ ≈ 0": |min Re λ| below this fraction of max Re λ.
-ZERO_EIG_FRACTION = 1e-10
-#: "No jump": the FPI's peak joint step below this fraction of the inversion solvers' smallest.
-NO_JUMP_FRACTION = 0.1
-INVERSION_BASED = ("pinv", "dls", "svd", "fpi-krylov")
 
 
 @dataclass
 class Claim:
-    """One claim of the paper and what our runs say about it."""
+    """One claim of the paper and what our runs say about it.
 
+    Attributes:
+        key: Which criterion of ``criteria.CLAIM_CRITERIA`` decides it.
+        text: The claim. evidence: our numbers. criterion: the rule, as printed.
+        verdict: One of ``criteria.OUTCOMES``.
+        cause: For the singularity claims, why the inversion-based solvers jump.
+    """
+
+    key: str
     text: str
     evidence: str
-    verdict: str  # "confirmed", "not confirmed", "partly"
+    verdict: str
+    cause: str = ""
+
+    @property
+    def criterion(self) -> str:
+        """The rule that decides the verdict (criteria.CLAIM_CRITERIA)."""
+        return crit.CLAIM_CRITERIA[self.key]
 
 
 def _fmt(x: float) -> str:
@@ -63,8 +74,37 @@ def excursion(result: TrackResult, joints: tuple[int, ...]) -> float:
     return float(np.abs(result.q[:, list(joints)] - result.q0[list(joints)]).max())
 
 
+def analyse_studies(
+    results: Mapping[RunSpec, TrackResult], executor: Executor | None = None
+) -> dict[str, StudyAnalysis]:
+    """:func:`~fpik_pin.experiments.study.analyse` of every singularity study in ``results``.
+
+    The path diagnostics go to ``executor`` when given (they do not depend on it).
+    """
+    runs = {
+        key: {spec.label: r for spec, r in results.items() if spec.scenario == key}
+        for key in STUDIES
+    }
+    futures = {}
+    if executor is not None:
+        futures = {
+            (key, label): executor.submit(diagnostics_of, key, r.q)
+            for key, group in runs.items()
+            for label, r in group.items()
+        }
+    out = {}
+    for key, group in runs.items():
+        if group:
+            quick = bool(next(iter(group.values())).meta.get("quick", False))
+            diags = {lab: futures[(key, lab)].result() for lab in group} if futures else None
+            out[key] = analyse(key, group, quick, diags)
+    return out
+
+
 def claims(
-    results: Mapping[RunSpec, TrackResult], eigen: tuple[np.ndarray, np.ndarray] | None
+    results: Mapping[RunSpec, TrackResult],
+    eigen: tuple[np.ndarray, np.ndarray] | None,
+    studies: Mapping[str, StudyAnalysis] | None = None,
 ) -> list[Claim]:
     """The claims of Section 4 checked against the runs (paper FPI, label "fpi")."""
     by = {(spec.scenario, spec.label): r for spec, r in results.items()}
@@ -73,20 +113,21 @@ def claims(
     if s1 is not None:
         start = float(np.linalg.norm(cached_arm("exact").pose12(s1.q0)[9:] - s1.targets[0, 9:]))
         e0, e_end = float(s1.position_error[0]), float(s1.position_error[-1])
-        below = np.flatnonzero(s1.position_error < RELAX_FRACTION * e0)
+        below = np.flatnonzero(s1.position_error < crit.RELAX_FRACTION * e0)
         when = (
-            f"below {RELAX_FRACTION:g}× after {below[0]} grid points"
+            f"below {crit.RELAX_FRACTION:g}× after {below[0]} grid points"
             if below.size
             else "never below"
         )
-        ok = e_end < RELAX_FRACTION * e0
+        ok = e_end < crit.RELAX_FRACTION * e0
         out.append(
             Claim(
+                "S1-relax",
                 "S1: the inevitable initial tracking error rapidly decreases (Figs. 3, 4)",
                 f"position error {_fmt(start)} m at q_ini before any iteration, {_fmt(e0)} m after "
                 f"the 60 iterations of s = 0, {_fmt(e_end)} m at the end ({when} of the latter); "
                 f"orientation error at the end {_fmt(float(s1.orientation_error[-1]))} rad",
-                "confirmed" if ok else ("partly" if e_end < e0 else "not confirmed"),
+                crit.CONFIRMED if ok else (crit.PARTLY if e_end < e0 else crit.NOT_CONFIRMED),
             )
         )
     if s1 is not None:
@@ -94,36 +135,39 @@ def claims(
         o_end = float(s1.orientation_error[-1])
         out.append(
             Claim(
+                "S1-orientation",
                 "S1: the orientation error is small, too (Fig. 4)",
                 f"orientation RMS {_fmt(o_rms)} rad after the first {SETTLING_POINTS} grid points, "
-                f"{_fmt(o_end)} rad at the end (criterion for 'small': RMS below "
-                f"{SMALL_ORIENTATION:g} rad)",
-                "confirmed" if o_rms < SMALL_ORIENTATION else "not confirmed",
+                f"{_fmt(o_end)} rad at the end",
+                crit.CONFIRMED if o_rms < crit.SMALL_ORIENTATION else crit.NOT_CONFIRMED,
             )
         )
     if s1 is not None and s2 is not None:
         o1, o2 = summary(s1)["orientation_rms"], summary(s2)["orientation_rms"]
+        p1, p2 = summary(s1)["position_rms"], summary(s2)["position_rms"]
         out.append(
             Claim(
+                "S2-orientation",
                 "S2: F_ii = 0.5 (i = 1..9) degrades the orientation precision (Fig. 7)",
-                f"orientation RMS {_fmt(o2)} rad vs {_fmt(o1)} rad in S1 (ratio {_fmt(o2 / o1)})",
-                "confirmed" if o2 > o1 else "not confirmed",
+                f"orientation RMS {_fmt(o2)} rad vs {_fmt(o1)} rad in S1 (ratio {_fmt(o2 / o1)}); "
+                f"position RMS {_fmt(p2)} m vs {_fmt(p1)} m (ratio {_fmt(p2 / p1)})",
+                crit.CONFIRMED if o2 >= crit.DEGRADE_FACTOR * o1 else crit.NOT_CONFIRMED,
             )
         )
     if s1 is not None and s3 is not None:
         m1, m3 = excursion(s1, (6, 7)), excursion(s3, (6, 7))
         p1, p3 = summary(s1)["position_rms"], summary(s3)["position_rms"]
-        blocked = m3 < BLOCKED_FRACTION * m1
-        good = p3 <= GOOD_TRACKING_FACTOR * p1
+        blocked = m3 < crit.BLOCKED_FRACTION * m1
+        good = p3 <= crit.GOOD_TRACKING_FACTOR * p1
         out.append(
             Claim(
+                "S3-block",
                 "S3: W_77 = W_88 = 0.01 blocks q7 and q8 while the tracking stays good (Figs. 9, 10)",
-                f"q7/q8 excursion {_fmt(m3)} rad vs {_fmt(m1)} rad in S1 (criterion: below "
-                f"{BLOCKED_FRACTION:g}×); position RMS {_fmt(p3)} m vs {_fmt(p1)} m in S1 "
-                f"(criterion for 'good': at most {GOOD_TRACKING_FACTOR:g}× S1's)",
-                "confirmed"
+                f"q7/q8 excursion {_fmt(m3)} rad vs {_fmt(m1)} rad in S1; position RMS {_fmt(p3)} m "
+                f"vs {_fmt(p1)} m in S1",
+                crit.CONFIRMED
                 if blocked and good
-                else ("partly" if blocked or good else "not confirmed"),
+                else (crit.PARTLY if blocked or good else crit.NOT_CONFIRMED),
             )
         )
     if s4 is not None and s5 is not None:
@@ -131,9 +175,13 @@ def claims(
         m4, m5 = excursion(s4, (6, 7)), excursion(s5, (6, 7))
         out.append(
             Claim(
+                "S5-degrade",
                 "S5: reducing q7, q8 on a trajectory generated by them degrades precision (Figs. 16, 17)",
-                f"position RMS {_fmt(p5)} m vs {_fmt(p4)} m in S4; q7/q8 excursion {_fmt(m5)} rad vs {_fmt(m4)} rad",
-                "confirmed" if p5 > p4 and m5 < m4 else "not confirmed",
+                f"position RMS {_fmt(p5)} m vs {_fmt(p4)} m in S4 (ratio {_fmt(p5 / p4)}); q7/q8 "
+                f"excursion {_fmt(m5)} rad vs {_fmt(m4)} rad",
+                crit.CONFIRMED
+                if p5 >= crit.DEGRADE_FACTOR * p4 and m5 < m4
+                else crit.NOT_CONFIRMED,
             )
         )
     if s5 is not None and eigen is not None:
@@ -143,28 +191,41 @@ def claims(
             and bool(np.all(np.isfinite(s5.q)))
             and float(s5.position_error[-1]) < float(s5.position_error[0])
         )
-        zero = float(np.max(np.abs(lo))) < ZERO_EIG_FRACTION * float(np.min(hi))
+        zero = float(np.max(np.abs(lo))) < crit.ZERO_EIG_FRACTION * float(np.min(hi))
+        structural = s5.q.shape[1] > crit.TASK_RANK
+        if stable and zero:
+            verdict = crit.TRIVIAL if structural else crit.CONFIRMED
+        else:
+            verdict = crit.NOT_CONFIRMED
         out.append(
             Claim(
+                "S5-eigen",
                 "S5: the algorithm stays stable and convergent while min Re λ(J̆ᵀJ) ≈ 0 (Figs. 18, 19)",
-                f"status {s5.status}; max abs(min Re λ) = {_fmt(float(np.max(np.abs(lo))))}, max Re λ in "
-                f"[{_fmt(float(hi.min()))}, {_fmt(float(hi.max()))}] m². Note: J̆ᵀJ is 8×8 of rank ≤ 6, "
-                "so two eigenvalues are always 0: min Re λ ≈ 0 holds on every trajectory",
-                "confirmed" if stable and zero else "not confirmed",
+                f"status {s5.status}; final error {_fmt(float(s5.position_error[-1]))} m vs initial "
+                f"{_fmt(float(s5.position_error[0]))} m; max abs(min Re λ) = "
+                f"{_fmt(float(np.max(np.abs(lo))))}, max Re λ in [{_fmt(float(hi.min()))}, "
+                f"{_fmt(float(hi.max()))}] m²; J̆ᵀJ is {s5.q.shape[1]}×{s5.q.shape[1]} of rank ≤ "
+                f"{crit.TASK_RANK}",
+                verdict,
             )
         )
+    if studies is None:
+        studies = analyse_studies(results)
     for key in STUDIES:
-        claim = _singularity_claim(key, {lab: r for (k, lab), r in by.items() if k == key})
-        if claim is not None:
-            out.append(claim)
+        analysis = studies.get(key)
+        if analysis is None or "fpi" not in analysis.paths:
+            continue
+        evidence, cause, verdict = singularity_claim(analysis)
+        out.append(Claim("singularity", _STUDY_TEXT[key], evidence, verdict, cause))
     return out
 
 
+_CLAIM = "inversion-based solvers jump near a singularity, the FPI does not"
 _STUDY_TEXT = {
-    SINGULAR: "Singularity (6-DoF, forced crossing): inversion-based solvers jump near a "
-    "singularity, the FPI does not",
-    SINGULAR_8DOF: "Singularity (redundant 8-DoF arm): inversion-based solvers jump near a "
-    "singularity, the FPI does not",
+    SINGULAR: f"Singularity (6-DoF, forced crossing): {_CLAIM}",
+    SINGULAR_8DOF: f"Singularity (redundant 8-DoF arm, straight joint path): {_CLAIM}",
+    SINGULAR_8DOF_OWN: f"Singularity (redundant 8-DoF arm, the solvers' own path through it): {_CLAIM}",
+    FOLD_8DOF: f"Model-mismatch fold (redundant 8-DoF arm, no singular pose): {_CLAIM}",
 }
 
 
@@ -175,37 +236,31 @@ _STUDY_SECTIONS = {
         "isolated and a tracking solver cannot steer around the singular pose). The exact arm "
         "follows a straight joint path through a configuration where the sixth singular value of "
         "its Jacobian is ~2e-10 (found numerically, `fpik_pin.experiments.singularity`), reached at "
-        "s = 0.5; the targets are its exact poses, so every target is reachable. The last two "
-        "columns give the smallest σ6 of the exact arm and of the nominal model along each "
-        "solver's own joint path.",
+        "s = 0.5; the targets are its exact poses, so every target is reachable. On a 6-DoF arm "
+        "det(J J̆ᵀ) = det J · det J̆, so the normalized det is ±1 and there is no fold apart from "
+        "the singular pose itself.",
     ),
     SINGULAR_8DOF: (
-        "the redundant 8-DoF arm",
+        "the redundant 8-DoF arm, straight joint path",
         "The same construction on the unlocked arm (σ6 ≈ 9e-10 at s = 0.5). With 8 joints for a "
-        "6-dim task a solver need not follow the generating joint path: the σ6 columns show how "
-        "close each solver's own path comes to a singular pose. Jumps here are switches to "
-        "another branch of the self-motion manifold.",
+        "6-dim task a solver need not follow the generating joint path, and none does: the "
+        "columns below are measured along each solver's own path.",
+    ),
+    SINGULAR_8DOF_OWN: (
+        "the redundant 8-DoF arm, the solvers' own path through the singular pose",
+        "A joint path through the same singular pose whose every step lies in the row space of "
+        "the nominal Jacobian (`singularity.row_space_path`): the path pinv, CGLS, DLS and the FPI "
+        "take themselves when they track its exact poses, so they cannot steer around the pose. "
+        "det(J J̆ᵀ) is positive before s = 0.5 and changes sign there (the singular pose is also "
+        "a zero of det(J J̆ᵀ)), nowhere else.",
+    ),
+    FOLD_8DOF: (
+        "the redundant 8-DoF arm, the solvers' own path through a model-mismatch fold",
+        "The same construction through a fold point (`singularity.Q_FOLD_8DOF`): det(J J̆ᵀ) = 0 at "
+        "s = 0.5 while σ6 of both Jacobians stays ≥ 0.02 along the whole path. No singular pose is "
+        "near: any jump here is caused by the mismatch between the models.",
     ),
 }
-
-
-def _singularity_claim(key: str, runs: Mapping[str, TrackResult]) -> Claim | None:
-    if "fpi" not in runs or not any(k in runs for k in INVERSION_BASED):
-        return None
-    fpi_step = float(runs["fpi"].joint_steps.max())
-    inv = {k: runs[k] for k in INVERSION_BASED if k in runs and len(runs[k].q)}
-    peaks = {k: float(r.joint_steps.max()) for k, r in inv.items()}
-    where = {k: float(r.s[int(np.argmax(r.joint_steps))]) for k, r in inv.items()}
-    smallest = min(peaks.values())
-    return Claim(
-        _STUDY_TEXT[key],
-        f"peak joint step per grid point: FPI {_fmt(fpi_step)} rad; "
-        + ", ".join(f"{k} {_fmt(v)} (at s = {where[k]:.3f})" for k, v in peaks.items())
-        + f" rad (the path crosses the singular pose at s = {S_MID}); criterion: FPI below "
-        f"{NO_JUMP_FRACTION:g}× the smallest of them; FPI max position error after the crossing "
-        f"{_fmt(after_crossing(runs['fpi'])[0])} m",
-        "confirmed" if fpi_step < NO_JUMP_FRACTION * smallest else "not confirmed",
-    )
 
 
 def after_crossing(result: TrackResult) -> tuple[float, float]:
@@ -258,36 +313,17 @@ def main_table(results: Mapping[RunSpec, TrackResult]) -> str:
     return "\n".join(rows)
 
 
-def singularity_table(results: Mapping[RunSpec, TrackResult], key: str = SINGULAR) -> str:
-    """Markdown table of a singularity study, with σ6 along each solver's own joint path."""
-    nominal, exact = arms(key)
-    rows = [
-        "| solver | status | peak joint step [rad] | at s | max pos error after crossing [m] | "
-        "max ori error after [rad] | pos RMS [m] | min σ6 exact on its path | min σ6 nominal on its path |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for spec, r in results.items():
-        if spec.scenario != key or not len(r.q):
-            continue
-        pe, oe = after_crossing(r)
-        k = int(np.argmax(r.joint_steps))
-        se, sn = path_sigma6(exact, r.q), path_sigma6(nominal, r.q)
-        rows.append(
-            f"| {spec.label} | {r.status} | {_fmt(float(r.joint_steps[k]))} | {r.s[k]:.3f} | {_fmt(pe)} | "
-            f"{_fmt(oe)} | {_fmt(summary(r)['position_rms'])} | {_fmt(float(se.min()))} | "
-            f"{_fmt(float(sn.min()))} |"
-        )
-    return "\n".join(rows)
-
-
 def render(
     results: Mapping[RunSpec, TrackResult],
     *,
     eigen: tuple[np.ndarray, np.ndarray] | None,
     figures: Mapping[str, str],
     header: Mapping[str, Any],
+    studies: Mapping[str, StudyAnalysis] | None = None,
 ) -> str:
-    """The whole report.md text."""
+    """The whole report.md text (``studies``: :func:`analyse_studies`, computed if not given)."""
+    if studies is None:
+        studies = analyse_studies(results)
     lines = [
         "# fpik_pin: reproduction of Section 4",
         "",
@@ -309,11 +345,18 @@ def render(
         "",
         "## Claims of Section 4",
         "",
-        "| claim | our numbers | verdict |",
-        "|---|---|---|",
+        "Each verdict follows from the criterion next to it; the criteria were fixed before the "
+        "runs and live in one place (`fpik_pin.experiments.criteria`). Outcomes: "
+        + ", ".join(f"**{o}**" for o in crit.OUTCOMES)
+        + " (true on every possible run, so not a test of the method).",
+        "",
+        "| claim | our numbers | cause of the jumps | criterion | verdict |",
+        "|---|---|---|---|---|",
     ]
-    for c in claims(results, eigen):
-        lines.append(f"| {c.text} | {c.evidence} | **{c.verdict}** |")
+    for c in claims(results, eigen, studies):
+        lines.append(
+            f"| {c.text} | {c.evidence} | {c.cause or '-'} | {c.criterion} | **{c.verdict}** |"
+        )
     lines += ["", "## All solvers at a glance", "", main_table(results)]
     warned = [(spec, r.warnings) for spec, r in results.items() if r.warnings]
     lines += ["", "## Warnings", ""]
@@ -337,10 +380,37 @@ def render(
         figs = [f"[{name}]({name})" for name in figures.get(key, [])]
         if figs:
             lines += ["", "Figures: " + ", ".join(figs)]
-    lines += ["", "## Singularity studies"]
+    lines += [
+        "",
+        "## Singularity studies",
+        "",
+        "Every column is measured along each solver's OWN joint path q_k (grid points after their "
+        "iterations), with J the exact arm's and J̆ the nominal model's frame Jacobian: σ6 (the "
+        "smallest task singular value [m/rad]), det(J J̆ᵀ) / sqrt(det(J Jᵀ) det(J̆ J̆ᵀ)) (scale-free; "
+        "on the redundant arm the signed product of the cosines of the angles between null(J) and "
+        "null(J̆)), the smallest real part of the eigenvalues of J J̆⁺ (at or below 0 the "
+        "measured-feedback iteration e ← (I - J J̆⁺) e of the nominal-Jacobian solvers repels), "
+        "and the largest principal angle between null(J) and null(J̆). J serves this analysis "
+        "only (`fpik_pin.experiments.pathdiag`); no solver sees it.",
+        "",
+        "A jump's cause is the first of these rules that holds (`fpik_pin.experiments.criteria`):",
+        "",
+        *[f"{i}. **{cause}**: {rule}" for i, (cause, rule) in enumerate(crit.cause_rules(), 1)],
+    ]
     for key in STUDIES:
         title, text = _STUDY_SECTIONS[key]
-        lines += ["", f"### {key}: {title}", "", text, "", singularity_table(results, key)]
+        lines += ["", f"### {key}: {title}", "", text]
+        analysis = studies.get(key)
+        if analysis is not None:
+            lines += [
+                "",
+                study_table(analysis),
+                "",
+                f"Jumps (steps above {analysis.threshold:.2g} rad) and the numbers that decide "
+                "their cause (over the approach):",
+                "",
+                jump_table(analysis),
+            ]
         figs = [f"[{name}]({name})" for name in figures.get(key, [])]
         if figs:
             lines += ["", "Figures: " + ", ".join(figs)]
@@ -360,9 +430,9 @@ def render(
 __all__ = [
     "Claim",
     "after_crossing",
+    "analyse_studies",
     "claims",
     "excursion",
     "render",
     "scenario_table",
-    "singularity_table",
 ]

@@ -18,7 +18,14 @@ import numpy as np
 from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.experiments.scenarios import SCENARIOS, scenario
-from fpik_pin.experiments.singularity import Q_SINGULAR_8DOF, singular_arms, singular_trajectory
+from fpik_pin.experiments.singularity import (
+    Q_FOLD_8DOF,
+    Q_SINGULAR_8DOF,
+    crossing_weights,
+    row_space_path,
+    singular_arms,
+    singular_trajectory,
+)
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import Robot
@@ -26,10 +33,14 @@ from fpik_pin.solvers import SecantSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loop
 
 #: Keys of the singularity studies (not the paper's): the locked 6-DoF arm through its singular
-#: pose, and the redundant 8-DoF arm along a path through one of its singular poses.
+#: pose; the redundant 8-DoF arm along a straight joint path through one of its singular poses;
+#: and two paths that a solver stepping in row(J̆) takes itself (so it cannot steer around):
+#: through that singular pose, and through a model-mismatch fold.
 SINGULAR = "singular"
 SINGULAR_8DOF = "singular-8dof"
-STUDIES = (SINGULAR, SINGULAR_8DOF)
+SINGULAR_8DOF_OWN = "singular-8dof-own"
+FOLD_8DOF = "fold-8dof"
+STUDIES = (SINGULAR, SINGULAR_8DOF, SINGULAR_8DOF_OWN, FOLD_8DOF)
 
 #: label -> (solver registry name, parameters). "fpi" is the paper's method with its defaults.
 RIVALS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -65,6 +76,26 @@ RIVAL_NOTES: dict[str, str] = {
     "secant": "inversion-free: Kalman-filtered model error, CGLS steps, null-space probes",
     "oracle": "pseudoinverse of the EXACT Jacobian: the unreachable ideal",
     "open-loop": "pseudoinverse IK on the nominal model alone, no measurements",
+}
+
+
+#: What each label steps with, for the jump analysis: "nominal" (J̆), "exact" (J), "learned"
+#: (a model the saved run does not record), "none" (no feedback). Unknown labels: "learned".
+RIVAL_MODEL: dict[str, str] = {
+    "fpi": "nominal",
+    "fpi-task": "nominal",
+    "fpi-off": "nominal",
+    "fpi-auto-R": "nominal",
+    "fpi-krylov": "nominal",
+    "pinv": "nominal",
+    "dls": "nominal",
+    "dls-adaptive": "nominal",
+    "svd": "nominal",
+    "jt": "nominal",
+    "broyden": "learned",
+    "secant": "learned",
+    "oracle": "exact",
+    "open-loop": "none",
 }
 
 
@@ -109,15 +140,27 @@ def arms(key: str) -> tuple[Robot, Robot]:
     return cached_arm("nominal"), cached_arm("exact")
 
 
-def scenario_inputs(key: str, quick: bool = False) -> dict[str, Any]:
-    """s, targets, q0, generating q, F, W of a scenario (paper or singular)."""
+@functools.lru_cache(maxsize=8)
+def _study_path(key: str, quick: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, q generating, targets) of a singularity study, built once per process."""
     nominal, exact = arms(key)
-    if key in STUDIES:
-        s = SCENARIOS["S1"].grid(quick)
-        if quick:  # keep the crossing inside the short grid
-            s = s - s[len(s) // 2] + 0.5
+    s = SCENARIOS["S1"].grid(quick)
+    if quick:  # keep the crossing inside the short grid
+        s = s - s[len(s) // 2] + 0.5
+    if key in (SINGULAR_8DOF_OWN, FOLD_8DOF):
+        q_mid = Q_SINGULAR_8DOF if key == SINGULAR_8DOF_OWN else Q_FOLD_8DOF
+        q = row_space_path(nominal, q_mid, crossing_weights(), s)
+        targets = np.array([exact.pose12(qk) for qk in q])
+    else:
         q_sing = Q_SINGULAR_8DOF if key == SINGULAR_8DOF else None
         q, targets = singular_trajectory(exact, s, q_sing)
+    return s, q, targets
+
+
+def scenario_inputs(key: str, quick: bool = False) -> dict[str, Any]:
+    """s, targets, q0, generating q, F, W of a scenario (paper or singular)."""
+    if key in STUDIES:
+        s, q, targets = (a.copy() for a in _study_path(key, quick))
         return {
             "s": s,
             "targets": targets,
@@ -127,7 +170,7 @@ def scenario_inputs(key: str, quick: bool = False) -> dict[str, Any]:
             "W": None,
         }
     sc = scenario(key)
-    s, q, targets = sc.trajectory(nominal, quick)
+    s, q, targets = sc.trajectory(arms(key)[0], quick)
     return {"s": s, "targets": targets, "q0": q[0].copy(), "q_generating": q, "F": sc.F, "W": sc.W}
 
 
@@ -232,9 +275,14 @@ def eigenvalue_range(result: TrackResult) -> tuple[np.ndarray, np.ndarray]:
 
 
 __all__ = [
+    "FOLD_8DOF",
     "RIVALS",
+    "RIVAL_MODEL",
     "RIVAL_NOTES",
     "SINGULAR",
+    "SINGULAR_8DOF",
+    "SINGULAR_8DOF_OWN",
+    "STUDIES",
     "RunSpec",
     "cached_arm",
     "default_workers",

@@ -15,6 +15,12 @@ depend on the search (a test re-runs the search and checks both).
 The trajectory: q(s) = Q_SINGULAR + (s - s_mid) A d on the exact arm, with d a fixed unit
 direction, so the targets x^N(s) = f(q(s)) are exactly reachable and pass through the singular
 pose at s = s_mid.
+
+Two more paths of the redundant arm separate the two phenomena a solver that steps in the row
+space of the nominal Jacobian J̆ meets (:func:`row_space_path`: its own path, so it cannot steer
+around): one through :data:`Q_SINGULAR_8DOF` (the singular pose, where σ6 of J ≈ 0), one through
+:data:`Q_FOLD_8DOF`, a model-mismatch fold (det(J J̆ᵀ) = 0 while σ6 of both models stays ≥ 0.02).
+Both cross det(J J̆ᵀ) = 0 once, at s = S_MID, coming from the side where it is positive.
 """
 
 from __future__ import annotations
@@ -53,6 +59,25 @@ Q_SINGULAR_8DOF = np.array(
         1.3256501803561627,
     ]
 )
+
+#: A model-mismatch fold of the paper arms near Q_SINGULAR_8DOF: det(J J̆ᵀ) = 0 with σ6 of J
+#: and J̆ both ≈ 0.024, the largest of the fold points found by
+#: ``find_fold_configuration(paper_arm("nominal"), paper_arm("exact"), np.random.default_rng(0))``.
+Q_FOLD_8DOF = np.array(
+    [
+        0.8449657600303587,
+        -1.554793075998739,
+        -2.244263122583121,
+        -2.914429475116813,
+        1.8356534373548123,
+        2.9510883005216226,
+        0.6476969615713887,
+        1.4496276034900264,
+    ]
+)
+#: Seed of the task weights y (normal, 6) of both row-space paths: the first seed from 1 whose
+#: path crosses det(J J̆ᵀ) = 0 once, at S_MID, through Q_SINGULAR_8DOF and through Q_FOLD_8DOF.
+CROSSING_SEED = 2
 
 #: Direction of the joint path through Q_SINGULAR (unit, drawn once with seed 1).
 DIRECTION_SEED = 1
@@ -156,15 +181,117 @@ def path_sigma6(robot: Robot, q_path: np.ndarray) -> np.ndarray:
     return np.array([sigma6(robot, q) for q in q_path])
 
 
+def fold_measure(nominal: Robot, exact: Robot, q: np.ndarray) -> float:
+    """det(J J̆ᵀ) / sqrt(det(J Jᵀ) det(J̆ J̆ᵀ)) at q: 0 on the model-mismatch fold."""
+    J, Jn = exact.jacobian6(q), nominal.jacobian6(q)
+    scale = np.sqrt(np.linalg.det(J @ J.T) * np.linalg.det(Jn @ Jn.T))
+    return float(np.linalg.det(J @ Jn.T) / scale) if scale > 0 else 0.0
+
+
+def find_fold_configuration(
+    nominal: Robot,
+    exact: Robot,
+    rng: np.random.Generator,
+    *,
+    trials: int = 60,
+    center: np.ndarray | None = None,
+) -> tuple[np.ndarray, float]:
+    """A fold point (det(J J̆ᵀ) = 0) where the smaller σ6 of J and J̆ is largest.
+
+    Folds of the paper arms lie near their singular poses (at random configurations the
+    normalized det(J J̆ᵀ) is 0.4-1), so each trial draws a point 0.1-0.6 rad from ``center``
+    and a direction, scans ±0.5 rad for a sign change and bisects it.
+
+    Args:
+        nominal: The nominal model (J̆).
+        exact: The exact arm (J).
+        rng: Random generator.
+        trials: Random lines.
+        center: Where to look (default :data:`Q_SINGULAR_8DOF`).
+
+    Returns:
+        (q, min(σ6(J), σ6(J̆)) at q); q is None if no line crossed a fold.
+    """
+    center = Q_SINGULAR_8DOF if center is None else np.asarray(center, dtype=float)
+    best_q, best = None, -1.0
+    ts = np.linspace(-0.5, 0.5, 41)
+    for _ in range(trials):
+        u = rng.normal(size=center.size)
+        q = center + rng.uniform(0.1, 0.6) * u / np.linalg.norm(u)
+        d = rng.normal(size=center.size)
+        d /= np.linalg.norm(d)
+        f = np.sign([fold_measure(nominal, exact, q + t * d) for t in ts])
+        for c in np.flatnonzero(np.diff(f)):
+            a, b = ts[c], ts[c + 1]
+            for _ in range(40):
+                m = 0.5 * (a + b)
+                a, b = (
+                    (m, b) if np.sign(fold_measure(nominal, exact, q + m * d)) == f[c] else (a, m)
+                )
+            qf = q + 0.5 * (a + b) * d
+            value = min(sigma6(nominal, qf), sigma6(exact, qf))
+            if value > best:
+                best_q, best = qf, value
+    return best_q, float(best)
+
+
+def crossing_weights() -> np.ndarray:
+    """The task weights y of both row-space paths (seed :data:`CROSSING_SEED`)."""
+    return np.random.default_rng(CROSSING_SEED).normal(size=6)
+
+
+def _row_space_rate(nominal: Robot, q: np.ndarray, y: np.ndarray) -> np.ndarray:
+    v = nominal.jacobian6(q).T @ y
+    return PATH_AMPLITUDE * v / np.linalg.norm(v)
+
+
+def row_space_path(nominal: Robot, q_mid: np.ndarray, y: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """A joint path through ``q_mid`` at s = S_MID whose every step lies in row(J̆).
+
+    dq/ds = PATH_AMPLITUDE · J̆(q)ᵀ y / |J̆(q)ᵀ y| (RK4 on the grid, from S_MID both ways): the
+    path a solver that steps in the nominal model's row space (pinv, CGLS, DLS, the FPI) takes
+    itself when it tracks the exact arm's poses along it, so it cannot steer around ``q_mid``.
+
+    Args:
+        nominal: The nominal model (J̆).
+        q_mid: Configuration the path passes at s = S_MID.
+        y: Fixed task-space weights (6,) of the row-space direction.
+        s: Increasing grid values containing S_MID.
+
+    Returns:
+        q(s), shape (len(s), n).
+    """
+    s = np.asarray(s, dtype=float)
+    mid = int(np.argmin(np.abs(s - S_MID)))
+    q = np.empty((len(s), nominal.nq))
+    q[mid] = q_mid
+    for order in (range(mid + 1, len(s)), range(mid - 1, -1, -1)):
+        for k in order:
+            prev = k - 1 if k > mid else k + 1
+            h, x = s[k] - s[prev], q[prev]
+            k1 = _row_space_rate(nominal, x, y)
+            k2 = _row_space_rate(nominal, x + 0.5 * h * k1, y)
+            k3 = _row_space_rate(nominal, x + 0.5 * h * k2, y)
+            k4 = _row_space_rate(nominal, x + h * k3, y)
+            q[k] = x + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    return q
+
+
 __all__ = [
+    "CROSSING_SEED",
     "LOCKED",
     "PATH_AMPLITUDE",
+    "Q_FOLD_8DOF",
     "Q_SINGULAR",
     "Q_SINGULAR_8DOF",
     "S_MID",
+    "crossing_weights",
+    "find_fold_configuration",
     "find_singular_configuration",
+    "fold_measure",
     "path_direction",
     "path_sigma6",
+    "row_space_path",
     "sigma6",
     "singular_arms",
     "singular_trajectory",
