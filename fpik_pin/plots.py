@@ -192,9 +192,15 @@ def _family_panels(labels: Sequence[str], figsize: tuple[float, float], **kwargs
     n = len(groups)
     ncols = 2 if n > 1 else 1
     nrows = (n + ncols - 1) // ncols
-    fig = Figure(figsize=figsize, layout="constrained")
+    # Fixed margins, no constrained layout: that layout costs more than drawing the 13 curves.
+    fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, **kwargs)).ravel()
+    inch = figsize[1]
+    fig.subplots_adjust(
+        left=0.085, right=0.99, bottom=0.85 / inch, top=1 - 0.6 / inch, wspace=0.16, hspace=0.32
+    )
+    grid = fig.subplots(nrows, ncols, squeeze=False, **kwargs)
+    axes = grid.ravel()
     for ax in axes[n:]:
         ax.set_visible(False)
     return fig, groups, dict(zip(groups, axes[:n], strict=False))
@@ -224,7 +230,8 @@ def family_figure(
     """
     drawn = {lab: (x, np.maximum(y, floor)) for lab, (x, y) in curves.items()}
     same = styles.coincident({lab: y for lab, (_, y) in drawn.items()})
-    fig, groups, axes = _family_panels(list(curves), (12.0, 7.5), sharex=True, sharey=True)
+    rows = (len(styles.group(list(curves))) + 1) // 2
+    fig, groups, axes = _family_panels(list(curves), (12.0, 1.0 + 3.2 * rows), sharex=True)
     note = styles.floor_note([y for _, y in curves.values()], floor)
     used_causes: set[str] = set()
     for fam, ax in axes.items():
@@ -250,14 +257,26 @@ def family_figure(
                 used_causes.add(cause)
         ax.set_title(fam, fontsize=10)
         ax.grid(alpha=0.3, which="both")
-        # A fixed corner: loc="best" scans every point of every curve (slow on 13 × 1001).
-        ax.legend(loc="lower right", fontsize=8, framealpha=0.85)
-    if ylim_bottom is not None:  # shared axes: one range that holds every curve
-        top = max((float(np.max(y)) for _, y in drawn.values() if len(y)), default=1.0)
-        next(iter(axes.values())).set_ylim(ylim_bottom, 2 * max(top, ylim_bottom))
-    for ax in list(axes.values()):
-        ax.set_xlabel("s [-]")
-        ax.set_ylabel(ylabel + (f"\n({note})" if note else ""), fontsize=9)
+        # A fixed corner above the curves (loc="best" scans every point: slow on 13 × 1001).
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.9, ncols=2)
+    # Each panel its own range (the FPI variants differ by tens of %, invisible on a 15-decade
+    # axis), with room above the curves for the legend.
+    for fam, ax in axes.items():
+        ys = [drawn[lab][1] for lab in groups[fam] + [styles.PAPER_FPI] if lab in drawn]
+        ys = [y[np.isfinite(y)] for y in ys if len(y)]
+        if not ys:
+            continue
+        hi = max(float(np.max(y)) for y in ys)
+        lo = ylim_bottom if ylim_bottom is not None else min(float(np.min(y)) for y in ys)
+        lo = min(lo, hi / 10)
+        ax.set_ylim(lo / 1.5, hi * (hi / lo) ** 0.5)
+    ncols = 2 if len(axes) > 1 else 1
+    for i, ax in enumerate(axes.values()):
+        if i % ncols == 0:
+            ax.set_ylabel(ylabel + (f"\n({note})" if note else ""), fontsize=9)
+        if i >= len(axes) - ncols:
+            ax.set_xlabel("s [-]")
+        ax.tick_params(labelbottom=True)
     if used_causes:
         handles = [
             Line2D(
@@ -273,7 +292,7 @@ def family_figure(
             for c in CAUSE_MARKERS
             if c in used_causes
         ]
-        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=9)
+        fig.legend(handles=handles, loc="lower center", ncols=len(handles), fontsize=9)
     fig.suptitle(title)
     return fig
 

@@ -16,9 +16,10 @@ import numpy as np
 
 #: Families in legend order and their members (labels of the comparison).
 FAMILIES: dict[str, tuple[str, ...]] = {
-    "paper FPI and its variants": ("fpi", "fpi-task", "fpi-off", "fpi-auto-R", "fpi-krylov"),
+    "paper FPI and its variants": ("fpi", "fpi-task", "fpi-off", "fpi-auto-R"),
+    "inversion-free improvement (ours)": ("fpi-krylov",),
     "inversion-based": ("pinv", "dls", "dls-adaptive", "svd"),
-    "adaptive (learn the model)": ("broyden", "secant"),
+    "adaptive (learn the model)": ("broyden",),
     "references": ("jt", "oracle", "open-loop"),
 }
 OTHER_FAMILY = "other solvers"
@@ -35,7 +36,6 @@ _KNOWN: dict[str, dict[str, Any]] = {
     "dls-adaptive": {"color": "tab:green", "linestyle": "-.", "linewidth": 1.5},
     "svd": {"color": "navy", "linestyle": ":", "linewidth": 2.0},
     "broyden": {"color": "tab:red", "linestyle": "-", "linewidth": 1.5},
-    "secant": {"color": "tab:orange", "linestyle": "-", "linewidth": 2.0},
     "jt": {"color": "tab:brown", "linestyle": "--", "linewidth": 1.5},
     "oracle": {"color": "goldenrod", "linestyle": "-", "linewidth": 1.5},
     "open-loop": {"color": "tab:pink", "linestyle": ":", "linewidth": 2.0},
@@ -79,12 +79,17 @@ def group(labels: Sequence[str]) -> dict[str, list[str]]:
     return out
 
 
+#: Curves "coincide" when this fraction of their points agree within the relative tolerance
+#: (a few points of rounding noise near the floor do not make two curves distinguishable).
+COINCIDENT_FRACTION = 0.99
+
+
 def coincident(curves: Mapping[str, np.ndarray], rtol: float = 1e-2) -> dict[str, str]:
-    """Maps a label to the label its curve coincides with (equal within ``rtol`` everywhere).
+    """Maps a label to the label its curve coincides with (equal within ``rtol`` nearly everywhere).
 
     The reference of each group is the first of :data:`_REFERENCE_ORDER`, else the first
     given. Compared on the drawn values (after any floor), so two curves a reader cannot
-    tell apart are marked.
+    tell apart are marked; "nearly everywhere" is :data:`COINCIDENT_FRACTION` of the points.
     """
     labels = list(curves)
     rank = {
@@ -98,11 +103,10 @@ def coincident(curves: Mapping[str, np.ndarray], rtol: float = 1e-2) -> dict[str
             continue
         for b in ordered[i + 1 :]:
             ya, yb = np.asarray(curves[a], float), np.asarray(curves[b], float)
-            if (
-                b not in same
-                and ya.shape == yb.shape
-                and np.allclose(ya, yb, rtol=rtol, atol=0, equal_nan=True)
-            ):
+            if b in same or ya.shape != yb.shape or not ya.size:
+                continue
+            close = np.isclose(ya, yb, rtol=rtol, atol=0, equal_nan=True)
+            if np.mean(close) >= COINCIDENT_FRACTION:
                 same[b] = a
     return same
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
@@ -212,8 +210,8 @@ def _fake_jump(cause: str) -> Jump:
         ),
     ],
 )
-def test_singularity_verdict_follows_the_classification(causes, fpi_jumps, verdict):
-    r = run_one(RunSpec(SINGULAR_8DOF, "fpi", quick=True))
+def test_singularity_verdict_follows_the_classification(quick_paper, causes, fpi_jumps, verdict):
+    r = fp.TrackResult.load(quick_paper / "results" / f"{SINGULAR_8DOF}_fpi.npz")
     analysis = study.analyse(SINGULAR_8DOF, {}, quick=True)
     for label in ("fpi", *criteria.INVERSION_BASED):
         jumps = [_fake_jump(causes[label])] if label in causes else []

@@ -9,7 +9,7 @@ from fpik_pin import plots, styles
 from fpik_pin.experiments.runs import RIVALS
 
 #: A solver name the style table does not know (e.g. one added later).
-NEW_SOLVERS = ("secant-v2", "my-solver", "x")
+NEW_SOLVERS = ("secant", "my-solver", "x")
 
 
 def _key(label: str) -> tuple:
@@ -18,7 +18,7 @@ def _key(label: str) -> tuple:
 
 
 def test_every_solver_has_its_own_style_and_the_paper_fpi_stands_out():
-    labels = [*RIVALS, "secant", *NEW_SOLVERS]
+    labels = [*RIVALS, *NEW_SOLVERS]
     keys = [_key(lab) for lab in labels]
     assert len(set(keys)) == len(keys)
     fpi = styles.style("fpi")
@@ -61,5 +61,7 @@ def test_family_figure_draws_each_solver_distinguishably(labels):
     assert set(seen) == set(labels)
     assert len(set(seen.values())) == len(labels)
     # The paper FPI is drawn in every panel as the reference.
-    assert all("fpi" in [ln.get_label() for ln in ax.get_lines()] for ax in fig.axes if ax.get_visible())
+    assert all(
+        "fpi" in [ln.get_label() for ln in ax.get_lines()] for ax in fig.axes if ax.get_visible()
+    )
     assert any("values below 1e-16 drawn at 1e-16" in ax.get_ylabel() for ax in fig.axes)
