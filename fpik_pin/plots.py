@@ -15,6 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import NullLocator
 
 from fpik_pin import styles
 from fpik_pin.atomic import atomic_path
@@ -256,7 +257,8 @@ def family_figure(
                 )
                 used_causes.add(cause)
         ax.set_title(fam, fontsize=10)
-        ax.grid(alpha=0.3, which="both")
+        ax.grid(alpha=0.3, which="major")
+        ax.yaxis.set_minor_locator(NullLocator())  # minor log ticks cost more than the curves
         # A fixed corner above the curves (loc="best" scans every point: slow on 13 × 1001).
         ax.legend(loc="upper right", fontsize=8, framealpha=0.9, ncols=2)
     # Each panel its own range (the FPI variants differ by tens of %, invisible on a 15-decade

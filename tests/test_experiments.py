@@ -237,7 +237,7 @@ def test_fold_configuration_and_row_space_paths(nominal, exact):
         mid = int(np.argmin(np.abs(s - S_MID)))
         np.testing.assert_allclose(q[mid], q_mid, atol=1e-12)
         # Every step lies in the row space of the nominal Jacobian (to the RK4 step's order).
-        for k in (100, mid + 200):
+        for k in (100, mid + 150):
             J = nominal.jacobian6(0.5 * (q[k] + q[k + 1]))
             dq = q[k + 1] - q[k]
             off = np.linalg.norm(dq - np.linalg.pinv(J) @ J @ dq)

@@ -73,9 +73,31 @@ def _versions() -> str:
     return ", ".join(f"{name} {v}" for name, v in package_versions().items())
 
 
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
 def machine() -> str:
     """A one-line description of this machine."""
-    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    return (
+        f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores ({_cpu_model()}), "
+        f"Python {platform.python_version()}"
+    )
+
+
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages (the machine may be shared), or "n/a"."""
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
 
 
 def _figure_name(number: int, key: str, kind: str) -> str:
@@ -266,6 +288,7 @@ def reproduce_paper(
         ResultFileError: With ``reuse``, a saved run that is missing or unreadable.
     """
     t0 = time.perf_counter()
+    load = load_average()
     out = Path(out)
     (out / "results").mkdir(parents=True, exist_ok=True)
     outputs = PaperOutputs(out=out, report=out / "report.md")
@@ -312,6 +335,7 @@ def reproduce_paper(
         "grid_points": len(next(iter(results.values())).s),
         "quick": quick,
         "wall_time": outputs.wall_time,
+        "load": f"{load} at the start, {load_average()} at the end",
     }
     text = report.render(results, eigen=eigen, figures=names, header=header, studies=studies)
     section, figure = noise.paper_section(out, quick=quick, workers=workers or default_workers())

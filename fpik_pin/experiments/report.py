@@ -250,13 +250,15 @@ _STUDY_SECTIONS = {
         "the redundant 8-DoF arm, the solvers' own path through the singular pose",
         "A joint path through the same singular pose whose every step lies in the row space of "
         "the nominal Jacobian (`singularity.row_space_path`): the path pinv, CGLS, DLS and the FPI "
-        "take themselves when they track its exact poses, so they cannot steer around the pose. "
+        "take themselves when they track its exact poses, so they cannot steer around the pose "
+        "(s from 0.25 to 0.75). "
         "det(J J̆ᵀ) is positive before s = 0.5 and changes sign there (the singular pose is also "
         "a zero of det(J J̆ᵀ)), nowhere else.",
     ),
     FOLD_8DOF: (
         "the redundant 8-DoF arm, the solvers' own path through a model-mismatch fold",
-        "The same construction through a fold point (`singularity.Q_FOLD_8DOF`): det(J J̆ᵀ) = 0 at "
+        "The same construction through a fold point (`singularity.Q_FOLD_8DOF`, s from 0.25 to "
+        "0.75): det(J J̆ᵀ) = 0 at "
         "s = 0.5 while σ6 of both Jacobians stays ≥ 0.02 along the whole path. No singular pose is "
         "near: any jump here is caused by the mismatch between the models.",
     ),
@@ -331,7 +333,8 @@ def render(
         f"- machine: {header.get('machine')}",
         f"- command: `{header.get('command')}`",
         f"- versions: {header.get('versions')}",
-        f"- grid: s from 0 with resolution 1e-3, {header.get('grid_points')} points"
+        f"- grid: s from 0 with resolution 1e-3, {header.get('grid_points')} points (the two "
+        "row-space paths: s from 0.25 to 0.75)"
         + (
             " (QUICK RUN: shortened trajectories; the verdicts below are for these short runs "
             "and can differ from the full run's)"
@@ -341,7 +344,8 @@ def render(
         f"- steady-state numbers leave out the first {SETTLING_POINTS} grid points (the initial relaxation)",
         "- every run: the nominal model's Jacobian only, one measurement of the exact arm per iteration, "
         "60 iterations at the first 10 grid points then 10",
-        f"- total wall time: {header.get('wall_time', 0.0):.1f} s",
+        f"- total wall time: {header.get('wall_time', 0.0):.1f} s (load average "
+        f"{header.get('load', 'n/a')}; with another job on the cores the wall time grows)",
         "",
         "## Claims of Section 4",
         "",

@@ -21,6 +21,7 @@ from fpik_pin.experiments.scenarios import SCENARIOS, scenario
 from fpik_pin.experiments.singularity import (
     Q_FOLD_8DOF,
     Q_SINGULAR_8DOF,
+    ROW_PATH_SPAN,
     crossing_weights,
     row_space_path,
     singular_arms,
@@ -148,6 +149,9 @@ def _study_path(key: str, quick: bool) -> tuple[np.ndarray, np.ndarray, np.ndarr
     if quick:  # keep the crossing inside the short grid
         s = s - s[len(s) // 2] + 0.5
     if key in (SINGULAR_8DOF_OWN, FOLD_8DOF):
+        if not quick:
+            lo, hi = ROW_PATH_SPAN
+            s = s[(s > lo - 1e-9) & (s < hi + 1e-9)]
         q_mid = Q_SINGULAR_8DOF if key == SINGULAR_8DOF_OWN else Q_FOLD_8DOF
         q = row_space_path(nominal, q_mid, crossing_weights(), s)
         targets = np.array([exact.pose12(qk) for qk in q])

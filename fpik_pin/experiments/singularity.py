@@ -79,6 +79,10 @@ Q_FOLD_8DOF = np.array(
 #: path crosses det(J J̆ᵀ) = 0 once, at S_MID, through Q_SINGULAR_8DOF and through Q_FOLD_8DOF.
 CROSSING_SEED = 2
 
+#: s range of the two row-space paths (the crossing at S_MID; half the grid, to keep
+#: ``fpik paper`` short).
+ROW_PATH_SPAN = (0.25, 0.75)
+
 #: Direction of the joint path through Q_SINGULAR (unit, drawn once with seed 1).
 DIRECTION_SEED = 1
 #: Joint travel along the path [rad] over s in [0, 1].
