@@ -62,6 +62,7 @@ class PaperOutputs:
     results: list[Path] = field(default_factory=list)
     pages: list[Path] = field(default_factory=list)
     wall_time: float = 0.0
+    load: str = "n/a"  # load averages at the start and the end (the machine may be shared)
 
 
 def all_specs(quick: bool = False) -> list[RunSpec]:
@@ -337,6 +338,7 @@ def reproduce_paper(
         "wall_time": outputs.wall_time,
         "load": f"{load} at the start, {load_average()} at the end",
     }
+    outputs.load = header["load"]
     text = report.render(results, eigen=eigen, figures=names, header=header, studies=studies)
     section, figure = noise.paper_section(out, quick=quick, workers=workers or default_workers())
     text, outputs.figures = text + "\n" + section, [*outputs.figures, out / figure]

@@ -98,8 +98,9 @@ class Jump:
     def evidence(self) -> str:
         """The deciding numbers, one line."""
         parts = [
-            f"σ6(J) ≥ {self.sigma_exact:.2g}",
-            f"σ6(model) ≥ {self.sigma_model:.2g}",
+            f"{name} ≥ {value:.2g}"
+            for name, value in (("σ6(J)", self.sigma_exact), ("σ6(model)", self.sigma_model))
+            if not np.isnan(value)
         ]
         if not np.isnan(self.min_re_eig):
             parts.append(f"min Re λ(J J̆⁺) down to {self.min_re_eig:+.2g}")
