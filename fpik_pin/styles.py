@@ -19,7 +19,7 @@ FAMILIES: dict[str, tuple[str, ...]] = {
     "paper FPI and its variants": ("fpi", "fpi-task", "fpi-off", "fpi-auto-R"),
     "inversion-free improvement (ours)": ("fpi-krylov",),
     "inversion-based": ("pinv", "dls", "dls-adaptive", "svd"),
-    "adaptive (learn the model)": ("broyden",),
+    "adaptive (learn the model)": ("broyden", "secant"),
     "references": ("jt", "oracle", "open-loop"),
 }
 OTHER_FAMILY = "other solvers"
@@ -36,6 +36,7 @@ _KNOWN: dict[str, dict[str, Any]] = {
     "dls-adaptive": {"color": "tab:green", "linestyle": "-.", "linewidth": 1.5},
     "svd": {"color": "navy", "linestyle": ":", "linewidth": 2.0},
     "broyden": {"color": "tab:red", "linestyle": "-", "linewidth": 1.5},
+    "secant": {"color": "tab:orange", "linestyle": "-", "linewidth": 2.0},
     "jt": {"color": "tab:brown", "linestyle": "--", "linewidth": 1.5},
     "oracle": {"color": "goldenrod", "linestyle": "-", "linewidth": 1.5},
     "open-loop": {"color": "tab:pink", "linestyle": ":", "linewidth": 2.0},

@@ -9,7 +9,7 @@ from fpik_pin import plots, styles
 from fpik_pin.experiments.runs import RIVALS
 
 #: A solver name the style table does not know (e.g. one added later).
-NEW_SOLVERS = ("secant", "my-solver", "x")
+NEW_SOLVERS = ("secant-2", "my-solver", "x")
 
 
 def _key(label: str) -> tuple:
