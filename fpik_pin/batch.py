@@ -72,7 +72,12 @@ class TrackTask:
         ``checked``: targets arrays already validated, by ``id`` (see
         :func:`fpik_pin.tracking.driver.prepare`).
         """
-        solver = copy.deepcopy(self.solver) if self.solver is not None else None
+        # The copy shares the task's robots (models are not state): an oracle's exact model
+        # stays its plant's, as the compiled lane requires.
+        shared = {
+            id(r): r for r in (self.robot, getattr(self.plant, "robot", None)) if r is not None
+        }
+        solver = copy.deepcopy(self.solver, shared) if self.solver is not None else None
         return prepare(
             self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s,
             self.joint_limits, checked=checked,

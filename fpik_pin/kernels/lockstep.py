@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-from fpik_pin.kernels import fpi
+from fpik_pin.kernels import broyden, dls, fpi, fpi_krylov, jt, pinv, svd
 from fpik_pin.kernels.common import (
     OK,
     T_CLAMP,
@@ -31,7 +31,7 @@ from fpik_pin.kernels.common import (
 )
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
-KERNELS = (fpi.core,)
+KERNELS = (fpi.core, jt.core, pinv.core, dls.core, svd.core, fpi_krylov.core, broyden.core)
 
 
 def kernel_id(core) -> int:
@@ -65,6 +65,18 @@ def lockstep_step(tab, W, i, k, kernel):
         pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
         if kernel == 0:
             fpi.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 1:
+            jt.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 2:
+            pinv.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 3:
+            dls.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 4:
+            svd.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 5:
+            fpi_krylov.core(W, b, tab, J6w, Rj, pj, k, i)
+        elif kernel == 6:
+            broyden.core(W, b, tab, J6w, Rj, pj, k, i)
         row = W[b]
         o_qn = tab[b, T_QN]
         code, norm = commit_rule(

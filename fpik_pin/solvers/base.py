@@ -55,6 +55,9 @@ class CompiledStep:
             back into this very array when the run ends, so the solver holds its final state.
         diag_keys: Names of the kernel's diagnostics, in order (the driver adds step_norm).
         finish: Called with the run's diagnostics when it ends (e.g. to warn), or None.
+        exact: None: the kernel reads the nominal model's Jacobians. A model: the kernel
+            needs that model's Jacobians instead (the oracle's exact arm); the lane then
+            takes them from the plant, which must be a model plant of this very robot.
     """
 
     core: Any
@@ -62,6 +65,7 @@ class CompiledStep:
     state: np.ndarray
     diag_keys: tuple[str, ...]
     finish: Callable[[dict[str, np.ndarray]], None] | None = None
+    exact: Any = None
 
 
 def _after_reset(step: Callable) -> Callable:

@@ -6,8 +6,10 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
+from fpik_pin.kernels import broyden as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.dls import DampedLeastSquaresSolver
 from fpik_pin.solvers.params import Choice, Real
 
@@ -56,11 +58,37 @@ class BroydenSolver(Solver):
         self._B = robot.jacobian12(q0) if self.anchor == "none" else None
         self._error_prev: float | None = None
         self.resets = 0
+        self._compiled_state = np.zeros(kernel.state_size(robot.nq))
+
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.broyden`); for μ > 0.
+
+        Its state (estimate, previous step) lives in the kernel's row; ``resets`` is counted
+        from the run's diagnostics when it ends.
+        """
+        if type(self).step is not BroydenSolver.step or self.nq is None or self.mu == 0:
+            return None
+        head = [
+            self.mu,
+            float(self.anchor == "none"),
+            -1.0 if self.reset_on_growth is None else float(self.reset_on_growth),
+            MIN_SECANT_STEP,
+        ]
+        return CompiledStep(
+            kernel.core,
+            task.pack(head, self.F, self.W),
+            self._compiled_state,
+            kernel.DIAG_KEYS,
+            self._count_resets,
+        )
+
+    def _count_resets(self, diagnostics: dict[str, np.ndarray]) -> None:
+        self.resets += int(np.count_nonzero(diagnostics["reset"]))
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         error = float(np.linalg.norm(self.F * (target - measured)))
         grew = (
             self.reset_on_growth is not None

@@ -6,8 +6,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from fpik_pin.kernels import dls as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Flag, Real
 
 #: Rank of the pose12 Jacobian's row space: 3 rotation + 3 translation directions.
@@ -55,9 +57,29 @@ class DampedLeastSquaresSolver(Solver):
         )
         return sw * dq, mu
 
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.dls`).
+
+        For μ > 0 (μ = 0 is a least-squares solve) and, when adaptive, nq >= 6.
+        """
+        if (
+            type(self).step is not DampedLeastSquaresSolver.step
+            or self.nq is None
+            or self.mu == 0
+            or (self.adaptive and self.nq < task.TASK_ROWS)
+        ):
+            return None
+        head = [self.gain, self.mu, float(self.adaptive), self.sigma_threshold, self.mu_max]
+        return CompiledStep(
+            kernel.core,
+            task.pack(head, self.F, self.W),
+            np.zeros(kernel.state_size(self.nq)),
+            kernel.DIAG_KEYS,
+        )
+
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         dq, mu = self.direction(robot.jacobian12(q), target - measured)
         return StepResult(q + self.gain * dq, {"mu": mu})

@@ -14,8 +14,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from fpik_pin.kernels import fpi_krylov as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Integer, Real
 
 #: Stop the sweeps once the normal-equation residual |Ĵᵀ r|² falls below this [m²·...].
@@ -58,10 +60,21 @@ class KrylovFPISolver(Solver):
     sweeps = Integer(6, "CGLS sweeps per iteration (per measurement)", ge=1)
     gain = Real(1.0, "fraction of the step taken", gt=0)
 
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.fpi_krylov`)."""
+        if type(self).step is not KrylovFPISolver.step or self.nq is None:
+            return None
+        return CompiledStep(
+            kernel.core,
+            task.pack([self.gain, float(self.sweeps), CGLS_TOL], self.F, self.W),
+            np.zeros(kernel.state_size(self.nq)),
+            kernel.DIAG_KEYS,
+        )
+
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         Jh, sf, sw = self._scaled_jacobian(robot.jacobian12(q))
         y, used = cgls(Jh, sf * (target - measured), self.sweeps)
         return StepResult(q + self.gain * sw * y, {"sweeps": float(used)})

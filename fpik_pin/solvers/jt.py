@@ -6,8 +6,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from fpik_pin.kernels import jt as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Real
 
 
@@ -23,9 +25,20 @@ class JacobianTransposeSolver(Solver):
     # The paper's λ_a by default, for a like-for-like comparison with the FPI.
     gain = Real(5e-4, "step gain", unit="1/m²", gt=0)
 
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.jt`)."""
+        if type(self).step is not JacobianTransposeSolver.step or self.nq is None:
+            return None
+        return CompiledStep(
+            kernel.core,
+            task.pack([self.gain], self.F, self.W),
+            np.zeros(kernel.state_size(self.nq)),
+            kernel.DIAG_KEYS,
+        )
+
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         J = robot.jacobian12(q)
         return StepResult(q + self.gain * self.W * ((J.T * self.F) @ (target - measured)))

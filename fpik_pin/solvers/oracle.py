@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import ClassVar
 
 import numpy as np
 
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Real
 from fpik_pin.solvers.pinv import PseudoinverseSolver
 
@@ -29,6 +30,18 @@ class OracleSolver(Solver):
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         self._pinv = PseudoinverseSolver(gain=self.gain, F=self.F, W=self._W_spec)
         self._pinv.reset(self.exact, q0)
+
+    def compiled_step(self) -> CompiledStep | None:
+        """The pseudoinverse's twin on the exact model's Jacobians (``exact`` set).
+
+        The compiled lane takes it only when the plant is a model plant of ``self.exact``.
+        """
+        if type(self).step is not OracleSolver.step:
+            return None
+        compiled = self._pinv.compiled_step()
+        if compiled is None:
+            return None
+        return dataclasses.replace(compiled, exact=self.exact)
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray

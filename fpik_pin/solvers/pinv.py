@@ -6,8 +6,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from fpik_pin.kernels import pinv as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Real
 
 
@@ -29,9 +31,25 @@ class PseudoinverseSolver(Solver):
         Jh, sf, sw = self._scaled_jacobian(J)
         return sw * (np.linalg.pinv(Jh, rcond=self.rcond) @ (sf * error))
 
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.pinv`); for nq >= 6."""
+        if type(self).step is not PseudoinverseSolver.step or not _compiles(self.nq, self.rcond):
+            return None
+        return CompiledStep(
+            kernel.core,
+            task.pack([self.gain, self.rcond], self.F, self.W),
+            np.zeros(kernel.state_size(self.nq)),
+            kernel.DIAG_KEYS,
+        )
+
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         J = robot.jacobian12(q)
         return StepResult(q + self.gain * self.direction(J, target - measured))
+
+
+def _compiles(nq: int | None, rcond: float) -> bool:
+    # The 6×n form needs nq >= 6 (a full task row space) and an rcond above J̆'s rounding.
+    return nq is not None and nq >= task.TASK_ROWS and rcond >= kernel.MIN_RCOND

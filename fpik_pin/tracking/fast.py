@@ -59,6 +59,7 @@ def fusable(run: Run) -> bool:
         and not run.robot.has_continuous
         and callable(buffers)
         and buffers() is not None
+        and (compiled.exact is None or getattr(run.plant, "robot", None) is compiled.exact)
     )
 
 
@@ -111,27 +112,40 @@ class CompiledLane:
             w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
             w[at["limits"] : at["limits"] + 2 * n] = run.limits
             tab[b, kc.T_CLAMP] = run.joint_limits == "clamp"
+            if compiled.exact is not None:
+                # The solver reads the exact model: the plant's Jacobians, no nominal call.
+                w[at["offset"] : at["offset"] + 12] = real.offset
+                nominal = real
             arrays = (nominal.J, nominal.joint_R, nominal.joint_p, real.joint_R, real.joint_p)
             for column, array in enumerate(arrays, start=kc.T_J):
                 if not (array.flags.f_contiguous and array.dtype == np.float64):
                     raise RuntimeError("Pinocchio's arrays are not column-major float64 memory")
                 tab[b, column] = array.ctypes.data
             self.buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
-            self.plants.append((real.forward, q))
-            self.nominals.append((nominal.jacobians, q))
+            if nominal is real:
+                self.plants.append((real.jacobians, q))
+                self.nominals.append(None)
+            else:
+                self.plants.append((real.forward, q))
+                self.nominals.append((nominal.jacobians, q))
         self.W, self.tab = W, tab
         self.kernel = lockstep.kernel_id(c0.core)
         self.iterations = [self.total] * B
         self.done = [K] * B
         self.live_runs = list(range(B))
+        self._index_nominals()
         self._kinematics()
+
+    def _index_nominals(self) -> None:
+        # The live runs whose kernel reads the nominal model (not the plant's, as the oracle).
+        self.live_nominal = [b for b in self.live_runs if self.nominals[b] is not None]
 
     def _kinematics(self) -> None:
         # All plants' calls, then all nominal models': each Pinocchio routine back to back.
         for b in self.live_runs:
             forward, q = self.plants[b]
             forward(q)
-        for b in self.live_runs:
+        for b in self.live_nominal:
             jacobians, q = self.nominals[b]
             jacobians(q)
 
@@ -150,6 +164,7 @@ class CompiledLane:
                     self.iterations[b], self.done[b] = i, k
                     stopped.append((b, stop_status(int(self.W[b, 1]), k)))
             self.live_runs = [b for b in self.live_runs if self.W[b, 0] != 0.0]
+            self._index_nominals()
         if self.live_runs:
             self._kinematics()
         return stopped

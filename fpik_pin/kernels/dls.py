@@ -1,0 +1,91 @@
+"""The damped-least-squares step compiled: twin of :meth:`fpik_pin.solvers.dls.DampedLeastSquaresSolver.step`.
+
+``(ĴᵀĴ + μI)⁻¹ Ĵᵀ ê = Hᵀ (H Hᵀ + μI)⁻¹ y`` on the 6×n form of the weighted system
+(:mod:`fpik_pin.kernels.task`): a 6×6 Cholesky solve whatever n. The adaptive damping needs
+the smallest singular value only when its lower bound is under the threshold (then the
+Jacobi SVD of the 6×6 L gives it). ``par``: head [gain, mu, adaptive, sigma_threshold,
+mu_max]; ``st``: scratch only. Diagnostic: μ.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_OFF, T_Q, T_QN, T_ST, T_TARGETS, T_XM, jit
+from fpik_pin.kernels.task import (
+    cholesky_solve,
+    frame,
+    jacobi_svd,
+    lq,
+    offsets,
+    reduce,
+    scratch_size,
+    singular_bounds,
+    smallest,
+    weighted_error,
+)
+
+DIAG_KEYS: tuple[str, ...] = ("mu",)
+
+
+def state_size(n: int) -> int:
+    """Length of ``st`` for n joints."""
+    return scratch_size(n)
+
+
+@jit
+def core(w, b, t, J6w, Rj, pj, k, i):
+    """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
+    n = t[b, 0]
+    o_q = t[b, T_Q]
+    o_qn = t[b, T_QN]
+    o_xm = t[b, T_XM]
+    o_xt = t[b, T_TARGETS] + 12 * k
+    o_p = t[b, 5]
+    o_sf, o_sw, _, _ = offsets(w, b, t, n)
+    o_xn = t[b, T_ST]
+    o_lin = o_xn + 12
+    o_e = o_lin + 3 * n
+    o_H = o_e + 12
+    o_y = o_H + 6 * n
+    o_x = o_y + 6
+    o_G = o_x + n
+    o_z = o_G + 36
+    o_s = o_z + 6
+    frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
+    weighted_error(w, b, o_xt, o_xm, o_sf, o_e)
+    reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s)
+    mu = w[b, o_p + 1]
+    if w[b, o_p + 2] != 0.0:
+        eps = w[b, o_p + 3]
+        o_Q = o_s
+        o_L = o_Q + 6 * n
+        o_Li = o_L + 36
+        lq(w, b, o_H, n, o_L, o_Q)
+        lo, _ = singular_bounds(w, b, o_L, o_Li)
+        if lo < eps:
+            o_sg = o_Li + 108
+            jacobi_svd(w, b, o_L, o_Li, o_Li + 36, o_sg)
+            smin = smallest(w, b, o_sg)
+            if smin < eps:
+                mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+    for r in range(6):
+        for c in range(r + 1):
+            s = 0.0
+            for x in range(n):
+                s += w[b, o_H + r * n + x] * w[b, o_H + c * n + x]
+            w[b, o_G + 6 * r + c] = s
+            w[b, o_G + 6 * c + r] = s
+        w[b, o_G + 7 * r] += mu
+    if not cholesky_solve(w, b, o_G, 6, o_y, o_z):
+        for j in range(6):
+            w[b, o_z + j] = math.nan
+    for x in range(n):
+        s = 0.0
+        for r in range(6):
+            s += w[b, o_H + r * n + x] * w[b, o_z + r]
+        w[b, o_x + x] = s
+    gain = w[b, o_p]
+    for j in range(n):
+        w[b, o_qn + j] = w[b, o_q + j] + gain * (w[b, o_sw + j] * w[b, o_x + j])
+    w[b, t[b, T_DIAG] + t[b, T_NDIAG] * i] = mu

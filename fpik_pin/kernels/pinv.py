@@ -1,0 +1,48 @@
+"""The pseudoinverse step compiled: twin of :meth:`fpik_pin.solvers.pinv.PseudoinverseSolver.step`.
+
+``q ← q + gain · W½ pinv(F½ J̆ W½) F½ (x^N - f(q))`` on the 6×n form of the weighted system
+(:mod:`fpik_pin.kernels.task`): singular values below ``rcond · σ_max`` are cut, as numpy's
+``pinv`` cuts them. The oracle runs this kernel on the exact model's Jacobians.
+``par``: head [gain, rcond]; ``st``: scratch only.
+"""
+
+from __future__ import annotations
+
+from fpik_pin.kernels.common import T_OFF, T_Q, T_QN, T_ST, T_TARGETS, T_XM, jit
+from fpik_pin.kernels.task import frame, min_norm, offsets, reduce, scratch_size, weighted_error
+
+DIAG_KEYS: tuple[str, ...] = ()
+#: Smallest rcond the kernel takes: J̆'s structural zero singular values (rank 6 of 12 rows)
+#: come out of numpy's SVD at about 1e-16 σ_max, and a smaller rcond would invert them.
+MIN_RCOND = 1e-13
+
+
+def state_size(n: int) -> int:
+    """Length of ``st`` for n joints."""
+    return scratch_size(n)
+
+
+@jit
+def core(w, b, t, J6w, Rj, pj, k, i):
+    """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
+    n = t[b, 0]
+    o_q = t[b, T_Q]
+    o_qn = t[b, T_QN]
+    o_xm = t[b, T_XM]
+    o_xt = t[b, T_TARGETS] + 12 * k
+    o_p = t[b, 5]
+    o_sf, o_sw, _, _ = offsets(w, b, t, n)
+    o_xn = t[b, T_ST]
+    o_lin = o_xn + 12
+    o_e = o_lin + 3 * n
+    o_H = o_e + 12
+    o_y = o_H + 6 * n
+    o_x = o_y + 6
+    o_s = o_x + n
+    frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
+    weighted_error(w, b, o_xt, o_xm, o_sf, o_e)
+    reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s)
+    min_norm(w, b, o_H, o_y, n, w[b, o_p + 1], 0.0, o_x, o_s)
+    gain = w[b, o_p]
+    for j in range(n):
+        w[b, o_qn + j] = w[b, o_q + j] + gain * (w[b, o_sw + j] * w[b, o_x + j])

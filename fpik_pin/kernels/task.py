@@ -1,0 +1,403 @@
+"""The weighted task system of the Jacobian solvers, compiled: Ĵ = F½ J̆ W½ and its 6×n form.
+
+The pose12 Jacobian J̆ (12×n) is M J6 with J6 the 6×n frame Jacobian and M a fixed 12×6 map
+(the position rows are the linear rows; rotation entry (r, c) of joint i is (ω_i × R[:, c])_r).
+So Ĵ = Q H with Q (12×6) orthonormal, spanning F½ M, and H = Qᵀ Ĵ (6×n): Ĵ has the singular
+values of H and pinv(Ĵ) = pinv(H) Qᵀ. The kernels solve the 6×n system: an LQ factorization
+H = L Qr (two Gram-Schmidt passes), a triangular solve, and only when the bound
+σ_min ≥ 1 / |L⁻¹|_F says a singular value may be cut, a one-sided Jacobi SVD of the 6×6 L.
+That is what beats LAPACK here: numba's ``np.linalg.svd`` of a 12×8 matrix costs about 20 µs,
+``solve`` of an 8×8 about 1.5 µs (benchmarks/run.py measures both against these forms).
+
+Matrices live row-major at offsets into row b of the workspace (see
+:mod:`fpik_pin.kernels.common`). Every solver's constants start with :data:`HEAD` numbers, then
+sqrt(F) (12), sqrt(W) (n), F (12), W (n): :func:`pack`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fpik_pin.kernels.common import T_PAR, frame_pose, frame_rows, inline
+
+#: Rows of the task's 6×n form (3 rotation + 3 translation directions).
+TASK_ROWS = 6
+#: Solver-specific numbers at the head of ``par``.
+HEAD = 6
+PAR_SF = HEAD
+#: Jacobi sweeps at most (a 6×6 matrix converges in 5-8).
+JACOBI_SWEEPS = 40
+#: Columns count as orthogonal when |cos| between them is below this.
+JACOBI_TOL = 1e-15
+
+
+def pack(head: list[float], F: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """A solver's constants: its head numbers (at most :data:`HEAD`), sqrt(F), sqrt(W), F, W."""
+    h = np.zeros(HEAD)
+    h[: len(head)] = head
+    return np.concatenate([h, np.sqrt(F), np.sqrt(W), F, W]).astype(float)
+
+
+def scratch_size(n: int) -> int:
+    """Scratch the helpers below use for n joints (the solvers add their state before it)."""
+    return 40 * n + 400
+
+
+@inline
+def offsets(w, b, t, n):
+    """(o_sf, o_sw, o_F, o_W) of row b's constants."""
+    o_sf = t[b, T_PAR] + PAR_SF
+    o_sw = o_sf + 12
+    o_F = o_sw + n
+    o_W = o_F + 12
+    return o_sf, o_sw, o_F, o_W
+
+
+@inline
+def frame(J6w, Rj, pj, w, b, o_off, o_xn, o_lin, n):
+    """The frame pose (pose12 at o_xn) and the linear rows of its Jacobian (3×n at o_lin)."""
+    frame_pose(Rj, pj, w, b, o_off, o_xn)
+    frame_rows(J6w, w, b, o_xn, o_lin, n)
+
+
+@inline
+def jacobian12(J6w, w, b, o_xn, o_lin, o_J, n):
+    """J̆, 12×n row-major at o_J (as :meth:`fpik_pin.robot.Robot.jacobian12`).
+
+    Rotation entry (r, c) of joint i is (ω_i × R[:, c])_r; the position rows are the linear rows.
+    """
+    for i in range(n):
+        w0 = J6w[3, i]
+        w1 = J6w[4, i]
+        w2 = J6w[5, i]
+        for c in range(3):
+            v0 = w[b, o_xn + c]
+            v1 = w[b, o_xn + 3 + c]
+            v2 = w[b, o_xn + 6 + c]
+            w[b, o_J + c * n + i] = w1 * v2 - w2 * v1
+            w[b, o_J + (3 + c) * n + i] = w2 * v0 - w0 * v2
+            w[b, o_J + (6 + c) * n + i] = w0 * v1 - w1 * v0
+        for r in range(3):
+            w[b, o_J + (9 + r) * n + i] = w[b, o_lin + r * n + i]
+
+
+@inline
+def scale(w, b, o_J, o_sf, o_sw, o_out, n):
+    """Scaled: out = F½ J W½ for a 12×n J (out may be J)."""
+    for r in range(12):
+        f = w[b, o_sf + r]
+        for i in range(n):
+            w[b, o_out + r * n + i] = f * w[b, o_J + r * n + i] * w[b, o_sw + i]
+
+
+@inline
+def weighted_error(w, b, o_xt, o_xm, o_sf, o_e):
+    """ê = F½ (x^N - f(q)) at o_e (12)."""
+    for x in range(12):
+        w[b, o_e + x] = w[b, o_sf + x] * (w[b, o_xt + x] - w[b, o_xm + x])
+
+
+@inline
+def reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s):
+    """H = Qᵀ Ĵ (6×n at o_H) and y = Qᵀ ê (6 at o_y), without forming Ĵ.
+
+    Q's position columns are unit vectors (F½ is diagonal); its rotation columns are the
+    orthonormalized columns a = 0, 1, 2 of F½ M (entry (r, c): sqrt(F)·(e_a × R[:, c])_r).
+    Scratch at o_s: 27 (the columns) + 9.
+    """
+    o_A = o_s
+    o_G = o_s + 27
+    for c in range(3):
+        v0 = w[b, o_xn + c]
+        v1 = w[b, o_xn + 3 + c]
+        v2 = w[b, o_xn + 6 + c]
+        f0 = w[b, o_sf + c]
+        f1 = w[b, o_sf + 3 + c]
+        f2 = w[b, o_sf + 6 + c]
+        w[b, o_A + c] = 0.0
+        w[b, o_A + 3 + c] = -f1 * v2
+        w[b, o_A + 6 + c] = f2 * v1
+        w[b, o_A + 9 + c] = f0 * v2
+        w[b, o_A + 12 + c] = 0.0
+        w[b, o_A + 15 + c] = -f2 * v0
+        w[b, o_A + 18 + c] = -f0 * v1
+        w[b, o_A + 21 + c] = f1 * v0
+        w[b, o_A + 24 + c] = 0.0
+    # Q from two Gram-Schmidt passes over the columns (written over them).
+    for a in range(3):
+        o_a = o_A + 9 * a
+        for _ in range(2):
+            for p in range(a):
+                o_p = o_A + 9 * p
+                c = 0.0
+                for x in range(9):
+                    c += w[b, o_p + x] * w[b, o_a + x]
+                for x in range(9):
+                    w[b, o_a + x] -= c * w[b, o_p + x]
+        nrm = 0.0
+        for x in range(9):
+            nrm += w[b, o_a + x] * w[b, o_a + x]
+        nrm = math.sqrt(nrm)
+        for x in range(9):
+            w[b, o_a + x] /= nrm
+    # F½ M = Q G: G[j, a] = q_jᵀ (F½ M)_a, from the columns' closed form again.
+    for j in range(3):
+        o_q = o_A + 9 * j
+        g0 = g1 = g2 = 0.0
+        for c in range(3):
+            v0 = w[b, o_xn + c]
+            v1 = w[b, o_xn + 3 + c]
+            v2 = w[b, o_xn + 6 + c]
+            qa = w[b, o_q + c] * w[b, o_sf + c]
+            qb = w[b, o_q + 3 + c] * w[b, o_sf + 3 + c]
+            qc = w[b, o_q + 6 + c] * w[b, o_sf + 6 + c]
+            g0 += -qb * v2 + qc * v1
+            g1 += qa * v2 - qc * v0
+            g2 += -qa * v1 + qb * v0
+        w[b, o_G + 3 * j] = g0
+        w[b, o_G + 3 * j + 1] = g1
+        w[b, o_G + 3 * j + 2] = g2
+    for i in range(n):
+        s = w[b, o_sw + i]
+        for r in range(3):
+            w[b, o_H + r * n + i] = w[b, o_sf + 9 + r] * w[b, o_lin + r * n + i] * s
+        w0 = J6w[3, i]
+        w1 = J6w[4, i]
+        w2 = J6w[5, i]
+        for j in range(3):
+            w[b, o_H + (3 + j) * n + i] = (
+                w[b, o_G + 3 * j] * w0 + w[b, o_G + 3 * j + 1] * w1 + w[b, o_G + 3 * j + 2] * w2
+            ) * s
+    for r in range(3):
+        w[b, o_y + r] = w[b, o_e + 9 + r]
+    for j in range(3):
+        o_q = o_A + 9 * j
+        s = 0.0
+        for x in range(9):
+            s += w[b, o_q + x] * w[b, o_e + x]
+        w[b, o_y + 3 + j] = s
+
+
+@inline
+def lq(w, b, o_H, n, o_L, o_Q):
+    """H = L Q: L 6×6 lower triangular at o_L, Q 6×n orthonormal rows at o_Q (H kept).
+
+    Two Gram-Schmidt passes per row; a row that vanishes exactly gets a zero row of Q.
+    """
+    for x in range(36):
+        w[b, o_L + x] = 0.0
+    for i in range(6):
+        o_qi = o_Q + i * n
+        for x in range(n):
+            w[b, o_qi + x] = w[b, o_H + i * n + x]
+        for _ in range(2):
+            for j in range(i):
+                o_qj = o_Q + j * n
+                c = 0.0
+                for x in range(n):
+                    c += w[b, o_qj + x] * w[b, o_qi + x]
+                w[b, o_L + 6 * i + j] += c
+                for x in range(n):
+                    w[b, o_qi + x] -= c * w[b, o_qj + x]
+        nrm = 0.0
+        for x in range(n):
+            nrm += w[b, o_qi + x] * w[b, o_qi + x]
+        nrm = math.sqrt(nrm)
+        w[b, o_L + 7 * i] = nrm
+        inv = 1.0 / nrm if nrm > 0.0 else 0.0
+        for x in range(n):
+            w[b, o_qi + x] *= inv
+
+
+@inline
+def singular_bounds(w, b, o_L, o_Li):
+    """(lower bound of σ_min, upper bound of σ_max) of the lower-triangular 6×6 L.
+
+    σ_min = 1/|L⁻¹|₂ ≥ 1/|L⁻¹|_F and σ_max ≤ |L|_F; L⁻¹ is written at o_Li. A zero on L's
+    diagonal gives (0, |L|_F).
+    """
+    fro = 0.0
+    for x in range(36):
+        fro += w[b, o_L + x] * w[b, o_L + x]
+    for i in range(6):
+        if w[b, o_L + 7 * i] == 0.0:
+            return 0.0, math.sqrt(fro)
+    inv = 0.0
+    for c in range(6):  # column c of L⁻¹ by forward substitution
+        for i in range(6):
+            if i < c:
+                w[b, o_Li + 6 * i + c] = 0.0
+                continue
+            s = 1.0 if i == c else 0.0
+            for j in range(c, i):
+                s -= w[b, o_L + 6 * i + j] * w[b, o_Li + 6 * j + c]
+            v = s / w[b, o_L + 7 * i]
+            w[b, o_Li + 6 * i + c] = v
+            inv += v * v
+    if not math.isfinite(inv) or inv == 0.0:
+        return 0.0, math.sqrt(fro)
+    return 1.0 / math.sqrt(inv), math.sqrt(fro)
+
+
+@inline
+def lower_solve(w, b, o_L, o_y, o_z):
+    """Forward substitution: z = L⁻¹ y for the lower-triangular 6×6 L (nonzero diagonal)."""
+    for i in range(6):
+        s = w[b, o_y + i]
+        for j in range(i):
+            s -= w[b, o_L + 6 * i + j] * w[b, o_z + j]
+        w[b, o_z + i] = s / w[b, o_L + 7 * i]
+
+
+@inline
+def q_transpose(w, b, o_Q, n, o_z, o_x):
+    """The product x = Qᵀ z for Q 6×n."""
+    for x in range(n):
+        w[b, o_x + x] = 0.0
+    for i in range(6):
+        zi = w[b, o_z + i]
+        for x in range(n):
+            w[b, o_x + x] += zi * w[b, o_Q + i * n + x]
+
+
+@inline
+def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
+    """One-sided Jacobi SVD of the 6×6 L: L V = X with orthogonal columns, σ_j = |X[:, j]|.
+
+    X (6×6) at o_X, V (6×6) at o_V, the σ_j at o_s (in column order, not sorted).
+    """
+    for x in range(36):
+        w[b, o_X + x] = w[b, o_L + x]
+        w[b, o_V + x] = 0.0
+    for j in range(6):
+        w[b, o_V + 7 * j] = 1.0
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                al = be = ga = 0.0
+                for r in range(6):
+                    xp = w[b, o_X + 6 * r + p]
+                    xq = w[b, o_X + 6 * r + q]
+                    al += xp * xp
+                    be += xq * xq
+                    ga += xp * xq
+                if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
+                    continue
+                rotated = True
+                zeta = (be - al) / (2.0 * ga)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(6):
+                    xp = w[b, o_X + 6 * r + p]
+                    xq = w[b, o_X + 6 * r + q]
+                    w[b, o_X + 6 * r + p] = c * xp - s * xq
+                    w[b, o_X + 6 * r + q] = s * xp + c * xq
+                    vp = w[b, o_V + 6 * r + p]
+                    vq = w[b, o_V + 6 * r + q]
+                    w[b, o_V + 6 * r + p] = c * vp - s * vq
+                    w[b, o_V + 6 * r + q] = s * vp + c * vq
+        if not rotated:
+            break
+    for j in range(6):
+        s = 0.0
+        for r in range(6):
+            s += w[b, o_X + 6 * r + j] * w[b, o_X + 6 * r + j]
+        w[b, o_s + j] = math.sqrt(s)
+
+
+@inline
+def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z):
+    """The solve z = Σ_kept v_j (u_jᵀ y) / σ_j from :func:`jacobi_svd`'s factors; returns the rank.
+
+    Kept: σ > keep_rel · σ_max (the pseudoinverse's rule) and σ ≥ keep_abs (truncation).
+    """
+    smax = 0.0
+    for j in range(6):
+        smax = max(smax, w[b, o_s + j])
+    for i in range(6):
+        w[b, o_z + i] = 0.0
+    rank = 0
+    for j in range(6):
+        sj = w[b, o_s + j]
+        if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
+            continue
+        rank += 1
+        c = 0.0
+        for r in range(6):
+            c += w[b, o_X + 6 * r + j] * w[b, o_y + r]
+        c = c / (sj * sj)
+        for i in range(6):
+            w[b, o_z + i] += c * w[b, o_V + 6 * i + j]
+    return rank
+
+
+@inline
+def smallest(w, b, o_s):
+    """The smallest of six σ."""
+    m = w[b, o_s]
+    for j in range(1, 6):
+        m = min(m, w[b, o_s + j])
+    return m
+
+
+@inline
+def cholesky_solve(w, b, o_A, m, o_r, o_x):
+    """The solve x = A⁻¹ r for a symmetric positive definite m×m A (factored in place: L below).
+
+    Returns False when a pivot is not positive (A not numerically positive definite).
+    """
+    for j in range(m):
+        s = w[b, o_A + m * j + j]
+        for k in range(j):
+            s -= w[b, o_A + m * j + k] * w[b, o_A + m * j + k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        w[b, o_A + m * j + j] = d
+        for i in range(j + 1, m):
+            s = w[b, o_A + m * i + j]
+            for k in range(j):
+                s -= w[b, o_A + m * i + k] * w[b, o_A + m * j + k]
+            w[b, o_A + m * i + j] = s / d
+    for i in range(m):
+        s = w[b, o_r + i]
+        for k in range(i):
+            s -= w[b, o_A + m * i + k] * w[b, o_x + k]
+        w[b, o_x + i] = s / w[b, o_A + m * i + i]
+    for i in range(m - 1, -1, -1):
+        s = w[b, o_x + i]
+        for k in range(i + 1, m):
+            s -= w[b, o_A + m * k + i] * w[b, o_x + k]
+        w[b, o_x + i] = s / w[b, o_A + m * i + i]
+    return True
+
+
+@inline
+def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
+    """The solve x = pinv(H) y, singular values cut by :func:`svd_solve`'s rule: (rank, σ_min, fast).
+
+    The fast path (LQ and a triangular solve) when the bound on σ_min shows nothing is cut,
+    else the Jacobi SVD of L. σ_min is exact on the SVD path and a lower bound on the fast
+    path. Scratch at o_s: 6n + 4·36 + 12.
+    """
+    o_Q = o_s
+    o_L = o_Q + 6 * n
+    o_Li = o_L + 36
+    o_X = o_Li + 36
+    o_V = o_X + 36
+    o_sg = o_V + 36
+    o_z = o_sg + 6
+    lq(w, b, o_H, n, o_L, o_Q)
+    lo, hi = singular_bounds(w, b, o_L, o_Li)
+    if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
+        lower_solve(w, b, o_L, o_y, o_z)
+        q_transpose(w, b, o_Q, n, o_z, o_x)
+        return 6, lo, True
+    jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
+    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z)
+    q_transpose(w, b, o_Q, n, o_z, o_x)
+    return rank, smallest(w, b, o_sg), False

@@ -1,0 +1,227 @@
+"""Every Jacobian solver's compiled twin against its readable numpy step.
+
+A step from the same state goes through ``track`` twice: on a noise-free ModelPlant (the
+compiled lane, the twin) and on ``tests.helpers.Sensor`` (the generic lane, the reference).
+Where the reference is itself well conditioned the two agree to 1e-12; where it is not (DLS
+with a small damping, CGLS run to the task rank), to the reference's own sensitivity: how
+far its step moves when q moves by one part in 1e15 (three random nudges).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.batch import TrackTask, run_chunk
+from fpik_pin.perturb import perturbed_twin
+from fpik_pin.solvers import (
+    BroydenSolver,
+    DampedLeastSquaresSolver,
+    JacobianTransposeSolver,
+    KrylovFPISolver,
+    OracleSolver,
+    PseudoinverseSolver,
+    TruncatedSVDSolver,
+)
+from fpik_pin.tracking import fast
+from tests.helpers import Q0, Sensor, scenario1_targets
+
+#: Agreement of a well-conditioned step, relative to the step's scale max(1, |Δq|).
+REFERENCE_TOL = 1e-12
+#: How many times the reference's own rounding sensitivity a twin may differ by.
+SENSITIVITY_FACTOR = 50.0
+#: q's relative perturbation that measures the reference's sensitivity.
+NUDGE = 1e-15
+ONE_STEP = fp.Schedule(first=1, first_points=1, rest=1)
+SCHEDULE = fp.Schedule(first=10, first_points=3, rest=4)
+F = np.r_[np.full(9, 0.3), 1.0, 0.8, 1.0]
+
+SOLVERS = {
+    "jt": lambda exact, W: JacobianTransposeSolver(F=F, W=W),
+    "pinv": lambda exact, W: PseudoinverseSolver(gain=0.7, F=F, W=W),
+    "dls": lambda exact, W: DampedLeastSquaresSolver(F=F, W=W),
+    "dls-adaptive": lambda exact, W: DampedLeastSquaresSolver(
+        adaptive=True, sigma_threshold=2.0, F=F, W=W
+    ),
+    "svd": lambda exact, W: TruncatedSVDSolver(F=F, W=W),
+    "svd-cut": lambda exact, W: TruncatedSVDSolver(threshold=0.3, F=F, W=W),
+    "fpi-krylov": lambda exact, W: KrylovFPISolver(F=F, W=W),
+    "fpi-krylov-2": lambda exact, W: KrylovFPISolver(sweeps=2, F=F, W=W),
+    "broyden": lambda exact, W: BroydenSolver(mu=1e-3, F=F, W=W),
+    "broyden-none": lambda exact, W: BroydenSolver(
+        anchor="none", reset_on_growth=2.0, mu=1e-3, F=F, W=W
+    ),
+    "oracle": lambda exact, W: OracleSolver(exact, F=F, W=W),
+}
+
+
+@pytest.fixture(scope="module")
+def arms():
+    paper_nominal = fp.load_robot("paper:nominal")
+    paper_exact = fp.load_robot("paper:exact")
+    panda = fp.Robot.from_example_robot_data("panda")
+    panda_exact, _ = perturbed_twin(panda, np.random.default_rng(3))
+    return {"paper": (paper_nominal, paper_exact), "panda": (panda, panda_exact)}
+
+
+def _sensitivity(run, reference, q):
+    """How far the reference moves when q moves by NUDGE (relative): its rounding noise."""
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(3):
+        nudged = run(q + NUDGE * np.maximum(1.0, np.abs(q)) * rng.standard_normal(q.size))
+        if nudged.shape == reference.shape:
+            worst = max(worst, float(np.abs(nudged - reference).max()))
+    return worst
+
+
+def _weights(robot):
+    return np.linspace(0.5, 1.0, robot.nq)
+
+
+def _one_step(nominal, exact, make, q, target, plant=None):
+    W = _weights(nominal)
+    plant = plant if plant is not None else fp.ModelPlant(exact)
+    return fp.track(nominal, plant, target[None], q, make(exact, W), ONE_STEP)
+
+
+def _assert_step(nominal, exact, make, q, target):
+    """The twin's step against the reference's, from q toward target."""
+    twin = _one_step(nominal, exact, make, q, target)
+    ref = _one_step(nominal, exact, make, q, target, Sensor(exact))
+    assert twin.status == ref.status
+    if ref.status != "ok":
+        return
+    scale = max(1.0, float(np.abs(ref.q[0] - q).max()))
+    sensitivity = _sensitivity(
+        lambda q_: _one_step(nominal, exact, make, q_, target, Sensor(exact)).q, ref.q, q
+    )
+    tol = max(REFERENCE_TOL * scale, SENSITIVITY_FACTOR * sensitivity)
+    np.testing.assert_allclose(twin.q[0], ref.q[0], rtol=0, atol=tol)
+    for key in ref.diagnostics:
+        np.testing.assert_allclose(
+            twin.diagnostics[key], ref.diagnostics[key], rtol=1e-9, atol=tol, err_msg=key
+        )
+
+
+@pytest.mark.parametrize("arm", ["paper", "panda"])
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_twin_steps_match_the_reference(arms, arm, name):
+    nominal, exact = arms[arm]
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        q = nominal.random_configuration(rng)
+        target = exact.pose12(q + 0.1 * rng.standard_normal(nominal.nq))
+        _assert_step(nominal, exact, SOLVERS[name], q, target)
+
+
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_twin_steps_match_on_adversarial_inputs(arms, name):
+    nominal, exact = arms["paper"]
+    make = SOLVERS[name]
+    q_straight = np.zeros(nominal.nq)  # stretched out: a singular Jacobian
+    q = Q0.copy()
+    far = exact.pose12(q).copy()
+    far[9:] += np.array([3e3, -2e3, 1e3])  # a huge position error [m]
+    flipped = exact.pose12(q).copy()
+    flipped[:9] = (exact.placement(q).rotation @ np.diag([-1.0, -1.0, 1.0])).reshape(9)
+    cases = [
+        (q_straight, exact.pose12(q_straight + 0.01)),  # singular
+        (q_straight, exact.pose12(q_straight)),  # singular and zero error
+        (q, exact.pose12(q)),  # zero error
+        (q, far),
+        (q, flipped),  # the orientation error at π
+    ]
+    for q_start, target in cases:
+        _assert_step(nominal, exact, make, q_start, target)
+
+
+def _run(nominal, plant, make, exact, q0, targets, joint_limits="ignore"):
+    return fp.track(
+        nominal, plant, targets, q0, make(exact, _weights(nominal)), SCHEDULE,
+        joint_limits=joint_limits,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("joint_limits", ["ignore", "clamp"])
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
+    nominal, exact = arms["paper"]
+    make = SOLVERS[name]
+    targets = scenario1_targets(nominal, 30)
+    twin = _run(nominal, fp.ModelPlant(exact), make, exact, Q0, targets, joint_limits)
+    ref = _run(nominal, Sensor(exact), make, exact, Q0, targets, joint_limits)
+    assert twin.status == ref.status
+    assert twin.measurements == ref.measurements
+    sensitivity = _sensitivity(
+        lambda q_: _run(nominal, Sensor(exact), make, exact, q_, targets, joint_limits).q,
+        ref.q,
+        Q0,
+    )
+    tol = max(REFERENCE_TOL, SENSITIVITY_FACTOR * sensitivity)
+    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
+    if joint_limits == "clamp":
+        assert np.all(twin.q >= nominal.lower) and np.all(twin.q <= nominal.upper)
+
+
+def test_every_solver_takes_the_compiled_lane(arms):
+    nominal, exact = arms["paper"]
+    targets = scenario1_targets(nominal, 3)
+    for name, make in SOLVERS.items():
+        run = TrackTask(
+            nominal, fp.ModelPlant(exact), targets, Q0, make(exact, None), SCHEDULE
+        ).prepared()
+        assert fast.fusable(run), name
+        run = TrackTask(nominal, Sensor(exact), targets, Q0, make(exact, None), SCHEDULE).prepared()
+        assert not fast.fusable(run), name
+
+
+def test_the_oracle_needs_its_own_exact_model_for_the_compiled_lane(arms):
+    nominal, exact = arms["paper"]
+    other = fp.load_robot("paper:exact")  # equal, but not the oracle's model
+    targets = scenario1_targets(nominal, 3)
+    run = TrackTask(
+        nominal, fp.ModelPlant(other), targets, Q0, OracleSolver(exact), SCHEDULE
+    ).prepared()
+    assert not fast.fusable(run)
+
+
+def test_lockstep_groups_of_mixed_solvers_are_bit_identical_to_serial(arms):
+    nominal, exact = arms["paper"]
+    targets = scenario1_targets(nominal, 20)
+    rng = np.random.default_rng(11)
+    tasks = []
+    for make in SOLVERS.values():
+        for _ in range(2):
+            q0 = Q0 + 0.05 * rng.standard_normal(nominal.nq)
+            solver = make(exact, _weights(nominal))
+            tasks.append(TrackTask(nominal, fp.ModelPlant(exact), targets, q0, solver, SCHEDULE))
+    grouped = run_chunk(tasks)
+    for task, result in zip(tasks, grouped, strict=True):
+        serial = task.run()
+        assert result.status == serial.status
+        np.testing.assert_array_equal(result.q, serial.q)
+        np.testing.assert_array_equal(result.measured, serial.measured)
+        for key, value in serial.diagnostics.items():
+            np.testing.assert_array_equal(result.diagnostics[key], value)
+
+
+def test_broyden_counts_resets_in_the_compiled_lane(arms):
+    nominal, exact = arms["paper"]
+    targets = scenario1_targets(nominal, 30)
+    solver = BroydenSolver(anchor="none", reset_on_growth=1.01)
+    result = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, solver, SCHEDULE)
+    assert solver.resets == int(np.count_nonzero(result.diagnostics["reset"]))
+
+
+def test_solvers_outside_the_twins_domain_take_the_generic_lane(arms):
+    nominal, exact = arms["paper"]
+    targets = scenario1_targets(nominal, 3)
+    plant = fp.ModelPlant(exact)
+    for solver in (
+        DampedLeastSquaresSolver(mu=0.0),
+        BroydenSolver(mu=0.0),
+        PseudoinverseSolver(rcond=1e-16),
+    ):
+        assert not fast.fusable(TrackTask(nominal, plant, targets, Q0, solver, SCHEDULE).prepared())
