@@ -122,9 +122,9 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         # One plant object for several runs of a group: each run still gets its own data.
         task = _tasks(nominal, exact)[0]
         shared = run_chunk([task] * 3)
-    # The twins and the diverging FPI (4 runs, one grid) in twos, the 7-point run alone; then
-    # the three copies of one task.
-    assert sizes == [2, 2, 1, 2, 1]
+    # The twins and the diverging FPI (4 runs, one grid) in twos, the 7-point run alone, the
+    # pinv run (its own kernel) alone; then the three copies of one task.
+    assert sizes == [2, 2, 1, 1, 2, 1]
     for a, b in zip(chunk, serial, strict=True):
         _assert_identical(a, b)
     for result in shared:
@@ -181,7 +181,9 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
     keys = [fast.lockstep_key(t.prepared()) for t in _tasks(nominal, exact)]
     assert keys[0] == keys[1] == keys[2] == keys[3] is not None
-    assert keys[5] is None and keys[6] is None
+    # pinv has its own compiled kernel; the noisy plant has no kinematics buffers.
+    assert keys[5] is not None and keys[5] != keys[0]
+    assert keys[6] is None
 
 
 def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
