@@ -273,6 +273,41 @@ def commit_rule(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out):
     return OK, math.sqrt(step2)
 
 
+@inline
+def pose_errors(w, b, o_a, o_b):
+    """Position [m] and geodesic orientation [rad] errors between pose12 a and b.
+
+    As :func:`fpik_pin.pose.position_error` and :func:`fpik_pin.pose.orientation_error`:
+    the angle of M = R_aᵀ R_b is atan2(|vee(M - Mᵀ)| / 2, (tr M - 1) / 2).
+    """
+    d2 = 0.0
+    for x in range(9, 12):
+        d = w[b, o_a + x] - w[b, o_b + x]
+        d2 += d * d
+    M00 = M01 = M02 = M10 = M11 = M12 = M20 = M21 = M22 = 0.0
+    for k in range(3):
+        a0 = w[b, o_a + 3 * k]
+        a1 = w[b, o_a + 3 * k + 1]
+        a2 = w[b, o_a + 3 * k + 2]
+        b0 = w[b, o_b + 3 * k]
+        b1 = w[b, o_b + 3 * k + 1]
+        b2 = w[b, o_b + 3 * k + 2]
+        M00 += a0 * b0
+        M01 += a0 * b1
+        M02 += a0 * b2
+        M10 += a1 * b0
+        M11 += a1 * b1
+        M12 += a1 * b2
+        M20 += a2 * b0
+        M21 += a2 * b1
+        M22 += a2 * b2
+    s0 = M21 - M12
+    s1 = M02 - M20
+    s2 = M10 - M01
+    sine = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2) / 2.0
+    return math.sqrt(d2), math.atan2(sine, (M00 + M11 + M22 - 1.0) / 2.0)
+
+
 @jit
 def commit_proposal(proposal, q, limits, clamp, out):
     """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m])."""

@@ -23,11 +23,14 @@ from fpik_pin.kernels.common import (
     T_Q,
     T_QN,
     T_RJ,
+    T_TARGETS,
     T_XM,
     _as_pointer,
     commit_rule,
+    inline,
     jit,
     measure,
+    pose_errors,
 )
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
@@ -46,50 +49,98 @@ def kernel_id(core) -> int:
     raise KeyError(f"kernel {core!r} is not registered in fpik_pin.kernels.lockstep.KERNELS")
 
 
+@inline
+def advance(tab, W, b, i, k, kernel):
+    """Run b's kernel (numbered ``kernel``) and the commit rule; returns the rule's code.
+
+    The step's norm goes to the last diagnostics column; a run whose proposal fails the rule
+    stops with its code in ``W[b, 1]``.
+    """
+    n = tab[b, T_N]
+    J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
+    Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
+    pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
+    if kernel == 0:
+        fpi.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 1:
+        jt.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 2:
+        pinv.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 3:
+        dls.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 4:
+        svd.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 5:
+        fpi_krylov.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 6:
+        broyden.core(W, b, tab, J6w, Rj, pj, k, i)
+    row = W[b]
+    o_qn = tab[b, T_QN]
+    code, norm = commit_rule(
+        row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
+        row, o_qn,
+    )  # fmt: skip
+    W[b, tab[b, T_DIAG] + tab[b, T_NDIAG] * (i + 1) - 1] = norm
+    if code == OK:
+        o_q = tab[b, T_Q]
+        for j in range(n):
+            W[b, o_q + j] = W[b, o_qn + j]
+    else:
+        W[b, 0] = 0.0
+        W[b, 1] = code
+    return code
+
+
 @jit
 def lockstep_step(tab, W, i, k, kernel):
     """Iteration i (at grid point k) of every live run of a group; returns how many stopped.
 
     Measures each live run's plant (from the Pinocchio data its ``forwardKinematics``
-    filled), calls the kernel numbered ``kernel``, then the commit rule; a run whose proposal
-    fails it stops with its code in ``W[b, 1]``.
+    filled), then :func:`advance`.
     """
     stopped = 0
     for b in range(W.shape[0]):
         if W[b, 0] == 0.0:
             continue
-        n = tab[b, T_N]
         measure(tab, b, W, tab[b, T_XM])
-        J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
-        Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
-        pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
-        if kernel == 0:
-            fpi.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 1:
-            jt.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 2:
-            pinv.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 3:
-            dls.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 4:
-            svd.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 5:
-            fpi_krylov.core(W, b, tab, J6w, Rj, pj, k, i)
-        elif kernel == 6:
-            broyden.core(W, b, tab, J6w, Rj, pj, k, i)
-        row = W[b]
-        o_qn = tab[b, T_QN]
-        code, norm = commit_rule(
-            row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
-            row, o_qn,
-        )  # fmt: skip
-        W[b, tab[b, T_DIAG] + tab[b, T_NDIAG] * (i + 1) - 1] = norm
-        if code == OK:
-            o_q = tab[b, T_Q]
-            for j in range(n):
-                W[b, o_q + j] = W[b, o_qn + j]
-        else:
-            W[b, 0] = 0.0
-            W[b, 1] = code
+        if advance(tab, W, b, i, k, kernel) != OK:
             stopped += 1
     return stopped
+
+
+#: What :func:`point_step` returns besides a stop (the commit rule's code, negated).
+STEPPED, REACHED, STALLED = 0, 1, 2
+#: A point-IK start makes progress when its error falls below (1 - this) × its best so far.
+STALL_GAIN = 0.01
+
+
+@jit
+def point_step(tab, W, i, kernel, tol_p, tol_o, probe):
+    """Point IK's iteration i of the one run of ``W``: measure, test, step.
+
+    Returns :data:`REACHED` when the measured pose is within tol_p [m] and tol_o [rad] of the
+    target (nothing stepped), :data:`STALLED` when ``probe = [patience, best, since]`` says
+    the error has not improved by :data:`STALL_GAIN` in ``patience`` iterations (patience 0:
+    never), minus the commit rule's code when the step was refused, else :data:`STEPPED`.
+    The error for stalls is max(position / tol_p, orientation / tol_o).
+    """
+    measure(tab, 0, W, tab[0, T_XM])
+    ep, eo = pose_errors(W, 0, tab[0, T_TARGETS], tab[0, T_XM])
+    if ep <= tol_p and eo <= tol_o:
+        return REACHED
+    if probe[0] > 0:
+        e = max(ep / tol_p, eo / tol_o)
+        if e < probe[1] * (1.0 - STALL_GAIN):
+            probe[1] = e
+            probe[2] = i
+        elif i - probe[2] >= probe[0]:
+            return STALLED
+    code = advance(tab, W, 0, i, 0, kernel)
+    return STEPPED if code == OK else -code
+
+
+@jit
+def point_errors(tab, W):
+    """The one run's measured pose at its q (into its xm) and its errors to the target."""
+    measure(tab, 0, W, tab[0, T_XM])
+    return pose_errors(W, 0, tab[0, T_TARGETS], tab[0, T_XM])

@@ -1,15 +1,27 @@
-"""Point IK: iterate toward one target until both tolerances hold, optionally with restarts."""
+"""Point IK: iterate toward one target until both tolerances hold, optionally with restarts.
+
+A solver with a compiled twin on a noise-free model plant runs the compiled inner loop: per
+iteration one compiled call (:func:`fpik_pin.kernels.lockstep.point_step`: measure, test the
+tolerances and the stall rule, the solver's kernel, the commit rule) and the two Pinocchio
+calls; the workspace is built once and reused by every restart. Any other solver or plant
+runs the same loop in Python (``solver.step`` / ``plant.measure``), with the same rules.
+"""
 
 from __future__ import annotations
+
+import math
+import time
 
 import numpy as np
 
 from fpik_pin.exceptions import MeasurementError, ParameterError
+from fpik_pin.kernels import lockstep
 from fpik_pin.kernels.common import OK
 from fpik_pin.plant import Plant
 from fpik_pin.pose import check_pose12, orientation_error, position_error
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
+from fpik_pin.tracking import fast
 from fpik_pin.tracking.driver import (
     JointLimits,
     Run,
@@ -38,6 +50,161 @@ def _check_tolerance(name: str, value: object) -> float:
     return float(value)
 
 
+def _check_patience(value: object) -> int:
+    if value is None:
+        return 0
+    return _check_count("patience", value, 1)
+
+
+def _check_budget(value: object) -> float | None:
+    if value is None:
+        return None
+    return _check_tolerance("time_budget", value)
+
+
+#: Statuses of a start that ended early.
+STALLED = "stalled"
+OUT_OF_TIME = "time budget spent"
+#: The time budget is checked every this many iterations (a clock read costs ~50 ns).
+CLOCK_EVERY = 8
+
+
+class _Point:
+    """One (robot, plant, solver, target) of point IK, for any number of starts."""
+
+    def __init__(self, robot, plant, solver, target, max_iter, joint_limits, limits):
+        self.robot, self.plant, self.solver, self.target = robot, plant, solver, target
+        self.max_iter, self.joint_limits, self.limits = max_iter, joint_limits, limits
+        self.lane: fast.CompiledLane | None = None
+        self.compiled_ok: bool | None = None
+
+    def _run(self, q0: np.ndarray) -> Run:
+        return Run(self.robot, self.plant, self.solver, self.target[None, :], q0, np.zeros(1),
+                   None, [self.max_iter], self.joint_limits, self.limits)  # fmt: skip
+
+    def start(self, q0, tol_p, tol_o, patience, deadline) -> SolveResult:
+        """One start from q0 (the solver is reset here)."""
+        self.solver.reset(self.robot, q0)
+        run = self._run(q0)
+        if self.compiled_ok is None:
+            self.compiled_ok = fast.fusable(run)
+        if self.compiled_ok:
+            return self._compiled(run, tol_p, tol_o, patience, deadline)
+        return self._generic(run, tol_p, tol_o, patience, deadline)
+
+    def _compiled(self, run, tol_p, tol_o, patience, deadline) -> SolveResult:
+        if self.lane is None:
+            self.lane = lane = fast.CompiledLane([run])
+            compiled = lane.compiled[0]
+        else:  # a restart: the same workspace, a fresh q and solver state
+            lane = self.lane
+            compiled = self.solver.compiled_step()
+            lane.compiled[0] = compiled
+            at, w = lane.at, lane.W[0]
+            w[0], w[1] = 1.0, 0.0
+            w[at["q"] : at["q"] + lane.n] = run.q0
+            w[at["par"] : at["st"]] = compiled.par
+            w[at["st"] : at["xm"]] = compiled.state
+            lane.live_runs = [0]
+            lane._index_nominals()
+            lane._kinematics()
+        tab, W, kernel = lane.tab, lane.W, lane.kernel
+        kinematics = lane._kinematics
+        probe = np.array([float(patience), math.inf, 0.0])
+        step = lockstep.point_step
+        status, it, code = "max_iter", 0, lockstep.STEPPED
+        while it < self.max_iter:
+            code = step(tab, W, it, kernel, tol_p, tol_o, probe)
+            if code != lockstep.STEPPED:
+                break
+            it += 1
+            kinematics()
+            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+                status = OUT_OF_TIME
+                break
+        steps = it
+        if code == lockstep.REACHED:
+            status = "converged"
+        elif code == lockstep.STALLED:
+            status = STALLED
+        elif code < 0:
+            status, it = stop_status(-code), it + 1
+        ep, eo = lockstep.point_errors(tab, W)
+        if status in ("max_iter", OUT_OF_TIME) and ep <= tol_p and eo <= tol_o:
+            status = "converged"
+        at = lane.at
+        w = W[0]
+        compiled.state[:] = w[at["st"] : at["xm"]]
+        if compiled.finish is not None:
+            diag = w[at["diag"] : at["diag"] + lane.n_diag * steps].reshape(steps, -1)
+            keys = (*compiled.diag_keys, "step_norm")
+            compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
+        if hasattr(self.plant, "calls"):
+            self.plant.calls += 1 + steps
+        f = w[at["xm"] : at["xm"] + 12]
+        return SolveResult(
+            q=w[at["q"] : at["q"] + lane.n].copy(),
+            position_error=float(position_error(self.target, f)),
+            orientation_error=float(orientation_error(self.target, f)),
+            iterations=it,
+            measurements=1 + steps,
+            status=status,
+        )
+
+    def _generic(self, run, tol_p, tol_o, patience, deadline) -> SolveResult:
+        robot, solver, target = self.robot, self.solver, self.target
+        q = run.q0
+        reader = Reader(self.plant)
+        f = first_reading(reader, q)
+        best, since = math.inf, 0
+
+        def errors(pose: np.ndarray) -> tuple[float, float]:
+            return float(position_error(target, pose)), float(orientation_error(target, pose))
+
+        it = 0
+        status = "max_iter"
+        while it < self.max_iter:
+            ep, eo = errors(f)
+            if ep <= tol_p and eo <= tol_o:
+                status = "converged"
+                break
+            if patience:
+                e = max(ep / tol_p, eo / tol_o)
+                if e < best * (1.0 - lockstep.STALL_GAIN):
+                    best, since = e, it
+                elif it - since >= patience:
+                    status = STALLED
+                    break
+            q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
+            it += 1
+            if code != OK:
+                status = stop_status(code)
+                break
+            try:
+                f_new = reader.read(q_new)
+            except MeasurementError as exc:
+                status = f"plant fault: {exc}"
+                break
+            if f_new is not None:
+                q, f = q_new, f_new
+            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+                status = OUT_OF_TIME
+                break
+        if status in ("max_iter", OUT_OF_TIME):
+            ep, eo = errors(f)
+            if ep <= tol_p and eo <= tol_o:
+                status = "converged"
+        ep, eo = errors(f)
+        return SolveResult(
+            q=q,
+            position_error=ep,
+            orientation_error=eo,
+            iterations=it,
+            measurements=reader.measurements,
+            status=status,
+        )
+
+
 def solve(
     robot: Robot,
     plant: Plant,
@@ -49,6 +216,8 @@ def solve(
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
     joint_limits: JointLimits = "ignore",
+    patience: int | None = None,
+    time_budget: float | None = None,
 ) -> SolveResult:
     """Point IK: iterate toward one target pose until both tolerances hold.
 
@@ -63,6 +232,11 @@ def solve(
         max_iter: Iteration budget, >= 1.
         joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
             limits (see :func:`~fpik_pin.tracking.track`).
+        patience: Stop early (status ``"stalled"``) when the error, max(position error /
+            tol_position, orientation error / tol_orientation), has not fallen by 1 % in
+            this many iterations; None: never.
+        time_budget: Stop (status ``"time budget spent"``) after this many seconds; None:
+            no limit.
 
     Returns:
         The final q, errors, iteration count and status.
@@ -73,50 +247,14 @@ def solve(
     max_iter = _check_count("max_iter", max_iter, 1)
     tol_position = _check_tolerance("tol_position", tol_position)
     tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
+    patience = _check_patience(patience)
+    budget = _check_budget(time_budget)
+    deadline = None if budget is None else time.perf_counter() + budget
     solver = solver if solver is not None else PseudoinverseSolver()
     if not isinstance(solver, Solver):
         raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
-    solver.reset(robot, q)
-    run = Run(robot, plant, solver, target[None, :], q, np.zeros(1), None, [max_iter],
-              joint_limits, limits)  # fmt: skip
-    reader = Reader(plant)
-    f = first_reading(reader, q)
-
-    def reached(pose: np.ndarray) -> bool:
-        return bool(
-            position_error(target, pose) <= tol_position
-            and orientation_error(target, pose) <= tol_orientation
-        )
-
-    it = 0
-    status = "max_iter"
-    while it < max_iter:
-        if reached(f):
-            status = "converged"
-            break
-        q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
-        it += 1
-        if code != OK:
-            status = stop_status(code)
-            break
-        try:
-            f_new = reader.read(q_new)
-        except MeasurementError as exc:
-            status = f"plant fault: {exc}"
-            break
-        if f_new is not None:
-            q, f = q_new, f_new
-    else:
-        if reached(f):
-            status = "converged"
-    return SolveResult(
-        q=q,
-        position_error=float(position_error(target, f)),
-        orientation_error=float(orientation_error(target, f)),
-        iterations=it,
-        measurements=reader.measurements,
-        status=status,
-    )
+    point = _Point(robot, plant, solver, target, max_iter, joint_limits, limits)
+    return point.start(q, tol_position, tol_orientation, patience, deadline)
 
 
 def solve_with_restarts(
@@ -132,6 +270,8 @@ def solve_with_restarts(
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
     joint_limits: JointLimits = "ignore",
+    patience: int | None = None,
+    time_budget: float | None = None,
 ) -> tuple[SolveResult, int]:
     """Point IK from q0, then from random configurations until one run converges.
 
@@ -141,12 +281,16 @@ def solve_with_restarts(
         target: Target pose, pose12, shape (12,).
         q0: The first start configuration.
         solver: As in :func:`solve` (default: pseudoinverse).
-        restarts: How many extra starts, drawn by ``robot.random_configuration``, ≥ 0.
+        restarts: How many extra starts, drawn uniformly within the joint limits
+            (``robot.random_configuration``), ≥ 0.
         rng: Their random generator (default: seeded with 0, so runs repeat exactly).
         tol_position: Position tolerance [m].
         tol_orientation: Orientation tolerance (geodesic) [rad].
         max_iter: Iterations per start.
         joint_limits: ``"ignore"`` or ``"clamp"`` (as in :func:`solve`).
+        patience: As in :func:`solve`: a stalled start gives way to the next one.
+        time_budget: Seconds for all starts together (as TRAC-IK's timeout); None: no limit.
+            When it runs out, the best result so far is returned.
 
     Returns:
         (the first converged result, or the one with the smallest position error when none
@@ -158,27 +302,31 @@ def solve_with_restarts(
     restarts = _check_count("restarts", restarts, 0)
     if rng is not None and not isinstance(rng, np.random.Generator):
         raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    limits = check_joint_limits(joint_limits, robot)
+    target = check_pose12(target, "target")
+    start = check_inputs(robot, plant, q0)
+    max_iter = _check_count("max_iter", max_iter, 1)
+    tol_position = _check_tolerance("tol_position", tol_position)
+    tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
+    patience = _check_patience(patience)
+    budget = _check_budget(time_budget)
+    deadline = None if budget is None else time.perf_counter() + budget
     rng = rng if rng is not None else np.random.default_rng(0)
+    solver = solver if solver is not None else PseudoinverseSolver()
+    if not isinstance(solver, Solver):
+        raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
+    point = _Point(robot, plant, solver, target, max_iter, joint_limits, limits)
     best: SolveResult | None = None
-    start = np.asarray(q0, dtype=float)
     for attempt in range(restarts + 1):
         if attempt:
             start = robot.random_configuration(rng)
-        result = solve(
-            robot,
-            plant,
-            target,
-            start,
-            solver,
-            tol_position=tol_position,
-            tol_orientation=tol_orientation,
-            max_iter=max_iter,
-            joint_limits=joint_limits,
-        )
+        result = point.start(start, tol_position, tol_orientation, patience, deadline)
         if result.converged:
             return result, attempt + 1
         if best is None or result.position_error < best.position_error:
             best = result
+        if deadline is not None and time.perf_counter() > deadline:
+            return best, attempt + 1
     assert best is not None
     return best, restarts + 1
 
