@@ -51,6 +51,7 @@ from fpik_pin.solvers import (
 )
 from fpik_pin.tracking import (
     PAPER_SCHEDULE,
+    PointIK,
     Schedule,
     SolveResult,
     StepRejectedError,
@@ -85,6 +86,7 @@ __all__ = [
     "ParameterError",
     "PlaneRotation",
     "Plant",
+    "PointIK",
     "PoseError",
     "PseudoinverseSolver",
     "ResultFileError",

@@ -63,13 +63,13 @@ def test_joint_limits_reach_the_point_ik(capsys, panda_target, monkeypatch):
     import fpik_pin.tracking
 
     seen = []
-    real = fpik_pin.tracking.solve
+    real = fpik_pin.tracking.solve_with_restarts
 
     def spy(*args, **kwargs):
         seen.append(kwargs.get("joint_limits"))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(fpik_pin.tracking, "solve", spy)
+    monkeypatch.setattr(fpik_pin.tracking, "solve_with_restarts", spy)
     for mode in ("clamp", "ignore"):
         run_cli(["solve", "--robot", "panda", *_target_args(panda_target), "--joint-limits",
                  mode, "--quiet"], capsys)  # fmt: skip
@@ -129,6 +129,24 @@ def test_unreachable_target_exits_1(capsys):
     assert code == 1 and not res["converged"] and res["position_error"] > 1.0
 
 
+def test_solve_with_restarts_patience_and_a_time_budget(capsys):
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    target = ur5.pose12(np.array([2.5, -2.0, 2.2, 1.0, -2.5, 0.4]))
+    where = [f"--position={','.join(map(repr, target[9:].tolist()))}",
+             f"--quat={','.join(map(repr, to_quaternion(target).tolist()))}"]  # fmt: skip
+    argv = ["solve", "--robot", "ur5", *where, "--json", "--max-iter", "40",
+            "--joint-limits", "clamp", "--tol-position", "1e-5", "--tol-orientation", "1e-5"]  # fmt: skip
+    code, out, _ = run_cli([*argv, "--restarts", "30", "--patience", "8"], capsys)
+    res = json.loads(out)
+    assert code == 0 and res["converged"] and res["starts"] >= 1
+    q = np.array(res["q"])
+    assert np.all(q >= ur5.lower) and np.all(q <= ur5.upper)
+    again = json.loads(run_cli([*argv, "--restarts", "30", "--patience", "8"], capsys)[1])
+    assert again["q"] == res["q"]  # the restarts' seed makes runs repeat
+    code, out, _ = run_cli([*argv, "--restarts", "30", "--time-budget", "1e-9"], capsys)
+    assert json.loads(out)["starts"] == 1 or json.loads(out)["converged"]
+
+
 def test_solve_bad_inputs(capsys, panda_target):
     t = _target_args(panda_target)
     cases = [
@@ -144,6 +162,9 @@ def test_solve_bad_inputs(capsys, panda_target):
         (["solve", "--robot", "panda", *t, "--target", "x.csv"], "not both"),
         (["solve", "--robot", "nope", *t], "nope"),
         (["solve", "--robot", "panda", *t, "--joint-limits", "soft"], "clamp"),
+        (["solve", "--robot", "panda", *t, "--restarts", "-1"], "--restarts"),
+        (["solve", "--robot", "panda", *t, "--patience", "0"], "--patience"),
+        (["solve", "--robot", "panda", *t, "--time-budget", "0"], "--time-budget"),
     ]
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)

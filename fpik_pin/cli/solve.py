@@ -85,7 +85,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=positive_int,
         default=500,
         metavar="N",
-        help="iteration budget (default 500)",
+        help="iteration budget per start (default 500)",
+    )
+    g.add_argument(
+        "--restarts",
+        type=nonnegative_int,
+        default=0,
+        metavar="N",
+        help="after q0, up to N more starts drawn uniformly within the joint limits (default 0)",
+    )
+    g.add_argument(
+        "--restart-seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the restarts' random starts (default 0)",
+    )
+    g.add_argument(
+        "--patience",
+        type=positive_int,
+        metavar="N",
+        help="end a start whose error has not fallen by 1%% in N iterations (default: never)",
+    )
+    g.add_argument(
+        "--time-budget",
+        type=positive_float,
+        metavar="S",
+        help="seconds for all starts together, as TRAC-IK's timeout (default: no limit)",
     )
     g.add_argument("--json", action="store_true", help="print the result as JSON")
     add_common(p)
@@ -126,7 +152,7 @@ def _target(args: argparse.Namespace) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik solve``."""
-    from fpik_pin.tracking import solve
+    from fpik_pin.tracking import solve_with_restarts
     from fpik_pin.trajectories import home_configuration
 
     target = _target(args)
@@ -137,16 +163,20 @@ def run(args: argparse.Namespace) -> int:
     q0 = parse_q(args.q0, nominal)
     if q0 is None:
         q0 = home_configuration(nominal)
-    res = solve(
+    res, starts = solve_with_restarts(
         nominal,
         plant,
         target,
         q0,
         solver,
+        restarts=args.restarts,
+        rng=np.random.default_rng(args.restart_seed),
         tol_position=args.tol_position,
         tol_orientation=args.tol_orientation,
         max_iter=args.max_iter,
         joint_limits=args.joint_limits,
+        patience=args.patience,
+        time_budget=args.time_budget,
     )
     reached = models.exact.pose12(res.q)
     out = {
@@ -158,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
         "orientation_error": res.orientation_error,
         "iterations": res.iterations,
         "measurements": res.measurements,
+        "starts": starts,
         "solver": solver.name,
         "joint_limits": args.joint_limits,
         "robot": nominal.source,
@@ -171,7 +202,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         say(
             args,
-            f"{res.status} after {res.iterations} iterations ({solver.name} on "
+            f"{res.status} after {res.iterations} iterations"
+            f"{f' (start {starts})' if starts > 1 else ''} ({solver.name} on "
             f"{nominal.name}, frame {nominal.frame})",
         )
         width = max(len(n) for n in nominal.joint_names)

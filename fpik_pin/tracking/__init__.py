@@ -6,7 +6,7 @@
   the generic lane.
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
 * :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
-* :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`.
+* :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`, :class:`PointIK`.
 * :mod:`~fpik_pin.tracking.result`: :class:`TrackResult` (npz I/O), :class:`SolveResult`.
 """
 
@@ -14,7 +14,7 @@ from fpik_pin.kernels.common import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
 from fpik_pin.tracking.driver import JOINT_LIMITS, RECORDS, JointLimits, track, track_open_loop
 from fpik_pin.tracking.online import StepRejectedError, Tracker
-from fpik_pin.tracking.point import solve, solve_with_restarts
+from fpik_pin.tracking.point import PointIK, solve, solve_with_restarts
 from fpik_pin.tracking.result import SolveResult, TrackResult, package_versions, robot_info
 from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
 from fpik_pin.tracking.sensor import MEASURED_ROTATION_TOL
@@ -26,6 +26,7 @@ __all__ = [
     "PAPER_SCHEDULE",
     "RECORDS",
     "JointLimits",
+    "PointIK",
     "Schedule",
     "SolveResult",
     "StepRejectedError",

@@ -69,34 +69,112 @@ OUT_OF_TIME = "time budget spent"
 CLOCK_EVERY = 8
 
 
-class _Point:
-    """One (robot, plant, solver, target) of point IK, for any number of starts."""
+class PointIK:
+    """Point IK on one robot for many targets: checked once, the workspace built once.
 
-    def __init__(self, robot, plant, solver, target, max_iter, joint_limits, limits):
-        self.robot, self.plant, self.solver, self.target = robot, plant, solver, target
-        self.max_iter, self.joint_limits, self.limits = max_iter, joint_limits, limits
+    TRAC-IK's usage: build it, then call :meth:`solve` per target. :func:`solve` and
+    :func:`solve_with_restarts` are one-call forms of it.
+
+    Args:
+        robot: The nominal model.
+        plant: The real arm (``ModelPlant(robot)`` for plain IK).
+        solver: Default the pseudoinverse (point IK wants fast convergence).
+        tol_position: Position tolerance [m], > 0.
+        tol_orientation: Orientation tolerance (geodesic) [rad], > 0.
+        max_iter: Iterations per start, >= 1.
+        joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
+            limits (see :func:`~fpik_pin.tracking.track`).
+        restarts: Extra starts per target after the given q0, drawn uniformly within the
+            joint limits (as ``robot.random_configuration``), >= 0.
+        rng: Their random generator (default: seeded with 0, so runs repeat exactly).
+        patience: Stop a start early (status ``"stalled"``) when its error, max(position error /
+            tol_position, orientation error / tol_orientation), has not fallen by 1 % in this
+            many iterations; None: never.
+        time_budget: Seconds per target for all its starts together (as TRAC-IK's timeout);
+            when it runs out the best result so far is returned (status ``"time budget
+            spent"`` if that start was cut short); None: no limit.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        plant: Plant,
+        solver: Solver | None = None,
+        *,
+        tol_position: float = 1e-6,
+        tol_orientation: float = 1e-6,
+        max_iter: int = 500,
+        joint_limits: JointLimits = "ignore",
+        restarts: int = 0,
+        rng: np.random.Generator | None = None,
+        patience: int | None = None,
+        time_budget: float | None = None,
+    ):
+        self.limits = check_joint_limits(joint_limits, robot)
+        check_inputs(robot, plant, robot.middle_configuration())
+        self.max_iter = _check_count("max_iter", max_iter, 1)
+        self.tol_p = _check_tolerance("tol_position", tol_position)
+        self.tol_o = _check_tolerance("tol_orientation", tol_orientation)
+        self.restarts = _check_count("restarts", restarts, 0)
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.patience = _check_patience(patience)
+        self.time_budget = _check_budget(time_budget)
+        self.robot, self.plant, self.joint_limits = robot, plant, joint_limits
+        self.solver = solver if solver is not None else PseudoinverseSolver()
+        if not isinstance(self.solver, Solver):
+            raise ParameterError(
+                f"solver must be a fpik_pin Solver, got {type(self.solver).__name__}"
+            )
+        # robot.random_configuration's bounds, drawn from with the same call.
+        lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+        hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+        wide = (hi - lo) > 2 * np.pi
+        self._lo, self._hi = np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
         self.lane: fast.CompiledLane | None = None
         self.compiled_ok: bool | None = None
 
-    def _run(self, q0: np.ndarray) -> Run:
-        return Run(self.robot, self.plant, self.solver, self.target[None, :], q0, np.zeros(1),
-                   None, [self.max_iter], self.joint_limits, self.limits)  # fmt: skip
+    def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[SolveResult, int]:
+        """Point IK toward ``target`` (pose12) from q0, then from random starts.
 
-    def start(self, q0, tol_p, tol_o, patience, deadline) -> SolveResult:
-        """One start from q0 (the solver is reset here)."""
+        Returns:
+            (the first converged result, or the one with the smallest position error when
+            none converged; the number of starts used).
+        """
+        target = check_pose12(target, "target")
+        start = check_inputs(self.robot, self.plant, q0)
+        deadline = None if self.time_budget is None else time.perf_counter() + self.time_budget
+        best: SolveResult | None = None
+        for attempt in range(self.restarts + 1):
+            if attempt:
+                start = self.rng.uniform(self._lo, self._hi)
+            result = self._start(target, start, deadline)
+            if result.converged:
+                return result, attempt + 1
+            if best is None or result.position_error < best.position_error:
+                best = result
+            if deadline is not None and time.perf_counter() > deadline:
+                return best, attempt + 1
+        assert best is not None
+        return best, self.restarts + 1
+
+    def _start(self, target, q0, deadline) -> SolveResult:
         self.solver.reset(self.robot, q0)
-        run = self._run(q0)
+        run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
+                  [self.max_iter], self.joint_limits, self.limits)  # fmt: skip
         if self.compiled_ok is None:
             self.compiled_ok = fast.fusable(run)
         if self.compiled_ok:
-            return self._compiled(run, tol_p, tol_o, patience, deadline)
-        return self._generic(run, tol_p, tol_o, patience, deadline)
+            return self._compiled(run, deadline)
+        return self._generic(run, deadline)
 
-    def _compiled(self, run, tol_p, tol_o, patience, deadline) -> SolveResult:
+    def _compiled(self, run, deadline) -> SolveResult:
+        tol_p, tol_o, patience = self.tol_p, self.tol_o, self.patience
         if self.lane is None:
             self.lane = lane = fast.CompiledLane([run])
             compiled = lane.compiled[0]
-        else:  # a restart: the same workspace, a fresh q and solver state
+        else:  # the same workspace: a fresh target, q and solver state
             lane = self.lane
             compiled = self.solver.compiled_step()
             lane.compiled[0] = compiled
@@ -105,6 +183,7 @@ class _Point:
             w[at["q"] : at["q"] + lane.n] = run.q0
             w[at["par"] : at["st"]] = compiled.par
             w[at["st"] : at["xm"]] = compiled.state
+            w[at["targets"] : at["targets"] + 12] = run.targets[0]
             lane.live_runs = [0]
             lane._index_nominals()
             lane._kinematics()
@@ -141,18 +220,18 @@ class _Point:
             compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
         if hasattr(self.plant, "calls"):
             self.plant.calls += 1 + steps
-        f = w[at["xm"] : at["xm"] + 12]
         return SolveResult(
             q=w[at["q"] : at["q"] + lane.n].copy(),
-            position_error=float(position_error(self.target, f)),
-            orientation_error=float(orientation_error(self.target, f)),
+            position_error=ep,
+            orientation_error=eo,
             iterations=it,
             measurements=1 + steps,
             status=status,
         )
 
-    def _generic(self, run, tol_p, tol_o, patience, deadline) -> SolveResult:
-        robot, solver, target = self.robot, self.solver, self.target
+    def _generic(self, run, deadline) -> SolveResult:
+        robot, solver, target = self.robot, self.solver, run.targets[0]
+        tol_p, tol_o, patience = self.tol_p, self.tol_o, self.patience
         q = run.q0
         reader = Reader(self.plant)
         f = first_reading(reader, q)
@@ -241,20 +320,11 @@ def solve(
     Returns:
         The final q, errors, iteration count and status.
     """
-    limits = check_joint_limits(joint_limits, robot)
-    target = check_pose12(target, "target")
-    q = check_inputs(robot, plant, q0)
-    max_iter = _check_count("max_iter", max_iter, 1)
-    tol_position = _check_tolerance("tol_position", tol_position)
-    tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
-    patience = _check_patience(patience)
-    budget = _check_budget(time_budget)
-    deadline = None if budget is None else time.perf_counter() + budget
-    solver = solver if solver is not None else PseudoinverseSolver()
-    if not isinstance(solver, Solver):
-        raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
-    point = _Point(robot, plant, solver, target, max_iter, joint_limits, limits)
-    return point.start(q, tol_position, tol_orientation, patience, deadline)
+    point = PointIK(
+        robot, plant, solver, tol_position=tol_position, tol_orientation=tol_orientation,
+        max_iter=max_iter, joint_limits=joint_limits, patience=patience, time_budget=time_budget,
+    )  # fmt: skip
+    return point.solve(target, q0)[0]
 
 
 def solve_with_restarts(
@@ -299,36 +369,12 @@ def solve_with_restarts(
     Raises:
         ParameterError: ``restarts`` < 0.
     """
-    restarts = _check_count("restarts", restarts, 0)
-    if rng is not None and not isinstance(rng, np.random.Generator):
-        raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    limits = check_joint_limits(joint_limits, robot)
-    target = check_pose12(target, "target")
-    start = check_inputs(robot, plant, q0)
-    max_iter = _check_count("max_iter", max_iter, 1)
-    tol_position = _check_tolerance("tol_position", tol_position)
-    tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
-    patience = _check_patience(patience)
-    budget = _check_budget(time_budget)
-    deadline = None if budget is None else time.perf_counter() + budget
-    rng = rng if rng is not None else np.random.default_rng(0)
-    solver = solver if solver is not None else PseudoinverseSolver()
-    if not isinstance(solver, Solver):
-        raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
-    point = _Point(robot, plant, solver, target, max_iter, joint_limits, limits)
-    best: SolveResult | None = None
-    for attempt in range(restarts + 1):
-        if attempt:
-            start = robot.random_configuration(rng)
-        result = point.start(start, tol_position, tol_orientation, patience, deadline)
-        if result.converged:
-            return result, attempt + 1
-        if best is None or result.position_error < best.position_error:
-            best = result
-        if deadline is not None and time.perf_counter() > deadline:
-            return best, attempt + 1
-    assert best is not None
-    return best, restarts + 1
+    point = PointIK(
+        robot, plant, solver, tol_position=tol_position, tol_orientation=tol_orientation,
+        max_iter=max_iter, joint_limits=joint_limits, restarts=restarts, rng=rng,
+        patience=patience, time_budget=time_budget,
+    )  # fmt: skip
+    return point.solve(target, q0)
 
 
-__all__ = ["solve", "solve_with_restarts"]
+__all__ = ["PointIK", "solve", "solve_with_restarts"]

@@ -1,0 +1,129 @@
+"""Point IK (tracking/point.py): the compiled inner loop against the generic one, restarts
+within the limits, early exits on stalls, the time budget, and reuse across targets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.tracking import PointIK, solve, solve_with_restarts
+from tests.helpers import Sensor
+
+#: Point IK's tolerances in these tests [m, rad].
+TOL = 1e-6
+#: Lanes differ in rounding only, but a redundant arm's null-space motion amplifies it (DLS
+#: with μ = 1e-8: by up to σ²/μ ~ 1e8): q agrees to this, the reached poses to TOL.
+LANE_TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return fp.Robot.from_example_robot_data("panda")
+
+
+def _targets(robot, count, seed=4):
+    rng = np.random.default_rng(seed)
+    return [robot.pose12(robot.random_configuration(rng)) for _ in range(count)]
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: fp.PseudoinverseSolver(),
+        lambda: fp.DampedLeastSquaresSolver(mu=1e-8),
+        lambda: fp.KrylovFPISolver(),
+        lambda: fp.TruncatedSVDSolver(threshold=1e-4),
+    ],
+)
+@pytest.mark.parametrize("joint_limits", ["ignore", "clamp"])
+def test_compiled_and_generic_point_ik_agree(panda, make, joint_limits):
+    # Targets a few tenths of a radian from the seed: far ones send the unclamped Newton
+    # steps on paths that amplify rounding, where only the statuses could be compared.
+    seed = panda.middle_configuration()
+    rng = np.random.default_rng(4)
+    near = [panda.pose12(seed + 0.3 * rng.standard_normal(panda.nq)) for _ in range(6)]
+    for target in near:
+        kw = dict(tol_position=TOL, tol_orientation=TOL, max_iter=60, joint_limits=joint_limits)
+        a = solve(panda, fp.ModelPlant(panda), target, seed, make(), **kw)
+        b = solve(panda, Sensor(panda), target, seed, make(), **kw)
+        assert a.status == b.status
+        assert a.iterations == b.iterations and a.measurements == b.measurements
+        np.testing.assert_allclose(a.q, b.q, rtol=0, atol=LANE_TOL)
+        np.testing.assert_allclose(panda.pose12(a.q), panda.pose12(b.q), rtol=0, atol=2 * TOL)
+        if a.converged:
+            assert a.position_error <= TOL and a.orientation_error <= TOL
+
+
+def test_restarts_are_drawn_within_the_limits_and_repeat(panda):
+    seed = panda.middle_configuration()
+    # A gain this small leaves every start where it was drawn: the best result is a start.
+    solver = fp.JacobianTransposeSolver(gain=1e-12)
+    far = _targets(panda, 1)[0]
+    res, starts = solve_with_restarts(
+        panda, fp.ModelPlant(panda), far, seed, solver, restarts=5,
+        rng=np.random.default_rng(9), max_iter=1,
+    )  # fmt: skip
+    assert starts == 6 and not res.converged
+    rng = np.random.default_rng(9)
+    draws = [seed] + [panda.random_configuration(rng) for _ in range(5)]
+    assert min(np.abs(res.q - d).max() for d in draws) < 1e-9
+    for d in draws:
+        assert np.all(d >= panda.lower) and np.all(d <= panda.upper)
+
+
+def test_a_stalled_start_stops_early_in_both_lanes(panda):
+    seed = panda.middle_configuration()
+    unreachable = panda.pose12(seed).copy()
+    unreachable[9:] += [2.0, 0.0, 0.0]  # 2 m beyond the arm's reach
+    kw = dict(tol_position=TOL, tol_orientation=TOL, max_iter=400, patience=10)
+    a = solve(panda, fp.ModelPlant(panda), unreachable, seed, fp.DampedLeastSquaresSolver(), **kw)
+    b = solve(panda, Sensor(panda), unreachable, seed, fp.DampedLeastSquaresSolver(), **kw)
+    assert a.status == b.status == "stalled"
+    assert a.iterations == b.iterations < 400
+
+
+def test_a_spent_time_budget_ends_the_restarts(panda):
+    seed = panda.middle_configuration()
+    unreachable = panda.pose12(seed).copy()
+    unreachable[9:] += [2.0, 0.0, 0.0]
+    for plant in (fp.ModelPlant(panda), Sensor(panda)):
+        res, starts = solve_with_restarts(
+            panda, plant, unreachable, seed, fp.DampedLeastSquaresSolver(), restarts=50,
+            max_iter=400, time_budget=1e-9,
+        )  # fmt: skip
+        assert starts == 1 and res.status == "time budget spent"
+        assert res.iterations < 400
+
+
+def test_one_point_ik_object_equals_fresh_calls(panda):
+    seed = panda.middle_configuration()
+    targets = _targets(panda, 5, seed=8)
+    kw = dict(tol_position=TOL, tol_orientation=TOL, max_iter=60, joint_limits="clamp")
+    point = PointIK(
+        panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8), restarts=10,
+        rng=np.random.default_rng(1), **kw,
+    )  # fmt: skip
+    rng = np.random.default_rng(1)
+    for target in targets:
+        a, na = point.solve(target, seed)
+        b, nb = solve_with_restarts(
+            panda, fp.ModelPlant(panda), target, seed, fp.DampedLeastSquaresSolver(mu=1e-8),
+            restarts=10, rng=rng, **kw,
+        )  # fmt: skip
+        assert na == nb and a.status == b.status and a.iterations == b.iterations
+        np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_bad_point_ik_options(panda):
+    plant = fp.ModelPlant(panda)
+    for kwargs, word in (
+        ({"patience": 0}, "patience"),
+        ({"patience": 2.5}, "patience"),
+        ({"time_budget": -1.0}, "time_budget"),
+        ({"time_budget": float("nan")}, "time_budget"),
+        ({"restarts": -1}, "restarts"),
+    ):
+        with pytest.raises(ParameterError, match=word):
+            PointIK(panda, plant, **kwargs)
