@@ -127,3 +127,28 @@ def test_bad_point_ik_options(panda):
     ):
         with pytest.raises(ParameterError, match=word):
             PointIK(panda, plant, **kwargs)
+
+
+def test_wrap_turns_converged_joints_into_the_limits_or_restarts():
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    plant = fp.ModelPlant(ur5)
+    targets = _targets(ur5, 8, seed=12)
+    rng = np.random.default_rng(3)
+    for target in targets:
+        point = PointIK(ur5, plant, fp.DampedLeastSquaresSolver(mu=1e-8), tol_position=TOL,
+                        tol_orientation=TOL, max_iter=60, joint_limits="wrap")  # fmt: skip
+        res, _ = point.solve(target, ur5.random_configuration(rng) * 3.0)
+        if res.converged:
+            assert np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper)
+            assert res.position_error <= TOL and res.orientation_error <= TOL
+            np.testing.assert_allclose(ur5.pose12(res.q), target, rtol=0, atol=10 * TOL)
+    many = PointIK(ur5, plant, fp.DampedLeastSquaresSolver(mu=1e-8), tol_position=TOL,
+                   tol_orientation=TOL, max_iter=60, joint_limits="wrap", restarts=20)  # fmt: skip
+    for target in targets:
+        res, _ = many.solve(target, ur5.middle_configuration())
+        assert res.converged and np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper)
+
+
+def test_an_unknown_point_ik_limit_mode_lists_the_valid_ones(panda):
+    with pytest.raises(ParameterError, match="ignore, clamp, wrap"):
+        PointIK(panda, fp.ModelPlant(panda), joint_limits="soft")

@@ -9,21 +9,22 @@ runs the same loop in Python (``solver.step`` / ``plant.measure``), with the sam
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from typing import Literal
 
 import numpy as np
 
 from fpik_pin.exceptions import MeasurementError, ParameterError
 from fpik_pin.kernels import lockstep
-from fpik_pin.kernels.common import OK
+from fpik_pin.kernels.common import OK, T_CLAMP
 from fpik_pin.plant import Plant
 from fpik_pin.pose import check_pose12, orientation_error, position_error
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking import fast
 from fpik_pin.tracking.driver import (
-    JointLimits,
     Run,
     check_inputs,
     check_joint_limits,
@@ -62,8 +63,13 @@ def _check_budget(value: object) -> float | None:
     return _check_tolerance("time_budget", value)
 
 
-#: Statuses of a start that ended early.
+#: Statuses of a start that ended early, or whose solution lies outside the joint limits.
 STALLED = "stalled"
+OUTSIDE = "outside the joint limits"
+#: Point IK's joint-limit mode that wraps converged revolute joints into their limits.
+WRAP = "wrap"
+POINT_LIMITS = ("ignore", "clamp", WRAP)
+PointLimits = Literal["ignore", "clamp", "wrap"]
 OUT_OF_TIME = "time budget spent"
 #: The time budget is checked every this many iterations (a clock read costs ~50 ns).
 CLOCK_EVERY = 8
@@ -82,8 +88,12 @@ class PointIK:
         tol_position: Position tolerance [m], > 0.
         tol_orientation: Orientation tolerance (geodesic) [rad], > 0.
         max_iter: Iterations per start, >= 1.
-        joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
-            limits (see :func:`~fpik_pin.tracking.track`).
+        joint_limits: ``"ignore"``, ``"clamp"`` each step into the nominal model's joint
+            limits (see :func:`~fpik_pin.tracking.track`), or ``"wrap"``: steps are not
+            clamped; a converged q has its revolute joints moved by whole turns into their
+            limits, and when it still lies outside them the start fails (status
+            :data:`OUTSIDE`) and the next one follows. Either of the last two returns a q
+            within the limits.
         restarts: Extra starts per target after the given q0, drawn uniformly within the
             joint limits (as ``robot.random_configuration``), >= 0.
         rng: Their random generator (default: seeded with 0, so runs repeat exactly).
@@ -104,13 +114,21 @@ class PointIK:
         tol_position: float = 1e-6,
         tol_orientation: float = 1e-6,
         max_iter: int = 500,
-        joint_limits: JointLimits = "ignore",
+        joint_limits: PointLimits = "ignore",
         restarts: int = 0,
         rng: np.random.Generator | None = None,
         patience: int | None = None,
         time_budget: float | None = None,
     ):
-        self.limits = check_joint_limits(joint_limits, robot)
+        if joint_limits not in POINT_LIMITS:
+            raise ParameterError(
+                f"joint_limits {joint_limits!r} is not one of: {', '.join(POINT_LIMITS)}"
+            )
+        self.wrap = joint_limits == WRAP
+        self.limits = check_joint_limits("clamp" if self.wrap else joint_limits, robot)
+        if self.wrap:
+            joint_limits = "ignore"  # the steps; the limits are enforced on convergence
+            self._turns = np.array([t == "revolute" for t in robot.joint_types])
         check_inputs(robot, plant, robot.middle_configuration())
         self.max_iter = _check_count("max_iter", max_iter, 1)
         self.tol_p = _check_tolerance("tol_position", tol_position)
@@ -160,14 +178,53 @@ class PointIK:
         return best, self.restarts + 1
 
     def _start(self, target, q0, deadline) -> SolveResult:
+        self.target_now = target
+        result = self._iterate(target, q0, deadline, self.joint_limits)
+        if self.wrap and result.converged:
+            result = self._wrapped(result)
+            if result.status == OUTSIDE:
+                # A solution beyond the limits: go on from it clamped into them, where a
+                # redundant arm can often slide to one within.
+                n = self.robot.nq
+                q = np.clip(result.q, self.limits[:n], self.limits[n:])
+                again = self._iterate(target, q, deadline, "clamp")
+                if again.converged:
+                    again = dataclasses.replace(
+                        again, iterations=result.iterations + again.iterations,
+                        measurements=result.measurements + again.measurements,
+                    )  # fmt: skip
+                    return again
+        return result
+
+    def _iterate(self, target, q0, deadline, joint_limits) -> SolveResult:
         self.solver.reset(self.robot, q0)
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
-                  [self.max_iter], self.joint_limits, self.limits)  # fmt: skip
+                  [self.max_iter], joint_limits, self.limits)  # fmt: skip
         if self.compiled_ok is None:
             self.compiled_ok = fast.fusable(run)
-        if self.compiled_ok:
-            return self._compiled(run, deadline)
-        return self._generic(run, deadline)
+        return self._compiled(run, deadline) if self.compiled_ok else self._generic(run, deadline)
+
+    def _wrapped(self, result: SolveResult) -> SolveResult:
+        """A converged result with its revolute joints turned into the limits, or a failure."""
+        n = self.robot.nq
+        lo, hi = self.limits[:n], self.limits[n:]
+        q = result.q
+        turns = np.where(self._turns, np.ceil((lo - q) / (2 * np.pi)), 0.0)
+        moved = q + 2 * np.pi * turns
+        if np.all(moved >= lo) and np.all(moved <= hi):
+            if np.any(turns != 0.0):
+                # The same pose to rounding: measured again, so the errors are at this q.
+                f = self.plant.measure(moved)
+                ep = float(position_error(self.target_now, f))
+                eo = float(orientation_error(self.target_now, f))
+                ok = ep <= self.tol_p and eo <= self.tol_o
+                return dataclasses.replace(
+                    result, q=moved, position_error=ep, orientation_error=eo,
+                    measurements=result.measurements + 1,
+                    status="converged" if ok else "max_iter",
+                )  # fmt: skip
+            return result
+        return dataclasses.replace(result, status=OUTSIDE)
 
     def _compiled(self, run, deadline) -> SolveResult:
         tol_p, tol_o, patience = self.tol_p, self.tol_o, self.patience
@@ -184,6 +241,7 @@ class PointIK:
             w[at["par"] : at["st"]] = compiled.par
             w[at["st"] : at["xm"]] = compiled.state
             w[at["targets"] : at["targets"] + 12] = run.targets[0]
+            lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
             lane.live_runs = [0]
             lane._index_nominals()
             lane._kinematics()
@@ -294,7 +352,7 @@ def solve(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: PointLimits = "ignore",
     patience: int | None = None,
     time_budget: float | None = None,
 ) -> SolveResult:
@@ -309,8 +367,7 @@ def solve(
         tol_position: Position tolerance [m], > 0.
         tol_orientation: Orientation tolerance [rad], > 0.
         max_iter: Iteration budget, >= 1.
-        joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
-            limits (see :func:`~fpik_pin.tracking.track`).
+        joint_limits: ``"ignore"``, ``"clamp"`` or ``"wrap"`` (see :class:`PointIK`).
         patience: Stop early (status ``"stalled"``) when the error, max(position error /
             tol_position, orientation error / tol_orientation), has not fallen by 1 % in
             this many iterations; None: never.
@@ -339,7 +396,7 @@ def solve_with_restarts(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: PointLimits = "ignore",
     patience: int | None = None,
     time_budget: float | None = None,
 ) -> tuple[SolveResult, int]:
@@ -357,7 +414,7 @@ def solve_with_restarts(
         tol_position: Position tolerance [m].
         tol_orientation: Orientation tolerance (geodesic) [rad].
         max_iter: Iterations per start.
-        joint_limits: ``"ignore"`` or ``"clamp"`` (as in :func:`solve`).
+        joint_limits: ``"ignore"``, ``"clamp"`` or ``"wrap"`` (see :class:`PointIK`).
         patience: As in :func:`solve`: a stalled start gives way to the next one.
         time_budget: Seconds for all starts together (as TRAC-IK's timeout); None: no limit.
             When it runs out, the best result so far is returned.
@@ -377,4 +434,4 @@ def solve_with_restarts(
     return point.solve(target, q0)
 
 
-__all__ = ["PointIK", "solve", "solve_with_restarts"]
+__all__ = ["OUTSIDE", "STALLED", "WRAP", "PointIK", "solve", "solve_with_restarts"]
