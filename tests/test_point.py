@@ -152,3 +152,28 @@ def test_wrap_turns_converged_joints_into_the_limits_or_restarts():
 def test_an_unknown_point_ik_limit_mode_lists_the_valid_ones(panda):
     with pytest.raises(ParameterError, match="ignore, clamp, wrap"):
         PointIK(panda, fp.ModelPlant(panda), joint_limits="soft")
+
+
+def test_the_fast_target_check_agrees_with_check_pose12(panda):
+    from fpik_pin.exceptions import PoseError
+    from fpik_pin.kernels.common import pose12_ok
+    from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12
+
+    good = _targets(panda, 3)
+    flipped = good[0].copy()
+    flipped[6:9] *= -1.0  # det -1
+    skewed = good[1].copy()
+    skewed[0] += 10 * ORTHONORMAL_TOL
+    nan = good[2].copy()
+    nan[10] = np.nan
+    point = PointIK(panda, fp.ModelPlant(panda), max_iter=1)
+    for x in [*good, flipped, skewed, nan]:
+        try:
+            check_pose12(x)
+            valid = True
+        except PoseError:
+            valid = False
+        assert pose12_ok(x, ORTHONORMAL_TOL) == valid
+        if not valid:
+            with pytest.raises(PoseError, match="target"):
+                point.solve(x, panda.middle_configuration())

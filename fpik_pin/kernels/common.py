@@ -309,6 +309,29 @@ def pose_errors(w, b, o_a, o_b):
 
 
 @jit
+def pose12_ok(x, tol):
+    """Whether pose12 x (12,) passes :func:`fpik_pin.pose.check_pose12`'s test, fast.
+
+    Finite, max |RᵀR - I| <= tol, det R > 0; a caller that gets False calls check_pose12
+    for the error message.
+    """
+    for j in range(12):
+        if not math.isfinite(x[j]):
+            return False
+    for i in range(3):
+        for k in range(3):
+            g = x[i] * x[k] + x[3 + i] * x[3 + k] + x[6 + i] * x[6 + k]
+            if abs(g - (1.0 if i == k else 0.0)) > tol:
+                return False
+    det = (
+        x[0] * (x[4] * x[8] - x[5] * x[7])
+        - x[1] * (x[3] * x[8] - x[5] * x[6])
+        + x[2] * (x[3] * x[7] - x[4] * x[6])
+    )
+    return det > 0.0
+
+
+@jit
 def commit_proposal(proposal, q, limits, clamp, out):
     """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m])."""
     return commit_rule(proposal, 0, q, 0, limits, 0, q.size, clamp, out, 0)

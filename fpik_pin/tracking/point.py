@@ -18,9 +18,9 @@ import numpy as np
 
 from fpik_pin.exceptions import MeasurementError, ParameterError
 from fpik_pin.kernels import lockstep
-from fpik_pin.kernels.common import OK, T_CLAMP
+from fpik_pin.kernels.common import OK, T_CLAMP, pose12_ok
 from fpik_pin.plant import Plant
-from fpik_pin.pose import check_pose12, orientation_error, position_error
+from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12, orientation_error, position_error
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking import fast
@@ -160,7 +160,9 @@ class PointIK:
             (the first converged result, or the one with the smallest position error when
             none converged; the number of starts used).
         """
-        target = check_pose12(target, "target")
+        target = np.asarray(target, dtype=float)
+        if target.shape != (12,) or not pose12_ok(target, ORTHONORMAL_TOL):
+            target = check_pose12(target, "target")  # raises, naming what is wrong
         start = check_inputs(self.robot, self.plant, q0)
         deadline = None if self.time_budget is None else time.perf_counter() + self.time_budget
         best: SolveResult | None = None
