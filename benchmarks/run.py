@@ -11,7 +11,9 @@
 3. Point IK on exact models, TRAC-IK's protocol: random reachable targets (FK of uniform
    samples within the joint limits), seed at the middle of the joint ranges, success within
    1e-5 m and 1e-5 rad per axis and within 1 mm / 0.01 rad per axis; our solvers (with random
-   restarts) and the peers installed by the ``bench`` extra.
+   restarts) and the peers installed by the ``bench`` extra; on panda, ur5 and xarm7.
+4. A Monte-Carlo sweep through ``track_batch`` on a process pool and a dask LocalCluster
+   against one-process lockstep (``benchmarks/sweep.py``).
 
 Every number is a ratio or a time measured here; no test asserts a time.
 """
@@ -33,16 +35,18 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import linalg  # benchmarks/linalg.py, part 1c (the script's folder is on sys.path)
 import numba
 import numpy as np
 import pinocchio as pin
+import sweep  # benchmarks/sweep.py, part 4
 
 import fpik_pin as fp
 from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.base import Solver
 from fpik_pin.solvers.fpi import AbstractRadiusWarning, ReferenceFPISolver
-from fpik_pin.tracking import solve_with_restarts
+from fpik_pin.tracking import fast
 
 HERE = Path(__file__).resolve().parent
 Q0_PAPER = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
@@ -157,6 +161,28 @@ def _solver_for(name: str, plant, scale: float) -> Solver:
     return fp.make_solver(name, plant=plant)
 
 
+#: Runs of one lockstep group in part 1 (one trajectory from nearby starts).
+LOCKSTEP_RUNS = 16
+
+
+def _lockstep_cost(nominal, exact, targets, q0, name, scale, repeats) -> float | None:
+    """Per run and iteration in a lockstep group of LOCKSTEP_RUNS (None: no compiled twin)."""
+    plant = fp.ModelPlant(exact)
+    rng = np.random.default_rng(3)
+    tasks = [
+        TrackTask(nominal, plant, targets, q0 + 1e-3 * rng.standard_normal(q0.size),
+                  _solver_for(name, plant, scale))
+        for _ in range(LOCKSTEP_RUNS)
+    ]  # fmt: skip
+    if fast.lockstep_key(tasks[0].prepared()) is None:
+        return None
+    best = math.inf
+    for _ in range(repeats):
+        results = run_chunk(tasks)
+        best = min(best, _loops(results) / sum(r.measurements - 1 for r in results))
+    return best
+
+
 def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
     rows = []
     repeats = 2 if quick else 5
@@ -171,9 +197,12 @@ def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
                 solver = _solver_for(name, plant, scale)
                 res = fp.track(nominal, plant, targets, q0, solver)
                 best = min(best, res.wall_time / (res.measurements - 1))
-            found.append((name, best))
+            lock = _lockstep_cost(nominal, exact, targets, q0, name, scale, repeats)
+            found.append((name, best, lock))
         b = min(bare)
-        rows += [(label, name, t, t / b, b) for name, t in found]
+        rows += [
+            (label, name, t, t / b, None if lk is None else lk / b, b) for name, t, lk in found
+        ]
     return rows
 
 
@@ -235,33 +264,33 @@ def paper_wall_time(quick: bool) -> tuple[str, float | None, str]:
 
 
 # ----------------------------------------------------------------------------- part 3
-def _ours(name: str, robot: fp.Robot, tol, restarts: int):
+#: Point IK's settings, the same for every arm (docs/speed.md): DLS with its default damping,
+#: unclamped steps with converged revolute joints turned into the limits ("wrap"), starts of
+#: at most 40 iterations that end after 8 without a 1 % gain, restarts within the limits
+#: until TRAC-IK's timeout.
+POINT_IK = dict(joint_limits="wrap", max_iter=40, patience=8, restarts=10_000)
+TIMEOUT = 0.005  # [s], TRAC-IK's setting below
+
+
+def _ours(name: str, robot: fp.Robot, tol):
     plant = fp.ModelPlant(robot)
-    scale = 1.0
     factories = {
+        "fpik dls": lambda: fp.DampedLeastSquaresSolver(),
         "fpik pinv": lambda: fp.PseudoinverseSolver(),
-        "fpik dls": lambda: fp.DampedLeastSquaresSolver(mu=1e-8),
         "fpik fpi-krylov": lambda: fp.KrylovFPISolver(),
-        "fpik fpi (paper method)": lambda: fp.FPISolver(lambda_a=0.1 * scale, R_a="auto"),
     }
-    max_iter = 2000 if "fpi (" in name else 60
-    rng = np.random.default_rng(5)
+    if name == "fpik fpi (paper method)":
+        point = fp.PointIK(robot, plant, fp.FPISolver(lambda_a=0.1, R_a="auto"),
+                           tol_position=tol[0], tol_orientation=tol[1], max_iter=2000)  # fmt: skip
+    else:
+        point = fp.PointIK(
+            robot, plant, factories[name](), rng=np.random.default_rng(5),
+            tol_position=tol[0], tol_orientation=tol[1], time_budget=TIMEOUT, **POINT_IK,
+        )  # fmt: skip
 
     def run(target, seed):
-        # The solver's tolerances are Euclidean / geodesic: tol per axis is implied by them.
-        res, _ = solve_with_restarts(
-            robot,
-            plant,
-            target,
-            seed,
-            factories[name](),
-            restarts=restarts,
-            rng=rng,
-            tol_position=tol[0],
-            tol_orientation=tol[1],
-            max_iter=max_iter,
-        )
-        return res.q
+        # The tolerances are Euclidean / geodesic: tol per axis is implied by them.
+        return point.solve(target, seed)[0].q
 
     return run
 
@@ -336,10 +365,15 @@ def _ikpy(robot: fp.Robot, urdf_path: str, base: str):
     return run
 
 
+#: The arms of part 3: two of TRAC-IK's usual ones, and one this benchmark had not used
+#: while the settings above were chosen (checked on it only in the final runs).
+IK_ARMS = ("panda", "ur5", "xarm7")
+
+
 def point_ik(quick: bool, quiet: bool) -> list[tuple]:
     n_targets = 50 if quick else 1000
     rows = []
-    for name in ("panda", "ur5"):
+    for name in IK_ARMS:
         robot = fp.Robot.from_example_robot_data(name)
         path, _ = fp.catalog.example_robot_data_urdf(name)
         urdf = Path(path).read_text()
@@ -349,10 +383,10 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
         seed = robot.middle_configuration()
         for tol_name, tol in (("1e-5 m, 1e-5 rad", STRICT), ("1 mm, 0.01 rad", LOOSE)):
             solvers: dict[str, Callable] = {
-                "fpik pinv + restarts": _ours("fpik pinv", robot, tol, 20),
-                "fpik dls + restarts": _ours("fpik dls", robot, tol, 20),
-                "fpik fpi-krylov + restarts": _ours("fpik fpi-krylov", robot, tol, 20),
-                "fpik fpi (paper method)": _ours("fpik fpi (paper method)", robot, tol, 0),
+                "fpik dls + restarts": _ours("fpik dls", robot, tol),
+                "fpik pinv + restarts": _ours("fpik pinv", robot, tol),
+                "fpik fpi-krylov + restarts": _ours("fpik fpi-krylov", robot, tol),
+                "fpik fpi (paper method)": _ours("fpik fpi (paper method)", robot, tol),
                 "Pinocchio CLIK example": lambda t, s, r=robot, tl=tol: clik_example(r, t, s, tl)[
                     0
                 ],
@@ -367,14 +401,16 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
                 except Exception as exc:  # a peer that is not installed or cannot load
                     rows.append((name, tol_name, peer, None, None, None, f"skipped: {exc}"))
             for label, run in solvers.items():
-                n = n_targets  # every solver gets the protocol's full set
+                n = n_targets if "paper method" not in label else min(n_targets, 200)
                 ok, times = 0, []
                 for target in _bar(targets[:n], quiet, desc=f"{name} {label} {tol_name}"):
                     t0 = time.perf_counter()
                     q = run(target, seed.copy())
                     times.append(time.perf_counter() - t0)
-                    dp, dr = per_axis_error(robot, robot.check_q(q), target)
-                    ok += dp <= tol[0] and dr <= tol[1]
+                    q = robot.check_q(q)
+                    dp, dr = per_axis_error(robot, q, target)
+                    inside = bool(np.all(q >= robot.lower) and np.all(q <= robot.upper))
+                    ok += dp <= tol[0] and dr <= tol[1] and inside
                 t = np.array(times) * 1e3
                 note = "" if n == n_targets else f"{n} targets"
                 rows.append(
@@ -389,6 +425,21 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
                     )
                 )
     return rows
+
+
+def ik_goals(rows: list[tuple]) -> list[tuple]:
+    """Issue 18's point-IK goals per arm at 1e-5: success, median and p95 against TRAC-IK."""
+    out = []
+    for name in IK_ARMS:
+        mine = [r for r in rows if r[0] == name and r[1].startswith("1e-5") and
+                r[2] == "fpik dls + restarts"]  # fmt: skip
+        peer = [r for r in rows if r[0] == name and r[1].startswith("1e-5") and
+                r[2].startswith("TRAC-IK") and r[3] is not None]  # fmt: skip
+        if not mine or not peer:
+            continue
+        m, p = mine[0], peer[0]
+        out.append((name, m[3], m[4] / p[4], m[5] / p[5]))
+    return out
 
 
 # ----------------------------------------------------------------------------- report
@@ -425,11 +476,24 @@ def write(path: Path, command: str, parts: dict) -> None:
         out += [
             "## 1. Per-iteration cost in `track` (one trajectory)",
             "",
-            "| robot | solver | µs / iteration | ratio to bare Pinocchio | bare [µs] |",
-            "| --- | --- | ---: | ---: | ---: |",
+            "Goals (issue 18): every solver ≤ 3 in `track`, ≤ 2 in lockstep groups; the FPI ≤ 1.7.",
+            "",
+            "| robot | solver | µs / iteration | ratio in `track` | ratio in lockstep "
+            f"({LOCKSTEP_RUNS} runs) | goals met | bare [µs] |",
+            "| --- | --- | ---: | ---: | ---: | --- | ---: |",
         ]
-        for label, name, t, ratio, bare in parts["iter"]:
-            out.append(f"| {label} | {name} | {t * 1e6:.2f} | {ratio:.2f} | {bare * 1e6:.2f} |")
+        for label, name, t, ratio, lock, bare in parts["iter"]:
+            lk = "-" if lock is None else f"{lock:.2f}"
+            if name == "fpi-reference":
+                met = "(baseline)"
+            else:
+                cap = 1.7 if name == "fpi" else 3.0
+                cap_lock = 1.7 if name == "fpi" else 2.0
+                met = "yes" if ratio <= cap and lock is not None and lock <= cap_lock else "no"
+            out.append(
+                f"| {label} | {name} | {t * 1e6:.2f} | {ratio:.2f} | {lk} | {met} | "
+                f"{bare * 1e6:.2f} |"
+            )
         out += [
             "",
             "`fpi-reference`: the FPI's readable numpy twin "
@@ -437,6 +501,8 @@ def write(path: Path, command: str, parts: dict) -> None:
             "objects), the baseline of the compiled kernel.",
             "",
         ]
+    if "linalg" in parts:
+        out += linalg.report(parts["linalg"])
     if "many" in parts:
         out += [
             "## 1b. Many FPI runs (Monte-Carlo over perturbed twins of the paper arm)",
@@ -472,8 +538,11 @@ def write(path: Path, command: str, parts: dict) -> None:
             "axis and every component of the rotation vector log(R_tᵀR) within the "
             "tolerance. Our solvers stop on the Euclidean position error and the geodesic "
             "angle being below the same numbers, which implies the per-axis criterion. "
-            "Restarts: up to 20, from random configurations within the limits. Times "
-            "include each library's Python call overhead.",
+            "Success also needs the returned q within the URDF joint limits. Ours: "
+            "`fpik_pin.PointIK` built once per arm (as TRAC-IK's solver object), settings "
+            f"{POINT_IK} and a {TIMEOUT * 1e3:g} ms time budget per target (TRAC-IK's "
+            "timeout); the paper's FPI: 2000 iterations, no restarts. Times include each "
+            "library's Python call overhead.",
             "",
             "| robot | tolerance | solver | success [%] | median [ms] | p95 [ms] | note |",
             "| --- | --- | --- | ---: | ---: | ---: | --- |",
@@ -490,7 +559,18 @@ def write(path: Path, command: str, parts: dict) -> None:
             "TRAC-IK's published Panda figure: 99.7 % at 0.38 ms (its own C++ "
             "benchmark, 1e-5 tolerance).",
             "",
+            "Goals (issue 18), `fpik dls + restarts` at 1e-5 m / 1e-5 rad against TRAC-IK "
+            "in the same run: success ≥ 99.9 % within the limits, median ≤ 0.8x, p95 ≤ 1x.",
+            "",
+            "| robot | success [%] | median / TRAC-IK's | p95 / TRAC-IK's | goals met |",
+            "| --- | ---: | ---: | ---: | --- |",
         ]
+        for robot, rate, med, p95 in ik_goals(parts["ik"]):
+            met = "yes" if rate >= 99.9 and med <= 0.8 and p95 <= 1.0 else "no"
+            out.append(f"| {robot} | {rate:.1f} | {med:.2f} | {p95:.2f} | {met} |")
+        out.append("")
+    if "sweep" in parts:
+        out += sweep.report(parts["sweep"])
     path.write_text("\n".join(out) + "\n", encoding="utf-8")
 
 
@@ -499,23 +579,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--skip-paper", action="store_true", help="do not time `fpik paper`")
-    parser.add_argument("--only", choices=["iter", "many", "paper", "ik"], action="append")
+    parser.add_argument(
+        "--only", choices=["iter", "linalg", "many", "paper", "ik", "sweep"], action="append"
+    )
     parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
     args = parser.parse_args(argv)
     command = "python benchmarks/run.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     warnings.simplefilter("ignore", AbstractRadiusWarning)
-    wanted = set(args.only or ["iter", "many", "paper", "ik"])
+    wanted = set(args.only or ["iter", "linalg", "many", "paper", "ik", "sweep"])
     if args.skip_paper:
         wanted.discard("paper")
     parts: dict = {}
     if "iter" in wanted:
         parts["iter"] = per_iteration(args.quick, args.quiet)
+    if "linalg" in wanted:
+        parts["linalg"] = linalg.closed_forms()
     if "many" in wanted:
         parts["many"] = many_runs(args.quick, args.quiet)
     if "paper" in wanted:
         parts["paper"] = paper_wall_time(args.quick)
     if "ik" in wanted:
         parts["ik"] = point_ik(args.quick, args.quiet)
+    if "sweep" in wanted:
+        parts["sweep"] = sweep.sweep(args.quick)
     write(args.out, command.strip(), parts)
     if not args.quiet:
         print(args.out.read_text())

@@ -1,0 +1,141 @@
+"""Part 4 of benchmarks/run.py: a Monte-Carlo sweep through ``track_batch`` at scale.
+
+Perturbed twins of the paper arm × trajectories × solvers, run (a) in one process, every
+compatible group in lockstep (``run_chunk``: the reference), (b) on a process pool of 2
+workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
+the same ``track_batch`` call; then (d) again against the cluster's scheduler *address*, a
+plain string, as a remote cluster would be reached. Throughput per core is iterations per
+second of wall time divided by the workers (1 for the reference). Every result is checked
+bit-identical to the serial ``TrackTask.run()`` of the same task.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+import fpik_pin as fp
+from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch
+from fpik_pin.perturb import perturbed_twin
+
+WORKERS = 2
+#: The sweep's solvers (each with its compiled twin).
+SWEEP_SOLVERS = ("fpi", "dls", "pinv", "fpi-krylov")
+
+
+def _tasks(quick: bool) -> list[TrackTask]:
+    nominal = fp.paper_arm("nominal")
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    points = 40 if quick else 300
+    rng = np.random.default_rng(7)
+    twins = [perturbed_twin(nominal, rng)[0] for _ in range(4 if quick else 16)]
+    trajectories = []
+    for rate in (1e-3, -7e-4):
+        qs = np.tile(q0, (points, 1))
+        qs[:, 0] += rate * np.arange(points)
+        qs[:, 2] += 0.5 * rate * np.arange(points)
+        trajectories.append(np.array([nominal.pose12(q) for q in qs]))
+    tasks = []
+    for name in SWEEP_SOLVERS:  # grouped by solver: each chunk holds whole lockstep groups
+        for twin in twins:
+            for targets in trajectories:
+                solver = fp.FPISolver() if name == "fpi" else fp.make_solver(name)
+                tasks.append(TrackTask(nominal, fp.ModelPlant(twin), targets, q0, solver))
+    return tasks
+
+
+def warm() -> None:
+    """Loads the compiled lane in this process (numba's cache): a worker's start-up."""
+    nominal = fp.paper_arm("nominal")
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    targets = nominal.pose12(q0)[None, :]
+    run_chunk([TrackTask(nominal, fp.ModelPlant(nominal), targets, q0, fp.FPISolver(),
+                         fp.Schedule(first=1, first_points=1, rest=1))])  # fmt: skip
+
+
+def _iterations(results: list[fp.TrackResult]) -> int:
+    return sum(r.measurements - 1 for r in results)
+
+
+def _same(a: list[fp.TrackResult], b: list[fp.TrackResult]) -> bool:
+    for x, y in zip(a, b, strict=True):
+        if x.status != y.status or not np.array_equal(x.q, y.q):
+            return False
+        if not np.array_equal(x.measured, y.measured):
+            return False
+        for key, value in y.diagnostics.items():
+            if not np.array_equal(x.diagnostics[key], value, equal_nan=True):
+                return False
+    return True
+
+
+def _best(fn, repeats: int) -> tuple[float, list[fp.TrackResult]]:
+    best, out = math.inf, []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def sweep(quick: bool) -> dict:
+    """The sweep's timings, ratios and checks (see the module doc)."""
+    from dask.distributed import Client, LocalCluster
+
+    tasks = _tasks(quick)
+    repeats = 1 if quick else 3
+    serial = [t.run() for t in tasks]
+    its = _iterations(serial)
+    # Chunks of whole lockstep groups (grouped by solver above), two or more per worker.
+    chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // WORKERS))
+    lock_wall, lock = _best(lambda: run_chunk(tasks), repeats)
+    ref = its / lock_wall  # iterations per second, one core
+    rows = [("one process, lockstep (`run_chunk`)", 1, lock_wall, 1.0, _same(lock, serial))]
+    with ProcessPoolExecutor(WORKERS, initializer=warm) as pool:
+        list(pool.map(abs, range(WORKERS)))  # the workers started (and warmed) before timing
+        wall, out = _best(lambda: track_batch(tasks, pool, chunk_size=chunk), repeats)
+    rows.append((f"process pool, {WORKERS} workers", WORKERS, wall,
+                 its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
+    with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        with Client(cluster) as client:
+            executor = client.get_executor()
+            client.run(warm)  # on every worker
+            wall, out = _best(lambda: track_batch(tasks, executor, chunk_size=chunk), repeats)
+            rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
+                         its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
+        address = cluster.scheduler_address  # what a remote cluster would be given as
+        with Client(address) as client:
+            wall, out = _best(
+                lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1
+            )
+            rows.append((f"dask, the scheduler's address `{address.split(':')[0]}://...`",
+                         WORKERS, wall, its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
+    return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": rows}
+
+
+def report(part: dict) -> list[str]:
+    """RESULTS.md lines of the sweep."""
+    out = [
+        "## 4. Monte-Carlo sweep at scale (`track_batch`)",
+        "",
+        f"{part['tasks']} runs: perturbed twins of the paper arm × 2 trajectories × solvers "
+        f"{', '.join(part['solvers'])}; {part['iterations']} iterations in all. Throughput "
+        "per core against the one-process lockstep reference, whole calls (checks, Pinocchio "
+        "data, results, and for the executors pickling and scheduling). The workers are "
+        "started, and have loaded the kernels, before the timed calls. Goal (issue 18): "
+        "≥ 0.9 on a 2-worker LocalCluster, bit-identical to serial runs.",
+        "",
+        "| where | workers | wall [s] | throughput per core / reference | bit-identical to "
+        "serial |",
+        "| --- | ---: | ---: | ---: | --- |",
+    ]
+    for label, workers, wall, ratio, same in part["rows"]:
+        out.append(
+            f"| {label} | {workers} | {wall:.2f} | {ratio:.2f} | {'yes' if same else 'NO'} |"
+        )
+    out.append("")
+    return out
