@@ -150,6 +150,7 @@ class PointIK:
         hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
         wide = (hi - lo) > 2 * np.pi
         self._lo, self._hi = np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
+        self._span = self._hi - self._lo
         self.lane: fast.CompiledLane | None = None
         self.compiled_ok: bool | None = None
 
@@ -168,7 +169,8 @@ class PointIK:
         best: SolveResult | None = None
         for attempt in range(self.restarts + 1):
             if attempt:
-                start = self.rng.uniform(self._lo, self._hi)
+                # rng.uniform(lo, hi)'s draws (lo + (hi - lo) u), without its broadcasting.
+                start = self._lo + self._span * self.rng.random(self._span.size)
             result = self._start(target, start, deadline)
             if result.converged:
                 return result, attempt + 1
@@ -233,16 +235,19 @@ class PointIK:
         if self.lane is None:
             self.lane = lane = fast.CompiledLane([run])
             compiled = lane.compiled[0]
+            at, w = lane.at, lane.W[0]
+            self._views = (w[at["q"] : at["q"] + lane.n], w[at["par"] : at["st"]],
+                           w[at["st"] : at["xm"]], w[at["targets"] : at["targets"] + 12])  # fmt: skip
         else:  # the same workspace: a fresh target, q and solver state
             lane = self.lane
             compiled = self.solver.compiled_step()
             lane.compiled[0] = compiled
-            at, w = lane.at, lane.W[0]
+            w, (q, par, st, xt) = lane.W[0], self._views
             w[0], w[1] = 1.0, 0.0
-            w[at["q"] : at["q"] + lane.n] = run.q0
-            w[at["par"] : at["st"]] = compiled.par
-            w[at["st"] : at["xm"]] = compiled.state
-            w[at["targets"] : at["targets"] + 12] = run.targets[0]
+            q[:] = run.q0
+            par[:] = compiled.par
+            st[:] = compiled.state
+            xt[:] = run.targets[0]
             lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
             lane.live_runs = [0]
             lane._index_nominals()
