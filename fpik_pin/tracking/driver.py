@@ -309,11 +309,12 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
         )
     t0 = time.perf_counter()
     i = 0
+    iterate, live = lane.iterate, lane.live  # bound once: this is the hot loop
     for k in range(K):
         for _ in range(counts[k]):
-            for b, why in lane.iterate(i, k):
+            for b, why in iterate(i, k):
                 status[b] = why
-            if not lane.live():
+            if not live():
                 break
             i += 1
         if not lane.live():

@@ -24,7 +24,7 @@ import numpy as np
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep
-from fpik_pin.tracking.driver import Outcome, Run, drive
+from fpik_pin.tracking.driver import Outcome, Run, drive, stop_status
 from fpik_pin.tracking.result import TrackResult
 
 #: The largest workspace a lockstep group may allocate [bytes]: every run's row holds its
@@ -46,6 +46,10 @@ def row_bytes(run: Run) -> int:
 def group_size(run: Run) -> int:
     """How many runs like this one fit in one lockstep group's workspace (at least 1)."""
     return max(1, MAX_WORKSPACE_BYTES // row_bytes(run))
+
+
+_step = lockstep.lockstep_step
+_NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
 def fusable(run: Run) -> bool:
@@ -137,17 +141,16 @@ class CompiledLane:
         self._kinematics()
 
     def _index_nominals(self) -> None:
-        # The live runs whose kernel reads the nominal model (not the plant's, as the oracle).
-        self.live_nominal = [b for b in self.live_runs if self.nominals[b] is not None]
+        # The live runs' Pinocchio calls in order: all plants', then the nominal models' (not
+        # for a kernel that reads the plant's Jacobians, as the oracle's): each routine back
+        # to back. Rebuilt only when a run stops.
+        calls = [self.plants[b] for b in self.live_runs]
+        calls += [self.nominals[b] for b in self.live_runs if self.nominals[b] is not None]
+        self._calls = calls
 
     def _kinematics(self) -> None:
-        # All plants' calls, then all nominal models': each Pinocchio routine back to back.
-        for b in self.live_runs:
-            forward, q = self.plants[b]
-            forward(q)
-        for b in self.live_nominal:
-            jacobians, q = self.nominals[b]
-            jacobians(q)
+        for call, q in self._calls:
+            call(q)
 
     def live(self) -> bool:
         """See :meth:`~fpik_pin.tracking.driver.Lane.live`."""
@@ -155,16 +158,17 @@ class CompiledLane:
 
     def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
         """See :meth:`~fpik_pin.tracking.driver.Lane.iterate`."""
-        from fpik_pin.tracking.driver import stop_status
-
+        if not _step(self.tab, self.W, i, k, self.kernel):
+            for call, q in self._calls:
+                call(q)
+            return _NONE
         stopped = []
-        if lockstep.lockstep_step(self.tab, self.W, i, k, self.kernel):
-            for b in self.live_runs:
-                if self.W[b, 0] == 0.0:
-                    self.iterations[b], self.done[b] = i, k
-                    stopped.append((b, stop_status(int(self.W[b, 1]), k)))
-            self.live_runs = [b for b in self.live_runs if self.W[b, 0] != 0.0]
-            self._index_nominals()
+        for b in self.live_runs:
+            if self.W[b, 0] == 0.0:
+                self.iterations[b], self.done[b] = i, k
+                stopped.append((b, stop_status(int(self.W[b, 1]), k)))
+        self.live_runs = [b for b in self.live_runs if self.W[b, 0] != 0.0]
+        self._index_nominals()
         if self.live_runs:
             self._kinematics()
         return stopped
