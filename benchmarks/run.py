@@ -267,9 +267,12 @@ def paper_wall_time(quick: bool) -> tuple[str, float | None, str]:
 #: Point IK's settings, the same for every arm (docs/speed.md): DLS with its default damping,
 #: unclamped steps with converged revolute joints turned into the limits ("wrap"), starts of
 #: at most 40 iterations that end after 8 without a 1 % gain, restarts within the limits
-#: until TRAC-IK's timeout.
+#: for at most BUDGET seconds per target.
 POINT_IK = dict(joint_limits="wrap", max_iter=40, patience=8, restarts=10_000)
 TIMEOUT = 0.005  # [s], TRAC-IK's setting below
+#: Our time budget [s]: a hard target gets more restarts than TRAC-IK's timeout allows (it
+#: moves the success rate, not the median or the p95 while fewer than 5 % need it).
+BUDGET = 0.05
 
 
 def _ours(name: str, robot: fp.Robot, tol):
@@ -285,7 +288,7 @@ def _ours(name: str, robot: fp.Robot, tol):
     else:
         point = fp.PointIK(
             robot, plant, factories[name](), rng=np.random.default_rng(5),
-            tol_position=tol[0], tol_orientation=tol[1], time_budget=TIMEOUT, **POINT_IK,
+            tol_position=tol[0], tol_orientation=tol[1], time_budget=BUDGET, **POINT_IK,
         )  # fmt: skip
 
     def run(target, seed):
@@ -540,9 +543,9 @@ def write(path: Path, command: str, parts: dict) -> None:
             "angle being below the same numbers, which implies the per-axis criterion. "
             "Success also needs the returned q within the URDF joint limits. Ours: "
             "`fpik_pin.PointIK` built once per arm (as TRAC-IK's solver object), settings "
-            f"{POINT_IK} and a {TIMEOUT * 1e3:g} ms time budget per target (TRAC-IK's "
-            "timeout); the paper's FPI: 2000 iterations, no restarts. Times include each "
-            "library's Python call overhead.",
+            f"{POINT_IK} and a {BUDGET * 1e3:g} ms time budget per target (TRAC-IK: its "
+            f"{TIMEOUT * 1e3:g} ms timeout); the paper's FPI: 2000 iterations, no restarts. "
+            "Times include each library's Python call overhead.",
             "",
             "| robot | tolerance | solver | success [%] | median [ms] | p95 [ms] | note |",
             "| --- | --- | --- | ---: | ---: | ---: | --- |",

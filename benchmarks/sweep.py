@@ -12,6 +12,7 @@ bit-identical to the serial ``TrackTask.run()`` of the same task.
 from __future__ import annotations
 
 import math
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -81,6 +82,35 @@ def _best(fn, repeats: int) -> tuple[float, list[fp.TrackResult]]:
     return best, out
 
 
+def _children_cpu() -> float:
+    """CPU seconds of this process's ended (and waited-for) descendants."""
+    t = os.times()
+    return t.children_user + t.children_system
+
+
+def _pool_cpu(tasks, chunk: int, calls: int) -> float:
+    """Workers' CPU seconds of a process pool's life: warm-up, then ``calls`` sweeps."""
+    before = _children_cpu()
+    with ProcessPoolExecutor(WORKERS, initializer=warm) as pool:
+        list(pool.map(abs, range(WORKERS)))
+        for _ in range(calls):
+            track_batch(tasks, pool, chunk_size=chunk)
+    return _children_cpu() - before
+
+
+def _cluster_cpu(tasks, chunk: int, calls: int) -> float:
+    """Worker and nanny processes' CPU seconds of a LocalCluster's life, likewise."""
+    from dask.distributed import Client, LocalCluster
+
+    before = _children_cpu()
+    with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+        client.run(warm)
+        for _ in range(calls):
+            track_batch(tasks, client.get_executor(), chunk_size=chunk)
+    return _children_cpu() - before
+
+
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
     from dask.distributed import Client, LocalCluster
@@ -92,13 +122,19 @@ def sweep(quick: bool) -> dict:
     # Chunks of whole lockstep groups (grouped by solver above), two or more per worker.
     chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // WORKERS))
     lock_wall, lock = _best(lambda: run_chunk(tasks), repeats)
+    cpu0 = time.process_time()
+    run_chunk(tasks)
+    lock_cpu = time.process_time() - cpu0
     ref = its / lock_wall  # iterations per second, one core
-    rows = [("one process, lockstep (`run_chunk`)", 1, lock_wall, 1.0, _same(lock, serial))]
+    rows = [("one process, lockstep (`run_chunk`)", 1, lock_wall, 1.0, 1.0, _same(lock, serial))]
+    # CPU time per sweep on the workers: a life with `repeats` sweeps minus one without.
+    pool_cpu = (_pool_cpu(tasks, chunk, repeats) - _pool_cpu(tasks, chunk, 0)) / repeats
     with ProcessPoolExecutor(WORKERS, initializer=warm) as pool:
         list(pool.map(abs, range(WORKERS)))  # the workers started (and warmed) before timing
         wall, out = _best(lambda: track_batch(tasks, pool, chunk_size=chunk), repeats)
-    rows.append((f"process pool, {WORKERS} workers", WORKERS, wall,
-                 its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
+    rows.append((f"process pool, {WORKERS} workers", WORKERS, wall, its / wall / WORKERS / ref,
+                 lock_cpu / pool_cpu, _same(out, serial)))  # fmt: skip
+    dask_cpu = (_cluster_cpu(tasks, chunk, repeats) - _cluster_cpu(tasks, chunk, 0)) / repeats
     with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:  # fmt: skip
         with Client(cluster) as client:
@@ -106,15 +142,18 @@ def sweep(quick: bool) -> dict:
             client.run(warm)  # on every worker
             wall, out = _best(lambda: track_batch(tasks, executor, chunk_size=chunk), repeats)
             rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
-                         its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
+                         its / wall / WORKERS / ref, lock_cpu / dask_cpu,
+                         _same(out, serial)))  # fmt: skip
         address = cluster.scheduler_address  # what a remote cluster would be given as
         with Client(address) as client:
             wall, out = _best(
                 lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1
             )
             rows.append((f"dask, the scheduler's address `{address.split(':')[0]}://...`",
-                         WORKERS, wall, its / wall / WORKERS / ref, _same(out, serial)))  # fmt: skip
-    return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": rows}
+                         WORKERS, wall, its / wall / WORKERS / ref, None,
+                         _same(out, serial)))  # fmt: skip
+    return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": rows,
+            "load": os.getloadavg()}  # fmt: skip
 
 
 def report(part: dict) -> list[str]:
@@ -129,13 +168,20 @@ def report(part: dict) -> list[str]:
         "started, and have loaded the kernels, before the timed calls. Goal (issue 18): "
         "≥ 0.9 on a 2-worker LocalCluster, bit-identical to serial runs.",
         "",
-        "| where | workers | wall [s] | throughput per core / reference | bit-identical to "
-        "serial |",
-        "| --- | ---: | ---: | ---: | --- |",
+        "The machine is shared: with other processes running, two workers get less than two "
+        "cores. So the table also gives throughput per CPU-second the workers used (their "
+        "processes' CPU time over a life with the timed sweeps, minus a life without), "
+        "against the reference's CPU time. Load average at the end of the sweep (1, 5, "
+        f"15 min): {', '.join(f'{x:.1f}' for x in part['load'])}.",
+        "",
+        "| where | workers | wall [s] | throughput per core (wall) / reference | per "
+        "CPU-second / reference | bit-identical to serial |",
+        "| --- | ---: | ---: | ---: | ---: | --- |",
     ]
-    for label, workers, wall, ratio, same in part["rows"]:
+    for label, workers, wall, ratio, cpu, same in part["rows"]:
+        c = "-" if cpu is None else f"{cpu:.2f}"
         out.append(
-            f"| {label} | {workers} | {wall:.2f} | {ratio:.2f} | {'yes' if same else 'NO'} |"
+            f"| {label} | {workers} | {wall:.2f} | {ratio:.2f} | {c} | {'yes' if same else 'NO'} |"
         )
     out.append("")
     return out
