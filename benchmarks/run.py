@@ -469,6 +469,9 @@ def write(path: Path, command: str, parts: dict) -> None:
         f"- Date: {dt.datetime.now().astimezone().isoformat(timespec='seconds')}",
         f"- Machine: {machine()}",
         f"- Command: `{command}`",
+        "- Load average (1, 5, 15 min) when written: "
+        + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+        + " (a shared 2-CPU machine: above ~1, other work competes with the timed runs)",
         "",
         "Ratios are to the bare Pinocchio calls of one iteration, timed in the same process "
         "(minimum over repeats): FK + frame placement of the exact model (the measurement) and "
