@@ -1,0 +1,27 @@
+"""The robot model: the only package that calls Pinocchio's kinematics.
+
+* :mod:`~fpik_pin.robot.model`: :class:`Robot`, a serial chain with one end-effector frame
+  (``pose12``, ``jacobian12``, placements, configurations).
+* :mod:`~fpik_pin.robot.buffers`: :class:`KinematicsBuffers`, Pinocchio data the compiled
+  lane reads in place.
+* :mod:`~fpik_pin.robot.corrections`: chains whose placements carry calibration corrections
+  (corrected models, batched chain products, generalized gravity).
+"""
+
+from fpik_pin.robot.buffers import KinematicsBuffers
+from fpik_pin.robot.corrections import (
+    chain_placements,
+    corrected_robot,
+    generalized_gravity,
+    joint_motion_subspaces,
+)
+from fpik_pin.robot.model import Robot
+
+__all__ = [
+    "KinematicsBuffers",
+    "Robot",
+    "chain_placements",
+    "corrected_robot",
+    "generalized_gravity",
+    "joint_motion_subspaces",
+]
