@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.cli import _options
-from fpik_pin.cli._options import SOLVER_OPTIONS, add_solver_options, build_solver, solver_options
+from fpik_pin.cli import _solver_options
+from fpik_pin.cli._solver_options import (
+    SOLVER_OPTIONS,
+    add_solver_options,
+    build_solver,
+    solver_options,
+)
 from fpik_pin.solvers import Flag, Real, StepResult
 
 #: The solver flags the CLI had before they were generated: they must keep working.
@@ -108,8 +113,8 @@ class SwitchGain(_Toy):
 def test_differing_rules_of_one_name_are_checked_by_the_chosen_solver(monkeypatch):
     monkeypatch.setitem(fp.SOLVERS, LooseGain.name, LooseGain)
     monkeypatch.setitem(fp.SOLVERS, StrictGain.name, StrictGain)
-    monkeypatch.setattr(_options, "SOLVER_OPTIONS", solver_options())
-    (gain,) = [o for o in _options.SOLVER_OPTIONS if o.param == "gain"]
+    monkeypatch.setattr(_solver_options, "SOLVER_OPTIONS", solver_options())
+    (gain,) = [o for o in _solver_options.SOLVER_OPTIONS if o.param == "gain"]
     assert not gain.checked and "type" not in gain.kwargs
     assert "step fraction" in gain.help and "step factor" in gain.help
     assert build_solver(parse("--solver", "toy-loose", "--gain", "0.5"), None).gain == 0.5

@@ -10,8 +10,6 @@ import numpy as np
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.cli._options import (
     add_model_options,
-    add_solver_options,
-    build_solver,
     float_list,
     jsonable,
     load_models,
@@ -21,6 +19,7 @@ from fpik_pin.cli._options import (
     positive_float,
     positive_int,
 )
+from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError, PoseError
 from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
 

@@ -15,8 +15,6 @@ from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.cli._options import (
     Models,
     add_model_options,
-    add_solver_options,
-    build_solver,
     chain_length,
     info,
     jsonable,
@@ -27,6 +25,7 @@ from fpik_pin.cli._options import (
     positive_float,
     positive_int,
 )
+from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 
