@@ -29,7 +29,8 @@ FIGSIZE = (8.0, 5.0)
 LOG_FLOOR = 1e-12
 
 
-def _subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
+def subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
+    """A headless figure (Agg canvas, constrained layout) with nrows stacked axes."""
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(nrows, 1, **kwargs)
@@ -45,7 +46,7 @@ def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
 
 def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
     """X1, X2, X3 of the tool: target (nominal trajectory) vs measured (realized) over s."""
-    fig, axes = _subplots(3, (8.0, 7.0), sharex=True)
+    fig, axes = subplots(3, (8.0, 7.0), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(result.s, result.targets[:, 9 + i], "k--", lw=1.5, label="nominal $x^N$ (target)")
         ax.plot(
@@ -65,7 +66,7 @@ def plot_tracking(result: TrackResult, path: str | Path, title: str) -> Path:
 
 def plot_errors(result: TrackResult, path: str | Path, title: str) -> Path:
     """Position error [m] and orientation error [rad] over s, log scale."""
-    fig, ax = _subplots(figsize=FIGSIZE)
+    fig, ax = subplots(figsize=FIGSIZE)
     floor = 1e-16
     ax.semilogy(result.s, np.maximum(result.position_error, floor), label="position error [m]")
     ax.semilogy(
@@ -94,7 +95,7 @@ def plot_joints(
     result: TrackResult, path: str | Path, title: str, names: Sequence[str] | None = None
 ) -> Path:
     """Joint coordinates q_i(s) [rad] of the solution."""
-    fig, ax = _subplots(figsize=FIGSIZE)
+    fig, ax = subplots(figsize=FIGSIZE)
     names = names or [f"$q_{i + 1}$" for i in range(result.q.shape[1])]
     for i in range(result.q.shape[1]):
         ax.plot(result.s, result.q[:, i], label=names[i])
@@ -110,7 +111,7 @@ def plot_generating(
     s: np.ndarray, q: np.ndarray, moving: Sequence[int], path: str | Path, title: str
 ) -> Path:
     """The joint coordinates that generate the nominal trajectory (Fig. 11)."""
-    fig, ax = _subplots(figsize=FIGSIZE)
+    fig, ax = subplots(figsize=FIGSIZE)
     for i in moving:
         ax.plot(s, q[:, i], label=f"$q_{i + 1}$ (generating)")
     ax.set_xlabel("s [-]")
@@ -133,7 +134,7 @@ def plot_angles(result: TrackResult, path: str | Path, title: str) -> Path:
     for start, count in zip(starts, counts, strict=True):
         frac[start : start + count] = np.arange(count) / count
     x = result.s[0] + (k + frac) * s_step
-    fig, (ax1, ax2) = _subplots(2, (8.0, 6.0), sharex=True)
+    fig, (ax1, ax2) = subplots(2, (8.0, 6.0), sharex=True)
     ax1.plot(x, diag["n_angle"], lw=0.6, color="tab:blue", label="counter-rotation N")
     ax1.set_ylabel("angle of N [rad]")
     ax1.grid(alpha=0.3)
@@ -158,7 +159,7 @@ def plot_eigenvalues(
     s: np.ndarray, lo: np.ndarray, hi: np.ndarray, path: str | Path, title: str
 ) -> Path:
     """Min and max Re λ(J̆ᵀ J) along a run (Fig. 19), min on a symmetric-log axis."""
-    fig, (ax1, ax2) = _subplots(2, (8.0, 6.0), sharex=True)
+    fig, (ax1, ax2) = subplots(2, (8.0, 6.0), sharex=True)
     ax1.plot(s, lo, ".", ms=2, label="min Re λ")
     ax1.set_yscale("symlog", linthresh=1e-16)
     ax1.set_ylabel("min Re λ [m²]")
@@ -371,7 +372,7 @@ def plot_path_diagnostics(
     ]
     if all(np.all(np.isnan(d["null_angle_deg"])) for _, d in paths.values()):
         rows = rows[:3]
-    fig, axes = _subplots(len(rows), (10.0, 2.4 * len(rows) + 1.0), sharex=True)
+    fig, axes = subplots(len(rows), (10.0, 2.4 * len(rows) + 1.0), sharex=True)
     axes = np.atleast_1d(axes)
     same = styles.coincident(
         {lab: np.concatenate([d[key] for key, _, _ in rows]) for lab, (_, d) in paths.items()}

@@ -70,6 +70,19 @@ def style(label: str) -> dict[str, Any]:
     }
 
 
+#: Lines of figures that are not about solvers: colour and dash cycle independently.
+_INDEXED_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+_INDEXED_DASHES = ("-", "--", ":", "-.")
+
+
+def indexed(i: int) -> dict[str, Any]:
+    """A distinct line style for the i-th curve of a figure that is not about solvers."""
+    return {
+        "color": _INDEXED_COLORS[i % len(_INDEXED_COLORS)],
+        "linestyle": _INDEXED_DASHES[(i // len(_INDEXED_COLORS) + i) % len(_INDEXED_DASHES)],
+    }
+
+
 def group(labels: Sequence[str]) -> dict[str, list[str]]:
     """Labels by family, families in legend order (empty ones left out)."""
     out: dict[str, list[str]] = {}

@@ -9,13 +9,14 @@ from typing import Any
 import numpy as np
 
 from fpik_pin.calibration import CalibrationResult
-from fpik_pin.plots import LOG_FLOOR, _style, _subplots, save_png
+from fpik_pin.plots import LOG_FLOOR, save_png, subplots
+from fpik_pin.styles import indexed
 
 
 def plot_residuals(result: CalibrationResult, path: str | Path, title: str) -> Path:
     """Per-sample position and orientation residuals before and after calibration."""
     panels = 1 if result.measure == "position" else 2
-    fig, axes = _subplots(panels, figsize=(8.0, 2.8 * panels + 0.6), sharex=True)
+    fig, axes = subplots(panels, figsize=(8.0, 2.8 * panels + 0.6), sharex=True)
     axes = np.atleast_1d(axes)
     k = np.arange(len(result.train_index))
     rows = [("position", "position residual [m]")]
@@ -26,7 +27,7 @@ def plot_residuals(result: CalibrationResult, path: str | Path, title: str) -> P
             (("before (nominal model)", result.before), ("after (calibrated)", result.after))
         ):
             v = np.maximum(getattr(res, key), LOG_FLOOR)
-            ax.semilogy(k, v, marker="o" if i else "s", markersize=3, label=name, **_style(i))
+            ax.semilogy(k, v, marker="o" if i else "s", markersize=3, label=name, **indexed(i))
         if key == "position" and np.any(result.outliers):
             out = np.flatnonzero(result.outliers)
             ax.semilogy(
@@ -48,7 +49,7 @@ def plot_noise_curve(
     rows: Sequence[dict[str, Any]], path: str | Path, title: str, cases: Sequence[tuple]
 ) -> Path:
     """Model position RMS at random q (worst seed) against the noise σ, one line per case."""
-    fig, ax = _subplots(1)
+    fig, ax = subplots(1)
     sigmas = sorted({r["sigma"] for r in rows})
     for i, (method, n, measure) in enumerate(cases):
         worst = []
@@ -64,7 +65,7 @@ def plot_noise_curve(
             worst,
             marker="os^vD<>"[i % 7],
             label=f"{method}, N = {n}, {measure}",
-            **_style(i),
+            **indexed(i),
         )
     ax.loglog(sigmas, sigmas, color="0.5", linestyle="-.", label="y = σ")
     ax.set_xlabel("sensor noise σ [m and rad]")
