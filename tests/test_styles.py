@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpik_pin import plots, styles
+from fpik_pin import plots_comparison, styles
 from fpik_pin.experiments.runs import RIVALS
 
 #: A solver name the style table does not know (e.g. one added later).
@@ -51,7 +51,9 @@ def test_family_figure_draws_each_solver_distinguishably(labels):
     s = np.linspace(0, 1, 40)
     curves = {lab: (s, np.full(40, 1e-3 * (i + 1))) for i, lab in enumerate(labels)}
     curves[labels[-1]] = (s, np.full(40, 1e-20))  # below the floor
-    fig = plots.family_figure(curves, "t", "error [m]", plots.COMPARISON_FLOOR)
+    fig = plots_comparison.family_figure(
+        curves, "t", "error [m]", plots_comparison.COMPARISON_FLOOR
+    )
     seen = {}
     for ax in fig.axes:
         for line in ax.get_lines():

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin import atomic, plots
+from fpik_pin import atomic, plots, plots_comparison
 from fpik_pin.exceptions import ResultFileError
 from fpik_pin.experiments import noise, report
 from fpik_pin.experiments.runs import (
@@ -148,7 +148,10 @@ def _figure_jobs(
         rivals = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
         path = out / f"comparison_{key}_position.png"
         jobs[key].append(
-            (plots.plot_comparison, (rivals, path, f"{key}: position error of each solver"))
+            (
+                plots_comparison.plot_comparison,
+                (rivals, path, f"{key}: position error of each solver"),
+            )
         )
     for key in STUDIES:
         runs = {lab: by[(key, lab)] for lab in RIVALS if (key, lab) in by}
@@ -171,7 +174,7 @@ def _figure_jobs(
         jump_s = {lab: [j.s for j in analysis.paths[lab].jumps] for lab in own}
         jobs[key] = [
             (
-                plots.plot_joint_steps,
+                plots_comparison.plot_joint_steps,
                 (
                     runs,
                     out / f"{stem}_joint_steps.png",
@@ -180,7 +183,7 @@ def _figure_jobs(
                 ),
             ),
             (
-                plots.plot_path_diagnostics,
+                plots_comparison.plot_path_diagnostics,
                 (
                     s_gen,
                     generating,
@@ -191,7 +194,7 @@ def _figure_jobs(
                 ),
             ),
             (
-                plots.plot_comparison,
+                plots_comparison.plot_comparison,
                 (runs, out / f"{stem}_position.png", f"{title}: position error"),
             ),
         ]
