@@ -11,18 +11,15 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_OFF, T_Q, T_QN, T_ST, T_TARGETS, T_XM, jit
+from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_PAR, T_Q, T_QN, jit
 from fpik_pin.kernels.task import (
     cholesky_solve,
-    frame,
     jacobi_svd,
     lq,
-    offsets,
-    reduce,
+    reduced_system,
     scratch_size,
     singular_bounds,
     smallest,
-    weighted_error,
 )
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
@@ -39,22 +36,11 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     n = t[b, 0]
     o_q = t[b, T_Q]
     o_qn = t[b, T_QN]
-    o_xm = t[b, T_XM]
-    o_xt = t[b, T_TARGETS] + 12 * k
-    o_p = t[b, 5]
-    o_sf, o_sw, _, _ = offsets(w, b, t, n)
-    o_xn = t[b, T_ST]
-    o_lin = o_xn + 12
-    o_e = o_lin + 3 * n
-    o_H = o_e + 12
-    o_y = o_H + 6 * n
-    o_x = o_y + 6
+    o_p = t[b, T_PAR]
+    # G (6×6) and z (6) sit between x and the scratch.
+    o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 36 + 6)
     o_G = o_x + n
     o_z = o_G + 36
-    o_s = o_z + 6
-    frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
-    weighted_error(w, b, o_xt, o_xm, o_sf, o_e)
-    reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s)
     mu = w[b, o_p + 1]
     if w[b, o_p + 2] != 0.0:
         eps = w[b, o_p + 3]

@@ -20,7 +20,16 @@ import math
 
 import numpy as np
 
-from fpik_pin.kernels.common import T_PAR, frame_pose, frame_rows, inline
+from fpik_pin.kernels.common import (
+    T_OFF,
+    T_PAR,
+    T_ST,
+    T_TARGETS,
+    T_XM,
+    frame_pose,
+    frame_rows,
+    inline,
+)
 
 #: Rows of the task's 6×n form (3 rotation + 3 translation directions).
 TASK_ROWS = 6
@@ -401,3 +410,25 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
     rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z)
     q_transpose(w, b, o_Q, n, o_z, o_x)
     return rank, smallest(w, b, o_sg), False
+
+
+@inline
+def reduced_system(J6w, Rj, pj, w, b, t, k, n, extra):
+    """Iteration k's weighted error reduced to the 6×n system, for the least-squares kernels.
+
+    Lays out the frame pose, its linear rows, the weighted error e, the reduced H (6×n) and y
+    (6) from the start of row b's state, then x (n) and ``extra`` free slots before the
+    scratch. Returns (o_sw, o_H, o_y, o_x, o_s).
+    """
+    o_sf, o_sw, _, _ = offsets(w, b, t, n)
+    o_xn = t[b, T_ST]
+    o_lin = o_xn + 12
+    o_e = o_lin + 3 * n
+    o_H = o_e + 12
+    o_y = o_H + 6 * n
+    o_x = o_y + 6
+    o_s = o_x + n + extra
+    frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
+    weighted_error(w, b, t[b, T_TARGETS] + 12 * k, t[b, T_XM], o_sf, o_e)
+    reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s)
+    return o_sw, o_H, o_y, o_x, o_s
