@@ -50,7 +50,7 @@ class TrackTask:
         solver: Default: the paper's FPI. Each run works on its own copy.
         schedule: Iterations per grid point.
         s: Grid values (default as in ``track``).
-        joint_limits: ``"ignore"`` or ``"clamp"`` (as in ``track``).
+        joint_limits: ``"clamp"`` (default) or ``"ignore"`` (as in ``track``).
     """
 
     robot: Robot
@@ -60,7 +60,7 @@ class TrackTask:
     solver: Solver | None = None
     schedule: Schedule | Callable[[int], int] = field(default=PAPER_SCHEDULE)
     s: np.ndarray | None = None
-    joint_limits: str = "ignore"
+    joint_limits: str = "clamp"
 
     def run(self) -> TrackResult:
         """The serial run: ``track`` on a fresh copy of the solver."""

@@ -353,12 +353,13 @@ LIBRARY_CASES = [
         ParameterError,
         "lambda_a must be a finite number > 0, got -0.0005",
     ),
-    Case("F-zero", lambda: fp.FPISolver(F=0.0), ParameterError, r"F entries must lie in \(0, 1\]"),
+    Case("F-all-zero", lambda: fp.FPISolver(F=0.0), ParameterError, "F must have at least one"),
+    Case("F-negative", lambda: fp.FPISolver(F=-0.1), ParameterError, r"F entries .* \[0, 1\]"),
     Case(
         "F-above-one",
         lambda: fp.PseudoinverseSolver(F=[1.0] * 11 + [1.5]),
         ParameterError,
-        r"F entries must lie in \(0, 1\]",
+        r"F entries must lie in \[0, 1\]",
     ),
     Case("F-wrong-size", lambda: fp.FPISolver(F=[1.0] * 5), ParameterError, "F has 5 entries"),
     Case("W-negative", lambda: fp.FPISolver(W=-0.5), ParameterError, r"W entries .* \(0, 1\]"),
@@ -459,7 +460,7 @@ LIBRARY_CASES = [
         "plant-wrong-shape",
         lambda: run_track(plant=Plant(short_reading)),
         MeasurementError,
-        r"plant returned shape \(9,\); a pose12 of shape \(12,\) is needed",
+        r"plant returned shape \(9,\); a pose12 of shape \(12,\) or a position",
     ),
     # A plant that fails after a good start stops the run with a status and keeps what was
     # tracked: tests/test_tracking.py::test_a_plant_fault_mid_run_keeps_the_tracked_points.
@@ -627,7 +628,7 @@ CLI_CASES = [
     # --- parameters -----------------------------------------------------------------
     ("track-R_a-zero", track_args("--R-a", "0"), "--R-a: R_a must be a finite number >= 1e-09"),
     ("track-lambda_a-negative", track_args("--lambda-a", "-1e-4"), "lambda"),
-    ("track-F-above-one", track_args("--F", "1.5"), "(0, 1]"),
+    ("track-F-above-one", track_args("--F", "1.5"), "[0, 1]"),
     ("track-W-zero", track_args("--W", "0"), "(0, 1]"),
     ("track-noise-negative", track_args("--noise-position", "-1e-3"), "noise"),
     ("track-solver-unknown", track_args("--solver", "newton"), "newton"),

@@ -135,7 +135,8 @@ def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     targets = scenario1_targets(nominal, 15)
     # Started near the divergence bound with a large gain, |q| crosses it part way through.
     fragile = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0 + 9900.0,
-                        fp.FPISolver(R_a=1e9, lambda_a=0.3, limiter="off"), SCHEDULE)  # fmt: skip
+                        fp.FPISolver(R_a=1e9, lambda_a=0.3, limiter="off"), SCHEDULE,
+                        joint_limits="ignore")  # fmt: skip
     tasks = [
         TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE),
         fragile,
@@ -257,13 +258,15 @@ def test_solve_with_restarts_clamps_into_the_limits():
     beyond[3] = arm.upper[3] + 0.3  # a pose whose nearby solution lies past joint 4's limit
     target = arm.pose12(beyond)
     q0 = beyond.copy()
-    q0[3] -= 0.1  # near it (q0 itself is taken as given, even past a limit)
+    q0[3] -= 0.1  # near it (clamping also clamps the start)
     plant = fp.ModelPlant(arm)
-    free, _ = solve_with_restarts(arm, plant, target, q0, fp.PseudoinverseSolver())
+    free, _ = solve_with_restarts(
+        arm, plant, target, q0, fp.PseudoinverseSolver(), joint_limits="ignore"
+    )
     clamped, _ = solve_with_restarts(
-        arm, plant, target, q0, fp.PseudoinverseSolver(), max_iter=50, joint_limits="clamp",
-        restarts=3, rng=np.random.default_rng(2),
-    )  # fmt: skip
+        arm, plant, target, q0, fp.PseudoinverseSolver(), max_iter=50, restarts=3,
+        rng=np.random.default_rng(2),
+    )  # fmt: skip (clamping is the default)
     assert free.converged and free.q[3] > arm.upper[3]
     assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)
 

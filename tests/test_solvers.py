@@ -176,7 +176,7 @@ def test_svd_drops_small_singular_values(nominal, exact):
         (fp.FPISolver, {"R_a": 0.0}, "R_a"),
         (fp.FPISolver, {"R_a": "big"}, "R_a"),
         (fp.FPISolver, {"lambda_a": -1e-4}, "lambda_a"),
-        (fp.FPISolver, {"F": 1.5}, r"\(0, 1\]"),
+        (fp.FPISolver, {"F": 1.5}, r"\[0, 1\]"),
         (fp.FPISolver, {"W": [0.0, 1.0]}, r"\(0, 1\]"),
         (fp.FPISolver, {"counter_rotation": "sideways"}, "joint, task, off"),
         (fp.FPISolver, {"limiter": "clip"}, "step, position, off"),

@@ -57,7 +57,10 @@ def test_result_fields_and_counts(nominal, exact):
 
 def test_divergence_stops_cleanly_without_nan(nominal, exact):
     targets = scenario1_targets(nominal, 10)
-    r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, ExplodingSolver(), SMALL)
+    # Growth past DIVERGED_Q needs the paper's unclamped driver (clamping holds q in range).
+    r = fp.track(
+        nominal, fp.ModelPlant(exact), targets, Q0, ExplodingSolver(), SMALL, joint_limits="ignore"
+    )
     assert r.status.startswith("diverged")
     assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.measured))
     r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, ExplodingSolver(nan_after=0), SMALL)
@@ -317,10 +320,10 @@ def test_clamped_runs_stay_within_the_joint_limits(limited_case, name):
     def make():
         return fp.FPISolver(lambda_a=0.1) if name == "fpi" else fp.make_solver(name)
 
-    free = fp.track(arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE)
-    clamped = fp.track(
-        arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE, joint_limits="clamp"
+    free = fp.track(
+        arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE, joint_limits="ignore"
     )
+    clamped = fp.track(arm, fp.ModelPlant(arm), targets, q0, make(), LIMIT_SCHEDULE)  # default
     assert not _within(arm, free.q)  # the paper's driver follows the targets past the limit
     assert _within(arm, clamped.q) and clamped.ok
     assert np.isclose(clamped.q[:, 3].max(), arm.upper[3], rtol=0, atol=1e-9)  # held there
@@ -357,7 +360,7 @@ def test_clamped_point_ik_and_a_bad_mode(limited_case):
         fp.solve(arm, fp.ModelPlant(arm), targets[-1], q0, joint_limits="soft")
 
 
-def test_clamping_refuses_a_joint_without_a_range():
+def test_clamping_leaves_a_joint_without_a_range_free_and_says_so():
     import io
 
     import yourdfpy
@@ -372,7 +375,9 @@ def test_clamping_refuses_a_joint_without_a_range():
     assert arm.lower[0] == arm.upper[0] == 0.0  # how Pinocchio reads the missing range
     q0 = np.array([0.3, 0.2])
     targets = np.array([arm.pose12(q0)])
-    with pytest.raises(fp.ParameterError, match="j1 of the URDF have lower >= upper"):
-        fp.track(arm, fp.ModelPlant(arm), targets, q0, joint_limits="clamp")
     result = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.PseudoinverseSolver(), SMALL)
+    assert result.q[-1, 0] == pytest.approx(0.3, abs=1e-6)  # not frozen at the [0, 0] "range"
+    assert any("j1 have no range in the URDF" in w for w in result.warnings)
     assert not any("left its limits" in w for w in result.warnings)  # no range, no limit
+    ignored = fp.track(arm, fp.ModelPlant(arm), targets, q0, None, SMALL, joint_limits="ignore")
+    assert not any("no range" in w for w in ignored.warnings)

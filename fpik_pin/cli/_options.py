@@ -423,10 +423,10 @@ def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
     )
     g.add_argument(
         "--joint-limits",
-        default="ignore",
+        default="clamp",
         choices=list(JOINT_LIMITS),
-        help="ignore (default, the paper) or clamp every commanded q into the nominal model's "
-        "joint limits",
+        help="clamp (default: every commanded q stays within the nominal URDF's joint limits; "
+        "joints without a range are left free, with a warning) or ignore (the paper's driver)",
     )
     for option in SOLVER_OPTIONS:
         g.add_argument(option.flag, dest=_dest(option), help=option.help, **option.kwargs)

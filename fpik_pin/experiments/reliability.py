@@ -163,7 +163,8 @@ def noise_study(
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         for i, name in enumerate(solvers):
             plant = ModelPlant(exact)
-            r = track(nominal, plant, targets, Q_INI, make_solver(name, plant=plant), schedule, s=s)
+            solver = make_solver(name, plant=plant)
+            r = track(nominal, plant, targets, Q_INI, solver, schedule, s=s, joint_limits="ignore")
             pe, oe, _ = _settled_errors(exact, targets, r, skip)
             base_pos[i], base_ori[i] = np.median(pe), np.median(oe)
             for j, sigma in enumerate(levels_arr):
@@ -183,6 +184,7 @@ def noise_study(
                         make_solver(name, plant=plant),
                         schedule,
                         s=s,
+                        joint_limits="ignore",  # the paper's driver
                     )
                     pe, oe, clean = _settled_errors(exact, targets, r, skip)
                     finite[i, j] &= clean

@@ -30,6 +30,8 @@ from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loo
 SINGULAR = "singular"
 SINGULAR_8DOF = "singular-8dof"
 STUDIES = (SINGULAR, SINGULAR_8DOF)
+#: The paper's driver commands whatever the solver proposes (the library's default clamps).
+PAPER_JOINT_LIMITS = "ignore"
 
 #: label -> (solver registry name, parameters). "fpi" is the paper's method with its defaults.
 RIVALS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -153,7 +155,14 @@ def run_one(spec: RunSpec) -> TrackResult:
         warnings.simplefilter("ignore")
         if solver is None:
             result = track_open_loop(
-                nominal, plant, inputs["targets"], inputs["q0"], None, PAPER_SCHEDULE, s=inputs["s"]
+                nominal,
+                plant,
+                inputs["targets"],
+                inputs["q0"],
+                None,
+                PAPER_SCHEDULE,
+                s=inputs["s"],
+                joint_limits=PAPER_JOINT_LIMITS,
             )
         else:
             result = track(
@@ -164,6 +173,7 @@ def run_one(spec: RunSpec) -> TrackResult:
                 solver,
                 PAPER_SCHEDULE,
                 s=inputs["s"],
+                joint_limits=PAPER_JOINT_LIMITS,
             )
     result.meta.update({"scenario": spec.scenario, "label": spec.label, "quick": spec.quick})
     return result

@@ -97,7 +97,12 @@ class Solver(abc.ABC):
     #: they are built with the exact model (``exact``), which they may use in ``step``.
     uses_exact_model: ClassVar[bool] = False
 
-    F = Weights(12, "task weights, in pose12 order (9 rotation entries, then x, y, z)")
+    F = Weights(
+        12,
+        "task weights, in pose12 order (9 rotation entries, then x, y, z); 0 drops an entry "
+        "(0 x 9, then 1, 1, 1: a position-only task)",
+        allow_zero=True,
+    )
     W = Weights(None, "joint weights (small = the joint moves less)")
 
     _declared: ClassVar[dict[str, Param]] = {}

@@ -295,13 +295,23 @@ class Weights(Param):
         size: Number of entries (12 for task weights), or None when it is the robot's nq and
             known only at :meth:`~fpik_pin.solvers.base.Solver.reset` (see :meth:`sized`).
         help: As for :class:`Param`. The default is None: every entry 1.
+        allow_zero: Entries may be 0 (in [0, 1], not all 0): a zero task weight drops that
+            entry from the task (F = 0 on the rotation entries: a position-only task).
     """
 
-    #: Entries must lie in (LOW, HIGH].
+    #: Entries must lie in (LOW, HIGH] ([LOW, HIGH], not all LOW, with ``allow_zero``).
     LOW, HIGH = 0.0, 1.0
 
-    def __init__(self, size: int | None, help: str, *, metavar: str | None = None):
+    def __init__(
+        self,
+        size: int | None,
+        help: str,
+        *,
+        metavar: str | None = None,
+        allow_zero: bool = False,
+    ):
         self.size = size
+        self.allow_zero = allow_zero
         super().__init__(None, help, metavar=metavar)
 
     def __set_name__(self, owner: type, name: str) -> None:
@@ -311,12 +321,17 @@ class Weights(Param):
 
     def rule(self) -> tuple:
         """See :meth:`Param.rule`."""
-        return (type(self), self.size)
+        return (type(self), self.size, self.allow_zero)
 
     def valid(self) -> str:
         """See :meth:`Param.valid`."""
         count = "nq" if self.size is None else str(self.size)
-        return f"one number or {count} numbers, entries in ({self.LOW:g}, {self.HIGH:g}]"
+        return f"one number or {count} numbers, entries in {self._span()}"
+
+    def _span(self) -> str:
+        if self.allow_zero:
+            return f"[{self.LOW:g}, {self.HIGH:g}] (not all {self.LOW:g})"
+        return f"({self.LOW:g}, {self.HIGH:g}]"
 
     def default_text(self) -> str:
         """See :meth:`Param.default_text`."""
@@ -338,10 +353,13 @@ class Weights(Param):
         if not ok or len(value) == 0:
             raise self._fail(given)
         arr = np.array(value, dtype=float)
-        if not np.all(np.isfinite(arr)) or np.any(arr <= self.LOW) or np.any(arr > self.HIGH):
+        low = np.any(arr < self.LOW) if self.allow_zero else np.any(arr <= self.LOW)
+        if not np.all(np.isfinite(arr)) or low or np.any(arr > self.HIGH):
             raise ParameterError(
-                f"{self.name} entries must lie in ({self.LOW:g}, {self.HIGH:g}], got {arr.tolist()}"
+                f"{self.name} entries must lie in {self._span()}, got {arr.tolist()}"
             )
+        if self.allow_zero and not np.any(arr > self.LOW):
+            raise ParameterError(f"{self.name} must have at least one entry > 0, got {arr.tolist()}")
         return arr if self.size is None else self.sized(arr, self.size)
 
     def sized(self, spec: np.ndarray | None, size: int) -> np.ndarray:

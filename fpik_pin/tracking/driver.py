@@ -88,24 +88,31 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
     return q0.copy()
 
 
+def rangeless_joints(robot: Robot) -> list[str]:
+    """Joints whose URDF range is empty (lower >= upper): clamping leaves them free.
+
+    A URDF ``<limit>`` without lower/upper reads as [0, 0]; clamping into it would freeze the
+    joint, so such a joint is treated like a continuous one (no limit) and runs say so.
+    """
+    ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
+    return [name for name, lo, hi in ranges if lo >= hi]
+
+
 def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     """The (lower, upper) limits a run clamps into, checked for ``mode``, shape (2 nq,).
 
+    Joints without a range (continuous, or lower >= upper: see :func:`rangeless_joints`)
+    get (-inf, inf).
+
     Raises:
-        ParameterError: An unknown mode, or "clamp" on joints without a range.
+        ParameterError: An unknown mode.
     """
     check_robot(robot)
     checks.choice("joint_limits", mode, JOINT_LIMITS)
-    if mode == "clamp":
-        # A URDF <limit> without lower/upper reads as [0, 0]: clamping would freeze the joint.
-        ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
-        stuck = [name for name, lo, hi in ranges if lo >= hi]
-        if stuck:
-            raise ParameterError(
-                f"joint_limits='clamp' needs a range for every joint; {', '.join(stuck)} "
-                "of the URDF have lower >= upper (a <limit> without lower/upper reads as 0, 0)"
-            )
-    return np.ascontiguousarray(np.concatenate((robot.lower, robot.upper)), dtype=float)
+    lower, upper = np.array(robot.lower, dtype=float), np.array(robot.upper, dtype=float)
+    free = lower >= upper
+    lower[free], upper[free] = -np.inf, np.inf
+    return np.ascontiguousarray(np.concatenate((lower, upper)), dtype=float)
 
 
 def prepare(
@@ -116,7 +123,7 @@ def prepare(
     solver: Solver | None,
     schedule: Schedule | Callable[[int], int],
     s: np.ndarray | None,
-    joint_limits: str = "ignore",
+    joint_limits: str = "clamp",
     record: str = "grid",
     *,
     checked: dict[int, np.ndarray] | None = None,
@@ -202,6 +209,7 @@ class Outcome(NamedTuple):
     dropped: int
     iteration_q: np.ndarray
     iteration_measured: np.ndarray
+    position_only: bool = False
 
 
 class Lane(Protocol):
@@ -236,6 +244,7 @@ class GenericLane:
         self.tracker = Tracker(
             run.robot, run.solver, joint_limits=run.joint_limits, record=run.record == "iterations"
         )
+        self.tracker.position_only = self.reader.position_only
         self.tracker.start(run.q0.copy(), f0)  # the solver was reset at q0 by prepare()
         self.going = True
         self.Q: list[np.ndarray] = []
@@ -288,6 +297,7 @@ class GenericLane:
             self.reader.dropped,
             iq,
             im,
+            self.reader.position_only,
         )
 
 
@@ -338,14 +348,18 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     if callable(true_pose) and done:
         truth = np.array([true_pose(q) for q in out.Q]).reshape(done, 12)
         true_pe, true_oe = position_error(T, truth), orientation_error(T, truth)
+    oe = orientation_error(T, out.M) if done else np.zeros(0)
+    ofe = frobenius_orientation_error(T, out.M)
+    if out.position_only:  # the readings had no rotation: there is no orientation error to tell
+        oe, ofe, true_oe = np.full_like(oe, np.nan), np.full_like(ofe, np.nan), true_oe * np.nan
     result = TrackResult(
         s=run.s[:done],
         targets=T,
         q=out.Q,
         measured=out.M,
         position_error=position_error(T, out.M),
-        orientation_error=orientation_error(T, out.M) if done else np.zeros(0),
-        orientation_error_frobenius=frobenius_orientation_error(T, out.M),
+        orientation_error=oe,
+        orientation_error_frobenius=ofe,
         iterations=np.array(run.counts[:done], dtype=int),
         diagnostics=out.diagnostics,
         q0=run.q0.copy(),
@@ -365,6 +379,11 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         iteration_measured=out.iteration_measured,
     )
     result.warnings = run_warnings(result, (robot.lower, robot.upper))
+    free = rangeless_joints(robot) if run.joint_limits == "clamp" else []
+    if free:
+        result.warnings.append(
+            f"joints {', '.join(free)} have no range in the URDF (lower >= upper): not clamped"
+        )
     return result
 
 
@@ -387,7 +406,7 @@ def track(
     *,
     s: np.ndarray | None = None,
     progress: bool = False,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: JointLimits = "clamp",
     record: Record = "grid",
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
@@ -401,11 +420,12 @@ def track(
         schedule: Iterations per grid point; default the paper's 60 × 10 then 10.
         s: Grid values, shape (K,); default 0, 1e-3, 2e-3, ... (the paper's resolution).
         progress: Show a tqdm progress bar over the grid points (on a terminal only).
-        joint_limits: ``"ignore"`` (the paper: q is whatever the solver proposes) or
-            ``"clamp"``: every proposed q is clamped into the nominal model's joint limits
-            before it is commanded (continuous joints have none; q0 is taken as given).
-            The finite and divergence checks judge the proposal before clamping. Not the
-            paper's method: an option for real arms.
+        joint_limits: ``"clamp"`` (default, safe for a real arm): every proposed q is clamped
+            into the nominal model's joint limits before it is commanded (continuous joints,
+            and joints whose URDF range is empty, lower >= upper, have none and are left
+            free; the result warns about the latter; q0 is taken as given). The finite and
+            divergence checks judge the proposal before clamping. ``"ignore"``: the paper's
+            driver, q is whatever the solver proposes (``fpik paper`` uses it).
         record: ``"grid"`` (the q and measurement of each grid point) or ``"iterations"``:
             also every accepted measurement with its q (``iteration_q``,
             ``iteration_measured``), e.g. as calibration data.
@@ -479,6 +499,7 @@ __all__ = [
     "check_inputs",
     "check_joint_limits",
     "check_robot",
+    "rangeless_joints",
     "commanded",
     "drive",
     "prepare",

@@ -25,7 +25,7 @@ from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
-from fpik_pin.tracking.sensor import check_reading
+from fpik_pin.tracking.sensor import check_position_task, check_reading, is_position_only
 
 
 class StepRejectedError(FpikError):
@@ -77,12 +77,15 @@ class Tracker:
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
+        #: Readings are positions only (3 values): the task must not weight the rotation.
+        self.position_only = False
         self.q: np.ndarray | None = None
         self.measured: np.ndarray | None = None
         self._pending: np.ndarray | None = None
 
     def reset(self, q0: np.ndarray, measured: np.ndarray) -> None:
-        """Starts a run at q0, whose measured pose is ``measured`` (pose12).
+        """Starts a run at q0, whose measured pose is ``measured`` (pose12, or a position [m]
+        of a position-only sensor, which needs F = 0 on the rotation entries).
 
         Raises:
             ConfigurationError: A bad q0.
@@ -92,6 +95,8 @@ class Tracker:
         from fpik_pin.exceptions import MeasurementError
 
         q0 = self.robot.check_q(q0).copy()
+        if is_position_only(measured):
+            self.position_only = True
         f, why = check_reading(measured)
         if f is None:
             raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
@@ -100,6 +105,8 @@ class Tracker:
 
     def start(self, q0: np.ndarray, measured: np.ndarray) -> None:
         """:meth:`reset` for a solver already reset at q0 and a checked first reading."""
+        if self.position_only:
+            check_position_task(self.solver.F, self.solver.name)
         self.q, self.measured = q0, measured
         self._pending = None
         self.steps = 0
@@ -157,6 +164,9 @@ class Tracker:
         """
         if self._pending is None:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
+        if is_position_only(measured) and not self.position_only:
+            self.position_only = True
+            check_position_task(self.solver.F, self.solver.name)
         f = None if measured is None else check_reading(measured)[0]
         command, self._pending = self._pending, None
         if f is None:

@@ -48,7 +48,7 @@ def solve(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: JointLimits = "clamp",
 ) -> SolveResult:
     """Point IK: iterate toward one target pose until both tolerances hold.
 
@@ -61,8 +61,9 @@ def solve(
         tol_position: Position tolerance [m], > 0.
         tol_orientation: Orientation tolerance [rad], > 0.
         max_iter: Iteration budget, >= 1.
-        joint_limits: ``"ignore"`` or ``"clamp"`` each step into the nominal model's joint
-            limits (see :func:`~fpik_pin.tracking.track`).
+        joint_limits: ``"clamp"`` (default): q0 and every step are clamped into the nominal
+            model's joint limits (see :func:`~fpik_pin.tracking.track`), so the answer is
+            within them; ``"ignore"``: no limits.
 
     Returns:
         The final q, errors, iteration count and status.
@@ -70,6 +71,8 @@ def solve(
     limits = check_joint_limits(joint_limits, robot)
     target = check_pose12(target, "target")
     q = check_inputs(robot, plant, q0)
+    if joint_limits == "clamp":  # a start is a guess: start within the limits, too
+        q = np.clip(q, limits[: robot.nq], limits[robot.nq :])
     max_iter = _check_count("max_iter", max_iter, 1)
     tol_position = _check_tolerance("tol_position", tol_position)
     tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
@@ -131,7 +134,7 @@ def solve_with_restarts(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: JointLimits = "clamp",
 ) -> tuple[SolveResult, int]:
     """Point IK from q0, then from random configurations until one run converges.
 
@@ -146,7 +149,7 @@ def solve_with_restarts(
         tol_position: Position tolerance [m].
         tol_orientation: Orientation tolerance (geodesic) [rad].
         max_iter: Iterations per start.
-        joint_limits: ``"ignore"`` or ``"clamp"`` (as in :func:`solve`).
+        joint_limits: ``"clamp"`` (default) or ``"ignore"`` (as in :func:`solve`).
 
     Returns:
         (the first converged result, or the one with the smallest position error when none

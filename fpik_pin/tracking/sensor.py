@@ -19,6 +19,7 @@ class Reader:
         dropped: Readings lost: a :class:`~fpik_pin.exceptions.MeasurementError`, a
             non-finite pose, or a rotation that is not one.
         last_drop: Why the last reading was dropped ("" before any).
+        position_only: A reading of 3 values (a position-only sensor) was seen.
     """
 
     def __init__(self, plant: Plant):
@@ -26,6 +27,7 @@ class Reader:
         self.measurements = 0
         self.dropped = 0
         self.last_drop = ""
+        self.position_only = False
 
     def _drop(self, why: str) -> None:
         self.dropped += 1
@@ -49,6 +51,8 @@ class Reader:
             raise MeasurementError(
                 f"{type(self.plant).__name__}.measure raised {type(exc).__name__}: {first_line}"
             ) from exc
+        if np.shape(reading) == (3,):
+            self.position_only = True
         f, why = check_reading(reading)
         if f is None:
             self._drop(why)
@@ -58,8 +62,13 @@ class Reader:
 def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
     """A plant's reading as a pose12 copy, or (None, why) when it is as good as lost.
 
+    A position-only reading (3 values [m]) becomes a pose12 with an identity rotation: its
+    rotation entries carry no information, and the task must weight them 0 (see
+    :func:`is_position_only`).
+
     Raises:
-        MeasurementError: Not numeric, or not of shape (12,): a broken plant, not a lost reading.
+        MeasurementError: Not numeric, or not of shape (12,) or (3,): a broken plant, not a
+            lost reading.
     """
     try:
         # A copy: a plant may hand out one buffer and overwrite it on the next reading.
@@ -72,8 +81,12 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
         raise MeasurementError(
             f"plant returned {type(reading).__name__} {shown}, not a numeric pose"
         ) from exc
+    if f.shape == (3,):
+        f = np.concatenate((np.eye(3).ravel(), f))
     if f.shape != (12,):
-        raise MeasurementError(f"plant returned shape {f.shape}; a pose12 of shape (12,) is needed")
+        raise MeasurementError(
+            f"plant returned shape {f.shape}; a pose12 of shape (12,) or a position (3,) is needed"
+        )
     if not np.isfinite(f).all():
         return None, "the reading was not finite"
     if not is_rotation(f[:9].tolist()):
@@ -81,6 +94,25 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
             f"its rotation was not orthonormal with det +1 (within {MEASURED_ROTATION_TOL:g})"
         )
     return f, ""
+
+
+def is_position_only(reading: object) -> bool:
+    """Whether a reading is a position-only one (3 values)."""
+    return np.shape(reading) == (3,)
+
+
+def check_position_task(F: np.ndarray, solver_name: str) -> None:
+    """A position-only reading needs zero task weights on the rotation entries.
+
+    Raises:
+        MeasurementError: F weights a rotation entry (the reading has none).
+    """
+    if np.any(np.asarray(F)[:9] != 0):
+        raise MeasurementError(
+            f"the plant gives position-only readings (3 values) but solver {solver_name} "
+            "weights the rotation: give it F = 0 on the 9 rotation entries "
+            "(F=[0]*9+[1]*3, --F 0,0,0,0,0,0,0,0,0,1,1,1)"
+        )
 
 
 def is_rotation(r: list[float]) -> bool:
@@ -112,4 +144,12 @@ def first_reading(reader: Reader, q0: np.ndarray) -> np.ndarray:
     return f
 
 
-__all__ = ["MEASURED_ROTATION_TOL", "Reader", "check_reading", "first_reading", "is_rotation"]
+__all__ = [
+    "MEASURED_ROTATION_TOL",
+    "Reader",
+    "check_position_task",
+    "check_reading",
+    "first_reading",
+    "is_position_only",
+    "is_rotation",
+]
