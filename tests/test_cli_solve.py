@@ -63,13 +63,13 @@ def test_joint_limits_reach_the_point_ik(capsys, panda_target, monkeypatch):
     import fpik_pin.tracking
 
     seen = []
-    real = fpik_pin.tracking.solve
+    real = fpik_pin.tracking.solve_with_restarts
 
     def spy(*args, **kwargs):
         seen.append(kwargs.get("joint_limits"))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(fpik_pin.tracking, "solve", spy)
+    monkeypatch.setattr(fpik_pin.tracking, "solve_with_restarts", spy)
     for mode in ("clamp", "ignore"):
         run_cli(["solve", "--robot", "panda", *_target_args(panda_target), "--joint-limits",
                  mode, "--quiet"], capsys)  # fmt: skip
@@ -171,3 +171,44 @@ def test_paper_specs_get_the_exact_paper_arm_as_twin_on_the_same_frame(spec, fra
     res = json.loads(out)
     assert (res["robot"], res["exact"], res["frame"]) == ("paper:nominal", "paper:exact", frame)
     assert code == 0 and len(res["q"]) == len(q)
+
+
+#: The issue's pose: the old default (no limits) answered shoulder_lift -12.61, wrist_1 12.85.
+UR5_POSE = ["--position", "0.3,-0.3,0.4", "--quat", "0,1,0,0"]
+
+
+def test_solve_on_ur5_stays_within_the_limits_unless_asked(capsys):
+    ur5 = fp.load_robot("ur5")
+    rng = np.random.default_rng(16)
+    targets = [UR5_POSE] + [
+        ["--position=" + ",".join(f"{v:.4f}" for v in p), "--quat", "0,1,0,0"]
+        for p in rng.uniform([-0.5, -0.5, 0.1], [0.5, 0.5, 0.6], (4, 3))
+    ]
+    for target in targets:
+        code, out, _ = run_cli(["solve", "--robot", "ur5", *target, "--json"], capsys)
+        res = json.loads(out)
+        q = np.array(res["q"])
+        assert np.all(q >= ur5.lower) and np.all(q <= ur5.upper), target
+        assert res["within_limits"] and not res["warnings"]
+    code, out, err = run_cli(
+        ["solve", "--robot", "ur5", *UR5_POSE, "--joint-limits", "ignore", "--json"], capsys
+    )
+    res = json.loads(out)
+    assert code == 0 and not res["within_limits"] and "outside its limits" in err
+    assert any("shoulder_lift_joint" in w for w in res["warnings"])
+
+
+def test_solve_restarts_and_seed(capsys):
+    # From a start folded against the limits, one start fails and restarts succeed.
+    argv = ["solve", "--robot", "ur5", *UR5_POSE, "--q0", "6.2,6.2,3.1,6.2,6.2,6.2",
+            "--max-iter", "15", "--json"]  # fmt: skip
+    code, out, err = run_cli(argv, capsys)
+    one = json.loads(out)
+    assert one["starts"] == 1
+    if code == 1:
+        assert "--restarts" in err  # the remedy is named
+    code, out, _ = run_cli([*argv, "--restarts", "30", "--seed", "3"], capsys)
+    many = json.loads(out)
+    assert code == 0 and many["converged"] and many["starts"] >= 1
+    again = json.loads(run_cli([*argv, "--restarts", "30", "--seed", "3"], capsys)[1])
+    assert again["q"] == many["q"]  # the seed makes it repeat

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
 
@@ -15,12 +16,12 @@ from fpik_pin.cli._options import (
     float_list,
     jsonable,
     load_models,
-    make_plant,
     nonnegative_int,
     parse_q,
     positive_float,
     positive_int,
 )
+from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robot
 from fpik_pin.exceptions import ParameterError, PoseError
 from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
 
@@ -49,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_model_options(p)
+    add_plant_options(p)
     g = p.add_argument_group("target")
     g.add_argument("--position", type=float_list, metavar="X,Y,Z", help="target position [m]")
     g.add_argument(
@@ -87,6 +89,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="iteration budget (default 500)",
     )
+    g.add_argument(
+        "--restarts",
+        type=nonnegative_int,
+        default=0,
+        metavar="N",
+        help="when the start does not converge, up to N more from random configurations within "
+        "the limits (default 0)",
+    )
+    g.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="seed of the restarts (default 0)"
+    )
     g.add_argument("--json", action="store_true", help="print the result as JSON")
     add_common(p)
     p.set_defaults(handler=run)
@@ -100,6 +113,7 @@ def _target(args: argparse.Namespace) -> np.ndarray:
         from fpik_pin.trajectories import read_trajectory
 
         traj = read_trajectory(args.target)
+        traj.poses = targets_to_robot(args, traj.poses)
         if args.row is None:
             if len(traj) != 1:
                 raise ParameterError(
@@ -126,29 +140,32 @@ def _target(args: argparse.Namespace) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik solve``."""
-    from fpik_pin.tracking import solve
+    from fpik_pin.tracking import solve_with_restarts
     from fpik_pin.trajectories import home_configuration
 
     target = _target(args)
     models = load_models(args)
     nominal = models.nominal
-    plant = make_plant(args, models.exact)
+    plant = sensor_plant(args, models)
     solver = build_solver(args, plant)
     q0 = parse_q(args.q0, nominal)
     if q0 is None:
         q0 = home_configuration(nominal)
-    res = solve(
+    res, starts = solve_with_restarts(
         nominal,
         plant,
         target,
         q0,
         solver,
+        restarts=args.restarts,
+        rng=np.random.default_rng(args.seed),
         tol_position=args.tol_position,
         tol_orientation=args.tol_orientation,
         max_iter=args.max_iter,
         joint_limits=args.joint_limits,
     )
-    reached = models.exact.pose12(res.q)
+    # A plug-in's pose is known only through its readings: no model to evaluate q on.
+    reached = None if models.exact_kind == "plant" else models.exact.pose12(res.q)
     out = {
         "status": res.status,
         "converged": res.converged,
@@ -157,14 +174,17 @@ def run(args: argparse.Namespace) -> int:
         "position_error": res.position_error,
         "orientation_error": res.orientation_error,
         "iterations": res.iterations,
+        "starts": starts,
         "measurements": res.measurements,
         "solver": solver.name,
         "joint_limits": args.joint_limits,
         "robot": nominal.source,
         "frame": nominal.frame,
-        "exact": models.exact.source,
-        "reached_position": reached[9:].tolist(),
-        "reached_quat": to_quaternion(reached).tolist(),
+        "exact": args.plant if models.exact_kind == "plant" else models.exact.source,
+        "reached_position": None if reached is None else reached[9:].tolist(),
+        "reached_quat": None if reached is None else to_quaternion(reached).tolist(),
+        "within_limits": within_limits(nominal, res.q),
+        "warnings": limit_warnings(nominal, res.q),
     }
     if args.json:
         print(json.dumps(jsonable(out), indent=2))
@@ -172,7 +192,9 @@ def run(args: argparse.Namespace) -> int:
         say(
             args,
             f"{res.status} after {res.iterations} iterations ({solver.name} on "
-            f"{nominal.name}, frame {nominal.frame})",
+            f"{nominal.name}, frame {nominal.frame}"
+            + (f"; {starts} starts" if starts > 1 else "")
+            + ")",
         )
         width = max(len(n) for n in nominal.joint_names)
         for name, value in zip(nominal.joint_names, res.q, strict=True):
@@ -181,4 +203,38 @@ def run(args: argparse.Namespace) -> int:
         say(args, f"  orientation error {res.orientation_error:.3e} rad")
         if args.quiet:
             print(",".join(repr(float(v)) for v in res.q))
+    for warning in out["warnings"]:
+        if not args.quiet:
+            print(f"fpik solve: warning: {warning}", file=sys.stderr)
+    if not res.converged and not args.quiet:
+        print(f"fpik solve: {_remedy(args, res)}", file=sys.stderr)
     return EXIT_OK if res.converged else EXIT_FAILED
+
+
+def within_limits(robot, q: np.ndarray) -> bool:
+    """Whether q lies within the robot's joint limits (joints without a range always do)."""
+    free = robot.lower >= robot.upper
+    return bool(np.all(free | ((q >= robot.lower) & (q <= robot.upper))))
+
+
+def limit_warnings(robot, q: np.ndarray) -> list[str]:
+    """One line per joint outside its URDF limits (only with --joint-limits ignore)."""
+    out = []
+    for name, v, lo, hi in zip(robot.joint_names, q, robot.lower, robot.upper, strict=True):
+        if lo < hi and not lo <= v <= hi:
+            out.append(f"{name} = {v:.4g} is outside its limits [{lo:.4g}, {hi:.4g}]")
+    return out
+
+
+def _remedy(args: argparse.Namespace, res) -> str:
+    """The likely fix of a point IK that did not converge."""
+    hints = []
+    if args.restarts == 0:
+        hints.append("--restarts 20 (random starts)")
+    if res.iterations >= args.max_iter:
+        hints.append(f"a larger --max-iter (now {args.max_iter})")
+    if args.solver not in ("dls", "pinv"):
+        hints.append("--solver dls")
+    if args.joint_limits == "clamp":
+        hints.append("check that the target is reachable within the joint limits")
+    return f"not converged ({res.status}); try " + ", or ".join(hints)

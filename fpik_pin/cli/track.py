@@ -21,12 +21,12 @@ from fpik_pin.cli._options import (
     info,
     jsonable,
     load_models,
-    make_plant,
     nonnegative_int,
     parse_q,
     positive_float,
     positive_int,
 )
+from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robot
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 
@@ -77,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_model_options(p, nominal_flags=("--nominal", "--urdf"))
+    add_plant_options(p)
     g = p.add_argument_group("trajectory")
     g.add_argument(
         "--trajectory",
@@ -257,15 +258,18 @@ def run(args: argparse.Namespace) -> int:
 
     models = load_models(args)
     nominal = models.nominal
-    plant = make_plant(args, models.exact)
+    plant = sensor_plant(args, models)
     solver = build_solver(args, plant)
     schedule = Schedule(first=args.iters_first, first_points=args.first_points, rest=args.iters)
     q0, q0_kind = _start(args, models)
     traj = trajectories.load(args.trajectory, nominal, q0, args.duration, args.resolution)
+    if not trajectories.is_generated(args.trajectory):
+        traj.poses = targets_to_robot(args, traj.poses)
     if not trajectories.is_generated(args.trajectory) and q0_kind == "home":
         q0 = _refine_start(args, nominal, q0, traj.poses[0])
         q0_kind = "nominal IK of the first pose"
     tol_position = args.tol_position or TOL_POSITION_FRACTION * chain_length(nominal)
+    real = args.plant if models.exact_kind == "plant" else models.exact.source
     if models.exact_kind == "nominal":
         info(args, "note: no --exact or --perturb-seed: the plant is the nominal model itself")
     out = _output_dir(args.out)
@@ -273,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
         args,
         f"tracking {len(traj)} grid points of {traj.source} on {nominal.name} "
         f"(frame {nominal.frame}, {nominal.nq} joints) with {solver.name}; real arm: "
-        f"{models.exact.source}",
+        f"{real}",
     )
     result = track(
         nominal,
@@ -289,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
     result.meta.update(
         {
             "trajectory": traj.source,
-            "exact": models.exact.source,
+            "exact": real,
             "exact_kind": models.exact_kind,
             "q0_kind": q0_kind,
             "perturbation": None if models.report is None else models.report.to_dict(),
@@ -299,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
     metrics.update(
         {
             "robot": result.robot,
-            "exact": models.exact.source,
+            "exact": real,
             "trajectory": traj.source,
             "solver_params": result.solver_params,
             "joint_limits": args.joint_limits,

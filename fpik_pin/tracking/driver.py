@@ -346,7 +346,9 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     true_pose = getattr(plant, "true_pose", None)
     true_pe, true_oe = np.zeros(0), np.zeros(0)
     if callable(true_pose) and done:
-        truth = np.array([true_pose(q) for q in out.Q]).reshape(done, 12)
+        truth = np.array([true_pose(q) for q in out.Q]).reshape(done, -1)
+        if truth.shape[1] == 3:  # a position-only sensor's truth
+            truth = np.hstack((np.tile(np.eye(3).ravel(), (done, 1)), truth))
         true_pe, true_oe = position_error(T, truth), orientation_error(T, truth)
     oe = orientation_error(T, out.M) if done else np.zeros(0)
     ofe = frobenius_orientation_error(T, out.M)

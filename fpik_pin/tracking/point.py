@@ -38,6 +38,24 @@ def _check_tolerance(name: str, value: object) -> float:
     return float(value)
 
 
+def _wrappable(robot: Robot, limits: np.ndarray) -> np.ndarray | None:
+    """Revolute joints whose range spans a full turn or more (e.g. UR's ±2π), or None."""
+    n = robot.nq
+    span = limits[n:] - limits[:n]
+    revolute = np.array([kind == "revolute" for kind in robot.joint_types])
+    full = revolute & np.isfinite(span) & (span >= 2 * np.pi)
+    return full if full.any() else None
+
+
+def _wrap(q: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Entries of q outside their range moved by whole turns into it (the others kept)."""
+    n, turn = len(q), 2 * np.pi
+    lower, upper = limits[:n], limits[n:]
+    q = np.asarray(q, dtype=float)
+    q = np.where(q > upper, q - turn * np.ceil((q - upper) / turn), q)
+    return np.where(q < lower, q + turn * np.ceil((lower - q) / turn), q)
+
+
 def solve(
     robot: Robot,
     plant: Plant,
@@ -63,7 +81,9 @@ def solve(
         max_iter: Iteration budget, >= 1.
         joint_limits: ``"clamp"`` (default): q0 and every step are clamped into the nominal
             model's joint limits (see :func:`~fpik_pin.tracking.track`), so the answer is
-            within them; ``"ignore"``: no limits.
+            within them; revolute joints whose range spans a full turn or more (UR arms:
+            ±2π) are first moved by whole turns into the range (the same pose, where a
+            clamp would pin them to a limit). ``"ignore"``: no limits.
 
     Returns:
         The final q, errors, iteration count and status.
@@ -71,8 +91,10 @@ def solve(
     limits = check_joint_limits(joint_limits, robot)
     target = check_pose12(target, "target")
     q = check_inputs(robot, plant, q0)
+    wrap = None
     if joint_limits == "clamp":  # a start is a guess: start within the limits, too
         q = np.clip(q, limits[: robot.nq], limits[robot.nq :])
+        wrap = _wrappable(robot, limits)
     max_iter = _check_count("max_iter", max_iter, 1)
     tol_position = _check_tolerance("tol_position", tol_position)
     tol_orientation = _check_tolerance("tol_orientation", tol_orientation)
@@ -97,7 +119,10 @@ def solve(
         if reached(f):
             status = "converged"
             break
-        q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
+        proposal = solver.step(robot, q, f, target).q
+        if wrap is not None:  # a turn more or less is the same pose: stay off the limit
+            proposal = np.where(wrap, _wrap(proposal, limits), proposal)
+        q_new, code, _ = commanded(proposal, q, run)
         it += 1
         if code != OK:
             status = stop_status(code)

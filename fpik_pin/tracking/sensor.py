@@ -70,6 +70,8 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
         MeasurementError: Not numeric, or not of shape (12,) or (3,): a broken plant, not a
             lost reading.
     """
+    if reading is None:
+        return None, "the plant returned None"
     try:
         # A copy: a plant may hand out one buffer and overwrite it on the next reading.
         f = np.array(reading)
