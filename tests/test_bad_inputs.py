@@ -564,7 +564,7 @@ CLI_CASES = [
     cli_track_file("traj_wrong_arrays.npz", "missing array(s) s, poses"),
     cli_track_file("traj_wrong_shape.npz", r"poses has shape (3, 7)"),
     cli_track_file("traj_truncated.npz", "is not a readable .npz"),
-    cli_track_file("traj_unknown_kind.txt", "unknown kind"),
+    cli_track_file("traj_unknown_kind.dat", "unknown kind"),
     cli_track_file("traj_missing.csv", "does not exist"),
     ("track-bad-spec", track_args(trajectory="spiral:3"), "unknown kind"),
     ("track-bad-joint-spec", track_args(trajectory="joint:9:0.5sin"), "joint"),

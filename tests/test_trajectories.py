@@ -111,7 +111,7 @@ def test_missing_files_and_unknown_suffix(tmp_path):
         with pytest.raises(TrajectoryError, match="does not exist"):
             reader(tmp_path / "nope.csv")
     with pytest.raises(TrajectoryError, match="unknown kind"):
-        read_trajectory(_write(tmp_path / "t.txt", "x"))
+        read_trajectory(_write(tmp_path / "t.dat", "x"))
 
 
 def test_npz_round_trip_and_errors(tmp_path, poses):
@@ -227,3 +227,69 @@ def test_home_configuration_is_inside_the_limits_and_not_singular(name):
     assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
     assert dexterity(robot, q) > 0.05
     assert dexterity(robot, q) > dexterity(robot, robot.neutral())
+
+
+# ------------------------------------------------------------------ issue 16: more formats
+def _pose_rows(k=3):
+    rng = np.random.default_rng(16)
+    from fpik_pin.pose import from_quaternion
+
+    quats = rng.normal(size=(k, 4))
+    quats /= np.linalg.norm(quats, axis=1)[:, None]
+    return np.array([from_quaternion(rng.normal(size=3), q) for q in quats]), quats
+
+
+@pytest.mark.parametrize("name", ["t", "time", "Time"])
+def test_csv_time_column_aliases(tmp_path, name):
+    poses, _ = _pose_rows()
+    path = tmp_path / "a.csv"
+    write_csv(path, np.array([0.0, 0.1, 0.2]), poses)
+    text = path.read_text().replace("s,x", f"{name},x", 1)
+    path.write_text(text)
+    traj = read_trajectory(path)
+    np.testing.assert_allclose(traj.s, [0.0, 0.1, 0.2])
+    np.testing.assert_allclose(traj.poses, poses, atol=1e-12)
+
+
+def test_csv_s_and_time_together_is_a_duplicate(tmp_path):
+    path = tmp_path / "a.csv"
+    path.write_text("s,time,x,y,z,qx,qy,qz,qw\n0,0,0,0,0,0,0,0,1\n")
+    with pytest.raises(fp.TrajectoryError, match="appears twice"):
+        read_trajectory(path)
+
+
+@pytest.mark.parametrize("quaternion", [True, False])
+def test_headerless_csv_in_the_documented_order(tmp_path, quaternion):
+    poses, _ = _pose_rows()
+    path = tmp_path / "a.csv"
+    write_csv(path, np.array([0.0, 0.1, 0.2]), poses, quaternion=quaternion)
+    path.write_text("# exported without a header\n" + path.read_text().split("\n", 1)[1])
+    traj = read_trajectory(path)
+    np.testing.assert_allclose(traj.poses, poses, atol=1e-12)
+    bad = tmp_path / "b.csv"
+    bad.write_text("0,1,2,3,4\n")
+    with pytest.raises(fp.TrajectoryError, match="without a header needs 8 fields"):
+        read_trajectory(bad)
+
+
+def test_tum_files(tmp_path):
+    poses, quats = _pose_rows()
+    lines = ["# timestamp tx ty tz qx qy qz qw", ""]
+    for k, (x, q) in enumerate(zip(poses, quats, strict=True)):
+        lines.append(" ".join(f"{v:.17g}" for v in (1.5 + k * 0.01, *x[9:], *q)) + "  # ok")
+    for suffix in (".tum", ".txt"):
+        path = tmp_path / f"mocap{suffix}"
+        path.write_text("\n".join(lines) + "\n")
+        traj = read_trajectory(path)
+        np.testing.assert_allclose(traj.s, [1.5, 1.51, 1.52])
+        np.testing.assert_allclose(traj.poses, poses, atol=1e-12)
+    bad = tmp_path / "bad.tum"
+    bad.write_text("0 1 2 3\n")
+    with pytest.raises(fp.TrajectoryError, match="timestamp tx ty tz qx qy qz qw"):
+        read_trajectory(bad)
+    bad.write_text("0 1 2 3 0 0 0 2\n")
+    with pytest.raises(fp.PoseError, match="unit quaternion"):
+        read_trajectory(bad)
+    bad.write_text("0 1 2 3 0 0 0 1\n0 1 2 3 0 0 0 1\n")
+    with pytest.raises(fp.TrajectoryError, match="increase strictly"):
+        read_trajectory(bad)

@@ -18,6 +18,7 @@ from fpik_pin.trajectories.files import (
     Trajectory,
     read_csv,
     read_npz,
+    read_tum,
     write_csv,
 )
 from fpik_pin.trajectories.generated import (
@@ -61,6 +62,7 @@ __all__ = [
     "reach",
     "read_csv",
     "read_npz",
+    "read_tum",
     "read_trajectory",
     "write_csv",
 ]

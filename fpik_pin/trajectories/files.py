@@ -7,11 +7,18 @@ resolution is 1e-3) and one target pose per grid point, as pose12 rows (see
 CSV: a header row naming the columns (any order, case-insensitive), then one row per grid point.
 Columns: ``s``, ``x``, ``y``, ``z`` (position [m]) and the orientation as either a unit
 quaternion ``qx, qy, qz, qw`` or the rotation matrix ``r11, r12, r13, r21, ..., r33``
-(row-major). Blank lines and lines starting with ``#`` are skipped; no other column is allowed.
+(row-major); ``t`` and ``time`` are names of ``s``. Without a header (a first row of numbers)
+the columns are in this documented order: ``s, x, y, z, qx, qy, qz, qw`` (8 fields) or
+``s, x, y, z, r11, ..., r33`` (13 fields). Blank lines and lines starting with ``#`` are
+skipped; no other column is allowed.
 Quaternions must have unit norm within :data:`QUAT_TOL` and matrices must be orthonormal within
 :data:`ROTATION_TOL` (written with 6 decimals is fine); both are then made exact.
 
 NPZ: arrays ``s`` of shape (K,) and ``poses`` of shape (K, 12) (pose12 rows).
+
+TUM (``.tum`` or ``.txt``, what motion-capture and SLAM tools export): one pose per line,
+``timestamp tx ty tz qx qy qz qw`` separated by spaces (or tabs), ``#`` comments; the
+timestamp is s.
 """
 
 from __future__ import annotations
@@ -35,6 +42,13 @@ ROTATION_TOL = 1e-4
 QUAT_COLUMNS = ("qx", "qy", "qz", "qw")
 MATRIX_COLUMNS = tuple(f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3))
 POSITION_COLUMNS = ("x", "y", "z")
+#: Other names of a column.
+COLUMN_ALIASES = {"t": "s", "time": "s"}
+#: The column order of a CSV without a header, by its number of fields.
+HEADERLESS = {
+    8: ("s", *POSITION_COLUMNS, *QUAT_COLUMNS),
+    13: ("s", *POSITION_COLUMNS, *MATRIX_COLUMNS),
+}
 
 
 @dataclass
@@ -143,7 +157,17 @@ def read_csv(path: str | Path) -> Trajectory:
     if not rows:
         raise TrajectoryError(f"trajectory file {name!r} is empty (a header row is needed)")
     header_line, header = rows[0]
-    columns = [c.strip().lower() for c in header]
+    data = rows[1:]
+    if _is_numeric_row(header):  # no header: the documented column order
+        if len(header) not in HEADERLESS:
+            raise TrajectoryError(
+                f"{name} line {header_line}: a CSV without a header needs 8 fields "
+                "(s,x,y,z,qx,qy,qz,qw) or 13 (s,x,y,z,r11,...,r33); this row has "
+                f"{len(header)}"
+            )
+        columns, data = list(HEADERLESS[len(header)]), rows
+    else:
+        columns = [COLUMN_ALIASES.get(c.strip().lower(), c.strip().lower()) for c in header]
     seen: set[str] = set()
     for c in columns:
         if c in seen:
@@ -167,10 +191,9 @@ def read_csv(path: str | Path) -> Trajectory:
     unknown = [c for c in columns if c not in needed]
     if unknown:
         raise TrajectoryError(
-            f"{name}: unknown column(s) {', '.join(unknown)}; allowed: s, x, y, z and "
-            "qx, qy, qz, qw or r11..r33"
+            f"{name}: unknown column(s) {', '.join(unknown)}; allowed: s (or t, time), x, y, z "
+            "and qx, qy, qz, qw or r11..r33"
         )
-    data = rows[1:]
     if not data:
         raise TrajectoryError(f"{name}: the header has no data rows below it")
     index = {c: i for i, c in enumerate(columns)}
@@ -203,6 +226,57 @@ def read_csv(path: str | Path) -> Trajectory:
             quat = _check_quaternion(values[r, 4:8], where)
             R = from_quaternion(positions[r], quat)[:9].reshape(3, 3)
         poses[r] = pose12(R, positions[r])
+    return Trajectory(s=s, poses=poses, source=name)
+
+
+def _is_numeric_row(row: list[str]) -> bool:
+    try:
+        [float(c) for c in row]
+    except ValueError:
+        return False
+    return True
+
+
+def read_tum(path: str | Path) -> Trajectory:
+    """Reads a TUM trajectory: ``timestamp tx ty tz qx qy qz qw`` per line, ``#`` comments.
+
+    Raises:
+        TrajectoryError: Missing or unreadable file, a line without 8 numbers, non-finite
+            values, timestamps not strictly increasing, no pose.
+        PoseError: A non-unit quaternion.
+    """
+    path, name = _existing_file(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrajectoryError(f"trajectory file {name!r} cannot be read: {exc}") from exc
+    lines, values = [], []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        fields = line.split("#", 1)[0].split()
+        if not fields:
+            continue
+        if len(fields) != 8:
+            raise TrajectoryError(
+                f"{name} line {lineno}: {len(fields)} fields; a TUM line is "
+                "timestamp tx ty tz qx qy qz qw (8, space-separated)"
+            )
+        try:
+            row = [float(f) for f in fields]
+        except ValueError:
+            bad = next(f for f in fields if not _is_numeric_row([f]))
+            raise TrajectoryError(f"{name} line {lineno}: {bad!r} is not a number") from None
+        if not all(math.isfinite(v) for v in row):
+            raise TrajectoryError(f"{name} line {lineno}: a value is not finite")
+        lines.append(lineno)
+        values.append(row)
+    if not values:
+        raise TrajectoryError(f"trajectory file {name!r} has no pose lines")
+    v = np.array(values)
+    s = _check_s(v[:, 0], lambda k: f"{name} line {lines[k]}")
+    poses = np.array([
+        from_quaternion(v[k, 1:4], _check_quaternion(v[k, 4:8], f"{name} line {lines[k]}"))
+        for k in range(len(v))
+    ])  # fmt: skip
     return Trajectory(s=s, poses=poses, source=name)
 
 

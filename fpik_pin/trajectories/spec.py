@@ -10,15 +10,16 @@ import numpy as np
 from fpik_pin import checks
 from fpik_pin.exceptions import TrajectoryError
 from fpik_pin.robot import Robot
-from fpik_pin.trajectories.files import Trajectory, read_csv, read_npz
+from fpik_pin.trajectories.files import Trajectory, read_csv, read_npz, read_tum
 from fpik_pin.trajectories.generated import GRAMMAR, generate, is_generated
 
 
 def read_trajectory(path: str | Path) -> Trajectory:
-    """Reads a ``.csv`` or ``.npz`` trajectory by its suffix.
+    """Reads a ``.csv``, ``.npz`` or TUM (``.tum``, ``.txt``) trajectory by its suffix.
 
     Raises:
-        TrajectoryError: Another suffix, or see :func:`read_csv` / :func:`read_npz`.
+        TrajectoryError: Another suffix, or see :func:`read_csv` / :func:`read_npz` /
+            :func:`read_tum`.
     """
     path = checks.path("trajectory file", path, TrajectoryError)
     suffix = path.suffix.lower()
@@ -26,8 +27,11 @@ def read_trajectory(path: str | Path) -> Trajectory:
         return read_csv(path)
     if suffix == ".npz":
         return read_npz(path)
+    if suffix in (".tum", ".txt"):
+        return read_tum(path)
     raise TrajectoryError(
-        f"trajectory {str(path)!r}: unknown kind; use a .csv or .npz file or a generated spec: "
+        f"trajectory {str(path)!r}: unknown kind; use a .csv, .npz or TUM (.tum, .txt) file or a "
+        "generated spec: "
         f"{GRAMMAR}"
     )
 
