@@ -420,3 +420,37 @@ def test_a_new_solver_is_one_class_with_declarations(nominal, exact):
     assert solver.params()["fraction"] == 0.25 and "F" in solver.params()
     result = fp.solve(nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.05), Q0, solver)
     assert np.all(np.isfinite(result.q))
+def _scaled_arm(scale):
+    from tests.helpers import chain_urdf
+
+    joints = [("revolute", [0, 0, 0.3 * scale], [0, 0, 1]),
+              ("revolute", [0, 0, 0.1 * scale], [0, 1, 0]),
+              ("revolute", [0.4 * scale, 0, 0], [0, 1, 0]),
+              ("revolute", [0.3 * scale, 0, 0], [0, 1, 0])]  # fmt: skip
+    return fp.Robot.from_urdf_string(chain_urdf(joints, tool=[0.1 * scale, 0, 0]))
+
+
+#: lambda_a="auto": relative tracking errors of one arm at two sizes agree this closely.
+AUTO_SIZE_TOL = 0.25
+
+
+def test_fpi_auto_lambda_a_is_invariant_to_the_arm_size():
+    """The same arm at 1 m and at 15 m, the same motion scaled: with lambda_a="auto" the
+    relative errors agree; the paper's fixed 5e-4 tracks one size and not the other."""
+    q0 = np.array([0.2, 0.4, -0.6, 0.5])
+    qs = q0 + np.outer(np.linspace(0, 0.3, 150), [1.0, 0.5, -0.5, 0.3])
+    F = [0.0] * 9 + [1.0] * 3  # positions only: the task scales exactly with the arm
+    rel = {}
+    for lam in ("auto", 5e-4):
+        for scale in (1.0, 15.0):
+            arm = _scaled_arm(scale)
+            targets = np.array([arm.pose12(q) for q in qs])
+            r = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.FPISolver(lambda_a=lam, F=F, R_a="auto"))
+            rel[lam, scale] = r.position_error[10:].max() / scale
+    # Measured: 1.9e-3 vs 2.2e-3 (auto), 0.20 vs 3.1e-3 (5e-4). The abstract rotation mixes q
+    # with J̆ᵀ F x in one space, which no gain makes exactly scale-free: hence AUTO_SIZE_TOL.
+    assert rel["auto", 1.0] == pytest.approx(rel["auto", 15.0], rel=AUTO_SIZE_TOL)
+    assert max(rel[5e-4, 1.0], rel[5e-4, 15.0]) > 3 * min(rel[5e-4, 1.0], rel[5e-4, 15.0])
+    assert fp.FPISolver(lambda_a="auto").params()["lambda_a"] == "auto"
+    with pytest.raises(fp.ParameterError, match='"auto"'):
+        fp.FPISolver(lambda_a="fast")

@@ -36,6 +36,23 @@ LIMITERS: tuple[str, ...] = ("step", "position", "off")
 #: least the paper's 100), so every augmented vector keeps the common norm R_a.
 AUTO_RADIUS_MARGIN = kernel.AUTO_RADIUS_MARGIN
 PAPER_R_A = kernel.AUTO_RADIUS_FLOOR
+#: ``lambda_a="auto"``: λ_a = AUTO_LAMBDA_GAIN / λ_max(W½ J̆ᵀ F J̆ W½) at q0. The FPI's
+#: correction is about λ_a W J̆ᵀ F (x^N - f) (a gradient step), so this fixes the fraction of
+#: the error removed per iteration along the stiffest direction, whatever the arm's size
+#: (J̆ᵀJ̆ grows with its square); below 2 the step is stable. Not the paper's (5e-4).
+AUTO_LAMBDA_GAIN = 1.0
+
+
+def auto_lambda_a(J: np.ndarray, F: np.ndarray, W: np.ndarray) -> float:
+    """The ``lambda_a="auto"`` rule (see :data:`AUTO_LAMBDA_GAIN`) for the Jacobian J (12, n)."""
+    sw = np.sqrt(W)
+    A = (sw[:, None] * (J.T * F) @ J) * sw[None, :]
+    top = float(np.linalg.eigvalsh(A).max()) if A.size else 0.0
+    if not np.isfinite(top) or top <= 0:
+        return 5e-4  # a Jacobian of zeros at q0: nothing to scale by, the paper's value
+    return AUTO_LAMBDA_GAIN / top
+
+
 #: Smallest accepted R_a: below it the listing's arithmetic under- and overflows.
 MIN_R_A = 1e-9
 
@@ -67,21 +84,34 @@ class FPISolver(Solver):
         words=("auto",),
         metavar="R",
     )
-    lambda_a = Real(5e-4, "fraction of the abstract angle applied per iteration", gt=0)
+    lambda_a = Real(
+        5e-4,
+        "fraction of the abstract angle applied per iteration ('auto': from the nominal "
+        "Jacobian at q0, invariant to the arm's size; see AUTO_LAMBDA_GAIN)",
+        gt=0,
+        words=("auto",),
+    )
     counter_rotation = Choice("joint", "where the counter-rotation N acts", COUNTER_ROTATIONS)
     q_pp_max = Real(0.1, "bound of the tanh limiter", unit="rad or m", gt=0)
     limiter = Choice("step", "what the tanh limiter bounds", LIMITERS)
     eps_a = Real(1e-12, "the listing's epsa regularizer of e_a", unit="unit of J̆ᵀ F x", ge=0)
     aortb = Choice("orthogonal", "the A-orthogonal-to-B rule", AORTB_RULES)
 
+    @property
+    def lambda_a_used(self) -> float:
+        """The λ_a of the current run: ``lambda_a``, or the ``"auto"`` rule's value at reset."""
+        return getattr(self, "_lambda_a_used", 5e-4 if self.lambda_a == "auto" else self.lambda_a)
+
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         n = robot.nq
+        if self.lambda_a == "auto":
+            self._lambda_a_used = auto_lambda_a(robot.jacobian12(q0), self.F, self.W)
         self._par = kernel.pack_params(
             counter_rotation=self.counter_rotation,
             limiter=self.limiter,
             aortb=self.aortb,
             R_a=None if self.R_a == "auto" else float(self.R_a),
-            lambda_a=self.lambda_a,
+            lambda_a=self.lambda_a_used,
             eps_a=self.eps_a,
             q_pp_max=self.q_pp_max,
             F=self.F,
@@ -226,7 +256,7 @@ def reference_step(
     else:
         radius = float(solver.R_a)
     rot = abstract_rotation(
-        realized, q, desired, radius, solver.lambda_a, solver.eps_a, aortb=solver.aortb
+        realized, q, desired, radius, solver.lambda_a_used, solver.eps_a, aortb=solver.aortb
     )
     m = solver.q_pp_max
     if solver.limiter == "step":  # the listing's tanh, on the correction
@@ -281,9 +311,11 @@ class ReferenceFPISolver(FPISolver):
 __all__ = [
     "COUNTER_ROTATIONS",
     "LIMITERS",
+    "AUTO_LAMBDA_GAIN",
     "AbstractRadiusWarning",
     "FPISolver",
     "FPIState",
     "ReferenceFPISolver",
+    "auto_lambda_a",
     "reference_step",
 ]
