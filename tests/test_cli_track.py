@@ -101,6 +101,8 @@ def test_paper_robot_with_fpi_defaults_writes_its_numbers(tmp_path, capsys):
             "joint:1:0.3ramp",
             "--resolution",
             "0.02",
+            "--solver",
+            "fpi",
             "--out",
             out,
             "--json",
@@ -222,8 +224,9 @@ def test_unreachable_circle_runs_to_the_end_and_reports(tmp_path, capsys):
         capsys,
     )
     assert code == 1
-    line = err.strip().splitlines()[-1]
+    line, remedy = err.strip().splitlines()[-2:]
     assert "max position error" in line and "at s =" in line and "Traceback" not in err
+    assert remedy.startswith("fpik track: likely remedy: ")
     metrics = check_outputs(out, 7, 21)
     assert not metrics["passed"] and metrics["position_max"] > 1.0
     assert metrics["status"] == "ok" and metrics["grid_points"] == 21
@@ -239,6 +242,8 @@ def test_option_values_reach_the_solver(tmp_path, capsys):
             "paper",
             "--trajectory",
             "joint:2:0.1sin",
+            "--solver",
+            "fpi",
             "--R-a",
             "auto",
             "--lambda-a",
@@ -312,9 +317,9 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
         ([*base, "--trajectory", "joint:12:0.1sin"], "out of range"),
         ([*base, "--trajectory", "circle:-1"], "radius"),
         ([*base, *traj, "--solver", "newton"], "invalid choice"),
-        ([*base, *traj, "--mu", "1e-3"], "does not apply to solver fpi"),
-        ([*base, *traj, "--lambda-a", "nan"], "finite"),
-        ([*base, *traj, "--lambda-a", "-1"], "> 0"),
+        ([*base, *traj, "--solver", "fpi", "--mu", "1e-3"], "does not apply to solver fpi"),
+        ([*base, *traj, "--solver", "fpi", "--lambda-a", "nan"], "finite"),
+        ([*base, *traj, "--solver", "fpi", "--lambda-a", "-1"], "> 0"),
         ([*base, *traj, "--F", "0.5,0.5"], "F has 2 entries"),
         ([*base, *traj, "--W", "2"], "(0, 1]"),
         ([*base, *traj, "--limiter", "soft"], "invalid choice"),
@@ -355,6 +360,8 @@ def test_html_flag(tmp_path, capsys):
             "1",
             "--iters",
             "2",
+            "--tol-position",
+            "1",
             "--out",
             out,
             "--html",

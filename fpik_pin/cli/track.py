@@ -17,7 +17,6 @@ from fpik_pin.cli._options import (
     add_model_options,
     add_solver_options,
     build_solver,
-    chain_length,
     info,
     jsonable,
     load_models,
@@ -32,10 +31,17 @@ from fpik_pin.robot import Robot
 
 ORDER = 20
 
-#: Default failure threshold on the position error, as a fraction of the chain's length.
-TOL_POSITION_FRACTION = 0.02
+#: The default solver. Measured on every arm `fpik robots` lists (the README's 5 cm circle
+#: and line on a perturbed twin, scripts/measure_cli_defaults.py, docs/real-arm.md): dls,
+#: pinv and fpi-krylov track to 1e-8 m or better; the paper's fpi (λ_a = 5e-4) lags by
+#: 5-9 cm. dls is the one that also stays bounded near singularities.
+DEFAULT_SOLVER = "dls"
+#: Default failure threshold on the position error [m]: what a motion-capture system resolves.
+TOL_POSITION = 1e-3
 #: Default failure threshold on the orientation error [rad].
-TOL_ORIENTATION = 0.5
+TOL_ORIENTATION = 1e-2
+#: With simulated noise, the default thresholds grow by this many noise std.
+TOL_NOISE_SIGMAS = 6.0
 
 
 # ------------------------------------------------------------------------ the command
@@ -106,7 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "joint ranges +- an alternating offset, the least singular of a few; for a file, "
         "the nominal IK of its first pose from there)",
     )
-    add_solver_options(p, default="fpi")
+    add_solver_options(p, default=DEFAULT_SOLVER)
     g = p.add_argument_group("schedule (paper: 60 iterations at the first 10 points, then 10)")
     g.add_argument(
         "--iters-first",
@@ -144,14 +150,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=positive_float,
         metavar="M",
         help=f"position error [m] above which the run fails (exit 1); default "
-        f"{TOL_POSITION_FRACTION:g} x the nominal chain's length",
+        f"{TOL_POSITION:g}, plus {TOL_NOISE_SIGMAS:g} x --noise-position",
     )
     g.add_argument(
         "--tol-orientation",
         type=positive_float,
-        default=TOL_ORIENTATION,
         metavar="RAD",
-        help=f"orientation error [rad] above which the run fails (default {TOL_ORIENTATION:g})",
+        help=f"orientation error [rad] above which the run fails; default "
+        f"{TOL_ORIENTATION:g}, plus {TOL_NOISE_SIGMAS:g} x --noise-rotation",
     )
     g.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     add_common(p)
@@ -268,7 +274,9 @@ def run(args: argparse.Namespace) -> int:
     if not trajectories.is_generated(args.trajectory) and q0_kind == "home":
         q0 = _refine_start(args, nominal, q0, traj.poses[0])
         q0_kind = "nominal IK of the first pose"
-    tol_position = args.tol_position or TOL_POSITION_FRACTION * chain_length(nominal)
+    tol_position = args.tol_position or TOL_POSITION + TOL_NOISE_SIGMAS * args.noise_position
+    if args.tol_orientation is None:
+        args.tol_orientation = TOL_ORIENTATION + TOL_NOISE_SIGMAS * args.noise_rotation
     real = args.plant if models.exact_kind == "plant" else models.exact.source
     if models.exact_kind == "nominal":
         info(args, "note: no --exact or --perturb-seed: the plant is the nominal model itself")
@@ -335,6 +343,7 @@ def run(args: argparse.Namespace) -> int:
     if metrics["passed"]:
         return EXIT_OK
     print(f"fpik track: {_failure_line(result, metrics)}", file=sys.stderr)
+    print(f"fpik track: {_remedy(args, nominal, result, metrics)}", file=sys.stderr)
     return EXIT_FAILED
 
 
@@ -370,6 +379,40 @@ def _failure_line(result, m: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def _remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
+    """The likely fix of a run that missed its tolerance, from what the run shows."""
+    if not result.ok:
+        return (
+            "likely remedy: a smaller step (--solver dls, or a smaller --gain / --lambda-a) "
+            "or a start away from singularities (--q0)"
+        )
+    hints = []
+    if args.solver in ("fpi", "jt"):
+        hints.append(
+            f"--solver dls: {args.solver} is a first-order method (the paper's λ_a = 5e-4 is "
+            "tuned to its 15 m arm; --lambda-a auto scales it to this one) and lags the target"
+        )
+    noise = max(args.noise_position, 0.0)
+    if noise and m["position_rms"] < 3 * noise + m["tol_position"]:
+        hints.append(f"a --tol-position above the sensor noise ({noise:g} m std)")
+    if any("left its limits" in w or "clamp" in w for w in result.warnings):
+        hints.append("a trajectory within the joint limits")
+    held = [
+        name
+        for j, name in enumerate(nominal.joint_names)
+        if len(result.q)
+        and nominal.lower[j] < nominal.upper[j]
+        and np.any(np.isclose(result.q[:, j, None], [nominal.lower[j], nominal.upper[j]]))
+    ]
+    if args.joint_limits == "clamp" and held:
+        hints.append(
+            f"a trajectory or --q0 that keeps {', '.join(held)} off its limit (clamped there)"
+        )
+    if not hints or args.solver not in ("fpi", "jt"):
+        hints.append(f"more iterations per point (--iters, now {args.iters})")
+    return "likely remedy: " + "; or ".join(hints)
+
+
 def _print_summary(args, m: dict[str, Any], out: Path) -> None:
     if not m["grid_points"]:  # stopped at the first grid point: no errors to summarize
         say(args, f"  status {m['status']}: no grid point tracked\n  outputs in {out}")
@@ -386,4 +429,4 @@ def _print_summary(args, m: dict[str, Any], out: Path) -> None:
     )
 
 
-__all__ = ["TOL_ORIENTATION", "TOL_POSITION_FRACTION", "register", "run"]
+__all__ = ["DEFAULT_SOLVER", "TOL_ORIENTATION", "TOL_POSITION", "register", "run"]
