@@ -355,6 +355,7 @@ def perturb_urdf_string(
         + " "
     )
     tree.getroot().insert(0, comment)
+    etree.indent(tree, space="  ")  # one element per line, whatever the input's layout
     buf = io.BytesIO()
     tree.write(buf, xml_declaration=True, pretty_print=True, encoding="utf-8")
     return buf.getvalue().decode("utf-8"), report
@@ -367,6 +368,23 @@ def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
         if "://" in fname or os.path.isabs(fname):
             return fname
         return os.path.relpath(in_dir / fname, out_dir)
+
+    return fix
+
+
+def resolve_packages(package_dirs: list[str]) -> Callable[[str], str]:
+    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``,
+    so a twin written anywhere still finds its meshes (names not found are kept)."""
+
+    def fix(fname: str) -> str:
+        if not fname.startswith("package://"):
+            return fname
+        rest = fname[len("package://") :]
+        for d in package_dirs:
+            for candidate in (Path(d) / rest, Path(d) / rest.split("/", 1)[-1]):
+                if candidate.is_file():
+                    return str(candidate.resolve())
+        return fname
 
     return fix
 
@@ -421,12 +439,18 @@ def perturbed_twin(
 
     Returns:
         (the twin as a Robot with source ``perturbed:<robot.source><label>`` and its URDF
-        text in ``urdf_xml``, the report).
+        text in ``urdf_xml``, with ``package://`` meshes as absolute paths so the text
+        works when written anywhere; the report).
     """
     if not isinstance(robot, Robot):
         raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
     twin_xml, report = perturb_urdf_string(
-        robot.urdf_xml, rng, frame=robot.frame, source=robot.source, **magnitudes
+        robot.urdf_xml,
+        rng,
+        frame=robot.frame,
+        source=robot.source,
+        mesh_filename=resolve_packages(robot.package_dirs),
+        **magnitudes,
     )
     twin = Robot.from_urdf_string(
         twin_xml,
@@ -449,5 +473,6 @@ __all__ = [
     "perturb_urdf_file",
     "perturb_urdf_string",
     "perturbed_twin",
+    "resolve_packages",
     "write_text_atomic",
 ]

@@ -217,7 +217,10 @@ class Robot:
         path = checks.path("URDF file", path, URDFError)
         xml = read_urdf_text(path)
         dirs = [str(d) for d in (package_dirs or [])] or [str(path.resolve().parent)]
-        return cls.from_urdf_string(xml, frame=frame, source=str(path), package_dirs=dirs)
+        # An absolute source: a result names a model it can be rebuilt from in any folder.
+        return cls.from_urdf_string(
+            xml, frame=frame, source=str(path.resolve()), package_dirs=dirs
+        )
 
     @classmethod
     def from_urdf_string(

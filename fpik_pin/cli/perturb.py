@@ -17,6 +17,7 @@ from fpik_pin.perturb import (
     MAGNITUDES,
     perturb_urdf_file,
     perturb_urdf_string,
+    resolve_packages,
     write_text_atomic,
 )
 
@@ -121,7 +122,12 @@ def run(args: argparse.Namespace) -> int:
             )
         nominal = load_robot(args.robot, frame=args.frame)
         xml, report = perturb_urdf_string(
-            nominal.urdf_xml, rng, frame=nominal.frame, source=nominal.source, **magnitudes
+            nominal.urdf_xml,
+            rng,
+            frame=nominal.frame,
+            source=nominal.source,
+            mesh_filename=resolve_packages(nominal.package_dirs),  # meshes found from anywhere
+            **magnitudes,
         )
         write_text_atomic(out, xml)
     else:

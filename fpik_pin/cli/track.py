@@ -57,7 +57,8 @@ trajectories (--trajectory):
     circle:RADIUS[:xy|yz|xz[:TURNS]]  tool circle through the start position [m], default xy
   generated trajectories use --duration and --resolution (grid s = 0, res, ..., duration).
 
-outputs (in --out): result.npz (the TrackResult), metrics.json, joints.csv (s,q1,...,qn),
+outputs (in --out): result.npz (the TrackResult), metrics.json, joints.csv (s, then one
+column per joint, headed by its URDF name),
 errors.png, joints.png, exact.urdf (a twin made with --perturb-seed), trajectory.html (--html).
 They replace an earlier run's set as a whole: files of these names that this run does not
 write are removed, other files are left alone; a failed run leaves the directory unchanged.
@@ -227,9 +228,8 @@ def run_metrics(result, models: Models, args, tol_position: float) -> dict[str, 
     return out
 
 
-def _write_joints_csv(path: Path, result) -> None:
-    nq = result.q.shape[1]
-    lines = [",".join(["s", *(f"q{i + 1}" for i in range(nq))])]
+def _write_joints_csv(path: Path, result, names: list[str]) -> None:
+    lines = [",".join(["s", *names])]
     for sk, qk in zip(result.s, result.q, strict=True):
         lines.append(",".join(repr(float(v)) for v in (sk, *qk)))
     atomic.write_text(path, "\n".join(lines) + "\n")
@@ -305,6 +305,8 @@ def run(args: argparse.Namespace) -> int:
             "exact_kind": models.exact_kind,
             "q0_kind": q0_kind,
             "perturbation": None if models.report is None else models.report.to_dict(),
+            # A twin made on the fly exists only here: its text lets `fpik view` redraw it.
+            "exact_urdf": models.exact_xml,
         }
     )
     metrics = run_metrics(result, models, args, tol_position)
@@ -323,7 +325,7 @@ def run(args: argparse.Namespace) -> int:
     # Outputs: staged, then they replace an earlier run's set as a whole (atomic.output_set).
     with atomic.output_set(out, OUTPUTS) as stage:
         result.save(stage / "result.npz")
-        _write_joints_csv(stage / "joints.csv", result)
+        _write_joints_csv(stage / "joints.csv", result, nominal.joint_names)
         if models.exact_xml is not None:
             atomic.write_text(stage / "exact.urdf", models.exact_xml)
         if not args.no_plots and len(result.s):
@@ -425,7 +427,19 @@ def _print_summary(args, m: dict[str, Any], out: Path) -> None:
         f"{m['position_rms']:.3g} m, max {m['position_max']:.3g} m (s = {m['position_max_s']:g}); "
         f"orientation error rms {m['orientation_rms']:.3g} rad, max {m['orientation_max']:.3g} "
         f"rad; peak joint step {m['peak_joint_step']:.3g} rad (or m)\n"
-        f"  outputs in {out}",
+        + _true_line(m)
+        + f"  outputs in {out}",
+    )
+
+
+def _true_line(m: dict[str, Any]) -> str:
+    """The true errors (a simulated plant knows them) beside the measured ones."""
+    if m.get("true_position_rms") is None or not np.isfinite(m["true_position_rms"]):
+        return ""
+    return (
+        f"  true error (the arm itself, not its noisy reading): position rms "
+        f"{m['true_position_rms']:.3g} m, max {m['true_position_max']:.3g} m; orientation rms "
+        f"{m['true_orientation_rms']:.3g} rad\n"
     )
 
 

@@ -50,6 +50,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     who.add_argument("--urdf", metavar="PATH", help="the nominal model from a URDF file")
     p.add_argument("--frame", help="end-effector frame for --urdf / --robot")
     p.add_argument(
+        "--exact",
+        metavar="URDF",
+        help="the real arm's URDF, drawn solid (default: the one the result records)",
+    )
+    p.add_argument(
         "--no-ghost", action="store_true", help="do not draw the nominal model beside the arm"
     )
     p.add_argument(
@@ -93,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
     from fpik_pin import viz
 
     options = {"ghost": not args.no_ghost, "max_frames": args.max_frames, "fps": args.fps}
+    if args.exact is not None:
+        frame = args.frame or (robot.frame if robot else (result.robot or {}).get("frame"))
+        options["real_robot"] = load_robot(Path(args.exact), frame=frame)
     # SIGTERM / SIGHUP act like Ctrl-C, so that the meshcat server (a subprocess) is stopped;
     # by default they would end fpik and leave the server running.
     previous = {sig: signal.signal(sig, _interrupt) for sig in _STOP_SIGNALS}

@@ -117,9 +117,15 @@ def result_robots(
     if real_robot is None:
         plant = result.plant or {}
         source = plant.get("robot")
+        text = (result.meta or {}).get("exact_urdf")
         if isinstance(source, str) and source and source != robot.source:
             try:
-                real_robot = load_robot(source, plant.get("frame") or robot.frame)
+                if isinstance(text, str) and text:  # a twin made on the fly: its URDF text
+                    real_robot = Robot.from_urdf_string(
+                        text, frame=plant.get("frame") or robot.frame, source=source
+                    )
+                else:
+                    real_robot = load_robot(source, plant.get("frame") or robot.frame)
                 check_result_robot(result, real_robot, what="plant's robot")
             except FpikError as exc:
                 _LOG.warning("not drawing the real arm %s: %s", source, exc)
