@@ -38,7 +38,7 @@ def test_fake_motion_capture_through_the_cli_reaches_the_target_within_3_sigma(t
         ["track", "--robot", "ur5", "--plant", MOCAP, "--plant-args", json.dumps(plant_args),
          "--base-frame", ",".join(map(str, BASE)), "--marker", ",".join(map(str, MARKER)),
          "--trajectory", "circle:0.05:yz", "--duration", "0.2", "--out", tmp_path / "run",
-         "--json", "--no-plots"],
+         "--tol-position", 6 * SIGMA, "--tol-orientation", 0.05, "--json", "--no-plots"],
         capsys,
     )  # fmt: skip
     assert code == 0, err

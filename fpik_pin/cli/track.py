@@ -397,6 +397,11 @@ def _remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
     noise = max(args.noise_position, 0.0)
     if noise and m["position_rms"] < 3 * noise + m["tol_position"]:
         hints.append(f"a --tol-position above the sensor noise ({noise:g} m std)")
+    if getattr(args, "plant", None) is not None:
+        hints.append(
+            "--tol-position / --tol-orientation above your sensor's noise (the errors judged "
+            "are the measured ones, noise included)"
+        )
     if any("left its limits" in w or "clamp" in w for w in result.warnings):
         hints.append("a trajectory within the joint limits")
     held = [
