@@ -88,3 +88,26 @@ class MocapPlant:
             R = R @ small_rotation(self.rng, self.noise / 0.1)
             p = p + self.rng.normal(0.0, self.noise, 3)
         return p if self.position_only else pose12(R, p)
+
+
+def main() -> None:
+    """The same from Python: the registration as arguments of RegisteredPlant."""
+    from fpik_pin.metrics import summary
+    from fpik_pin.sensors import RegisteredPlant, Registration
+    from fpik_pin.trajectories import home_configuration, load
+
+    base, marker = [1, 0.5, 0, 0, 0, 0.3826834, 0.9238795], [0, 0.05, 0.03, 0, 0, 0, 1]
+    nominal = fp.load_robot("ur5")
+    mocap = MocapPlant("ur5", base=base, marker=marker, noise=5e-4, drop=0.05)
+    plant = RegisteredPlant(mocap, Registration(base=base, marker=marker))
+    q0 = home_configuration(nominal)
+    traj = load("circle:0.05:yz", nominal, q0, duration=0.2, resolution=1e-3)
+    result = fp.track(nominal, plant, traj.poses, q0, fp.DampedLeastSquaresSolver(), s=traj.s)
+    m = summary(result)
+    print(f"{result.status}: {result.measurements} readings, {result.dropped} lost")
+    print(f"measured position error rms {m['position_rms']:.3g} m (noise included); "
+          f"true {m['true_position_rms']:.3g} m (sensor noise std 5e-4 m)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
