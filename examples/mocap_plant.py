@@ -1,4 +1,4 @@
-"""A sensor plug-in: a simulated motion-capture system, as `fpik track --plant` loads it.
+r"""A sensor plug-in: a simulated motion-capture system, as `fpik track --plant` loads it.
 
 A real plug-in talks to its hardware in ``measure(q)``: send q to the arm, wait until it
 settles, read the tracker. This one simulates the whole chain so the example runs anywhere: an

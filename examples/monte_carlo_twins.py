@@ -22,6 +22,7 @@ from fpik_pin.trajectories import home_configuration, load
 
 
 def main() -> None:
+    """Draws the twins, runs them on a process pool, prints the spread."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", default="panda")
     p.add_argument("--twins", type=int, default=8)

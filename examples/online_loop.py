@@ -28,6 +28,7 @@ from fpik_pin.trajectories import home_configuration, load
 
 
 def main() -> None:
+    """Runs the loop at the requested rate and prints its timing and errors."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", default="ur5")
     p.add_argument("--rate", type=float, default=250.0, help="control rate [Hz]")

@@ -22,6 +22,7 @@ from fpik_pin.trajectories import home_configuration, load
 
 
 def joint(name, parent, child, xyz, axis, lower=-3.0, upper=3.0):
+    """One revolute joint element with its limits [rad]."""
     return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
             f'<child link="{child}"/><origin xyz="{xyz}"/><axis xyz="{axis}"/>'
             f'<limit lower="{lower}" upper="{upper}" effort="10" velocity="2"/></joint>')  # fmt: skip
@@ -46,6 +47,7 @@ ARM = (
 
 
 def main() -> None:
+    """Writes the arm and its twin, tracks a circle, writes joints.csv."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=None, help="folder for arm.urdf, twin.urdf, joints.csv")
     args = p.parse_args()
@@ -65,7 +67,9 @@ def main() -> None:
           f"max {m['position_max']:.3g} m; limits respected: "
           f"{bool(np.all((result.q >= nominal.lower) & (result.q <= nominal.upper)))}")  # fmt: skip
     lines = [",".join(["s", *nominal.joint_names])]
-    lines += [",".join(f"{v:.9g}" for v in (s, *q)) for s, q in zip(result.s, result.q, strict=True)]
+    lines += [
+        ",".join(f"{v:.9g}" for v in (s, *q)) for s, q in zip(result.s, result.q, strict=True)
+    ]
     (out / "joints.csv").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'joints.csv'}")
 

@@ -373,8 +373,10 @@ def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
 
 
 def resolve_packages(package_dirs: list[str]) -> Callable[[str], str]:
-    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``,
-    so a twin written anywhere still finds its meshes (names not found are kept)."""
+    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``.
+
+    A twin written anywhere then still finds its meshes; names not found are kept.
+    """
 
     def fix(fname: str) -> str:
         if not fname.startswith("package://"):

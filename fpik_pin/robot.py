@@ -218,9 +218,7 @@ class Robot:
         xml = read_urdf_text(path)
         dirs = [str(d) for d in (package_dirs or [])] or [str(path.resolve().parent)]
         # An absolute source: a result names a model it can be rebuilt from in any folder.
-        return cls.from_urdf_string(
-            xml, frame=frame, source=str(path.resolve()), package_dirs=dirs
-        )
+        return cls.from_urdf_string(xml, frame=frame, source=str(path.resolve()), package_dirs=dirs)
 
     @classmethod
     def from_urdf_string(

@@ -150,8 +150,9 @@ class Registration:
 
 
 class RegisteredPlant:
-    """A plant whose readings are marker poses (or positions) in the sensor's frame, mapped to
-    tool poses in the robot's base frame by a :class:`Registration`.
+    """A plant seen through a :class:`Registration`: readings as tool poses in the base frame.
+
+    The wrapped plant returns marker poses (or positions) in the sensor's frame.
 
     Readings of 3 values (position-only) are mapped as positions; they need the identity marker
     (see the module doc). A ``true_pose(q)`` of the wrapped plant is mapped the same way.
@@ -259,14 +260,18 @@ def load_plant(spec: str, kwargs: dict[str, Any] | None = None) -> Any:
         ) from None
     factory = getattr(module, attr, None)
     if not callable(factory):
-        names = [n for n in dir(module) if not n.startswith("_") and isinstance(getattr(module, n), type)]
+        names = [
+            n for n in dir(module) if not n.startswith("_") and isinstance(getattr(module, n), type)
+        ]
         raise ConfigurationError(
             f"plant module {module_name} has no class {attr}; its classes: {', '.join(names)}"
         )
     try:
         plant = factory(**(kwargs or {}))
     except Exception as exc:
-        raise ConfigurationError(f"plant {spec}({kwargs or ''}) failed: {type(exc).__name__}: {exc}") from None
+        raise ConfigurationError(
+            f"plant {spec}({kwargs or ''}) failed: {type(exc).__name__}: {exc}"
+        ) from None
     check_plant(plant)
     return plant
 

@@ -351,7 +351,7 @@ LIBRARY_CASES = [
         "lambda_a-negative",
         lambda: fp.FPISolver(lambda_a=-5e-4),
         ParameterError,
-        "lambda_a must be a finite number > 0, got -0.0005",
+        r"lambda_a must be a finite number > 0 or \"auto\", got -0.0005",
     ),
     Case("F-all-zero", lambda: fp.FPISolver(F=0.0), ParameterError, "F must have at least one"),
     Case("F-negative", lambda: fp.FPISolver(F=-0.1), ParameterError, r"F entries .* \[0, 1\]"),

@@ -264,7 +264,13 @@ def test_solve_with_restarts_clamps_into_the_limits():
         arm, plant, target, q0, fp.PseudoinverseSolver(), joint_limits="ignore"
     )
     clamped, _ = solve_with_restarts(
-        arm, plant, target, q0, fp.PseudoinverseSolver(), max_iter=50, restarts=3,
+        arm,
+        plant,
+        target,
+        q0,
+        fp.PseudoinverseSolver(),
+        max_iter=50,
+        restarts=3,
         rng=np.random.default_rng(2),
     )  # fmt: skip (clamping is the default)
     assert free.converged and free.q[3] > arm.upper[3]

@@ -40,9 +40,9 @@ def check_outputs(out: Path, nq: int, k: int) -> dict:
     for png in ("errors.png", "joints.png"):
         assert (out / png).read_bytes()[:8] == PNG_MAGIC
     header, data = read_joints_csv(out / "joints.csv")
-    assert header == ["s", *(f"q{i + 1}" for i in range(nq))]
     assert data.shape == (k, nq + 1)
     result = fp.TrackResult.load(out / "result.npz")
+    assert header == ["s", *result.robot["joint_names"]]  # the URDF's names, not q1..qn
     np.testing.assert_array_equal(data[:, 1:], result.q)
     np.testing.assert_array_equal(data[:, 0], result.s)
     metrics = json.loads((out / "metrics.json").read_text())

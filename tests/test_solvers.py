@@ -420,6 +420,8 @@ def test_a_new_solver_is_one_class_with_declarations(nominal, exact):
     assert solver.params()["fraction"] == 0.25 and "F" in solver.params()
     result = fp.solve(nominal, fp.ModelPlant(exact), exact.pose12(Q0 + 0.05), Q0, solver)
     assert np.all(np.isfinite(result.q))
+
+
 def _scaled_arm(scale):
     from tests.helpers import chain_urdf
 
@@ -445,7 +447,9 @@ def test_fpi_auto_lambda_a_is_invariant_to_the_arm_size():
         for scale in (1.0, 15.0):
             arm = _scaled_arm(scale)
             targets = np.array([arm.pose12(q) for q in qs])
-            r = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.FPISolver(lambda_a=lam, F=F, R_a="auto"))
+            r = fp.track(
+                arm, fp.ModelPlant(arm), targets, q0, fp.FPISolver(lambda_a=lam, F=F, R_a="auto")
+            )
             rel[lam, scale] = r.position_error[10:].max() / scale
     # Measured: 1.9e-3 vs 2.2e-3 (auto), 0.20 vs 3.1e-3 (5e-4). The abstract rotation mixes q
     # with J̆ᵀ F x in one space, which no gain makes exactly scale-free: hence AUTO_SIZE_TOL.

@@ -47,7 +47,9 @@ TOL_NOISE_SIGMAS = 6.0
 # ------------------------------------------------------------------------ the command
 _EPILOG = """\
 trajectories (--trajectory):
-  a .csv file with a header: s,x,y,z and either qx,qy,qz,qw or r11,r12,...,r33 (position [m]);
+  a .csv file with a header: s (or t, time),x,y,z and either qx,qy,qz,qw or r11,r12,...,r33
+  (position [m]); without a header the columns are s,x,y,z,qx,qy,qz,qw (or s,x,y,z,r11..r33);
+  a TUM file (.tum, .txt): timestamp tx ty tz qx qy qz qw per line, space-separated;
   a .npz file with arrays s (K,) and poses (K, 12) (9 rotation entries row-major, then x,y,z);
   or a generated one on the nominal model, starting at the pose of --q0 (t = s / duration):
     joint:INDEX:AMPLITUDE{sin|cos|ramp}[CYCLES][,...]

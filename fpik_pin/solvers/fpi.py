@@ -309,9 +309,9 @@ class ReferenceFPISolver(FPISolver):
 
 
 __all__ = [
+    "AUTO_LAMBDA_GAIN",
     "COUNTER_ROTATIONS",
     "LIMITERS",
-    "AUTO_LAMBDA_GAIN",
     "AbstractRadiusWarning",
     "FPISolver",
     "FPIState",

@@ -359,7 +359,9 @@ class Weights(Param):
                 f"{self.name} entries must lie in {self._span()}, got {arr.tolist()}"
             )
         if self.allow_zero and not np.any(arr > self.LOW):
-            raise ParameterError(f"{self.name} must have at least one entry > 0, got {arr.tolist()}")
+            raise ParameterError(
+                f"{self.name} must have at least one entry > 0, got {arr.tolist()}"
+            )
         return arr if self.size is None else self.sized(arr, self.size)
 
     def sized(self, spec: np.ndarray | None, size: int) -> np.ndarray:

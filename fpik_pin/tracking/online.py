@@ -84,8 +84,10 @@ class Tracker:
         self._pending: np.ndarray | None = None
 
     def reset(self, q0: np.ndarray, measured: np.ndarray) -> None:
-        """Starts a run at q0, whose measured pose is ``measured`` (pose12, or a position [m]
-        of a position-only sensor, which needs F = 0 on the rotation entries).
+        """Starts a run at q0, whose measured pose is ``measured``.
+
+        ``measured`` is a pose12, or a position [m] of a position-only sensor (which needs
+        F = 0 on the rotation entries).
 
         Raises:
             ConfigurationError: A bad q0.

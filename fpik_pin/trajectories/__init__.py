@@ -62,7 +62,7 @@ __all__ = [
     "reach",
     "read_csv",
     "read_npz",
-    "read_tum",
     "read_trajectory",
+    "read_tum",
     "write_csv",
 ]
