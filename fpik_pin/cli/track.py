@@ -147,6 +147,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "replaced as a set)",
     )
     g.add_argument("--html", action="store_true", help="also write trajectory.html (3-D view)")
+    g.add_argument(
+        "--view",
+        action="store_true",
+        help="watch the run live in a meshcat viewer on localhost (the URL is printed): the real "
+        "arm, the nominal ghost, the target and the measured path",
+    )
+    g.add_argument(
+        "--view-fps",
+        type=positive_float,
+        default=20.0,
+        metavar="N",
+        help="with --view: at most N frames per second (default 20)",
+    )
     g.add_argument("--no-plots", action="store_true", help="skip errors.png and joints.png")
     g.add_argument(
         "--tol-position",
@@ -289,17 +302,29 @@ def run(args: argparse.Namespace) -> int:
         f"(frame {nominal.frame}, {nominal.nq} joints) with {solver.name}; real arm: "
         f"{real}",
     )
-    result = track(
-        nominal,
-        plant,
-        traj.poses,
-        q0,
-        solver,
-        schedule,
-        s=traj.s,
-        progress=not args.quiet and sys.stderr.isatty(),
-        joint_limits=args.joint_limits,
-    )
+    view = None
+    if args.view:
+        from fpik_pin.viz.stream import LiveView
+
+        real_arm = models.exact if models.exact is not models.nominal else None
+        view = LiveView(nominal, real_arm, max_fps=args.view_fps)
+        print(f"meshcat viewer: {view.url()}", flush=True)  # printed even with --quiet
+    try:
+        result = track(
+            nominal,
+            plant,
+            traj.poses,
+            q0,
+            solver,
+            schedule,
+            s=traj.s,
+            progress=not args.quiet and sys.stderr.isatty(),
+            joint_limits=args.joint_limits,
+            view=view,
+        )
+    finally:
+        if view is not None:
+            view.close()
     result.meta.update(
         {
             "trajectory": traj.source,

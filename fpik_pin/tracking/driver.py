@@ -235,14 +235,18 @@ class Lane(Protocol):
 class GenericLane:
     """Any solver, any plant, one run: an online Tracker fed by ``plant.measure``."""
 
-    def __init__(self, run: Run):
+    def __init__(self, run: Run, view: Any = None):
         from fpik_pin.tracking.online import Tracker
 
         self.run = run
         self.reader = Reader(run.plant)
         f0 = first_reading(self.reader, run.q0)
         self.tracker = Tracker(
-            run.robot, run.solver, joint_limits=run.joint_limits, record=run.record == "iterations"
+            run.robot,
+            run.solver,
+            joint_limits=run.joint_limits,
+            record=run.record == "iterations",
+            view=view,
         )
         self.tracker.position_only = self.reader.position_only
         self.tracker.start(run.q0.copy(), f0)  # the solver was reset at q0 by prepare()
@@ -389,13 +393,15 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     return result
 
 
-def run_one(run: Run, *, progress: bool = False, lockstep: bool = True) -> TrackResult:
-    """A prepared run in the compiled lane when it can, else in the generic lane."""
+def run_one(
+    run: Run, *, progress: bool = False, lockstep: bool = True, view: Any = None
+) -> TrackResult:
+    """A prepared run in the compiled lane when it can (and no ``view``), else the generic lane."""
     from fpik_pin.tracking import fast
 
-    if lockstep and fast.fusable(run):
+    if view is None and lockstep and fast.fusable(run):
         return fast.track_compiled([run], progress=progress)[0]
-    return drive([run], GenericLane(run), progress=progress)[0]
+    return drive([run], GenericLane(run, view), progress=progress)[0]
 
 
 def track(
@@ -410,6 +416,7 @@ def track(
     progress: bool = False,
     joint_limits: JointLimits = "clamp",
     record: Record = "grid",
+    view: Any = None,
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
 
@@ -431,6 +438,8 @@ def track(
         record: ``"grid"`` (the q and measurement of each grid point) or ``"iterations"``:
             also every accepted measurement with its q (``iteration_q``,
             ``iteration_measured``), e.g. as calibration data.
+        view: Told every iteration's (q, target, measured), e.g. a
+            :class:`fpik_pin.viz.stream.LiveView` (the run then takes the generic lane).
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
@@ -444,7 +453,7 @@ def track(
     """
     progress = checks.flag("progress", progress)
     run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
-    return run_one(run, progress=progress)
+    return run_one(run, progress=progress, view=view)
 
 
 def track_open_loop(

@@ -49,6 +49,8 @@ class Tracker:
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
         record: Keep every accepted (q, measurement) pair (:attr:`history`).
+        view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
+            a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
     Attributes:
         q: The last q whose measurement was accepted [rad or m].
@@ -64,6 +66,7 @@ class Tracker:
         *,
         joint_limits: str = "clamp",
         record: bool = False,
+        view: Any = None,
     ):
         from fpik_pin.tracking.driver import check_joint_limits
 
@@ -77,6 +80,8 @@ class Tracker:
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
+        self.view = view
+        self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
         self.position_only = False
         self.q: np.ndarray | None = None
@@ -151,6 +156,7 @@ class Tracker:
         self.steps += 1
         self.last_info = {**result.info, "step_norm": norm}
         self._pending = command
+        self._target = target
         return command.copy()
 
     def observe(self, measured: Any) -> bool:
@@ -171,6 +177,8 @@ class Tracker:
             check_position_task(self.solver.F, self.solver.name)
         f = None if measured is None else check_reading(measured)[0]
         command, self._pending = self._pending, None
+        if self.view is not None:
+            self.view.update(command, self._target, f)
         if f is None:
             self.dropped += 1
             return False
