@@ -31,10 +31,10 @@ from fpik_pin.robot import Robot
 
 ORDER = 20
 
-#: The default solver. Measured on every arm `fpik robots` lists (the README's 5 cm circle
-#: and line on a perturbed twin, scripts/measure_cli_defaults.py, docs/real-arm.md): dls,
-#: pinv and fpi-krylov track to 1e-8 m or better; the paper's fpi (λ_a = 5e-4) lags by
-#: 5-9 cm. dls is the one that also stays bounded near singularities.
+#: The default solver. Measured on 12 of the arms `fpik robots` lists (the README's 5 cm
+#: circle and line on a perturbed twin, scripts/measure_cli_defaults.py, docs/real-arm.md):
+#: dls, pinv and fpi-krylov track to 2.5e-9 m or better; the paper's fpi (λ_a = 5e-4) lags
+#: by 4-12 cm. dls is the one that also stays bounded near singularities.
 DEFAULT_SOLVER = "dls"
 #: Default failure threshold on the position error [m]: what a motion-capture system resolves.
 TOL_POSITION = 1e-3
