@@ -340,26 +340,43 @@ def test_view_accepts_paper_as_the_nominal_arm(tmp_path):
     assert out.exists()
 
 
-def test_live_view_streams_a_run_at_a_bounded_rate():
-    """fp.track(view=LiveView(...)): frames reach the drawing process, at most max_fps a
-    second (plus the last one), and the run's numbers are those of a run without a view."""
-    import time
+def test_live_view_streams_a_run_at_a_bounded_rate(tmp_path):
+    """fp.track(view=LiveView(...)) in a fresh interpreter: frames reach the drawing process,
+    at most max_fps a second (plus the last one), and the numbers equal a run without a view."""
+    script = tmp_path / "live.py"
+    script.write_text(LIVE_SCRIPT)
+    import os
 
-    from fpik_pin.viz.stream import LiveView
-    from tests.helpers import Sensor
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=300, cwd=root, env=env)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip().endswith("ok"), p.stdout
 
-    nominal, exact = fp.paper_arm("nominal"), fp.paper_arm("exact")
-    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
-    targets = np.array([nominal.pose12(q0 + 0.002 * k) for k in range(40)])
-    plain = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver())
-    fps = 5.0
-    view = LiveView(nominal, exact, max_fps=fps)
-    assert view.url().startswith("http://127.0.0.1:")
-    t0 = time.perf_counter()
-    seen = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver(), view=view)
-    elapsed = time.perf_counter() - t0
-    view.close()
-    assert 1 <= view.frames <= elapsed * fps + 2
-    np.testing.assert_array_equal(seen.q, plain.q)
-    with pytest.raises(fp.ParameterError, match="max_fps"):
-        LiveView(nominal, max_fps=0)
+
+LIVE_SCRIPT = """
+import time
+import numpy as np
+import pytest
+import fpik_pin as fp
+from fpik_pin.viz.stream import LiveView
+from tests.helpers import Sensor
+
+nominal, exact = fp.paper_arm("nominal"), fp.paper_arm("exact")
+q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+targets = np.array([nominal.pose12(q0 + 0.002 * k) for k in range(40)])
+plain = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver())
+fps = 5.0
+view = LiveView(nominal, exact, max_fps=fps)
+assert view.url().startswith("http://127.0.0.1:")
+t0 = time.perf_counter()
+seen = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver(), view=view)
+elapsed = time.perf_counter() - t0
+view.close()
+assert 1 <= view.frames <= elapsed * fps + 2, (view.frames, elapsed)
+np.testing.assert_array_equal(seen.q, plain.q)
+with pytest.raises(fp.ParameterError, match="max_fps"):
+    LiveView(nominal, max_fps=0)
+print("ok")
+"""

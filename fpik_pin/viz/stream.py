@@ -106,6 +106,9 @@ class LiveView:
         self._proc.join(timeout=STARTUP_TIMEOUT)
         if self._proc.is_alive():
             self._proc.terminate()
+        # A dead or stuck reader must not block this process's exit on the queue's pipe.
+        self._queue.cancel_join_thread()
+        self._queue.close()
 
     def __enter__(self) -> LiveView:
         return self
