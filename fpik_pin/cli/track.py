@@ -15,32 +15,40 @@ from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
 from fpik_pin.cli._options import (
     Models,
     add_model_options,
-    chain_length,
     info,
     jsonable,
     load_models,
-    make_plant,
     nonnegative_int,
     parse_q,
     positive_float,
     positive_int,
 )
+from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robot
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 
 ORDER = 20
 
-#: Default failure threshold on the position error, as a fraction of the chain's length.
-TOL_POSITION_FRACTION = 0.02
+#: The default solver. Measured on 12 of the arms `fpik robots` lists (the README's 5 cm
+#: circle and line on a perturbed twin, scripts/measure_cli_defaults.py, docs/real-arm.md):
+#: dls, pinv and fpi-krylov track to 2.5e-9 m or better; the paper's fpi (λ_a = 5e-4) lags
+#: by 4-12 cm. dls is the one that also stays bounded near singularities.
+DEFAULT_SOLVER = "dls"
+#: Default failure threshold on the position error [m]: what a motion-capture system resolves.
+TOL_POSITION = 1e-3
 #: Default failure threshold on the orientation error [rad].
-TOL_ORIENTATION = 0.5
+TOL_ORIENTATION = 1e-2
+#: With simulated noise, the default thresholds grow by this many noise std.
+TOL_NOISE_SIGMAS = 6.0
 
 
 # ------------------------------------------------------------------------ the command
 _EPILOG = """\
 trajectories (--trajectory):
-  a .csv file with a header: s,x,y,z and either qx,qy,qz,qw or r11,r12,...,r33 (position [m]);
+  a .csv file with a header: s (or t, time),x,y,z and either qx,qy,qz,qw or r11,r12,...,r33
+  (position [m]); without a header the columns are s,x,y,z,qx,qy,qz,qw (or s,x,y,z,r11..r33);
+  a TUM file (.tum, .txt): timestamp tx ty tz qx qy qz qw per line, space-separated;
   a .npz file with arrays s (K,) and poses (K, 12) (9 rotation entries row-major, then x,y,z);
   or a generated one on the nominal model, starting at the pose of --q0 (t = s / duration):
     joint:INDEX:AMPLITUDE{sin|cos|ramp}[CYCLES][,...]
@@ -50,7 +58,8 @@ trajectories (--trajectory):
     circle:RADIUS[:xy|yz|xz[:TURNS]]  tool circle through the start position [m], default xy
   generated trajectories use --duration and --resolution (grid s = 0, res, ..., duration).
 
-outputs (in --out): result.npz (the TrackResult), metrics.json, joints.csv (s,q1,...,qn),
+outputs (in --out): result.npz (the TrackResult), metrics.json, joints.csv (s, then one
+column per joint, headed by its URDF name),
 errors.png, joints.png, exact.urdf (a twin made with --perturb-seed), trajectory.html (--html).
 They replace an earlier run's set as a whole: files of these names that this run does not
 write are removed, other files are left alone; a failed run leaves the directory unchanged.
@@ -76,6 +85,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_model_options(p, nominal_flags=("--nominal", "--urdf"))
+    add_plant_options(p)
     g = p.add_argument_group("trajectory")
     g.add_argument(
         "--trajectory",
@@ -104,7 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "joint ranges +- an alternating offset, the least singular of a few; for a file, "
         "the nominal IK of its first pose from there)",
     )
-    add_solver_options(p, default="fpi")
+    add_solver_options(p, default=DEFAULT_SOLVER)
     g = p.add_argument_group("schedule (paper: 60 iterations at the first 10 points, then 10)")
     g.add_argument(
         "--iters-first",
@@ -136,20 +146,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         "replaced as a set)",
     )
     g.add_argument("--html", action="store_true", help="also write trajectory.html (3-D view)")
+    g.add_argument(
+        "--view",
+        action="store_true",
+        help="watch the run live in a meshcat viewer on localhost (the URL is printed): the real "
+        "arm, the nominal ghost, the target and the measured path",
+    )
+    g.add_argument(
+        "--view-fps",
+        type=positive_float,
+        default=20.0,
+        metavar="N",
+        help="with --view: at most N frames per second (default 20)",
+    )
     g.add_argument("--no-plots", action="store_true", help="skip errors.png and joints.png")
     g.add_argument(
         "--tol-position",
         type=positive_float,
         metavar="M",
         help=f"position error [m] above which the run fails (exit 1); default "
-        f"{TOL_POSITION_FRACTION:g} x the nominal chain's length",
+        f"{TOL_POSITION:g}, plus {TOL_NOISE_SIGMAS:g} x --noise-position",
     )
     g.add_argument(
         "--tol-orientation",
         type=positive_float,
-        default=TOL_ORIENTATION,
         metavar="RAD",
-        help=f"orientation error [rad] above which the run fails (default {TOL_ORIENTATION:g})",
+        help=f"orientation error [rad] above which the run fails; default "
+        f"{TOL_ORIENTATION:g}, plus {TOL_NOISE_SIGMAS:g} x --noise-rotation",
     )
     g.add_argument("--json", action="store_true", help="print metrics.json to stdout")
     add_common(p)
@@ -219,9 +242,8 @@ def run_metrics(result, models: Models, args, tol_position: float) -> dict[str, 
     return out
 
 
-def _write_joints_csv(path: Path, result) -> None:
-    nq = result.q.shape[1]
-    lines = [",".join(["s", *(f"q{i + 1}" for i in range(nq))])]
+def _write_joints_csv(path: Path, result, names: list[str]) -> None:
+    lines = [",".join(["s", *names])]
     for sk, qk in zip(result.s, result.q, strict=True):
         lines.append(",".join(repr(float(v)) for v in (sk, *qk)))
     atomic.write_text(path, "\n".join(lines) + "\n")
@@ -256,15 +278,20 @@ def run(args: argparse.Namespace) -> int:
 
     models = load_models(args)
     nominal = models.nominal
-    plant = make_plant(args, models.exact)
+    plant = sensor_plant(args, models)
     solver = build_solver(args, plant)
     schedule = Schedule(first=args.iters_first, first_points=args.first_points, rest=args.iters)
     q0, q0_kind = _start(args, models)
     traj = trajectories.load(args.trajectory, nominal, q0, args.duration, args.resolution)
+    if not trajectories.is_generated(args.trajectory):
+        traj.poses = targets_to_robot(args, traj.poses)
     if not trajectories.is_generated(args.trajectory) and q0_kind == "home":
         q0 = _refine_start(args, nominal, q0, traj.poses[0])
         q0_kind = "nominal IK of the first pose"
-    tol_position = args.tol_position or TOL_POSITION_FRACTION * chain_length(nominal)
+    tol_position = args.tol_position or TOL_POSITION + TOL_NOISE_SIGMAS * args.noise_position
+    if args.tol_orientation is None:
+        args.tol_orientation = TOL_ORIENTATION + TOL_NOISE_SIGMAS * args.noise_rotation
+    real = args.plant if models.exact_kind == "plant" else models.exact.source
     if models.exact_kind == "nominal":
         info(args, "note: no --exact or --perturb-seed: the plant is the nominal model itself")
     out = _output_dir(args.out)
@@ -272,33 +299,47 @@ def run(args: argparse.Namespace) -> int:
         args,
         f"tracking {len(traj)} grid points of {traj.source} on {nominal.name} "
         f"(frame {nominal.frame}, {nominal.nq} joints) with {solver.name}; real arm: "
-        f"{models.exact.source}",
+        f"{real}",
     )
-    result = track(
-        nominal,
-        plant,
-        traj.poses,
-        q0,
-        solver,
-        schedule,
-        s=traj.s,
-        progress=not args.quiet and sys.stderr.isatty(),
-        joint_limits=args.joint_limits,
-    )
+    view = None
+    if args.view:
+        from fpik_pin.viz.stream import LiveView
+
+        real_arm = models.exact if models.exact is not models.nominal else None
+        view = LiveView(nominal, real_arm, max_fps=args.view_fps)
+        print(f"meshcat viewer: {view.url()}", flush=True)  # printed even with --quiet
+    try:
+        result = track(
+            nominal,
+            plant,
+            traj.poses,
+            q0,
+            solver,
+            schedule,
+            s=traj.s,
+            progress=not args.quiet and sys.stderr.isatty(),
+            joint_limits=args.joint_limits,
+            view=view,
+        )
+    finally:
+        if view is not None:
+            view.close()
     result.meta.update(
         {
             "trajectory": traj.source,
-            "exact": models.exact.source,
+            "exact": real,
             "exact_kind": models.exact_kind,
             "q0_kind": q0_kind,
             "perturbation": None if models.report is None else models.report.to_dict(),
+            # A twin made on the fly exists only here: its text lets `fpik view` redraw it.
+            "exact_urdf": models.exact_xml,
         }
     )
     metrics = run_metrics(result, models, args, tol_position)
     metrics.update(
         {
             "robot": result.robot,
-            "exact": models.exact.source,
+            "exact": real,
             "trajectory": traj.source,
             "solver_params": result.solver_params,
             "joint_limits": args.joint_limits,
@@ -310,7 +351,7 @@ def run(args: argparse.Namespace) -> int:
     # Outputs: staged, then they replace an earlier run's set as a whole (atomic.output_set).
     with atomic.output_set(out, OUTPUTS) as stage:
         result.save(stage / "result.npz")
-        _write_joints_csv(stage / "joints.csv", result)
+        _write_joints_csv(stage / "joints.csv", result, nominal.joint_names)
         if models.exact_xml is not None:
             atomic.write_text(stage / "exact.urdf", models.exact_xml)
         if not args.no_plots and len(result.s):
@@ -330,6 +371,7 @@ def run(args: argparse.Namespace) -> int:
     if metrics["passed"]:
         return EXIT_OK
     print(f"fpik track: {_failure_line(result, metrics)}", file=sys.stderr)
+    print(f"fpik track: {_remedy(args, nominal, result, metrics)}", file=sys.stderr)
     return EXIT_FAILED
 
 
@@ -365,6 +407,45 @@ def _failure_line(result, m: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
+def _remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
+    """The likely fix of a run that missed its tolerance, from what the run shows."""
+    if not result.ok:
+        return (
+            "likely remedy: a smaller step (--solver dls, or a smaller --gain / --lambda-a) "
+            "or a start away from singularities (--q0)"
+        )
+    hints = []
+    if args.solver in ("fpi", "jt"):
+        hints.append(
+            f"--solver dls: {args.solver} is a first-order method (the paper's λ_a = 5e-4 is "
+            "tuned to its 15 m arm; --lambda-a auto scales it to this one) and lags the target"
+        )
+    noise = max(args.noise_position, 0.0)
+    if noise and m["position_rms"] < 3 * noise + m["tol_position"]:
+        hints.append(f"a --tol-position above the sensor noise ({noise:g} m std)")
+    if getattr(args, "plant", None) is not None:
+        hints.append(
+            "--tol-position / --tol-orientation above your sensor's noise (the errors judged "
+            "are the measured ones, noise included)"
+        )
+    if any("left its limits" in w or "clamp" in w for w in result.warnings):
+        hints.append("a trajectory within the joint limits")
+    held = [
+        name
+        for j, name in enumerate(nominal.joint_names)
+        if len(result.q)
+        and nominal.lower[j] < nominal.upper[j]
+        and np.any(np.isclose(result.q[:, j, None], [nominal.lower[j], nominal.upper[j]]))
+    ]
+    if args.joint_limits == "clamp" and held:
+        hints.append(
+            f"a trajectory or --q0 that keeps {', '.join(held)} off its limit (clamped there)"
+        )
+    if not hints or args.solver not in ("fpi", "jt"):
+        hints.append(f"more iterations per point (--iters, now {args.iters})")
+    return "likely remedy: " + "; or ".join(hints)
+
+
 def _print_summary(args, m: dict[str, Any], out: Path) -> None:
     if not m["grid_points"]:  # stopped at the first grid point: no errors to summarize
         say(args, f"  status {m['status']}: no grid point tracked\n  outputs in {out}")
@@ -377,8 +458,20 @@ def _print_summary(args, m: dict[str, Any], out: Path) -> None:
         f"{m['position_rms']:.3g} m, max {m['position_max']:.3g} m (s = {m['position_max_s']:g}); "
         f"orientation error rms {m['orientation_rms']:.3g} rad, max {m['orientation_max']:.3g} "
         f"rad; peak joint step {m['peak_joint_step']:.3g} rad (or m)\n"
-        f"  outputs in {out}",
+        + _true_line(m)
+        + f"  outputs in {out}",
     )
 
 
-__all__ = ["TOL_ORIENTATION", "TOL_POSITION_FRACTION", "register", "run"]
+def _true_line(m: dict[str, Any]) -> str:
+    """The true errors (a simulated plant knows them) beside the measured ones."""
+    if m.get("true_position_rms") is None or not np.isfinite(m["true_position_rms"]):
+        return ""
+    return (
+        f"  true error (the arm itself, not its noisy reading): position rms "
+        f"{m['true_position_rms']:.3g} m, max {m['true_position_max']:.3g} m; orientation rms "
+        f"{m['true_orientation_rms']:.3g} rad\n"
+    )
+
+
+__all__ = ["DEFAULT_SOLVER", "TOL_ORIENTATION", "TOL_POSITION", "register", "run"]

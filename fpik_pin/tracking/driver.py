@@ -88,24 +88,31 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
     return q0.copy()
 
 
+def rangeless_joints(robot: Robot) -> list[str]:
+    """Joints whose URDF range is empty (lower >= upper): clamping leaves them free.
+
+    A URDF ``<limit>`` without lower/upper reads as [0, 0]; clamping into it would freeze the
+    joint, so such a joint is treated like a continuous one (no limit) and runs say so.
+    """
+    ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
+    return [name for name, lo, hi in ranges if lo >= hi]
+
+
 def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     """The (lower, upper) limits a run clamps into, checked for ``mode``, shape (2 nq,).
 
+    Joints without a range (continuous, or lower >= upper: see :func:`rangeless_joints`)
+    get (-inf, inf).
+
     Raises:
-        ParameterError: An unknown mode, or "clamp" on joints without a range.
+        ParameterError: An unknown mode.
     """
     check_robot(robot)
     checks.choice("joint_limits", mode, JOINT_LIMITS)
-    if mode == "clamp":
-        # A URDF <limit> without lower/upper reads as [0, 0]: clamping would freeze the joint.
-        ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
-        stuck = [name for name, lo, hi in ranges if lo >= hi]
-        if stuck:
-            raise ParameterError(
-                f"joint_limits='clamp' needs a range for every joint; {', '.join(stuck)} "
-                "of the URDF have lower >= upper (a <limit> without lower/upper reads as 0, 0)"
-            )
-    return np.ascontiguousarray(np.concatenate((robot.lower, robot.upper)), dtype=float)
+    lower, upper = np.array(robot.lower, dtype=float), np.array(robot.upper, dtype=float)
+    free = lower >= upper
+    lower[free], upper[free] = -np.inf, np.inf
+    return np.ascontiguousarray(np.concatenate((lower, upper)), dtype=float)
 
 
 def prepare(
@@ -116,7 +123,7 @@ def prepare(
     solver: Solver | None,
     schedule: Schedule | Callable[[int], int],
     s: np.ndarray | None,
-    joint_limits: str = "ignore",
+    joint_limits: str = "clamp",
     record: str = "grid",
     *,
     checked: dict[int, np.ndarray] | None = None,
@@ -202,6 +209,7 @@ class Outcome(NamedTuple):
     dropped: int
     iteration_q: np.ndarray
     iteration_measured: np.ndarray
+    position_only: bool = False
 
 
 class Lane(Protocol):
@@ -227,15 +235,20 @@ class Lane(Protocol):
 class GenericLane:
     """Any solver, any plant, one run: an online Tracker fed by ``plant.measure``."""
 
-    def __init__(self, run: Run):
+    def __init__(self, run: Run, view: Any = None):
         from fpik_pin.tracking.online import Tracker
 
         self.run = run
         self.reader = Reader(run.plant)
         f0 = first_reading(self.reader, run.q0)
         self.tracker = Tracker(
-            run.robot, run.solver, joint_limits=run.joint_limits, record=run.record == "iterations"
+            run.robot,
+            run.solver,
+            joint_limits=run.joint_limits,
+            record=run.record == "iterations",
+            view=view,
         )
+        self.tracker.position_only = self.reader.position_only
         self.tracker.start(run.q0.copy(), f0)  # the solver was reset at q0 by prepare()
         self.going = True
         self.Q: list[np.ndarray] = []
@@ -288,6 +301,7 @@ class GenericLane:
             self.reader.dropped,
             iq,
             im,
+            self.reader.position_only,
         )
 
 
@@ -337,16 +351,22 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     true_pose = getattr(plant, "true_pose", None)
     true_pe, true_oe = np.zeros(0), np.zeros(0)
     if callable(true_pose) and done:
-        truth = np.array([true_pose(q) for q in out.Q]).reshape(done, 12)
+        truth = np.array([true_pose(q) for q in out.Q]).reshape(done, -1)
+        if truth.shape[1] == 3:  # a position-only sensor's truth
+            truth = np.hstack((np.tile(np.eye(3).ravel(), (done, 1)), truth))
         true_pe, true_oe = position_error(T, truth), orientation_error(T, truth)
+    oe = orientation_error(T, out.M) if done else np.zeros(0)
+    ofe = frobenius_orientation_error(T, out.M)
+    if out.position_only:  # the readings had no rotation: there is no orientation error to tell
+        oe, ofe, true_oe = np.full_like(oe, np.nan), np.full_like(ofe, np.nan), true_oe * np.nan
     result = TrackResult(
         s=run.s[:done],
         targets=T,
         q=out.Q,
         measured=out.M,
         position_error=position_error(T, out.M),
-        orientation_error=orientation_error(T, out.M) if done else np.zeros(0),
-        orientation_error_frobenius=frobenius_orientation_error(T, out.M),
+        orientation_error=oe,
+        orientation_error_frobenius=ofe,
         iterations=np.array(run.counts[:done], dtype=int),
         diagnostics=out.diagnostics,
         q0=run.q0.copy(),
@@ -366,16 +386,23 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         iteration_measured=out.iteration_measured,
     )
     result.warnings = run_warnings(result, (robot.lower, robot.upper))
+    free = rangeless_joints(robot) if run.joint_limits == "clamp" else []
+    if free:
+        result.warnings.append(
+            f"joints {', '.join(free)} have no range in the URDF (lower >= upper): not clamped"
+        )
     return result
 
 
-def run_one(run: Run, *, progress: bool = False, lockstep: bool = True) -> TrackResult:
-    """A prepared run in the compiled lane when it can, else in the generic lane."""
+def run_one(
+    run: Run, *, progress: bool = False, lockstep: bool = True, view: Any = None
+) -> TrackResult:
+    """A prepared run in the compiled lane when it can (and no ``view``), else the generic lane."""
     from fpik_pin.tracking import fast
 
-    if lockstep and fast.fusable(run):
+    if view is None and lockstep and fast.fusable(run):
         return fast.track_compiled([run], progress=progress)[0]
-    return drive([run], GenericLane(run), progress=progress)[0]
+    return drive([run], GenericLane(run, view), progress=progress)[0]
 
 
 def track(
@@ -388,8 +415,9 @@ def track(
     *,
     s: np.ndarray | None = None,
     progress: bool = False,
-    joint_limits: JointLimits = "ignore",
+    joint_limits: JointLimits = "clamp",
     record: Record = "grid",
+    view: Any = None,
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
 
@@ -402,14 +430,17 @@ def track(
         schedule: Iterations per grid point; default the paper's 60 × 10 then 10.
         s: Grid values, shape (K,); default 0, 1e-3, 2e-3, ... (the paper's resolution).
         progress: Show a tqdm progress bar over the grid points (on a terminal only).
-        joint_limits: ``"ignore"`` (the paper: q is whatever the solver proposes) or
-            ``"clamp"``: every proposed q is clamped into the nominal model's joint limits
-            before it is commanded (continuous joints have none; q0 is taken as given).
-            The finite and divergence checks judge the proposal before clamping. Not the
-            paper's method: an option for real arms.
+        joint_limits: ``"clamp"`` (default, safe for a real arm): every proposed q is clamped
+            into the nominal model's joint limits before it is commanded (continuous joints,
+            and joints whose URDF range is empty, lower >= upper, have none and are left
+            free; the result warns about the latter; q0 is taken as given). The finite and
+            divergence checks judge the proposal before clamping. ``"ignore"``: the paper's
+            driver, q is whatever the solver proposes (``fpik paper`` uses it).
         record: ``"grid"`` (the q and measurement of each grid point) or ``"iterations"``:
             also every accepted measurement with its q (``iteration_q``,
             ``iteration_measured``), e.g. as calibration data.
+        view: Told every iteration's (q, target, measured), e.g. a
+            :class:`fpik_pin.viz.stream.LiveView` (the run then takes the generic lane).
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
@@ -423,7 +454,7 @@ def track(
     """
     progress = checks.flag("progress", progress)
     run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
-    return run_one(run, progress=progress)
+    return run_one(run, progress=progress, view=view)
 
 
 def track_open_loop(
@@ -483,6 +514,7 @@ __all__ = [
     "commanded",
     "drive",
     "prepare",
+    "rangeless_joints",
     "run_one",
     "stop_status",
     "track",

@@ -114,7 +114,7 @@ class PointIK:
         tol_position: float = 1e-6,
         tol_orientation: float = 1e-6,
         max_iter: int = 500,
-        joint_limits: PointLimits = "ignore",
+        joint_limits: PointLimits = "clamp",
         restarts: int = 0,
         rng: np.random.Generator | None = None,
         patience: int | None = None,
@@ -359,7 +359,7 @@ def solve(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: PointLimits = "ignore",
+    joint_limits: PointLimits = "clamp",
     patience: int | None = None,
     time_budget: float | None = None,
 ) -> SolveResult:
@@ -403,7 +403,7 @@ def solve_with_restarts(
     tol_position: float = 1e-6,
     tol_orientation: float = 1e-6,
     max_iter: int = 500,
-    joint_limits: PointLimits = "ignore",
+    joint_limits: PointLimits = "clamp",
     patience: int | None = None,
     time_budget: float | None = None,
 ) -> tuple[SolveResult, int]:

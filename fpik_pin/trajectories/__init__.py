@@ -18,6 +18,7 @@ from fpik_pin.trajectories.files import (
     Trajectory,
     read_csv,
     read_npz,
+    read_tum,
     write_csv,
 )
 from fpik_pin.trajectories.generated import (
@@ -62,5 +63,6 @@ __all__ = [
     "read_csv",
     "read_npz",
     "read_trajectory",
+    "read_tum",
     "write_csv",
 ]
