@@ -118,7 +118,7 @@ def _dest(option: SolverOption) -> str:
     return "solver_" + option.param
 
 
-def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
+def add_solver_options(p: argparse.ArgumentParser, default: str, *, point_ik: bool = False) -> None:
     """``--solver`` and every solver option, each saying which solvers take it."""
     g = p.add_argument_group(
         "solver", "options apply only to the solvers listed; another one is an error"
@@ -134,10 +134,16 @@ def add_solver_options(p: argparse.ArgumentParser, default: str) -> None:
     )
     g.add_argument(
         "--joint-limits",
-        default="clamp",
-        choices=list(JOINT_LIMITS),
-        help="clamp (default: every commanded q stays within the nominal URDF's joint limits; "
-        "joints without a range are left free, with a warning) or ignore (the paper's driver)",
+        default="wrap" if point_ik else "clamp",
+        choices=[*JOINT_LIMITS, "wrap"] if point_ik else list(JOINT_LIMITS),
+        help=(
+            "wrap (default: steps free, the converged q turned by whole turns into the limits, "
+            "else continued clamped), clamp (every step within the limits) or ignore"
+            if point_ik
+            else "clamp (default: every commanded q stays within the nominal URDF's joint "
+            "limits; joints without a range are left free, with a warning) or ignore (the "
+            "paper's driver)"
+        ),
     )
     for option in SOLVER_OPTIONS:
         g.add_argument(option.flag, dest=_dest(option), help=option.help, **option.kwargs)

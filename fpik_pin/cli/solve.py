@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
         "joint ranges +- an alternating offset, the least singular of a few)",
     )
-    add_solver_options(p, default="dls")
+    add_solver_options(p, default="dls", point_ik=True)
     g = p.add_argument_group("stopping")
     g.add_argument(
         "--tol-position",

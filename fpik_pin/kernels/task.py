@@ -54,6 +54,11 @@ def scratch_size(n: int) -> int:
     return 40 * n + 400
 
 
+def positive_weights(F) -> bool:
+    """Whether every task weight is > 0, as the 6-row reduction needs (else: the generic lane)."""
+    return bool(np.all(np.asarray(F, dtype=float) > 0.0))
+
+
 @inline
 def offsets(w, b, t, n):
     """(o_sf, o_sw, o_F, o_W) of row b's constants."""

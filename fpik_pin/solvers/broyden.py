@@ -66,6 +66,8 @@ class BroydenSolver(Solver):
         Its state (estimate, previous step) lives in the kernel's row; ``resets`` is counted
         from the run's diagnostics when it ends.
         """
+        if not task.positive_weights(self.F):  # a partial task: the generic lane
+            return None
         if type(self).step is not BroydenSolver.step or self.nq is None or self.mu == 0:
             return None
         head = [
