@@ -29,7 +29,8 @@ from fpik_pin.plant import Plant
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
-from fpik_pin.tracking.driver import Run, prepare, run_one
+from fpik_pin.tracking.driver import run_one
+from fpik_pin.tracking.run import Run, prepare
 
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).

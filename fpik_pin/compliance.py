@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
-from fpik_pin.pose import pose12, small_rotation
+from fpik_pin.plant import with_noise
 from fpik_pin.robot import Robot, generalized_gravity
 
 #: Fixed-point iterations stop when the deflection changes by less than this [rad or m].
@@ -99,12 +99,7 @@ class GravityCompliancePlant:
         self.calls += 1
         if self._rng is None:
             return x
-        rotation, position = x[:9].reshape(3, 3), x[9:]
-        if self.noise_std_rotation > 0:
-            rotation = rotation @ small_rotation(self._rng, self.noise_std_rotation)
-        if self.noise_std_position > 0:
-            position = position + self._rng.normal(0.0, self.noise_std_position, 3)
-        return pose12(rotation, position)
+        return with_noise(x, self._rng, self.noise_std_position, self.noise_std_rotation)
 
     def params(self) -> dict[str, object]:
         """The plant's description for result metadata."""

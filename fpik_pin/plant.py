@@ -43,6 +43,25 @@ class Plant(Protocol):
         ...
 
 
+def with_noise(
+    x: np.ndarray, rng: np.random.Generator, std_position: float, std_rotation: float
+) -> np.ndarray:
+    """A pose12 as a noisy sensor reads it: R exp([w]x), w ~ N(0, σ_r² I); p + N(0, σ_p² I).
+
+    Args:
+        x: The true pose12.
+        rng: The noise's generator.
+        std_position: σ_p [m], ≥ 0 (0: none drawn).
+        std_rotation: σ_r [rad], ≥ 0 (0: none drawn); the rotation stays orthonormal.
+    """
+    rotation, position = x[:9].reshape(3, 3), x[9:]
+    if std_rotation > 0:
+        rotation = rotation @ small_rotation(rng, std_rotation)
+    if std_position > 0:
+        position = position + rng.normal(0.0, std_position, 3)
+    return pose12(rotation, position)
+
+
 class ModelPlant:
     """A plant that measures with a model, optionally with Gaussian sensor noise.
 
@@ -115,13 +134,7 @@ class ModelPlant:
         self.calls += 1
         if self._noise_free:
             return x
-        rotation = x[:9].reshape(3, 3)
-        position = x[9:]
-        if self.noise_std_rotation > 0:
-            rotation = rotation @ small_rotation(self._rng, self.noise_std_rotation)
-        if self.noise_std_position > 0:
-            position = position + self._rng.normal(0.0, self.noise_std_position, 3)
-        return pose12(rotation, position)
+        return with_noise(x, self._rng, self.noise_std_position, self.noise_std_rotation)
 
     def params(self) -> dict[str, object]:
         """The plant's description for result metadata."""
@@ -134,4 +147,4 @@ class ModelPlant:
         }
 
 
-__all__ = ["MeasurementError", "ModelPlant", "Plant"]
+__all__ = ["MeasurementError", "ModelPlant", "Plant", "with_noise"]

@@ -12,10 +12,11 @@
 
 from fpik_pin.kernels.common import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
-from fpik_pin.tracking.driver import JOINT_LIMITS, RECORDS, JointLimits, track, track_open_loop
+from fpik_pin.tracking.driver import track, track_open_loop
 from fpik_pin.tracking.online import StepRejectedError, Tracker
 from fpik_pin.tracking.point import PointIK, solve, solve_with_restarts
 from fpik_pin.tracking.result import SolveResult, TrackResult, package_versions, robot_info
+from fpik_pin.tracking.run import JOINT_LIMITS, RECORDS, JointLimits
 from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
 from fpik_pin.tracking.sensor import MEASURED_ROTATION_TOL
 

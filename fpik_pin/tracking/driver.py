@@ -16,17 +16,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
-from fpik_pin.kernels.common import DIVERGED_Q, NON_FINITE, commit_proposal
+from fpik_pin.exceptions import MeasurementError
 from fpik_pin.metrics import run_warnings
 from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.pose import (
-    check_pose_array,
     frobenius_orientation_error,
     orientation_error,
     position_error,
@@ -34,169 +32,16 @@ from fpik_pin.pose import (
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
-from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule, iteration_counts
+from fpik_pin.tracking.run import (
+    JointLimits,
+    Record,
+    Run,
+    prepare,
+    rangeless_joints,
+    stop_status,
+)
+from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
 from fpik_pin.tracking.sensor import Reader, first_reading
-
-#: What the driver does with joint limits: nothing (the paper), or clamp each proposed q.
-JointLimits = Literal["ignore", "clamp"]
-JOINT_LIMITS: tuple[str, ...] = ("ignore", "clamp")
-#: What a run keeps: the grid points (q, measured), or also every iteration's pair.
-Record = Literal["grid", "iterations"]
-RECORDS: tuple[str, ...] = ("grid", "iterations")
-
-
-class Run(NamedTuple):
-    """One tracking run's inputs, checked, with the solver reset at q0 (see :func:`prepare`)."""
-
-    robot: Robot
-    plant: Plant
-    solver: Solver
-    targets: np.ndarray
-    q0: np.ndarray
-    s: np.ndarray
-    schedule: Schedule | Callable[[int], int]
-    counts: list[int]
-    joint_limits: str
-    limits: np.ndarray  # (lower, upper) concatenated, shape (2 nq,)
-    record: str = "grid"
-
-
-def check_robot(robot: Any) -> None:
-    """Raises ParameterError unless ``robot`` is a :class:`~fpik_pin.robot.Robot`."""
-    if not isinstance(robot, Robot):
-        raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
-
-
-def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
-    """q0 checked against the nominal model and the plant's size (a copy).
-
-    Raises:
-        ParameterError: ``robot`` is not a Robot.
-        ConfigurationError: A bad q0, a plant without ``measure``, or of another size.
-    """
-    check_robot(robot)
-    if not callable(getattr(plant, "measure", None)):
-        raise ConfigurationError(
-            f"plant must have a measure(q) method (the Plant protocol), got {type(plant).__name__}"
-        )
-    q0 = robot.check_q(q0)
-    nq = getattr(plant, "nq", None)
-    if isinstance(nq, bool) or nq != robot.nq:
-        raise ConfigurationError(
-            f"plant has nq = {nq!r}, the nominal robot {robot.name} has nq = {robot.nq}"
-        )
-    return q0.copy()
-
-
-def rangeless_joints(robot: Robot) -> list[str]:
-    """Joints whose URDF range is empty (lower >= upper): clamping leaves them free.
-
-    A URDF ``<limit>`` without lower/upper reads as [0, 0]; clamping into it would freeze the
-    joint, so such a joint is treated like a continuous one (no limit) and runs say so.
-    """
-    ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
-    return [name for name, lo, hi in ranges if lo >= hi]
-
-
-def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
-    """The (lower, upper) limits a run clamps into, checked for ``mode``, shape (2 nq,).
-
-    Joints without a range (continuous, or lower >= upper: see :func:`rangeless_joints`)
-    get (-inf, inf).
-
-    Raises:
-        ParameterError: An unknown mode.
-    """
-    check_robot(robot)
-    checks.choice("joint_limits", mode, JOINT_LIMITS)
-    lower, upper = np.array(robot.lower, dtype=float), np.array(robot.upper, dtype=float)
-    free = lower >= upper
-    lower[free], upper[free] = -np.inf, np.inf
-    return np.ascontiguousarray(np.concatenate((lower, upper)), dtype=float)
-
-
-def prepare(
-    robot: Robot,
-    plant: Plant,
-    targets: np.ndarray,
-    q0: np.ndarray,
-    solver: Solver | None,
-    schedule: Schedule | Callable[[int], int],
-    s: np.ndarray | None,
-    joint_limits: str = "clamp",
-    record: str = "grid",
-    *,
-    checked: dict[int, np.ndarray] | None = None,
-) -> Run:
-    """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0.
-
-    ``checked`` maps ``id(targets)`` to an already validated copy: runs that share one
-    targets array (a Monte-Carlo over model errors) check it once.
-    """
-    from fpik_pin.solvers import FPISolver
-
-    limits = check_joint_limits(joint_limits, robot)
-    checks.choice("record", record, RECORDS)
-    if checked is None:
-        targets = check_pose_array(targets, "targets")
-    else:
-        if id(targets) not in checked:
-            checked[id(targets)] = check_pose_array(targets, "targets")
-        targets = checked[id(targets)]
-    q = check_inputs(robot, plant, q0)
-    K = len(targets)
-    s = np.arange(K) * 1e-3 if s is None else check_grid(s, K)
-    counts = iteration_counts(schedule, K)
-    solver = solver if solver is not None else FPISolver()
-    if not isinstance(solver, Solver):
-        raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
-    solver.reset(robot, q)
-    return Run(robot, plant, solver, targets, q, s, schedule, counts, joint_limits, limits, record)
-
-
-def check_grid(s: Any, K: int) -> np.ndarray:
-    """The grid values s checked: K finite real numbers, strictly increasing (a copy).
-
-    The rule of trajectory files: a grid point is a later point of the path.
-
-    Raises:
-        ParameterError: Another shape or dtype, a non-finite entry, or a step that is not
-            forward.
-    """
-    s = checks.real_array("s", s).copy()
-    if s.shape != (K,) or not np.all(np.isfinite(s)):
-        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
-    steps = np.diff(s)
-    if np.any(steps <= 0):
-        k = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ParameterError(
-            f"s must increase strictly: s[{k}] = {float(s[k])!r} is not greater than "
-            f"s[{k - 1}] = {float(s[k - 1])!r}"
-        )
-    return s
-
-
-def commanded(proposal: Any, q: np.ndarray, run: Run) -> tuple[np.ndarray, int, float]:
-    """Point IK's commit: (the q to command, OK or why not, the step's norm).
-
-    The rule is the compiled lane's (:func:`fpik_pin.kernels.common.commit_rule`).
-    """
-    prop = np.ascontiguousarray(proposal, dtype=float)
-    if prop.shape != q.shape:
-        raise ConfigurationError(
-            f"solver {run.solver.name} proposed a q of shape {prop.shape}; expected {q.shape}"
-        )
-    out = np.empty_like(q)
-    code, norm = commit_proposal(prop, q, run.limits, run.joint_limits == "clamp", out)
-    return out, code, norm
-
-
-def stop_status(code: int, k: int | None = None) -> str:
-    """A run's status for a proposal that was not commanded (at grid point k, if given)."""
-    where = "" if k is None else f" at grid point {k}"
-    if code == NON_FINITE:
-        return f"non-finite step{where}"
-    return f"diverged{where}: |q| > {DIVERGED_Q:g}"
 
 
 class Outcome(NamedTuple):
@@ -499,24 +344,12 @@ def track_open_loop(
 
 
 __all__ = [
-    "DIVERGED_Q",
-    "JOINT_LIMITS",
-    "RECORDS",
     "GenericLane",
     "Lane",
     "Outcome",
-    "Run",
     "assemble",
-    "check_grid",
-    "check_inputs",
-    "check_joint_limits",
-    "check_robot",
-    "commanded",
     "drive",
-    "prepare",
-    "rangeless_joints",
     "run_one",
-    "stop_status",
     "track",
     "track_open_loop",
 ]

@@ -24,8 +24,9 @@ import numpy as np
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep
-from fpik_pin.tracking.driver import Outcome, Run, drive, stop_status
+from fpik_pin.tracking.driver import Outcome, drive
 from fpik_pin.tracking.result import TrackResult
+from fpik_pin.tracking.run import Run, stop_status
 
 #: The largest workspace a lockstep group may allocate [bytes]: every run's row holds its
 #: targets, records and per-iteration diagnostics.

@@ -68,7 +68,7 @@ class Tracker:
         record: bool = False,
         view: Any = None,
     ):
-        from fpik_pin.tracking.driver import check_joint_limits
+        from fpik_pin.tracking.run import check_joint_limits
 
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
@@ -136,7 +136,7 @@ class Tracker:
         Raises:
             StepRejectedError: The proposal is non-finite or diverged; the state is unchanged.
         """
-        from fpik_pin.tracking.driver import stop_status
+        from fpik_pin.tracking.run import stop_status
 
         if self.q is None:
             raise ConfigurationError("Tracker.step before reset: call reset(q0, measured) first")

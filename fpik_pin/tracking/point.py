@@ -24,14 +24,14 @@ from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12, orientation_error, posi
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking import fast
-from fpik_pin.tracking.driver import (
+from fpik_pin.tracking.result import SolveResult
+from fpik_pin.tracking.run import (
     Run,
     check_inputs,
     check_joint_limits,
     commanded,
     stop_status,
 )
-from fpik_pin.tracking.result import SolveResult
 from fpik_pin.tracking.sensor import Reader, first_reading
 
 
