@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import io
 import shutil
 import sys
@@ -148,3 +149,21 @@ def fpik_script() -> str:
     if found is None:
         pytest.skip("the fpik console script is not installed")
     return found
+
+
+@functools.cache
+def cached_nominal() -> fp.Robot:
+    """The paper's nominal arm, built once per process (for module-level case tables)."""
+    return fp.paper_arm("nominal")
+
+
+@functools.cache
+def cached_exact() -> fp.Robot:
+    """The paper's exact arm, built once per process."""
+    return fp.paper_arm("exact")
+
+
+@functools.cache
+def cached_chain() -> fp.Robot:
+    """The small chain of the bad-input corpus (bad_inputs/chain.urdf), built once."""
+    return fp.Robot.from_urdf(Path(__file__).resolve().parent / "bad_inputs" / "chain.urdf")

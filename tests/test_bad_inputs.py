@@ -9,7 +9,6 @@ test_plant.py and test_solvers.py; this file exercises every one in one parametr
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,9 @@ from fpik_pin.exceptions import (
     UnsupportedJointError,
     URDFError,
 )
+from tests.helpers import cached_chain as chain
+from tests.helpers import cached_exact as exact
+from tests.helpers import cached_nominal as nominal
 
 BAD = Path(__file__).resolve().parent / "bad_inputs"
 CHAIN = BAD / "chain.urdf"
@@ -37,21 +39,6 @@ CHAIN = BAD / "chain.urdf"
 #: Start configuration of the corpus runs on the paper arm [rad].
 Q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
 TINY = fp.Schedule(first=2, first_points=1, rest=1)
-
-
-@functools.cache
-def nominal() -> fp.Robot:
-    return fp.paper_arm("nominal")
-
-
-@functools.cache
-def exact() -> fp.Robot:
-    return fp.paper_arm("exact")
-
-
-@functools.cache
-def chain() -> fp.Robot:
-    return fp.Robot.from_urdf(CHAIN)
 
 
 def chain_text(old: str, new: str) -> str:

@@ -7,7 +7,6 @@ with code 2 and one line on stderr. Result files and file output: test_result_fi
 
 from __future__ import annotations
 
-import functools
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -34,24 +33,12 @@ from fpik_pin.exceptions import (
 from fpik_pin.experiments.reliability import noise_study
 from fpik_pin.experiments.runs import run_all
 from tests.helpers import Q0, scenario1_targets
+from tests.helpers import cached_chain as chain
+from tests.helpers import cached_exact as exact
+from tests.helpers import cached_nominal as nominal
 
 CHAIN = Path(__file__).resolve().parent / "bad_inputs" / "chain.urdf"
 TINY = fp.Schedule(first=2, first_points=1, rest=1)
-
-
-@functools.cache
-def nominal() -> fp.Robot:
-    return fp.paper_arm("nominal")
-
-
-@functools.cache
-def exact() -> fp.Robot:
-    return fp.paper_arm("exact")
-
-
-@functools.cache
-def chain() -> fp.Robot:
-    return fp.Robot.from_urdf(CHAIN)
 
 
 def targets(points: int = 3) -> np.ndarray:
