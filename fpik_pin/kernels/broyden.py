@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_OFF, T_Q, T_QN, T_ST, T_TARGETS, T_XM, jit
+from fpik_pin.kernels.common import (
+    T_DIAG,
+    T_NDIAG,
+    T_OFF,
+    T_ST,
+    jit,
+    run_offsets,
+)
 from fpik_pin.kernels.task import cholesky_solve, frame, jacobian12, offsets, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("reset", "correction_norm")
@@ -27,12 +34,7 @@ def state_size(n: int) -> int:
 @jit
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
-    n = t[b, 0]
-    o_q = t[b, T_Q]
-    o_qn = t[b, T_QN]
-    o_xm = t[b, T_XM]
-    o_xt = t[b, T_TARGETS] + 12 * k
-    o_p = t[b, 5]
+    n, o_q, o_qn, o_xm, o_xt, o_p = run_offsets(t, b, k)
     o_sf, o_sw, o_F, _ = offsets(w, b, t, n)
     o_st = t[b, T_ST]
     o_qp = o_st + HEAD

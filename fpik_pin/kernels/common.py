@@ -90,6 +90,12 @@ inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always"
 
 
 @inline
+def run_offsets(t, b, k):
+    """(n, o_q, o_qn, o_xm, o_xt, o_par) of run b at grid point k: where a kernel reads."""
+    return t[b, T_N], t[b, T_Q], t[b, T_QN], t[b, T_XM], t[b, T_TARGETS] + 12 * k, t[b, T_PAR]
+
+
+@inline
 def dot(w, b, i, j, m):
     """The dot product of w[b, i:i+m] and w[b, j:j+m], summed in index order."""
     s = 0.0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_PAR, T_Q, T_QN, jit
+from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
 from fpik_pin.kernels.task import (
     cholesky_solve,
     jacobi_svd,
@@ -33,10 +33,7 @@ def state_size(n: int) -> int:
 @jit
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
-    n = t[b, 0]
-    o_q = t[b, T_Q]
-    o_qn = t[b, T_QN]
-    o_p = t[b, T_PAR]
+    n, o_q, o_qn, _, _, o_p = run_offsets(t, b, k)
     # G (6×6) and z (6) sit between x and the scratch.
     o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 36 + 6)
     o_G = o_x + n

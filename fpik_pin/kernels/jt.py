@@ -7,7 +7,13 @@ head [gain]; ``st``: scratch only.
 
 from __future__ import annotations
 
-from fpik_pin.kernels.common import T_OFF, T_Q, T_QN, T_ST, T_TARGETS, T_XM, jit, project
+from fpik_pin.kernels.common import (
+    T_OFF,
+    T_ST,
+    jit,
+    project,
+    run_offsets,
+)
 from fpik_pin.kernels.task import frame, offsets, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ()
@@ -21,12 +27,7 @@ def state_size(n: int) -> int:
 @jit
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
-    n = t[b, 0]
-    o_q = t[b, T_Q]
-    o_qn = t[b, T_QN]
-    o_xm = t[b, T_XM]
-    o_xt = t[b, T_TARGETS] + 12 * k
-    o_p = t[b, 5]
+    n, o_q, o_qn, o_xm, o_xt, o_p = run_offsets(t, b, k)
     _, _, o_F, o_W = offsets(w, b, t, n)
     o_xn = t[b, T_ST]
     o_lin = o_xn + 12

@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from fpik_pin.kernels.common import T_PAR, T_Q, T_QN, jit
+from fpik_pin.kernels.common import jit, run_offsets
 from fpik_pin.kernels.task import min_norm, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ()
@@ -25,10 +25,7 @@ def state_size(n: int) -> int:
 @jit
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
-    n = t[b, 0]
-    o_q = t[b, T_Q]
-    o_qn = t[b, T_QN]
-    o_p = t[b, T_PAR]
+    n, o_q, o_qn, _, _, o_p = run_offsets(t, b, k)
     o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 0)
     min_norm(w, b, o_H, o_y, n, w[b, o_p + 1], 0.0, o_x, o_s)
     gain = w[b, o_p]
