@@ -153,6 +153,15 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     )
     assert_bad_input(["calibrate", "--robot", "ur5", "--excite", "2"], capsys, "too few poses")
     assert_bad_input(["calibrate", "--study"], capsys, "--out")
+    # the study is a fixed experiment: an option it would ignore is refused, by name
+    assert_bad_input(
+        ["calibrate", "--study", "--out", str(tmp_path / "s"), "--robot", "ur5"], capsys, "--robot"
+    )
+    assert_bad_input(
+        ["calibrate", "--study", "--out", str(tmp_path / "s"), "--excite", "20", "--json"],
+        capsys,
+        "--excite, --json",
+    )
     bad_csv = tmp_path / "poses.csv"
     bad_csv.write_text("1,2,3\n4,5,6\n")
     assert_bad_input(["calibrate", "--robot", "ur5", "--data", bad_csv], capsys, "columns")

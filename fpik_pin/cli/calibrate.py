@@ -39,9 +39,9 @@ when the run recorded them, else one pair per grid point) or CSV files with one 
 row: nq joint values [rad or m], then 12 pose12 entries (rotation row-major, position [m]) or
 3 position entries [m]; an optional header line.
 
-simulation (--excite N): N excitation poses (--excite-method random or d-optimal) measured
-on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact arm for --robot
-{PAPER_ROBOT}) with the sensor noise of --noise-position/--noise-rotation; the result is
+simulation (--excite N): N excitation poses (--excite-method random, d-optimal or i-optimal)
+measured on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact arm for
+--robot {PAPER_ROBOT}) with the sensor noise of --noise-position/--noise-rotation; the result is
 compared with that arm at {TWIN_TEST_POSES} random q.
 
 exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
@@ -49,7 +49,9 @@ determine the tool position at random poses only to worse than --tolerance (1 st
 hold-out (or, simulated, the twin) position RMS exceeds --tolerance (outputs are written);
 2 bad input.
 
---study writes the calibration experiment (report and figures) into --out.
+--study writes the calibration experiment (report and figures) into --out: a fixed experiment
+(the paper arm's S1 and S4, a perturbed panda twin) that takes no model, data or
+identification options.
 
 examples:
   fpik calibrate --robot panda --perturb-seed 3 --excite 50 --noise-position 1e-4 \\
@@ -147,8 +149,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--study", action="store_true", help="run the calibration experiment into --out")
     g.add_argument("--out", metavar="DIR", help="--study's output directory")
     g.add_argument("--quick", action="store_true", help="--study with short runs (smoke test)")
+    # --study is a fixed experiment: every other option of this command would be ignored
+    study_own = {"study", "out", "quick", "help"}
+    unused = {
+        a.dest: (a.option_strings[0], a.default)
+        for a in p._actions
+        if a.option_strings and a.dest not in study_own
+    }
     add_common(p)
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run, study_unused=unused)
 
 
 def _sigma(args: argparse.Namespace, given: float | None, simulated: float) -> float:
@@ -176,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
 
     models = load_models(args)
     nominal = models.nominal
+    sp = _sigma(args, args.sigma_position, args.noise_position)
+    sr = _sigma(args, args.sigma_rotation, args.noise_rotation)
     if args.data is not None:
         if models.exact_kind not in ("nominal", "paper"):
             raise ParameterError("--exact/--perturb-seed simulate data: use them with --excite")
@@ -184,12 +195,17 @@ def run(args: argparse.Namespace) -> int:
         rng = np.random.default_rng(args.excite_seed)
         measure = args.measure or "pose"
         q = excitation_poses(
-            nominal, args.excite, args.excite_method, rng=rng, measure=measure, params=args.params
+            nominal,
+            args.excite,
+            args.excite_method,
+            rng=rng,
+            measure=measure,
+            params=args.params,
+            sigma_position=sp,
+            sigma_rotation=sr,
         )
         plant = make_plant(args, models.exact)
         measured = np.array([plant.measure(qk) for qk in q])
-    sp = _sigma(args, args.sigma_position, args.noise_position)
-    sr = _sigma(args, args.sigma_rotation, args.noise_rotation)
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always", CalibrationWarning)
         result = calibrate(
@@ -284,6 +300,18 @@ def _print_summary(args, result, summary) -> None:
 
 
 def _run_study(args: argparse.Namespace) -> int:
+    given = [
+        flag
+        for dest, (flag, default) in args.study_unused.items()
+        if getattr(args, dest, default) != default
+    ]
+    if given:
+        raise ParameterError(
+            f"--study runs the fixed experiment (the paper arm's S1 and S4, a perturbed panda "
+            f"twin) and takes no {', '.join(given)}; to calibrate another arm use e.g. "
+            "`fpik calibrate --robot NAME --perturb-seed 0 --excite 50 --noise-position 1e-4 "
+            "--noise-rotation 1e-4`"
+        )
     if not args.out:
         raise ParameterError("--study needs --out DIR")
     out = Path(args.out)
