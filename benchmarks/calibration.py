@@ -2,6 +2,11 @@
 
     python benchmarks/calibration.py [--quick] [--out PATH]
 
+Goals 2 and 3 also get what explains them: the estimator's efficiency (its error against the
+linearized maximum-likelihood estimate from the same data, the Cramér-Rao bound and the
+probability that an efficient estimator meets each bound) and the best any 20 poses can do
+(the continuous I-optimal design's bound).
+
 Goal 5 (tracking with the calibrated model) is measured by `fpik calibrate --study`, which
 also shows goal 6 for one noise seed. Every number is measured here; nothing is asserted.
 BLAS runs on one thread (the goal's "one core"): set before numpy is imported.
@@ -24,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import fpik_pin as fp
+from fpik_pin.experiments import calibration_bounds as bounds
 from fpik_pin.experiments import calibration_runs as runs
 from fpik_pin.perturb import perturbed_twin
 
@@ -70,31 +76,34 @@ def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
         ("random", 50, "pose"),
         ("random", 100, "pose"),
         ("d-optimal", 20, "pose"),
+        ("i-optimal", 20, "pose"),
         ("random", 20, "position"),
         ("random", 50, "position"),
         ("random", 100, "position"),
         ("d-optimal", 20, "position"),
+        ("i-optimal", 20, "position"),
     ]
     lines = [
         "## Goals 2 and 3: with noise σ (m and rad), worst of the seeds",
         "",
         "Position RMS and max of the model error at 1000 random q, in σ; bounds N = 20: "
         "2.5 / 8, N = 50: 1.2 / 3, N = 100: 0.8 / 2; orientation RMS <= 1.2 σ. D-optimal "
-        "N = 20 is held to the random N = 50 bounds (goal 2's last line).",
+        "N = 20 (and the I-optimal design, a separate method) is held to the random N = 50 bounds "
+        "(goal 2's last line).",
         "",
         "| arm | data | poses | N | σ | RMS / σ | max / σ | orient. RMS / σ | bound | position met | orientation met |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     all_rows = {}
     for arm, (nom, ex) in models.items():
-        rows = runs.noise_study(nom, ex, sigmas=sigmas, cases=cases, seeds=seeds)
+        rows = runs.noise_study(nom, ex, sigmas=sigmas, cases=cases, seeds=seeds, keep=True)
         all_rows[arm] = rows
         for method, n, measure in cases:
             for sigma in sigmas:
                 m = {"method": method, "n": n, "measure": measure, "sigma": sigma}
                 rms = runs.worst(rows, "position_rms_sigma", **m)
                 mx = runs.worst(rows, "position_max_sigma", **m)
-                bound = BOUNDS[50] if method == "d-optimal" else BOUNDS[n]
+                bound = BOUNDS[50] if method != "random" else BOUNDS[n]
                 ok = rms <= bound[0] and mx <= bound[1]
                 orient, orient_ok = "-", "-"
                 if measure == "pose":
@@ -107,6 +116,91 @@ def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
                     f"{orient_ok} |"
                 )
     return [*lines, ""], all_rows
+
+
+def efficiency(models, all_rows, sigma) -> list[str]:
+    lines = [
+        "## Goals 2 and 3 explained: is the estimator efficient?",
+        "",
+        f"σ = {sigma:g}, per case the 5 seeds. *LM vs linearized*: the largest difference "
+        "between the calibration's position RMS and that of the linearized maximum-likelihood "
+        "estimate at the true parameters from the same noisy data (0: nothing is lost to the "
+        "iteration, the base-parameter reduction or the parametrization's curvature). *CRB*: "
+        "the Cramér-Rao bound's expected RMS (mean over the seeds' pose sets), position and "
+        "orientation. *P(meet)*: the probability that an efficient estimator meets the "
+        "case's bound, per seed (mean) and for all 5 seeds (product), from "
+        f"{bounds.DRAWS} draws of the bound's Gaussian per seed.",
+        "",
+        "| arm | data | poses | N | LM vs linearized [σ] | CRB RMS / σ | CRB orient. / σ | "
+        "P(RMS) seed / all | P(max) seed / all | P(orient.) seed / all |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for arm, (nom, ex) in models.items():
+        q_test = runs.test_configurations(nom)
+        truth = {m: bounds.true_parameters(nom, ex, measure=m) for m in ("pose", "position")}
+        keys = sorted(
+            {(r["method"], r["n"], r["measure"]) for r in all_rows[arm]},
+            key=lambda k: (k[2], k[0] != "random", k[0], k[1]),
+        )
+        for method, n, measure in keys:
+            rows = [
+                r
+                for r in all_rows[arm]
+                if (r["method"], r["n"], r["measure"], r["sigma"]) == (method, n, measure, sigma)
+            ]
+            b = BOUNDS[50] if method != "random" else BOUNDS[n]
+            lim = {"rms": b[0], "max": b[1], "orientation_rms": ORIENTATION_BOUND}
+            eff = [
+                bounds.efficiency(
+                    nom, r["result"], r["q"], r["measured"], truth[measure], q_test, bounds=lim
+                )
+                for r in rows
+            ]
+            diff = max(
+                abs(e["linearized_rms"] - r["position_rms_sigma"])
+                for e, r in zip(eff, rows, strict=True)
+            )
+
+            def prob(key, eff=eff):
+                p = [e[key] for e in eff]
+                return f"{np.mean(p):.2f} / {np.prod(p):.2f}"
+
+            crb = np.mean([e["crb_rms"] for e in eff])
+            orient = "-"
+            p_orient = "-"
+            if measure == "pose":
+                orient = f"{np.mean([e['crb_orientation_rms'] for e in eff]):.2f}"
+                p_orient = prob("p_orientation")
+            lines.append(
+                f"| {arm} | {measure} | {method} | {n} | {diff:.1e} | {crb:.2f} | {orient} | "
+                f"{prob('p_rms')} | {prob('p_max')} | {p_orient} |"
+            )
+    return [*lines, ""]
+
+
+def design(models, n) -> list[str]:
+    lines = [
+        f"## Goal 2's last line explained: the best any {n} poses can do",
+        "",
+        "The expected position RMS at random poses [σ] of the designs measured above "
+        "(the Cramér-Rao bound, mean of the 5 seeds' designs) against the continuous "
+        f"I-optimal design ({bounds.POOL} candidates, Yu's multiplicative algorithm) and "
+        "the lower bound it gives for every design of n poses (convexity of tr(M⁻¹A): "
+        "φ* ≥ 2φ(M) - max_x tr(J_x M⁻¹AM⁻¹J_xᵀ), the max over the pool and "
+        f"{bounds.CHECK} fresh random poses). The goal asks RMS ≤ "
+        f"{BOUNDS[50][0]:g} σ of every seed.",
+        "",
+        "| arm | data | bound (any design) | continuous design | check / pool max |",
+        "|---|---|---|---|---|",
+    ]
+    for arm, (nom, _) in models.items():
+        for measure in ("pose", "position"):
+            d = bounds.design_bound(nom, n, measure=measure)
+            lines.append(
+                f"| {arm} | {measure} | {d['bound']:.2f} | {d['continuous']:.2f} | "
+                f"{d['check_ratio']:.3f} |"
+            )
+    return [*lines, ""]
 
 
 def goal4(models) -> list[str]:
@@ -214,8 +308,11 @@ def main() -> None:
         "",
     ]
     lines += goal1(models, seeds)
-    part, _ = goal23(models, sigmas, seeds)
+    part, all_rows = goal23(models, sigmas, seeds)
     lines += part
+    lines += efficiency(models, all_rows, sigmas[0])
+    del all_rows
+    lines += design(models, 20)
     lines += goal4(models)
     lines += goal6(seeds)
     lines += goal7(3 if args.quick else 5)

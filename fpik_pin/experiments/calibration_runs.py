@@ -82,10 +82,21 @@ def simulated_calibration(
 
     Returns:
         The model error against ``exact`` at the test configurations (also divided by σ),
-        the rank, the condition number, the wall time and the result itself (``result``).
+        the rank, the condition number, the wall time, the result itself (``result``) and
+        its data (``q``, ``measured``).
     """
     rng = np.random.default_rng(seed)
-    q = excitation_poses(nominal, n, method, rng=rng, measure=measure, params=params)
+    weight = sigma if sigma > 0 else 1e-4
+    q = excitation_poses(
+        nominal,
+        n,
+        method,
+        rng=rng,
+        measure=measure,
+        params=params,
+        sigma_position=weight,
+        sigma_rotation=weight,
+    )
     plant = ModelPlant(exact, sigma, sigma, rng=np.random.default_rng(seed + 1000))
     X = (
         np.array([plant.measure(qk) for qk in q])
@@ -119,6 +130,8 @@ def simulated_calibration(
         "calibrate_time": result.wall_time,
         **err,
         "result": result,
+        "q": q,
+        "measured": X,
     }
     if sigma > 0:
         out["position_rms_sigma"] = err["position_rms"] / sigma
@@ -134,8 +147,12 @@ def noise_study(
     sigmas: Sequence[float],
     cases: Iterable[tuple[str, int, str]],
     seeds: Sequence[int],
+    keep: bool = False,
 ) -> list[dict[str, Any]]:
-    """The error-vs-noise measurements: every (method, n, measure) case, σ and seed."""
+    """The error-vs-noise measurements: every (method, n, measure) case, σ and seed.
+
+    ``keep``: each row keeps its ``result``, ``q`` and ``measured`` (else dropped).
+    """
     q_test = test_configurations(nominal)
     rows = []
     for method, n, measure in cases:
@@ -151,7 +168,9 @@ def noise_study(
                     measure=measure,
                     test_q=q_test,
                 )
-                row.pop("result")
+                if not keep:
+                    for key in ("result", "q", "measured"):
+                        row.pop(key)
                 rows.append(row)
     return rows
 

@@ -75,6 +75,7 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
     # 1. the excitation calibration on the paper arm
     cal = runs.simulated_calibration(nominal, exact, n=N_TRACK, sigma=SIGMA_TRACK, seed=0)
     result = cal.pop("result")
+    del cal["q"], cal["measured"]
     numbers["excitation"] = {**cal, "summary": result.summary()}
     figures.append(
         plot_residuals(
@@ -88,7 +89,8 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
         row = runs.simulated_calibration(
             panda, panda_twin, n=N_TRACK, sigma=SIGMA_TRACK, seed=0, params=params
         )
-        row.pop("result")
+        for key in ("result", "q", "measured"):
+            row.pop(key)
         param_sets.append({"params": params, **row})
     panda_nominal = runs.model_error(panda, panda_twin.pose12, runs.test_configurations(panda))
     param_sets.insert(0, {"params": "none (nominal model)", "rank": 0, **panda_nominal})
