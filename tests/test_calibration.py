@@ -267,9 +267,60 @@ def test_a_corrupted_sample_is_flagged_as_an_outlier(ur5):
     assert result.outliers[17] and result.outliers.sum() <= 2
 
 
+def test_prismatic_joints_keep_two_base_parameters_and_are_recovered(rng):
+    # A prismatic joint's three translations and its turn about the axis commute with its
+    # motion: 2 base parameters (the axis direction) against a revolute joint's 4.
+    xml = chain_urdf(
+        [
+            ("revolute", [0, 0, 0.1], [0, 0, 1]),
+            ("prismatic", [0.2, 0, 0], [0.3, 1, 0]),
+            ("revolute", [0, 0.3, 0], [1, 1, 0]),
+            ("revolute", [0.1, 0.0, 0.2], [0, 1, 0]),
+            ("prismatic", [0, 0.1, 0.1], [0, 0, 1]),
+            ("revolute", [0.1, 0.1, 0], [1, 0, 0.2]),
+        ],
+        tool=[0.1, 0, 0.05],
+    )
+    nominal = fp.Robot.from_urdf_string(xml, frame="tool")
+    exact = corrected_robot(
+        nominal, rng.normal(scale=0.01, size=(6, 6)), rng.normal(scale=0.01, size=6)
+    )
+    q = excitation_poses(nominal, 40, rng=np.random.default_rng(1))
+    X = _measure(exact, q)
+    q_test = _test_q(nominal)
+    for measure, count in (("pose", 4 * 4 + 2 * 2 + 6), ("position", 4 * 4 + 2 * 2 + 3)):
+        result = _quiet_calibrate(nominal, q, X, measure=measure)
+        assert result.structural_rank == result.rank == count
+        err = result.error_against(exact, q_test)
+        assert err["position_max"] <= RECOVERY_TOL
+        if measure == "pose":
+            assert err["orientation_max"] <= RECOVERY_TOL
+
+
+def test_locked_joints_are_calibrated_and_locked_again(panda, tmp_path):
+    # Locked joints fold into the next joint's placement; its correction acts on the right of
+    # that joint's own <origin>, so the URDF is right at the same locked values.
+    lock = {"panda_joint3": 0.4, "panda_joint7": -0.3}
+    nominal, exact = panda.with_locked_joints(lock), _twin(panda).with_locked_joints(lock)
+    q = excitation_poses(nominal, 30, rng=np.random.default_rng(21))
+    result = _quiet_calibrate(nominal, q, _measure(exact, q))
+    assert result.structural_rank == 4 * nominal.nq + 6
+    q_test = _test_q(nominal)
+    for calibrated in (
+        result.robot(),
+        CalibrationResult.load(result.save(tmp_path / "c.json")).robot(),
+    ):
+        assert calibrated.joint_names == nominal.joint_names
+        assert calibrated.locked_joints == lock
+        err = result.error_against(exact, q_test)
+        model = np.array([calibrated.pose12(qk) for qk in q_test])
+        assert np.abs(model - _measure(exact, q_test)).max() <= RECOVERY_TOL
+        assert err["position_max"] <= RECOVERY_TOL
+
+
 # ------------------------------------------------------------------ excitation
 def test_excitation_poses_stay_within_joint_limits(panda):
-    for method in ("random", "d-optimal"):
+    for method in fp.calibration.EXCITATION_METHODS:
         q = excitation_poses(panda, 12, method, rng=np.random.default_rng(14), candidates=300)
         assert q.shape == (12, panda.nq)
         assert np.all(q >= panda.lower) and np.all(q <= panda.upper)
@@ -289,6 +340,35 @@ def test_d_optimal_poses_carry_more_information_than_random_ones(ur5):
     d_opt = excitation_poses(ur5, 10, "d-optimal", rng=rng, candidates=300)
     rand = excitation_poses(ur5, 10, "random", rng=rng)
     assert logdet(d_opt) > logdet(rand)
+
+
+def test_i_optimal_poses_predict_positions_better_than_random_ones(ur5):
+    # tr(F⁻¹ A): the average variance of the predicted tool position at random poses
+    # (A from poses the design never saw), over the structural base parameters.
+    param = Parameterization(ur5)
+    ref = _test_q(ur5, seed=31)
+
+    def blocks(q):
+        n = len(q)
+        data = Samples(q, np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), "pose", 1.0, 1.0)
+        return regressor(param, np.zeros(len(param)), data)
+
+    cols = [
+        k
+        for k, p in enumerate(_quiet_calibrate(ur5, ref, _measure(ur5, ref)).parameters)
+        if p.identified
+    ]
+    D = blocks(ref)[:, :3, cols]
+    A = np.einsum("nij,nik->jk", D, D) / len(ref)
+
+    def variance(q):
+        J = blocks(q)[:, :, cols].reshape(-1, len(cols))
+        return np.trace(np.linalg.solve(J.T @ J, A))
+
+    rng = np.random.default_rng(32)
+    i_opt = excitation_poses(ur5, 10, "i-optimal", rng=rng, candidates=300, starts=1)
+    rand = excitation_poses(ur5, 10, "random", rng=rng)
+    assert variance(i_opt) < variance(rand)
 
 
 # ------------------------------------------------------------------ tracking results

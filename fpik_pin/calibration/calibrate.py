@@ -321,6 +321,7 @@ def calibrate(
             "frame": robot.frame,
             "nq": robot.nq,
             "joint_names": list(robot.joint_names),
+            "locked_joints": dict(robot.locked_joints),
         },
         groups=list(param.groups),
         measure=data.measure,

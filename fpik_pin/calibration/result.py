@@ -145,13 +145,21 @@ class CalibrationResult:
         return self.rank == self.structural_rank
 
     def nominal(self) -> Robot:
-        """The nominal model the calibration started from."""
-        return Robot.from_urdf_string(
+        """The nominal model the calibration started from (its locked joints locked again)."""
+        robot = Robot.from_urdf_string(
             self.nominal_urdf,
             frame=self.robot_info["frame"],
             source=self.robot_info.get("source", "<calibration>"),
             package_dirs=self.package_dirs,
         )
+        return self._locked(robot)
+
+    def _locked(self, robot: Robot) -> Robot:
+        # A locked joint stays a moving joint in the URDF; its placement and motion fold into
+        # the next joint's placement in the model, whose correction acts on the right of that
+        # joint's own <origin>: the corrected file is right for the same locked values.
+        locked = self.robot_info.get("locked_joints") or {}
+        return robot.with_locked_joints(locked) if locked else robot
 
     def urdf(self) -> str:
         """The corrected URDF text (corrections in joint origins; base not included)."""
@@ -165,12 +173,18 @@ class CalibrationResult:
         )
 
     def robot(self) -> Robot:
-        """The corrected model, loaded from :meth:`urdf` (same frame; no base registration)."""
-        robot = Robot.from_urdf_string(
-            self.urdf(),
-            frame=self.robot_info["frame"],
-            source=f"calibrated:{self.robot_info.get('source', '')}",
-            package_dirs=self.package_dirs,
+        """The corrected model, loaded from :meth:`urdf` (same frame; no base registration).
+
+        A nominal model with locked joints gives a corrected one with the same joints locked
+        at the same values (the URDF moves them; it is calibrated at those values only).
+        """
+        robot = self._locked(
+            Robot.from_urdf_string(
+                self.urdf(),
+                frame=self.robot_info["frame"],
+                source=f"calibrated:{self.robot_info.get('source', '')}",
+                package_dirs=self.package_dirs,
+            )
         )
         robot.name = f"{self.robot_info.get('name', robot.name)}_calibrated"
         return robot

@@ -72,6 +72,7 @@ def corrected_robot(
         source=f"corrected:{robot.source}",
         urdf_xml=robot.urdf_xml,
         package_dirs=robot.package_dirs,
+        locked_joints=robot.locked_joints,
     )
     return out
 

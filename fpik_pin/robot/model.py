@@ -54,6 +54,8 @@ class Robot:
         frame: The end-effector frame's URDF name.
         urdf_xml: The URDF text the model was built from (used by visualization).
         package_dirs: Directories searched for ``package://`` mesh URIs.
+        locked_joints: Chain joints of the URDF locked by :meth:`with_locked_joints`, name ->
+            value [rad or m] (empty for the URDF's own chain): ``urdf_xml`` still moves them.
     """
 
     def __init__(
@@ -67,6 +69,7 @@ class Robot:
         package_dirs: Sequence[str] = (),
         full_model: pin.Model | None = None,
         frame_was_default: bool = False,
+        locked_joints: dict[str, float] | None = None,
     ):
         self._model = model
         self._data = model.createData()
@@ -76,6 +79,7 @@ class Robot:
         self.package_dirs = [str(p) for p in package_dirs]
         self.full_model = full_model if full_model is not None else model
         self.frame_was_default = frame_was_default
+        self.locked_joints = dict(locked_joints or {})
         self._fid = frame_id(model, frame)
         self.frame = frame
         self._setup_joints()
@@ -131,6 +135,7 @@ class Robot:
             urdf_xml=self.urdf_xml,
             package_dirs=self.package_dirs,
             full_model=self.full_model,
+            locked_joints={**self.locked_joints, **{k: float(v) for k, v in values.items()}},
         )
 
     def kinematics_buffers(self) -> KinematicsBuffers:
