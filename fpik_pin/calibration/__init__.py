@@ -10,7 +10,7 @@ One file per job:
 * :mod:`.identification`: weighted residuals and Levenberg-Marquardt;
 * :mod:`.data`: validated samples from arrays, tracking results and CSV files;
 * :mod:`.calibrate`: the procedure, checks and the result's statistics;
-* :mod:`.excitation`: random and D-optimal excitation poses;
+* :mod:`.excitation`: random, D-optimal and I-optimal excitation poses;
 * :mod:`.result`: :class:`CalibrationResult` (table, residuals, ``robot()``, ``urdf()``, files);
 * :mod:`.urdf`: corrections written into joint origins.
 """

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
+import weakref
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -66,6 +67,23 @@ def _quiet(fn, *args, **kwargs):
         return fn(*args, **kwargs)
 
 
+#: Designs already made, per robot: (n, method, measure, params, seed) -> q. Equal noise levels
+#: in m and rad weigh the rows alike whatever σ is, so every σ of a study shares one design.
+_DESIGNS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _excitation(nominal: Robot, n: int, method: str, measure: str, params: str, seed: int):
+    if method == "random":
+        return excitation_poses(nominal, n, rng=np.random.default_rng(seed))
+    designs = _DESIGNS.setdefault(nominal, {})
+    key = (n, method, measure, params, seed)
+    if key not in designs:
+        designs[key] = excitation_poses(
+            nominal, n, method, rng=np.random.default_rng(seed), measure=measure, params=params
+        )
+    return designs[key]
+
+
 def simulated_calibration(
     nominal: Robot,
     exact: Robot,
@@ -85,18 +103,7 @@ def simulated_calibration(
         the rank, the condition number, the wall time, the result itself (``result``) and
         its data (``q``, ``measured``).
     """
-    rng = np.random.default_rng(seed)
-    weight = sigma if sigma > 0 else 1e-4
-    q = excitation_poses(
-        nominal,
-        n,
-        method,
-        rng=rng,
-        measure=measure,
-        params=params,
-        sigma_position=weight,
-        sigma_rotation=weight,
-    )
+    q = _excitation(nominal, n, method, measure, params, seed)
     plant = ModelPlant(exact, sigma, sigma, rng=np.random.default_rng(seed + 1000))
     X = (
         np.array([plant.measure(qk) for qk in q])
