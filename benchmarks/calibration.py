@@ -118,17 +118,18 @@ def goal23(models, sigmas, seeds) -> tuple[list[str], dict]:
     return [*lines, ""], all_rows
 
 
-def efficiency(models, all_rows, sigma) -> list[str]:
+def efficiency(models, all_rows, sigma, seeds) -> tuple[list[str], dict]:
+    crbs = {}
     lines = [
         "## Goals 2 and 3 explained: is the estimator efficient?",
         "",
-        f"σ = {sigma:g}, per case the 5 seeds. *LM vs linearized*: the largest difference "
+        f"σ = {sigma:g}, per case the {len(seeds)} seed(s). *LM vs linearized*: the largest difference "
         "between the calibration's position RMS and that of the linearized maximum-likelihood "
         "estimate at the true parameters from the same noisy data (0: nothing is lost to the "
         "iteration, the base-parameter reduction or the parametrization's curvature). *CRB*: "
         "the Cramér-Rao bound's expected RMS (mean over the seeds' pose sets), position and "
         "orientation. *P(meet)*: the probability that an efficient estimator meets the "
-        "case's bound, per seed (mean) and for all 5 seeds (product), from "
+        "case's bound, per seed (mean) and for all seeds (product), from "
         f"{bounds.DRAWS} draws of the bound's Gaussian per seed.",
         "",
         "| arm | data | poses | N | LM vs linearized [σ] | CRB RMS / σ | CRB orient. / σ | "
@@ -166,6 +167,7 @@ def efficiency(models, all_rows, sigma) -> list[str]:
                 return f"{np.mean(p):.2f} / {np.prod(p):.2f}"
 
             crb = np.mean([e["crb_rms"] for e in eff])
+            crbs[arm, measure, method, n] = crb
             orient = "-"
             p_orient = "-"
             if measure == "pose":
@@ -175,30 +177,33 @@ def efficiency(models, all_rows, sigma) -> list[str]:
                 f"| {arm} | {measure} | {method} | {n} | {diff:.1e} | {crb:.2f} | {orient} | "
                 f"{prob('p_rms')} | {prob('p_max')} | {p_orient} |"
             )
-    return [*lines, ""]
+    return [*lines, ""], crbs
 
 
-def design(models, n) -> list[str]:
+def design(models, n, crbs) -> list[str]:
     lines = [
         f"## Goal 2's last line explained: the best any {n} poses can do",
         "",
         "The expected position RMS at random poses [σ] of the designs measured above "
-        "(the Cramér-Rao bound, mean of the 5 seeds' designs) against the continuous "
+        "(the Cramér-Rao bound, mean over the seeds' designs) against the continuous "
         f"I-optimal design ({bounds.POOL} candidates, Yu's multiplicative algorithm) and "
         "the lower bound it gives for every design of n poses (convexity of tr(M⁻¹A): "
         "φ* ≥ 2φ(M) - max_x tr(J_x M⁻¹AM⁻¹J_xᵀ), the max over the pool and "
         f"{bounds.CHECK} fresh random poses). The goal asks RMS ≤ "
         f"{BOUNDS[50][0]:g} σ of every seed.",
         "",
-        "| arm | data | bound (any design) | continuous design | check / pool max |",
-        "|---|---|---|---|---|",
+        "| arm | data | D-optimal (CRB) | I-optimal (CRB) | continuous design | "
+        "bound (any design) | check / pool max |",
+        "|---|---|---|---|---|---|---|",
     ]
     for arm, (nom, _) in models.items():
         for measure in ("pose", "position"):
             d = bounds.design_bound(nom, n, measure=measure)
+            dopt = crbs.get((arm, measure, "d-optimal", n), float("nan"))
+            iopt = crbs.get((arm, measure, "i-optimal", n), float("nan"))
             lines.append(
-                f"| {arm} | {measure} | {d['bound']:.2f} | {d['continuous']:.2f} | "
-                f"{d['check_ratio']:.3f} |"
+                f"| {arm} | {measure} | {dopt:.2f} | {iopt:.2f} | {d['continuous']:.2f} | "
+                f"{d['bound']:.2f} | {d['check_ratio']:.3f} |"
             )
     return [*lines, ""]
 
@@ -310,9 +315,10 @@ def main() -> None:
     lines += goal1(models, seeds)
     part, all_rows = goal23(models, sigmas, seeds)
     lines += part
-    lines += efficiency(models, all_rows, sigmas[0])
+    part, crbs = efficiency(models, all_rows, sigmas[0], seeds)
+    lines += part
     del all_rows
-    lines += design(models, 20)
+    lines += design(models, 20, crbs)
     lines += goal4(models)
     lines += goal6(seeds)
     lines += goal7(3 if args.quick else 5)
