@@ -297,7 +297,7 @@ def excitation_poses(
         raise ParameterError(f"candidates must be an integer >= n = {n}, got {candidates!r}")
     if size > MAX_POOL:  # the pool's regressors are held at once: bounded before they are made
         raise ParameterError(
-            f"the candidate pool would have {size} poses; at most {MAX_POOL} (fewer poses "
+            f"the {method} pool would have {size} candidates; at most {MAX_POOL} (fewer poses "
             "or a smaller candidates=)"
         )
     model = _Model(robot, measure, params, float(sigma_position), float(sigma_rotation))
