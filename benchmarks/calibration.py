@@ -307,6 +307,8 @@ def main() -> None:
         f"- Date: {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}",
         f"- Machine: {platform.system()} {platform.machine()}, {os.cpu_count()} logical CPUs; "
         f"Python {platform.python_version()}, numpy {np.__version__}; BLAS threads: 1",
+        "- Load average at the start (1, 5, 15 min): "
+        + ", ".join(f"{v:.1f}" for v in os.getloadavg()),
         f"- Command: `python benchmarks/calibration.py{' --quick' if args.quick else ''}`",
         "- Twins: panda and ur5 perturbed with `perturbed_twin(seed 0)` (default magnitudes); "
         "the paper arm's exact model.",
