@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 import warnings
+import weakref
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -66,6 +67,23 @@ def _quiet(fn, *args, **kwargs):
         return fn(*args, **kwargs)
 
 
+#: Designs already made, per robot: (n, method, measure, params, seed) -> q. Equal noise levels
+#: in m and rad weigh the rows alike whatever σ is, so every σ of a study shares one design.
+_DESIGNS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _excitation(nominal: Robot, n: int, method: str, measure: str, params: str, seed: int):
+    if method == "random":
+        return excitation_poses(nominal, n, rng=np.random.default_rng(seed))
+    designs = _DESIGNS.setdefault(nominal, {})
+    key = (n, method, measure, params, seed)
+    if key not in designs:
+        designs[key] = excitation_poses(
+            nominal, n, method, rng=np.random.default_rng(seed), measure=measure, params=params
+        )
+    return designs[key]
+
+
 def simulated_calibration(
     nominal: Robot,
     exact: Robot,
@@ -82,10 +100,10 @@ def simulated_calibration(
 
     Returns:
         The model error against ``exact`` at the test configurations (also divided by σ),
-        the rank, the condition number, the wall time and the result itself (``result``).
+        the rank, the condition number, the wall time, the result itself (``result``) and
+        its data (``q``, ``measured``).
     """
-    rng = np.random.default_rng(seed)
-    q = excitation_poses(nominal, n, method, rng=rng, measure=measure, params=params)
+    q = _excitation(nominal, n, method, measure, params, seed)
     plant = ModelPlant(exact, sigma, sigma, rng=np.random.default_rng(seed + 1000))
     X = (
         np.array([plant.measure(qk) for qk in q])
@@ -119,6 +137,8 @@ def simulated_calibration(
         "calibrate_time": result.wall_time,
         **err,
         "result": result,
+        "q": q,
+        "measured": X,
     }
     if sigma > 0:
         out["position_rms_sigma"] = err["position_rms"] / sigma
@@ -134,8 +154,12 @@ def noise_study(
     sigmas: Sequence[float],
     cases: Iterable[tuple[str, int, str]],
     seeds: Sequence[int],
+    keep: bool = False,
 ) -> list[dict[str, Any]]:
-    """The error-vs-noise measurements: every (method, n, measure) case, σ and seed."""
+    """The error-vs-noise measurements: every (method, n, measure) case, σ and seed.
+
+    ``keep``: each row keeps its ``result``, ``q`` and ``measured`` (else dropped).
+    """
     q_test = test_configurations(nominal)
     rows = []
     for method, n, measure in cases:
@@ -151,7 +175,9 @@ def noise_study(
                     measure=measure,
                     test_q=q_test,
                 )
-                row.pop("result")
+                if not keep:
+                    for key in ("result", "q", "measured"):
+                        row.pop(key)
                 rows.append(row)
     return rows
 
