@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import fpik_pin as fp
+from fpik_pin import atomic
 from fpik_pin.metrics import summary
 from fpik_pin.perturb import perturb_urdf_file
 from fpik_pin.trajectories import home_configuration, load
@@ -46,13 +47,8 @@ ARM = (
 )
 
 
-def main() -> None:
-    """Writes the arm and its twin, tracks a circle, writes joints.csv."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=None, help="folder for arm.urdf, twin.urdf, joints.csv")
-    args = p.parse_args()
-    out = Path(args.out or tempfile.mkdtemp(prefix="own_arm_"))
-    out.mkdir(parents=True, exist_ok=True)
+def track_into(out: Path) -> None:
+    """Writes the arm and its twin into ``out``, tracks a circle, writes joints.csv."""
     (out / "arm.urdf").write_text(ARM)
 
     nominal = fp.Robot.from_urdf(out / "arm.urdf", frame="tool")
@@ -71,6 +67,17 @@ def main() -> None:
         ",".join(f"{v:.9g}" for v in (s, *q)) for s, q in zip(result.s, result.q, strict=True)
     ]
     (out / "joints.csv").write_text("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    """Writes the arm and its twin, tracks a circle, writes joints.csv."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=None, help="folder for arm.urdf, twin.urdf, joints.csv")
+    args = p.parse_args()
+    out = Path(args.out or tempfile.mkdtemp(prefix="own_arm_"))
+    # The three files are one set: they replace an earlier run's together, or not at all.
+    with atomic.output_set(out, ("arm.urdf", "twin.urdf", "joints.csv")) as staged:
+        track_into(staged.stage)
     print(f"wrote {out / 'joints.csv'}")
 
 

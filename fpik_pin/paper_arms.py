@@ -164,17 +164,19 @@ def arm_urdf_string(variant: Variant) -> str:
 
 
 def write_arm_urdfs(directory: str | Path = ROBOTS_DIR) -> list[Path]:
-    """Writes ``8dof_nominal.urdf`` and ``8dof_exact.urdf`` into ``directory``.
+    """Writes ``8dof_nominal.urdf`` and ``8dof_exact.urdf`` into ``directory``, both or neither.
 
     Returns:
         The written paths.
+
+    Raises:
+        OutputError: A file cannot be written (nothing is changed then).
     """
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for variant in VARIANTS:
-        path = directory / f"8dof_{variant}.urdf"
-        paths.append(atomic.write_text(path, arm_urdf_string(variant)))
+    paths = [directory / f"8dof_{variant}.urdf" for variant in VARIANTS]
+    with atomic.file_set(paths) as tmps:
+        for variant, tmp in zip(VARIANTS, tmps, strict=True):
+            atomic.write_text(tmp, arm_urdf_string(variant))
     return paths
 
 

@@ -63,9 +63,11 @@ if __name__ == "__main__":
     )
     args = parser.parse_args()
     outputs = reproduce_paper(args.out, command="python scripts/update_readme_results.py")
-    FIGURES_DIR.mkdir(parents=True, exist_ok=True)
-    for name in README_FIGURES:
-        shutil.copyfile(outputs.out / name, FIGURES_DIR / name)
     block = results_block(outputs.out, outputs.wall_time, outputs.load)
     text = README.read_text(encoding="utf-8")
-    print(atomic.write_text(README, spliced(text, block)))
+    # The README and its figures are one set: all replaced, or none.
+    with atomic.file_set([*(FIGURES_DIR / n for n in README_FIGURES), README]) as tmps:
+        for name, tmp in zip(README_FIGURES, tmps, strict=False):
+            shutil.copyfile(outputs.out / name, tmp)
+        atomic.write_text(tmps[-1], spliced(text, block))
+    print(README)

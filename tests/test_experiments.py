@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin import atomic
 from fpik_pin.cli import main
 from fpik_pin.experiments import criteria, report, study
 from fpik_pin.experiments.paper import load_results, summary_markdown
@@ -269,11 +272,39 @@ def test_reuse_rebuilds_figures_and_report_without_running(quick_paper, capsys):
     for png in quick_paper.glob("fig*.png"):
         png.unlink()
     before = {p.name: p.stat().st_mtime_ns for p in (quick_paper / "results").glob("*.npz")}
+    # An earlier run's pages and a figure no longer made (recorded in its manifest) are
+    # stale; a file of the user's is not.
+    manifest = quick_paper / atomic.MANIFEST
+    (quick_paper / "pages").mkdir()
+    stale = ["pages/S1.html", "fig02_gone.png"]
+    for name in stale:
+        (quick_paper / name).write_text("from an earlier run")
+    manifest.write_text(json.dumps([*json.loads(manifest.read_text()), *stale]))
+    (quick_paper / "notes.txt").write_text("mine")
     args = ["paper", "--quick", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html"]
     assert main(args) == 0
     assert sorted(int(p.name[3:5]) for p in quick_paper.glob("fig*.png")) == PAPER_FIGURES
     after = {p.name: p.stat().st_mtime_ns for p in (quick_paper / "results").glob("*.npz")}
     assert after == before  # nothing was rerun or rewritten
+    assert not (quick_paper / "pages").exists() and (quick_paper / "notes.txt").exists()
+    recorded = set(json.loads(manifest.read_text()))
+    assert {f"results/{n}" for n in before} | {"report.md"} <= recorded
+
+
+def test_an_interrupted_paper_run_leaves_the_earlier_set(quick_paper, monkeypatch, capsys):
+    from fpik_pin.experiments import paper
+
+    files = {p: p.read_bytes() for p in sorted(quick_paper.rglob("*")) if p.is_file()}
+
+    def first_figure_then_ctrl_c(results, out, *args, **kwargs):
+        (out / "fig03_S1_tracking.png").write_bytes(b"half a figure set")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paper, "write_figures", first_figure_then_ctrl_c)
+    args = ["paper", "--quick", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html",
+            "--workers", "1"]  # fmt: skip
+    assert main(args) == 130
+    assert {p: p.read_bytes() for p in sorted(quick_paper.rglob("*")) if p.is_file()} == files
 
 
 def test_reuse_without_saved_runs_or_of_the_other_length_is_exit_2(quick_paper, tmp_path, capsys):

@@ -284,7 +284,7 @@ def test_an_output_directory_gets_exactly_the_new_set(tmp_path, capfd):
     assert main(_track(out, "--no-plots")) == 0
     # This run made no plots and no twin: the earlier ones are gone, other files stay.
     assert {p.name for p in out.iterdir()} == {"result.npz", "metrics.json", "joints.csv",
-                                               "notes.txt"}  # fmt: skip
+                                               "notes.txt", atomic.MANIFEST}  # fmt: skip
     assert json.loads((out / "metrics.json").read_text())["perturbation"] is None
     capfd.readouterr()
 

@@ -167,6 +167,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("give the nominal model: --robot NAME or --urdf/--nominal URDF")
     if (args.data is None) == (args.excite is None):
         raise ParameterError("give --data FILE ... or --excite N (one of them)")
+    for target in (args.output, args.save):  # a directory in the way: before the work
+        if target:
+            atomic.check_target(Path(target))
     from fpik_pin.calibration import (
         CalibrationWarning,
         calibrate,
@@ -230,12 +233,15 @@ def run(args: argparse.Namespace) -> int:
             )
     summary["tolerance"] = tolerance
     summary["failures"] = failures
-    if args.output:
-        atomic.write_text(Path(args.output), result.urdf())
-        summary["output"] = str(args.output)
-    if args.save:
-        result.save(args.save)
-        summary["saved"] = str(args.save)
+    # -o and --save are one output set: both files are replaced, or neither.
+    targets = [(k, Path(v)) for k, v in (("output", args.output), ("saved", args.save)) if v]
+    with atomic.file_set([path for _, path in targets]) as tmps:
+        for (key, path), tmp in zip(targets, tmps, strict=True):
+            if key == "output":
+                atomic.write_text(tmp, result.urdf())
+            else:
+                result.save(tmp)
+            summary[key] = str(path)
     if args.json:
         print(json.dumps(jsonable(summary), indent=2))
     else:

@@ -53,12 +53,6 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {args.out!r} exists and is not a directory")
-    try:
-        (out / "results").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ParameterError(
-            f"--out {args.out!r} cannot be created: {exc.strerror or exc}"
-        ) from exc
     outputs = reproduce_paper(
         args.out,
         quick=args.quick,

@@ -59,11 +59,27 @@ def _noise_cases(quick: bool) -> list[tuple[str, int, str]]:
 def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -> dict[str, Any]:
     """Runs every section, writes ``calibration.md`` and the figures into ``out``.
 
+    The files replace an earlier run's set as a whole (:func:`fpik_pin.atomic.output_set`): a
+    run that fails or is interrupted leaves the earlier set as it was.
+
     Returns:
         ``report`` (path), ``figures`` (paths) and ``numbers`` (everything measured).
+
+    Raises:
+        OutputError: ``out`` cannot hold the outputs.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    final = Path(out)
+    with atomic.output_set(final) as staged:
+        written = _run_study(staged.stage, quick, progress)
+    return {
+        **written,
+        "report": final / written["report"].name,
+        "figures": [final / f.name for f in written["figures"]],
+    }
+
+
+def _run_study(out: Path, quick: bool, progress: bool) -> dict[str, Any]:
+    """:func:`run_study` writing into the staging directory ``out``."""
     t0 = time.perf_counter()
     steps = tqdm(total=5, disable=not progress, desc="calibration study")
     nominal, exact = paper_arm("nominal"), paper_arm("exact")

@@ -11,6 +11,7 @@ Outputs in the chosen directory:
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import os
 import platform
@@ -275,6 +276,10 @@ def reproduce_paper(
 ) -> PaperOutputs:
     """Runs Section 4 and the comparison, writes figures, results, pages and the report.
 
+    The outputs replace an earlier run's in ``out`` as a whole (:func:`fpik_pin.atomic.output_set`):
+    afterwards ``out`` holds this run's files and none of the earlier run's, and a run that
+    fails or is interrupted leaves the earlier set as it was.
+
     Args:
         out: Output directory (created).
         quick: Short trajectories (every figure still written; for tests and smoke checks).
@@ -290,10 +295,23 @@ def reproduce_paper(
 
     Raises:
         ResultFileError: With ``reuse``, a saved run that is missing or unreadable.
+        OutputError: ``out`` cannot hold the outputs.
     """
+    final = Path(out)
+    with atomic.output_set(final) as staged:
+        outputs = _reproduce(staged, quick, progress, workers, html, command, reuse)
+    moved = {name: final / Path(p).relative_to(staged.stage) for name, p in vars(outputs).items()
+             if isinstance(p, Path)}  # fmt: skip
+    lists = {name: [final / p.relative_to(staged.stage) for p in getattr(outputs, name)]
+             for name in ("figures", "results", "pages")}  # fmt: skip
+    return dataclasses.replace(outputs, **moved, **lists)
+
+
+def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperOutputs:
+    """:func:`reproduce_paper` writing into the staging area ``staged``."""
     t0 = time.perf_counter()
     load = load_average()
-    out = Path(out)
+    out, source = staged.stage, staged.directory
     (out / "results").mkdir(parents=True, exist_ok=True)
     outputs = PaperOutputs(out=out, report=out / "report.md")
     workers = workers or default_workers()
@@ -301,7 +319,9 @@ def reproduce_paper(
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
     try:
         if reuse:
-            results = load_results(out, quick)
+            results = load_results(source, quick)
+            for spec in results:  # the saved runs stay as they are, in the new set
+                staged.keep(f"results/{spec.name}.npz")
             outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
         else:
             results = run_all(all_specs(quick), executor=pool, workers=1, progress=progress)
