@@ -102,12 +102,12 @@ def test_a_replacement_that_fails_half_way_puts_the_earlier_files_back(earlier, 
 def test_a_directory_in_the_way_of_a_staged_file_is_one_error_and_no_change(earlier):
     (earlier / "x.png").mkdir()
     before = _files(earlier)
-    with pytest.raises(OutputError, match="x.png.*a directory is in the way"):
+    with pytest.raises(OutputError, match=r"x\.png.*a directory is in the way"):
         with atomic.output_set(earlier) as outputs:
             _write(outputs, {"a.txt": "new a", "x.png": "png"})
     assert _files(earlier) == before
     # A directory where a file of the command's names goes: refused before the block runs.
-    with pytest.raises(OutputError, match="x.png"), atomic.output_set(earlier, ("x.png",)):
+    with pytest.raises(OutputError, match=r"x\.png"), atomic.output_set(earlier, ("x.png",)):
         pytest.fail("the block ran")
 
 
