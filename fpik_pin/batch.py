@@ -20,6 +20,7 @@ import pickle
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -251,10 +252,12 @@ def track_batch(
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
     out: list[TrackResult | TaskFailure] = []
     try:
-        futures = [
-            pool.submit(run_chunk, chunk, lockstep, i, True)
-            for i, chunk in zip(starts, chunks, strict=True)
-        ]
+        futures: list[Any] = []
+        for i, chunk in zip(starts, chunks, strict=True):
+            try:
+                futures.append(pool.submit(run_chunk, chunk, lockstep, i, True))
+            except Exception as exc:  # the executor refused it (shut down, broken)
+                futures.append(exc)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -262,6 +265,8 @@ def track_batch(
             bar = tqdm(total=len(futures), desc="track_batch", unit="chunk", leave=False)
         for first, chunk, future in zip(starts, chunks, futures, strict=True):
             try:
+                if isinstance(future, Exception):
+                    raise future
                 out.extend(future.result())
             except Exception as exc:  # the chunk never ran or its worker died
                 out.extend(_chunk_failed(chunk, first, exc))

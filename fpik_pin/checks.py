@@ -66,9 +66,12 @@ def real(
     parts += [f">= {least:g}"] if least is not None else []
     parts += [f"<= {most:g}"] if most is not None else []
     wanted = f"a finite number{' ' + ' and '.join(parts) if parts else ''}"
-    if not is_real(value) or not math.isfinite(value):
+    try:
+        v = float(value) if is_real(value) else math.nan
+    except OverflowError:  # an int beyond a float's range
+        v = math.nan
+    if not math.isfinite(v):
         raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
-    v = float(value)
     if (
         (above is not None and not v > above)
         or (least is not None and v < least)
@@ -103,6 +106,34 @@ def path(name: str, value: Any, error: type[Exception] = ParameterError) -> Path
     return Path(value)
 
 
+def robot(name: str, value: Any, error: type[Exception] = ParameterError) -> Any:
+    """``value`` checked to be a :class:`fpik_pin.Robot`."""
+    from fpik_pin.robot import Robot
+
+    if not isinstance(value, Robot):
+        raise error(f"{name} must be a fpik_pin Robot, got {type(value).__name__}")
+    return value
+
+
+def text(name: str, value: Any) -> str:
+    """``value`` checked to be a str."""
+    if not isinstance(value, str):
+        raise ParameterError(f"{name} must be a str, got {_shown(value)}")
+    return value
+
+
+def paths(name: str, value: Any, error: type[Exception] = ParameterError) -> list[str]:
+    """``value`` as a list of path strings: a sequence of str/PathLike (a str alone is not).
+
+    Raises:
+        error: A str or bytes (whose characters would be taken as paths), a non-sequence, or
+            an entry that is not a path.
+    """
+    if isinstance(value, (str, bytes, os.PathLike)) or not isinstance(value, (list, tuple)):
+        raise error(f"{name} must be a list of directories, got {_shown(value)}")
+    return [str(path(f"{name}[{i}]", v, error)) for i, v in enumerate(value)]
+
+
 def generator(name: str, value: Any) -> np.random.Generator:
     """``value`` checked to be a numpy.random.Generator."""
     if not isinstance(value, np.random.Generator):
@@ -135,7 +166,10 @@ __all__ = [
     "is_real",
     "is_whole",
     "path",
+    "paths",
     "real",
     "real_array",
+    "robot",
+    "text",
     "whole",
 ]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
 from fpik_pin.plant import with_noise
 from fpik_pin.robot import Robot, generalized_gravity
@@ -49,7 +50,8 @@ class GravityCompliancePlant:
         noise_std_rotation: float = 0.0,
         rng: np.random.Generator | None = None,
     ):
-        k = np.asarray(stiffness, dtype=float)
+        checks.robot("robot", robot)
+        k = checks.real_array("stiffness", stiffness)
         k = np.full(robot.nq, float(k)) if k.ndim == 0 else k
         if k.shape != (robot.nq,) or not (np.all(np.isfinite(k)) and np.all(k > 0)):
             raise ParameterError(
@@ -60,8 +62,7 @@ class GravityCompliancePlant:
             ("noise_std_position", noise_std_position),
             ("noise_std_rotation", noise_std_rotation),
         ):
-            if not (np.isfinite(value) and value >= 0):
-                raise ParameterError(f"{name} must be a finite number >= 0, got {value}")
+            checks.real(name, value, least=0)
         probe = generalized_gravity(robot, robot.middle_configuration())
         if not np.any(np.abs(probe) > 0):
             raise ParameterError(

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fpik_pin import checks
+from fpik_pin.exceptions import ParameterError
 
 if TYPE_CHECKING:  # tracking imports this module for run_warnings
     from fpik_pin.tracking import TrackResult
@@ -23,6 +24,13 @@ def _rms(x: np.ndarray) -> float:
 
 def _max(x: np.ndarray) -> float:
     return float(np.max(x)) if x.size else float("nan")
+
+
+def _check_result(result: Any) -> None:
+    from fpik_pin.tracking.result import TrackResult  # at call time: tracking imports metrics
+
+    if not isinstance(result, TrackResult):
+        raise ParameterError(f"result must be a TrackResult, got {type(result).__name__}")
 
 
 def summary(result: TrackResult, skip: int = SETTLING_POINTS) -> dict[str, Any]:
@@ -41,6 +49,7 @@ def summary(result: TrackResult, skip: int = SETTLING_POINTS) -> dict[str, Any]:
         ``final_position_error`` [m], ``measurements``,
         ``dropped``, ``status``, ``wall_time`` [s], ``grid_points``.
     """
+    _check_result(result)
     skip = checks.whole("skip", skip, 0)
     pe, oe = result.position_error, result.orientation_error
     steps = result.joint_steps
@@ -121,6 +130,7 @@ def run_warnings(
     Returns:
         Human-readable warnings (empty for a clean run).
     """
+    _check_result(result)
     out = []
     pe = np.asarray(result.position_error, dtype=float)
     if pe.size > 1:

@@ -62,6 +62,8 @@ DEFAULTS: dict[str, float] = {
 ZERO_DEG_DEFAULT = 0.0
 #: Every perturbation magnitude with its default.
 MAGNITUDES: dict[str, float] = {**DEFAULTS, "zero_deg": ZERO_DEG_DEFAULT}
+#: The largest origin or tool shift [mm].
+MAX_SHIFT_MM = 1e6
 
 #: Top-level URDF elements yourdfpy's object model holds (everything else is copied back).
 _MODELLED_TOP = {"link", "joint", "material"}
@@ -191,6 +193,9 @@ def check_magnitudes(
         raise ParameterError(f"length_pct must be < 100, got {length_pct!r}")
     if out["zero_deg"] > 180:
         raise ParameterError(f"zero_deg must be <= 180, got {zero_deg!r}")
+    for name in ("offset_mm", "tool_mm"):  # beyond this the twin's numbers would overflow
+        if out[name] > MAX_SHIFT_MM:
+            raise ParameterError(f"{name} must be <= {MAX_SHIFT_MM:g} (1 km), got {values[name]!r}")
     if out["zero_deg"] == 0:
         del out["zero_deg"]
     return out
@@ -446,6 +451,7 @@ def perturbed_twin(
     """
     if not isinstance(robot, Robot):
         raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
+    label = checks.text("label", label)
     twin_xml, report = perturb_urdf_string(
         robot.urdf_xml,
         rng,

@@ -19,7 +19,13 @@ from typing import Literal
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError
+
+#: Largest dimension of a plane rotation (a vector of this many entries).
+MAX_DIMENSION = 10**7
+#: Largest explicit rotation matrix (rows; 8e8 bytes).
+MAX_MATRIX = 10**4
 
 #: Below this norm a vector has no direction: the rotation is the identity.
 DEGENERATE_NORM = 1e-14
@@ -55,9 +61,17 @@ class PlaneRotation:
     e_b: np.ndarray
     angle: float
 
+    def __post_init__(self):
+        if not (checks.is_real(self.angle) and math.isfinite(self.angle)):
+            raise ParameterError(f"angle must be a finite number [rad], got {self.angle!r:.40}")
+        a, b = np.shape(self.e_a), np.shape(self.e_b)
+        if len(a) != 1 or a != b:
+            raise ParameterError(f"e_a and e_b must be vectors of one length, got shapes {a}, {b}")
+
     @classmethod
     def identity(cls, n: int) -> PlaneRotation:
-        """The identity rotation of R^n."""
+        """The identity rotation of R^n (1 <= n <= MAX_DIMENSION)."""
+        n = checks.whole("n", n, 1, MAX_DIMENSION)
         zero = np.zeros(n)
         return cls(zero, zero, 0.0)
 
@@ -74,10 +88,17 @@ class PlaneRotation:
             The rotation; the identity when u or v is (near) zero or they are (anti)parallel,
             where the plane is undefined.
         """
-        u = np.asarray(u, dtype=float)
-        v = np.asarray(v, dtype=float)
+        u = checks.real_array("u", u)
+        v = checks.real_array("v", v)
+        if u.ndim != 1 or u.shape != v.shape:
+            raise ParameterError(f"u and v must be vectors of one length, got {u.shape}, {v.shape}")
+        fraction = checks.real("fraction", fraction)
         nu = math.sqrt(_dot(u, u))
         nv = math.sqrt(_dot(v, v))
+        if not (math.isfinite(nu) and math.isfinite(nv)) and not (
+            np.isfinite(u).all() and np.isfinite(v).all()
+        ):
+            raise ParameterError("u and v must have finite entries")
         if nu < DEGENERATE_NORM or nv < DEGENERATE_NORM:
             return cls.identity(u.size)
         e_b = u / nu
@@ -100,7 +121,12 @@ class PlaneRotation:
         return _rodrigues_apply(self.e_a, self.e_b, self.angle, x)
 
     def matrix(self) -> np.ndarray:
-        """O as an explicit n×n matrix (for tests and diagnostics)."""
+        """O as an explicit n×n matrix (for tests and diagnostics; n <= MAX_MATRIX)."""
+        if self.e_a.size > MAX_MATRIX:
+            raise ParameterError(
+                f"a {self.e_a.size}x{self.e_a.size} matrix is too large (at most {MAX_MATRIX} "
+                "rows); use apply(x)"
+            )
         return _rodrigues_matrix(self.e_a, self.e_b, self.angle)
 
 
@@ -174,13 +200,21 @@ def abstract_rotation(
     Returns:
         The new deformed vector (no limiter applied), the angle used, and the overflow flag.
     """
-    if not R_a > 0:
-        raise ParameterError(f"R_a must be > 0, got {R_a}")
+    R_a = checks.real("R_a", R_a, above=0)
+    lambda_a = checks.real("lambda_a", lambda_a)
+    eps_a = checks.real("eps_a", eps_a, least=0)
     if aortb not in AORTB_RULES:
         raise ParameterError(f'aortb "{aortb}" unknown; valid: {", ".join(AORTB_RULES)}')
-    A, over_a = _augment(np.asarray(desired, dtype=float), R_a)
-    B, over_b = _augment(np.asarray(realized, dtype=float), R_a)
-    C, over_c = _augment(np.asarray(deformed, dtype=float), R_a)
+    a, b, c = (checks.real_array(n, x) for n, x in
+               (("desired", desired), ("realized", realized), ("deformed", deformed)))  # fmt: skip
+    if a.ndim != 1 or not a.shape == b.shape == c.shape or not np.isfinite([a, b, c]).all():
+        raise ParameterError(
+            f"realized, deformed and desired must be finite vectors of one length, got shapes "
+            f"{b.shape}, {c.shape}, {a.shape}"
+        )
+    A, over_a = _augment(a, R_a)
+    B, over_b = _augment(b, R_a)
+    C, over_c = _augment(c, R_a)
     if aortb == "orthogonal":
         AortB = A - (_dot(B, A) / _dot(B, B)) * B
     else:

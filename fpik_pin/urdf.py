@@ -70,7 +70,8 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
     try:
         root = etree.fromstring(xml.encode("utf-8"), parser=parser)
     except etree.XMLSyntaxError as exc:
-        raise URDFError(f"URDF {source} is not well-formed XML: {exc}") from exc
+        why = " ".join(str(exc).split())  # one line (lxml's message may hold a newline)
+        raise URDFError(f"URDF {source} is not well-formed XML: {why}") from exc
     docinfo = root.getroottree().docinfo
     if docinfo.doctype or docinfo.internalDTD is not None:
         raise URDFError(
@@ -93,6 +94,12 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
     except Exception as exc:  # lxml and yourdfpy raise many unrelated types
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+
+
+#: The largest |origin| entry of a joint [m or rad]: beyond, the numbers overflow downstream.
+MAX_ORIGIN = 1e6
+#: The most movable joints a URDF may have (Pinocchio's data is quadratic in them).
+MAX_MOVABLE_JOINTS = 1000
 
 
 def _numbers(element: Any, attribute: str, count: int | None) -> list[float] | None:
@@ -120,26 +127,46 @@ def check_joint_elements(root: Any, source: str) -> None:
     for number, link in enumerate(root.findall("link")):
         if not link.get("name"):
             raise URDFError(f"URDF {source}: link number {number + 1} has no name attribute")
-    for number, joint in enumerate(root.findall("joint")):
+    joints = root.findall("joint")
+    movable = sum(j.get("type") not in ("fixed", None) for j in joints)
+    if movable > MAX_MOVABLE_JOINTS:  # Pinocchio's data grows with the square of the dofs
+        raise URDFError(
+            f"URDF {source} has {movable} movable joints; at most {MAX_MOVABLE_JOINTS} are "
+            "supported"
+        )
+    for number, joint in enumerate(joints):
         name = joint.get("name")
         if not name:
             raise URDFError(f"URDF {source}: joint number {number + 1} has no name attribute")
         where = f'URDF {source}: joint "{name}"'
+        for tag in ("origin", "axis", "limit", "parent", "child", "mimic"):
+            if len(joint.findall(tag)) > 1:  # which one counts differs between readers
+                raise URDFError(f"{where} has {len(joint.findall(tag))} <{tag}> elements; one")
         for tag, attribute in (("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz")):
             element = joint.find(tag)
             if element is None:
                 continue
             try:
-                _numbers(element, attribute, 3)
+                values = _numbers(element, attribute, 3)
             except ValueError as exc:
                 text = element.get(attribute)
                 raise URDFError(
                     f'{where} has {tag} {attribute}="{text:.60}": {exc}; need 3 numbers'
                 ) from None
+            if tag == "origin" and values and any(math.isfinite(v) and abs(v) > MAX_ORIGIN
+                                                  for v in values):  # fmt: skip
+                unit = "m" if attribute == "xyz" else "rad"
+                raise URDFError(
+                    f'{where} has origin {attribute}="{element.get(attribute):.60}"; values '
+                    f"beyond {MAX_ORIGIN:g} {unit} are not a robot (lengths are in metres)"
+                )
         for end in ("parent", "child"):
             element = joint.find(end)
             if element is None or not element.get("link"):
                 raise URDFError(f'{where} has no <{end} link="..."/>')
+        if joint.find("parent").get("link") == joint.find("child").get("link"):
+            raise URDFError(f'{where} makes a kinematic loop: link "{joint.find("child").get("link")}"'
+                            " is its parent and its child")  # fmt: skip
         kind = joint.get("type")
         limit = joint.find("limit")
         if kind in ("revolute", "prismatic") and limit is None:

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.calibration.data import check_samples, load_pairs
 from fpik_pin.calibration.identification import (
     Samples,
@@ -56,6 +57,8 @@ CHI2_MEDIAN = {3: 2.366, 6: 5.348}
 REFERENCE_SEED = 15
 #: Selection rounds at most (selection at the nominal model, then at each estimate).
 MAX_ROUNDS = 3
+#: At most this many Levenberg-Marquardt steps per round (max_iter).
+MAX_LM_STEPS = 10**6
 
 
 class CalibrationWarning(UserWarning):
@@ -197,6 +200,11 @@ def calibrate(
             parameters asked, or a tool correction with no fixed joint to write it into.
     """
     t0 = time.perf_counter()
+    checks.robot("robot", robot)
+    rank_tol = checks.real("rank_tol", rank_tol, above=0, most=1)
+    max_iter = checks.whole("max_iter", max_iter, 1, MAX_LM_STEPS)
+    if rng is not None:
+        checks.generator("rng", rng)
     samples = check_samples(
         robot,
         q,

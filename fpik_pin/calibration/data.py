@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.calibration.identification import Samples
 from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError, ResultFileError
 from fpik_pin.pose import ORTHONORMAL_TOL
@@ -65,11 +66,8 @@ def check_samples(
     """
     sp = _positive("sigma_position", sigma_position)
     sr = _positive("sigma_rotation", sigma_rotation)
-    try:
-        Q = np.asarray(q, dtype=float)
-        X = np.asarray(measured, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"q and measured must be numeric arrays: {exc}") from exc
+    Q = checks.real_array("q", q, ConfigurationError)  # text, complex, bools: refused
+    X = checks.real_array("measured", measured, PoseError)
     if Q.ndim != 2 or Q.shape[1] != robot.nq:
         raise ConfigurationError(
             f"q has shape {Q.shape}; {robot.name} needs (N, {robot.nq}) joint coordinates"
@@ -204,12 +202,14 @@ def load_pairs(
         ResultFileError: A file that cannot be read, a result recorded on another robot or
             frame, or sources that mix poses and positions.
     """
+    if iterations is not None:
+        checks.flag("iterations", iterations)
     qs, xs = [], []
     for src in sources:
         if isinstance(src, TrackResult):
             where, result = "the tracking result", src
         else:
-            path = Path(src)
+            path = checks.path("a calibration data source", src, ResultFileError)
             if path.suffix.lower() == ".csv":
                 q, x = read_poses_csv(path, robot.nq)
                 qs.append(q)

@@ -63,6 +63,11 @@ def check_groups(groups: Iterable[str] | str) -> tuple[str, ...]:
     """
     if isinstance(groups, str):
         groups = [g.strip() for g in groups.split(",") if g.strip()]
+    if not isinstance(groups, (list, tuple, set, frozenset)) or not all(
+        isinstance(g, str) for g in groups
+    ):
+        shown = " ".join(repr(groups).split())[:60]
+        raise ParameterError(f"params must be group names or a comma string, got {shown}")
     out = tuple(dict.fromkeys(groups))
     unknown = [g for g in out if g not in GROUPS]
     if unknown or not out:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from fpik_pin import atomic
+from fpik_pin import atomic, checks
 from fpik_pin.calibration.urdf import corrected_urdf
 from fpik_pin.exceptions import ResultFileError
 from fpik_pin.pose import orientation_error, pose12
@@ -263,7 +263,8 @@ class CalibrationResult:
 
     def save(self, path: str | Path) -> Path:
         """Writes the result as JSON, atomically. Returns the path."""
-        return atomic.write_text(Path(path), json.dumps(self.to_dict(), indent=1) + "\n")
+        path = checks.path("path", path)
+        return atomic.write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> CalibrationResult:
@@ -272,15 +273,26 @@ class CalibrationResult:
         Raises:
             ResultFileError: Missing, unreadable or not a calibration result.
         """
-        path = Path(path)
+        path = checks.path("calibration file", path, ResultFileError)
         if not path.is_file():
             raise ResultFileError(f"calibration file {str(path)!r} does not exist")
         try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {exc}") from exc
+            with path.open("rb") as fh:
+                data = fh.read(MAX_FILE_BYTES + 1)
+            if len(data) > MAX_FILE_BYTES:
+                raise ValueError(f"larger than {MAX_FILE_BYTES} bytes")
+            d = json.loads(data.decode("utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            why = " ".join(str(exc).split())[:100] or type(exc).__name__
+            raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {why}") from exc
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ResultFileError(f"{str(path)!r} is not a fpik_pin calibration ({FORMAT})")
+        wrong = [k for k, kinds in _PLAIN_TYPES.items() if k in d and not _is(d[k], kinds)]
+        if wrong:
+            raise ResultFileError(
+                f"calibration file {str(path)!r} has {wrong[0]} = {str(d[wrong[0]])[:40]!r}, "
+                f"not {' or '.join(t.__name__ for t in _PLAIN_TYPES[wrong[0]])}"
+            )
         try:
             kw = {k: d[k] for k in _PLAIN}
             kw["parameters"] = [
@@ -328,7 +340,26 @@ _ARRAYS = (
     "train_index",
     "holdout_index",
 )
+#: The JSON types of the plain fields (None: a number that was NaN).
+_PLAIN_TYPES: dict[str, tuple[type, ...]] = {
+    "robot_info": (dict,), "groups": (list,), "measure": (str,), "rank": (int,),
+    "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
+    "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
+    **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
+                                             "residual_scale", "predicted_error", "wall_time")},
+}  # fmt: skip
+#: A calibration file larger than this is refused before it is parsed [bytes].
+MAX_FILE_BYTES = 256 << 20
 _RESIDUALS = ("before", "after", "holdout_before", "holdout_after")
+
+
+def _is(value: Any, kinds: tuple[type, ...]) -> bool:
+    """JSON type check: a bool is not an int here (``"rank": true`` is refused)."""
+    if isinstance(value, bool) and bool not in kinds:
+        return False
+    return isinstance(value, kinds)
+
+
 _RES_FIELDS = ("position", "orientation")
 
 

@@ -19,7 +19,7 @@ Reading and checking URDF text is :mod:`fpik_pin.urdf`'s job, building the chain
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +106,10 @@ class Robot:
             ConfigurationError: An unknown joint name (the message lists the valid ones), a
                 non-finite value, a continuous joint, or every joint locked.
         """
+        if not isinstance(values, Mapping):
+            raise ConfigurationError(
+                f"values must be a dict of joint name -> position, got {type(values).__name__}"
+            )
         unknown = [name for name in values if name not in self.joint_names]
         if unknown:
             raise ConfigurationError(
@@ -117,8 +121,12 @@ class Robot:
         q_ref = self.neutral()
         for name, value in values.items():
             i = self.joint_names.index(name)
-            if self.joint_types[i] == "continuous" or not np.isfinite(value):
-                raise ConfigurationError(f'joint "{name}" cannot be locked at {value}')
+            if (
+                self.joint_types[i] == "continuous"
+                or not checks.is_real(value)
+                or not np.isfinite(value)
+            ):
+                raise ConfigurationError(f'joint "{name}" cannot be locked at {value!r}')
             q_ref[i] = value
         ids = [self._model.getJointId(name) for name in values]
         reduced = pin.buildReducedModel(self._model, ids, self._to_pin(q_ref).copy())
@@ -178,7 +186,8 @@ class Robot:
         """
         path = checks.path("URDF file", path, URDFError)
         xml = read_urdf_text(path)
-        dirs = [str(d) for d in (package_dirs or [])] or [str(path.resolve().parent)]
+        dirs = package_dirs if package_dirs is not None else []
+        dirs = checks.paths("package_dirs", dirs, URDFError) or [str(path.resolve().parent)]
         # An absolute source: a result names a model it can be rebuilt from in any folder.
         return cls.from_urdf_string(xml, frame=frame, source=str(path.resolve()), package_dirs=dirs)
 
@@ -192,6 +201,7 @@ class Robot:
         package_dirs: Sequence[str | Path] = (),
     ) -> Robot:
         """Loads a serial arm from URDF text; see :meth:`from_urdf` for the arguments."""
+        package_dirs = checks.paths("package_dirs", package_dirs, URDFError)
         chain = build_chain(xml, frame, source)
         return cls(
             chain.model,
@@ -400,9 +410,10 @@ class Robot:
         velocity [rad/rad or rad/m], both in world coordinates.
         """
         qp = self._to_pin(self.check_q(q))
-        return pin.computeFrameJacobian(
+        J6 = pin.computeFrameJacobian(
             self._model, self._data, qp, self._fid, pin.LOCAL_WORLD_ALIGNED
-        ).copy()
+        )
+        return np.array(J6, dtype=float).reshape(6, self.nq)  # one joint: a 1-D array from pin
 
     def pose12_and_jacobian12(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``pose12(q)`` and ``jacobian12(q)`` from one kinematics pass.
@@ -413,7 +424,7 @@ class Robot:
         qp = self._to_pin(self.check_q(q))
         J6 = pin.computeFrameJacobian(
             self._model, self._data, qp, self._fid, pin.LOCAL_WORLD_ALIGNED
-        )
+        ).reshape(6, self.nq)  # one joint: pin gives a 1-D array
         # computeFrameJacobian also updates the frame's placement (read through the views).
         R = self._R_view
         J = np.empty((12, self.nq))

@@ -185,8 +185,15 @@ class Solver(abc.ABC):
         self._ready = False
 
     def reset(self, robot: Robot, q0: np.ndarray) -> None:
-        """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state."""
+        """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state.
+
+        Raises:
+            ParameterError: ``robot`` is not a Robot. ConfigurationError: A bad q0.
+        """
         self._ready = False
+        if not isinstance(robot, Robot):
+            raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
+        q0 = robot.check_q(q0)
         self.nq = robot.nq
         self.W = type(self)._declared["W"].sized(self._W_spec, robot.nq)
         self._reset_state(robot, np.asarray(q0, dtype=float))

@@ -115,7 +115,8 @@ class Param(abc.ABC):
         return f"{self.help}{unit}; {self.valid()}. Default {default}."
 
     def _fail(self, value: Any) -> ParameterError:
-        return ParameterError(f"{self.name} must be {self.valid()}, got {value!r}")
+        shown = " ".join(repr(value).split())[:60]  # one line, also for an array
+        return ParameterError(f"{self.name} must be {self.valid()}, got {shown}")
 
 
 class Real(Param):
@@ -183,9 +184,13 @@ class Real(Param):
                 return value
             raise self._fail(value)
         value = _plain_number(value)
-        if not _is_number(value) or not self._in_bounds(float(value)):
+        try:
+            v = float(value) if _is_number(value) else math.nan
+        except OverflowError:  # an int beyond a float's range
+            v = math.nan
+        if not self._in_bounds(v):
             raise self._fail(value)
-        return float(value)
+        return v
 
     def from_text(self, text: str) -> Any:
         """See :meth:`Param.from_text`."""
@@ -220,6 +225,10 @@ class Integer(Param):
         value = _plain_number(value)
         if not _is_number(value):
             raise self._fail(value)
+        if isinstance(value, numbers.Integral):  # exact, also beyond a float's range
+            if value < self.ge:
+                raise self._fail(value)
+            return int(value)
         v = float(value)
         if not (math.isfinite(v) and v.is_integer() and v >= self.ge):
             raise self._fail(value)

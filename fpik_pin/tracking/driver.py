@@ -187,18 +187,39 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
     return [assemble(run, lane.outcome(b), status[b], wall) for b, run in enumerate(runs)]
 
 
+def true_poses(plant: Plant, Q: np.ndarray) -> tuple[np.ndarray | None, list[str]]:
+    """The plant's true pose12 at each row of Q, if it tells one (``true_pose(q)``).
+
+    Returns:
+        (the poses, shape (len(Q), 12), or None; a warning when ``true_pose`` failed or
+        returned something unusable: the run is kept, without true errors).
+    """
+    true_pose = getattr(plant, "true_pose", None)
+    if not callable(true_pose) or not len(Q):
+        return None, []
+    try:
+        truth = checks.real_array("true_pose", [true_pose(q.copy()) for q in Q])
+    except Exception as exc:  # the caller's plant; the tracking itself is not lost
+        why = f"{type(exc).__name__}: {' '.join(str(exc).split())[:80]}"
+    else:
+        if truth.shape == (len(Q), 3):  # a position-only sensor's truth
+            truth = np.hstack((np.tile(np.eye(3).ravel(), (len(Q), 1)), truth))
+        if truth.shape == (len(Q), 12) and np.isfinite(truth).all():
+            return truth, []
+        why = f"shape {truth.shape[1:]} or non-finite entries; a pose12 (12,) is needed"
+    name = type(plant).__name__
+    return None, [f"{name}.true_pose failed ({why}): the true errors are left out"]
+
+
 def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     """A :class:`TrackResult` from a run's outcome: errors, truth, metadata, warnings."""
     robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
     done = len(out.Q)
     T = run.targets[:done]
     plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
-    true_pose = getattr(plant, "true_pose", None)
     true_pe, true_oe = np.zeros(0), np.zeros(0)
-    if callable(true_pose) and done:
-        truth = np.array([true_pose(q) for q in out.Q]).reshape(done, -1)
-        if truth.shape[1] == 3:  # a position-only sensor's truth
-            truth = np.hstack((np.tile(np.eye(3).ravel(), (done, 1)), truth))
+    truth, truth_fault = true_poses(plant, out.Q)
+    if truth is not None:
         true_pe, true_oe = position_error(T, truth), orientation_error(T, truth)
     oe = orientation_error(T, out.M) if done else np.zeros(0)
     ofe = frobenius_orientation_error(T, out.M)
@@ -230,7 +251,7 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         iteration_q=out.iteration_q,
         iteration_measured=out.iteration_measured,
     )
-    result.warnings = run_warnings(result, (robot.lower, robot.upper))
+    result.warnings = run_warnings(result, (robot.lower, robot.upper)) + truth_fault
     free = rangeless_joints(robot) if run.joint_limits == "clamp" else []
     if free:
         result.warnings.append(
@@ -330,16 +351,15 @@ def track_open_loop(
     result.orientation_error = orientation_error(result.targets, M) if len(M) else np.zeros(0)
     result.orientation_error_frobenius = frobenius_orientation_error(result.targets, M)
     result.true_position_error = result.true_orientation_error = np.zeros(0)
-    true_pose = getattr(plant, "true_pose", None)
-    if callable(true_pose) and len(result.q):
-        truth = np.array([true_pose(q) for q in result.q])
+    truth, truth_fault = true_poses(plant, result.q)
+    if truth is not None:
         result.true_position_error = position_error(result.targets, truth)
         result.true_orientation_error = orientation_error(result.targets, truth)
     result.measurements = reader.measurements
     result.dropped = reader.dropped
     result.solver = f"open-loop-{solver.name}"
     result.plant = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
-    result.warnings = run_warnings(result, (robot.lower, robot.upper))
+    result.warnings = run_warnings(result, (robot.lower, robot.upper)) + truth_fault
     return result
 
 

@@ -24,6 +24,7 @@ import numpy as np
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep
+from fpik_pin.robot import KinematicsBuffers
 from fpik_pin.tracking.driver import Outcome, drive
 from fpik_pin.tracking.result import TrackResult
 from fpik_pin.tracking.run import Run, stop_status
@@ -63,7 +64,7 @@ def fusable(run: Run) -> bool:
         and compiled.core in lockstep.KERNELS
         and not run.robot.has_continuous
         and callable(buffers)
-        and buffers() is not None
+        and isinstance(buffers(), KinematicsBuffers)  # anything else: the generic lane
         and (compiled.exact is None or getattr(run.plant, "robot", None) is compiled.exact)
     )
 

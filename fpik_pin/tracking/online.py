@@ -80,6 +80,10 @@ class Tracker:
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
+        if view is not None and not callable(getattr(view, "update", None)):
+            raise ParameterError(
+                f"view must have an update(q, target, measured) method, got {type(view).__name__}"
+            )
         self.view = view
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
@@ -111,7 +115,19 @@ class Tracker:
         self.start(q0, f)
 
     def start(self, q0: np.ndarray, measured: np.ndarray) -> None:
-        """:meth:`reset` for a solver already reset at q0 and a checked first reading."""
+        """:meth:`reset` for a solver already reset at q0 and a checked first reading.
+
+        Raises:
+            ConfigurationError: A bad q0. MeasurementError: ``measured`` is not a usable reading.
+        """
+        from fpik_pin.exceptions import MeasurementError
+
+        q0 = self.robot.check_q(q0)
+        if is_position_only(measured):
+            self.position_only = True
+        measured, why = check_reading(measured)
+        if measured is None:
+            raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
         if self.position_only:
             check_position_task(self.solver.F, self.solver.name)
         self.q, self.measured = q0, measured

@@ -32,14 +32,20 @@ from fpik_pin.tracking.run import (
     commanded,
     stop_status,
 )
+from fpik_pin.tracking.schedule import MAX_ITERATIONS
 from fpik_pin.tracking.sensor import Reader, first_reading
 
+#: At most this many extra starts (each draws a configuration and runs up to max_iter).
+MAX_RESTARTS = 10**6
 
-def _check_count(name: str, value: object, least: int) -> int:
+
+def _check_count(name: str, value: object, least: int, most: int = MAX_ITERATIONS) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ParameterError(f"{name} must be a whole number >= {least}, got {value!r}")
     if value < least:
         raise ParameterError(f"{name} must be >= {least}, got {value}")
+    if value > most:
+        raise ParameterError(f"{name} must be <= {most:g}, got {value}")
     return int(value)
 
 
@@ -133,7 +139,7 @@ class PointIK:
         self.max_iter = _check_count("max_iter", max_iter, 1)
         self.tol_p = _check_tolerance("tol_position", tol_position)
         self.tol_o = _check_tolerance("tol_orientation", tol_orientation)
-        self.restarts = _check_count("restarts", restarts, 0)
+        self.restarts = _check_count("restarts", restarts, 0, MAX_RESTARTS)
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self.rng = rng if rng is not None else np.random.default_rng(0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -174,6 +175,7 @@ class TrackResult:
         diagnostics = {n.removeprefix("diag_"): v for n, v in data.items() if n.startswith("diag_")}
         _check_arrays(arrays, diagnostics, what)
         meta = _read_meta(data["meta_json"], what, nq=arrays["q"].shape[1])
+        _check_values(arrays, what)
         return cls(**arrays, diagnostics=diagnostics, **meta)
 
 
@@ -191,6 +193,8 @@ _META_TYPES: dict[str, tuple[type, ...]] = {
     "meta": (dict,),
     "warnings": (list,),
 }
+#: The metadata every result file has (TrackResult's fields without defaults).
+_META_REQUIRED = ("measurements", "dropped", "status", "solver", "solver_params", "robot")
 _JSON_NAMES = {int: "an integer", float: "a number", str: "a string", dict: "an object",
                list: "a list"}  # fmt: skip
 
@@ -240,6 +244,17 @@ def _check_arrays(arrays: dict[str, np.ndarray], diagnostics: dict[str, np.ndarr
             raise ResultFileError(f"{what}: {name} has non-finite entries")
 
 
+def _check_values(arrays: dict[str, np.ndarray], what: str) -> None:
+    """Values no run makes: s not increasing, negative iterations or errors."""
+    if len(arrays["s"]) > 1 and not (np.diff(arrays["s"]) > 0).all():
+        raise ResultFileError(f"{what}: s must increase strictly, as in every run")
+    if arrays["iterations"].size and arrays["iterations"].min() < 0:
+        raise ResultFileError(f"{what}: iterations has negative entries")
+    for name in ("position_error", "orientation_error", "orientation_error_frobenius"):
+        if (arrays[name] < 0).any():  # NaN stays: position-only runs have no orientation error
+            raise ResultFileError(f"{what}: {name} has negative entries")
+
+
 def _read_meta(raw: np.ndarray, what: str, nq: int) -> dict[str, Any]:
     """The metadata fields of a result file, type-checked."""
     if raw.shape != ():
@@ -252,6 +267,9 @@ def _read_meta(raw: np.ndarray, what: str, nq: int) -> dict[str, Any]:
         raise ResultFileError(
             f"{what}: meta_json must hold a JSON object, got {type(meta).__name__}"
         )
+    absent = [key for key in _META_REQUIRED if key not in meta]
+    if absent:
+        raise ResultFileError(f"{what}: meta_json lacks {', '.join(absent)}")
     out = {}
     for key, types in _META_TYPES.items():
         if key not in meta:
@@ -265,6 +283,12 @@ def _read_meta(raw: np.ndarray, what: str, nq: int) -> dict[str, Any]:
     for key in ("measurements", "dropped"):
         if out.get(key, 0) < 0:
             raise ResultFileError(f"{what}: {key} must be >= 0, got {out[key]!r}")
+    if out["dropped"] > out["measurements"]:
+        raise ResultFileError(
+            f"{what}: dropped = {out['dropped']} readings of {out['measurements']} taken"
+        )
+    if not math.isfinite(out.get("wall_time", 0.0)):
+        raise ResultFileError(f"{what}: wall_time must be finite, got {out['wall_time']!r}")
     if not all(isinstance(w, str) for w in out.get("warnings", [])):
         raise ResultFileError(f"{what}: warnings must be a list of strings")
     robot = out.get("robot", {})

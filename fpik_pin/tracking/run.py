@@ -64,8 +64,13 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
             f"plant must have a measure(q) method (the Plant protocol), got {type(plant).__name__}"
         )
     q0 = robot.check_q(q0)
-    nq = getattr(plant, "nq", None)
-    if isinstance(nq, bool) or nq != robot.nq:
+    try:
+        nq = getattr(plant, "nq", None)
+    except Exception as exc:  # a property of the caller's plant that fails
+        raise ConfigurationError(
+            f"{type(plant).__name__}.nq raised {type(exc).__name__}: {str(exc)[:80]}"
+        ) from exc
+    if not checks.is_whole(nq) or nq != robot.nq:
         raise ConfigurationError(
             f"plant has nq = {nq!r}, the nominal robot {robot.name} has nq = {robot.nq}"
         )
@@ -99,6 +104,10 @@ def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate((lower, upper)), dtype=float)
 
 
+#: At most this many grid points in one run (the bound of generated trajectories too).
+MAX_GRID_POINTS = 10_000_000
+
+
 def prepare(
     robot: Robot,
     plant: Plant,
@@ -121,6 +130,14 @@ def prepare(
 
     limits = check_joint_limits(joint_limits, robot)
     checks.choice("record", record, RECORDS)
+    try:
+        rows = np.shape(targets)[0] if np.ndim(targets) else 0
+    except ValueError:  # ragged: check_pose_array names it
+        rows = 0
+    if rows > MAX_GRID_POINTS:  # before the checked copy and the result arrays are made
+        raise ParameterError(
+            f"targets has {rows} rows; at most {MAX_GRID_POINTS:g} grid points in one run"
+        )
     if checked is None:
         targets = check_pose_array(targets, "targets")
     else:

@@ -43,7 +43,9 @@ class Schedule:
                 )
 
     def __call__(self, k: int) -> int:
-        """Iterations at grid point k."""
+        """Iterations at grid point k (a whole number >= 0)."""
+        if isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise ParameterError(f"grid point k must be a whole number >= 0, got {k!r:.40}")
         return self.first if k < self.first_points else self.rest
 
     def to_dict(self) -> dict[str, int]:
@@ -71,7 +73,12 @@ def iteration_counts(schedule: Schedule | Callable[[int], int], grid_points: int
     counts = []
     total = 0
     for k in range(grid_points):
-        n = schedule(k)
+        try:
+            n = schedule(k)
+        except Exception as exc:  # the caller's function: named, not a traceback
+            raise ParameterError(
+                f"schedule({k}) raised {type(exc).__name__}: {' '.join(str(exc).split())[:80]}"
+            ) from exc
         if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ParameterError(
                 f"schedule({k}) must be a whole number of iterations >= 1, got {n!r:.40}"

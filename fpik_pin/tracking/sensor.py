@@ -42,7 +42,7 @@ class Reader:
         """
         self.measurements += 1
         try:
-            reading = self.plant.measure(q)
+            reading = self.plant.measure(q.copy())  # a plant that writes into q changes no state
         except MeasurementError as exc:
             self._drop(f"the plant said: {exc}")
             return None
