@@ -23,6 +23,9 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 
+#: The largest integer parameter: the compiled lane packs parameters as floats (exact to 2**53).
+INTEGER_MAX = 2**53
+
 
 def _plain_number(value: Any) -> Any:
     """A 0-d numeric array as its scalar (so ``np.array(0.1)`` counts as a number)."""
@@ -226,12 +229,15 @@ class Integer(Param):
         if not _is_number(value):
             raise self._fail(value)
         if isinstance(value, numbers.Integral):  # exact, also beyond a float's range
-            if value < self.ge:
+            v = value
+        else:
+            v = float(value)
+            if not (math.isfinite(v) and v.is_integer()):
                 raise self._fail(value)
-            return int(value)
-        v = float(value)
-        if not (math.isfinite(v) and v.is_integer() and v >= self.ge):
+        if v < self.ge:
             raise self._fail(value)
+        if v > INTEGER_MAX:
+            raise ParameterError(f"{self.name} must be an integer <= 2**53, got {value!r:.30}")
         return int(v)
 
     def from_text(self, text: str) -> Any:
