@@ -31,7 +31,7 @@ from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
 from fpik_pin.tracking.driver import run_one
-from fpik_pin.tracking.run import Run, prepare
+from fpik_pin.tracking.run import MAX_GRID_POINTS, Run, prepare
 
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
@@ -170,6 +170,15 @@ def _check_tasks(tasks: object) -> list[TrackTask]:
             raise ParameterError(
                 f"tasks[{i}] is a {type(task).__name__}, not a TrackTask "
                 "(e.g. TrackTask(robot, plant, targets, q0))"
+            )
+        try:
+            rows = np.shape(task.targets)[0] if np.ndim(task.targets) else 0
+        except ValueError:  # ragged: the task's run names it
+            rows = 0
+        if rows > MAX_GRID_POINTS:  # before pickling it for a worker would copy it whole
+            raise ParameterError(
+                f"tasks[{i}].targets has {rows} rows; at most {MAX_GRID_POINTS:g} grid points "
+                "in one run"
             )
     return tasks
 

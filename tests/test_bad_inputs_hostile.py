@@ -413,12 +413,11 @@ def test_an_executor_that_refuses_tasks_fails_them_by_index():
     assert isinstance(out[0], TaskFailure) and "shutdown" in out[0].message
 
 
-def test_tasks_too_long_fail_by_index_and_the_others_are_kept():
+def test_a_task_too_long_is_named_before_it_is_sent():
+    # Pickling a (10**8, 12) broadcast view for a worker would copy 9.6 GB.
     huge = TrackTask(nominal(), plant(), np.broadcast_to(targets()[0], (10**8, 12)), Q0)
-    with ThreadPoolExecutor(2) as pool:
-        out = track_batch([task(), huge], executor=pool, errors="return", chunk_size=1)
-    assert out[0].status == "ok"
-    assert isinstance(out[1], TaskFailure) and "at most 1e+07 grid points" in out[1].message
+    with pytest.raises(ParameterError, match=r"tasks\[1\].targets has 100000000 rows; at most"):
+        track_batch([task(), huge])
 
 
 # --- 1. CLI options ----------------------------------------------------------------------
