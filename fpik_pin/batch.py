@@ -20,6 +20,7 @@ import pickle
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
 from fpik_pin.tracking.driver import run_one
-from fpik_pin.tracking.run import Run, prepare
+from fpik_pin.tracking.run import MAX_GRID_POINTS, Run, prepare
 
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
@@ -170,6 +171,15 @@ def _check_tasks(tasks: object) -> list[TrackTask]:
                 f"tasks[{i}] is a {type(task).__name__}, not a TrackTask "
                 "(e.g. TrackTask(robot, plant, targets, q0))"
             )
+        try:
+            rows = np.shape(task.targets)[0] if np.ndim(task.targets) else 0
+        except ValueError:  # ragged: the task's run names it
+            rows = 0
+        if rows > MAX_GRID_POINTS:  # before pickling it for a worker would copy it whole
+            raise ParameterError(
+                f"tasks[{i}].targets has {rows} rows; at most {MAX_GRID_POINTS:g} grid points "
+                "in one run"
+            )
     return tasks
 
 
@@ -251,10 +261,12 @@ def track_batch(
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
     out: list[TrackResult | TaskFailure] = []
     try:
-        futures = [
-            pool.submit(run_chunk, chunk, lockstep, i, True)
-            for i, chunk in zip(starts, chunks, strict=True)
-        ]
+        futures: list[Any] = []
+        for i, chunk in zip(starts, chunks, strict=True):
+            try:
+                futures.append(pool.submit(run_chunk, chunk, lockstep, i, True))
+            except Exception as exc:  # the executor refused it (shut down, broken)
+                futures.append(exc)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -262,6 +274,8 @@ def track_batch(
             bar = tqdm(total=len(futures), desc="track_batch", unit="chunk", leave=False)
         for first, chunk, future in zip(starts, chunks, futures, strict=True):
             try:
+                if isinstance(future, Exception):
+                    raise future
                 out.extend(future.result())
             except Exception as exc:  # the chunk never ran or its worker died
                 out.extend(_chunk_failed(chunk, first, exc))

@@ -23,6 +23,9 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 
+#: The largest integer parameter: the compiled lane packs parameters as floats (exact to 2**53).
+INTEGER_MAX = 2**53
+
 
 def _plain_number(value: Any) -> Any:
     """A 0-d numeric array as its scalar (so ``np.array(0.1)`` counts as a number)."""
@@ -115,7 +118,8 @@ class Param(abc.ABC):
         return f"{self.help}{unit}; {self.valid()}. Default {default}."
 
     def _fail(self, value: Any) -> ParameterError:
-        return ParameterError(f"{self.name} must be {self.valid()}, got {value!r}")
+        shown = " ".join(repr(value).split())[:60]  # one line, also for an array
+        return ParameterError(f"{self.name} must be {self.valid()}, got {shown}")
 
 
 class Real(Param):
@@ -183,9 +187,13 @@ class Real(Param):
                 return value
             raise self._fail(value)
         value = _plain_number(value)
-        if not _is_number(value) or not self._in_bounds(float(value)):
+        try:
+            v = float(value) if _is_number(value) else math.nan
+        except OverflowError:  # an int beyond a float's range
+            v = math.nan
+        if not self._in_bounds(v):
             raise self._fail(value)
-        return float(value)
+        return v
 
     def from_text(self, text: str) -> Any:
         """See :meth:`Param.from_text`."""
@@ -220,9 +228,16 @@ class Integer(Param):
         value = _plain_number(value)
         if not _is_number(value):
             raise self._fail(value)
-        v = float(value)
-        if not (math.isfinite(v) and v.is_integer() and v >= self.ge):
+        if isinstance(value, numbers.Integral):  # exact, also beyond a float's range
+            v = value
+        else:
+            v = float(value)
+            if not (math.isfinite(v) and v.is_integer()):
+                raise self._fail(value)
+        if v < self.ge:
             raise self._fail(value)
+        if v > INTEGER_MAX:
+            raise ParameterError(f"{self.name} must be an integer <= 2**53, got {value!r:.30}")
         return int(v)
 
     def from_text(self, text: str) -> Any:
