@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.catalog import EXAMPLE_ARMS, load_robot
 from fpik_pin.exceptions import PoseError, TrajectoryError
 from fpik_pin.pose import to_quaternion
 from fpik_pin.trajectories import (
@@ -220,13 +221,19 @@ def test_load_dispatches(tmp_path, panda, nominal, poses):
     assert len(load(str(tmp_path / "t.csv"), nominal, nominal.neutral())) == len(s)
 
 
-@pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
-def test_home_configuration_is_inside_the_limits_and_not_singular(name):
-    robot = fp.Robot.from_example_robot_data(name)
+@pytest.mark.parametrize("name", ["paper", *EXAMPLE_ARMS])
+def test_home_configuration_is_a_sensible_start_on_every_arm(name):
+    """Issue 16: ur5's generated circle started with the tool 0.27 m below its base."""
+    robot = load_robot(name)
     q = home_configuration(robot)
     assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
     assert dexterity(robot, q) > 0.05
     assert dexterity(robot, q) > dexterity(robot, robot.neutral())
+    base = robot.joint_positions(robot.neutral())[0]
+    for spec in ("circle:0.05:yz", "line:0,0.05,0"):
+        start = generate(spec, robot, q, resolution=0.1).poses[0, 9:]
+        np.testing.assert_allclose(start, robot.pose12(q)[9:], atol=PATH_TOL)
+        assert start[2] > base[2], f"{spec} starts {base[2] - start[2]:.3f} m below the base"
 
 
 # ------------------------------------------------------------------ issue 16: more formats

@@ -63,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--q0",
         metavar="Q",
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
-        "joint ranges +- an alternating offset, the least singular of a few)",
+        "joint ranges +- offsets, the least singular with the tool above the base)",
     )
     add_solver_options(p, default="dls", point_ik=True)
     g = p.add_argument_group("stopping")

@@ -111,7 +111,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--q0",
         metavar="Q",
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
-        "joint ranges +- an alternating offset, the least singular of a few; for a file, "
+        "joint ranges +- offsets, the least singular with the tool above the base; for a file, "
         "the nominal IK of its first pose from there)",
     )
     add_solver_options(p, default=DEFAULT_SOLVER)

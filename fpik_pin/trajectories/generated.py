@@ -23,6 +23,7 @@ The grid is s = 0, resolution, 2 resolution, ..., duration.
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass
@@ -224,6 +225,8 @@ def generate(
 
 #: Offsets [rad or m] from the middle of the joint ranges that :func:`home_configuration` tries.
 HOME_OFFSETS = (0.3, 0.6, 0.9, 1.2)
+#: Most sign patterns :func:`home_configuration` tries per offset (all of them up to 8 joints).
+HOME_PATTERNS = 256
 
 
 def _clip_inside(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -245,24 +248,41 @@ def dexterity(robot: Robot, q: np.ndarray, length: float = 1.0) -> float:
     return float(np.linalg.svd(J, compute_uv=False)[-1])
 
 
-def home_configuration(robot: Robot) -> np.ndarray:
-    """A deterministic start configuration well away from singularities.
+def _sign_patterns(nq: int) -> np.ndarray:
+    """Every sign pattern of ``nq`` joints, or :data:`HOME_PATTERNS` of them (seeded) beyond."""
+    if 2**nq <= HOME_PATTERNS:
+        return np.array(list(itertools.product((1.0, -1.0), repeat=nq)))
+    alternating = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(nq)])
+    drawn = np.random.default_rng(0).choice((1.0, -1.0), size=(HOME_PATTERNS - 2, nq))
+    return np.vstack([alternating, -alternating, drawn])
 
-    Candidates: the middle of each joint range plus an offset of :data:`HOME_OFFSETS` with
-    alternating sign (+, -, +, ... and -, +, -, ...), kept inside the limits by 10 % of the
-    range. The one with the largest :func:`dexterity` wins, so a straight arm (UR at q = 0) or
-    aligned wrist axes are avoided.
+
+def tool_above_base(robot: Robot, q: np.ndarray) -> bool:
+    """True when the tool is above the arm's base: its height [m] exceeds the first joint's."""
+    points = robot.joint_positions(q)
+    return bool(points[-1, 2] > points[0, 2])
+
+
+def home_configuration(robot: Robot) -> np.ndarray:
+    """A deterministic start configuration: inside the limits, tool up, far from singularities.
+
+    Candidates: the middle of each joint range plus an offset of :data:`HOME_OFFSETS` in every
+    sign pattern of the joints, kept inside the limits by 10 % of the range. Of those with the
+    tool above the base (:func:`tool_above_base`: a table-mounted arm does not start with its
+    tool under the table), the one with the largest :func:`dexterity` wins, so a straight arm
+    (UR at q = 0) or aligned wrist axes are avoided. When no candidate has the tool above the
+    base, the most dexterous of all wins. The same rule on every arm.
     """
     if not isinstance(robot, Robot):
         raise TrajectoryError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
     with np.errstate(invalid="ignore"):  # inf + (-inf) of unbounded joints: 0 there
         mid = robot.middle_configuration()
-    signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.nq)])
     points = robot.joint_positions(robot.neutral())
     length = max(float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()), 1e-9)
     candidates = [
-        _clip_inside(robot, mid + sign * offset * signs)
+        _clip_inside(robot, mid + offset * signs)
         for offset in HOME_OFFSETS
-        for sign in (1.0, -1.0)
+        for signs in _sign_patterns(robot.nq)
     ]
-    return max(candidates, key=lambda q: dexterity(robot, q, length))
+    upright = [q for q in candidates if tool_above_base(robot, q)]
+    return max(upright or candidates, key=lambda q: dexterity(robot, q, length))
