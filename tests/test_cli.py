@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+import json
+
+import numpy as np
+import pytest
+
 from fpik_pin.cli import build_parser, command_modules, main
 
 EXPECTED = {"paper", "track", "solve", "view", "perturb", "robots", "demo"}
@@ -31,6 +37,27 @@ def test_demo_prints_both_arms(capsys):
     assert main(["demo"]) == 0
     out = capsys.readouterr().out
     assert "nominal [12.5  4.5  8. ]" in out and "exact [14.   4.6  8.5]" in out
+
+
+def test_demo_json_and_quiet(capsys):
+    assert main(["demo", "--json", "--seed", "3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["configurations"]
+    assert out["seed"] == 3 and len(rows) == 4 and rows[0]["q"] == [0.0] * 8
+    np.testing.assert_allclose(rows[0]["nominal"], [12.5, 4.5, 8.0], atol=1e-12)
+    for r in rows:
+        gap = np.linalg.norm(np.subtract(r["nominal"], r["exact"]))
+        assert r["distance"] == pytest.approx(gap, rel=1e-12) and r["distance"] > 0
+    assert main(["demo", "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
+
+
+def test_every_subcommand_has_json_and_quiet():
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, command in sub.choices.items():
+        options = {o for a in command._actions for o in a.option_strings}
+        assert {"--json", "--quiet", "--help"} <= options, name
 
 
 def test_closed_pipe_is_not_a_traceback(monkeypatch, capfd):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -281,8 +282,11 @@ def test_reuse_rebuilds_figures_and_report_without_running(quick_paper, capsys):
         (quick_paper / name).write_text("from an earlier run")
     manifest.write_text(json.dumps([*json.loads(manifest.read_text()), *stale]))
     (quick_paper / "notes.txt").write_text("mine")
-    args = ["paper", "--quick", "--reuse", "--out", str(quick_paper), "--quiet", "--no-html"]
+    args = ["paper", "--quick", "--reuse", "--out", str(quick_paper), "--json", "--no-html"]
+    capsys.readouterr()
     assert main(args) == 0
+    written = json.loads(capsys.readouterr().out)
+    assert Path(written["report"]).is_file() and len(written["figures"]) >= len(PAPER_FIGURES)
     assert sorted(int(p.name[3:5]) for p in quick_paper.glob("fig*.png")) == PAPER_FIGURES
     after = {p.name: p.stat().st_mtime_ns for p in (quick_paper / "results").glob("*.npz")}
     assert after == before  # nothing was rerun or rewritten

@@ -37,8 +37,11 @@ def test_a_result_redraws_both_arms_from_another_folder(tmp_path, monkeypatch, c
     _, real = result_robots(result)
     assert real is not None and Path(real.source).is_absolute()
     with caplog.at_level(logging.WARNING):
-        code, _, err = _cli(["view", work / "run" / "result.npz", "--html", "p.html"], capsys)
+        code, out, err = _cli(
+            ["view", work / "run" / "result.npz", "--html", "p.html", "--json"], capsys
+        )
     assert code == 0 and "not drawing the real arm" not in caplog.text + err
+    assert Path(json.loads(out)["html"]).resolve() == (elsewhere / "p.html").resolve()
 
 
 def test_a_twin_made_on_the_fly_is_redrawn_from_the_result(tmp_path, capsys):

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
 
 from fpik_pin.cli import add_common, say
-from fpik_pin.cli._options import bounded_int
+from fpik_pin.cli._options import bounded_int, jsonable
 
 ORDER = 10
 
@@ -39,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="do not run: rebuild figures, pages and report from OUT/results/*.npz",
     )
+    p.add_argument("--json", action="store_true", help="print what was written as JSON")
     add_common(p)
     p.set_defaults(handler=run)
 
@@ -64,6 +66,13 @@ def run(args: argparse.Namespace) -> int:
         if sys.argv[1:2] == ["paper"]
         else "fpik paper",
     )
+    if args.json:
+        written = {k: getattr(outputs, k) for k in ("out", "report", "figures", "results", "pages")}
+        written = {
+            k: [str(p) for p in v] if isinstance(v, list) else str(v) for k, v in written.items()
+        }
+        print(json.dumps(jsonable({**written, "wall_time": outputs.wall_time}), indent=2))
+        return 0
     say(args, f"report:  {outputs.report}")
     say(args, f"figures: {len(outputs.figures)} PNG files in {outputs.out}")
     say(args, f"results: {len(outputs.results)} runs in {outputs.out / 'results'}")

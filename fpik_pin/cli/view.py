@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import time
 from pathlib import Path
@@ -75,6 +76,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="live mode: stop the server and return once the scene is sent (for scripts)",
     )
+    p.add_argument(
+        "--json", action="store_true", help="print the page's path or the viewer's URL as JSON"
+    )
     add_common(p)
     p.set_defaults(handler=run)
 
@@ -107,7 +111,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.html:
             path = viz.write_html(result, robot, args.html, **options)
-            say(args, f"wrote {path}")
+            if args.json:
+                print(json.dumps({"html": str(path)}))
+            else:
+                say(args, f"wrote {path}")
             return 0
         return _live(args, result, robot, options)
     finally:
@@ -127,7 +134,10 @@ def _live(args: argparse.Namespace, result: TrackResult, robot: Robot | None, op
         vis = viz.show(result, robot, **options)
         try:
             # The URL is the point of live mode: printed even with --quiet.
-            print(f"meshcat viewer: {vis.url()}", flush=True)
+            if args.json:
+                print(json.dumps({"url": vis.url()}), flush=True)
+            else:
+                print(f"meshcat viewer: {vis.url()}", flush=True)
             if args.no_wait:
                 return 0
             say(args, "playing; press Ctrl-C to stop the server")
