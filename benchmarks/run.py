@@ -44,6 +44,7 @@ import sweep  # benchmarks/sweep.py, part 4
 import fpik_pin as fp
 from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
+from fpik_pin.progress import progress_bar
 from fpik_pin.solvers.base import Solver
 from fpik_pin.solvers.fpi import AbstractRadiusWarning, ReferenceFPISolver
 from fpik_pin.tracking import fast
@@ -55,11 +56,7 @@ LOOSE = (1e-3, 1e-2)
 
 
 def _bar(iterable, quiet: bool, **kw):
-    if quiet:
-        return iterable
-    from tqdm import tqdm
-
-    return tqdm(iterable, leave=False, **kw)
+    return progress_bar(iterable, enabled=not quiet, leave=False, **kw)
 
 
 # ----------------------------------------------------------------------------- references

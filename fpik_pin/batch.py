@@ -27,6 +27,7 @@ import numpy as np
 from fpik_pin import checks
 from fpik_pin.exceptions import BatchError, ParameterError
 from fpik_pin.plant import Plant
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
@@ -223,7 +224,7 @@ def track_batch(
             evenly, four chunks per worker). Larger chunks amortize more per lockstep
             iteration.
         lockstep: Run compatible FPI tasks of a chunk together (see the module doc).
-        progress: A tqdm bar over the chunks.
+        progress: A tqdm bar over the chunks (on a terminal only).
         errors: What a failing task does. ``"raise"`` (default): every task still runs, then
             a :class:`~fpik_pin.exceptions.BatchError` names the first failed task's index
             and carries every finished result (``.results``, None where a task failed) and
@@ -269,9 +270,7 @@ def track_batch(
                 futures.append(exc)
         bar = None
         if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(futures), desc="track_batch", unit="chunk", leave=False)
+            bar = progress_bar(total=len(futures), desc="track_batch", unit="chunk", leave=False)
         for first, chunk, future in zip(starts, chunks, futures, strict=True):
             try:
                 if isinstance(future, Exception):

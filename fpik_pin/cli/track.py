@@ -317,7 +317,7 @@ def run(args: argparse.Namespace) -> int:
             solver,
             schedule,
             s=traj.s,
-            progress=not args.quiet and sys.stderr.isatty(),
+            progress=not args.quiet,  # drawn on a terminal only (fpik_pin.progress)
             joint_limits=args.joint_limits,
             view=view,
         )

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from fpik_pin import atomic
 from fpik_pin.calibration import calibrate_results
@@ -31,6 +30,7 @@ from fpik_pin.metrics import summary
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import ModelPlant
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.trajectories import generate, home_configuration
 
@@ -81,7 +81,7 @@ def run_study(out: str | Path, *, quick: bool = False, progress: bool = False) -
 def _run_study(out: Path, quick: bool, progress: bool) -> dict[str, Any]:
     """:func:`run_study` writing into the staging directory ``out``."""
     t0 = time.perf_counter()
-    steps = tqdm(total=5, disable=not progress, desc="calibration study")
+    steps = progress_bar(total=5, enabled=progress, desc="calibration study")
     nominal, exact = paper_arm("nominal"), paper_arm("exact")
     panda = Robot.from_example_robot_data("panda")
     panda_twin, _ = perturbed_twin(panda, np.random.default_rng(PANDA_SEED), label=":seed0")

@@ -37,6 +37,7 @@ from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.metrics import SETTLING_POINTS, summary
 from fpik_pin.plant import ModelPlant
 from fpik_pin.pose import orientation_error, position_error
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import SOLVERS, SecantSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, track
@@ -196,9 +197,7 @@ def noise_study(
     ]
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), desc="noise study", unit="run")
+        bar = progress_bar(total=len(jobs), desc="noise study", unit="run")
     out = []
     if executor is None and workers <= 1:
         for job in jobs:

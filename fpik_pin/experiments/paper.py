@@ -283,7 +283,7 @@ def reproduce_paper(
     Args:
         out: Output directory (created).
         quick: Short trajectories (every figure still written; for tests and smoke checks).
-        progress: tqdm progress bar over the runs.
+        progress: tqdm progress bar over the runs (on a terminal only).
         workers: Processes (default: the machine's cores).
         html: Write a standalone meshcat page per paper scenario (if visualization is available).
         command: The command line quoted in the report.

@@ -29,6 +29,7 @@ from fpik_pin.experiments.singularity import (
 )
 from fpik_pin.paper_arms import paper_arm
 from fpik_pin.plant import ModelPlant
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import SecantSolver, Solver, make_solver
 from fpik_pin.tracking import PAPER_SCHEDULE, TrackResult, track, track_open_loop
@@ -245,9 +246,7 @@ def run_all(
     specs = list(specs)
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(specs), desc="fpik paper", unit="run")
+        bar = progress_bar(total=len(specs), desc="fpik paper", unit="run")
     results: dict[RunSpec, TrackResult] = {}
     workers = default_workers() if workers is None else checks.whole("workers", workers, 1)
     if executor is None and workers == 1:

@@ -29,6 +29,7 @@ from fpik_pin.pose import (
     orientation_error,
     position_error,
 )
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
@@ -160,12 +161,7 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
     status = ["ok"] * len(runs)
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        # disable=None: a bar on a terminal only, never in a log file.
-        bar = tqdm(
-            total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False, disable=None
-        )
+        bar = progress_bar(total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False)
     t0 = time.perf_counter()
     i = 0
     iterate, live = lane.iterate, lane.live  # bound once: this is the hot loop
