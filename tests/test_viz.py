@@ -380,3 +380,89 @@ with pytest.raises(fp.ParameterError, match="max_fps"):
     LiveView(nominal, max_fps=0)
 print("ok")
 """
+
+
+class _Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_frame_sender_bounds_the_rate_and_drops_frames_rather_than_waits():
+    import queue
+
+    from fpik_pin.viz.stream import FrameSender
+
+    taken, full = [], [False]
+
+    def put(frame):
+        if full[0]:
+            raise queue.Full
+        taken.append(frame)
+
+    clock = _Clock()
+    sender = FrameSender(put, max_fps=10.0, clock=clock)
+    pose = np.eye(4)[:3, :3].reshape(-1).tolist()
+    for k in range(100):  # 1 s at 100 Hz: at most 10 frames (plus the first)
+        clock.t = 0.01 * k
+        sender.update(np.full(2, k), np.array([*pose, k, 0, 0]), np.array([*pose, k, 1, 0]))
+    assert sender.frames == len(taken) <= 11 and sender.dropped == 0
+    full[0] = True  # the drawing process is behind: frames are dropped, never waited for
+    for k in range(100, 150):
+        clock.t = 0.01 * k
+        sender.update(np.full(2, k), np.array([*pose, k, 0, 0]), None)
+    assert sender.dropped >= 4 and len(taken) == sender.frames
+    full[0] = False
+    assert sender.send()
+    points = [p[0] for frame in taken for p in frame[2]]
+    assert points == list(range(150))  # every target point reached the drawing side once
+    assert [p[1] for frame in taken for p in frame[3]] == [1.0] * 100
+    with pytest.raises(fp.ParameterError, match="max_fps"):
+        FrameSender(put, max_fps=0)
+
+
+def test_frame_sender_keeps_path_points_at_a_bounded_rate():
+    """A fast loop (10 kHz here) costs a clock reading per update, a copy 500 times a second."""
+    from fpik_pin.viz.stream import FrameSender
+
+    taken = []
+    clock = _Clock()
+    sender = FrameSender(taken.append, max_fps=20.0, clock=clock, point_rate=500.0)
+    pose = np.eye(3).reshape(-1).tolist()
+    for k in range(10_000):
+        clock.t = 1e-4 * k
+        sender.update(np.zeros(2), np.array([*pose, k, 0, 0]), np.array([*pose, k, 1, 0]))
+    sender.send()
+    points = [p[0] for frame in taken for p in frame[2]]
+    assert 400 <= len(points) <= 500 + sender.frames + 1  # and each frame's own point
+    assert points == sorted(set(points))
+    assert points[0] == 0 and points[-1] == 9999  # the paths end at the last state
+    assert len([p for frame in taken for p in frame[3]]) == len(points)
+    with pytest.raises(fp.ParameterError, match="point_rate"):
+        FrameSender(taken.append, point_rate=float("nan"))
+
+
+class _Recorder:
+    def __init__(self):
+        self.updates = []
+
+    def update(self, q, target, measured):
+        self.updates.append((np.array(q), np.array(target), np.array(measured)))
+
+
+def test_a_view_keeps_the_compiled_lane(nominal, exact):
+    """A watched run keeps its lane and its numbers: one update per grid point."""
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    targets = np.array([nominal.pose12(q0 + 0.002 * k) for k in range(30)])
+    plain = fp.track(nominal, fp.ModelPlant(exact), targets, q0, fp.DampedLeastSquaresSolver())
+    view = _Recorder()
+    seen = fp.track(
+        nominal, fp.ModelPlant(exact), targets, q0, fp.DampedLeastSquaresSolver(), view=view
+    )
+    np.testing.assert_array_equal(seen.q, plain.q)
+    assert len(view.updates) == len(targets)
+    np.testing.assert_array_equal([u[0] for u in view.updates], seen.q)
+    np.testing.assert_array_equal([u[1] for u in view.updates], targets)
+    np.testing.assert_array_equal([u[2] for u in view.updates], seen.measured)

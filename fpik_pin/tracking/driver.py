@@ -259,11 +259,11 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
 def run_one(
     run: Run, *, progress: bool = False, lockstep: bool = True, view: Any = None
 ) -> TrackResult:
-    """A prepared run in the compiled lane when it can (and no ``view``), else the generic lane."""
+    """A prepared run in the compiled lane when it can, else the generic lane."""
     from fpik_pin.tracking import fast
 
-    if view is None and lockstep and fast.fusable(run):
-        return fast.track_compiled([run], progress=progress)[0]
+    if lockstep and fast.fusable(run):
+        return fast.track_compiled([run], progress=progress, view=view)[0]
     return drive([run], GenericLane(run, view), progress=progress)[0]
 
 
@@ -301,8 +301,9 @@ def track(
         record: ``"grid"`` (the q and measurement of each grid point) or ``"iterations"``:
             also every accepted measurement with its q (``iteration_q``,
             ``iteration_measured``), e.g. as calibration data.
-        view: Told every iteration's (q, target, measured), e.g. a
-            :class:`fpik_pin.viz.stream.LiveView` (the run then takes the generic lane).
+        view: Told the run's (q, target, measured) as it goes, e.g. a
+            :class:`fpik_pin.viz.stream.LiveView`: after every reading in the generic lane,
+            at every grid point in the compiled lane (which a view does not slow down).
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid

@@ -18,6 +18,7 @@ numbers do not depend on the other runs of its group.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -78,11 +79,20 @@ def lockstep_key(run: Run) -> tuple | None:
 
 
 class CompiledLane:
-    """One run or a lockstep group in the compiled lane (see the module doc)."""
+    """One run or a lockstep group in the compiled lane (see the module doc).
 
-    def __init__(self, runs: Sequence[Run]):
+    Args:
+        runs: The runs (see :func:`fusable` and :func:`lockstep_key`).
+        view: For one run: told its (q, target, measured) at every grid point, e.g. a
+            :class:`fpik_pin.viz.stream.LiveView`.
+    """
+
+    def __init__(self, runs: Sequence[Run], view: Any = None):
         first = runs[0]
+        if view is not None and len(runs) != 1:
+            raise ParameterError(f"a view watches one run, not a group of {len(runs)}")
         self.runs = runs
+        self.view = view
         self.compiled = [run.solver.compiled_step() for run in runs]
         c0 = self.compiled[0]
         n, K = first.robot.nq, len(first.targets)
@@ -139,6 +149,11 @@ class CompiledLane:
         self.iterations = [self.total] * B
         self.done = [K] * B
         self.live_runs = list(range(B))
+        w = W[0]  # the watched run's records, (K, n) and (K, 12) views
+        self._watched = (
+            w[at["q_rec"] : at["q_rec"] + n * K].reshape(K, n),
+            w[at["m_rec"] : at["m_rec"] + 12 * K].reshape(K, 12),
+        )
         self._index_nominals()
         self._kinematics()
 
@@ -178,6 +193,9 @@ class CompiledLane:
     def record(self, k: int) -> None:
         """See :meth:`~fpik_pin.tracking.driver.Lane.record`."""
         kc.lockstep_record(self.tab, self.W, k)
+        if self.view is not None:
+            q_rec, m_rec = self._watched
+            self.view.update(q_rec[k], self.runs[0].targets[k], m_rec[k])
 
     def outcome(self, b: int) -> Outcome:
         """See :meth:`~fpik_pin.tracking.driver.Lane.outcome`."""
@@ -203,9 +221,14 @@ class CompiledLane:
         )
 
 
-def track_compiled(runs: Sequence[Run], *, progress: bool = False) -> list[TrackResult]:
-    """Fusable runs (see :func:`fusable`) sharing nq, grid and schedule, in lockstep."""
-    return drive(runs, CompiledLane(runs), progress=progress)
+def track_compiled(
+    runs: Sequence[Run], *, progress: bool = False, view: Any = None
+) -> list[TrackResult]:
+    """Fusable runs (see :func:`fusable`) sharing nq, grid and schedule, in lockstep.
+
+    ``view`` (one run only): see :class:`CompiledLane`.
+    """
+    return drive(runs, CompiledLane(runs, view), progress=progress)
 
 
 __all__ = [
