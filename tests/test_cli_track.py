@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -467,3 +468,13 @@ def test_installed_console_script(tmp_path):
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "none.csv" in proc.stderr
+
+
+def test_track_view_streams_and_keeps_json_on_stdout(tmp_path):
+    """fpik track --view: the viewer's URL (stderr with --json), the run passes as without it."""
+    argv = ["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory", "line:0,0.01,0",
+            "--out", str(tmp_path / "o"), "--json", "--view", "--view-fps", "5", *SHORT]  # fmt: skip
+    proc = subprocess.run([fpik_script(), *argv], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["passed"]
+    assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+", proc.stderr), proc.stderr

@@ -307,7 +307,9 @@ def run(args: argparse.Namespace) -> int:
 
         real_arm = models.exact if models.exact is not models.nominal else None
         view = LiveView(nominal, real_arm, max_fps=args.view_fps)
-        print(f"meshcat viewer: {view.url()}", flush=True)  # printed even with --quiet
+        # Printed even with --quiet; with --json on stderr, so that stdout stays JSON.
+        print(f"meshcat viewer: {view.url()}", file=sys.stderr if args.json else sys.stdout,
+              flush=True)  # fmt: skip
     try:
         result = track(
             nominal,
