@@ -223,10 +223,13 @@ def test_load_dispatches(tmp_path, panda, nominal, poses):
 
 @pytest.mark.parametrize("name", ["paper", *EXAMPLE_ARMS])
 def test_home_configuration_is_a_sensible_start_on_every_arm(name):
-    """Issue 16: ur5's generated circle started with the tool 0.27 m below its base."""
+    """Issue 16: ur5's generated circle started with the tool 0.27 m below its base (and
+    talos_arm's 0.14 rad from a wrist limit, which clamped the circle)."""
     robot = load_robot(name)
     q = home_configuration(robot)
-    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
+    span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, np.inf)
+    room = np.minimum(q - robot.lower, robot.upper - q)
+    assert np.all(room >= 0.25 * span - 1e-12)  # the middle half of every joint's range
     assert dexterity(robot, q) > 0.05
     assert dexterity(robot, q) > dexterity(robot, robot.neutral())
     base = robot.joint_positions(robot.neutral())[0]

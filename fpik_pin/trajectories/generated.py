@@ -227,12 +227,15 @@ def generate(
 HOME_OFFSETS = (0.3, 0.6, 0.9, 1.2)
 #: Most sign patterns :func:`home_configuration` tries per offset (all of them up to 8 joints).
 HOME_PATTERNS = 256
+#: :func:`home_configuration` keeps every joint this fraction of its range from its limits
+#: (the middle half): a path from there has room before a limit clamps it.
+HOME_MARGIN = 0.25
 
 
 def _clip_inside(robot: Robot, q: np.ndarray) -> np.ndarray:
     lo, hi = robot.lower, robot.upper
     span = hi - lo
-    margin = np.where(np.isfinite(span), 0.1 * np.where(np.isfinite(span), span, 0.0), 0.0)
+    margin = np.where(np.isfinite(span), HOME_MARGIN * np.where(np.isfinite(span), span, 0.0), 0)
     lo_m = np.where(np.isfinite(lo), lo + margin, -np.inf)
     hi_m = np.where(np.isfinite(hi), hi - margin, np.inf)
     return np.clip(q, lo_m, hi_m)
@@ -267,7 +270,8 @@ def home_configuration(robot: Robot) -> np.ndarray:
     """A deterministic start configuration: inside the limits, tool up, far from singularities.
 
     Candidates: the middle of each joint range plus an offset of :data:`HOME_OFFSETS` in every
-    sign pattern of the joints, kept inside the limits by 10 % of the range. Of those with the
+    sign pattern of the joints, kept in the middle half of each range (:data:`HOME_MARGIN`:
+    a generated path from there has room before a limit clamps it). Of those with the
     tool above the base (:func:`tool_above_base`: a table-mounted arm does not start with its
     tool under the table), the one with the largest :func:`dexterity` wins, so a straight arm
     (UR at q = 0) or aligned wrist axes are avoided. When no candidate has the tool above the
