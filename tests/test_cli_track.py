@@ -478,3 +478,25 @@ def test_track_view_streams_and_keeps_json_on_stdout(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["passed"]
     assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+", proc.stderr), proc.stderr
+
+
+def test_default_solver_and_tolerances_track_a_figure_eight_file_on_ur5(tmp_path, capsys):
+    """Issue 16: `fpik track --robot ur5 --exact twin.urdf --trajectory fig8.csv` with the
+    defaults exited 1 (the paper's FPI lagged 7.9 cm); the defaults must track it to 1 mm."""
+    ur5 = fp.load_robot("ur5")
+    start = ur5.pose12(home_configuration(ur5))
+    s = np.linspace(0.0, 1.0, 201)
+    phase = 2 * np.pi * s
+    poses = np.tile(start, (len(s), 1))
+    poses[:, 10] += 0.05 * np.sin(phase)  # a 10 cm x 5 cm figure eight in the yz plane
+    poses[:, 11] += 0.025 * np.sin(2 * phase)
+    write_csv(tmp_path / "fig8.csv", s, poses)
+    assert run_cli(["perturb", "--robot", "ur5", "-o", tmp_path / "twin.urdf", "--seed", 0,
+                    "--quiet"], capsys)[0] == 0  # fmt: skip
+    code, out, err = run_cli(["track", "--robot", "ur5", "--exact", tmp_path / "twin.urdf",
+                              "--trajectory", tmp_path / "fig8.csv", "--out", tmp_path / "run",
+                              "--json", "--no-plots"], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert metrics["tol_position"] == 1e-3 and metrics["tol_orientation"] == 0.01
+    assert metrics["passed"] and metrics["position_max"] < 1e-6
