@@ -500,3 +500,17 @@ def test_default_solver_and_tolerances_track_a_figure_eight_file_on_ur5(tmp_path
     assert code == 0, err
     assert metrics["tol_position"] == 1e-3 and metrics["tol_orientation"] == 0.01
     assert metrics["passed"] and metrics["position_max"] < 1e-6
+
+
+def test_an_arm_with_five_joints_gets_a_position_only_task(tmp_path, capsys):
+    """A 5-joint arm cannot hold the orientation along a line: the full-pose default missed
+    the README's line by 3.6 cm on so100; its default task is position-only, judged so."""
+    code, out, err = run_cli(["track", "--robot", "so100", "--perturb-seed", 0, "--trajectory",
+                              "line:0,0.05,0", "--out", tmp_path, "--json", "--no-plots",
+                              *SHORT], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert "5 joints" in err and "position-only" in err
+    assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
+    assert not metrics["orientation_judged"] and metrics["passed"]
+    assert metrics["position_max"] < 1e-6 < metrics["orientation_max"]

@@ -27,6 +27,7 @@ from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robo
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
+from fpik_pin.sensors import POSITION_ONLY_F
 
 ORDER = 20
 
@@ -35,6 +36,9 @@ ORDER = 20
 #: dls, pinv and fpi-krylov track to 2.5e-9 m or better; the paper's fpi (λ_a = 5e-4) lags
 #: by 4-12 cm. dls is the one that also stays bounded near singularities.
 DEFAULT_SOLVER = "dls"
+#: An arm with fewer joints cannot hold a full pose along a path: its default task is
+#: position-only (F = 0 on the rotation), judged on the position (measured on so100/so101).
+FULL_POSE_JOINTS = 6
 #: Default failure threshold on the position error [m]: what a motion-capture system resolves.
 TOL_POSITION = 1e-3
 #: Default failure threshold on the orientation error [rad].
@@ -215,7 +219,17 @@ def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> n
     return res.q
 
 
-def run_metrics(result, models: Models, args, tol_position: float) -> dict[str, Any]:
+def rotation_weighted(F: Any) -> bool:
+    """Whether the task weights F (1 or 12 values, None: the default 1) weight any rotation."""
+    if F is None:
+        return True
+    F = np.atleast_1d(np.asarray(F, dtype=float))
+    return bool(np.any(F[:9] > 0)) if F.size == 12 else bool(F[0] > 0)
+
+
+def run_metrics(
+    result, models: Models, args, tol_position: float, solver_F: Any = None
+) -> dict[str, Any]:
     """The per-run numbers of metrics.json, with pass/fail and where it failed."""
     from fpik_pin.metrics import summary
 
@@ -224,12 +238,14 @@ def run_metrics(result, models: Models, args, tol_position: float) -> dict[str, 
     m = summary(result, skip=skip)
     pe, oe = result.position_error[skip:], result.orientation_error[skip:]
     s = result.s[skip:]
-    bad = (pe > tol_position) | (oe > args.tol_orientation)
+    judged = rotation_weighted(solver_F)  # a position-only task is judged on its position
+    bad = (pe > tol_position) | ((oe > args.tol_orientation) & judged)
     out: dict[str, Any] = {
         **m,
         "warmup_points": skip,
         "tol_position": tol_position,
         "tol_orientation": args.tol_orientation,
+        "orientation_judged": judged,
         "points_over_tolerance": int(bad.sum()),
         "first_over_tolerance_s": float(s[bad][0]) if bad.any() else None,
         "position_max_s": float(s[int(np.argmax(pe))]) if pe.size else None,
@@ -279,6 +295,13 @@ def run(args: argparse.Namespace) -> int:
     models = load_models(args)
     nominal = models.nominal
     plant = sensor_plant(args, models)
+    if nominal.nq < FULL_POSE_JOINTS and getattr(args, "solver_F", None) is None:
+        args.solver_F = list(POSITION_ONLY_F)
+        info(
+            args,
+            f"note: {nominal.name} has {nominal.nq} joints, too few to hold a full pose along "
+            "a path: the task is position-only (F = 0 on the rotation; --F weights it)",
+        )
     solver = build_solver(args, plant)
     schedule = Schedule(first=args.iters_first, first_points=args.first_points, rest=args.iters)
     q0, q0_kind = _start(args, models)
@@ -337,7 +360,7 @@ def run(args: argparse.Namespace) -> int:
             "exact_urdf": models.exact_xml,
         }
     )
-    metrics = run_metrics(result, models, args, tol_position)
+    metrics = run_metrics(result, models, args, tol_position, solver.F)
     metrics.update(
         {
             "robot": result.robot,
@@ -401,7 +424,7 @@ def _failure_line(result, m: dict[str, Any]) -> str:
             f"max position error {m['position_max']:.4g} m at s = "
             f"{m['position_max_s']:g} (tolerance {m['tol_position']:.3g} m)"
         )
-    if m["orientation_max"] > m["tol_orientation"]:
+    if m["orientation_judged"] and m["orientation_max"] > m["tol_orientation"]:
         parts.append(
             f"max orientation error {m['orientation_max']:.4g} rad at s = "
             f"{m['orientation_max_s']:g} (tolerance {m['tol_orientation']:.3g} rad)"
