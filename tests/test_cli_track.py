@@ -514,3 +514,16 @@ def test_an_arm_with_five_joints_gets_a_position_only_task(tmp_path, capsys):
     assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
     assert not metrics["orientation_judged"] and metrics["passed"]
     assert metrics["position_max"] < 1e-6 < metrics["orientation_max"]
+
+
+def test_a_position_only_task_from_the_command_line(tmp_path, capsys):
+    """Issue 16: `--F 0,...,0,1,1,1` was rejected (F had to lie in (0, 1])."""
+    F = ",".join(["0"] * 9 + ["1"] * 3)
+    code, out, err = run_cli(["track", "--robot", "ur5", "--perturb-seed", 1, "--trajectory",
+                              "line:0,0.03,0", "--F", F, "--out", tmp_path, "--json",
+                              "--no-plots", *SHORT], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
+    assert metrics["passed"] and not metrics["orientation_judged"]
+    assert metrics["position_max"] < 1e-6

@@ -31,10 +31,10 @@ from fpik_pin.sensors import POSITION_ONLY_F
 
 ORDER = 20
 
-#: The default solver. Measured on 12 of the arms `fpik robots` lists (the README's 5 cm
-#: circle and line on a perturbed twin, scripts/measure_cli_defaults.py, docs/real-arm.md):
-#: dls, pinv and fpi-krylov track to 2.5e-9 m or better; the paper's fpi (λ_a = 5e-4) lags
-#: by 4-12 cm. dls is the one that also stays bounded near singularities.
+#: The default solver. Measured on every arm `fpik robots` lists (the README's 5 cm circle and
+#: line on a perturbed twin, scripts/measure_cli_defaults.py, benchmarks/CLI_DEFAULTS.md):
+#: dls, pinv and fpi-krylov pass 1 mm / 0.01 rad on all of them; the paper's fpi
+#: (λ_a = 5e-4) misses by 3-18 cm. dls is the one that also stays bounded near singularities.
 DEFAULT_SOLVER = "dls"
 #: An arm with fewer joints cannot hold a full pose along a path: its default task is
 #: position-only (F = 0 on the rotation), judged on the position (measured on so100/so101).
