@@ -50,16 +50,17 @@ def cell(robot: str, traj: str, solver: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="*", help="only these arms (default: fpik robots)")
+    parser.add_argument("--solvers", nargs="*", default=SOLVERS, help="default: %(default)s")
     parser.add_argument("--jobs", type=int, default=1, help="runs at once (default 1)")
     args = parser.parse_args()
     names = args.robots or robots()
-    print("| robot | trajectory | " + " | ".join(SOLVERS) + " |")
-    print("|---|---|" + "---|" * len(SOLVERS), flush=True)
+    print("| robot | trajectory | " + " | ".join(args.solvers) + " |")
+    print("|---|---|" + "---|" * len(args.solvers), flush=True)
     start = time.perf_counter()
     with ThreadPoolExecutor(args.jobs) as pool:
         for robot in names:
             for traj in TRAJECTORIES:
-                cells = pool.map(lambda s, r=robot, t=traj: cell(r, t, s), SOLVERS)
+                cells = pool.map(lambda s, r=robot, t=traj: cell(r, t, s), args.solvers)
                 print(f"| {robot} | {traj} | " + " | ".join(cells) + " |", flush=True)
     print(f"\n{len(names)} arms in {time.perf_counter() - start:.0f} s", file=sys.stderr)
 
