@@ -6,7 +6,7 @@ Prints a markdown table: per arm, trajectory and solver the max position [m] and
 [rad] error after the warm-up and the CLI's verdict (pass: within the default tolerances);
 a run that does not finish shows its exit code and the last line it wrote on stderr. The CLI
 defaults (fpik_pin/cli/track.py) come from it:
-`python scripts/measure_cli_defaults.py > benchmarks/CLI_DEFAULTS.md`.
+`python scripts/measure_cli_defaults.py` (its table is in benchmarks/CLI_DEFAULTS.md).
 """
 
 from __future__ import annotations
