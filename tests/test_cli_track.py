@@ -80,6 +80,8 @@ def test_paper_arms_from_urdf_files(tmp_path, capsys):
             "pinv",
             "--out",
             out,
+            "--tol-position",
+            PAPER_TOL,  # this short schedule's own goal (the default 1 mm needs more iterations)
             *SHORT,
         ],
         capsys,
