@@ -365,6 +365,8 @@ def test_html_flag(tmp_path, capsys):
             "2",
             "--tol-position",
             "1",
+            "--tol-orientation",
+            "1",  # this test is about the page, not the accuracy of 2 iterations a point
             "--out",
             out,
             "--html",

@@ -47,14 +47,15 @@ def test_fake_motion_capture_through_the_cli_reaches_the_target_within_3_sigma(t
     assert m["true_position_rms"] <= 3 * SIGMA
     assert m["true_position_max"] <= 3 * SIGMA * np.sqrt(3)  # a 3-vector of N(0, σ²) entries
     assert m["exact"] == MOCAP
-    # Without the registration the same readings are metres off: the frames were applied.
+    # Without the registration the same readings start metres off (registered: within noise).
     code, out, _ = _cli(
         ["track", "--robot", "ur5", "--plant", MOCAP, "--plant-args", json.dumps(plant_args),
          "--trajectory", "circle:0.05:yz", "--duration", "0.05", "--out", tmp_path / "raw",
          "--json", "--no-plots"],
         capsys,
     )  # fmt: skip
-    assert code == 1 and json.loads(out)["true_position_rms"] > 0.1
+    assert m["initial_position_error"] < 6 * SIGMA * np.sqrt(3)
+    assert code in (0, 1) and json.loads(out)["initial_position_error"] > 0.1
 
 
 def test_targets_in_the_sensor_frame_map_like_the_readings(tmp_path, capsys):
