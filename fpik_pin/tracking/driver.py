@@ -315,7 +315,10 @@ def track(
         ParameterError: A bad schedule, s (K finite values, strictly increasing), solver,
             joint_limits, record or progress.
     """
+    from fpik_pin.tracking.online import check_view
+
     progress = checks.flag("progress", progress)
+    view = check_view(view)  # the compiled lane tells it too
     run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
     return run_one(run, progress=progress, view=view)
 

@@ -28,6 +28,19 @@ from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking.sensor import check_position_task, check_reading, is_position_only
 
 
+def check_view(view: Any) -> Any:
+    """``view``: None, or anything with an ``update(q, target, measured)`` method.
+
+    Raises:
+        ParameterError: Anything else.
+    """
+    if view is not None and not callable(getattr(view, "update", None)):
+        raise ParameterError(
+            f"view must have an update(q, target, measured) method, got {type(view).__name__}"
+        )
+    return view
+
+
 class StepRejectedError(FpikError):
     """The solver proposed a q that the commit rule refuses (non-finite, or diverged).
 
@@ -80,11 +93,7 @@ class Tracker:
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
-        if view is not None and not callable(getattr(view, "update", None)):
-            raise ParameterError(
-                f"view must have an update(q, target, measured) method, got {type(view).__name__}"
-            )
-        self.view = view
+        self.view = check_view(view)
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
         self.position_only = False
@@ -213,4 +222,4 @@ class Tracker:
         return np.array(qs).reshape(-1, n), np.array(fs).reshape(-1, 12)
 
 
-__all__ = ["StepRejectedError", "Tracker"]
+__all__ = ["StepRejectedError", "Tracker", "check_view"]
