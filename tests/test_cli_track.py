@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -79,6 +80,8 @@ def test_paper_arms_from_urdf_files(tmp_path, capsys):
             "pinv",
             "--out",
             out,
+            "--tol-position",
+            PAPER_TOL,  # this short schedule's own goal (the default 1 mm needs more iterations)
             *SHORT,
         ],
         capsys,
@@ -362,6 +365,8 @@ def test_html_flag(tmp_path, capsys):
             "2",
             "--tol-position",
             "1",
+            "--tol-orientation",
+            "1",  # this test is about the page, not the accuracy of 2 iterations a point
             "--out",
             out,
             "--html",
@@ -467,3 +472,62 @@ def test_installed_console_script(tmp_path):
     )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "none.csv" in proc.stderr
+
+
+def test_track_view_streams_and_keeps_json_on_stdout(tmp_path):
+    """fpik track --view: the viewer's URL (stderr with --json), the run passes as without it."""
+    argv = ["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory", "line:0,0.01,0",
+            "--out", str(tmp_path / "o"), "--json", "--view", "--view-fps", "5", *SHORT]  # fmt: skip
+    proc = subprocess.run([fpik_script(), *argv], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["passed"]
+    assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+", proc.stderr), proc.stderr
+
+
+def test_default_solver_and_tolerances_track_a_figure_eight_file_on_ur5(tmp_path, capsys):
+    """Issue 16: `fpik track --robot ur5 --exact twin.urdf --trajectory fig8.csv` with the
+    defaults exited 1 (the paper's FPI lagged 7.9 cm); the defaults must track it to 1 mm."""
+    ur5 = fp.load_robot("ur5")
+    start = ur5.pose12(home_configuration(ur5))
+    s = np.linspace(0.0, 1.0, 201)
+    phase = 2 * np.pi * s
+    poses = np.tile(start, (len(s), 1))
+    poses[:, 10] += 0.05 * np.sin(phase)  # a 10 cm x 5 cm figure eight in the yz plane
+    poses[:, 11] += 0.025 * np.sin(2 * phase)
+    write_csv(tmp_path / "fig8.csv", s, poses)
+    assert run_cli(["perturb", "--robot", "ur5", "-o", tmp_path / "twin.urdf", "--seed", 0,
+                    "--quiet"], capsys)[0] == 0  # fmt: skip
+    code, out, err = run_cli(["track", "--robot", "ur5", "--exact", tmp_path / "twin.urdf",
+                              "--trajectory", tmp_path / "fig8.csv", "--out", tmp_path / "run",
+                              "--json", "--no-plots"], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert metrics["tol_position"] == 1e-3 and metrics["tol_orientation"] == 0.01
+    assert metrics["passed"] and metrics["position_max"] < 1e-6
+
+
+def test_an_arm_with_five_joints_gets_a_position_only_task(tmp_path, capsys):
+    """A 5-joint arm cannot hold the orientation along a line: the full-pose default missed
+    the README's line by 3.6 cm on so100; its default task is position-only, judged so."""
+    code, out, err = run_cli(["track", "--robot", "so100", "--perturb-seed", 0, "--trajectory",
+                              "line:0,0.05,0", "--out", tmp_path, "--json", "--no-plots",
+                              *SHORT], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert "5 joints" in err and "position-only" in err
+    assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
+    assert not metrics["orientation_judged"] and metrics["passed"]
+    assert metrics["position_max"] < 1e-6 < metrics["orientation_max"]
+
+
+def test_a_position_only_task_from_the_command_line(tmp_path, capsys):
+    """Issue 16: `--F 0,...,0,1,1,1` was rejected (F had to lie in (0, 1])."""
+    F = ",".join(["0"] * 9 + ["1"] * 3)
+    code, out, err = run_cli(["track", "--robot", "ur5", "--perturb-seed", 1, "--trajectory",
+                              "line:0,0.03,0", "--F", F, "--out", tmp_path, "--json",
+                              "--no-plots", *SHORT], capsys)  # fmt: skip
+    metrics = json.loads(out)
+    assert code == 0, err
+    assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
+    assert metrics["passed"] and not metrics["orientation_judged"]
+    assert metrics["position_max"] < 1e-6

@@ -29,6 +29,7 @@ from fpik_pin.pose import (
     orientation_error,
     position_error,
 )
+from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
@@ -160,12 +161,7 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
     status = ["ok"] * len(runs)
     bar = None
     if progress:
-        from tqdm import tqdm
-
-        # disable=None: a bar on a terminal only, never in a log file.
-        bar = tqdm(
-            total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False, disable=None
-        )
+        bar = progress_bar(total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False)
     t0 = time.perf_counter()
     i = 0
     iterate, live = lane.iterate, lane.live  # bound once: this is the hot loop
@@ -263,11 +259,11 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
 def run_one(
     run: Run, *, progress: bool = False, lockstep: bool = True, view: Any = None
 ) -> TrackResult:
-    """A prepared run in the compiled lane when it can (and no ``view``), else the generic lane."""
+    """A prepared run in the compiled lane when it can, else the generic lane."""
     from fpik_pin.tracking import fast
 
-    if view is None and lockstep and fast.fusable(run):
-        return fast.track_compiled([run], progress=progress)[0]
+    if lockstep and fast.fusable(run):
+        return fast.track_compiled([run], progress=progress, view=view)[0]
     return drive([run], GenericLane(run, view), progress=progress)[0]
 
 
@@ -305,8 +301,9 @@ def track(
         record: ``"grid"`` (the q and measurement of each grid point) or ``"iterations"``:
             also every accepted measurement with its q (``iteration_q``,
             ``iteration_measured``), e.g. as calibration data.
-        view: Told every iteration's (q, target, measured), e.g. a
-            :class:`fpik_pin.viz.stream.LiveView` (the run then takes the generic lane).
+        view: Told the run's (q, target, measured) as it goes, e.g. a
+            :class:`fpik_pin.viz.stream.LiveView`: after every reading in the generic lane,
+            at every grid point in the compiled lane (which a view does not slow down).
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
@@ -318,7 +315,10 @@ def track(
         ParameterError: A bad schedule, s (K finite values, strictly increasing), solver,
             joint_limits, record or progress.
     """
+    from fpik_pin.tracking.online import check_view
+
     progress = checks.flag("progress", progress)
+    view = check_view(view)  # the compiled lane tells it too
     run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
     return run_one(run, progress=progress, view=view)
 
