@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.batch import TrackTask
 from fpik_pin.experiments.runs import arms, scenario_inputs
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.pose import orientation_error, position_error
+from fpik_pin.tracking import fast
 from tests.helpers import Sensor
 
 #: The issue's noise-free accuracy goal [m and rad].
@@ -88,6 +90,10 @@ def test_the_solving_path_never_inverts(monkeypatch, nominal, exact):
         result = fp.track(nominal, plant, targets, Q0, solver, schedule)
         assert result.ok
         assert np.any(result.diagnostics["probe"] > 0)  # the probe path ran too
+    # The noise-free run took the compiled lane (its reset and constants under the guard);
+    # the kernel's machine code links no LAPACK: tests/test_kernels_secant.py reads it.
+    task = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, fp.SecantSolver(), schedule)
+    assert fast.fusable(task.prepared())
 
 
 def test_converges_on_a_reachable_target_of_the_paper_arm(nominal, exact, rng):

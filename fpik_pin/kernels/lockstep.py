@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-from fpik_pin.kernels import broyden, dls, fpi, fpi_krylov, jt, pinv, svd
+from fpik_pin.kernels import broyden, dls, fpi, fpi_krylov, jt, pinv, secant, svd
 from fpik_pin.kernels.common import (
     OK,
     T_CLAMP,
@@ -34,7 +34,9 @@ from fpik_pin.kernels.common import (
 )
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
-KERNELS = (fpi.core, jt.core, pinv.core, dls.core, svd.core, fpi_krylov.core, broyden.core)
+KERNELS = (
+    fpi.core, jt.core, pinv.core, dls.core, svd.core, fpi_krylov.core, broyden.core, secant.core,
+)  # fmt: skip
 
 
 def kernel_id(core) -> int:
@@ -74,6 +76,8 @@ def advance(tab, W, b, i, k, kernel):
         fpi_krylov.core(W, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 6:
         broyden.core(W, b, tab, J6w, Rj, pj, k, i)
+    elif kernel == 7:
+        secant.core(W, b, tab, J6w, Rj, pj, k, i)
     row = W[b]
     o_qn = tab[b, T_QN]
     code, norm = commit_rule(

@@ -26,8 +26,9 @@ Null-space probes: the steps lie in the model's row space, so nothing but the tr
 motion would teach G how the real arm responds along the nominal self-motion (where the fold
 det(J J̆ᵀ) = 0 of a row-space solver comes from; docs/paper.md). At iteration ``probe_at`` after
 a target change, when the filter's uncertainty along a null direction v of the model exceeds
-``probe_need`` of its prior, the step adds a probe a·v (v: a CGLS projection of a seeded random
-vector, orthogonal to the previous probe), and the next iteration takes it back. a gives the
+``probe_need`` of its prior, the step adds a probe a·v (v: a CGLS projection of the next of
+:data:`PROBE_BLOCK` random vectors drawn from ``probe_seed`` at reset, used in turn,
+orthogonal to the previous probe), and the next iteration takes it back. a gives the
 reading a signal-to-noise ratio ``probe_snr`` against the current uncertainty, clipped to
 [probe_min, probe_max]. A probe never reaches the recorded path while every grid point has at
 least ``probe_at`` + 2 iterations. ``info["probe"]`` is its amplitude [rad] (0: none; negative:
@@ -44,14 +45,18 @@ from typing import Any, ClassVar
 import numpy as np
 
 from fpik_pin.exceptions import ParameterError
+from fpik_pin.kernels import secant as kernel
+from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.params import Flag, Integer, Real
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
 #: CGLS stops once |Aᵀ r|² falls below this fraction of its start.
 CGLS_RTOL = 1e-28
+#: Random probe directions drawn at reset from the seeded generator, used in turn (cyclically).
+PROBE_BLOCK = 128
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
 
@@ -201,11 +206,11 @@ class _ErrorFilter:
             return 0.0
         k = self.P[:, 0] / s
         self.theta += np.outer(z - self.theta[:, 0], k)
-        # Joseph form (H = e_0) keeps P symmetric positive semi-definite in floating point.
-        A = -np.outer(k, np.eye(len(k))[0])
-        A += np.eye(len(k))
-        self.P = A @ self.P @ A.T + R * np.outer(k, k)
-        self.P = 0.5 * (self.P + self.P.T)
+        # Joseph form (H = e_0) keeps P symmetric positive semi-definite in floating point:
+        # (I - k e_0ᵀ) P (I - k e_0ᵀ)ᵀ + R k kᵀ, each product written out (rank-1, O(n²)).
+        AP = self.P - np.outer(k, self.P[0])
+        P = AP - np.outer(AP[:, 0], k) + R * np.outer(k, k)
+        self.P = 0.5 * (P + P.T)
         return float(k[0])
 
     def uncertainty(self, v: np.ndarray) -> float:
@@ -288,7 +293,12 @@ class SecantSolver(Solver):
                 self.drift * scale_ang,
             ),
         )  # fmt: skip
-        self._rng = np.random.default_rng(self.probe_seed)
+        self._directions = np.random.default_rng(self.probe_seed).normal(size=(PROBE_BLOCK, n))
+        self._drawn = 0
+        self._compiled_par = self._kernel_constants(robot)
+        self._compiled_state = kernel.initial_state(
+            n, (self._filters[0].prior, self._filters[1].prior), self._directions
+        )
         self._prev: tuple[np.ndarray, np.ndarray] | None = None  # q, measured
         self._target: np.ndarray | None = None
         self._iteration = 0
@@ -296,6 +306,38 @@ class SecantSolver(Solver):
         self._probe: np.ndarray | None = None  # the probe now applied, joint space [rad]
         self._last_probe_dir: np.ndarray | None = None
         self.probes = 0
+
+    # ------------------------------------------------------------------ compiled twin
+
+    def _kernel_constants(self, robot: Robot) -> np.ndarray:
+        lin, ang = self._filters
+        constants = {
+            "sweeps": self.sweeps, "probe_at": self.probe_at, "need": self.probe_need,
+            "snr": self.probe_snr, "pmin": self.probe_min, "pmax": self.probe_max,
+            "disc2": self.discrepancy**2, "radius": self.max_step,
+            "raw": float(self.raw_reading), "prior_l": lin.prior, "noise_l": lin.noise,
+            "drift_l": lin.drift, "prior_a": ang.prior, "noise_a": ang.noise,
+            "drift_a": ang.drift, "flin": float(np.sum(self.F[9:])),
+            "fang": 2.0 * float(np.sum(self.F[:9])) / 3.0, "rtol": CGLS_RTOL,
+            "block": PROBE_BLOCK,
+        }  # fmt: skip
+        return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
+
+    def compiled_step(self) -> CompiledStep | None:
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.secant`), after :meth:`reset`.
+
+        Its state (filters, probe, the probe directions and their counter) lives in the
+        kernel's row; ``probes`` is counted from the run's diagnostics when it ends.
+        """
+        if type(self).step not in (SecantSolver.step, CompiledSecantSolver.step) or not self.nq:
+            return None
+        return CompiledStep(
+            kernel.core, self._compiled_par, self._compiled_state, kernel.DIAG_KEYS,
+            self._count_probes,
+        )  # fmt: skip
+
+    def _count_probes(self, diagnostics: dict[str, np.ndarray]) -> None:
+        self.probes += int(np.count_nonzero(diagnostics["probe"] > 0.0))
 
     # ------------------------------------------------------------------ learning
 
@@ -327,8 +369,9 @@ class SecantSolver(Solver):
 
     def _null_direction(self, A: np.ndarray) -> np.ndarray | None:
         """A unit vector (scaled joint coordinates) in the model's null space, or None."""
-        n = A.shape[1]
-        u = self._rng.normal(size=n)
+        # The next vector of the seeded block drawn at reset (the compiled twin reads the same).
+        u = self._directions[self._drawn % PROBE_BLOCK].copy()
+        self._drawn += 1
         if self._last_probe_dir is not None:
             u -= (u @ self._last_probe_dir) * self._last_probe_dir
         u /= math.sqrt(float(u @ u))
@@ -365,7 +408,7 @@ class SecantSolver(Solver):
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
-        """See :meth:`Solver.step`."""
+        """See :meth:`Solver.step` (the readable reference of the compiled twin)."""
         q = np.asarray(q, dtype=float)
         x_nom, J12 = robot.pose12_and_jacobian12(q)
         realized = self._commanded is not None and np.array_equal(q, self._commanded)
@@ -416,4 +459,35 @@ class SecantSolver(Solver):
         )
 
 
-__all__ = ["SecantSolver", "cgls"]
+class CompiledSecantSolver(SecantSolver):
+    """:class:`SecantSolver` whose every step is the compiled twin, in any lane.
+
+    The same parameters and numbers (to the rounding tests/test_kernels_secant.py bounds);
+    each step runs :func:`fpik_pin.kernels.secant.step` on the arrays the driver hands over,
+    so noisy or real sensors (the generic lane) get the twin's speed too. Not in the registry:
+    ``SecantSolver`` is the readable reference (the compiled lane already runs the twin).
+    """
+
+    def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
+        super()._reset_state(robot, q0)
+        par, st = self._compiled_par, self._compiled_state
+        self._workspace = kernel.workspace(robot.nq, par.size, st.size)
+        self._diag = np.zeros(len(kernel.DIAG_KEYS))
+
+    def step(
+        self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
+    ) -> StepResult:
+        """See :meth:`Solver.step`; the arithmetic is the compiled kernel's."""
+        q = np.ascontiguousarray(q, dtype=float)
+        J, Rj, pj, offset = robot.world_jacobians(q)
+        q_new, d = np.empty(q.size), self._diag
+        kernel.step(
+            q, np.ascontiguousarray(measured, dtype=float),
+            np.ascontiguousarray(target, dtype=float), J, Rj, pj, offset, self._compiled_par,
+            self._compiled_state, q_new, d, self._workspace,
+        )  # fmt: skip
+        self.probes += int(d[0] > 0.0)
+        return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, d.tolist(), strict=True)))
+
+
+__all__ = ["PROBE_BLOCK", "CompiledSecantSolver", "SecantSolver", "cgls"]

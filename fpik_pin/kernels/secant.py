@@ -1,0 +1,627 @@
+"""The secant solver's step compiled: twin of :meth:`fpik_pin.solvers.secant.SecantSolver.step`.
+
+The same arithmetic as the reference, written out on offsets into the run's row: the two Kalman
+filters of the tangent-space model error (prediction along the joint step, the Joseph-form
+update, each a rank-1 product and one scalar division), the model's pose and 6×n Jacobian
+(SO(3)'s exponential and left Jacobian in closed form), its 12×n weighted pose12 form, the CGLS
+sweeps with the discrepancy stop and the trust radius, and the null-space probes. The probe
+directions are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors
+drawn from the seeded generator at reset (held in the state), used in turn by a counter. Like
+the reference, nothing here inverts, factorizes or decomposes a matrix (no LAPACK call; a test
+reads the compiled code for numba's LAPACK wrappers).
+
+The angular rows of the nominal frame Jacobian are Pinocchio's (``data.J``), where the reference
+derives them from the pose12 Jacobian; the products sum in loop order, where numpy's BLAS may
+not: the two agree to rounding, not bit for bit.
+
+``par``: :func:`fpik_pin.kernels.task.pack` (no head numbers), then :data:`EXTRA` constants
+(the ``X_*`` indices) and the nominal joint limits (lower n, upper n). ``st``: :data:`HEAD`
+flags and counters (the ``S_*`` indices), q_prev (n), f_prev (12), the target (12), the
+commanded q (n), the probe (n, joint space), the previous probe direction (n), the two
+filters (:func:`filter_size` each: started, θ 3×(n+1), P (n+1)²), the probe directions
+(PROBE_BLOCK × n), then scratch. Diagnostics: :data:`DIAG_KEYS`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fpik_pin.kernels.common import (
+    T_DIAG,
+    T_NDIAG,
+    T_OFF,
+    T_PAR,
+    T_Q,
+    T_QN,
+    T_ST,
+    T_TARGETS,
+    T_XM,
+    inline,
+    jit,
+    one_run_table,
+    run_offsets,
+)
+from fpik_pin.kernels.task import HEAD as PAR_HEAD
+from fpik_pin.kernels.task import frame, offsets
+
+DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
+
+#: The constants after the packed weights, by index.
+X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
+X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
+X_RTOL, X_BLOCK = 17, 18
+EXTRA = 19
+#: The constants' names (:func:`pack`'s keys), in ``par`` order.
+CONSTANTS = (
+    "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
+    "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
+)  # fmt: skip
+#: The state's head, by index.
+S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
+HEAD = 7
+
+
+def par_offset(n: int) -> int:
+    """Where the constants after the packed weights start in ``par``."""
+    return PAR_HEAD + 24 + 2 * n
+
+
+def filter_size(n: int) -> int:
+    """One filter's length in ``st``: started, θ (3×(n+1)), P ((n+1)²)."""
+    return 1 + 3 * (n + 1) + (n + 1) * (n + 1)
+
+
+def state_size(n: int, block: int) -> int:
+    """Length of ``st`` for n joints and ``block`` probe directions."""
+    return HEAD + 4 * n + 24 + 2 * filter_size(n) + block * n + scratch_size(n)
+
+
+def scratch_size(n: int) -> int:
+    """The kernel's scratch for n joints."""
+    return 29 * n + 72 + 45 + 2 * (n + 1) + (n + 1) * (n + 1)
+
+
+@inline
+def _predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
+    """The filter at o_f moved along the joint step at o_dq (see ``_ErrorFilter.predict``)."""
+    m = n + 1
+    dd = 0.0
+    for j in range(n):
+        dd += w[b, o_dq + j] * w[b, o_dq + j]
+    dist = math.sqrt(dd)
+    if dist == 0.0:
+        return
+    o_th = o_f + 1
+    o_P = o_th + 3 * m
+    for r in range(3):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_th + r * m + 1 + j] * w[b, o_dq + j]
+        w[b, o_th + r * m] += s
+    for a in range(m):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_P + a * m + 1 + j] * w[b, o_dq + j]
+        w[b, o_Pd + a] = s
+    for a in range(m):
+        w[b, o_P + a] += w[b, o_Pd + a]
+    for a in range(m):
+        w[b, o_P + a * m] += w[b, o_Pd + a]
+    s = 0.0
+    for j in range(n):
+        s += w[b, o_dq + j] * w[b, o_Pd + 1 + j]
+    w[b, o_P] += s
+    curvature = 0.5 * drift * dist * dist
+    w[b, o_P] += curvature * curvature
+    g = drift * dist
+    grow = g * g
+    p2 = prior * prior
+    for j in range(1, m):
+        d = w[b, o_P + j * m + j]
+        w[b, o_P + j * m + j] = d + min(grow, max(p2 - d, 0.0))
+
+
+@inline
+def _update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
+    """One measured error into the filter at o_f; returns the gain (``_ErrorFilter.update``)."""
+    m = n + 1
+    R = noise * noise
+    o_th = o_f + 1
+    o_P = o_th + 3 * m
+    if w[b, o_f] == 0.0:
+        w[b, o_th] = z0
+        w[b, o_th + m] = z1
+        w[b, o_th + 2 * m] = z2
+        for a in range(m):
+            w[b, o_P + a] = 0.0
+            w[b, o_P + a * m] = 0.0
+        w[b, o_P] = R
+        w[b, o_f] = 1.0
+        return 1.0
+    s = w[b, o_P] + R
+    if not (s > 0.0 and math.isfinite(s)):
+        return 0.0
+    for a in range(m):
+        w[b, o_k + a] = w[b, o_P + a * m] / s
+    d0 = z0 - w[b, o_th]
+    d1 = z1 - w[b, o_th + m]
+    d2 = z2 - w[b, o_th + 2 * m]
+    for a in range(m):
+        k = w[b, o_k + a]
+        w[b, o_th + a] += d0 * k
+        w[b, o_th + m + a] += d1 * k
+        w[b, o_th + 2 * m + a] += d2 * k
+    # Joseph form, as the reference: AP = P - k P[0]; P = AP - AP[:, 0] kᵀ + R k kᵀ; sym.
+    for a in range(m):
+        k = w[b, o_k + a]
+        for c in range(m):
+            w[b, o_AP + a * m + c] = w[b, o_P + a * m + c] - k * w[b, o_P + c]
+    for a in range(m):
+        ka = w[b, o_k + a]
+        ap0 = w[b, o_AP + a * m]
+        for c in range(m):
+            kc = w[b, o_k + c]
+            w[b, o_P + a * m + c] = (w[b, o_AP + a * m + c] - ap0 * kc) + R * (ka * kc)
+    for a in range(m):
+        for c in range(a + 1, m):
+            v = 0.5 * (w[b, o_P + a * m + c] + w[b, o_P + c * m + a])
+            w[b, o_P + a * m + c] = v
+            w[b, o_P + c * m + a] = v
+    return w[b, o_k]
+
+
+@inline
+def _matvec(w, b, o_A, o_x, o_out, n):
+    """The product A x (12, into out) for the 12×n A at o_A."""
+    for r in range(12):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_A + r * n + j] * w[b, o_x + j]
+        w[b, o_out + r] = s
+
+
+@inline
+def _rmatvec(w, b, o_A, o_r, o_out, n):
+    """The product Aᵀ r (n, into out) for the 12×n A at o_A."""
+    for j in range(n):
+        w[b, o_out + j] = 0.0
+    for r in range(12):
+        v = w[b, o_r + r]
+        for j in range(n):
+            w[b, o_out + j] += w[b, o_A + r * n + j] * v
+
+
+@inline
+def _cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap):
+    """CGLS from y = 0 for min |A y - rhs| into o_y (``solvers.secant.cgls``; rhs kept)."""
+    for j in range(n):
+        w[b, o_y + j] = 0.0
+    for r in range(12):
+        w[b, o_r + r] = w[b, o_rhs + r]
+    _rmatvec(w, b, o_A, o_r, o_s, n)
+    gamma = 0.0
+    for j in range(n):
+        w[b, o_p + j] = w[b, o_s + j]
+        gamma += w[b, o_s + j] * w[b, o_s + j]
+    gamma0 = gamma
+    for _ in range(sweeps):
+        rr = 0.0
+        for r in range(12):
+            rr += w[b, o_r + r] * w[b, o_r + r]
+        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
+            break
+        _matvec(w, b, o_A, o_p, o_Ap, n)
+        denom = 0.0
+        for r in range(12):
+            denom += w[b, o_Ap + r] * w[b, o_Ap + r]
+        if denom == 0.0:
+            break
+        alpha = gamma / denom
+        yy_next = 0.0
+        for j in range(n):
+            v = w[b, o_y + j] + alpha * w[b, o_p + j]
+            yy_next += v * v
+        if yy_next > radius * radius:
+            pp = yp = yy = 0.0
+            for j in range(n):
+                pj = w[b, o_p + j]
+                yj = w[b, o_y + j]
+                pp += pj * pj
+                yp += yj * pj
+                yy += yj * yj
+            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
+            for j in range(n):
+                w[b, o_y + j] += tau * w[b, o_p + j]
+            break
+        for j in range(n):
+            w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
+        for r in range(12):
+            w[b, o_r + r] -= alpha * w[b, o_Ap + r]
+        _rmatvec(w, b, o_A, o_r, o_s, n)
+        gnew = 0.0
+        for j in range(n):
+            gnew += w[b, o_s + j] * w[b, o_s + j]
+        beta = gnew / gamma
+        for j in range(n):
+            w[b, o_p + j] = w[b, o_s + j] + beta * w[b, o_p + j]
+        gamma = gnew
+
+
+@inline
+def _vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
+    """The rotation vector of Q (``solvers.secant._vee_log``)."""
+    v0 = 0.5 * (q21 - q12)
+    v1 = 0.5 * (q02 - q20)
+    v2 = 0.5 * (q10 - q01)
+    s = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    c = 0.5 * (q00 + q11 + q22 - 1.0)
+    f = 1.0 + s * s / 6.0 if s < 1e-12 else math.atan2(s, c) / s
+    return v0 * f, v1 * f, v2 * f
+
+
+@jit
+def core(w, b, t, J6w, Rj, pj, k, i):
+    """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
+    n, o_q, o_qn, o_xm, o_xt, o_p = run_offsets(t, b, k)
+    o_sf, o_sw, _, _ = offsets(w, b, t, n)
+    m = n + 1
+    o_c = o_p + PAR_HEAD + 24 + 2 * n
+    o_lo = o_c + EXTRA
+    o_hi = o_lo + n
+    block = int(w[b, o_c + X_BLOCK])
+    o_st = t[b, T_ST]
+    o_qp = o_st + HEAD
+    o_fp = o_qp + n
+    o_tg = o_fp + 12
+    o_cm = o_tg + 12
+    o_pr = o_cm + n
+    o_ld = o_pr + n
+    o_fl = o_ld + n
+    o_fa = o_fl + 1 + 3 * m + m * m
+    o_dir = o_fa + 1 + 3 * m + m * m
+    o_xn = o_dir + block * n
+    o_lin = o_xn + 12
+    o_est = o_lin + 3 * n
+    o_J6 = o_est + 12
+    o_A = o_J6 + 6 * n
+    o_e = o_A + 12 * n
+    o_off = o_e + 12
+    o_y = o_off + n
+    o_r = o_y + n
+    o_s = o_r + 12
+    o_pp = o_s + n
+    o_Ap = o_pp + n
+    o_u = o_Ap + 12
+    o_v = o_u + n
+    o_dq = o_v + n
+    o_k = o_dq + n
+    o_AP = o_k + m
+    o_Pd = o_AP + m * m
+    o_rhs = o_Pd + m
+    o_jd = o_rhs + 12
+    o_Q = o_jd + n  # 3×3 each: Q, K, K², E, J_l
+    o_K = o_Q + 9
+    o_K2 = o_K + 9
+    o_E = o_K2 + 9
+    o_Jl = o_E + 9
+    frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
+    realized = w[b, o_st + S_COMMANDED] != 0.0
+    if realized:
+        for j in range(n):
+            if w[b, o_q + j] != w[b, o_cm + j]:
+                realized = False
+    # Learning: the measured model error at q (a dropped reading is not filtered twice).
+    trust = 0.0
+    learn = True
+    if w[b, o_st + S_PREV] != 0.0:
+        same = True
+        for j in range(n):
+            d = w[b, o_q + j] - w[b, o_qp + j]
+            w[b, o_dq + j] = d
+            if d != 0.0:
+                same = False
+        if same:
+            for x in range(12):
+                if w[b, o_xm + x] != w[b, o_fp + x]:
+                    same = False
+        if same:
+            learn = False
+        else:
+            _predict(w, b, o_fl, o_dq, n, w[b, o_c + X_PRIOR_L], w[b, o_c + X_DRIFT_L], o_Pd)
+            _predict(w, b, o_fa, o_dq, n, w[b, o_c + X_PRIOR_A], w[b, o_c + X_DRIFT_A], o_Pd)
+    if learn:
+        trust = _update(
+            w, b, o_fl, w[b, o_xm + 9] - w[b, o_xn + 9], w[b, o_xm + 10] - w[b, o_xn + 10],
+            w[b, o_xm + 11] - w[b, o_xn + 11], w[b, o_c + X_NOISE_L], n, o_k, o_AP,
+        )  # fmt: skip
+        # Q = R_m R_nᵀ.
+        for r in range(3):
+            for c in range(3):
+                s = 0.0
+                for x in range(3):
+                    s += w[b, o_xm + 3 * r + x] * w[b, o_xn + 3 * c + x]
+                w[b, o_Q + 3 * r + c] = s
+        z0, z1, z2 = _vee_log(
+            w[b, o_Q], w[b, o_Q + 1], w[b, o_Q + 2], w[b, o_Q + 3], w[b, o_Q + 4],
+            w[b, o_Q + 5], w[b, o_Q + 6], w[b, o_Q + 7], w[b, o_Q + 8],
+        )  # fmt: skip
+        _update(w, b, o_fa, z0, z1, z2, w[b, o_c + X_NOISE_A], n, o_k, o_AP)
+    # The target: a change restarts the iteration count.
+    changed = w[b, o_st + S_TARGET] == 0.0
+    if not changed:
+        for x in range(12):
+            if w[b, o_xt + x] != w[b, o_tg + x]:
+                changed = True
+    if changed:
+        for x in range(12):
+            w[b, o_tg + x] = w[b, o_xt + x]
+        w[b, o_st + S_TARGET] = 1.0
+        w[b, o_st + S_ITER] = 0.0
+    else:
+        w[b, o_st + S_ITER] += 1.0
+    # The model: E = exp([e_ω]x), J_l(e_ω); R̂ = E R̆; J6 = [J̆_lin + G_lin; J_l G_ang + E ω̆].
+    o_tha = o_fa + 1
+    e0 = w[b, o_tha]
+    e1 = w[b, o_tha + m]
+    e2 = w[b, o_tha + 2 * m]
+    theta2 = e0 * e0 + e1 * e1 + e2 * e2
+    w[b, o_K] = 0.0
+    w[b, o_K + 1] = -e2
+    w[b, o_K + 2] = e1
+    w[b, o_K + 3] = e2
+    w[b, o_K + 4] = 0.0
+    w[b, o_K + 5] = -e0
+    w[b, o_K + 6] = -e1
+    w[b, o_K + 7] = e0
+    w[b, o_K + 8] = 0.0
+    for r in range(3):
+        for c in range(3):
+            w[b, o_K2 + 3 * r + c] = (
+                w[b, o_K + 3 * r] * w[b, o_K + c]
+                + w[b, o_K + 3 * r + 1] * w[b, o_K + 3 + c]
+                + w[b, o_K + 3 * r + 2] * w[b, o_K + 6 + c]
+            )
+    small = theta2 < 1e-12
+    if not small:
+        th = math.sqrt(theta2)
+        sn, cs = math.sin(th), math.cos(th)
+        ca = sn / th
+        cb = (1.0 - cs) / theta2
+        jb = (th - sn) / (theta2 * th)
+    for x in range(9):
+        eye = 1.0 if x % 4 == 0 else 0.0
+        kx = w[b, o_K + x]
+        k2 = w[b, o_K2 + x]
+        if small:  # the series, as the reference writes it
+            w[b, o_E + x] = eye + kx + 0.5 * k2
+            w[b, o_Jl + x] = eye + 0.5 * kx + k2 / 6.0
+        else:
+            w[b, o_E + x] = eye + ca * kx + cb * k2
+            w[b, o_Jl + x] = eye + cb * kx + jb * k2
+    for r in range(3):
+        E0 = w[b, o_E + 3 * r]
+        E1 = w[b, o_E + 3 * r + 1]
+        E2 = w[b, o_E + 3 * r + 2]
+        for c in range(3):
+            w[b, o_est + 3 * r + c] = (
+                E0 * w[b, o_xn + c] + E1 * w[b, o_xn + 3 + c] + E2 * w[b, o_xn + 6 + c]
+            )
+    o_thl = o_fl + 1
+    for r in range(3):
+        w[b, o_est + 9 + r] = w[b, o_xn + 9 + r] + w[b, o_thl + r * m]
+    for j in range(n):
+        for r in range(3):
+            w[b, o_J6 + r * n + j] = w[b, o_lin + r * n + j] + w[b, o_thl + r * m + 1 + j]
+        g0 = w[b, o_tha + 1 + j]
+        g1 = w[b, o_tha + m + 1 + j]
+        g2 = w[b, o_tha + 2 * m + 1 + j]
+        a0 = J6w[3, j]
+        a1 = J6w[4, j]
+        a2 = J6w[5, j]
+        for r in range(3):
+            o_jr = o_Jl + 3 * r
+            o_er = o_E + 3 * r
+            w[b, o_J6 + (3 + r) * n + j] = (
+                w[b, o_jr] * g0 + w[b, o_jr + 1] * g1 + w[b, o_jr + 2] * g2
+            ) + (w[b, o_er] * a0 + w[b, o_er + 1] * a1 + w[b, o_er + 2] * a2)
+    o_pose = o_xm if w[b, o_c + X_RAW] != 0.0 else o_est
+    # A = F½ T(R) J6 W½ (12×n): rotation entry (r, c) of column j is (ω_j × R[:, c])_r.
+    for j in range(n):
+        sw = w[b, o_sw + j]
+        a0 = w[b, o_J6 + 3 * n + j]
+        a1 = w[b, o_J6 + 4 * n + j]
+        a2 = w[b, o_J6 + 5 * n + j]
+        for c in range(3):
+            v0 = w[b, o_pose + c]
+            v1 = w[b, o_pose + 3 + c]
+            v2 = w[b, o_pose + 6 + c]
+            w[b, o_A + c * n + j] = w[b, o_sf + c] * (a1 * v2 - a2 * v1) * sw
+            w[b, o_A + (3 + c) * n + j] = w[b, o_sf + 3 + c] * (a2 * v0 - a0 * v2) * sw
+            w[b, o_A + (6 + c) * n + j] = w[b, o_sf + 6 + c] * (a0 * v1 - a1 * v0) * sw
+        for r in range(3):
+            w[b, o_A + (9 + r) * n + j] = w[b, o_sf + 9 + r] * w[b, o_J6 + r * n + j] * sw
+    sweeps = int(w[b, o_c + X_SWEEPS])
+    rtol = w[b, o_c + X_RTOL]
+    for j in range(n):
+        w[b, o_off + j] = 0.0
+    probe_amp = 0.0
+    if w[b, o_st + S_PROBE] != 0.0:
+        if realized:  # take the probe back
+            pp = 0.0
+            for j in range(n):
+                w[b, o_off + j] = -w[b, o_pr + j] / w[b, o_sw + j]
+                pp += w[b, o_pr + j] * w[b, o_pr + j]
+            probe_amp = -math.sqrt(pp)
+        w[b, o_st + S_PROBE] = 0.0
+    elif w[b, o_st + S_ITER] == w[b, o_c + X_PROBE_AT] and n > 6:
+        # A null direction of the model: the next seeded vector, minus its row-space part.
+        at = int(w[b, o_st + S_DRAWN]) % block
+        w[b, o_st + S_DRAWN] += 1.0
+        for j in range(n):
+            w[b, o_u + j] = w[b, o_dir + at * n + j]
+        if w[b, o_st + S_LASTDIR] != 0.0:
+            c = 0.0
+            for j in range(n):
+                c += w[b, o_u + j] * w[b, o_ld + j]
+            for j in range(n):
+                w[b, o_u + j] -= c * w[b, o_ld + j]
+        uu = 0.0
+        for j in range(n):
+            uu += w[b, o_u + j] * w[b, o_u + j]
+        nu = math.sqrt(uu)
+        for j in range(n):
+            w[b, o_u + j] /= nu
+        _matvec(w, b, o_A, o_u, o_rhs, n)
+        _cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap)
+        vv = 0.0
+        for j in range(n):
+            v = w[b, o_u + j] - w[b, o_y + j]
+            w[b, o_v + j] = v
+            vv += v * v
+        nv = math.sqrt(vv)
+        if nv >= 1e-3:
+            for j in range(n):
+                w[b, o_v + j] /= nv
+            # G's uncertainty along the joint direction W½ v.
+            o_P = o_fl + 1 + 3 * m
+            spread2 = 0.0
+            jj = 0.0
+            for j in range(n):
+                w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_v + j]
+                jj += w[b, o_jd + j] * w[b, o_jd + j]
+            for a in range(n):
+                s = 0.0
+                for c in range(n):
+                    s += w[b, o_P + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+                spread2 += w[b, o_jd + a] * s
+            spread = math.sqrt(max(spread2, 0.0))
+            prior = w[b, o_c + X_PRIOR_L]
+            if spread > w[b, o_c + X_NEED] * prior * math.sqrt(jj):
+                amp = w[b, o_c + X_SNR] * math.sqrt(2.0) * w[b, o_c + X_NOISE_L] / spread
+                amp = min(max(amp, w[b, o_c + X_PMIN]), w[b, o_c + X_PMAX])
+                inside = True
+                for j in range(n):
+                    qp = w[b, o_q + j] + amp * w[b, o_jd + j]
+                    if qp < w[b, o_lo + j] or qp > w[b, o_hi + j]:
+                        inside = False
+                if inside:
+                    pp = 0.0
+                    for j in range(n):
+                        w[b, o_ld + j] = w[b, o_v + j]
+                        off = amp * w[b, o_v + j]
+                        w[b, o_off + j] = off
+                        pr = w[b, o_sw + j] * off
+                        w[b, o_pr + j] = pr
+                        pp += pr * pr
+                    w[b, o_st + S_LASTDIR] = 1.0
+                    w[b, o_st + S_PROBE] = 1.0
+                    probe_amp = math.sqrt(pp)
+    # e = F½ (x^N - pose); the step from the offset: y = offset + cgls(A, e - A offset).
+    _matvec(w, b, o_A, o_off, o_Ap, n)
+    for x in range(12):
+        w[b, o_e + x] = w[b, o_sf + x] * (w[b, o_xt + x] - w[b, o_pose + x])
+        w[b, o_rhs + x] = w[b, o_e + x] - w[b, o_Ap + x]
+    Pl = w[b, o_fl + 1 + 3 * m]
+    Pa = w[b, o_fa + 1 + 3 * m]
+    floor = w[b, o_c + X_DISC2] * (w[b, o_c + X_FLIN] * Pl + w[b, o_c + X_FANG] * Pa)
+    _cgls(
+        w, b, o_A, o_rhs, n, sweeps, floor, w[b, o_c + X_RADIUS], rtol, o_y, o_r, o_s, o_pp,
+        o_Ap,
+    )  # fmt: skip
+    finite = True
+    for j in range(n):
+        qn = w[b, o_q + j] + w[b, o_sw + j] * (w[b, o_off + j] + w[b, o_y + j])
+        if not math.isfinite(qn):
+            finite = False
+        w[b, o_qn + j] = qn
+        w[b, o_cm + j] = qn
+        w[b, o_qp + j] = w[b, o_q + j]
+    if not finite:
+        w[b, o_st + S_PROBE] = 0.0
+    for x in range(12):
+        w[b, o_fp + x] = w[b, o_xm + x]
+    w[b, o_st + S_PREV] = 1.0
+    w[b, o_st + S_COMMANDED] = 1.0
+    corr = 0.0
+    for r in range(3):
+        for j in range(n):
+            gl = w[b, o_thl + r * m + 1 + j]
+            ga = w[b, o_tha + r * m + 1 + j]
+            corr += gl * gl + ga * ga
+    o_d = t[b, T_DIAG] + t[b, T_NDIAG] * i
+    w[b, o_d] = probe_amp
+    w[b, o_d + 1] = trust
+    w[b, o_d + 2] = math.sqrt(corr)
+
+
+def state_fields(n: int) -> dict[str, int]:
+    """Where the state's fields start in ``st`` (the layout of the module docstring)."""
+    names = ("q_prev", "f_prev", "target", "commanded", "probe", "last_dir", "lin", "ang", "dirs")
+    sizes = (n, 12, 12, n, n, n, filter_size(n), filter_size(n))
+    at, out = HEAD, {}
+    for name, size in zip(names, (*sizes, 0), strict=True):
+        out[name] = at
+        at += size
+    return out
+
+
+def initial_state(n: int, priors: tuple[float, float], directions: np.ndarray) -> np.ndarray:
+    """A run's fresh ``st``: nothing learned, G's covariances prior² I, the probe directions."""
+    block = directions.shape[0]
+    st = np.zeros(state_size(n, block))
+    m = n + 1
+    fields = state_fields(n)
+    for name, prior in zip(("lin", "ang"), priors, strict=True):
+        o_P = fields[name] + 1 + 3 * m
+        P = st[o_P : o_P + m * m].reshape(m, m)
+        P[1:, 1:] = np.eye(n) * prior**2
+    st[fields["dirs"] : fields["dirs"] + block * n] = directions.reshape(-1)
+    return st
+
+
+def pack(weights: np.ndarray, constants: dict[str, float], lower, upper) -> np.ndarray:
+    """``par``: the packed weights, the constants by their ``X_*`` names, the limits."""
+    extra = np.array([float(constants[key]) for key in CONSTANTS])
+    return np.concatenate([weights, extra, lower, upper]).astype(float)
+
+
+@jit
+def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, zero):
+    # step()'s arguments copied into a one-run workspace (w, t), one core() call.
+    for x in range(q.size):
+        w[0, t[0, T_Q] + x] = q[x]
+    for x in range(12):
+        w[0, t[0, T_XM] + x] = xm[x]
+        w[0, t[0, T_TARGETS] + x] = xt[x]
+        w[0, t[0, T_OFF] + x] = off[x]
+    for x in range(par.size):
+        w[0, t[0, T_PAR] + x] = par[x]
+    for x in range(st.size):
+        w[0, t[0, T_ST] + x] = st[x]
+    # zero is a run-time 0: with literal zeros numba would compile core a second time.
+    core(w, zero, t, J6w, Rj, pj, zero, zero)
+    for x in range(st.size):
+        st[x] = w[0, t[0, T_ST] + x]
+    for x in range(q.size):
+        qn[x] = w[0, t[0, T_QN] + x]
+    for x in range(d.size):
+        d[x] = w[0, t[0, T_DIAG] + x]
+
+
+def workspace(n: int, par_size: int, st_size: int) -> tuple[np.ndarray, np.ndarray]:
+    """A one-run, one-iteration workspace for :func:`step`: (row, table)."""
+    t, width = one_run_table(n, par_size, st_size, len(DIAG_KEYS) + 1)
+    return np.zeros((1, width)), t
+
+
+def step(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, ws) -> None:
+    """One step on plain arrays, for any reading (noisy, repeated): qn, d written; st updated.
+
+    The arguments are :func:`fpik_pin.kernels.fpi.step`'s (``par`` and ``st`` this kernel's,
+    from :meth:`~fpik_pin.solvers.secant.SecantSolver.compiled_step`); ``d`` holds
+    :data:`DIAG_KEYS`. The compiled lane runs :func:`core` itself; this is how the tests
+    drive the twin with readings a noise-free model plant never gives.
+    """
+    _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, ws[0], ws[1], 0)
