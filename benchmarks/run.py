@@ -162,7 +162,7 @@ def _solver_for(name: str, plant, scale: float) -> Solver:
 LOCKSTEP_RUNS = 16
 
 
-def _lockstep_cost(nominal, exact, targets, q0, name, scale, repeats) -> float | None:
+def _lockstep_cost(nominal, exact, targets, q0, name, scale) -> float | None:
     """Per run and iteration in a lockstep group of LOCKSTEP_RUNS (None: no compiled twin)."""
     plant = fp.ModelPlant(exact)
     rng = np.random.default_rng(3)
@@ -173,33 +173,35 @@ def _lockstep_cost(nominal, exact, targets, q0, name, scale, repeats) -> float |
     ]  # fmt: skip
     if fast.lockstep_key(tasks[0].prepared()) is None:
         return None
-    best = math.inf
-    for _ in range(repeats):
-        results = run_chunk(tasks)
-        best = min(best, _loops(results) / sum(r.measurements - 1 for r in results))
-    return best
+    results = run_chunk(tasks)
+    return _loops(results) / sum(r.measurements - 1 for r in results)
 
 
 def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
+    """Per solver: median µs, median ratio in ``track`` and in lockstep, median bare cost.
+
+    Repeats are interleaved (every solver once per round, rounds repeated), and each timing is
+    divided by the bare calls timed just before it, so that a load change on this shared
+    machine hits every solver alike; the medians over rounds are reported.
+    """
     rows = []
-    repeats = 2 if quick else 5
+    repeats = 2 if quick else 7
     names = [*fp.SOLVERS, "fpi-reference"]
     for label, (nominal, exact, targets, q0, scale) in _setups(quick).items():
-        bare, found = [], []
-        for name in _bar(names, quiet, desc=f"per-iteration {label}"):
-            best = math.inf
-            for _ in range(repeats):
-                bare.append(bare_cost(nominal, exact, q0, 20000 if not quick else 4000))
+        times: dict[str, list] = {name: [] for name in names}
+        for _ in _bar(range(repeats), quiet, desc=f"per-iteration {label}"):
+            for name in names:
+                bare = bare_cost(nominal, exact, q0, 20000 if not quick else 4000)
                 plant = fp.ModelPlant(exact)
-                solver = _solver_for(name, plant, scale)
-                res = fp.track(nominal, plant, targets, q0, solver)
-                best = min(best, res.wall_time / (res.measurements - 1))
-            lock = _lockstep_cost(nominal, exact, targets, q0, name, scale, repeats)
-            found.append((name, best, lock))
-        b = min(bare)
-        rows += [
-            (label, name, t, t / b, None if lk is None else lk / b, b) for name, t, lk in found
-        ]
+                res = fp.track(nominal, plant, targets, q0, _solver_for(name, plant, scale))
+                t = res.wall_time / (res.measurements - 1)
+                lock = _lockstep_cost(nominal, exact, targets, q0, name, scale)
+                times[name].append((t, t / bare, None if lock is None else lock / bare, bare))
+        for name, runs in times.items():
+            t, ratio, lock, bare = zip(*runs, strict=True)
+            lk = None if lock[0] is None else float(np.median(lock))
+            rows.append((label, name, float(np.median(t)), float(np.median(ratio)), lk,
+                         float(np.median(bare))))  # fmt: skip
     return rows
 
 
@@ -471,7 +473,7 @@ def write(path: Path, command: str, parts: dict) -> None:
         + " (a shared 2-CPU machine: above ~1, other work competes with the timed runs)",
         "",
         "Ratios are to the bare Pinocchio calls of one iteration, timed in the same process "
-        "(minimum over repeats): FK + frame placement of the exact model (the measurement) and "
+        "(minimum over repeats; part 1: medians, see there): FK + frame placement of the exact model (the measurement) and "
         "`computeFrameJacobian` of the nominal model (its FK included). See docs/speed.md.",
         "",
     ]
@@ -480,6 +482,9 @@ def write(path: Path, command: str, parts: dict) -> None:
             "## 1. Per-iteration cost in `track` (one trajectory)",
             "",
             "Goals (issue 18): every solver ≤ 3 in `track`, ≤ 2 in lockstep groups; the FPI ≤ 1.7.",
+            "Issue 13 asks the same of `secant`. Medians over interleaved rounds (each round "
+            "times every solver once), each timing divided by the bare calls timed just before "
+            "it.",
             "",
             "| robot | solver | µs / iteration | ratio in `track` | ratio in lockstep "
             f"({LOCKSTEP_RUNS} runs) | goals met | bare [µs] |",

@@ -40,6 +40,7 @@ from fpik_pin.pose import orientation_error, position_error
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import SOLVERS, SecantSolver, Solver, make_solver
+from fpik_pin.solvers.secant import CompiledSecantSolver
 from fpik_pin.tracking import PAPER_SCHEDULE, track
 
 #: Noise levels of the issue's goals [m and rad].
@@ -87,9 +88,10 @@ def case_inputs(key: str, quick: bool = False) -> dict:
     return {**inputs, "nominal": nominal, "exact": exact}
 
 
-def _solver(name: str, plant: ModelPlant, F, W, probe_seed: int) -> Solver:
+def _solver(name: str, plant: ModelPlant, F, W, probe_seed: int, twin: bool = False) -> Solver:
     if name == SecantSolver.name:
-        return SecantSolver.from_plant(plant, F=F, W=W, probe_seed=probe_seed)
+        cls = CompiledSecantSolver if twin else SecantSolver
+        return cls.from_plant(plant, F=F, W=W, probe_seed=probe_seed)
     return make_solver(name, plant=plant, F=F, W=W)
 
 
@@ -113,9 +115,20 @@ class CaseRun:
 
 
 def run_case(
-    key: str, solver: str, sigma: float = 0.0, *, probe_seed: int = 0, quick: bool = False
+    key: str,
+    solver: str,
+    sigma: float = 0.0,
+    *,
+    probe_seed: int = 0,
+    quick: bool = False,
+    twin: bool = False,
 ) -> CaseRun:
-    """One run of a case; the noise stream depends only on (case, σ)."""
+    """One run of a case; the noise stream depends only on (case, σ).
+
+    ``twin``: the secant runs its compiled twin in every lane
+    (:class:`~fpik_pin.solvers.secant.CompiledSecantSolver`), noisy plants included; else
+    noisy runs take its numpy reference (noise-free ones the twin, in the compiled lane).
+    """
     inp = case_inputs(key, quick)
     rng = None
     if sigma > 0:
@@ -128,7 +141,7 @@ def run_case(
             plant,
             inp["targets"],
             inp["q0"],
-            _solver(solver, plant, inp["F"], inp["W"], probe_seed),
+            _solver(solver, plant, inp["F"], inp["W"], probe_seed, twin),
             PAPER_SCHEDULE,
             s=inp["s"],
         )
