@@ -4,7 +4,8 @@ The same arithmetic as the reference, written out on offsets into the run's row:
 filters of the tangent-space model error (prediction along the joint step, the Joseph-form
 update, each a rank-1 product and one scalar division), the model's pose and 6×n Jacobian
 (SO(3)'s exponential and left Jacobian in closed form), its 12×n weighted pose12 form, the CGLS
-sweeps with the discrepancy stop and the trust radius, and the null-space probes. The probe
+sweeps with the discrepancy stop and the trust radius, and the null-space probes (the filters
+are :mod:`fpik_pin.kernels.kalman`, the sweeps :mod:`fpik_pin.kernels.cgls`). The probe
 directions are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors
 drawn from the seeded generator at reset (held in the state), used in turn by a counter. Like
 the reference, nothing here inverts, factorizes or decomposes a matrix (no LAPACK call; a test
@@ -28,6 +29,7 @@ import math
 
 import numpy as np
 
+from fpik_pin.kernels.cgls import cgls, matvec
 from fpik_pin.kernels.common import (
     T_DIAG,
     T_NDIAG,
@@ -43,6 +45,8 @@ from fpik_pin.kernels.common import (
     one_run_table,
     run_offsets,
 )
+from fpik_pin.kernels.kalman import predict as filter_predict
+from fpik_pin.kernels.kalman import update as filter_update
 from fpik_pin.kernels.task import HEAD as PAR_HEAD
 from fpik_pin.kernels.task import frame, offsets
 
@@ -81,172 +85,6 @@ def state_size(n: int, block: int) -> int:
 def scratch_size(n: int) -> int:
     """The kernel's scratch for n joints."""
     return 29 * n + 72 + 45 + 2 * (n + 1) + (n + 1) * (n + 1)
-
-
-@inline
-def _predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
-    """The filter at o_f moved along the joint step at o_dq (see ``_ErrorFilter.predict``)."""
-    m = n + 1
-    dd = 0.0
-    for j in range(n):
-        dd += w[b, o_dq + j] * w[b, o_dq + j]
-    dist = math.sqrt(dd)
-    if dist == 0.0:
-        return
-    o_th = o_f + 1
-    o_P = o_th + 3 * m
-    for r in range(3):
-        s = 0.0
-        for j in range(n):
-            s += w[b, o_th + r * m + 1 + j] * w[b, o_dq + j]
-        w[b, o_th + r * m] += s
-    for a in range(m):
-        s = 0.0
-        for j in range(n):
-            s += w[b, o_P + a * m + 1 + j] * w[b, o_dq + j]
-        w[b, o_Pd + a] = s
-    for a in range(m):
-        w[b, o_P + a] += w[b, o_Pd + a]
-    for a in range(m):
-        w[b, o_P + a * m] += w[b, o_Pd + a]
-    s = 0.0
-    for j in range(n):
-        s += w[b, o_dq + j] * w[b, o_Pd + 1 + j]
-    w[b, o_P] += s
-    curvature = 0.5 * drift * dist * dist
-    w[b, o_P] += curvature * curvature
-    g = drift * dist
-    grow = g * g
-    p2 = prior * prior
-    for j in range(1, m):
-        d = w[b, o_P + j * m + j]
-        w[b, o_P + j * m + j] = d + min(grow, max(p2 - d, 0.0))
-
-
-@inline
-def _update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
-    """One measured error into the filter at o_f; returns the gain (``_ErrorFilter.update``)."""
-    m = n + 1
-    R = noise * noise
-    o_th = o_f + 1
-    o_P = o_th + 3 * m
-    if w[b, o_f] == 0.0:
-        w[b, o_th] = z0
-        w[b, o_th + m] = z1
-        w[b, o_th + 2 * m] = z2
-        for a in range(m):
-            w[b, o_P + a] = 0.0
-            w[b, o_P + a * m] = 0.0
-        w[b, o_P] = R
-        w[b, o_f] = 1.0
-        return 1.0
-    s = w[b, o_P] + R
-    if not (s > 0.0 and math.isfinite(s)):
-        return 0.0
-    for a in range(m):
-        w[b, o_k + a] = w[b, o_P + a * m] / s
-    d0 = z0 - w[b, o_th]
-    d1 = z1 - w[b, o_th + m]
-    d2 = z2 - w[b, o_th + 2 * m]
-    for a in range(m):
-        k = w[b, o_k + a]
-        w[b, o_th + a] += d0 * k
-        w[b, o_th + m + a] += d1 * k
-        w[b, o_th + 2 * m + a] += d2 * k
-    # Joseph form, as the reference: AP = P - k P[0]; P = AP - AP[:, 0] kᵀ + R k kᵀ; sym.
-    for a in range(m):
-        k = w[b, o_k + a]
-        for c in range(m):
-            w[b, o_AP + a * m + c] = w[b, o_P + a * m + c] - k * w[b, o_P + c]
-    for a in range(m):
-        ka = w[b, o_k + a]
-        ap0 = w[b, o_AP + a * m]
-        for c in range(m):
-            kc = w[b, o_k + c]
-            w[b, o_P + a * m + c] = (w[b, o_AP + a * m + c] - ap0 * kc) + R * (ka * kc)
-    for a in range(m):
-        for c in range(a + 1, m):
-            v = 0.5 * (w[b, o_P + a * m + c] + w[b, o_P + c * m + a])
-            w[b, o_P + a * m + c] = v
-            w[b, o_P + c * m + a] = v
-    return w[b, o_k]
-
-
-@inline
-def _matvec(w, b, o_A, o_x, o_out, n):
-    """The product A x (12, into out) for the 12×n A at o_A."""
-    for r in range(12):
-        s = 0.0
-        for j in range(n):
-            s += w[b, o_A + r * n + j] * w[b, o_x + j]
-        w[b, o_out + r] = s
-
-
-@inline
-def _rmatvec(w, b, o_A, o_r, o_out, n):
-    """The product Aᵀ r (n, into out) for the 12×n A at o_A."""
-    for j in range(n):
-        w[b, o_out + j] = 0.0
-    for r in range(12):
-        v = w[b, o_r + r]
-        for j in range(n):
-            w[b, o_out + j] += w[b, o_A + r * n + j] * v
-
-
-@inline
-def _cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap):
-    """CGLS from y = 0 for min |A y - rhs| into o_y (``solvers.secant.cgls``; rhs kept)."""
-    for j in range(n):
-        w[b, o_y + j] = 0.0
-    for r in range(12):
-        w[b, o_r + r] = w[b, o_rhs + r]
-    _rmatvec(w, b, o_A, o_r, o_s, n)
-    gamma = 0.0
-    for j in range(n):
-        w[b, o_p + j] = w[b, o_s + j]
-        gamma += w[b, o_s + j] * w[b, o_s + j]
-    gamma0 = gamma
-    for _ in range(sweeps):
-        rr = 0.0
-        for r in range(12):
-            rr += w[b, o_r + r] * w[b, o_r + r]
-        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
-            break
-        _matvec(w, b, o_A, o_p, o_Ap, n)
-        denom = 0.0
-        for r in range(12):
-            denom += w[b, o_Ap + r] * w[b, o_Ap + r]
-        if denom == 0.0:
-            break
-        alpha = gamma / denom
-        yy_next = 0.0
-        for j in range(n):
-            v = w[b, o_y + j] + alpha * w[b, o_p + j]
-            yy_next += v * v
-        if yy_next > radius * radius:
-            pp = yp = yy = 0.0
-            for j in range(n):
-                pj = w[b, o_p + j]
-                yj = w[b, o_y + j]
-                pp += pj * pj
-                yp += yj * pj
-                yy += yj * yj
-            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
-            for j in range(n):
-                w[b, o_y + j] += tau * w[b, o_p + j]
-            break
-        for j in range(n):
-            w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
-        for r in range(12):
-            w[b, o_r + r] -= alpha * w[b, o_Ap + r]
-        _rmatvec(w, b, o_A, o_r, o_s, n)
-        gnew = 0.0
-        for j in range(n):
-            gnew += w[b, o_s + j] * w[b, o_s + j]
-        beta = gnew / gamma
-        for j in range(n):
-            w[b, o_p + j] = w[b, o_s + j] + beta * w[b, o_p + j]
-        gamma = gnew
 
 
 @inline
@@ -329,10 +167,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         if same:
             learn = False
         else:
-            _predict(w, b, o_fl, o_dq, n, w[b, o_c + X_PRIOR_L], w[b, o_c + X_DRIFT_L], o_Pd)
-            _predict(w, b, o_fa, o_dq, n, w[b, o_c + X_PRIOR_A], w[b, o_c + X_DRIFT_A], o_Pd)
+            filter_predict(w, b, o_fl, o_dq, n, w[b, o_c + X_PRIOR_L], w[b, o_c + X_DRIFT_L], o_Pd)
+            filter_predict(w, b, o_fa, o_dq, n, w[b, o_c + X_PRIOR_A], w[b, o_c + X_DRIFT_A], o_Pd)
     if learn:
-        trust = _update(
+        trust = filter_update(
             w, b, o_fl, w[b, o_xm + 9] - w[b, o_xn + 9], w[b, o_xm + 10] - w[b, o_xn + 10],
             w[b, o_xm + 11] - w[b, o_xn + 11], w[b, o_c + X_NOISE_L], n, o_k, o_AP,
         )  # fmt: skip
@@ -347,7 +185,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             w[b, o_Q], w[b, o_Q + 1], w[b, o_Q + 2], w[b, o_Q + 3], w[b, o_Q + 4],
             w[b, o_Q + 5], w[b, o_Q + 6], w[b, o_Q + 7], w[b, o_Q + 8],
         )  # fmt: skip
-        _update(w, b, o_fa, z0, z1, z2, w[b, o_c + X_NOISE_A], n, o_k, o_AP)
+        filter_update(w, b, o_fa, z0, z1, z2, w[b, o_c + X_NOISE_A], n, o_k, o_AP)
     # The target: a change restarts the iteration count.
     changed = w[b, o_st + S_TARGET] == 0.0
     if not changed:
@@ -473,8 +311,8 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         nu = math.sqrt(uu)
         for j in range(n):
             w[b, o_u + j] /= nu
-        _matvec(w, b, o_A, o_u, o_rhs, n)
-        _cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap)
+        matvec(w, b, o_A, o_u, o_rhs, n)
+        cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap)
         vv = 0.0
         for j in range(n):
             v = w[b, o_u + j] - w[b, o_y + j]
@@ -519,14 +357,14 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                     w[b, o_st + S_PROBE] = 1.0
                     probe_amp = math.sqrt(pp)
     # e = F½ (x^N - pose); the step from the offset: y = offset + cgls(A, e - A offset).
-    _matvec(w, b, o_A, o_off, o_Ap, n)
+    matvec(w, b, o_A, o_off, o_Ap, n)
     for x in range(12):
         w[b, o_e + x] = w[b, o_sf + x] * (w[b, o_xt + x] - w[b, o_pose + x])
         w[b, o_rhs + x] = w[b, o_e + x] - w[b, o_Ap + x]
     Pl = w[b, o_fl + 1 + 3 * m]
     Pa = w[b, o_fa + 1 + 3 * m]
     floor = w[b, o_c + X_DISC2] * (w[b, o_c + X_FLIN] * Pl + w[b, o_c + X_FANG] * Pa)
-    _cgls(
+    cgls(
         w, b, o_A, o_rhs, n, sweeps, floor, w[b, o_c + X_RADIUS], rtol, o_y, o_r, o_s, o_pp,
         o_Ap,
     )  # fmt: skip

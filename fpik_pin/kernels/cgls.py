@@ -1,0 +1,88 @@
+"""CGLS on a 12×n matrix at an offset, compiled: the secant solver's steps and null directions.
+
+The twin of :func:`fpik_pin.solvers.secant.cgls` (the discrepancy stop and Steihaug's trust
+radius included): products with the matrix and its transpose only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fpik_pin.kernels.common import inline
+
+
+@inline
+def matvec(w, b, o_A, o_x, o_out, n):
+    """The product A x (12, into out) for the 12×n A at o_A."""
+    for r in range(12):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_A + r * n + j] * w[b, o_x + j]
+        w[b, o_out + r] = s
+
+
+@inline
+def rmatvec(w, b, o_A, o_r, o_out, n):
+    """The product Aᵀ r (n, into out) for the 12×n A at o_A."""
+    for j in range(n):
+        w[b, o_out + j] = 0.0
+    for r in range(12):
+        v = w[b, o_r + r]
+        for j in range(n):
+            w[b, o_out + j] += w[b, o_A + r * n + j] * v
+
+
+@inline
+def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap):
+    """CGLS from y = 0 for min |A y - rhs| into o_y (``solvers.secant.cgls``; rhs kept)."""
+    for j in range(n):
+        w[b, o_y + j] = 0.0
+    for r in range(12):
+        w[b, o_r + r] = w[b, o_rhs + r]
+    rmatvec(w, b, o_A, o_r, o_s, n)
+    gamma = 0.0
+    for j in range(n):
+        w[b, o_p + j] = w[b, o_s + j]
+        gamma += w[b, o_s + j] * w[b, o_s + j]
+    gamma0 = gamma
+    for _ in range(sweeps):
+        rr = 0.0
+        for r in range(12):
+            rr += w[b, o_r + r] * w[b, o_r + r]
+        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
+            break
+        matvec(w, b, o_A, o_p, o_Ap, n)
+        denom = 0.0
+        for r in range(12):
+            denom += w[b, o_Ap + r] * w[b, o_Ap + r]
+        if denom == 0.0:
+            break
+        alpha = gamma / denom
+        yy_next = 0.0
+        for j in range(n):
+            v = w[b, o_y + j] + alpha * w[b, o_p + j]
+            yy_next += v * v
+        if yy_next > radius * radius:
+            pp = yp = yy = 0.0
+            for j in range(n):
+                pj = w[b, o_p + j]
+                yj = w[b, o_y + j]
+                pp += pj * pj
+                yp += yj * pj
+                yy += yj * yj
+            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
+            for j in range(n):
+                w[b, o_y + j] += tau * w[b, o_p + j]
+            break
+        for j in range(n):
+            w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
+        for r in range(12):
+            w[b, o_r + r] -= alpha * w[b, o_Ap + r]
+        rmatvec(w, b, o_A, o_r, o_s, n)
+        gnew = 0.0
+        for j in range(n):
+            gnew += w[b, o_s + j] * w[b, o_s + j]
+        beta = gnew / gamma
+        for j in range(n):
+            w[b, o_p + j] = w[b, o_s + j] + beta * w[b, o_p + j]
+        gamma = gnew

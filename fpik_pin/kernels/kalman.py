@@ -1,0 +1,102 @@
+"""A Kalman filter of three rows and their gradient, compiled: the secant solver's error model.
+
+The twin of :class:`fpik_pin.solvers.secant._ErrorFilter` on offsets into a run's row: state
+[started, θ (3×(n+1), row-major: per row e and G), P ((n+1)², row-major)]. Prediction along a
+joint step and the Joseph-form update with H = e_0, each rank-1 products and one scalar
+division, in the reference's order of operations.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fpik_pin.kernels.common import inline
+
+
+@inline
+def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
+    """The filter at o_f moved along the joint step at o_dq (see ``_ErrorFilter.predict``)."""
+    m = n + 1
+    dd = 0.0
+    for j in range(n):
+        dd += w[b, o_dq + j] * w[b, o_dq + j]
+    dist = math.sqrt(dd)
+    if dist == 0.0:
+        return
+    o_th = o_f + 1
+    o_P = o_th + 3 * m
+    for r in range(3):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_th + r * m + 1 + j] * w[b, o_dq + j]
+        w[b, o_th + r * m] += s
+    for a in range(m):
+        s = 0.0
+        for j in range(n):
+            s += w[b, o_P + a * m + 1 + j] * w[b, o_dq + j]
+        w[b, o_Pd + a] = s
+    for a in range(m):
+        w[b, o_P + a] += w[b, o_Pd + a]
+    for a in range(m):
+        w[b, o_P + a * m] += w[b, o_Pd + a]
+    s = 0.0
+    for j in range(n):
+        s += w[b, o_dq + j] * w[b, o_Pd + 1 + j]
+    w[b, o_P] += s
+    curvature = 0.5 * drift * dist * dist
+    w[b, o_P] += curvature * curvature
+    g = drift * dist
+    grow = g * g
+    p2 = prior * prior
+    for j in range(1, m):
+        d = w[b, o_P + j * m + j]
+        w[b, o_P + j * m + j] = d + min(grow, max(p2 - d, 0.0))
+
+
+@inline
+def update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
+    """One measured error into the filter at o_f; returns the gain (``_ErrorFilter.update``)."""
+    m = n + 1
+    R = noise * noise
+    o_th = o_f + 1
+    o_P = o_th + 3 * m
+    if w[b, o_f] == 0.0:
+        w[b, o_th] = z0
+        w[b, o_th + m] = z1
+        w[b, o_th + 2 * m] = z2
+        for a in range(m):
+            w[b, o_P + a] = 0.0
+            w[b, o_P + a * m] = 0.0
+        w[b, o_P] = R
+        w[b, o_f] = 1.0
+        return 1.0
+    s = w[b, o_P] + R
+    if not (s > 0.0 and math.isfinite(s)):
+        return 0.0
+    for a in range(m):
+        w[b, o_k + a] = w[b, o_P + a * m] / s
+    d0 = z0 - w[b, o_th]
+    d1 = z1 - w[b, o_th + m]
+    d2 = z2 - w[b, o_th + 2 * m]
+    for a in range(m):
+        k = w[b, o_k + a]
+        w[b, o_th + a] += d0 * k
+        w[b, o_th + m + a] += d1 * k
+        w[b, o_th + 2 * m + a] += d2 * k
+    # Joseph form, as the reference: AP = P - k P[0]; P = AP - AP[:, 0] kᵀ + R k kᵀ; sym.
+    for a in range(m):
+        k = w[b, o_k + a]
+        for c in range(m):
+            w[b, o_AP + a * m + c] = w[b, o_P + a * m + c] - k * w[b, o_P + c]
+    for a in range(m):
+        ka = w[b, o_k + a]
+        ap0 = w[b, o_AP + a * m]
+        for c in range(m):
+            kc = w[b, o_k + c]
+            w[b, o_P + a * m + c] = (w[b, o_AP + a * m + c] - ap0 * kc) + R * (ka * kc)
+    for a in range(m):
+        for c in range(a + 1, m):
+            v = 0.5 * (w[b, o_P + a * m + c] + w[b, o_P + c * m + a])
+            w[b, o_P + a * m + c] = v
+            w[b, o_P + c * m + a] = v
+    return w[b, o_k]
