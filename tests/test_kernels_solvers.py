@@ -215,6 +215,45 @@ def test_broyden_counts_resets_in_the_compiled_lane(arms):
     assert solver.resets == int(np.count_nonzero(result.diagnostics["reset"]))
 
 
+#: Agreement of steps continued from a compiled run with the compiled run's own next steps.
+CONTINUED_TOL = 1e-10
+
+
+@pytest.mark.parametrize("name", ["broyden", "broyden-none"])
+def test_broyden_continues_a_compiled_run_with_step(arms, name):
+    """After a compiled run, step() goes on as the kernel would have (its state synced)."""
+    nominal, exact = arms["paper"]
+    targets = scenario1_targets(nominal, 12)
+    K, more = len(targets), 3
+    goal = exact.pose12(Q0 + 0.05)
+    longer = np.vstack((targets, np.tile(goal, (more, 1))))
+
+    def schedule(k):  # the same iterations, then one per extra grid point
+        return SCHEDULE(k) if k < K else 1
+
+    solver = SOLVERS[name](exact, _weights(nominal))
+    run = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, solver, schedule,
+                   joint_limits="ignore")  # fmt: skip
+    extended = fp.track(nominal, fp.ModelPlant(exact), longer, Q0,
+                        SOLVERS[name](exact, _weights(nominal)), schedule,
+                        joint_limits="ignore")  # fmt: skip
+    fresh = SOLVERS[name](exact, _weights(nominal))
+    assert fast.fusable(prepare_for(nominal, exact, targets, fresh))  # the compiled lane ran
+    np.testing.assert_array_equal(extended.q[:K], run.q)
+    q = run.q[-1].copy()
+    for m in range(more):
+        q = solver.step(nominal, q, exact.pose12(q), goal).q
+        np.testing.assert_allclose(q, extended.q[K + m], rtol=0, atol=CONTINUED_TOL)
+
+
+def prepare_for(nominal, exact, targets, solver):
+    """A prepared run of solver on a model plant (the compiled lane's candidate)."""
+    from fpik_pin.tracking.run import prepare
+
+    return prepare(nominal, fp.ModelPlant(exact), targets, Q0, solver, SCHEDULE, None,
+                   "ignore", "grid")  # fmt: skip
+
+
 def test_solvers_outside_the_twins_domain_take_the_generic_lane(arms):
     nominal, exact = arms["paper"]
     targets = scenario1_targets(nominal, 3)

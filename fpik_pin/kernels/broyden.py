@@ -11,6 +11,9 @@ Diagnostics: reset, correction_norm.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
+
+import numpy as np
 
 from fpik_pin.kernels.common import (
     T_DIAG,
@@ -29,6 +32,34 @@ HEAD = 5
 def state_size(n: int) -> int:
     """Length of ``st`` for n joints."""
     return HEAD + 13 * n + 12 + 12 * n + scratch_size(n) + n * n
+
+
+class StateViews(NamedTuple):
+    """The kernel's state, read back (arrays are views of ``st``)."""
+
+    has_prev: bool
+    has_error: bool
+    error_prev: float
+    has_estimate: bool  # anchor "none": B was set from J̆(q0)
+    q_prev: np.ndarray  # (n,)
+    f_prev: np.ndarray  # (12,)
+    B_prev: np.ndarray  # (12, n)
+    estimate: np.ndarray  # (12, n): D (anchor "nominal") or B (anchor "none")
+
+
+def state_views(st: np.ndarray, n: int) -> StateViews:
+    """Read the layout of ``st`` (see the module doc) for n joints."""
+    o = HEAD
+    return StateViews(
+        bool(st[0]),
+        bool(st[1]),
+        float(st[2]),
+        bool(st[3]),
+        st[o : o + n],
+        st[o + n : o + n + 12],
+        st[o + n + 12 : o + 13 * n + 12].reshape(12, n),
+        st[o + 13 * n + 12 : o + 25 * n + 12].reshape(12, n),
+    )
 
 
 @jit

@@ -63,8 +63,9 @@ class BroydenSolver(Solver):
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.broyden`); for μ > 0.
 
-        Its state (estimate, previous step) lives in the kernel's row; ``resets`` is counted
-        from the run's diagnostics when it ends.
+        Its state (estimate, previous step) lives in the kernel's row; when the run ends it
+        is copied back into the attributes :meth:`step` reads (so a run continued with
+        ``step`` goes on from there) and ``resets`` is counted from the run's diagnostics.
         """
         if not task.positive_weights(self.F):  # a partial task: the generic lane
             return None
@@ -81,11 +82,24 @@ class BroydenSolver(Solver):
             task.pack(head, self.F, self.W),
             self._compiled_state,
             kernel.DIAG_KEYS,
-            self._count_resets,
+            self._after_compiled_run,
         )
 
-    def _count_resets(self, diagnostics: dict[str, np.ndarray]) -> None:
+    def _after_compiled_run(self, diagnostics: dict[str, np.ndarray]) -> None:
+        """The kernel's final state (``_compiled_state``) into the reference's attributes."""
         self.resets += int(np.count_nonzero(diagnostics["reset"]))
+        st, n = self._compiled_state, self.nq
+        view = kernel.state_views(st, n)
+        if view.has_error:
+            self._error_prev = float(view.error_prev)
+        if view.has_prev:
+            self._q_prev = view.q_prev.copy()
+            self._f_prev = view.f_prev.copy()
+            self._B_prev = view.B_prev.copy()
+        if self.anchor == "nominal":
+            self._D = view.estimate.copy()
+        elif view.has_estimate:
+            self._B = view.estimate.copy()
 
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
