@@ -69,9 +69,31 @@ class Lane(Protocol):
         """Iteration i (at grid point k) of every live run: the runs that stopped, and why."""
         ...
 
+    def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
+        """Up to ``count`` iterations at grid point k from iteration i, as :func:`iterate_point`.
+
+        Returns the next iteration's number and the runs that stopped, and why.
+        """
+        ...
+
     def record(self, k: int) -> None:
         """Grid point k is done: keep every live run's q and measured pose."""
         ...
+
+
+def iterate_point(lane: Lane, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
+    """``count`` iterations of ``lane`` at grid point k, or fewer when no run is left.
+
+    Iteration numbers count on while any run is live; the iteration in which the last run
+    stopped is not counted.
+    """
+    stopped: list[tuple[int, str]] = []
+    for _ in range(count):
+        stopped += lane.iterate(i, k)
+        if not lane.live():
+            break
+        i += 1
+    return i, stopped
 
     def outcome(self, b: int) -> Outcome:
         """Run b's recorded arrays, diagnostics and counts."""
@@ -124,6 +146,10 @@ class GenericLane:
         tracker.observe(f_new)  # a lost reading keeps the last measured state
         return []
 
+    def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
+        """See :meth:`Lane.point`."""
+        return iterate_point(self, i, k, count)
+
     def record(self, k: int) -> None:
         """See :meth:`Lane.record`."""
         self.Q.append(self.tracker.q.copy())
@@ -164,14 +190,11 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
         bar = progress_bar(total=K, desc=f"track ({first.solver.name})", unit="pt", leave=False)
     t0 = time.perf_counter()
     i = 0
-    iterate, live = lane.iterate, lane.live  # bound once: this is the hot loop
     for k in range(K):
-        for _ in range(counts[k]):
-            for b, why in iterate(i, k):
-                status[b] = why
-            if not live():
-                break
-            i += 1
+        # A lane makes a grid point's iterations in its own loop (the compiled lane's is tight).
+        i, stopped = lane.point(i, k, counts[k])
+        for b, why in stopped:
+            status[b] = why
         if not lane.live():
             break
         lane.record(k)
@@ -369,6 +392,7 @@ __all__ = [
     "Outcome",
     "assemble",
     "drive",
+    "iterate_point",
     "run_one",
     "track",
     "track_open_loop",

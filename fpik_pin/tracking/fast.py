@@ -179,6 +179,36 @@ class CompiledLane:
             for call, q in self._calls:
                 call(q)
             return _NONE
+        return self._stops(i, k)
+
+    def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
+        """See :meth:`~fpik_pin.tracking.driver.Lane.point`: iterate()'s work, in one loop."""
+        step, tab, W, kernel = _step, self.tab, self.W, self.kernel
+        stopped: list[tuple[int, str]] = []
+        end = i + count
+        while i < end:
+            calls = self._calls
+            if len(calls) == 2:  # one run: its two Pinocchio calls unrolled, no inner loop
+                (first, q1), (second, q2) = calls
+                while i < end and not step(tab, W, i, k, kernel):
+                    first(q1)
+                    second(q2)
+                    i += 1
+            else:
+                while i < end and not step(tab, W, i, k, kernel):
+                    for call, q in calls:
+                        call(q)
+                    i += 1
+            if i == end:
+                break
+            stopped += self._stops(i, k)  # runs stopped in iteration i
+            if not self.live_runs:
+                break
+            i += 1
+        return i, stopped
+
+    def _stops(self, i: int, k: int) -> list[tuple[int, str]]:
+        """After a step in which runs stopped: who and why; the live runs' Pinocchio calls."""
         stopped = []
         for b in self.live_runs:
             if self.W[b, 0] == 0.0:
