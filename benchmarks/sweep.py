@@ -3,18 +3,26 @@
 Perturbed twins of the paper arm × trajectories × solvers, run (a) in one process, every
 compatible group in lockstep (``run_chunk``: the reference), (b) on a process pool of 2
 workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
-the same ``track_batch`` call; then (d) again against the cluster's scheduler *address*, a
-plain string, as a remote cluster would be reached. Throughput per core is iterations per
+the same ``track_batch`` call; then (d) on a cluster of separate processes started as
+commands (``dask scheduler``, ``dask worker``), reached only by its scheduler's *address*,
+a plain string, as a remote cluster would be. Throughput per core is iterations per
 second of wall time divided by the workers (1 for the reference). Every result is checked
 bit-identical to the serial ``TrackTask.run()`` of the same task.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
@@ -111,6 +119,36 @@ def _cluster_cpu(tasks, chunk: int, calls: int) -> float:
     return _children_cpu() - before
 
 
+@contextlib.contextmanager
+def remote_cluster(workers: int, timeout: float = 120.0):
+    """A dask scheduler and a worker process of ``workers`` single-threaded workers, started
+    as commands (``dask scheduler``, ``dask worker``) on this machine; yields the address."""
+    dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
+    with tempfile.TemporaryDirectory() as tmp:
+        info = Path(tmp) / "scheduler.json"
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(info), "--port",
+                                   "0", "--no-dashboard"], **quiet)]  # fmt: skip
+        try:
+            t0 = time.monotonic()
+            while not info.exists() or not info.read_text().strip():
+                if time.monotonic() - t0 > timeout or procs[0].poll() is not None:
+                    raise RuntimeError("the dask scheduler did not start")
+                time.sleep(0.2)
+            address = json.loads(info.read_text())["address"]
+            procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", str(workers),
+                                           "--nthreads", "1", "--no-dashboard"], **quiet))  # fmt: skip
+            yield address
+        finally:
+            for proc in reversed(procs):  # only the processes started here
+                proc.terminate()
+            for proc in reversed(procs):
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
     from dask.distributed import Client, LocalCluster
@@ -144,14 +182,15 @@ def sweep(quick: bool) -> dict:
             rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
                          its / wall / WORKERS / ref, lock_cpu / dask_cpu,
                          _same(out, serial)))  # fmt: skip
-        address = cluster.scheduler_address  # what a remote cluster would be given as
-        with Client(address) as client:
-            wall, out = _best(
-                lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1
-            )
-            rows.append((f"dask, the scheduler's address `{address.split(':')[0]}://...`",
-                         WORKERS, wall, its / wall / WORKERS / ref, None,
-                         _same(out, serial)))  # fmt: skip
+    # A cluster of separate processes (`dask scheduler`, `dask worker`), reached by its
+    # address only, as a remote one: the same track_batch call.
+    with remote_cluster(WORKERS) as address, Client(address) as client:
+        client.wait_for_workers(WORKERS)
+        client.run(warm)
+        wall, out = _best(lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1)
+        rows.append((f"dask scheduler + worker processes, `Client(\"{address.split(':')[0]}"
+                     "://...\")`", WORKERS, wall, its / wall / WORKERS / ref, None,
+                     _same(out, serial)))  # fmt: skip
     return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": rows,
             "load": os.getloadavg()}  # fmt: skip
 

@@ -337,6 +337,31 @@ def pose12_ok(x, tol):
     return det > 0.0
 
 
+#: What :func:`wrap_turns` returns.
+WRAP_INSIDE, WRAP_MOVED, WRAP_OUTSIDE = 0, 1, 2
+
+
+@jit
+def wrap_turns(q, lo, hi, turns, out):
+    """q's revolute joints (``turns`` 1) turned by whole turns to just above lo, into ``out``.
+
+    Returns WRAP_INSIDE (out = q: nothing turned, within [lo, hi]), WRAP_MOVED (within
+    after turning) or WRAP_OUTSIDE. The turns are ceil((lo - q) / 2π), as numpy computes them.
+    """
+    moved = False
+    inside = True
+    two_pi = 2.0 * math.pi
+    for j in range(q.size):
+        t = np.ceil((lo[j] - q[j]) / two_pi) if turns[j] else 0.0
+        v = q[j] + two_pi * t
+        out[j] = v
+        moved = moved or t != 0.0
+        inside = inside and lo[j] <= v <= hi[j]
+    if not inside:
+        return WRAP_OUTSIDE
+    return WRAP_MOVED if moved else WRAP_INSIDE
+
+
 @jit
 def commit_proposal(proposal, q, limits, clamp, out):
     """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m])."""

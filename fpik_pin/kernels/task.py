@@ -29,6 +29,7 @@ from fpik_pin.kernels.common import (
     frame_pose,
     frame_rows,
     inline,
+    jit,
 )
 
 #: Rows of the task's 6×n form (3 rotation + 3 translation directions).
@@ -46,7 +47,23 @@ def pack(head: list[float], F: np.ndarray, W: np.ndarray) -> np.ndarray:
     """A solver's constants: its head numbers (at most :data:`HEAD`), sqrt(F), sqrt(W), F, W."""
     h = np.zeros(HEAD)
     h[: len(head)] = head
-    return np.concatenate([h, np.sqrt(F), np.sqrt(W), F, W]).astype(float)
+    # Compiled: numpy's five small calls cost more than a point-IK start's iterations.
+    return _packed(h, np.asarray(F, dtype=float), np.asarray(W, dtype=float))
+
+
+@jit
+def _packed(h, F, W):
+    m, n = F.size, W.size
+    out = np.empty(h.size + 2 * (m + n))
+    out[: h.size] = h
+    o = h.size
+    for x in range(m):
+        out[o + x] = np.sqrt(F[x])
+        out[o + m + n + x] = F[x]
+    for x in range(n):
+        out[o + m + x] = np.sqrt(W[x])
+        out[o + 2 * m + n + x] = W[x]
+    return out
 
 
 def scratch_size(n: int) -> int:
@@ -56,7 +73,15 @@ def scratch_size(n: int) -> int:
 
 def positive_weights(F) -> bool:
     """Whether every task weight is > 0, as the 6-row reduction needs (else: the generic lane)."""
-    return bool(np.all(np.asarray(F, dtype=float) > 0.0))
+    return _all_positive(np.asarray(F, dtype=float).reshape(-1))
+
+
+@jit
+def _all_positive(F):
+    for x in range(F.size):
+        if not F[x] > 0.0:  # NaN is not positive
+            return False
+    return True
 
 
 @inline

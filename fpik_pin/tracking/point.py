@@ -18,7 +18,14 @@ import numpy as np
 
 from fpik_pin.exceptions import MeasurementError, ParameterError
 from fpik_pin.kernels import lockstep
-from fpik_pin.kernels.common import OK, T_CLAMP, pose12_ok
+from fpik_pin.kernels.common import (
+    OK,
+    T_CLAMP,
+    WRAP_MOVED,
+    WRAP_OUTSIDE,
+    pose12_ok,
+    wrap_turns,
+)
 from fpik_pin.plant import Plant
 from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12, orientation_error, position_error
 from fpik_pin.robot import Robot
@@ -81,6 +88,10 @@ OUT_OF_TIME = "time budget spent"
 CLOCK_EVERY = 8
 
 
+def _no_call(q: object) -> None:
+    """A run whose kernel reads the plant's Jacobians makes one Pinocchio call, not two."""
+
+
 class PointIK:
     """Point IK on one robot for many targets: checked once, the workspace built once.
 
@@ -135,6 +146,8 @@ class PointIK:
         if self.wrap:
             joint_limits = "ignore"  # the steps; the limits are enforced on convergence
             self._turns = np.array([t == "revolute" for t in robot.joint_types])
+            self._lo_limit = self.limits[: robot.nq].copy()
+            self._hi_limit = self.limits[robot.nq :].copy()
         check_inputs(robot, plant, robot.middle_configuration())
         self.max_iter = _check_count("max_iter", max_iter, 1)
         self.tol_p = _check_tolerance("tol_position", tol_position)
@@ -216,13 +229,10 @@ class PointIK:
 
     def _wrapped(self, result: SolveResult) -> SolveResult:
         """A converged result with its revolute joints turned into the limits, or a failure."""
-        n = self.robot.nq
-        lo, hi = self.limits[:n], self.limits[n:]
-        q = result.q
-        turns = np.where(self._turns, np.ceil((lo - q) / (2 * np.pi)), 0.0)
-        moved = q + 2 * np.pi * turns
-        if np.all(moved >= lo) and np.all(moved <= hi):
-            if np.any(turns != 0.0):
+        moved = np.empty_like(result.q)
+        where = wrap_turns(result.q, self._lo_limit, self._hi_limit, self._turns, moved)
+        if where != WRAP_OUTSIDE:
+            if where == WRAP_MOVED:
                 # The same pose to rounding: measured again, so the errors are at this q.
                 f = self.plant.measure(moved)
                 ep = float(position_error(self.target_now, f))
@@ -255,20 +265,21 @@ class PointIK:
             st[:] = compiled.state
             xt[:] = run.targets[0]
             lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
-            lane.live_runs = [0]
-            lane._index_nominals()
             lane._kinematics()
         tab, W, kernel = lane.tab, lane.W, lane.kernel
-        kinematics = lane._kinematics
+        calls = lane._calls  # the one run's Pinocchio calls, unrolled below
+        (first, q1), (second, q2) = calls if len(calls) == 2 else (calls[0], (_no_call, None))
         probe = np.array([float(patience), math.inf, 0.0])
         step = lockstep.point_step
         status, it, code = "max_iter", 0, lockstep.STEPPED
-        while it < self.max_iter:
+        stepped, max_iter = lockstep.STEPPED, self.max_iter
+        while it < max_iter:
             code = step(tab, W, it, kernel, tol_p, tol_o, probe)
-            if code != lockstep.STEPPED:
+            if code != stepped:
                 break
             it += 1
-            kinematics()
+            first(q1)
+            second(q2)
             if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
                 status = OUT_OF_TIME
                 break
