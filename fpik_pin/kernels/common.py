@@ -343,7 +343,7 @@ WRAP_INSIDE, WRAP_MOVED, WRAP_OUTSIDE = 0, 1, 2
 
 @jit
 def wrap_turns(q, lo, hi, turns, out):
-    """q's revolute joints (``turns`` 1) turned by whole turns to just above lo, into ``out``.
+    """Turns q's revolute joints (``turns`` 1) by whole turns to just above lo, into ``out``.
 
     Returns WRAP_INSIDE (out = q: nothing turned, within [lo, hi]), WRAP_MOVED (within
     after turning) or WRAP_OUTSIDE. The turns are ceil((lo - q) / 2π), as numpy computes them.
