@@ -11,7 +11,8 @@
 3. Point IK on exact models, TRAC-IK's protocol: random reachable targets (FK of uniform
    samples within the joint limits), seed at the middle of the joint ranges, success within
    1e-5 m and 1e-5 rad per axis and within 1 mm / 0.01 rad per axis; our solvers (with random
-   restarts) and the peers installed by the ``bench`` extra; on panda, ur5 and xarm7.
+   restarts) and the peers installed by the ``bench`` extra; on panda, ur5, xarm7, talos_arm
+   and z1.
 4. A Monte-Carlo sweep through ``track_batch`` on a process pool and a dask LocalCluster
    against one-process lockstep (``benchmarks/sweep.py``).
 
@@ -365,15 +366,16 @@ def _ikpy(robot: fp.Robot, urdf_path: str, base: str):
     return run
 
 
-#: The arms of part 3: two of TRAC-IK's usual ones, and one this benchmark had not used
-#: while the settings above were chosen (checked on it only in the final runs).
-IK_ARMS = ("panda", "ur5", "xarm7")
+#: The arms of part 3: two of TRAC-IK's usual ones; xarm7, which this benchmark had not used
+#: while the settings above were chosen (checked on it only in the final runs); talos_arm and
+#: z1, which it had never used before this round (the settings unchanged).
+IK_ARMS = ("panda", "ur5", "xarm7", "talos_arm", "z1")
 
 
-def point_ik(quick: bool, quiet: bool) -> list[tuple]:
+def point_ik(quick: bool, quiet: bool, arms: tuple[str, ...] = IK_ARMS) -> list[tuple]:
     n_targets = 50 if quick else 1000
     rows = []
-    for name in IK_ARMS:
+    for name in arms:
         robot = fp.Robot.from_example_robot_data(name)
         path, _ = fp.catalog.example_robot_data_urdf(name)
         urdf = Path(path).read_text()
@@ -430,7 +432,7 @@ def point_ik(quick: bool, quiet: bool) -> list[tuple]:
 def ik_goals(rows: list[tuple]) -> list[tuple]:
     """Issue 18's point-IK goals per arm at 1e-5: success, median and p95 against TRAC-IK."""
     out = []
-    for name in IK_ARMS:
+    for name in dict.fromkeys(r[0] for r in rows):
         mine = [r for r in rows if r[0] == name and r[1].startswith("1e-5") and
                 r[2] == "fpik dls + restarts"]  # fmt: skip
         peer = [r for r in rows if r[0] == name and r[1].startswith("1e-5") and
@@ -586,6 +588,9 @@ def main(argv: list[str] | None = None) -> int:
         "--only", choices=["iter", "linalg", "many", "paper", "ik", "sweep"], action="append"
     )
     parser.add_argument("--out", type=Path, default=HERE / "RESULTS.md")
+    parser.add_argument(
+        "--ik-arms", nargs="+", choices=IK_ARMS, default=list(IK_ARMS), help="part 3's arms"
+    )
     args = parser.parse_args(argv)
     command = "python benchmarks/run.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     warnings.simplefilter("ignore", AbstractRadiusWarning)
@@ -602,7 +607,7 @@ def main(argv: list[str] | None = None) -> int:
     if "paper" in wanted:
         parts["paper"] = paper_wall_time(args.quick)
     if "ik" in wanted:
-        parts["ik"] = point_ik(args.quick, args.quiet)
+        parts["ik"] = point_ik(args.quick, args.quiet, tuple(args.ik_arms))
     if "sweep" in wanted:
         parts["sweep"] = sweep.sweep(args.quick)
     write(args.out, command.strip(), parts)

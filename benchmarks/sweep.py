@@ -157,8 +157,11 @@ def sweep(quick: bool) -> dict:
     repeats = 1 if quick else 3
     serial = [t.run() for t in tasks]
     its = _iterations(serial)
-    # Chunks of whole lockstep groups (grouped by solver above), two or more per worker.
-    chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // WORKERS))
+    # Four chunks per worker (track_batch's default), each within one solver's lockstep
+    # groups (grouped by solver above). The solvers' chunks cost unequal CPU time (here
+    # 0.32-0.47 s for 32 runs): with two chunks per worker the last one leaves a worker
+    # idle for about 6 % of the sweep.
+    chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // (4 * WORKERS)))
     lock_wall, lock = _best(lambda: run_chunk(tasks), repeats)
     cpu0 = time.process_time()
     run_chunk(tasks)
