@@ -126,7 +126,10 @@ def remote_cluster(workers: int, timeout: float = 120.0):
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     with tempfile.TemporaryDirectory() as tmp:
         info = Path(tmp) / "scheduler.json"
-        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        # The workers import what the tasks name: fpik_pin and, for warm(), this folder.
+        path = os.pathsep.join([str(Path(__file__).resolve().parent), *sys.path])
+        env = {**os.environ, "PYTHONPATH": path}
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
         procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(info), "--port",
                                    "0", "--no-dashboard"], **quiet)]  # fmt: skip
         try:
