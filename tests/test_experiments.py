@@ -324,3 +324,30 @@ def test_summary_markdown_has_the_main_table_and_every_claim(quick_paper, tmp_pa
     assert len(claims) == 2 + 6 + len(STUDIES)
     with pytest.raises(fp.ResultFileError, match="S5 fpi"):
         summary_markdown(tmp_path)  # no saved runs
+
+
+def test_paper_report_keeps_its_structure_and_states_its_time(quick_paper):
+    text = (quick_paper / "report.md").read_text()
+    heads = [ln for ln in text.splitlines() if ln.startswith("#")]
+    expected = [
+        "# fpik_pin: reproduction of Section 4",
+        "## Claims of Section 4",
+        "## All solvers at a glance",
+        "## Warnings",
+        "## Solvers",
+        *[f"## {key}: " for key in SCENARIOS],
+        "## Singularity studies",
+        *[f"### {key}: " for key in STUDIES],
+        "## Fig. 19: ",
+        "## Sensor noise: ",
+    ]
+    assert len(heads) == len(expected)
+    assert all(h.startswith(e) for h, e in zip(heads, expected, strict=True))
+    header = text.split("## Claims of Section 4", 1)[0]
+    for item in ("date", "machine", "command", "versions", "total wall time", "time"):
+        assert f"\n- {item}: " in header
+    timing = next(ln for ln in header.splitlines() if ln.startswith("- time: "))
+    for section in ("runs", "diagnostics", "figures", "noise study", "report"):
+        assert f"; {section} " in timing or f": {section} " in timing
+    cpu = float(timing.split(" s wall, ", 1)[1].split(" s CPU", 1)[0])
+    assert cpu > 0

@@ -73,4 +73,6 @@ def run(args: argparse.Namespace) -> int:
             f"pages:   {len(outputs.pages)} standalone meshcat pages in {outputs.out / 'pages'}",
         )
     say(args, f"done in {outputs.wall_time:.1f} s")
+    if outputs.timings is not None:
+        say(args, f"time:    {outputs.timings.line()}")
     return 0

@@ -157,8 +157,40 @@ def run_case(
     )
 
 
-def _run(args: tuple) -> CaseRun:
-    key, solver, sigma, seed, quick = args
+def study_jobs(
+    cases: Sequence[str] = CASES,
+    levels: Sequence[float] = LEVELS,
+    solvers: Sequence[str] = DEFAULT_SOLVERS,
+    *,
+    probe_seeds: Iterable[int] = (0,),
+    quick: bool = False,
+) -> list[tuple]:
+    """The (case, solver, σ, probe seed, quick) jobs of :func:`noise_study`, in its order.
+
+    Raises:
+        ParameterError: An unknown case or solver, or a level that is not > 0.
+    """
+    unknown = [c for c in cases if c not in CASES] + [s for s in solvers if s not in SOLVERS]
+    if unknown:
+        raise ParameterError(
+            f"unknown case or solver {', '.join(unknown)}; cases: {', '.join(CASES)}; "
+            f"solvers: {', '.join(SOLVERS)}"
+        )
+    if not all(np.isfinite(v) and v > 0 for v in levels):
+        raise ParameterError(f"noise levels must be finite numbers > 0, got {list(levels)}")
+    seeds = list(probe_seeds)
+    return [
+        (key, name, float(sigma), seed, quick)
+        for key in cases
+        for sigma in (0.0, *levels)
+        for name in solvers
+        for seed in (seeds if name == SecantSolver.name else seeds[:1])
+    ]
+
+
+def run_job(job: tuple) -> CaseRun:
+    """One job of :func:`study_jobs`."""
+    key, solver, sigma, seed, quick = job
     return run_case(key, solver, sigma, probe_seed=seed, quick=quick)
 
 
@@ -178,22 +210,7 @@ def noise_study(
     Raises:
         ParameterError: An unknown case or solver, or a level that is not > 0.
     """
-    unknown = [c for c in cases if c not in CASES] + [s for s in solvers if s not in SOLVERS]
-    if unknown:
-        raise ParameterError(
-            f"unknown case or solver {', '.join(unknown)}; cases: {', '.join(CASES)}; "
-            f"solvers: {', '.join(SOLVERS)}"
-        )
-    if not all(np.isfinite(v) and v > 0 for v in levels):
-        raise ParameterError(f"noise levels must be finite numbers > 0, got {list(levels)}")
-    seeds = list(probe_seeds)
-    jobs = [
-        (key, name, float(sigma), seed, quick)
-        for key in cases
-        for sigma in (0.0, *levels)
-        for name in solvers
-        for seed in (seeds if name == SecantSolver.name else seeds[:1])
-    ]
+    jobs = study_jobs(cases, levels, solvers, probe_seeds=probe_seeds, quick=quick)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -202,13 +219,13 @@ def noise_study(
     out = []
     if executor is None and workers <= 1:
         for job in jobs:
-            out.append(_run(job))
+            out.append(run_job(job))
             if bar is not None:
                 bar.update(1)
     else:
         pool = executor or ProcessPoolExecutor(max_workers=workers)
         try:
-            for r in pool.map(_run, jobs):
+            for r in pool.map(run_job, jobs):
                 out.append(r)
                 if bar is not None:
                     bar.update(1)
@@ -355,14 +372,19 @@ def solver_table(runs: list[CaseRun]) -> str:
 SECTION_CASES = ("S1", "singular-8dof", "panda")
 
 
-def paper_section(out, *, quick: bool = False, workers: int = 1) -> tuple[str, str]:
-    """Runs every solver for the ``fpik paper`` noise section.
+def section_jobs(quick: bool = False) -> list[tuple]:
+    """The jobs of the ``fpik paper`` noise section (:func:`run_job` each)."""
+    cases, levels = (("S1",), (1e-5,)) if quick else (SECTION_CASES, LEVELS)
+    return study_jobs(cases, levels, tuple(SOLVERS), quick=quick)
+
+
+def section_text(runs: list[CaseRun], out) -> tuple[str, str]:
+    """The ``fpik paper`` noise section from its runs (in :func:`section_jobs` order).
 
     Returns:
-        (markdown of the section, the figure's file name written in ``out``).
+        (markdown of the section, the figure's file name, written in ``out``).
     """
-    cases, levels = (("S1",), (1e-5,)) if quick else (SECTION_CASES, LEVELS)
-    runs = noise_study(cases, levels, tuple(SOLVERS), quick=quick, workers=workers)
+    cases = list(dict.fromkeys(r.case for r in runs))
     name = "noise_true_error.png"
     noise_figure(runs, Path(out) / name)
     text = "\n".join(
@@ -383,6 +405,21 @@ def paper_section(out, *, quick: bool = False, workers: int = 1) -> tuple[str, s
     return text, name
 
 
+def paper_section(out, *, quick: bool = False, workers: int = 1) -> tuple[str, str]:
+    """Runs every solver for the ``fpik paper`` noise section.
+
+    Returns:
+        (markdown of the section, the figure's file name written in ``out``).
+    """
+    jobs = section_jobs(quick)
+    if workers <= 1:
+        runs = [run_job(job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            runs = list(pool.map(run_job, jobs))
+    return section_text(runs, out)
+
+
 def to_records(runs: list[CaseRun]) -> list[dict]:
     """JSON-serializable rows."""
     return [asdict(r) for r in runs]
@@ -400,6 +437,10 @@ __all__ = [
     "noise_study",
     "paper_section",
     "run_case",
+    "run_job",
+    "section_jobs",
+    "section_text",
     "solver_table",
+    "study_jobs",
     "to_records",
 ]

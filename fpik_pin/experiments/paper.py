@@ -15,7 +15,6 @@ import dataclasses
 import datetime as _dt
 import os
 import platform
-import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +24,7 @@ import numpy as np
 
 from fpik_pin import atomic, plots, plots_comparison
 from fpik_pin.exceptions import ResultFileError
-from fpik_pin.experiments import noise, report
+from fpik_pin.experiments import noise, report, sections
 from fpik_pin.experiments.runs import (
     RIVALS,
     STUDIES,
@@ -33,11 +32,12 @@ from fpik_pin.experiments.runs import (
     arms,
     default_workers,
     eigenvalue_range,
-    run_all,
+    run_one,
     scenario_inputs,
 )
 from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.experiments.study import StudyAnalysis
+from fpik_pin.solvers import SOLVERS, Solver
 from fpik_pin.tracking import TrackResult, package_versions
 
 _KIND_NAMES = {
@@ -64,6 +64,7 @@ class PaperOutputs:
     pages: list[Path] = field(default_factory=list)
     wall_time: float = 0.0
     load: str = "n/a"  # load averages at the start and the end (the machine may be shared)
+    timings: sections.Timings | None = None  # wall and CPU time per section
 
 
 def all_specs(quick: bool = False) -> list[RunSpec]:
@@ -309,48 +310,66 @@ def reproduce_paper(
 
 def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperOutputs:
     """:func:`reproduce_paper` writing into the staging area ``staged``."""
-    t0 = time.perf_counter()
+    timings = sections.Timings()
     load = load_average()
     out, source = staged.stage, staged.directory
     (out / "results").mkdir(parents=True, exist_ok=True)
     outputs = PaperOutputs(out=out, report=out / "report.md")
     workers = workers or default_workers()
-    # One pool for the runs, the path diagnostics, the figures and the pages.
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    # One pool for every job: the comparison runs, then the noise study's runs queued behind
+    # them, so the cores stay busy while this process analyses the runs and queues the figures
+    # and pages. Every job is deterministic and independent: the order changes no number.
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else sections.InlineExecutor()
     try:
+        specs = all_specs(quick)
+        noise_jobs = noise.section_jobs(quick)
+        bar = _progress_bar(progress, (0 if reuse else len(specs)) + len(noise_jobs))
+        runs = {}
         if reuse:
-            results = load_results(source, quick)
+            results = timings.run("saving", load_results, source, quick)
             for spec in results:  # the saved runs stay as they are, in the new set
                 staged.keep(f"results/{spec.name}.npz")
-            outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
         else:
-            results = run_all(all_specs(quick), executor=pool, workers=1, progress=progress)
-            for spec, r in results.items():
-                outputs.results.append(r.save(out / "results" / f"{spec.name}.npz"))
+            runs = {
+                spec: _submit(pool, bar, run_and_save, spec, out / "results")
+                for spec in _heaviest_first(specs)
+            }
+        noise_futures = [_submit(pool, bar, noise.run_job, job) for job in noise_jobs]
+        if not reuse:
+            results = {spec: timings.collect("runs", runs[spec]) for spec in specs}
+        outputs.results = [out / "results" / f"{spec.name}.npz" for spec in results]
         s5 = results.get(RunSpec("S5", "fpi", quick))
-        eigen = eigenvalue_range(s5) if s5 is not None else None
-        studies = report.analyse_studies(results, pool)
-        pages = (
-            [
-                pool.submit(write_page, r, spec.scenario, out / "pages" / f"{spec.scenario}.html")
-                for spec, r in results.items()
-                if spec.label == "fpi"
-            ]
-            if html and pool is not None
-            else []
-        )
-        names = write_figures(results, out, eigen, quick, studies, pool)
+        eigen = timings.run("diagnostics", eigenvalue_range, s5) if s5 is not None else None
+        studies = timings.run("diagnostics", report.analyse_studies, results)
+        pages = [
+            pool.submit(sections.timed, write_page, r, spec.scenario, _page_path(out, spec))
+            for spec, r in results.items()
+            if html and spec.label == "fpi"
+        ]
+        jobs = _figure_jobs(results, out, eigen, quick, studies)
+        figures = {
+            key: [pool.submit(sections.timed, fn, *args) for fn, args in group]
+            for key, group in jobs.items()
+        }
+        names = {
+            key: [timings.collect("figures", f).name for f in group]
+            for key, group in figures.items()
+        }
         outputs.figures = [out / n for group in names.values() for n in group]
-        if html:
-            outputs.pages = (
-                [f.result() for f in pages]
-                if pool is not None
-                else write_pages(results, out / "pages")
-            )
+        outputs.pages = [timings.collect("pages", f) for f in pages]
+        noise_runs = [timings.collect("noise study", f) for f in noise_futures]
+        if bar is not None:
+            bar.close()
+        section, figure = timings.run("figures", noise.section_text, noise_runs, out)
+        outputs.figures.append(out / figure)
+        body = timings.run(
+            "report", report.render_body, results, eigen=eigen, figures=names, studies=studies
+        )
     finally:
-        if pool is not None:
-            pool.shutdown()
-    outputs.wall_time = time.perf_counter() - t0
+        pool.shutdown()
+    timings.finish()
+    outputs.wall_time = timings.total_wall
+    outputs.timings = timings
     header: dict[str, Any] = {
         "date": _dt.date.today().isoformat(),
         "machine": machine(),
@@ -360,13 +379,50 @@ def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperO
         "quick": quick,
         "wall_time": outputs.wall_time,
         "load": f"{load} at the start, {load_average()} at the end",
+        "timing": f"{timings.line()}; {workers} worker process{'es' if workers > 1 else ''}",
     }
     outputs.load = header["load"]
-    text = report.render(results, eigen=eigen, figures=names, header=header, studies=studies)
-    section, figure = noise.paper_section(out, quick=quick, workers=workers or default_workers())
-    text, outputs.figures = text + "\n" + section, [*outputs.figures, out / figure]
-    atomic.write_text(outputs.report, text)
+    atomic.write_text(outputs.report, report.render_header(header) + body + "\n" + section)
     return outputs
+
+
+def _page_path(out: Path, spec: RunSpec) -> Path:
+    return out / "pages" / f"{spec.scenario}.html"
+
+
+def run_and_save(spec: RunSpec, directory: Path) -> TrackResult:
+    """Runs one spec and saves it as ``directory/<spec.name>.npz`` (in the worker)."""
+    result = run_one(spec)
+    result.save(Path(directory) / f"{spec.name}.npz")
+    return result
+
+
+def _heaviest_first(specs: list[RunSpec]) -> list[RunSpec]:
+    """The runs without a compiled twin first: the longest jobs go first, the pool stays full."""
+    return sorted(specs, key=lambda spec: RIVALS[spec.label][0] not in _GENERIC_LANE)
+
+
+#: Solvers that run in the generic (numpy) lane in ``fpik paper`` (no compiled twin).
+_GENERIC_LANE = frozenset(
+    name for name, cls in SOLVERS.items() if cls.compiled_step is Solver.compiled_step
+)
+
+
+def _progress_bar(progress: bool, total: int):
+    """A tqdm bar over ``total`` runs (None when not shown)."""
+    if not progress or not total:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="fpik paper", unit="run")
+
+
+def _submit(pool: Executor, bar, fn, *args):
+    """``pool.submit(timed, fn, *args)``, advancing ``bar`` (if any) when it finishes."""
+    future = pool.submit(sections.timed, fn, *args)
+    if bar is not None:
+        future.add_done_callback(lambda _: bar.update(1))
+    return future
 
 
 def write_page(result: TrackResult, key: str, path: Path) -> Path:

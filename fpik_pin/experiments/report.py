@@ -324,8 +324,13 @@ def render(
     studies: Mapping[str, StudyAnalysis] | None = None,
 ) -> str:
     """The whole report.md text (``studies``: :func:`analyse_studies`, computed if not given)."""
-    if studies is None:
-        studies = analyse_studies(results)
+    return render_header(header) + render_body(
+        results, eigen=eigen, figures=figures, studies=studies
+    )
+
+
+def render_header(header: Mapping[str, Any]) -> str:
+    """The report's title and header lines (how, where and how fast it was made)."""
     lines = [
         "# fpik_pin: reproduction of Section 4",
         "",
@@ -346,6 +351,23 @@ def render(
         "60 iterations at the first 10 grid points then 10",
         f"- total wall time: {header.get('wall_time', 0.0):.1f} s (load average "
         f"{header.get('load', 'n/a')}; with another job on the cores the wall time grows)",
+    ]
+    if header.get("timing"):
+        lines.append(f"- time: {header['timing']}")
+    return "\n".join(lines) + "\n"
+
+
+def render_body(
+    results: Mapping[RunSpec, TrackResult],
+    *,
+    eigen: tuple[np.ndarray, np.ndarray] | None,
+    figures: Mapping[str, str],
+    studies: Mapping[str, StudyAnalysis] | None = None,
+) -> str:
+    """The report after its header: claims, tables, studies (see :func:`render`)."""
+    if studies is None:
+        studies = analyse_studies(results)
+    lines = [
         "",
         "## Claims of Section 4",
         "",
@@ -438,5 +460,7 @@ __all__ = [
     "claims",
     "excursion",
     "render",
+    "render_body",
+    "render_header",
     "scenario_table",
 ]
