@@ -9,12 +9,14 @@ style per solver, family panels) are :mod:`fpik_pin.plots_comparison`.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatterSciNotation
 
 from fpik_pin import styles
 from fpik_pin.atomic import atomic_path
@@ -35,9 +37,50 @@ def subplots(nrows: int = 1, figsize: tuple[float, float] = FIGSIZE, **kwargs):
     return fig, fig.subplots(nrows, 1, **kwargs)
 
 
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+_MATHTEXT = re.compile(r"\$\\mathdefault\{(.*)\}\$")
+
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """matplotlib's log-axis labels (10⁻⁵, 2×10⁻³) as plain text, not mathtext.
+
+    The same ticks and labels, drawn with the axis font: mathtext's parser runs for every
+    new label (measured: 7-17 % of the CPU time of ``fpik paper``'s figures).
+    """
+
+    def __call__(self, x, pos=None) -> str:
+        label = super().__call__(x, pos)
+        m = _MATHTEXT.fullmatch(label)
+        if m is None:
+            return label
+        text = m.group(1).replace("\\times", "×")
+        text = re.sub(r"\^\{(-?\d+)\}", lambda e: e.group(1).translate(_SUPERSCRIPT), text)
+        return "−" + text[1:] if text.startswith("-") else text
+
+
+def plain_log_labels(fig: Figure) -> None:
+    """Gives every log and symlog axis of ``fig`` a :class:`PlainLogFormatter`."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in (
+                (axis.get_major_formatter, axis.set_major_formatter),
+                (axis.get_minor_formatter, axis.set_minor_formatter),
+            ):
+                f = get()
+                if type(f) is LogFormatterSciNotation:
+                    put(PlainLogFormatter(
+                        base=f._base, labelOnlyBase=f.labelOnlyBase,
+                        minor_thresholds=f.minor_thresholds, linthresh=f._linthresh,
+                    ))  # fmt: skip
+
+
 def save_png(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
-    """Writes ``fig`` as PNG atomically (a temporary file, then a rename); returns the path."""
+    """Writes ``fig`` as PNG atomically (a temporary file, then a rename); returns the path.
+
+    Log-axis labels are drawn as plain text (:func:`plain_log_labels`).
+    """
     path = Path(path)
+    plain_log_labels(fig)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     return path
