@@ -38,7 +38,7 @@ _KNOWN: dict[str, dict[str, Any]] = {
     "broyden": {"color": "tab:red", "linestyle": "-", "linewidth": 1.5},
     "secant": {"color": "tab:orange", "linestyle": "-", "linewidth": 2.0},
     "jt": {"color": "tab:brown", "linestyle": "--", "linewidth": 1.5},
-    "oracle": {"color": "goldenrod", "linestyle": "-", "linewidth": 1.5},
+    "oracle": {"color": "goldenrod", "linestyle": "--", "linewidth": 1.5},
     "open-loop": {"color": "tab:pink", "linestyle": ":", "linewidth": 2.0},
 }
 _FALLBACK_COLORS = ("magenta", "teal", "olive", "lime", "slateblue", "maroon")
