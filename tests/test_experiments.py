@@ -347,7 +347,9 @@ def test_paper_report_keeps_its_structure_and_states_its_time(quick_paper):
     for item in ("date", "machine", "command", "versions", "total wall time", "time"):
         assert f"\n- {item}: " in header
     timing = next(ln for ln in header.splitlines() if ln.startswith("- time: "))
-    for section in ("runs", "diagnostics", "figures", "noise study", "report"):
-        assert f"; {section} " in timing or f": {section} " in timing
+    # The fixture's report may be the one --reuse rewrote: saved runs loaded, not run.
+    assert ": runs " in timing or ": loading " in timing
+    for section in ("diagnostics", "figures", "noise study", "report"):
+        assert f"; {section} " in timing
     cpu = float(timing.split(" s wall, ", 1)[1].split(" s CPU", 1)[0])
     assert cpu > 0

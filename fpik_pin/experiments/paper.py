@@ -326,7 +326,7 @@ def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperO
         bar = _progress_bar(progress, (0 if reuse else len(specs)) + len(noise_jobs))
         runs = {}
         if reuse:
-            results = timings.run("saving", load_results, source, quick)
+            results = timings.run("loading", load_results, source, quick)
             for spec in results:  # the saved runs stay as they are, in the new set
                 staged.keep(f"results/{spec.name}.npz")
         else:

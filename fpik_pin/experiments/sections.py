@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 #: The sections of ``fpik paper``, in the order the report lists them.
-SECTIONS = ("runs", "saving", "diagnostics", "figures", "pages", "noise study", "report")
+SECTIONS = ("runs", "loading", "diagnostics", "figures", "pages", "noise study", "report")
 
 
 def cpu_seconds() -> float:
