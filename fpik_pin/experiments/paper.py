@@ -366,7 +366,7 @@ def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperO
             "report", report.render_body, results, eigen=eigen, figures=names, studies=studies
         )
     finally:
-        pool.shutdown()
+        pool.shutdown(cancel_futures=True)  # on an error, the queued jobs are dropped
     timings.finish()
     outputs.wall_time = timings.total_wall
     outputs.timings = timings
