@@ -210,10 +210,12 @@ def write_figures(
     quick: bool,
     studies: dict[str, StudyAnalysis] | None = None,
     executor: Executor | None = None,
+    timings: sections.Timings | None = None,
 ) -> dict[str, list[str]]:
     """The paper's figures from the "fpi" runs, and our comparison figures.
 
-    Figures are drawn on ``executor`` when given (each is one independent PNG).
+    Figures are drawn on ``executor`` when given (each is one independent PNG); each job's
+    time goes to ``timings`` (section "figures") when given.
 
     Returns:
         Scenario key -> the file names written.
@@ -221,12 +223,15 @@ def write_figures(
     if studies is None:
         studies = report.analyse_studies(results, executor)
     jobs = _figure_jobs(results, out, eigen, quick, studies)
-    if executor is None:
-        return {key: [fn(*args).name for fn, args in group] for key, group in jobs.items()}
+    pool = executor if executor is not None else sections.InlineExecutor()
     futures = {
-        key: [executor.submit(fn, *args) for fn, args in group] for key, group in jobs.items()
+        key: [pool.submit(sections.timed, fn, *args) for fn, args in group]
+        for key, group in jobs.items()
     }
-    return {key: [f.result().name for f in group] for key, group in futures.items()}
+    timings = timings if timings is not None else sections.Timings()
+    return {
+        key: [timings.collect("figures", f).name for f in group] for key, group in futures.items()
+    }
 
 
 _STUDY_TITLES = {
@@ -346,15 +351,7 @@ def _reproduce(staged, quick, progress, workers, html, command, reuse) -> PaperO
             for spec, r in results.items()
             if html and spec.label == "fpi"
         ]
-        jobs = _figure_jobs(results, out, eigen, quick, studies)
-        figures = {
-            key: [pool.submit(sections.timed, fn, *args) for fn, args in group]
-            for key, group in jobs.items()
-        }
-        names = {
-            key: [timings.collect("figures", f).name for f in group]
-            for key, group in figures.items()
-        }
+        names = write_figures(results, out, eigen, quick, studies, pool, timings)
         outputs.figures = [out / n for group in names.values() for n in group]
         outputs.pages = [timings.collect("pages", f) for f in pages]
         noise_runs = [timings.collect("noise study", f) for f in noise_futures]
