@@ -37,6 +37,7 @@ from fpik_pin.experiments.runs import (
 )
 from fpik_pin.experiments.scenarios import SCENARIOS
 from fpik_pin.experiments.study import StudyAnalysis
+from fpik_pin.progress import progress_bar
 from fpik_pin.solvers import SOLVERS, Solver
 from fpik_pin.tracking import TrackResult, package_versions
 
@@ -409,9 +410,7 @@ def _progress_bar(progress: bool, total: int):
     """A tqdm bar over ``total`` runs (None when not shown)."""
     if not progress or not total:
         return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="fpik paper", unit="run")
+    return progress_bar(total=total, desc="fpik paper", unit="run")
 
 
 def _submit(pool: Executor, bar, fn, *args):
