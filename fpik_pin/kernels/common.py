@@ -403,6 +403,32 @@ def lockstep_record(tab, W, k):
         measure(tab, b, W, tab[b, T_MREC] + 12 * k)
 
 
+@inline
+def load_one_run(q, xm, xt, off, par, st, w, t):
+    """A solver's own step call: its arrays copied into a one-run workspace (w, t)."""
+    for x in range(q.size):
+        w[0, t[0, T_Q] + x] = q[x]
+    for x in range(12):
+        w[0, t[0, T_XM] + x] = xm[x]
+        w[0, t[0, T_TARGETS] + x] = xt[x]
+        w[0, t[0, T_OFF] + x] = off[x]
+    for x in range(par.size):
+        w[0, t[0, T_PAR] + x] = par[x]
+    for x in range(st.size):
+        w[0, t[0, T_ST] + x] = st[x]
+
+
+@inline
+def store_one_run(st, qn, d, w, t):
+    """The state, the proposal and the diagnostics copied back out of a one-run workspace."""
+    for x in range(st.size):
+        st[x] = w[0, t[0, T_ST] + x]
+    for x in range(qn.size):
+        qn[x] = w[0, t[0, T_QN] + x]
+    for x in range(d.size):
+        d[x] = w[0, t[0, T_DIAG] + x]
+
+
 def one_run_table(n: int, par_size: int, state_size: int, n_diag: int) -> tuple[np.ndarray, int]:
     """The table of a one-run, one-iteration workspace (a solver's own step call), and width."""
     at, width = layout(n, 1, 1, par_size, state_size, n_diag)

@@ -34,16 +34,13 @@ from fpik_pin.kernels.common import (
     T_DIAG,
     T_NDIAG,
     T_OFF,
-    T_PAR,
-    T_Q,
-    T_QN,
     T_ST,
-    T_TARGETS,
-    T_XM,
     inline,
     jit,
+    load_one_run,
     one_run_table,
     run_offsets,
+    store_one_run,
 )
 from fpik_pin.kernels.kalman import predict as filter_predict
 from fpik_pin.kernels.kalman import update as filter_update
@@ -428,24 +425,10 @@ def pack(weights: np.ndarray, constants: dict[str, float], lower, upper) -> np.n
 @jit
 def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, zero):
     # step()'s arguments copied into a one-run workspace (w, t), one core() call.
-    for x in range(q.size):
-        w[0, t[0, T_Q] + x] = q[x]
-    for x in range(12):
-        w[0, t[0, T_XM] + x] = xm[x]
-        w[0, t[0, T_TARGETS] + x] = xt[x]
-        w[0, t[0, T_OFF] + x] = off[x]
-    for x in range(par.size):
-        w[0, t[0, T_PAR] + x] = par[x]
-    for x in range(st.size):
-        w[0, t[0, T_ST] + x] = st[x]
+    load_one_run(q, xm, xt, off, par, st, w, t)
     # zero is a run-time 0: with literal zeros numba would compile core a second time.
     core(w, zero, t, J6w, Rj, pj, zero, zero)
-    for x in range(st.size):
-        st[x] = w[0, t[0, T_ST] + x]
-    for x in range(q.size):
-        qn[x] = w[0, t[0, T_QN] + x]
-    for x in range(d.size):
-        d[x] = w[0, t[0, T_DIAG] + x]
+    store_one_run(st, qn, d, w, t)
 
 
 def workspace(n: int, par_size: int, st_size: int) -> tuple[np.ndarray, np.ndarray]:
