@@ -33,6 +33,10 @@ from fpik_pin.perturb import perturbed_twin
 WORKERS = 2
 #: The sweep's solvers (each with its compiled twin).
 SWEEP_SOLVERS = ("fpi", "dls", "pinv", "fpi-krylov")
+#: Perturbed twins of the sweep (quick: 4). A Monte-Carlo sweep runs for minutes; at 16 twins
+#: (128 runs, 1.2 s in one process) the executors' fixed costs per call (submitting, the last
+#: chunk's tail, gathering) were a large part of what was measured.
+SWEEP_TWINS = 48
 
 
 def _tasks(quick: bool) -> list[TrackTask]:
@@ -40,7 +44,7 @@ def _tasks(quick: bool) -> list[TrackTask]:
     q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
     points = 40 if quick else 300
     rng = np.random.default_rng(7)
-    twins = [perturbed_twin(nominal, rng)[0] for _ in range(4 if quick else 16)]
+    twins = [perturbed_twin(nominal, rng)[0] for _ in range(4 if quick else SWEEP_TWINS)]
     trajectories = []
     for rate in (1e-3, -7e-4):
         qs = np.tile(q0, (points, 1))
@@ -51,18 +55,23 @@ def _tasks(quick: bool) -> list[TrackTask]:
     for name in SWEEP_SOLVERS:  # grouped by solver: each chunk holds whole lockstep groups
         for twin in twins:
             for targets in trajectories:
-                solver = fp.FPISolver() if name == "fpi" else fp.make_solver(name)
-                tasks.append(TrackTask(nominal, fp.ModelPlant(twin), targets, q0, solver))
+                tasks.append(TrackTask(nominal, fp.ModelPlant(twin), targets, q0, _solver(name)))
     return tasks
 
 
 def warm() -> None:
-    """Loads the compiled lane in this process (numba's cache): a worker's start-up."""
+    """Loads every sweep solver's compiled lane in this process (numba's cache), as a worker's
+    start-up: the reference process has them loaded by the serial runs before it is timed."""
     nominal = fp.paper_arm("nominal")
     q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
     targets = nominal.pose12(q0)[None, :]
-    run_chunk([TrackTask(nominal, fp.ModelPlant(nominal), targets, q0, fp.FPISolver(),
-                         fp.Schedule(first=1, first_points=1, rest=1))])  # fmt: skip
+    once = fp.Schedule(first=1, first_points=1, rest=1)
+    run_chunk([TrackTask(nominal, fp.ModelPlant(nominal), targets, q0, _solver(name), once)
+               for name in SWEEP_SOLVERS])  # fmt: skip
+
+
+def _solver(name: str) -> fp.Solver:
+    return fp.FPISolver() if name == "fpi" else fp.make_solver(name)
 
 
 def _iterations(results: list[fp.TrackResult]) -> int:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import os
 import pickle
+import uuid
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -64,6 +65,19 @@ class TrackTask:
     schedule: Schedule | Callable[[int], int] = field(default=PAPER_SCHEDULE)
     s: np.ndarray | None = None
     joint_limits: str = "clamp"
+
+    def __dask_tokenize__(self) -> str:
+        """The task's key for dask: one random token per object, drawn once.
+
+        dask hashes a submission's arguments to name it; hashing the robots, plants and
+        arrays field by field costs about as much as running the task (measured: 40 ms per
+        chunk of 16 paper-arm tasks, in the submitting process). No two tasks share a key,
+        so dask never merges two submissions into one.
+        """
+        token = self.__dict__.get("_dask_token")
+        if token is None:
+            token = self.__dict__["_dask_token"] = uuid.uuid4().hex
+        return token
 
     def run(self) -> TrackResult:
         """The serial run: ``track`` on a fresh copy of the solver."""

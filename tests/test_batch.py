@@ -309,3 +309,11 @@ def test_lockstep_groups_stay_within_the_workspace_bound(nominal, exact, monkeyp
     monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", row // 2)
     with pytest.raises(fp.ParameterError, match="GiB of workspace"):
         tasks[0].run()
+
+
+def test_dask_names_each_task_by_its_own_token(nominal, exact):
+    tokenize = pytest.importorskip("dask.base").tokenize
+    a, b = _tasks(nominal, exact)[:2]
+    twin = TrackTask(a.robot, a.plant, a.targets, a.q0, a.solver, a.schedule)
+    assert tokenize(a) == tokenize(a)  # one object keeps its key
+    assert len({tokenize(a), tokenize(b), tokenize(twin)}) == 3  # never merged with another
