@@ -149,6 +149,22 @@ def test_wrap_turns_converged_joints_into_the_limits_or_restarts():
         assert res.converged and np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper)
 
 
+@pytest.mark.parametrize("name", ["pinv", "dls", "jt", "fpi-krylov"])
+def test_wrap_returns_a_q_within_the_limits_when_no_start_converged(name):
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    plant = fp.ModelPlant(ur5)
+    rng = np.random.default_rng(21)
+    unreachable = ur5.pose12(ur5.middle_configuration())
+    unreachable[9:] += 5.0  # [m], far beyond the reach: no start can converge
+    for target in [unreachable, *_targets(ur5, 4, seed=22)]:
+        point = PointIK(ur5, plant, fp.make_solver(name), tol_position=TOL,
+                        tol_orientation=TOL, max_iter=3, joint_limits="wrap", restarts=2)  # fmt: skip
+        res, _ = point.solve(target, ur5.random_configuration(rng) * 4.0)  # starts far outside
+        assert np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper), (name, res.status)
+        reached = ur5.pose12(res.q)  # the errors are those of the returned q
+        assert res.position_error == pytest.approx(np.linalg.norm(reached[9:] - target[9:]))
+
+
 def test_an_unknown_point_ik_limit_mode_lists_the_valid_ones(panda):
     with pytest.raises(ParameterError, match="ignore, clamp, wrap"):
         PointIK(panda, fp.ModelPlant(panda), joint_limits="soft")

@@ -196,9 +196,30 @@ class PointIK:
             if best is None or result.position_error < best.position_error:
                 best = result
             if deadline is not None and time.perf_counter() > deadline:
-                return best, attempt + 1
+                return self._within(best), attempt + 1
         assert best is not None
-        return best, self.restarts + 1
+        return self._within(best), self.restarts + 1
+
+    def _within(self, result: SolveResult) -> SolveResult:
+        """A result that did not converge, moved into the limits when ``wrap`` let it out.
+
+        Unclamped steps may leave the limits (a winding start, a diverging one): its q turns
+        by whole turns toward the limits and is then clamped, and its errors are measured
+        again there, so "wrap" never returns a q outside the limits, converged or not.
+        """
+        if not self.wrap or result.converged:
+            return result
+        moved = np.empty_like(result.q)
+        wrap_turns(result.q, self._lo_limit, self._hi_limit, self._turns, moved)
+        moved = np.clip(moved, self._lo_limit, self._hi_limit)
+        if np.array_equal(moved, result.q):
+            return result
+        f = self.plant.measure(moved)
+        return dataclasses.replace(
+            result, q=moved, position_error=float(position_error(self.target_now, f)),
+            orientation_error=float(orientation_error(self.target_now, f)),
+            measurements=result.measurements + 1,
+        )  # fmt: skip
 
     def _start(self, target, q0, deadline) -> SolveResult:
         self.target_now = target
