@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="start configuration, comma list [rad or m] (default 'home': the middle of the "
         "joint ranges +- offsets, the least singular with the tool above the base)",
     )
-    add_solver_options(p, default="dls", point_ik=True)
+    add_solver_options(p, default="pinv", point_ik=True)
     g = p.add_argument_group("stopping")
     g.add_argument(
         "--tol-position",
@@ -252,7 +252,7 @@ def _remedy(args: argparse.Namespace, res) -> str:
     if res.iterations >= args.max_iter:
         hints.append(f"a larger --max-iter (now {args.max_iter})")
     if args.solver not in ("dls", "pinv"):
-        hints.append("--solver dls")
+        hints.append("--solver pinv")
     if args.joint_limits == "clamp":
         hints.append("check that the target is reachable within the joint limits")
     return f"not converged ({res.status}); try " + ", or ".join(hints)
