@@ -62,6 +62,45 @@ def with_noise(
     return pose12(rotation, position)
 
 
+class NoiseDraws:
+    """Sensor noise drawn ahead for a run that applies it itself (the compiled lane).
+
+    The same normals, in the same order, as that many calls of :func:`with_noise` with the
+    same generator: numpy's Generator gives the same normals drawn in one block as one
+    reading at a time (tested).
+
+    Attributes:
+        values: Shape (measurements, 6), C order: row m is the rotation vector w [rad] of
+            reading m (R · exp([w]x)) and its position offset [m]; zeros for a level that
+            is 0 (nothing is drawn for it).
+    """
+
+    def __init__(
+        self, rng: np.random.Generator, measurements: int, std_rotation: float,
+        std_position: float,
+    ):  # fmt: skip
+        self._rng = rng
+        self._width = 3 * (std_rotation > 0) + 3 * (std_position > 0)
+        state = rng.bit_generator.state
+        z = rng.standard_normal((measurements, self._width))
+        rng.bit_generator.state = state  # commit() advances it by what was used
+        self.values = np.zeros((measurements, 6))
+        if std_rotation > 0:
+            self.values[:, :3] = std_rotation * z[:, :3]
+        if std_position > 0:
+            self.values[:, 3:] = std_position * z[:, self._width - 3 :]
+        self._committed = False
+
+    def commit(self, used: int) -> None:
+        """Advances the generator past the first ``used`` readings' draws (once)."""
+        if self._committed:
+            raise ParameterError("these noise draws were already committed")
+        if not 0 <= used <= len(self.values):
+            raise ParameterError(f"used must be in [0, {len(self.values)}], got {used}")
+        self._committed = True
+        self._rng.standard_normal((used, self._width))
+
+
 class ModelPlant:
     """A plant that measures with a model, optionally with Gaussian sensor noise.
 
@@ -101,21 +140,40 @@ class ModelPlant:
     def kinematics_buffers(self) -> KinematicsBuffers | None:
         """The compiled lane's way past :meth:`measure`, when it measures the same.
 
-        For a noise-free ModelPlant (zero noise levels; not a subclass overriding
-        :meth:`measure`) of a robot without continuous joints: fresh
-        :class:`~fpik_pin.robot.KinematicsBuffers` of the plant's robot (their own Pinocchio
-        data, never shared with the nominal robot or with another run). After their
-        ``forward(q)``, the parent joint's placement composed with the frame's offset is the
-        pose :meth:`measure` returns, to rounding. The caller adds its measurements to
-        :attr:`calls`. None when the shortcut does not apply.
+        For a ModelPlant (not a subclass overriding :meth:`measure`) of a robot without
+        continuous joints: fresh :class:`~fpik_pin.robot.KinematicsBuffers` of the plant's
+        robot (their own Pinocchio data, never shared with the nominal robot or with another
+        run). After their ``forward(q)``, the parent joint's placement composed with the
+        frame's offset is the pose :meth:`measure` returns, to rounding, before its noise: a
+        :attr:`noisy` plant's caller adds the draws of :meth:`draw_noise` as
+        :func:`with_noise` does. The caller adds its measurements to :attr:`calls`. None when
+        the shortcut does not apply.
         """
-        if (
-            not self._noise_free
-            or type(self).measure is not ModelPlant.measure
-            or self.robot.has_continuous
-        ):
+        if type(self).measure is not ModelPlant.measure or self.robot.has_continuous:
             return None
         return self.robot.kinematics_buffers()
+
+    @property
+    def noisy(self) -> bool:
+        """Whether :meth:`measure` adds noise (a noise level is > 0)."""
+        return not self._noise_free
+
+    def draw_noise(self, measurements: int) -> NoiseDraws | None:
+        """The noise of the next ``measurements`` readings, drawn ahead (None: noise-free).
+
+        Row m holds what :meth:`measure` would draw for its m-th reading from now, in its
+        order (the rotation vector, then the position offset). The generator is left as it
+        was: :meth:`NoiseDraws.commit` then advances it past the readings actually taken, so
+        later readings continue the stream as if :meth:`measure` had made them.
+
+        Args:
+            measurements: How many readings to draw for (an upper bound), ≥ 0.
+        """
+        if self._noise_free:
+            return None
+        measurements = checks.whole("measurements", measurements)
+        return NoiseDraws(self._rng, measurements, self.noise_std_rotation,
+                          self.noise_std_position)  # fmt: skip
 
     @property
     def _noise_free(self) -> bool:
@@ -147,4 +205,4 @@ class ModelPlant:
         }
 
 
-__all__ = ["MeasurementError", "ModelPlant", "Plant", "with_noise"]
+__all__ = ["MeasurementError", "ModelPlant", "NoiseDraws", "Plant", "with_noise"]

@@ -122,9 +122,10 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         # One plant object for several runs of a group: each run still gets its own data.
         task = _tasks(nominal, exact)[0]
         shared = run_chunk([task] * 3)
-    # The twins and the diverging FPI (4 runs, one grid) in twos, the 7-point run alone, the
-    # pinv run (its own kernel) alone; then the three copies of one task.
-    assert sizes == [2, 2, 1, 1, 2, 1]
+    # The noisy run alone as it comes (never grouped); the twins and the diverging FPI (4 runs,
+    # one grid) in twos, the 7-point run alone, the pinv run (its own kernel) alone; then the
+    # three copies of one task.
+    assert sizes == [1, 2, 2, 1, 1, 2, 1]
     for a, b in zip(chunk, serial, strict=True):
         _assert_identical(a, b)
     for result in shared:

@@ -278,7 +278,7 @@ def test_generic_lane_matches_the_compiled_lane(nominal, exact, counter_rotation
 def test_a_zero_noise_model_plant_with_a_generator_takes_the_compiled_lane(nominal, exact):
     plant = fp.ModelPlant(exact, 0.0, 0.0, rng=np.random.default_rng(1))
     assert plant.kinematics_buffers() is not None
-    assert fp.ModelPlant(exact, 1e-6, rng=np.random.default_rng(1)).kinematics_buffers() is None
+    assert not plant.noisy and plant.draw_noise(5) is None  # nothing to draw ahead
     targets = scenario1_targets(nominal, 10)
     a = _run(fp.FPISolver(), nominal, exact, targets, plant=plant)
     b = _run(fp.FPISolver(), nominal, exact, targets)

@@ -100,13 +100,13 @@ def lockstep_step(tab, W, i, k, kernel):
     """Iteration i (at grid point k) of every live run of a group; returns how many stopped.
 
     Measures each live run's plant (from the Pinocchio data its ``forwardKinematics``
-    filled), then :func:`advance`.
+    filled; reading i, as the reading at q0 is 0), then :func:`advance`.
     """
     stopped = 0
     for b in range(W.shape[0]):
         if W[b, 0] == 0.0:
             continue
-        measure(tab, b, W, tab[b, T_XM])
+        measure(tab, b, W, tab[b, T_XM], i)
         if advance(tab, W, b, i, k, kernel) != OK:
             stopped += 1
     return stopped
@@ -120,7 +120,7 @@ STALL_GAIN = 0.01
 
 @jit
 def point_step(tab, W, i, kernel, tol_p, tol_o, probe):
-    """Point IK's iteration i of the one run of ``W``: measure, test, step.
+    """Point IK's iteration i of the one run of ``W`` (a noise-free plant): measure, test, step.
 
     Returns :data:`REACHED` when the measured pose is within tol_p [m] and tol_o [rad] of the
     target (nothing stepped), :data:`STALLED` when ``probe = [patience, best, since]`` says
@@ -128,7 +128,7 @@ def point_step(tab, W, i, kernel, tol_p, tol_o, probe):
     never), minus the commit rule's code when the step was refused, else :data:`STEPPED`.
     The error for stalls is max(position / tol_p, orientation / tol_o).
     """
-    measure(tab, 0, W, tab[0, T_XM])
+    measure(tab, 0, W, tab[0, T_XM], 0)
     ep, eo = pose_errors(W, 0, tab[0, T_TARGETS], tab[0, T_XM])
     if ep <= tol_p and eo <= tol_o:
         return REACHED
@@ -146,5 +146,5 @@ def point_step(tab, W, i, kernel, tol_p, tol_o, probe):
 @jit
 def point_errors(tab, W):
     """The one run's measured pose at its q (into its xm) and its errors to the target."""
-    measure(tab, 0, W, tab[0, T_XM])
+    measure(tab, 0, W, tab[0, T_XM], 0)
     return pose_errors(W, 0, tab[0, T_TARGETS], tab[0, T_XM])

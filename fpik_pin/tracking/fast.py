@@ -2,7 +2,7 @@
 
 A run goes here when its solver offers a compiled kernel
 (:meth:`~fpik_pin.solvers.base.Solver.compiled_step`), its plant hands out kinematics buffers
-(:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a noise-free model plant), the nominal
+(:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a model plant), the nominal
 robot has no continuous joints (the kernels write fpik_pin's q as Pinocchio's) and only the
 grid points are recorded. Per iteration, for one run or a lockstep group: one compiled call
 (:func:`fpik_pin.kernels.lockstep.lockstep_step`) makes every run's measurement, step and commit,
@@ -11,8 +11,15 @@ nominal model's ``computeJointJacobians``, each routine for all runs back to bac
 statuses and results are the driver's (:func:`fpik_pin.tracking.driver.drive`).
 
 The measured frame pose is composed in the kernel from the parent joint's placement and the
-frame's offset, so it can differ from :meth:`ModelPlant.measure` in the last bit. A run's
-numbers do not depend on the other runs of its group.
+frame's offset, so it can differ from :meth:`ModelPlant.measure` in the last bit. A noisy
+model plant's noise is drawn ahead, one row per reading the run can take
+(:meth:`~fpik_pin.plant.ModelPlant.draw_noise`: the normals ``measure`` would draw, in its
+order), and the kernel applies row m to reading m as :func:`~fpik_pin.plant.with_noise` does;
+when the run ends the plant's generator is advanced past the readings taken, so the next run on
+that plant continues the stream as in the generic lane. A run's numbers do not depend on the
+other runs of its group; a noisy run is never grouped (two runs sharing a generator would need
+the first's readings counted before the second's are drawn), so ``track_batch`` runs it alone,
+in task order.
 """
 
 from __future__ import annotations
@@ -52,15 +59,31 @@ def group_size(run: Run) -> int:
 
 
 _step = lockstep.lockstep_step
+
+
+def _address(values: np.ndarray, shape: tuple[int, int]) -> int:
+    """The address of C-ordered float64 ``values`` of ``shape``, which a kernel reads."""
+    if not (values.shape == shape and values.flags.c_contiguous and values.dtype == np.float64):
+        raise RuntimeError(f"noise draws must be C-ordered float64 of shape {shape}")
+    return values.ctypes.data
 _NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
-def fusable(run: Run) -> bool:
-    """Whether the compiled lane runs this (the generic lane's numbers, to rounding)."""
+def noisy(run: Run) -> bool:
+    """Whether the run's plant adds noise that the compiled lane draws ahead."""
+    return bool(getattr(run.plant, "noisy", False))
+
+
+def fusable(run: Run, noise: bool = True) -> bool:
+    """Whether the compiled lane runs this (the generic lane's numbers, to rounding).
+
+    ``noise``: whether a noisy model plant may take it (point IK's loop has no noise).
+    """
     buffers = getattr(run.plant, "kinematics_buffers", None)
     compiled = run.solver.compiled_step()
     return (
         run.record == "grid"
+        and (noise or not noisy(run))
         and compiled is not None
         and compiled.core in lockstep.KERNELS
         and not run.robot.has_continuous
@@ -71,8 +94,8 @@ def fusable(run: Run) -> bool:
 
 
 def lockstep_key(run: Run) -> tuple | None:
-    """What runs must share to go in lockstep (None: the run cannot)."""
-    if not fusable(run):
+    """What runs must share to go in lockstep (None: the run cannot; a noisy one runs alone)."""
+    if not fusable(run) or noisy(run):
         return None
     compiled = run.solver.compiled_step()
     return (run.robot.nq, tuple(run.counts), compiled.core, compiled.par.size, compiled.state.size)
@@ -114,6 +137,7 @@ class CompiledLane:
         tab[:, kc.T_Q : kc.T_Q + len(kc.FIELDS)] = [at[name] for name in kc.FIELDS]
         tab[:, kc.T_NDIAG] = self.n_diag
         self.buffers, self.plants, self.nominals = [], [], []
+        self.noise = [run.plant.draw_noise(1 + self.total) if noisy(run) else None for run in runs]
         for b, (run, compiled) in enumerate(zip(runs, self.compiled, strict=True)):
             nominal = run.robot.kinematics_buffers()
             real = run.plant.kinematics_buffers()
@@ -128,6 +152,8 @@ class CompiledLane:
             w[at["targets"] : at["q_rec"]] = run.targets.reshape(-1)
             w[at["limits"] : at["limits"] + 2 * n] = run.limits
             tab[b, kc.T_CLAMP] = run.joint_limits == "clamp"
+            if self.noise[b] is not None:
+                tab[b, kc.T_NOISE] = _address(self.noise[b].values, (1 + self.total, 6))
             if compiled.exact is not None:
                 # The solver reads the exact model: the plant's Jacobians, no nominal call.
                 w[at["offset"] : at["offset"] + 12] = real.offset
@@ -147,6 +173,8 @@ class CompiledLane:
         self.W, self.tab = W, tab
         self.kernel = lockstep.kernel_id(c0.core)
         self.iterations = [self.total] * B
+        # Reading m of a grid point's record: the iterations made so far (see kc.measure).
+        self._readings = np.cumsum(first.counts)
         self.done = [K] * B
         self.live_runs = list(range(B))
         w = W[0]  # the watched run's records, (K, n) and (K, 12) views
@@ -222,7 +250,7 @@ class CompiledLane:
 
     def record(self, k: int) -> None:
         """See :meth:`~fpik_pin.tracking.driver.Lane.record`."""
-        kc.lockstep_record(self.tab, self.W, k)
+        kc.lockstep_record(self.tab, self.W, k, self._readings[k])
         if self.view is not None:
             q_rec, m_rec = self._watched
             self.view.update(q_rec[k], self.runs[0].targets[k], m_rec[k])
@@ -234,6 +262,8 @@ class CompiledLane:
         compiled, run = self.compiled[b], self.runs[b]
         compiled.state[:] = w[at["st"] : at["xm"]]
         run.plant.calls += 1 + it
+        if self.noise[b] is not None:
+            self.noise[b].commit(1 + it)  # the generator as after 1 + it readings
         diag = w[at["diag"] : at["diag"] + self.n_diag * self.total].reshape(self.total, -1)
         keys = (*compiled.diag_keys, "step_norm")
         diagnostics = {key: diag[:it, c].copy() for c, key in enumerate(keys)}

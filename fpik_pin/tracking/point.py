@@ -245,7 +245,7 @@ class PointIK:
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
         if self.compiled_ok is None:
-            self.compiled_ok = fast.fusable(run)
+            self.compiled_ok = fast.fusable(run, noise=False)
         return self._compiled(run, deadline) if self.compiled_ok else self._generic(run, deadline)
 
     def _wrapped(self, result: SolveResult) -> SolveResult:
