@@ -16,6 +16,7 @@ from lxml import etree
 
 import fpik_pin as fp
 from fpik_pin.cli import main
+from fpik_pin.plant import with_noise
 
 #: Finite-difference step for Jacobian checks [rad or m].
 FD_STEP = 1e-6
@@ -58,6 +59,24 @@ class Sensor:
     def measure(self, q):
         self.calls += 1
         return self._robot.pose12(q)
+
+
+class NoisySensor(Sensor):
+    """A noisy plant with only ``nq`` and ``measure``: ``ModelPlant``'s noise, the generic lane.
+
+    ``with_noise`` with the same generator and levels, so it reads what
+    ``fp.ModelPlant(robot, std_position, std_rotation, rng)`` reads; its levels have
+    ModelPlant's names (``SecantSolver.from_plant`` reads them).
+    """
+
+    def __init__(self, robot, std_position, std_rotation, rng):
+        super().__init__(robot)
+        self.noise_std_position, self.noise_std_rotation = std_position, std_rotation
+        self.rng = rng
+
+    def measure(self, q):
+        x = super().measure(q)
+        return with_noise(x, self.rng, self.noise_std_position, self.noise_std_rotation)
 
 
 def finite_difference_jacobian(robot: fp.Robot, q: np.ndarray, h: float = FD_STEP) -> np.ndarray:

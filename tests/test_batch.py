@@ -132,6 +132,27 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         _assert_identical(result, serial[0])
 
 
+def test_runs_sharing_a_noise_generator_read_the_serial_stream(nominal, exact):
+    """Noisy runs go alone, in task order: a shared generator gives what serial runs read."""
+    targets = scenario1_targets(nominal, 6)
+
+    def tasks():
+        rng = np.random.default_rng(8)
+        shared = fp.ModelPlant(exact, 1e-4, 1e-4, rng=rng)
+        also = fp.ModelPlant(exact, 1e-5, 0.0, rng=rng)  # another plant, the same generator
+        return [
+            TrackTask(nominal, shared, targets, Q0, fp.FPISolver(), SCHEDULE),
+            TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, fp.FPISolver(), SCHEDULE),
+            TrackTask(nominal, also, targets, Q0, fp.PseudoinverseSolver(), SCHEDULE),
+            TrackTask(nominal, shared, targets, Q0 + 0.01, fp.FPISolver(), SCHEDULE),
+        ]
+
+    serial = [task.run() for task in tasks()]
+    for a, b in zip(run_chunk(tasks()), serial, strict=True):
+        _assert_identical(a, b)
+    assert len({tuple(r.measured[-1]) for r in serial}) == 4  # the noise differs run to run
+
+
 def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     targets = scenario1_targets(nominal, 15)
     # Started near the divergence bound with a large gain, |q| crosses it part way through.

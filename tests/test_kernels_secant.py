@@ -26,7 +26,7 @@ from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import with_noise
 from fpik_pin.solvers.secant import CompiledSecantSolver
 from fpik_pin.tracking import fast
-from tests.helpers import Q0, Sensor, scenario1_targets
+from tests.helpers import Q0, NoisySensor, Sensor, scenario1_targets
 
 #: A twin's proposal against the reference's [rad], relative to max(1, |Δq|), where the
 #: reference is well conditioned: the two sum products in different orders.
@@ -190,25 +190,30 @@ def test_whole_runs_match_the_generic_lane(arms, arm, joint_limits):
     assert fp.metrics.summary(twin)["position_rms"] < 1e-6
 
 
-def test_the_compiled_solver_runs_the_twin_on_noisy_plants(arms):
+def test_noisy_runs_of_the_twin_match_the_reference_in_either_lane(arms):
+    """The twin on a noisy ModelPlant (the compiled lane) and through CompiledSecantSolver on a
+    noisy sensor (the generic lane) against the reference on that sensor, the same noise."""
     nominal, exact = arms["paper"]
     targets = scenario1_targets(nominal, 20)
 
-    def run(cls, q_start):
-        plant = fp.ModelPlant(exact, 1e-5, 1e-5, rng=np.random.default_rng(2))
+    def run(cls, q_start, plant=None):
+        plant = plant or NoisySensor(exact, 1e-5, 1e-5, np.random.default_rng(2))
         return fp.track(nominal, plant, targets, q_start, cls.from_plant(plant), SCHEDULE)
 
-    twin, ref = run(CompiledSecantSolver, Q0), run(fp.SecantSolver, Q0)
-    assert twin.status == ref.status == "ok"
-    assert np.any(twin.diagnostics["probe"] > 0)
-    sensitivity = _sensitivity(lambda q_: run(fp.SecantSolver, q_).q, ref.q, Q0)
-    np.testing.assert_allclose(
-        twin.q, ref.q, rtol=0, atol=max(1e-12, SENSITIVITY_FACTOR * sensitivity)
-    )
-    for key in ks.DIAG_KEYS:
-        np.testing.assert_allclose(
-            twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5, atol=1e-9
-        )
+    ref = run(fp.SecantSolver, Q0)
+    compiled = run(fp.SecantSolver, Q0, fp.ModelPlant(exact, 1e-5, 1e-5, np.random.default_rng(2)))
+    generic = run(CompiledSecantSolver, Q0)
+    assert compiled.status == generic.status == ref.status == "ok"
+    assert np.any(ref.diagnostics["probe"] > 0)
+    tol = max(1e-12, SENSITIVITY_FACTOR * _sensitivity(lambda q_: run(fp.SecantSolver, q_).q,
+                                                       ref.q, Q0))  # fmt: skip
+    for twin in (compiled, generic):
+        np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
+        np.testing.assert_allclose(twin.measured, ref.measured, rtol=0, atol=tol)
+        for key in ks.DIAG_KEYS:
+            np.testing.assert_allclose(
+                twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5, atol=1e-9
+            )
 
 
 def test_the_secant_takes_the_compiled_lane_and_joins_lockstep_groups(arms):

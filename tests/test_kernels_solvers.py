@@ -9,6 +9,8 @@ far its step moves when q moves by one part in 1e15 (three random nudges).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -25,7 +27,7 @@ from fpik_pin.solvers import (
     TruncatedSVDSolver,
 )
 from fpik_pin.tracking import fast
-from tests.helpers import Q0, Sensor, scenario1_targets
+from tests.helpers import Q0, NoisySensor, Sensor, scenario1_targets
 
 #: Agreement of a well-conditioned step, relative to the step's scale max(1, |Δq|).
 REFERENCE_TOL = 1e-12
@@ -163,6 +165,61 @@ def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
     np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
     if joint_limits == "clamp":
         assert np.all(twin.q >= nominal.lower) and np.all(twin.q <= nominal.upper)
+
+
+#: Sensor noise of the noisy-lane runs [m and rad], and its seed.
+NOISE, NOISE_SEED = 1e-5, 21
+
+
+def _row_sensitivity(run, reference, q):
+    """As :func:`_sensitivity`, per grid point (never less than at an earlier one)."""
+    rng, worst = np.random.default_rng(0), np.zeros(len(reference))
+    for _ in range(3):
+        nudged = run(q + NUDGE * np.maximum(1.0, np.abs(q)) * rng.standard_normal(q.size)).q
+        if nudged.shape == reference.shape:
+            worst = np.maximum(worst, np.abs(nudged - reference).max(axis=1))
+    return np.maximum.accumulate(worst)
+
+
+#: The noisy-lane runs' solvers: the paper's FPI too.
+NOISY_SOLVERS = {**SOLVERS, "fpi": lambda exact, W: fp.FPISolver(F=F, W=W)}
+
+
+@pytest.mark.parametrize("name", list(NOISY_SOLVERS))
+def test_noisy_model_plants_match_the_generic_lane(arms, name):
+    """A noisy ModelPlant in the compiled lane against the same noise read by the generic lane.
+
+    The plant's generator then stands where the generic lane's does, so a second run on the
+    same plant reads the same continued stream in both lanes.
+    """
+    nominal, exact = arms["paper"]
+    make = NOISY_SOLVERS[name]
+    targets = scenario1_targets(nominal, 30)
+    plant = fp.ModelPlant(exact, NOISE, NOISE, rng=np.random.default_rng(NOISE_SEED))
+    sensor = NoisySensor(exact, NOISE, NOISE, np.random.default_rng(NOISE_SEED))
+    run = TrackTask(nominal, plant, targets, Q0, make(exact, None), SCHEDULE).prepared()
+    assert fast.fusable(run) and fast.lockstep_key(run) is None  # compiled, never grouped
+    for start in (Q0, Q0 + 0.01):  # the second run continues each plant's stream
+        stream = copy.deepcopy(sensor.rng)  # where this run's readings start
+
+        def reference(q_, stream=stream):
+            noisy = NoisySensor(exact, NOISE, NOISE, copy.deepcopy(stream))
+            return _run(nominal, noisy, make, exact, q_, targets)
+
+        calls = plant.calls
+        twin = _run(nominal, plant, make, exact, start, targets)
+        ref = _run(nominal, sensor, make, exact, start, targets)
+        assert twin.status == ref.status
+        assert twin.measurements == ref.measurements == plant.calls - calls
+        q = ref.q[-1]
+        np.testing.assert_array_equal(plant.measure(q), sensor.measure(q))  # the same next draw
+        # Per grid point: some solvers amplify a rounding difference over a run (under noise
+        # fpi-krylov-2 and broyden by 1e13); the well-conditioned ones are held to 1e-12.
+        tol = np.maximum(
+            REFERENCE_TOL, SENSITIVITY_FACTOR * _row_sensitivity(reference, ref.q, start)
+        )
+        assert np.all(np.abs(twin.q - ref.q) <= tol[:, None])
+        assert np.all(np.abs(twin.measured - ref.measured) <= tol[:, None])
 
 
 def test_every_solver_takes_the_compiled_lane(arms):

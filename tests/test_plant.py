@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.plant import with_noise
 from fpik_pin.pose import check_pose12, orientation_error, position_error
 
 NOISE_SAMPLES = 400
@@ -51,3 +53,44 @@ def test_negative_or_nan_noise_is_rejected(exact, kwargs):
 def test_bad_q_is_a_measurement_error(exact):
     with pytest.raises(fp.MeasurementError, match="expects shape"):
         fp.ModelPlant(exact).measure(np.zeros(3))
+
+
+#: Readings drawn ahead in the draw-ahead tests.
+DRAWN = 50
+
+
+@pytest.mark.parametrize("levels", [(1e-3, 2e-3), (1e-3, 0.0), (0.0, 2e-3)])
+def test_noise_drawn_ahead_is_what_measure_would_draw(exact, levels):
+    """One block of normals equals with_noise's draws one reading at a time, in its order."""
+    std_p, std_r = levels
+    plant = fp.ModelPlant(exact, std_p, std_r, rng=np.random.default_rng(9))
+    draws = plant.draw_noise(DRAWN)
+    assert plant.noisy and draws.values.shape == (DRAWN, 6)
+    rng = np.random.default_rng(9)
+    x = exact.pose12(np.full(8, 0.2))
+    for m in range(DRAWN):
+        w, n = draws.values[m, :3], draws.values[m, 3:]
+        expected = with_noise(x, rng, std_p, std_r)
+        np.testing.assert_array_equal(x[9:] + n, expected[9:])  # the same normals, bit for bit
+        rotated = x[:9].reshape(3, 3) @ pin.exp3(w) if std_r else x[:9]
+        np.testing.assert_array_equal(np.ravel(rotated), expected[:9])
+    # A level of 0 draws nothing: its columns stay zero.
+    assert np.any(draws.values[:, :3]) == (std_r > 0)
+    assert np.any(draws.values[:, 3:]) == (std_p > 0)
+
+
+def test_committed_draws_leave_the_stream_where_measure_would(exact):
+    q = np.full(8, 0.1)
+    plant = fp.ModelPlant(exact, 1e-3, 1e-3, rng=np.random.default_rng(4))
+    twin = fp.ModelPlant(exact, 1e-3, 1e-3, rng=np.random.default_rng(4))
+    draws = plant.draw_noise(DRAWN)
+    np.testing.assert_array_equal(plant.measure(q), twin.measure(q))  # drawing took nothing
+    draws = plant.draw_noise(DRAWN)
+    draws.commit(7)
+    for _ in range(7):
+        twin.measure(q)
+    np.testing.assert_array_equal(plant.measure(q), twin.measure(q))
+    with pytest.raises(fp.ParameterError, match="already committed"):
+        draws.commit(1)
+    with pytest.raises(fp.ParameterError, match="used must be in"):
+        plant.draw_noise(3).commit(4)

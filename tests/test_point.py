@@ -9,7 +9,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.tracking import PointIK, solve, solve_with_restarts
-from tests.helpers import Sensor
+from tests.helpers import NoisySensor, Sensor
 
 #: Point IK's tolerances in these tests [m, rad].
 TOL = 1e-6
@@ -54,6 +54,18 @@ def test_compiled_and_generic_point_ik_agree(panda, make, joint_limits):
         np.testing.assert_allclose(panda.pose12(a.q), panda.pose12(b.q), rtol=0, atol=2 * TOL)
         if a.converged:
             assert a.position_error <= TOL and a.orientation_error <= TOL
+
+
+def test_point_ik_reads_a_noisy_model_plant_through_measure(panda):
+    """Point IK's compiled loop has no noise: a noisy plant takes the generic loop, its noise."""
+    target = panda.pose12(panda.middle_configuration() + 0.2)
+    kw = dict(tol_position=1e-3, tol_orientation=1e-3, max_iter=30)
+    a = solve(panda, fp.ModelPlant(panda, 1e-4, 1e-4, np.random.default_rng(6)), target,
+              panda.middle_configuration(), **kw)  # fmt: skip
+    b = solve(panda, NoisySensor(panda, 1e-4, 1e-4, np.random.default_rng(6)), target,
+              panda.middle_configuration(), **kw)  # fmt: skip
+    assert a.status == b.status and a.measurements == b.measurements
+    np.testing.assert_array_equal(a.q, b.q)  # the same loop and readings, bit for bit
 
 
 def test_restarts_are_drawn_within_the_limits_and_repeat(panda):

@@ -66,6 +66,8 @@ def _address(values: np.ndarray, shape: tuple[int, int]) -> int:
     if not (values.shape == shape and values.flags.c_contiguous and values.dtype == np.float64):
         raise RuntimeError(f"noise draws must be C-ordered float64 of shape {shape}")
     return values.ctypes.data
+
+
 _NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
