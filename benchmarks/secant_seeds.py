@@ -6,11 +6,10 @@
 Every case of the noise study (S1-S5, the four singularity studies, the panda and ur5 twins),
 noise-free and at each σ, the secant once per probe seed and the oracle and pinv once (their
 numbers do not depend on the seed), through ``fpik_pin.experiments.noise.run_case``. The secant
-runs its compiled twin: noise-free in the compiled lane, noisy in the generic lane through
-``CompiledSecantSolver`` (a noisy plant has no compiled measurement); ``--reference`` runs
-the noisy ones on the numpy reference instead (about 15x slower). Each finished run is appended to
-``--runs`` (JSON lines) at once, so an interrupted sweep keeps what it did and a rerun skips
-it; the table (``goal_table``: median [min, max] over seeds) goes to ``--out``.
+runs its compiled twin in the compiled lane, noisy runs included (the plant's noise drawn
+ahead; tests/test_kernels_secant.py checks the twin against the numpy reference on noisy runs).
+Each finished run is appended to ``--runs`` (JSON lines) at once, so an interrupted sweep keeps
+what it did and a rerun skips it; the table (``goal_table``: median [min, max] over seeds) goes to ``--out``.
 """
 
 from __future__ import annotations
@@ -30,8 +29,8 @@ RIVALS = ("oracle", "pinv")
 
 
 def _job(args: tuple) -> dict:
-    case, solver, sigma, seed, twin = args
-    return run_case(case, solver, sigma, probe_seed=seed, twin=twin).__dict__
+    case, solver, sigma, seed = args
+    return run_case(case, solver, sigma, probe_seed=seed).__dict__
 
 
 def _key(case: str, solver: str, sigma: float, seed: int) -> tuple:
@@ -47,9 +46,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=Path, default=HERE / "secant_seeds.jsonl")
     parser.add_argument("--out", type=Path, default=HERE / "SECANT_SEEDS.md")
     parser.add_argument("--table-only", action="store_true", help="only write the table")
-    parser.add_argument(
-        "--reference", action="store_true", help="noisy secant runs on the numpy reference"
-    )
     args = parser.parse_args(argv)
     done: dict[tuple, dict] = {}
     if args.runs.exists():
@@ -70,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     todo = [] if args.table_only else [j for j in jobs if j not in done]
     load0 = os.getloadavg()
     with ProcessPoolExecutor(max_workers=args.workers) as pool, args.runs.open("a") as out:
-        futures = {pool.submit(_job, (*job, not args.reference)): job for job in todo}
+        futures = {pool.submit(_job, job): job for job in todo}
         for n, future in enumerate(as_completed(futures), 1):
             rec = future.result()
             done[futures[future]] = rec

@@ -8,8 +8,10 @@ The tasks are cut into chunks, one per submission. Inside a chunk, runs of the c
 (:mod:`fpik_pin.tracking.fast`: a solver with a compiled kernel on a noise-free model plant)
 that share the kernel, grid and schedule go in lockstep, in groups of at most
 :data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call for all of them, then one
-Python pass over the runs per Pinocchio routine. Every result is bit-identical to the serial
-``track`` call of the same task (only ``wall_time`` differs).
+Python pass over the runs per Pinocchio routine. The other runs (noisy model plants in the
+compiled lane alone, everything else in the generic lane) run one by one as they come, so
+tasks that share a noise generator read it in task order. Every result is bit-identical to
+the serial ``track`` call of the same task (only ``wall_time`` differs).
 """
 
 from __future__ import annotations

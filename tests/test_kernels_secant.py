@@ -6,7 +6,9 @@ gets the same q, reading, target and commanded q (a probe's take-back needs the 
 bit for bit) and its proposal and diagnostics must match. Its state evolves on its own, so the
 comparison covers the filters' whole history. Whole runs go through ``track`` in the compiled
 lane against the generic lane (within the reference's own rounding sensitivity, as
-tests/test_kernels_solvers.py asks of every twin), and in lockstep groups against serial runs.
+tests/test_kernels_solvers.py asks of every twin; noisy runs too, in the compiled lane and
+through ``CompiledSecantSolver`` in the generic one), and in lockstep groups against serial
+runs.
 """
 
 from __future__ import annotations

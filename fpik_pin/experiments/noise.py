@@ -40,7 +40,6 @@ from fpik_pin.pose import orientation_error, position_error
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import SOLVERS, SecantSolver, Solver, make_solver
-from fpik_pin.solvers.secant import CompiledSecantSolver
 from fpik_pin.tracking import PAPER_SCHEDULE, track
 
 #: Noise levels of the issue's goals [m and rad].
@@ -88,10 +87,9 @@ def case_inputs(key: str, quick: bool = False) -> dict:
     return {**inputs, "nominal": nominal, "exact": exact}
 
 
-def _solver(name: str, plant: ModelPlant, F, W, probe_seed: int, twin: bool = False) -> Solver:
+def _solver(name: str, plant: ModelPlant, F, W, probe_seed: int) -> Solver:
     if name == SecantSolver.name:
-        cls = CompiledSecantSolver if twin else SecantSolver
-        return cls.from_plant(plant, F=F, W=W, probe_seed=probe_seed)
+        return SecantSolver.from_plant(plant, F=F, W=W, probe_seed=probe_seed)
     return make_solver(name, plant=plant, F=F, W=W)
 
 
@@ -121,13 +119,11 @@ def run_case(
     *,
     probe_seed: int = 0,
     quick: bool = False,
-    twin: bool = False,
 ) -> CaseRun:
     """One run of a case; the noise stream depends only on (case, σ).
 
-    ``twin``: the secant runs its compiled twin in every lane
-    (:class:`~fpik_pin.solvers.secant.CompiledSecantSolver`), noisy plants included; else
-    noisy runs take its numpy reference (noise-free ones the twin, in the compiled lane).
+    Every solver with a compiled twin runs it, noisy plants included (the compiled lane draws
+    the plant's noise ahead: :meth:`~fpik_pin.plant.ModelPlant.draw_noise`).
     """
     inp = case_inputs(key, quick)
     rng = None
@@ -141,7 +137,7 @@ def run_case(
             plant,
             inp["targets"],
             inp["q0"],
-            _solver(solver, plant, inp["F"], inp["W"], probe_seed, twin),
+            _solver(solver, plant, inp["F"], inp["W"], probe_seed),
             PAPER_SCHEDULE,
             s=inp["s"],
         )

@@ -464,8 +464,9 @@ class CompiledSecantSolver(SecantSolver):
 
     The same parameters and numbers (to the rounding tests/test_kernels_secant.py bounds);
     each step runs :func:`fpik_pin.kernels.secant.step` on the arrays the driver hands over,
-    so noisy or real sensors (the generic lane) get the twin's speed too. Not in the registry:
-    ``SecantSolver`` is the readable reference (the compiled lane already runs the twin).
+    so plants the compiled lane does not take (real or dropping sensors: the generic lane) get
+    the twin's speed too. Not in the registry: ``SecantSolver`` is the readable reference (the
+    compiled lane, noisy model plants included, already runs the twin).
     """
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
