@@ -164,7 +164,8 @@ class ModelPlant:
         Row m holds what :meth:`measure` would draw for its m-th reading from now, in its
         order (the rotation vector, then the position offset). The generator is left as it
         was: :meth:`NoiseDraws.commit` then advances it past the readings actually taken, so
-        later readings continue the stream as if :meth:`measure` had made them.
+        later readings continue the stream as if :meth:`measure` had made them (a run that
+        raises before committing leaves it where it was).
 
         Args:
             measurements: How many readings to draw for (an upper bound), ≥ 0.

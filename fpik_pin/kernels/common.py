@@ -4,7 +4,7 @@ A run of the compiled lane lives in one row ``W[b]`` of a float array and one ro
 of an int64 table: the table holds n, the offsets of the row's fields (:data:`FIELDS`, sized by
 :func:`layout`) and the raw addresses of the Pinocchio arrays the kernels read in place (the
 nominal model's joint Jacobians and the frame's parent-joint placement, the plant's parent-joint
-placement). ``W[b, 0]`` is 1 while the run is live, ``W[b, 1]`` the code it stopped with.
+placement, a noisy plant's noise drawn ahead). ``W[b, 0]`` is 1 while the run is live, ``W[b, 1]`` the code it stopped with.
 
 A solver's kernel ("core") has the signature ``core(W, b, tab, J6w, Rj, pj, k, i)``: iteration
 i at grid point k of run b. It reads q, the measured pose, target k, the frame offset, its
@@ -38,7 +38,7 @@ FIELDS = (
 )  # fmt: skip
 #: Columns of ``tab``: n, the offsets of FIELDS, the Pinocchio addresses (data.J (6, n), the
 #: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width,
-#: the address of the plant's noise draws (0: a noise-free plant; see :func:`measure`).
+#: the address of the plant's noise draws (0: a noise-free plant; see kernels.measure).
 T_N = 0
 T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
     1, 13
@@ -378,74 +378,6 @@ def _as_pointer(typingctx, address):
         return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
 
     return sig, codegen
-
-
-#: Below this angle [rad] :func:`exp3` takes Taylor series, as Pinocchio's exp3 does (ε^¼).
-EXP3_TAYLOR = float(np.finfo(float).eps) ** 0.25
-_EPS2 = float(np.finfo(float).eps) ** 2
-
-
-@inline
-def exp3(w0, w1, w2):
-    """exp([w]x) [rad] row-major as 9 scalars, by Pinocchio's exp3 formula (to rounding)."""
-    t2 = w0 * w0 + w1 * w1 + w2 * w2 + _EPS2
-    t = math.sqrt(t2)
-    if t > EXP3_TAYLOR:
-        ct = math.cos(t)
-        a = math.sin(t) / t
-        c = (1.0 - ct) / t2
-    else:
-        ct = 1.0 - t2 / 2.0
-        a = 1.0 - t2 / 6.0
-        c = 0.5 - t2 / 24.0
-    return (
-        c * w0 * w0 + ct, c * w0 * w1 - a * w2, c * w0 * w2 + a * w1,
-        c * w1 * w0 + a * w2, c * w1 * w1 + ct, c * w1 * w2 - a * w0,
-        c * w2 * w0 - a * w1, c * w2 * w1 + a * w0, c * w2 * w2 + ct,
-    )  # fmt: skip
-
-
-@inline
-def add_noise(W, b, o, nz):
-    """The reading at W[b, o:] as a noisy sensor gives it: R exp([w]x), p + n (nz = w, n)."""
-    e = exp3(nz[0], nz[1], nz[2])
-    for r in range(3):
-        a0 = W[b, o + 3 * r]
-        a1 = W[b, o + 3 * r + 1]
-        a2 = W[b, o + 3 * r + 2]
-        for c in range(3):
-            W[b, o + 3 * r + c] = a0 * e[c] + a1 * e[3 + c] + a2 * e[6 + c]
-    for r in range(3):
-        W[b, o + 9 + r] += nz[3 + r]
-
-
-@inline
-def measure(tab, b, W, o, m):
-    """The plant's reading m (0: at q0, then one per iteration) as a pose12 into W[b, o:].
-
-    Its parent joint's placement, which the plant's forwardKinematics wrote into Pinocchio's
-    memory, composed with the frame offset; for a noisy plant, then its noise draws' row m
-    (:meth:`fpik_pin.plant.ModelPlant.draw_noise`), applied as
-    :func:`fpik_pin.plant.with_noise` does. The caller keeps m below the draws' rows.
-    """
-    Rj = numba.farray(_as_pointer(tab[b, T_PRJ]), (3, 3))
-    pj = numba.carray(_as_pointer(tab[b, T_PPJ]), (3,))
-    frame_pose(Rj, pj, W, b, tab[b, T_POFF], o)
-    if tab[b, T_NOISE] != 0:
-        add_noise(W, b, o, numba.carray(_as_pointer(tab[b, T_NOISE] + 48 * m), (6,)))
-
-
-@jit
-def lockstep_record(tab, W, k, m):
-    """Grid point k's joint position and measured pose (reading m) of every live run."""
-    for b in range(W.shape[0]):
-        if W[b, 0] == 0.0:
-            continue
-        n = tab[b, T_N]
-        at = tab[b, T_QREC] + n * k
-        for j in range(n):
-            W[b, at + j] = W[b, tab[b, T_Q] + j]
-        measure(tab, b, W, tab[b, T_MREC] + 12 * k, m)
 
 
 @inline

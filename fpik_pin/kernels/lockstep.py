@@ -29,9 +29,9 @@ from fpik_pin.kernels.common import (
     commit_rule,
     inline,
     jit,
-    measure,
     pose_errors,
 )
+from fpik_pin.kernels.measure import measure
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
 KERNELS = (

@@ -32,6 +32,7 @@ import numpy as np
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep
+from fpik_pin.kernels import measure as reading
 from fpik_pin.robot import KinematicsBuffers
 from fpik_pin.tracking.driver import Outcome, drive
 from fpik_pin.tracking.result import TrackResult
@@ -59,6 +60,7 @@ def group_size(run: Run) -> int:
 
 
 _step = lockstep.lockstep_step
+_NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
 def _address(values: np.ndarray, shape: tuple[int, int]) -> int:
@@ -66,9 +68,6 @@ def _address(values: np.ndarray, shape: tuple[int, int]) -> int:
     if not (values.shape == shape and values.flags.c_contiguous and values.dtype == np.float64):
         raise RuntimeError(f"noise draws must be C-ordered float64 of shape {shape}")
     return values.ctypes.data
-
-
-_NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
 def noisy(run: Run) -> bool:
@@ -175,7 +174,7 @@ class CompiledLane:
         self.W, self.tab = W, tab
         self.kernel = lockstep.kernel_id(c0.core)
         self.iterations = [self.total] * B
-        # Reading m of a grid point's record: the iterations made so far (see kc.measure).
+        # Reading m of a grid point's record: the iterations made so far (see kernels.measure).
         self._readings = np.cumsum(first.counts)
         self.done = [K] * B
         self.live_runs = list(range(B))
@@ -252,7 +251,7 @@ class CompiledLane:
 
     def record(self, k: int) -> None:
         """See :meth:`~fpik_pin.tracking.driver.Lane.record`."""
-        kc.lockstep_record(self.tab, self.W, k, self._readings[k])
+        reading.lockstep_record(self.tab, self.W, k, self._readings[k])
         if self.view is not None:
             q_rec, m_rec = self._watched
             self.view.update(q_rec[k], self.runs[0].targets[k], m_rec[k])
