@@ -9,11 +9,13 @@ import warnings
 
 import numba
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import fpik_pin as fp
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels.common import DIVERGED, NON_FINITE, OK, commit_proposal
+from fpik_pin.kernels.measure import EXP3_TAYLOR, exp3
 from fpik_pin.rotations import PlaneRotation
 from fpik_pin.solvers.fpi import AbstractRadiusWarning, FPIState, ReferenceFPISolver, reference_step
 from tests.helpers import Q0, Sensor, scenario1_targets
@@ -351,3 +353,21 @@ def test_compiled_track_reports_divergence_like_the_generic_lane(nominal, exact)
     assert result.status == ref.status == generic.status
     assert result.status.startswith("diverged at grid point")
     assert len(result.q) == len(ref.q) == len(generic.q)
+
+
+#: The kernel's exp([w]x) against Pinocchio's exp3, entry by entry: the same formula, so a few
+#: ulps at most (here they agree bit for bit).
+EXP3_TOL = 1e-15
+
+
+def test_the_noise_rotation_is_pinocchios_exp3_on_adversarial_vectors():
+    rng = np.random.default_rng(12)
+    d = rng.standard_normal(3)
+    d /= np.linalg.norm(d)
+    angles = (0.0, 1e-300, 1e-9, EXP3_TAYLOR * (1 - 1e-12), EXP3_TAYLOR * (1 + 1e-12), 1e-3,
+              np.pi - 1e-9, np.pi, 4.0, 50.0)  # fmt: skip
+    vectors = [t * d for t in angles] + [np.array([0.0, 0.0, -1e-7]), np.array([2.0, 0, 0])]
+    vectors += list(rng.normal(0.0, 1e-4, (50, 3))) + list(rng.normal(0.0, 1.0, (50, 3)))
+    for w in vectors:
+        np.testing.assert_allclose(np.reshape(exp3(*w), (3, 3)), pin.exp3(w), rtol=0,
+                                   atol=EXP3_TOL, err_msg=str(w))  # fmt: skip
