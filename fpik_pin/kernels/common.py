@@ -4,7 +4,7 @@ A run of the compiled lane lives in one row ``W[b]`` of a float array and one ro
 of an int64 table: the table holds n, the offsets of the row's fields (:data:`FIELDS`, sized by
 :func:`layout`) and the raw addresses of the Pinocchio arrays the kernels read in place (the
 nominal model's joint Jacobians and the frame's parent-joint placement, the plant's parent-joint
-placement). ``W[b, 0]`` is 1 while the run is live, ``W[b, 1]`` the code it stopped with.
+placement, a noisy plant's noise drawn ahead). ``W[b, 0]`` is 1 while the run is live, ``W[b, 1]`` the code it stopped with.
 
 A solver's kernel ("core") has the signature ``core(W, b, tab, J6w, Rj, pj, k, i)``: iteration
 i at grid point k of run b. It reads q, the measured pose, target k, the frame offset, its
@@ -37,7 +37,8 @@ FIELDS = (
     "limits",
 )  # fmt: skip
 #: Columns of ``tab``: n, the offsets of FIELDS, the Pinocchio addresses (data.J (6, n), the
-#: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width.
+#: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width,
+#: the address of the plant's noise draws (0: a noise-free plant; see kernels.measure).
 T_N = 0
 T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
     1, 13
@@ -45,7 +46,8 @@ T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, 
 T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(13, 18)
 T_CLAMP = 18
 T_NDIAG = 19
-TAB_WIDTH = 20
+T_NOISE = 20
+TAB_WIDTH = 21
 
 
 def layout(
@@ -376,31 +378,6 @@ def _as_pointer(typingctx, address):
         return builder.inttoptr(args[0], ir.PointerType(ir.DoubleType()))
 
     return sig, codegen
-
-
-@inline
-def measure(tab, b, W, o):
-    """The plant's frame pose12 into W[b, o:].
-
-    Its parent joint's placement, which the plant's forwardKinematics wrote into Pinocchio's
-    memory, composed with the frame offset.
-    """
-    Rj = numba.farray(_as_pointer(tab[b, T_PRJ]), (3, 3))
-    pj = numba.carray(_as_pointer(tab[b, T_PPJ]), (3,))
-    frame_pose(Rj, pj, W, b, tab[b, T_POFF], o)
-
-
-@jit
-def lockstep_record(tab, W, k):
-    """Grid point k's joint position and measured pose of every live run of a group."""
-    for b in range(W.shape[0]):
-        if W[b, 0] == 0.0:
-            continue
-        n = tab[b, T_N]
-        at = tab[b, T_QREC] + n * k
-        for j in range(n):
-            W[b, at + j] = W[b, tab[b, T_Q] + j]
-        measure(tab, b, W, tab[b, T_MREC] + 12 * k)
 
 
 @inline
