@@ -86,11 +86,15 @@ def _replay(nominal, exact, targets, q0, solver, *, per_point=4, noise=0.0, drop
             J, Rj, pj, off = nominal.world_jacobians(q)
             ks.step(q, reading, target, J, Rj, pj, off, par, st, qn, d, ws)
             scale = max(1.0, float(np.abs(ref.q - q).max()))
-            # The reference's own rounding sensitivity: its step from q nudged by NUDGE.
+            # The reference's own rounding sensitivity: its step from q and the reading nudged
+            # by NUDGE (one nudge of q alone can miss it where the model is ill-conditioned).
             q_nudged = q + NUDGE * np.maximum(1.0, np.abs(q)) * sensitivity_rng.standard_normal(
                 q.size
             )
-            other = nudged.step(nominal, q_nudged, reading, target)
+            reading_nudged = reading + NUDGE * np.maximum(
+                1.0, np.abs(reading)
+            ) * sensitivity_rng.standard_normal(reading.size)
+            other = nudged.step(nominal, q_nudged, reading_nudged, target)
             tol = max(REPLAY_TOL * scale, SENSITIVITY_FACTOR * float(np.abs(other.q - ref.q).max()))
             worst = max(worst, float(np.abs(qn - ref.q).max()) / tol)
             np.testing.assert_allclose(qn, ref.q, rtol=0, atol=tol, err_msg=f"iteration {it}")

@@ -332,8 +332,9 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                     s += w[b, o_P + (1 + a) * m + 1 + c] * w[b, o_jd + c]
                 spread2 += w[b, o_jd + a] * s
             spread = math.sqrt(max(spread2, 0.0))
-            prior = w[b, o_c + X_PRIOR_L]
-            if spread > w[b, o_c + X_NEED] * prior * math.sqrt(jj):
+            # X_NEED: the threshold on G's uncertainty, absolute (the reference's max of the
+            # prior's fraction and the probe_floor multiple of probe_reach).
+            if spread > w[b, o_c + X_NEED] * math.sqrt(jj):
                 amp = w[b, o_c + X_SNR] * math.sqrt(2.0) * w[b, o_c + X_NOISE_L] / spread
                 amp = min(max(amp, w[b, o_c + X_PMIN]), w[b, o_c + X_PMAX])
                 inside = True

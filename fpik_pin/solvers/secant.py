@@ -57,6 +57,9 @@ ROUNDING = 1e-13
 CGLS_RTOL = 1e-28
 #: Random probe directions drawn at reset from the seeded generator, used in turn (cyclically).
 PROBE_BLOCK = 128
+#: Default ``probe_floor``: a probe must find G's uncertainty at least this many times the level
+#: that probing can reach against the noise (:func:`probe_reach`).
+PROBE_FLOOR = 2.0
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
 
@@ -98,6 +101,18 @@ def cgls(
         p = s + (gamma_new / gamma) * p
         gamma = gamma_new
     return y
+
+
+def probe_reach(drift: float, noise: float, snr: float) -> float:
+    """The smallest uncertainty of G along a direction that probing can keep [units of G].
+
+    A probe of amplitude a, aimed at the signal-to-noise ratio ``snr`` against the uncertainty
+    s (a s = snr √2 noise), divides the variance s² by 1 + snr² but moves the arm 2a (out and
+    back), which lets G drift by ``drift`` · a in every direction: s'² = s²/(1 + snr²) +
+    2 drift² a². That is below s² only while s⁴ > 4 drift² noise² (1 + snr²); below this s a
+    probe adds as much uncertainty as it removes, and probing there would never stop.
+    """
+    return math.sqrt(2.0 * drift * noise * math.sqrt(1.0 + snr * snr))
 
 
 def _vee_log(Q: np.ndarray) -> np.ndarray:
@@ -243,6 +258,9 @@ class SecantSolver(Solver):
     drift = Real(1.0, "change of G per rad of joint motion, relative", ge=0)
     probe_at = Integer(1, "iteration after a target change that may probe", ge=0)
     probe_need = Real(0.05, "probe when G's uncertainty exceeds this fraction of the prior", ge=0)
+    probe_floor = Real(
+        PROBE_FLOOR, "probe only above this multiple of the uncertainty a probe can reach", ge=0
+    )
     probe_snr = Real(3.0, "signal-to-noise ratio a probe aims at", gt=0)
     probe_min = Real(1e-4, "smallest probe", unit="rad", gt=0)
     probe_max = Real(1e-2, "largest probe", unit="rad", gt=0)
@@ -312,7 +330,8 @@ class SecantSolver(Solver):
     def _kernel_constants(self, robot: Robot) -> np.ndarray:
         lin, ang = self._filters
         constants = {
-            "sweeps": self.sweeps, "probe_at": self.probe_at, "need": self.probe_need,
+            "sweeps": self.sweeps, "probe_at": self.probe_at,
+            "need": self._probe_threshold(),
             "snr": self.probe_snr, "pmin": self.probe_min, "pmax": self.probe_max,
             "disc2": self.discrepancy**2, "radius": self.max_step,
             "raw": float(self.raw_reading), "prior_l": lin.prior, "noise_l": lin.noise,
@@ -367,6 +386,12 @@ class SecantSolver(Solver):
 
     # ------------------------------------------------------------------ probing
 
+    def _probe_threshold(self) -> float:
+        """G's uncertainty [m/rad] along a unit joint direction above which a probe pays."""
+        lin = self._filters[0]
+        reach = probe_reach(lin.drift, lin.noise, self.probe_snr)
+        return max(self.probe_need * lin.prior, self.probe_floor * reach)
+
     def _null_direction(self, A: np.ndarray) -> np.ndarray | None:
         """A unit vector (scaled joint coordinates) in the model's null space, or None."""
         # The next vector of the seeded block drawn at reset (the compiled twin reads the same).
@@ -392,7 +417,7 @@ class SecantSolver(Solver):
         joint_dir = self.W**0.5 * v
         lin = self._filters[0]
         spread = lin.uncertainty(joint_dir)
-        if spread <= self.probe_need * lin.prior * math.sqrt(float(joint_dir @ joint_dir)):
+        if spread <= self._probe_threshold() * math.sqrt(float(joint_dir @ joint_dir)):
             return None
         amp = self.probe_snr * math.sqrt(2.0) * lin.noise / spread
         amp = min(max(amp, self.probe_min), self.probe_max)
@@ -491,4 +516,4 @@ class CompiledSecantSolver(SecantSolver):
         return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, d.tolist(), strict=True)))
 
 
-__all__ = ["PROBE_BLOCK", "CompiledSecantSolver", "SecantSolver", "cgls"]
+__all__ = ["PROBE_BLOCK", "PROBE_FLOOR", "CompiledSecantSolver", "SecantSolver", "cgls", "probe_reach"]
