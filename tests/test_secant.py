@@ -13,6 +13,7 @@ from fpik_pin.batch import TrackTask
 from fpik_pin.experiments.runs import arms, scenario_inputs
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.pose import orientation_error, position_error
+from fpik_pin.solvers.secant import CompiledSecantSolver, probe_reach
 from fpik_pin.tracking import fast
 from tests.helpers import Sensor
 
@@ -186,6 +187,43 @@ def test_stays_finite_and_near_the_noise_under_noise_and_drops(nominal, exact, s
     # TRUE error (the tool, not the noisy reading) within a few σ: the issue's goal is 2.5σ RMS.
     assert np.sqrt(np.mean(position_error(targets[10:], true) ** 2)) < 2.5 * sigma
     assert np.sqrt(np.mean(orientation_error(targets[10:], true) ** 2)) < 2.5 * sigma
+
+
+@pytest.mark.parametrize("snr", [1.0, 3.0, 10.0])
+def test_at_the_probe_reach_a_probe_adds_as_much_uncertainty_as_it_removes(snr):
+    drift, noise = 2.5, 1e-4
+    reach = probe_reach(drift, noise, snr)
+
+    def after(s):  # G's variance after a probe and its take-back, from uncertainty s
+        a = snr * np.sqrt(2.0) * noise / s  # the probe's amplitude [rad]
+        return s * s / (1.0 + snr * snr) + 2.0 * (drift * a) ** 2
+
+    assert after(reach) == pytest.approx(reach**2, rel=1e-12)
+    assert after(2.0 * reach) < (2.0 * reach) ** 2
+    assert after(0.5 * reach) > (0.5 * reach) ** 2
+
+
+def test_under_large_noise_probing_stops_where_it_cannot_pay():
+    """The fold stretch at σ = 1e-4: without the reach floor the solver probes at almost every grid
+    point (each probe's own motion regrows the uncertainty it was meant to remove)."""
+    inp = scenario_inputs("singular-8dof")
+    nominal, exact = arms("singular-8dof")
+    points = 150
+
+    def run(**params):
+        plant = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(1))
+        solver = CompiledSecantSolver.from_plant(plant, **params)
+        targets, s = inp["targets"][:points], inp["s"][:points]
+        r = fp.track(nominal, plant, targets, inp["q0"], solver, fp.PAPER_SCHEDULE, s=s)
+        assert r.ok and not r.warnings
+        true = np.array([exact.pose12(q) for q in r.q[10:]])
+        return solver.probes, np.sqrt(np.mean(position_error(targets[10:], true) ** 2))
+
+    unfloored, _ = run(probe_floor=0.0)
+    probes, rms = run()
+    assert unfloored > 0.8 * points
+    assert 0 < probes < 0.1 * points
+    assert rms < 2.5e-4  # the issue's goal, 2.5σ
 
 
 def test_the_model_jacobian_matches_finite_differences_of_the_learned_error(nominal, rng):

@@ -516,4 +516,11 @@ class CompiledSecantSolver(SecantSolver):
         return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, d.tolist(), strict=True)))
 
 
-__all__ = ["PROBE_BLOCK", "PROBE_FLOOR", "CompiledSecantSolver", "SecantSolver", "cgls", "probe_reach"]
+__all__ = [
+    "PROBE_BLOCK",
+    "PROBE_FLOOR",
+    "CompiledSecantSolver",
+    "SecantSolver",
+    "cgls",
+    "probe_reach",
+]
