@@ -211,15 +211,23 @@ def test_noisy_runs_of_the_twin_match_the_reference_in_either_lane(arms):
     generic = run(CompiledSecantSolver, Q0)
     assert compiled.status == generic.status == ref.status == "ok"
     assert np.any(ref.diagnostics["probe"] > 0)
-    tol = max(1e-12, SENSITIVITY_FACTOR * _sensitivity(lambda q_: run(fp.SecantSolver, q_).q,
-                                                       ref.q, Q0))  # fmt: skip
+    nudged = []
+    sensitivity = _sensitivity(
+        lambda q_: nudged.append(run(fp.SecantSolver, q_)) or nudged[-1].q, ref.q, Q0
+    )
+    tol = max(1e-12, SENSITIVITY_FACTOR * sensitivity)
     for twin in (compiled, generic):
         np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
         np.testing.assert_allclose(twin.measured, ref.measured, rtol=0, atol=tol)
         for key in ks.DIAG_KEYS:
-            np.testing.assert_allclose(
-                twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5, atol=1e-9
+            # A gain after a tiny step is as sensitive as that step: the reference's own spread.
+            own = max(
+                float(np.abs(r.diagnostics[key] - ref.diagnostics[key]).max()) for r in nudged
             )
+            np.testing.assert_allclose(
+                twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5,
+                atol=max(1e-9, SENSITIVITY_FACTOR * own),
+            )  # fmt: skip
 
 
 def test_the_secant_takes_the_compiled_lane_and_joins_lockstep_groups(arms):

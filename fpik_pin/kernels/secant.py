@@ -52,12 +52,13 @@ DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
 #: The constants after the packed weights, by index.
 X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
 X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
-X_RTOL, X_BLOCK = 17, 18
-EXTRA = 19
+X_RTOL, X_BLOCK, X_CAUTION = 17, 18, 19
+EXTRA = 20
 #: The constants' names (:func:`pack`'s keys), in ``par`` order.
 CONSTANTS = (
     "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
     "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
+    "caution",
 )  # fmt: skip
 #: The state's head, by index.
 S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
@@ -366,6 +367,32 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         w, b, o_A, o_rhs, n, sweeps, floor, w[b, o_c + X_RADIUS], rtol, o_y, o_r, o_s, o_pp,
         o_Ap,
     )  # fmt: skip
+    caution = w[b, o_c + X_CAUTION]
+    if caution > 0.0:
+        # The step's predicted-change std against the residual (the reference's rule).
+        for j in range(n):
+            w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
+        o_Pl = o_fl + 1 + 3 * m
+        o_Pa = o_fa + 1 + 3 * m
+        ql = 0.0
+        qa = 0.0
+        for a in range(n):
+            sl = 0.0
+            sa = 0.0
+            for c in range(n):
+                sl += w[b, o_Pl + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+                sa += w[b, o_Pa + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+            ql += w[b, o_jd + a] * sl
+            qa += w[b, o_jd + a] * sa
+        spread2 = w[b, o_c + X_FLIN] * ql + w[b, o_c + X_FANG] * qa
+        rr = 0.0
+        for x in range(12):
+            rr += w[b, o_rhs + x] * w[b, o_rhs + x]
+        limit = caution * math.sqrt(rr)
+        if spread2 > limit * limit:
+            shorten = limit / math.sqrt(spread2)
+            for j in range(n):
+                w[b, o_y + j] *= shorten
     finite = True
     for j in range(n):
         qn = w[b, o_q + j] + w[b, o_sw + j] * (w[b, o_off + j] + w[b, o_y + j])

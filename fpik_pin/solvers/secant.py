@@ -60,6 +60,9 @@ PROBE_BLOCK = 128
 #: Default ``probe_floor``: a probe must find G's uncertainty at least this many times the level
 #: that probing can reach against the noise (:func:`probe_reach`).
 PROBE_FLOOR = 2.0
+#: Default ``step_caution``: a step is shortened where the filters' std of the pose change it
+#: predicts exceeds this multiple of the residual it is to remove.
+STEP_CAUTION = 1.0
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
 
@@ -270,6 +273,10 @@ class SecantSolver(Solver):
         DISCREPANCY, "CGLS stops once the residual is within this many noise stds", ge=0
     )
     max_step = Real(0.1, "trust radius of the CGLS step", unit="rad", gt=0)
+    step_caution = Real(
+        STEP_CAUTION, "the step's predicted-change std may reach this multiple of the residual "
+        "(0: off)", ge=0,
+    )  # fmt: skip
 
     def __init__(self, **params: Any):
         super().__init__(**params)
@@ -338,7 +345,7 @@ class SecantSolver(Solver):
             "drift_l": lin.drift, "prior_a": ang.prior, "noise_a": ang.noise,
             "drift_a": ang.drift, "flin": float(np.sum(self.F[9:])),
             "fang": 2.0 * float(np.sum(self.F[:9])) / 3.0, "rtol": CGLS_RTOL,
-            "block": PROBE_BLOCK,
+            "block": PROBE_BLOCK, "caution": self.step_caution,
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
@@ -468,7 +475,20 @@ class SecantSolver(Solver):
             float(np.sum(self.F[9:])) * lin.P[0, 0]
             + 2.0 * float(np.sum(self.F[:9])) / 3.0 * ang.P[0, 0]
         )
-        y = offset + cgls(A, e - A @ offset, self.sweeps, floor, self.max_step)
+        rhs = e - A @ offset
+        y = cgls(A, rhs, self.sweeps, floor, self.max_step)
+        if self.step_caution > 0.0:
+            # The filters' std of the step's pose change (|F½ ·|, as the floor), against the
+            # residual the step is to remove: a step whose outcome the model cannot predict
+            # better than that error is shortened until it can.
+            dq = sw * y
+            spread2 = float(np.sum(self.F[9:])) * float(dq @ lin.P[1:, 1:] @ dq) + 2.0 * float(
+                np.sum(self.F[:9])
+            ) / 3.0 * float(dq @ ang.P[1:, 1:] @ dq)
+            limit = self.step_caution * math.sqrt(float(rhs @ rhs))
+            if spread2 > limit * limit:
+                y *= limit / math.sqrt(spread2)
+        y += offset
         q_new = q + sw * y
         if self._probe is not None and not np.all(np.isfinite(q_new)):
             self._probe = None
@@ -519,6 +539,7 @@ class CompiledSecantSolver(SecantSolver):
 __all__ = [
     "PROBE_BLOCK",
     "PROBE_FLOOR",
+    "STEP_CAUTION",
     "CompiledSecantSolver",
     "SecantSolver",
     "cgls",
