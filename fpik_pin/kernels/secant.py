@@ -4,7 +4,8 @@ The same arithmetic as the reference, written out on offsets into the run's row:
 filters of the tangent-space model error (prediction along the joint step, the Joseph-form
 update, each a rank-1 product and one scalar division), the model's pose and 6×n Jacobian
 (SO(3)'s exponential and left Jacobian in closed form), its 12×n weighted pose12 form, the CGLS
-sweeps with the discrepancy stop and the trust radius, and the null-space probes (the filters
+sweeps with the discrepancy stop and the trust radius, the cautious shortening of the step,
+and the null-space probes (the filters
 are :mod:`fpik_pin.kernels.kalman`, the sweeps :mod:`fpik_pin.kernels.cgls`). The probe
 directions are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors
 drawn from the seeded generator at reset (held in the state), used in turn by a counter. Like

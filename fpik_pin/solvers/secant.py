@@ -20,13 +20,19 @@ so it has rank ≤ 6 and a null space like the real arm's.
 Steps: at most ``sweeps`` CGLS sweeps on min |F½ (x^N - x̂) - F½ T(R̂) J6 W½ y|²: products with
 the model and its transpose only. The sweeps stop once the residual is within ``discrepancy``
 noise stds of the estimate (the discrepancy principle), so weak directions are not resolved
-on noise alone; noise-free that never triggers.
+on noise alone; noise-free that never triggers. Cautious steps: the filters' std of the pose
+change a step predicts (the quadratic forms of G's covariances with the step) may be at most
+``step_caution`` times the residual the step is to remove; a longer step is shortened to that
+length (near a singular pose a G error of the size of its uncertainty can flip the sign of
+the model's weakest direction, and a full step there is repelled into a run-away).
 
 Null-space probes: the steps lie in the model's row space, so nothing but the trajectory's own
 motion would teach G how the real arm responds along the nominal self-motion (where the fold
 det(J J̆ᵀ) = 0 of a row-space solver comes from; docs/paper.md). At iteration ``probe_at`` after
 a target change, when the filter's uncertainty along a null direction v of the model exceeds
-``probe_need`` of its prior, the step adds a probe a·v (v: a CGLS projection of the next of
+``probe_need`` of its prior and ``probe_floor`` times :func:`probe_reach` (below that a probe's own
+motion lets G drift as much as its reading teaches, so probing there never ends), the step
+adds a probe a·v (v: a CGLS projection of the next of
 :data:`PROBE_BLOCK` random vectors drawn from ``probe_seed`` at reset, used in turn,
 orthogonal to the previous probe), and the next iteration takes it back. a gives the
 reading a signal-to-noise ratio ``probe_snr`` against the current uncertainty, clipped to
