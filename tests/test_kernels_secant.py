@@ -86,11 +86,15 @@ def _replay(nominal, exact, targets, q0, solver, *, per_point=4, noise=0.0, drop
             J, Rj, pj, off = nominal.world_jacobians(q)
             ks.step(q, reading, target, J, Rj, pj, off, par, st, qn, d, ws)
             scale = max(1.0, float(np.abs(ref.q - q).max()))
-            # The reference's own rounding sensitivity: its step from q nudged by NUDGE.
+            # The reference's own rounding sensitivity: its step from q and the reading nudged
+            # by NUDGE (one nudge of q alone can miss it where the model is ill-conditioned).
             q_nudged = q + NUDGE * np.maximum(1.0, np.abs(q)) * sensitivity_rng.standard_normal(
                 q.size
             )
-            other = nudged.step(nominal, q_nudged, reading, target)
+            reading_nudged = reading + NUDGE * np.maximum(
+                1.0, np.abs(reading)
+            ) * sensitivity_rng.standard_normal(reading.size)
+            other = nudged.step(nominal, q_nudged, reading_nudged, target)
             tol = max(REPLAY_TOL * scale, SENSITIVITY_FACTOR * float(np.abs(other.q - ref.q).max()))
             worst = max(worst, float(np.abs(qn - ref.q).max()) / tol)
             np.testing.assert_allclose(qn, ref.q, rtol=0, atol=tol, err_msg=f"iteration {it}")
@@ -118,6 +122,9 @@ CASES = {
                                 {"noise": 1e-4}),
     "noise 1e-5, dropped readings": ("paper", {"noise_std": 1e-5}, {"noise": 1e-5,
                                      "drop_every": 3}),
+    # A small step_caution, so that the cautious shortening binds (at 1 it rarely does here).
+    "cautious steps shortened": ("paper", {"noise_std": 1e-5, "step_caution": 0.05},
+                                 {"noise": 1e-5}),
     "F and W weights": ("paper", {"F": F, "W": np.linspace(0.5, 1.0, 8)}, {}),
     "partial task (zero F)": ("paper", {"F": np.r_[np.zeros(9), 1.0, 1.0, 1.0]}, {}),
     "clamped": ("panda", {"noise_std": 1e-6}, {"noise": 1e-6, "limits": True}),
@@ -207,15 +214,23 @@ def test_noisy_runs_of_the_twin_match_the_reference_in_either_lane(arms):
     generic = run(CompiledSecantSolver, Q0)
     assert compiled.status == generic.status == ref.status == "ok"
     assert np.any(ref.diagnostics["probe"] > 0)
-    tol = max(1e-12, SENSITIVITY_FACTOR * _sensitivity(lambda q_: run(fp.SecantSolver, q_).q,
-                                                       ref.q, Q0))  # fmt: skip
+    nudged = []
+    sensitivity = _sensitivity(
+        lambda q_: nudged.append(run(fp.SecantSolver, q_)) or nudged[-1].q, ref.q, Q0
+    )
+    tol = max(1e-12, SENSITIVITY_FACTOR * sensitivity)
     for twin in (compiled, generic):
         np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
         np.testing.assert_allclose(twin.measured, ref.measured, rtol=0, atol=tol)
         for key in ks.DIAG_KEYS:
-            np.testing.assert_allclose(
-                twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5, atol=1e-9
+            # A gain after a tiny step is as sensitive as that step: the reference's own spread.
+            own = max(
+                float(np.abs(r.diagnostics[key] - ref.diagnostics[key]).max()) for r in nudged
             )
+            np.testing.assert_allclose(
+                twin.diagnostics[key], ref.diagnostics[key], rtol=1e-5,
+                atol=max(1e-9, SENSITIVITY_FACTOR * own),
+            )  # fmt: skip
 
 
 def test_the_secant_takes_the_compiled_lane_and_joins_lockstep_groups(arms):

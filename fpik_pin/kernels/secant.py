@@ -4,7 +4,8 @@ The same arithmetic as the reference, written out on offsets into the run's row:
 filters of the tangent-space model error (prediction along the joint step, the Joseph-form
 update, each a rank-1 product and one scalar division), the model's pose and 6×n Jacobian
 (SO(3)'s exponential and left Jacobian in closed form), its 12×n weighted pose12 form, the CGLS
-sweeps with the discrepancy stop and the trust radius, and the null-space probes (the filters
+sweeps with the discrepancy stop and the trust radius, the cautious shortening of the step,
+and the null-space probes (the filters
 are :mod:`fpik_pin.kernels.kalman`, the sweeps :mod:`fpik_pin.kernels.cgls`). The probe
 directions are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors
 drawn from the seeded generator at reset (held in the state), used in turn by a counter. Like
@@ -52,12 +53,13 @@ DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
 #: The constants after the packed weights, by index.
 X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
 X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
-X_RTOL, X_BLOCK = 17, 18
-EXTRA = 19
+X_RTOL, X_BLOCK, X_CAUTION = 17, 18, 19
+EXTRA = 20
 #: The constants' names (:func:`pack`'s keys), in ``par`` order.
 CONSTANTS = (
     "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
     "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
+    "caution",
 )  # fmt: skip
 #: The state's head, by index.
 S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
@@ -332,8 +334,9 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                     s += w[b, o_P + (1 + a) * m + 1 + c] * w[b, o_jd + c]
                 spread2 += w[b, o_jd + a] * s
             spread = math.sqrt(max(spread2, 0.0))
-            prior = w[b, o_c + X_PRIOR_L]
-            if spread > w[b, o_c + X_NEED] * prior * math.sqrt(jj):
+            # X_NEED: the threshold on G's uncertainty, absolute (the reference's max of the
+            # prior's fraction and the probe_floor multiple of probe_reach).
+            if spread > w[b, o_c + X_NEED] * math.sqrt(jj):
                 amp = w[b, o_c + X_SNR] * math.sqrt(2.0) * w[b, o_c + X_NOISE_L] / spread
                 amp = min(max(amp, w[b, o_c + X_PMIN]), w[b, o_c + X_PMAX])
                 inside = True
@@ -365,6 +368,32 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         w, b, o_A, o_rhs, n, sweeps, floor, w[b, o_c + X_RADIUS], rtol, o_y, o_r, o_s, o_pp,
         o_Ap,
     )  # fmt: skip
+    caution = w[b, o_c + X_CAUTION]
+    if caution > 0.0:
+        # The step's predicted-change std against the residual (the reference's rule).
+        for j in range(n):
+            w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
+        o_Pl = o_fl + 1 + 3 * m
+        o_Pa = o_fa + 1 + 3 * m
+        ql = 0.0
+        qa = 0.0
+        for a in range(n):
+            sl = 0.0
+            sa = 0.0
+            for c in range(n):
+                sl += w[b, o_Pl + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+                sa += w[b, o_Pa + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+            ql += w[b, o_jd + a] * sl
+            qa += w[b, o_jd + a] * sa
+        spread2 = w[b, o_c + X_FLIN] * ql + w[b, o_c + X_FANG] * qa
+        rr = 0.0
+        for x in range(12):
+            rr += w[b, o_rhs + x] * w[b, o_rhs + x]
+        limit = caution * math.sqrt(rr)
+        if spread2 > limit * limit:
+            shorten = limit / math.sqrt(spread2)
+            for j in range(n):
+                w[b, o_y + j] *= shorten
     finite = True
     for j in range(n):
         qn = w[b, o_q + j] + w[b, o_sw + j] * (w[b, o_off + j] + w[b, o_y + j])

@@ -20,13 +20,19 @@ so it has rank ≤ 6 and a null space like the real arm's.
 Steps: at most ``sweeps`` CGLS sweeps on min |F½ (x^N - x̂) - F½ T(R̂) J6 W½ y|²: products with
 the model and its transpose only. The sweeps stop once the residual is within ``discrepancy``
 noise stds of the estimate (the discrepancy principle), so weak directions are not resolved
-on noise alone; noise-free that never triggers.
+on noise alone; noise-free that never triggers. Cautious steps: the filters' std of the pose
+change a step predicts (the quadratic forms of G's covariances with the step) may be at most
+``step_caution`` times the residual the step is to remove; a longer step is shortened to that
+length (near a singular pose a G error of the size of its uncertainty can flip the sign of
+the model's weakest direction, and a full step there is repelled into a run-away).
 
 Null-space probes: the steps lie in the model's row space, so nothing but the trajectory's own
 motion would teach G how the real arm responds along the nominal self-motion (where the fold
 det(J J̆ᵀ) = 0 of a row-space solver comes from; docs/paper.md). At iteration ``probe_at`` after
 a target change, when the filter's uncertainty along a null direction v of the model exceeds
-``probe_need`` of its prior, the step adds a probe a·v (v: a CGLS projection of the next of
+``probe_need`` of its prior and ``probe_floor`` times :func:`probe_reach` (below that a probe's own
+motion lets G drift as much as its reading teaches, so probing there never ends), the step
+adds a probe a·v (v: a CGLS projection of the next of
 :data:`PROBE_BLOCK` random vectors drawn from ``probe_seed`` at reset, used in turn,
 orthogonal to the previous probe), and the next iteration takes it back. a gives the
 reading a signal-to-noise ratio ``probe_snr`` against the current uncertainty, clipped to
@@ -57,6 +63,12 @@ ROUNDING = 1e-13
 CGLS_RTOL = 1e-28
 #: Random probe directions drawn at reset from the seeded generator, used in turn (cyclically).
 PROBE_BLOCK = 128
+#: Default ``probe_floor``: a probe must find G's uncertainty at least this many times the level
+#: that probing can reach against the noise (:func:`probe_reach`).
+PROBE_FLOOR = 2.0
+#: Default ``step_caution``: a step is shortened where the filters' std of the pose change it
+#: predicts exceeds this multiple of the residual it is to remove.
+STEP_CAUTION = 1.0
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
 
@@ -98,6 +110,18 @@ def cgls(
         p = s + (gamma_new / gamma) * p
         gamma = gamma_new
     return y
+
+
+def probe_reach(drift: float, noise: float, snr: float) -> float:
+    """The smallest uncertainty of G along a direction that probing can keep [units of G].
+
+    A probe of amplitude a, aimed at the signal-to-noise ratio ``snr`` against the uncertainty
+    s (a s = snr √2 noise), divides the variance s² by 1 + snr² but moves the arm 2a (out and
+    back), which lets G drift by ``drift`` · a in every direction: s'² = s²/(1 + snr²) +
+    2 drift² a². That is below s² only while s⁴ > 4 drift² noise² (1 + snr²); below this s a
+    probe adds as much uncertainty as it removes, and probing there would never stop.
+    """
+    return math.sqrt(2.0 * drift * noise * math.sqrt(1.0 + snr * snr))
 
 
 def _vee_log(Q: np.ndarray) -> np.ndarray:
@@ -243,6 +267,9 @@ class SecantSolver(Solver):
     drift = Real(1.0, "change of G per rad of joint motion, relative", ge=0)
     probe_at = Integer(1, "iteration after a target change that may probe", ge=0)
     probe_need = Real(0.05, "probe when G's uncertainty exceeds this fraction of the prior", ge=0)
+    probe_floor = Real(
+        PROBE_FLOOR, "probe only above this multiple of the uncertainty a probe can reach", ge=0
+    )
     probe_snr = Real(3.0, "signal-to-noise ratio a probe aims at", gt=0)
     probe_min = Real(1e-4, "smallest probe", unit="rad", gt=0)
     probe_max = Real(1e-2, "largest probe", unit="rad", gt=0)
@@ -252,6 +279,10 @@ class SecantSolver(Solver):
         DISCREPANCY, "CGLS stops once the residual is within this many noise stds", ge=0
     )
     max_step = Real(0.1, "trust radius of the CGLS step", unit="rad", gt=0)
+    step_caution = Real(
+        STEP_CAUTION, "the step's predicted-change std may reach this multiple of the residual "
+        "(0: off)", ge=0,
+    )  # fmt: skip
 
     def __init__(self, **params: Any):
         super().__init__(**params)
@@ -312,14 +343,15 @@ class SecantSolver(Solver):
     def _kernel_constants(self, robot: Robot) -> np.ndarray:
         lin, ang = self._filters
         constants = {
-            "sweeps": self.sweeps, "probe_at": self.probe_at, "need": self.probe_need,
+            "sweeps": self.sweeps, "probe_at": self.probe_at,
+            "need": self._probe_threshold(),
             "snr": self.probe_snr, "pmin": self.probe_min, "pmax": self.probe_max,
             "disc2": self.discrepancy**2, "radius": self.max_step,
             "raw": float(self.raw_reading), "prior_l": lin.prior, "noise_l": lin.noise,
             "drift_l": lin.drift, "prior_a": ang.prior, "noise_a": ang.noise,
             "drift_a": ang.drift, "flin": float(np.sum(self.F[9:])),
             "fang": 2.0 * float(np.sum(self.F[:9])) / 3.0, "rtol": CGLS_RTOL,
-            "block": PROBE_BLOCK,
+            "block": PROBE_BLOCK, "caution": self.step_caution,
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
@@ -367,6 +399,12 @@ class SecantSolver(Solver):
 
     # ------------------------------------------------------------------ probing
 
+    def _probe_threshold(self) -> float:
+        """G's uncertainty [m/rad] along a unit joint direction above which a probe pays."""
+        lin = self._filters[0]
+        reach = probe_reach(lin.drift, lin.noise, self.probe_snr)
+        return max(self.probe_need * lin.prior, self.probe_floor * reach)
+
     def _null_direction(self, A: np.ndarray) -> np.ndarray | None:
         """A unit vector (scaled joint coordinates) in the model's null space, or None."""
         # The next vector of the seeded block drawn at reset (the compiled twin reads the same).
@@ -392,7 +430,7 @@ class SecantSolver(Solver):
         joint_dir = self.W**0.5 * v
         lin = self._filters[0]
         spread = lin.uncertainty(joint_dir)
-        if spread <= self.probe_need * lin.prior * math.sqrt(float(joint_dir @ joint_dir)):
+        if spread <= self._probe_threshold() * math.sqrt(float(joint_dir @ joint_dir)):
             return None
         amp = self.probe_snr * math.sqrt(2.0) * lin.noise / spread
         amp = min(max(amp, self.probe_min), self.probe_max)
@@ -443,7 +481,20 @@ class SecantSolver(Solver):
             float(np.sum(self.F[9:])) * lin.P[0, 0]
             + 2.0 * float(np.sum(self.F[:9])) / 3.0 * ang.P[0, 0]
         )
-        y = offset + cgls(A, e - A @ offset, self.sweeps, floor, self.max_step)
+        rhs = e - A @ offset
+        y = cgls(A, rhs, self.sweeps, floor, self.max_step)
+        if self.step_caution > 0.0:
+            # The filters' std of the step's pose change (|F½ ·|, as the floor), against the
+            # residual the step is to remove: a step whose outcome the model cannot predict
+            # better than that error is shortened until it can.
+            dq = sw * y
+            spread2 = float(np.sum(self.F[9:])) * float(dq @ lin.P[1:, 1:] @ dq) + 2.0 * float(
+                np.sum(self.F[:9])
+            ) / 3.0 * float(dq @ ang.P[1:, 1:] @ dq)
+            limit = self.step_caution * math.sqrt(float(rhs @ rhs))
+            if spread2 > limit * limit:
+                y *= limit / math.sqrt(spread2)
+        y += offset
         q_new = q + sw * y
         if self._probe is not None and not np.all(np.isfinite(q_new)):
             self._probe = None
@@ -491,4 +542,12 @@ class CompiledSecantSolver(SecantSolver):
         return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, d.tolist(), strict=True)))
 
 
-__all__ = ["PROBE_BLOCK", "CompiledSecantSolver", "SecantSolver", "cgls"]
+__all__ = [
+    "PROBE_BLOCK",
+    "PROBE_FLOOR",
+    "STEP_CAUTION",
+    "CompiledSecantSolver",
+    "SecantSolver",
+    "cgls",
+    "probe_reach",
+]
