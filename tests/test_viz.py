@@ -355,6 +355,86 @@ def test_live_view_streams_a_run_at_a_bounded_rate(tmp_path):
     assert p.stdout.strip().endswith("ok"), p.stdout
 
 
+class _FakeNode:
+    def __init__(self, log, path):
+        self.log, self.path = log, path
+
+    def set_transform(self, T):
+        self.log.append(("set_transform", self.path, np.array(T)))
+
+    def set_object(self, obj, material=None):
+        self.log.append(("set_object", self.path, obj))
+
+    def delete(self):
+        self.log.append(("delete", self.path, None))
+
+
+class _FakeVisualizer:
+    """Records the meshcat commands a scene sends."""
+
+    def __init__(self):
+        self.log = []
+
+    def __getitem__(self, path):
+        return _FakeNode(self.log, path)
+
+
+def _frame(q, target, k, measured=True):
+    from fpik_pin.viz.handoff import Frame
+
+    point = np.array([[float(k), 0.0, 0.0]])
+    return Frame(np.array(q, float), target, point, point + [0, 1, 0] if measured else point[:0])
+
+
+def test_live_scene_sends_what_changed_and_the_paths_at_a_bounded_rate(nominal, exact):
+    """A frame moves only the nodes that moved; the paths' new points go as short segments
+    at most path_fps times a second, the whole path after a few; the final draw sends all."""
+    from fpik_pin.viz.stream import LiveScene
+
+    vis, clock = _FakeVisualizer(), _Clock()
+    scene = LiveScene(vis, nominal, exact, path_fps=4.0, clock=clock)
+    q0 = np.array([0.0, 0.3, -0.5, 0.4, 0.2, -0.3, 0.5, 0.4])
+    target = nominal.pose12(q0)
+    vis.log.clear()
+    scene.draw(_frame(q0, target, 0))
+    moved = {path for cmd, path, _ in vis.log if cmd == "set_transform"}
+    assert "live/target" in moved and len(moved) == len(vis.log) - 4  # + 2 paths x 2 objects
+    vis.log.clear()
+    clock.t = 1 / 16  # the same state again: nothing moves; the paths are not due
+    scene.draw(_frame(q0, target, 1))
+    assert vis.log == []
+    q1 = q0.copy()
+    q1[7] += 0.1  # the last joint only: the nodes before it and the target stay
+    clock.t = 2 / 16
+    scene.draw(_frame(q1, target, 2))
+    again = {path for cmd, path, _ in vis.log if cmd == "set_transform"}
+    assert again and not again & {"live/arm/link_0", "live/ghost/link_0", "live/target"}
+    assert all(cmd == "set_transform" for cmd, _, _ in vis.log)
+    segments = []
+    for k in range(3, 400):  # 25 s at 16 fps: the paths 4 times a second
+        clock.t = k / 16
+        vis.log.clear()
+        scene.draw(_frame(q1, target, k, measured=k % 3 > 0))
+        segments += [(path, obj) for cmd, path, obj in vis.log if cmd == "set_object"]
+    assert len(segments) == 2 * 2 * 99  # at k = 4, 8, ..., 396; line and dots of both paths
+    assert {p.rsplit("/", 2)[0] for p, _ in segments} == {"live/target_path", "live/measured_path"}
+    assert any("/whole/" in p for p, _ in segments)  # sent whole now and then
+    vis.log.clear()
+    clock.t += 1 / 64  # not due, but final: the pending points go
+    scene.draw(None, final=True)
+    lines = [obj for cmd, path, obj in vis.log if cmd == "set_object" and path.endswith("line")]
+    assert [o.geometry.position[:, -1].tolist() for o in lines] == [[399, 0, 0], [398, 1, 0]]
+    with pytest.raises(fp.ParameterError, match="path_fps"):
+        LiveScene(vis, nominal, None, path_fps=0.0)
+
+
+def test_the_drawing_process_draws_at_most_max_fps_and_half_the_time():
+    from fpik_pin.viz.stream import next_frame
+
+    assert next_frame(0.05, 10.0, 10.01) == pytest.approx(10.05)  # fast: the frame period
+    assert next_frame(0.05, 10.0, 10.2) == pytest.approx(10.4)  # slow: as long again, idle
+
+
 LIVE_SCRIPT = """
 import time
 import numpy as np
@@ -370,11 +450,21 @@ plain = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver())
 fps = 5.0
 view = LiveView(nominal, exact, max_fps=fps)
 assert view.url().startswith("http://127.0.0.1:")
+assert view.frames == 0  # the scene is built, nothing to draw yet
 t0 = time.perf_counter()
 seen = fp.track(nominal, Sensor(exact), targets, q0, fp.PseudoinverseSolver(), view=view)
+# The online loop, watched by the same view: 2 s at 100 Hz.
+tracker, sensor = fp.Tracker(nominal, fp.PseudoinverseSolver(), view=view), Sensor(exact)
+q = q0.copy()
+tracker.reset(q, sensor.measure(q))
+for k in range(200):
+    q = tracker.step(targets[k % len(targets)])
+    tracker.observe(sensor.measure(q))
+    time.sleep(0.01)
 elapsed = time.perf_counter() - t0
 view.close()
-assert 1 <= view.frames <= elapsed * fps + 2, (view.frames, elapsed)
+assert 3 <= view.frames <= elapsed * fps + 2, (view.frames, elapsed)
+assert view.all_drawn and view.lost_points == 0  # the last state and every point, at close
 np.testing.assert_array_equal(seen.q, plain.q)
 with pytest.raises(fp.ParameterError, match="max_fps"):
     LiveView(nominal, max_fps=0)
@@ -388,60 +478,6 @@ class _Clock:
 
     def __call__(self):
         return self.t
-
-
-def test_frame_sender_bounds_the_rate_and_drops_frames_rather_than_waits():
-    import queue
-
-    from fpik_pin.viz.stream import FrameSender
-
-    taken, full = [], [False]
-
-    def put(frame):
-        if full[0]:
-            raise queue.Full
-        taken.append(frame)
-
-    clock = _Clock()
-    sender = FrameSender(put, max_fps=10.0, clock=clock)
-    pose = np.eye(4)[:3, :3].reshape(-1).tolist()
-    for k in range(100):  # 1 s at 100 Hz: at most 10 frames (plus the first)
-        clock.t = 0.01 * k
-        sender.update(np.full(2, k), np.array([*pose, k, 0, 0]), np.array([*pose, k, 1, 0]))
-    assert sender.frames == len(taken) <= 11 and sender.dropped == 0
-    full[0] = True  # the drawing process is behind: frames are dropped, never waited for
-    for k in range(100, 150):
-        clock.t = 0.01 * k
-        sender.update(np.full(2, k), np.array([*pose, k, 0, 0]), None)
-    assert sender.dropped >= 4 and len(taken) == sender.frames
-    full[0] = False
-    assert sender.send()
-    points = [p[0] for frame in taken for p in frame[2]]
-    assert points == list(range(150))  # every target point reached the drawing side once
-    assert [p[1] for frame in taken for p in frame[3]] == [1.0] * 100
-    with pytest.raises(fp.ParameterError, match="max_fps"):
-        FrameSender(put, max_fps=0)
-
-
-def test_frame_sender_keeps_path_points_at_a_bounded_rate():
-    """A fast loop (10 kHz here) costs a clock reading per update, a copy 500 times a second."""
-    from fpik_pin.viz.stream import FrameSender
-
-    taken = []
-    clock = _Clock()
-    sender = FrameSender(taken.append, max_fps=20.0, clock=clock, point_rate=500.0)
-    pose = np.eye(3).reshape(-1).tolist()
-    for k in range(10_000):
-        clock.t = 1e-4 * k
-        sender.update(np.zeros(2), np.array([*pose, k, 0, 0]), np.array([*pose, k, 1, 0]))
-    sender.send()
-    points = [p[0] for frame in taken for p in frame[2]]
-    assert 400 <= len(points) <= 500 + sender.frames + 1  # and each frame's own point
-    assert points == sorted(set(points))
-    assert points[0] == 0 and points[-1] == 9999  # the paths end at the last state
-    assert len([p for frame in taken for p in frame[3]]) == len(points)
-    with pytest.raises(fp.ParameterError, match="point_rate"):
-        FrameSender(taken.append, point_rate=float("nan"))
 
 
 class _Recorder:

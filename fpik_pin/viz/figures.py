@@ -95,6 +95,15 @@ class StickFigure:
         # Joint origins and the tool are rigidly attached to one link each: lengths are
         # constant in q. Coincident origins (length ~0) get no cylinder.
         self.links = [(i, float(n)) for i, n in enumerate(lengths) if n > 1e-6 * max(1.0, radius)]
+        # Point j (joint origin j, the tool at j = nq) is link j's start or link j-1's end: a
+        # ball hung under that link moves with it, one node fewer to move per frame.
+        length = dict(self.links)
+        self._balls: dict[int, tuple[str, float]] = {}
+        for j in range(robot.nq + 1):
+            if j in length:
+                self._balls[j] = (f"{node}/link_{j}/ball", -length[j] / 2)
+            elif j - 1 in length:
+                self._balls[j] = (f"{node}/link_{j - 1}/ball_end", length[j - 1] / 2)
 
     def add(self, vis: meshcat.Visualizer) -> None:
         """Sends the static geometry (objects and their local offsets)."""
@@ -102,8 +111,14 @@ class StickFigure:
         mat = _material(self.color, self.opacity)
         for i, length in self.links:
             vis[f"{self.node}/link_{i}"].set_object(mg.Cylinder(length, r), mat)
+        tool_mat = _material(self.tool_color, self.opacity)
+        for j in range(self.robot.nq + 1):
+            ball = mg.Sphere(2.0 * r if j == self.robot.nq else 1.6 * r)
+            node, offset = self._balls.get(j, (self._ball_node(j), None))
+            vis[node].set_object(ball, tool_mat if j == self.robot.nq else mat)
+            if offset is not None:
+                vis[node].set_transform(translation([0.0, offset, 0.0]))
         for j in range(self.robot.nq):
-            vis[f"{self.node}/joint_{j}"].set_object(mg.Sphere(1.6 * r), mat)
             if self.axes:
                 arrow = f"{self.node}/axis_{j}"
                 amat = _material(AXIS_COLOR, self.opacity)
@@ -113,9 +128,10 @@ class StickFigure:
                 cone = mg.Cylinder(head, radiusTop=0.0, radiusBottom=0.9 * r)
                 vis[f"{arrow}/head"].set_object(cone, amat)
                 vis[f"{arrow}/head"].set_transform(translation([0.0, shaft + head / 2, 0.0]))
-        vis[f"{self.node}/tool"].set_object(
-            mg.Sphere(2.0 * r), _material(self.tool_color, self.opacity)
-        )
+
+    def _ball_node(self, j: int) -> str:
+        """The node of a ball on no link (its point coincides with its neighbours')."""
+        return f"{self.node}/tool" if j == self.robot.nq else f"{self.node}/joint_{j}"
 
     def transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """Node name -> world transform (4x4, no scale) at configuration ``q``."""
@@ -128,9 +144,9 @@ class StickFigure:
             for j, axis in enumerate(self.robot.joint_axes(q)):
                 out[f"{self.node}/axis_{j}"] = homogeneous(_y_aligned(axis), pts[j])
         eye = np.eye(3)
-        for j in range(self.robot.nq):
-            out[f"{self.node}/joint_{j}"] = homogeneous(eye, pts[j])
-        out[f"{self.node}/tool"] = homogeneous(eye, pts[-1])
+        for j in range(self.robot.nq + 1):
+            if j not in self._balls:
+                out[self._ball_node(j)] = homogeneous(eye, pts[j])
         return out
 
 
