@@ -355,6 +355,32 @@ def test_live_view_streams_a_run_at_a_bounded_rate(tmp_path):
     assert p.stdout.strip().endswith("ok"), p.stdout
 
 
+def test_a_live_view_left_open_stops_its_server_when_python_ends(tmp_path):
+    """A script that dies without close(): the drawing process ends and takes its server."""
+    import os
+
+    script = tmp_path / "crash.py"
+    script.write_text(
+        "import fpik_pin as fp\nfrom fpik_pin.viz.stream import LiveView\n"
+        "view = LiveView(fp.paper_arm('nominal'))\nprint(view.url(), flush=True)\n"
+        "raise SystemExit('the loop crashed')\n"
+    )
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=300, cwd=root, env=env)  # fmt: skip
+    match = re.search(r"http://127\.0\.0\.1:(\d+)/static/", p.stdout)
+    assert match and "the loop crashed" in p.stderr, p.stdout + p.stderr
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", int(match.group(1))), timeout=1).close()
+        except OSError:
+            return  # the server is gone
+        time.sleep(0.2)
+    pytest.fail("the meshcat server outlived the script")
+
+
 class _FakeNode:
     def __init__(self, log, path):
         self.log, self.path = log, path

@@ -17,6 +17,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import signal
+import sys
 import time
 
 import numpy as np
@@ -278,6 +280,9 @@ def _serve(nominal: Robot, real: Robot | None, shared: SharedState, stop, ready,
 
     if hasattr(os, "nice"):  # before the server starts: it inherits the priority
         os.nice(NICENESS)
+    # A parent that ends without close() terminates this daemon process (SIGTERM): exit
+    # through the finally below, which stops the server, rather than orphan it.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     try:
         vis = new_visualizer()
     except Exception as exc:  # the parent reports it
