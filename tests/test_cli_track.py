@@ -159,18 +159,26 @@ def test_example_robot_data_arms_with_perturbed_twins(tmp_path, capsys, robot, t
     np.testing.assert_allclose(measured, result.measured, atol=1e-12)
 
 
-def test_joint_limits_clamp_reaches_the_run(tmp_path, capsys):
-    out = tmp_path / "clamped"
-    # Broyden follows joint 4 of this trajectory to 2.2 rad when free (its limit: -0.07).
-    argv = ["track", "--robot", "panda", "--trajectory", "joint:4:2.0sin", "--solver", "broyden",
-            "--joint-limits", "clamp", "--out", out, "--quiet", *SHORT]  # fmt: skip
-    code, _, err = run_cli(argv, capsys)
-    assert code in (0, 1), err  # the run may miss its tolerance: the limit holds it back
-    metrics = json.loads((out / "metrics.json").read_text())
-    result = fp.TrackResult.load(out / "result.npz")
+def test_joint_limits_clamp_by_default(tmp_path, capsys):
+    """Issue 16: the default was the paper's `ignore`; clamping is the default now, `ignore`
+    the explicit opt-out."""
     panda = fp.Robot.from_example_robot_data("panda")
-    assert metrics["joint_limits"] == "clamp" and result.meta["joint_limits"] == "clamp"
-    assert np.all(result.q >= panda.lower) and np.all(result.q <= panda.upper)
+    within = {}
+    for mode in ("default", "ignore"):
+        out = tmp_path / mode
+        # Broyden follows joint 4 of this trajectory to 2.2 rad when free (its limit: -0.07).
+        argv = ["track", "--robot", "panda", "--trajectory", "joint:4:2.0sin", "--solver",
+                "broyden", "--out", out, "--quiet", *SHORT]  # fmt: skip
+        code, _, err = run_cli(argv + ([] if mode == "default" else ["--joint-limits", mode]),
+                               capsys)  # fmt: skip
+        assert code in (0, 1), err  # the run may miss its tolerance: the limit holds it back
+        metrics = json.loads((out / "metrics.json").read_text())
+        result = fp.TrackResult.load(out / "result.npz")
+        assert metrics["joint_limits"] == result.meta["joint_limits"]
+        within[metrics["joint_limits"]] = bool(
+            np.all(result.q >= panda.lower) and np.all(result.q <= panda.upper)
+        )
+    assert within == {"clamp": True, "ignore": False}
 
 
 def test_csv_and_npz_trajectories(tmp_path, capsys):

@@ -494,6 +494,10 @@ assert view.all_drawn and view.lost_points == 0  # the last state and every poin
 np.testing.assert_array_equal(seen.q, plain.q)
 with pytest.raises(fp.ParameterError, match="max_fps"):
     LiveView(nominal, max_fps=0)
+with pytest.raises(fp.ParameterError, match="point_rate"):
+    LiveView(nominal, point_rate=float("inf"))
+with pytest.raises(fp.ParameterError, match="real must be a fpik_pin Robot"):
+    LiveView(nominal, "exact.urdf")
 print("ok")
 """
 

@@ -60,7 +60,7 @@ class LiveView:
         point_rate: At most this many state writes (and path points) per second, > 0.
 
     Raises:
-        ParameterError: A bad max_fps or point_rate.
+        ParameterError: A bad robot, max_fps or point_rate.
         ConfigurationError: The drawing process failed to build its scene.
     """
 
@@ -72,6 +72,8 @@ class LiveView:
         max_fps: float = MAX_FPS,
         point_rate: float = POINT_RATE,
     ):
+        nominal = checks.robot("nominal", nominal)
+        real = None if real is None else checks.robot("real", real)
         max_fps = checks.real("max_fps", max_fps, above=0.0)
         self.period = 1.0 / max_fps
         # fork: a script needs no __main__ guard (spawn would re-run it); the child uses only
