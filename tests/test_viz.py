@@ -409,7 +409,8 @@ def _frame(q, target, k, measured=True):
     from fpik_pin.viz.handoff import Frame
 
     point = np.array([[float(k), 0.0, 0.0]])
-    return Frame(np.array(q, float), target, point, point + [0, 1, 0] if measured else point[:0])
+    measured_point = point + np.array([0.0, 1.0, 0.0])
+    return Frame(np.array(q, float), target, point, measured_point if measured else point[:0])
 
 
 def test_live_scene_sends_what_changed_and_the_paths_at_a_bounded_rate(nominal, exact):
