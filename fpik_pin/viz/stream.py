@@ -45,7 +45,7 @@ PATH_FPS = 5.0
 #: After this many segments a path is sent whole again (the scene keeps few nodes).
 PATH_SEGMENTS = 20
 #: The drawing process's niceness (higher: a lower priority than the loop's).
-NICENESS = 10
+NICENESS = 19
 #: Seconds allowed for the drawing process to build its scene (or to end).
 STARTUP_TIMEOUT = 60.0
 
