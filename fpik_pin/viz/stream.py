@@ -44,7 +44,8 @@ MAX_POINTS = 2000
 PATH_FPS = 5.0
 #: After this many segments a path is sent whole again (the scene keeps few nodes).
 PATH_SEGMENTS = 20
-#: The drawing process's niceness (higher: a lower priority than the loop's).
+#: The drawing process's niceness, the lowest priority: at 10 it still pushed other jobs onto
+#: the loop's core on a busy 2-core machine (benchmarks/LIVE_VIEW.md).
 NICENESS = 19
 #: Seconds allowed for the drawing process to build its scene (or to end).
 STARTUP_TIMEOUT = 60.0
