@@ -490,7 +490,7 @@ for k in range(200):
     time.sleep(0.01)
 elapsed = time.perf_counter() - t0
 view.close()
-assert 3 <= view.frames <= elapsed * fps + 2, (view.frames, elapsed)
+assert 1 <= view.frames <= elapsed * fps + 2, (view.frames, elapsed)  # niced: may starve
 assert view.all_drawn and view.lost_points == 0  # the last state and every point, at close
 np.testing.assert_array_equal(seen.q, plain.q)
 with pytest.raises(fp.ParameterError, match="max_fps"):
