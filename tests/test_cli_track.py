@@ -486,10 +486,37 @@ def test_track_view_streams_and_keeps_json_on_stdout(tmp_path):
     """fpik track --view: the viewer's URL (stderr with --json), the run passes as without it."""
     argv = ["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory", "line:0,0.01,0",
             "--out", str(tmp_path / "o"), "--json", "--view", "--view-fps", "5", *SHORT]  # fmt: skip
-    proc = subprocess.run([fpik_script(), *argv], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([fpik_script(), *argv], capture_output=True, text=True, timeout=300,
+                          stdin=subprocess.DEVNULL)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["passed"]
     assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+", proc.stderr), proc.stderr
+
+
+def test_track_view_on_a_terminal_keeps_the_scene_until_enter(tmp_path, capsys, monkeypatch):
+    """Closing the viewer ends its server and the browser's scene: on a terminal, fpik track
+    --view waits for Enter after writing its outputs, then closes it."""
+    from fpik_pin.viz import stream
+
+    events = []
+    real_close = stream.LiveView.close
+
+    def close(self):
+        events.append("close")
+        real_close(self)
+
+    def enter(*_):
+        events.append(("enter", (tmp_path / "o" / "metrics.json").exists()))
+        return ""
+
+    monkeypatch.setattr(stream.LiveView, "close", close)
+    monkeypatch.setattr("sys.stdin.isatty", lambda: True)
+    monkeypatch.setattr("builtins.input", enter)
+    code, out, _ = run_cli(["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory",
+                            "line:0,0.01,0", "--out", tmp_path / "o", "--view", *SHORT], capsys)  # fmt: skip
+    assert code == 0
+    assert events[0] == ("enter", True) and "close" in events[1:]  # outputs first, then Enter
+    assert "press Enter to close it" in out
 
 
 def test_default_solver_and_tolerances_track_a_figure_eight_file_on_ur5(tmp_path, capsys):

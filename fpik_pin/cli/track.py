@@ -288,6 +288,34 @@ def _output_dir(text: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik track``; see the parser's help."""
+    views: list = []
+    try:
+        code = _run(args, views)
+        if views:
+            _hold(views[0], args)
+        return code
+    finally:
+        for view in views:
+            view.close()
+
+
+def _hold(view, args: argparse.Namespace) -> None:
+    """On a terminal, keeps the finished run's scene in the browser until Enter (or Ctrl-C).
+
+    Closing the viewer stops its server, and the browser's scene goes with it; a script or a
+    test (no terminal on stdin) does not wait.
+    """
+    if not sys.stdin.isatty():
+        return
+    print(f"the run is over; the viewer ({view.url()}) stays open: press Enter to close it",
+          file=sys.stderr if args.json else sys.stdout, flush=True)  # fmt: skip
+    try:
+        input()
+    except (EOFError, KeyboardInterrupt):
+        pass
+
+
+def _run(args: argparse.Namespace, views: list) -> int:
     from fpik_pin import trajectories
     from fpik_pin.plots import error_figure, joints_figure, save_png
     from fpik_pin.tracking import Schedule, track
@@ -330,25 +358,22 @@ def run(args: argparse.Namespace) -> int:
 
         real_arm = models.exact if models.exact is not models.nominal else None
         view = LiveView(nominal, real_arm, max_fps=args.view_fps)
+        views.append(view)  # closed by run(), after the outputs (and the user) are done
         # Printed even with --quiet; with --json on stderr, so that stdout stays JSON.
         print(f"meshcat viewer: {view.url()}", file=sys.stderr if args.json else sys.stdout,
               flush=True)  # fmt: skip
-    try:
-        result = track(
-            nominal,
-            plant,
-            traj.poses,
-            q0,
-            solver,
-            schedule,
-            s=traj.s,
-            progress=not args.quiet,  # drawn on a terminal only (fpik_pin.progress)
-            joint_limits=args.joint_limits,
-            view=view,
-        )
-    finally:
-        if view is not None:
-            view.close()
+    result = track(
+        nominal,
+        plant,
+        traj.poses,
+        q0,
+        solver,
+        schedule,
+        s=traj.s,
+        progress=not args.quiet,  # drawn on a terminal only (fpik_pin.progress)
+        joint_limits=args.joint_limits,
+        view=view,
+    )
     result.meta.update(
         {
             "trajectory": traj.source,
