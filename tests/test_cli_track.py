@@ -512,9 +512,9 @@ def test_track_view_on_a_terminal_keeps_the_scene_until_enter(tmp_path, capsys, 
     monkeypatch.setattr(stream.LiveView, "close", close)
     monkeypatch.setattr("sys.stdin.isatty", lambda: True)
     monkeypatch.setattr("builtins.input", enter)
-    code, out, _ = run_cli(["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory",
+    code, out, err = run_cli(["track", "--robot", "ur5", "--perturb-seed", "2", "--trajectory",
                             "line:0,0.01,0", "--out", tmp_path / "o", "--view", *SHORT], capsys)  # fmt: skip
-    assert code == 0
+    assert code == 0, err
     assert events[0] == ("enter", True) and "close" in events[1:]  # outputs first, then Enter
     assert "press Enter to close it" in out
 

@@ -355,6 +355,29 @@ def test_live_view_streams_a_run_at_a_bounded_rate(tmp_path):
     assert p.stdout.strip().endswith("ok"), p.stdout
 
 
+def test_a_live_view_opens_after_a_page_was_written_in_the_same_process(result, tmp_path):
+    """Writing a page uses meshcat's zmq context; the forked drawing process must not reuse
+    it (it hung until the 60 s start-up timeout)."""
+    import os
+
+    script = tmp_path / "both.py"
+    script.write_text(
+        "import sys, fpik_pin as fp\nfrom fpik_pin import viz\n"
+        "from fpik_pin.viz.stream import LiveView\n"
+        "result = fp.TrackResult.load(sys.argv[1])\n"
+        "viz.write_html(result, None, sys.argv[2])\n"
+        "with LiveView(fp.paper_arm('nominal'), fp.paper_arm('exact')) as view:\n"
+        "    print(view.url(), flush=True)\n"
+    )
+    saved = result.save(tmp_path / "r.npz")
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.run([sys.executable, str(script), str(saved), str(tmp_path / "p.html")],
+                       capture_output=True, text=True, timeout=120, cwd=root, env=env)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert re.search(r"http://127\.0\.0\.1:\d+", p.stdout), p.stdout
+
+
 def test_a_live_view_left_open_stops_its_server_when_python_ends(tmp_path):
     """A script that dies without close(): the drawing process ends and takes its server."""
     import os

@@ -286,6 +286,12 @@ def _serve(nominal: Robot, real: Robot | None, shared: SharedState, stop, ready,
     # A parent that ends without close() terminates this daemon process (SIGTERM): exit
     # through the finally below, which stops the server, rather than orphan it.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    # meshcat's clients share one zmq context, made at import; a forked copy of a context the
+    # parent has used (a page written earlier, a viewer) has no I/O threads: its sockets hang.
+    import zmq
+    from meshcat import visualizer
+
+    visualizer.ViewerWindow.context = zmq.Context()
     try:
         vis = new_visualizer()
     except Exception as exc:  # the parent reports it
