@@ -69,17 +69,15 @@ class TrackTask:
     joint_limits: str = "clamp"
 
     def __dask_tokenize__(self) -> str:
-        """The task's key for dask: one random token per object, drawn once.
+        """The task's key for dask: a new random token at every submission.
 
         dask hashes a submission's arguments to name it; hashing the robots, plants and
         arrays field by field costs about as much as running the task (measured: 40 ms per
-        chunk of 16 paper-arm tasks, in the submitting process). No two tasks share a key,
-        so dask never merges two submissions into one.
+        chunk of 16 paper-arm tasks, in the submitting process). A fresh token also keeps
+        dask from handing back a result still held from an earlier submission of the same
+        task instead of running it (a token kept per object did, between two calls).
         """
-        token = self.__dict__.get("_dask_token")
-        if token is None:
-            token = self.__dict__["_dask_token"] = uuid.uuid4().hex
-        return token
+        return uuid.uuid4().hex
 
     def run(self) -> TrackResult:
         """The serial run: ``track`` on a fresh copy of the solver."""

@@ -337,5 +337,5 @@ def test_dask_names_each_task_by_its_own_token(nominal, exact):
     tokenize = pytest.importorskip("dask.base").tokenize
     a, b = _tasks(nominal, exact)[:2]
     twin = TrackTask(a.robot, a.plant, a.targets, a.q0, a.solver, a.schedule)
-    assert tokenize(a) == tokenize(a)  # one object keeps its key
-    assert len({tokenize(a), tokenize(b), tokenize(twin)}) == 3  # never merged with another
+    # Never merged with another task, nor with an earlier submission of the same one.
+    assert len({tokenize(a), tokenize(a), tokenize(b), tokenize(twin)}) == 4
