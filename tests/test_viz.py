@@ -417,6 +417,9 @@ class _FakeNode:
     def delete(self):
         self.log.append(("delete", self.path, None))
 
+    def set_property(self, key, value):
+        self.log.append(("set_property", f"{self.path}.{key}", value))
+
 
 class _FakeVisualizer:
     """Records the meshcat commands a scene sends."""
@@ -434,6 +437,33 @@ def _frame(q, target, k, measured=True):
     point = np.array([[float(k), 0.0, 0.0]])
     measured_point = point + np.array([0.0, 1.0, 0.0])
     return Frame(np.array(q, float), target, point, measured_point if measured else point[:0])
+
+
+def test_live_scene_frames_the_arms_reach(nominal, exact, tmp_path):
+    """The live camera keeps the whole reach in view: the 15 m paper arm filled meshcat's
+    default view. The scene is centred where the camera orbits, at the camera's distance."""
+    from fpik_pin.viz.camera import camera_view
+    from fpik_pin.viz.stream import LiveScene
+
+    small = tmp_path / "small.urdf"  # a 0.5 m arm, offset from the world's origin
+    small.write_text(chain_urdf([("revolute", np.array([1.0, 2.0, 0.3]), np.array([0, 0, 1])),
+                                 ("revolute", np.array([0.0, 0.0, 0.3]), np.array([0, 1, 0]))],
+                                tool=np.array([0.2, 0.0, 0.0])))  # fmt: skip
+    for arm in (exact, fp.Robot.from_urdf(small)):
+        vis = _FakeVisualizer()
+        LiveScene(vis, arm, None)
+        sent = {path: value for _, path, value in vis.log}
+        joints = arm.joint_positions(arm.neutral())
+        reach = np.linalg.norm(np.diff(joints, axis=0), axis=1).sum()
+        target = -sent["live"][:3, 3]
+        np.testing.assert_allclose(target, joints[0], atol=1e-9)  # the reach's centre
+        x, y, z = sent["/Cameras/default/rotated/<object>.position"]
+        distance = np.linalg.norm([x, -z, y])  # the camera frame is y-up
+        corners = joints[0] + reach * np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1)
+                                                for c in (-1, 1)])  # fmt: skip
+        _, eye = camera_view(corners)
+        assert distance == pytest.approx(np.linalg.norm(eye - joints[0]))
+        assert distance > np.sqrt(3) * reach  # outside the reach's bounding sphere
 
 
 def test_live_scene_sends_what_changed_and_the_paths_at_a_bounded_rate(nominal, exact):

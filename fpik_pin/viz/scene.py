@@ -178,6 +178,37 @@ def animation_frames(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, count).round().astype(int))
 
 
+def frame_camera(vis, root: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points meshcat's camera at a scene so that every point is in view.
+
+    meshcat's camera orbits the origin, so the scene under ``root`` (and the grid and axes) is
+    shifted to put the points' centre there; the camera sits at
+    :func:`~fpik_pin.viz.camera.camera_view`'s eye relative to it.
+
+    Args:
+        vis: The meshcat visualizer.
+        root: The scene's node.
+        points: World positions to keep in view [m], shape (N, 3).
+
+    Returns:
+        (target, eye) in world coordinates [m].
+    """
+    target, eye = camera_view(points)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    size = max(float(np.linalg.norm(hi - lo)), 0.1)
+    vis[root].set_transform(translation(-target))
+    grid_scale = max(1.0, math.ceil(1.5 * float(np.max(hi[:2] - lo[:2])) / 20.0))
+    vis["/Grid"].set_transform(translation(-target, grid_scale))
+    vis["/Axes"].set_transform(translation(-target, max(1.0, size / 4.0)))
+    offset = eye - target
+    camera = vis["/Cameras/default/rotated/<object>"]
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    # The camera's parent frame is y-up: world (x, y, z) is (x, z, -y) there.
+    camera.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+    camera.set_property("far", float(max(100.0, 4.0 * np.linalg.norm(offset))))
+    return target, eye
+
+
 def _make_figure(robot: Robot, node: str, radius: float, *, ghost: bool):
     if not ghost:
         geometry = mesh_geometry(robot)
@@ -248,19 +279,8 @@ def build_scene(
     size = max(float(np.linalg.norm(hi - lo)), 0.1)
     radius = 0.01 * size
 
-    target, eye = camera_view(points)
-    root = vis[ROOT]
-    root.delete()
-    root.set_transform(translation(-target))
-    grid_scale = max(1.0, math.ceil(1.5 * float(np.max(hi[:2] - lo[:2])) / 20.0))
-    vis["/Grid"].set_transform(translation(-target, grid_scale))
-    vis["/Axes"].set_transform(translation(-target, max(1.0, size / 4.0)))
-    offset = eye - target
-    camera = vis["/Cameras/default/rotated/<object>"]
-    vis["/Cameras/default"].set_transform(np.eye(4))
-    # The camera's parent frame is y-up: world (x, y, z) is (x, z, -y) there.
-    camera.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
-    camera.set_property("far", float(max(100.0, 4.0 * np.linalg.norm(offset))))
+    vis[ROOT].delete()
+    target, eye = frame_camera(vis, ROOT, points)
 
     figures = [_make_figure(arm_robot, f"{ROOT}/arm", radius, ghost=False)]
     if ghost_robot is not None:

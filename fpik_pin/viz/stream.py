@@ -34,7 +34,7 @@ from fpik_pin.viz.figures import (
     homogeneous,
 )
 from fpik_pin.viz.handoff import POINT_RATE, Frame, SharedState, StateReader, StateWriter
-from fpik_pin.viz.scene import _make_figure
+from fpik_pin.viz.scene import _make_figure, frame_camera
 
 #: Default bound of the frames drawn per second.
 MAX_FPS = 20.0
@@ -221,8 +221,12 @@ class LiveScene:
         self.vis, self._clock = vis, clock
         self._path_period = 1.0 / checks.real("path_fps", path_fps, above=0.0)
         arm = real if real is not None else nominal
-        size = float(np.linalg.norm(np.diff(arm.joint_positions(arm.neutral()), axis=0)).sum())
+        joints = arm.joint_positions(arm.neutral())
+        size = float(np.linalg.norm(np.diff(joints, axis=0), axis=1).sum())
         radius = max(0.01 * size, 1e-3)
+        # Every pose the arm can reach is within `size` of its first joint: keep that in view.
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        frame_camera(vis, "live", joints[0] + max(size, 0.05) * corners)
         self.figures = [_make_figure(arm, "live/arm", radius, ghost=False)]
         if real is not None:
             self.figures.append(_make_figure(nominal, "live/ghost", radius, ghost=True))
