@@ -371,7 +371,7 @@ def _ikpy(robot: fp.Robot, urdf_path: str, base: str):
 #: The arms of part 3: two of TRAC-IK's usual ones; xarm7, which this benchmark had not used
 #: while the settings above were chosen (checked on it only in the final runs); talos_arm and
 #: z1, which it had never used before this round (the settings unchanged).
-IK_ARMS = ("panda", "ur5", "xarm7", "talos_arm", "z1")
+IK_ARMS = ("panda", "ur5", "xarm7", "talos_arm", "z1", "ur3")
 #: The row judged against issue 18's point-IK goals: the library's and the CLI's default point
 #: IK. (The issue quoted `dls`; with fixed damping it cannot reach 1e-5 near a singular pose
 #: in 40 iterations from any start: 0.2 % of random targets on panda and ur5 fail after 2000
