@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import inline
+from fpik_pin.kernels.task import transpose_product
 
 
 @inline
@@ -22,24 +23,13 @@ def matvec(w, b, o_A, o_x, o_out, n):
 
 
 @inline
-def rmatvec(w, b, o_A, o_r, o_out, n):
-    """The product Aᵀ r (n, into out) for the 12×n A at o_A."""
-    for j in range(n):
-        w[b, o_out + j] = 0.0
-    for r in range(12):
-        v = w[b, o_r + r]
-        for j in range(n):
-            w[b, o_out + j] += w[b, o_A + r * n + j] * v
-
-
-@inline
 def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap):
     """CGLS from y = 0 for min |A y - rhs| into o_y (``solvers.secant.cgls``; rhs kept)."""
     for j in range(n):
         w[b, o_y + j] = 0.0
     for r in range(12):
         w[b, o_r + r] = w[b, o_rhs + r]
-    rmatvec(w, b, o_A, o_r, o_s, n)
+    transpose_product(w, b, o_A, 12, n, o_r, o_s)
     gamma = 0.0
     for j in range(n):
         w[b, o_p + j] = w[b, o_s + j]
@@ -78,7 +68,7 @@ def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o
             w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
         for r in range(12):
             w[b, o_r + r] -= alpha * w[b, o_Ap + r]
-        rmatvec(w, b, o_A, o_r, o_s, n)
+        transpose_product(w, b, o_A, 12, n, o_r, o_s)
         gnew = 0.0
         for j in range(n):
             gnew += w[b, o_s + j] * w[b, o_s + j]

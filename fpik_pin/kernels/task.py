@@ -291,14 +291,14 @@ def lower_solve(w, b, o_L, o_y, o_z):
 
 
 @inline
-def q_transpose(w, b, o_Q, n, o_z, o_x):
-    """The product x = Qᵀ z for Q 6×n."""
+def transpose_product(w, b, o_A, m, n, o_z, o_x):
+    """The product x = Aᵀ z for the m×n A at o_A (row by row: Q 6×n here, CGLS's 12×n)."""
     for x in range(n):
         w[b, o_x + x] = 0.0
-    for i in range(6):
+    for i in range(m):
         zi = w[b, o_z + i]
         for x in range(n):
-            w[b, o_x + x] += zi * w[b, o_Q + i * n + x]
+            w[b, o_x + x] += zi * w[b, o_A + i * n + x]
 
 
 @inline
@@ -434,11 +434,11 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
     lo, hi = singular_bounds(w, b, o_L, o_Li)
     if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
         lower_solve(w, b, o_L, o_y, o_z)
-        q_transpose(w, b, o_Q, n, o_z, o_x)
+        transpose_product(w, b, o_Q, 6, n, o_z, o_x)
         return 6, lo, True
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
     rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z)
-    q_transpose(w, b, o_Q, n, o_z, o_x)
+    transpose_product(w, b, o_Q, 6, n, o_z, o_x)
     return rank, smallest(w, b, o_sg), False
 
 
