@@ -26,6 +26,8 @@ FD_TOL = 1e-7
 FK_TOL = 1e-12
 
 
+#: q's relative perturbation that measures a reference run's rounding sensitivity.
+NUDGE = 1e-15
 ROBOTS = Path(__file__).resolve().parent.parent / "robots"
 NOMINAL = str(ROBOTS / "8dof_nominal.urdf")
 EXACT = str(ROBOTS / "8dof_exact.urdf")
@@ -186,3 +188,15 @@ def cached_exact() -> fp.Robot:
 def cached_chain() -> fp.Robot:
     """The small chain of the bad-input corpus (bad_inputs/chain.urdf), built once."""
     return fp.Robot.from_urdf(Path(__file__).resolve().parent / "bad_inputs" / "chain.urdf")
+
+
+def rounding_sensitivity(run, reference, q):
+    """How far ``run(q)`` moves from ``reference`` when q moves by NUDGE (relative), worst of
+    three seeded nudges: the reference's own rounding noise, which a twin may be held to."""
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(3):
+        nudged = run(q + NUDGE * np.maximum(1.0, np.abs(q)) * rng.standard_normal(q.size))
+        if nudged.shape == reference.shape:
+            worst = max(worst, float(np.abs(nudged - reference).max()))
+    return worst

@@ -28,7 +28,7 @@ from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import with_noise
 from fpik_pin.solvers.secant import CompiledSecantSolver
 from fpik_pin.tracking import fast
-from tests.helpers import Q0, NoisySensor, Sensor, scenario1_targets
+from tests.helpers import NUDGE, Q0, NoisySensor, Sensor, rounding_sensitivity, scenario1_targets
 
 #: A twin's proposal against the reference's [rad], relative to max(1, |Δq|), where the
 #: reference is well conditioned: the two sum products in different orders.
@@ -38,7 +38,6 @@ REPLAY_TOL = 1e-10
 DIAG_RTOL = {"probe": 1e-7, "filter_gain": 1e-9, "correction_norm": 1e-5}
 #: How many times the reference's own sensitivity (q0 nudged) whole runs may differ by.
 SENSITIVITY_FACTOR = 50.0
-NUDGE = 1e-15
 SCHEDULE = fp.Schedule(first=10, first_points=3, rest=4)
 F = np.r_[np.full(9, 0.3), 1.0, 0.8, 1.0]
 #: numba's LAPACK (and BLAS) wrappers: a compiled np.linalg or np.dot call links one of these.
@@ -169,16 +168,6 @@ def test_probe_directions_come_from_the_seeded_block():
     np.testing.assert_array_equal(b.compiled_step().state, a.compiled_step().state)
 
 
-def _sensitivity(run, reference, q0):
-    rng = np.random.default_rng(0)
-    worst = 0.0
-    for _ in range(3):
-        nudged = run(q0 + NUDGE * np.maximum(1.0, np.abs(q0)) * rng.standard_normal(q0.size))
-        if nudged.shape == reference.shape:
-            worst = max(worst, float(np.abs(nudged - reference).max()))
-    return worst
-
-
 @pytest.mark.parametrize("joint_limits", ["ignore", "clamp"])
 @pytest.mark.parametrize("arm", ["paper", "ur5"])
 def test_whole_runs_match_the_generic_lane(arms, arm, joint_limits):
@@ -193,7 +182,7 @@ def test_whole_runs_match_the_generic_lane(arms, arm, joint_limits):
 
     twin, ref = run(fp.ModelPlant(exact), q0), run(Sensor(exact), q0)
     assert twin.status == ref.status == "ok"
-    sensitivity = _sensitivity(lambda q_: run(Sensor(exact), q_).q, ref.q, q0)
+    sensitivity = rounding_sensitivity(lambda q_: run(Sensor(exact), q_).q, ref.q, q0)
     tol = max(1e-12, SENSITIVITY_FACTOR * sensitivity)
     np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
     assert fp.metrics.summary(twin)["position_rms"] < 1e-6
@@ -215,7 +204,7 @@ def test_noisy_runs_of_the_twin_match_the_reference_in_either_lane(arms):
     assert compiled.status == generic.status == ref.status == "ok"
     assert np.any(ref.diagnostics["probe"] > 0)
     nudged = []
-    sensitivity = _sensitivity(
+    sensitivity = rounding_sensitivity(
         lambda q_: nudged.append(run(fp.SecantSolver, q_)) or nudged[-1].q, ref.q, Q0
     )
     tol = max(1e-12, SENSITIVITY_FACTOR * sensitivity)

@@ -27,14 +27,12 @@ from fpik_pin.solvers import (
     TruncatedSVDSolver,
 )
 from fpik_pin.tracking import fast
-from tests.helpers import Q0, NoisySensor, Sensor, scenario1_targets
+from tests.helpers import NUDGE, Q0, NoisySensor, Sensor, rounding_sensitivity, scenario1_targets
 
 #: Agreement of a well-conditioned step, relative to the step's scale max(1, |Δq|).
 REFERENCE_TOL = 1e-12
 #: How many times the reference's own rounding sensitivity a twin may differ by.
 SENSITIVITY_FACTOR = 50.0
-#: q's relative perturbation that measures the reference's sensitivity.
-NUDGE = 1e-15
 ONE_STEP = fp.Schedule(first=1, first_points=1, rest=1)
 SCHEDULE = fp.Schedule(first=10, first_points=3, rest=4)
 F = np.r_[np.full(9, 0.3), 1.0, 0.8, 1.0]
@@ -67,17 +65,6 @@ def arms():
     return {"paper": (paper_nominal, paper_exact), "panda": (panda, panda_exact)}
 
 
-def _sensitivity(run, reference, q):
-    """How far the reference moves when q moves by NUDGE (relative): its rounding noise."""
-    rng = np.random.default_rng(0)
-    worst = 0.0
-    for _ in range(3):
-        nudged = run(q + NUDGE * np.maximum(1.0, np.abs(q)) * rng.standard_normal(q.size))
-        if nudged.shape == reference.shape:
-            worst = max(worst, float(np.abs(nudged - reference).max()))
-    return worst
-
-
 def _weights(robot):
     return np.linspace(0.5, 1.0, robot.nq)
 
@@ -96,7 +83,7 @@ def _assert_step(nominal, exact, make, q, target):
     if ref.status != "ok":
         return
     scale = max(1.0, float(np.abs(ref.q[0] - q).max()))
-    sensitivity = _sensitivity(
+    sensitivity = rounding_sensitivity(
         lambda q_: _one_step(nominal, exact, make, q_, target, Sensor(exact)).q, ref.q, q
     )
     tol = max(REFERENCE_TOL * scale, SENSITIVITY_FACTOR * sensitivity)
@@ -156,7 +143,7 @@ def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
     ref = _run(nominal, Sensor(exact), make, exact, Q0, targets, joint_limits)
     assert twin.status == ref.status
     assert twin.measurements == ref.measurements
-    sensitivity = _sensitivity(
+    sensitivity = rounding_sensitivity(
         lambda q_: _run(nominal, Sensor(exact), make, exact, q_, targets, joint_limits).q,
         ref.q,
         Q0,
@@ -172,7 +159,7 @@ NOISE, NOISE_SEED = 1e-5, 21
 
 
 def _row_sensitivity(run, reference, q):
-    """As :func:`_sensitivity`, per grid point (never less than at an earlier one)."""
+    """As :func:`tests.helpers.rounding_sensitivity`, per grid point (never less than at an earlier one)."""
     rng, worst = np.random.default_rng(0), np.zeros(len(reference))
     for _ in range(3):
         nudged = run(q + NUDGE * np.maximum(1.0, np.abs(q)) * rng.standard_normal(q.size)).q
