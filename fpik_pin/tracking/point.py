@@ -214,9 +214,13 @@ class PointIK:
         moved = np.clip(moved, self._lo_limit, self._hi_limit)
         if np.array_equal(moved, result.q):
             return result
-        f = self.plant.measure(moved)
+        return self._measured_at(result, moved)
+
+    def _measured_at(self, result: SolveResult, q: np.ndarray) -> SolveResult:
+        """The result moved to q, with its errors measured there (one more measurement)."""
+        f = self.plant.measure(q)
         return dataclasses.replace(
-            result, q=moved, position_error=float(position_error(self.target_now, f)),
+            result, q=q, position_error=float(position_error(self.target_now, f)),
             orientation_error=float(orientation_error(self.target_now, f)),
             measurements=result.measurements + 1,
         )  # fmt: skip
@@ -255,15 +259,10 @@ class PointIK:
         if where != WRAP_OUTSIDE:
             if where == WRAP_MOVED:
                 # The same pose to rounding: measured again, so the errors are at this q.
-                f = self.plant.measure(moved)
-                ep = float(position_error(self.target_now, f))
-                eo = float(orientation_error(self.target_now, f))
-                ok = ep <= self.tol_p and eo <= self.tol_o
-                return dataclasses.replace(
-                    result, q=moved, position_error=ep, orientation_error=eo,
-                    measurements=result.measurements + 1,
-                    status="converged" if ok else "max_iter",
-                )  # fmt: skip
+                moved_result = self._measured_at(result, moved)
+                ok = (moved_result.position_error <= self.tol_p
+                      and moved_result.orientation_error <= self.tol_o)  # fmt: skip
+                return dataclasses.replace(moved_result, status="converged" if ok else "max_iter")
             return result
         return dataclasses.replace(result, status=OUTSIDE)
 
