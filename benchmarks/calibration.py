@@ -22,7 +22,6 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import argparse
 import datetime as dt
-import platform
 import time
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import numpy as np
 import fpik_pin as fp
 from fpik_pin.experiments import calibration_bounds as bounds
 from fpik_pin.experiments import calibration_runs as runs
+from fpik_pin.experiments.machine import machine, versions
 from fpik_pin.perturb import perturbed_twin
 
 HERE = Path(__file__).resolve().parent
@@ -305,8 +305,7 @@ def main() -> None:
         "# Calibration benchmark (issue 15, goals 1-4, 6 and 7)",
         "",
         f"- Date: {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}",
-        f"- Machine: {platform.system()} {platform.machine()}, {os.cpu_count()} logical CPUs; "
-        f"Python {platform.python_version()}, numpy {np.__version__}; BLAS threads: 1",
+        f"- Machine: {machine()}; {versions()}; BLAS threads: 1",
         "- Load average at the start (1, 5, 15 min): "
         + ", ".join(f"{v:.1f}" for v in os.getloadavg()),
         f"- Command: `python benchmarks/calibration.py{' --quick' if args.quick else ''}`",

@@ -25,7 +25,6 @@ import argparse
 import datetime as dt
 import math
 import os
-import platform
 import shlex
 import shutil
 import subprocess
@@ -37,13 +36,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import linalg  # benchmarks/linalg.py, part 1c (the script's folder is on sys.path)
-import numba
 import numpy as np
 import pinocchio as pin
 import sweep  # benchmarks/sweep.py, part 4
 
 import fpik_pin as fp
 from fpik_pin.batch import TrackTask, run_chunk, track_batch
+from fpik_pin.experiments.machine import machine, versions
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.progress import progress_bar
 from fpik_pin.solvers.base import Solver
@@ -451,28 +450,12 @@ def ik_goals(rows: list[tuple]) -> list[tuple]:
 
 
 # ----------------------------------------------------------------------------- report
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (
-        f"{platform.system()} {platform.release()}, {cpu}, {os.cpu_count()} logical CPUs; "
-        f"Python {platform.python_version()}, numpy {np.__version__}, pinocchio "
-        f"{pin.__version__}, numba {numba.__version__}"
-    )
-
-
 def write(path: Path, command: str, parts: dict) -> None:
     out = [
         "# fpik_pin speed benchmarks",
         "",
         f"- Date: {dt.datetime.now().astimezone().isoformat(timespec='seconds')}",
-        f"- Machine: {machine()}",
+        f"- Machine: {machine()}; {versions()}",
         f"- Command: `{command}`",
         "- Load average (1, 5, 15 min) when written: "
         + ", ".join(f"{x:.2f}" for x in os.getloadavg())

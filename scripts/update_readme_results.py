@@ -9,7 +9,8 @@ import shutil
 from pathlib import Path
 
 from fpik_pin import atomic
-from fpik_pin.experiments.paper import machine, reproduce_paper, summary_markdown
+from fpik_pin.experiments.machine import machine
+from fpik_pin.experiments.paper import reproduce_paper, summary_markdown
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
