@@ -6,12 +6,11 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from fpik_pin import atomic
-from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common, say
+from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     Models,
     add_model_options,
@@ -25,6 +24,7 @@ from fpik_pin.cli._options import (
 )
 from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robot
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
+from fpik_pin.cli._track_verdict import failure_line, print_summary, remedy, run_metrics
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 from fpik_pin.sensors import POSITION_ONLY_F
@@ -219,45 +219,6 @@ def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> n
     return res.q
 
 
-def rotation_weighted(F: Any) -> bool:
-    """Whether the task weights F (1 or 12 values, None: the default 1) weight any rotation."""
-    if F is None:
-        return True
-    F = np.atleast_1d(np.asarray(F, dtype=float))
-    return bool(np.any(F[:9] > 0)) if F.size == 12 else bool(F[0] > 0)
-
-
-def run_metrics(
-    result, models: Models, args, tol_position: float, solver_F: Any = None
-) -> dict[str, Any]:
-    """The per-run numbers of metrics.json, with pass/fail and where it failed."""
-    from fpik_pin.metrics import summary
-
-    K = len(result.s)
-    skip = args.first_points if K > args.first_points else 0
-    m = summary(result, skip=skip)
-    pe, oe = result.position_error[skip:], result.orientation_error[skip:]
-    s = result.s[skip:]
-    judged = rotation_weighted(solver_F)  # a position-only task is judged on its position
-    bad = (pe > tol_position) | ((oe > args.tol_orientation) & judged)
-    out: dict[str, Any] = {
-        **m,
-        "warmup_points": skip,
-        "tol_position": tol_position,
-        "tol_orientation": args.tol_orientation,
-        "orientation_judged": judged,
-        "points_over_tolerance": int(bad.sum()),
-        "first_over_tolerance_s": float(s[bad][0]) if bad.any() else None,
-        "position_max_s": float(s[int(np.argmax(pe))]) if pe.size else None,
-        "orientation_max_s": float(s[int(np.argmax(oe))]) if oe.size else None,
-        "passed": bool(result.ok and not bad.any() and K > 0),
-    }
-    steps = result.joint_steps[skip:]
-    out["peak_joint_step_s"] = float(s[int(np.argmax(steps))]) if steps.size else None
-    out["warnings"] = list(result.warnings)
-    return out
-
-
 def _write_joints_csv(path: Path, result, names: list[str]) -> None:
     lines = [",".join(["s", *names])]
     for sk, qk in zip(result.s, result.q, strict=True):
@@ -414,14 +375,14 @@ def _run(args: argparse.Namespace, views: list) -> int:
     if args.json:
         print(json.dumps(jsonable(metrics), indent=2))
     else:
-        _print_summary(args, metrics, out)
+        print_summary(args, metrics, out)
     for warning in result.warnings:
         if not args.quiet:
             print(f"fpik track: warning: {warning}", file=sys.stderr)
     if metrics["passed"]:
         return EXIT_OK
-    print(f"fpik track: {_failure_line(result, metrics)}", file=sys.stderr)
-    print(f"fpik track: {_remedy(args, nominal, result, metrics)}", file=sys.stderr)
+    print(f"fpik track: {failure_line(result, metrics)}", file=sys.stderr)
+    print(f"fpik track: {remedy(args, nominal, result, metrics)}", file=sys.stderr)
     return EXIT_FAILED
 
 
@@ -431,97 +392,6 @@ def _write_html(result, models: Models, path: Path) -> None:
 
     real = models.exact if models.exact is not models.nominal else None
     viz.write_html(result, models.nominal, path, real_robot=real)
-
-
-def _failure_line(result, m: dict[str, Any]) -> str:
-    if not result.ok:
-        return (
-            f"run stopped early: {result.status} (s = {result.s[-1] if len(result.s) else 0:g}"
-            "); outputs written for the points tracked"
-        )
-    parts = [
-        f"trajectory not tracked: {m['points_over_tolerance']} of "
-        f"{m['grid_points'] - m['warmup_points']} grid points over tolerance, first at "
-        f"s = {m['first_over_tolerance_s']:g}"
-    ]
-    if m["position_max"] > m["tol_position"]:
-        parts.append(
-            f"max position error {m['position_max']:.4g} m at s = "
-            f"{m['position_max_s']:g} (tolerance {m['tol_position']:.3g} m)"
-        )
-    if m["orientation_judged"] and m["orientation_max"] > m["tol_orientation"]:
-        parts.append(
-            f"max orientation error {m['orientation_max']:.4g} rad at s = "
-            f"{m['orientation_max_s']:g} (tolerance {m['tol_orientation']:.3g} rad)"
-        )
-    return "; ".join(parts)
-
-
-def _remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
-    """The likely fix of a run that missed its tolerance, from what the run shows."""
-    if not result.ok:
-        return (
-            "likely remedy: a smaller step (--solver dls, or a smaller --gain / --lambda-a) "
-            "or a start away from singularities (--q0)"
-        )
-    hints = []
-    if args.solver in ("fpi", "jt"):
-        hints.append(
-            f"--solver dls: {args.solver} is a first-order method (the paper's λ_a = 5e-4 is "
-            "tuned to its 15 m arm; --lambda-a auto scales it to this one) and lags the target"
-        )
-    noise = max(args.noise_position, 0.0)
-    if noise and m["position_rms"] < 3 * noise + m["tol_position"]:
-        hints.append(f"a --tol-position above the sensor noise ({noise:g} m std)")
-    if getattr(args, "plant", None) is not None:
-        hints.append(
-            "--tol-position / --tol-orientation above your sensor's noise (the errors judged "
-            "are the measured ones, noise included)"
-        )
-    if any("left its limits" in w or "clamp" in w for w in result.warnings):
-        hints.append("a trajectory within the joint limits")
-    held = [
-        name
-        for j, name in enumerate(nominal.joint_names)
-        if len(result.q)
-        and nominal.lower[j] < nominal.upper[j]
-        and np.any(np.isclose(result.q[:, j, None], [nominal.lower[j], nominal.upper[j]]))
-    ]
-    if args.joint_limits == "clamp" and held:
-        hints.append(
-            f"a trajectory or --q0 that keeps {', '.join(held)} off its limit (clamped there)"
-        )
-    if not hints or args.solver not in ("fpi", "jt"):
-        hints.append(f"more iterations per point (--iters, now {args.iters})")
-    return "likely remedy: " + "; or ".join(hints)
-
-
-def _print_summary(args, m: dict[str, Any], out: Path) -> None:
-    if not m["grid_points"]:  # stopped at the first grid point: no errors to summarize
-        say(args, f"  status {m['status']}: no grid point tracked\n  outputs in {out}")
-        return
-    say(
-        args,
-        f"  status {m['status']}: {m['grid_points']} points, {m['measurements']} measurements "
-        f"({m['dropped']} dropped), {m['wall_time']:.2f} s\n"
-        f"  after the first {m['warmup_points']} points: position error rms "
-        f"{m['position_rms']:.3g} m, max {m['position_max']:.3g} m (s = {m['position_max_s']:g}); "
-        f"orientation error rms {m['orientation_rms']:.3g} rad, max {m['orientation_max']:.3g} "
-        f"rad; peak joint step {m['peak_joint_step']:.3g} rad (or m)\n"
-        + _true_line(m)
-        + f"  outputs in {out}",
-    )
-
-
-def _true_line(m: dict[str, Any]) -> str:
-    """The true errors (a simulated plant knows them) beside the measured ones."""
-    if m.get("true_position_rms") is None or not np.isfinite(m["true_position_rms"]):
-        return ""
-    return (
-        f"  true error (the arm itself, not its noisy reading): position rms "
-        f"{m['true_position_rms']:.3g} m, max {m['true_position_max']:.3g} m; orientation rms "
-        f"{m['true_orientation_rms']:.3g} rad\n"
-    )
 
 
 __all__ = ["DEFAULT_SOLVER", "TOL_ORIENTATION", "TOL_POSITION", "register", "run"]
