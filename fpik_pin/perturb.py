@@ -32,7 +32,6 @@ from __future__ import annotations
 import copy
 import io
 import math
-import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -46,7 +45,13 @@ from lxml import etree
 from fpik_pin import atomic, checks
 from fpik_pin.exceptions import ParameterError, URDFError
 from fpik_pin.robot import Robot
-from fpik_pin.urdf import check_tree, parse_urdf, read_urdf_text
+from fpik_pin.urdf import (
+    check_tree,
+    parse_urdf,
+    read_urdf_text,
+    relocate_meshes,
+    resolve_packages,
+)
 
 #: Default perturbation magnitudes: axis tilt [deg], origin shift [mm], link length [%], tool
 #: shift [mm]. See the module docstring for how they compare with the paper's exact arm.
@@ -366,45 +371,6 @@ def perturb_urdf_string(
     return buf.getvalue().decode("utf-8"), report
 
 
-def _relocate(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
-    """Rewrites relative mesh paths so they still point at the same files from ``out_dir``."""
-
-    def fix(fname: str) -> str:
-        if "://" in fname or os.path.isabs(fname):
-            return fname
-        return os.path.relpath(in_dir / fname, out_dir)
-
-    return fix
-
-
-def resolve_packages(package_dirs: list[str]) -> Callable[[str], str]:
-    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``.
-
-    A twin written anywhere then still finds its meshes; names not found are kept.
-    """
-
-    def fix(fname: str) -> str:
-        if not fname.startswith("package://"):
-            return fname
-        rest = fname[len("package://") :]
-        for d in package_dirs:
-            for candidate in (Path(d) / rest, Path(d) / rest.split("/", 1)[-1]):
-                if candidate.is_file():
-                    return str(candidate.resolve())
-        return fname
-
-    return fix
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Writes ``text`` to ``path`` via a temporary file and a rename: never half a file.
-
-    Raises:
-        OutputError: The file cannot be written (see :func:`fpik_pin.atomic.write_text`).
-    """
-    return atomic.write_text(path, text)  # OutputError names the path and the cause
-
-
 def perturb_urdf_file(
     path: str | Path,
     out_path: str | Path,
@@ -425,11 +391,11 @@ def perturb_urdf_file(
     """
     path, out_path = checks.path("URDF file", path, URDFError), checks.path("out_path", out_path)
     xml = read_urdf_text(path)
-    mapper = _relocate(path.resolve().parent, out_path.resolve().parent)
+    mapper = relocate_meshes(path.resolve().parent, out_path.resolve().parent)
     twin, report = perturb_urdf_string(
         xml, rng, frame=frame, source=str(path), mesh_filename=mapper, **magnitudes
     )
-    write_text_atomic(out_path, twin)
+    atomic.write_text(out_path, twin)  # OutputError names the path and the cause
     return report
 
 
@@ -481,6 +447,4 @@ __all__ = [
     "perturb_urdf_file",
     "perturb_urdf_string",
     "perturbed_twin",
-    "resolve_packages",
-    "write_text_atomic",
 ]

@@ -1,4 +1,4 @@
-"""URDF text: reading, parsing (yourdfpy) and the checks Pinocchio does not make.
+"""URDF text: reading, parsing (yourdfpy), mesh paths, and the checks Pinocchio does not make.
 
 Everything here works on the XML and yourdfpy's model only; building the Pinocchio model is
 :mod:`fpik_pin.robot`'s job. The checks reject what Pinocchio would mis-read silently or
@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import logging
 import math
+import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -295,6 +297,40 @@ def mimic_joint_names(urdf: yourdfpy.URDF) -> set[str]:
     return {j.name for j in urdf.robot.joints if j.mimic is not None}
 
 
+def relocate_meshes(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
+    """Rewrites relative mesh paths so they still point at the same files from ``out_dir``.
+
+    For a URDF read from ``in_dir`` and written to ``out_dir``; ``package://`` and absolute
+    names are kept.
+    """
+
+    def fix(fname: str) -> str:
+        if "://" in fname or os.path.isabs(fname):
+            return fname
+        return os.path.relpath(in_dir / fname, out_dir)
+
+    return fix
+
+
+def resolve_packages(package_dirs: list[str]) -> Callable[[str], str]:
+    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``.
+
+    A twin written anywhere then still finds its meshes; names not found are kept.
+    """
+
+    def fix(fname: str) -> str:
+        if not fname.startswith("package://"):
+            return fname
+        rest = fname[len("package://") :]
+        for d in package_dirs:
+            for candidate in (Path(d) / rest, Path(d) / rest.split("/", 1)[-1]):
+                if candidate.is_file():
+                    return str(candidate.resolve())
+        return fname
+
+    return fix
+
+
 __all__ = [
     "URDF_JOINT_TYPES",
     "check_joint",
@@ -304,4 +340,6 @@ __all__ = [
     "mimic_joint_names",
     "parse_urdf",
     "read_urdf_text",
+    "relocate_meshes",
+    "resolve_packages",
 ]

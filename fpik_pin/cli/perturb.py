@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpik_pin import atomic
 from fpik_pin.catalog import EXAMPLE_ARMS, PAPER_PREFIX, load_robot
 from fpik_pin.cli import EXIT_OK, add_common, say
 from fpik_pin.cli._options import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
@@ -17,9 +18,8 @@ from fpik_pin.perturb import (
     MAGNITUDES,
     perturb_urdf_file,
     perturb_urdf_string,
-    resolve_packages,
-    write_text_atomic,
 )
+from fpik_pin.urdf import resolve_packages
 
 ORDER = 50
 
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
             mesh_filename=resolve_packages(nominal.package_dirs),  # meshes found from anywhere
             **magnitudes,
         )
-        write_text_atomic(out, xml)
+        atomic.write_text(out, xml)
     else:
         report = perturb_urdf_file(args.nominal, out, rng, frame=args.frame, **magnitudes)
     if args.json:
