@@ -333,6 +333,20 @@ def test_lockstep_groups_stay_within_the_workspace_bound(nominal, exact, monkeyp
         tasks[0].run()
 
 
+def test_the_workspace_bound_counts_a_noisy_runs_noise_drawn_ahead(nominal, exact, monkeypatch):
+    """A noisy run that fits only without its noise draws is refused, not allocated past the cap."""
+    noisy = _tasks(nominal, exact)[-1]
+    run = noisy.prepared()
+    assert fast.noisy(run)
+    extra = fast.noise_bytes(run)
+    assert extra == 8 * 6 * (1 + sum(run.counts))
+    monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", fast.row_bytes(run) - extra // 2)
+    with pytest.raises(fp.ParameterError, match="GiB of workspace"):
+        noisy.run()
+    monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", fast.row_bytes(run))
+    assert noisy.run().ok
+
+
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
     tokenize = pytest.importorskip("dask.base").tokenize
     a, b = _tasks(nominal, exact)[:2]

@@ -39,19 +39,24 @@ from fpik_pin.tracking.result import TrackResult
 from fpik_pin.tracking.run import Run, stop_status
 
 #: The largest workspace a lockstep group may allocate [bytes]: every run's row holds its
-#: targets, records and per-iteration diagnostics.
+#: targets, records and per-iteration diagnostics, and a noisy run's noise drawn ahead.
 MAX_WORKSPACE_BYTES = 2**30
 
 
+def noise_bytes(run: Run) -> int:
+    """The size of the noise a run's plant draws ahead [bytes]: 6 normals per reading."""
+    return 8 * 6 * (1 + sum(run.counts)) if noisy(run) else 0
+
+
 def row_bytes(run: Run) -> int:
-    """The size of one run's workspace row in the compiled lane [bytes] (the run is fusable)."""
+    """The memory one run takes in the compiled lane [bytes] (the run is fusable)."""
     compiled = run.solver.compiled_step()
     n_diag = len(compiled.diag_keys) + 1
     _, width = kc.layout(
         run.robot.nq, len(run.targets), sum(run.counts), compiled.par.size,
         compiled.state.size, n_diag,
     )  # fmt: skip
-    return 8 * width
+    return 8 * width + noise_bytes(run)
 
 
 def group_size(run: Run) -> int:
@@ -125,10 +130,11 @@ class CompiledLane:
         at, width = kc.layout(n, K, self.total, c0.par.size, c0.state.size, self.n_diag)
         self.at = at
         B = len(runs)
-        if 8 * B * width > MAX_WORKSPACE_BYTES:
+        need = 8 * B * width + sum(noise_bytes(run) for run in runs)
+        if need > MAX_WORKSPACE_BYTES:
             raise ParameterError(
                 f"{B} run(s) of {len(first.targets)} grid points and {self.total} iterations "
-                f"need {8 * B * width / 2**30:.3g} GiB of workspace; the compiled lane allows "
+                f"need {need / 2**30:.3g} GiB of workspace; the compiled lane allows "
                 f"{MAX_WORKSPACE_BYTES / 2**30:g} GiB (fewer iterations or grid points, or "
                 "several shorter runs)"
             )
@@ -298,6 +304,7 @@ __all__ = [
     "fusable",
     "group_size",
     "lockstep_key",
+    "noise_bytes",
     "row_bytes",
     "track_compiled",
 ]
