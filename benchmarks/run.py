@@ -155,6 +155,8 @@ def _solver_for(name: str, plant, scale: float) -> Solver:
         return fp.JacobianTransposeSolver(gain=5e-4 * scale)
     if name == "fpi-reference":  # the readable numpy twin of the compiled FPI
         return ReferenceFPISolver(lambda_a=5e-4 * scale)
+    if name == "dls-adaptive":  # DLS's other damping rule: its kernel takes another branch
+        return fp.make_solver("dls", plant=plant, adaptive=True)
     return fp.make_solver(name, plant=plant)
 
 
@@ -186,7 +188,7 @@ def per_iteration(quick: bool, quiet: bool) -> list[tuple]:
     """
     rows = []
     repeats = 2 if quick else 7
-    names = [*fp.SOLVERS, "fpi-reference"]
+    names = [*fp.SOLVERS, "dls-adaptive", "fpi-reference"]
     for label, (nominal, exact, targets, q0, scale) in _setups(quick).items():
         times: dict[str, list] = {name: [] for name in names}
         for _ in _bar(range(repeats), quiet, desc=f"per-iteration {label}"):
@@ -495,7 +497,9 @@ def write(path: Path, command: str, parts: dict) -> None:
             "",
             "`fpi-reference`: the FPI's readable numpy twin "
             "(`fpik_pin.solvers.fpi.ReferenceFPISolver`: pose Jacobian formed, rotations as "
-            "objects), the baseline of the compiled kernel.",
+            "objects), the baseline of the compiled kernel. `dls-adaptive`: `dls` with "
+            "`adaptive=True` (the singular-value-dependent damping, another branch of its "
+            "kernel).",
             "",
         ]
     if "linalg" in parts:

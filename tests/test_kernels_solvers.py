@@ -126,6 +126,30 @@ def test_twin_steps_match_on_adversarial_inputs(arms, name):
         _assert_step(nominal, exact, make, q_start, target)
 
 
+#: Where the adaptive threshold ε sits relative to σ_min, as factors: the twin decides with a
+#: Cholesky of Ĵ Ĵᵀ − ε² I whether σ_min may be under ε, the reference with an SVD.
+THRESHOLD_FACTORS = (1 - 1e-3, 1 - 1e-12, 1.0, 1 + 1e-12, 1 + 1e-3, 3.0)
+
+
+@pytest.mark.parametrize("arm", ["paper", "panda"])
+def test_adaptive_damping_agrees_at_its_threshold(arms, arm):
+    """ε just under, at and just over σ_min of Ĵ = F½ J̆ W½: both branches of the twin's test."""
+    nominal, exact = arms[arm]
+    W = _weights(nominal)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q = nominal.random_configuration(rng)
+        target = exact.pose12(q + 0.05 * rng.standard_normal(nominal.nq))
+        Jh = np.sqrt(F)[:, None] * nominal.jacobian12(q) * np.sqrt(W)[None, :]
+        smin = np.linalg.svd(Jh, compute_uv=False)[5]
+        for factor in THRESHOLD_FACTORS:
+
+            def make(exact_, W_, eps=smin * factor):
+                return DampedLeastSquaresSolver(adaptive=True, sigma_threshold=eps, F=F, W=W_)
+
+            _assert_step(nominal, exact, make, q, target)
+
+
 def _run(nominal, plant, make, exact, q0, targets, joint_limits="ignore"):
     return fp.track(
         nominal, plant, targets, q0, make(exact, _weights(nominal)), SCHEDULE,

@@ -2,8 +2,9 @@
 
 ``(ĴᵀĴ + μI)⁻¹ Ĵᵀ ê = Hᵀ (H Hᵀ + μI)⁻¹ y`` on the 6×n form of the weighted system
 (:mod:`fpik_pin.kernels.task`): a 6×6 Cholesky solve whatever n. The adaptive damping needs
-the smallest singular value only when its lower bound is under the threshold (then the
-Jacobi SVD of the 6×6 L gives it). ``par``: head [gain, mu, adaptive, sigma_threshold,
+the smallest singular value only when it may be under the threshold ε: when H Hᵀ − ε² I has
+no Cholesky factor, and then the LQ's bound on σ_min is under ε (then the Jacobi SVD of the
+6×6 L gives it). ``par``: head [gain, mu, adaptive, sigma_threshold,
 mu_max]; ``st``: scratch only. Diagnostic: μ.
 """
 
@@ -13,6 +14,7 @@ import math
 
 from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
 from fpik_pin.kernels.task import (
+    cholesky_factor,
     cholesky_solve,
     jacobi_svd,
     lq,
@@ -34,24 +36,11 @@ def state_size(n: int) -> int:
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
     n, o_q, o_qn, _, _, o_p = run_offsets(t, b, k)
-    # G (6×6) and z (6) sit between x and the scratch.
-    o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 36 + 6)
+    # G (6×6), z (6) and C (6×6) sit between x and the scratch.
+    o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 36 + 6 + 36)
     o_G = o_x + n
     o_z = o_G + 36
-    mu = w[b, o_p + 1]
-    if w[b, o_p + 2] != 0.0:
-        eps = w[b, o_p + 3]
-        o_Q = o_s
-        o_L = o_Q + 6 * n
-        o_Li = o_L + 36
-        lq(w, b, o_H, n, o_L, o_Q)
-        lo, _ = singular_bounds(w, b, o_L, o_Li)
-        if lo < eps:
-            o_sg = o_Li + 108
-            jacobi_svd(w, b, o_L, o_Li, o_Li + 36, o_sg)
-            smin = smallest(w, b, o_sg)
-            if smin < eps:
-                mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+    o_C = o_z + 6
     for r in range(6):
         for c in range(r + 1):
             s = 0.0
@@ -59,6 +48,27 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                 s += w[b, o_H + r * n + x] * w[b, o_H + c * n + x]
             w[b, o_G + 6 * r + c] = s
             w[b, o_G + 6 * c + r] = s
+    mu = w[b, o_p + 1]
+    if w[b, o_p + 2] != 0.0:
+        eps = w[b, o_p + 3]
+        for x in range(36):
+            w[b, o_C + x] = w[b, o_G + x]
+        for r in range(6):
+            w[b, o_C + 7 * r] -= eps * eps
+        # H Hᵀ - ε² I positive definite: σ_min > ε, no damping to add and no SVD to pay for.
+        if not cholesky_factor(w, b, o_C, 6):
+            o_Q = o_s
+            o_L = o_Q + 6 * n
+            o_Li = o_L + 36
+            lq(w, b, o_H, n, o_L, o_Q)
+            lo, _ = singular_bounds(w, b, o_L, o_Li)
+            if lo < eps:
+                o_sg = o_Li + 108
+                jacobi_svd(w, b, o_L, o_Li, o_Li + 36, o_sg)
+                smin = smallest(w, b, o_sg)
+                if smin < eps:
+                    mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+    for r in range(6):
         w[b, o_G + 7 * r] += mu
     if not cholesky_solve(w, b, o_G, 6, o_y, o_z):
         for j in range(6):

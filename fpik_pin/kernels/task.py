@@ -384,8 +384,8 @@ def smallest(w, b, o_s):
 
 
 @inline
-def cholesky_solve(w, b, o_A, m, o_r, o_x):
-    """The solve x = A⁻¹ r for a symmetric positive definite m×m A (factored in place: L below).
+def cholesky_factor(w, b, o_A, m):
+    """A = L Lᵀ in place (L below the diagonal, on it), for a symmetric m×m A.
 
     Returns False when a pivot is not positive (A not numerically positive definite).
     """
@@ -402,6 +402,17 @@ def cholesky_solve(w, b, o_A, m, o_r, o_x):
             for k in range(j):
                 s -= w[b, o_A + m * i + k] * w[b, o_A + m * j + k]
             w[b, o_A + m * i + j] = s / d
+    return True
+
+
+@inline
+def cholesky_solve(w, b, o_A, m, o_r, o_x):
+    """The solve x = A⁻¹ r for a symmetric positive definite m×m A (factored in place: L below).
+
+    Returns False when a pivot is not positive (A not numerically positive definite).
+    """
+    if not cholesky_factor(w, b, o_A, m):
+        return False
     for i in range(m):
         s = w[b, o_r + i]
         for k in range(i):
