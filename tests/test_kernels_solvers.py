@@ -38,21 +38,21 @@ SCHEDULE = fp.Schedule(first=10, first_points=3, rest=4)
 F = np.r_[np.full(9, 0.3), 1.0, 0.8, 1.0]
 
 SOLVERS = {
-    "jt": lambda exact, W: JacobianTransposeSolver(F=F, W=W),
-    "pinv": lambda exact, W: PseudoinverseSolver(gain=0.7, F=F, W=W),
-    "dls": lambda exact, W: DampedLeastSquaresSolver(F=F, W=W),
-    "dls-adaptive": lambda exact, W: DampedLeastSquaresSolver(
+    "jt": lambda exact, W, F=F: JacobianTransposeSolver(F=F, W=W),
+    "pinv": lambda exact, W, F=F: PseudoinverseSolver(gain=0.7, F=F, W=W),
+    "dls": lambda exact, W, F=F: DampedLeastSquaresSolver(F=F, W=W),
+    "dls-adaptive": lambda exact, W, F=F: DampedLeastSquaresSolver(
         adaptive=True, sigma_threshold=2.0, F=F, W=W
     ),
-    "svd": lambda exact, W: TruncatedSVDSolver(F=F, W=W),
-    "svd-cut": lambda exact, W: TruncatedSVDSolver(threshold=0.3, F=F, W=W),
-    "fpi-krylov": lambda exact, W: KrylovFPISolver(F=F, W=W),
-    "fpi-krylov-2": lambda exact, W: KrylovFPISolver(sweeps=2, F=F, W=W),
-    "broyden": lambda exact, W: BroydenSolver(mu=1e-3, F=F, W=W),
-    "broyden-none": lambda exact, W: BroydenSolver(
+    "svd": lambda exact, W, F=F: TruncatedSVDSolver(F=F, W=W),
+    "svd-cut": lambda exact, W, F=F: TruncatedSVDSolver(threshold=0.3, F=F, W=W),
+    "fpi-krylov": lambda exact, W, F=F: KrylovFPISolver(F=F, W=W),
+    "fpi-krylov-2": lambda exact, W, F=F: KrylovFPISolver(sweeps=2, F=F, W=W),
+    "broyden": lambda exact, W, F=F: BroydenSolver(mu=1e-3, F=F, W=W),
+    "broyden-none": lambda exact, W, F=F: BroydenSolver(
         anchor="none", reset_on_growth=2.0, mu=1e-3, F=F, W=W
     ),
-    "oracle": lambda exact, W: OracleSolver(exact, F=F, W=W),
+    "oracle": lambda exact, W, F=F: OracleSolver(exact, F=F, W=W),
 }
 
 
@@ -75,8 +75,11 @@ def _one_step(nominal, exact, make, q, target, plant=None):
     return fp.track(nominal, plant, target[None], q, make(exact, W), ONE_STEP)
 
 
-def _assert_step(nominal, exact, make, q, target):
-    """The twin's step against the reference's, from q toward target."""
+def _assert_step(nominal, exact, make, q, target, rounding_keys=()):
+    """The twin's step against the reference's, from q toward target.
+
+    ``rounding_keys``: diagnostics that rounding decides (not compared).
+    """
     twin = _one_step(nominal, exact, make, q, target)
     ref = _one_step(nominal, exact, make, q, target, Sensor(exact))
     assert twin.status == ref.status
@@ -88,7 +91,7 @@ def _assert_step(nominal, exact, make, q, target):
     )
     tol = max(REFERENCE_TOL * scale, SENSITIVITY_FACTOR * sensitivity)
     np.testing.assert_allclose(twin.q[0], ref.q[0], rtol=0, atol=tol)
-    for key in ref.diagnostics:
+    for key in set(ref.diagnostics) - set(rounding_keys):
         np.testing.assert_allclose(
             twin.diagnostics[key], ref.diagnostics[key], rtol=1e-9, atol=tol, err_msg=key
         )
@@ -124,6 +127,47 @@ def test_twin_steps_match_on_adversarial_inputs(arms, name):
     ]
     for q_start, target in cases:
         _assert_step(nominal, exact, make, q_start, target)
+
+
+#: Partial tasks (zero weights): position only, position and the tool's z axis (a pointing
+#: task: one rotation direction drops out), and one position row dropped.
+PARTIAL_F = {
+    "position-only": np.r_[np.zeros(9), 1.0, 1.0, 1.0],
+    "pointing": np.r_[np.zeros(6), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    "no-z": np.r_[np.full(9, 0.3), 1.0, 1.0, 0.0],
+}
+
+
+@pytest.mark.parametrize("partial", list(PARTIAL_F))
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_partial_tasks_take_the_compiled_lane_and_match(arms, name, partial):
+    """Zero task weights: the twin's 6-row form gets zero rows, its steps are the reference's."""
+    nominal, exact = arms["paper"]
+    weights = PARTIAL_F[partial]
+
+    def make(exact_, W_):
+        return SOLVERS[name](exact_, W_, F=weights)
+
+    targets = scenario1_targets(nominal, 12)
+    task_ = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, make(exact, None), SCHEDULE)
+    assert fast.fusable(task_.prepared())
+    rng = np.random.default_rng(5)
+    q_straight = np.zeros(nominal.nq)  # stretched out: a singular Jacobian
+    cases = [(q_straight, exact.pose12(q_straight + 0.01))]
+    for _ in range(3):
+        q = nominal.random_configuration(rng)
+        cases.append((q, exact.pose12(q + 0.1 * rng.standard_normal(nominal.nq))))
+    # CGLS's sweeps past the task's rank run on rounding: their count is rounding's.
+    for q, target in cases:
+        _assert_step(nominal, exact, make, q, target, rounding_keys=("sweeps",))
+    twin = _run(nominal, fp.ModelPlant(exact), make, exact, Q0, targets)
+    ref = _run(nominal, Sensor(exact), make, exact, Q0, targets)
+    assert twin.status == ref.status and twin.measurements == ref.measurements
+    sensitivity = rounding_sensitivity(
+        lambda q_: _run(nominal, Sensor(exact), make, exact, q_, targets).q, ref.q, Q0
+    )
+    tol = max(REFERENCE_TOL, SENSITIVITY_FACTOR * sensitivity)
+    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
 
 
 #: Where the adaptive threshold ε sits relative to σ_min, as factors: the twin decides with a

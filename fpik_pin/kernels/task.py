@@ -41,6 +41,10 @@ PAR_SF = HEAD
 JACOBI_SWEEPS = 40
 #: Columns count as orthogonal when |cos| between them is below this.
 JACOBI_TOL = 1e-15
+#: A rotation column of F½ M that keeps less than this fraction of its norm after the
+#: Gram-Schmidt passes depends on the ones before it (a partial task): rounding, not a
+#: direction (numpy's pinv cuts such a singular value too, at rcond 1e-15 · 12).
+DEPENDENT_COLUMN = 1e-12
 
 
 def pack(head: list[float], F: np.ndarray, W: np.ndarray) -> np.ndarray:
@@ -69,19 +73,6 @@ def _packed(h, F, W):
 def scratch_size(n: int) -> int:
     """Scratch the helpers below use for n joints (the solvers add their state before it)."""
     return 40 * n + 400
-
-
-def positive_weights(F) -> bool:
-    """Whether every task weight is > 0, as the 6-row reduction needs (else: the generic lane)."""
-    return _all_positive(np.asarray(F, dtype=float).reshape(-1))
-
-
-@jit
-def _all_positive(F):
-    for x in range(F.size):
-        if not F[x] > 0.0:  # NaN is not positive
-            return False
-    return True
 
 
 @inline
@@ -164,9 +155,14 @@ def reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s):
         w[b, o_A + 18 + c] = -f0 * v1
         w[b, o_A + 21 + c] = f1 * v0
         w[b, o_A + 24 + c] = 0.0
-    # Q from two Gram-Schmidt passes over the columns (written over them).
+    # Q from two Gram-Schmidt passes over the columns (written over them). A partial task
+    # (zero weights on rotation entries) can leave a column zero or dependent on the ones
+    # before it: that column of Q is zero, so its row of H and its entry of y are zero.
     for a in range(3):
         o_a = o_A + 9 * a
+        before = 0.0
+        for x in range(9):
+            before += w[b, o_a + x] * w[b, o_a + x]
         for _ in range(2):
             for p in range(a):
                 o_p = o_A + 9 * p
@@ -178,9 +174,13 @@ def reduce(J6w, w, b, o_xn, o_lin, o_sf, o_sw, o_e, n, o_H, o_y, o_s):
         nrm = 0.0
         for x in range(9):
             nrm += w[b, o_a + x] * w[b, o_a + x]
-        nrm = math.sqrt(nrm)
-        for x in range(9):
-            w[b, o_a + x] /= nrm
+        if nrm > DEPENDENT_COLUMN * DEPENDENT_COLUMN * before:
+            nrm = math.sqrt(nrm)
+            for x in range(9):
+                w[b, o_a + x] /= nrm
+        else:
+            for x in range(9):
+                w[b, o_a + x] = 0.0
     # F½ M = Q G: G[j, a] = q_jᵀ (F½ M)_a, from the columns' closed form again.
     for j in range(3):
         o_q = o_A + 9 * j

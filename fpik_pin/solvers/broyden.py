@@ -67,8 +67,6 @@ class BroydenSolver(Solver):
         is copied back into the attributes :meth:`step` reads (so a run continued with
         ``step`` goes on from there) and ``resets`` is counted from the run's diagnostics.
         """
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if type(self).step is not BroydenSolver.step or self.nq is None or self.mu == 0:
             return None
         head = [

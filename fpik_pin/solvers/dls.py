@@ -62,8 +62,6 @@ class DampedLeastSquaresSolver(Solver):
 
         For μ > 0 (μ = 0 is a least-squares solve) and, when adaptive, nq >= 6.
         """
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if (
             type(self).step is not DampedLeastSquaresSolver.step
             or self.nq is None

@@ -62,8 +62,6 @@ class KrylovFPISolver(Solver):
 
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.fpi_krylov`)."""
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if type(self).step is not KrylovFPISolver.step or self.nq is None:
             return None
         return CompiledStep(

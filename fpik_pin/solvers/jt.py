@@ -27,8 +27,6 @@ class JacobianTransposeSolver(Solver):
 
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.jt`)."""
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if type(self).step is not JacobianTransposeSolver.step or self.nq is None:
             return None
         return CompiledStep(

@@ -33,8 +33,6 @@ class PseudoinverseSolver(Solver):
 
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.pinv`); for nq >= 6."""
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if type(self).step is not PseudoinverseSolver.step or not _compiles(self.nq, self.rcond):
             return None
         return CompiledStep(

@@ -27,8 +27,6 @@ class TruncatedSVDSolver(Solver):
 
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.svd`); for nq >= 6."""
-        if not task.positive_weights(self.F):  # a partial task: the generic lane
-            return None
         if (
             type(self).step is not TruncatedSVDSolver.step
             or self.nq is None
