@@ -1,7 +1,8 @@
 """CGLS on a 12×n matrix at an offset, compiled: the secant solver's steps and null directions.
 
-The twin of :func:`fpik_pin.solvers.secant.cgls` (the discrepancy stop and Steihaug's trust
-radius included): products with the matrix and its transpose only.
+The twin of :func:`fpik_pin.solvers.secant.cgls` (the discrepancy stop, Steihaug's trust
+radius and the Levenberg-Marquardt shift included): products with the matrix and its transpose
+only.
 """
 
 from __future__ import annotations
@@ -23,8 +24,11 @@ def matvec(w, b, o_A, o_x, o_out, n):
 
 
 @inline
-def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap):
-    """CGLS from y = 0 for min |A y - rhs| into o_y (``solvers.secant.cgls``; rhs kept)."""
+def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap, shift):
+    """CGLS from y = 0 for min |A y - rhs|² + shift |y|² into o_y (``solvers.secant.cgls``).
+
+    rhs is kept.
+    """
     for j in range(n):
         w[b, o_y + j] = 0.0
     for r in range(12):
@@ -45,6 +49,11 @@ def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o
         denom = 0.0
         for r in range(12):
             denom += w[b, o_Ap + r] * w[b, o_Ap + r]
+        if shift > 0.0:
+            pp = 0.0
+            for j in range(n):
+                pp += w[b, o_p + j] * w[b, o_p + j]
+            denom += shift * pp
         if denom == 0.0:
             break
         alpha = gamma / denom
@@ -69,6 +78,9 @@ def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o
         for r in range(12):
             w[b, o_r + r] -= alpha * w[b, o_Ap + r]
         transpose_product(w, b, o_A, 12, n, o_r, o_s)
+        if shift > 0.0:
+            for j in range(n):
+                w[b, o_s + j] -= shift * w[b, o_y + j]
         gnew = 0.0
         for j in range(n):
             gnew += w[b, o_s + j] * w[b, o_s + j]

@@ -53,13 +53,13 @@ DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
 #: The constants after the packed weights, by index.
 X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
 X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
-X_RTOL, X_BLOCK, X_CAUTION = 17, 18, 19
-EXTRA = 20
+X_RTOL, X_BLOCK, X_CAUTION, X_DAMPING = 17, 18, 19, 20
+EXTRA = 21
 #: The constants' names (:func:`pack`'s keys), in ``par`` order.
 CONSTANTS = (
     "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
     "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
-    "caution",
+    "caution", "damping",
 )  # fmt: skip
 #: The state's head, by index.
 S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
@@ -96,6 +96,28 @@ def _vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
     c = 0.5 * (q00 + q11 + q22 - 1.0)
     f = 1.0 + s * s / 6.0 if s < 1e-12 else math.atan2(s, c) / s
     return v0 * f, v1 * f, v2 * f
+
+
+@inline
+def _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang):
+    """The filters' variance of the pose change of the joint step W½ y (``_spread2``); o_jd
+    receives the joint step."""
+    m = n + 1
+    for j in range(n):
+        w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
+    o_Pl = o_fl + 1 + 3 * m
+    o_Pa = o_fa + 1 + 3 * m
+    ql = 0.0
+    qa = 0.0
+    for a in range(n):
+        sl = 0.0
+        sa = 0.0
+        for c in range(n):
+            sl += w[b, o_Pl + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+            sa += w[b, o_Pa + (1 + a) * m + 1 + c] * w[b, o_jd + c]
+        ql += w[b, o_jd + a] * sl
+        qa += w[b, o_jd + a] * sa
+    return flin * ql + fang * qa
 
 
 @jit
@@ -311,7 +333,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         for j in range(n):
             w[b, o_u + j] /= nu
         matvec(w, b, o_A, o_u, o_rhs, n)
-        cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap)
+        cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap, 0.0)
         vv = 0.0
         for j in range(n):
             v = w[b, o_u + j] - w[b, o_y + j]
@@ -364,28 +386,27 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     Pl = w[b, o_fl + 1 + 3 * m]
     Pa = w[b, o_fa + 1 + 3 * m]
     floor = w[b, o_c + X_DISC2] * (w[b, o_c + X_FLIN] * Pl + w[b, o_c + X_FANG] * Pa)
-    cgls(
-        w, b, o_A, o_rhs, n, sweeps, floor, w[b, o_c + X_RADIUS], rtol, o_y, o_r, o_s, o_pp,
-        o_Ap,
-    )  # fmt: skip
+    radius = w[b, o_c + X_RADIUS]
+    flin = w[b, o_c + X_FLIN]
+    fang = w[b, o_c + X_FANG]
+    cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_pp, o_Ap, 0.0)
+    damping = w[b, o_c + X_DAMPING]
+    if damping > 0.0:
+        # Damped by the filters' variance per unit step along the model's step (the reference).
+        yy = 0.0
+        for j in range(n):
+            yy += w[b, o_y + j] * w[b, o_y + j]
+        if yy > 0.0:
+            shift = damping * _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang) / yy
+            if shift > 0.0:
+                cgls(
+                    w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_pp, o_Ap,
+                    shift,
+                )  # fmt: skip
     caution = w[b, o_c + X_CAUTION]
     if caution > 0.0:
         # The step's predicted-change std against the residual (the reference's rule).
-        for j in range(n):
-            w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
-        o_Pl = o_fl + 1 + 3 * m
-        o_Pa = o_fa + 1 + 3 * m
-        ql = 0.0
-        qa = 0.0
-        for a in range(n):
-            sl = 0.0
-            sa = 0.0
-            for c in range(n):
-                sl += w[b, o_Pl + (1 + a) * m + 1 + c] * w[b, o_jd + c]
-                sa += w[b, o_Pa + (1 + a) * m + 1 + c] * w[b, o_jd + c]
-            ql += w[b, o_jd + a] * sl
-            qa += w[b, o_jd + a] * sa
-        spread2 = w[b, o_c + X_FLIN] * ql + w[b, o_c + X_FANG] * qa
+        spread2 = _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang)
         rr = 0.0
         for x in range(12):
             rr += w[b, o_rhs + x] * w[b, o_rhs + x]

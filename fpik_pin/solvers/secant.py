@@ -69,19 +69,29 @@ PROBE_FLOOR = 2.0
 #: Default ``step_caution``: a step is shortened where the filters' std of the pose change it
 #: predicts exceeds this multiple of the residual it is to remove.
 STEP_CAUTION = 1.0
+#: Default ``uncertainty_damping``: Levenberg-Marquardt damping of the step by this multiple of
+#: the filters' variance of the pose change per unit step along the step the model proposes.
+UNCERTAINTY_DAMPING = 1.0
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
 
 
 def cgls(
-    A: np.ndarray, b: np.ndarray, sweeps: int, floor: float = 0.0, radius: float = math.inf
+    A: np.ndarray,
+    b: np.ndarray,
+    sweeps: int,
+    floor: float = 0.0,
+    radius: float = math.inf,
+    shift: float = 0.0,
 ) -> np.ndarray:
-    """``sweeps`` CGLS iterations for min |A y - b| from y = 0 (the minimum-norm direction).
+    """``sweeps`` CGLS iterations for min |A y - b|² + ``shift`` |y|² from y = 0.
 
-    Stops early once |A y - b|² ≤ ``floor`` (the discrepancy principle: a residual within the
-    noise is not chased, so weak directions of A are not resolved on noise alone), and where
-    the iterate would leave the ball |y| ≤ ``radius`` (Steihaug's trust-region rule: it stops
-    on the boundary, so a near-singular model cannot command a huge step).
+    Without the shift the minimum-norm direction. Stops early once |A y - b|² ≤ ``floor`` (the
+    discrepancy principle: a residual within the noise is not chased, so weak directions of A
+    are not resolved on noise alone), and where the iterate would leave the ball |y| ≤
+    ``radius`` (Steihaug's trust-region rule: it stops on the boundary, so a near-singular
+    model cannot command a huge step). The shift λ² is Levenberg-Marquardt's damping (CG on
+    (AᵀA + λ² I) y = Aᵀ b); it keeps y in the row space of A as the undamped sweeps do.
     """
     y = np.zeros(A.shape[1])
     r = b.copy()
@@ -93,6 +103,8 @@ def cgls(
             break
         Ap = A @ p
         denom = float(Ap @ Ap)
+        if shift > 0.0:
+            denom += shift * float(p @ p)
         if denom == 0.0:
             break
         alpha = gamma / denom
@@ -106,6 +118,8 @@ def cgls(
         y = y_next
         r -= alpha * Ap
         s = A.T @ r
+        if shift > 0.0:
+            s -= shift * y
         gamma_new = float(s @ s)
         p = s + (gamma_new / gamma) * p
         gamma = gamma_new
@@ -283,6 +297,10 @@ class SecantSolver(Solver):
         STEP_CAUTION, "the step's predicted-change std may reach this multiple of the residual "
         "(0: off)", ge=0,
     )  # fmt: skip
+    uncertainty_damping = Real(
+        UNCERTAINTY_DAMPING, "damping of the step by G's uncertainty along it (0: off)",
+        ge=0,
+    )  # fmt: skip
 
     def __init__(self, **params: Any):
         super().__init__(**params)
@@ -352,6 +370,7 @@ class SecantSolver(Solver):
             "drift_a": ang.drift, "flin": float(np.sum(self.F[9:])),
             "fang": 2.0 * float(np.sum(self.F[:9])) / 3.0, "rtol": CGLS_RTOL,
             "block": PROBE_BLOCK, "caution": self.step_caution,
+            "damping": self.uncertainty_damping,
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
@@ -396,6 +415,13 @@ class SecantSolver(Solver):
         # ω = J_l(e) ė + exp(e) ω̆ for R = exp([e]x) R̆; positions add.
         J6 = np.vstack((J12[9:] + lin.G, Jl @ ang.G + E @ _angular_rows(x_nom, J12)))
         return np.concatenate((R.reshape(9), x_nom[9:] + lin.error)), J6
+
+    def _spread2(self, dq: np.ndarray) -> float:
+        """The filters' variance of the pose change of a joint step dq (|F½ ·|², as the floor)."""
+        lin, ang = self._filters
+        return float(np.sum(self.F[9:])) * float(dq @ lin.P[1:, 1:] @ dq) + 2.0 * float(
+            np.sum(self.F[:9])
+        ) / 3.0 * float(dq @ ang.P[1:, 1:] @ dq)
 
     # ------------------------------------------------------------------ probing
 
@@ -483,14 +509,18 @@ class SecantSolver(Solver):
         )
         rhs = e - A @ offset
         y = cgls(A, rhs, self.sweeps, floor, self.max_step)
+        yy = float(y @ y)
+        if self.uncertainty_damping > 0.0 and yy > 0.0:
+            # Damped by the filters' variance of the pose change per unit step along the step
+            # the model proposes: where G is uncertain for what it takes, the step is short.
+            shift = self.uncertainty_damping * self._spread2(sw * y) / yy
+            if shift > 0.0:
+                y = cgls(A, rhs, self.sweeps, floor, self.max_step, shift)
         if self.step_caution > 0.0:
             # The filters' std of the step's pose change (|F½ ·|, as the floor), against the
             # residual the step is to remove: a step whose outcome the model cannot predict
             # better than that error is shortened until it can.
-            dq = sw * y
-            spread2 = float(np.sum(self.F[9:])) * float(dq @ lin.P[1:, 1:] @ dq) + 2.0 * float(
-                np.sum(self.F[:9])
-            ) / 3.0 * float(dq @ ang.P[1:, 1:] @ dq)
+            spread2 = self._spread2(sw * y)
             limit = self.step_caution * math.sqrt(float(rhs @ rhs))
             if spread2 > limit * limit:
                 y *= limit / math.sqrt(spread2)
@@ -546,6 +576,7 @@ __all__ = [
     "PROBE_BLOCK",
     "PROBE_FLOOR",
     "STEP_CAUTION",
+    "UNCERTAINTY_DAMPING",
     "CompiledSecantSolver",
     "SecantSolver",
     "cgls",
