@@ -38,6 +38,8 @@ REPLAY_TOL = 1e-10
 DIAG_RTOL = {"probe": 1e-7, "filter_gain": 1e-9, "correction_norm": 1e-5}
 #: How many times the reference's own sensitivity (q0 nudged) whole runs may differ by.
 SENSITIVITY_FACTOR = 50.0
+#: Nudged copies of the reference per iteration (the worst sets the tolerance).
+NUDGES = 3
 SCHEDULE = fp.Schedule(first=10, first_points=3, rest=4)
 F = np.r_[np.full(9, 0.3), 1.0, 0.8, 1.0]
 #: numba's LAPACK (and BLAS) wrappers: a compiled np.linalg or np.dot call links one of these.
@@ -62,6 +64,18 @@ def _path(nominal, q0, points, rate=1e-3):
     return np.array([nominal.pose12(q) for q in qs])
 
 
+def _with_filters_of(solver, st):
+    """A copy of the reference whose filters hold the twin's filter state (from ``st``)."""
+    out = copy.deepcopy(solver)
+    fields, m = ks.state_fields(solver.nq), solver.nq + 1
+    for name, filt in zip(("lin", "ang"), out._filters, strict=True):
+        o = fields[name]
+        filt.started = bool(st[o] != 0.0)
+        filt.theta = st[o + 1 : o + 1 + 3 * m].reshape(3, m).copy()
+        filt.P = st[o + 1 + 3 * m : o + 1 + 3 * m + m * m].reshape(m, m).copy()
+    return out
+
+
 def _replay(nominal, exact, targets, q0, solver, *, per_point=4, noise=0.0, drop_every=0,
             limits=False):  # fmt: skip
     """The reference drives; the twin steps from the same inputs. Returns the probes made."""
@@ -80,26 +94,46 @@ def _replay(nominal, exact, targets, q0, solver, *, per_point=4, noise=0.0, drop
     qn, d = np.empty(nominal.nq), np.empty(len(ks.DIAG_KEYS))
     for target in targets:
         for _ in range(per_point):
-            nudged = copy.deepcopy(solver)
+            # The twin's filters evolve on their own (their rounding accumulates: compared
+            # through the diagnostics); its step is held to the reference's from the same
+            # filter state, and to that step's own rounding sensitivity.
+            synced = _with_filters_of(solver, st)
+            nudged = [copy.deepcopy(synced) for _ in range(NUDGES)]
             ref = solver.step(nominal, q, reading, target)
+            same = synced.step(nominal, q, reading, target)
             J, Rj, pj, off = nominal.world_jacobians(q)
             ks.step(q, reading, target, J, Rj, pj, off, par, st, qn, d, ws)
-            scale = max(1.0, float(np.abs(ref.q - q).max()))
-            # The reference's own rounding sensitivity: its step from q and the reading nudged
-            # by NUDGE (one nudge of q alone can miss it where the model is ill-conditioned).
-            q_nudged = q + NUDGE * np.maximum(1.0, np.abs(q)) * sensitivity_rng.standard_normal(
-                q.size
-            )
-            reading_nudged = reading + NUDGE * np.maximum(
-                1.0, np.abs(reading)
-            ) * sensitivity_rng.standard_normal(reading.size)
-            other = nudged.step(nominal, q_nudged, reading_nudged, target)
-            tol = max(REPLAY_TOL * scale, SENSITIVITY_FACTOR * float(np.abs(other.q - ref.q).max()))
-            worst = max(worst, float(np.abs(qn - ref.q).max()) / tol)
-            np.testing.assert_allclose(qn, ref.q, rtol=0, atol=tol, err_msg=f"iteration {it}")
+            scale = max(1.0, float(np.abs(same.q - q).max()))
+            # The reference's own rounding sensitivity, worst of NUDGES: its step from q, the
+            # reading and its filters' state nudged by NUDGE (one nudge of q alone can miss it
+            # where the model is ill-conditioned).
+            sens, diag_sens = 0.0, dict.fromkeys(ks.DIAG_KEYS, 0.0)
+            for other_solver in nudged:
+                for filt in other_solver._filters:
+                    E = sensitivity_rng.standard_normal(filt.P.shape)
+                    filt.P = filt.P * (1.0 + 0.5 * NUDGE * (E + E.T))
+                    filt.theta = filt.theta * (
+                        1.0 + NUDGE * sensitivity_rng.standard_normal(filt.theta.shape)
+                    )
+                q_nudged = q + NUDGE * np.maximum(1.0, np.abs(q)) * sensitivity_rng.standard_normal(
+                    q.size
+                )
+                reading_nudged = reading + NUDGE * np.maximum(
+                    1.0, np.abs(reading)
+                ) * sensitivity_rng.standard_normal(reading.size)
+                other = other_solver.step(nominal, q_nudged, reading_nudged, target)
+                sens = max(sens, float(np.abs(other.q - same.q).max()))
+                for key in ks.DIAG_KEYS:
+                    diag_sens[key] = max(diag_sens[key], abs(other.info[key] - same.info[key]))
+            tol = max(REPLAY_TOL * scale, SENSITIVITY_FACTOR * sens)
+            worst = max(worst, float(np.abs(qn - same.q).max()) / tol)
+            np.testing.assert_allclose(qn, same.q, rtol=0, atol=tol, err_msg=f"iteration {it}")
             for key, value in zip(ks.DIAG_KEYS, d, strict=True):
-                atol = SENSITIVITY_FACTOR * abs(other.info[key] - ref.info[key])
-                np.testing.assert_allclose(value, ref.info[key], rtol=DIAG_RTOL[key], atol=atol,
+                # The probe's amplitude from the same state; the filters' gain and |G| against
+                # the reference's own history.
+                want = (same if key == "probe" else ref).info[key]
+                atol = SENSITIVITY_FACTOR * diag_sens[key]
+                np.testing.assert_allclose(value, want, rtol=DIAG_RTOL[key], atol=atol,
                                            err_msg=f"{key} at iteration {it}")  # fmt: skip
             probes += ref.info["probe"] > 0
             st[o_cm : o_cm + nominal.nq] = ref.q  # "realized" is equality with the commanded q

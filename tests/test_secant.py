@@ -219,9 +219,13 @@ def test_under_large_noise_probing_stops_where_it_cannot_pay():
         true = np.array([exact.pose12(q) for q in r.q[10:]])
         return solver.probes, np.sqrt(np.mean(position_error(targets[10:], true) ** 2))
 
-    unfloored, _ = run(probe_floor=0.0)
+    # The floor alone (the uncertainty damping, on by default, also keeps the steps from
+    # the motion that regrows G's uncertainty).
+    unfloored, _ = run(probe_floor=0.0, uncertainty_damping=0.0)
+    floored, _ = run(uncertainty_damping=0.0)
     probes, rms = run()
     assert unfloored > 0.8 * points
+    assert 0 < floored < 0.1 * points
     assert 0 < probes < 0.1 * points
     assert rms < 2.5e-4  # the goal, 2.5σ
 
