@@ -1,6 +1,6 @@
 """A Kalman filter of three rows and their gradient, compiled: the secant solver's error model.
 
-The twin of :class:`fpik_pin.solvers.secant._ErrorFilter` on offsets into a run's row: state
+The twin of :class:`fpik_pin.solvers.kalman.ErrorFilter` on offsets into a run's row: state
 [started, θ (3×(n+1), row-major: per row e and G), P ((n+1)², row-major)]. Prediction along a
 joint step and the Joseph-form update with H = e_0, each rank-1 products and one scalar
 division, in the reference's order of operations.
@@ -15,7 +15,7 @@ from fpik_pin.kernels.common import inline
 
 @inline
 def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
-    """The filter at o_f moved along the joint step at o_dq (see ``_ErrorFilter.predict``)."""
+    """The filter at o_f moved along the joint step at o_dq (see ``ErrorFilter.predict``)."""
     m = n + 1
     dd = 0.0
     for j in range(n):
@@ -55,7 +55,7 @@ def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
 
 @inline
 def update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
-    """One measured error into the filter at o_f; returns the gain (``_ErrorFilter.update``)."""
+    """One measured error into the filter at o_f; returns the gain (``ErrorFilter.update``)."""
     m = n + 1
     R = noise * noise
     o_th = o_f + 1

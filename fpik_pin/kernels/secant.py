@@ -100,8 +100,10 @@ def _vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
 
 @inline
 def _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang):
-    """The filters' variance of the pose change of the joint step W½ y (``_spread2``); o_jd
-    receives the joint step."""
+    """The filters' variance of the pose change of the joint step W½ y (``_spread2``).
+
+    o_jd receives the joint step.
+    """
     m = n + 1
     for j in range(n):
         w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]

@@ -55,6 +55,7 @@ from fpik_pin.kernels import secant as kernel
 from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
+from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
@@ -186,76 +187,6 @@ def _exp_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R, Jl
 
 
-class _ErrorFilter:
-    """Kalman filter of three rows of the model error e(q) = f(q) ⊖ f̆(q) and its gradient G.
-
-    State per row: [e(q_k), G row] (1 + n); the rows share one covariance (same regressor,
-    same noise). Prediction along a joint step Δq: e ← e + G Δq (G random-walks with the
-    distance travelled); update with the measured error z = e + noise.
-    """
-
-    def __init__(self, n: int, prior: float, noise: float, drift: float):
-        """prior: std of G's entries; noise: of a reading; drift: G's change per rad."""
-        self.theta = np.zeros((3, n + 1))  # [:, 0] = e, [:, 1:] = G
-        self.P = np.zeros((n + 1, n + 1))
-        self.P[1:, 1:] = np.eye(n) * prior**2
-        self.prior, self.noise, self.drift = prior, noise, drift
-        self.started = False
-
-    @property
-    def error(self) -> np.ndarray:
-        return self.theta[:, 0]
-
-    @property
-    def G(self) -> np.ndarray:
-        return self.theta[:, 1:]
-
-    def predict(self, dq: np.ndarray) -> None:
-        """Moves the state along a joint step dq."""
-        dist = math.sqrt(float(dq @ dq))
-        if dist == 0.0:
-            return
-        self.theta[:, 0] += self.theta[:, 1:] @ dq
-        # F = [[1, dqᵀ], [0, I]]: P ← F P Fᵀ, by rank-1 corrections.
-        P = self.P
-        Pd = P[:, 1:] @ dq
-        P[0, :] += Pd
-        P[:, 0] += Pd
-        P[0, 0] += float(dq @ Pd[1:])
-        # Process noise: the linear model's error over the step, G's drift with distance.
-        curvature = 0.5 * self.drift * dist * dist
-        P[0, 0] += curvature**2
-        grow = (self.drift * dist) ** 2
-        diag = np.diagonal(P)[1:]
-        P[1:, 1:] += np.diag(np.minimum(grow, np.maximum(self.prior**2 - diag, 0.0)))
-
-    def update(self, z: np.ndarray) -> float:
-        """One measured error; returns the gain on the error estimate in [0, 1]."""
-        R = self.noise**2
-        if not self.started:
-            self.theta[:, 0] = z
-            self.P[0, :] = 0.0
-            self.P[:, 0] = 0.0
-            self.P[0, 0] = R
-            self.started = True
-            return 1.0
-        s = self.P[0, 0] + R
-        if not (s > 0.0 and math.isfinite(s)):
-            return 0.0
-        k = self.P[:, 0] / s
-        self.theta += np.outer(z - self.theta[:, 0], k)
-        # Joseph form (H = e_0) keeps P symmetric positive semi-definite in floating point:
-        # (I - k e_0ᵀ) P (I - k e_0ᵀ)ᵀ + R k kᵀ, each product written out (rank-1, O(n²)).
-        AP = self.P - np.outer(k, self.P[0])
-        P = AP - np.outer(AP[:, 0], k) + R * np.outer(k, k)
-        self.P = 0.5 * (P + P.T)
-        return float(k[0])
-
-    def uncertainty(self, v: np.ndarray) -> float:
-        """Std of G v [units of G · |v|]."""
-        return math.sqrt(max(float(v @ self.P[1:, 1:] @ v), 0.0))
-
-
 class SecantSolver(Solver):
     """CGLS steps on the nominal model plus a Kalman-filtered tangent-space error model.
 
@@ -333,11 +264,11 @@ class SecantSolver(Solver):
         reach = max(1.0, math.sqrt(float(x0[9:] @ x0[9:])))
         n = robot.nq
         self._filters = (
-            _ErrorFilter(
+            ErrorFilter(
                 n, self.prior * scale_lin, math.hypot(self.noise_std, ROUNDING * reach),
                 self.drift * scale_lin,
             ),
-            _ErrorFilter(
+            ErrorFilter(
                 n, self.prior * scale_ang, math.hypot(self.noise_std_rotation, ROUNDING),
                 self.drift * scale_ang,
             ),
