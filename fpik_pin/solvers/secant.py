@@ -20,11 +20,15 @@ so it has rank ≤ 6 and a null space like the real arm's.
 Steps: at most ``sweeps`` CGLS sweeps on min |F½ (x^N - x̂) - F½ T(R̂) J6 W½ y|²: products with
 the model and its transpose only. The sweeps stop once the residual is within ``discrepancy``
 noise stds of the estimate (the discrepancy principle), so weak directions are not resolved
-on noise alone; noise-free that never triggers. Cautious steps: the filters' std of the pose
-change a step predicts (the quadratic forms of G's covariances with the step) may be at most
-``step_caution`` times the residual the step is to remove; a longer step is shortened to that
-length (near a singular pose a G error of the size of its uncertainty can flip the sign of
-the model's weakest direction, and a full step there is repelled into a run-away).
+on noise alone; noise-free that never triggers. The step is then solved again with
+Levenberg-Marquardt's damping λ² = ``uncertainty_damping`` times the filters' variance of the
+pose change per unit step along it (where the model's weakest singular value is within its own
+uncertainty of zero, the model's mean would send the arm along a fold of the model).
+Cautious steps: the filters' std of the pose change a step predicts (the quadratic forms of
+G's covariances with the step) may be at most ``step_caution`` times the residual the step is
+to remove; a longer step is shortened to that length (near a singular pose a G error of the
+size of its uncertainty can flip the sign of the model's weakest direction, and a full step
+there is repelled into a run-away).
 
 Null-space probes: the steps lie in the model's row space, so nothing but the trajectory's own
 motion would teach G how the real arm responds along the nominal self-motion (where the fold
