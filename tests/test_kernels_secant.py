@@ -158,6 +158,8 @@ CASES = {
     # A small step_caution, so that the cautious shortening binds (at 1 it rarely does here).
     "cautious steps shortened": ("paper", {"noise_std": 1e-5, "step_caution": 0.05},
                                  {"noise": 1e-5}),
+    "no uncertainty damping": ("paper", {"noise_std": 1e-5, "uncertainty_damping": 0.0},
+                               {"noise": 1e-5}),
     "F and W weights": ("paper", {"F": F, "W": np.linspace(0.5, 1.0, 8)}, {}),
     "partial task (zero F)": ("paper", {"F": np.r_[np.zeros(9), 1.0, 1.0, 1.0]}, {}),
     "clamped": ("panda", {"noise_std": 1e-6}, {"noise": 1e-6, "limits": True}),
