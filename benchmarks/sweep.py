@@ -5,9 +5,13 @@ compatible group in lockstep (``run_chunk``: the reference), (b) on a process po
 workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
 the same ``track_batch`` call; then (d) on a cluster of separate processes started as
 commands (``dask scheduler``, ``dask worker``), reached only by its scheduler's *address*,
-a plain string, as a remote cluster would be. Throughput per core is iterations per
-second of wall time divided by the workers (1 for the reference). Every result is checked
-bit-identical to the serial ``TrackTask.run()`` of the same task.
+a plain string, as a remote cluster would be. The dask clusters are set up as the recipe
+says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster`, workers started with
+:data:`fpik_pin.cluster.WORKER_ENV`, :func:`fpik_pin.cluster.client` for both. Results are
+``track_batch``'s default (no per-iteration diagnostics), the reference's likewise.
+Throughput per core is iterations per second of wall time divided by the workers (1 for the
+reference). Every result is checked bit-identical to the serial ``TrackTask.run()`` of the
+same task.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import fpik_pin as fp
+from fpik_pin import cluster
 from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 
@@ -79,13 +84,17 @@ def _iterations(results: list[fp.TrackResult]) -> int:
 
 
 def _same(a: list[fp.TrackResult], b: list[fp.TrackResult]) -> bool:
+    """Whether results a equal the serial runs b bit for bit (diagnostics: where a has them)."""
+    arrays = (*fp.TrackResult._ARRAYS, *fp.TrackResult._OPTIONAL_ARRAYS)
     for x, y in zip(a, b, strict=True):
-        if x.status != y.status or not np.array_equal(x.q, y.q):
+        if (x.status, x.measurements, x.dropped) != (y.status, y.measurements, y.dropped):
             return False
-        if not np.array_equal(x.measured, y.measured):
+        if not all(np.array_equal(getattr(x, n), getattr(y, n)) for n in arrays):
             return False
-        for key, value in y.diagnostics.items():
-            if not np.array_equal(x.diagnostics[key], value, equal_nan=True):
+        if x.diagnostics and list(x.diagnostics) != list(y.diagnostics):
+            return False
+        for key, value in x.diagnostics.items():
+            if not np.array_equal(y.diagnostics[key], value, equal_nan=True):
                 return False
     return True
 
@@ -116,12 +125,9 @@ def _pool_cpu(tasks, chunk: int, calls: int) -> float:
 
 
 def _cluster_cpu(tasks, chunk: int, calls: int) -> float:
-    """Worker and nanny processes' CPU seconds of a LocalCluster's life, likewise."""
-    from dask.distributed import Client, LocalCluster
-
+    """Worker processes' CPU seconds of a LocalCluster's life, likewise."""
     before = _children_cpu()
-    with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+    with cluster.local_cluster(WORKERS) as local, cluster.client(local) as client:
         client.run(warm)
         for _ in range(calls):
             track_batch(tasks, client.get_executor(), chunk_size=chunk)
@@ -131,13 +137,14 @@ def _cluster_cpu(tasks, chunk: int, calls: int) -> float:
 @contextlib.contextmanager
 def remote_cluster(workers: int, timeout: float = 120.0):
     """A dask scheduler and a worker process of ``workers`` single-threaded workers, started
-    as commands (``dask scheduler``, ``dask worker``) on this machine; yields the address."""
+    as commands (``dask scheduler``, ``dask worker`` with :data:`fpik_pin.cluster.WORKER_ENV`,
+    as the recipe says) on this machine; yields the address."""
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     with tempfile.TemporaryDirectory() as tmp:
         info = Path(tmp) / "scheduler.json"
         # The workers import what the tasks name: fpik_pin and, for warm(), this folder.
         path = os.pathsep.join([str(Path(__file__).resolve().parent), *sys.path])
-        env = {**os.environ, "PYTHONPATH": path}
+        env = {**os.environ, **cluster.WORKER_ENV, "PYTHONPATH": path}
         quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
         procs = [subprocess.Popen([dask, "scheduler", "--scheduler-file", str(info), "--port",
                                    "0", "--no-dashboard"], **quiet)]  # fmt: skip
@@ -163,8 +170,6 @@ def remote_cluster(workers: int, timeout: float = 120.0):
 
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
-    from dask.distributed import Client, LocalCluster
-
     tasks = _tasks(quick)
     repeats = 1 if quick else 3
     serial = [t.run() for t in tasks]
@@ -174,9 +179,9 @@ def sweep(quick: bool) -> dict:
     # 0.32-0.47 s for 32 runs): with two chunks per worker the last one leaves a worker
     # idle for about 6 % of the sweep.
     chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // (4 * WORKERS)))
-    lock_wall, lock = _best(lambda: run_chunk(tasks), repeats)
+    lock_wall, lock = _best(lambda: run_chunk(tasks, diagnostics=False), repeats)
     cpu0 = time.process_time()
-    run_chunk(tasks)
+    run_chunk(tasks, diagnostics=False)
     lock_cpu = time.process_time() - cpu0
     ref = its / lock_wall  # iterations per second, one core
     rows = [("one process, lockstep (`run_chunk`)", 1, lock_wall, 1.0, 1.0, _same(lock, serial))]
@@ -188,18 +193,16 @@ def sweep(quick: bool) -> dict:
     rows.append((f"process pool, {WORKERS} workers", WORKERS, wall, its / wall / WORKERS / ref,
                  lock_cpu / pool_cpu, _same(out, serial)))  # fmt: skip
     dask_cpu = (_cluster_cpu(tasks, chunk, repeats) - _cluster_cpu(tasks, chunk, 0)) / repeats
-    with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:  # fmt: skip
-        with Client(cluster) as client:
-            executor = client.get_executor()
-            client.run(warm)  # on every worker
-            wall, out = _best(lambda: track_batch(tasks, executor, chunk_size=chunk), repeats)
-            rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
-                         its / wall / WORKERS / ref, lock_cpu / dask_cpu,
-                         _same(out, serial)))  # fmt: skip
+    with cluster.local_cluster(WORKERS) as local, cluster.client(local) as client:
+        executor = client.get_executor()
+        client.run(warm)  # on every worker
+        wall, out = _best(lambda: track_batch(tasks, executor, chunk_size=chunk), repeats)
+        rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
+                     its / wall / WORKERS / ref, lock_cpu / dask_cpu,
+                     _same(out, serial)))  # fmt: skip
     # A cluster of separate processes (`dask scheduler`, `dask worker`), reached by its
     # address only, as a remote one: the same track_batch call.
-    with remote_cluster(WORKERS) as address, Client(address) as client:
+    with remote_cluster(WORKERS) as address, cluster.client(address) as client:
         client.wait_for_workers(WORKERS)
         client.run(warm)
         wall, out = _best(lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1)
@@ -218,7 +221,10 @@ def report(part: dict) -> list[str]:
         f"{part['tasks']} runs: perturbed twins of the paper arm × 2 trajectories × solvers "
         f"{', '.join(part['solvers'])}; {part['iterations']} iterations in all. Throughput "
         "per core against the one-process lockstep reference, whole calls (checks, Pinocchio "
-        "data, results, and for the executors pickling and scheduling). The workers are "
+        "data, results, and for the executors pickling and scheduling), all returning "
+        "`track_batch`'s default results (no per-iteration diagnostics). dask as the recipe "
+        "sets it up: `fpik_pin.cluster.local_cluster`, `cluster.client`, remote workers "
+        "started with `cluster.WORKER_ENV` (docs/speed.md). The workers are "
         "started, and have loaded the kernels, before the timed calls. Goal (issue 18): "
         "≥ 0.9 on a 2-worker LocalCluster, bit-identical to serial runs.",
         "",

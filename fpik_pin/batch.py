@@ -11,7 +11,10 @@ that share the kernel, grid and schedule go in lockstep, in groups of at most
 Python pass over the runs per Pinocchio routine. The other runs (noisy model plants in the
 compiled lane alone, everything else in the generic lane) run one by one as they come, so
 tasks that share a noise generator read it in task order. Every result is bit-identical to
-the serial ``track`` call of the same task (only ``wall_time`` differs).
+the serial ``track`` call of the same task (only ``wall_time`` differs), except that
+:func:`track_batch` leaves out the per-iteration ``diagnostics`` unless asked
+(``diagnostics=True``): they are most of a result's size, and a sweep's results travel back
+from its workers.
 """
 
 from __future__ import annotations
@@ -129,6 +132,7 @@ def run_chunk(
     lockstep: bool = True,
     first: int = 0,
     keep_going: bool = False,
+    diagnostics: bool = True,
 ) -> list[TrackResult | TaskFailure]:
     """Runs tasks in this process: lockstep groups where possible, the rest one by one.
 
@@ -138,6 +142,8 @@ def run_chunk(
         first: The index of ``tasks[0]`` in the whole batch (for :class:`TaskFailure`).
         keep_going: A task that raises becomes a :class:`TaskFailure` in the list and the
             others still run (False: the exception propagates).
+        diagnostics: Keep each result's per-iteration ``diagnostics`` (False: an empty dict;
+            every other field as the serial run's).
 
     Returns:
         The results (or failures), in the order of ``tasks``.
@@ -170,6 +176,10 @@ def run_chunk(
                     raise
                 for idx in idxs:
                     results[idx] = _failure(first + idx, exc)
+    if not diagnostics:
+        for result in results:
+            if isinstance(result, TrackResult):
+                result.diagnostics = {}
     return results  # type: ignore[return-value]
 
 
@@ -224,6 +234,7 @@ def track_batch(
     lockstep: bool = True,
     progress: bool = False,
     errors: str = "raise",
+    diagnostics: bool = False,
 ) -> list[TrackResult] | list[TrackResult | TaskFailure]:
     """Runs many independent tracking tasks, in parallel, with results equal to serial runs.
 
@@ -244,6 +255,11 @@ def track_batch(
             and carries every finished result (``.results``, None where a task failed) and
             the failures (``.failures``). ``"return"``: the list holds a
             :class:`TaskFailure` in place of each failed task's result.
+        diagnostics: Also return each run's per-iteration ``diagnostics``
+            (:attr:`~fpik_pin.tracking.TrackResult.diagnostics`). Default: left out in the
+            worker (an empty dict), since a sweep wants the grid points' q, poses, errors and
+            counts, and the diagnostics are most of a result (paper arm, 3500 iterations:
+            56-168 KB of its 150-260 KB).
 
     Returns:
         One :class:`~fpik_pin.tracking.TrackResult` per task, in order (with
@@ -252,12 +268,13 @@ def track_batch(
 
     Raises:
         ParameterError: Tasks that are not :class:`TrackTask` objects, a bad ``chunk_size``,
-            ``lockstep``, ``progress``, ``errors`` or ``executor``.
+            ``lockstep``, ``progress``, ``errors``, ``diagnostics`` or ``executor``.
         BatchError: With ``errors="raise"``, when any task failed.
     """
     tasks = _check_tasks(tasks)
     lockstep = checks.flag("lockstep", lockstep)
     progress = checks.flag("progress", progress)
+    diagnostics = checks.flag("diagnostics", diagnostics)
     checks.choice("errors", errors, ERRORS)
     if executor is not None and not callable(getattr(executor, "submit", None)):
         raise ParameterError(
@@ -279,7 +296,7 @@ def track_batch(
         futures: list[Any] = []
         for i, chunk in zip(starts, chunks, strict=True):
             try:
-                futures.append(pool.submit(run_chunk, chunk, lockstep, i, True))
+                futures.append(pool.submit(run_chunk, chunk, lockstep, i, True, diagnostics))
             except Exception as exc:  # the executor refused it (shut down, broken)
                 futures.append(exc)
         bar = None

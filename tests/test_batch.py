@@ -46,11 +46,15 @@ def _tasks(nominal, exact):
     return tasks
 
 
-def _assert_identical(a: fp.TrackResult, b: fp.TrackResult) -> None:
+def _assert_identical(a: fp.TrackResult, b: fp.TrackResult, diagnostics: bool = True) -> None:
+    """a equals the serial run b bit for bit (``diagnostics=False``: a has none, as asked)."""
     assert a.status == b.status
-    assert a.measurements == b.measurements
-    for name in ("q", "measured", "position_error", "orientation_error", "iterations", "s"):
+    assert a.measurements == b.measurements and a.dropped == b.dropped
+    for name in (*fp.TrackResult._ARRAYS, *fp.TrackResult._OPTIONAL_ARRAYS):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    if not diagnostics:
+        assert a.diagnostics == {} and b.diagnostics
+        return
     assert list(a.diagnostics) == list(b.diagnostics)
     for key in a.diagnostics:
         np.testing.assert_array_equal(a.diagnostics[key], b.diagnostics[key], err_msg=key)
@@ -180,16 +184,18 @@ def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, p
     cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
     with cls(max_workers=2) as executor, warnings.catch_warnings():
         warnings.simplefilter("ignore", AbstractRadiusWarning)
-        results = track_batch(_tasks(nominal, exact), executor, chunk_size=4)
+        results = track_batch(_tasks(nominal, exact), executor, chunk_size=4, diagnostics=True)
     for a, b in zip(results, serial, strict=True):
         _assert_identical(a, b)
 
 
 def test_track_batch_default_pool_and_no_lockstep(nominal, exact, serial):
+    """By default the per-iteration diagnostics stay in the worker; the rest is the serial run."""
     tasks = _tasks(nominal, exact)[:3]
     for results in (track_batch(tasks), track_batch(tasks, lockstep=False, chunk_size=1)):
         for a, b in zip(results, serial[:3], strict=True):
-            _assert_identical(a, b)
+            _assert_identical(a, b, diagnostics=False)
+            assert a.solver_params == b.solver_params and a.plant == b.plant
     assert track_batch([]) == []
     with pytest.raises(fp.ParameterError, match="chunk_size"):
         track_batch(tasks, chunk_size=0)
@@ -210,18 +216,28 @@ def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
 
 
 def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
-    distributed = pytest.importorskip("distributed")
+    """fpik_pin.cluster's LocalCluster and direct client: serial results, compact or whole."""
+    pytest.importorskip("distributed")
+    import dask
+
+    from fpik_pin import cluster as fc
+
     with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster) as client,
+        fc.local_cluster(2) as cluster,
+        fc.client(cluster) as client,
         warnings.catch_warnings(),
     ):
         warnings.simplefilter("ignore", AbstractRadiusWarning)
-        results = track_batch(_tasks(nominal, exact), client.get_executor(), chunk_size=4)
-    for a, b in zip(results, serial, strict=True):
-        _assert_identical(a, b)
+        executor = client.get_executor()
+        compact = track_batch(_tasks(nominal, exact), executor, chunk_size=4)
+        whole = track_batch(_tasks(nominal, exact), executor, chunk_size=4, diagnostics=True)
+        workers = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        threads = {w["nthreads"] for w in client.scheduler_info()["workers"].values()}
+    assert len(workers) == 2 and set(workers.values()) == {False} and threads == {1}
+    assert client.direct_to_workers is True
+    for a, b, c in zip(compact, whole, serial, strict=True):
+        _assert_identical(a, c, diagnostics=False)
+        _assert_identical(b, c)
 
 
 def test_solve_with_restarts_converges_from_a_bad_start():
@@ -353,3 +369,23 @@ def test_dask_names_each_task_by_its_own_token(nominal, exact):
     twin = TrackTask(a.robot, a.plant, a.targets, a.q0, a.solver, a.schedule)
     # Never merged with another task, nor with an earlier submission of the same one.
     assert len({tokenize(a), tokenize(a), tokenize(b), tokenize(twin)}) == 4
+
+
+def test_local_cluster_names_bad_arguments():
+    pytest.importorskip("distributed")
+    from fpik_pin import cluster as fc
+
+    with pytest.raises(fp.ParameterError, match="n_workers must be a whole number >= 1"):
+        fc.local_cluster(0)
+    with pytest.raises(fp.ParameterError, match="fixes threads_per_worker"):
+        fc.local_cluster(1, threads_per_worker=2)
+    with pytest.raises(fp.ParameterError, match="direct must be True or False"):
+        fc.client("tcp://127.0.0.1:1", direct="yes")
+
+
+def test_run_chunk_can_leave_the_diagnostics_out(nominal, exact, serial):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        compact = run_chunk(_tasks(nominal, exact), diagnostics=False)
+    for a, b in zip(compact, serial, strict=True):
+        _assert_identical(a, b, diagnostics=False)

@@ -134,9 +134,14 @@ def test_batch_and_serial_tracking_are_bit_identical(nominal, exact):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", fp.solvers.AbstractRadiusWarning)
         with ProcessPoolExecutor(max_workers=2) as pool:
-            pooled = batch.track_batch(batch_tasks(nominal, exact, batch), pool, chunk_size=4)
+            pooled = batch.track_batch(
+                batch_tasks(nominal, exact, batch), pool, chunk_size=4, diagnostics=True
+            )
         in_process = batch.track_batch(
-            batch_tasks(nominal, exact, batch), ThreadPoolExecutor(max_workers=1), chunk_size=6
+            batch_tasks(nominal, exact, batch),
+            ThreadPoolExecutor(max_workers=1),
+            chunk_size=6,
+            diagnostics=True,
         )
     assert [digest(r) for r in pooled] == serial
     assert [digest(r) for r in in_process] == serial

@@ -153,6 +153,8 @@ CASES = [
          "executor must be a concurrent.futures.Executor"),
     Case("batch-lockstep-text", lambda: track_batch([], lockstep="yes"), ParameterError,
          "lockstep must be True or False"),
+    Case("batch-diagnostics-text", lambda: track_batch([], diagnostics="all"), ParameterError,
+         "diagnostics must be True or False"),
     Case("urdf-path-number", lambda: fp.Robot.from_urdf(123), URDFError,
          "URDF file must be a file path"),
     Case("urdf-text-bytes", lambda: fp.Robot.from_urdf_string(CHAIN.read_bytes()), URDFError,
