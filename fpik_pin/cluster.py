@@ -24,6 +24,7 @@ need it).
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 from fpik_pin import checks
@@ -44,15 +45,15 @@ def local_cluster(n_workers: int | None = None, **kwargs: Any) -> Any:
 
     Args:
         n_workers: Worker processes, a whole number >= 1 (default: one per CPU).
-        **kwargs: More ``LocalCluster`` arguments (``threads_per_worker`` and ``processes``
-            are fixed here).
+        **kwargs: More ``LocalCluster`` arguments (``threads_per_worker``, ``processes`` and
+            the workers' ``config`` are set here).
 
     Returns:
         A started ``distributed.LocalCluster`` (a context manager: close it when done).
 
     Raises:
-        ParameterError: A bad ``n_workers``, or ``threads_per_worker`` / ``processes``
-            among ``kwargs``.
+        ParameterError: A bad ``n_workers``, or ``threads_per_worker``, ``processes`` or
+            ``config`` among ``kwargs``.
     """
     import dask
     from distributed import LocalCluster
@@ -65,10 +66,18 @@ def local_cluster(n_workers: int | None = None, **kwargs: Any) -> Any:
             f"local_cluster fixes {', '.join(fixed)} (one thread per worker process); "
             "pass n_workers and other LocalCluster arguments"
         )
+    if "config" in kwargs:
+        raise ParameterError(
+            "local_cluster sets the workers' config; use dask.config.set around it"
+        )
     kwargs.setdefault("dashboard_address", None)
-    # The nannies read the settings when they start their workers, and keep them for restarts.
     with dask.config.set(WORKER_CONFIG):
-        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, **kwargs)
+        # Each nanny hands its worker this config, at start and at every restart: a copy, as
+        # leaving dask.config.set restores the nested settings in place.
+        settings = {"distributed": copy.deepcopy(dask.config.get("distributed"))}
+        return LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, config=settings, **kwargs
+        )
 
 
 def client(where: Any, *, direct: bool = True, **kwargs: Any) -> Any:

@@ -222,6 +222,7 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
 
     from fpik_pin import cluster as fc
 
+    key = "distributed.worker.profile.enabled"
     with (
         fc.local_cluster(2) as cluster,
         fc.client(cluster) as client,
@@ -231,9 +232,12 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
         executor = client.get_executor()
         compact = track_batch(_tasks(nominal, exact), executor, chunk_size=4)
         whole = track_batch(_tasks(nominal, exact), executor, chunk_size=4, diagnostics=True)
-        workers = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        workers = client.run(lambda: dask.config.get(key))
         threads = {w["nthreads"] for w in client.scheduler_info()["workers"].values()}
+        client.restart()  # a nanny's new worker keeps the settings
+        restarted = client.run(lambda: dask.config.get(key))
     assert len(workers) == 2 and set(workers.values()) == {False} and threads == {1}
+    assert len(restarted) == 2 and set(restarted.values()) == {False}
     assert client.direct_to_workers is True
     for a, b, c in zip(compact, whole, serial, strict=True):
         _assert_identical(a, c, diagnostics=False)
@@ -379,6 +383,8 @@ def test_local_cluster_names_bad_arguments():
         fc.local_cluster(0)
     with pytest.raises(fp.ParameterError, match="fixes threads_per_worker"):
         fc.local_cluster(1, threads_per_worker=2)
+    with pytest.raises(fp.ParameterError, match="sets the workers' config"):
+        fc.local_cluster(1, config={})
     with pytest.raises(fp.ParameterError, match="direct must be True or False"):
         fc.client("tcp://127.0.0.1:1", direct="yes")
 
