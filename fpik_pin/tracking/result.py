@@ -33,6 +33,7 @@ class TrackResult:
         iterations: Internal iterations used at each grid point, shape (K,).
         diagnostics: Per-iteration values (``step_norm``, solver-specific keys such as
             ``n_angle`` and ``abstract_angle``; ``grid_index`` maps them to grid points).
+            Empty in :func:`~fpik_pin.batch.track_batch`'s results unless asked for.
         q0: The start configuration.
         measurements: How many times the plant was read.
         dropped: Measurements lost (MeasurementError or non-finite readings).
