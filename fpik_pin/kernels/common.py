@@ -380,6 +380,26 @@ def _as_pointer(typingctx, address):
     return sig, codegen
 
 
+@intrinsic
+def _as_int_pointer(typingctx, address):
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.PointerType(ir.IntType(64)))
+
+    return sig, codegen
+
+
+def direct(dispatcher, *args):
+    """The compiled function of ``dispatcher`` for these arguments' types, as a plain callable.
+
+    Calling it skips numba's dispatch (typing every argument, picking the overload): about
+    0.1 µs a call, which the compiled lane pays once per iteration. The caller must pass
+    arguments of exactly these types; it is compiled (or loaded from the cache) here.
+    """
+    return dispatcher.compile(tuple(numba.typeof(a) for a in args))
+
+
 @inline
 def load_one_run(q, xm, xt, off, par, st, w, t):
     """A solver's own step call: its arrays copied into a one-run workspace (w, t)."""

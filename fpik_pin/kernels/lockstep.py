@@ -9,6 +9,7 @@ over it) is compiled anew in every process (about 2 s) and dispatched slowly.
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from fpik_pin.kernels import broyden, dls, fpi, fpi_krylov, jt, pinv, secant, svd
 from fpik_pin.kernels.common import (
@@ -25,6 +26,8 @@ from fpik_pin.kernels.common import (
     T_RJ,
     T_TARGETS,
     T_XM,
+    TAB_WIDTH,
+    _as_int_pointer,
     _as_pointer,
     commit_rule,
     inline,
@@ -109,6 +112,42 @@ def lockstep_step(tab, W, i, k, kernel):
         measure(tab, b, W, tab[b, T_XM], i)
         if advance(tab, W, b, i, k, kernel) != OK:
             stopped += 1
+    return stopped
+
+
+#: A lane's context (int64, :data:`CTX_SIZE`): the addresses and rows of its table and
+#: workspace, the workspace's width, its kernel's number, the next iteration and grid point.
+CTX_TAB, CTX_W, CTX_RUNS, CTX_WIDTH, CTX_KERNEL, CTX_I, CTX_K = range(7)
+CTX_SIZE = 7
+
+
+def context(tab, W, kernel: int):
+    """The context of :func:`lockstep_next` for a group's table and workspace (kept alive by
+    the caller: the context holds their addresses only)."""
+    if not (tab.flags.c_contiguous and tab.dtype == np.int64 and tab.shape[1] == TAB_WIDTH):
+        raise RuntimeError(f"a lockstep table must be C-ordered int64 of width {TAB_WIDTH}")
+    if not (W.flags.c_contiguous and W.dtype == np.float64 and len(W) == len(tab)):
+        raise RuntimeError("a lockstep workspace must be C-ordered float64, a row per run")
+    ctx = np.zeros(CTX_SIZE, dtype=np.int64)
+    ctx[CTX_TAB], ctx[CTX_W] = tab.ctypes.data, W.ctypes.data
+    ctx[CTX_RUNS], ctx[CTX_WIDTH], ctx[CTX_KERNEL] = W.shape[0], W.shape[1], kernel
+    return ctx
+
+
+@jit
+def lockstep_next(ctx):
+    """:func:`lockstep_step` at the context's iteration and grid point; returns how many stopped.
+
+    When none stopped the context's iteration counts on, so a caller's loop passes one small
+    array and no integers (each argument costs numba's dispatch some 40 ns).
+    """
+    B = ctx[CTX_RUNS]
+    tab = numba.carray(_as_int_pointer(ctx[CTX_TAB]), (B, TAB_WIDTH))
+    W = numba.carray(_as_pointer(ctx[CTX_W]), (B, ctx[CTX_WIDTH]))
+    i = ctx[CTX_I]
+    stopped = lockstep_step(tab, W, i, ctx[CTX_K], ctx[CTX_KERNEL])
+    if stopped == 0:
+        ctx[CTX_I] = i + 1
     return stopped
 
 

@@ -5,7 +5,7 @@ A run goes here when its solver offers a compiled kernel
 (:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a model plant), the nominal
 robot has no continuous joints (the kernels write fpik_pin's q as Pinocchio's) and only the
 grid points are recorded. Per iteration, for one run or a lockstep group: one compiled call
-(:func:`fpik_pin.kernels.lockstep.lockstep_step`) makes every run's measurement, step and commit,
+(:func:`fpik_pin.kernels.lockstep.lockstep_next`) makes every run's measurement, step and commit,
 reading Pinocchio's results in place; then every plant's ``forwardKinematics`` and every
 nominal model's ``computeJointJacobians``, each routine for all runs back to back. The loop,
 statuses and results are the driver's (:func:`fpik_pin.tracking.driver.drive`).
@@ -64,7 +64,6 @@ def group_size(run: Run) -> int:
     return max(1, MAX_WORKSPACE_BYTES // row_bytes(run))
 
 
-_step = lockstep.lockstep_step
 _NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
@@ -179,6 +178,10 @@ class CompiledLane:
                 self.nominals.append((nominal.jacobians, q))
         self.W, self.tab = W, tab
         self.kernel = lockstep.kernel_id(c0.core)
+        # One array per call (the context: W's and tab's addresses, the kernel, i, k), to the
+        # compiled function itself: numba's dispatch of five arguments cost 0.2 µs more.
+        self.ctx = lockstep.context(tab, W, self.kernel)
+        self._next = kc.direct(lockstep.lockstep_next, self.ctx)
         self.iterations = [self.total] * B
         # Reading m of a grid point's record: the iterations made so far (see kernels.measure).
         self._readings = np.cumsum(first.counts)
@@ -210,7 +213,9 @@ class CompiledLane:
 
     def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
         """See :meth:`~fpik_pin.tracking.driver.Lane.iterate`."""
-        if not _step(self.tab, self.W, i, k, self.kernel):
+        ctx = self.ctx
+        ctx[lockstep.CTX_I], ctx[lockstep.CTX_K] = i, k
+        if not self._next(ctx):
             for call, q in self._calls:
                 call(q)
             return _NONE
@@ -218,22 +223,27 @@ class CompiledLane:
 
     def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
         """See :meth:`~fpik_pin.tracking.driver.Lane.point`: iterate()'s work, in one loop."""
-        step, tab, W, kernel = _step, self.tab, self.W, self.kernel
+        step, ctx = self._next, self.ctx
+        ctx[lockstep.CTX_K] = k
         stopped: list[tuple[int, str]] = []
         end = i + count
         while i < end:
+            ctx[lockstep.CTX_I] = i  # the kernel counts it on while no run stops
             calls = self._calls
             if len(calls) == 2:  # one run: its two Pinocchio calls unrolled, no inner loop
                 (first, q1), (second, q2) = calls
-                while i < end and not step(tab, W, i, k, kernel):
+                for _ in range(end - i):
+                    if step(ctx):
+                        break
                     first(q1)
                     second(q2)
-                    i += 1
             else:
-                while i < end and not step(tab, W, i, k, kernel):
+                for _ in range(end - i):
+                    if step(ctx):
+                        break
                     for call, q in calls:
                         call(q)
-                    i += 1
+            i = int(ctx[lockstep.CTX_I])
             if i == end:
                 break
             stopped += self._stops(i, k)  # runs stopped in iteration i
