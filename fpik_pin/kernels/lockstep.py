@@ -121,9 +121,11 @@ CTX_TAB, CTX_W, CTX_RUNS, CTX_WIDTH, CTX_KERNEL, CTX_I, CTX_K = range(7)
 CTX_SIZE = 7
 
 
-def context(tab, W, kernel: int):
-    """The context of :func:`lockstep_next` for a group's table and workspace (kept alive by
-    the caller: the context holds their addresses only)."""
+def context(tab: np.ndarray, W: np.ndarray, kernel: int) -> np.ndarray:
+    """The context of :func:`lockstep_next` for a group's table and workspace.
+
+    The caller keeps ``tab`` and ``W`` alive: the context holds only their addresses.
+    """
     if not (tab.flags.c_contiguous and tab.dtype == np.int64 and tab.shape[1] == TAB_WIDTH):
         raise RuntimeError(f"a lockstep table must be C-ordered int64 of width {TAB_WIDTH}")
     if not (W.flags.c_contiguous and W.dtype == np.float64 and len(W) == len(tab)):
