@@ -390,14 +390,22 @@ def _as_int_pointer(typingctx, address):
     return sig, codegen
 
 
+_DIRECT: dict = {}
+
+
 def direct(dispatcher, *args):
     """The compiled function of ``dispatcher`` for these arguments' types, as a plain callable.
 
     Calling it skips numba's dispatch (typing every argument, picking the overload): about
     0.1 µs a call, which the compiled lane pays once per iteration. The caller must pass
-    arguments of exactly these types; it is compiled (or loaded from the cache) here.
+    arguments of exactly these types; it is compiled (or loaded from the cache) on first use
+    and kept (asking numba again costs some 50 µs).
     """
-    return dispatcher.compile(tuple(numba.typeof(a) for a in args))
+    key = (dispatcher, tuple(numba.typeof(a) for a in args))
+    entry = _DIRECT.get(key)
+    if entry is None:
+        entry = _DIRECT[key] = dispatcher.compile(key[1])
+    return entry
 
 
 @inline
