@@ -40,6 +40,7 @@ from fpik_pin.kernels.common import (
     rodrigues,
     store_one_run,
 )
+from fpik_pin.kernels.rows import rows
 
 #: Offsets in ``par``.
 PAR_CR, PAR_LIM, PAR_AORTB, PAR_RA, PAR_LAMBDA, PAR_EPS, PAR_QPP, PAR_F = range(8)
@@ -228,7 +229,7 @@ def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, zero):
     # step()'s arguments copied into a one-run workspace (w, t), one core() call.
     load_one_run(q, xm, xt, off, par, st, w, t)
     # zero is a run-time 0: with literal zeros numba would compile core a second time.
-    core(w, zero, t, J6w, Rj, pj, zero, zero)
+    core(rows(w), zero, t, J6w, Rj, pj, zero, zero)
     store_one_run(st, qn, d, w, t)
 
 

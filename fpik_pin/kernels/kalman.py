@@ -35,9 +35,8 @@ def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
         for j in range(n):
             s += w[b, o_P + a * m + 1 + j] * w[b, o_dq + j]
         w[b, o_Pd + a] = s
-    for a in range(m):
+    for a in range(m):  # row 0, then column 0 (P[0, 0] takes Pd[0] twice, in that order)
         w[b, o_P + a] += w[b, o_Pd + a]
-    for a in range(m):
         w[b, o_P + a * m] += w[b, o_Pd + a]
     s = 0.0
     for j in range(n):
@@ -83,20 +82,29 @@ def update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
         w[b, o_th + a] += d0 * k
         w[b, o_th + m + a] += d1 * k
         w[b, o_th + 2 * m + a] += d2 * k
-    # Joseph form, as the reference: AP = P - k P[0]; P = AP - AP[:, 0] kᵀ + R k kᵀ; sym.
+    # Joseph form, as the reference: AP = P - k P[0]; P = AP - AP[:, 0] kᵀ + R k kᵀ; then
+    # the mean of P and Pᵀ. One pass over the pairs (a, c), c >= a: the entries of both are
+    # made from P[a, c], P[c, a] and the old row and column 0 (kept in o_AP first), each by
+    # the reference's operations in its order, so no m×m temporary is needed.
+    o_r0 = o_AP  # P's row 0
+    o_c0 = o_AP + m  # AP's column 0: P[a, 0] - k_a P[0, 0]
+    p00 = w[b, o_P]
     for a in range(m):
-        k = w[b, o_k + a]
-        for c in range(m):
-            w[b, o_AP + a * m + c] = w[b, o_P + a * m + c] - k * w[b, o_P + c]
+        w[b, o_r0 + a] = w[b, o_P + a]
+        w[b, o_c0 + a] = w[b, o_P + a * m] - w[b, o_k + a] * p00
     for a in range(m):
         ka = w[b, o_k + a]
-        ap0 = w[b, o_AP + a * m]
-        for c in range(m):
-            kc = w[b, o_k + c]
-            w[b, o_P + a * m + c] = (w[b, o_AP + a * m + c] - ap0 * kc) + R * (ka * kc)
-    for a in range(m):
+        ra = w[b, o_r0 + a]
+        ca = w[b, o_c0 + a]
+        o_a = o_P + a * m
+        w[b, o_a + a] = ((w[b, o_a + a] - ka * ra) - ca * ka) + R * (ka * ka)
         for c in range(a + 1, m):
-            v = 0.5 * (w[b, o_P + a * m + c] + w[b, o_P + c * m + a])
-            w[b, o_P + a * m + c] = v
-            w[b, o_P + c * m + a] = v
+            kc = w[b, o_k + c]
+            kk = R * (ka * kc)
+            o_ca = o_P + c * m + a
+            upper = ((w[b, o_a + c] - ka * w[b, o_r0 + c]) - ca * kc) + kk
+            lower = ((w[b, o_ca] - kc * ra) - w[b, o_c0 + c] * ka) + kk
+            v = 0.5 * (upper + lower)
+            w[b, o_a + c] = v
+            w[b, o_ca] = v
     return w[b, o_k]

@@ -35,6 +35,7 @@ from fpik_pin.kernels.common import (
     pose_errors,
 )
 from fpik_pin.kernels.measure import measure
+from fpik_pin.kernels.rows import rows
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
 KERNELS = (
@@ -65,22 +66,23 @@ def advance(tab, W, b, i, k, kernel):
     J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
     Rj = numba.farray(_as_pointer(tab[b, T_RJ]), (3, 3))
     pj = numba.carray(_as_pointer(tab[b, T_PJ]), (3,))
+    w = rows(W)  # the kernels index the workspace without numba's negative-index test
     if kernel == 0:
-        fpi.core(W, b, tab, J6w, Rj, pj, k, i)
+        fpi.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 1:
-        jt.core(W, b, tab, J6w, Rj, pj, k, i)
+        jt.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 2:
-        pinv.core(W, b, tab, J6w, Rj, pj, k, i)
+        pinv.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 3:
-        dls.core(W, b, tab, J6w, Rj, pj, k, i)
+        dls.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 4:
-        svd.core(W, b, tab, J6w, Rj, pj, k, i)
+        svd.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 5:
-        fpi_krylov.core(W, b, tab, J6w, Rj, pj, k, i)
+        fpi_krylov.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 6:
-        broyden.core(W, b, tab, J6w, Rj, pj, k, i)
+        broyden.core(w, b, tab, J6w, Rj, pj, k, i)
     elif kernel == 7:
-        secant.core(W, b, tab, J6w, Rj, pj, k, i)
+        secant.core(w, b, tab, J6w, Rj, pj, k, i)
     row = W[b]
     o_qn = tab[b, T_QN]
     code, norm = commit_rule(

@@ -45,6 +45,7 @@ from fpik_pin.kernels.common import (
 )
 from fpik_pin.kernels.kalman import predict as filter_predict
 from fpik_pin.kernels.kalman import update as filter_update
+from fpik_pin.kernels.rows import rows
 from fpik_pin.kernels.task import HEAD as PAR_HEAD
 from fpik_pin.kernels.task import frame, offsets
 
@@ -479,7 +480,7 @@ def _step_arrays(q, xm, xt, J6w, Rj, pj, off, par, st, qn, d, w, t, zero):
     # step()'s arguments copied into a one-run workspace (w, t), one core() call.
     load_one_run(q, xm, xt, off, par, st, w, t)
     # zero is a run-time 0: with literal zeros numba would compile core a second time.
-    core(w, zero, t, J6w, Rj, pj, zero, zero)
+    core(rows(w), zero, t, J6w, Rj, pj, zero, zero)
     store_one_run(st, qn, d, w, t)
 
 
