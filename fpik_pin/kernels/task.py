@@ -292,13 +292,16 @@ def lower_solve(w, b, o_L, o_y, o_z):
 
 @inline
 def transpose_product(w, b, o_A, m, n, o_z, o_x):
-    """The product x = Aᵀ z for the m×n A at o_A (row by row: Q 6×n here, CGLS's 12×n)."""
+    """The product x = Aᵀ z for the m×n A at o_A (Q 6×n here, CGLS's 12×n).
+
+    Each x_j is summed from 0 over the rows in order, in a register: the same sums as adding
+    row by row into x, without a load and a store of x_j per row.
+    """
     for x in range(n):
-        w[b, o_x + x] = 0.0
-    for i in range(m):
-        zi = w[b, o_z + i]
-        for x in range(n):
-            w[b, o_x + x] += zi * w[b, o_A + i * n + x]
+        s = 0.0
+        for i in range(m):
+            s += w[b, o_z + i] * w[b, o_A + i * n + x]
+        w[b, o_x + x] = s
 
 
 @inline
