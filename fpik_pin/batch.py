@@ -246,8 +246,9 @@ def track_batch(
             ``distributed.Client(...).get_executor()`` for a dask cluster, or a
             ``ThreadPoolExecutor`` (no parallelism for the Python parts).
         chunk_size: Tasks per submission, a whole number >= 1 (default: the tasks spread
-            evenly, four chunks per worker). Larger chunks amortize more per lockstep
-            iteration.
+            evenly, four chunks per worker of this machine, at most :data:`LOCKSTEP_MAX_RUNS`
+            tasks a chunk). Larger chunks amortize more per lockstep iteration, up to a
+            group's size.
         lockstep: Run compatible FPI tasks of a chunk together (see the module doc).
         progress: A tqdm bar over the chunks (on a terminal only).
         errors: What a failing task does. ``"raise"`` (default): every task still runs, then
@@ -287,7 +288,9 @@ def track_batch(
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:
-        chunk_size = max(1, -(-len(tasks) // (4 * workers)))
+        # Four chunks per worker, but no more runs than one lockstep group: a larger chunk
+        # gains nothing per iteration and holds all its results in the worker at once.
+        chunk_size = min(LOCKSTEP_MAX_RUNS, max(1, -(-len(tasks) // (4 * workers))))
     starts = range(0, len(tasks), chunk_size)
     chunks = [tasks[i : i + chunk_size] for i in starts]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
@@ -365,6 +366,31 @@ def test_the_workspace_bound_counts_a_noisy_runs_noise_drawn_ahead(nominal, exac
         noisy.run()
     monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", fast.row_bytes(run))
     assert noisy.run().ok
+
+
+class _Recorder(ThreadPoolExecutor):
+    """A one-thread executor that records how many tasks each submission carries."""
+
+    def __init__(self):
+        super().__init__(max_workers=1)
+        self.sizes: list[int] = []
+
+    def submit(self, fn, *args, **kwargs):
+        self.sizes.append(len(args[0]))
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_default_chunks_hold_at_most_one_lockstep_group(nominal, exact):
+    """Many tasks on few CPUs: the default chunks stop at LOCKSTEP_MAX_RUNS tasks."""
+    from fpik_pin.batch import LOCKSTEP_MAX_RUNS
+
+    task = _tasks(nominal, exact)[0]
+    short = TrackTask(task.robot, task.plant, task.targets[:2], task.q0, None, SCHEDULE)
+    count = 4 * (os.cpu_count() or 1) * LOCKSTEP_MAX_RUNS + 5
+    with _Recorder() as executor:
+        results = track_batch([short] * count, executor)
+    assert len(results) == count and all(r.ok for r in results)
+    assert max(executor.sizes) == LOCKSTEP_MAX_RUNS and sum(executor.sizes) == count
 
 
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
