@@ -30,7 +30,7 @@ import numpy as np
 import fpik_pin as fp
 from fpik_pin.experiments import calibration_bounds as bounds
 from fpik_pin.experiments import calibration_runs as runs
-from fpik_pin.experiments.machine import machine, versions
+from fpik_pin.experiments.machine import load_average, machine, versions
 from fpik_pin.perturb import perturbed_twin
 
 HERE = Path(__file__).resolve().parent
@@ -306,8 +306,7 @@ def main() -> None:
         "",
         f"- Date: {dt.datetime.now(dt.timezone.utc).isoformat(timespec='seconds')}",
         f"- Machine: {machine()}; {versions()}; BLAS threads: 1",
-        "- Load average at the start (1, 5, 15 min): "
-        + ", ".join(f"{v:.1f}" for v in os.getloadavg()),
+        f"- Load average at the start (1, 5, 15 min): {load_average()}",
         f"- Command: `python benchmarks/calibration.py{' --quick' if args.quick else ''}`",
         "- Twins: panda and ur5 perturbed with `perturbed_twin(seed 0)` (default magnitudes); "
         "the paper arm's exact model.",

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
-import os
 import shlex
 import shutil
 import subprocess
@@ -42,7 +41,7 @@ import sweep  # benchmarks/sweep.py, part 4
 
 import fpik_pin as fp
 from fpik_pin.batch import TrackTask, run_chunk, track_batch
-from fpik_pin.experiments.machine import machine, versions
+from fpik_pin.experiments.machine import load_average, machine, versions
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.progress import progress_bar
 from fpik_pin.solvers.base import Solver
@@ -460,7 +459,7 @@ def write(path: Path, command: str, parts: dict) -> None:
         f"- Machine: {machine()}; {versions()}",
         f"- Command: `{command}`",
         "- Load average (1, 5, 15 min) when written: "
-        + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+        + load_average()
         + " (a shared 2-CPU machine: above ~1, other work competes with the timed runs)",
         "",
         "Ratios are to the bare Pinocchio calls of one iteration, timed in the same process "
