@@ -129,47 +129,6 @@ def test_twin_steps_match_on_adversarial_inputs(arms, name):
         _assert_step(nominal, exact, make, q_start, target)
 
 
-#: Partial tasks (zero weights): position only, position and the tool's z axis (a pointing
-#: task: one rotation direction drops out), and one position row dropped.
-PARTIAL_F = {
-    "position-only": np.r_[np.zeros(9), 1.0, 1.0, 1.0],
-    "pointing": np.r_[np.zeros(6), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
-    "no-z": np.r_[np.full(9, 0.3), 1.0, 1.0, 0.0],
-}
-
-
-@pytest.mark.parametrize("partial", list(PARTIAL_F))
-@pytest.mark.parametrize("name", list(SOLVERS))
-def test_partial_tasks_take_the_compiled_lane_and_match(arms, name, partial):
-    """Zero task weights: the twin's 6-row form gets zero rows, its steps are the reference's."""
-    nominal, exact = arms["paper"]
-    weights = PARTIAL_F[partial]
-
-    def make(exact_, W_):
-        return SOLVERS[name](exact_, W_, F=weights)
-
-    targets = scenario1_targets(nominal, 12)
-    task_ = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, make(exact, None), SCHEDULE)
-    assert fast.fusable(task_.prepared())
-    rng = np.random.default_rng(5)
-    q_straight = np.zeros(nominal.nq)  # stretched out: a singular Jacobian
-    cases = [(q_straight, exact.pose12(q_straight + 0.01))]
-    for _ in range(3):
-        q = nominal.random_configuration(rng)
-        cases.append((q, exact.pose12(q + 0.1 * rng.standard_normal(nominal.nq))))
-    # CGLS's sweeps past the task's rank run on rounding: their count is rounding's.
-    for q, target in cases:
-        _assert_step(nominal, exact, make, q, target, rounding_keys=("sweeps",))
-    twin = _run(nominal, fp.ModelPlant(exact), make, exact, Q0, targets)
-    ref = _run(nominal, Sensor(exact), make, exact, Q0, targets)
-    assert twin.status == ref.status and twin.measurements == ref.measurements
-    sensitivity = rounding_sensitivity(
-        lambda q_: _run(nominal, Sensor(exact), make, exact, q_, targets).q, ref.q, Q0
-    )
-    tol = max(REFERENCE_TOL, SENSITIVITY_FACTOR * sensitivity)
-    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
-
-
 #: Where the adaptive threshold ε sits relative to σ_min, as factors: the twin decides with a
 #: Cholesky of Ĵ Ĵᵀ − ε² I whether σ_min may be under ε, the reference with an SVD.
 THRESHOLD_FACTORS = (1 - 1e-3, 1 - 1e-12, 1.0, 1 + 1e-12, 1 + 1e-3, 3.0)
@@ -201,12 +160,8 @@ def _run(nominal, plant, make, exact, q0, targets, joint_limits="ignore"):
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("joint_limits", ["ignore", "clamp"])
-@pytest.mark.parametrize("name", list(SOLVERS))
-def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
-    nominal, exact = arms["paper"]
-    make = SOLVERS[name]
-    targets = scenario1_targets(nominal, 30)
+def _assert_run(nominal, exact, make, targets, joint_limits="ignore"):
+    """A whole run in the compiled lane against the generic lane's; returns the twin's."""
     twin = _run(nominal, fp.ModelPlant(exact), make, exact, Q0, targets, joint_limits)
     ref = _run(nominal, Sensor(exact), make, exact, Q0, targets, joint_limits)
     assert twin.status == ref.status
@@ -218,8 +173,51 @@ def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
     )
     tol = max(REFERENCE_TOL, SENSITIVITY_FACTOR * sensitivity)
     np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
+    return twin
+
+
+@pytest.mark.parametrize("joint_limits", ["ignore", "clamp"])
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_whole_runs_match_the_generic_lane(arms, name, joint_limits):
+    nominal, exact = arms["paper"]
+    make = SOLVERS[name]
+    twin = _assert_run(nominal, exact, make, scenario1_targets(nominal, 30), joint_limits)
     if joint_limits == "clamp":
         assert np.all(twin.q >= nominal.lower) and np.all(twin.q <= nominal.upper)
+
+
+#: Partial tasks (zero weights): position only, position and the tool's z axis (a pointing
+#: task: one rotation direction drops out), and one position row dropped.
+PARTIAL_F = {
+    "position-only": np.r_[np.zeros(9), 1.0, 1.0, 1.0],
+    "pointing": np.r_[np.zeros(6), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+    "no-z": np.r_[np.full(9, 0.3), 1.0, 1.0, 0.0],
+}
+
+
+@pytest.mark.parametrize("partial", list(PARTIAL_F))
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_partial_tasks_take_the_compiled_lane_and_match(arms, name, partial):
+    """Zero task weights: the twin's 6-row form gets zero rows, its steps are the reference's."""
+    nominal, exact = arms["paper"]
+    weights = PARTIAL_F[partial]
+
+    def make(exact_, W_):
+        return SOLVERS[name](exact_, W_, F=weights)
+
+    targets = scenario1_targets(nominal, 12)
+    task_ = TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, make(exact, None), SCHEDULE)
+    assert fast.fusable(task_.prepared())
+    rng = np.random.default_rng(5)
+    q_straight = np.zeros(nominal.nq)  # stretched out: a singular Jacobian
+    cases = [(q_straight, exact.pose12(q_straight + 0.01))]
+    for _ in range(3):
+        q = nominal.random_configuration(rng)
+        cases.append((q, exact.pose12(q + 0.1 * rng.standard_normal(nominal.nq))))
+    # CGLS's sweeps past the task's rank run on rounding: their count is rounding's.
+    for q, target in cases:
+        _assert_step(nominal, exact, make, q, target, rounding_keys=("sweeps",))
+    _assert_run(nominal, exact, make, targets)
 
 
 #: Sensor noise of the noisy-lane runs [m and rad], and its seed.
