@@ -53,8 +53,25 @@ def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
 
 
 @inline
+def variance(w, b, o_f, o_v, n):
+    """vᵀ P[1:, 1:] v for the n-vector at o_v: the variance of G v (``ErrorFilter.variance``)."""
+    m = n + 1
+    o_P = o_f + 1 + 3 * m
+    q = 0.0
+    for a in range(n):
+        s = 0.0
+        for c in range(n):
+            s += w[b, o_P + (1 + a) * m + 1 + c] * w[b, o_v + c]
+        q += w[b, o_v + a] * s
+    return q
+
+
+@inline
 def update(w, b, o_f, z0, z1, z2, noise, n, o_k, o_AP):
-    """One measured error into the filter at o_f; returns the gain (``ErrorFilter.update``)."""
+    """One measured error into the filter at o_f; returns the gain (``ErrorFilter.update``).
+
+    Scratch: o_k (m) and o_AP (2m: P's row 0 and AP's column 0).
+    """
     m = n + 1
     R = noise * noise
     o_th = o_f + 1

@@ -45,6 +45,7 @@ from fpik_pin.kernels.common import (
 )
 from fpik_pin.kernels.kalman import predict as filter_predict
 from fpik_pin.kernels.kalman import update as filter_update
+from fpik_pin.kernels.kalman import variance
 from fpik_pin.kernels.rows import rows
 from fpik_pin.kernels.task import HEAD as PAR_HEAD
 from fpik_pin.kernels.task import frame, offsets
@@ -84,7 +85,7 @@ def state_size(n: int, block: int) -> int:
 
 def scratch_size(n: int) -> int:
     """The kernel's scratch for n joints."""
-    return 29 * n + 72 + 45 + 2 * (n + 1) + (n + 1) * (n + 1)
+    return 29 * n + 72 + 45 + 2 * (n + 1) + 2 * (n + 1)
 
 
 @inline
@@ -105,22 +106,9 @@ def _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang):
 
     o_jd receives the joint step.
     """
-    m = n + 1
     for j in range(n):
         w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
-    o_Pl = o_fl + 1 + 3 * m
-    o_Pa = o_fa + 1 + 3 * m
-    ql = 0.0
-    qa = 0.0
-    for a in range(n):
-        sl = 0.0
-        sa = 0.0
-        for c in range(n):
-            sl += w[b, o_Pl + (1 + a) * m + 1 + c] * w[b, o_jd + c]
-            sa += w[b, o_Pa + (1 + a) * m + 1 + c] * w[b, o_jd + c]
-        ql += w[b, o_jd + a] * sl
-        qa += w[b, o_jd + a] * sa
-    return flin * ql + fang * qa
+    return flin * variance(w, b, o_fl, o_jd, n) + fang * variance(w, b, o_fa, o_jd, n)
 
 
 @jit
@@ -160,7 +148,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     o_dq = o_v + n
     o_k = o_dq + n
     o_AP = o_k + m
-    o_Pd = o_AP + m * m
+    o_Pd = o_AP + 2 * m
     o_rhs = o_Pd + m
     o_jd = o_rhs + 12
     o_Q = o_jd + n  # 3×3 each: Q, K, K², E, J_l
@@ -347,18 +335,11 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             for j in range(n):
                 w[b, o_v + j] /= nv
             # G's uncertainty along the joint direction W½ v.
-            o_P = o_fl + 1 + 3 * m
-            spread2 = 0.0
             jj = 0.0
             for j in range(n):
                 w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_v + j]
                 jj += w[b, o_jd + j] * w[b, o_jd + j]
-            for a in range(n):
-                s = 0.0
-                for c in range(n):
-                    s += w[b, o_P + (1 + a) * m + 1 + c] * w[b, o_jd + c]
-                spread2 += w[b, o_jd + a] * s
-            spread = math.sqrt(max(spread2, 0.0))
+            spread = math.sqrt(max(variance(w, b, o_fl, o_jd, n), 0.0))
             # X_NEED: the threshold on G's uncertainty, absolute (the reference's max of the
             # prior's fraction and the probe_floor multiple of probe_reach).
             if spread > w[b, o_c + X_NEED] * math.sqrt(jj):
@@ -388,10 +369,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         w[b, o_rhs + x] = w[b, o_e + x] - w[b, o_Ap + x]
     Pl = w[b, o_fl + 1 + 3 * m]
     Pa = w[b, o_fa + 1 + 3 * m]
-    floor = w[b, o_c + X_DISC2] * (w[b, o_c + X_FLIN] * Pl + w[b, o_c + X_FANG] * Pa)
-    radius = w[b, o_c + X_RADIUS]
     flin = w[b, o_c + X_FLIN]
     fang = w[b, o_c + X_FANG]
+    floor = w[b, o_c + X_DISC2] * (flin * Pl + fang * Pa)
+    radius = w[b, o_c + X_RADIUS]
     cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_pp, o_Ap, 0.0)
     damping = w[b, o_c + X_DAMPING]
     if damping > 0.0:

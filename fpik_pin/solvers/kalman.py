@@ -81,9 +81,13 @@ class ErrorFilter:
         self.P = 0.5 * (P + P.T)
         return float(k[0])
 
+    def variance(self, v: np.ndarray) -> float:
+        """Variance of G v [(units of G · |v|)²]."""
+        return float(v @ self.P[1:, 1:] @ v)
+
     def uncertainty(self, v: np.ndarray) -> float:
         """Std of G v [units of G · |v|]."""
-        return math.sqrt(max(float(v @ self.P[1:, 1:] @ v), 0.0))
+        return math.sqrt(max(self.variance(v), 0.0))
 
 
 __all__ = ["ErrorFilter"]

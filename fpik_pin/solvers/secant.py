@@ -295,6 +295,7 @@ class SecantSolver(Solver):
 
     def _kernel_constants(self, robot: Robot) -> np.ndarray:
         lin, ang = self._filters
+        flin, fang = self._pose_weights()
         constants = {
             "sweeps": self.sweeps, "probe_at": self.probe_at,
             "need": self._probe_threshold(),
@@ -302,8 +303,8 @@ class SecantSolver(Solver):
             "disc2": self.discrepancy**2, "radius": self.max_step,
             "raw": float(self.raw_reading), "prior_l": lin.prior, "noise_l": lin.noise,
             "drift_l": lin.drift, "prior_a": ang.prior, "noise_a": ang.noise,
-            "drift_a": ang.drift, "flin": float(np.sum(self.F[9:])),
-            "fang": 2.0 * float(np.sum(self.F[:9])) / 3.0, "rtol": CGLS_RTOL,
+            "drift_a": ang.drift, "flin": flin,
+            "fang": fang, "rtol": CGLS_RTOL,
             "block": PROBE_BLOCK, "caution": self.step_caution,
             "damping": self.uncertainty_damping,
         }  # fmt: skip
@@ -351,12 +352,18 @@ class SecantSolver(Solver):
         J6 = np.vstack((J12[9:] + lin.G, Jl @ ang.G + E @ _angular_rows(x_nom, J12)))
         return np.concatenate((R.reshape(9), x_nom[9:] + lin.error)), J6
 
+    def _pose_weights(self) -> tuple[float, float]:
+        """(flin, fang): |F½ ·|² of a unit position error and of a unit rotation error δω.
+
+        A rotation error δω is √2|δω| in R's 9 entries, spread over them: 2/3 of F's sum.
+        """
+        return float(np.sum(self.F[9:])), 2.0 * float(np.sum(self.F[:9])) / 3.0
+
     def _spread2(self, dq: np.ndarray) -> float:
         """The filters' variance of the pose change of a joint step dq (|F½ ·|², as the floor)."""
         lin, ang = self._filters
-        return float(np.sum(self.F[9:])) * float(dq @ lin.P[1:, 1:] @ dq) + 2.0 * float(
-            np.sum(self.F[:9])
-        ) / 3.0 * float(dq @ ang.P[1:, 1:] @ dq)
+        flin, fang = self._pose_weights()
+        return flin * lin.variance(dq) + fang * ang.variance(dq)
 
     # ------------------------------------------------------------------ probing
 
@@ -438,10 +445,8 @@ class SecantSolver(Solver):
         e = sf * (target - pose)
         lin, ang = self._filters
         # Expected |F½ pose12 noise|² of the estimate (a rotation error δω is √2|δω| in R).
-        floor = self.discrepancy**2 * (
-            float(np.sum(self.F[9:])) * lin.P[0, 0]
-            + 2.0 * float(np.sum(self.F[:9])) / 3.0 * ang.P[0, 0]
-        )
+        flin, fang = self._pose_weights()
+        floor = self.discrepancy**2 * (flin * lin.P[0, 0] + fang * ang.P[0, 0])
         rhs = e - A @ offset
         y = cgls(A, rhs, self.sweeps, floor, self.max_step)
         yy = float(y @ y)

@@ -100,7 +100,7 @@ def fusable(run: Run, noise: bool = True) -> bool:
 
 def lockstep_key(run: Run) -> tuple | None:
     """What runs must share to go in lockstep (None: the run cannot; a noisy one runs alone)."""
-    if not fusable(run) or noisy(run):
+    if not fusable(run, noise=False):
         return None
     compiled = run.solver.compiled_step()
     return (run.robot.nq, tuple(run.counts), compiled.core, compiled.par.size, compiled.state.size)
