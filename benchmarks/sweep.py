@@ -32,7 +32,7 @@ import numpy as np
 
 import fpik_pin as fp
 from fpik_pin import cluster
-from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch
+from fpik_pin.batch import TrackTask, default_chunk_size, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 
 WORKERS = 2
@@ -178,7 +178,7 @@ def sweep(quick: bool) -> dict:
     # groups (grouped by solver above). The solvers' chunks cost unequal CPU time (here
     # 0.32-0.47 s for 32 runs): with two chunks per worker the last one leaves a worker
     # idle for about 6 % of the sweep.
-    chunk = min(LOCKSTEP_MAX_RUNS, -(-len(tasks) // (4 * WORKERS)))
+    chunk = default_chunk_size(len(tasks), WORKERS)
     lock_wall, lock = _best(lambda: run_chunk(tasks, diagnostics=False), repeats)
     cpu0 = time.process_time()
     run_chunk(tasks, diagnostics=False)

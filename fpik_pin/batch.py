@@ -226,6 +226,16 @@ def _chunk_failed(chunk: list[TrackTask], first: int, exc: BaseException) -> lis
     return out
 
 
+def default_chunk_size(tasks: int, workers: int) -> int:
+    """:func:`track_batch`'s chunk size for ``tasks`` tasks on ``workers`` workers.
+
+    Four chunks per worker, but no more runs than one lockstep group
+    (:data:`LOCKSTEP_MAX_RUNS`): a larger chunk gains nothing per iteration and holds all its
+    results in the worker at once.
+    """
+    return min(LOCKSTEP_MAX_RUNS, max(1, -(-tasks // (4 * workers))))
+
+
 def track_batch(
     tasks: Sequence[TrackTask],
     executor: Executor | None = None,
@@ -288,9 +298,7 @@ def track_batch(
     own = executor is None
     workers = os.cpu_count() or 1
     if chunk_size is None:
-        # Four chunks per worker, but no more runs than one lockstep group: a larger chunk
-        # gains nothing per iteration and holds all its results in the worker at once.
-        chunk_size = min(LOCKSTEP_MAX_RUNS, max(1, -(-len(tasks) // (4 * workers))))
+        chunk_size = default_chunk_size(len(tasks), workers)
     starts = range(0, len(tasks), chunk_size)
     chunks = [tasks[i : i + chunk_size] for i in starts]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
@@ -328,4 +336,12 @@ def track_batch(
     return out
 
 
-__all__ = ["ERRORS", "LOCKSTEP_MAX_RUNS", "TaskFailure", "TrackTask", "run_chunk", "track_batch"]
+__all__ = [
+    "ERRORS",
+    "LOCKSTEP_MAX_RUNS",
+    "TaskFailure",
+    "TrackTask",
+    "default_chunk_size",
+    "run_chunk",
+    "track_batch",
+]

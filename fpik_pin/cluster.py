@@ -33,7 +33,9 @@ from fpik_pin.exceptions import ParameterError
 #: dask settings of a sweep's workers (dotted keys, as ``dask.config.set`` takes them).
 WORKER_CONFIG: dict[str, Any] = {"distributed.worker.profile.enabled": False}
 #: The same settings as environment variables, for workers started as ``dask worker``.
-WORKER_ENV: dict[str, str] = {"DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+WORKER_ENV: dict[str, str] = {
+    "DASK_" + key.upper().replace(".", "__"): str(value) for key, value in WORKER_CONFIG.items()
+}
 
 
 def local_cluster(n_workers: int | None = None, **kwargs: Any) -> Any:
