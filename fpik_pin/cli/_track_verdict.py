@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from fpik_pin.cli import say
-from fpik_pin.cli._options import Models
 from fpik_pin.robot import Robot
 
 
@@ -20,9 +19,7 @@ def rotation_weighted(F: Any) -> bool:
     return bool(np.any(F[:9] > 0)) if F.size == 12 else bool(F[0] > 0)
 
 
-def run_metrics(
-    result, models: Models, args, tol_position: float, solver_F: Any = None
-) -> dict[str, Any]:
+def run_metrics(result, args, tol_position: float, solver_F: Any = None) -> dict[str, Any]:
     """The per-run numbers of metrics.json, with pass/fail and where it failed."""
     from fpik_pin.metrics import summary
 

@@ -346,7 +346,7 @@ def _run(args: argparse.Namespace, views: list) -> int:
             "exact_urdf": models.exact_xml,
         }
     )
-    metrics = run_metrics(result, models, args, tol_position, solver.F)
+    metrics = run_metrics(result, args, tol_position, solver.F)
     metrics.update(
         {
             "robot": result.robot,
