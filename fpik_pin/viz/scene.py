@@ -178,6 +178,15 @@ def animation_frames(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, count).round().astype(int))
 
 
+def extent(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(lower corner, upper corner, diagonal) of the points' bounding box [m].
+
+    The diagonal is at least 0.1 m, so that a scene of one point still has a scale.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return lo, hi, max(float(np.linalg.norm(hi - lo)), 0.1)
+
+
 def frame_camera(vis, root: str, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points meshcat's camera at a scene so that every point is in view.
 
@@ -194,8 +203,7 @@ def frame_camera(vis, root: str, points: np.ndarray) -> tuple[np.ndarray, np.nda
         (target, eye) in world coordinates [m].
     """
     target, eye = camera_view(points)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    size = max(float(np.linalg.norm(hi - lo)), 0.1)
+    lo, hi, size = extent(points)
     vis[root].set_transform(translation(-target))
     grid_scale = max(1.0, math.ceil(1.5 * float(np.max(hi[:2] - lo[:2])) / 20.0))
     vis["/Grid"].set_transform(translation(-target, grid_scale))
@@ -275,8 +283,7 @@ def build_scene(
         raise ResultFileError("the result has no finite joint positions to show")
     drawn = [arm_robot] + ([ghost_robot] if ghost_robot is not None else [])
     points = scene_points(result, drawn, frames)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    size = max(float(np.linalg.norm(hi - lo)), 0.1)
+    size = extent(points)[2]
     radius = 0.01 * size
 
     vis[ROOT].delete()
