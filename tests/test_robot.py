@@ -149,3 +149,21 @@ def test_geometry_placements_compose_joint_placements_and_offsets(rng):
         for obj, T in zip(geometry.geometryObjects, placements, strict=True):
             parent = joints[obj.parentJoint - 1] if obj.parentJoint > 0 else pin.SE3.Identity()
             np.testing.assert_allclose(T, (parent * obj.placement).homogeneous, atol=1e-12)
+
+
+def test_pickled_robots_get_models_of_their_own():
+    """The models travel as pickles made once per robot; each unpickled robot owns copies."""
+    import pickle
+
+    robot = fp.paper_arm("nominal")
+    locked = robot.with_locked_joints({robot.joint_names[2]: 0.3})
+    for original in (robot, locked):
+        data = pickle.dumps(original)
+        a, b = pickle.loads(data), pickle.loads(data)
+        assert a.model == original.model and a.full_model == original.full_model
+        assert a.model is not b.model and a.model is not original.model
+        assert (a.full_model is a.model) == (original.full_model is original.model)
+        q = original.random_configuration(np.random.default_rng(4))
+        np.testing.assert_array_equal(a.pose12(q), original.pose12(q))
+        np.testing.assert_array_equal(b.jacobian12(q), original.jacobian12(q))
+    assert locked.full_model is not locked.model

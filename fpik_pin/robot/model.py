@@ -29,6 +29,7 @@ from fpik_pin import checks
 from fpik_pin.chain import CONTINUOUS, REVOLUTE, build_chain, frame_id
 from fpik_pin.exceptions import ConfigurationError, URDFError
 from fpik_pin.robot.buffers import KinematicsBuffers
+from fpik_pin.robot.pickling import model_bytes, model_from
 from fpik_pin.urdf import read_urdf_text
 
 # Levi-Civita symbol: vec_rowmajor([w]x R) = einsum("rlk,kj->rjl", EPS, R) @ w.
@@ -151,15 +152,25 @@ class Robot:
         return KinematicsBuffers(self._model, self._model.createData(), self._fid)
 
     def __getstate__(self) -> dict:
-        """Pickles without the Pinocchio data and its views (rebuilt on unpickling)."""
+        """Pickles without the Pinocchio data and its views (rebuilt on unpickling).
+
+        The models go as their pickles, made once per robot (:mod:`fpik_pin.robot.pickling`).
+        """
         state = self.__dict__.copy()
-        for key in ("_data", "_R_view", "_p_view", "_own_buffers"):
+        for key in ("_data", "_R_view", "_p_view", "_own_buffers", "_pickles"):
             state.pop(key, None)
+        pickles = self.__dict__.setdefault("_pickles", {})
+        state["_model"] = model_bytes(self._model, pickles)
+        full = self.full_model
+        state["full_model"] = None if full is self._model else model_bytes(full, pickles)
         return state
 
     def __setstate__(self, state: dict) -> None:
-        """Restores a pickled robot with fresh Pinocchio data."""
+        """Restores a pickled robot with its own models and fresh Pinocchio data."""
         self.__dict__.update(state)
+        self._model = model_from(state["_model"])
+        full = state["full_model"]
+        self.full_model = self._model if full is None else model_from(full)
         self._data = self._model.createData()
         self._bind_views()
 
