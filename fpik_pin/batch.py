@@ -24,7 +24,7 @@ import os
 import pickle
 import uuid
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,6 +43,9 @@ from fpik_pin.tracking.run import MAX_GRID_POINTS, Run, prepare
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
 #: workspaces no longer stay in the CPU caches; measured in benchmarks/run.py).
 LOCKSTEP_MAX_RUNS = 32
+#: Runs per chunk at least in :func:`default_chunks` (where there are enough): a lockstep
+#: group of 8 cost about 7 % more per run than one of 32, one of 16 about 2 %.
+MIN_CHUNK = 8
 #: What a failing task does in :func:`track_batch`.
 ERRORS = ("raise", "return")
 
@@ -183,6 +186,40 @@ def run_chunk(
     return results  # type: ignore[return-value]
 
 
+class _Packed:
+    """A chunk's tasks, or its results, pickled once: one buffer for an executor to carry.
+
+    A dask cluster otherwise serializes the objects itself, each array its own frame, and
+    its scheduler unpickles a submission's arguments: in the sweep of benchmarks/sweep.py
+    that cost the submitting process over twice the CPU time (0.7 s against 0.3 s a
+    sweep). The token is random for dask's key (see :meth:`TrackTask.__dask_tokenize__`):
+    the same bytes submitted again must run again.
+    """
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    @classmethod
+    def of(cls, obj: object) -> _Packed:
+        return cls(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+
+    def unpack(self) -> Any:
+        return pickle.loads(self.data)
+
+    def __reduce__(self) -> tuple:
+        return (_Packed, (self.data,))
+
+    def __dask_tokenize__(self) -> str:
+        return uuid.uuid4().hex
+
+
+def _run_packed(chunk: _Packed, lockstep: bool, first: int, diagnostics: bool) -> _Packed:
+    """:func:`run_chunk` on a packed chunk, in the worker; its results packed likewise."""
+    return _Packed.of(run_chunk(chunk.unpack(), lockstep, first, True, diagnostics))
+
+
 def _check_tasks(tasks: object) -> list[TrackTask]:
     try:
         tasks = list(tasks)  # type: ignore[call-overload]
@@ -226,14 +263,24 @@ def _chunk_failed(chunk: list[TrackTask], first: int, exc: BaseException) -> lis
     return out
 
 
-def default_chunk_size(tasks: int, workers: int) -> int:
-    """:func:`track_batch`'s chunk size for ``tasks`` tasks on ``workers`` workers.
+def default_chunks(tasks: int, workers: int) -> list[int]:
+    """:func:`track_batch`'s chunk sizes for ``tasks`` tasks on ``workers`` workers.
 
-    Four chunks per worker, but no more runs than one lockstep group
-    (:data:`LOCKSTEP_MAX_RUNS`): a larger chunk gains nothing per iteration and holds all its
-    results in the worker at once.
+    Guided: each chunk takes a ``2 * workers``-th of the tasks still left, at most one
+    lockstep group (:data:`LOCKSTEP_MAX_RUNS`: a larger chunk gains nothing per iteration
+    and holds all its results in the worker at once) and at least :data:`MIN_CHUNK` runs
+    (fewer when there are under four chunks' worth per worker). The chunks shrink towards
+    the end, so the workers run out of work nearly together: with equal chunks, one worker
+    sat idle for about half a chunk's time at the end of every sweep (7 % of the benchmark's
+    sweep at 32 runs a chunk).
     """
-    return min(LOCKSTEP_MAX_RUNS, max(1, -(-tasks // (4 * workers))))
+    floor = max(1, min(MIN_CHUNK, -(-tasks // (4 * workers))))
+    sizes, left = [], tasks
+    while left > 0:
+        size = min(left, LOCKSTEP_MAX_RUNS, max(floor, -(-left // (2 * workers))))
+        sizes.append(size)
+        left -= size
+    return sizes
 
 
 def track_batch(
@@ -241,6 +288,7 @@ def track_batch(
     executor: Executor | None = None,
     *,
     chunk_size: int | None = None,
+    workers: int | None = None,
     lockstep: bool = True,
     progress: bool = False,
     errors: str = "raise",
@@ -251,14 +299,16 @@ def track_batch(
     Args:
         tasks: The runs (see :class:`TrackTask`); robots, plants and solvers must pickle for
             executors that run elsewhere (Robot and ModelPlant do).
-        executor: Where chunks run. Default: a process pool with one worker per CPU (created
-            and shut down here). Any :class:`concurrent.futures.Executor` works, for example
+        executor: Where chunks run. Default: a process pool of ``workers`` processes
+            (created and shut down here). Any :class:`concurrent.futures.Executor` works, for example
             ``distributed.Client(...).get_executor()`` for a dask cluster, or a
             ``ThreadPoolExecutor`` (no parallelism for the Python parts).
-        chunk_size: Tasks per submission, a whole number >= 1 (default: the tasks spread
-            evenly, four chunks per worker of this machine, at most :data:`LOCKSTEP_MAX_RUNS`
-            tasks a chunk). Larger chunks amortize more per lockstep iteration, up to a
-            group's size.
+        chunk_size: Tasks per submission, a whole number >= 1 (default: chunks that shrink
+            towards the end, :func:`default_chunks` for ``workers``). Larger chunks amortize
+            more per lockstep iteration, up to a group's size.
+        workers: How many chunks the executor runs at once, a whole number >= 1 (default:
+            this machine's CPUs). Sets the default chunks and the default pool's size; for a
+            dask cluster, its workers' threads (``sum(client.nthreads().values())``).
         lockstep: Run compatible FPI tasks of a chunk together (see the module doc).
         progress: A tqdm bar over the chunks (on a terminal only).
         errors: What a failing task does. ``"raise"`` (default): every task still runs, then
@@ -279,7 +329,8 @@ def track_batch(
 
     Raises:
         ParameterError: Tasks that are not :class:`TrackTask` objects, a bad ``chunk_size``,
-            ``lockstep``, ``progress``, ``errors``, ``diagnostics`` or ``executor``.
+            ``workers``, ``lockstep``, ``progress``, ``errors``, ``diagnostics`` or
+            ``executor``.
         BatchError: With ``errors="raise"``, when any task failed.
     """
     tasks = _check_tasks(tasks)
@@ -293,22 +344,32 @@ def track_batch(
         )
     if chunk_size is not None:
         chunk_size = checks.whole("chunk_size", chunk_size, 1)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    workers = checks.whole("workers", workers, 1)
     if not tasks:
         return []
     own = executor is None
-    workers = os.cpu_count() or 1
     if chunk_size is None:
-        chunk_size = default_chunk_size(len(tasks), workers)
-    starts = range(0, len(tasks), chunk_size)
-    chunks = [tasks[i : i + chunk_size] for i in starts]
+        sizes = default_chunks(len(tasks), workers)
+    else:
+        sizes = [chunk_size] * -(-len(tasks) // chunk_size)
+    starts = [0, *np.cumsum(sizes[:-1]).tolist()]
+    chunks = [tasks[i : i + size] for i, size in zip(starts, sizes, strict=True)]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
     out: list[TrackResult | TaskFailure] = []
     try:
+        # Threads share this process's objects: nothing to carry.
+        packed = not isinstance(pool, ThreadPoolExecutor)
         futures: list[Any] = []
         for i, chunk in zip(starts, chunks, strict=True):
             try:
-                futures.append(pool.submit(run_chunk, chunk, lockstep, i, True, diagnostics))
-            except Exception as exc:  # the executor refused it (shut down, broken)
+                if packed:
+                    future = pool.submit(_run_packed, _Packed.of(chunk), lockstep, i, diagnostics)
+                else:
+                    future = pool.submit(run_chunk, chunk, lockstep, i, True, diagnostics)
+                futures.append(future)
+            except Exception as exc:  # a task does not pickle, or the executor refused it
                 futures.append(exc)
         bar = None
         if progress:
@@ -317,7 +378,8 @@ def track_batch(
             try:
                 if isinstance(future, Exception):
                     raise future
-                out.extend(future.result())
+                result = future.result()
+                out.extend(result.unpack() if packed else result)
             except Exception as exc:  # the chunk never ran or its worker died
                 out.extend(_chunk_failed(chunk, first, exc))
             if bar is not None:
@@ -339,9 +401,10 @@ def track_batch(
 __all__ = [
     "ERRORS",
     "LOCKSTEP_MAX_RUNS",
+    "MIN_CHUNK",
     "TaskFailure",
     "TrackTask",
-    "default_chunk_size",
+    "default_chunks",
     "run_chunk",
     "track_batch",
 ]

@@ -1,22 +1,33 @@
 """dask set up for sweeps: :func:`local_cluster`, :func:`client` and the workers' settings.
 
 :func:`fpik_pin.batch.track_batch` runs on any executor, a dask cluster's included
-(``client.get_executor()``). A dask worker as dask configures it by default samples the
-stack of the task it runs every 10 ms for its profiler (``distributed.worker.profile``).
-Each sample runs on the worker's event loop thread and needs the GIL, which the task's
-Python loop (one pass over the runs per iteration, for their Pinocchio calls) then hands
-over: in a sweep of the paper arm the event loop threads used about 0.55 s more CPU per
-sweep with it on (the sweep: 3.5 s of work), time the two cores no longer give the tasks
-(benchmarks/sweep.py; docs/speed.md). :data:`WORKER_CONFIG` turns it off; dask's dashboard
-then shows no profile for these workers, the rest (task stream, memory) as before.
+(``client.get_executor()``). On a machine whose cores the workers use up, what else a
+cluster's processes do takes cores from the runs. Three things here cut it
+(benchmarks/sweep.py; docs/speed.md):
 
-* :func:`local_cluster`: a ``LocalCluster`` of single-threaded worker processes with
-  :data:`WORKER_CONFIG`.
-* A remote cluster's workers read their settings where they start: start each with
-  :data:`WORKER_ENV` in its environment (``dask worker ADDRESS --nthreads 1`` and, e.g.,
-  ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``), or dask's YAML configuration.
-* :func:`client`: a ``Client`` of either (a cluster object or a scheduler's address, the same
-  call) that gathers results from the workers directly, not relayed by the scheduler.
+* **The worker profiler is off.** A dask worker samples the running task's stack every
+  10 ms on its event loop thread, which then needs the GIL that the task's Python loop
+  holds (about 0.55 s more CPU per 3.5 s sweep with it on).
+* **Slower housekeeping.** dask's event-loop watchdog (every 20 ms), memory monitor
+  (100 ms) and system monitor (500 ms) wake every worker and, on a ``LocalCluster``, the
+  submitting process's scheduler and nannies. Idle, the 2-worker cluster used 6 % of a core
+  in the submitting process and 4 % in each worker; at 1 s / 1 s / 2 s, 1.7 % and 0.6 %.
+  The watchdog still warns of a loop blocked for 3 s; a worker over its memory limit is
+  caught within a second instead of 0.1 s.
+* **Each worker process on its own CPU** (:func:`pin_worker`). A worker's event loop
+  thread wakes up beside the task's thread and takes the GIL in turn; each time, Linux may
+  move the task's thread to the other core, whose caches do not hold its data. A run's
+  thread CPU with a thread waking every 10 ms beside it: 1.96 s unpinned, 1.46 s with the
+  process on one CPU (1.60 s and 1.51 s without that thread).
+
+:data:`WORKER_CONFIG` holds the first two; :func:`local_cluster` applies them to its
+scheduler, nannies and workers and pins its workers. A remote cluster's workers read their
+settings where they start: start each with :data:`WORKER_ENV` in its environment and,
+to pin them, ``--preload fpik_pin.cluster`` (``dask worker ADDRESS --nworkers N --nthreads 1
+--name HOST --preload fpik_pin.cluster``: workers ``HOST-0`` .. ``HOST-<N-1>`` go to the
+machine's CPUs in turn). :func:`client` connects to either (a cluster object or a
+scheduler's address, the same call) and gathers results from the workers directly, not
+relayed by the scheduler.
 
 distributed is imported here only when a function is called (``import fpik_pin`` does not
 need it).
@@ -25,37 +36,47 @@ need it).
 from __future__ import annotations
 
 import copy
+import os
 from typing import Any
 
 from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError
 
-#: dask settings of a sweep's workers (dotted keys, as ``dask.config.set`` takes them).
-WORKER_CONFIG: dict[str, Any] = {"distributed.worker.profile.enabled": False}
+#: dask settings of a sweep's cluster (dotted keys, as ``dask.config.set`` takes them).
+WORKER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 #: The same settings as environment variables, for workers started as ``dask worker``.
 WORKER_ENV: dict[str, str] = {
     "DASK_" + key.upper().replace(".", "__"): str(value) for key, value in WORKER_CONFIG.items()
 }
 
 
-def local_cluster(n_workers: int | None = None, **kwargs: Any) -> Any:
+def local_cluster(n_workers: int | None = None, *, pin: bool = True, **kwargs: Any) -> Any:
     """A dask ``LocalCluster`` for :func:`~fpik_pin.batch.track_batch`.
 
     Worker processes of one thread each (the runs hold the GIL between their compiled
     calls, so more threads per worker would not run more of them at once), with
-    :data:`WORKER_CONFIG`, no dashboard.
+    :data:`WORKER_CONFIG` for the scheduler, the nannies and the workers, no dashboard.
 
     Args:
         n_workers: Worker processes, a whole number >= 1 (default: one per CPU).
+        pin: Pin worker ``i`` to this process's CPU ``i`` (in turn, if there are more
+            workers than CPUs; see :func:`pin_worker`). Leave it off when other work
+            shares the machine's CPUs unevenly, or several clusters run on it: a pinned
+            worker cannot move to an idle CPU.
         **kwargs: More ``LocalCluster`` arguments (``threads_per_worker``, ``processes`` and
-            the workers' ``config`` are set here).
+            the workers' ``config`` are set here; a ``preload`` list is kept).
 
     Returns:
         A started ``distributed.LocalCluster`` (a context manager: close it when done).
 
     Raises:
-        ParameterError: A bad ``n_workers``, or ``threads_per_worker``, ``processes`` or
-            ``config`` among ``kwargs``.
+        ParameterError: A bad ``n_workers`` or ``pin``, or ``threads_per_worker``,
+            ``processes`` or ``config`` among ``kwargs``.
     """
     import dask
     from distributed import LocalCluster
@@ -72,6 +93,9 @@ def local_cluster(n_workers: int | None = None, **kwargs: Any) -> Any:
         raise ParameterError(
             "local_cluster sets the workers' config; use dask.config.set around it"
         )
+    if checks.flag("pin", pin):
+        preload = kwargs.get("preload") or []
+        kwargs["preload"] = [*([preload] if isinstance(preload, str) else preload), __name__]
     kwargs.setdefault("dashboard_address", None)
     with dask.config.set(WORKER_CONFIG):
         # Each nanny hands its worker this config, at start and at every restart: a copy, as
@@ -101,4 +125,36 @@ def client(where: Any, *, direct: bool = True, **kwargs: Any) -> Any:
     return Client(where, direct_to_workers=direct, **kwargs)
 
 
-__all__ = ["WORKER_CONFIG", "WORKER_ENV", "client", "local_cluster"]
+def pin_worker(worker: Any) -> int | None:
+    """Pins every thread of this dask worker's process to one CPU, chosen by its name.
+
+    A worker named ``i`` or ``NAME-i`` (``LocalCluster`` names its workers 0, 1, ...;
+    ``dask worker --nworkers N --name NAME`` names them ``NAME-0`` ...) goes to CPU ``i``
+    of those this process may use, in turn. Threads started later inherit it. Linux only
+    (``os.sched_setaffinity``).
+
+    Args:
+        worker: The ``distributed.Worker`` (as dask passes it to a preload).
+
+    Returns:
+        The CPU, or None where the name has no number or the system cannot pin.
+    """
+    number = str(worker.name).rsplit("-", 1)[-1]
+    if not number.isdigit() or not hasattr(os, "sched_setaffinity"):
+        return None
+    cpus = sorted(os.sched_getaffinity(0))
+    cpu = cpus[int(number) % len(cpus)]
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), {cpu})
+        except ProcessLookupError:  # the thread ended meanwhile
+            pass
+    return cpu
+
+
+def dask_setup(worker: Any) -> None:
+    """The hook dask calls in a worker started with ``--preload fpik_pin.cluster``."""
+    pin_worker(worker)
+
+
+__all__ = ["WORKER_CONFIG", "WORKER_ENV", "client", "dask_setup", "local_cluster", "pin_worker"]

@@ -200,6 +200,8 @@ def test_track_batch_default_pool_and_no_lockstep(nominal, exact, serial):
     assert track_batch([]) == []
     with pytest.raises(fp.ParameterError, match="chunk_size"):
         track_batch(tasks, chunk_size=0)
+    with pytest.raises(fp.ParameterError, match="workers must be a whole number >= 1"):
+        track_batch(tasks, workers=0)
 
 
 def test_plant_calls_are_counted_in_lockstep(nominal, exact):
@@ -216,6 +218,11 @@ def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
     assert keys[6] is None
 
 
+def _cpus() -> list[int]:
+    """The CPUs this thread may run on (empty where the system does not say)."""
+    return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+
+
 def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
     """fpik_pin.cluster's LocalCluster and direct client: serial results, compact or whole."""
     pytest.importorskip("distributed")
@@ -223,7 +230,9 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
 
     from fpik_pin import cluster as fc
 
-    key = "distributed.worker.profile.enabled"
+    def settings():
+        return {key: dask.config.get(key) for key in fc.WORKER_CONFIG}
+
     with (
         fc.local_cluster(2) as cluster,
         fc.client(cluster) as client,
@@ -233,12 +242,19 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
         executor = client.get_executor()
         compact = track_batch(_tasks(nominal, exact), executor, chunk_size=4)
         whole = track_batch(_tasks(nominal, exact), executor, chunk_size=4, diagnostics=True)
-        workers = client.run(lambda: dask.config.get(key))
+        workers = client.run(settings)
+        cpus = client.run(_cpus)
         threads = {w["nthreads"] for w in client.scheduler_info()["workers"].values()}
-        client.restart()  # a nanny's new worker keeps the settings
-        restarted = client.run(lambda: dask.config.get(key))
-    assert len(workers) == 2 and set(workers.values()) == {False} and threads == {1}
-    assert len(restarted) == 2 and set(restarted.values()) == {False}
+        client.restart()  # a nanny's new worker keeps the settings and its CPU
+        restarted = client.run(settings)
+        cpus_after = client.run(_cpus)
+    assert threads == {1}
+    assert list(workers.values()) == list(restarted.values()) == [fc.WORKER_CONFIG] * 2
+    # Each worker on one CPU, the two on different ones where there are two.
+    ours = _cpus()
+    for pinned in (cpus, cpus_after) if ours else ():
+        assert [len(c) for c in pinned.values()] == [1, 1]
+        assert sorted(c[0] for c in pinned.values()) == ours[:2] * (1 if len(ours) > 1 else 2)
     assert client.direct_to_workers is True
     for a, b, c in zip(compact, whole, serial, strict=True):
         _assert_identical(a, c, diagnostics=False)
@@ -393,6 +409,32 @@ def test_default_chunks_hold_at_most_one_lockstep_group(nominal, exact):
     assert max(executor.sizes) == LOCKSTEP_MAX_RUNS and sum(executor.sizes) == count
 
 
+def test_track_batch_cuts_its_default_chunks_for_the_workers_named(nominal, exact):
+    from fpik_pin.batch import default_chunks
+
+    task = _tasks(nominal, exact)[0]
+    short = TrackTask(task.robot, task.plant, task.targets[:2], task.q0, None, SCHEDULE)
+    for workers in (1, 5):
+        with _Recorder() as executor:
+            track_batch([short] * 70, executor, workers=workers)
+        assert executor.sizes == default_chunks(70, workers)
+
+
+@pytest.mark.parametrize(
+    ("tasks", "workers"), [(1, 1), (10, 2), (33, 1), (64, 2), (384, 2), (1000, 8), (7, 16)]
+)
+def test_default_chunks_shrink_towards_the_end(tasks, workers):
+    """Every task once, no chunk over one lockstep group, and small chunks last."""
+    from fpik_pin.batch import LOCKSTEP_MAX_RUNS, MIN_CHUNK, default_chunks
+
+    sizes = default_chunks(tasks, workers)
+    assert sum(sizes) == tasks and sizes == sorted(sizes, reverse=True)
+    assert 1 <= min(sizes) and max(sizes) <= LOCKSTEP_MAX_RUNS
+    assert len(sizes) >= min(tasks, 2 * workers)  # every worker gets work
+    tail = sizes[-2 * workers :]  # what the workers run last
+    assert max(tail) <= max(MIN_CHUNK, -(-tasks // (4 * workers)))
+
+
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
     tokenize = pytest.importorskip("dask.base").tokenize
     a, b = _tasks(nominal, exact)[:2]
@@ -411,8 +453,23 @@ def test_local_cluster_names_bad_arguments():
         fc.local_cluster(1, threads_per_worker=2)
     with pytest.raises(fp.ParameterError, match="sets the workers' config"):
         fc.local_cluster(1, config={})
+    with pytest.raises(fp.ParameterError, match="pin must be True or False"):
+        fc.local_cluster(1, pin=1)
     with pytest.raises(fp.ParameterError, match="direct must be True or False"):
         fc.client("tcp://127.0.0.1:1", direct="yes")
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="Linux's CPU affinity")
+@pytest.mark.parametrize("name", ["tcp://127.0.0.1:8786", "worker", "w-x", None])
+def test_pin_worker_leaves_workers_without_a_number_alone(name):
+    """Only a worker named by a number (or NAME-number) is pinned; others keep every CPU."""
+    from types import SimpleNamespace
+
+    from fpik_pin import cluster as fc
+
+    before = os.sched_getaffinity(0)
+    assert fc.pin_worker(SimpleNamespace(name=name)) is None
+    assert os.sched_getaffinity(0) == before
 
 
 def test_run_chunk_can_leave_the_diagnostics_out(nominal, exact, serial):
