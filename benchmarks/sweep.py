@@ -1,26 +1,34 @@
 """Part 4 of benchmarks/run.py: a Monte-Carlo sweep through ``track_batch`` at scale.
 
-Perturbed twins of the paper arm × trajectories × solvers, run (a) in one process, every
-compatible group in lockstep (``run_chunk``: the reference), (b) on a process pool of 2
-workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
-the same ``track_batch`` call; then (d) on a cluster of separate processes started as
-commands (``dask scheduler``, ``dask worker``), reached only by its scheduler's *address*,
-a plain string, as a remote cluster would be. The dask clusters are set up as the recipe
-says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster`, workers started with
-:data:`fpik_pin.cluster.WORKER_ENV`, :func:`fpik_pin.cluster.client` for both. Results are
-``track_batch``'s default (no per-iteration diagnostics), the reference's likewise.
-Throughput per core is iterations per second of wall time divided by the workers (1 for the
-reference). Every result is checked bit-identical to the serial ``TrackTask.run()`` of the
-same task.
+Perturbed twins of the paper arm × trajectories × solvers, run (a) in one plain process,
+every compatible group in lockstep (``run_chunk``: the reference), (b) on a process pool of
+2 workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
+the same ``track_batch`` call with its default chunks; then (d) on a cluster of separate
+processes started as commands (``dask scheduler``, ``dask worker``), reached only by its
+scheduler's *address*, a plain string, as a remote cluster would be. The dask clusters are
+set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster`, workers
+started with :data:`fpik_pin.cluster.WORKER_ENV` and ``--preload fpik_pin.cluster``,
+:func:`fpik_pin.cluster.client` for both. Results are ``track_batch``'s default (no
+per-iteration diagnostics), the reference's likewise.
+
+The reference runs in a process of its own (spawned, its kernels loaded), not in this one:
+this process hosts the LocalCluster's scheduler and nannies, whose threads would slow a
+reference timed here. Rounds interleave the rows (each round times the reference, the pool
+and the LocalCluster once), so a change in the machine's speed between rounds hits every
+row alike; a row's figure is the median over rounds of its throughput per core against the
+reference's in the same round. Throughput per core is iterations per second of wall time
+divided by the workers (1 for the reference). Every result is checked bit-identical to the
+serial ``TrackTask.run()`` of the same task.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
-import math
+import multiprocessing
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -32,7 +40,7 @@ import numpy as np
 
 import fpik_pin as fp
 from fpik_pin import cluster
-from fpik_pin.batch import TrackTask, default_chunk_size, run_chunk, track_batch
+from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 
 WORKERS = 2
@@ -99,13 +107,39 @@ def _same(a: list[fp.TrackResult], b: list[fp.TrackResult]) -> bool:
     return True
 
 
-def _best(fn, repeats: int) -> tuple[float, list[fp.TrackResult]]:
-    best, out = math.inf, []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+class _Reference:
+    """The one-process reference in a spawned process of its own: :meth:`time` runs the
+    sweep's tasks there (``run_chunk``, lockstep) and returns its wall and CPU time [s]."""
+
+    def __init__(self, quick: bool) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_reference_loop, args=(child, quick), daemon=True)
+        self._proc.start()
+        self.results = self._conn.recv()  # its first run, untimed (kernels loaded)
+
+    def time(self) -> tuple[float, float]:
+        self._conn.send("run")
+        return self._conn.recv()
+
+    def close(self) -> None:
+        self._conn.send("stop")
+        self._proc.join(timeout=30)
+
+
+def _reference_loop(conn, quick: bool) -> None:
+    tasks = _tasks(quick)
+    conn.send(run_chunk(tasks, diagnostics=False))
+    while conn.recv() == "run":
+        wall, cpu = time.perf_counter(), time.process_time()
+        run_chunk(tasks, diagnostics=False)
+        conn.send((time.perf_counter() - wall, time.process_time() - cpu))
+
+
+def _timed(fn) -> tuple[float, list[fp.TrackResult]]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
 
 
 def _children_cpu() -> float:
@@ -114,31 +148,22 @@ def _children_cpu() -> float:
     return t.children_user + t.children_system
 
 
-def _pool_cpu(tasks, chunk: int, calls: int) -> float:
+def _pool_cpu(tasks, calls: int) -> float:
     """Workers' CPU seconds of a process pool's life: warm-up, then ``calls`` sweeps."""
     before = _children_cpu()
     with ProcessPoolExecutor(WORKERS, initializer=warm) as pool:
         list(pool.map(abs, range(WORKERS)))
         for _ in range(calls):
-            track_batch(tasks, pool, chunk_size=chunk)
-    return _children_cpu() - before
-
-
-def _cluster_cpu(tasks, chunk: int, calls: int) -> float:
-    """Worker processes' CPU seconds of a LocalCluster's life, likewise."""
-    before = _children_cpu()
-    with cluster.local_cluster(WORKERS) as local, cluster.client(local) as client:
-        client.run(warm)
-        for _ in range(calls):
-            track_batch(tasks, client.get_executor(), chunk_size=chunk)
+            track_batch(tasks, pool, workers=WORKERS)
     return _children_cpu() - before
 
 
 @contextlib.contextmanager
 def remote_cluster(workers: int, timeout: float = 120.0):
     """A dask scheduler and a worker process of ``workers`` single-threaded workers, started
-    as commands (``dask scheduler``, ``dask worker`` with :data:`fpik_pin.cluster.WORKER_ENV`,
-    as the recipe says) on this machine; yields the address."""
+    as commands (``dask scheduler``, ``dask worker`` with :data:`fpik_pin.cluster.WORKER_ENV`
+    and ``--preload fpik_pin.cluster``, as the recipe says) on this machine; yields the
+    address."""
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     with tempfile.TemporaryDirectory() as tmp:
         info = Path(tmp) / "scheduler.json"
@@ -156,7 +181,8 @@ def remote_cluster(workers: int, timeout: float = 120.0):
                 time.sleep(0.2)
             address = json.loads(info.read_text())["address"]
             procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", str(workers),
-                                           "--nthreads", "1", "--no-dashboard"], **quiet))  # fmt: skip
+                                           "--nthreads", "1", "--no-dashboard", "--name", "w",
+                                           "--preload", "fpik_pin.cluster"], **quiet))  # fmt: skip
             yield address
         finally:
             for proc in reversed(procs):  # only the processes started here
@@ -168,48 +194,76 @@ def remote_cluster(workers: int, timeout: float = 120.0):
                     proc.kill()
 
 
+def _worker_cpu(client) -> float:
+    """The dask workers' processes' CPU time so far [s], summed."""
+    return sum(client.run(time.process_time).values())
+
+
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
     tasks = _tasks(quick)
-    repeats = 1 if quick else 3
+    rounds = 1 if quick else 5
     serial = [t.run() for t in tasks]
     its = _iterations(serial)
-    # Four chunks per worker (track_batch's default), each within one solver's lockstep
-    # groups (grouped by solver above). The solvers' chunks cost unequal CPU time (here
-    # 0.32-0.47 s for 32 runs): with two chunks per worker the last one leaves a worker
-    # idle for about 6 % of the sweep.
-    chunk = default_chunk_size(len(tasks), WORKERS)
-    lock_wall, lock = _best(lambda: run_chunk(tasks, diagnostics=False), repeats)
-    cpu0 = time.process_time()
-    run_chunk(tasks, diagnostics=False)
-    lock_cpu = time.process_time() - cpu0
-    ref = its / lock_wall  # iterations per second, one core
-    rows = [("one process, lockstep (`run_chunk`)", 1, lock_wall, 1.0, 1.0, _same(lock, serial))]
-    # CPU time per sweep on the workers: a life with `repeats` sweeps minus one without.
-    pool_cpu = (_pool_cpu(tasks, chunk, repeats) - _pool_cpu(tasks, chunk, 0)) / repeats
-    with ProcessPoolExecutor(WORKERS, initializer=warm) as pool:
-        list(pool.map(abs, range(WORKERS)))  # the workers started (and warmed) before timing
-        wall, out = _best(lambda: track_batch(tasks, pool, chunk_size=chunk), repeats)
-    rows.append((f"process pool, {WORKERS} workers", WORKERS, wall, its / wall / WORKERS / ref,
-                 lock_cpu / pool_cpu, _same(out, serial)))  # fmt: skip
-    dask_cpu = (_cluster_cpu(tasks, chunk, repeats) - _cluster_cpu(tasks, chunk, 0)) / repeats
-    with cluster.local_cluster(WORKERS) as local, cluster.client(local) as client:
-        executor = client.get_executor()
-        client.run(warm)  # on every worker
-        wall, out = _best(lambda: track_batch(tasks, executor, chunk_size=chunk), repeats)
-        rows.append((f"dask LocalCluster, {WORKERS} workers", WORKERS, wall,
-                     its / wall / WORKERS / ref, lock_cpu / dask_cpu,
-                     _same(out, serial)))  # fmt: skip
-    # A cluster of separate processes (`dask scheduler`, `dask worker`), reached by its
-    # address only, as a remote one: the same track_batch call.
-    with remote_cluster(WORKERS) as address, cluster.client(address) as client:
-        client.wait_for_workers(WORKERS)
-        client.run(warm)
-        wall, out = _best(lambda: track_batch(tasks, client.get_executor(), chunk_size=chunk), 1)
-        rows.append((f"dask scheduler + worker processes, `Client(\"{address.split(':')[0]}"
-                     "://...\")`", WORKERS, wall, its / wall / WORKERS / ref, None,
-                     _same(out, serial)))  # fmt: skip
-    return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": rows,
+    rows: dict[str, dict] = {}
+
+    def record(label, workers, wall, ref_wall, cpu=None, ref_cpu=None, out=None):
+        row = rows.setdefault(label, {"workers": workers, "walls": [], "ratios": [],
+                                      "cpu": [], "same": True})  # fmt: skip
+        row["walls"].append(wall)
+        row["ratios"].append(ref_wall / (wall * workers))
+        if cpu is not None:
+            row["cpu"].append(ref_cpu / cpu)
+        if out is not None:
+            row["same"] = row["same"] and _same(out, serial)
+
+    reference = _Reference(quick)
+    ref_label = "one process, lockstep (`run_chunk`)"
+    pool_label = f"process pool, {WORKERS} workers"
+    dask_label = f"dask LocalCluster, {WORKERS} workers"
+    submit_cpu, ref_cpus = [], []
+    try:
+        rows[ref_label] = {"workers": 1, "walls": [], "ratios": [], "cpu": [],
+                           "same": _same(reference.results, serial)}  # fmt: skip
+        with (
+            ProcessPoolExecutor(WORKERS, initializer=warm) as pool,
+            cluster.local_cluster(WORKERS) as local,
+            cluster.client(local) as client,
+        ):
+            list(pool.map(abs, range(WORKERS)))  # the workers started (and warmed) first
+            client.run(warm)  # on every worker
+            executor = client.get_executor()
+            for _ in range(rounds):
+                ref_wall, ref_cpu = reference.time()
+                ref_cpus.append(ref_cpu)
+                record(ref_label, 1, ref_wall, ref_wall, ref_cpu, ref_cpu)
+                wall, out = _timed(lambda: track_batch(tasks, pool, workers=WORKERS))
+                record(pool_label, WORKERS, wall, ref_wall, out=out)
+                cpu0, own0 = _worker_cpu(client), time.process_time()
+                wall, out = _timed(lambda: track_batch(tasks, executor, workers=WORKERS))
+                own, cpu = time.process_time() - own0, _worker_cpu(client) - cpu0
+                submit_cpu.append(own)
+                record(dask_label, WORKERS, wall, ref_wall, cpu, ref_cpu, out)
+        # The pool's workers' CPU time: a life with the rounds' sweeps minus one without.
+        pool_cpu = (_pool_cpu(tasks, rounds) - _pool_cpu(tasks, 0)) / rounds
+        rows[pool_label]["cpu"] = [statistics.median(ref_cpus) / pool_cpu]
+        # A cluster of separate processes (`dask scheduler`, `dask worker`), reached by its
+        # address only, as a remote one: the same track_batch call.
+        with remote_cluster(WORKERS) as address, cluster.client(address) as client:
+            client.wait_for_workers(WORKERS)
+            client.run(warm)
+            ref_wall, _ = reference.time()
+            wall, out = _timed(lambda: track_batch(tasks, client.get_executor(), workers=WORKERS))
+            label = f'dask scheduler + worker processes, `Client("{address.split(":")[0]}://...")`'
+            record(label, WORKERS, wall, ref_wall, out=out)
+    finally:
+        reference.close()
+    table = [(label, row["workers"], min(row["walls"]), statistics.median(row["ratios"]),
+              statistics.median(row["cpu"]) if row["cpu"] else None, row["same"])
+             for label, row in rows.items()]  # fmt: skip
+    return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": table,
+            "rounds": rounds, "submit_cpu": statistics.median(submit_cpu),
+            "round_ratios": {label: row["ratios"] for label, row in rows.items()},
             "load": os.getloadavg()}  # fmt: skip
 
 
@@ -222,17 +276,23 @@ def report(part: dict) -> list[str]:
         f"{', '.join(part['solvers'])}; {part['iterations']} iterations in all. Throughput "
         "per core against the one-process lockstep reference, whole calls (checks, Pinocchio "
         "data, results, and for the executors pickling and scheduling), all returning "
-        "`track_batch`'s default results (no per-iteration diagnostics). dask as the recipe "
-        "sets it up: `fpik_pin.cluster.local_cluster`, `cluster.client`, remote workers "
-        "started with `cluster.WORKER_ENV` (docs/speed.md). The workers are "
-        "started, and have loaded the kernels, before the timed calls. Goal (issue 18): "
-        "≥ 0.9 on a 2-worker LocalCluster, bit-identical to serial runs.",
+        "`track_batch`'s default results (no per-iteration diagnostics), in its default "
+        "chunks. dask as the recipe sets it up: `fpik_pin.cluster.local_cluster`, "
+        "`cluster.client`, remote workers started with `cluster.WORKER_ENV` and `--preload "
+        "fpik_pin.cluster` (docs/speed.md). The workers are started, and have loaded the "
+        "kernels, before the timed calls. Goal (issue 18): ≥ 0.9 on a 2-worker LocalCluster, "
+        "bit-identical to serial runs.",
         "",
-        "The machine is shared: with other processes running, two workers get less than two "
-        "cores. So the table also gives throughput per CPU-second the workers used (their "
-        "processes' CPU time over a life with the timed sweeps, minus a life without), "
-        "against the reference's CPU time. Load average at the end of the sweep (1, 5, "
-        f"15 min): {', '.join(f'{x:.1f}' for x in part['load'])}.",
+        f"The reference runs in a spawned process of its own. {part['rounds']} rounds, each "
+        "timing the reference, the pool and the LocalCluster once; a row's ratio is the "
+        "median over rounds of its throughput per core against the reference's in the same "
+        "round (the remote row: one sweep, against the reference timed just before it), its "
+        "wall time the fastest round's. Throughput per CPU-second: the reference's CPU time "
+        "over the workers' (the LocalCluster's read from its workers around each sweep, the "
+        "pool's from a life with the rounds' sweeps minus a life without). The process that "
+        "submits (on a LocalCluster also the scheduler and the nannies) used "
+        f"{part['submit_cpu']:.2f} s of CPU per LocalCluster sweep (median). Load average at "
+        f"the end of the sweep (1, 5, 15 min): {', '.join(f'{x:.1f}' for x in part['load'])}.",
         "",
         "| where | workers | wall [s] | throughput per core (wall) / reference | per "
         "CPU-second / reference | bit-identical to serial |",
@@ -243,5 +303,9 @@ def report(part: dict) -> list[str]:
         out.append(
             f"| {label} | {workers} | {wall:.2f} | {ratio:.2f} | {c} | {'yes' if same else 'NO'} |"
         )
+    out.append("")
+    for label, ratios in part["round_ratios"].items():
+        if len(ratios) > 1 and label.startswith(("process", "dask LocalCluster")):
+            out.append(f"- {label}, round by round: {', '.join(f'{r:.2f}' for r in ratios)}")
     out.append("")
     return out
