@@ -108,7 +108,7 @@ def report(rows: list[tuple[str, float, float]]) -> list[str]:
         "",
         "Per call on the paper arm's 12×8 weighted task Jacobian: the LAPACK routine alone "
         "(inside numba, product with the error included), against one whole compiled kernel "
-        "call of the same solver (dispatch, measurement, the step by `kernels/task.py`'s LQ "
+        "call of the same solver (dispatch, measurement, the step by `kernels/dense.py`'s LQ "
         "/ Cholesky forms, the commit).",
         "",
         "| method | numba LAPACK [µs] | whole kernel call, closed forms [µs] |",

@@ -23,7 +23,8 @@ from fpik_pin.kernels.common import (
     jit,
     run_offsets,
 )
-from fpik_pin.kernels.task import cholesky_solve, frame, jacobian12, offsets, scratch_size
+from fpik_pin.kernels.dense import cholesky_solve
+from fpik_pin.kernels.task import frame, jacobian12, offsets, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("reset", "correction_norm")
 HEAD = 5

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import inline
-from fpik_pin.kernels.task import transpose_product
+from fpik_pin.kernels.dense import transpose_product
 
 
 @inline

@@ -13,16 +13,15 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
-from fpik_pin.kernels.task import (
+from fpik_pin.kernels.dense import (
     cholesky_factor,
     cholesky_solve,
     jacobi_svd,
     lq,
-    reduced_system,
-    scratch_size,
     singular_bounds,
     smallest,
 )
+from fpik_pin.kernels.task import reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
 

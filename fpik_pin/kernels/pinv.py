@@ -9,7 +9,8 @@
 from __future__ import annotations
 
 from fpik_pin.kernels.common import jit, run_offsets
-from fpik_pin.kernels.task import min_norm, reduced_system, scratch_size
+from fpik_pin.kernels.dense import min_norm
+from fpik_pin.kernels.task import reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ()
 #: Smallest rcond the kernel takes: J̆'s structural zero singular values (rank 6 of 12 rows)

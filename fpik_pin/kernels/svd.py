@@ -8,7 +8,8 @@ form of the system (:mod:`fpik_pin.kernels.task`). ``par``: head [gain, threshol
 from __future__ import annotations
 
 from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
-from fpik_pin.kernels.task import min_norm, reduced_system, scratch_size
+from fpik_pin.kernels.dense import min_norm
+from fpik_pin.kernels.task import reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("rank",)
 #: Smallest threshold the kernel takes (J̆'s structural zero singular values lie far below).

@@ -1,0 +1,260 @@
+"""Small dense factorizations in a workspace row, compiled: what the 6×n task system needs.
+
+The Jacobian solvers' kernels (:mod:`fpik_pin.kernels.task` builds their 6×n system H, y)
+solve it with these: an LQ factorization H = L Qr (two Gram-Schmidt passes), bounds on the
+singular values of L, a triangular solve and the product Qᵀz, a one-sided Jacobi SVD of the
+6×6 L and its cut solve (only when the bound says a singular value may be cut:
+:func:`min_norm`), and a Cholesky factorization and solve of a small symmetric positive
+definite matrix. Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
+(``np.linalg.svd`` of a 12×8 matrix about 20 µs, ``solve`` of an 8×8 about 1.5 µs;
+benchmarks/run.py measures both). Matrices live row-major at offsets into row b of the
+workspace (see :mod:`fpik_pin.kernels.common`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from fpik_pin.kernels.common import inline
+
+#: Jacobi sweeps at most (a 6×6 matrix converges in 5-8).
+JACOBI_SWEEPS = 40
+#: Columns count as orthogonal when |cos| between them is below this.
+JACOBI_TOL = 1e-15
+
+
+@inline
+def lq(w, b, o_H, n, o_L, o_Q):
+    """H = L Q: L 6×6 lower triangular at o_L, Q 6×n orthonormal rows at o_Q (H kept).
+
+    Two Gram-Schmidt passes per row; a row that vanishes exactly gets a zero row of Q.
+    """
+    for x in range(36):
+        w[b, o_L + x] = 0.0
+    for i in range(6):
+        o_qi = o_Q + i * n
+        for x in range(n):
+            w[b, o_qi + x] = w[b, o_H + i * n + x]
+        for _ in range(2):
+            for j in range(i):
+                o_qj = o_Q + j * n
+                c = 0.0
+                for x in range(n):
+                    c += w[b, o_qj + x] * w[b, o_qi + x]
+                w[b, o_L + 6 * i + j] += c
+                for x in range(n):
+                    w[b, o_qi + x] -= c * w[b, o_qj + x]
+        nrm = 0.0
+        for x in range(n):
+            nrm += w[b, o_qi + x] * w[b, o_qi + x]
+        nrm = math.sqrt(nrm)
+        w[b, o_L + 7 * i] = nrm
+        inv = 1.0 / nrm if nrm > 0.0 else 0.0
+        for x in range(n):
+            w[b, o_qi + x] *= inv
+
+
+@inline
+def singular_bounds(w, b, o_L, o_Li):
+    """(lower bound of σ_min, upper bound of σ_max) of the lower-triangular 6×6 L.
+
+    σ_min = 1/|L⁻¹|₂ ≥ 1/|L⁻¹|_F and σ_max ≤ |L|_F; L⁻¹ is written at o_Li. A zero on L's
+    diagonal gives (0, |L|_F).
+    """
+    fro = 0.0
+    for x in range(36):
+        fro += w[b, o_L + x] * w[b, o_L + x]
+    for i in range(6):
+        if w[b, o_L + 7 * i] == 0.0:
+            return 0.0, math.sqrt(fro)
+    inv = 0.0
+    for c in range(6):  # column c of L⁻¹ by forward substitution
+        for i in range(6):
+            if i < c:
+                w[b, o_Li + 6 * i + c] = 0.0
+                continue
+            s = 1.0 if i == c else 0.0
+            for j in range(c, i):
+                s -= w[b, o_L + 6 * i + j] * w[b, o_Li + 6 * j + c]
+            v = s / w[b, o_L + 7 * i]
+            w[b, o_Li + 6 * i + c] = v
+            inv += v * v
+    if not math.isfinite(inv) or inv == 0.0:
+        return 0.0, math.sqrt(fro)
+    return 1.0 / math.sqrt(inv), math.sqrt(fro)
+
+
+@inline
+def lower_solve(w, b, o_L, o_y, o_z):
+    """Forward substitution: z = L⁻¹ y for the lower-triangular 6×6 L (nonzero diagonal)."""
+    for i in range(6):
+        s = w[b, o_y + i]
+        for j in range(i):
+            s -= w[b, o_L + 6 * i + j] * w[b, o_z + j]
+        w[b, o_z + i] = s / w[b, o_L + 7 * i]
+
+
+@inline
+def transpose_product(w, b, o_A, m, n, o_z, o_x):
+    """The product x = Aᵀ z for the m×n A at o_A (Q 6×n here, CGLS's 12×n).
+
+    Each x_j is summed from 0 over the rows in order, in a register: the same sums as adding
+    row by row into x, without a load and a store of x_j per row.
+    """
+    for x in range(n):
+        s = 0.0
+        for i in range(m):
+            s += w[b, o_z + i] * w[b, o_A + i * n + x]
+        w[b, o_x + x] = s
+
+
+@inline
+def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
+    """One-sided Jacobi SVD of the 6×6 L: L V = X with orthogonal columns, σ_j = |X[:, j]|.
+
+    X (6×6) at o_X, V (6×6) at o_V, the σ_j at o_s (in column order, not sorted).
+    """
+    for x in range(36):
+        w[b, o_X + x] = w[b, o_L + x]
+        w[b, o_V + x] = 0.0
+    for j in range(6):
+        w[b, o_V + 7 * j] = 1.0
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                al = be = ga = 0.0
+                for r in range(6):
+                    xp = w[b, o_X + 6 * r + p]
+                    xq = w[b, o_X + 6 * r + q]
+                    al += xp * xp
+                    be += xq * xq
+                    ga += xp * xq
+                if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
+                    continue
+                rotated = True
+                zeta = (be - al) / (2.0 * ga)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(6):
+                    xp = w[b, o_X + 6 * r + p]
+                    xq = w[b, o_X + 6 * r + q]
+                    w[b, o_X + 6 * r + p] = c * xp - s * xq
+                    w[b, o_X + 6 * r + q] = s * xp + c * xq
+                    vp = w[b, o_V + 6 * r + p]
+                    vq = w[b, o_V + 6 * r + q]
+                    w[b, o_V + 6 * r + p] = c * vp - s * vq
+                    w[b, o_V + 6 * r + q] = s * vp + c * vq
+        if not rotated:
+            break
+    for j in range(6):
+        s = 0.0
+        for r in range(6):
+            s += w[b, o_X + 6 * r + j] * w[b, o_X + 6 * r + j]
+        w[b, o_s + j] = math.sqrt(s)
+
+
+@inline
+def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z):
+    """The solve z = Σ_kept v_j (u_jᵀ y) / σ_j from :func:`jacobi_svd`'s factors; returns the rank.
+
+    Kept: σ > keep_rel · σ_max (the pseudoinverse's rule) and σ ≥ keep_abs (truncation).
+    """
+    smax = 0.0
+    for j in range(6):
+        smax = max(smax, w[b, o_s + j])
+    for i in range(6):
+        w[b, o_z + i] = 0.0
+    rank = 0
+    for j in range(6):
+        sj = w[b, o_s + j]
+        if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
+            continue
+        rank += 1
+        c = 0.0
+        for r in range(6):
+            c += w[b, o_X + 6 * r + j] * w[b, o_y + r]
+        c = c / (sj * sj)
+        for i in range(6):
+            w[b, o_z + i] += c * w[b, o_V + 6 * i + j]
+    return rank
+
+
+@inline
+def smallest(w, b, o_s):
+    """The smallest of six σ."""
+    m = w[b, o_s]
+    for j in range(1, 6):
+        m = min(m, w[b, o_s + j])
+    return m
+
+
+@inline
+def cholesky_factor(w, b, o_A, m):
+    """A = L Lᵀ in place (L below the diagonal, on it), for a symmetric m×m A.
+
+    Returns False when a pivot is not positive (A not numerically positive definite).
+    """
+    for j in range(m):
+        s = w[b, o_A + m * j + j]
+        for k in range(j):
+            s -= w[b, o_A + m * j + k] * w[b, o_A + m * j + k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        w[b, o_A + m * j + j] = d
+        for i in range(j + 1, m):
+            s = w[b, o_A + m * i + j]
+            for k in range(j):
+                s -= w[b, o_A + m * i + k] * w[b, o_A + m * j + k]
+            w[b, o_A + m * i + j] = s / d
+    return True
+
+
+@inline
+def cholesky_solve(w, b, o_A, m, o_r, o_x):
+    """The solve x = A⁻¹ r for a symmetric positive definite m×m A (factored in place: L below).
+
+    Returns False when a pivot is not positive (A not numerically positive definite).
+    """
+    if not cholesky_factor(w, b, o_A, m):
+        return False
+    for i in range(m):
+        s = w[b, o_r + i]
+        for k in range(i):
+            s -= w[b, o_A + m * i + k] * w[b, o_x + k]
+        w[b, o_x + i] = s / w[b, o_A + m * i + i]
+    for i in range(m - 1, -1, -1):
+        s = w[b, o_x + i]
+        for k in range(i + 1, m):
+            s -= w[b, o_A + m * k + i] * w[b, o_x + k]
+        w[b, o_x + i] = s / w[b, o_A + m * i + i]
+    return True
+
+
+@inline
+def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
+    """The solve x = pinv(H) y, singular values cut by :func:`svd_solve`'s rule: (rank, σ_min, fast).
+
+    The fast path (LQ and a triangular solve) when the bound on σ_min shows nothing is cut,
+    else the Jacobi SVD of L. σ_min is exact on the SVD path and a lower bound on the fast
+    path. Scratch at o_s: 6n + 4·36 + 12.
+    """
+    o_Q = o_s
+    o_L = o_Q + 6 * n
+    o_Li = o_L + 36
+    o_X = o_Li + 36
+    o_V = o_X + 36
+    o_sg = o_V + 36
+    o_z = o_sg + 6
+    lq(w, b, o_H, n, o_L, o_Q)
+    lo, hi = singular_bounds(w, b, o_L, o_Li)
+    if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
+        lower_solve(w, b, o_L, o_y, o_z)
+        transpose_product(w, b, o_Q, 6, n, o_z, o_x)
+        return 6, lo, True
+    jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
+    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z)
+    transpose_product(w, b, o_Q, 6, n, o_z, o_x)
+    return rank, smallest(w, b, o_sg), False
