@@ -49,9 +49,11 @@ WORKER_CONFIG: dict[str, Any] = {
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
 }
-#: The same settings as environment variables, for workers started as ``dask worker``.
+#: The same settings as environment variables, for workers started as ``dask worker``
+#: (dask reads ``_`` in a name as the key's ``-``; a shell takes no ``-`` in a name).
 WORKER_ENV: dict[str, str] = {
-    "DASK_" + key.upper().replace(".", "__"): str(value) for key, value in WORKER_CONFIG.items()
+    "DASK_" + key.upper().replace(".", "__").replace("-", "_"): str(value)
+    for key, value in WORKER_CONFIG.items()
 }
 
 
@@ -69,7 +71,8 @@ def local_cluster(n_workers: int | None = None, *, pin: bool = True, **kwargs: A
             shares the machine's CPUs unevenly, or several clusters run on it: a pinned
             worker cannot move to an idle CPU.
         **kwargs: More ``LocalCluster`` arguments (``threads_per_worker``, ``processes`` and
-            the workers' ``config`` are set here; a ``preload`` list is kept).
+            the workers' ``config`` are set here; a ``preload`` list, or dask's configured
+            one, is kept).
 
     Returns:
         A started ``distributed.LocalCluster`` (a context manager: close it when done).
@@ -94,7 +97,8 @@ def local_cluster(n_workers: int | None = None, *, pin: bool = True, **kwargs: A
             "local_cluster sets the workers' config; use dask.config.set around it"
         )
     if checks.flag("pin", pin):
-        preload = kwargs.get("preload") or []
+        # Passing preload replaces dask's configured list: start from it.
+        preload = kwargs.get("preload", dask.config.get("distributed.worker.preload")) or []
         kwargs["preload"] = [*([preload] if isinstance(preload, str) else preload), __name__]
     kwargs.setdefault("dashboard_address", None)
     with dask.config.set(WORKER_CONFIG):
@@ -131,7 +135,10 @@ def pin_worker(worker: Any) -> int | None:
     A worker named ``i`` or ``NAME-i`` (``LocalCluster`` names its workers 0, 1, ...;
     ``dask worker --nworkers N --name NAME`` names them ``NAME-0`` ...) goes to CPU ``i``
     of those this process may use, in turn. Threads started later inherit it. Linux only
-    (``os.sched_setaffinity``).
+    (``os.sched_setaffinity``). The number is all it goes by: a single ``dask worker
+    --name node-12`` goes to CPU 12 (modulo the CPUs), and a cluster that scales up and
+    down numbers its new workers on, so two of them may share a CPU while another idles
+    (use ``pin=False`` there).
 
     Args:
         worker: The ``distributed.Worker`` (as dask passes it to a preload).
@@ -153,7 +160,11 @@ def pin_worker(worker: Any) -> int | None:
 
 
 def dask_setup(worker: Any) -> None:
-    """The hook dask calls in a worker started with ``--preload fpik_pin.cluster``."""
+    """The hook dask calls in a worker started with ``--preload fpik_pin.cluster``.
+
+    Args:
+        worker: The starting ``distributed.Worker``: pinned by :func:`pin_worker`.
+    """
     pin_worker(worker)
 
 
