@@ -25,7 +25,7 @@ import pickle
 import uuid
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -203,9 +203,11 @@ class _Packed:
 
     @classmethod
     def of(cls, obj: object) -> _Packed:
+        """``obj`` pickled (raises what ``pickle.dumps`` raises for an object that cannot)."""
         return cls(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
 
     def unpack(self) -> Any:
+        """The object packed."""
         return pickle.loads(self.data)
 
     def __reduce__(self) -> tuple:
@@ -245,22 +247,28 @@ def _check_tasks(tasks: object) -> list[TrackTask]:
     return tasks
 
 
-def _chunk_failed(chunk: list[TrackTask], first: int, exc: BaseException) -> list[TaskFailure]:
-    """Failures for a chunk the executor could not run, naming the tasks that do not pickle."""
-    out = []
-    for offset, task in enumerate(chunk):
-        try:
-            pickle.dumps(task)
-        except Exception as why:
-            cause = (str(why).splitlines() or [""])[0]
-            out.append(TaskFailure(
-                first + offset, "PicklingError",
-                f"the task cannot be sent to the executor ({cause}); its robot, plant and "
-                "solver must pickle",
-            ))  # fmt: skip
-        else:
-            out.append(_failure(first + offset, exc))
-    return out
+def _pickling_failure(task: TrackTask, index: int) -> TaskFailure | None:
+    """The failure of a task that does not pickle (None if it does)."""
+    try:
+        pickle.dumps(task)
+    except Exception as why:
+        cause = (str(why).splitlines() or [""])[0]
+        return TaskFailure(
+            index, "PicklingError",
+            f"the task cannot be sent to the executor ({cause}); its robot, plant and solver "
+            "must pickle",
+        )  # fmt: skip
+    return None
+
+
+def _chunk_failed(
+    tasks: list[TrackTask], indices: list[int], exc: BaseException
+) -> list[TaskFailure]:
+    """Failures for tasks the executor could not run, naming those that do not pickle."""
+    return [
+        _pickling_failure(task, i) or _failure(i, exc)
+        for task, i in zip(tasks, indices, strict=True)
+    ]
 
 
 def default_chunks(tasks: int, workers: int) -> list[int]:
@@ -268,16 +276,30 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
 
     Guided: each chunk takes a ``2 * workers``-th of the tasks still left, at most one
     lockstep group (:data:`LOCKSTEP_MAX_RUNS`: a larger chunk gains nothing per iteration
-    and holds all its results in the worker at once) and at least :data:`MIN_CHUNK` runs
-    (fewer when there are under four chunks' worth per worker). The chunks shrink towards
-    the end, so the workers run out of work nearly together: with equal chunks, one worker
-    sat idle for about half a chunk's time at the end of every sweep (7 % of the benchmark's
-    sweep at 32 runs a chunk).
+    and holds all its results in the worker at once) and at least :data:`MIN_CHUNK` runs, or
+    a quarter of an even share when the tasks are fewer (``tasks / (4 * workers)``); where
+    that would leave a sliver, the last two chunks split what is left evenly. The chunks
+    shrink towards the end, so the workers run out of work nearly together: with equal
+    chunks of 32, one worker sat idle for about half a chunk's time at the end of every
+    sweep of the benchmark. One worker has nothing to balance: it gets the fewest chunks of
+    at most a lockstep group, of even sizes.
+
+    Args:
+        tasks: The tasks, a whole number >= 0.
+        workers: The chunks run at once, a whole number >= 1.
+
+    Returns:
+        The chunk sizes, in order; they add up to ``tasks``.
     """
+    if workers == 1:
+        k = -(-tasks // LOCKSTEP_MAX_RUNS)
+        return [tasks // k + (i < tasks % k) for i in range(k)]
     floor = max(1, min(MIN_CHUNK, -(-tasks // (4 * workers))))
     sizes, left = [], tasks
     while left > 0:
         size = min(left, LOCKSTEP_MAX_RUNS, max(floor, -(-left // (2 * workers))))
+        if 0 < left - size < floor:
+            size = -(-left // 2)
         sizes.append(size)
         left -= size
     return sizes
@@ -298,7 +320,8 @@ def track_batch(
 
     Args:
         tasks: The runs (see :class:`TrackTask`); robots, plants and solvers must pickle for
-            executors that run elsewhere (Robot and ModelPlant do).
+            every executor but a ``ThreadPoolExecutor``, since each chunk goes as one pickle
+            (Robot and ModelPlant do). A task that does not fails alone.
         executor: Where chunks run. Default: a process pool of ``workers`` processes
             (created and shut down here). Any :class:`concurrent.futures.Executor` works, for example
             ``distributed.Client(...).get_executor()`` for a dask cluster, or a
@@ -357,31 +380,46 @@ def track_batch(
     starts = [0, *np.cumsum(sizes[:-1]).tolist()]
     chunks = [tasks[i : i + size] for i, size in zip(starts, sizes, strict=True)]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
-    out: list[TrackResult | TaskFailure] = []
+    out: list[TrackResult | TaskFailure | None] = [None] * len(tasks)
     try:
         # Threads share this process's objects: nothing to carry.
         packed = not isinstance(pool, ThreadPoolExecutor)
-        futures: list[Any] = []
-        for i, chunk in zip(starts, chunks, strict=True):
+        jobs: list[tuple[list[int], Any]] = []  # (task indices, future or exception)
+        for first, chunk in zip(starts, chunks, strict=True):
+            indices = list(range(first, first + len(chunk)))
             try:
-                if packed:
-                    future = pool.submit(_run_packed, _Packed.of(chunk), lockstep, i, diagnostics)
-                else:
-                    future = pool.submit(run_chunk, chunk, lockstep, i, True, diagnostics)
-                futures.append(future)
-            except Exception as exc:  # a task does not pickle, or the executor refused it
-                futures.append(exc)
+                if not packed:
+                    jobs.append((indices, pool.submit(run_chunk, chunk, lockstep, first, True,
+                                                      diagnostics)))  # fmt: skip
+                    continue
+                try:
+                    blob = _Packed.of(chunk)
+                except Exception:  # a task that does not pickle fails alone, the rest still go
+                    for i, task in zip(list(indices), chunk, strict=True):
+                        failure = _pickling_failure(task, i)
+                        if failure is not None:
+                            out[i] = failure
+                            indices.remove(i)
+                    if not indices:
+                        continue
+                    blob = _Packed.of([tasks[i] for i in indices])
+                jobs.append((indices, pool.submit(_run_packed, blob, lockstep, first, diagnostics)))
+            except Exception as exc:  # the executor refused it (shut down, broken)
+                jobs.append((indices, exc))
         bar = None
         if progress:
-            bar = progress_bar(total=len(futures), desc="track_batch", unit="chunk", leave=False)
-        for first, chunk, future in zip(starts, chunks, futures, strict=True):
+            bar = progress_bar(total=len(jobs), desc="track_batch", unit="chunk", leave=False)
+        for indices, job in jobs:
             try:
-                if isinstance(future, Exception):
-                    raise future
-                result = future.result()
-                out.extend(result.unpack() if packed else result)
+                if isinstance(job, Exception):
+                    raise job
+                results = job.result()
+                results = results.unpack() if packed else results
             except Exception as exc:  # the chunk never ran or its worker died
-                out.extend(_chunk_failed(chunk, first, exc))
+                results = _chunk_failed([tasks[i] for i in indices], indices, exc)
+            for i, result in zip(indices, results, strict=True):
+                # A chunk with a task left out numbers its failures from its first task.
+                out[i] = replace(result, index=i) if isinstance(result, TaskFailure) else result
             if bar is not None:
                 bar.update(1)
         if bar is not None:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.batch import TrackTask, run_chunk, track_batch
+from fpik_pin.batch import TaskFailure, TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
 from fpik_pin.tracking import fast, solve_with_restarts
@@ -202,6 +202,24 @@ def test_track_batch_default_pool_and_no_lockstep(nominal, exact, serial):
         track_batch(tasks, chunk_size=0)
     with pytest.raises(fp.ParameterError, match="workers must be a whole number >= 1"):
         track_batch(tasks, workers=0)
+
+
+def test_a_task_that_does_not_pickle_fails_alone(nominal, exact, serial):
+    """The chunk's other tasks still run, each result (and failure) in its place."""
+    import threading
+
+    tasks = _tasks(nominal, exact)
+    bad = TrackTask(tasks[1].robot, fp.ModelPlant(exact), tasks[1].targets, tasks[1].q0)
+    bad.plant.lock = threading.Lock()  # no pickle for this plant
+    mixed = [tasks[0], bad, *tasks[2:]]
+    with ProcessPoolExecutor(2) as pool, warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        out = track_batch(mixed, pool, chunk_size=len(mixed), errors="return")
+    failure = out[1]
+    assert isinstance(failure, TaskFailure) and failure.index == 1
+    assert failure.error == "PicklingError" and "must pickle" in failure.message
+    for i in (0, *range(2, len(tasks))):
+        _assert_identical(out[i], serial[i], diagnostics=False)
 
 
 def test_plant_calls_are_counted_in_lockstep(nominal, exact):
@@ -421,18 +439,23 @@ def test_track_batch_cuts_its_default_chunks_for_the_workers_named(nominal, exac
 
 
 @pytest.mark.parametrize(
-    ("tasks", "workers"), [(1, 1), (10, 2), (33, 1), (64, 2), (384, 2), (1000, 8), (7, 16)]
+    ("tasks", "workers"),
+    [(1, 1), (70, 1), (10, 2), (33, 2), (64, 2), (384, 2), (1000, 8), (7, 16)],
 )
 def test_default_chunks_shrink_towards_the_end(tasks, workers):
-    """Every task once, no chunk over one lockstep group, and small chunks last."""
+    """Every task once, no chunk over one lockstep group, small chunks last, no slivers."""
     from fpik_pin.batch import LOCKSTEP_MAX_RUNS, MIN_CHUNK, default_chunks
 
     sizes = default_chunks(tasks, workers)
     assert sum(sizes) == tasks and sizes == sorted(sizes, reverse=True)
-    assert 1 <= min(sizes) and max(sizes) <= LOCKSTEP_MAX_RUNS
+    assert max(sizes) <= LOCKSTEP_MAX_RUNS
     assert len(sizes) >= min(tasks, 2 * workers)  # every worker gets work
-    tail = sizes[-2 * workers :]  # what the workers run last
-    assert max(tail) <= max(MIN_CHUNK, -(-tasks // (4 * workers)))
+    floor = min(MIN_CHUNK, -(-tasks // (4 * workers)))
+    assert min(sizes) >= max(1, floor // 2)
+    if workers == 1:  # nothing to balance: the fewest chunks, of even sizes
+        assert len(sizes) == -(-tasks // LOCKSTEP_MAX_RUNS) and max(sizes) - min(sizes) <= 1
+    else:  # what the workers run last is small
+        assert max(sizes[-2 * workers :]) <= max(MIN_CHUNK, -(-tasks // (4 * workers)))
 
 
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
@@ -457,6 +480,17 @@ def test_local_cluster_names_bad_arguments():
         fc.local_cluster(1, pin=1)
     with pytest.raises(fp.ParameterError, match="direct must be True or False"):
         fc.client("tcp://127.0.0.1:1", direct="yes")
+
+
+def test_worker_env_is_what_a_shell_can_set_and_dask_reads_as_the_config():
+    dask = pytest.importorskip("dask")
+    from fpik_pin import cluster as fc
+
+    assert all(name.isidentifier() for name in fc.WORKER_ENV)
+    read = dask.config.collect_env(fc.WORKER_ENV)
+    assert {key: dask.config.get(key, config=read) for key in fc.WORKER_CONFIG} == (
+        fc.WORKER_CONFIG
+    )
 
 
 @pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="Linux's CPU affinity")
