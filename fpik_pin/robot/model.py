@@ -57,6 +57,8 @@ class Robot:
         package_dirs: Directories searched for ``package://`` mesh URIs.
         locked_joints: Chain joints of the URDF locked by :meth:`with_locked_joints`, name ->
             value [rad or m] (empty for the URDF's own chain): ``urdf_xml`` still moves them.
+        full_model: The chain's Pinocchio model before any joint was locked (:attr:`model`
+            itself when none was). Read-only, as :attr:`model`: a robot pickles both once.
     """
 
     def __init__(
@@ -171,6 +173,10 @@ class Robot:
         self._model = model_from(state["_model"])
         full = state["full_model"]
         self.full_model = self._model if full is None else model_from(full)
+        # The bytes just read are these models' pickles: pickling this robot again is free.
+        self._pickles = {id(self._model): (self._model, state["_model"])}
+        if full is not None:
+            self._pickles[id(self.full_model)] = (self.full_model, full)
         self._data = self._model.createData()
         self._bind_views()
 
