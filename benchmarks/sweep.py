@@ -111,16 +111,23 @@ class _Reference:
     """The one-process reference in a spawned process of its own: :meth:`time` runs the
     sweep's tasks there (``run_chunk``, lockstep) and returns its wall and CPU time [s]."""
 
-    def __init__(self, quick: bool) -> None:
+    def __init__(self, quick: bool, timeout: float = 600.0) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_reference_loop, args=(child, quick), daemon=True)
         self._proc.start()
-        self.results = self._conn.recv()  # its first run, untimed (kernels loaded)
+        child.close()  # so that a reference process that dies ends the pipe here
+        self._timeout = timeout
+        self.results = self._recv()  # its first run, untimed (kernels loaded)
+
+    def _recv(self):
+        if not self._conn.poll(self._timeout):
+            raise RuntimeError(f"the reference process sent nothing in {self._timeout:g} s")
+        return self._conn.recv()
 
     def time(self) -> tuple[float, float]:
         self._conn.send("run")
-        return self._conn.recv()
+        return self._recv()
 
     def close(self) -> None:
         self._conn.send("stop")
@@ -287,7 +294,9 @@ def report(part: dict) -> list[str]:
         "timing the reference, the pool and the LocalCluster once; a row's ratio is the "
         "median over rounds of its throughput per core against the reference's in the same "
         "round (the remote row: one sweep, against the reference timed just before it), its "
-        "wall time the fastest round's. Throughput per CPU-second: the reference's CPU time "
+        "wall time the fastest round's. The pool and the LocalCluster stand idle meanwhile "
+        "(their housekeeping: about 3 % of one core, docs/speed.md). Throughput per "
+        "CPU-second: the reference's CPU time "
         "over the workers' (the LocalCluster's read from its workers around each sweep, the "
         "pool's from a life with the rounds' sweeps minus a life without). The process that "
         "submits (on a LocalCluster also the scheduler and the nannies) used "
