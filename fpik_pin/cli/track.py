@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +30,9 @@ from fpik_pin.cli._track_verdict import failure_line, print_summary, remedy, run
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 from fpik_pin.sensors import POSITION_ONLY_F
+
+if TYPE_CHECKING:
+    from fpik_pin.viz.stream import LiveView
 
 ORDER = 20
 
@@ -249,15 +254,12 @@ def _output_dir(text: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik track``; see the parser's help."""
-    views: list = []
-    try:
-        code = _run(args, views)
-        if views:
-            _hold(views[0], args)
+    # The viewer closes last, after the outputs are written and the user is done with it.
+    with contextlib.ExitStack() as stack:
+        code, view = _run(args, stack)
+        if view is not None:
+            _hold(view, args)
         return code
-    finally:
-        for view in views:
-            view.close()
 
 
 def _hold(view, args: argparse.Namespace) -> None:
@@ -276,7 +278,8 @@ def _hold(view, args: argparse.Namespace) -> None:
         pass
 
 
-def _run(args: argparse.Namespace, views: list) -> int:
+def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, LiveView | None]:
+    """The run and its outputs: (exit code, the live viewer or None), the viewer on ``stack``."""
     from fpik_pin import trajectories
     from fpik_pin.plots import error_figure, joints_figure, save_png
     from fpik_pin.tracking import Schedule, track
@@ -319,7 +322,7 @@ def _run(args: argparse.Namespace, views: list) -> int:
 
         real_arm = models.exact if models.exact is not models.nominal else None
         view = LiveView(nominal, real_arm, max_fps=args.view_fps)
-        views.append(view)  # closed by run(), after the outputs (and the user) are done
+        stack.callback(view.close)
         # Printed even with --quiet; with --json on stderr, so that stdout stays JSON.
         print(f"meshcat viewer: {view.url()}", file=sys.stderr if args.json else sys.stdout,
               flush=True)  # fmt: skip
@@ -380,10 +383,10 @@ def _run(args: argparse.Namespace, views: list) -> int:
         if not args.quiet:
             print(f"fpik track: warning: {warning}", file=sys.stderr)
     if metrics["passed"]:
-        return EXIT_OK
+        return EXIT_OK, view
     print(f"fpik track: {failure_line(result, metrics)}", file=sys.stderr)
     print(f"fpik track: {remedy(args, nominal, result, metrics)}", file=sys.stderr)
-    return EXIT_FAILED
+    return EXIT_FAILED, view
 
 
 def _write_html(result, models: Models, path: Path) -> None:
