@@ -144,18 +144,24 @@ def pin_worker(worker: Any) -> int | None:
         worker: The ``distributed.Worker`` (as dask passes it to a preload).
 
     Returns:
-        The CPU, or None where the name has no number or the system cannot pin.
+        The CPU, or None where the name has no number or the system cannot (or may not) pin.
     """
     number = str(worker.name).rsplit("-", 1)[-1]
     if not number.isdigit() or not hasattr(os, "sched_setaffinity"):
         return None
     cpus = sorted(os.sched_getaffinity(0))
     cpu = cpus[int(number) % len(cpus)]
-    for tid in os.listdir("/proc/self/task"):
+    try:
+        threads = [int(tid) for tid in os.listdir("/proc/self/task")]
+    except OSError:  # no /proc: this thread alone (those it starts inherit it)
+        threads = [0]
+    for tid in threads:
         try:
-            os.sched_setaffinity(int(tid), {cpu})
+            os.sched_setaffinity(tid, {cpu})
         except ProcessLookupError:  # the thread ended meanwhile
             pass
+        except OSError:  # not allowed here (some sandboxes): the worker runs unpinned
+            return None
     return cpu
 
 

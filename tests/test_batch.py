@@ -493,6 +493,19 @@ def test_worker_env_is_what_a_shell_can_set_and_dask_reads_as_the_config():
     )
 
 
+def test_pin_worker_leaves_a_worker_unpinned_where_pinning_is_not_allowed(monkeypatch):
+    from types import SimpleNamespace
+
+    from fpik_pin import cluster as fc
+
+    def refuse(pid, cpus):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setaffinity", refuse, raising=False)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert fc.pin_worker(SimpleNamespace(name=1)) is None
+
+
 @pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="Linux's CPU affinity")
 @pytest.mark.parametrize("name", ["tcp://127.0.0.1:8786", "worker", "w-x", None])
 def test_pin_worker_leaves_workers_without_a_number_alone(name):
