@@ -8,6 +8,8 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import fpik_pin as fp
 from fpik_pin.batch import TaskFailure, TrackTask, run_chunk, track_batch
@@ -456,6 +458,26 @@ def test_default_chunks_shrink_towards_the_end(tasks, workers):
         assert len(sizes) == -(-tasks // LOCKSTEP_MAX_RUNS) and max(sizes) - min(sizes) <= 1
     else:  # what the workers run last is small
         assert max(sizes[-2 * workers :]) <= max(MIN_CHUNK, -(-tasks // (4 * workers)))
+
+
+@settings(max_examples=300, deadline=None)
+@given(tasks=st.integers(0, 5000), workers=st.integers(1, 64))
+def test_default_chunks_cover_every_task_in_lockstep_sized_chunks(tasks, workers):
+    from fpik_pin.batch import LOCKSTEP_MAX_RUNS, default_chunks
+
+    sizes = default_chunks(tasks, workers)
+    assert sum(sizes) == tasks and all(1 <= size <= LOCKSTEP_MAX_RUNS for size in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    assert len(sizes) >= min(tasks, 2 * workers if workers > 1 else 1)
+
+
+def test_dask_names_each_packed_chunk_by_its_own_token():
+    """The same bytes submitted twice run twice (dask would hand back the first result)."""
+    from fpik_pin.batch import _Packed
+
+    tokenize = pytest.importorskip("dask.base").tokenize
+    chunk = _Packed(b"the same bytes")
+    assert tokenize(chunk) != tokenize(chunk) != tokenize(_Packed(b"the same bytes"))
 
 
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
