@@ -15,7 +15,7 @@ import fpik_pin as fp
 from fpik_pin.batch import TaskFailure, TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
-from fpik_pin.tracking import fast, solve_with_restarts
+from fpik_pin.tracking import fast
 from tests.helpers import Q0, Sensor, scenario1_targets
 
 SCHEDULE = fp.Schedule(first=8, first_points=2, rest=3)
@@ -281,40 +281,6 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
         _assert_identical(b, c)
 
 
-def test_solve_with_restarts_converges_from_a_bad_start():
-    panda = fp.Robot.from_example_robot_data("panda")
-    rng = np.random.default_rng(11)
-    target = panda.pose12(panda.random_configuration(rng))
-    plant = fp.ModelPlant(panda)
-    result, starts = solve_with_restarts(
-        panda,
-        plant,
-        target,
-        panda.middle_configuration(),
-        fp.PseudoinverseSolver(),
-        restarts=20,
-        tol_position=1e-5,
-        tol_orientation=1e-5,
-        max_iter=100,
-    )
-    assert result.converged and 1 <= starts <= 21
-    again, starts_again = solve_with_restarts(
-        panda,
-        plant,
-        target,
-        panda.middle_configuration(),
-        fp.PseudoinverseSolver(),
-        restarts=20,
-        tol_position=1e-5,
-        tol_orientation=1e-5,
-        max_iter=100,
-    )
-    np.testing.assert_array_equal(result.q, again.q)
-    assert starts == starts_again
-    with pytest.raises(fp.ParameterError, match="restarts"):
-        solve_with_restarts(panda, plant, target, panda.middle_configuration(), restarts=-1)
-
-
 def test_lockstep_with_and_without_clamping_equals_serial_runs():
     arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
     q0 = arm.middle_configuration() + np.array([0.03, -0.02, 0.05, 0.01, -0.04, 0.02])
@@ -331,31 +297,6 @@ def test_lockstep_with_and_without_clamping_equals_serial_runs():
     assert group[0].q[:, 3].max() <= arm.upper[3] < group[1].q[:, 3].max()
     for a, task in zip(group, tasks, strict=True):
         _assert_identical(a, task.run())
-
-
-def test_solve_with_restarts_clamps_into_the_limits():
-    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
-    beyond = arm.middle_configuration()
-    beyond[3] = arm.upper[3] + 0.3  # a pose whose nearby solution lies past joint 4's limit
-    target = arm.pose12(beyond)
-    q0 = beyond.copy()
-    q0[3] -= 0.1  # near it (clamping also clamps the start)
-    plant = fp.ModelPlant(arm)
-    free, _ = solve_with_restarts(
-        arm, plant, target, q0, fp.PseudoinverseSolver(), joint_limits="ignore"
-    )
-    clamped, _ = solve_with_restarts(
-        arm,
-        plant,
-        target,
-        q0,
-        fp.PseudoinverseSolver(),
-        max_iter=50,
-        restarts=3,
-        rng=np.random.default_rng(2),
-    )  # fmt: skip (clamping is the default)
-    assert free.converged and free.q[3] > arm.upper[3]
-    assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)
 
 
 def test_a_chunk_checks_shared_targets_once_and_bad_ones_still_fail(nominal, exact):

@@ -205,3 +205,49 @@ def test_the_fast_target_check_agrees_with_check_pose12(panda):
         if not valid:
             with pytest.raises(PoseError, match="target"):
                 point.solve(x, panda.middle_configuration())
+
+
+def test_solve_with_restarts_converges_from_a_bad_start():
+    panda = fp.Robot.from_example_robot_data("panda")
+    rng = np.random.default_rng(11)
+    target = panda.pose12(panda.random_configuration(rng))
+    plant = fp.ModelPlant(panda)
+
+    def solve():
+        return solve_with_restarts(
+            panda, plant, target, panda.middle_configuration(), fp.PseudoinverseSolver(),
+            restarts=20, tol_position=1e-5, tol_orientation=1e-5, max_iter=100,
+        )  # fmt: skip
+
+    result, starts = solve()
+    assert result.converged and 1 <= starts <= 21
+    again, starts_again = solve()
+    np.testing.assert_array_equal(result.q, again.q)
+    assert starts == starts_again
+    with pytest.raises(fp.ParameterError, match="restarts"):
+        solve_with_restarts(panda, plant, target, panda.middle_configuration(), restarts=-1)
+
+
+def test_solve_with_restarts_clamps_into_the_limits():
+    arm = fp.Robot.from_example_robot_data("panda").with_locked_joints({"panda_joint7": 0.0})
+    beyond = arm.middle_configuration()
+    beyond[3] = arm.upper[3] + 0.3  # a pose whose nearby solution lies past joint 4's limit
+    target = arm.pose12(beyond)
+    q0 = beyond.copy()
+    q0[3] -= 0.1  # near it (clamping also clamps the start)
+    plant = fp.ModelPlant(arm)
+    free, _ = solve_with_restarts(
+        arm, plant, target, q0, fp.PseudoinverseSolver(), joint_limits="ignore"
+    )
+    clamped, _ = solve_with_restarts(
+        arm,
+        plant,
+        target,
+        q0,
+        fp.PseudoinverseSolver(),
+        max_iter=50,
+        restarts=3,
+        rng=np.random.default_rng(2),
+    )  # fmt: skip (clamping is the default)
+    assert free.converged and free.q[3] > arm.upper[3]
+    assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)
