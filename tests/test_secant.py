@@ -13,7 +13,7 @@ from fpik_pin.batch import TrackTask
 from fpik_pin.experiments.runs import arms, scenario_inputs
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.pose import orientation_error, position_error
-from fpik_pin.solvers.secant import CompiledSecantSolver, cgls, probe_reach
+from fpik_pin.solvers.secant import CompiledSecantSolver, probe_reach
 from fpik_pin.tracking import fast
 from tests.helpers import Sensor
 
@@ -302,19 +302,6 @@ def test_the_cli_gives_the_secant_the_plants_noise_level(tmp_path, capsys):
     code, stdout, err = run_cli([*argv, "--noise-std", "3e-5"], capsys)
     assert code == 0, err
     assert json.loads(stdout)["solver_params"]["noise_std"] == 3e-5
-
-
-def test_cgls_with_a_shift_is_the_levenberg_marquardt_step_in_the_row_space(rng):
-    """cgls(shift=λ²) solves (AᵀA + λ² I) y = Aᵀ b (a rank-6 12×8 A: y has no null part)."""
-    A = rng.standard_normal((12, 6)) @ rng.standard_normal((6, 8))
-    b = rng.standard_normal(12)
-    shift = 0.3
-    y = cgls(A, b, 40, shift=shift)
-    want = np.linalg.solve(A.T @ A + shift * np.eye(8), A.T @ b)  # the test's check only
-    np.testing.assert_allclose(y, want, rtol=0, atol=1e-10 * np.abs(want).max())
-    null = np.linalg.svd(A)[2][6:]
-    np.testing.assert_allclose(null @ y, 0.0, atol=1e-10 * np.abs(y).max())
-    assert np.linalg.norm(y) < np.linalg.norm(cgls(A, b, 40))
 
 
 def test_the_uncertainty_damping_shortens_the_steps_the_model_is_unsure_of(nominal, exact):

@@ -1,6 +1,6 @@
 """CGLS on a 12×n matrix at an offset, compiled: the secant solver's steps and null directions.
 
-The twin of :func:`fpik_pin.solvers.secant.cgls` (the discrepancy stop, Steihaug's trust
+The twin of :func:`fpik_pin.solvers.cgls.cgls` (the discrepancy stop, Steihaug's trust
 radius and the Levenberg-Marquardt shift included): products with the matrix and its transpose
 only.
 """
@@ -25,7 +25,7 @@ def matvec(w, b, o_A, o_x, o_out, n):
 
 @inline
 def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o_Ap, shift):
-    """CGLS from y = 0 for min |A y - rhs|² + shift |y|² into o_y (``solvers.secant.cgls``).
+    """CGLS from y = 0 for min |A y - rhs|² + shift |y|² into o_y (``solvers.cgls.cgls``).
 
     rhs is kept.
     """

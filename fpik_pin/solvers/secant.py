@@ -59,13 +59,12 @@ from fpik_pin.kernels import secant as kernel
 from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
+from fpik_pin.solvers.cgls import CGLS_RTOL, cgls
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
-#: CGLS stops once |Aᵀ r|² falls below this fraction of its start.
-CGLS_RTOL = 1e-28
 #: Random probe directions drawn at reset from the seeded generator, used in turn (cyclically).
 PROBE_BLOCK = 128
 #: Default ``probe_floor``: a probe must find G's uncertainty at least this many times the level
@@ -79,56 +78,6 @@ STEP_CAUTION = 1.0
 UNCERTAINTY_DAMPING = 1.0
 #: Default discrepancy factor: CGLS stops once the residual is within this many noise stds.
 DISCREPANCY = 1.0
-
-
-def cgls(
-    A: np.ndarray,
-    b: np.ndarray,
-    sweeps: int,
-    floor: float = 0.0,
-    radius: float = math.inf,
-    shift: float = 0.0,
-) -> np.ndarray:
-    """``sweeps`` CGLS iterations for min |A y - b|² + ``shift`` |y|² from y = 0.
-
-    Without the shift the minimum-norm direction. Stops early once |A y - b|² ≤ ``floor`` (the
-    discrepancy principle: a residual within the noise is not chased, so weak directions of A
-    are not resolved on noise alone), and where the iterate would leave the ball |y| ≤
-    ``radius`` (Steihaug's trust-region rule: it stops on the boundary, so a near-singular
-    model cannot command a huge step). The shift λ² is Levenberg-Marquardt's damping (CG on
-    (AᵀA + λ² I) y = Aᵀ b); it keeps y in the row space of A as the undamped sweeps do.
-    """
-    y = np.zeros(A.shape[1])
-    r = b.copy()
-    s = A.T @ r
-    p = s.copy()
-    gamma = gamma0 = float(s @ s)
-    for _ in range(sweeps):
-        if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or float(r @ r) <= floor:
-            break
-        Ap = A @ p
-        denom = float(Ap @ Ap)
-        if shift > 0.0:
-            denom += shift * float(p @ p)
-        if denom == 0.0:
-            break
-        alpha = gamma / denom
-        y_next = y + alpha * p
-        if float(y_next @ y_next) > radius * radius:
-            # The τ ≥ 0 with |y + τ p| = radius (a scalar quadratic).
-            pp, yp, yy = float(p @ p), float(y @ p), float(y @ y)
-            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
-            y += tau * p
-            break
-        y = y_next
-        r -= alpha * Ap
-        s = A.T @ r
-        if shift > 0.0:
-            s -= shift * y
-        gamma_new = float(s @ s)
-        p = s + (gamma_new / gamma) * p
-        gamma = gamma_new
-    return y
 
 
 def probe_reach(drift: float, noise: float, snr: float) -> float:
