@@ -6,7 +6,7 @@ every compatible group in lockstep (``run_chunk``: the reference), (b) on a proc
 the same ``track_batch`` call with its default chunks; then (d) on a cluster of separate
 processes started as commands (``dask scheduler``, ``dask worker``), reached only by its
 scheduler's *address*, a plain string, as a remote cluster would be. The dask clusters are
-set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster`, workers
+set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster` (``pin=True``), workers
 started with :data:`fpik_pin.cluster.WORKER_ENV` and ``--preload fpik_pin.cluster``,
 :func:`fpik_pin.cluster.client` for both. Results are ``track_batch``'s default (no
 per-iteration diagnostics), the reference's likewise.
@@ -234,7 +234,7 @@ def sweep(quick: bool) -> dict:
                            "same": _same(reference.results, serial)}  # fmt: skip
         with (
             ProcessPoolExecutor(WORKERS, initializer=warm) as pool,
-            cluster.local_cluster(WORKERS) as local,
+            cluster.local_cluster(WORKERS, pin=True) as local,
             cluster.client(local) as client,
         ):
             list(pool.map(abs, range(WORKERS)))  # the workers started (and warmed) first
@@ -284,7 +284,7 @@ def report(part: dict) -> list[str]:
         "per core against the one-process lockstep reference, whole calls (checks, Pinocchio "
         "data, results, and for the executors pickling and scheduling), all returning "
         "`track_batch`'s default results (no per-iteration diagnostics), in its default "
-        "chunks. dask as the recipe sets it up: `fpik_pin.cluster.local_cluster`, "
+        "chunks. dask as the recipe sets it up: `fpik_pin.cluster.local_cluster(pin=True)`, "
         "`cluster.client`, remote workers started with `cluster.WORKER_ENV` and `--preload "
         "fpik_pin.cluster` (docs/speed.md). The workers are started, and have loaded the "
         "kernels, before the timed calls. Goal (issue 18): ≥ 0.9 on a 2-worker LocalCluster, "

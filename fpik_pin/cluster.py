@@ -14,14 +14,18 @@ cluster's processes do takes cores from the runs. Three things here cut it
   in the submitting process and 4 % in each worker; at 1 s / 1 s / 2 s, 1.7 % and 0.6 %.
   The watchdog still warns of a loop blocked for 3 s; a worker over its memory limit is
   caught within a second instead of 0.1 s.
-* **Each worker process on its own CPU** (:func:`pin_worker`). A worker's event loop
+* **Each worker process on its own CPU**, on request (:func:`pin_worker`, ``pin=True``:
+  for a machine the sweep has to itself). A worker's event loop
   thread wakes up beside the task's thread and takes the GIL in turn; each time, Linux may
   move the task's thread to the other core, whose caches do not hold its data. A run's
   thread CPU with a thread waking every 10 ms beside it: 1.96 s unpinned, 1.46 s with the
-  process on one CPU (1.60 s and 1.51 s without that thread).
+  process on one CPU (1.60 s and 1.51 s without that thread). In the whole sweep, with the
+  housekeeping turned down, it gained about 4 %; on a machine shared with other work a
+  pinned worker cannot move off a busy CPU, so it is not the default.
 
 :data:`WORKER_CONFIG` holds the first two; :func:`local_cluster` applies them to its
-scheduler, nannies and workers and pins its workers. A remote cluster's workers read their
+scheduler, nannies and workers, and pins its workers if asked. A remote cluster's workers
+read their
 settings where they start: start each with :data:`WORKER_ENV` in its environment and,
 to pin them, ``--preload fpik_pin.cluster`` (``dask worker ADDRESS --nworkers N --nthreads 1
 --name HOST --preload fpik_pin.cluster``: workers ``HOST-0`` .. ``HOST-<N-1>`` go to the
@@ -57,7 +61,7 @@ WORKER_ENV: dict[str, str] = {
 }
 
 
-def local_cluster(n_workers: int | None = None, *, pin: bool = True, **kwargs: Any) -> Any:
+def local_cluster(n_workers: int | None = None, *, pin: bool = False, **kwargs: Any) -> Any:
     """A dask ``LocalCluster`` for :func:`~fpik_pin.batch.track_batch`.
 
     Worker processes of one thread each (the runs hold the GIL between their compiled
@@ -67,9 +71,9 @@ def local_cluster(n_workers: int | None = None, *, pin: bool = True, **kwargs: A
     Args:
         n_workers: Worker processes, a whole number >= 1 (default: one per CPU).
         pin: Pin worker ``i`` to this process's CPU ``i`` (in turn, if there are more
-            workers than CPUs; see :func:`pin_worker`). Leave it off when other work
-            shares the machine's CPUs unevenly, or several clusters run on it: a pinned
-            worker cannot move to an idle CPU.
+            workers than CPUs; see :func:`pin_worker`): for a machine the sweep has to
+            itself. Left off (the default) where other work shares the CPUs unevenly, or
+            several clusters run: a pinned worker cannot move to an idle CPU.
         **kwargs: More ``LocalCluster`` arguments (``threads_per_worker``, ``processes`` and
             the workers' ``config`` are set here; a ``preload`` list, or dask's configured
             one, is kept).

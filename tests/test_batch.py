@@ -254,7 +254,7 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
         return {key: dask.config.get(key) for key in fc.WORKER_CONFIG}
 
     with (
-        fc.local_cluster(2) as cluster,
+        fc.local_cluster(2, pin=True) as cluster,
         fc.client(cluster) as client,
         warnings.catch_warnings(),
     ):
