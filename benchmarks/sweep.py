@@ -6,9 +6,9 @@ every compatible group in lockstep (``run_chunk``: the reference), (b) on a proc
 the same ``track_batch`` call with its default chunks; then (d) on a cluster of separate
 processes started as commands (``dask scheduler``, ``dask worker``), reached only by its
 scheduler's *address*, a plain string, as a remote cluster would be. The dask clusters are
-set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster` (``pin=True``), workers
-started with :data:`fpik_pin.cluster.WORKER_ENV` and ``--preload fpik_pin.cluster``,
-:func:`fpik_pin.cluster.client` for both. Results are ``track_batch``'s default (no
+set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster` with
+``pin=True``, workers started with :data:`fpik_pin.cluster.WORKER_ENV` and ``--preload
+fpik_pin.cluster``, :func:`fpik_pin.cluster.client` for both. Results are ``track_batch``'s default (no
 per-iteration diagnostics), the reference's likewise.
 
 The reference runs in a process of its own (spawned, its kernels loaded), not in this one:
