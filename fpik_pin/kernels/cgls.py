@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import inline
+from fpik_pin.kernels.common import dot, inline
 from fpik_pin.kernels.dense import transpose_product
 
 
@@ -40,20 +40,12 @@ def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o
         gamma += w[b, o_s + j] * w[b, o_s + j]
     gamma0 = gamma
     for _ in range(sweeps):
-        rr = 0.0
-        for r in range(12):
-            rr += w[b, o_r + r] * w[b, o_r + r]
-        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
+        if gamma <= rtol * gamma0 or gamma == 0.0 or dot(w, b, o_r, o_r, 12) <= floor:
             break
         matvec(w, b, o_A, o_p, o_Ap, n)
-        denom = 0.0
-        for r in range(12):
-            denom += w[b, o_Ap + r] * w[b, o_Ap + r]
+        denom = dot(w, b, o_Ap, o_Ap, 12)
         if shift > 0.0:
-            pp = 0.0
-            for j in range(n):
-                pp += w[b, o_p + j] * w[b, o_p + j]
-            denom += shift * pp
+            denom += shift * dot(w, b, o_p, o_p, n)
         if denom == 0.0:
             break
         alpha = gamma / denom
@@ -81,9 +73,7 @@ def cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_p, o
         if shift > 0.0:
             for j in range(n):
                 w[b, o_s + j] -= shift * w[b, o_y + j]
-        gnew = 0.0
-        for j in range(n):
-            gnew += w[b, o_s + j] * w[b, o_s + j]
+        gnew = dot(w, b, o_s, o_s, n)
         beta = gnew / gamma
         for j in range(n):
             w[b, o_p + j] = w[b, o_s + j] + beta * w[b, o_p + j]

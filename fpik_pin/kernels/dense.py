@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import inline
+from fpik_pin.kernels.common import dot, inline
 
 #: Jacobi sweeps at most (a 6×6 matrix converges in 5-8).
 JACOBI_SWEEPS = 40
@@ -38,16 +38,11 @@ def lq(w, b, o_H, n, o_L, o_Q):
         for _ in range(2):
             for j in range(i):
                 o_qj = o_Q + j * n
-                c = 0.0
-                for x in range(n):
-                    c += w[b, o_qj + x] * w[b, o_qi + x]
+                c = dot(w, b, o_qj, o_qi, n)
                 w[b, o_L + 6 * i + j] += c
                 for x in range(n):
                     w[b, o_qi + x] -= c * w[b, o_qj + x]
-        nrm = 0.0
-        for x in range(n):
-            nrm += w[b, o_qi + x] * w[b, o_qi + x]
-        nrm = math.sqrt(nrm)
+        nrm = math.sqrt(dot(w, b, o_qi, o_qi, n))
         w[b, o_L + 7 * i] = nrm
         inv = 1.0 / nrm if nrm > 0.0 else 0.0
         for x in range(n):
@@ -61,9 +56,7 @@ def singular_bounds(w, b, o_L, o_Li):
     σ_min = 1/|L⁻¹|₂ ≥ 1/|L⁻¹|_F and σ_max ≤ |L|_F; L⁻¹ is written at o_Li. A zero on L's
     diagonal gives (0, |L|_F).
     """
-    fro = 0.0
-    for x in range(36):
-        fro += w[b, o_L + x] * w[b, o_L + x]
+    fro = dot(w, b, o_L, o_L, 36)
     for i in range(6):
         if w[b, o_L + 7 * i] == 0.0:
             return 0.0, math.sqrt(fro)

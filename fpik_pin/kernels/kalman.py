@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import math
 
-from fpik_pin.kernels.common import inline
+from fpik_pin.kernels.common import dot, inline
 
 
 @inline
 def predict(w, b, o_f, o_dq, n, prior, drift, o_Pd):
     """The filter at o_f moved along the joint step at o_dq (see ``ErrorFilter.predict``)."""
     m = n + 1
-    dd = 0.0
-    for j in range(n):
-        dd += w[b, o_dq + j] * w[b, o_dq + j]
-    dist = math.sqrt(dd)
+    dist = math.sqrt(dot(w, b, o_dq, o_dq, n))
     if dist == 0.0:
         return
     o_th = o_f + 1

@@ -36,6 +36,7 @@ from fpik_pin.kernels.common import (
     T_NDIAG,
     T_OFF,
     T_ST,
+    dot,
     inline,
     jit,
     load_one_run,
@@ -312,15 +313,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         for j in range(n):
             w[b, o_u + j] = w[b, o_dir + at * n + j]
         if w[b, o_st + S_LASTDIR] != 0.0:
-            c = 0.0
-            for j in range(n):
-                c += w[b, o_u + j] * w[b, o_ld + j]
+            c = dot(w, b, o_u, o_ld, n)
             for j in range(n):
                 w[b, o_u + j] -= c * w[b, o_ld + j]
-        uu = 0.0
-        for j in range(n):
-            uu += w[b, o_u + j] * w[b, o_u + j]
-        nu = math.sqrt(uu)
+        nu = math.sqrt(dot(w, b, o_u, o_u, n))
         for j in range(n):
             w[b, o_u + j] /= nu
         matvec(w, b, o_A, o_u, o_rhs, n)
@@ -377,9 +373,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     damping = w[b, o_c + X_DAMPING]
     if damping > 0.0:
         # Damped by the filters' variance per unit step along the model's step (the reference).
-        yy = 0.0
-        for j in range(n):
-            yy += w[b, o_y + j] * w[b, o_y + j]
+        yy = dot(w, b, o_y, o_y, n)
         if yy > 0.0:
             shift = damping * _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang) / yy
             if shift > 0.0:
@@ -391,10 +385,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     if caution > 0.0:
         # The step's predicted-change std against the residual (the reference's rule).
         spread2 = _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang)
-        rr = 0.0
-        for x in range(12):
-            rr += w[b, o_rhs + x] * w[b, o_rhs + x]
-        limit = caution * math.sqrt(rr)
+        limit = caution * math.sqrt(dot(w, b, o_rhs, o_rhs, 12))
         if spread2 > limit * limit:
             shorten = limit / math.sqrt(spread2)
             for j in range(n):
