@@ -217,6 +217,23 @@ class _Packed:
         return uuid.uuid4().hex
 
 
+def _pack(tasks: list[TrackTask], indices: list[int], out: list) -> _Packed | None:
+    """The tasks at ``indices``, packed; a task that does not pickle fails alone.
+
+    Such a task's failure goes to ``out`` at its index, and the index leaves ``indices``
+    (in place); None when none is left.
+    """
+    try:
+        return _Packed.of([tasks[i] for i in indices])
+    except Exception:
+        for i in list(indices):
+            failure = _pickling_failure(tasks[i], i)
+            if failure is not None:
+                out[i] = failure
+                indices.remove(i)
+        return _Packed.of([tasks[i] for i in indices]) if indices else None
+
+
 def _run_packed(chunk: _Packed, lockstep: bool, first: int, diagnostics: bool) -> _Packed:
     """:func:`run_chunk` on a packed chunk, in the worker; its results packed likewise."""
     return _Packed.of(run_chunk(chunk.unpack(), lockstep, first, True, diagnostics))
@@ -388,24 +405,16 @@ def track_batch(
         for first, chunk in zip(starts, chunks, strict=True):
             indices = list(range(first, first + len(chunk)))
             try:
-                if not packed:
-                    jobs.append((indices, pool.submit(run_chunk, chunk, lockstep, first, True,
-                                                      diagnostics)))  # fmt: skip
-                    continue
-                try:
-                    blob = _Packed.of(chunk)
-                except Exception:  # a task that does not pickle fails alone, the rest still go
-                    for i, task in zip(list(indices), chunk, strict=True):
-                        failure = _pickling_failure(task, i)
-                        if failure is not None:
-                            out[i] = failure
-                            indices.remove(i)
-                    if not indices:
+                if packed:
+                    blob = _pack(tasks, indices, out)
+                    if blob is None:  # no task of the chunk pickles
                         continue
-                    blob = _Packed.of([tasks[i] for i in indices])
-                jobs.append((indices, pool.submit(_run_packed, blob, lockstep, first, diagnostics)))
+                    job = pool.submit(_run_packed, blob, lockstep, first, diagnostics)
+                else:
+                    job = pool.submit(run_chunk, chunk, lockstep, first, True, diagnostics)
             except Exception as exc:  # the executor refused it (shut down, broken)
-                jobs.append((indices, exc))
+                job = exc
+            jobs.append((indices, job))
         bar = None
         if progress:
             bar = progress_bar(total=len(jobs), desc="track_batch", unit="chunk", leave=False)
