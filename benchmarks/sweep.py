@@ -230,8 +230,6 @@ def sweep(quick: bool) -> dict:
     dask_label = f"dask LocalCluster, {WORKERS} workers"
     submit_cpu, ref_cpus = [], []
     try:
-        rows[ref_label] = {"workers": 1, "walls": [], "ratios": [], "cpu": [],
-                           "same": _same(reference.results, serial)}  # fmt: skip
         with (
             ProcessPoolExecutor(WORKERS, initializer=warm) as pool,
             cluster.local_cluster(WORKERS, pin=True) as local,
@@ -243,7 +241,7 @@ def sweep(quick: bool) -> dict:
             for _ in range(rounds):
                 ref_wall, ref_cpu = reference.time()
                 ref_cpus.append(ref_cpu)
-                record(ref_label, 1, ref_wall, ref_wall, ref_cpu, ref_cpu)
+                record(ref_label, 1, ref_wall, ref_wall, ref_cpu, ref_cpu, reference.results)
                 wall, out = _timed(lambda: track_batch(tasks, pool, workers=WORKERS))
                 record(pool_label, WORKERS, wall, ref_wall, out=out)
                 cpu0, own0 = _worker_cpu(client), time.process_time()
