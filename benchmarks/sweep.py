@@ -40,7 +40,7 @@ import numpy as np
 
 import fpik_pin as fp
 from fpik_pin import cluster
-from fpik_pin.batch import TrackTask, run_chunk, track_batch
+from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch
 from fpik_pin.perturb import perturbed_twin
 
 WORKERS = 2
@@ -50,6 +50,9 @@ SWEEP_SOLVERS = ("fpi", "dls", "pinv", "fpi-krylov")
 #: (128 runs, 1.2 s in one process) the executors' fixed costs per call (submitting, the last
 #: chunk's tail, gathering) were a large part of what was measured.
 SWEEP_TWINS = 48
+#: Rounds of the full run. One round's ratio varies by ±15 % on a shared 2-CPU machine, the
+#: reference's own time by as much: 8 rounds put the median within a few percent.
+ROUNDS = 8
 
 
 def _tasks(quick: bool) -> list[TrackTask]:
@@ -108,13 +111,17 @@ def _same(a: list[fp.TrackResult], b: list[fp.TrackResult]) -> bool:
 
 
 class _Reference:
-    """The one-process reference in a spawned process of its own: :meth:`time` runs the
-    sweep's tasks there (``run_chunk``, lockstep) and returns its wall and CPU time [s]."""
+    """A plain process of its own (spawned, its kernels loaded) that runs the sweep's tasks,
+    or its ``part``-th of ``parts`` shares of them, in one ``run_chunk`` call (lockstep) on
+    request: :meth:`time` (or :meth:`start` then :meth:`wait`) returns its wall and CPU time
+    [s]. One such process over every task is the reference; two over half the tasks each,
+    started together, are the machine's own ceiling (no executor, nothing pickled)."""
 
-    def __init__(self, quick: bool, timeout: float = 600.0) -> None:
+    def __init__(self, quick: bool, part: int = 0, parts: int = 1, timeout: float = 600.0):
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_reference_loop, args=(child, quick), daemon=True)
+        self._proc = ctx.Process(target=_reference_loop, args=(child, quick, part, parts),
+                                 daemon=True)  # fmt: skip
         self._proc.start()
         child.close()  # so that a reference process that dies ends the pipe here
         self._timeout = timeout
@@ -125,17 +132,31 @@ class _Reference:
             raise RuntimeError(f"the reference process sent nothing in {self._timeout:g} s")
         return self._conn.recv()
 
-    def time(self) -> tuple[float, float]:
+    def start(self) -> None:
         self._conn.send("run")
+
+    def wait(self) -> tuple[float, float]:
         return self._recv()
+
+    def time(self) -> tuple[float, float]:
+        self.start()
+        return self.wait()
 
     def close(self) -> None:
         self._conn.send("stop")
         self._proc.join(timeout=30)
 
 
-def _reference_loop(conn, quick: bool) -> None:
+def _share(n: int, part: int, parts: int) -> list[int]:
+    """The task indices of share ``part`` of ``parts`` of ``n`` tasks: blocks of a lockstep
+    group (fewer where the tasks are few) in turn, so each share holds every solver."""
+    block = max(1, min(LOCKSTEP_MAX_RUNS, n // (2 * parts)))
+    return [i for i in range(n) if (i // block) % parts == part]
+
+
+def _reference_loop(conn, quick: bool, part: int, parts: int) -> None:
     tasks = _tasks(quick)
+    tasks = [tasks[i] for i in _share(len(tasks), part, parts)]
     conn.send(run_chunk(tasks, diagnostics=False))
     while conn.recv() == "run":
         wall, cpu = time.perf_counter(), time.process_time()
@@ -209,7 +230,7 @@ def _worker_cpu(client) -> float:
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
     tasks = _tasks(quick)
-    rounds = 1 if quick else 5
+    rounds = 1 if quick else ROUNDS
     serial = [t.run() for t in tasks]
     its = _iterations(serial)
     rows: dict[str, dict] = {}
@@ -225,11 +246,18 @@ def sweep(quick: bool) -> dict:
             row["same"] = row["same"] and _same(out, serial)
 
     reference = _Reference(quick)
+    halves: list[_Reference] = []
     ref_label = "one process, lockstep (`run_chunk`)"
+    ceiling_label = (f"{WORKERS} plain processes, a share of the tasks each in one `run_chunk` "
+                     "(no executor: this machine's ceiling)")  # fmt: skip
     pool_label = f"process pool, {WORKERS} workers"
     dask_label = f"dask LocalCluster, {WORKERS} workers"
     submit_cpu, ref_cpus = [], []
     try:
+        halves += [_Reference(quick, part, WORKERS) for part in range(WORKERS)]
+        shares = [[serial[i] for i in _share(len(tasks), part, WORKERS)]
+                  for part in range(WORKERS)]  # fmt: skip
+        ceiling_same = all(_same(h.results, s) for h, s in zip(halves, shares, strict=True))
         with (
             ProcessPoolExecutor(WORKERS, initializer=warm) as pool,
             cluster.local_cluster(WORKERS, pin=True) as local,
@@ -242,6 +270,13 @@ def sweep(quick: bool) -> dict:
                 ref_wall, ref_cpu = reference.time()
                 ref_cpus.append(ref_cpu)
                 record(ref_label, 1, ref_wall, ref_wall, ref_cpu, ref_cpu, reference.results)
+                wall = time.perf_counter()
+                for half in halves:
+                    half.start()
+                cpu = sum(half.wait()[1] for half in halves)
+                wall = time.perf_counter() - wall
+                record(ceiling_label, WORKERS, wall, ref_wall, cpu, ref_cpu)
+                rows[ceiling_label]["same"] = ceiling_same
                 wall, out = _timed(lambda: track_batch(tasks, pool, workers=WORKERS))
                 record(pool_label, WORKERS, wall, ref_wall, out=out)
                 cpu0, own0 = _worker_cpu(client), time.process_time()
@@ -262,13 +297,17 @@ def sweep(quick: bool) -> dict:
             label = f'dask scheduler + worker processes, `Client("{address.split(":")[0]}://...")`'
             record(label, WORKERS, wall, ref_wall, out=out)
     finally:
-        reference.close()
+        for ref in (reference, *halves):
+            ref.close()
     table = [(label, row["workers"], min(row["walls"]), statistics.median(row["ratios"]),
               statistics.median(row["cpu"]) if row["cpu"] else None, row["same"])
              for label, row in rows.items()]  # fmt: skip
     return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": table,
             "rounds": rounds, "submit_cpu": statistics.median(submit_cpu),
             "round_ratios": {label: row["ratios"] for label, row in rows.items()},
+            "of_ceiling": statistics.median(
+                c / d for c, d in zip(rows[ceiling_label]["walls"], rows[dask_label]["walls"],
+                                      strict=True)),
             "load": os.getloadavg()}  # fmt: skip
 
 
@@ -312,7 +351,13 @@ def report(part: dict) -> list[str]:
         )
     out.append("")
     for label, ratios in part["round_ratios"].items():
-        if len(ratios) > 1 and label.startswith(("process", "dask LocalCluster")):
+        if len(ratios) > 1 and label.startswith(("process", "dask LocalCluster", f"{WORKERS} ")):
             out.append(f"- {label}, round by round: {', '.join(f'{r:.2f}' for r in ratios)}")
-    out.append("")
+    out += [
+        f"- The LocalCluster's throughput against the {WORKERS} plain processes' in the same "
+        f"round (median): {part['of_ceiling']:.2f}. The plain processes' own gap to 1 is the "
+        "machine's (its cores slow each other when both are busy); the cluster's gap to them is "
+        "the executor's (pickling, scheduling, the submitting process, the chunks' tail).",
+        "",
+    ]
     return out

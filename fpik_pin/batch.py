@@ -192,13 +192,14 @@ class _Packed:
     A dask cluster otherwise serializes the objects itself, each array its own frame, and
     its scheduler unpickles a submission's arguments: in the sweep of benchmarks/sweep.py
     that cost the submitting process over twice the CPU time (0.7 s against 0.3 s a
-    sweep). The token is random for dask's key (see :meth:`TrackTask.__dask_tokenize__`):
-    the same bytes submitted again must run again.
+    sweep). Pickled with protocol 5 (dask's), the buffer goes out of band, a frame of its
+    own that is not copied into the message. The token is random for dask's key (see
+    :meth:`TrackTask.__dask_tokenize__`): the same bytes submitted again must run again.
     """
 
     __slots__ = ("data",)
 
-    def __init__(self, data: bytes) -> None:
+    def __init__(self, data: bytes | memoryview) -> None:
         self.data = data
 
     @classmethod
@@ -210,11 +211,53 @@ class _Packed:
         """The object packed."""
         return pickle.loads(self.data)
 
-    def __reduce__(self) -> tuple:
-        return (_Packed, (self.data,))
+    def __reduce_ex__(self, protocol: int) -> tuple:
+        if protocol >= 5:
+            return (_Packed, (pickle.PickleBuffer(self.data),))
+        return (_Packed, (bytes(self.data),))
 
     def __dask_tokenize__(self) -> str:
         return uuid.uuid4().hex
+
+
+class _Targets:
+    """A worker's result's ``targets`` left out: the first ``rows`` rows of its task's.
+
+    The submitting process has them; they are about a third of a result's bytes (the sweep
+    of benchmarks/sweep.py).
+    """
+
+    __slots__ = ("rows",)
+
+    def __init__(self, rows: int) -> None:
+        self.rows = rows
+
+
+def _task_targets(task: TrackTask) -> np.ndarray:
+    # As the run's checks see them (real_array: float, no copy when they are float already).
+    return np.asarray(task.targets).astype(float, copy=False)
+
+
+def _leave_out_targets(tasks: Sequence[TrackTask], results: list) -> None:
+    """Leaves out each result's ``targets`` that are its task's first rows, bit for bit.
+
+    In place: such a result's ``targets`` becomes a :class:`_Targets`.
+    """
+    for task, result in zip(tasks, results, strict=True):
+        if isinstance(result, TrackResult):
+            own, rows = _task_targets(task), len(result.targets)
+            if own.dtype == result.targets.dtype and np.array_equal(own[:rows], result.targets):
+                result.targets = _Targets(rows)  # type: ignore[assignment]
+
+
+def _restore_targets(tasks: Sequence[TrackTask], results: list) -> None:
+    """Undoes :func:`_leave_out_targets` from the submitting process's tasks, in place.
+
+    Each result gets a copy: a result that travelled owns its arrays.
+    """
+    for task, result in zip(tasks, results, strict=True):
+        if isinstance(result, TrackResult) and isinstance(result.targets, _Targets):
+            result.targets = _task_targets(task)[: result.targets.rows].copy()
 
 
 def _pack(tasks: list[TrackTask], indices: list[int], out: list) -> _Packed | None:
@@ -235,8 +278,14 @@ def _pack(tasks: list[TrackTask], indices: list[int], out: list) -> _Packed | No
 
 
 def _run_packed(chunk: _Packed, lockstep: bool, first: int, diagnostics: bool) -> _Packed:
-    """:func:`run_chunk` on a packed chunk, in the worker; its results packed likewise."""
-    return _Packed.of(run_chunk(chunk.unpack(), lockstep, first, True, diagnostics))
+    """:func:`run_chunk` on a packed chunk, in the worker; its results packed likewise.
+
+    The results leave out the targets the submitting process has (:func:`_leave_out_targets`).
+    """
+    tasks = chunk.unpack()
+    results = run_chunk(tasks, lockstep, first, True, diagnostics)
+    _leave_out_targets(tasks, results)
+    return _Packed.of(results)
 
 
 def _check_tasks(tasks: object) -> list[TrackTask]:
@@ -423,7 +472,9 @@ def track_batch(
                 if isinstance(job, Exception):
                     raise job
                 results = job.result()
-                results = results.unpack() if packed else results
+                if packed:
+                    results = results.unpack()
+                    _restore_targets([tasks[i] for i in indices], results)
             except Exception as exc:  # the chunk never ran or its worker died
                 results = _chunk_failed([tasks[i] for i in indices], indices, exc)
             for i, result in zip(indices, results, strict=True):

@@ -421,6 +421,43 @@ def test_dask_names_each_packed_chunk_by_its_own_token():
     assert tokenize(chunk) != tokenize(chunk) != tokenize(_Packed(b"the same bytes"))
 
 
+def test_a_packed_chunk_travels_out_of_band_under_protocol_5():
+    """dask pickles with protocol 5 and a buffer callback: the bytes become a frame of their
+    own, not a copy inside the message; older protocols carry them in band."""
+    import pickle
+
+    from fpik_pin.batch import _Packed
+
+    chunk = _Packed.of({"q": np.arange(1000.0)})
+    buffers = []
+    message = pickle.dumps(chunk, protocol=5, buffer_callback=buffers.append)
+    assert [buf.raw().nbytes for buf in buffers] == [len(chunk.data)]
+    assert len(message) < 200
+    for back in (pickle.loads(message, buffers=buffers), pickle.loads(pickle.dumps(chunk, 4))):
+        np.testing.assert_array_equal(back.unpack()["q"], np.arange(1000.0))
+
+
+def test_results_from_workers_own_targets_equal_to_the_serial_runs(nominal, exact):
+    """A worker leaves a result's targets out (the submitting process has them) and they come
+    back as the serial run's, float from float32 input too, each result its own copy."""
+    targets = scenario1_targets(nominal, 6)
+    tasks = [
+        TrackTask(nominal, fp.ModelPlant(exact), rows, Q0, solver, SCHEDULE)
+        for rows in (targets, targets.astype(np.float32).astype(np.float64), targets.tolist())
+        for solver in (None, fp.PseudoinverseSolver())
+    ]
+    tasks[2] = TrackTask(nominal, fp.ModelPlant(exact), targets.astype(np.float32), Q0, None,
+                         SCHEDULE)  # fmt: skip
+    serial = [task.run() for task in tasks]
+    with ProcessPoolExecutor(max_workers=2) as executor:
+        results = track_batch(tasks, executor, chunk_size=3)
+    for task, a, b in zip(tasks, results, serial, strict=True):
+        _assert_identical(a, b, diagnostics=False)
+        assert a.targets.dtype == np.float64 and a.targets.flags.owndata
+        assert not np.shares_memory(a.targets, np.asarray(task.targets))
+    assert not np.shares_memory(results[0].targets, results[1].targets)
+
+
 def test_dask_names_each_task_by_its_own_token(nominal, exact):
     tokenize = pytest.importorskip("dask.base").tokenize
     a, b = _tasks(nominal, exact)[:2]
