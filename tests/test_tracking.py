@@ -55,6 +55,19 @@ def test_result_fields_and_counts(nominal, exact):
     assert r.joint_steps.shape == (12,)
 
 
+@pytest.mark.parametrize("lane", ["compiled", "generic"])
+def test_a_result_owns_its_arrays_the_callers_can_change(nominal, exact, lane):
+    """A caller that refills its targets or grid for the next run changes no earlier result."""
+    targets, s = scenario1_targets(nominal, 6), np.linspace(0.0, 5e-3, 6)
+    plant = fp.ModelPlant(exact) if lane == "compiled" else Sensor(exact)
+    r = fp.track(nominal, plant, targets, Q0, fp.FPISolver(), SMALL, s=s)
+    kept = r.targets.copy(), r.s.copy()
+    targets[:] = 0.0
+    s[:] = -1.0
+    np.testing.assert_array_equal(r.targets, kept[0])
+    np.testing.assert_array_equal(r.s, kept[1])
+
+
 def test_divergence_stops_cleanly_without_nan(nominal, exact):
     targets = scenario1_targets(nominal, 10)
     # Growth past DIVERGED_Q needs the paper's unclamped driver (clamping holds q in range).

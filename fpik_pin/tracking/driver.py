@@ -234,7 +234,7 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     """A :class:`TrackResult` from a run's outcome: errors, truth, metadata, warnings."""
     robot, plant, solver, schedule = run.robot, run.plant, run.solver, run.schedule
     done = len(out.Q)
-    T = run.targets[:done]
+    T = run.targets[:done].copy()  # the caller may refill its array for the next run
     plant_params = plant.params() if hasattr(plant, "params") else {"type": type(plant).__name__}
     true_pe, true_oe = np.zeros(0), np.zeros(0)
     truth, truth_fault = true_poses(plant, out.Q)
@@ -245,7 +245,7 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     if out.position_only:  # the readings had no rotation: there is no orientation error to tell
         oe, ofe, true_oe = np.full_like(oe, np.nan), np.full_like(ofe, np.nan), true_oe * np.nan
     result = TrackResult(
-        s=run.s[:done],
+        s=run.s[:done].copy(),
         targets=T,
         q=out.Q,
         measured=out.M,
