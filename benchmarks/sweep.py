@@ -1,10 +1,12 @@
 """Part 4 of benchmarks/run.py: a Monte-Carlo sweep through ``track_batch`` at scale.
 
 Perturbed twins of the paper arm × trajectories × solvers, run (a) in one plain process,
-every compatible group in lockstep (``run_chunk``: the reference), (b) on a process pool of
-2 workers and (c) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through
-the same ``track_batch`` call with its default chunks; then (d) on a cluster of separate
-processes started as commands (``dask scheduler``, ``dask worker``), reached only by its
+every compatible group in lockstep (``run_chunk``: the reference); (b) in two plain processes
+started together, a share of the tasks each in one ``run_chunk`` call (no executor, nothing
+pickled: what this machine's two cores reach at all); (c) on a process pool of 2 workers and
+(d) on a dask ``LocalCluster`` of 2 single-threaded worker processes, through the same
+``track_batch`` call with its default chunks; then (e) on a cluster of separate processes
+started as commands (``dask scheduler``, ``dask worker``), reached only by its
 scheduler's *address*, a plain string, as a remote cluster would be. The dask clusters are
 set up as the recipe says (docs/speed.md): :func:`fpik_pin.cluster.local_cluster` with
 ``pin=True``, workers started with :data:`fpik_pin.cluster.WORKER_ENV` and ``--preload
@@ -13,8 +15,8 @@ per-iteration diagnostics), the reference's likewise.
 
 The reference runs in a process of its own (spawned, its kernels loaded), not in this one:
 this process hosts the LocalCluster's scheduler and nannies, whose threads would slow a
-reference timed here. Rounds interleave the rows (each round times the reference, the pool
-and the LocalCluster once), so a change in the machine's speed between rounds hits every
+reference timed here. Rounds interleave the rows (each round times the reference, the two
+plain processes, the pool and the LocalCluster once), so a change in the machine's speed between rounds hits every
 row alike; a row's figure is the median over rounds of its throughput per core against the
 reference's in the same round. Throughput per core is iterations per second of wall time
 divided by the workers (1 for the reference). Every result is checked bit-identical to the
@@ -328,7 +330,7 @@ def report(part: dict) -> list[str]:
         "bit-identical to serial runs.",
         "",
         f"The reference runs in a spawned process of its own. {part['rounds']} rounds, each "
-        "timing the reference, the pool and the LocalCluster once; a row's ratio is the "
+        "timing the reference, the two plain processes, the pool and the LocalCluster once; a row's ratio is the "
         "median over rounds of its throughput per core against the reference's in the same "
         "round (the remote row: one sweep, against the reference timed just before it), its "
         "wall time the fastest round's. The pool and the LocalCluster stand idle meanwhile "
