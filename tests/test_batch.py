@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -182,10 +183,18 @@ def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     assert [t.plant.calls for t in tasks] == [2 * r.measurements for r in alone]
 
 
-@pytest.mark.parametrize("pool", ["process", "thread"])
+@pytest.mark.parametrize("pool", ["process", "forkserver", "thread"])
 def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, pool):
-    cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
-    with cls(max_workers=2) as executor, warnings.catch_warnings():
+    """forkserver: workers that inherit nothing from this process (Python 3.14's default on
+    Linux, spawn's on macOS and Windows) get everything they need from the tasks."""
+    if pool == "forkserver":
+        if pool not in multiprocessing.get_all_start_methods():
+            pytest.skip("no forkserver on this platform")
+        context = multiprocessing.get_context(pool)
+        executor = ProcessPoolExecutor(max_workers=2, mp_context=context)
+    else:
+        executor = (ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor)(2)
+    with executor, warnings.catch_warnings():
         warnings.simplefilter("ignore", AbstractRadiusWarning)
         results = track_batch(_tasks(nominal, exact), executor, chunk_size=4, diagnostics=True)
     for a, b in zip(results, serial, strict=True):
