@@ -10,7 +10,9 @@ that share the kernel, grid and schedule go in lockstep, in groups of at most
 :data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call for all of them, then one
 Python pass over the runs per Pinocchio routine. The other runs (noisy model plants in the
 compiled lane alone, everything else in the generic lane) run one by one as they come, so
-tasks that share a noise generator read it in task order. Every result is bit-identical to
+tasks that share a noise generator read it in task order; such tasks always share a chunk
+(:func:`shared_state_spans`), since each chunk carries its own copy of what its tasks hold.
+Every result is bit-identical to
 the serial ``track`` call of the same task (only ``wall_time`` differs), except that
 :func:`track_batch` leaves out the per-iteration ``diagnostics`` unless asked
 (``diagnostics=True``): they are most of a result's size, and a sweep's results travel back
@@ -371,6 +373,72 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
     return sizes
 
 
+def _state_ids(plant: object) -> set[int]:
+    """The noise generators a plant reads (their ids), unless it says it is noise-free.
+
+    The generators among its attributes and their bit generators: two ``Generator`` objects
+    on one bit generator read one stream.
+    """
+    if not getattr(plant, "noisy", True):
+        return set()
+    ids = set()
+    for value in getattr(plant, "__dict__", {}).values():
+        if isinstance(value, np.random.Generator):
+            ids |= {id(value), id(value.bit_generator)}
+        elif isinstance(value, (np.random.RandomState, np.random.BitGenerator)):
+            ids.add(id(value))
+    return ids
+
+
+def shared_state_spans(tasks: Sequence[TrackTask]) -> list[tuple[int, int]]:
+    """The (first, last) task indices of each noise generator that several tasks' plants read.
+
+    Serial runs read such a generator in task order, each run continuing where the one before
+    stopped. A chunk travels with its own copy of it (or, on threads, with the one object
+    read by chunks at once), so only tasks in one chunk can read it as the serial runs do.
+    """
+    first: dict[int, int] = {}
+    last: dict[int, int] = {}
+    for i, task in enumerate(tasks):
+        for key in _state_ids(task.plant):
+            first.setdefault(key, i)
+            last[key] = i
+    return sorted({(first[k], last[k]) for k in first if last[k] > first[k]})
+
+
+def keep_together(sizes: Sequence[int], spans: Sequence[tuple[int, int]]) -> list[int]:
+    """Chunk sizes with no cut inside a span of tasks: each cut moves to the next allowed place.
+
+    Args:
+        sizes: Chunk sizes, in order (each >= 1).
+        spans: (first, last) task indices that must share a chunk (see
+            :func:`shared_state_spans`).
+
+    Returns:
+        Sizes that add up to the same total, with no chunk boundary between ``first`` and
+        ``last`` of any span (fewer, larger chunks where one was).
+    """
+    sizes = list(sizes)
+    if not spans:
+        return sizes
+    n = sum(sizes)
+    # inside[p]: a cut before task p would split a span (first < p <= last).
+    inside = np.zeros(n + 1, dtype=int)
+    for a, b in spans:
+        inside[a + 1] += 1
+        inside[b + 1] -= 1
+    inside = np.cumsum(inside) > 0
+    out, prev = [], 0
+    for cut in np.cumsum(sizes[:-1]).tolist():
+        while cut < n and inside[cut]:
+            cut += 1
+        if prev < cut < n:
+            out.append(cut - prev)
+            prev = cut
+    out.append(n - prev)
+    return out
+
+
 def track_batch(
     tasks: Sequence[TrackTask],
     executor: Executor | None = None,
@@ -394,7 +462,10 @@ def track_batch(
             ``ThreadPoolExecutor`` (no parallelism for the Python parts).
         chunk_size: Tasks per submission, a whole number >= 1 (default: chunks that shrink
             towards the end, :func:`default_chunks` for ``workers``). Larger chunks amortize
-            more per lockstep iteration, up to a group's size.
+            more per lockstep iteration, up to a group's size. Tasks whose plants read one
+            noise generator go in one chunk, as far apart as they are (see
+            :func:`shared_state_spans`): give each plant its own (``rng.spawn(n)``) to keep
+            a noisy Monte-Carlo parallel.
         workers: How many chunks the executor runs at once, a whole number >= 1 (default:
             this machine's CPUs). Sets the default chunks and the default pool's size; for a
             dask cluster, its workers' threads (``sum(client.nthreads().values())``).
@@ -442,7 +513,9 @@ def track_batch(
     if chunk_size is None:
         sizes = default_chunks(len(tasks), workers)
     else:
-        sizes = [chunk_size] * -(-len(tasks) // chunk_size)
+        k = -(-len(tasks) // chunk_size)
+        sizes = [chunk_size] * (k - 1) + [len(tasks) - chunk_size * (k - 1)]
+    sizes = keep_together(sizes, shared_state_spans(tasks))
     starts = [0, *np.cumsum(sizes[:-1]).tolist()]
     chunks = [tasks[i : i + size] for i, size in zip(starts, sizes, strict=True)]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
@@ -503,6 +576,8 @@ __all__ = [
     "TaskFailure",
     "TrackTask",
     "default_chunks",
+    "keep_together",
     "run_chunk",
+    "shared_state_spans",
     "track_batch",
 ]

@@ -13,7 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fpik_pin as fp
-from fpik_pin.batch import TaskFailure, TrackTask, run_chunk, track_batch
+from fpik_pin.batch import (
+    TaskFailure,
+    TrackTask,
+    keep_together,
+    run_chunk,
+    shared_state_spans,
+    track_batch,
+)
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
 from fpik_pin.tracking import fast
@@ -159,6 +166,55 @@ def test_runs_sharing_a_noise_generator_read_the_serial_stream(nominal, exact):
     for a, b in zip(run_chunk(tasks()), serial, strict=True):
         _assert_identical(a, b)
     assert len({tuple(r.measured[-1]) for r in serial}) == 4  # the noise differs run to run
+
+
+@pytest.mark.parametrize("pool", ["process", "thread"])
+def test_tasks_sharing_a_noise_generator_read_the_serial_stream_across_chunks(nominal, exact, pool):
+    """Each chunk carries its own copy of a generator (threads: the one object, read by
+    chunks at once), so the tasks that share one go in one chunk, however far apart."""
+    targets = scenario1_targets(nominal, 5)
+
+    def tasks():
+        rng = np.random.default_rng(11)
+        shared = fp.ModelPlant(exact, 1e-4, 1e-4, rng=rng)
+        twin = fp.ModelPlant(exact, 1e-5, 0.0, rng=np.random.Generator(rng.bit_generator))
+        own = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(12))
+        free = fp.ModelPlant(exact, rng=rng)  # noise-free: it never reads the generator
+        plants = [shared, free, own, shared, free, twin, own, free, fp.ModelPlant(exact)]
+        return [TrackTask(nominal, plant, targets, Q0 + 0.002 * i, None, SCHEDULE)
+                for i, plant in enumerate(plants)]  # fmt: skip
+
+    serial = [task.run() for task in tasks()]
+    # The generator's own span, its bit generator's (the twin reads it too), the other one's.
+    assert shared_state_spans(tasks()) == [(0, 3), (0, 5), (2, 6)]
+    assert keep_together([1] * 9, shared_state_spans(tasks())) == [7, 1, 1]
+    cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
+    with cls(max_workers=2) as executor:
+        for chunks in ({"chunk_size": 1}, {"workers": 3}):
+            for a, b in zip(track_batch(tasks(), executor, **chunks), serial, strict=True):
+                _assert_identical(a, b, diagnostics=False)
+    assert len({tuple(r.measured[-1]) for r in serial}) == len(serial)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.data())
+def test_keep_together_moves_cuts_out_of_every_span_and_only_forward(data):
+    sizes = data.draw(st.lists(st.integers(1, 9), min_size=1, max_size=12))
+    n = sum(sizes)
+    pairs = st.tuples(st.integers(0, n - 1), st.integers(0, n - 1))
+    spans = [tuple(sorted(p)) for p in data.draw(st.lists(pairs, max_size=4))]
+    out = keep_together(sizes, spans)
+    assert sum(out) == n and all(size >= 1 for size in out)
+    cuts, wanted = np.cumsum(out)[:-1], np.cumsum(sizes)[:-1]
+    assert not any(a < cut <= b for cut in cuts for a, b in spans)
+    # Every cut kept is a planned one moved forward past spans only, never backward.
+    for cut in cuts:
+        before = wanted[wanted <= cut]
+        assert len(before) and all(
+            any(a < c <= b for a, b in spans) for c in range(before[-1], cut)
+        )
+    if not spans:
+        assert out == sizes
 
 
 def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
