@@ -8,9 +8,11 @@ The tasks are cut into chunks, one per submission. Inside a chunk, runs of the c
 (:mod:`fpik_pin.tracking.fast`: a solver with a compiled kernel on a noise-free model plant)
 that share the kernel, grid and schedule go in lockstep, in groups of at most
 :data:`LOCKSTEP_MAX_RUNS`: each iteration is one compiled call for all of them, then one
-Python pass over the runs per Pinocchio routine. The other runs (noisy model plants in the
-compiled lane alone, everything else in the generic lane) run one by one as they come, so
-tasks that share a noise generator read it in task order; such tasks always share a chunk
+Python pass over the runs per Pinocchio routine; a noisy model plant joins a group when no
+other task of the chunk reads its generator. The other runs (noisy model plants that share a
+generator, in the compiled lane alone; everything else in the generic lane) run one by one
+as they come, so tasks that share a noise generator read it in task order; such tasks always
+share a chunk
 (:func:`shared_state_spans`), since each chunk carries its own copy of what its tasks hold.
 Every result is bit-identical to
 the serial ``track`` call of the same task (only ``wall_time`` differs), except that
@@ -25,6 +27,7 @@ import copy
 import os
 import pickle
 import uuid
+from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -157,10 +160,13 @@ def run_chunk(
     groups: dict[tuple, list[tuple[int, Run]]] = {}
     # The tasks keep their targets alive, so their ids stay unique here.
     checked: dict[int, np.ndarray] = {}
+    # A generator that one task alone reads may be read out of task order, in a group.
+    readers = Counter(key for task in tasks for key in _state_ids(task.plant))
     for idx, task in enumerate(tasks):
         try:
             run = task.prepared(checked)
-            key = fast.lockstep_key(run) if lockstep else None
+            own = all(readers[key] == 1 for key in _state_ids(task.plant))
+            key = fast.lockstep_key(run, noise=own) if lockstep else None
             if key is None:  # alone: in the compiled lane when it can, else the generic one
                 results[idx] = run_one(run)
             else:

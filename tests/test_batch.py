@@ -137,10 +137,10 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         # One plant object for several runs of a group: each run still gets its own data.
         task = _tasks(nominal, exact)[0]
         shared = run_chunk([task] * 3)
-    # The noisy run alone as it comes (never grouped); the twins and the diverging FPI (4 runs,
-    # one grid) in twos, the 7-point run alone, the pinv run (its own kernel) alone; then the
+    # The twins, the diverging FPI and the noisy run (a generator of its own; 5 runs, one
+    # grid) in twos, the 7-point run alone, the pinv run (its own kernel) alone; then the
     # three copies of one task.
-    assert sizes == [1, 2, 2, 1, 1, 2, 1]
+    assert sizes == [2, 2, 1, 1, 1, 2, 1]
     for a, b in zip(chunk, serial, strict=True):
         _assert_identical(a, b)
     for result in shared:
@@ -194,6 +194,44 @@ def test_tasks_sharing_a_noise_generator_read_the_serial_stream_across_chunks(no
             for a, b in zip(track_batch(tasks(), executor, **chunks), serial, strict=True):
                 _assert_identical(a, b, diagnostics=False)
     assert len({tuple(r.measured[-1]) for r in serial}) == len(serial)
+
+
+def test_noisy_runs_with_generators_of_their_own_go_in_lockstep(nominal, exact, monkeypatch):
+    """A generator no other task reads is drawn ahead when its group starts: the same stream
+    as the serial run's; tasks that share one still run alone, in task order."""
+    targets = scenario1_targets(nominal, 5)
+    wild = {"R_a": 1e9, "lambda_a": 1.0, "limiter": "off"}  # diverges: stops mid-group
+
+    def tasks():
+        rng = np.random.default_rng(5)
+        shared = fp.ModelPlant(exact, 1e-4, 1e-4, rng=rng)
+        own = [fp.ModelPlant(exact, 1e-4, 1e-4, rng=g) for g in rng.spawn(3)]
+        return [
+            TrackTask(nominal, own[0], targets, Q0, None, SCHEDULE),
+            TrackTask(nominal, shared, targets, Q0, None, SCHEDULE),
+            TrackTask(nominal, own[1], targets, np.full(8, 9999.0), fp.FPISolver(**wild),
+                      SCHEDULE),
+            TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE),
+            TrackTask(nominal, shared, targets, Q0 + 0.01, None, SCHEDULE),
+            TrackTask(nominal, own[2], targets, Q0 - 0.01, None, SCHEDULE),
+        ]  # fmt: skip
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AbstractRadiusWarning)
+        serial = [task.run() for task in tasks()]
+        sizes, track_compiled = [], fast.track_compiled
+
+        def counted(runs, *args, **kwargs):
+            sizes.append(len(runs))
+            return track_compiled(runs, *args, **kwargs)
+
+        monkeypatch.setattr(fast, "track_compiled", counted)
+        chunk = run_chunk(tasks())
+    # The shared generator's two runs alone; the three own generators and the noise-free run.
+    assert sizes == [1, 1, 4]
+    assert serial[2].status != "ok" and serial[0].status == "ok"
+    for a, b in zip(chunk, serial, strict=True):
+        _assert_identical(a, b)
 
 
 @settings(max_examples=300, deadline=None)
@@ -296,11 +334,12 @@ def test_plant_calls_are_counted_in_lockstep(nominal, exact):
 
 
 def test_lockstep_is_used_for_compatible_tasks(nominal, exact):
-    keys = [fast.lockstep_key(t.prepared()) for t in _tasks(nominal, exact)]
+    tasks = _tasks(nominal, exact)
+    keys = [fast.lockstep_key(t.prepared()) for t in tasks]
     assert keys[0] == keys[1] == keys[2] == keys[3] is not None
-    # pinv has its own compiled kernel; the noisy plant has no kinematics buffers.
+    # pinv has its own compiled kernel; the noisy run goes alone unless let into a group.
     assert keys[5] is not None and keys[5] != keys[0]
-    assert keys[6] is None
+    assert keys[6] is None and fast.lockstep_key(tasks[6].prepared(), noise=True) == keys[0]
 
 
 def _cpus() -> list[int]:

@@ -98,9 +98,14 @@ def fusable(run: Run, noise: bool = True) -> bool:
     )
 
 
-def lockstep_key(run: Run) -> tuple | None:
-    """What runs must share to go in lockstep (None: the run cannot; a noisy one runs alone)."""
-    if not fusable(run, noise=False):
+def lockstep_key(run: Run, noise: bool = False) -> tuple | None:
+    """What runs must share to go in lockstep (None: the run cannot).
+
+    ``noise``: a noisy model plant may go in a group (its noise drawn ahead when the group
+    starts, after the runs before it in task order: only for a generator no other run
+    reads). Default: a noisy run runs alone.
+    """
+    if not fusable(run, noise=noise):
         return None
     compiled = run.solver.compiled_step()
     return (run.robot.nq, tuple(run.counts), compiled.core, compiled.par.size, compiled.state.size)
