@@ -379,11 +379,12 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
     return sizes
 
 
-def _state_ids(plant: object) -> set[int]:
+def _state_ids(plant: object, depth: int = 3) -> set[int]:
     """The noise generators a plant reads (their ids), unless it says it is noise-free.
 
-    The generators among its attributes and their bit generators: two ``Generator`` objects
-    on one bit generator read one stream.
+    The generators among its attributes and their bit generators (two ``Generator`` objects
+    on one bit generator read one stream), and those of a plant it wraps (an attribute with a
+    ``measure``, e.g. :class:`~fpik_pin.sensors.RegisteredPlant`'s), ``depth`` levels down.
     """
     if not getattr(plant, "noisy", True):
         return set()
@@ -393,6 +394,8 @@ def _state_ids(plant: object) -> set[int]:
             ids |= {id(value), id(value.bit_generator)}
         elif isinstance(value, (np.random.RandomState, np.random.BitGenerator)):
             ids.add(id(value))
+        elif depth > 1 and callable(getattr(value, "measure", None)):
+            ids |= _state_ids(value, depth - 1)
     return ids
 
 

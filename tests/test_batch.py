@@ -22,6 +22,7 @@ from fpik_pin.batch import (
     track_batch,
 )
 from fpik_pin.perturb import perturbed_twin
+from fpik_pin.sensors import RegisteredPlant
 from fpik_pin.solvers.fpi import AbstractRadiusWarning
 from fpik_pin.tracking import fast
 from tests.helpers import Q0, Sensor, scenario1_targets
@@ -180,7 +181,8 @@ def test_tasks_sharing_a_noise_generator_read_the_serial_stream_across_chunks(no
         twin = fp.ModelPlant(exact, 1e-5, 0.0, rng=np.random.Generator(rng.bit_generator))
         own = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(12))
         free = fp.ModelPlant(exact, rng=rng)  # noise-free: it never reads the generator
-        plants = [shared, free, own, shared, free, twin, own, free, fp.ModelPlant(exact)]
+        seen = RegisteredPlant(own)  # a wrapper reads the generator of what it wraps
+        plants = [shared, free, own, shared, free, twin, seen, free, fp.ModelPlant(exact)]
         return [TrackTask(nominal, plant, targets, Q0 + 0.002 * i, None, SCHEDULE)
                 for i, plant in enumerate(plants)]  # fmt: skip
 
