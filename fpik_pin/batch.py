@@ -27,6 +27,7 @@ import copy
 import os
 import pickle
 import uuid
+import warnings
 from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
@@ -51,6 +52,12 @@ LOCKSTEP_MAX_RUNS = 32
 #: Runs per chunk at least in :func:`default_chunks` (where there are enough): a lockstep
 #: group of 8 cost about 7 % more per run than one of 32, one of 16 about 2 %.
 MIN_CHUNK = 8
+
+
+class SharedGeneratorWarning(UserWarning):
+    """Tasks of :func:`track_batch` share a noise generator, so fewer chunks run at once."""
+
+
 #: What a failing task does in :func:`track_batch`.
 ERRORS = ("raise", "return")
 
@@ -524,7 +531,24 @@ def track_batch(
     else:
         k = -(-len(tasks) // chunk_size)
         sizes = [chunk_size] * (k - 1) + [len(tasks) - chunk_size * (k - 1)]
-    sizes = keep_together(sizes, shared_state_spans(tasks))
+    spans = shared_state_spans(tasks)
+    planned, sizes = len(sizes), keep_together(sizes, spans)
+    if len(sizes) < planned:
+        blocks: list[list[int]] = []  # the spans that overlap, merged
+        for a, b in spans:  # sorted by first task
+            if blocks and a <= blocks[-1][1]:
+                blocks[-1][1] = max(blocks[-1][1], b)
+            else:
+                blocks.append([a, b])
+        a, b = max(blocks, key=lambda block: block[1] - block[0])
+        warnings.warn(
+            f"tasks {a} to {b} read noise generators that several of them share, so they go "
+            f"in one chunk to read them as serial runs do: {len(sizes)} chunks instead of "
+            f"{planned}; give each noisy plant a generator of its own (rng.spawn(n)) to run "
+            "them in parallel",
+            SharedGeneratorWarning,
+            stacklevel=2,
+        )
     starts = [0, *np.cumsum(sizes[:-1]).tolist()]
     chunks = [tasks[i : i + size] for i, size in zip(starts, sizes, strict=True)]
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
@@ -582,6 +606,7 @@ __all__ = [
     "ERRORS",
     "LOCKSTEP_MAX_RUNS",
     "MIN_CHUNK",
+    "SharedGeneratorWarning",
     "TaskFailure",
     "TrackTask",
     "default_chunks",

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import fpik_pin as fp
 from fpik_pin.batch import (
+    SharedGeneratorWarning,
     TaskFailure,
     TrackTask,
     keep_together,
@@ -193,7 +194,9 @@ def test_tasks_sharing_a_noise_generator_read_the_serial_stream_across_chunks(no
     cls = ProcessPoolExecutor if pool == "process" else ThreadPoolExecutor
     with cls(max_workers=2) as executor:
         for chunks in ({"chunk_size": 1}, {"workers": 3}):
-            for a, b in zip(track_batch(tasks(), executor, **chunks), serial, strict=True):
+            with pytest.warns(SharedGeneratorWarning, match="tasks 0 to 6 .* own"):
+                results = track_batch(tasks(), executor, **chunks)
+            for a, b in zip(results, serial, strict=True):
                 _assert_identical(a, b, diagnostics=False)
     assert len({tuple(r.measured[-1]) for r in serial}) == len(serial)
 
