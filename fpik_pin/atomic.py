@@ -30,9 +30,18 @@ def _reason(exc: OSError) -> str:
 
 
 def check_target(path: Path) -> None:
-    """Raises :class:`OutputError` when ``path`` cannot become a file (a directory is there)."""
+    """Raises :class:`OutputError` when ``path`` cannot become a file.
+
+    That is when a directory is there, or anything else that is not a regular file (a device
+    such as ``/dev/null``, a FIFO, a socket, or a link to one): the rename would replace it.
+    """
     if path.is_dir():
         raise OutputError(f"cannot write {str(path)!r}: a directory is in the way")
+    if path.exists() and not path.is_file():
+        raise OutputError(
+            f"cannot write {str(path)!r}: it is not a regular file (a device, FIFO or socket); "
+            "name a file to write"
+        )
 
 
 def _fresh_file(path: Path) -> Path:
@@ -302,12 +311,20 @@ def file_set(paths: Iterable[str | Path]) -> Iterator[list[Path]]:
     :func:`output_set`); when it fails, no target changes and the temporary files are removed.
 
     Raises:
-        OutputError: A target cannot be a file (checked before the block runs), or the
-            replacement fails.
+        OutputError: A target cannot be a file or two name the same file (checked before
+            the block runs), or the replacement fails.
     """
     targets = [checks.path("output path", p, OutputError) for p in paths]
+    seen: dict[Path, Path] = {}
     for target in targets:
         check_target(target)
+        key = target.resolve()
+        if key in seen:  # the second file would replace the first
+            raise OutputError(
+                f"{str(seen[key])!r} and {str(target)!r} name the same file twice; give each "
+                "output its own file"
+            )
+        seen[key] = target
     tmps: list[Path] = []
     try:
         for target in targets:

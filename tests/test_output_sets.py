@@ -186,6 +186,34 @@ def test_a_file_set_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
         pytest.fail("the block ran")
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_fifo_or_device_in_the_way_is_refused_not_replaced(tmp_path):
+    # A rename onto a FIFO or a device node (say -o /dev/null) would put a regular file in
+    # its place; a link to one is refused too.
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    (tmp_path / "link").symlink_to(fifo)
+    for target in (fifo, tmp_path / "link"):
+        with pytest.raises(OutputError, match="not a regular file"):
+            atomic.write_text(target, "x")
+        with pytest.raises(OutputError, match="not a regular file"), atomic.file_set([target]):
+            pytest.fail("the block ran")
+    with pytest.raises(OutputError, match="not a regular file"):
+        with atomic.output_set(tmp_path) as outputs:
+            _write(outputs, {"pipe": "x"})
+    assert fifo.is_fifo() and (tmp_path / "link").is_symlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "pipe"]
+
+
+def test_a_file_set_naming_one_file_twice_is_refused(tmp_path):
+    a = tmp_path / "a.urdf"
+    a.write_text("earlier")
+    for twice in ([a, a], [a, tmp_path / "sub" / ".." / "a.urdf"]):
+        with pytest.raises(OutputError, match="twice"), atomic.file_set(twice):
+            pytest.fail("the block ran")
+    assert a.read_text() == "earlier" and not (tmp_path / "sub").exists()
+
+
 def test_the_paper_arms_urdfs_are_written_both_or_neither(tmp_path, monkeypatch):
     paths = paper_arms.write_arm_urdfs(tmp_path)
     before = _files(tmp_path)
@@ -223,6 +251,13 @@ def test_calibrate_output_and_save_are_one_set(tmp_path, capsys, monkeypatch):
     assert_bad_input([*CALIBRATE, "--excite-seed", "3", "-o", urdf, "--save", saved], capsys,
                      "No space left")  # fmt: skip
     assert _files(tmp_path) == before
+
+
+def test_calibrate_output_and_save_naming_one_file_is_bad_input(tmp_path, capsys):
+    # Else the JSON result would replace the URDF just written, and exit 0.
+    same = tmp_path / "cal.out"
+    assert_bad_input([*CALIBRATE, "-o", same, "--save", same], capsys, "twice", "cal.out")
+    assert not same.exists()
 
 
 def test_the_calibration_study_interrupted_after_its_first_figure(tmp_path, monkeypatch):
