@@ -165,3 +165,23 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     bad_csv = tmp_path / "poses.csv"
     bad_csv.write_text("1,2,3\n4,5,6\n")
     assert_bad_input(["calibrate", "--robot", "ur5", "--data", bad_csv], capsys, "columns")
+
+
+def test_outputs_never_replace_the_inputs(tmp_path, capsys):
+    """-o or --save naming a --data file or a model's URDF would destroy what they come from."""
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    q = np.array([ur5.random_configuration(np.random.default_rng(k)) for k in range(30)])
+    data = tmp_path / "poses.csv"
+    np.savetxt(data, np.hstack([q, [ur5.pose12(qk) for qk in q]]), delimiter=",")
+    urdf = tmp_path / "ur5.urdf"
+    urdf.write_text(ur5.urdf_xml)
+    before = {p: p.read_bytes() for p in (data, urdf)}
+    for flag, target in (("-o", data), ("--save", data), ("-o", urdf)):
+        argv = ["calibrate", "--urdf", urdf, "--data", data, flag, target]
+        assert_bad_input(argv, capsys, flag, target.name, "input")
+    assert_bad_input(
+        ["calibrate", "--urdf", urdf, "--exact", urdf, "--excite", "30", "-o", urdf],
+        capsys,
+        "-o",
+    )
+    assert {p: p.read_bytes() for p in before} == before

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 from lxml import etree
@@ -88,3 +89,22 @@ def test_perturb_creates_the_output_directory(tmp_path, capsys):
     out = tmp_path / "twins" / "x.urdf"
     code, _, _ = run_cli(["perturb", NOMINAL, "-o", out, "--quiet"], capsys)
     assert code == 0 and fp.Robot.from_urdf(out).nq == 8
+
+
+def test_perturb_takes_urdf_as_track_and_calibrate_do(tmp_path, capsys):
+    out = tmp_path / "twin.urdf"
+    code, _, err = run_cli(["perturb", "--urdf", NOMINAL, "-o", out, "--seed", "7"], capsys)
+    assert code == 0, err
+    code, _, _ = run_cli(["perturb", NOMINAL, "-o", tmp_path / "b.urdf", "--seed", "7"], capsys)
+    assert code == 0 and (tmp_path / "b.urdf").read_text() == out.read_text()
+    assert_bad_input(["perturb", NOMINAL, "--urdf", NOMINAL, "-o", out], capsys, "one of them")
+
+
+def test_perturb_never_writes_the_twin_over_its_nominal_urdf(tmp_path, capsys):
+    nominal = tmp_path / "arm.urdf"
+    nominal.write_text(Path(NOMINAL).read_text())
+    before = nominal.read_bytes()
+    (tmp_path / "sub").mkdir()
+    for out in (nominal, tmp_path / "sub" / ".." / "arm.urdf"):
+        assert_bad_input(["perturb", nominal, "-o", out], capsys, "arm.urdf", "nominal")
+    assert nominal.read_bytes() == before

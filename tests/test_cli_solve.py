@@ -46,6 +46,14 @@ def test_solve_on_panda_prints_q_and_errors(capsys, panda_target):
     np.testing.assert_allclose(panda.pose12(np.array(res["q"]))[9:], panda_target[9:], atol=1e-6)
 
 
+def test_solve_takes_urdf_as_track_and_calibrate_do(capsys):
+    nominal = fp.paper_arm("nominal")
+    x = nominal.pose12(np.full(8, 0.2))
+    code, out, err = run_cli(["solve", "--urdf", NOMINAL, *_target_args(x), "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["position_error"] <= SOLVE_TOL
+
+
 def test_solve_clamped_into_the_joint_limits(capsys, panda_target):
     panda = fp.Robot.from_example_robot_data("panda")
     code, out, _ = run_cli(

@@ -8,8 +8,11 @@ models (``--robot``, the exact twin, ``--perturb``), ``--q0`` parsing, and small
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -320,6 +323,34 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
+def check_outputs_spare_inputs(
+    outputs: Iterable[tuple[str, str | None]], inputs: Iterable[tuple[str, str | None]]
+) -> None:
+    """Refuses an output file that is one of the command's input files (before any work).
+
+    Writing it would replace what it is computed from: a twin over its nominal URDF, a
+    calibrated model over the measurements or the model it corrects.
+
+    Args:
+        outputs: (option, path or None) of each output file.
+        inputs: (what, path or None) of each input file, e.g. ``("--data", "poses.csv")``.
+
+    Raises:
+        ParameterError: An output and an input are one file (links followed).
+    """
+    existing = [(what, Path(p)) for what, p in inputs if p and Path(p).is_file()]
+    for flag, out in outputs:
+        if not out or not Path(out).is_file():
+            continue
+        for what, src in existing:
+            with contextlib.suppress(OSError):
+                if os.path.samefile(out, src):
+                    raise ParameterError(
+                        f"{flag} {out!r} would replace an input, {what} {str(src)!r}; choose "
+                        "another output file"
+                    )
+
+
 def info(args: argparse.Namespace, message: str) -> None:
     """A progress / summary line: stdout, or stderr with ``--json``, nothing with ``--quiet``."""
     if getattr(args, "quiet", False):
@@ -343,6 +374,7 @@ __all__ = [
     "bounded_float",
     "bounded_int",
     "chain_length",
+    "check_outputs_spare_inputs",
     "finite_float",
     "float_list",
     "info",

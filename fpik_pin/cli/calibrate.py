@@ -14,6 +14,7 @@ from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
     add_model_options,
+    check_outputs_spare_inputs,
     info,
     jsonable,
     load_models,
@@ -179,6 +180,11 @@ def run(args: argparse.Namespace) -> int:
     for target in (args.output, args.save):  # a directory in the way: before the work
         if target:
             atomic.check_target(Path(target))
+    check_outputs_spare_inputs(
+        (("-o", args.output), ("--save", args.save)),
+        [("--urdf", args.nominal), ("--exact", args.exact)]
+        + [("--data", d) for d in args.data or ()],
+    )
     from fpik_pin.calibration import (
         CalibrationWarning,
         calibrate,

@@ -11,7 +11,13 @@ import numpy as np
 from fpik_pin import atomic
 from fpik_pin.catalog import EXAMPLE_ARMS, PAPER_PREFIX, load_robot
 from fpik_pin.cli import EXIT_OK, add_common, say
-from fpik_pin.cli._options import PAPER_ROBOT, jsonable, nonnegative_float, nonnegative_int
+from fpik_pin.cli._options import (
+    PAPER_ROBOT,
+    check_outputs_spare_inputs,
+    jsonable,
+    nonnegative_float,
+    nonnegative_int,
+)
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.perturb import (
     DEFAULTS,
@@ -45,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("nominal", nargs="?", metavar="NOMINAL.urdf", help="the nominal URDF file")
+    # The flag other commands name the nominal model with; both forms are one argument.
+    p.add_argument(
+        "--urdf", "--nominal", dest="nominal_flag", metavar="URDF", help="the same, as an option"
+    )
     p.add_argument(
         "--robot",
         metavar="NAME",
@@ -109,8 +119,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik perturb``."""
+    if args.nominal is not None and args.nominal_flag is not None:
+        raise ParameterError("give the nominal URDF as NOMINAL.urdf or --urdf (one of them)")
+    args.nominal = args.nominal if args.nominal is not None else args.nominal_flag
     if (args.nominal is None) == (args.robot is None):
         raise ParameterError("give a NOMINAL.urdf file or --robot NAME (one of them)")
+    check_outputs_spare_inputs([("-o", args.output)], [("the nominal URDF", args.nominal)])
     magnitudes = {k: getattr(args, k) for k in MAGNITUDES}
     rng = np.random.default_rng(args.seed)
     out = Path(args.output)

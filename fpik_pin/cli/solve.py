@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_model_options(p)
+    add_model_options(p, nominal_flags=("--nominal", "--urdf"))
     add_plant_options(p)
     g = p.add_argument_group("target")
     g.add_argument("--position", type=float_list, metavar="X,Y,Z", help="target position [m]")
