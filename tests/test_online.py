@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.sensors import POSITION_ONLY_F
 from tests.helpers import Q0, Sensor, scenario1_targets
 
 #: The same numbers as track's generic lane (it is built on the Tracker).
@@ -107,3 +108,23 @@ def test_tracker_arguments_are_checked(nominal):
         fp.Tracker("paper")
     with pytest.raises(fp.ParameterError, match="solver"):
         fp.Tracker(nominal, solver="pinv")
+
+
+def test_a_refused_position_only_reading_does_not_stick_to_the_tracker(nominal, exact):
+    # A full-pose solver refuses a 3-value reading; the tracker then still takes full poses
+    # (position-only is what this run's sensor gives, not a state kept from a refused one).
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver())
+    f0 = fp.ModelPlant(exact).measure(Q0)
+    with pytest.raises(fp.MeasurementError, match="position-only"):
+        tracker.reset(Q0, f0[9:])
+    tracker.reset(Q0, f0)
+    q = tracker.step(nominal.pose12(Q0))
+    with pytest.raises(fp.MeasurementError, match="position-only"):
+        tracker.observe(exact.pose12(q)[9:])
+    assert not tracker.position_only
+    assert tracker.observe(exact.pose12(q))  # the command still waits for its reading
+    position = fp.Tracker(nominal, fp.PseudoinverseSolver(F=POSITION_ONLY_F))
+    position.reset(Q0, f0[9:])
+    assert position.position_only
+    position.reset(Q0, f0)  # the next run's sensor gives full poses
+    assert not position.position_only

@@ -115,8 +115,8 @@ class Tracker:
         from fpik_pin.exceptions import MeasurementError
 
         q0 = self.robot.check_q(q0).copy()
-        if is_position_only(measured):
-            self.position_only = True
+        # Each run's own sensor: an earlier run's (or a refused) position-only reading is not kept.
+        self.position_only = is_position_only(measured)
         f, why = check_reading(measured)
         if f is None:
             raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
@@ -198,8 +198,8 @@ class Tracker:
         if self._pending is None:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
         if is_position_only(measured) and not self.position_only:
+            check_position_task(self.solver.F, self.solver.name)  # refused: nothing changes
             self.position_only = True
-            check_position_task(self.solver.F, self.solver.name)
         f = None if measured is None else check_reading(measured)[0]
         command, self._pending = self._pending, None
         if self.view is not None:
