@@ -520,6 +520,13 @@ def test_bad_inputs_raise_one_line_errors(tmp_path, ur5):
     with pytest.raises(fp.ParameterError) as e:
         calibrate(ur5, q, X, sigma_position=0.0)
     _one_line(e)
+    # A noise std far below rounding weighs the residuals by an overflowing 1/σ².
+    for name in ("sigma_position", "sigma_rotation"):
+        with pytest.raises(fp.ParameterError, match=f"{name} must be .*>= 1e-15") as e:
+            calibrate(ur5, q, X, **{name: 1e-300})
+        _one_line(e)
+        with pytest.raises(fp.ParameterError, match=f"{name} must be .*>= 1e-15"):
+            excitation_poses(ur5, 5, "d-optimal", **{name: 1e-300})
     with pytest.raises(fp.ParameterError):
         excitation_poses(ur5, 0)
     with pytest.raises(fp.ParameterError):

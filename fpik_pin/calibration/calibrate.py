@@ -183,8 +183,8 @@ def calibrate(
         params: Parameter groups, names or a comma string: ``placements`` (each joint's
             placement, 6 per joint), ``offsets`` (joint zero offsets), ``tool`` (the
             end-effector frame, 6), ``base`` (registration of the sensor's frame, 6).
-        sigma_position: Position noise std [m]: weighs position residuals.
-        sigma_rotation: Rotation noise std [rad]: weighs orientation residuals.
+        sigma_position: Position noise std [m], >= 1e-15: weighs position residuals.
+        sigma_rotation: Rotation noise std [rad], >= 1e-15: weighs orientation residuals.
         holdout: Fraction of the samples kept out of the fit and used to validate it.
         rng: Chooses the held-out samples (default: seed 0).
         rank_tol: Relative tolerance of the base-parameter selection.

@@ -27,15 +27,18 @@ from fpik_pin.tracking import TrackResult
 
 #: How measured data may be given.
 MEASURES = ("pose", "position")
+#: The smallest noise std [m or rad] the residuals may be weighted by: below the rounding of a
+#: pose in double precision, and 1/σ² of a far smaller σ overflows the least squares.
+SIGMA_MIN = 1e-15
 
 
 def _positive(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number > 0, got {value!r}") from exc
-    if not (np.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be a finite number > 0, got {value}")
+        raise ParameterError(f"{name} must be a number >= {SIGMA_MIN:g}, got {value!r}") from exc
+    if not (np.isfinite(v) and v >= SIGMA_MIN):
+        raise ParameterError(f"{name} must be a finite number >= {SIGMA_MIN:g}, got {value}")
     return v
 
 
@@ -56,8 +59,8 @@ def check_samples(
         measured: (N, 12) pose12 rows or (N, 3) positions [m].
         measure: ``"pose"`` or ``"position"``; default: ``"pose"`` for 12 columns,
             ``"position"`` for 3. Pose data may be used as positions only.
-        sigma_position: Position noise std [m] (> 0; weighs the residuals).
-        sigma_rotation: Rotation noise std [rad] (> 0).
+        sigma_position: Position noise std [m] (>= :data:`SIGMA_MIN`; weighs the residuals).
+        sigma_rotation: Rotation noise std [rad] (>= :data:`SIGMA_MIN`).
 
     Raises:
         ConfigurationError: q of the wrong shape or non-finite.

@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from fpik_pin import checks
+from fpik_pin.calibration.data import SIGMA_MIN
 from fpik_pin.calibration.identification import Samples, regressor
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
 from fpik_pin.calibration.reduction import RANK_TOL, select_columns
@@ -268,8 +269,9 @@ def excitation_poses(
         params: The parameter groups to identify (optimal designs).
         candidates: Size of the candidate pool (default max(50 n, 1000)).
         starts: Initial designs of the exchange (>= 1).
-        sigma_position: Position noise std [m]: weighs the position rows (optimal designs).
-        sigma_rotation: Rotation noise std [rad]: weighs the rotation rows.
+        sigma_position: Position noise std [m], >= 1e-15: weighs the position rows (optimal
+            designs).
+        sigma_rotation: Rotation noise std [rad], >= 1e-15: weighs the rotation rows.
 
     Returns:
         Joint coordinates, shape (n, nq).
@@ -285,8 +287,8 @@ def excitation_poses(
         )
     if measure not in ("pose", "position"):
         raise ParameterError(f"measure {measure!r} unknown; choose pose or position")
-    checks.real("sigma_position", sigma_position, above=0.0)
-    checks.real("sigma_rotation", sigma_rotation, above=0.0)
+    checks.real("sigma_position", sigma_position, least=SIGMA_MIN)
+    checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN)
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
         raise ParameterError(f"starts must be an integer >= 1, got {starts!r}")
     rng = rng if rng is not None else np.random.default_rng(0)
