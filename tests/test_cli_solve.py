@@ -241,3 +241,12 @@ def test_solve_restarts_and_seed(capsys):
     assert code == 0 and many["converged"] and many["starts"] >= 1
     again = json.loads(run_cli([*argv, "--restarts", "30", "--seed", "3"], capsys)[1])
     assert again["q"] == many["q"]  # the seed makes it repeat
+
+
+def test_solve_a_position_only_task_on_a_five_joint_arm(capsys):
+    # so100 cannot also hold the orientation asked; F = 0 on the rotation leaves it free.
+    F = ",".join(["0"] * 9 + ["1"] * 3)
+    argv = ["solve", "--robot", "so100", "--position", "0.1,0,0.1", "--quat", "0,0,0,1"]
+    code, out, err = run_cli([*argv, "--F", F, "--restarts", "10"], capsys)
+    assert code == 0, err
+    assert "converged" in out and "not asked" in out

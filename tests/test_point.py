@@ -8,6 +8,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.exceptions import ParameterError
+from fpik_pin.sensors import POSITION_ONLY_F
 from fpik_pin.tracking import PointIK, solve, solve_with_restarts
 from tests.helpers import NoisySensor, Sensor
 
@@ -251,3 +252,17 @@ def test_solve_with_restarts_clamps_into_the_limits():
     )  # fmt: skip (clamping is the default)
     assert free.converged and free.q[3] > arm.upper[3]
     assert np.all(clamped.q >= arm.lower) and np.all(clamped.q <= arm.upper)
+
+
+@pytest.mark.parametrize("plant", [fp.ModelPlant, Sensor], ids=["compiled", "generic"])
+def test_a_position_only_task_converges_on_the_position(plant):
+    # F = 0 on the rotation asks for a position only: the orientation reached is not judged
+    # (before, the run reached 1e-17 m and still reported max_iter after every iteration).
+    so100 = fp.load_robot("so100")
+    rng = np.random.default_rng(1)
+    target = so100.pose12(so100.random_configuration(rng))
+    target[:9] = np.eye(3).ravel()  # an orientation this 5-joint arm cannot also hold
+    solver = fp.PseudoinverseSolver(F=POSITION_ONLY_F)
+    res = solve(so100, plant(so100), target, so100.middle_configuration(), solver)
+    assert res.converged and res.position_error <= TOL and res.iterations < 500
+    assert res.orientation_error > 100 * TOL  # the orientation really was left free

@@ -218,7 +218,12 @@ def run(args: argparse.Namespace) -> int:
         for name, value in zip(nominal.joint_names, res.q, strict=True):
             say(args, f"  {name:<{width}} {value: .9f}")
         say(args, f"  position error    {res.position_error:.3e} m")
-        say(args, f"  orientation error {res.orientation_error:.3e} rad")
+        free = not np.any(np.asarray(solver.F)[:9])  # a position-only task
+        say(
+            args,
+            f"  orientation error {res.orientation_error:.3e} rad"
+            + (" (not asked: F = 0 on the rotation)" if free else ""),
+        )
         if args.quiet:
             print(",".join(repr(float(v)) for v in res.q))
     for warning in out["warnings"]:

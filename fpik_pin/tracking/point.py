@@ -103,7 +103,8 @@ class PointIK:
         plant: The real arm (``ModelPlant(robot)`` for plain IK).
         solver: Default the pseudoinverse (point IK wants fast convergence).
         tol_position: Position tolerance [m], > 0.
-        tol_orientation: Orientation tolerance (geodesic) [rad], > 0.
+        tol_orientation: Orientation tolerance (geodesic) [rad], > 0; not judged when the
+            solver's F weights no rotation entry (a position-only task).
         max_iter: Iterations per start, >= 1.
         joint_limits: ``"ignore"``, ``"clamp"`` each step into the nominal model's joint
             limits (see :func:`~fpik_pin.tracking.track`), or ``"wrap"``: steps are not
@@ -164,6 +165,9 @@ class PointIK:
             raise ParameterError(
                 f"solver must be a fpik_pin Solver, got {type(self.solver).__name__}"
             )
+        if not np.any(np.asarray(self.solver.F, dtype=float)[:9]):
+            # A position-only task (F = 0 on the rotation) asks for no orientation.
+            self.tol_o = math.inf
         # robot.random_configuration's bounds, drawn from with the same call.
         lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
         hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
@@ -409,7 +413,8 @@ def solve(
         q0: Start configuration, shape (nq,).
         solver: Default the pseudoinverse (point IK wants fast convergence).
         tol_position: Position tolerance [m], > 0.
-        tol_orientation: Orientation tolerance [rad], > 0.
+        tol_orientation: Orientation tolerance [rad], > 0 (not judged for a position-only
+            task, as in :class:`PointIK`).
         max_iter: Iteration budget, >= 1.
         joint_limits: ``"ignore"``, ``"clamp"`` or ``"wrap"`` (see :class:`PointIK`).
         patience: Stop early (status ``"stalled"``) when the error, max(position error /
