@@ -266,3 +266,23 @@ def test_a_position_only_task_converges_on_the_position(plant):
     res = solve(so100, plant(so100), target, so100.middle_configuration(), solver)
     assert res.converged and res.position_error <= TOL and res.iterations < 500
     assert res.orientation_error > 100 * TOL  # the orientation really was left free
+
+
+class _PositionSensor(Sensor):
+    """A marker's position only: 3 values [m]."""
+
+    def measure(self, q):
+        return super().measure(q)[9:]
+
+
+def test_position_only_readings_need_a_position_only_task(panda):
+    # As in track: a task weighting the rotation cannot be fed readings without one (before,
+    # it iterated on the identity rotation put in their place and ended at max_iter).
+    target = _targets(panda, 1)[0]
+    q0 = panda.middle_configuration()
+    with pytest.raises(fp.MeasurementError, match=r"position-only.*F = 0"):
+        solve(panda, _PositionSensor(panda), target, q0, fp.PseudoinverseSolver())
+    res = solve(
+        panda, _PositionSensor(panda), target, q0, fp.PseudoinverseSolver(F=POSITION_ONLY_F)
+    )
+    assert res.converged and res.position_error <= TOL

@@ -40,7 +40,7 @@ from fpik_pin.tracking.run import (
     stop_status,
 )
 from fpik_pin.tracking.schedule import MAX_ITERATIONS
-from fpik_pin.tracking.sensor import Reader, first_reading
+from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
 
 #: At most this many extra starts (each draws a configuration and runs up to max_iter).
 MAX_RESTARTS = 10**6
@@ -341,6 +341,8 @@ class PointIK:
         q = run.q0
         reader = Reader(self.plant)
         f = first_reading(reader, q)
+        if reader.position_only:  # its rotation entries are stand-ins: F must not weight them
+            check_position_task(solver.F, solver.name)
         best, since = math.inf, 0
 
         def errors(pose: np.ndarray) -> tuple[float, float]:
@@ -370,6 +372,8 @@ class PointIK:
             except MeasurementError as exc:
                 status = f"plant fault: {exc}"
                 break
+            if reader.position_only:
+                check_position_task(solver.F, solver.name)
             if f_new is not None:
                 q, f = q_new, f_new
             if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
