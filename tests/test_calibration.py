@@ -531,3 +531,9 @@ def test_bad_inputs_raise_one_line_errors(tmp_path, ur5):
         excitation_poses(ur5, 0)
     with pytest.raises(fp.ParameterError):
         excitation_poses(ur5, 5, "sobol")
+    with pytest.raises(fp.ParameterError, match="robot") as e:
+        excitation_poses(None, 5)
+    _one_line(e)
+    with pytest.raises(fp.ParameterError) as e:
+        calibrate(ur5, q, X, params="placements,links")
+    assert _one_line(e).startswith("unknown parameter group 'links'; groups: placements")

@@ -152,6 +152,8 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
         ["calibrate", "--robot", "ur5", "--excite", "20", "--holdout", "1.5"], capsys, "holdout"
     )
     assert_bad_input(["calibrate", "--robot", "ur5", "--excite", "2"], capsys, "too few poses")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--excite", "1e9"], capsys, "--excite")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--excite", "1000000"], capsys, "--excite")
     assert_bad_input(["calibrate", "--study"], capsys, "--out")
     # the study is a fixed experiment: an option it would ignore is refused, by name
     assert_bad_input(

@@ -279,6 +279,7 @@ def excitation_poses(
     Raises:
         ParameterError: Bad n, method, measure, pool size, starts or noise levels.
     """
+    checks.robot("robot", robot)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_POSES:
         raise ParameterError(f"n must be an integer from 1 to {MAX_POSES}, got {n!r}")
     if method not in EXCITATION_METHODS:

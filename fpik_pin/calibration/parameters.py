@@ -71,8 +71,13 @@ def check_groups(groups: Iterable[str] | str) -> tuple[str, ...]:
     out = tuple(dict.fromkeys(groups))
     unknown = [g for g in out if g not in GROUPS]
     if unknown or not out:
-        what = f"unknown parameter group(s) {', '.join(map(repr, unknown))}" if unknown else "no"
-        raise ParameterError(f"{what} parameters asked; groups: {', '.join(GROUPS)}")
+        s = "s" if len(unknown) > 1 else ""
+        what = (
+            f"unknown parameter group{s} {', '.join(map(repr, unknown))}"
+            if unknown
+            else "no parameters asked"
+        )
+        raise ParameterError(f"{what}; groups: {', '.join(GROUPS)}")
     return out
 
 

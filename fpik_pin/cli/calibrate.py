@@ -14,6 +14,7 @@ from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
     add_model_options,
+    bounded_int,
     check_outputs_spare_inputs,
     info,
     jsonable,
@@ -21,7 +22,6 @@ from fpik_pin.cli._options import (
     make_plant,
     nonnegative_int,
     positive_float,
-    positive_int,
 )
 from fpik_pin.exceptions import ParameterError
 
@@ -65,6 +65,7 @@ examples:
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds the ``calibrate`` subcommand."""
     from fpik_pin.calibration import EXCITATION_METHODS, GROUPS
+    from fpik_pin.calibration.excitation import MAX_POSES
 
     p = sub.add_parser(
         "calibrate",
@@ -83,7 +84,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--data", nargs="+", metavar="FILE", help="result .npz or pose .csv files (see below)"
     )
     which.add_argument(
-        "--excite", type=positive_int, metavar="N", help="simulate N excitation poses"
+        "--excite",
+        type=bounded_int(1, MAX_POSES),
+        metavar="N",
+        help=f"simulate N excitation poses (at most {MAX_POSES})",
     )
     g.add_argument(
         "--excite-method",
