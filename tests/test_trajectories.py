@@ -303,3 +303,13 @@ def test_tum_files(tmp_path):
     bad.write_text("0 1 2 3 0 0 0 1\n0 1 2 3 0 0 0 1\n")
     with pytest.raises(fp.TrajectoryError, match="increase strictly"):
         read_trajectory(bad)
+
+
+@pytest.mark.parametrize("spec", ["line:100,0,0", "circle:50:yz", "line:1e200,0,0"])
+def test_a_generated_path_far_out_of_reach_is_refused_as_a_file_is(spec):
+    # Millimetres for metres in a spec, as in a file; before, the run diverged (|q| > 1e4)
+    # or missed by metres, with a hint about smaller steps.
+    panda = load_robot("panda")
+    with pytest.raises(TrajectoryError, match="m from the first joint of panda"):
+        load(spec, panda, home_configuration(panda), duration=0.01)
+    assert len(load("line:0.5,0,0", panda, home_configuration(panda), duration=0.01)) == 11

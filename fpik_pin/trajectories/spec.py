@@ -45,13 +45,16 @@ def load(
 ) -> Trajectory:
     """A generated trajectory (``joint:``, ``line:``, ``circle:``) or a ``.csv``/``.npz`` file.
 
+    Either is checked against the arm's reach (:func:`check_reach`).
+
     Raises:
         TrajectoryError, PoseError: See :func:`generate` and :func:`read_trajectory`.
     """
     if not isinstance(spec, (str, Path)):
         raise TrajectoryError(f"a trajectory spec must be a str or Path, got {type(spec).__name__}")
     if isinstance(spec, str) and is_generated(spec):
-        return generate(spec, robot, q0, duration, resolution)
+        # A line or circle in millimetres is the same slip as such a file.
+        return check_reach(generate(spec, robot, q0, duration, resolution), robot)
     return check_reach(read_trajectory(spec), robot)
 
 
@@ -85,7 +88,8 @@ def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) ->
     if not math.isfinite(bound):
         return traj
     origin = robot.joint_positions(robot.neutral())[0]
-    distance = np.linalg.norm(traj.poses[:, 9:12] - origin, axis=1)
+    with np.errstate(over="ignore"):  # a distance beyond 1e154 m is inf: out of reach too
+        distance = np.linalg.norm(traj.poses[:, 9:12] - origin, axis=1)
     k = int(np.argmax(distance))
     if distance[k] > factor * bound:
         raise TrajectoryError(
