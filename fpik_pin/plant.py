@@ -8,6 +8,7 @@ nothing else of the real arm, so the exact model cannot leak into a solver by ac
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -101,14 +102,21 @@ class NoiseDraws:
         self._rng.standard_normal((used, self._width))
 
 
+#: The largest position noise std [m] of a model plant: beyond, no position sensor.
+MAX_NOISE_POSITION = 1e3
+#: The largest rotation noise std [rad]: beyond π a reading's rotation is as good as random
+#: (and draws of, say, 1e200 rad give NaN rotations).
+MAX_NOISE_ROTATION = math.pi
+
+
 class ModelPlant:
     """A plant that measures with a model, optionally with Gaussian sensor noise.
 
     Args:
         robot: The model of the real arm (e.g. ``paper_arm("exact")``).
-        noise_std_position: Standard deviation of the position noise [m], ≥ 0.
-        noise_std_rotation: Standard deviation of the rotation noise [rad], ≥ 0: the measured
-            rotation is R · exp([w]x), w ~ N(0, σ² I), so it stays orthonormal.
+        noise_std_position: Standard deviation of the position noise [m], in [0, 1000].
+        noise_std_rotation: Standard deviation of the rotation noise [rad], in [0, π]: the
+            measured rotation is R · exp([w]x), w ~ N(0, σ² I), so it stays orthonormal.
         rng: Random generator for the noise (required when there is noise).
     """
 
@@ -121,11 +129,8 @@ class ModelPlant:
     ):
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
-        for name, value in (
-            ("noise_std_position", noise_std_position),
-            ("noise_std_rotation", noise_std_rotation),
-        ):
-            checks.real(name, value, least=0.0)
+        checks.real("noise_std_position", noise_std_position, least=0.0, most=MAX_NOISE_POSITION)
+        checks.real("noise_std_rotation", noise_std_rotation, least=0.0, most=MAX_NOISE_ROTATION)
         if rng is not None and not isinstance(rng, np.random.Generator):
             raise ParameterError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         if (noise_std_position > 0 or noise_std_rotation > 0) and rng is None:

@@ -618,6 +618,9 @@ CLI_CASES = [
     ("track-F-above-one", track_args("--F", "1.5"), "[0, 1]"),
     ("track-W-zero", track_args("--W", "0"), "(0, 1]"),
     ("track-noise-negative", track_args("--noise-position", "-1e-3"), "noise"),
+    # No sensor: 1e300 rad made NaN readings (dropped in one lane, a stop in the other).
+    ("track-noise-rotation-absurd", track_args("--noise-rotation", "1e300"), "--noise-rotation"),
+    ("track-noise-position-absurd", track_args("--noise-position", "2e3"), "<= 1000"),
     ("track-solver-unknown", track_args("--solver", "newton"), "newton"),
     ("track-option-of-another-solver", track_args("--solver", "pinv", "--R-a", "50"), "--R-a"),
     ("track-iters-zero", track_args("--iters", "0"), "--iters"),

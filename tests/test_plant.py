@@ -44,8 +44,20 @@ def test_noise_is_reproducible_from_the_seed(exact):
     np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("kwargs", [{"noise_std_position": -1.0}, {"noise_std_rotation": np.nan}])
-def test_negative_or_nan_noise_is_rejected(exact, kwargs):
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"noise_std_position": -1.0},
+        {"noise_std_rotation": np.nan},
+        # No sensor: a reading's rotation at random, or its position kilometres off; the
+        # draws of 1e200 rad made NaN readings (one lane dropped them, the other stopped).
+        {"noise_std_rotation": 1e200},
+        {"noise_std_rotation": 3.2},
+        {"noise_std_position": 1e308},
+        {"noise_std_position": 1001.0},
+    ],
+)
+def test_negative_nan_or_absurd_noise_is_rejected(exact, kwargs):
     with pytest.raises(fp.ParameterError, match="noise_std"):
         fp.ModelPlant(exact, **kwargs)
 

@@ -28,6 +28,7 @@ from fpik_pin.exceptions import (
 )
 from fpik_pin.perturb import MAGNITUDES as PERTURB_DEFAULTS
 from fpik_pin.perturb import PerturbReport
+from fpik_pin.plant import MAX_NOISE_POSITION, MAX_NOISE_ROTATION
 from fpik_pin.robot import Robot
 
 #: The built-in paper arm's name for ``--robot`` (nominal; its exact arm is the default twin).
@@ -84,6 +85,19 @@ def bounded_int(minimum: int, maximum: int):
         return _int_at_least(text, minimum, maximum)
 
     parse.__name__ = f"integer from {minimum} to {maximum:g}"
+    return parse
+
+
+def nonnegative_at_most(maximum: float):
+    """An argparse type: a finite number in [0, maximum]."""
+
+    def parse(text: str) -> float:
+        value = nonnegative_float(text)
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"{text[:40]!r} must be <= {maximum:g}")
+        return value
+
+    parse.__name__ = f"number in [0, {maximum:g}]"
     return parse
 
 
@@ -198,17 +212,18 @@ def add_model_options(
         )
     g.add_argument(
         "--noise-position",
-        type=nonnegative_float,
+        type=nonnegative_at_most(MAX_NOISE_POSITION),
         default=0.0,
         metavar="M",
-        help="sensor noise std of the measured position [m] (default 0)",
+        help=f"sensor noise std of the measured position [m], <= {MAX_NOISE_POSITION:g} "
+        "(default 0)",
     )
     g.add_argument(
         "--noise-rotation",
-        type=nonnegative_float,
+        type=nonnegative_at_most(MAX_NOISE_ROTATION),
         default=0.0,
         metavar="RAD",
-        help="sensor noise std of the measured rotation [rad] (default 0)",
+        help="sensor noise std of the measured rotation [rad], <= pi (default 0)",
     )
     g.add_argument(
         "--noise-seed",
@@ -381,6 +396,7 @@ __all__ = [
     "jsonable",
     "load_models",
     "make_plant",
+    "nonnegative_at_most",
     "nonnegative_float",
     "nonnegative_int",
     "parse_q",
