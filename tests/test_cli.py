@@ -69,3 +69,25 @@ def test_closed_pipe_is_not_a_traceback(monkeypatch, capfd):
     monkeypatch.setattr(demo, "run", broken)
     assert main(["demo"]) == 0
     assert "Traceback" not in capfd.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["track", "--robot", "paper", "--trajectory", "joint:1:0.1sin", "--out", ""],
+        ["calibrate", "--robot", "paper", "--excite", "30", "-o", ""],
+        ["calibrate", "--robot", "paper", "--excite", "30", "--save", ""],
+        ["perturb", "--robot", "ur5", "-o", ""],
+        ["paper", "--out", ""],
+        ["view", "no_such.npz", "--html", ""],
+    ],
+    ids=["track--out", "calibrate-o", "calibrate--save", "perturb-o", "paper--out", "view--html"],
+)
+def test_an_empty_output_path_is_bad_input(argv, tmp_path, monkeypatch, capsys):
+    # "" is no path: --out "" wrote a run's files into the working directory, and calibrate
+    # -o "" wrote nothing and said nothing.
+    monkeypatch.chdir(tmp_path)
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "empty" in err[0], err
+    assert list(tmp_path.iterdir()) == []

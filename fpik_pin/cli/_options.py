@@ -88,6 +88,13 @@ def bounded_int(minimum: int, maximum: int):
     return parse
 
 
+def output_path(text: str) -> str:
+    """An argparse type: a path to write, not empty (``Path("")`` is the working directory)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path names no file or directory; give one")
+    return text
+
+
 def nonnegative_at_most(maximum: float):
     """An argparse type: a finite number in [0, maximum]."""
 
@@ -399,6 +406,7 @@ __all__ = [
     "nonnegative_at_most",
     "nonnegative_float",
     "nonnegative_int",
+    "output_path",
     "parse_q",
     "perturb_magnitudes",
     "positive_float",

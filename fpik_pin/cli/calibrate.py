@@ -21,6 +21,7 @@ from fpik_pin.cli._options import (
     load_models,
     make_plant,
     nonnegative_int,
+    output_path,
     positive_float,
 )
 from fpik_pin.exceptions import ParameterError
@@ -148,11 +149,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         f"(default {TOLERANCE_SIGMAS:g} x the position noise std)",
     )
     g = p.add_argument_group("outputs")
-    g.add_argument("-o", "--output", metavar="CALIBRATED.urdf", help="the corrected URDF")
-    g.add_argument("--save", metavar="RESULT.json", help="the full calibration result (JSON)")
+    g.add_argument(
+        "-o", "--output", type=output_path, metavar="CALIBRATED.urdf", help="the corrected URDF"
+    )
+    g.add_argument(
+        "--save", type=output_path, metavar="RESULT.json", help="the full calibration result (JSON)"
+    )
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.add_argument("--study", action="store_true", help="run the calibration experiment into --out")
-    g.add_argument("--out", metavar="DIR", help="--study's output directory")
+    g.add_argument("--out", type=output_path, metavar="DIR", help="--study's output directory")
     g.add_argument("--quick", action="store_true", help="--study with short runs (smoke test)")
     # --study is a fixed experiment: every other option of this command would be ignored
     study_own = {"study", "out", "quick", "help"}

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from fpik_pin.cli import add_common, say
-from fpik_pin.cli._options import bounded_int, jsonable
+from fpik_pin.cli._options import bounded_int, jsonable, output_path
 
 ORDER = 10
 
@@ -26,7 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "results/*.npz, pages/*.html and report.md."
         ),
     )
-    p.add_argument("--out", required=True, help="output directory (created if missing)")
+    p.add_argument(
+        "--out", type=output_path, required=True, help="output directory (created if missing)"
+    )
     p.add_argument("--quick", action="store_true", help="short trajectories (smoke test)")
     p.add_argument(
         "--workers",

@@ -17,6 +17,7 @@ from fpik_pin.cli._options import (
     jsonable,
     nonnegative_float,
     nonnegative_int,
+    output_path,
 )
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.perturb import (
@@ -64,6 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "-o",
         "--output",
         required=True,
+        type=output_path,
         metavar="EXACT.urdf",
         help="the twin's file (its directory is created if missing)",
     )

@@ -20,6 +20,7 @@ from fpik_pin.cli._options import (
     jsonable,
     load_models,
     nonnegative_int,
+    output_path,
     parse_q,
     positive_float,
     positive_int,
@@ -150,6 +151,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--out",
         required=True,
+        type=output_path,
         metavar="DIR",
         help="output directory (created if missing; an earlier run's outputs there are "
         "replaced as a set)",

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
-from fpik_pin.cli._options import bounded_float, bounded_int
+from fpik_pin.cli._options import bounded_float, bounded_int, output_path
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -39,7 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("result", metavar="RESULT.npz", help="a result saved by fpik (TrackResult)")
     p.add_argument(
-        "--html", metavar="OUT.html", help="write a standalone page instead of serving live"
+        "--html",
+        type=output_path,
+        metavar="OUT.html",
+        help="write a standalone page instead of serving live",
     )
     who = p.add_mutually_exclusive_group()
     who.add_argument(
