@@ -267,6 +267,17 @@ def test_a_corrupted_sample_is_flagged_as_an_outlier(ur5):
     assert result.outliers[17] and result.outliers.sum() <= 2
 
 
+def test_a_base_registration_is_part_of_the_error_against_the_exact_arm(ur5):
+    # Data in the exact arm's own frame with the base group asked for: the registration takes
+    # the first joint's placement (by design), so the URDF alone is off by it; what the
+    # calibration predicts, registration included, is the exact arm (before: 3 cm off).
+    exact = _twin(ur5, seed=8)
+    q = excitation_poses(ur5, 20, rng=np.random.default_rng(6))
+    result = calibrate(ur5, q, _measure(exact, q), params="placements,tool,base")
+    err = result.error_against(exact, _test_q(ur5))
+    assert err["position_max"] <= RECOVERY_TOL and err["orientation_max"] <= RECOVERY_TOL
+
+
 def test_prismatic_joints_keep_two_base_parameters_and_are_recovered(rng):
     # A prismatic joint's three translations and its turn about the axis commute with its
     # motion: 2 base parameters (the axis direction) against a revolute joint's 4.

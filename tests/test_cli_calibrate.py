@@ -187,3 +187,16 @@ def test_outputs_never_replace_the_inputs(tmp_path, capsys):
         "-o",
     )
     assert {p: p.read_bytes() for p in before} == before
+
+
+def test_a_base_registration_is_judged_with_it_and_printed_for_track(capsys):
+    # Simulated data are in the exact arm's frame; the registration takes the first joint's
+    # placement, so the twin is compared with it (before: 3 cm off, exit 1).
+    argv = ["calibrate", "--robot", "ur5", "--perturb-seed", "0", "--excite", "40"]
+    code, out, err = run_cli([*argv, "--params", "placements,tool,base", "--json"], capsys)
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["against_exact"]["position_max"] <= TWIN_TOL
+    base = np.array(summary["base_frame"])
+    assert base.shape == (7,) and abs(np.linalg.norm(base[3:]) - 1) <= TWIN_TOL
+    assert "--base-frame" in run_cli([*argv, "--params", "base,placements"], capsys)[1]

@@ -206,9 +206,14 @@ class CalibrationResult:
         return np.array(out)
 
     def error_against(self, exact: Robot, q: np.ndarray) -> dict[str, float]:
-        """Model error against a known exact model at q (N, nq): RMS and max, [m] and [rad]."""
-        robot = self.robot()
-        model = np.array([robot.pose12(qk) for qk in q])
+        """Model error against a known exact model at q (N, nq): RMS and max, [m] and [rad].
+
+        The poses the calibration predicts (:meth:`predict`: the base registration included)
+        against the exact model's, i.e. for data measured in the exact model's base frame (a
+        simulated sensor). With the ``base`` group the registration takes the first joint's
+        placement, so the URDF alone is right only together with it.
+        """
+        model = self.predict(q)
         truth = np.array([exact.pose12(qk) for qk in q])
         res = Residuals(
             np.linalg.norm(model[:, 9:] - truth[:, 9:], axis=1), orientation_error(model, truth)

@@ -25,6 +25,7 @@ from fpik_pin.cli._options import (
     positive_float,
 )
 from fpik_pin.exceptions import ParameterError
+from fpik_pin.pose import pose12, to_quaternion
 
 ORDER = 40
 
@@ -262,6 +263,10 @@ def run(args: argparse.Namespace) -> int:
                 f"position RMS against the exact arm {twin['position_rms']:.3g} m > tolerance "
                 f"{tolerance:.3g} m"
             )
+    if "base" in result.groups:
+        # The sensor's frame as `fpik track --base-frame` takes it (the URDF holds no base).
+        B = result.base_placement
+        summary["base_frame"] = [*B[:3, 3], *to_quaternion(pose12(B[:3, :3], B[:3, 3]))]
     summary["tolerance"] = tolerance
     summary["failures"] = failures
     # -o and --save are one output set: both files are replaced, or neither.
@@ -309,6 +314,13 @@ def _print_summary(args, result, summary) -> None:
             f"  against the exact arm at {t['poses']} random q: position RMS "
             f"{t['position_rms']:.3g} m (max {t['position_max']:.3g}), orientation RMS "
             f"{t['orientation_rms']:.3g} rad",
+        )
+    if "base_frame" in summary:
+        shown = ",".join(f"{v:.17g}" for v in summary["base_frame"])
+        info(
+            args,
+            f"  base registration (not in the URDF; for a --plant sensor): fpik track "
+            f"--base-frame {shown}",
         )
     for note in result.warnings:
         info(args, f"  warning: {note}")
