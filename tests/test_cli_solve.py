@@ -250,3 +250,15 @@ def test_solve_a_position_only_task_on_a_five_joint_arm(capsys):
     code, out, err = run_cli([*argv, "--F", F, "--restarts", "10"], capsys)
     assert code == 0, err
     assert "converged" in out and "not asked" in out
+
+
+def test_a_target_far_out_of_reach_is_bad_input_as_in_track(tmp_path, capsys):
+    # Millimetres given for metres; before, the run diverged with a hint to restart.
+    far = ["solve", "--robot", "panda", "--position", "400,100,500", "--quat", "0,0,0,1"]
+    assert_bad_input(far, capsys, "from the first joint of panda", "metres")
+    panda = fp.Robot.from_example_robot_data("panda")
+    x = panda.pose12(np.array([0.2, -0.3, 0.1, -2.0, 0.3, 1.8, 0.5]))
+    x[9:] *= 1000
+    write_csv(tmp_path / "mm.csv", np.zeros(1), x[None, :])
+    argv = ["solve", "--robot", "panda", "--target", tmp_path / "mm.csv"]
+    assert_bad_input(argv, capsys, "mm.csv", "from the first joint of panda")

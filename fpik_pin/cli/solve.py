@@ -157,11 +157,14 @@ def _target(args: argparse.Namespace) -> np.ndarray:
 def run(args: argparse.Namespace) -> int:
     """Runs ``fpik solve``."""
     from fpik_pin.tracking import solve_with_restarts
-    from fpik_pin.trajectories import home_configuration
+    from fpik_pin.trajectories import Trajectory, check_reach, home_configuration
 
     target = _target(args)
     models = load_models(args)
     nominal = models.nominal
+    # As for track's trajectories: a target far beyond the arm is a unit slip (mm for m).
+    source = args.target if args.target is not None else "--position"
+    check_reach(Trajectory(np.zeros(1), target[None, :], str(source)), nominal)
     plant = sensor_plant(args, models)
     solver = build_solver(args, plant)
     q0 = parse_q(args.q0, nominal)
