@@ -8,6 +8,7 @@ unless marked "held". Groups: 1 parameters (library and CLI), 2 result files, 3 
 from __future__ import annotations
 
 import json
+import re
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -378,6 +379,42 @@ def test_a_hostile_calibration_file_is_one_line(name, text, fragment, tmp_path):
     with pytest.raises(ResultFileError, match=fragment) as info:
         fp.CalibrationResult.load(path)
     assert len(str(info.value).splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def saved_calibration(tmp_path_factory) -> dict:
+    q, measured = calibration_data()
+    path = fp.calibrate(nominal(), q, measured).save(tmp_path_factory.mktemp("cal") / "c.json")
+    return json.loads(path.read_text())
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "fragment"),
+    [
+        ("joint_corrections", None, "joint_corrections has shape ()"),
+        ("joint_corrections", [1, 2], "joint_corrections has shape (2,)"),
+        ("joint_corrections", [[1e400] * 6] * 8, "joint_corrections"),
+        ("tool_correction", None, "tool_correction has shape ()"),
+        ("tool_correction", [1, 2], "tool_correction has shape (2,); expected (6,)"),
+        ("base_correction", [0] * 7, "base_correction"),
+        ("robot_info", {"a": 1}, "robot_info"),
+        ("robot_info", {"frame": "tool", "nq": "8", "joint_names": []}, "robot_info"),
+        ("groups", [1, 2], "groups"),
+        ("groups", ["links"], "groups"),
+        ("measure", "x", "measure"),
+    ],
+)
+def test_a_tampered_calibration_file_names_its_bad_field(saved_calibration, key, value,
+                                                         fragment, tmp_path):  # fmt: skip
+    # Each was an IndexError, a Boost.Python ArgumentError, a KeyError or a TypeError, or
+    # (measure) loaded a result no method could use.
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({**saved_calibration, key: value}))
+    with pytest.raises(ResultFileError, match=re.escape(fragment)) as info:
+        fp.CalibrationResult.load(path).robot()
+    assert len(str(info.value).splitlines()) == 1
+    with pytest.raises(ResultFileError, match="a directory"):
+        fp.CalibrationResult.load(tmp_path)
 
 
 def test_a_zip_of_many_members_is_refused_by_size_not_read(tmp_path):  # held

@@ -18,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import atomic, checks
+from fpik_pin.calibration.data import MEASURES
+from fpik_pin.calibration.parameters import GROUPS
 from fpik_pin.calibration.urdf import corrected_urdf
 from fpik_pin.exceptions import ResultFileError
 from fpik_pin.pose import orientation_error, pose12
@@ -293,6 +295,8 @@ class CalibrationResult:
             ResultFileError: Missing, unreadable or not a calibration result.
         """
         path = checks.path("calibration file", path, ResultFileError)
+        if path.is_dir():
+            raise ResultFileError(f"calibration file {str(path)!r} is a directory, not a file")
         if not path.is_file():
             raise ResultFileError(f"calibration file {str(path)!r} does not exist")
         try:
@@ -327,9 +331,12 @@ class CalibrationResult:
             kw["condition"] = _num(kw["condition"])
             kw["residual_scale"] = _num(kw["residual_scale"])
             kw["predicted_error"] = _num(kw["predicted_error"])
-            return cls(**kw)
         except (KeyError, TypeError, ValueError) as exc:
             raise ResultFileError(f"calibration file {str(path)!r} is incomplete: {exc}") from exc
+        bad = _inconsistent(kw)
+        if bad:
+            raise ResultFileError(f"calibration file {str(path)!r}: {bad}")
+        return cls(**kw)
 
 
 _PLAIN = (
@@ -370,6 +377,36 @@ _PLAIN_TYPES: dict[str, tuple[type, ...]] = {
 #: A calibration file larger than this is refused before it is parsed [bytes].
 MAX_FILE_BYTES = 256 << 20
 _RESIDUALS = ("before", "after", "holdout_before", "holdout_after")
+
+
+def _inconsistent(kw: dict[str, Any]) -> str:
+    """What of a loaded result the robot()/urdf()/predict() calls could not use ("": none)."""
+    info = kw["robot_info"]
+    nq, names = info.get("nq"), info.get("joint_names")
+    if not (
+        isinstance(info.get("frame"), str)
+        and _is(nq, (int,))
+        and nq >= 1
+        and isinstance(names, list)
+        and len(names) == nq
+        and all(isinstance(n, str) for n in names)
+    ):
+        return "robot_info needs frame (text), nq (an integer >= 1) and nq joint_names"
+    if not all(isinstance(g, str) and g in GROUPS for g in kw["groups"]):
+        return f"groups must be among {', '.join(GROUPS)}, got {str(kw['groups'])[:60]}"
+    if kw["measure"] not in MEASURES:
+        return f"measure must be one of {', '.join(MEASURES)}, got {kw['measure'][:40]!r}"
+    for key, shape in (
+        ("joint_corrections", (nq, 6)),
+        ("tool_correction", (6,)),
+        ("base_correction", (6,)),
+    ):
+        value = kw[key]
+        if value.shape != shape:
+            return f"{key} has shape {value.shape}; expected {shape}"
+        if not np.all(np.isfinite(value)):
+            return f"{key} has non-finite entries"
+    return ""
 
 
 def _is(value: Any, kinds: tuple[type, ...]) -> bool:
