@@ -204,3 +204,17 @@ def test_load_plant_from_an_importable_module():
     with pytest.raises(fp.ConfigurationError, match="nq"):
         load_plant("tests.helpers:scenario1_targets", {"nominal": fp.load_robot("ur5"),
                                                        "points": 1})  # fmt: skip
+
+
+def test_a_run_that_lost_most_readings_names_the_sensor_as_the_remedy(tmp_path, capsys):
+    # Before, the remedy was tolerances above the sensor's noise or more iterations.
+    plant_args = {"robot": "ur5", "drop": 0.8, "seed": 4}  # seed 4: the first reading arrives
+    code, _, err = _cli(
+        ["track", "--robot", "ur5", "--plant", MOCAP, "--plant-args", json.dumps(plant_args),
+         "--trajectory", "circle:0.05:yz", "--duration", "0.05", "--out", tmp_path / "run",
+         "--no-plots"],
+        capsys,
+    )  # fmt: skip
+    assert code == 1, err
+    remedy = err.strip().splitlines()[-1]
+    assert remedy.startswith("fpik track: likely remedy: a sensor that delivers its readings (")

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin.cli import say
+from fpik_pin.metrics import DROPPED_WARN
 from fpik_pin.robot import Robot
 
 
@@ -81,6 +82,12 @@ def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
             "or a start away from singularities (--q0)"
         )
     hints = []
+    if result.measurements and result.dropped > DROPPED_WARN * result.measurements:
+        # The run held its last good state: no tolerance or iteration count helps.
+        hints.append(
+            f"a sensor that delivers its readings ({result.dropped} of {result.measurements} "
+            "were lost)"
+        )
     if args.solver in ("fpi", "jt"):
         hints.append(
             f"--solver dls: {args.solver} is a first-order method (the paper's λ_a = 5e-4 is "
