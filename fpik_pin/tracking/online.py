@@ -58,7 +58,10 @@ class Tracker:
 
     Args:
         robot: The nominal model (the only model the solver sees).
-        solver: Default: the pseudoinverse with measured feedback.
+        solver: Default: the pseudoinverse with measured feedback. It holds the run's
+            state (a learned model, filters), so two Trackers stepped in turn need a solver
+            each (``copy.deepcopy``): one shared changes both runs (measured: the secant's
+            error 4e-9 m alone, 1e-4 m shared).
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
         record: Keep every accepted (q, measurement) pair (:attr:`history`).
