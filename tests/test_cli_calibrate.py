@@ -138,6 +138,9 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"PK\x03\x04 truncated")
     assert_bad_input(["calibrate", "--robot", "ur5", "--data", broken], capsys, "broken.npz")
+    text = tmp_path / "poses.txt"  # a name that says neither format
+    text.write_text("0,0,0,0,0,0,1,0,0,0,1,0,0,0,1,0,0,0\n")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--data", text], capsys, ".csv, .npz")
     panda = fp.Robot.from_example_robot_data("panda")
     other = _fake_result(panda, np.zeros((3, 7)), np.tile(panda.pose12(np.zeros(7)), (3, 1)))
     assert_bad_input(

@@ -196,6 +196,10 @@ def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
     return arr[:, :nq], arr[:, nq:]
 
 
+#: The files :func:`load_pairs` reads, by name: poses (CSV) and tracking results.
+DATA_SUFFIXES = (".csv", ".npz")
+
+
 def load_pairs(
     robot: Robot, sources: Iterable[str | Path | TrackResult], *, iterations: bool | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -213,6 +217,11 @@ def load_pairs(
             where, result = "the tracking result", src
         else:
             path = checks.path("a calibration data source", src, ResultFileError)
+            if path.suffix.lower() not in DATA_SUFFIXES:
+                raise ResultFileError(
+                    f"calibration data {str(path)!r}: its name ends in neither .csv (poses) nor "
+                    ".npz (a tracking result), so it cannot be read; valid: .csv, .npz"
+                )
             if path.suffix.lower() == ".csv":
                 q, x = read_poses_csv(path, robot.nq)
                 qs.append(q)
@@ -231,4 +240,11 @@ def load_pairs(
     return np.vstack(qs), np.vstack(xs)
 
 
-__all__ = ["MEASURES", "check_samples", "load_pairs", "read_poses_csv", "result_pairs"]
+__all__ = [
+    "DATA_SUFFIXES",
+    "MEASURES",
+    "check_samples",
+    "load_pairs",
+    "read_poses_csv",
+    "result_pairs",
+]
