@@ -183,7 +183,8 @@ def run_chunk(
                 raise
             results[idx] = _failure(first + idx, exc)
     for members in groups.values():
-        size = min(LOCKSTEP_MAX_RUNS, fast.group_size(members[0][1]))  # within the memory cap
+        # Within the memory cap, by the largest row: a noisy run's draws make its row larger.
+        size = min(LOCKSTEP_MAX_RUNS, *(fast.group_size(run) for _, run in members))
         for at in range(0, len(members), size):
             idxs, runs = zip(*members[at : at + size], strict=True)
             try:

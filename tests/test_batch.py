@@ -634,3 +634,25 @@ def test_run_chunk_can_leave_the_diagnostics_out(nominal, exact, serial):
         compact = run_chunk(_tasks(nominal, exact), diagnostics=False)
     for a, b in zip(compact, serial, strict=True):
         _assert_identical(a, b, diagnostics=False)
+
+
+def test_a_group_led_by_a_noise_free_run_counts_its_noisy_members_noise(
+    nominal, exact, monkeypatch
+):
+    """Groups are cut by their largest row: a noise-free first run does not hide the others'
+    noise drawn ahead (the whole group failed on the cap that each serial run met)."""
+    targets = scenario1_targets(nominal, 5)
+
+    def tasks():
+        noisy = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(1))
+        return [
+            TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, None, SCHEDULE),
+            TrackTask(nominal, noisy, targets, Q0, None, SCHEDULE),
+        ]
+
+    free, noisy = (task.prepared() for task in tasks())
+    cap = 2 * fast.row_bytes(free) + fast.noise_bytes(noisy) // 2  # two free rows, not both
+    monkeypatch.setattr(fast, "MAX_WORKSPACE_BYTES", cap)
+    serial = [task.run() for task in tasks()]
+    for a, b in zip(run_chunk(tasks(), keep_going=True), serial, strict=True):
+        _assert_identical(a, b)
