@@ -26,6 +26,7 @@ from __future__ import annotations
 import copy
 import os
 import pickle
+import threading
 import uuid
 import warnings
 from collections import Counter
@@ -304,6 +305,28 @@ def _run_packed(chunk: _Packed, lockstep: bool, first: int, diagnostics: bool) -
     return _Packed.of(results)
 
 
+def _run_copied(
+    chunk: Sequence[TrackTask],
+    lockstep: bool,
+    first: int,
+    diagnostics: bool,
+    alone: threading.Lock,
+) -> list[TrackResult | TaskFailure]:
+    """:func:`run_chunk` on a thread, on the chunk's own copy of what its tasks hold.
+
+    A Robot computes in its one Pinocchio data, so chunks on threads that read one robot (a
+    sweep's nominal model) would read each other's kinematics. One copy for the chunk keeps
+    what its tasks share shared, as a pickle does for a worker. A chunk that cannot be copied
+    (a task holds a lock, say) runs on the caller's objects with ``alone`` held: one at a time.
+    """
+    try:
+        own = copy.deepcopy(list(chunk))
+    except Exception:  # what does not copy does not pickle either: no other worker has it
+        with alone:
+            return run_chunk(chunk, lockstep, first, True, diagnostics)
+    return run_chunk(own, lockstep, first, True, diagnostics)
+
+
 def _check_tasks(tasks: object) -> list[TrackTask]:
     try:
         tasks = list(tasks)  # type: ignore[call-overload]
@@ -411,8 +434,8 @@ def shared_state_spans(tasks: Sequence[TrackTask]) -> list[tuple[int, int]]:
     """The (first, last) task indices of each noise generator that several tasks' plants read.
 
     Serial runs read such a generator in task order, each run continuing where the one before
-    stopped. A chunk travels with its own copy of it (or, on threads, with the one object
-    read by chunks at once), so only tasks in one chunk can read it as the serial runs do.
+    stopped. A chunk travels with its own copy of it (on threads too), so only tasks in one
+    chunk can read it as the serial runs do.
     """
     first: dict[int, int] = {}
     last: dict[int, int] = {}
@@ -472,7 +495,9 @@ def track_batch(
     Args:
         tasks: The runs (see :class:`TrackTask`); robots, plants and solvers must pickle for
             every executor but a ``ThreadPoolExecutor``, since each chunk goes as one pickle
-            (Robot and ModelPlant do). A task that does not fails alone.
+            (Robot and ModelPlant do). A task that does not fails alone. On threads each
+            chunk runs on its own copy too (one that cannot be copied on the tasks' own
+            objects, one such chunk at a time): a Robot is not safe on two threads at once.
         executor: Where chunks run. Default: a process pool of ``workers`` processes
             (created and shut down here). Any :class:`concurrent.futures.Executor` works, for example
             ``distributed.Client(...).get_executor()`` for a dask cluster, or a
@@ -555,8 +580,9 @@ def track_batch(
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks))) if own else executor
     out: list[TrackResult | TaskFailure | None] = [None] * len(tasks)
     try:
-        # Threads share this process's objects: nothing to carry.
+        # Threads share this process's objects: nothing to carry, but a copy each.
         packed = not isinstance(pool, ThreadPoolExecutor)
+        alone = threading.Lock()
         jobs: list[tuple[list[int], Any]] = []  # (task indices, future or exception)
         for first, chunk in zip(starts, chunks, strict=True):
             indices = list(range(first, first + len(chunk)))
@@ -567,7 +593,7 @@ def track_batch(
                         continue
                     job = pool.submit(_run_packed, blob, lockstep, first, diagnostics)
                 else:
-                    job = pool.submit(run_chunk, chunk, lockstep, first, True, diagnostics)
+                    job = pool.submit(_run_copied, chunk, lockstep, first, diagnostics, alone)
             except Exception as exc:  # the executor refused it (shut down, broken)
                 job = exc
             jobs.append((indices, job))

@@ -172,8 +172,8 @@ def test_runs_sharing_a_noise_generator_read_the_serial_stream(nominal, exact):
 
 @pytest.mark.parametrize("pool", ["process", "thread"])
 def test_tasks_sharing_a_noise_generator_read_the_serial_stream_across_chunks(nominal, exact, pool):
-    """Each chunk carries its own copy of a generator (threads: the one object, read by
-    chunks at once), so the tasks that share one go in one chunk, however far apart."""
+    """Each chunk carries its own copy of a generator (on threads too), so the tasks that
+    share one go in one chunk, however far apart."""
     targets = scenario1_targets(nominal, 5)
 
     def tasks():
@@ -656,3 +656,37 @@ def test_a_group_led_by_a_noise_free_run_counts_its_noisy_members_noise(
     serial = [task.run() for task in tasks()]
     for a, b in zip(run_chunk(tasks(), keep_going=True), serial, strict=True):
         _assert_identical(a, b)
+
+
+def test_chunks_on_threads_do_not_share_a_robots_pinocchio_data(nominal, exact):
+    """A Robot computes in its one Pinocchio data: chunks on threads that read one robot at once
+    (the nominal model; here also the plant's) read each other's kinematics. The thread switch
+    is made frequent so that they would meet in every run."""
+    import sys
+    import threading
+
+    targets = scenario1_targets(nominal, 60)
+
+    def tasks():
+        plant = Sensor(exact)  # the generic lane: the robots' own data on every call
+        return [TrackTask(nominal, plant, targets, Q0 + 0.001 * i, None, SCHEDULE)
+                for i in range(4)]  # fmt: skip
+
+    def locked():  # chunks that cannot be copied run on the tasks' objects, in turn
+        out = tasks()
+        for task in out:
+            task.plant = Sensor(exact)
+            task.plant.lock = threading.Lock()
+        return out
+
+    serial = [task.run() for task in tasks()]
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        with ThreadPoolExecutor(2) as executor:
+            results = [track_batch(make(), executor, chunk_size=2) for make in (tasks, locked)]
+    finally:
+        sys.setswitchinterval(interval)
+    for batch in results:
+        for a, b in zip(batch, serial, strict=True):
+            _assert_identical(a, b, diagnostics=False)
