@@ -281,16 +281,29 @@ def _pack(tasks: list[TrackTask], indices: list[int], out: list) -> _Packed | No
     """The tasks at ``indices``, packed; a task that does not pickle fails alone.
 
     Such a task's failure goes to ``out`` at its index, and the index leaves ``indices``
-    (in place); None when none is left.
+    (in place); None when none is left. So do the later tasks that read a noise generator
+    it reads: the serial runs read that stream after it.
     """
     try:
         return _Packed.of([tasks[i] for i in indices])
     except Exception:
+        unread: dict[int, int] = {}  # generator id -> the task left out that reads it first
         for i in list(indices):
             failure = _pickling_failure(tasks[i], i)
+            keys = _state_ids(tasks[i].plant)
+            after = sorted({unread[key] for key in keys if key in unread})
+            if failure is None and after:
+                failure = TaskFailure(
+                    i, "PicklingError",
+                    f"task {after[0]}, which cannot be sent to the executor, reads a noise "
+                    "generator this task reads, before it: its noise would not be the serial "
+                    "run's",
+                )  # fmt: skip
             if failure is not None:
                 out[i] = failure
                 indices.remove(i)
+                for key in keys:
+                    unread.setdefault(key, i)
         return _Packed.of([tasks[i] for i in indices]) if indices else None
 
 
@@ -495,7 +508,8 @@ def track_batch(
     Args:
         tasks: The runs (see :class:`TrackTask`); robots, plants and solvers must pickle for
             every executor but a ``ThreadPoolExecutor``, since each chunk goes as one pickle
-            (Robot and ModelPlant do). A task that does not fails alone. On threads each
+            (Robot and ModelPlant do). A task that does not fails alone, or with the later
+            tasks that read a noise generator it reads (their noise would differ). On threads each
             chunk runs on its own copy too (one that cannot be copied on the tasks' own
             objects, one such chunk at a time): a Robot is not safe on two threads at once.
         executor: Where chunks run. Default: a process pool of ``workers`` processes

@@ -690,3 +690,34 @@ def test_chunks_on_threads_do_not_share_a_robots_pinocchio_data(nominal, exact):
     for batch in results:
         for a, b in zip(batch, serial, strict=True):
             _assert_identical(a, b, diagnostics=False)
+
+
+def test_a_task_that_does_not_pickle_fails_the_later_readers_of_its_generator(nominal, exact):
+    """Serial runs read a shared generator in task order: left out of its chunk, a task that
+    does not pickle would shift the noise of every later task reading the same stream."""
+    import threading
+
+    targets = scenario1_targets(nominal, 5)
+
+    def tasks():
+        rng = np.random.default_rng(4)
+        locked = fp.ModelPlant(exact, 1e-4, 0.0, rng=rng)
+        locked.lock = threading.Lock()  # no pickle for this plant
+        shared = fp.ModelPlant(exact, 1e-4, 1e-4, rng=rng)
+        later = RegisteredPlant(
+            fp.ModelPlant(exact, 1e-4, 0.0, rng=np.random.Generator(rng.bit_generator))
+        )
+        own = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(5))
+        plants = [shared, locked, own, shared, later]
+        return [TrackTask(nominal, plant, targets, Q0 + 0.002 * i, None, SCHEDULE)
+                for i, plant in enumerate(plants)]  # fmt: skip
+
+    serial = [task.run() for task in tasks()]
+    with ProcessPoolExecutor(1) as executor, pytest.warns(SharedGeneratorWarning):
+        out = track_batch(tasks(), executor, chunk_size=1, errors="return")
+    assert isinstance(out[1], TaskFailure) and out[1].error == "PicklingError"
+    for i in (3, 4):
+        assert isinstance(out[i], TaskFailure) and out[i].index == i
+        assert "task 1" in out[i].message and "noise generator" in out[i].message
+    for i in (0, 2):
+        _assert_identical(out[i], serial[i], diagnostics=False)
