@@ -27,6 +27,7 @@ import copy
 import os
 import pickle
 import threading
+import types
 import uuid
 import warnings
 from collections import Counter
@@ -423,24 +424,54 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
     return sizes
 
 
-def _state_ids(plant: object, depth: int = 3) -> set[int]:
+#: What holds no noise generator: the walk of :func:`_state_ids` does not look inside.
+_NO_STATE = (
+    str, bytes, bytearray, int, float, complex, np.ndarray, np.generic, Robot, type,
+    types.ModuleType, types.FunctionType, types.BuiltinFunctionType, types.MethodType,
+)  # fmt: skip
+
+
+def _state_ids(plant: object, depth: int = 4) -> set[int]:
     """The noise generators a plant reads (their ids), unless it says it is noise-free.
 
-    The generators among its attributes and their bit generators (two ``Generator`` objects
-    on one bit generator read one stream), and those of a plant it wraps (an attribute with a
-    ``measure``, e.g. :class:`~fpik_pin.sensors.RegisteredPlant`'s), ``depth`` levels down.
+    The generators (``Generator``, ``RandomState``, ``BitGenerator``) and their bit
+    generators (two generators on one bit generator read one stream) that the plant holds
+    ``depth`` levels down: in its attributes and slots, in lists, tuples, sets and dicts, in
+    the objects it holds (a helper, or a plant it wraps as
+    :class:`~fpik_pin.sensors.RegisteredPlant` does). A wrapped plant that says it is
+    noise-free reads none.
     """
-    if not getattr(plant, "noisy", True):
-        return set()
-    ids = set()
-    for value in getattr(plant, "__dict__", {}).values():
-        if isinstance(value, np.random.Generator):
-            ids |= {id(value), id(value.bit_generator)}
-        elif isinstance(value, (np.random.RandomState, np.random.BitGenerator)):
-            ids.add(id(value))
-        elif depth > 1 and callable(getattr(value, "measure", None)):
-            ids |= _state_ids(value, depth - 1)
+    ids: set[int] = set()
+    _collect_states(plant, depth, ids, set())
     return ids
+
+
+def _collect_states(value: object, depth: int, ids: set[int], seen: set[int]) -> None:
+    """Adds to ``ids`` the generators ``value`` is or holds (see :func:`_state_ids`)."""
+    if isinstance(value, _NO_STATE) or value is None or id(value) in seen:
+        return
+    seen.add(id(value))
+    noise_free = callable(getattr(value, "measure", None)) and not getattr(value, "noisy", True)
+    if isinstance(value, np.random.Generator):
+        ids |= {id(value), id(value.bit_generator)}
+    elif isinstance(value, np.random.RandomState):  # its bit generator may be a Generator's
+        ids |= {id(value), id(value._bit_generator)}
+    elif isinstance(value, np.random.BitGenerator):
+        ids.add(id(value))
+    elif depth > 0 and not noise_free:
+        if isinstance(value, dict):
+            held = list(value.values())
+        elif isinstance(value, (list, tuple, set, frozenset)):
+            held = list(value)
+        else:
+            held = list(getattr(value, "__dict__", {}).values())
+            for cls in type(value).__mro__:
+                slots = getattr(cls, "__slots__", ())
+                for name in (slots,) if isinstance(slots, str) else slots:
+                    if name not in ("__dict__", "__weakref__") and hasattr(value, name):
+                        held.append(getattr(value, name))
+        for child in held:
+            _collect_states(child, depth - 1, ids, seen)
 
 
 def shared_state_spans(tasks: Sequence[TrackTask]) -> list[tuple[int, int]]:

@@ -721,3 +721,53 @@ def test_a_task_that_does_not_pickle_fails_the_later_readers_of_its_generator(no
         assert "task 1" in out[i].message and "noise generator" in out[i].message
     for i in (0, 2):
         _assert_identical(out[i], serial[i], diagnostics=False)
+
+
+class _Noise:
+    """A plant's helper that holds its generator."""
+
+    def __init__(self, rng):
+        self.rng = rng
+
+
+class _SlotSensor:
+    """A generic-lane plant whose generator is held the ways a plant's own code may hold it:
+    in a helper, a list, a slot, or as a RandomState on a shared bit generator."""
+
+    __slots__ = ("held", "how", "nq", "robot")
+
+    def __init__(self, robot, rng, how):
+        self.robot, self.nq, self.how = robot, robot.nq, how
+        if how == "helper":
+            self.held = _Noise(rng)
+        elif how == "list":
+            self.held = [rng]
+        else:
+            self.held = np.random.RandomState(rng.bit_generator)
+
+    def measure(self, q):
+        x = self.robot.pose12(q)
+        if self.how == "helper":
+            return fp.plant.with_noise(x, self.held.rng, 1e-4, 1e-4)
+        if self.how == "list":
+            return fp.plant.with_noise(x, self.held[0], 1e-4, 1e-4)
+        x[9:] += self.held.normal(0.0, 1e-4, 3)
+        return x
+
+
+@pytest.mark.parametrize("how", ["helper", "list", "random-state"])
+def test_a_generator_a_plant_holds_deeper_down_counts_as_shared(nominal, exact, how):
+    """A noisy model plant whose generator another task's plant holds (however) runs in task
+    order, not ahead of that task in a lockstep group, and shares its chunk."""
+    targets = scenario1_targets(nominal, 5)
+
+    def tasks():
+        rng = np.random.default_rng(13)
+        own = fp.ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(14))
+        plants = [fp.ModelPlant(exact, 1e-4, 1e-4, rng=rng), _SlotSensor(exact, rng, how), own]
+        return [TrackTask(nominal, plant, targets, Q0, None, SCHEDULE) for plant in plants]
+
+    serial = [task.run() for task in tasks()]
+    assert shared_state_spans(tasks()) == [(0, 1)]
+    for a, b in zip(run_chunk(tasks()), serial, strict=True):
+        _assert_identical(a, b)
