@@ -572,7 +572,10 @@ def track_batch(
     Returns:
         One :class:`~fpik_pin.tracking.TrackResult` per task, in order (with
         ``errors="return"``, a :class:`TaskFailure` where a task failed). ``wall_time`` of a
-        lockstep run is its group's time divided by the group's size.
+        lockstep run is its group's time divided by the group's size. The tasks' own plants
+        are left as they were (each chunk reads a copy; on threads, but for a chunk that
+        cannot be copied): their generators do not move on as after the serial runs, so
+        :func:`run_chunk` is the way to continue a stream in this process.
 
     Raises:
         ParameterError: Tasks that are not :class:`TrackTask` objects, a bad ``chunk_size``,
