@@ -24,6 +24,7 @@ from its workers.
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import pickle
 import threading
@@ -427,7 +428,7 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
 #: What holds no noise generator: the walk of :func:`_state_ids` does not look inside.
 _NO_STATE = (
     str, bytes, bytearray, int, float, complex, np.ndarray, np.generic, Robot, type,
-    types.ModuleType, types.FunctionType, types.BuiltinFunctionType, types.MethodType,
+    types.ModuleType,
 )  # fmt: skip
 
 
@@ -437,9 +438,9 @@ def _state_ids(plant: object, depth: int = 4) -> set[int]:
     The generators (``Generator``, ``RandomState``, ``BitGenerator``) and their bit
     generators (two generators on one bit generator read one stream) that the plant holds
     ``depth`` levels down: in its attributes and slots, in lists, tuples, sets and dicts, in
-    the objects it holds (a helper, or a plant it wraps as
-    :class:`~fpik_pin.sensors.RegisteredPlant` does). A wrapped plant that says it is
-    noise-free reads none.
+    bound methods, closures and partials, in the objects it holds (a helper, or a plant it
+    wraps as :class:`~fpik_pin.sensors.RegisteredPlant` does). A wrapped plant that says it
+    is noise-free reads none; a module's generator (``np.random.normal``) is not found.
     """
     ids: set[int] = set()
     _collect_states(plant, depth, ids, set())
@@ -463,6 +464,12 @@ def _collect_states(value: object, depth: int, ids: set[int], seen: set[int]) ->
             held = list(value.values())
         elif isinstance(value, (list, tuple, set, frozenset)):
             held = list(value)
+        elif isinstance(value, (types.MethodType, types.BuiltinMethodType)):
+            held = [value.__self__]  # rng.normal reads rng
+        elif isinstance(value, types.FunctionType):
+            held = [_cell(cell) for cell in value.__closure__ or ()]
+        elif isinstance(value, functools.partial):
+            held = [value.func, *value.args, *value.keywords.values()]
         else:
             held = list(getattr(value, "__dict__", {}).values())
             for cls in type(value).__mro__:
@@ -472,6 +479,14 @@ def _collect_states(value: object, depth: int, ids: set[int], seen: set[int]) ->
                         held.append(getattr(value, name))
         for child in held:
             _collect_states(child, depth - 1, ids, seen)
+
+
+def _cell(cell: types.CellType) -> object:
+    """A closure cell's value (None for one not filled yet)."""
+    try:
+        return cell.cell_contents
+    except ValueError:
+        return None
 
 
 def shared_state_spans(tasks: Sequence[TrackTask]) -> list[tuple[int, int]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import warnings
@@ -732,7 +733,8 @@ class _Noise:
 
 class _SlotSensor:
     """A generic-lane plant whose generator is held the ways a plant's own code may hold it:
-    in a helper, a list, a slot, or as a RandomState on a shared bit generator."""
+    in a helper, a list, a slot, a bound method, a closure or a partial, or as a RandomState on
+    a shared bit generator."""
 
     __slots__ = ("held", "how", "nq", "robot")
 
@@ -742,6 +744,12 @@ class _SlotSensor:
             self.held = _Noise(rng)
         elif how == "list":
             self.held = [rng]
+        elif how == "method":
+            self.held = rng.normal
+        elif how == "closure":
+            self.held = lambda size: rng.normal(0.0, 1e-4, size)
+        elif how == "partial":
+            self.held = functools.partial(rng.normal, 0.0, 1e-4)
         else:
             self.held = np.random.RandomState(rng.bit_generator)
 
@@ -751,11 +759,15 @@ class _SlotSensor:
             return fp.plant.with_noise(x, self.held.rng, 1e-4, 1e-4)
         if self.how == "list":
             return fp.plant.with_noise(x, self.held[0], 1e-4, 1e-4)
+        if self.how == "method":
+            return x + self.held(0.0, 1e-4, 12)
+        if self.how in ("closure", "partial"):
+            return x + np.pad(self.held(3), (9, 0))
         x[9:] += self.held.normal(0.0, 1e-4, 3)
         return x
 
 
-@pytest.mark.parametrize("how", ["helper", "list", "random-state"])
+@pytest.mark.parametrize("how", ["helper", "list", "method", "closure", "partial", "random-state"])
 def test_a_generator_a_plant_holds_deeper_down_counts_as_shared(nominal, exact, how):
     """A noisy model plant whose generator another task's plant holds (however) runs in task
     order, not ahead of that task in a lockstep group, and shares its chunk."""
