@@ -191,9 +191,11 @@ def run_chunk(
         for at in range(0, len(members), size):
             idxs, runs = zip(*members[at : at + size], strict=True)
             try:
-                for idx, result in zip(idxs, fast.track_compiled(runs), strict=True):
-                    results[idx] = result
-            except Exception as exc:
+                done = fast.track_compiled(runs, keep_going=keep_going)
+                for idx, result in zip(idxs, done, strict=True):
+                    ok = not isinstance(result, Exception)
+                    results[idx] = result if ok else _failure(first + idx, result)
+            except Exception as exc:  # the group as a whole (its workspace, say)
                 if not keep_going:
                     raise
                 for idx in idxs:

@@ -783,3 +783,29 @@ def test_a_generator_a_plant_holds_deeper_down_counts_as_shared(nominal, exact, 
     assert shared_state_spans(tasks()) == [(0, 1)]
     for a, b in zip(run_chunk(tasks()), serial, strict=True):
         _assert_identical(a, b)
+
+
+def test_a_run_that_raises_as_its_group_ends_fails_alone(nominal, exact):
+    """A warning turned into an error (an FPI's abstract radius too small) raises in that
+    run's outcome: the group's other runs keep their results, as their serial runs do."""
+
+    def tasks():
+        out = _tasks(nominal, exact)[:3]  # three twins
+        small = TrackTask(nominal, fp.ModelPlant(exact), out[0].targets, Q0,
+                          fp.FPISolver(R_a=1.0), SCHEDULE)  # fmt: skip
+        return [out[0], small, *out[1:]]
+
+    assert len({fast.lockstep_key(t.prepared()) for t in tasks()}) == 1  # one group
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AbstractRadiusWarning)
+        serial = []
+        for task in tasks():
+            try:
+                serial.append(task.run())
+            except AbstractRadiusWarning as exc:
+                serial.append(exc)
+        chunk = run_chunk(tasks(), keep_going=True)
+    assert isinstance(serial[1], AbstractRadiusWarning)
+    assert isinstance(chunk[1], TaskFailure) and chunk[1].error == "AbstractRadiusWarning"
+    for i in (0, 2, 3):
+        _assert_identical(chunk[i], serial[i])

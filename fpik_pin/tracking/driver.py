@@ -177,10 +177,15 @@ class GenericLane:
         )
 
 
-def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[TrackResult]:
+def drive(
+    runs: Sequence[Run], lane: Lane, *, progress: bool = False, keep_going: bool = False
+) -> list[TrackResult | Exception]:
     """The one tracking loop: the grid, the schedule, stop statuses, results.
 
     The runs share the grid size and the iteration counts (one run, or a lockstep group).
+    ``keep_going``: a run whose result cannot be made (its outcome or assembly raises, e.g.
+    a warning filtered into an error) gets the exception in its place, and the group's
+    other runs still get theirs (False: it propagates).
     """
     first = runs[0]
     counts, K = first.counts, len(first.counts)
@@ -203,7 +208,15 @@ def drive(runs: Sequence[Run], lane: Lane, *, progress: bool = False) -> list[Tr
     wall = (time.perf_counter() - t0) / len(runs)
     if bar is not None:
         bar.close()
-    return [assemble(run, lane.outcome(b), status[b], wall) for b, run in enumerate(runs)]
+    results: list[TrackResult | Exception] = []
+    for b, run in enumerate(runs):
+        try:
+            results.append(assemble(run, lane.outcome(b), status[b], wall))
+        except Exception as exc:  # this run's alone: the others' outcomes are theirs
+            if not keep_going:
+                raise
+            results.append(exc)
+    return results
 
 
 def true_poses(plant: Plant, Q: np.ndarray) -> tuple[np.ndarray | None, list[str]]:

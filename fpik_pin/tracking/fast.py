@@ -304,13 +304,14 @@ class CompiledLane:
 
 
 def track_compiled(
-    runs: Sequence[Run], *, progress: bool = False, view: Any = None
-) -> list[TrackResult]:
+    runs: Sequence[Run], *, progress: bool = False, view: Any = None, keep_going: bool = False
+) -> list[TrackResult | Exception]:
     """Fusable runs (see :func:`fusable`) sharing nq, grid and schedule, in lockstep.
 
-    ``view`` (one run only): see :class:`CompiledLane`.
+    ``view`` (one run only): see :class:`CompiledLane`. ``keep_going``: see
+    :func:`~fpik_pin.tracking.driver.drive` (a run's exception in its result's place).
     """
-    return drive(runs, CompiledLane(runs, view), progress=progress)
+    return drive(runs, CompiledLane(runs, view), progress=progress, keep_going=keep_going)
 
 
 __all__ = [
