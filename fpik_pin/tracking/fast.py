@@ -17,9 +17,9 @@ model plant's noise is drawn ahead, one row per reading the run can take
 order), and the kernel applies row m to reading m as :func:`~fpik_pin.plant.with_noise` does;
 when the run ends the plant's generator is advanced past the readings taken, so the next run on
 that plant continues the stream as in the generic lane. A run's numbers do not depend on the
-other runs of its group; a noisy run is never grouped (two runs sharing a generator would need
-the first's readings counted before the second's are drawn), so ``track_batch`` runs it alone,
-in task order.
+other runs of its group; a noisy run joins one only when no other task of its chunk reads its
+generator (two runs sharing one would need the first's readings counted before the second's
+are drawn: :func:`lockstep_key`'s ``noise``), else ``run_chunk`` runs it alone, in task order.
 """
 
 from __future__ import annotations
