@@ -24,11 +24,9 @@ from its workers.
 from __future__ import annotations
 
 import copy
-import functools
 import os
 import pickle
 import threading
-import types
 import uuid
 import warnings
 from collections import Counter
@@ -41,6 +39,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.exceptions import BatchError, ParameterError
+from fpik_pin.generators import generator_ids, keep_together, shared_state_spans
 from fpik_pin.plant import Plant
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
@@ -171,11 +170,11 @@ def run_chunk(
     # The tasks keep their targets alive, so their ids stay unique here.
     checked: dict[int, np.ndarray] = {}
     # A generator that one task alone reads may be read out of task order, in a group.
-    readers = Counter(key for task in tasks for key in _state_ids(task.plant))
+    readers = Counter(key for task in tasks for key in generator_ids(task.plant))
     for idx, task in enumerate(tasks):
         try:
             run = task.prepared(checked)
-            own = all(readers[key] == 1 for key in _state_ids(task.plant))
+            own = all(readers[key] == 1 for key in generator_ids(task.plant))
             key = fast.lockstep_key(run, noise=own) if lockstep else None
             if key is None:  # alone: in the compiled lane when it can, else the generic one
                 results[idx] = run_one(run)
@@ -294,7 +293,7 @@ def _pack(tasks: list[TrackTask], indices: list[int], out: list) -> _Packed | No
         unread: dict[int, int] = {}  # generator id -> the task left out that reads it first
         for i in list(indices):
             failure = _pickling_failure(tasks[i], i)
-            keys = _state_ids(tasks[i].plant)
+            keys = generator_ids(tasks[i].plant)
             after = sorted({unread[key] for key in keys if key in unread})
             if failure is None and after:
                 failure = TaskFailure(
@@ -425,119 +424,6 @@ def default_chunks(tasks: int, workers: int) -> list[int]:
         sizes.append(size)
         left -= size
     return sizes
-
-
-#: What holds no noise generator: the walk of :func:`_state_ids` does not look inside.
-_NO_STATE = (
-    str, bytes, bytearray, int, float, complex, np.ndarray, np.generic, Robot, type,
-    types.ModuleType,
-)  # fmt: skip
-
-
-def _state_ids(plant: object, depth: int = 4) -> set[int]:
-    """The noise generators a plant reads (their ids), unless it says it is noise-free.
-
-    The generators (``Generator``, ``RandomState``, ``BitGenerator``) and their bit
-    generators (two generators on one bit generator read one stream) that the plant holds
-    ``depth`` levels down: in its attributes and slots, in lists, tuples, sets and dicts, in
-    bound methods, closures and partials, in the objects it holds (a helper, or a plant it
-    wraps as :class:`~fpik_pin.sensors.RegisteredPlant` does). A wrapped plant that says it
-    is noise-free reads none; a module's generator (``np.random.normal``) is not found.
-    """
-    ids: set[int] = set()
-    _collect_states(plant, depth, ids, set())
-    return ids
-
-
-def _collect_states(value: object, depth: int, ids: set[int], seen: set[int]) -> None:
-    """Adds to ``ids`` the generators ``value`` is or holds (see :func:`_state_ids`)."""
-    if isinstance(value, _NO_STATE) or value is None or id(value) in seen:
-        return
-    seen.add(id(value))
-    noise_free = callable(getattr(value, "measure", None)) and not getattr(value, "noisy", True)
-    if isinstance(value, np.random.Generator):
-        ids |= {id(value), id(value.bit_generator)}
-    elif isinstance(value, np.random.RandomState):  # its bit generator may be a Generator's
-        ids |= {id(value), id(value._bit_generator)}
-    elif isinstance(value, np.random.BitGenerator):
-        ids.add(id(value))
-    elif depth > 0 and not noise_free:
-        if isinstance(value, dict):
-            held = list(value.values())
-        elif isinstance(value, (list, tuple, set, frozenset)):
-            held = list(value)
-        elif isinstance(value, (types.MethodType, types.BuiltinMethodType)):
-            held = [value.__self__]  # rng.normal reads rng
-        elif isinstance(value, types.FunctionType):
-            held = [_cell(cell) for cell in value.__closure__ or ()]
-        elif isinstance(value, functools.partial):
-            held = [value.func, *value.args, *value.keywords.values()]
-        else:
-            held = list(getattr(value, "__dict__", {}).values())
-            for cls in type(value).__mro__:
-                slots = getattr(cls, "__slots__", ())
-                for name in (slots,) if isinstance(slots, str) else slots:
-                    if name not in ("__dict__", "__weakref__") and hasattr(value, name):
-                        held.append(getattr(value, name))
-        for child in held:
-            _collect_states(child, depth - 1, ids, seen)
-
-
-def _cell(cell: types.CellType) -> object:
-    """A closure cell's value (None for one not filled yet)."""
-    try:
-        return cell.cell_contents
-    except ValueError:
-        return None
-
-
-def shared_state_spans(tasks: Sequence[TrackTask]) -> list[tuple[int, int]]:
-    """The (first, last) task indices of each noise generator that several tasks' plants read.
-
-    Serial runs read such a generator in task order, each run continuing where the one before
-    stopped. A chunk travels with its own copy of it (on threads too), so only tasks in one
-    chunk can read it as the serial runs do.
-    """
-    first: dict[int, int] = {}
-    last: dict[int, int] = {}
-    for i, task in enumerate(tasks):
-        for key in _state_ids(task.plant):
-            first.setdefault(key, i)
-            last[key] = i
-    return sorted({(first[k], last[k]) for k in first if last[k] > first[k]})
-
-
-def keep_together(sizes: Sequence[int], spans: Sequence[tuple[int, int]]) -> list[int]:
-    """Chunk sizes with no cut inside a span of tasks: each cut moves to the next allowed place.
-
-    Args:
-        sizes: Chunk sizes, in order (each >= 1).
-        spans: (first, last) task indices that must share a chunk (see
-            :func:`shared_state_spans`).
-
-    Returns:
-        Sizes that add up to the same total, with no chunk boundary between ``first`` and
-        ``last`` of any span (fewer, larger chunks where one was).
-    """
-    sizes = list(sizes)
-    if not spans:
-        return sizes
-    n = sum(sizes)
-    # inside[p]: a cut before task p would split a span (first < p <= last).
-    inside = np.zeros(n + 1, dtype=int)
-    for a, b in spans:
-        inside[a + 1] += 1
-        inside[b + 1] -= 1
-    inside = np.cumsum(inside) > 0
-    out, prev = [], 0
-    for cut in np.cumsum(sizes[:-1]).tolist():
-        while cut < n and inside[cut]:
-            cut += 1
-        if prev < cut < n:
-            out.append(cut - prev)
-            prev = cut
-    out.append(n - prev)
-    return out
 
 
 def track_batch(

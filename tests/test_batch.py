@@ -240,27 +240,6 @@ def test_noisy_runs_with_generators_of_their_own_go_in_lockstep(nominal, exact, 
         _assert_identical(a, b)
 
 
-@settings(max_examples=300, deadline=None)
-@given(data=st.data())
-def test_keep_together_moves_cuts_out_of_every_span_and_only_forward(data):
-    sizes = data.draw(st.lists(st.integers(1, 9), min_size=1, max_size=12))
-    n = sum(sizes)
-    pairs = st.tuples(st.integers(0, n - 1), st.integers(0, n - 1))
-    spans = [tuple(sorted(p)) for p in data.draw(st.lists(pairs, max_size=4))]
-    out = keep_together(sizes, spans)
-    assert sum(out) == n and all(size >= 1 for size in out)
-    cuts, wanted = np.cumsum(out)[:-1], np.cumsum(sizes)[:-1]
-    assert not any(a < cut <= b for cut in cuts for a, b in spans)
-    # Every cut kept is a planned one moved forward past spans only, never backward.
-    for cut in cuts:
-        before = wanted[wanted <= cut]
-        assert len(before) and all(
-            any(a < c <= b for a, b in spans) for c in range(before[-1], cut)
-        )
-    if not spans:
-        assert out == sizes
-
-
 def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     targets = scenario1_targets(nominal, 15)
     # Started near the divergence bound with a large gain, |q| crosses it part way through.
