@@ -39,7 +39,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.exceptions import BatchError, ParameterError
-from fpik_pin.generators import generator_ids, keep_together, shared_state_spans
+from fpik_pin.generators import generator_ids, joined, keep_together, shared_state_spans
 from fpik_pin.plant import Plant
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
@@ -170,11 +170,12 @@ def run_chunk(
     # The tasks keep their targets alive, so their ids stay unique here.
     checked: dict[int, np.ndarray] = {}
     # A generator that one task alone reads may be read out of task order, in a group.
-    readers = Counter(key for task in tasks for key in generator_ids(task.plant))
+    reads = [generator_ids(task.plant) for task in tasks]
+    readers = Counter(key for ids in reads for key in ids)
     for idx, task in enumerate(tasks):
         try:
             run = task.prepared(checked)
-            own = all(readers[key] == 1 for key in generator_ids(task.plant))
+            own = all(readers[key] == 1 for key in reads[idx])
             key = fast.lockstep_key(run, noise=own) if lockstep else None
             if key is None:  # alone: in the compiled lane when it can, else the generic one
                 results[idx] = run_one(run)
@@ -254,8 +255,8 @@ class _Targets:
 
 
 def _task_targets(task: TrackTask) -> np.ndarray:
-    # As the run's checks see them (real_array: float, no copy when they are float already).
-    return np.asarray(task.targets).astype(float, copy=False)
+    # As the run's checks see them (float, no copy when they are float already).
+    return checks.real_array("targets", task.targets)
 
 
 def _leave_out_targets(tasks: Sequence[TrackTask], results: list) -> None:
@@ -511,13 +512,7 @@ def track_batch(
     spans = shared_state_spans(tasks)
     planned, sizes = len(sizes), keep_together(sizes, spans)
     if len(sizes) < planned:
-        blocks: list[list[int]] = []  # the spans that overlap, merged
-        for a, b in spans:  # sorted by first task
-            if blocks and a <= blocks[-1][1]:
-                blocks[-1][1] = max(blocks[-1][1], b)
-            else:
-                blocks.append([a, b])
-        a, b = max(blocks, key=lambda block: block[1] - block[0])
+        a, b = max(joined(spans), key=lambda block: block[1] - block[0])
         warnings.warn(
             f"tasks {a} to {b} read noise generators that several of them share, so they go "
             f"in one chunk to read them as serial runs do: {len(sizes)} chunks instead of "

@@ -100,6 +100,25 @@ def shared_state_spans(tasks: Sequence[Any]) -> list[tuple[int, int]]:
     return sorted({(first[k], last[k]) for k in first if last[k] > first[k]})
 
 
+def joined(spans: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The spans that overlap or touch (share a task) joined: disjoint (first, last) blocks.
+
+    Args:
+        spans: (first, last) task indices, e.g. :func:`shared_state_spans`'s.
+
+    Returns:
+        The blocks, in order: a task is in a block exactly when it is in one of ``spans``' runs
+        of overlapping spans.
+    """
+    blocks: list[list[int]] = []
+    for a, b in sorted(spans):
+        if blocks and a <= blocks[-1][1]:
+            blocks[-1][1] = max(blocks[-1][1], b)
+        else:
+            blocks.append([a, b])
+    return [(a, b) for a, b in blocks]
+
+
 def keep_together(sizes: Sequence[int], spans: Sequence[tuple[int, int]]) -> list[int]:
     """Chunk sizes with no cut inside a span of tasks: each cut moves to the next allowed place.
 
@@ -113,19 +132,12 @@ def keep_together(sizes: Sequence[int], spans: Sequence[tuple[int, int]]) -> lis
         ``last`` of any span (fewer, larger chunks where one was).
     """
     sizes = list(sizes)
-    if not spans:
-        return sizes
     n = sum(sizes)
-    # inside[p]: a cut before task p would split a span (first < p <= last).
-    inside = np.zeros(n + 1, dtype=int)
-    for a, b in spans:
-        inside[a + 1] += 1
-        inside[b + 1] -= 1
-    inside = np.cumsum(inside) > 0
+    blocks = joined(spans)
     out, prev = [], 0
     for cut in np.cumsum(sizes[:-1]).tolist():
-        while cut < n and inside[cut]:
-            cut += 1
+        # A cut before task `cut` splits a block when first < cut <= last: move it past.
+        cut = next((b + 1 for a, b in blocks if a < cut <= b), cut)
         if prev < cut < n:
             out.append(cut - prev)
             prev = cut
@@ -133,4 +145,4 @@ def keep_together(sizes: Sequence[int], spans: Sequence[tuple[int, int]]) -> lis
     return out
 
 
-__all__ = ["generator_ids", "keep_together", "shared_state_spans"]
+__all__ = ["generator_ids", "joined", "keep_together", "shared_state_spans"]

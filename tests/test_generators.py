@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fpik_pin as fp
-from fpik_pin.generators import generator_ids, keep_together
+from fpik_pin.generators import generator_ids, joined, keep_together
 from fpik_pin.sensors import RegisteredPlant
 
 
@@ -40,3 +42,13 @@ def test_keep_together_moves_cuts_out_of_every_span_and_only_forward(data):
         )
     if not spans:
         assert out == sizes
+
+
+@settings(max_examples=200, deadline=None)
+@given(spans=st.lists(st.tuples(st.integers(0, 30), st.integers(0, 30)), max_size=6))
+def test_joined_blocks_are_disjoint_and_hold_exactly_the_spans_tasks(spans):
+    spans = [tuple(sorted(span)) for span in spans]
+    blocks = joined(spans)
+    assert all(b1 < a2 for (_, b1), (a2, _) in itertools.pairwise(blocks))
+    covered = {i for a, b in spans for i in range(a, b + 1)}
+    assert covered == {i for a, b in blocks for i in range(a, b + 1)}
