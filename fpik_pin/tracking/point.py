@@ -165,8 +165,9 @@ class PointIK:
             raise ParameterError(
                 f"solver must be a fpik_pin Solver, got {type(self.solver).__name__}"
             )
-        if not np.any(np.asarray(self.solver.F, dtype=float)[:9]):
-            # A position-only task (F = 0 on the rotation) asks for no orientation.
+        # A position-only task (F = 0 on the rotation) asks for no orientation.
+        self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
+        if not self._rotation_weighted:
             self.tol_o = math.inf
         # robot.random_configuration's bounds, drawn from with the same call.
         lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
@@ -341,8 +342,10 @@ class PointIK:
         q = run.q0
         reader = Reader(self.plant)
         f = first_reading(reader, q)
-        if reader.position_only:  # its rotation entries are stand-ins: F must not weight them
-            check_position_task(solver.F, solver.name)
+        # A position-only reading's rotation entries are stand-ins: F must not weight them.
+        guard = self._rotation_weighted
+        if guard and reader.position_only:
+            check_position_task(solver.F, solver.name)  # raises
         best, since = math.inf, 0
 
         def errors(pose: np.ndarray) -> tuple[float, float]:
@@ -372,8 +375,8 @@ class PointIK:
             except MeasurementError as exc:
                 status = f"plant fault: {exc}"
                 break
-            if reader.position_only:
-                check_position_task(solver.F, solver.name)
+            if guard and reader.position_only:
+                check_position_task(solver.F, solver.name)  # raises
             if f_new is not None:
                 q, f = q_new, f_new
             if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
