@@ -122,7 +122,7 @@ def test_lockstep_chunk_equals_serial_runs(nominal, exact, serial):
 
 
 def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, monkeypatch):
-    import fpik_pin.batch
+    import fpik_pin.batch.tasks
 
     sizes = []
 
@@ -132,7 +132,7 @@ def test_groups_split_at_the_size_cap_and_share_a_plant(nominal, exact, serial, 
         sizes.append(len(runs))
         return compiled(runs, **kwargs)
 
-    monkeypatch.setattr(fpik_pin.batch, "LOCKSTEP_MAX_RUNS", 2)
+    monkeypatch.setattr(fpik_pin.batch.tasks, "LOCKSTEP_MAX_RUNS", 2)
     monkeypatch.setattr(fast, "track_compiled", counted)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AbstractRadiusWarning)
@@ -503,11 +503,11 @@ def test_default_chunks_cover_every_task_in_lockstep_sized_chunks(tasks, workers
 
 def test_dask_names_each_packed_chunk_by_its_own_token():
     """The same bytes submitted twice run twice (dask would hand back the first result)."""
-    from fpik_pin.batch import _Packed
+    from fpik_pin.batch.transport import Packed
 
     tokenize = pytest.importorskip("dask.base").tokenize
-    chunk = _Packed(b"the same bytes")
-    assert tokenize(chunk) != tokenize(chunk) != tokenize(_Packed(b"the same bytes"))
+    chunk = Packed(b"the same bytes")
+    assert tokenize(chunk) != tokenize(chunk) != tokenize(Packed(b"the same bytes"))
 
 
 def test_a_packed_chunk_travels_out_of_band_under_protocol_5():
@@ -515,9 +515,9 @@ def test_a_packed_chunk_travels_out_of_band_under_protocol_5():
     own, not a copy inside the message; older protocols carry them in band."""
     import pickle
 
-    from fpik_pin.batch import _Packed
+    from fpik_pin.batch.transport import Packed
 
-    chunk = _Packed.of({"q": np.arange(1000.0)})
+    chunk = Packed.of({"q": np.arange(1000.0)})
     buffers = []
     message = pickle.dumps(chunk, protocol=5, buffer_callback=buffers.append)
     assert [buf.raw().nbytes for buf in buffers] == [len(chunk.data)]
