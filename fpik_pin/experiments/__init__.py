@@ -6,7 +6,8 @@
   along a path, jump causes, the per-study analysis and verdict.
 * :mod:`~fpik_pin.experiments.criteria`: every verdict's criterion, in one place.
 * :mod:`~fpik_pin.experiments.runs`: rival solvers and the (parallel) runner.
-* :mod:`~fpik_pin.experiments.report`: tables and claim verdicts.
+* :mod:`~fpik_pin.experiments.claims`: the claims of Section 4 checked against the runs;
+  :mod:`~fpik_pin.experiments.report`: the report's tables and text.
 * :mod:`~fpik_pin.experiments.paper`: ``reproduce_paper`` (``fpik paper``);
   :mod:`~fpik_pin.experiments.paper_figures`: the figures it draws;
   :mod:`~fpik_pin.experiments.sections`: its per-section wall and CPU times.
