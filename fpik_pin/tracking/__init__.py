@@ -7,6 +7,7 @@
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
 * :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
 * :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`, :class:`PointIK`.
+* :mod:`~fpik_pin.tracking.point_loop`: one start of point IK, compiled or in Python.
 * :mod:`~fpik_pin.tracking.result`: :class:`TrackResult` (npz I/O), :class:`SolveResult`.
 """
 

@@ -1,10 +1,14 @@
 """Point IK: iterate toward one target until both tolerances hold, optionally with restarts.
 
-A solver with a compiled twin on a noise-free model plant runs the compiled inner loop: per
-iteration one compiled call (:func:`fpik_pin.kernels.lockstep.point_step`: measure, test the
-tolerances and the stall rule, the solver's kernel, the commit rule) and the two Pinocchio
-calls; the workspace is built once and reused by every restart. Any other solver or plant
-runs the same loop in Python (``solver.step`` / ``plant.measure``), with the same rules.
+:class:`PointIK` checks its settings once, then per target runs starts (the given q0, then
+random configurations within the limits) until one converges or the time budget is spent,
+and applies the joint-limit mode ("wrap": converged revolute joints turned into the limits).
+Each start's iterations are :mod:`fpik_pin.tracking.point_loop`'s: a solver with a compiled
+twin on a noise-free model plant runs the compiled inner loop (per iteration one compiled
+call, :func:`fpik_pin.kernels.lockstep.point_step`: measure, test the tolerances and the stall
+rule, the solver's kernel, the commit rule; and the two Pinocchio calls; the workspace is
+built once and reused by every restart). Any other solver or plant runs the same loop in
+Python (``solver.step`` / ``plant.measure``), with the same rules.
 """
 
 from __future__ import annotations
@@ -16,31 +20,22 @@ from typing import Literal
 
 import numpy as np
 
-from fpik_pin.exceptions import MeasurementError, ParameterError
-from fpik_pin.kernels import lockstep
-from fpik_pin.kernels.common import (
-    OK,
-    T_CLAMP,
-    WRAP_MOVED,
-    WRAP_OUTSIDE,
-    pose12_ok,
-    wrap_turns,
-)
+from fpik_pin.exceptions import ParameterError
+from fpik_pin.kernels.common import WRAP_MOVED, WRAP_OUTSIDE, pose12_ok, wrap_turns
 from fpik_pin.plant import Plant
 from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12, orientation_error, position_error
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking import fast
-from fpik_pin.tracking.result import SolveResult
-from fpik_pin.tracking.run import (
-    Run,
-    check_inputs,
-    check_joint_limits,
-    commanded,
-    stop_status,
+from fpik_pin.tracking.point_loop import (
+    STALLED,
+    CompiledStarts,
+    StartRules,
+    generic_start,
 )
+from fpik_pin.tracking.result import SolveResult
+from fpik_pin.tracking.run import Run, check_inputs, check_joint_limits
 from fpik_pin.tracking.schedule import MAX_ITERATIONS
-from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
 
 #: At most this many extra starts (each draws a configuration and runs up to max_iter).
 MAX_RESTARTS = 10**6
@@ -76,20 +71,12 @@ def _check_budget(value: object) -> float | None:
     return _check_tolerance("time_budget", value)
 
 
-#: Statuses of a start that ended early, or whose solution lies outside the joint limits.
-STALLED = "stalled"
+#: Status of a start whose solution lies outside the joint limits.
 OUTSIDE = "outside the joint limits"
 #: Point IK's joint-limit mode that wraps converged revolute joints into their limits.
 WRAP = "wrap"
 POINT_LIMITS = ("ignore", "clamp", WRAP)
 PointLimits = Literal["ignore", "clamp", "wrap"]
-OUT_OF_TIME = "time budget spent"
-#: The time budget is checked every this many iterations (a clock read costs ~50 ns).
-CLOCK_EVERY = 8
-
-
-def _no_call(q: object) -> None:
-    """A run whose kernel reads the plant's Jacobians makes one Pinocchio call, not two."""
 
 
 class PointIK:
@@ -175,7 +162,10 @@ class PointIK:
         wide = (hi - lo) > 2 * np.pi
         self._lo, self._hi = np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
         self._span = self._hi - self._lo
-        self.lane: fast.CompiledLane | None = None
+        self._rules = StartRules(
+            self.max_iter, self.tol_p, self.tol_o, self.patience, self._rotation_weighted
+        )
+        self._compiled_starts = CompiledStarts()
         self.compiled_ok: bool | None = None
 
     def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[SolveResult, int]:
@@ -255,7 +245,9 @@ class PointIK:
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
         if self.compiled_ok is None:
             self.compiled_ok = fast.fusable(run, noise=False)
-        return self._compiled(run, deadline) if self.compiled_ok else self._generic(run, deadline)
+        if self.compiled_ok:
+            return self._compiled_starts.run(run, self._rules, deadline)
+        return generic_start(run, self._rules, deadline)
 
     def _wrapped(self, result: SolveResult) -> SolveResult:
         """A converged result with its revolute joints turned into the limits, or a failure."""
@@ -270,131 +262,6 @@ class PointIK:
                 return dataclasses.replace(moved_result, status="converged" if ok else "max_iter")
             return result
         return dataclasses.replace(result, status=OUTSIDE)
-
-    def _compiled(self, run, deadline) -> SolveResult:
-        tol_p, tol_o, patience = self.tol_p, self.tol_o, self.patience
-        if self.lane is None:
-            self.lane = lane = fast.CompiledLane([run])
-            compiled = lane.compiled[0]
-            at, w = lane.at, lane.W[0]
-            self._views = (w[at["q"] : at["q"] + lane.n], w[at["par"] : at["st"]],
-                           w[at["st"] : at["xm"]], w[at["targets"] : at["targets"] + 12])  # fmt: skip
-        else:  # the same workspace: a fresh target, q and solver state
-            lane = self.lane
-            compiled = self.solver.compiled_step()
-            lane.compiled[0] = compiled
-            w, (q, par, st, xt) = lane.W[0], self._views
-            w[0], w[1] = 1.0, 0.0
-            q[:] = run.q0
-            par[:] = compiled.par
-            st[:] = compiled.state
-            xt[:] = run.targets[0]
-            lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
-            lane._kinematics()
-        tab, W, kernel = lane.tab, lane.W, lane.kernel
-        calls = lane._calls  # the one run's Pinocchio calls, unrolled below
-        (first, q1), (second, q2) = calls if len(calls) == 2 else (calls[0], (_no_call, None))
-        probe = np.array([float(patience), math.inf, 0.0])
-        step = lockstep.point_step
-        status, it, code = "max_iter", 0, lockstep.STEPPED
-        stepped, max_iter = lockstep.STEPPED, self.max_iter
-        while it < max_iter:
-            code = step(tab, W, it, kernel, tol_p, tol_o, probe)
-            if code != stepped:
-                break
-            it += 1
-            first(q1)
-            second(q2)
-            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
-                status = OUT_OF_TIME
-                break
-        steps = it
-        if code == lockstep.REACHED:
-            status = "converged"
-        elif code == lockstep.STALLED:
-            status = STALLED
-        elif code < 0:
-            status, it = stop_status(-code), it + 1
-        ep, eo = lockstep.point_errors(tab, W)
-        if status in ("max_iter", OUT_OF_TIME) and ep <= tol_p and eo <= tol_o:
-            status = "converged"
-        at = lane.at
-        w = W[0]
-        compiled.state[:] = w[at["st"] : at["xm"]]
-        if compiled.finish is not None:
-            diag = w[at["diag"] : at["diag"] + lane.n_diag * steps].reshape(steps, -1)
-            keys = (*compiled.diag_keys, "step_norm")
-            compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
-        if hasattr(self.plant, "calls"):
-            self.plant.calls += 1 + steps
-        return SolveResult(
-            q=w[at["q"] : at["q"] + lane.n].copy(),
-            position_error=ep,
-            orientation_error=eo,
-            iterations=it,
-            measurements=1 + steps,
-            status=status,
-        )
-
-    def _generic(self, run, deadline) -> SolveResult:
-        robot, solver, target = self.robot, self.solver, run.targets[0]
-        tol_p, tol_o, patience = self.tol_p, self.tol_o, self.patience
-        q = run.q0
-        reader = Reader(self.plant)
-        f = first_reading(reader, q)
-        # A position-only reading's rotation entries are stand-ins: F must not weight them.
-        guard = self._rotation_weighted
-        if guard and reader.position_only:
-            check_position_task(solver.F, solver.name)  # raises
-        best, since = math.inf, 0
-
-        def errors(pose: np.ndarray) -> tuple[float, float]:
-            return float(position_error(target, pose)), float(orientation_error(target, pose))
-
-        it = 0
-        status = "max_iter"
-        while it < self.max_iter:
-            ep, eo = errors(f)
-            if ep <= tol_p and eo <= tol_o:
-                status = "converged"
-                break
-            if patience:
-                e = max(ep / tol_p, eo / tol_o)
-                if e < best * (1.0 - lockstep.STALL_GAIN):
-                    best, since = e, it
-                elif it - since >= patience:
-                    status = STALLED
-                    break
-            q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
-            it += 1
-            if code != OK:
-                status = stop_status(code)
-                break
-            try:
-                f_new = reader.read(q_new)
-            except MeasurementError as exc:
-                status = f"plant fault: {exc}"
-                break
-            if guard and reader.position_only:
-                check_position_task(solver.F, solver.name)  # raises
-            if f_new is not None:
-                q, f = q_new, f_new
-            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
-                status = OUT_OF_TIME
-                break
-        if status in ("max_iter", OUT_OF_TIME):
-            ep, eo = errors(f)
-            if ep <= tol_p and eo <= tol_o:
-                status = "converged"
-        ep, eo = errors(f)
-        return SolveResult(
-            q=q,
-            position_error=ep,
-            orientation_error=eo,
-            iterations=it,
-            measurements=reader.measurements,
-            status=status,
-        )
 
 
 def solve(

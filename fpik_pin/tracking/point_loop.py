@@ -1,0 +1,196 @@
+"""One start of point IK: iterations from one q0 toward one target, until a rule ends them.
+
+The rules (:class:`StartRules`): both tolerances hold (converged), the error stalls
+(``patience``), the iterations run out, the time budget is spent (checked every
+:data:`CLOCK_EVERY` iterations), or the commit rule stops the run. A solver with a compiled
+twin on a noise-free model plant runs the compiled loop (:class:`CompiledStarts`: per
+iteration one compiled call, :func:`fpik_pin.kernels.lockstep.point_step`, and the two
+Pinocchio calls; one workspace for every start); any other solver or plant runs the same loop
+in Python (:func:`generic_start`). Restarts, the joint-limit modes and the API are
+:mod:`fpik_pin.tracking.point`'s.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from fpik_pin.exceptions import MeasurementError
+from fpik_pin.kernels import lockstep
+from fpik_pin.kernels.common import OK, T_CLAMP
+from fpik_pin.pose import orientation_error, position_error
+from fpik_pin.tracking import fast
+from fpik_pin.tracking.result import SolveResult
+from fpik_pin.tracking.run import Run, commanded, stop_status
+from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
+
+#: Statuses of a start that stalled, or ran out of its time budget.
+STALLED = "stalled"
+OUT_OF_TIME = "time budget spent"
+#: The time budget is checked every this many iterations (a clock read costs ~50 ns).
+CLOCK_EVERY = 8
+
+
+@dataclass(frozen=True)
+class StartRules:
+    """What ends a start (see the module doc), as :class:`~fpik_pin.tracking.PointIK` checked it.
+
+    Attributes:
+        max_iter: Iterations per start.
+        tol_p: Position tolerance [m].
+        tol_o: Orientation tolerance [rad] (inf: a position-only task).
+        patience: Iterations without a 1 % fall of the error before a stall (0: never).
+        rotation_weighted: Whether the solver's F weights a rotation entry (then a
+            position-only reading is refused).
+    """
+
+    max_iter: int
+    tol_p: float
+    tol_o: float
+    patience: int
+    rotation_weighted: bool
+
+
+def _no_call(q: object) -> None:
+    """A run whose kernel reads the plant's Jacobians makes one Pinocchio call, not two."""
+
+
+class CompiledStarts:
+    """Point IK's compiled loop: one run's workspace, built at the first start, reused after."""
+
+    def __init__(self) -> None:
+        self.lane: fast.CompiledLane | None = None
+
+    def run(self, run: Run, rules: StartRules, deadline: float | None) -> SolveResult:
+        """One start of ``run`` (its one target) until ``rules`` or ``deadline`` end it."""
+        tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
+        if self.lane is None:
+            self.lane = lane = fast.CompiledLane([run])
+            compiled = lane.compiled[0]
+            at, w = lane.at, lane.W[0]
+            self._views = (w[at["q"] : at["q"] + lane.n], w[at["par"] : at["st"]],
+                           w[at["st"] : at["xm"]], w[at["targets"] : at["targets"] + 12])  # fmt: skip
+        else:  # the same workspace: a fresh target, q and solver state
+            lane = self.lane
+            compiled = run.solver.compiled_step()
+            lane.compiled[0] = compiled
+            w, (q, par, st, xt) = lane.W[0], self._views
+            w[0], w[1] = 1.0, 0.0
+            q[:] = run.q0
+            par[:] = compiled.par
+            st[:] = compiled.state
+            xt[:] = run.targets[0]
+            lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
+            lane._kinematics()
+        tab, W, kernel = lane.tab, lane.W, lane.kernel
+        calls = lane._calls  # the one run's Pinocchio calls, unrolled below
+        (first, q1), (second, q2) = calls if len(calls) == 2 else (calls[0], (_no_call, None))
+        probe = np.array([float(patience), math.inf, 0.0])
+        step = lockstep.point_step
+        status, it, code = "max_iter", 0, lockstep.STEPPED
+        stepped, max_iter = lockstep.STEPPED, rules.max_iter
+        while it < max_iter:
+            code = step(tab, W, it, kernel, tol_p, tol_o, probe)
+            if code != stepped:
+                break
+            it += 1
+            first(q1)
+            second(q2)
+            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+                status = OUT_OF_TIME
+                break
+        steps = it
+        if code == lockstep.REACHED:
+            status = "converged"
+        elif code == lockstep.STALLED:
+            status = STALLED
+        elif code < 0:
+            status, it = stop_status(-code), it + 1
+        ep, eo = lockstep.point_errors(tab, W)
+        if status in ("max_iter", OUT_OF_TIME) and ep <= tol_p and eo <= tol_o:
+            status = "converged"
+        at = lane.at
+        w = W[0]
+        compiled.state[:] = w[at["st"] : at["xm"]]
+        if compiled.finish is not None:
+            diag = w[at["diag"] : at["diag"] + lane.n_diag * steps].reshape(steps, -1)
+            keys = (*compiled.diag_keys, "step_norm")
+            compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
+        if hasattr(run.plant, "calls"):
+            run.plant.calls += 1 + steps
+        return SolveResult(
+            q=w[at["q"] : at["q"] + lane.n].copy(),
+            position_error=ep,
+            orientation_error=eo,
+            iterations=it,
+            measurements=1 + steps,
+            status=status,
+        )
+
+
+def generic_start(run: Run, rules: StartRules, deadline: float | None) -> SolveResult:
+    """One start of ``run`` in Python (``solver.step``, ``plant.measure``), the same rules."""
+    robot, solver, target = run.robot, run.solver, run.targets[0]
+    tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
+    q = run.q0
+    reader = Reader(run.plant)
+    f = first_reading(reader, q)
+    # A position-only reading's rotation entries are stand-ins: F must not weight them.
+    guard = rules.rotation_weighted
+    if guard and reader.position_only:
+        check_position_task(solver.F, solver.name)  # raises
+    best, since = math.inf, 0
+
+    def errors(pose: np.ndarray) -> tuple[float, float]:
+        return float(position_error(target, pose)), float(orientation_error(target, pose))
+
+    it = 0
+    status = "max_iter"
+    while it < rules.max_iter:
+        ep, eo = errors(f)
+        if ep <= tol_p and eo <= tol_o:
+            status = "converged"
+            break
+        if patience:
+            e = max(ep / tol_p, eo / tol_o)
+            if e < best * (1.0 - lockstep.STALL_GAIN):
+                best, since = e, it
+            elif it - since >= patience:
+                status = STALLED
+                break
+        q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
+        it += 1
+        if code != OK:
+            status = stop_status(code)
+            break
+        try:
+            f_new = reader.read(q_new)
+        except MeasurementError as exc:
+            status = f"plant fault: {exc}"
+            break
+        if guard and reader.position_only:
+            check_position_task(solver.F, solver.name)  # raises
+        if f_new is not None:
+            q, f = q_new, f_new
+        if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+            status = OUT_OF_TIME
+            break
+    if status in ("max_iter", OUT_OF_TIME):
+        ep, eo = errors(f)
+        if ep <= tol_p and eo <= tol_o:
+            status = "converged"
+    ep, eo = errors(f)
+    return SolveResult(
+        q=q,
+        position_error=ep,
+        orientation_error=eo,
+        iterations=it,
+        measurements=reader.measurements,
+        status=status,
+    )
+
+
+__all__ = ["CLOCK_EVERY", "OUT_OF_TIME", "STALLED", "CompiledStarts", "StartRules", "generic_start"]
