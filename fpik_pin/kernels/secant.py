@@ -91,7 +91,7 @@ def scratch_size(n: int) -> int:
 
 @inline
 def _vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
-    """The rotation vector of Q (``solvers.secant._vee_log``)."""
+    """The rotation vector of Q (``solvers.so3.vee_log``)."""
     v0 = 0.5 * (q21 - q12)
     v1 = 0.5 * (q02 - q20)
     v2 = 0.5 * (q10 - q01)

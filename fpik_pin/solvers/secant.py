@@ -62,6 +62,7 @@ from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
 from fpik_pin.solvers.cgls import CGLS_RTOL, cgls
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
+from fpik_pin.solvers.so3 import angular_rows, exp_and_left_jacobian, tangent_map, vee_log
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
@@ -90,54 +91,6 @@ def probe_reach(drift: float, noise: float, snr: float) -> float:
     probe adds as much uncertainty as it removes, and probing there would never stop.
     """
     return math.sqrt(2.0 * drift * noise * math.sqrt(1.0 + snr * snr))
-
-
-def _vee_log(Q: np.ndarray) -> np.ndarray:
-    """The rotation vector ω [rad] with exp([ω]x) = Q, for rotations of angle < π."""
-    v = 0.5 * np.array([Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]])
-    s = math.sqrt(float(v @ v))
-    c = 0.5 * (Q[0, 0] + Q[1, 1] + Q[2, 2] - 1.0)
-    if s < 1e-12:
-        return v * (1.0 + s * s / 6.0)
-    return v * (math.atan2(s, c) / s)
-
-
-def _tangent_map(R: np.ndarray) -> np.ndarray:
-    """T (12×6): a twist [v; ω] to the pose12 change [vec_rowmajor([ω]x R); v]."""
-    T = np.zeros((12, 6))
-    T[9:, :3] = np.eye(3)
-    r1, r2, r3 = R
-    # [e1]x R = [0; -r3; r2], [e2]x R = [r3; 0; -r1], [e3]x R = [-r2; r1; 0] (rows).
-    T[3:6, 3], T[6:9, 3] = -r3, r2
-    T[0:3, 4], T[6:9, 4] = r3, -r1
-    T[0:3, 5], T[3:6, 5] = -r2, r1
-    return T
-
-
-def _angular_rows(x: np.ndarray, J12: np.ndarray) -> np.ndarray:
-    """Angular rows of the frame Jacobian from pose12 rows: [ω_i]x = (dR/dq_i) Rᵀ."""
-    R = x[:9].reshape(3, 3)
-    dR = J12[:9].reshape(3, 3, -1)
-    S = np.einsum("ijn,kj->ikn", dR, R)
-    return 0.5 * np.stack((S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]))
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def _exp_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """exp([w]x) and SO(3)'s left Jacobian J_l(w) (d exp(w) = [J_l dw]x exp(w)), closed form."""
-    theta2 = float(w @ w)
-    K = _skew(w)
-    K2 = K @ K
-    if theta2 < 1e-12:
-        return np.eye(3) + K + 0.5 * K2, np.eye(3) + 0.5 * K + K2 / 6.0
-    theta = math.sqrt(theta2)
-    s, c = math.sin(theta), math.cos(theta)
-    R = np.eye(3) + (s / theta) * K + ((1.0 - c) / theta2) * K2
-    Jl = np.eye(3) + ((1.0 - c) / theta2) * K + ((theta - s) / (theta2 * theta)) * K2
-    return R, Jl
 
 
 class SecantSolver(Solver):
@@ -211,7 +164,7 @@ class SecantSolver(Solver):
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         x0, J12 = robot.pose12_and_jacobian12(q0)
-        lin, ang = J12[9:], _angular_rows(x0, J12)
+        lin, ang = J12[9:], angular_rows(x0, J12)
         scale_lin = max(math.sqrt(float(np.mean(lin * lin))), 1e-12)
         scale_ang = max(math.sqrt(float(np.mean(ang * ang))), 1e-12)
         reach = max(1.0, math.sqrt(float(x0[9:] @ x0[9:])))
@@ -289,16 +242,16 @@ class SecantSolver(Solver):
             ang.predict(dq)
         R_m, R_n = measured[:9].reshape(3, 3), x_nom[:9].reshape(3, 3)
         gain = lin.update(measured[9:] - x_nom[9:])
-        ang.update(_vee_log(R_m @ R_n.T))
+        ang.update(vee_log(R_m @ R_n.T))
         return gain
 
     def model(self, x_nom: np.ndarray, J12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(estimated pose12 of the real arm, its 6×n frame Jacobian) from the filters."""
         lin, ang = self._filters
-        E, Jl = _exp_and_left_jacobian(ang.error)
+        E, Jl = exp_and_left_jacobian(ang.error)
         R = E @ x_nom[:9].reshape(3, 3)
         # ω = J_l(e) ė + exp(e) ω̆ for R = exp([e]x) R̆; positions add.
-        J6 = np.vstack((J12[9:] + lin.G, Jl @ ang.G + E @ _angular_rows(x_nom, J12)))
+        J6 = np.vstack((J12[9:] + lin.G, Jl @ ang.G + E @ angular_rows(x_nom, J12)))
         return np.concatenate((R.reshape(9), x_nom[9:] + lin.error)), J6
 
     def _pose_weights(self) -> tuple[float, float]:
@@ -376,7 +329,7 @@ class SecantSolver(Solver):
         estimate, J6 = self.model(x_nom, J12)
         pose = measured if self.raw_reading else estimate
         sf, sw = np.sqrt(self.F), np.sqrt(self.W)
-        A = sf[:, None] * (_tangent_map(pose[:9].reshape(3, 3)) @ J6) * sw
+        A = sf[:, None] * (tangent_map(pose[:9].reshape(3, 3)) @ J6) * sw
         offset = np.zeros(robot.nq)
         probe_amp = 0.0
         if self._probe is not None:
