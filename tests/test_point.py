@@ -3,6 +3,10 @@ within the limits, early exits on stalls, the time budget, and reuse across targ
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -127,6 +131,64 @@ def test_one_point_ik_object_equals_fresh_calls(panda):
         )  # fmt: skip
         assert na == nb and a.status == b.status and a.iterations == b.iterations
         np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_settings_changed_after_construction_take_effect(panda):
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.3)
+    for compiled in (fp.ModelPlant(panda), Sensor(panda)):  # both lanes
+        point = PointIK(panda, compiled, fp.DampedLeastSquaresSolver(mu=1e-8), restarts=0,
+                        tol_position=TOL, tol_orientation=TOL)  # fmt: skip
+        point.max_iter = 2
+        res, _ = point.solve(target, seed)
+        assert res.iterations <= 2 and not res.converged
+        point.max_iter, point.tol_p, point.tol_o = 200, 1e-3, 1e-3
+        loose, _ = point.solve(target, seed)
+        point.tol_p = point.tol_o = TOL
+        tight, _ = point.solve(target, seed)
+        assert loose.converged and tight.converged and loose.iterations < tight.iterations
+
+
+def _same_solve(a, b):
+    assert (a.status, a.iterations, a.measurements) == (b.status, b.iterations, b.measurements)
+    np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_a_plant_or_solver_swapped_after_a_solve_is_the_one_used(panda):
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.3)
+    kw = dict(restarts=0, tol_position=TOL, tol_orientation=TOL, max_iter=50)
+    point = PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
+    point.solve(target, seed)  # builds the compiled workspace
+    for plant, solver in ((Sensor(panda), fp.DampedLeastSquaresSolver(mu=1e-8)),
+                          (fp.ModelPlant(panda), fp.JacobianTransposeSolver()),
+                          (fp.ModelPlant(panda), fp.FPISolver())):  # fmt: skip
+        point.plant, point.solver = plant, solver
+        fresh = PointIK(panda, plant, type(solver)(**solver.params()), **kw)
+        _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
+
+
+_RAISED_MAX_ITER = """
+import numpy as np, fpik_pin as fp
+panda = fp.load_robot("panda")
+seed = panda.middle_configuration()
+target = panda.pose12(panda.random_configuration(np.random.default_rng(3)))
+point = fp.PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8),
+                   restarts=0, max_iter=2)
+point.solve(target, seed)
+point.max_iter = 200
+print(point.solve(target, seed)[0].iterations)
+"""
+
+
+def test_raising_max_iter_after_a_solve_stays_within_the_workspace():
+    # The compiled loop writes a record per iteration unchecked: a workspace sized for the
+    # first max_iter corrupted the heap (glibc's checks abort the process).
+    env = {**os.environ, "MALLOC_CHECK_": "3"}
+    child = subprocess.run([sys.executable, "-c", _RAISED_MAX_ITER], capture_output=True,
+                           text=True, env=env, timeout=120)  # fmt: skip
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert 2 < int(child.stdout.split()[-1]) <= 200
 
 
 def test_bad_point_ik_options(panda):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import time
 from typing import Literal
 
@@ -162,11 +163,15 @@ class PointIK:
         wide = (hi - lo) > 2 * np.pi
         self._lo, self._hi = np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
         self._span = self._hi - self._lo
-        self._rules = StartRules(
-            self.max_iter, self.tol_p, self.tol_o, self.patience, self._rotation_weighted
-        )
         self._compiled_starts = CompiledStarts()
         self.compiled_ok: bool | None = None
+        self._lane_of: tuple = ()
+
+    def _start_rules(self) -> StartRules:
+        # Read at each start, so settings changed after construction take effect.
+        return StartRules(
+            self.max_iter, self.tol_p, self.tol_o, self.patience, self._rotation_weighted
+        )
 
     def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[SolveResult, int]:
         """Point IK toward ``target`` (pose12) from q0, then from random starts.
@@ -243,11 +248,13 @@ class PointIK:
         self.solver.reset(self.robot, q0)
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
-        if self.compiled_ok is None:
-            self.compiled_ok = fast.fusable(run, noise=False)
+        # Settings are public: a robot, plant or solver set after construction is checked anew.
+        lane_of = (self.robot, self.plant, self.solver)
+        if len(self._lane_of) != 3 or any(map(operator.is_not, lane_of, self._lane_of)):
+            self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
         if self.compiled_ok:
-            return self._compiled_starts.run(run, self._rules, deadline)
-        return generic_start(run, self._rules, deadline)
+            return self._compiled_starts.run(run, self._start_rules(), deadline)
+        return generic_start(run, self._start_rules(), deadline)
 
     def _wrapped(self, result: SolveResult) -> SolveResult:
         """A converged result with its revolute joints turned into the limits, or a failure."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from fpik_pin.tracking import fast
 from fpik_pin.tracking.result import SolveResult
 from fpik_pin.tracking.run import Run, commanded, stop_status
 from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
+
+if TYPE_CHECKING:
+    from fpik_pin.solvers.base import CompiledStep
 
 #: Statuses of a start that stalled, or ran out of its time budget.
 STALLED = "stalled"
@@ -64,10 +68,32 @@ class CompiledStarts:
     def __init__(self) -> None:
         self.lane: fast.CompiledLane | None = None
 
+    def _fits(self, run: Run, compiled: CompiledStep, max_iter: int) -> bool:
+        """Whether the workspace built for an earlier start can take this one.
+
+        The kernel writes a record per iteration without bounds checks: a workspace sized for
+        fewer iterations, another kernel or other state sizes would be written out of bounds.
+        """
+        lane = self.lane
+        if lane is None:
+            return False
+        first = lane.runs[0]
+        return (
+            first.robot is run.robot
+            and first.plant is run.plant
+            and first.limits is run.limits
+            and lockstep.kernel_id(compiled.core) == lane.kernel
+            and compiled.par.size == lane.compiled[0].par.size
+            and compiled.state.size == lane.compiled[0].state.size
+            and len(compiled.diag_keys) + 1 == lane.n_diag
+            and max_iter <= lane.total
+        )
+
     def run(self, run: Run, rules: StartRules, deadline: float | None) -> SolveResult:
         """One start of ``run`` (its one target) until ``rules`` or ``deadline`` end it."""
         tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
-        if self.lane is None:
+        compiled = run.solver.compiled_step()
+        if not self._fits(run, compiled, rules.max_iter):
             self.lane = lane = fast.CompiledLane([run])
             compiled = lane.compiled[0]
             at, w = lane.at, lane.W[0]
@@ -75,7 +101,6 @@ class CompiledStarts:
                            w[at["st"] : at["xm"]], w[at["targets"] : at["targets"] + 12])  # fmt: skip
         else:  # the same workspace: a fresh target, q and solver state
             lane = self.lane
-            compiled = run.solver.compiled_step()
             lane.compiled[0] = compiled
             w, (q, par, st, xt) = lane.W[0], self._views
             w[0], w[1] = 1.0, 0.0
