@@ -149,6 +149,30 @@ def test_every_solver_survives_random_drops(nominal, exact, name):
     assert_clean(r)
 
 
+class RaggedPlant:
+    """A plant whose readings after the first are ragged nested lists (a broken driver)."""
+
+    def __init__(self, robot: fp.Robot):
+        self.robot, self.nq, self.calls = robot, robot.nq, 0
+
+    def measure(self, q):
+        self.calls += 1
+        return self.robot.pose12(q) if self.calls == 1 else [[1.0, 2.0], [3.0]]
+
+
+def test_a_ragged_reading_is_a_named_plant_fault(nominal, exact):
+    targets = scenario_targets(nominal, Q0, 3)
+    r = fp.track(nominal, RaggedPlant(exact), targets, Q0, fp.PseudoinverseSolver(), SHORT)
+    assert not r.ok and "not a numeric pose" in r.status
+    tracker = fp.Tracker(nominal)
+    with pytest.raises(fp.MeasurementError, match="not a numeric pose"):
+        tracker.reset(Q0, [[1.0, 2.0], [3.0]])
+    tracker.reset(Q0, exact.pose12(Q0))
+    tracker.step(targets[1])
+    with pytest.raises(fp.MeasurementError, match="not a numeric pose"):
+        tracker.observe([[1.0, 2.0], [3.0]])
+
+
 def test_solve_counts_drops_too(exact):
     plant = FaultyPlant(exact, range(3, 10_000, 3), "nan")
     res = fp.solve(exact, plant, exact.pose12(Q0 + 0.05), Q0)

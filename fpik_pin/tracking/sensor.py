@@ -51,7 +51,7 @@ class Reader:
             raise MeasurementError(
                 f"{type(self.plant).__name__}.measure raised {type(exc).__name__}: {first_line}"
             ) from exc
-        if np.shape(reading) == (3,):
+        if is_position_only(reading):
             self.position_only = True
         f, why = check_reading(reading)
         if f is None:
@@ -99,8 +99,11 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
 
 
 def is_position_only(reading: object) -> bool:
-    """Whether a reading is a position-only one (3 values)."""
-    return np.shape(reading) == (3,)
+    """Whether a reading is a position-only one (3 values); a ragged one is not."""
+    try:
+        return np.shape(reading) == (3,)
+    except ValueError:  # ragged nested sequences: check_reading names them
+        return False
 
 
 def check_position_task(F: np.ndarray, solver_name: str) -> None:
