@@ -143,6 +143,30 @@ def test_a_position_only_plant_needs_a_position_only_task():
     assert tracker.position_only and tracker.step(targets[0]).shape == (6,)
 
 
+def test_a_sensor_that_turns_position_only_mid_run_stops_a_full_pose_task():
+    """Full poses, then 3 values (the marker's orientation lost): a full-pose task must not
+    take the made-up identity rotations as measured (it turned the tool by 1.1 rad, status
+    ok, the orientation errors hidden as NaN)."""
+    ur5 = fp.load_robot("ur5")
+    q0 = ur5.middle_configuration()
+    targets = np.array([ur5.pose12(q0 + 0.01 * k) for k in range(10)])
+
+    class Turning:
+        nq, calls = ur5.nq, 0
+
+        def measure(self, q):
+            self.calls += 1
+            return ur5.pose12(q) if self.calls <= 5 else ur5.pose12(q)[9:]
+
+    schedule = fp.Schedule(first=2, first_points=0, rest=2)
+    r = fp.track(ur5, Turning(), targets, q0, fp.PseudoinverseSolver(), schedule)
+    assert not r.ok and "position-only" in r.status and "grid point 2" in r.status
+    assert len(r.q) == 2 and np.all(np.isfinite(r.orientation_error))
+    free = fp.track(ur5, Turning(), targets, q0, fp.PseudoinverseSolver(F=POSITION_ONLY_F),
+                    schedule)  # fmt: skip
+    assert free.ok and free.position_error.max() <= POSITION_TOL
+
+
 def test_position_only_task_on_a_full_pose_plant():
     """A partial task: F = 0 on the rotation frees it; the position is still reached."""
     ur5 = fp.load_robot("ur5")

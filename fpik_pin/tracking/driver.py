@@ -42,7 +42,7 @@ from fpik_pin.tracking.run import (
     stop_status,
 )
 from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
-from fpik_pin.tracking.sensor import Reader, first_reading
+from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
 
 
 class Outcome(NamedTuple):
@@ -140,6 +140,10 @@ class GenericLane:
         self.infos.append({**tracker.last_info, "grid_index": k})
         try:
             f_new = self.reader.read(command)
+            if self.reader.position_only and not tracker.position_only:
+                # The reading reaches the tracker as a pose12 with a made-up rotation.
+                check_position_task(tracker.solver.F, tracker.solver.name)
+                tracker.position_only = True
         except MeasurementError as exc:  # a plant fault: keep what was tracked, say why
             self.going = False
             return [(0, f"plant fault at grid point {k}: {exc}")]
@@ -173,7 +177,7 @@ class GenericLane:
             self.reader.dropped,
             iq,
             im,
-            self.reader.position_only,
+            self.tracker.position_only,  # a refused position-only reading did not count
         )
 
 
