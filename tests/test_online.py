@@ -128,3 +128,26 @@ def test_a_refused_position_only_reading_does_not_stick_to_the_tracker(nominal, 
     assert position.position_only
     position.reset(Q0, f0)  # the next run's sensor gives full poses
     assert not position.position_only
+
+
+@pytest.mark.parametrize("bad", ["nan", "position-only", "short-q0"])
+def test_a_failed_reset_leaves_no_run_to_step_from(nominal, exact, bad):
+    # After a refused reset the arm is wherever the new run was to start: stepping on from
+    # the earlier run's q would command a jump from a state that is no longer true.
+    plant = fp.ModelPlant(exact)
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver())
+    tracker.reset(Q0, plant.measure(Q0))
+    tracker.observe(plant.measure(tracker.step(nominal.pose12(Q0 + 0.05))))
+    q1 = Q0 - 0.2
+    q0, reading = {
+        "nan": (q1, np.full(12, np.nan)),
+        "position-only": (q1, plant.measure(q1)[9:]),
+        "short-q0": (q1[:3], plant.measure(q1)),
+    }[bad]
+    with pytest.raises(fp.FpikError):
+        tracker.reset(q0, reading)
+    assert tracker.q is None and tracker.measured is None
+    with pytest.raises(fp.ConfigurationError, match="before reset"):
+        tracker.step(nominal.pose12(q1))
+    tracker.reset(q1, plant.measure(q1))  # a good reset starts the new run
+    assert tracker.steps == 0 and tracker.step(nominal.pose12(q1)).shape == (8,)

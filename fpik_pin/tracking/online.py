@@ -110,6 +110,8 @@ class Tracker:
         ``measured`` is a pose12, or a position [m] of a position-only sensor (which needs
         F = 0 on the rotation entries).
 
+        A reset that raises leaves no run: :meth:`step` then raises until a reset succeeds.
+
         Raises:
             ConfigurationError: A bad q0.
             MeasurementError: ``measured`` is not a usable pose12 (a run cannot start
@@ -117,6 +119,7 @@ class Tracker:
         """
         from fpik_pin.exceptions import MeasurementError
 
+        self._stop()  # a refused reset must not leave the earlier run to step on from
         q0 = self.robot.check_q(q0).copy()
         # Each run's own sensor: an earlier run's (or a refused) position-only reading is not kept.
         self.position_only = is_position_only(measured)
@@ -134,6 +137,7 @@ class Tracker:
         """
         from fpik_pin.exceptions import MeasurementError
 
+        self._stop()
         q0 = self.robot.check_q(q0)
         if is_position_only(measured):
             self.position_only = True
@@ -150,6 +154,10 @@ class Tracker:
         self._history: list[tuple[np.ndarray, np.ndarray]] = (
             [(q0.copy(), measured.copy())] if self._record else []
         )
+
+    def _stop(self) -> None:
+        """No run: the state a failed (re)start leaves."""
+        self.q = self.measured = self._pending = None
 
     def step(self, target: np.ndarray, *, checked: bool = False) -> np.ndarray:
         """The next joint command toward ``target`` (pose12), from the last accepted state.
