@@ -151,3 +151,22 @@ def test_a_failed_reset_leaves_no_run_to_step_from(nominal, exact, bad):
         tracker.step(nominal.pose12(q1))
     tracker.reset(q1, plant.measure(q1))  # a good reset starts the new run
     assert tracker.steps == 0 and tracker.step(nominal.pose12(q1)).shape == (8,)
+
+
+@pytest.mark.parametrize("name", ["secant", "fpi"])
+def test_a_solver_reset_for_another_run_stops_the_first_runs_steps(nominal, exact, name):
+    # Measured before: two Trackers on one secant solver tracked to 1e-4 m (4e-9 m apart);
+    # the FPI, reset for a 6-joint arm, commanded made-up values for the paper arm's q7, q8.
+    ur5 = fp.load_robot("ur5")
+    other, q_other = (ur5, ur5.middle_configuration()) if name == "fpi" else (nominal, Q0 + 0.1)
+    solver = fp.make_solver(name)
+    first, second = fp.Tracker(nominal, solver), fp.Tracker(other, solver)
+    first.reset(Q0, exact.pose12(Q0))
+    second.reset(q_other, other.pose12(q_other))
+    with pytest.raises(fp.ConfigurationError, match=r"reset for another run.*deepcopy"):
+        first.step(nominal.pose12(Q0))
+    second.observe(other.pose12(second.step(other.pose12(q_other))))  # the solver's run now
+    first.reset(Q0, exact.pose12(Q0))  # taken back by a reset
+    assert first.step(nominal.pose12(Q0)).shape == (8,)
+    with pytest.raises(fp.ConfigurationError, match="another run"):
+        second.step(other.pose12(q_other))

@@ -183,6 +183,8 @@ class Solver(abc.ABC):
         self.W: np.ndarray | None = None
         self.nq: int | None = None
         self._ready = False
+        #: A new object at every reset: who started a run can tell whether it is still theirs.
+        self.run_token: object | None = None
 
     def reset(self, robot: Robot, q0: np.ndarray) -> None:
         """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state.
@@ -197,6 +199,7 @@ class Solver(abc.ABC):
         self.nq = robot.nq
         self.W = type(self)._declared["W"].sized(self._W_spec, robot.nq)
         self._reset_state(robot, np.asarray(q0, dtype=float))
+        self.run_token = object()
         self._ready = True
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:  # noqa: B027 (optional hook)

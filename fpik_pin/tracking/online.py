@@ -60,8 +60,10 @@ class Tracker:
         robot: The nominal model (the only model the solver sees).
         solver: Default: the pseudoinverse with measured feedback. It holds the run's
             state (a learned model, filters), so two Trackers stepped in turn need a solver
-            each (``copy.deepcopy``): one shared changes both runs (measured: the secant's
-            error 4e-9 m alone, 1e-4 m shared).
+            each (``copy.deepcopy``): one shared changed both runs (measured: the secant's
+            error 4e-9 m alone, 1e-4 m shared; the FPI sized for another arm commanded
+            made-up joint values). :meth:`step` raises once the solver was reset for another
+            run (another Tracker's reset, :func:`~fpik_pin.tracking.track`, point IK).
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
         record: Keep every accepted (q, measurement) pair (:attr:`history`).
@@ -148,6 +150,7 @@ class Tracker:
             check_position_task(self.solver.F, self.solver.name)
         self.q, self.measured = q0, measured
         self._pending = None
+        self._run_token = self.solver.run_token  # another reset of the solver ends this run
         self.steps = 0
         self.dropped = 0
         self.last_info: dict[str, float] = {}
@@ -170,12 +173,20 @@ class Tracker:
             The command q [rad or m] (a copy), within the limits when clamping.
 
         Raises:
+            ConfigurationError: No run (before :meth:`reset`), or the solver was reset for
+                another run since.
             StepRejectedError: The proposal is non-finite or diverged; the state is unchanged.
         """
         from fpik_pin.tracking.run import stop_status
 
         if self.q is None:
             raise ConfigurationError("Tracker.step before reset: call reset(q0, measured) first")
+        if self.solver.run_token is not self._run_token:
+            raise ConfigurationError(
+                f"solver {self.solver.name} was reset for another run since this Tracker's "
+                "reset (a solver holds one run's state): give each Tracker its own solver "
+                "(copy.deepcopy(solver)), or reset this Tracker"
+            )
         if not checked:
             target = check_pose12(target, "target")
         result = self.solver.step(self.robot, self.q, self.measured, target)
