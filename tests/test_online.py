@@ -170,3 +170,17 @@ def test_a_solver_reset_for_another_run_stops_the_first_runs_steps(nominal, exac
     assert first.step(nominal.pose12(Q0)).shape == (8,)
     with pytest.raises(fp.ConfigurationError, match="another run"):
         second.step(other.pose12(q_other))
+
+
+def test_a_view_that_raises_does_not_lose_the_reading(nominal, exact):
+    class Broken:
+        def update(self, q, target, measured):
+            raise RuntimeError("viewer gone")
+
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), view=Broken(), record=True)
+    tracker.reset(Q0, exact.pose12(Q0))
+    q_cmd = tracker.step(nominal.pose12(Q0 + 0.05))
+    with pytest.raises(RuntimeError, match="viewer gone"):
+        tracker.observe(exact.pose12(q_cmd))
+    np.testing.assert_array_equal(tracker.q, q_cmd)  # the arm is there: the next step starts there
+    assert len(tracker.history[0]) == 2

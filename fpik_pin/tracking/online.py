@@ -224,15 +224,15 @@ class Tracker:
             self.position_only = True
         f = None if measured is None else check_reading(measured)[0]
         command, self._pending = self._pending, None
-        if self.view is not None:
-            self.view.update(command, self._target, f)
         if f is None:
             self.dropped += 1
-            return False
-        self.q, self.measured = command, f
-        if self._record:
-            self._history.append((command.copy(), f.copy()))
-        return True
+        else:
+            self.q, self.measured = command, f
+            if self._record:
+                self._history.append((command.copy(), f.copy()))
+        if self.view is not None:  # last: a view that raises leaves the run's state right
+            self.view.update(command, self._target, f)
+        return f is not None
 
     @property
     def history(self) -> tuple[np.ndarray, np.ndarray]:
