@@ -242,3 +242,47 @@ def test_a_run_that_lost_most_readings_names_the_sensor_as_the_remedy(tmp_path, 
     assert code == 1, err
     remedy = err.strip().splitlines()[-1]
     assert remedy.startswith("fpik track: likely remedy: a sensor that delivers its readings (")
+
+
+PLANT_FAULT = """
+import fpik_pin as fp
+
+
+class Stalls:
+    def __init__(self):
+        self.arm, self.nq, self.calls = fp.load_robot("ur5"), 6, 0
+
+    def measure(self, q):
+        self.calls += 1
+        if self.calls > 3:
+            raise TimeoutError("no frame within 50 ms")
+        return self.arm.pose12(q)
+
+
+class LosesOrientation(Stalls):
+    def measure(self, q):
+        self.calls += 1
+        return self.arm.pose12(q)[9:] if self.calls > 3 else self.arm.pose12(q)
+"""
+
+
+@pytest.mark.parametrize(
+    ("plant", "fault", "fix"),
+    [("Stalls", "TimeoutError", "the plant's measure(q)"),
+     ("LosesOrientation", "position-only", "a position-only task, --F 0,0,0,0,0,0,0,0,0,1,1,1")],
+)  # fmt: skip
+def test_a_run_stopped_by_a_plant_fault_names_the_plant_as_the_remedy(
+    plant, fault, fix, tmp_path, capsys
+):
+    # Before: "a smaller step (--solver dls, ...) or a start away from singularities".
+    (tmp_path / "stalls.py").write_text(PLANT_FAULT)
+    code, _, err = _cli(
+        ["track", "--robot", "ur5", "--plant", f"{tmp_path / 'stalls.py'}:{plant}",
+         "--trajectory", "circle:0.05:yz", "--duration", "0.05", "--out", tmp_path / "run",
+         "--no-plots"],
+        capsys,
+    )  # fmt: skip
+    assert code == 1, err
+    failure, remedy = err.strip().splitlines()[-2:]
+    assert "plant fault" in failure and fault in failure
+    assert remedy.startswith(f"fpik track: likely remedy: {fix}")

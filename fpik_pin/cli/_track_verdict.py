@@ -76,6 +76,17 @@ def failure_line(result, m: dict[str, Any]) -> str:
 
 def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
     """The likely fix of a run that missed its tolerance, from what the run shows."""
+    if result.status.startswith("plant fault"):  # the sensor stopped the run, not the solver
+        if "position-only" in result.status:
+            return (
+                "likely remedy: a position-only task, --F 0,0,0,0,0,0,0,0,0,1,1,1 (the plant "
+                "gave readings of 3 values)"
+            )
+        return (
+            "likely remedy: the plant's measure(q): it must return a pose12 (12 values) or a "
+            "position (3), or raise fpik_pin.MeasurementError for a lost reading (counted, "
+            "and the run goes on)"
+        )
     if not result.ok:
         return (
             "likely remedy: a smaller step (--solver dls, or a smaller --gain / --lambda-a) "
