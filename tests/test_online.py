@@ -184,3 +184,13 @@ def test_a_view_that_raises_does_not_lose_the_reading(nominal, exact):
         tracker.observe(exact.pose12(q_cmd))
     np.testing.assert_array_equal(tracker.q, q_cmd)  # the arm is there: the next step starts there
     assert len(tracker.history[0]) == 2
+
+
+def test_start_keeps_its_own_copy_of_q0(nominal, exact):
+    # A controller may read its joints into one buffer that it refills every cycle.
+    solver, buffer = fp.PseudoinverseSolver(), Q0.copy()
+    solver.reset(nominal, buffer)
+    tracker = fp.Tracker(nominal, solver)
+    tracker.start(buffer, exact.pose12(buffer))
+    buffer[:] = 1.0
+    np.testing.assert_array_equal(tracker.q, Q0)

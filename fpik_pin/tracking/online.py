@@ -140,7 +140,7 @@ class Tracker:
         from fpik_pin.exceptions import MeasurementError
 
         self._stop()
-        q0 = self.robot.check_q(q0)
+        q0 = self.robot.check_q(q0).copy()  # the caller may refill its array
         if is_position_only(measured):
             self.position_only = True
         measured, why = check_reading(measured)
