@@ -194,3 +194,53 @@ def test_start_keeps_its_own_copy_of_q0(nominal, exact):
     tracker.start(buffer, exact.pose12(buffer))
     buffer[:] = 1.0
     np.testing.assert_array_equal(tracker.q, Q0)
+
+
+#: A far target's joint change on ur5 [rad]: one pinv step jumped 12.6 rad (limit to limit).
+FAR = np.array([1.2, -0.8, 0.9, 0.7, -1.0, 0.5])
+#: The per-command bound of the max_step tests [rad].
+MAX_STEP = 0.05
+#: sent ± max_step, then minus sent, rounds by an ulp of q [rad].
+ROUNDING = 1e-12
+
+
+def test_max_step_bounds_every_command_change_and_still_reaches_the_target():
+    ur5 = fp.load_robot("ur5")
+    q0 = ur5.middle_configuration()
+    target = ur5.pose12(q0 + FAR)
+    jumps = {}
+    for bound in (None, MAX_STEP):
+        tracker = fp.Tracker(ur5, fp.PseudoinverseSolver(), max_step=bound)
+        tracker.reset(q0, ur5.pose12(q0))
+        sent, jumps[bound] = q0, 0.0
+        for i in range(200):
+            q_cmd = tracker.step(target)
+            jumps[bound] = max(jumps[bound], float(np.abs(q_cmd - sent).max()))
+            assert np.all(q_cmd >= ur5.lower) and np.all(q_cmd <= ur5.upper)
+            tracker.observe(None if i % 5 == 3 else ur5.pose12(q_cmd))  # some lost: still bound
+            sent = q_cmd
+    assert jumps[None] > 1.0 and jumps[MAX_STEP] <= MAX_STEP + ROUNDING
+    assert np.linalg.norm(ur5.pose12(tracker.q)[9:] - target[9:]) < 1e-9
+
+
+def test_max_step_per_joint_and_from_outside_the_limits(nominal, exact):
+    bound = np.linspace(0.01, 0.08, 8)
+    q0 = Q0.copy()
+    q0[0] = nominal.upper[0] + 0.5  # a warm start beyond the limit
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), max_step=bound)
+    tracker.reset(q0, exact.pose12(q0))
+    sent = q0
+    for _ in range(60):
+        q_cmd = tracker.step(nominal.pose12(Q0))
+        assert np.all(np.abs(q_cmd - sent) <= bound + ROUNDING)
+        tracker.observe(exact.pose12(q_cmd))
+        sent = q_cmd
+    assert sent[0] <= nominal.upper[0]  # walked back in, 0.01 rad at a time
+
+
+@pytest.mark.parametrize(
+    "bad", [0.0, -0.1, np.nan, np.inf, True, "0.1", [0.1] * 7, [0.1] * 7 + [0]]
+)
+def test_max_step_must_be_positive_numbers_one_per_joint(nominal, bad):
+    with pytest.raises(fp.ParameterError, match="max_step"):
+        fp.Tracker(nominal, max_step=bad)

@@ -41,6 +41,29 @@ def check_view(view: Any) -> Any:
     return view
 
 
+def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
+    """``max_step``: None, one number > 0, or ``robot.nq`` of them [rad or m], as (nq,) or None.
+
+    Raises:
+        ParameterError: Anything else (not numbers, not finite, not > 0, another count).
+    """
+    if value is None:
+        return None
+    wanted = (
+        f"max_step must be None, a number > 0 [rad or m] or {robot.nq} of them (one per joint: "
+        f"{', '.join(robot.joint_names)})"
+    )
+    if checks.is_real(value):
+        return np.full(robot.nq, checks.real("max_step", value, above=0.0))
+    try:
+        bound = checks.real_array("max_step", value)
+    except ParameterError:
+        raise ParameterError(f"{wanted}, got {value!r:.60}") from None
+    if bound.shape != (robot.nq,) or not np.all(np.isfinite(bound)) or not np.all(bound > 0):
+        raise ParameterError(f"{wanted}, got {value!r:.60}")
+    return bound.copy()
+
+
 class StepRejectedError(FpikError):
     """The solver proposed a q that the commit rule refuses (non-finite, or diverged).
 
@@ -67,6 +90,12 @@ class Tracker:
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
         record: Keep every accepted (q, measurement) pair (:attr:`history`).
+        max_step: None (default: no bound), or the largest change of a joint between two
+            consecutive commands [rad or m]: one number for every joint, or one per joint.
+            Each command is moved toward the solver's (clamped) proposal by at most this
+            from the last command sent (q0 after a reset), whether its reading came or not:
+            a bound on the commanded joint speed, max_step / the loop's period. Off the limits
+            at q0, commands go back into them by at most max_step at a time.
         view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
             a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
@@ -84,6 +113,7 @@ class Tracker:
         *,
         joint_limits: str = "clamp",
         record: bool = False,
+        max_step: Any = None,
         view: Any = None,
     ):
         from fpik_pin.tracking.run import check_joint_limits
@@ -98,6 +128,7 @@ class Tracker:
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
+        self.max_step = check_max_step(max_step, robot)
         self.view = check_view(view)
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
@@ -150,6 +181,7 @@ class Tracker:
             check_position_task(self.solver.F, self.solver.name)
         self.q, self.measured = q0, measured
         self._pending = None
+        self._sent = q0.copy()  # the last command: where the arm is asked to be
         self._run_token = self.solver.run_token  # another reset of the solver ends this run
         self.steps = 0
         self.dropped = 0
@@ -170,7 +202,8 @@ class Tracker:
             checked: The target was validated already (the driver checks a trajectory once).
 
         Returns:
-            The command q [rad or m] (a copy), within the limits when clamping.
+            The command q [rad or m] (a copy), within the limits when clamping, and within
+            ``max_step`` of the last command when given.
 
         Raises:
             ConfigurationError: No run (before :meth:`reset`), or the solver was reset for
@@ -200,6 +233,11 @@ class Tracker:
         code, norm = commit_proposal(proposal, self.q, self._limits, self._clamp, command)
         if code != OK:
             raise StepRejectedError(stop_status(code), code)
+        if self.max_step is not None:
+            # From the last command (the arm's goal even when its reading was lost).
+            np.clip(command, self._sent - self.max_step, self._sent + self.max_step, out=command)
+            norm = float(np.linalg.norm(command - self.q))
+        self._sent = command.copy()
         self.steps += 1
         self.last_info = {**result.info, "step_norm": norm}
         self._pending = command
@@ -244,4 +282,4 @@ class Tracker:
         return np.array(qs).reshape(-1, n), np.array(fs).reshape(-1, 12)
 
 
-__all__ = ["StepRejectedError", "Tracker", "check_view"]
+__all__ = ["StepRejectedError", "Tracker", "check_max_step", "check_view"]
