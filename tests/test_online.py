@@ -244,3 +244,22 @@ def test_max_step_per_joint_and_from_outside_the_limits(nominal, exact):
 def test_max_step_must_be_positive_numbers_one_per_joint(nominal, bad):
     with pytest.raises(fp.ParameterError, match="max_step"):
         fp.Tracker(nominal, max_step=bad)
+
+
+def test_max_lost_raises_once_the_sensor_stops_delivering(nominal, exact):
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), max_lost=2)
+    tracker.reset(Q0, exact.pose12(Q0))
+    target = nominal.pose12(Q0 + 0.02)
+    lost = [None, np.full(12, np.nan), None, None, None]
+    for i, reading in enumerate(lost):  # two lost, one good (i = 2), two lost
+        q_cmd = tracker.step(target)
+        tracker.observe(exact.pose12(q_cmd) if i == 2 else reading)
+    assert tracker.lost_in_a_row == 2 and tracker.dropped == 4
+    held = tracker.q.copy()
+    tracker.step(target)
+    with pytest.raises(fp.MeasurementError, match=r"3 readings lost in a row.*max_lost = 2"):
+        tracker.observe(None)
+    np.testing.assert_array_equal(tracker.q, held)  # the last accepted state, still
+    assert tracker.dropped == 5
+    with pytest.raises(fp.ParameterError, match="max_lost"):
+        fp.Tracker(nominal, max_lost=-1)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import ConfigurationError, FpikError, ParameterError
+from fpik_pin.exceptions import ConfigurationError, FpikError, MeasurementError, ParameterError
 from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
@@ -96,6 +96,10 @@ class Tracker:
             from the last command sent (q0 after a reset), whether its reading came or not:
             a bound on the commanded joint speed, max_step / the loop's period. Off the limits
             at q0, commands go back into them by at most max_step at a time.
+        max_lost: None (default: a run goes on through any number of lost readings, from its
+            last accepted state), or how many readings in a row may be lost: :meth:`observe`
+            raises a :class:`~fpik_pin.exceptions.MeasurementError` on the one after (0: on
+            any lost reading). A watchdog on a sensor that stopped delivering.
         view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
             a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
@@ -103,6 +107,7 @@ class Tracker:
         q: The last q whose measurement was accepted [rad or m].
         measured: That measurement, pose12.
         steps: Commands issued. dropped: Readings lost (None, non-finite, not a rotation).
+        lost_in_a_row: Readings lost since the last accepted one.
         last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
     """
 
@@ -114,6 +119,7 @@ class Tracker:
         joint_limits: str = "clamp",
         record: bool = False,
         max_step: Any = None,
+        max_lost: int | None = None,
         view: Any = None,
     ):
         from fpik_pin.tracking.run import check_joint_limits
@@ -129,6 +135,7 @@ class Tracker:
         self._clamp = joint_limits == "clamp"
         self._record = checks.flag("record", record)
         self.max_step = check_max_step(max_step, robot)
+        self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
         self.view = check_view(view)
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
@@ -150,8 +157,6 @@ class Tracker:
             MeasurementError: ``measured`` is not a usable pose12 (a run cannot start
                 without one).
         """
-        from fpik_pin.exceptions import MeasurementError
-
         self._stop()  # a refused reset must not leave the earlier run to step on from
         q0 = self.robot.check_q(q0).copy()
         # Each run's own sensor: an earlier run's (or a refused) position-only reading is not kept.
@@ -168,8 +173,6 @@ class Tracker:
         Raises:
             ConfigurationError: A bad q0. MeasurementError: ``measured`` is not a usable reading.
         """
-        from fpik_pin.exceptions import MeasurementError
-
         self._stop()
         q0 = self.robot.check_q(q0).copy()  # the caller may refill its array
         if is_position_only(measured):
@@ -185,6 +188,7 @@ class Tracker:
         self._run_token = self.solver.run_token  # another reset of the solver ends this run
         self.steps = 0
         self.dropped = 0
+        self.lost_in_a_row = 0
         self.last_info: dict[str, float] = {}
         self._history: list[tuple[np.ndarray, np.ndarray]] = (
             [(q0.copy(), measured.copy())] if self._record else []
@@ -253,23 +257,32 @@ class Tracker:
             Whether the reading was accepted.
 
         Raises:
-            MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading).
+            MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading), or
+                more than ``max_lost`` readings lost in a row (the reading is counted first).
         """
         if self._pending is None:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
         if is_position_only(measured) and not self.position_only:
             check_position_task(self.solver.F, self.solver.name)  # refused: nothing changes
             self.position_only = True
-        f = None if measured is None else check_reading(measured)[0]
+        f, why = check_reading(measured)
         command, self._pending = self._pending, None
         if f is None:
             self.dropped += 1
+            self.lost_in_a_row += 1
         else:
+            self.lost_in_a_row = 0
             self.q, self.measured = command, f
             if self._record:
                 self._history.append((command.copy(), f.copy()))
         if self.view is not None:  # last: a view that raises leaves the run's state right
             self.view.update(command, self._target, f)
+        if self.max_lost is not None and self.lost_in_a_row > self.max_lost:
+            raise MeasurementError(
+                f"{self.lost_in_a_row} readings lost in a row (the last: {why}), more than "
+                f"max_lost = {self.max_lost}: the sensor has stopped delivering; the tracker "
+                "holds the state of its last accepted reading"
+            )
         return f is not None
 
     @property
