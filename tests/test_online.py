@@ -263,3 +263,57 @@ def test_max_lost_raises_once_the_sensor_stops_delivering(nominal, exact):
     assert tracker.dropped == 5
     with pytest.raises(fp.ParameterError, match="max_lost"):
         fp.Tracker(nominal, max_lost=-1)
+
+
+class SlowSensor:
+    """A sensor with a new frame every ``period`` loop steps, its last frame in between."""
+
+    def __init__(self, robot, q0, period=2.5):
+        self.robot, self.period, self.calls = robot, period, 0
+        self.frame, self.frame_number = robot.pose12(q0), 0
+
+    def read(self, q):
+        number = int(self.calls / self.period) + 1
+        self.calls += 1
+        if number != self.frame_number:
+            self.frame, self.frame_number = self.robot.pose12(q), number
+        return self.frame.copy()
+
+
+#: Measured with a frame every 2.5 steps, 2 steps a grid point: dropped repeats, 7.4e-3 m.
+SLOW_SENSOR_TOL = 1e-2
+
+
+def test_repeated_drop_loses_a_slow_sensors_repeated_frames(nominal, exact):
+    targets = scenario1_targets(nominal, 60)
+    worst = {}
+    for mode in ("accept", "drop"):
+        tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), repeated=mode)
+        tracker.reset(Q0, exact.pose12(Q0))
+        sensor, worst[mode] = SlowSensor(exact, Q0), 0.0
+        for k, target in enumerate(targets):
+            for _ in range(2):
+                tracker.observe(sensor.read(tracker.step(target)))
+            if k >= 20:
+                error = np.linalg.norm(exact.pose12(tracker.q)[9:] - target[9:])
+                worst[mode] = max(worst[mode], error)
+    assert worst["accept"] > 1.0 and worst["drop"] <= SLOW_SENSOR_TOL
+    assert "repeated" in tracker.last_drop and tracker.dropped > 0
+
+
+def test_repeated_drop_keeps_a_still_arms_readings_and_watches_a_frozen_sensor(nominal, exact):
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), repeated="drop", max_lost=3)
+    tracker.reset(Q0, exact.pose12(Q0))
+    for _ in range(40):  # converged on a reachable target: the same reading is the true one
+        tracker.observe(exact.pose12(tracker.step(exact.pose12(Q0))))
+    assert tracker.dropped == 0
+    frozen = tracker.measured.copy()
+    q_cmd = tracker.step(exact.pose12(Q0 + 1e-12))  # a move below a reading's resolution
+    assert 0 < np.abs(q_cmd - tracker.q).max() <= fp.tracking.online.REPEATED_MOVE
+    assert tracker.observe(frozen)
+    with pytest.raises(fp.MeasurementError, match=r"4 readings lost in a row.*repeated"):
+        for _ in range(4):
+            tracker.step(exact.pose12(Q0 + 0.05))
+            tracker.observe(frozen)
+    with pytest.raises(fp.ParameterError, match="repeated"):
+        fp.Tracker(nominal, repeated="skip")

@@ -41,6 +41,12 @@ def check_view(view: Any) -> Any:
     return view
 
 
+#: What a Tracker does with a reading that repeats the last accepted one (see ``repeated``).
+REPEATED: tuple[str, ...] = ("accept", "drop")
+#: A joint move [rad or m] that changes a pose by far more than a reading's rounding.
+REPEATED_MOVE = 1e-9
+
+
 def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
     """``max_step``: None, one number > 0, or ``robot.nq`` of them [rad or m], as (nq,) or None.
 
@@ -100,6 +106,12 @@ class Tracker:
             last accepted state), or how many readings in a row may be lost: :meth:`observe`
             raises a :class:`~fpik_pin.exceptions.MeasurementError` on the one after (0: on
             any lost reading). A watchdog on a sensor that stopped delivering.
+        repeated: ``"accept"`` (default) or ``"drop"``: a reading equal, bit for bit, to the
+            last accepted one although the command moved (some joint by more than
+            :data:`REPEATED_MOVE`) is then lost: a sensor slower than the loop that hands out
+            its last frame again. Taken as the pose at the new command, such frames wrecked the
+            run (a frame every 2.5 steps: pinv's error grew to 27 m on the paper arm, 7 mm when
+            dropped). A real sensor's noise makes two true readings differ.
         view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
             a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
@@ -107,7 +119,8 @@ class Tracker:
         q: The last q whose measurement was accepted [rad or m].
         measured: That measurement, pose12.
         steps: Commands issued. dropped: Readings lost (None, non-finite, not a rotation).
-        lost_in_a_row: Readings lost since the last accepted one.
+        lost_in_a_row: Readings lost since the last accepted one. last_drop: Why the last
+            reading was lost ("" before any).
         last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
     """
 
@@ -120,6 +133,7 @@ class Tracker:
         record: bool = False,
         max_step: Any = None,
         max_lost: int | None = None,
+        repeated: str = "accept",
         view: Any = None,
     ):
         from fpik_pin.tracking.run import check_joint_limits
@@ -136,6 +150,7 @@ class Tracker:
         self._record = checks.flag("record", record)
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
+        self.repeated = checks.choice("repeated", repeated, REPEATED)
         self.view = check_view(view)
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
@@ -189,6 +204,7 @@ class Tracker:
         self.steps = 0
         self.dropped = 0
         self.lost_in_a_row = 0
+        self.last_drop = ""
         self.last_info: dict[str, float] = {}
         self._history: list[tuple[np.ndarray, np.ndarray]] = (
             [(q0.copy(), measured.copy())] if self._record else []
@@ -267,7 +283,10 @@ class Tracker:
             self.position_only = True
         f, why = check_reading(measured)
         command, self._pending = self._pending, None
+        if f is not None and self.repeated == "drop" and self._repeats(f, command):
+            f, why = None, "it repeated the last accepted reading while the command moved"
         if f is None:
+            self.last_drop = why
             self.dropped += 1
             self.lost_in_a_row += 1
         else:
@@ -285,6 +304,12 @@ class Tracker:
             )
         return f is not None
 
+    def _repeats(self, f: np.ndarray, command: np.ndarray) -> bool:
+        """Whether f is the last accepted reading again, at a command that moved."""
+        return bool(
+            np.array_equal(f, self.measured) and np.max(np.abs(command - self.q)) > REPEATED_MOVE
+        )
+
     @property
     def history(self) -> tuple[np.ndarray, np.ndarray]:
         """Every accepted (q, measured) pair so far: shapes (M, nq) and (M, 12)."""
@@ -295,4 +320,11 @@ class Tracker:
         return np.array(qs).reshape(-1, n), np.array(fs).reshape(-1, 12)
 
 
-__all__ = ["StepRejectedError", "Tracker", "check_max_step", "check_view"]
+__all__ = [
+    "REPEATED",
+    "REPEATED_MOVE",
+    "StepRejectedError",
+    "Tracker",
+    "check_max_step",
+    "check_view",
+]
