@@ -317,3 +317,32 @@ def test_repeated_drop_keeps_a_still_arms_readings_and_watches_a_frozen_sensor(n
             tracker.observe(frozen)
     with pytest.raises(fp.ParameterError, match="repeated"):
         fp.Tracker(nominal, repeated="skip")
+
+
+def test_a_reset_warns_of_joints_the_clamp_leaves_free():
+    import io
+    import warnings
+
+    import yourdfpy
+
+    from tests.helpers import chain_urdf
+
+    xml = chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 1, 0])],
+                     tool=[0.2, 0, 0])  # fmt: skip
+    urdf = yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=False, load_meshes=False)
+    urdf.robot.joints[0].limit.lower = urdf.robot.joints[0].limit.upper = None  # "[0, 0]"
+    arm = fp.Robot.from_urdf_string(urdf.write_xml_string().decode())
+    q0 = np.array([0.3, 0.2])
+    with pytest.warns(UserWarning, match=r"j1 .*no range in the URDF.*not clamped"):
+        fp.Tracker(arm).reset(q0, arm.pose12(q0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fp.Tracker(arm, joint_limits="ignore").reset(q0, arm.pose12(q0))
+        fp.track(
+            arm,
+            fp.ModelPlant(arm),
+            arm.pose12(q0)[None],
+            q0,
+            fp.PseudoinverseSolver(),
+            fp.Schedule(first=2, first_points=1, rest=2),
+        )  # fmt: skip (its result says so)

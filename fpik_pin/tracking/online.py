@@ -15,6 +15,7 @@ generic lane is built on it; a real control loop uses it directly::
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -136,7 +137,7 @@ class Tracker:
         repeated: str = "accept",
         view: Any = None,
     ):
-        from fpik_pin.tracking.run import check_joint_limits
+        from fpik_pin.tracking.run import check_joint_limits, rangeless_joints
 
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
@@ -147,6 +148,8 @@ class Tracker:
         self.joint_limits = joint_limits
         self._limits = check_joint_limits(joint_limits, robot)
         self._clamp = joint_limits == "clamp"
+        #: Joints whose URDF range is empty: clamping leaves them free (reset warns once).
+        self._free = rangeless_joints(robot) if self._clamp else []
         self._record = checks.flag("record", record)
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
@@ -166,6 +169,7 @@ class Tracker:
         F = 0 on the rotation entries).
 
         A reset that raises leaves no run: :meth:`step` then raises until a reset succeeds.
+        The first one warns (UserWarning) of joints the clamp leaves free (no URDF range).
 
         Raises:
             ConfigurationError: A bad q0.
@@ -181,6 +185,14 @@ class Tracker:
             raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
         self.solver.reset(self.robot, q0)
         self.start(q0, f)
+        if self._free:  # once: track's results say it in their warnings instead
+            warnings.warn(
+                f"joints {', '.join(self._free)} of {self.robot.name} have no range in the "
+                "URDF (lower >= upper): not clamped",
+                UserWarning,
+                stacklevel=2,
+            )
+            self._free = []
 
     def start(self, q0: np.ndarray, measured: np.ndarray) -> None:
         """:meth:`reset` for a solver already reset at q0 and a checked first reading.
