@@ -240,6 +240,49 @@ def test_wrap_returns_a_q_within_the_limits_when_no_start_converged(name):
         assert res.position_error == pytest.approx(np.linalg.norm(reached[9:] - target[9:]))
 
 
+class LosesTheLast(Sensor):
+    """Loses (``mode``) the reading with call number ``last``."""
+
+    def __init__(self, robot, last, mode):
+        super().__init__(robot)
+        self.last, self.mode = last, mode
+
+    def measure(self, q):
+        x = super().measure(q)
+        if self.calls != self.last:
+            return x
+        if self.mode == "nan":
+            return np.full(12, np.nan)
+        if self.mode == "lost":
+            raise fp.MeasurementError("marker occluded")
+        raise TimeoutError("no frame within 50 ms")
+
+
+@pytest.mark.parametrize("mode", ["nan", "lost", "fault"])
+def test_wrap_measures_the_moved_q_through_the_sensor_rules(mode):
+    # The errors of a q moved into the limits come from one more reading: lost, it gave NaN
+    # errors (or a raw MeasurementError), a plant fault a raw TimeoutError.
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    unreachable = ur5.pose12(ur5.middle_configuration())
+    unreachable[9:] += 5.0
+    start = ur5.middle_configuration()
+    start[2] = 4.0  # beyond the elbow's ±π [rad]: the unconverged result is moved into it
+    counting = Sensor(ur5)
+    kwargs = dict(tol_position=TOL, tol_orientation=TOL, max_iter=3, joint_limits="wrap")
+    PointIK(ur5, counting, fp.PseudoinverseSolver(), **kwargs).solve(unreachable, start)
+    plant = LosesTheLast(ur5, counting.calls, mode)  # the reading at the moved q
+    point = PointIK(ur5, plant, fp.PseudoinverseSolver(), **kwargs)
+    if mode == "fault":
+        with pytest.raises(fp.MeasurementError, match="TimeoutError"):
+            point.solve(unreachable, start)
+        return
+    res, _ = point.solve(unreachable, start)
+    assert np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper)
+    reached = ur5.pose12(res.q)  # read again: the errors are those of the returned q
+    assert res.position_error == pytest.approx(np.linalg.norm(reached[9:] - unreachable[9:]))
+    assert res.measurements == plant.calls
+
+
 def test_an_unknown_point_ik_limit_mode_lists_the_valid_ones(panda):
     with pytest.raises(ParameterError, match="ignore, clamp, wrap"):
         PointIK(panda, fp.ModelPlant(panda), joint_limits="soft")

@@ -21,7 +21,7 @@ from typing import Literal
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
+from fpik_pin.exceptions import MeasurementError, ParameterError
 from fpik_pin.kernels.common import WRAP_MOVED, WRAP_OUTSIDE, pose12_ok, wrap_turns
 from fpik_pin.plant import Plant
 from fpik_pin.pose import ORTHONORMAL_TOL, check_pose12, orientation_error, position_error
@@ -37,6 +37,7 @@ from fpik_pin.tracking.point_loop import (
 from fpik_pin.tracking.result import SolveResult
 from fpik_pin.tracking.run import Run, check_inputs, check_joint_limits
 from fpik_pin.tracking.schedule import MAX_ITERATIONS
+from fpik_pin.tracking.sensor import Reader
 
 #: At most this many extra starts (each draws a configuration and runs up to max_iter).
 MAX_RESTARTS = 10**6
@@ -74,6 +75,8 @@ def _check_budget(value: object) -> float | None:
 
 #: Status of a start whose solution lies outside the joint limits.
 OUTSIDE = "outside the joint limits"
+#: Readings taken at a result moved into the limits before its errors count as unknown.
+MOVED_READS = 5
 #: Point IK's joint-limit mode that wraps converged revolute joints into their limits.
 WRAP = "wrap"
 POINT_LIMITS = ("ignore", "clamp", WRAP)
@@ -217,12 +220,24 @@ class PointIK:
         return self._measured_at(result, moved)
 
     def _measured_at(self, result: SolveResult, q: np.ndarray) -> SolveResult:
-        """The result moved to q, with its errors measured there (one more measurement)."""
-        f = self.plant.measure(q)
+        """The result moved to q, its errors measured there (a lost reading taken again).
+
+        Raises:
+            MeasurementError: A plant fault, or :data:`MOVED_READS` readings lost.
+        """
+        reader = Reader(self.plant)
+        f = None
+        while f is None and reader.measurements < MOVED_READS:
+            f = reader.read(q)
+        if f is None:
+            raise MeasurementError(
+                f"the reading at the result moved into the joint limits was lost "
+                f"{MOVED_READS} times (the last: {reader.last_drop}); its errors are unknown"
+            )
         return dataclasses.replace(
             result, q=q, position_error=float(position_error(self.target_now, f)),
             orientation_error=float(orientation_error(self.target_now, f)),
-            measurements=result.measurements + 1,
+            measurements=result.measurements + reader.measurements,
         )  # fmt: skip
 
     def _start(self, target, q0, deadline) -> SolveResult:
