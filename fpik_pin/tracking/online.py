@@ -2,8 +2,10 @@
 
 :class:`Tracker` carries what one run needs between two sensor readings: the solver and its
 state, the last accepted (q, measurement) pair, the commit rule (finite, divergence, joint
-limits), lost readings and, optionally, a record of every accepted pair. The tracking driver's
-generic lane is built on it; a real control loop uses it directly::
+limits), lost readings and, optionally, a bound on each command's change (``max_step``), a
+watchdog on lost readings (``max_lost``), repeated frames counted as lost (``repeated``) and a
+record of every accepted pair. The tracking driver's generic lane is built on it; a real
+control loop uses it directly::
 
     tracker = fp.Tracker(robot, fp.PseudoinverseSolver())
     tracker.reset(q0, sensor.read())
