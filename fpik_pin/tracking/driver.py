@@ -80,6 +80,10 @@ class Lane(Protocol):
         """Grid point k is done: keep every live run's q and measured pose."""
         ...
 
+    def outcome(self, b: int) -> Outcome:
+        """Run b's recorded arrays, diagnostics and counts."""
+        ...
+
 
 def iterate_point(lane: Lane, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
     """``count`` iterations of ``lane`` at grid point k, or fewer when no run is left.
@@ -94,10 +98,6 @@ def iterate_point(lane: Lane, i: int, k: int, count: int) -> tuple[int, list[tup
             break
         i += 1
     return i, stopped
-
-    def outcome(self, b: int) -> Outcome:
-        """Run b's recorded arrays, diagnostics and counts."""
-        ...
 
 
 class GenericLane:
