@@ -346,3 +346,35 @@ def test_a_reset_warns_of_joints_the_clamp_leaves_free():
             fp.PseudoinverseSolver(),
             fp.Schedule(first=2, first_points=1, rest=2),
         )  # fmt: skip (its result says so)
+
+
+def test_a_continuous_joint_may_wind_on_past_the_divergence_bound():
+    # A tool roll that follows a turning target winds up: 1e4 rad at 12.5 rad/s is 13 min.
+    from fpik_pin.kernels.common import DIVERGED_Q
+    from fpik_pin.solvers.base import StepResult
+    from tests.helpers import chain_urdf
+
+    z, y = [0, 0, 1], [0, 1, 0]
+    joints = [("revolute", [0, 0, 0.1], z), ("revolute", [0, 0, 0.3], y),
+              ("revolute", [0, 0, 0.3], y), ("continuous", [0, 0, 0.1], z)]  # fmt: skip
+    arm = fp.Robot.from_urdf_string(chain_urdf(joints, tool=np.array([0.05, 0, 0.05])))
+    q0 = np.array([0.1, 0.3, 0.5, DIVERGED_Q - 0.2])  # after a long run
+    roll = np.array([0.0, 0.0, 0.0, 1.0])  # the continuous joint
+    tracker = fp.Tracker(arm, fp.PseudoinverseSolver())
+    tracker.reset(q0, arm.pose12(q0))
+    for k in range(1, 9):
+        for _ in range(3):
+            tracker.observe(arm.pose12(tracker.step(arm.pose12(q0 + roll * 0.05 * k))))
+    assert tracker.q[3] > DIVERGED_Q
+    np.testing.assert_allclose(arm.pose12(tracker.q), arm.pose12(q0 + roll * 0.4), atol=1e-9)
+
+    class Spin(fp.Solver):
+        name = "spin"
+
+        def step(self, robot, q, measured, target):
+            return StepResult(q + roll * 2 * DIVERGED_Q)  # a step that blew up
+
+    tracker = fp.Tracker(arm, Spin())
+    tracker.reset(q0, arm.pose12(q0))
+    with pytest.raises(fp.StepRejectedError, match="diverged"):
+        tracker.step(arm.pose12(q0))

@@ -44,6 +44,8 @@ def check_view(view: Any) -> Any:
     return view
 
 
+#: A whole turn of a continuous joint [rad].
+TURN = 2.0 * np.pi
 #: What a Tracker does with a reading that repeats the last accepted one (see ``repeated``).
 REPEATED: tuple[str, ...] = ("accept", "drop")
 #: A joint move [rad or m] that changes a pose by far more than a reading's rounding.
@@ -152,6 +154,9 @@ class Tracker:
         self._clamp = joint_limits == "clamp"
         #: Joints whose URDF range is empty: clamping leaves them free (reset warns once).
         self._free = rangeless_joints(robot) if self._clamp else []
+        #: Continuous joints wind on without bound: divergence is judged on their step.
+        turning = np.array([kind == "continuous" for kind in robot.joint_types])
+        self._turning = turning if turning.any() else None
         self._record = checks.flag("record", record)
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
@@ -242,7 +247,9 @@ class Tracker:
         Raises:
             ConfigurationError: No run (before :meth:`reset`), or the solver was reset for
                 another run since.
-            StepRejectedError: The proposal is non-finite or diverged; the state is unchanged.
+            StepRejectedError: The proposal is non-finite or diverged (beyond ±DIVERGED_Q; a
+                continuous joint's angle less whole turns, so it may wind on); the state is
+                unchanged.
         """
         from fpik_pin.tracking.run import stop_status
 
@@ -264,7 +271,14 @@ class Tracker:
                 f"expected {self.q.shape}"
             )
         command = np.empty_like(self.q)
-        code, norm = commit_proposal(proposal, self.q, self._limits, self._clamp, command)
+        if self._turning is None:
+            code, norm = commit_proposal(proposal, self.q, self._limits, self._clamp, command)
+        else:  # the rule on angles less q's whole turns (their limits are ±inf: no clamp)
+            turns = np.where(self._turning, TURN * np.round(self.q / TURN), 0.0)
+            code, norm = commit_proposal(
+                proposal - turns, self.q - turns, self._limits, self._clamp, command
+            )
+            command += turns
         if code != OK:
             raise StepRejectedError(stop_status(code), code)
         if self.max_step is not None:
