@@ -167,6 +167,27 @@ def test_a_sensor_that_turns_position_only_mid_run_stops_a_full_pose_task():
     assert free.ok and free.position_error.max() <= POSITION_TOL
 
 
+def test_open_loop_on_a_position_only_plant_tells_no_orientation_error():
+    # Before: 3.0-3.1 rad, the tool's orientation against the readings' stand-in identity.
+    ur5 = fp.load_robot("ur5")
+    q0 = ur5.middle_configuration()
+
+    class Marker:
+        nq = ur5.nq
+
+        def measure(self, q):
+            return ur5.pose12(q)[9:]
+
+        def true_pose(self, q):
+            return ur5.pose12(q)[9:]
+
+    targets = np.array([ur5.pose12(q0 + 0.01 * k) for k in range(5)])
+    r = fp.track_open_loop(ur5, Marker(), targets, q0, schedule=fp.Schedule(first=20, rest=20))
+    assert np.all(np.isnan(r.orientation_error)) and np.all(np.isnan(r.true_orientation_error))
+    assert np.all(np.isnan(r.orientation_error_frobenius))
+    assert r.position_error.max() <= POSITION_TOL
+
+
 def test_position_only_task_on_a_full_pose_plant():
     """A partial task: F = 0 on the rotation frees it; the position is still reached."""
     ur5 = fp.load_robot("ur5")

@@ -395,6 +395,9 @@ def track_open_loop(
     if truth is not None:
         result.true_position_error = position_error(result.targets, truth)
         result.true_orientation_error = orientation_error(result.targets, truth)
+    if reader.position_only:  # as in track: the readings had no rotation to judge
+        for name in ("orientation_error", "orientation_error_frobenius", "true_orientation_error"):
+            setattr(result, name, np.full_like(getattr(result, name), np.nan))
     result.measurements = reader.measurements
     result.dropped = reader.dropped
     result.solver = f"open-loop-{solver.name}"
