@@ -391,3 +391,14 @@ def test_position_only_readings_need_a_position_only_task(panda):
         panda, _PositionSensor(panda), target, q0, fp.PseudoinverseSolver(F=POSITION_ONLY_F)
     )
     assert res.converged and res.position_error <= TOL
+
+
+def test_position_only_readings_tell_no_orientation_error(panda):
+    # Before: the angle to the readings' stand-in identity rotation (2.9 rad; the tool was
+    # 0.23 rad off on ur5), reported as the result's orientation error.
+    target = _targets(panda, 1)[0]
+    solver = fp.PseudoinverseSolver(F=POSITION_ONLY_F)
+    res = solve(panda, _PositionSensor(panda), target, panda.middle_configuration(), solver)
+    assert res.converged and res.position_error <= TOL and np.isnan(res.orientation_error)
+    full = solve(panda, Sensor(panda), target, panda.middle_configuration(), solver)
+    assert full.converged and np.isfinite(full.orientation_error)

@@ -181,7 +181,8 @@ class PointIK:
 
         Returns:
             (the first converged result, or the one with the smallest position error when
-            none converged; the number of starts used).
+            none converged; the number of starts used). Its orientation error is NaN when
+            the readings were positions only: nothing measured it.
         """
         target = np.asarray(target, dtype=float)
         if target.shape != (12,) or not pose12_ok(target, ORTHONORMAL_TOL):
@@ -234,10 +235,10 @@ class PointIK:
                 f"the reading at the result moved into the joint limits was lost "
                 f"{MOVED_READS} times (the last: {reader.last_drop}); its errors are unknown"
             )
+        eo = math.nan if reader.position_only else float(orientation_error(self.target_now, f))
         return dataclasses.replace(
             result, q=q, position_error=float(position_error(self.target_now, f)),
-            orientation_error=float(orientation_error(self.target_now, f)),
-            measurements=result.measurements + reader.measurements,
+            orientation_error=eo, measurements=result.measurements + reader.measurements,
         )  # fmt: skip
 
     def _start(self, target, q0, deadline) -> SolveResult:
@@ -279,8 +280,10 @@ class PointIK:
             if where == WRAP_MOVED:
                 # The same pose to rounding: measured again, so the errors are at this q.
                 moved_result = self._measured_at(result, moved)
-                ok = (moved_result.position_error <= self.tol_p
-                      and moved_result.orientation_error <= self.tol_o)  # fmt: skip
+                ok = (
+                    moved_result.position_error <= self.tol_p
+                    and not moved_result.orientation_error > self.tol_o
+                )  # fmt: skip (NaN: not measured)
                 return dataclasses.replace(moved_result, status="converged" if ok else "max_iter")
             return result
         return dataclasses.replace(result, status=OUTSIDE)

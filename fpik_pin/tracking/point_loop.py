@@ -211,7 +211,8 @@ def generic_start(run: Run, rules: StartRules, deadline: float | None) -> SolveR
     return SolveResult(
         q=q,
         position_error=ep,
-        orientation_error=eo,
+        # Position-only readings' rotations are stand-ins: nothing measured the orientation.
+        orientation_error=math.nan if reader.position_only else eo,
         iterations=it,
         measurements=reader.measurements,
         status=status,
