@@ -130,6 +130,29 @@ def test_a_refused_position_only_reading_does_not_stick_to_the_tracker(nominal, 
     assert not position.position_only
 
 
+def test_a_position_only_task_takes_position_targets(nominal, exact):
+    plant = fp.ModelPlant(exact)
+    targets = scenario1_targets(nominal, 6)
+    a = fp.Tracker(nominal, fp.PseudoinverseSolver(F=POSITION_ONLY_F))
+    b = fp.Tracker(nominal, fp.PseudoinverseSolver(F=POSITION_ONLY_F))
+    for tracker in (a, b):
+        tracker.reset(Q0, plant.measure(Q0)[9:])
+    turned = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]).ravel()
+    for target in targets:  # the rotation of a pose12 target is not read: any one will do
+        qa, qb = a.step(target[9:]), b.step(np.concatenate((turned, target[9:])))
+        np.testing.assert_array_equal(qa, qb)
+        a.observe(plant.measure(qa)[9:])
+        b.observe(plant.measure(qb)[9:])
+    full = fp.Tracker(nominal, fp.PseudoinverseSolver())
+    full.reset(Q0, plant.measure(Q0))
+    with pytest.raises(fp.ParameterError, match=r"position-only target.*F = 0"):
+        full.step(targets[1][9:])
+    with pytest.raises(fp.ParameterError, match="finite"):
+        a.step([0.1, np.nan, 0.2])
+    with pytest.raises(fp.ParameterError):
+        a.step(["a", "b", "c"])
+
+
 @pytest.mark.parametrize("bad", ["nan", "position-only", "short-q0"])
 def test_a_failed_reset_leaves_no_run_to_step_from(nominal, exact, bad):
     # After a refused reset the arm is wherever the new run was to start: stepping on from

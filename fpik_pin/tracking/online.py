@@ -233,11 +233,27 @@ class Tracker:
         """No run: the state a failed (re)start leaves."""
         self.q = self.measured = self._pending = None
 
+    def _checked_target(self, target: np.ndarray) -> np.ndarray:
+        """A checked pose12 target; a position-only one gets a stand-in identity rotation."""
+        if np.shape(target) != (3,):
+            return check_pose12(target, "target")
+        if np.any(np.asarray(self.solver.F)[:9] != 0):
+            raise ParameterError(
+                f"a position-only target (3 values) needs a solver that weights no rotation "
+                f"entry, but {self.solver.name}'s F does: give it F = 0 on the 9 rotation "
+                "entries (F=[0]*9+[1]*3), or a pose12 target"
+            )
+        position = checks.real_array("target", target)
+        if not np.isfinite(position).all():
+            raise ParameterError(f"target must be finite, got {position.tolist()}")
+        return np.concatenate((np.eye(3).ravel(), position))
+
     def step(self, target: np.ndarray, *, checked: bool = False) -> np.ndarray:
         """The next joint command toward ``target`` (pose12), from the last accepted state.
 
         Args:
-            target: The target pose x^N, pose12.
+            target: The target pose x^N, pose12; or a position only (3 values [m]) when the
+                solver's F weights no rotation entry.
             checked: The target was validated already (the driver checks a trajectory once).
 
         Returns:
@@ -247,6 +263,8 @@ class Tracker:
         Raises:
             ConfigurationError: No run (before :meth:`reset`), or the solver was reset for
                 another run since.
+            ParameterError: A target that is not a pose12, or a position-only target for a
+                solver whose F weights the rotation.
             StepRejectedError: The proposal is non-finite or diverged (beyond ±DIVERGED_Q; a
                 continuous joint's angle less whole turns, so it may wind on); the state is
                 unchanged.
@@ -262,7 +280,7 @@ class Tracker:
                 "(copy.deepcopy(solver)), or reset this Tracker"
             )
         if not checked:
-            target = check_pose12(target, "target")
+            target = self._checked_target(target)
         result = self.solver.step(self.robot, self.q, self.measured, target)
         proposal = np.ascontiguousarray(result.q, dtype=float)
         if proposal.shape != self.q.shape:
