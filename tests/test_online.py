@@ -130,6 +130,21 @@ def test_a_refused_position_only_reading_does_not_stick_to_the_tracker(nominal, 
     assert not position.position_only
 
 
+def test_a_bounded_record_keeps_the_last_pairs(nominal, exact):
+    targets = scenario1_targets(nominal, 4)
+    every = _loop(fp.Tracker(nominal, fp.PseudoinverseSolver(), record=True),
+                  fp.ModelPlant(exact), targets, lose=(2, 5))  # fmt: skip
+    last = _loop(fp.Tracker(nominal, fp.PseudoinverseSolver(), record=4),
+                 fp.ModelPlant(exact), targets, lose=(2, 5))  # fmt: skip
+    (qa, fa), (qb, fb) = every.history, last.history
+    assert len(qa) == 1 + 12 - 2 and qb.shape == (4, 8) and fb.shape == (4, 12)
+    np.testing.assert_array_equal(qb, qa[-4:])
+    np.testing.assert_array_equal(fb, fa[-4:])
+    for bad in (0, -1, 2.5, "4"):
+        with pytest.raises(fp.ParameterError, match="record"):
+            fp.Tracker(nominal, fp.PseudoinverseSolver(), record=bad)
+
+
 def test_a_position_only_task_takes_position_targets(nominal, exact):
     plant = fp.ModelPlant(exact)
     targets = scenario1_targets(nominal, 6)

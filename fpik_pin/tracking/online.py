@@ -18,6 +18,7 @@ control loop uses it directly::
 from __future__ import annotations
 
 import warnings
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -100,7 +101,9 @@ class Tracker:
             run (another Tracker's reset, :func:`~fpik_pin.tracking.track`, point IK).
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
-        record: Keep every accepted (q, measurement) pair (:attr:`history`).
+        record: Keep every accepted (q, measurement) pair (:attr:`history`): True, about
+            0.2 KB a pair, without bound (a loop at 1 kHz: 0.7 GB an hour); or a whole number
+            N >= 1, the last N pairs only.
         max_step: None (default: no bound), or the largest change of a joint between two
             consecutive commands [rad or m]: one number for every joint, or one per joint.
             Each command is moved toward the solver's (clamped) proposal by at most this
@@ -135,7 +138,7 @@ class Tracker:
         solver: Solver | None = None,
         *,
         joint_limits: str = "clamp",
-        record: bool = False,
+        record: bool | int = False,
         max_step: Any = None,
         max_lost: int | None = None,
         repeated: str = "accept",
@@ -157,7 +160,10 @@ class Tracker:
         #: Continuous joints wind on without bound: divergence is judged on their step.
         turning = np.array([kind == "continuous" for kind in robot.joint_types])
         self._turning = turning if turning.any() else None
-        self._record = checks.flag("record", record)
+        # True: every pair; N: the last N (a long-running loop's memory stays bounded).
+        self._record = (
+            bool(record) if isinstance(record, bool) else checks.whole("record", record, 1)
+        )
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
         self.repeated = checks.choice("repeated", repeated, REPEATED)
@@ -225,9 +231,10 @@ class Tracker:
         self.lost_in_a_row = 0
         self.last_drop = ""
         self.last_info: dict[str, float] = {}
-        self._history: list[tuple[np.ndarray, np.ndarray]] = (
-            [(q0.copy(), measured.copy())] if self._record else []
-        )
+        keep = None if self._record is True else self._record or None
+        self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=keep)
+        if self._record:
+            self._history.append((q0.copy(), measured.copy()))
 
     def _stop(self) -> None:
         """No run: the state a failed (re)start leaves."""
@@ -358,7 +365,10 @@ class Tracker:
 
     @property
     def history(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every accepted (q, measured) pair so far: shapes (M, nq) and (M, 12)."""
+        """The accepted (q, measured) pairs kept: shapes (M, nq) and (M, 12).
+
+        Every pair since the reset, or the last ``record`` of them.
+        """
         n = self.robot.nq
         if not self._history:
             return np.zeros((0, n)), np.zeros((0, 12))
