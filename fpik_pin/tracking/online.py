@@ -101,9 +101,9 @@ class Tracker:
             run (another Tracker's reset, :func:`~fpik_pin.tracking.track`, point IK).
         joint_limits: ``"clamp"`` (default: every command is clamped into the URDF limits) or
             ``"ignore"``.
-        record: Keep every accepted (q, measurement) pair (:attr:`history`): True, about
-            0.45 KB a pair (8 joints), without bound (a loop at 1 kHz: 1.6 GB an hour); or a whole number
-            N >= 1, the last N pairs only.
+        record: Keep the accepted (q, measurement) pairs (:attr:`history`): True, every one,
+            about 0.45 KB a pair (8 joints) without bound (a loop at 1 kHz: 1.6 GB an hour);
+            or a whole number N >= 1, the last N pairs only.
         max_step: None (default: no bound), or the largest change of a joint between two
             consecutive commands [rad or m]: one number for every joint, or one per joint.
             Each command is moved toward the solver's (clamped) proposal by at most this
