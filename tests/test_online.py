@@ -11,6 +11,9 @@ from tests.helpers import Q0, Sensor, scenario1_targets
 
 #: The same numbers as track's generic lane (it is built on the Tracker).
 SAME_TOL = 0.0
+#: A one-step-late sensor's readings paired with their joint values: tracking error [m]
+#: left at the end of a slow path (lag of one step, not drift).
+LATE_TOL = 1e-2
 
 
 def _loop(tracker, plant, targets, per_point=3, lose=()):
@@ -128,6 +131,45 @@ def test_a_refused_position_only_reading_does_not_stick_to_the_tracker(nominal, 
     assert position.position_only
     position.reset(Q0, f0)  # the next run's sensor gives full poses
     assert not position.position_only
+
+
+def _late_loop(tracker, plant, targets, pair):
+    """A sensor one step late: each reading is the pose at the command before the last."""
+    tracker.reset(Q0, plant.measure(Q0))
+    before = Q0.copy()
+    for target in targets:
+        for _ in range(3):
+            q_cmd = tracker.step(target)
+            tracker.observe(plant.measure(before), **({"at": before} if pair else {}))
+            before = q_cmd
+    return float(np.linalg.norm(plant.measure(q_cmd)[9:] - targets[-1][9:]))
+
+
+@pytest.mark.parametrize("name", ["pinv", "secant"])
+def test_a_late_reading_paired_with_its_joint_values_keeps_tracking(nominal, exact, name):
+    targets = scenario1_targets(nominal, 80)
+    plant = fp.ModelPlant(exact)
+    paired = _late_loop(fp.Tracker(nominal, fp.make_solver(name)), plant, targets, True)
+    taken_as_now = _late_loop(fp.Tracker(nominal, fp.make_solver(name)), plant, targets, False)
+    assert paired < LATE_TOL < taken_as_now
+
+
+def test_observe_at_is_checked(nominal, exact):
+    plant = fp.ModelPlant(exact)
+    tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), record=True)
+    tracker.reset(Q0, plant.measure(Q0))
+    tracker.step(nominal.pose12(Q0 + 0.01))
+    with pytest.raises(fp.ConfigurationError, match="8 joint values"):
+        tracker.observe(plant.measure(Q0), at=Q0[:3])
+    with pytest.raises(fp.ConfigurationError, match="at must"):
+        tracker.observe(plant.measure(Q0), at=["x"] * 8)
+    assert not tracker.observe(plant.measure(Q0), at=np.full(8, np.nan))  # lost, not raised
+    assert "joint values" in tracker.last_drop
+    at = Q0 + 0.002
+    tracker.step(nominal.pose12(Q0 + 0.01))
+    assert tracker.observe(plant.measure(at), at=at)
+    np.testing.assert_array_equal(tracker.q, at)
+    np.testing.assert_array_equal(tracker.history[0][-1], at)
 
 
 def test_a_bounded_record_keeps_the_last_pairs(nominal, exact):

@@ -317,10 +317,19 @@ class Tracker:
         self._target = target
         return command.copy()
 
-    def observe(self, measured: Any) -> bool:
-        """The reading taken at the last command: accepted, or lost (None or unusable).
+    def observe(self, measured: Any, at: np.ndarray | None = None) -> bool:
+        """The reading taken after the last command: accepted, or lost (None or unusable).
 
         A lost reading keeps the last accepted state, so the next step starts from it.
+
+        Args:
+            measured: The reading: a pose12, or a position (3 values [m]); None when lost.
+            at: The joint values [rad or m] the reading was taken at, when they are not the
+                last command's: the encoders' at the sensor's timestamp, or the earlier
+                command a late reading belongs to. The next step starts from this pair; a
+                reading paired with a command it does not belong to (a sensor one step
+                late) makes the solvers' feedback wrong, and they drift away. Non-finite
+                values lose the reading.
 
         Returns:
             Whether the reading was accepted.
@@ -328,15 +337,19 @@ class Tracker:
         Raises:
             MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading), or
                 more than ``max_lost`` readings lost in a row (the reading is counted first).
+            ConfigurationError: ``at`` of another size than the arm's q.
         """
         if self._pending is None:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
         if is_position_only(measured) and not self.position_only:
             check_position_task(self.solver.F, self.solver.name)  # refused: nothing changes
             self.position_only = True
+        q_at = self._pending if at is None else self._reading_q(at)
         f, why = check_reading(measured)
-        command, self._pending = self._pending, None
-        if f is not None and self.repeated == "drop" and self._repeats(f, command):
+        self._pending = None
+        if f is not None and not np.isfinite(q_at).all():
+            f, why = None, "the joint values it was taken at were not finite"
+        if f is not None and self.repeated == "drop" and self._repeats(f, q_at):
             f, why = None, "it repeated the last accepted reading while the command moved"
         if f is None:
             self.last_drop = why
@@ -344,11 +357,11 @@ class Tracker:
             self.lost_in_a_row += 1
         else:
             self.lost_in_a_row = 0
-            self.q, self.measured = command, f
+            self.q, self.measured = q_at, f
             if self._record:
-                self._history.append((command.copy(), f.copy()))
+                self._history.append((q_at.copy(), f.copy()))
         if self.view is not None:  # last: a view that raises leaves the run's state right
-            self.view.update(command, self._target, f)
+            self.view.update(q_at, self._target, f)
         if self.max_lost is not None and self.lost_in_a_row > self.max_lost:
             raise MeasurementError(
                 f"{self.lost_in_a_row} readings lost in a row (the last: {why}), more than "
@@ -356,6 +369,15 @@ class Tracker:
                 "holds the state of its last accepted reading"
             )
         return f is not None
+
+    def _reading_q(self, at: Any) -> np.ndarray:
+        """``at`` as a copy of the arm's q (see :meth:`observe`)."""
+        q = checks.real_array("at", at, ConfigurationError).astype(float, copy=True)
+        if q.shape != self.q.shape:
+            raise ConfigurationError(
+                f"at must hold the arm's {self.q.size} joint values, got shape {q.shape}"
+            )
+        return q
 
     def _repeats(self, f: np.ndarray, command: np.ndarray) -> bool:
         """Whether f is the last accepted reading again, at a command that moved."""
