@@ -7,13 +7,17 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.sensors import POSITION_ONLY_F
-from tests.helpers import Q0, Sensor, scenario1_targets
+from tests.helpers import Q0, Sensor, chain_urdf, scenario1_targets
 
 #: The same numbers as track's generic lane (it is built on the Tracker).
 SAME_TOL = 0.0
 #: A one-step-late sensor's readings paired with their joint values: tracking error [m]
 #: left at the end of a slow path (lag of one step, not drift).
 LATE_TOL = 1e-2
+#: How far [rad] a half-metre glitch taken as a reading throws pinv's next commands at least.
+GLITCH_MOVE = 0.05
+#: Rounding in the lever-arm bound's check [m].
+BOUND_TOL = 1e-12
 
 
 def _loop(tracker, plant, targets, per_point=3, lose=()):
@@ -170,6 +174,66 @@ def test_observe_at_is_checked(nominal, exact):
     assert tracker.observe(plant.measure(at), at=at)
     np.testing.assert_array_equal(tracker.q, at)
     np.testing.assert_array_equal(tracker.history[0][-1], at)
+
+
+class _Glitching:
+    """The exact arm, but some readings' positions are off by half a metre (a marker swap)."""
+
+    def __init__(self, robot, at):
+        self.plant, self.at, self.i = fp.ModelPlant(robot), set(at), -1
+        self.nq = robot.nq
+
+    def measure(self, q):
+        self.i += 1
+        f = self.plant.measure(q)
+        if self.i in self.at:
+            f[9:] += [0.5, 0.0, 0.0]
+        return f
+
+
+def test_lever_arms_bound_the_tool_move(nominal):
+    from fpik_pin.tracking.online import lever_arms
+
+    slider = fp.Robot.from_urdf_string(chain_urdf(
+        [("revolute", [0, 0, 0.1], [0, 0, 1]), ("prismatic", [0.2, 0, 0], [1, 0, 0]),
+         ("revolute", [0.3, 0, 0], [0, 1, 0]), ("prismatic", [0, 0, 0.1], [0, 0, 1])],
+        tool=np.array([0.1, 0.0, 0.05])))  # fmt: skip
+    rng = np.random.default_rng(5)
+    for robot in (nominal, fp.load_robot("ur5"), slider):
+        lever = lever_arms(robot)
+        for _ in range(200):
+            q0, q1 = robot.random_configuration(rng), robot.random_configuration(rng)
+            moved = np.linalg.norm(robot.pose12(q1)[9:] - robot.pose12(q0)[9:])
+            assert moved <= np.abs(q1 - q0) @ lever + BOUND_TOL
+
+
+def test_max_innovation_drops_readings_far_from_their_prediction(nominal, exact):
+    targets = scenario1_targets(nominal, 8)
+    glitches = (9, 13, 14, 20)  # after the first steps' large moves
+
+    def run(plant, lose=(), **options):
+        tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), record=True, **options)
+        tracker.reset(Q0, plant.measure(Q0))
+        i = 0
+        for target in targets:
+            for _ in range(3):
+                q_cmd = tracker.step(target)
+                tracker.observe(None if i in lose else plant.measure(q_cmd))
+                i += 1
+        return tracker
+
+    gated = run(_Glitching(exact, [g + 1 for g in glitches]), max_innovation=0.05)
+    lost = run(fp.ModelPlant(exact), lose=glitches)
+    assert gated.dropped == len(glitches) and "farther than the arm can" in gated.last_drop
+    np.testing.assert_array_equal(gated.history[0], lost.history[0])
+    clean = run(fp.ModelPlant(exact), max_innovation=0.05)  # no good reading is refused
+    assert clean.dropped == 0
+    np.testing.assert_array_equal(clean.history[0], run(fp.ModelPlant(exact)).history[0])
+    taken = run(_Glitching(exact, [g + 1 for g in glitches]))  # each glitch throws q off
+    assert taken.dropped == 0 and np.abs(taken.history[0] - clean.history[0]).max() > GLITCH_MOVE
+    for bad in (0, -1.0, np.inf, "0.1", True):
+        with pytest.raises(fp.ParameterError, match="max_innovation"):
+            fp.Tracker(nominal, max_innovation=bad)
 
 
 def test_a_bounded_record_keeps_the_last_pairs(nominal, exact):

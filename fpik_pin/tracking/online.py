@@ -88,6 +88,29 @@ class StepRejectedError(FpikError):
         self.code = code
 
 
+#: Relative slack on the nominal link lengths in ``max_innovation``'s bound (a real arm's
+#: links differ from the model's by far less).
+LINK_SLACK = 0.1
+
+
+def lever_arms(robot: Robot) -> np.ndarray:
+    """Per joint, the most the tool moves per unit of that joint's motion [m/rad or m/m].
+
+    A revolute joint's: the chain's length from its origin to the end-effector frame (joint
+    origins to the frame, plus the travel of the prismatic joints beyond it), which bounds
+    the frame's distance from its axis at any q. A prismatic joint's: 1.
+    """
+    points = robot.joint_positions(robot.neutral())
+    segments = np.linalg.norm(np.diff(points, axis=0), axis=1)  # joint i to i + 1, last to frame
+    travel = np.array([
+        max(abs(lo), abs(hi)) if kind == "prismatic" else 0.0
+        for kind, lo, hi in zip(robot.joint_types, robot.lower, robot.upper, strict=True)
+    ])  # fmt: skip
+    beyond = np.cumsum(segments[::-1])[::-1] + np.cumsum(travel[::-1])[::-1] - travel
+    prismatic = np.array([kind == "prismatic" for kind in robot.joint_types])
+    return np.where(prismatic, 1.0, beyond)
+
+
 class Tracker:
     """One run's state between sensor readings (see the module doc for the loop).
 
@@ -120,6 +143,14 @@ class Tracker:
             its last frame again. Taken as the pose at the new command, such frames wrecked the
             run (a frame every 2.5 steps: pinv's error grew to 27 m on the paper arm, 7 mm when
             dropped). A real sensor's noise makes two true readings differ.
+        max_innovation: None (default: any finite reading with a rotation is taken), or a
+            distance [m]: a reading whose position moved from the last accepted one by more
+            than this plus the farthest the tool can move between their joint values is lost
+            (a marker swap or a reflection in a motion-capture system). The farthest move is
+            a bound from the nominal model's link lengths, with :data:`LINK_SLACK` on them:
+            the sum over joints of each joint's change times the chain's length beyond it
+            (its travel, for a prismatic joint), so it does not trust the model's directions
+            and a large step never locks the loop out. Set it above the sensor's noise.
         view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
             a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
@@ -142,6 +173,7 @@ class Tracker:
         max_step: Any = None,
         max_lost: int | None = None,
         repeated: str = "accept",
+        max_innovation: float | None = None,
         view: Any = None,
     ):
         from fpik_pin.tracking.run import check_joint_limits, rangeless_joints
@@ -167,6 +199,12 @@ class Tracker:
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
         self.repeated = checks.choice("repeated", repeated, REPEATED)
+        self._lever: np.ndarray | None = None
+        self.max_innovation = (
+            None
+            if max_innovation is None
+            else checks.real("max_innovation", max_innovation, above=0)
+        )
         self.view = check_view(view)
         self._target: np.ndarray | None = None
         #: Readings are positions only (3 values): the task must not weight the rotation.
@@ -351,6 +389,14 @@ class Tracker:
             f, why = None, "the joint values it was taken at were not finite"
         if f is not None and self.repeated == "drop" and self._repeats(f, q_at):
             f, why = None, "it repeated the last accepted reading while the command moved"
+        if f is not None and self.max_innovation is not None:
+            off = self._innovation(f, q_at)
+            if not off <= self.max_innovation:
+                why = (
+                    f"its position moved {off:.3g} m farther than the arm can between the two "
+                    f"readings' joint values, more than max_innovation = {self.max_innovation:g} m"
+                )
+                f = None
         if f is None:
             self.last_drop = why
             self.dropped += 1
@@ -369,6 +415,15 @@ class Tracker:
                 "holds the state of its last accepted reading"
             )
         return f is not None
+
+    def _innovation(self, f: np.ndarray, q_at: np.ndarray) -> float:
+        """How far [m] f's position moved beyond the farthest the tool can between the two q."""
+        if self._lever is None:
+            self._lever = lever_arms(self.robot) * (1.0 + LINK_SLACK)
+        moved = np.abs(q_at - self.q)
+        # inf * 0 is NaN: a joint beyond an unbounded prismatic one counts only when it moved.
+        farthest = float(np.sum(moved * self._lever, where=moved > 0))
+        return float(np.linalg.norm(f[9:] - self.measured[9:])) - farthest
 
     def _reading_q(self, at: Any) -> np.ndarray:
         """``at`` as a copy of the arm's q (see :meth:`observe`)."""
