@@ -55,8 +55,9 @@ def real(
     above: float | None = None,
     least: float | None = None,
     most: float | None = None,
+    below: float | None = None,
 ) -> float:
-    """``value`` as a float, checked: a finite real number > above, >= least, <= most.
+    """``value`` as a float, checked: a finite real number > above, >= least, <= most, < below.
 
     Raises:
         ParameterError: Not a real number (a bool, a string, complex), not finite, or out of
@@ -65,6 +66,7 @@ def real(
     parts = [f"> {above:g}"] if above is not None else []
     parts += [f">= {least:g}"] if least is not None else []
     parts += [f"<= {most:g}"] if most is not None else []
+    parts += [f"< {below:g}"] if below is not None else []
     wanted = f"a finite number{' ' + ' and '.join(parts) if parts else ''}"
     try:
         v = float(value) if is_real(value) else math.nan
@@ -76,6 +78,7 @@ def real(
         (above is not None and not v > above)
         or (least is not None and v < least)
         or (most is not None and v > most)
+        or (below is not None and not v < below)
     ):
         raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
     return v

@@ -188,7 +188,7 @@ CASES = [
     Case("run-all-workers-zero", lambda: run_all([], workers=0), ParameterError,
          "workers must be a whole number >= 1, got 0"),
     Case("excitation-poses-huge", lambda: excitation_poses(chain(), 10**11), ParameterError,
-         "n must be an integer from 1 to 100000, got 100000000000"),
+         r"n must be a whole number >= 1 and <= 100000, got 100000000000"),
     Case("excitation-pool-huge", lambda: excitation_poses(chain(), 10, "d-optimal",
          candidates=10**9), ParameterError, "the d-optimal pool would have 1000000000"),
     Case("viz-max-frames-float", lambda: viz.animation_frames(10, 2.5), ParameterError,

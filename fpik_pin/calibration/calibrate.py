@@ -142,12 +142,7 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
 
 
 def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        h = float(holdout)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"holdout must be a fraction in [0, 1), got {holdout!r}") from exc
-    if not (0.0 <= h < 1.0):
-        raise ParameterError(f"holdout must be a fraction in [0, 1), got {holdout}")
+    h = checks.real("holdout", holdout, least=0.0, below=1.0)
     count = round(h * n)
     if h > 0 and count == 0:
         count = 1

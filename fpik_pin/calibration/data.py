@@ -20,7 +20,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.calibration.identification import Samples
-from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError, ResultFileError
+from fpik_pin.exceptions import ConfigurationError, PoseError, ResultFileError
 from fpik_pin.pose import ORTHONORMAL_TOL
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -30,16 +30,6 @@ MEASURES = ("pose", "position")
 #: The smallest noise std [m or rad] the residuals may be weighted by: below the rounding of a
 #: pose in double precision, and 1/σ² of a far smaller σ overflows the least squares.
 SIGMA_MIN = 1e-15
-
-
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number >= {SIGMA_MIN:g}, got {value!r}") from exc
-    if not (np.isfinite(v) and v >= SIGMA_MIN):
-        raise ParameterError(f"{name} must be a finite number >= {SIGMA_MIN:g}, got {value}")
-    return v
 
 
 def check_samples(
@@ -67,8 +57,10 @@ def check_samples(
         PoseError: measured of the wrong shape, length, non-finite, or not rotations.
         ParameterError: An unknown measure or a bad noise level.
     """
-    sp = _positive("sigma_position", sigma_position)
-    sr = _positive("sigma_rotation", sigma_rotation)
+    sp = checks.real("sigma_position", sigma_position, least=SIGMA_MIN)
+    sr = checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN)
+    if measure is not None:
+        checks.choice("measure", measure, MEASURES)
     Q = checks.real_array("q", q, ConfigurationError)  # text, complex, bools: refused
     X = checks.real_array("measured", measured, PoseError)
     if Q.ndim != 2 or Q.shape[1] != robot.nq:
@@ -83,8 +75,6 @@ def check_samples(
         raise PoseError(f"q has {len(Q)} rows but measured has {len(X)}; they must pair up")
     if measure is None:
         measure = "pose" if X.shape[1] == 12 else "position"
-    if measure not in MEASURES:
-        raise ParameterError(f"measure {measure!r} unknown; choose one of {', '.join(MEASURES)}")
     if measure == "pose" and X.shape[1] != 12:
         raise PoseError("measure='pose' needs (N, 12) pose12 rows; these are positions only")
     for name, arr in (("q", Q), ("measured", X)):

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.calibration.data import SIGMA_MIN
+from fpik_pin.calibration.data import MEASURES, SIGMA_MIN
 from fpik_pin.calibration.identification import Samples, regressor
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
 from fpik_pin.calibration.reduction import RANK_TOL, select_columns
@@ -280,24 +280,20 @@ def excitation_poses(
         ParameterError: Bad n, method, measure, pool size, starts or noise levels.
     """
     checks.robot("robot", robot)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_POSES:
-        raise ParameterError(f"n must be an integer from 1 to {MAX_POSES}, got {n!r}")
-    if method not in EXCITATION_METHODS:
-        raise ParameterError(
-            f"excitation method {method!r} unknown; methods: {', '.join(EXCITATION_METHODS)}"
-        )
-    if measure not in ("pose", "position"):
-        raise ParameterError(f"measure {measure!r} unknown; choose pose or position")
+    n = checks.whole("n", n, 1, MAX_POSES)
+    checks.choice("method", method, EXCITATION_METHODS)
+    checks.choice("measure", measure, MEASURES)
     checks.real("sigma_position", sigma_position, least=SIGMA_MIN)
     checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN)
-    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-        raise ParameterError(f"starts must be an integer >= 1, got {starts!r}")
+    starts = checks.whole("starts", starts, 1)
+    if rng is not None:
+        checks.generator("rng", rng)
     rng = rng if rng is not None else np.random.default_rng(0)
     if method == "random":
         return np.array([robot.random_configuration(rng) for _ in range(n)])
-    size = candidates if candidates is not None else max(POOL_PER_POSE * n, POOL_MIN)
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < n:
-        raise ParameterError(f"candidates must be an integer >= n = {n}, got {candidates!r}")
+    size = max(POOL_PER_POSE * n, POOL_MIN)
+    if candidates is not None:
+        size = checks.whole("candidates", candidates, n)
     if size > MAX_POOL:  # the pool's regressors are held at once: bounded before they are made
         raise ParameterError(
             f"the {method} pool would have {size} candidates; at most {MAX_POOL} (fewer poses "

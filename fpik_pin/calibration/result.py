@@ -18,10 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import atomic, checks
-from fpik_pin.calibration.data import MEASURES
+from fpik_pin.calibration.data import MEASURES, SIGMA_MIN
 from fpik_pin.calibration.parameters import GROUPS
 from fpik_pin.calibration.urdf import corrected_urdf
-from fpik_pin.exceptions import ResultFileError
+from fpik_pin.exceptions import ParameterError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
 from fpik_pin.robot import Robot
 
@@ -396,6 +396,11 @@ def _inconsistent(kw: dict[str, Any]) -> str:
         return f"groups must be among {', '.join(GROUPS)}, got {str(kw['groups'])[:60]}"
     if kw["measure"] not in MEASURES:
         return f"measure must be one of {', '.join(MEASURES)}, got {kw['measure'][:40]!r}"
+    for key in ("sigma_position", "sigma_rotation"):
+        try:
+            checks.real(key, kw[key], least=SIGMA_MIN)
+        except ParameterError as exc:  # the noise stds weigh every statistic of the result
+            return str(exc)
     for key, shape in (
         ("joint_corrections", (nq, 6)),
         ("tool_correction", (6,)),

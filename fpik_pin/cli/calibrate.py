@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from fpik_pin import atomic
+from fpik_pin.calibration.data import SIGMA_MIN
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
     add_model_options,
     bounded_int,
     check_outputs_spare_inputs,
+    finite_float,
     info,
     jsonable,
     load_models,
@@ -62,6 +64,22 @@ examples:
   fpik calibrate --urdf arm.urdf --data run1.npz run2.npz --holdout 0.2 -o arm_calibrated.urdf
   fpik calibrate --study --out calibration_study/
 """
+
+
+def _fraction(text: str) -> float:
+    """An argparse type: a finite number in [0, 1)."""
+    value = finite_float(text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be >= 0 and < 1")
+    return value
+
+
+def _noise_std(text: str) -> float:
+    """An argparse type: a finite number >= SIGMA_MIN (the residuals are weighted by 1/σ²)."""
+    value = finite_float(text)
+    if not value >= SIGMA_MIN:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be >= {SIGMA_MIN:g}")
+    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -124,20 +142,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--sigma-position",
-        type=positive_float,
+        type=_noise_std,
         metavar="M",
         help="position noise std of the data [m] (default: --noise-position when simulating "
         "with noise, else 1e-4)",
     )
     g.add_argument(
         "--sigma-rotation",
-        type=positive_float,
+        type=_noise_std,
         metavar="RAD",
         help="rotation noise std [rad] (default: --noise-rotation when simulating, else 1e-4)",
     )
     g.add_argument(
         "--holdout",
-        type=float,
+        type=_fraction,
         default=0.0,
         metavar="FRAC",
         help="fraction of the samples kept out of the fit to validate it (default 0)",
@@ -206,6 +224,12 @@ def run(args: argparse.Namespace) -> int:
     nominal = models.nominal
     sp = _sigma(args, args.sigma_position, args.noise_position)
     sr = _sigma(args, args.sigma_rotation, args.noise_rotation)
+    for flag, value in (("position", sp), ("rotation", sr)):
+        if value < SIGMA_MIN:  # the simulated noise, taken as the noise std of the data
+            raise ParameterError(
+                f"--noise-{flag} {value:g} is below {SIGMA_MIN:g}, so the data's noise std "
+                f"(--sigma-{flag}, by default --noise-{flag}) would be too; give --sigma-{flag}"
+            )
     if args.data is not None:
         if models.exact_kind not in ("nominal", "paper"):
             raise ParameterError("--exact/--perturb-seed simulate data: use them with --excite")

@@ -1,0 +1,143 @@
+"""Calibration's bad inputs: one-line errors of the package's own kinds, through the public seams.
+
+fp.calibrate, fp.excitation_poses, CalibrationResult.load and ``fpik calibrate`` refuse what
+is not a valid value (a number given as text or as a bool, NaN, out of range), naming the
+parameter and what would be valid.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
+from fpik_pin.perturb import perturbed_twin
+from tests.helpers import assert_bad_input, chain_urdf
+
+#: Samples of the small arm's calibrations (its 4n + 6 = 22 base parameters need >= 4 poses).
+SAMPLES = 12
+
+
+def _arm_text(tool=(0.05, 0.02, 0.1)) -> str:
+    joints = [
+        ("revolute", np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, 1.0])),
+        ("revolute", np.array([0.0, 0.0, 0.2]), np.array([0.0, 1.0, 0.0])),
+        ("revolute", np.array([0.3, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+        ("revolute", np.array([0.25, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])),
+    ]
+    return chain_urdf(joints, tool=None if tool is None else np.array(tool))
+
+
+@pytest.fixture(scope="module")
+def arm() -> fp.Robot:
+    return fp.Robot.from_urdf_string(_arm_text(), frame="tool")
+
+
+@pytest.fixture(scope="module")
+def data(arm):
+    exact, _ = perturbed_twin(arm, np.random.default_rng(5))
+    q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(6))
+    return q, np.array([exact.pose12(qk) for qk in q])
+
+
+def _message(excinfo) -> str:
+    text = str(excinfo.value)
+    assert text and "\n" not in text
+    return text
+
+
+#: Not a noise std: text, bools, containers, None, non-finite, below SIGMA_MIN.
+BAD_SIGMAS = ["1e-4", True, np.True_, None, [1e-4], complex(1e-4, 0), np.nan, np.inf, -1e-4, 0.0]
+
+
+@pytest.mark.parametrize("name", ["sigma_position", "sigma_rotation"])
+@pytest.mark.parametrize("value", BAD_SIGMAS, ids=repr)
+def test_a_noise_std_that_is_not_a_positive_number_is_refused(arm, data, name, value):
+    with pytest.raises(fp.ParameterError) as e:
+        fp.calibrate(arm, *data, **{name: value})
+    assert _message(e).startswith(f"{name} must be a finite number >= 1e-15, got ")
+    with pytest.raises(fp.ParameterError, match=f"^{name} must be a finite number >= 1e-15"):
+        excitation_poses(arm, 3, "d-optimal", **{name: value})
+
+
+@pytest.mark.parametrize("value", ["0.2", True, np.nan, -0.1, 1.0, [0.2]], ids=repr)
+def test_a_holdout_that_is_not_a_fraction_is_refused(arm, data, value):
+    with pytest.raises(fp.ParameterError) as e:
+        fp.calibrate(arm, *data, holdout=value)
+    assert _message(e).startswith("holdout must be a finite number >= 0 and < 1, got ")
+
+
+@pytest.mark.parametrize("value", ["poses", ["pose"], 12, True], ids=repr)
+def test_an_unknown_measure_is_refused_with_the_valid_ones(arm, data, value):
+    with pytest.raises(fp.ParameterError) as e:
+        fp.calibrate(arm, *data, measure=value)
+    assert _message(e).endswith("is not one of: pose, position")
+    with pytest.raises(fp.ParameterError, match="is not one of: pose, position"):
+        excitation_poses(arm, 3, "d-optimal", measure=value)
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"n": True}, "n must be a whole number >= 1"),
+        ({"n": 3.0}, "n must be a whole number >= 1"),
+        ({"n": "3"}, "n must be a whole number >= 1"),
+        ({"starts": True}, "starts must be a whole number >= 1"),
+        ({"starts": 0}, "starts must be a whole number >= 1"),
+        ({"candidates": 100.0}, "candidates must be a whole number >= 3"),
+        ({"candidates": 2}, "candidates must be a whole number >= 3"),
+        ({"method": "sobol"}, "method 'sobol' is not one of: random, d-optimal, i-optimal"),
+        ({"method": None}, "is not one of: random, d-optimal, i-optimal"),
+        ({"rng": 3}, "rng must be a numpy.random.Generator"),
+    ],
+    ids=lambda v: repr(v) if isinstance(v, dict) else "",
+)
+def test_excitation_options_are_checked_like_every_other_parameter(arm, kwargs, words):
+    options = {"n": 3, "method": "d-optimal", **kwargs}
+    with pytest.raises(fp.ParameterError) as e:
+        excitation_poses(arm, **options)
+    assert words in _message(e)
+
+
+@pytest.mark.parametrize("key", ["sigma_position", "sigma_rotation"])
+@pytest.mark.parametrize("value", [None, 0.0, -1.0, 1e-300])
+def test_a_result_file_with_an_impossible_noise_std_is_refused(arm, data, tmp_path, key, value):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        result = fp.calibrate(arm, *data)
+    path = result.save(tmp_path / "cal.json")
+    d = json.loads(path.read_text())
+    d[key] = value
+    path.write_text(json.dumps(d))
+    with pytest.raises(fp.ResultFileError) as e:
+        CalibrationResult.load(path)
+    assert f"{key} must be a finite number >= 1e-15" in _message(e)
+
+
+@pytest.fixture(scope="module")
+def arm_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("arm") / "arm.urdf"
+    path.write_text(_arm_text())
+    return path
+
+
+@pytest.mark.parametrize(
+    "option, value, words",
+    [
+        ("--holdout", "nan", ("--holdout", "'nan'")),
+        ("--holdout", "1.5", ("--holdout", "< 1")),
+        ("--holdout", "abc", ("--holdout", "not a number")),
+        ("--sigma-position", "1e-300", ("--sigma-position", ">= 1e-15")),
+        ("--sigma-rotation", "0", ("--sigma-rotation", ">= 1e-15")),
+        ("--noise-position", "1e-20", ("--noise-position", "--sigma-position")),
+    ],
+)
+def test_cli_refuses_bad_identification_options_naming_the_flag(
+    arm_file, capsys, option, value, words
+):
+    argv = ["calibrate", "--urdf", arm_file, "--frame", "tool", "--perturb-seed", "0"]
+    assert_bad_input([*argv, "--excite", SAMPLES, option, value], capsys, *words)
