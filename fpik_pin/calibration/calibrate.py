@@ -9,7 +9,10 @@
 3. Levenberg-Marquardt (:mod:`.identification`) over what remains, from the nominal model.
 4. Both selections are repeated at the estimate (the regressor depends on the parameters:
    e.g. a tool point that lies on the last joint's axis in the nominal model but not in the
-   real arm); when they change, the fit is repeated from the estimate.
+   real arm); when they change, the fit is repeated from the estimate, at most
+   :data:`MAX_ROUNDS` fits in all. A selection that returns to columns already fitted (it
+   alternates between nearly equal columns) keeps the last fit, and the result is always the
+   last fit with the selection it was made on.
 """
 
 from __future__ import annotations
@@ -236,13 +239,23 @@ def calibrate(
             f"for {len(base)} base parameters; at least {need} {data.measure} samples are needed"
         )
     iterations, converged = 0, False
-    for _ in range(MAX_ROUNDS):
+    tried = [set(chosen)]
+    for round_ in range(MAX_ROUNDS):
         fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter)
         x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
+        if round_ == MAX_ROUNDS - 1:
+            break  # the result is a fit on the selection it reports, never a zeroed one
         new_base, new_chosen, new_reasons = _select(param, x, data, ref, rank_tol)
         if new_chosen == chosen and new_base == base:
             reasons = new_reasons
             break
+        if set(new_chosen) != set(chosen) and set(new_chosen) in tried:
+            # The selection alternates between columns that are nearly one direction at the
+            # estimates (e.g. two tool components that move a point close to the last joint's
+            # axis alike): switching back would only undo this fit. The same columns in
+            # another pivoting order are fitted again: a fresh start refines a converged fit.
+            break
+        tried.append(set(new_chosen))
         base, chosen, reasons = new_base, new_chosen, new_reasons
         dropped = [j for j in range(len(param)) if j not in chosen]
         x[dropped] = 0.0
