@@ -41,7 +41,6 @@ from fpik_pin.calibration.reduction import (
     select_columns,
 )
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
-from fpik_pin.calibration.urdf import tool_joint
 from fpik_pin.exceptions import ConfigurationError, ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
@@ -194,8 +193,8 @@ def calibrate(
     Raises:
         ConfigurationError / PoseError: Malformed q or measurements, or data that do not
             belong to this robot.
-        ParameterError: Unknown groups, bad noise levels or holdout, too few samples for the
-            parameters asked, or a tool correction with no fixed joint to write it into.
+        ParameterError: Unknown groups, bad noise levels or holdout, or too few samples for
+            the parameters asked.
     """
     t0 = time.perf_counter()
     checks.robot("robot", robot)
@@ -212,11 +211,6 @@ def calibrate(
         sigma_rotation=sigma_rotation,
     )
     param = Parameterization(robot, params)
-    if "tool" in param.groups and tool_joint(robot) is None:
-        raise ParameterError(
-            f'frame "{robot.frame}" of {robot.name} is not carried by a fixed joint, so a tool '
-            "correction cannot be written to the URDF; calibrate without the tool group"
-        )
     rng = rng if rng is not None else np.random.default_rng(0)
     train_idx, hold_idx = _split(len(samples.q), holdout, rng)
     data = samples.subset(train_idx)

@@ -20,7 +20,7 @@ import pinocchio as pin
 from fpik_pin import atomic, checks
 from fpik_pin.calibration.data import MEASURES, SIGMA_MIN
 from fpik_pin.calibration.parameters import GROUPS
-from fpik_pin.calibration.urdf import corrected_urdf
+from fpik_pin.calibration.urdf import calibrated_frame, corrected_urdf
 from fpik_pin.exceptions import ParameterError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
 from fpik_pin.robot import Robot
@@ -163,27 +163,49 @@ class CalibrationResult:
         locked = self.robot_info.get("locked_joints") or {}
         return robot.with_locked_joints(locked) if locked else robot
 
-    def urdf(self) -> str:
-        """The corrected URDF text (corrections in joint origins; base not included)."""
+    def _corrected(self, nominal: Robot) -> tuple[str, str]:
+        """(corrected URDF text, its end-effector frame) from the nominal model."""
+        tool = "tool" in self.groups
+        frame = calibrated_frame(nominal, tool)
+        added = f"; end-effector frame {frame} (added)" if frame != nominal.frame else ""
         src = self.robot_info.get("source", "")
-        return corrected_urdf(
-            self.nominal(),
+        text = corrected_urdf(
+            nominal,
             self.joint_corrections,
-            self.tool_correction,
+            self.tool_correction if tool else None,
             comment=f"calibrated by fpik_pin from {src}: {self.rank} parameters "
-            f"({', '.join(self.groups)}), {self.measure} data",
+            f"({', '.join(self.groups)}), {self.measure} data{added}",
         )
+        return text, frame
+
+    def urdf(self) -> str:
+        """The corrected URDF text (corrections in joint origins; base not included).
+
+        A tool correction of a frame that no fixed joint carries comes as a new fixed frame
+        (:attr:`frame`); the nominal frame stays in the file, uncorrected.
+        """
+        return self._corrected(self.nominal())[0]
+
+    @property
+    def frame(self) -> str:
+        """The corrected model's end-effector frame.
+
+        The nominal one, or the frame the tool correction was added as
+        (``<frame>_calibrated``) when no fixed joint carries the nominal one.
+        """
+        return calibrated_frame(self.nominal(), "tool" in self.groups)
 
     def robot(self) -> Robot:
-        """The corrected model, loaded from :meth:`urdf` (same frame; no base registration).
+        """The corrected model, loaded from :meth:`urdf` (frame :attr:`frame`; no base).
 
         A nominal model with locked joints gives a corrected one with the same joints locked
         at the same values (the URDF moves them; it is calibrated at those values only).
         """
+        text, frame = self._corrected(self.nominal())
         robot = self._locked(
             Robot.from_urdf_string(
-                self.urdf(),
-                frame=self.robot_info["frame"],
+                text,
+                frame=frame,
                 source=f"calibrated:{self.robot_info.get('source', '')}",
                 package_dirs=self.package_dirs,
             )

@@ -1,7 +1,11 @@
 """The corrected URDF: calibration corrections written into joint ``<origin>`` elements.
 
 Each chain joint's origin becomes origin · exp6(x_i); the fixed joint that carries the
-end-effector frame's link (the tool) gets origin · exp6(x_t). Nothing is written into
+end-effector frame's link (the tool) gets origin · exp6(x_t). A frame that no fixed joint
+carries (a link moved by the last chain joint itself, e.g. so100's ``gripper``) has no origin
+to take x_t: the document gets a new link ``<frame>_calibrated`` on a fixed joint
+``<frame>_calibrated_joint`` from the frame's link, with origin exp6(x_t), and that is the
+corrected model's end-effector frame (:func:`calibrated_frame`). Nothing is written into
 ``<calibration>`` tags (drivers ignore them). The document is edited in place with lxml, so
 meshes, limits, inertias, mimic joints, transmissions, comments and everything else stay as
 they were. Numbers are written with 17 significant digits and the rotation as URDF rpy
@@ -59,6 +63,44 @@ def tool_joint(robot: Robot) -> str | None:
     return None
 
 
+#: What a frame added for the tool correction is called after: ``<frame>`` + this.
+ADDED_FRAME_SUFFIX = "_calibrated"
+
+
+def _frame_link(root: etree._Element, robot: Robot) -> str | None:
+    """The URDF link whose frame is the end-effector frame (a link, or a moving joint's child)."""
+    if robot.frame in {link.get("name") for link in root.findall("link")}:
+        return robot.frame
+    joint = _urdf_joint(_joints(root), robot.frame)
+    child = joint.find("child") if joint is not None else None
+    return child.get("link") if child is not None else None
+
+
+def _added_names(root: etree._Element, robot: Robot) -> tuple[str, str]:
+    """(link, joint) names of the frame a tool correction adds: unused in the document."""
+    taken = {e.get("name") for e in root.iter("link", "joint")}
+    link = f"{robot.frame}{ADDED_FRAME_SUFFIX}"
+    while link in taken or f"{link}_joint" in taken:
+        link += "_"
+    return link, f"{link}_joint"
+
+
+def calibrated_frame(robot: Robot, tool: bool = True) -> str:
+    """The end-effector frame of the corrected URDF of ``robot``.
+
+    Args:
+        robot: The nominal model.
+        tool: Whether the tool group was calibrated.
+
+    Returns:
+        ``robot.frame``, or the frame added for the tool correction when no fixed joint carries
+        it (see the module).
+    """
+    if not tool or tool_joint(robot) is not None:
+        return robot.frame
+    return _added_names(_document(robot), robot)[0]
+
+
 def _origin(joint: etree._Element) -> pin.SE3:
     element = joint.find("origin")
     if element is None:
@@ -79,6 +121,31 @@ def _set_origin(joint: etree._Element, placement: pin.SE3) -> None:
     element.set("rpy", " ".join(repr(float(v)) for v in rpy))
 
 
+def _add_tool_frame(root: etree._Element, robot: Robot, placement: pin.SE3) -> None:
+    parent = _frame_link(root, robot)
+    if parent is None:
+        raise ParameterError(
+            f'frame "{robot.frame}" of {robot.name} is neither a link of its URDF nor carried by '
+            "a joint, so a tool correction has nowhere to go (calibrate without the tool group)"
+        )
+    link_name, joint_name = _added_names(root, robot)
+    joints = root.findall("joint")
+    last = joints[-1] if joints else root[-1]
+    spaces = (last.tail or "\n  ").rsplit("\n", 1)[-1]
+    indent, inner = "\n" + spaces, "\n" + spaces + "  "
+    link = etree.Element("link", name=link_name)
+    joint = etree.Element("joint", name=joint_name, type="fixed")
+    joint.text = inner
+    etree.SubElement(joint, "origin").tail = inner
+    etree.SubElement(joint, "parent", link=parent).tail = inner
+    etree.SubElement(joint, "child", link=link_name).tail = indent
+    _set_origin(joint, placement)
+    link.tail, joint.tail = indent, last.tail
+    last.tail = "\n" + indent
+    last.addnext(link)
+    link.addnext(joint)
+
+
 def corrected_urdf(
     robot: Robot,
     joint_corrections: np.ndarray,
@@ -92,11 +159,15 @@ def corrected_urdf(
         robot: The nominal model (its ``urdf_xml`` is edited).
         joint_corrections: (nq, 6) twists [m, rad], base to tip (see
             :mod:`fpik_pin.calibration.parameters`).
-        tool_correction: (6,) twist of the end-effector frame, or None.
+        tool_correction: (6,) twist of the end-effector frame, or None (the tool group was
+            not calibrated). Given, and no fixed joint carries the frame, the frame
+            :func:`calibrated_frame` names is added (also for a zero twist: the corrected
+            frame's name does not depend on the values).
         comment: A comment put first in the document (e.g. where the calibration came from).
 
     Raises:
-        ParameterError: A non-zero tool correction but no fixed joint carries the frame.
+        ParameterError: A tool correction for a frame that is no link of the URDF and no
+            moving joint's child.
         URDFError: A chain joint that the URDF text does not have.
     """
     root = _document(robot)
@@ -109,15 +180,15 @@ def corrected_urdf(
         if joint is None:
             raise URDFError(f'joint "{name}" of {robot.name} is not in its URDF text')
         _set_origin(joint, _origin(joint) * pin.exp6(x))
-    if tool_correction is not None and np.any(tool_correction):
+    if tool_correction is not None:
+        tool = np.asarray(tool_correction, dtype=float)
         name = tool_joint(robot)
-        if name is None:
-            raise ParameterError(
-                f'frame "{robot.frame}" of {robot.name} is not carried by a fixed joint; a tool '
-                "correction has nowhere to go (calibrate without the tool group)"
-            )
-        joint = joints[name]
-        _set_origin(joint, _origin(joint) * pin.exp6(np.asarray(tool_correction, dtype=float)))
+        if name is not None:
+            if np.any(tool):
+                joint = joints[name]
+                _set_origin(joint, _origin(joint) * pin.exp6(tool))
+        else:
+            _add_tool_frame(root, robot, pin.exp6(tool))
     if comment:
         node = etree.Comment(f" {comment} ")
         node.tail = "\n"
@@ -126,4 +197,4 @@ def corrected_urdf(
     return '<?xml version="1.0" encoding="utf-8"?>\n' + text + "\n"
 
 
-__all__ = ["corrected_urdf", "tool_joint"]
+__all__ = ["ADDED_FRAME_SUFFIX", "calibrated_frame", "corrected_urdf", "tool_joint"]

@@ -291,6 +291,8 @@ def run(args: argparse.Namespace) -> int:
         # The sensor's frame as `fpik track --base-frame` takes it (the URDF holds no base).
         B = result.base_placement
         summary["base_frame"] = [*B[:3, 3], *to_quaternion(pose12(B[:3, :3], B[:3, 3]))]
+    # The corrected URDF's end-effector frame: a new one when no fixed joint carried the tool.
+    summary["frame"] = result.frame
     summary["tolerance"] = tolerance
     summary["failures"] = failures
     # -o and --save are one output set: both files are replaced, or neither.
@@ -350,6 +352,13 @@ def _print_summary(args, result, summary) -> None:
         info(args, f"  warning: {note}")
     for failure in summary["failures"]:
         info(args, f"  FAILED: {failure}")
+    if summary["frame"] != result.robot_info["frame"]:
+        info(
+            args,
+            f'  no fixed joint carries frame "{result.robot_info["frame"]}": the tool correction '
+            f'is the new frame "{summary["frame"]}" of the corrected URDF (fpik track --urdf '
+            f"{summary.get('output', 'CALIBRATED.urdf')} --frame {summary['frame']})",
+        )
     if "output" in summary:
         info(args, f"wrote {summary['output']}")
     if not getattr(args, "quiet", False) and not args.json:
