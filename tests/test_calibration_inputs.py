@@ -16,7 +16,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
 from fpik_pin.perturb import perturbed_twin
-from tests.helpers import assert_bad_input, chain_urdf
+from tests.helpers import assert_bad_input, chain_urdf, run_cli
 
 #: Samples of the small arm's calibrations (its 4n + 6 = 22 base parameters need >= 4 poses).
 SAMPLES = 12
@@ -141,3 +141,104 @@ def test_cli_refuses_bad_identification_options_naming_the_flag(
 ):
     argv = ["calibrate", "--urdf", arm_file, "--frame", "tool", "--perturb-seed", "0"]
     assert_bad_input([*argv, "--excite", SAMPLES, option, value], capsys, *words)
+
+
+# ------------------------------------------------------------------ data files
+def _write_csv(path, q, X, fmt="%.17g", prefix=""):
+    rows = [",".join(fmt % v for v in row) for row in np.hstack([q, X])]
+    path.write_text(prefix + "\n".join(rows) + "\n", encoding="utf-8")
+    return path
+
+
+def _quiet_results(robot, sources, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        return fp.calibrate_results(robot, sources, **kwargs)
+
+
+def test_a_byte_order_mark_is_not_taken_for_a_header(arm, data, tmp_path):
+    path = _write_csv(tmp_path / "bom.csv", *data, prefix="\ufeff")
+    assert len(_quiet_results(arm, path).train_index) == SAMPLES  # the first row was dropped
+
+
+@pytest.mark.parametrize(
+    "cell, where",
+    [("x0.5", "line 1, column 2: 'x0.5'"), ("1_0", "line 1, column 2: '1_0'")],
+)
+def test_a_bad_cell_in_the_first_row_is_named_not_taken_for_a_header(
+    arm, data, tmp_path, cell, where
+):
+    path = _write_csv(tmp_path / "typo.csv", *data)
+    lines = path.read_text().splitlines()
+    cells = lines[0].split(",")
+    cells[1] = cell
+    path.write_text("\n".join([",".join(cells), *lines[1:]]) + "\n")
+    with pytest.raises(fp.ResultFileError) as e:
+        fp.calibrate_results(arm, path)
+    assert where in _message(e)
+    path.write_text("q1,q2,q3,q4,r11,r12,r13,r21,r22,r23,r31,r32,r33,x,y,z\n" + "\n".join(lines))
+    assert len(_quiet_results(arm, path).train_index) == SAMPLES  # a real header is skipped
+
+
+#: What rotations rounded to d decimals leave in the position residuals [m] (0.5e-d per entry
+#: over lever arms below 1 m, and the positions' own rounding).
+ROUNDING_RESIDUAL = {4: 2e-4, 6: 2e-6}
+
+
+@pytest.mark.parametrize("decimals", sorted(ROUNDING_RESIDUAL))
+def test_rounded_rotations_are_taken_as_the_nearest_rotation(arm, data, tmp_path, decimals):
+    path = _write_csv(tmp_path / "rounded.csv", *data, fmt=f"%.{decimals}f")
+    result = _quiet_results(arm, path)
+    assert result.identifiable
+    assert result.after.summary()["position_max"] <= ROUNDING_RESIDUAL[decimals]
+
+
+@pytest.mark.parametrize("scale", [1.01, -1.0])  # stretched beyond rounding; a reflection
+def test_a_matrix_that_is_no_rounded_rotation_is_refused(arm, data, scale):
+    q, X = data
+    bad = X.copy()
+    bad[2, :9] *= scale
+    with pytest.raises(fp.PoseError) as e:
+        fp.calibrate(arm, q, bad)
+    assert _message(e).startswith("measured row 2: the rotation entries are not a rotation")
+
+
+def test_pose_pairs_in_an_npz_calibrate_as_the_arrays_do(arm, data, tmp_path):
+    path = tmp_path / "pairs.npz"
+    np.savez(path, q=data[0], measured=data[1])
+    from_file = _quiet_results(arm, path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        direct = fp.calibrate(arm, *data)
+    assert np.array_equal(from_file.joint_corrections, direct.joint_corrections)
+    positions = tmp_path / "positions.npz"
+    np.savez(positions, q=data[0], measured=data[1][:, 9:])
+    assert _quiet_results(arm, [path, positions]).measure == "position"
+
+
+@pytest.mark.parametrize(
+    "arrays, words",
+    [
+        ({"a": np.zeros((3, 4))}, "holds arrays a: neither a tracking result"),
+        ({"q": np.zeros((3, 5)), "measured": np.zeros((3, 12))}, "q has shape (3, 5)"),
+        ({"q": np.zeros((3, 4)), "measured": np.zeros((2, 12))}, "measured has shape (2, 12)"),
+        ({"q": np.zeros((3, 4)), "measured": np.zeros((3, 7))}, "expected (3, 12) pose12 rows"),
+    ],
+)
+def test_an_npz_that_is_neither_a_result_nor_pose_pairs_is_named(arm, tmp_path, arrays, words):
+    path = tmp_path / "other.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(fp.ResultFileError) as e:
+        fp.calibrate_results(arm, path)
+    assert words in _message(e)
+
+
+def test_cli_reads_pose_pairs_and_names_a_bad_csv_cell(arm_file, data, tmp_path, capsys):
+    pairs = tmp_path / "pairs.npz"
+    np.savez(pairs, q=data[0], measured=data[1])
+    argv = ["calibrate", "--urdf", arm_file, "--frame", "tool", "--json", "--data"]
+    code, stdout, err = run_cli([*argv, pairs], capsys)
+    assert code in (0, 1) and json.loads(stdout)["samples"] == SAMPLES, err
+    bad = _write_csv(tmp_path / "bad.csv", *data)
+    bad.write_text(bad.read_text().replace(",", ";", 1))
+    assert_bad_input([*argv, bad], capsys, "line 1, column 1", "bad.csv")

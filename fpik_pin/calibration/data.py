@@ -5,20 +5,27 @@ record="iterations")`` a :class:`~fpik_pin.tracking.TrackResult` keeps every ite
 (``iteration_q``, ``iteration_measured``); otherwise only the grid points' (``q``,
 ``measured``). :func:`from_results` takes the richer one when it is there.
 
+``.npz`` files: a tracking result (:meth:`TrackResult.save`, ``fpik track --out``), or pose
+pairs of one's own, ``numpy.savez(path, q=q, measured=measured)`` with q (N, nq) and measured
+(N, 12) or (N, 3) as below.
+
 CSV files (``poses.csv``): one sample per row, nq joint values [rad or m] then either the 12
 pose12 entries (rotation row-major, position [m]) or the 3 position entries [m]; an optional
-header line; ``#`` starts a comment.
+header line (one whose cells are no numbers); ``#`` starts a comment. Measured rotations may
+be rounded (to 4 decimals or more: :data:`ROTATION_ROUNDING_TOL`); they are replaced by the
+nearest rotation matrix.
 """
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fpik_pin import checks
+from fpik_pin import checks, npzfile
 from fpik_pin.calibration.identification import Samples
 from fpik_pin.exceptions import ConfigurationError, PoseError, ResultFileError
 from fpik_pin.pose import ORTHONORMAL_TOL
@@ -30,6 +37,10 @@ MEASURES = ("pose", "position")
 #: The smallest noise std [m or rad] the residuals may be weighted by: below the rounding of a
 #: pose in double precision, and 1/σ² of a far smaller σ overflows the least squares.
 SIGMA_MIN = 1e-15
+#: Measured rotation entries may be this far from a rotation (max |RᵀR - I|): rounding to 4
+#: decimals gives up to about 3e-4 (6 decimals already exceed pose12's 1e-6). Such a matrix
+#: is replaced by the nearest rotation (polar decomposition); farther is refused.
+ROTATION_ROUNDING_TOL = 1e-3
 
 
 def check_samples(
@@ -88,19 +99,36 @@ def check_samples(
     if X.shape[1] == 12:
         R = X[:, :9].reshape(-1, 3, 3)
         if measure == "pose":
-            dev = np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).reshape(len(R), 9).max(1)
-            bad = (dev > ORTHONORMAL_TOL) | (np.linalg.det(R) <= 0)
-            if np.any(bad):
-                row = int(np.flatnonzero(bad)[0])
-                raise PoseError(
-                    f"measured row {row}: the rotation entries are not a rotation matrix "
-                    f"(max |RᵀR - I| = {dev[row]:.3g}, tolerance {ORTHONORMAL_TOL:g})"
-                )
+            R = _rotations(R)
         p = X[:, 9:]
     else:
         R = np.broadcast_to(np.eye(3), (len(X), 3, 3)).copy()
         p = X
     return Samples(Q.copy(), np.ascontiguousarray(R), p.copy(), measure, sp, sr)
+
+
+def _rotations(R: np.ndarray) -> np.ndarray:
+    """Measured rotations, rounded ones replaced by the nearest rotation matrix.
+
+    Raises:
+        PoseError: A matrix farther than :data:`ROTATION_ROUNDING_TOL` from a rotation, or a
+            reflection.
+    """
+    dev = np.abs(np.einsum("kji,kjl->kil", R, R) - np.eye(3)).reshape(len(R), 9).max(1)
+    bad = (dev > ROTATION_ROUNDING_TOL) | (np.linalg.det(R) <= 0)
+    if np.any(bad):
+        row = int(np.flatnonzero(bad)[0])
+        raise PoseError(
+            f"measured row {row}: the rotation entries are not a rotation matrix (max |RᵀR - I| "
+            f"= {dev[row]:.3g}, det {np.linalg.det(R[row]):.3g}; rounded rotations pass up to "
+            f"{ROTATION_ROUNDING_TOL:g})"
+        )
+    rounded = dev > ORTHONORMAL_TOL
+    R = R.copy()
+    if np.any(rounded):
+        U, _, Vt = np.linalg.svd(R[rounded])
+        R[rounded] = U @ Vt  # det > 0 was checked: U Vᵀ is the nearest rotation
+    return R
 
 
 def _check_result_robot(result: TrackResult, robot: Robot, where: str) -> None:
@@ -146,6 +174,16 @@ def result_pairs(result: TrackResult, *, iterations: bool | None = None) -> tupl
     return np.asarray(result.q, dtype=float), np.asarray(result.measured, dtype=float)
 
 
+def _number(cell: str) -> float | None:
+    """A CSV cell's number, or None (Python's float also takes "1_0" as 10: not here)."""
+    if "_" in cell:
+        return None
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
 def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """(q (N, nq), measured (N, 12) or (N, 3)) from a CSV file (see the module docstring).
 
@@ -155,8 +193,8 @@ def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise ResultFileError(f"pose file {str(path)!r} does not exist")
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+    try:  # utf-8-sig: a byte-order mark is not part of the first cell
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise ResultFileError(f"pose file {str(path)!r} cannot be read: {exc}") from exc
     rows = []
@@ -166,14 +204,17 @@ def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
         if not text:
             continue
         first, seen = not seen, True
-        try:
-            rows.append([float(c) for c in text.split(",")])
-        except ValueError:
-            if first:
-                continue  # a header line
+        cells = [c.strip() for c in text.split(",")]
+        values = [_number(c) for c in cells]
+        if first and all(v is None for v in values):
+            continue  # a header line: no cell is a number
+        if None in values:
+            k = values.index(None)
             raise ResultFileError(
-                f"{str(path)!r} line {number} is not a comma list of numbers"
-            ) from None
+                f"{str(path)!r} line {number}, column {k + 1}: {cells[k][:30]!r} is not a number "
+                "(rows are comma-separated numbers)"
+            )
+        rows.append(values)
     widths = {len(r) for r in rows}
     if not rows:
         raise ResultFileError(f"pose file {str(path)!r} has no data rows")
@@ -186,14 +227,52 @@ def read_poses_csv(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
     return arr[:, :nq], arr[:, nq:]
 
 
-#: The files :func:`load_pairs` reads, by name: poses (CSV) and tracking results.
+#: The files :func:`load_pairs` reads, by name: poses (CSV) and tracking results or pose pairs
+#: (``.npz``).
 DATA_SUFFIXES = (".csv", ".npz")
+#: The arrays of a ``.npz`` of pose pairs.
+PAIR_ARRAYS = ("q", "measured")
+
+
+def _members(path: Path) -> set[str] | None:
+    """The array names of a ``.npz`` archive (None: not a readable zip; the loader says why)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return {name.removesuffix(".npy") for name in archive.namelist()}
+    except (OSError, zipfile.BadZipFile, ValueError, RuntimeError, EOFError):
+        return None
+
+
+def read_pairs_npz(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
+    """(q (N, nq), measured (N, 12) or (N, 3)) from a ``.npz`` of arrays ``q`` and ``measured``.
+
+    Raises:
+        ResultFileError: Unreadable, without those arrays, or of the wrong shapes.
+    """
+    path = Path(path)
+    where = f"pose file {str(path)!r}"
+    data = npzfile.read_arrays(path, ResultFileError, where)
+    missing = [n for n in PAIR_ARRAYS if n not in data]
+    if missing:
+        raise ResultFileError(f"{where} has no array {', '.join(missing)}")
+    q, x = data["q"], data["measured"]
+    if q.ndim != 2 or q.shape[1] != nq:
+        raise ResultFileError(f"{where}: q has shape {q.shape}; expected (N, {nq})")
+    if x.ndim != 2 or x.shape[1] not in (12, 3) or len(x) != len(q):
+        raise ResultFileError(
+            f"{where}: measured has shape {x.shape}; expected ({len(q)}, 12) pose12 rows or "
+            f"({len(q)}, 3) positions"
+        )
+    return q.astype(float), x.astype(float)
 
 
 def load_pairs(
     robot: Robot, sources: Iterable[str | Path | TrackResult], *, iterations: bool | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(q, measured) stacked from tracking results (objects or ``.npz`` files) and CSV files.
+    """(q, measured) stacked from tracking results, pose-pair ``.npz`` and CSV files.
+
+    Tracking results may be objects or ``.npz`` files (see the module for the formats); when
+    some sources have poses and others positions, all are used as positions.
 
     Raises:
         ResultFileError: A file that cannot be read, a result recorded on another robot or
@@ -210,10 +289,23 @@ def load_pairs(
             if path.suffix.lower() not in DATA_SUFFIXES:
                 raise ResultFileError(
                     f"calibration data {str(path)!r}: its name ends in neither .csv (poses) nor "
-                    ".npz (a tracking result), so it cannot be read; valid: .csv, .npz"
+                    ".npz (a tracking result or pose pairs), so it cannot be read; valid: .csv, "
+                    ".npz"
                 )
             if path.suffix.lower() == ".csv":
                 q, x = read_poses_csv(path, robot.nq)
+                qs.append(q)
+                xs.append(x)
+                continue
+            names = _members(path)
+            if names is not None and "meta_json" not in names:
+                if not set(PAIR_ARRAYS) <= names:
+                    raise ResultFileError(
+                        f"{str(path)!r} holds arrays {', '.join(sorted(names))[:80]}: neither a "
+                        "tracking result (TrackResult.save, fpik track --out) nor pose pairs "
+                        "(numpy.savez(path, q=q, measured=measured))"
+                    )
+                q, x = read_pairs_npz(path, robot.nq)
                 qs.append(q)
                 xs.append(x)
                 continue
@@ -233,8 +325,11 @@ def load_pairs(
 __all__ = [
     "DATA_SUFFIXES",
     "MEASURES",
+    "ROTATION_ROUNDING_TOL",
+    "SIGMA_MIN",
     "check_samples",
     "load_pairs",
+    "read_pairs_npz",
     "read_poses_csv",
     "result_pairs",
 ]

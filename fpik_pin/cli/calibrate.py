@@ -40,9 +40,11 @@ TOLERANCE_SIGMAS = 3.0
 
 _EPILOG = f"""\
 data (--data): tracking results (.npz from `fpik track`; every iteration's (q, measured) pair
-when the run recorded them, else one pair per grid point) or CSV files with one sample per
-row: nq joint values [rad or m], then 12 pose12 entries (rotation row-major, position [m]) or
-3 position entries [m]; an optional header line.
+when the run recorded them, else one pair per grid point), pose pairs of your own
+(numpy.savez(FILE.npz, q=q, measured=measured)) or CSV files with one sample per row: nq
+joint values [rad or m], then 12 pose12 entries (rotation row-major, position [m]) or 3
+position entries [m]; an optional header line. Rotations rounded to 4 decimals or more are
+taken as the nearest rotation matrix.
 
 simulation (--excite N): N excitation poses (--excite-method random, d-optimal or i-optimal)
 measured on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact arm for
@@ -101,7 +103,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("data")
     which = g.add_mutually_exclusive_group()
     which.add_argument(
-        "--data", nargs="+", metavar="FILE", help="result .npz or pose .csv files (see below)"
+        "--data",
+        nargs="+",
+        metavar="FILE",
+        help="result or pose-pair .npz, or pose .csv files (see below)",
     )
     which.add_argument(
         "--excite",
