@@ -233,6 +233,16 @@ def test_an_npz_that_is_neither_a_result_nor_pose_pairs_is_named(arm, tmp_path, 
     assert words in _message(e)
 
 
+def test_joint_values_outside_the_limits_are_reported(arm, data):
+    q, X = data
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        degrees = fp.calibrate(arm, np.degrees(q), X)  # arm's limits: ±2 rad
+        radians = fp.calibrate(arm, q, X)
+    assert f"{SAMPLES} of {SAMPLES} samples have joint values outside" in degrees.warnings[0]
+    assert not any("limits" in w for w in radians.warnings)
+
+
 def test_cli_reads_pose_pairs_and_names_a_bad_csv_cell(arm_file, data, tmp_path, capsys):
     pairs = tmp_path / "pairs.npz"
     np.savez(pairs, q=data[0], measured=data[1])

@@ -61,6 +61,9 @@ REFERENCE_SEED = 15
 MAX_ROUNDS = 3
 #: At most this many Levenberg-Marquardt steps per round (max_iter).
 MAX_LM_STEPS = 10**6
+#: Joint values beyond the URDF's limits by more than this [rad or m] are reported: a real arm
+#: stays within them, so such data are in other units (degrees) or of another arm.
+LIMIT_MARGIN = 1e-3
 
 
 class CalibrationWarning(UserWarning):
@@ -141,6 +144,22 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
     model = np.concatenate((R.reshape(-1, 9), pos), axis=1)
     meas = np.concatenate((data.R.reshape(-1, 9), data.p), axis=1)
     return Residuals(perr, orientation_error(model, meas))
+
+
+def _outside_limits(robot: Robot, q: np.ndarray) -> str:
+    """A note on samples whose joint values lie outside the URDF's limits ("" if none)."""
+    outside = (q < robot.lower - LIMIT_MARGIN) | (q > robot.upper + LIMIT_MARGIN)
+    rows = np.flatnonzero(outside.any(axis=1))
+    if not len(rows):
+        return ""
+    k, j = int(rows[0]), int(np.flatnonzero(outside[rows[0]])[0])
+    unit = "m" if robot.joint_types[j] == "prismatic" else "rad"
+    return (
+        f"{len(rows)} of {len(q)} samples have joint values outside {robot.name}'s URDF limits "
+        f"(first: sample {k}, {robot.joint_names[j]} = {q[k, j]:.6g} {unit}, limits "
+        f"[{robot.lower[j]:.6g}, {robot.upper[j]:.6g}]): joint values are [rad] or [m]; are "
+        "these degrees, or data of another arm?"
+    )
 
 
 def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -291,7 +310,7 @@ def calibrate(
         )
         for j, spec in enumerate(param.specs)
     ]
-    notes = []
+    notes = [note for note in (_outside_limits(robot, samples.q),) if note]
     unexcited = [p.name for p in table if p.reason == "not excited"]
     if unexcited:
         notes.append(
