@@ -166,7 +166,7 @@ CASES = [
     Case("abstract-rotation-shapes", lambda: fp.abstract_rotation(np.ones(3), np.ones(4),
          np.ones(3), 10.0, 0.5), ParameterError, r"shapes \(3,\), \(4,\), \(3,\)"),
     Case("calibrate-rank-tol-negative", lambda: fp.calibrate(nominal(), *calibration_data(),
-         rank_tol=-1.0), ParameterError, "rank_tol must be a finite number > 0 and <= 1"),
+         rank_tol=-1.0), ParameterError, "rank_tol must be a finite number >= 1e-12 and <= 1"),
     Case("calibrate-max-iter-bool", lambda: fp.calibrate(nominal(), *calibration_data(),
          max_iter=True), ParameterError, "max_iter must be a whole number >= 1"),
     Case("calibrate-params-number", lambda: fp.calibrate(nominal(), *calibration_data(),

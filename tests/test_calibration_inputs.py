@@ -14,7 +14,12 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
+from fpik_pin.calibration import (
+    CalibrationResult,
+    CalibrationWarning,
+    corrected_urdf,
+    excitation_poses,
+)
 from fpik_pin.perturb import perturbed_twin
 from tests.helpers import assert_bad_input, chain_urdf, run_cli
 
@@ -52,6 +57,7 @@ def _message(excinfo) -> str:
 
 #: Not a noise std: text, bools, containers, None, non-finite, below SIGMA_MIN.
 BAD_SIGMAS = ["1e-4", True, np.True_, None, [1e-4], complex(1e-4, 0), np.nan, np.inf, -1e-4, 0.0]
+BAD_SIGMAS += [1e300]  # above ModelPlant's bounds (1000 m, π rad)
 
 
 @pytest.mark.parametrize("name", ["sigma_position", "sigma_rotation"])
@@ -59,7 +65,7 @@ BAD_SIGMAS = ["1e-4", True, np.True_, None, [1e-4], complex(1e-4, 0), np.nan, np
 def test_a_noise_std_that_is_not_a_positive_number_is_refused(arm, data, name, value):
     with pytest.raises(fp.ParameterError) as e:
         fp.calibrate(arm, *data, **{name: value})
-    assert _message(e).startswith(f"{name} must be a finite number >= 1e-15, got ")
+    assert _message(e).startswith(f"{name} must be a finite number >= 1e-15 and <= ")
     with pytest.raises(fp.ParameterError, match=f"^{name} must be a finite number >= 1e-15"):
         excitation_poses(arm, 3, "d-optimal", **{name: value})
 
@@ -252,3 +258,87 @@ def test_cli_reads_pose_pairs_and_names_a_bad_csv_cell(arm_file, data, tmp_path,
     bad = _write_csv(tmp_path / "bad.csv", *data)
     bad.write_text(bad.read_text().replace(",", ";", 1))
     assert_bad_input([*argv, bad], capsys, "line 1, column 1", "bad.csv")
+
+
+# ------------------------------------------------------------------ degenerate data, seams
+def test_no_samples_are_named_as_such(arm):
+    with pytest.raises(fp.PoseError) as e:
+        fp.calibrate(arm, np.zeros((0, arm.nq)), np.zeros((0, 12)))
+    assert _message(e) == "no samples: q and measured have 0 rows"  # it blamed the holdout
+
+
+@pytest.mark.parametrize("reading", ["constant", "zeros"])
+def test_readings_that_do_not_follow_the_arm_are_refused(arm, data, reading):
+    q, X = data
+    frozen = np.tile(
+        X[0] if reading == "constant" else np.r_[np.eye(3).ravel(), 0, 0, 0], (len(q), 1)
+    )
+    with pytest.raises(fp.PoseError) as e:
+        fp.calibrate(arm, q, frozen)  # it fitted them, to an arm folded onto one point
+    assert "the measured positions hardly move" in _message(e)
+
+
+@pytest.mark.parametrize("tol", [1e-16, 0.0, 2.0])
+def test_a_rank_tolerance_below_rounding_is_refused(arm, data, tol):
+    with pytest.raises(fp.ParameterError) as e:
+        fp.calibrate(arm, *data, rank_tol=tol)  # 1e-16 counted rounding as rank, or crashed
+    assert _message(e).startswith("rank_tol must be a finite number >= 1e-12 and <= 1")
+
+
+@pytest.fixture(scope="module")
+def result(arm, data) -> CalibrationResult:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        return fp.calibrate(arm, *data)
+
+
+def test_predictions_and_errors_take_one_q_or_rows_of_the_calibrated_arm(arm, data, result):
+    q = data[0]
+    assert np.array_equal(result.predict(q[0]), result.predict(q[:1]))
+    assert result.error_against(arm, q[0])["position_rms"] >= 0.0
+
+
+@pytest.mark.parametrize(
+    "call, kind, words",
+    [
+        (lambda r, a, q: r.error_against("arm", q), fp.ParameterError, "exact must be a"),
+        (lambda r, a, q: r.predict(q, robot="arm"), fp.ParameterError, "robot must be a"),
+        (lambda r, a, q: r.error_against(a, q[:0]), fp.ConfigurationError, "N >= 1"),
+        (lambda r, a, q: r.error_against(a, q[:, :2]), fp.ConfigurationError, "(N, 4)"),
+        (lambda r, a, q: r.predict("abc"), fp.ConfigurationError, "q must hold real numbers"),
+        (
+            lambda r, a, q: r.error_against(fp.load_robot("ur5"), q),
+            fp.ConfigurationError,
+            "the calibration is of j1, j2, j3, j4",
+        ),
+    ],
+    ids=["exact-text", "robot-text", "no-q", "short-q", "q-text", "other-arm"],
+)
+def test_result_seams_refuse_what_is_not_the_calibrated_arm(arm, data, result, call, kind, words):
+    with pytest.raises(kind) as e:
+        call(result, arm, data[0])  # AttributeError, IndexError before
+    assert words in _message(e)
+
+
+@pytest.mark.parametrize(
+    "joints, tool, words",
+    [
+        (
+            np.zeros((3, 6)),
+            None,
+            "joint_corrections must be finite twists [m, rad] of shape (4, 6)",
+        ),
+        (np.full((4, 6), np.nan), None, "joint_corrections must be finite twists"),
+        ("abc", None, "joint_corrections must hold real numbers"),
+        (
+            np.zeros((4, 6)),
+            np.zeros(3),
+            "tool_correction must be finite twists [m, rad] of shape (6,)",
+        ),
+    ],
+    ids=["short", "nan", "text", "tool-short"],
+)
+def test_corrected_urdf_refuses_corrections_of_another_shape(arm, joints, tool, words):
+    with pytest.raises(fp.ParameterError) as e:
+        corrected_urdf(arm, joints, tool)  # NaN went into the file, the others crashed
+    assert words in _message(e)

@@ -42,7 +42,7 @@ from fpik_pin.calibration.reduction import (
     select_columns,
 )
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
-from fpik_pin.exceptions import ConfigurationError, ParameterError
+from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -64,6 +64,12 @@ REFERENCE_SEED = 15
 MAX_ROUNDS = 3
 #: At most this many Levenberg-Marquardt steps per round (max_iter).
 MAX_LM_STEPS = 10**6
+#: The smallest rank_tol: near machine epsilon rounding errors count as rank (at 1e-14 the
+#: panda's position data gained a 32nd base parameter, at 1e-16 its 34 pose ones became 47).
+RANK_TOL_MIN = 1e-12
+#: Measured positions that spread less than this fraction of the nominal predictions' spread
+#: at the same q do not follow the arm (a sensor that did not update).
+FROZEN_SPREAD = 0.01
 #: Joint values beyond the URDF's limits by more than this [rad or m] are reported: a real arm
 #: stays within them, so such data are in other units (degrees) or of another arm.
 LIMIT_MARGIN = 1e-3
@@ -149,6 +155,26 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
     return Residuals(perr, orientation_error(model, meas))
 
 
+def _spread(p: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
+
+
+def _frozen_check(robot: Robot, predicted: np.ndarray, data: Samples) -> None:
+    """Refuses measured positions that do not move while the arm does (see FROZEN_SPREAD).
+
+    Raises:
+        PoseError: Their spread is below :data:`FROZEN_SPREAD` of the predictions', and the
+            predictions spread by more than the noise (an arm that never moved is not refused).
+    """
+    moved, seen = _spread(predicted), _spread(data.p)
+    if moved > data.sigma_position / FROZEN_SPREAD and seen < FROZEN_SPREAD * moved:
+        raise PoseError(
+            f"the measured positions hardly move (spread {seen:.3g} m) while {robot.name}'s "
+            f"predictions at these q spread {moved:.3g} m: readings of a sensor that did not "
+            "update, or paired with the wrong q"
+        )
+
+
 def _significant(decrease: float, k: int) -> bool:
     """Whether k more parameters lower the cost ½χ² by more than noise would (99.9 %).
 
@@ -215,11 +241,12 @@ def calibrate(
         params: Parameter groups, names or a comma string: ``placements`` (each joint's
             placement, 6 per joint), ``offsets`` (joint zero offsets), ``tool`` (the
             end-effector frame, 6), ``base`` (registration of the sensor's frame, 6).
-        sigma_position: Position noise std [m], >= 1e-15: weighs position residuals.
-        sigma_rotation: Rotation noise std [rad], >= 1e-15: weighs orientation residuals.
+        sigma_position: Position noise std [m], in [1e-15, 1000]: weighs position residuals.
+        sigma_rotation: Rotation noise std [rad], in [1e-15, π]: weighs orientation
+            residuals.
         holdout: Fraction of the samples kept out of the fit and used to validate it.
         rng: Chooses the held-out samples (default: seed 0).
-        rank_tol: Relative tolerance of the base-parameter selection.
+        rank_tol: Relative tolerance of the base-parameter selection, in [1e-12, 1].
         max_iter: Levenberg-Marquardt steps per round.
 
     Returns:
@@ -233,7 +260,7 @@ def calibrate(
     """
     t0 = time.perf_counter()
     checks.robot("robot", robot)
-    rank_tol = checks.real("rank_tol", rank_tol, above=0, most=1)
+    rank_tol = checks.real("rank_tol", rank_tol, least=RANK_TOL_MIN, most=1)
     max_iter = checks.whole("max_iter", max_iter, 1, MAX_LM_STEPS)
     if rng is not None:
         checks.generator("rng", rng)
@@ -259,6 +286,7 @@ def calibrate(
             f"{robot.name}'s predictions, more than its reach of {reach:.3g} m: the data do "
             "not belong to this robot (or they are in another frame: add the base group)"
         )
+    _frozen_check(robot, param.predict(x, data.q)[1], data)
     ref = _reference(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
     base, chosen, reasons = _select(param, x, data, ref, rank_tol)
     if len(data.q) * rows < len(base):
@@ -312,11 +340,13 @@ def calibrate(
     predicted = math.nan
     if chosen and dof > 0:
         _, s, Vt = np.linalg.svd(Js, full_matrices=False)
-        cov = scale**2 * ((Vt.T / s**2) @ Vt)
-        std[chosen] = np.sqrt(np.diag(cov))
+        # The covariance is W Wᵀ: squares of W's products are never negative (the covariance
+        # formed and sandwiched rounded below zero for nearly dependent columns).
+        W = scale * (Vt.T / s)
+        std[chosen] = np.sqrt(np.sum(W**2, axis=1))
         # What the uncertainty means at random poses: the tool position's std there [m].
         Jp = regressor(param, x, ref)[:, :3][:, :, chosen] * data.sigma_position
-        predicted = math.sqrt(float(np.mean(np.einsum("nij,jk,nik->n", Jp, cov, Jp))))
+        predicted = math.sqrt(float(np.mean(np.sum((Jp @ W) ** 2, axis=(1, 2)))))
         effect[chosen] = std[chosen] * np.sqrt(np.mean((Jp**2).sum(axis=1), axis=0))
     cond = condition_number(Js)
     per_sample = (r.reshape(-1, rows) ** 2).sum(axis=1)

@@ -18,6 +18,7 @@ nearest rotation matrix.
 
 from __future__ import annotations
 
+import math
 import zipfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -37,6 +38,9 @@ MEASURES = ("pose", "position")
 #: The smallest noise std [m or rad] the residuals may be weighted by: below the rounding of a
 #: pose in double precision, and 1/σ² of a far smaller σ overflows the least squares.
 SIGMA_MIN = 1e-15
+#: The largest noise stds (as ModelPlant's): position [m], rotation [rad].
+SIGMA_POSITION_MAX = 1e3
+SIGMA_ROTATION_MAX = math.pi
 #: Measured rotation entries may be this far from a rotation (max |RᵀR - I|): rounding to 4
 #: decimals gives up to about 3e-4 (6 decimals already exceed pose12's 1e-6). Such a matrix
 #: is replaced by the nearest rotation (polar decomposition); farther is refused.
@@ -60,16 +64,17 @@ def check_samples(
         measured: (N, 12) pose12 rows or (N, 3) positions [m].
         measure: ``"pose"`` or ``"position"``; default: ``"pose"`` for 12 columns,
             ``"position"`` for 3. Pose data may be used as positions only.
-        sigma_position: Position noise std [m] (>= :data:`SIGMA_MIN`; weighs the residuals).
-        sigma_rotation: Rotation noise std [rad] (>= :data:`SIGMA_MIN`).
+        sigma_position: Position noise std [m] in [:data:`SIGMA_MIN`, 1000] (weighs the
+            residuals).
+        sigma_rotation: Rotation noise std [rad] in [:data:`SIGMA_MIN`, π].
 
     Raises:
         ConfigurationError: q of the wrong shape or non-finite.
         PoseError: measured of the wrong shape, length, non-finite, or not rotations.
         ParameterError: An unknown measure or a bad noise level.
     """
-    sp = checks.real("sigma_position", sigma_position, least=SIGMA_MIN)
-    sr = checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN)
+    sp = checks.real("sigma_position", sigma_position, least=SIGMA_MIN, most=SIGMA_POSITION_MAX)
+    sr = checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN, most=SIGMA_ROTATION_MAX)
     if measure is not None:
         checks.choice("measure", measure, MEASURES)
     Q = checks.real_array("q", q, ConfigurationError)  # text, complex, bools: refused
@@ -84,6 +89,8 @@ def check_samples(
         )
     if len(Q) != len(X):
         raise PoseError(f"q has {len(Q)} rows but measured has {len(X)}; they must pair up")
+    if not len(Q):
+        raise PoseError("no samples: q and measured have 0 rows")
     if measure is None:
         measure = "pose" if X.shape[1] == 12 else "position"
     if measure == "pose" and X.shape[1] != 12:
@@ -327,6 +334,8 @@ __all__ = [
     "MEASURES",
     "ROTATION_ROUNDING_TOL",
     "SIGMA_MIN",
+    "SIGMA_POSITION_MAX",
+    "SIGMA_ROTATION_MAX",
     "check_samples",
     "load_pairs",
     "read_pairs_npz",

@@ -26,7 +26,12 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.calibration.data import MEASURES, SIGMA_MIN
+from fpik_pin.calibration.data import (
+    MEASURES,
+    SIGMA_MIN,
+    SIGMA_POSITION_MAX,
+    SIGMA_ROTATION_MAX,
+)
 from fpik_pin.calibration.identification import Samples, regressor
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
 from fpik_pin.calibration.reduction import RANK_TOL, select_columns
@@ -269,9 +274,9 @@ def excitation_poses(
         params: The parameter groups to identify (optimal designs).
         candidates: Size of the candidate pool (default max(50 n, 1000)).
         starts: Initial designs of the exchange (>= 1).
-        sigma_position: Position noise std [m], >= 1e-15: weighs the position rows (optimal
-            designs).
-        sigma_rotation: Rotation noise std [rad], >= 1e-15: weighs the rotation rows.
+        sigma_position: Position noise std [m], in [1e-15, 1000]: weighs the position rows
+            (optimal designs).
+        sigma_rotation: Rotation noise std [rad], in [1e-15, π]: weighs the rotation rows.
 
     Returns:
         Joint coordinates, shape (n, nq).
@@ -283,8 +288,8 @@ def excitation_poses(
     n = checks.whole("n", n, 1, MAX_POSES)
     checks.choice("method", method, EXCITATION_METHODS)
     checks.choice("measure", measure, MEASURES)
-    checks.real("sigma_position", sigma_position, least=SIGMA_MIN)
-    checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN)
+    checks.real("sigma_position", sigma_position, least=SIGMA_MIN, most=SIGMA_POSITION_MAX)
+    checks.real("sigma_rotation", sigma_rotation, least=SIGMA_MIN, most=SIGMA_ROTATION_MAX)
     starts = checks.whole("starts", starts, 1)
     if rng is not None:
         checks.generator("rng", rng)

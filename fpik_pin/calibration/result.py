@@ -18,10 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import atomic, checks
-from fpik_pin.calibration.data import MEASURES, SIGMA_MIN
+from fpik_pin.calibration.data import MEASURES, SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
 from fpik_pin.calibration.parameters import GROUPS
 from fpik_pin.calibration.urdf import calibrated_frame, corrected_urdf
-from fpik_pin.exceptions import ParameterError, ResultFileError
+from fpik_pin.exceptions import ConfigurationError, ParameterError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
 from fpik_pin.robot import Robot
 
@@ -218,12 +218,34 @@ class CalibrationResult:
         """The robot base in the sensor's frame, 4×4 (identity without base registration)."""
         return pin.exp6(pin.Motion(np.asarray(self.base_correction, dtype=float))).homogeneous
 
+    def _configurations(self, q: Any, robot: Robot, what: str) -> np.ndarray:
+        """Q as (N, nq) rows for ``robot``, which must have the calibrated robot's joints."""
+        checks.robot(what, robot)
+        names = list(self.robot_info.get("joint_names", []))
+        if names and list(robot.joint_names) != names:
+            raise ConfigurationError(
+                f"{what} {robot.name} has joints {', '.join(robot.joint_names)}; the calibration "
+                f"is of {', '.join(names)}"
+            )
+        Q = np.atleast_2d(checks.real_array("q", q, ConfigurationError))
+        if Q.ndim != 2 or Q.shape[1] != robot.nq or not len(Q):
+            raise ConfigurationError(
+                f"q has shape {np.shape(q)}; expected (N, {robot.nq}) joint coordinates, N >= 1"
+            )
+        return Q
+
     def predict(self, q: np.ndarray, robot: Robot | None = None) -> np.ndarray:
-        """Poses the sensor would measure at q (N, nq), pose12 rows (N, 12)."""
-        robot = robot or self.robot()
+        """Poses the sensor would measure at q (N, nq) or (nq,), pose12 rows (N, 12).
+
+        Raises:
+            ConfigurationError: q of the wrong shape or non-finite, or a ``robot`` with other
+                joints than the calibrated one.
+        """
+        robot = self.robot() if robot is None else robot
+        Q = self._configurations(q, robot, "robot")
         B = self.base_placement
         out = []
-        for qk in np.atleast_2d(q):
+        for qk in Q:
             x = robot.pose12(qk)
             R, p = B[:3, :3] @ x[:9].reshape(3, 3), B[:3, :3] @ x[9:] + B[:3, 3]
             out.append(pose12(R, p))
@@ -236,9 +258,15 @@ class CalibrationResult:
         against the exact model's, i.e. for data measured in the exact model's base frame (a
         simulated sensor). With the ``base`` group the registration takes the first joint's
         placement, so the URDF alone is right only together with it.
+
+        Raises:
+            ParameterError: ``exact`` is not a Robot.
+            ConfigurationError: q of the wrong shape or non-finite, or an exact arm with other
+                joints than the calibrated one.
         """
-        model = self.predict(q)
-        truth = np.array([exact.pose12(qk) for qk in q])
+        Q = self._configurations(q, exact, "exact")
+        model = self.predict(Q)
+        truth = np.array([exact.pose12(qk) for qk in Q])
         res = Residuals(
             np.linalg.norm(model[:, 9:] - truth[:, 9:], axis=1), orientation_error(model, truth)
         )
@@ -418,9 +446,12 @@ def _inconsistent(kw: dict[str, Any]) -> str:
         return f"groups must be among {', '.join(GROUPS)}, got {str(kw['groups'])[:60]}"
     if kw["measure"] not in MEASURES:
         return f"measure must be one of {', '.join(MEASURES)}, got {kw['measure'][:40]!r}"
-    for key in ("sigma_position", "sigma_rotation"):
+    for key, most in (
+        ("sigma_position", SIGMA_POSITION_MAX),
+        ("sigma_rotation", SIGMA_ROTATION_MAX),
+    ):
         try:
-            checks.real(key, kw[key], least=SIGMA_MIN)
+            checks.real(key, kw[key], least=SIGMA_MIN, most=most)
         except ParameterError as exc:  # the noise stds weigh every statistic of the result
             return str(exc)
     for key, shape in (

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError, URDFError
 from fpik_pin.robot import Robot
 
@@ -146,6 +147,15 @@ def _add_tool_frame(root: etree._Element, robot: Robot, placement: pin.SE3) -> N
     link.addnext(joint)
 
 
+def _twists(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    arr = checks.real_array(name, value)
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise ParameterError(
+            f"{name} must be finite twists [m, rad] of shape {shape}, got shape {arr.shape}"
+        )
+    return arr
+
+
 def corrected_urdf(
     robot: Robot,
     joint_corrections: np.ndarray,
@@ -166,22 +176,24 @@ def corrected_urdf(
         comment: A comment put first in the document (e.g. where the calibration came from).
 
     Raises:
-        ParameterError: A tool correction for a frame that is no link of the URDF and no
-            moving joint's child.
+        ParameterError: Corrections of the wrong shape or non-finite, or a tool correction for
+            a frame that is no link of the URDF and no moving joint's child.
         URDFError: A chain joint that the URDF text does not have.
     """
+    checks.robot("robot", robot)
+    corrections = _twists("joint_corrections", joint_corrections, (robot.nq, 6))
+    tool = None if tool_correction is None else _twists("tool_correction", tool_correction, (6,))
     root = _document(robot)
     joints = _joints(root)
     for i, name in enumerate(robot.joint_names):
-        x = np.asarray(joint_corrections[i], dtype=float)
+        x = corrections[i]
         if not np.any(x):
             continue
         joint = _urdf_joint(joints, name)
         if joint is None:
             raise URDFError(f'joint "{name}" of {robot.name} is not in its URDF text')
         _set_origin(joint, _origin(joint) * pin.exp6(x))
-    if tool_correction is not None:
-        tool = np.asarray(tool_correction, dtype=float)
+    if tool is not None:
         name = tool_joint(robot)
         if name is not None:
             if np.any(tool):

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from fpik_pin import atomic
-from fpik_pin.calibration.data import SIGMA_MIN
+from fpik_pin.calibration.data import SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
@@ -76,12 +76,19 @@ def _fraction(text: str) -> float:
     return value
 
 
-def _noise_std(text: str) -> float:
-    """An argparse type: a finite number >= SIGMA_MIN (the residuals are weighted by 1/σ²)."""
-    value = finite_float(text)
-    if not value >= SIGMA_MIN:
-        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be >= {SIGMA_MIN:g}")
-    return value
+def _noise_std(maximum: float):
+    """An argparse type: a finite number in [SIGMA_MIN, maximum] (residuals weigh 1/σ²)."""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not SIGMA_MIN <= value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"{text[:40]!r} must be >= {SIGMA_MIN:g} and <= {maximum:g}"
+            )
+        return value
+
+    parse.__name__ = f"number in [{SIGMA_MIN:g}, {maximum:g}]"
+    return parse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -147,14 +154,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--sigma-position",
-        type=_noise_std,
+        type=_noise_std(SIGMA_POSITION_MAX),
         metavar="M",
         help="position noise std of the data [m] (default: --noise-position when simulating "
         "with noise, else 1e-4)",
     )
     g.add_argument(
         "--sigma-rotation",
-        type=_noise_std,
+        type=_noise_std(SIGMA_ROTATION_MAX),
         metavar="RAD",
         help="rotation noise std [rad] (default: --noise-rotation when simulating, else 1e-4)",
     )
