@@ -8,11 +8,14 @@ One file per job:
 * :mod:`.parameters`: the parameterization and the prediction's exact derivative;
 * :mod:`.reduction`: base parameters by pivoted QR, redundancy, conditioning;
 * :mod:`.identification`: weighted residuals and Levenberg-Marquardt;
-* :mod:`.data`: validated samples from arrays, tracking results and CSV files;
+* :mod:`.data`: validated samples from arrays, tracking results, ``.npz`` pose pairs and CSV
+  files, and whether they follow the arm;
 * :mod:`.calibrate`: the procedure, checks and the result's statistics;
 * :mod:`.excitation`: random, D-optimal and I-optimal excitation poses;
 * :mod:`.result`: :class:`CalibrationResult` (table, residuals, ``robot()``, ``urdf()``, files);
-* :mod:`.urdf`: corrections written into joint origins.
+* :mod:`.resultfile`: the result's JSON form and the checks of a loaded one;
+* :mod:`.urdf`: corrections written into joint origins (a tool correction that no fixed joint
+  can take as a new frame).
 """
 
 from fpik_pin.calibration.calibrate import (

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.calibration.data import check_samples, load_pairs
+from fpik_pin.calibration.data import check_follows_arm, check_samples, limits_note, load_pairs
 from fpik_pin.calibration.identification import (
     Samples,
     levenberg_marquardt,
@@ -42,7 +42,7 @@ from fpik_pin.calibration.reduction import (
     select_columns,
 )
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
-from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError
+from fpik_pin.exceptions import ConfigurationError, ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -67,12 +67,6 @@ MAX_LM_STEPS = 10**6
 #: The smallest rank_tol: near machine epsilon rounding errors count as rank (at 1e-14 the
 #: panda's position data gained a 32nd base parameter, at 1e-16 its 34 pose ones became 47).
 RANK_TOL_MIN = 1e-12
-#: Measured positions that spread less than this fraction of the nominal predictions' spread
-#: at the same q do not follow the arm (a sensor that did not update).
-FROZEN_SPREAD = 0.01
-#: Joint values beyond the URDF's limits by more than this [rad or m] are reported: a real arm
-#: stays within them, so such data are in other units (degrees) or of another arm.
-LIMIT_MARGIN = 1e-3
 
 
 class CalibrationWarning(UserWarning):
@@ -155,26 +149,6 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
     return Residuals(perr, orientation_error(model, meas))
 
 
-def _spread(p: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
-
-
-def _frozen_check(robot: Robot, predicted: np.ndarray, data: Samples) -> None:
-    """Refuses measured positions that do not move while the arm does (see FROZEN_SPREAD).
-
-    Raises:
-        PoseError: Their spread is below :data:`FROZEN_SPREAD` of the predictions', and the
-            predictions spread by more than the noise (an arm that never moved is not refused).
-    """
-    moved, seen = _spread(predicted), _spread(data.p)
-    if moved > data.sigma_position / FROZEN_SPREAD and seen < FROZEN_SPREAD * moved:
-        raise PoseError(
-            f"the measured positions hardly move (spread {seen:.3g} m) while {robot.name}'s "
-            f"predictions at these q spread {moved:.3g} m: readings of a sensor that did not "
-            "update, or paired with the wrong q"
-        )
-
-
 def _significant(decrease: float, k: int) -> bool:
     """Whether k more parameters lower the cost ½χ² by more than noise would (99.9 %).
 
@@ -186,22 +160,6 @@ def _significant(decrease: float, k: int) -> bool:
         return True
     c = 2.0 / (9.0 * k)
     return 2.0 * decrease > k * (1.0 - c + CHI2_Z_999 * math.sqrt(c)) ** 3
-
-
-def _outside_limits(robot: Robot, q: np.ndarray) -> str:
-    """A note on samples whose joint values lie outside the URDF's limits ("" if none)."""
-    outside = (q < robot.lower - LIMIT_MARGIN) | (q > robot.upper + LIMIT_MARGIN)
-    rows = np.flatnonzero(outside.any(axis=1))
-    if not len(rows):
-        return ""
-    k, j = int(rows[0]), int(np.flatnonzero(outside[rows[0]])[0])
-    unit = "m" if robot.joint_types[j] == "prismatic" else "rad"
-    return (
-        f"{len(rows)} of {len(q)} samples have joint values outside {robot.name}'s URDF limits "
-        f"(first: sample {k}, {robot.joint_names[j]} = {q[k, j]:.6g} {unit}, limits "
-        f"[{robot.lower[j]:.6g}, {robot.upper[j]:.6g}]): joint values are [rad] or [m]; are "
-        "these degrees, or data of another arm?"
-    )
 
 
 def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +244,7 @@ def calibrate(
             f"{robot.name}'s predictions, more than its reach of {reach:.3g} m: the data do "
             "not belong to this robot (or they are in another frame: add the base group)"
         )
-    _frozen_check(robot, param.predict(x, data.q)[1], data)
+    check_follows_arm(robot, param.predict(x, data.q)[1], data)
     ref = _reference(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
     base, chosen, reasons = _select(param, x, data, ref, rank_tol)
     if len(data.q) * rows < len(base):
@@ -369,7 +327,7 @@ def calibrate(
         )
         for j, spec in enumerate(param.specs)
     ]
-    notes = [note for note in (_outside_limits(robot, samples.q),) if note]
+    notes = [note for note in (limits_note(robot, samples.q),) if note]
     unexcited = [p.name for p in table if p.reason == "not excited"]
     if unexcited:
         notes.append(

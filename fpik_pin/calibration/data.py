@@ -114,6 +114,50 @@ def check_samples(
     return Samples(Q.copy(), np.ascontiguousarray(R), p.copy(), measure, sp, sr)
 
 
+#: Measured positions that spread less than this fraction of the nominal predictions' spread
+#: at the same q do not follow the arm (a sensor that did not update).
+FROZEN_SPREAD = 0.01
+#: Joint values beyond the URDF's limits by more than this [rad or m] are reported: a real arm
+#: stays within them, so such data are in other units (degrees) or of another arm.
+LIMIT_MARGIN = 1e-3
+
+
+def _spread(p: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
+
+
+def check_follows_arm(robot: Robot, predicted: np.ndarray, data: Samples) -> None:
+    """Refuses measured positions that do not move while the arm does (see FROZEN_SPREAD).
+
+    Raises:
+        PoseError: Their spread is below :data:`FROZEN_SPREAD` of the predictions', and the
+            predictions spread by more than the noise (an arm that never moved is not refused).
+    """
+    moved, seen = _spread(predicted), _spread(data.p)
+    if moved > data.sigma_position / FROZEN_SPREAD and seen < FROZEN_SPREAD * moved:
+        raise PoseError(
+            f"the measured positions hardly move (spread {seen:.3g} m) while {robot.name}'s "
+            f"predictions at these q spread {moved:.3g} m: readings of a sensor that did not "
+            "update, or paired with the wrong q"
+        )
+
+
+def limits_note(robot: Robot, q: np.ndarray) -> str:
+    """A note on samples whose joint values lie outside the URDF's limits ("" if none)."""
+    outside = (q < robot.lower - LIMIT_MARGIN) | (q > robot.upper + LIMIT_MARGIN)
+    rows = np.flatnonzero(outside.any(axis=1))
+    if not len(rows):
+        return ""
+    k, j = int(rows[0]), int(np.flatnonzero(outside[rows[0]])[0])
+    unit = "m" if robot.joint_types[j] == "prismatic" else "rad"
+    return (
+        f"{len(rows)} of {len(q)} samples have joint values outside {robot.name}'s URDF limits "
+        f"(first: sample {k}, {robot.joint_names[j]} = {q[k, j]:.6g} {unit}, limits "
+        f"[{robot.lower[j]:.6g}, {robot.upper[j]:.6g}]): joint values are [rad] or [m]; are "
+        "these degrees, or data of another arm?"
+    )
+
+
 def _rotations(R: np.ndarray) -> np.ndarray:
     """Measured rotations, rounded ones replaced by the nearest rotation matrix.
 
@@ -336,7 +380,9 @@ __all__ = [
     "SIGMA_MIN",
     "SIGMA_POSITION_MAX",
     "SIGMA_ROTATION_MAX",
+    "check_follows_arm",
     "check_samples",
+    "limits_note",
     "load_pairs",
     "read_pairs_npz",
     "read_poses_csv",

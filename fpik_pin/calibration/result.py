@@ -18,15 +18,24 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import atomic, checks
-from fpik_pin.calibration.data import MEASURES, SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
-from fpik_pin.calibration.parameters import GROUPS
+from fpik_pin.calibration.resultfile import (
+    ARRAYS,
+    FORMAT,
+    MAX_FILE_BYTES,
+    PLAIN,
+    PLAIN_TYPES,
+    RESIDUAL_FIELDS,
+    RESIDUALS,
+    inconsistent,
+    is_json,
+    number,
+    numbers,
+    to_json,
+)
 from fpik_pin.calibration.urdf import calibrated_frame, corrected_urdf
-from fpik_pin.exceptions import ConfigurationError, ParameterError, ResultFileError
+from fpik_pin.exceptions import ConfigurationError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
 from fpik_pin.robot import Robot
-
-#: Format tag of saved results.
-FORMAT = "fpik_pin.calibration/1"
 
 
 @dataclass
@@ -322,15 +331,15 @@ class CalibrationResult:
         """Everything, JSON-ready (arrays as lists, NaN as None)."""
         d = {
             "format": FORMAT,
-            **{k: getattr(self, k) for k in _PLAIN},
+            **{k: getattr(self, k) for k in PLAIN},
             "parameters": [asdict(p) for p in self.parameters],
         }
-        for key in _ARRAYS:
+        for key in ARRAYS:
             d[key] = np.asarray(getattr(self, key)).tolist()
-        for key in _RESIDUALS:
+        for key in RESIDUALS:
             value = getattr(self, key)
             d[key] = None if value is None else {k: v.tolist() for k, v in asdict(value).items()}
-        return _clean(d)
+        return to_json(d)
 
     def save(self, path: str | Path) -> Path:
         """Writes the result as JSON, atomically. Returns the path."""
@@ -360,143 +369,37 @@ class CalibrationResult:
             raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {why}") from exc
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ResultFileError(f"{str(path)!r} is not a fpik_pin calibration ({FORMAT})")
-        wrong = [k for k, kinds in _PLAIN_TYPES.items() if k in d and not _is(d[k], kinds)]
+        wrong = [k for k, kinds in PLAIN_TYPES.items() if k in d and not is_json(d[k], kinds)]
         if wrong:
             raise ResultFileError(
                 f"calibration file {str(path)!r} has {wrong[0]} = {str(d[wrong[0]])[:40]!r}, "
-                f"not {' or '.join(t.__name__ for t in _PLAIN_TYPES[wrong[0]])}"
+                f"not {' or '.join(t.__name__ for t in PLAIN_TYPES[wrong[0]])}"
             )
         try:
-            kw = {k: d[k] for k in _PLAIN}
+            kw = {k: d[k] for k in PLAIN}
             kw["parameters"] = [
-                CalibrationParameter(**{**p, "std": _num(p["std"]), "effect": _num(p["effect"])})
+                CalibrationParameter(
+                    **{**p, "std": number(p["std"]), "effect": number(p["effect"])}
+                )
                 for p in d["parameters"]
             ]
-            for key in _ARRAYS:
+            for key in ARRAYS:
                 kw[key] = np.array(d[key], dtype=float if "index" not in key else int)
             kw["outliers"] = kw["outliers"].astype(bool)
-            for key in _RESIDUALS:
+            for key in RESIDUALS:
                 v = d[key]
-                kw[key] = None if v is None else Residuals(*(_arr(v[k]) for k in _RES_FIELDS))
-            kw["condition"] = _num(kw["condition"])
-            kw["residual_scale"] = _num(kw["residual_scale"])
-            kw["predicted_error"] = _num(kw["predicted_error"])
+                kw[key] = (
+                    None if v is None else Residuals(*(numbers(v[k]) for k in RESIDUAL_FIELDS))
+                )
+            kw["condition"] = number(kw["condition"])
+            kw["residual_scale"] = number(kw["residual_scale"])
+            kw["predicted_error"] = number(kw["predicted_error"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ResultFileError(f"calibration file {str(path)!r} is incomplete: {exc}") from exc
-        bad = _inconsistent(kw)
+        bad = inconsistent(kw)
         if bad:
             raise ResultFileError(f"calibration file {str(path)!r}: {bad}")
         return cls(**kw)
-
-
-_PLAIN = (
-    "robot_info",
-    "groups",
-    "measure",
-    "sigma_position",
-    "sigma_rotation",
-    "rank",
-    "structural_rank",
-    "n_parameters",
-    "condition",
-    "residual_scale",
-    "predicted_error",
-    "converged",
-    "iterations",
-    "warnings",
-    "wall_time",
-    "nominal_urdf",
-    "package_dirs",
-)
-_ARRAYS = (
-    "joint_corrections",
-    "tool_correction",
-    "base_correction",
-    "outliers",
-    "train_index",
-    "holdout_index",
-)
-#: The JSON types of the plain fields (None: a number that was NaN).
-_PLAIN_TYPES: dict[str, tuple[type, ...]] = {
-    "robot_info": (dict,), "groups": (list,), "measure": (str,), "rank": (int,),
-    "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
-    "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
-    **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
-                                             "residual_scale", "predicted_error", "wall_time")},
-}  # fmt: skip
-#: A calibration file larger than this is refused before it is parsed [bytes].
-MAX_FILE_BYTES = 256 << 20
-_RESIDUALS = ("before", "after", "holdout_before", "holdout_after")
-
-
-def _inconsistent(kw: dict[str, Any]) -> str:
-    """What of a loaded result the robot()/urdf()/predict() calls could not use ("": none)."""
-    info = kw["robot_info"]
-    nq, names = info.get("nq"), info.get("joint_names")
-    if not (
-        isinstance(info.get("frame"), str)
-        and _is(nq, (int,))
-        and nq >= 1
-        and isinstance(names, list)
-        and len(names) == nq
-        and all(isinstance(n, str) for n in names)
-    ):
-        return "robot_info needs frame (text), nq (an integer >= 1) and nq joint_names"
-    if not all(isinstance(g, str) and g in GROUPS for g in kw["groups"]):
-        return f"groups must be among {', '.join(GROUPS)}, got {str(kw['groups'])[:60]}"
-    if kw["measure"] not in MEASURES:
-        return f"measure must be one of {', '.join(MEASURES)}, got {kw['measure'][:40]!r}"
-    for key, most in (
-        ("sigma_position", SIGMA_POSITION_MAX),
-        ("sigma_rotation", SIGMA_ROTATION_MAX),
-    ):
-        try:
-            checks.real(key, kw[key], least=SIGMA_MIN, most=most)
-        except ParameterError as exc:  # the noise stds weigh every statistic of the result
-            return str(exc)
-    for key, shape in (
-        ("joint_corrections", (nq, 6)),
-        ("tool_correction", (6,)),
-        ("base_correction", (6,)),
-    ):
-        value = kw[key]
-        if value.shape != shape:
-            return f"{key} has shape {value.shape}; expected {shape}"
-        if not np.all(np.isfinite(value)):
-            return f"{key} has non-finite entries"
-    return ""
-
-
-def _is(value: Any, kinds: tuple[type, ...]) -> bool:
-    """JSON type check: a bool is not an int here (``"rank": true`` is refused)."""
-    if isinstance(value, bool) and bool not in kinds:
-        return False
-    return isinstance(value, kinds)
-
-
-_RES_FIELDS = ("position", "orientation")
-
-
-def _num(v: Any) -> float:
-    return math.nan if v is None else float(v)
-
-
-def _arr(v: Any) -> np.ndarray:
-    return np.array([math.nan if x is None else x for x in v], dtype=float)
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 __all__ = ["FORMAT", "CalibrationParameter", "CalibrationResult", "Residuals"]
