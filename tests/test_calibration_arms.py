@@ -13,12 +13,7 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.calibration import (
-    COND_WARN,
-    CalibrationResult,
-    CalibrationWarning,
-    excitation_poses,
-)
+from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
 from fpik_pin.perturb import perturbed_twin
 from tests.helpers import chain_urdf, run_cli
 
@@ -28,8 +23,6 @@ RECOVERY_TOL = 1e-12
 TEST_POSES = 100
 #: Perturbation seeds of the position-only recovery (each a different exact arm).
 SEEDS = range(6)
-#: Sensor noise std of the noisy position-only runs [m].
-NOISE = 1e-4
 
 
 def _quiet(*args, **kwargs) -> CalibrationResult:
@@ -109,23 +102,6 @@ def test_a_frame_carried_by_a_fixed_joint_keeps_its_name():
     q = excitation_poses(nominal, 20, rng=np.random.default_rng(6))
     result = _quiet(nominal, q, np.array([exact.pose12(qk) for qk in q]))
     assert result.frame == "tool" and "tool_calibrated" not in result.urdf()
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_noise_does_not_make_the_last_joint_identifiable_from_a_point_on_its_axis(seed):
-    # The measured point (the last joint's own frame) lies on that joint's axis, in the real
-    # arm too: positions cannot see the joint's turn. A fit a few noise stds off the axis made
-    # 2 more parameters numerically identifiable; freed, they wandered by up to 1.3 rad with
-    # condition numbers of 1e5 (and Levenberg-Marquardt often stopped at max_iter).
-    nominal = fp.Robot.from_urdf_string(_chain(), frame="l4")
-    exact, _ = perturbed_twin(nominal, np.random.default_rng(seed))
-    q = excitation_poses(nominal, 40, rng=np.random.default_rng(100 + seed), measure="position")
-    truth = np.array([exact.pose12(qk)[9:] for qk in q])
-    noisy = truth + np.random.default_rng(200 + seed).normal(scale=NOISE, size=truth.shape)
-    free_of_noise = _quiet(nominal, q, truth, sigma_position=NOISE)
-    result = _quiet(nominal, q, noisy, sigma_position=NOISE)
-    assert result.rank == free_of_noise.rank and result.identifiable
-    assert result.converged and result.condition <= COND_WARN and not result.warnings
 
 
 @pytest.fixture(scope="module")

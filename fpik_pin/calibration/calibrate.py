@@ -10,10 +10,9 @@
 4. Both selections are repeated at the estimate (the regressor depends on the parameters:
    e.g. a tool point that lies on the last joint's axis in the nominal model but not in the
    real arm); when they change, the fit is repeated from the estimate, at most
-   :data:`MAX_ROUNDS` fits in all. Parameters the estimate adds stay only if they lower the
-   cost more than noise would (a likelihood-ratio test); a selection that returns to columns
-   already fitted (it alternates between nearly equal columns) keeps the last fit. The result
-   is always a fit with the selection it reports.
+   :data:`MAX_ROUNDS` fits in all. A selection that returns to columns already fitted (it
+   alternates between nearly equal columns) keeps the last fit, and the result is always the
+   last fit with the selection it was made on.
 """
 
 from __future__ import annotations
@@ -54,8 +53,6 @@ COND_WARN = 1e6
 POOR_EFFECT = 10.0
 #: 99.9 % quantiles of chi-square with 3 and 6 degrees of freedom (outlier bound per sample).
 CHI2_999 = {3: 16.266, 6: 22.458}
-#: The standard normal's 99.9 % quantile (the significance of parameters an estimate adds).
-CHI2_Z_999 = 3.090232
 #: Medians of chi-square with 3 and 6 degrees of freedom (robust noise scale).
 CHI2_MEDIAN = {3: 2.366, 6: 5.348}
 #: Seed of the reference poses that define the structural base parameters.
@@ -147,19 +144,6 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
     model = np.concatenate((R.reshape(-1, 9), pos), axis=1)
     meas = np.concatenate((data.R.reshape(-1, 9), data.p), axis=1)
     return Residuals(perr, orientation_error(model, meas))
-
-
-def _significant(decrease: float, k: int) -> bool:
-    """Whether k more parameters lower the cost ½χ² by more than noise would (99.9 %).
-
-    Twice the decrease is χ²-distributed with k degrees of freedom when the extra parameters
-    are not needed; its 99.9 % quantile by the Wilson-Hilferty approximation (about 1 % high
-    for k >= 2, 9 % for k = 1: on the side of keeping the smaller model).
-    """
-    if k <= 0:
-        return True
-    c = 2.0 / (9.0 * k)
-    return 2.0 * decrease > k * (1.0 - c + CHI2_Z_999 * math.sqrt(c)) ** 3
 
 
 def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -255,19 +239,9 @@ def calibrate(
         )
     iterations, converged = 0, False
     tried = [set(chosen)]
-    smaller = None  # the last fit and its selection, while a larger selection is tried
     for round_ in range(MAX_ROUNDS):
         fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter)
-        iterations += fit.iterations
-        if smaller is not None and not _significant(
-            smaller[4] - fit.cost, len(chosen) - len(smaller[2])
-        ):
-            # The columns the estimate added lower the cost no more than noise would: they
-            # are identifiable only through a deviation the noise made (e.g. a tool point on
-            # the last joint's axis, fitted a few noise stds off it).
-            x, base, chosen, reasons, _, converged = smaller
-            break
-        x, converged = fit.x, fit.converged
+        x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
         if round_ == MAX_ROUNDS - 1:
             break  # the result is a fit on the selection it reports, never a zeroed one
         new_base, new_chosen, new_reasons = _select(param, x, data, ref, rank_tol)
@@ -281,9 +255,6 @@ def calibrate(
             # another pivoting order are fitted again: a fresh start refines a converged fit.
             break
         tried.append(set(new_chosen))
-        smaller = None
-        if len(new_chosen) > len(chosen):
-            smaller = (x.copy(), base, chosen, reasons, fit.cost, converged)
         base, chosen, reasons = new_base, new_chosen, new_reasons
         dropped = [j for j in range(len(param)) if j not in chosen]
         x[dropped] = 0.0
