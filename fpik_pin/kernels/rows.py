@@ -7,6 +7,8 @@ loops carried that test (four more instructions; a 12×8 product took twice as l
 :data:`rows_type` value is the workspace's data pointer and row width: ``w[b, x]`` is the
 element x of row b, read or written in place, nothing else (no slices, no negative indices,
 no bounds check, as numba's arrays without ``boundscheck``). The arithmetic is unchanged.
+Compiled with bounds checking on (``NUMBA_BOUNDSCHECK=1``), ``w[b, x]``
+raises IndexError outside the workspace's runs × width, as numba's arrays do.
 """
 
 from __future__ import annotations
@@ -31,7 +33,11 @@ rows_type = RowsType()
 @register_model(RowsType)
 class _RowsModel(models.StructModel):
     def __init__(self, dmm, fe_type):
-        members = [("data", types.CPointer(types.float64)), ("width", types.intp)]
+        members = [
+            ("data", types.CPointer(types.float64)),
+            ("runs", types.intp),
+            ("width", types.intp),
+        ]
         super().__init__(dmm, fe_type, members)
 
 
@@ -50,7 +56,7 @@ def rows(typingctx, array):
         view = context.make_array(signature.args[0])(context, builder, args[0])
         out = cgutils.create_struct_proxy(rows_type)(context, builder)
         out.data = view.data
-        out.width = cgutils.unpack_tuple(builder, view.shape)[1]
+        out.runs, out.width = cgutils.unpack_tuple(builder, view.shape)
         return out._getvalue()
 
     return rows_type(array), codegen
@@ -61,6 +67,9 @@ def _element(context, builder, signature, args):
     view = cgutils.create_struct_proxy(rows_type)(context, builder, value=args[0])
     b = context.cast(builder, args[1], signature.args[1], types.intp)
     x = context.cast(builder, args[2], signature.args[2], types.intp)
+    if context.enable_boundscheck:
+        cgutils.do_boundscheck(context, builder, b, view.runs, 0)
+        cgutils.do_boundscheck(context, builder, x, view.width, 1)
     return builder.gep(view.data, [builder.add(builder.mul(b, view.width), x)])
 
 
