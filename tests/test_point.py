@@ -168,6 +168,23 @@ def test_a_plant_or_solver_swapped_after_a_solve_is_the_one_used(panda):
         _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
 
 
+def test_a_robot_of_another_size_set_after_a_solve_gets_its_own_limits(panda, nominal):
+    # The limits and the restarts' bounds were the first robot's: the compiled lane refused
+    # them, and the generic lane's commit read clamp limits past their end.
+    kw = dict(restarts=2, tol_position=TOL, tol_orientation=TOL, max_iter=60)
+    for first, second in ((panda, nominal), (nominal, panda)):
+        for lane in (fp.ModelPlant, Sensor):
+            point = PointIK(first, lane(first), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
+            seed = first.middle_configuration()
+            point.solve(first.pose12(seed + 0.2), seed)
+            point.robot, point.plant = second, lane(second)
+            point.rng = np.random.default_rng(0)
+            fresh = PointIK(second, lane(second), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
+            target = second.pose12(second.random_configuration(np.random.default_rng(5)))
+            seed = second.middle_configuration()
+            _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
+
+
 _RAISED_MAX_ITER = """
 import numpy as np, fpik_pin as fp
 panda = fp.load_robot("panda")

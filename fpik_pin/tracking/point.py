@@ -134,12 +134,9 @@ class PointIK:
                 f"joint_limits {joint_limits!r} is not one of: {', '.join(POINT_LIMITS)}"
             )
         self.wrap = joint_limits == WRAP
-        self.limits = check_joint_limits("clamp" if self.wrap else joint_limits, robot)
+        check_joint_limits("clamp" if self.wrap else joint_limits, robot)
         if self.wrap:
             joint_limits = "ignore"  # the steps; the limits are enforced on convergence
-            self._turns = np.array([t == "revolute" for t in robot.joint_types])
-            self._lo_limit = self.limits[: robot.nq].copy()
-            self._hi_limit = self.limits[robot.nq :].copy()
         check_inputs(robot, plant, robot.middle_configuration())
         self.max_iter = _check_count("max_iter", max_iter, 1)
         self.tol_p = _check_tolerance("tol_position", tol_position)
@@ -160,21 +157,31 @@ class PointIK:
         self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         if not self._rotation_weighted:
             self.tol_o = math.inf
+        self._bind_robot()
+        self._compiled_starts = CompiledStarts()
+        self.compiled_ok: bool | None = None
+        self._lane_of: tuple = ()
+
+    def _bind_robot(self) -> None:
+        """The limits and start bounds of ``self.robot`` (again when another robot is set)."""
+        robot = self.robot
+        self.limits = check_joint_limits("clamp", robot)
+        self._turns = np.array([t == "revolute" for t in robot.joint_types])
+        self._lo_limit = self.limits[: robot.nq].copy()
+        self._hi_limit = self.limits[robot.nq :].copy()
         # robot.random_configuration's bounds, drawn from with the same call.
         lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
         hi = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
         wide = (hi - lo) > 2 * np.pi
         self._lo, self._hi = np.where(wide, -np.pi, lo), np.where(wide, np.pi, hi)
         self._span = self._hi - self._lo
-        self._compiled_starts = CompiledStarts()
-        self.compiled_ok: bool | None = None
-        self._lane_of: tuple = ()
+        self._bound_to = robot
 
     def _start_rules(self) -> StartRules:
         # Read at each start, so settings changed after construction take effect.
-        return StartRules(
-            self.max_iter, self.tol_p, self.tol_o, self.patience, self._rotation_weighted
-        )
+        # A position-only task (F = 0 on the rotation) asks for no orientation.
+        tol_o = self.tol_o if self._rotation_weighted else math.inf
+        return StartRules(self.max_iter, self.tol_p, tol_o, self.patience, self._rotation_weighted)
 
     def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[SolveResult, int]:
         """Point IK toward ``target`` (pose12) from q0, then from random starts.
@@ -188,6 +195,8 @@ class PointIK:
         if target.shape != (12,) or not pose12_ok(target, ORTHONORMAL_TOL):
             target = check_pose12(target, "target")  # raises, naming what is wrong
         start = check_inputs(self.robot, self.plant, q0)
+        if self.robot is not self._bound_to:  # a robot set after construction: its limits
+            self._bind_robot()
         deadline = None if self.time_budget is None else time.perf_counter() + self.time_budget
         best: SolveResult | None = None
         for attempt in range(self.restarts + 1):
@@ -268,6 +277,7 @@ class PointIK:
         lane_of = (self.robot, self.plant, self.solver)
         if len(self._lane_of) != 3 or any(map(operator.is_not, lane_of, self._lane_of)):
             self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
+            self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         if self.compiled_ok:
             return self._compiled_starts.run(run, self._start_rules(), deadline)
         return generic_start(run, self._start_rules(), deadline)
