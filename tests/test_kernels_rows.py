@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -34,6 +38,34 @@ def test_rows_takes_only_c_ordered_float64_workspaces():
         _copy_through_rows(np.asfortranarray(np.zeros((3, 40))), 0, 0, 10, 5)
     with pytest.raises(numba.TypingError):
         _copy_through_rows(np.zeros((3, 40), dtype=np.float32), 0, 0, 10, 5)
+
+
+_OUT_OF_ROWS = """
+import numba, numpy as np
+from fpik_pin.kernels.rows import rows
+
+@numba.njit
+def read(W, b, x):
+    return rows(W)[b, x]
+
+W = np.zeros((2, 5))
+print(read(W, 1, 4))
+for b, x in ((0, 5), (2, 0), (0, -1), (-1, 0)):
+    try:
+        read(W, b, x)
+    except IndexError:
+        print("IndexError")
+"""
+
+
+def test_rows_checks_bounds_when_numba_checks_them(tmp_path):
+    # NUMBA_BOUNDSCHECK=1 is how the kernels are audited: their view must honour it (a cache
+    # of its own, so no bounds-checked code lands in the package's).
+    env = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path)}
+    child = subprocess.run([sys.executable, "-c", _OUT_OF_ROWS], capture_output=True, text=True,
+                           env=env, timeout=300)  # fmt: skip
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert child.stdout.split() == ["0.0"] + ["IndexError"] * 4
 
 
 def _joseph_three_passes(P, k, R):
