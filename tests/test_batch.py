@@ -262,6 +262,24 @@ def test_a_run_that_stops_mid_group_leaves_the_others_alone(nominal, exact):
     assert [t.plant.calls for t in tasks] == [2 * r.measurements for r in alone]
 
 
+def test_a_lockstep_group_refuses_runs_it_cannot_share_a_layout_with(nominal, exact):
+    # The group's layout, kernel and schedule are its first run's: another schedule was run
+    # on the first's counts (labelled with its own), another kernel read out of its fields.
+    targets = scenario1_targets(nominal, 6)
+
+    def task(solver, schedule=SCHEDULE):
+        return TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, solver, schedule)
+
+    first = task(fp.FPISolver()).prepared()
+    others = (task(fp.FPISolver(), fp.Schedule(first=9, first_points=2, rest=5)),
+              task(fp.JacobianTransposeSolver()), task(fp.DampedLeastSquaresSolver()))  # fmt: skip
+    for other in others:
+        with pytest.raises(fp.ParameterError, match="cannot go in lockstep"):
+            fast.track_compiled([first, other.prepared()])
+    same = task(fp.FPISolver())
+    _assert_identical(fast.track_compiled([first, same.prepared()])[1], same.run())
+
+
 @pytest.mark.parametrize("pool", ["process", "forkserver", "thread"])
 def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, pool):
     """forkserver: workers that inherit nothing from this process (Python 3.14's default on

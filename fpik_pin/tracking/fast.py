@@ -124,6 +124,16 @@ class CompiledLane:
         first = runs[0]
         if view is not None and len(runs) != 1:
             raise ParameterError(f"a view watches one run, not a group of {len(runs)}")
+        if len(runs) > 1:
+            # One layout, one kernel and one schedule for all: the first run's.
+            key = lockstep_key(first, noise=True)
+            for b, run in enumerate(runs[1:], start=1):
+                if key is None or lockstep_key(run, noise=True) != key:
+                    raise ParameterError(
+                        f"run {b} cannot go in lockstep with run 0: the runs of a group share "
+                        "nq, the iteration counts, the solver's kernel and its sizes, and take "
+                        "the compiled lane (see lockstep_key)"
+                    )
         self.runs = runs
         self.view = view
         self.compiled = [run.solver.compiled_step() for run in runs]
