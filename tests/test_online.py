@@ -522,3 +522,27 @@ def test_a_continuous_joint_may_wind_on_past_the_divergence_bound():
     tracker.reset(q0, arm.pose12(q0))
     with pytest.raises(fp.StepRejectedError, match="diverged"):
         tracker.step(arm.pose12(q0))
+
+
+def test_a_robot_or_limit_mode_set_after_construction_is_the_one_used(nominal, exact):
+    # The tracker kept the first robot's clamp limits and mode: another robot's joints were
+    # clamped into the first's limits (a larger robot's read past their end, unchecked).
+    panda = fp.Robot.from_example_robot_data("panda")
+    q = panda.middle_configuration()
+    targets = [panda.pose12(q + d) for d in (0.5, 1.0, 1.5)]
+
+    def run(tracker):
+        tracker.reset(q, panda.pose12(q))
+        for target in targets:
+            tracker.observe(panda.pose12(tracker.step(target)))
+        return tracker.q
+
+    for first, mode in ((nominal, "clamp"), (panda, "ignore")):
+        tracker = fp.Tracker(first, fp.PseudoinverseSolver(), joint_limits=mode)
+        tracker.robot, tracker.joint_limits = panda, "clamp"
+        fresh = fp.Tracker(panda, fp.PseudoinverseSolver(), joint_limits="clamp")
+        np.testing.assert_array_equal(run(tracker), run(fresh))
+    bounded = fp.Tracker(nominal, fp.PseudoinverseSolver(), max_step=np.full(nominal.nq, 0.1))
+    bounded.robot = panda
+    with pytest.raises(fp.ParameterError, match="max_step"):
+        bounded.reset(q, panda.pose12(q))

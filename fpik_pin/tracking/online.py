@@ -176,8 +176,6 @@ class Tracker:
         max_innovation: float | None = None,
         view: Any = None,
     ):
-        from fpik_pin.tracking.run import check_joint_limits, rangeless_joints
-
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
         self.robot = robot
@@ -185,13 +183,7 @@ class Tracker:
         if not isinstance(self.solver, Solver):
             raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
         self.joint_limits = joint_limits
-        self._limits = check_joint_limits(joint_limits, robot)
-        self._clamp = joint_limits == "clamp"
-        #: Joints whose URDF range is empty: clamping leaves them free (reset warns once).
-        self._free = rangeless_joints(robot) if self._clamp else []
-        #: Continuous joints wind on without bound: divergence is judged on their step.
-        turning = np.array([kind == "continuous" for kind in robot.joint_types])
-        self._turning = turning if turning.any() else None
+        self._bind()
         # True: every pair; N: the last N (a long-running loop's memory stays bounded).
         self._record = (
             bool(record) if isinstance(record, bool) else checks.whole("record", record, 1)
@@ -199,7 +191,6 @@ class Tracker:
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
         self.repeated = checks.choice("repeated", repeated, REPEATED)
-        self._lever: np.ndarray | None = None
         self.max_innovation = (
             None
             if max_innovation is None
@@ -212,6 +203,25 @@ class Tracker:
         self.q: np.ndarray | None = None
         self.measured: np.ndarray | None = None
         self._pending: np.ndarray | None = None
+
+    def _bind(self) -> None:
+        """What ``robot`` and ``joint_limits`` decide: the clamp's limits, free and turning joints.
+
+        Again at a (re)start when either was set after construction (the commit rule reads
+        the limits unchecked).
+        """
+        from fpik_pin.tracking.run import check_joint_limits, rangeless_joints
+
+        robot, mode = self.robot, self.joint_limits
+        self._limits = check_joint_limits(mode, robot)
+        self._clamp = mode == "clamp"
+        #: Joints whose URDF range is empty: clamping leaves them free (reset warns once).
+        self._free = rangeless_joints(robot) if self._clamp else []
+        #: Continuous joints wind on without bound: divergence is judged on their step.
+        turning = np.array([kind == "continuous" for kind in robot.joint_types])
+        self._turning = turning if turning.any() else None
+        self._lever: np.ndarray | None = None  # the links' bound, made when first needed
+        self._bound = (robot, mode)
 
     def reset(self, q0: np.ndarray, measured: np.ndarray) -> None:
         """Starts a run at q0, whose measured pose is ``measured``.
@@ -228,6 +238,7 @@ class Tracker:
                 without one).
         """
         self._stop()  # a refused reset must not leave the earlier run to step on from
+        self._rebind()
         q0 = self.robot.check_q(q0).copy()
         # Each run's own sensor: an earlier run's (or a refused) position-only reading is not kept.
         self.position_only = is_position_only(measured)
@@ -252,6 +263,7 @@ class Tracker:
             ConfigurationError: A bad q0. MeasurementError: ``measured`` is not a usable reading.
         """
         self._stop()
+        self._rebind()
         q0 = self.robot.check_q(q0).copy()  # the caller may refill its array
         if is_position_only(measured):
             self.position_only = True
@@ -273,6 +285,13 @@ class Tracker:
         self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=keep)
         if self._record:
             self._history.append((q0.copy(), measured.copy()))
+
+    def _rebind(self) -> None:
+        """:meth:`_bind` again when ``robot`` or ``joint_limits`` was set since."""
+        robot, mode = self._bound
+        if self.robot is not robot or self.joint_limits != mode:
+            self._bind()
+            self.max_step = check_max_step(self.max_step, self.robot)
 
     def _stop(self) -> None:
         """No run: the state a failed (re)start leaves."""
