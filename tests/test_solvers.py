@@ -458,3 +458,31 @@ def test_fpi_auto_lambda_a_is_invariant_to_the_arm_size():
     assert fp.FPISolver(lambda_a="auto").params()["lambda_a"] == "auto"
     with pytest.raises(fp.ParameterError, match='"auto"'):
         fp.FPISolver(lambda_a="fast")
+
+
+@pytest.mark.parametrize("name", list(fp.SOLVERS))
+def test_parameters_set_after_construction_are_checked_and_used(nominal, exact, name):
+    # The compiled kernels lay F (12) and W (nq) out by size and read them unchecked: an F
+    # of 6 set after construction ran there on whatever followed it, a W set was ignored.
+    targets = scenario1_targets(nominal, 4)
+    schedule = fp.Schedule(first=4, first_points=1, rest=3)
+    F, W = np.r_[np.full(9, 0.5), 1.0, 0.9, 1.0], np.linspace(0.6, 1.0, nominal.nq)
+
+    def solver(**params):
+        return fp.make_solver(name, plant=fp.ModelPlant(exact), **params)
+
+    for plant in (fp.ModelPlant(exact), CountingPlant(exact)):  # both lanes
+        bad = solver()
+        for key, value, word in (("F", np.ones(6), "F has 6"), ("W", np.ones(3), "W has 3"),
+                                 ("F", np.r_[np.ones(11), 2.0], "F entries")):  # fmt: skip
+            setattr(bad, key, value)
+            with pytest.raises(fp.ParameterError, match=word):
+                fp.track(nominal, plant, targets, Q0, bad, schedule)
+            bad = solver()
+        late = solver()
+        fp.track(nominal, plant, targets, Q0, late, schedule)  # sized W at reset
+        late.F, late.W = F, W
+        got = fp.track(nominal, plant, targets, Q0, late, schedule)
+        fresh = fp.track(nominal, plant, targets, Q0, solver(F=F, W=W), schedule)
+        np.testing.assert_array_equal(got.q, fresh.q)
+        assert got.solver_params == fresh.solver_params

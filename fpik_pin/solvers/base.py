@@ -87,7 +87,8 @@ class Solver(abc.ABC):
     """Base class of every IK solver.
 
     Parameters are keyword arguments, declared by the class (see "Parameters" below, and
-    :mod:`fpik_pin.solvers.params`); each is validated on construction and then fixed. A solver
+    :mod:`fpik_pin.solvers.params`); each is validated on construction, and a parameter set
+    after construction is validated at the next :meth:`reset` and takes effect there. A solver
     with ``uses_exact_model`` takes the real arm's model as its first argument ``exact``;
     :func:`fpik_pin.solvers.make_solver` supplies it from a ``ModelPlant``.
 
@@ -181,6 +182,8 @@ class Solver(abc.ABC):
         # W is sized to the robot at reset; until then it is only the validated spec.
         self._W_spec: np.ndarray | None = self.W
         self.W: np.ndarray | None = None
+        # The values as validated: one set since is validated at the next reset.
+        self._checked = {key: getattr(self, key) for key in cls._declared}
         self.nq: int | None = None
         self._ready = False
         #: A new object at every reset: who started a run can tell whether it is still theirs.
@@ -196,11 +199,35 @@ class Solver(abc.ABC):
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
         q0 = robot.check_q(q0)
+        self._check_settings()
         self.nq = robot.nq
         self.W = type(self)._declared["W"].sized(self._W_spec, robot.nq)
+        self._checked["W"] = self.W
         self._reset_state(robot, np.asarray(q0, dtype=float))
         self.run_token = object()
         self._ready = True
+
+    def _check_settings(self) -> None:
+        """Parameters set since they were validated, validated as the constructor does.
+
+        A compiled kernel lays its constants out by the validated sizes (12 entries of F, nq
+        of W) and reads them unchecked; a W set after construction is the new spec.
+
+        Raises:
+            ParameterError: A parameter set to an invalid value.
+        """
+        checked = self._checked
+        for key, decl in type(self)._declared.items():
+            value = getattr(self, key)
+            if value is checked[key]:
+                continue
+            if key == "W":
+                if value is not None:
+                    self._W_spec = decl.validate(value)
+                continue
+            value = decl.validate(value)
+            setattr(self, key, value)
+            checked[key] = value
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:  # noqa: B027 (optional hook)
         """Clears solver-specific state; subclasses override."""
