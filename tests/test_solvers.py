@@ -486,3 +486,24 @@ def test_parameters_set_after_construction_are_checked_and_used(nominal, exact, 
         fresh = fp.track(nominal, plant, targets, Q0, solver(F=F, W=W), schedule)
         np.testing.assert_array_equal(got.q, fresh.q)
         assert got.solver_params == fresh.solver_params
+
+
+@pytest.mark.parametrize("name", [*fp.SOLVERS, "secant-compiled"])
+def test_a_step_off_the_reset_sizes_is_refused(nominal, exact, name):
+    # The compiled steps read nq joint columns and 12 pose entries unchecked: a robot of
+    # another size or a short reading was read past its end.
+    from fpik_pin.solvers.secant import CompiledSecantSolver
+
+    plant = fp.ModelPlant(exact)
+    solver = CompiledSecantSolver() if "-" in name else fp.make_solver(name, plant=plant)
+    panda = fp.Robot.from_example_robot_data("panda")
+    x = nominal.pose12(Q0)
+    solver.reset(nominal, Q0)
+    with pytest.raises(fp.ParameterError, match="reset for nq = 8; step got a robot with nq = 7"):
+        solver.step(panda, panda.middle_configuration(), x, x)
+    if isinstance(solver, (fp.FPISolver, CompiledSecantSolver)):  # numpy steps raise their own
+        for args, error in (((Q0, x[9:], x), fp.PoseError), ((Q0, x, np.r_[x, 0.0]), fp.PoseError),
+                            ((Q0[:7], x, x), fp.ConfigurationError)):  # fmt: skip
+            with pytest.raises(error, match="shape"):
+                solver.step(nominal, *args)
+    assert np.all(np.isfinite(solver.step(nominal, Q0, x, x).q))  # the sizes it was reset for

@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from fpik_pin.exceptions import ParameterError
+from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.params import Param, Weights
 
@@ -68,6 +68,28 @@ class CompiledStep:
     exact: Any = None
 
 
+def step_arrays(
+    q: Any, measured: Any, target: Any, nq: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A compiled step's arguments as C-ordered float arrays of the sizes its kernel reads.
+
+    The kernels read nq joint values and 12 pose entries without bounds checks.
+
+    Raises:
+        PoseError: ``measured`` or ``target`` is not 12 numbers.
+        ConfigurationError: ``q`` is not nq numbers.
+    """
+    q = np.ascontiguousarray(q, dtype=float)
+    measured = np.ascontiguousarray(measured, dtype=float)
+    target = np.ascontiguousarray(target, dtype=float)
+    if q.shape != (nq,):
+        raise ConfigurationError(f"q has shape {q.shape}; expected ({nq},)")
+    for name, pose in (("measured", measured), ("target", target)):
+        if pose.shape != (12,):
+            raise PoseError(f"{name} has shape {pose.shape}; a pose12 has shape (12,)")
+    return q, measured, target
+
+
 def _after_reset(step: Callable) -> Callable:
     """``step`` that first checks that :meth:`Solver.reset` prepared the run."""
 
@@ -77,6 +99,11 @@ def _after_reset(step: Callable) -> Callable:
             raise ParameterError(
                 f"{type(self).__name__}.step called before reset(robot, q0); reset prepares "
                 "a run (sizes W to the robot, clears the iteration state)"
+            )
+        if robot.nq != self.nq:  # the state and a compiled step's workspace are sized by nq
+            raise ParameterError(
+                f"{type(self).__name__} was reset for nq = {self.nq}; step got a robot with "
+                f"nq = {robot.nq} (reset it on this robot first)"
             )
         return step(self, robot, q, measured, target)
 
@@ -280,4 +307,4 @@ class Solver(abc.ABC):
 
 Solver._declared = {"F": Solver.F, "W": Solver.W}
 
-__all__ = ["CompiledStep", "Solver", "StepResult", "WeightSpec"]
+__all__ = ["CompiledStep", "Solver", "StepResult", "WeightSpec", "step_arrays"]

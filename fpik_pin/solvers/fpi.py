@@ -24,7 +24,7 @@ import numpy as np
 from fpik_pin.kernels import fpi as kernel
 from fpik_pin.robot import Robot
 from fpik_pin.rotations import AORTB_RULES, PlaneRotation, abstract_rotation
-from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult, step_arrays
 from fpik_pin.solvers.params import Choice, Real
 
 CounterRotation = Literal["joint", "task", "off"]
@@ -164,9 +164,7 @@ class FPISolver(Solver):
         one kinematics pass of the nominal model, no pose Jacobian formed. Its readable twin
         is :func:`reference_step`.
         """
-        q = np.ascontiguousarray(q, dtype=float)
-        measured = np.ascontiguousarray(measured, dtype=float)
-        target = np.ascontiguousarray(target, dtype=float)
+        q, measured, target = step_arrays(q, measured, target, self.nq)
         J, Rj, pj, offset = robot.world_jacobians(q)
         q_new = np.empty(q.size)
         diag = self._diag

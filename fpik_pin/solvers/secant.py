@@ -58,7 +58,7 @@ from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import secant as kernel
 from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
-from fpik_pin.solvers.base import CompiledStep, Solver, StepResult
+from fpik_pin.solvers.base import CompiledStep, Solver, StepResult, step_arrays
 from fpik_pin.solvers.cgls import CGLS_RTOL, cgls
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
@@ -402,13 +402,12 @@ class CompiledSecantSolver(SecantSolver):
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
         """See :meth:`Solver.step`; the arithmetic is the compiled kernel's."""
-        q = np.ascontiguousarray(q, dtype=float)
+        q, measured, target = step_arrays(q, measured, target, self.nq)
         J, Rj, pj, offset = robot.world_jacobians(q)
         q_new, d = np.empty(q.size), self._diag
         kernel.step(
-            q, np.ascontiguousarray(measured, dtype=float),
-            np.ascontiguousarray(target, dtype=float), J, Rj, pj, offset, self._compiled_par,
-            self._compiled_state, q_new, d, self._workspace,
+            q, measured, target, J, Rj, pj, offset, self._compiled_par, self._compiled_state,
+            q_new, d, self._workspace,
         )  # fmt: skip
         self.probes += int(d[0] > 0.0)
         return StepResult(q_new, dict(zip(kernel.DIAG_KEYS, d.tolist(), strict=True)))
