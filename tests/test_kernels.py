@@ -343,6 +343,16 @@ def test_commit_rule_judges_the_proposal_before_the_clamp(rng, clamp):
             np.testing.assert_array_equal(out, limits[n:])  # clamped, yet reported
 
 
+def test_commit_rule_refuses_arrays_it_would_index_out_of_bounds():
+    # Limits of another robot (a smaller one's) were read past their end, unchecked.
+    n = 4
+    q, out, limits = np.zeros(n), np.empty(n), np.r_[np.full(n, -1.0), np.full(n, 1.0)]
+    for proposal, lim, into in ((np.ones(n), limits[:-2], out), (np.ones(n + 1), limits, out),
+                                (np.ones(n), limits, np.empty(n - 1))):  # fmt: skip
+        with pytest.raises(IndexError, match="do not fit q"):
+            commit_proposal(proposal, q, lim, True, into)
+
+
 def test_compiled_track_reports_divergence_like_the_generic_lane(nominal, exact):
     targets = scenario1_targets(nominal, 5)
     params = {"R_a": 1e9, "lambda_a": 1.0, "limiter": "off"}

@@ -366,7 +366,15 @@ def wrap_turns(q, lo, hi, turns, out):
 
 @jit
 def commit_proposal(proposal, q, limits, clamp, out):
-    """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m])."""
+    """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m]).
+
+    Raises:
+        IndexError: The arrays' sizes do not match q's (limits: 2 nq), which the rule would
+            read or write out of bounds (a caller's bug: its limits belong to another robot).
+    """
+    n = q.size
+    if proposal.size != n or out.size != n or limits.size != 2 * n:
+        raise IndexError("commit_proposal: proposal, out (nq) and limits (2 nq) do not fit q")
     return commit_rule(proposal, 0, q, 0, limits, 0, q.size, clamp, out, 0)
 
 
