@@ -185,6 +185,23 @@ def test_a_robot_of_another_size_set_after_a_solve_gets_its_own_limits(panda, no
             _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
 
 
+def test_a_max_iter_beyond_the_compiled_workspace_bound_runs_in_python(panda):
+    # A record per iteration: 10^8 of them exceed the compiled lane's bound, which refused
+    # the solve (a ParameterError for a valid max_iter), after a smaller one too.
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.3)
+    kw = dict(restarts=0, tol_position=TOL, tol_orientation=TOL)
+    point = PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
+    small = point.solve(target, seed)[0]
+    point.max_iter = 10**8
+    big = point.solve(target, seed)[0]
+    generic = PointIK(panda, Sensor(panda), fp.DampedLeastSquaresSolver(mu=1e-8),
+                      max_iter=10**8, **kw)  # fmt: skip
+    _same_solve(big, generic.solve(target, seed)[0])
+    assert big.converged and small.converged
+    np.testing.assert_allclose(big.q, small.q, rtol=0, atol=LANE_TOL)
+
+
 _RAISED_MAX_ITER = """
 import numpy as np, fpik_pin as fp
 panda = fp.load_robot("panda")

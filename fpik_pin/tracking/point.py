@@ -278,9 +278,12 @@ class PointIK:
         if len(self._lane_of) != 3 or any(map(operator.is_not, lane_of, self._lane_of)):
             self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
             self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
+        rules = self._start_rules()
         if self.compiled_ok:
-            return self._compiled_starts.run(run, self._start_rules(), deadline)
-        return generic_start(run, self._start_rules(), deadline)
+            result = self._compiled_starts.run(run, rules, deadline)
+            if result is not None:
+                return result
+        return generic_start(run, rules, deadline)
 
     def _wrapped(self, result: SolveResult) -> SolveResult:
         """A converged result with its revolute joints turned into the limits, or a failure."""

@@ -3,7 +3,8 @@
 The rules (:class:`StartRules`): both tolerances hold (converged), the error stalls
 (``patience``), the iterations run out, the time budget is spent (checked every
 :data:`CLOCK_EVERY` iterations), or the commit rule stops the run. A solver with a compiled
-twin on a noise-free model plant runs the compiled loop (:class:`CompiledStarts`: per
+twin on a noise-free model plant runs the compiled loop when its workspace (a record per
+iteration) fits the compiled lane's bound (:class:`CompiledStarts`: per
 iteration one compiled call, :func:`fpik_pin.kernels.lockstep.point_step`, and the two
 Pinocchio calls; one workspace for every start); any other solver or plant runs the same loop
 in Python (:func:`generic_start`). Restarts, the joint-limit modes and the API are
@@ -89,11 +90,17 @@ class CompiledStarts:
             and max_iter <= lane.total
         )
 
-    def run(self, run: Run, rules: StartRules, deadline: float | None) -> SolveResult:
-        """One start of ``run`` (its one target) until ``rules`` or ``deadline`` end it."""
+    def run(self, run: Run, rules: StartRules, deadline: float | None) -> SolveResult | None:
+        """One start of ``run`` (its one target) until ``rules`` or ``deadline`` end it.
+
+        None: its workspace (a record per iteration) would exceed the compiled lane's bound
+        (:data:`fast.MAX_WORKSPACE_BYTES`); the caller runs :func:`generic_start`.
+        """
         tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
         compiled = run.solver.compiled_step()
         if not self._fits(run, compiled, rules.max_iter):
+            if fast.row_bytes(run) > fast.MAX_WORKSPACE_BYTES:
+                return None
             self.lane = lane = fast.CompiledLane([run])
             compiled = lane.compiled[0]
             at, w = lane.at, lane.W[0]
