@@ -220,7 +220,8 @@ class Solver(abc.ABC):
         """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state.
 
         Raises:
-            ParameterError: ``robot`` is not a Robot. ConfigurationError: A bad q0.
+            ParameterError: ``robot`` is not a Robot, or a parameter set after construction
+                is invalid (W: for this robot). ConfigurationError: A bad q0.
         """
         self._ready = False
         if not isinstance(robot, Robot):
