@@ -7,7 +7,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.sensors import POSITION_ONLY_F
-from tests.helpers import Q0, Sensor, chain_urdf, scenario1_targets
+from tests.helpers import Q0, Sensor, scenario1_targets
 
 #: The same numbers as track's generic lane (it is built on the Tracker).
 SAME_TOL = 0.0
@@ -16,8 +16,6 @@ SAME_TOL = 0.0
 LATE_TOL = 1e-2
 #: How far [rad] a half-metre glitch taken as a reading throws pinv's next commands at least.
 GLITCH_MOVE = 0.05
-#: Rounding in the lever-arm bound's check [m].
-BOUND_TOL = 1e-12
 
 
 def _loop(tracker, plant, targets, per_point=3, lose=()):
@@ -189,22 +187,6 @@ class _Glitching:
         if self.i in self.at:
             f[9:] += [0.5, 0.0, 0.0]
         return f
-
-
-def test_lever_arms_bound_the_tool_move(nominal):
-    from fpik_pin.tracking.online import lever_arms
-
-    slider = fp.Robot.from_urdf_string(chain_urdf(
-        [("revolute", [0, 0, 0.1], [0, 0, 1]), ("prismatic", [0.2, 0, 0], [1, 0, 0]),
-         ("revolute", [0.3, 0, 0], [0, 1, 0]), ("prismatic", [0, 0, 0.1], [0, 0, 1])],
-        tool=np.array([0.1, 0.0, 0.05])))  # fmt: skip
-    rng = np.random.default_rng(5)
-    for robot in (nominal, fp.load_robot("ur5"), slider):
-        lever = lever_arms(robot)
-        for _ in range(200):
-            q0, q1 = robot.random_configuration(rng), robot.random_configuration(rng)
-            moved = np.linalg.norm(robot.pose12(q1)[9:] - robot.pose12(q0)[9:])
-            assert moved <= np.abs(q1 - q0) @ lever + BOUND_TOL
 
 
 def test_max_innovation_drops_readings_far_from_their_prediction(nominal, exact):

@@ -44,6 +44,7 @@ from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult,
 from fpik_pin.exceptions import ConfigurationError, ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
+from fpik_pin.robot.reach import reach as chain_reach
 from fpik_pin.tracking import TrackResult
 
 #: Condition number of the identified columns above which the result warns.
@@ -68,11 +69,6 @@ RANK_TOL_MIN = 1e-12
 
 class CalibrationWarning(UserWarning):
     """Data that identify the model poorly (conditioning, unexcited parameters)."""
-
-
-def _reach(robot: Robot) -> float:
-    points = robot.joint_positions(robot.neutral())
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
 def _jacobian(
@@ -221,7 +217,7 @@ def calibrate(
     rows = data.rows
     x = np.zeros(len(param))
     before = _residuals(param, x, data)
-    reach = _reach(robot)
+    reach = chain_reach(robot)
     if "base" not in param.groups and np.median(before.position) > reach:
         raise ConfigurationError(
             f"the measured positions are {np.median(before.position):.3g} m (median) from "

@@ -6,6 +6,8 @@
   lane reads in place.
 * :mod:`~fpik_pin.robot.corrections`: chains whose placements carry calibration corrections
   (corrected models, batched chain products, generalized gravity).
+* :mod:`~fpik_pin.robot.reach`: bounds from the link lengths (how far the frame reaches, how
+  far it moves per joint: :func:`~fpik_pin.robot.reach.lever_arms`).
 """
 
 from fpik_pin.robot.buffers import KinematicsBuffers

@@ -28,6 +28,7 @@ from fpik_pin.exceptions import ConfigurationError, FpikError, MeasurementError,
 from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
+from fpik_pin.robot.reach import lever_arms
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking.sensor import check_position_task, check_reading, is_position_only
 
@@ -91,24 +92,6 @@ class StepRejectedError(FpikError):
 #: Relative slack on the nominal link lengths in ``max_innovation``'s bound (a real arm's
 #: links differ from the model's by far less).
 LINK_SLACK = 0.1
-
-
-def lever_arms(robot: Robot) -> np.ndarray:
-    """Per joint, the most the tool moves per unit of that joint's motion [m/rad or m/m].
-
-    A revolute joint's: the chain's length from its origin to the end-effector frame (joint
-    origins to the frame, plus the travel of the prismatic joints beyond it), which bounds
-    the frame's distance from its axis at any q. A prismatic joint's: 1.
-    """
-    points = robot.joint_positions(robot.neutral())
-    segments = np.linalg.norm(np.diff(points, axis=0), axis=1)  # joint i to i + 1, last to frame
-    travel = np.array([
-        max(abs(lo), abs(hi)) if kind == "prismatic" else 0.0
-        for kind, lo, hi in zip(robot.joint_types, robot.lower, robot.upper, strict=True)
-    ])  # fmt: skip
-    beyond = np.cumsum(segments[::-1])[::-1] + np.cumsum(travel[::-1])[::-1] - travel
-    prismatic = np.array([kind == "prismatic" for kind in robot.joint_types])
-    return np.where(prismatic, 1.0, beyond)
 
 
 class Tracker:

@@ -10,6 +10,7 @@ import numpy as np
 from fpik_pin import checks
 from fpik_pin.exceptions import TrajectoryError
 from fpik_pin.robot import Robot
+from fpik_pin.robot.reach import reach
 from fpik_pin.trajectories.files import Trajectory, read_csv, read_npz, read_tum
 from fpik_pin.trajectories.generated import GRAMMAR, generate, is_generated
 
@@ -61,20 +62,6 @@ def load(
 #: A file pose farther than this many times the arm's reach from its first joint is taken for a
 #: unit error (millimetres or centimetres given for metres) and rejected.
 REACH_FACTOR = 10.0
-
-
-def reach(robot: Robot) -> float:
-    """An upper bound [m] of the end-effector frame's distance from the first joint's origin.
-
-    The sum of the distances between successive joint origins and the frame at q = 0, plus the
-    largest travel of each prismatic joint (inf when one is unbounded).
-    """
-    points = robot.joint_positions(robot.neutral())
-    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-    for kind, lo, hi in zip(robot.joint_types, robot.lower, robot.upper, strict=True):
-        if kind == "prismatic":
-            length += max(abs(lo), abs(hi))
-    return length
 
 
 def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) -> Trajectory:
