@@ -39,6 +39,9 @@ class FrameNotFoundError(FpikError):
         self.valid = list(valid)
         super().__init__(f'Frame "{name}" not found; frames: {_name_list(self.valid)}')
 
+    def __reduce__(self):  # rebuilt from its fields (a process pool sends exceptions back)
+        return (type(self), (self.name, self.valid))
+
 
 class UnsupportedJointError(FpikError):
     """A joint type (or feature, such as mimic) that the solvers cannot handle."""
@@ -52,11 +55,15 @@ class RobotNotFoundError(FpikError):
         valid: The names that would be accepted.
     """
 
-    def __init__(self, name: str, valid: Iterable[str], *, hint: str = ""):
+    def __init__(self, name: str, valid: Iterable[str], hint: str = ""):
         self.name = name
         self.valid = list(valid)
+        self.hint = hint
         message = f'Robot "{name}" not available; arms: {_name_list(self.valid)}'
         super().__init__(f"{message}; {hint}" if hint else message)
+
+    def __reduce__(self):  # rebuilt from its fields (a process pool sends exceptions back)
+        return (type(self), (self.name, self.valid, self.hint))
 
 
 class ConfigurationError(FpikError):
@@ -107,6 +114,21 @@ class BatchError(FpikError):
         return (type(self), (str(self), self.results, self.failures))
 
 
+class StepRejectedError(FpikError):
+    """The solver proposed a q that the commit rule refuses (non-finite, or diverged).
+
+    Attributes:
+        code: :data:`fpik_pin.kernels.common.NON_FINITE` or ``DIVERGED``.
+    """
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+    def __reduce__(self):  # the code travels too (a process pool sends exceptions back)
+        return (type(self), (str(self), self.code))
+
+
 __all__ = [
     "BatchError",
     "ConfigurationError",
@@ -118,6 +140,7 @@ __all__ = [
     "PoseError",
     "ResultFileError",
     "RobotNotFoundError",
+    "StepRejectedError",
     "TrajectoryError",
     "URDFError",
     "UnsupportedJointError",

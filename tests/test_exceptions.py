@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import pytest
 
 import fpik_pin as fp
@@ -17,3 +19,22 @@ def test_frame_not_found_elides_long_lists():
     err = ex.FrameNotFoundError("x", [f"f{i}" for i in range(100)])
     assert "more" in str(err) and "f0" in str(err) and "f99" in str(err)
     assert err.valid[0] == "f0"
+
+
+#: One instance of every error, as the package raises them (some carry fields).
+_SAMPLES = {
+    "BatchError": lambda: ex.BatchError("2 tasks failed", [None, 1.0], [(0, "X", "y")]),
+    "FrameNotFoundError": lambda: ex.FrameNotFoundError("tool", ["a", "b"]),
+    "RobotNotFoundError": lambda: ex.RobotNotFoundError("pandaa", ["panda"], "did you mean"),
+    "StepRejectedError": lambda: ex.StepRejectedError("diverged", 2),
+    "OutputError": lambda: ex.OutputError("cannot write out.npz"),
+}
+
+
+@pytest.mark.parametrize("name", ex.__all__)
+def test_every_error_survives_pickling(name):
+    # A process pool or a dask worker sends a task's exception back pickled.
+    err = _SAMPLES.get(name, lambda: getattr(ex, name)("a message"))()
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is type(err) and str(back) == str(err)
+    assert vars(back) == vars(err)

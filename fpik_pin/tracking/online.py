@@ -24,7 +24,12 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import ConfigurationError, FpikError, MeasurementError, ParameterError
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    MeasurementError,
+    ParameterError,
+    StepRejectedError,
+)
 from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
@@ -75,18 +80,6 @@ def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
     if bound.shape != (robot.nq,) or not np.all(np.isfinite(bound)) or not np.all(bound > 0):
         raise ParameterError(f"{wanted}, got {value!r:.60}")
     return bound.copy()
-
-
-class StepRejectedError(FpikError):
-    """The solver proposed a q that the commit rule refuses (non-finite, or diverged).
-
-    Attributes:
-        code: :data:`fpik_pin.kernels.common.NON_FINITE` or ``DIVERGED``.
-    """
-
-    def __init__(self, message: str, code: int):
-        super().__init__(message)
-        self.code = code
 
 
 #: Relative slack on the nominal link lengths in ``max_innovation``'s bound (a real arm's
