@@ -154,6 +154,29 @@ def _same_solve(a, b):
     np.testing.assert_array_equal(a.q, b.q)
 
 
+def test_a_full_pose_solver_swapped_in_is_judged_on_the_rotation(panda):
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.3)
+    # A loose position and a tight orientation: a run judged on the position alone stops early.
+    kw = dict(restarts=0, tol_position=1e-3, tol_orientation=TOL, max_iter=80)
+    point = PointIK(panda, fp.ModelPlant(panda), fp.PseudoinverseSolver(F=POSITION_ONLY_F), **kw)
+    loose, _ = point.solve(target, seed)
+    assert loose.converged and loose.orientation_error > TOL  # only the position was asked
+    for swap in ("solver", "F"):
+        if swap == "solver":
+            point.solver = fp.PseudoinverseSolver()
+        else:
+            point.solver = fp.PseudoinverseSolver(F=POSITION_ONLY_F)
+            point.solve(target, seed)
+            point.solver.F = np.ones(12)
+        res, _ = point.solve(target, seed)
+        fresh, _ = PointIK(panda, fp.ModelPlant(panda), fp.PseudoinverseSolver(), **kw).solve(
+            target, seed
+        )
+        assert res.converged and res.orientation_error <= TOL
+        _same_solve(res, fresh)
+
+
 def test_a_plant_or_solver_swapped_after_a_solve_is_the_one_used(panda):
     seed = panda.middle_configuration()
     target = panda.pose12(seed + 0.3)

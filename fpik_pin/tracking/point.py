@@ -155,8 +155,6 @@ class PointIK:
             )
         # A position-only task (F = 0 on the rotation) asks for no orientation.
         self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
-        if not self._rotation_weighted:
-            self.tol_o = math.inf
         self._bind_robot()
         self._compiled_starts = CompiledStarts()
         self.compiled_ok: bool | None = None
@@ -271,13 +269,14 @@ class PointIK:
 
     def _iterate(self, target, q0, deadline, joint_limits) -> SolveResult:
         self.solver.reset(self.robot, q0)
+        # After the reset, which validates an F set since: whether this task asks for a rotation.
+        self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
         # Settings are public: a robot, plant or solver set after construction is checked anew.
         lane_of = (self.robot, self.plant, self.solver)
         if len(self._lane_of) != 3 or any(map(operator.is_not, lane_of, self._lane_of)):
             self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
-            self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         rules = self._start_rules()
         if self.compiled_ok:
             result = self._compiled_starts.run(run, rules, deadline)
@@ -295,7 +294,7 @@ class PointIK:
                 moved_result = self._measured_at(result, moved)
                 ok = (
                     moved_result.position_error <= self.tol_p
-                    and not moved_result.orientation_error > self.tol_o
+                    and not moved_result.orientation_error > self._start_rules().tol_o
                 )  # fmt: skip (NaN: not measured)
                 return dataclasses.replace(moved_result, status="converged" if ok else "max_iter")
             return result
