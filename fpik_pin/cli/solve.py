@@ -23,6 +23,7 @@ from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robo
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError, PoseError
 from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
+from fpik_pin.tracking.sensor import weights_rotation
 
 ORDER = 30
 
@@ -221,7 +222,7 @@ def run(args: argparse.Namespace) -> int:
         for name, value in zip(nominal.joint_names, res.q, strict=True):
             say(args, f"  {name:<{width}} {value: .9f}")
         say(args, f"  position error    {res.position_error:.3e} m")
-        free = not np.any(np.asarray(solver.F)[:9])  # a position-only task
+        free = not weights_rotation(solver.F)  # a position-only task
         say(
             args,
             f"  orientation error {res.orientation_error:.3e} rad"

@@ -35,7 +35,13 @@ from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
 from fpik_pin.robot.reach import lever_arms
 from fpik_pin.solvers import PseudoinverseSolver, Solver
-from fpik_pin.tracking.sensor import check_position_task, check_reading, is_position_only
+from fpik_pin.tracking.sensor import (
+    check_position_task,
+    check_reading,
+    is_position_only,
+    stand_in_pose12,
+    weights_rotation,
+)
 
 
 def check_view(view: Any) -> Any:
@@ -277,7 +283,7 @@ class Tracker:
         """A checked pose12 target; a position-only one gets a stand-in identity rotation."""
         if np.shape(target) != (3,):
             return check_pose12(target, "target")
-        if np.any(np.asarray(self.solver.F)[:9] != 0):
+        if weights_rotation(self.solver.F):
             raise ParameterError(
                 f"a position-only target (3 values) needs a solver that weights no rotation "
                 f"entry, but {self.solver.name}'s F does: give it F = 0 on the 9 rotation "
@@ -286,7 +292,7 @@ class Tracker:
         position = checks.real_array("target", target)
         if not np.isfinite(position).all():
             raise ParameterError(f"target must be finite, got {position.tolist()}")
-        return np.concatenate((np.eye(3).ravel(), position))
+        return stand_in_pose12(position)
 
     def step(self, target: np.ndarray, *, checked: bool = False) -> np.ndarray:
         """The next joint command toward ``target`` (pose12), from the last accepted state.

@@ -37,7 +37,7 @@ from fpik_pin.tracking.point_loop import (
 from fpik_pin.tracking.result import SolveResult
 from fpik_pin.tracking.run import Run, check_inputs, check_joint_limits
 from fpik_pin.tracking.schedule import MAX_ITERATIONS
-from fpik_pin.tracking.sensor import Reader
+from fpik_pin.tracking.sensor import Reader, weights_rotation
 
 #: At most this many extra starts (each draws a configuration and runs up to max_iter).
 MAX_RESTARTS = 10**6
@@ -153,12 +153,10 @@ class PointIK:
             raise ParameterError(
                 f"solver must be a fpik_pin Solver, got {type(self.solver).__name__}"
             )
-        # A position-only task (F = 0 on the rotation) asks for no orientation.
-        self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         self._bind_robot()
         self._compiled_starts = CompiledStarts()
         self.compiled_ok: bool | None = None
-        self._lane_of: tuple = ()
+        self._lane_of: tuple = (None, None, None)
 
     def _bind_robot(self) -> None:
         """The limits and start bounds of ``self.robot`` (again when another robot is set)."""
@@ -176,10 +174,12 @@ class PointIK:
         self._bound_to = robot
 
     def _start_rules(self) -> StartRules:
-        # Read at each start, so settings changed after construction take effect.
+        # Read at each start, so settings changed after construction take effect (an F set
+        # since is validated by the solver's reset before this).
         # A position-only task (F = 0 on the rotation) asks for no orientation.
-        tol_o = self.tol_o if self._rotation_weighted else math.inf
-        return StartRules(self.max_iter, self.tol_p, tol_o, self.patience, self._rotation_weighted)
+        rotation = weights_rotation(self.solver.F)
+        tol_o = self.tol_o if rotation else math.inf
+        return StartRules(self.max_iter, self.tol_p, tol_o, self.patience, rotation)
 
     def solve(self, target: np.ndarray, q0: np.ndarray) -> tuple[SolveResult, int]:
         """Point IK toward ``target`` (pose12) from q0, then from random starts.
@@ -269,13 +269,11 @@ class PointIK:
 
     def _iterate(self, target, q0, deadline, joint_limits) -> SolveResult:
         self.solver.reset(self.robot, q0)
-        # After the reset, which validates an F set since: whether this task asks for a rotation.
-        self._rotation_weighted = bool(np.any(np.asarray(self.solver.F, dtype=float)[:9]))
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
         # Settings are public: a robot, plant or solver set after construction is checked anew.
         lane_of = (self.robot, self.plant, self.solver)
-        if len(self._lane_of) != 3 or any(map(operator.is_not, lane_of, self._lane_of)):
+        if any(map(operator.is_not, lane_of, self._lane_of)):
             self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
         rules = self._start_rules()
         if self.compiled_ok:

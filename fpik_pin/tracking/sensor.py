@@ -84,7 +84,7 @@ def check_reading(reading: object) -> tuple[np.ndarray | None, str]:
             f"plant returned {type(reading).__name__} {shown}, not a numeric pose"
         ) from exc
     if f.shape == (3,):
-        f = np.concatenate((np.eye(3).ravel(), f))
+        f = stand_in_pose12(f)
     if f.shape != (12,):
         raise MeasurementError(
             f"plant returned shape {f.shape}; a pose12 of shape (12,) or a position (3,) is needed"
@@ -106,13 +106,23 @@ def is_position_only(reading: object) -> bool:
         return False
 
 
+def stand_in_pose12(position: np.ndarray) -> np.ndarray:
+    """A position [m] as a pose12 with an identity rotation, which a task must not weight."""
+    return np.concatenate((np.eye(3).ravel(), position))
+
+
+def weights_rotation(F: np.ndarray) -> bool:
+    """Whether task weights F (12 entries, pose12 order) weight a rotation entry."""
+    return bool(np.any(np.asarray(F, dtype=float)[:9] != 0))
+
+
 def check_position_task(F: np.ndarray, solver_name: str) -> None:
     """A position-only reading needs zero task weights on the rotation entries.
 
     Raises:
         MeasurementError: F weights a rotation entry (the reading has none).
     """
-    if np.any(np.asarray(F)[:9] != 0):
+    if weights_rotation(F):
         raise MeasurementError(
             f"the plant gives position-only readings (3 values) but solver {solver_name} "
             "weights the rotation: give it F = 0 on the 9 rotation entries "
@@ -157,4 +167,6 @@ __all__ = [
     "first_reading",
     "is_position_only",
     "is_rotation",
+    "stand_in_pose12",
+    "weights_rotation",
 ]
