@@ -11,10 +11,11 @@
 * :mod:`~fpik_pin.tracking.result`: :class:`TrackResult` (npz I/O), :class:`SolveResult`.
 """
 
+from fpik_pin.exceptions import StepRejectedError
 from fpik_pin.kernels.common import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
 from fpik_pin.tracking.driver import track, track_open_loop
-from fpik_pin.tracking.online import StepRejectedError, Tracker
+from fpik_pin.tracking.online import Tracker
 from fpik_pin.tracking.point import PointIK, solve, solve_with_restarts
 from fpik_pin.tracking.result import SolveResult, TrackResult, package_versions, robot_info
 from fpik_pin.tracking.run import JOINT_LIMITS, RECORDS, JointLimits

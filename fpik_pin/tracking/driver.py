@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import MeasurementError
+from fpik_pin.exceptions import MeasurementError, StepRejectedError
 from fpik_pin.metrics import run_warnings
 from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.pose import (
@@ -129,8 +129,6 @@ class GenericLane:
 
     def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
         """See :meth:`Lane.iterate`."""
-        from fpik_pin.tracking.online import StepRejectedError
-
         tracker = self.tracker
         try:
             command = tracker.step(self.run.targets[k], checked=True)

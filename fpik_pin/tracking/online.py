@@ -167,9 +167,10 @@ class Tracker:
         self.joint_limits = joint_limits
         self._bind()
         # True: every pair; N: the last N (a long-running loop's memory stays bounded).
-        self._record = (
-            bool(record) if isinstance(record, bool) else checks.whole("record", record, 1)
-        )
+        if isinstance(record, bool):
+            self._record, self._keep = record, None
+        else:
+            self._record, self._keep = True, checks.whole("record", record, 1)
         self.max_step = check_max_step(max_step, robot)
         self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
         self.repeated = checks.choice("repeated", repeated, REPEATED)
@@ -263,8 +264,7 @@ class Tracker:
         self.lost_in_a_row = 0
         self.last_drop = ""
         self.last_info: dict[str, float] = {}
-        keep = None if self._record is True else self._record or None
-        self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=keep)
+        self._history: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self._keep)
         if self._record:
             self._history.append((q0.copy(), measured.copy()))
 
@@ -457,7 +457,6 @@ class Tracker:
 __all__ = [
     "REPEATED",
     "REPEATED_MOVE",
-    "StepRejectedError",
     "Tracker",
     "check_max_step",
     "check_view",
