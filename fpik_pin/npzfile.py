@@ -33,6 +33,18 @@ def size_bound(path: Path) -> int:
     return max(MIN_BOUND_BYTES, MAX_EXPANSION * path.stat().st_size)
 
 
+def member_names(path: str | Path) -> set[str] | None:
+    """The array names (without ``.npy``) of the archive at ``path``, from its zip directory.
+
+    None when it is not a readable zip (:func:`read_arrays` then says why).
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return {name.removesuffix(".npy") for name in archive.namelist()}
+    except (OSError, zipfile.BadZipFile, ValueError, RuntimeError, EOFError):
+        return None
+
+
 def read_arrays(
     path: str | Path,
     error: type[FpikError],

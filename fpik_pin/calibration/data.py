@@ -18,8 +18,6 @@ nearest rotation matrix.
 
 from __future__ import annotations
 
-import math
-import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -29,6 +27,7 @@ import numpy as np
 from fpik_pin import checks, npzfile
 from fpik_pin.calibration.identification import Samples
 from fpik_pin.exceptions import ConfigurationError, PoseError, ResultFileError
+from fpik_pin.plant import MAX_NOISE_POSITION, MAX_NOISE_ROTATION
 from fpik_pin.pose import ORTHONORMAL_TOL
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -38,9 +37,9 @@ MEASURES = ("pose", "position")
 #: The smallest noise std [m or rad] the residuals may be weighted by: below the rounding of a
 #: pose in double precision, and 1/σ² of a far smaller σ overflows the least squares.
 SIGMA_MIN = 1e-15
-#: The largest noise stds (as ModelPlant's): position [m], rotation [rad].
-SIGMA_POSITION_MAX = 1e3
-SIGMA_ROTATION_MAX = math.pi
+#: The largest noise stds, ModelPlant's: position [m], rotation [rad].
+SIGMA_POSITION_MAX = MAX_NOISE_POSITION
+SIGMA_ROTATION_MAX = MAX_NOISE_ROTATION
 #: Measured rotation entries may be this far from a rotation (max |RᵀR - I|): rounding to 4
 #: decimals gives up to about 3e-4 (6 decimals already exceed pose12's 1e-6). Such a matrix
 #: is replaced by the nearest rotation (polar decomposition); farther is refused.
@@ -285,15 +284,6 @@ DATA_SUFFIXES = (".csv", ".npz")
 PAIR_ARRAYS = ("q", "measured")
 
 
-def _members(path: Path) -> set[str] | None:
-    """The array names of a ``.npz`` archive (None: not a readable zip; the loader says why)."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return {name.removesuffix(".npy") for name in archive.namelist()}
-    except (OSError, zipfile.BadZipFile, ValueError, RuntimeError, EOFError):
-        return None
-
-
 def read_pairs_npz(path: str | Path, nq: int) -> tuple[np.ndarray, np.ndarray]:
     """(q (N, nq), measured (N, 12) or (N, 3)) from a ``.npz`` of arrays ``q`` and ``measured``.
 
@@ -348,7 +338,7 @@ def load_pairs(
                 qs.append(q)
                 xs.append(x)
                 continue
-            names = _members(path)
+            names = npzfile.member_names(path)
             if names is not None and "meta_json" not in names:
                 if not set(PAIR_ARRAYS) <= names:
                     raise ResultFileError(
