@@ -48,6 +48,36 @@ def whole(name: str, value: Any, least: int = 0, most: int | None = None) -> int
     return int(value)
 
 
+def bounds_text(
+    above: float | None = None,
+    least: float | None = None,
+    most: float | None = None,
+    below: float | None = None,
+) -> str:
+    """The bounds :func:`within` checks, as a message says them (``"> 0 and <= 1"``)."""
+    parts = [f"> {above:g}"] if above is not None else []
+    parts += [f">= {least:g}"] if least is not None else []
+    parts += [f"<= {most:g}"] if most is not None else []
+    parts += [f"< {below:g}"] if below is not None else []
+    return " and ".join(parts)
+
+
+def within(
+    v: float,
+    above: float | None = None,
+    least: float | None = None,
+    most: float | None = None,
+    below: float | None = None,
+) -> bool:
+    """Whether the number v is > above, >= least, <= most and < below (each when given)."""
+    return not (
+        (above is not None and not v > above)
+        or (least is not None and v < least)
+        or (most is not None and v > most)
+        or (below is not None and not v < below)
+    )
+
+
 def real(
     name: str,
     value: Any,
@@ -63,23 +93,14 @@ def real(
         ParameterError: Not a real number (a bool, a string, complex), not finite, or out of
             range.
     """
-    parts = [f"> {above:g}"] if above is not None else []
-    parts += [f">= {least:g}"] if least is not None else []
-    parts += [f"<= {most:g}"] if most is not None else []
-    parts += [f"< {below:g}"] if below is not None else []
-    wanted = f"a finite number{' ' + ' and '.join(parts) if parts else ''}"
+    bounds = dict(above=above, least=least, most=most, below=below)
+    text = bounds_text(**bounds)
+    wanted = f"a finite number {text}" if text else "a finite number"
     try:
         v = float(value) if is_real(value) else math.nan
     except OverflowError:  # an int beyond a float's range
         v = math.nan
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
-    if (
-        (above is not None and not v > above)
-        or (least is not None and v < least)
-        or (most is not None and v > most)
-        or (below is not None and not v < below)
-    ):
+    if not math.isfinite(v) or not within(v, **bounds):
         raise ParameterError(f"{name} must be {wanted}, got {_shown(value)}")
     return v
 
@@ -163,6 +184,7 @@ def real_array(name: str, value: Any, error: type[Exception] = ParameterError) -
 
 
 __all__ = [
+    "bounds_text",
     "choice",
     "flag",
     "generator",
@@ -175,4 +197,5 @@ __all__ = [
     "robot",
     "text",
     "whole",
+    "within",
 ]

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from fpik_pin import checks
 from fpik_pin.catalog import PAPER, PAPER_PREFIX, load_robot, robot_names
 from fpik_pin.cli import say
 from fpik_pin.exceptions import (
@@ -95,29 +96,24 @@ def output_path(text: str) -> str:
     return text
 
 
-def nonnegative_at_most(maximum: float):
-    """An argparse type: a finite number in [0, maximum]."""
-
-    def parse(text: str) -> float:
-        value = nonnegative_float(text)
-        if value > maximum:
-            raise argparse.ArgumentTypeError(f"{text[:40]!r} must be <= {maximum:g}")
-        return value
-
-    parse.__name__ = f"number in [0, {maximum:g}]"
-    return parse
-
-
-def bounded_float(above: float, maximum: float):
-    """An argparse type: a finite number > above and <= maximum."""
+def number_in(
+    *,
+    above: float | None = None,
+    least: float | None = None,
+    most: float | None = None,
+    below: float | None = None,
+):
+    """An argparse type: a finite number within the bounds, as :func:`fpik_pin.checks.within`."""
+    bounds = dict(above=above, least=least, most=most, below=below)
+    wanted = checks.bounds_text(**bounds)
 
     def parse(text: str) -> float:
         value = finite_float(text)
-        if not above < value <= maximum:
-            raise argparse.ArgumentTypeError(f"{text!r} must be > {above:g} and <= {maximum:g}")
+        if not checks.within(value, **bounds):
+            raise argparse.ArgumentTypeError(f"{text[:40]!r} must be {wanted}")
         return value
 
-    parse.__name__ = f"number in ({above:g}, {maximum:g}]"
+    parse.__name__ = f"number {wanted}"
     return parse
 
 
@@ -219,7 +215,7 @@ def add_model_options(
         )
     g.add_argument(
         "--noise-position",
-        type=nonnegative_at_most(MAX_NOISE_POSITION),
+        type=number_in(least=0.0, most=MAX_NOISE_POSITION),
         default=0.0,
         metavar="M",
         help=f"sensor noise std of the measured position [m], <= {MAX_NOISE_POSITION:g} "
@@ -227,7 +223,7 @@ def add_model_options(
     )
     g.add_argument(
         "--noise-rotation",
-        type=nonnegative_at_most(MAX_NOISE_ROTATION),
+        type=number_in(least=0.0, most=MAX_NOISE_ROTATION),
         default=0.0,
         metavar="RAD",
         help="sensor noise std of the measured rotation [rad], <= pi (default 0)",
@@ -383,19 +379,11 @@ def info(args: argparse.Namespace, message: str) -> None:
         say(args, message)
 
 
-def chain_length(robot: Robot) -> float:
-    """Sum of the distances between successive joint origins and the frame [m]."""
-    points = robot.joint_positions(robot.neutral())
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-
-
 __all__ = [
     "PAPER_ROBOT",
     "Models",
     "add_model_options",
-    "bounded_float",
     "bounded_int",
-    "chain_length",
     "check_outputs_spare_inputs",
     "finite_float",
     "float_list",
@@ -403,9 +391,9 @@ __all__ = [
     "jsonable",
     "load_models",
     "make_plant",
-    "nonnegative_at_most",
     "nonnegative_float",
     "nonnegative_int",
+    "number_in",
     "output_path",
     "parse_q",
     "perturb_magnitudes",

@@ -17,12 +17,12 @@ from fpik_pin.cli._options import (
     add_model_options,
     bounded_int,
     check_outputs_spare_inputs,
-    finite_float,
     info,
     jsonable,
     load_models,
     make_plant,
     nonnegative_int,
+    number_in,
     output_path,
     positive_float,
 )
@@ -66,29 +66,6 @@ examples:
   fpik calibrate --urdf arm.urdf --data run1.npz run2.npz --holdout 0.2 -o arm_calibrated.urdf
   fpik calibrate --study --out calibration_study/
 """
-
-
-def _fraction(text: str) -> float:
-    """An argparse type: a finite number in [0, 1)."""
-    value = finite_float(text)
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"{text[:40]!r} must be >= 0 and < 1")
-    return value
-
-
-def _noise_std(maximum: float):
-    """An argparse type: a finite number in [SIGMA_MIN, maximum] (residuals weigh 1/σ²)."""
-
-    def parse(text: str) -> float:
-        value = finite_float(text)
-        if not SIGMA_MIN <= value <= maximum:
-            raise argparse.ArgumentTypeError(
-                f"{text[:40]!r} must be >= {SIGMA_MIN:g} and <= {maximum:g}"
-            )
-        return value
-
-    parse.__name__ = f"number in [{SIGMA_MIN:g}, {maximum:g}]"
-    return parse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -154,20 +131,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--sigma-position",
-        type=_noise_std(SIGMA_POSITION_MAX),
+        type=number_in(least=SIGMA_MIN, most=SIGMA_POSITION_MAX),
         metavar="M",
         help="position noise std of the data [m] (default: --noise-position when simulating "
         "with noise, else 1e-4)",
     )
     g.add_argument(
         "--sigma-rotation",
-        type=_noise_std(SIGMA_ROTATION_MAX),
+        type=number_in(least=SIGMA_MIN, most=SIGMA_ROTATION_MAX),
         metavar="RAD",
         help="rotation noise std [rad] (default: --noise-rotation when simulating, else 1e-4)",
     )
     g.add_argument(
         "--holdout",
-        type=_fraction,
+        type=number_in(least=0.0, below=1.0),
         default=0.0,
         metavar="FRAC",
         help="fraction of the samples kept out of the fit to validate it (default 0)",

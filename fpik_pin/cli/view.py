@@ -10,7 +10,7 @@ from pathlib import Path
 
 from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
-from fpik_pin.cli._options import bounded_float, bounded_int, output_path
+from fpik_pin.cli._options import bounded_int, number_in, output_path
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
@@ -70,7 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--fps",
-        type=bounded_float(0.0, MAX_FPS),
+        type=number_in(above=0.0, most=MAX_FPS),
         default=30.0,
         help=f"animation frames per second, at most {MAX_FPS:g} (default 30)",
     )
