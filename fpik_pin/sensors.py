@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from fpik_pin.exceptions import ConfigurationError, MeasurementError, ParameterError
+from fpik_pin.exceptions import ConfigurationError, ParameterError
 from fpik_pin.pose import check_pose12, from_quaternion, pose12
 
 #: Task weights of a position-only task: the rotation entries dropped, x, y, z kept.
@@ -149,6 +149,13 @@ class Registration:
         return {"base": self.base.tolist(), "marker": self.marker.tolist()}
 
 
+_POSITION_ONLY_MARKER = (
+    "a position-only reading (3 values) cannot take a marker offset: the tool's orientation is "
+    "not measured; make the marker the end-effector frame instead (a frame at the marker in the "
+    "nominal URDF, named with frame / --frame) and drop the marker offset"
+)
+
+
 class RegisteredPlant:
     """A plant seen through a :class:`Registration`: readings as tool poses in the base frame.
 
@@ -162,15 +169,17 @@ class RegisteredPlant:
         registration: The frames; default identity.
 
     Raises:
-        ConfigurationError: The plant has no ``nq`` or ``measure``.
+        ConfigurationError: The plant has no ``nq`` or ``measure``, or it declares
+            ``position_only = True`` while the registration has a marker offset.
     """
 
     def __init__(self, plant: Any, registration: Registration | None = None):
-        check_plant(plant)
+        self.nq = check_plant(plant)
         self.plant = plant
-        self.nq = plant.nq
         self.registration = registration if registration is not None else Registration()
         self.position_only = bool(getattr(plant, "position_only", False))
+        if self.position_only and self.registration.has_marker_offset:
+            raise ConfigurationError(_POSITION_ONLY_MARKER)
         if callable(getattr(plant, "true_pose", None)):
             self.true_pose = self._true_pose
 
@@ -184,10 +193,8 @@ class RegisteredPlant:
         if r.shape == (3,):
             self.position_only = True
             if self.registration.has_marker_offset:
-                raise MeasurementError(
-                    "a position-only reading (3 values) cannot take a marker offset: the tool's "
-                    "orientation is not measured; make the marker the end-effector frame instead"
-                )
+                # A setup error, not a lost reading (a MeasurementError would be counted lost).
+                raise ConfigurationError(_POSITION_ONLY_MARKER)
             return self.registration.position_to_robot(r)
         if r.shape == (12,) and np.all(np.isfinite(r)):
             return self.registration.to_robot(r)
@@ -210,15 +217,27 @@ class RegisteredPlant:
         }
 
 
-def check_plant(plant: Any) -> None:
-    """Raises :class:`ConfigurationError` unless ``plant`` has an integer ``nq`` and ``measure``."""
-    nq = getattr(plant, "nq", None)
+def check_plant(plant: Any) -> int:
+    """``plant``'s ``nq``, checked: an integer >= 1, and a ``measure`` method.
+
+    Raises:
+        ConfigurationError: Either is missing or wrong, or reading ``nq`` raised (named).
+    """
+    try:
+        nq = getattr(plant, "nq", None)
+    except Exception as exc:  # a property of the plug-in that fails (not connected, ...)
+        first_line = (str(exc).splitlines() or [""])[0][:80]
+        raise ConfigurationError(
+            f"plant {type(plant).__name__}.nq raised {type(exc).__name__}: {first_line} "
+            "(nq must be the arm's number of joints, an integer >= 1)"
+        ) from None
     if isinstance(nq, bool) or not isinstance(nq, (int, np.integer)) or nq < 1:
         raise ConfigurationError(
             f"plant {type(plant).__name__} needs an attribute nq (an integer >= 1), got {nq!r}"
         )
     if not callable(getattr(plant, "measure", None)):
         raise ConfigurationError(f"plant {type(plant).__name__} needs a method measure(q)")
+    return int(nq)
 
 
 def load_plant(spec: str, kwargs: dict[str, Any] | None = None) -> Any:

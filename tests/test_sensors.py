@@ -284,21 +284,34 @@ class LosesOrientation(Stalls):
     def measure(self, q):
         self.calls += 1
         return self.arm.pose12(q)[9:] if self.calls > 3 else self.arm.pose12(q)
+
+
+class NotConnected(Stalls):
+    @property
+    def nq(self):
+        raise ConnectionError("no arm at 10.0.0.2")
+
+    @nq.setter
+    def nq(self, value):
+        pass
 """
 
 
 @pytest.mark.parametrize(
-    ("plant", "fault", "fix"),
-    [("Stalls", "TimeoutError", "the plant's measure(q)"),
-     ("LosesOrientation", "position-only", "a position-only task, --F 0,0,0,0,0,0,0,0,0,1,1,1")],
+    ("plant", "extra", "fault", "fix"),
+    [("Stalls", [], "TimeoutError", "the plant's measure(q)"),
+     ("LosesOrientation", [], "position-only", "a position-only task, --F 0,0,0,0,0,0,0,0,0,1,1,1"),
+     # Before: a marker offset's refusal counted as a lost reading, and the run went on.
+     ("LosesOrientation", ["--marker", "0,0,0.05"], "cannot take a marker offset",
+      "no --marker for a position-only sensor")],
 )  # fmt: skip
 def test_a_run_stopped_by_a_plant_fault_names_the_plant_as_the_remedy(
-    plant, fault, fix, tmp_path, capsys
+    plant, extra, fault, fix, tmp_path, capsys
 ):
     # Before: "a smaller step (--solver dls, ...) or a start away from singularities".
     (tmp_path / "stalls.py").write_text(PLANT_FAULT)
     code, _, err = _cli(
-        ["track", "--robot", "ur5", "--plant", f"{tmp_path / 'stalls.py'}:{plant}",
+        ["track", "--robot", "ur5", "--plant", f"{tmp_path / 'stalls.py'}:{plant}", *extra,
          "--trajectory", "circle:0.05:yz", "--duration", "0.05", "--out", tmp_path / "run",
          "--no-plots"],
         capsys,
@@ -307,3 +320,26 @@ def test_a_run_stopped_by_a_plant_fault_names_the_plant_as_the_remedy(
     failure, remedy = err.strip().splitlines()[-2:]
     assert "plant fault" in failure and fault in failure
     assert remedy.startswith(f"fpik track: likely remedy: {fix}")
+
+
+def test_a_plug_in_whose_nq_raises_is_named_in_one_line(tmp_path, capsys):
+    # Before: "unexpected ConnectionError: no arm at 10.0.0.2 (a defect of fpik_pin; ...)".
+    (tmp_path / "stalls.py").write_text(PLANT_FAULT)
+    code, _, err = _cli(
+        ["solve", "--robot", "ur5", "--plant", f"{tmp_path / 'stalls.py'}:NotConnected",
+         "--position", "0.3,0.1,0.4", "--quat", "0,1,0,0"],
+        capsys,
+    )  # fmt: skip
+    assert code == 2 and err.count("\n") == 1, err
+    assert "NotConnected.nq raised ConnectionError: no arm at 10.0.0.2" in err, err
+
+
+def test_a_position_only_plug_in_with_a_marker_offset_is_refused_at_setup():
+    class Marker:  # declares its readings position-only
+        nq, position_only = 6, True
+
+        def measure(self, q):
+            return np.zeros(3)
+
+    with pytest.raises(fp.ConfigurationError, match="cannot take a marker offset"):
+        RegisteredPlant(Marker(), Registration(marker=[0.0, 0.0, 0.05]))

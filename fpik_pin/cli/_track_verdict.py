@@ -77,6 +77,11 @@ def failure_line(result, m: dict[str, Any]) -> str:
 def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
     """The likely fix of a run that missed its tolerance, from what the run shows."""
     if result.status.startswith("plant fault"):  # the sensor stopped the run, not the solver
+        if "marker offset" in result.status:
+            return (
+                "likely remedy: no --marker for a position-only sensor; give the nominal model "
+                "a frame at the marker (a fixed joint in the URDF) and name it with --frame"
+            )
         if "position-only" in result.status:
             return (
                 "likely remedy: a position-only task, --F 0,0,0,0,0,0,0,0,0,1,1,1 (the plant "
