@@ -129,6 +129,26 @@ class StepRejectedError(FpikError):
         return (type(self), (str(self), self.code))
 
 
+class TrackingError(FpikError):
+    """A run's tracking error passed the bound it was given (a watchdog on the loop).
+
+    Raised by :meth:`fpik_pin.Tracker.observe` with ``max_position_error`` or
+    ``max_orientation_error`` set: a diverging solver, a model far off, a sensor that moved.
+
+    Attributes:
+        kind: ``"position"`` [m] or ``"orientation"`` [rad].
+        error: The error of the reading that passed the bound.
+        bound: The bound.
+    """
+
+    def __init__(self, message: str, kind: str, error: float, bound: float):
+        super().__init__(message)
+        self.kind, self.error, self.bound = kind, error, bound
+
+    def __reduce__(self):  # its fields travel too (a process pool sends exceptions back)
+        return (type(self), (str(self), self.kind, self.error, self.bound))
+
+
 __all__ = [
     "BatchError",
     "ConfigurationError",
@@ -141,6 +161,7 @@ __all__ = [
     "ResultFileError",
     "RobotNotFoundError",
     "StepRejectedError",
+    "TrackingError",
     "TrajectoryError",
     "URDFError",
     "UnsupportedJointError",

@@ -27,6 +27,7 @@ _SAMPLES = {
     "FrameNotFoundError": lambda: ex.FrameNotFoundError("tool", ["a", "b"]),
     "RobotNotFoundError": lambda: ex.RobotNotFoundError("pandaa", ["panda"], "did you mean"),
     "StepRejectedError": lambda: ex.StepRejectedError("diverged", 2),
+    "TrackingError": lambda: ex.TrackingError("tracking error 0.2 m", "position", 0.2, 0.1),
     "OutputError": lambda: ex.OutputError("cannot write out.npz"),
 }
 

@@ -435,7 +435,7 @@ def test_repeated_drop_keeps_a_still_arms_readings_and_watches_a_frozen_sensor(n
     assert tracker.dropped == 0
     frozen = tracker.measured.copy()
     q_cmd = tracker.step(exact.pose12(Q0 + 1e-12))  # a move below a reading's resolution
-    assert 0 < np.abs(q_cmd - tracker.q).max() <= fp.tracking.online.REPEATED_MOVE
+    assert 0 < np.abs(q_cmd - tracker.q).max() <= fp.tracking.guards.REPEATED_MOVE
     assert tracker.observe(frozen)
     with pytest.raises(fp.MeasurementError, match=r"4 readings lost in a row.*repeated"):
         for _ in range(4):

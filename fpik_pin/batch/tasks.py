@@ -14,6 +14,7 @@ import uuid
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
 from fpik_pin.tracking import PAPER_SCHEDULE, Schedule, TrackResult, fast
 from fpik_pin.tracking.driver import run_one
+from fpik_pin.tracking.guards import Guards
 from fpik_pin.tracking.run import Run, prepare
 
 #: Runs per lockstep group at most: larger groups cost more per run (their Pinocchio data and
@@ -44,6 +46,9 @@ class TrackTask:
         schedule: Iterations per grid point.
         s: Grid values (default as in ``track``).
         joint_limits: ``"clamp"`` (default) or ``"ignore"`` (as in ``track``).
+        max_step, max_lost, repeated, max_innovation, max_position_error,
+            max_orientation_error: The guards, as in ``track`` (each off by default; a task
+            with any of them set runs alone, in the generic lane).
     """
 
     robot: Robot
@@ -54,6 +59,12 @@ class TrackTask:
     schedule: Schedule | Callable[[int], int] = field(default=PAPER_SCHEDULE)
     s: np.ndarray | None = None
     joint_limits: str = "clamp"
+    max_step: Any = None
+    max_lost: int | None = None
+    repeated: str = "accept"
+    max_innovation: float | None = None
+    max_position_error: float | None = None
+    max_orientation_error: float | None = None
 
     def __dask_tokenize__(self) -> str:
         """The task's key for dask: a new random token at every submission.
@@ -85,6 +96,7 @@ class TrackTask:
         return prepare(
             self.robot, self.plant, self.targets, self.q0, solver, self.schedule, self.s,
             self.joint_limits, checked=checked,
+            guards={name: getattr(self, name) for name in Guards._fields},
         )  # fmt: skip
 
 

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import MeasurementError, StepRejectedError
+from fpik_pin.exceptions import MeasurementError, StepRejectedError, TrackingError
 from fpik_pin.metrics import run_warnings
 from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.pose import (
@@ -32,6 +32,7 @@ from fpik_pin.pose import (
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
+from fpik_pin.tracking.guards import check_orientation_judged
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
 from fpik_pin.tracking.run import (
     JointLimits,
@@ -115,6 +116,7 @@ class GenericLane:
             joint_limits=run.joint_limits,
             record=run.record == "iterations",
             view=view,
+            **run.guards.options(),
         )
         self.tracker.position_only = self.reader.position_only
         self.tracker.start(run.q0.copy(), f0)  # the solver was reset at q0 by prepare()
@@ -141,11 +143,16 @@ class GenericLane:
             if self.reader.position_only and not tracker.position_only:
                 # The reading reaches the tracker as a pose12 with a made-up rotation.
                 check_position_task(tracker.solver.F, tracker.solver.name)
+                check_orientation_judged(tracker.guards)
                 tracker.position_only = True
         except MeasurementError as exc:  # a plant fault: keep what was tracked, say why
             self.going = False
             return [(0, f"plant fault at grid point {k}: {exc}")]
-        tracker.observe(f_new)  # a lost reading keeps the last measured state
+        try:
+            tracker.observe(f_new)  # a lost reading keeps the last measured state
+        except (MeasurementError, TrackingError) as exc:  # max_lost or an error bound
+            self.going = False
+            return [(0, f"watchdog at grid point {k}: {exc}")]
         return []
 
     def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
@@ -172,7 +179,7 @@ class GenericLane:
             np.array(self.M).reshape(done, 12),
             diagnostics,
             self.reader.measurements,
-            self.reader.dropped,
+            self.tracker.dropped,  # the plant's lost readings and the guards' drops
             iq,
             im,
             self.tracker.position_only,  # a refused position-only reading did not count
@@ -318,6 +325,12 @@ def track(
     joint_limits: JointLimits = "clamp",
     record: Record = "grid",
     view: Any = None,
+    max_step: Any = None,
+    max_lost: int | None = None,
+    repeated: str = "accept",
+    max_innovation: float | None = None,
+    max_position_error: float | None = None,
+    max_orientation_error: float | None = None,
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
 
@@ -342,22 +355,51 @@ def track(
         view: Told the run's (q, target, measured) as it goes, e.g. a
             :class:`fpik_pin.viz.stream.LiveView`: after every reading in the generic lane,
             at every grid point in the compiled lane (which a view does not slow down).
+        max_step: None (default), or the largest change of a joint between two consecutive
+            iterations' commands [rad or m], one number or one per joint.
+        max_lost: None (default), or how many readings in a row the plant may lose; the one
+            after stops the run.
+        repeated: ``"accept"`` (default) or ``"drop"``: a reading equal, bit for bit, to the
+            last accepted one although the command moved is lost.
+        max_innovation: None (default), or a distance [m] beyond a link-length bound on the
+            tool's move that a reading's position may jump; farther, it is lost.
+        max_position_error: None (default), or a bound [m] on the tracking error of every
+            accepted reading against its iteration's target; beyond it the run stops.
+        max_orientation_error: The same [rad], on the rotation's angle.
+
+            These are the :class:`~fpik_pin.tracking.online.Tracker`'s guards, each off by
+            default (their rules in full: :func:`fpik_pin.tracking.guards.check_guards`), for
+            a plant that is a real sensor. A run with any of them set takes the generic lane
+            (the compiled one has none): on a model plant its numbers then match the compiled
+            lane's to rounding, not bit for bit.
 
     Returns:
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
-        points already tracked and says why in ``status``; ``q`` never contains NaN.
+        points already tracked and says why in ``status``; ``q`` never contains NaN. So does
+        a run a watchdog stops (``max_lost``, ``max_position_error``,
+        ``max_orientation_error``): its status starts ``"watchdog at grid point k: "``.
 
     Raises:
         PoseError: Targets of the wrong shape, non-finite or not rotations.
         ConfigurationError: Bad q0, or a plant of another size.
         ParameterError: A bad schedule, s (K finite values, strictly increasing), solver,
-            joint_limits, record or progress.
+            joint_limits, record, progress or guard.
     """
     from fpik_pin.tracking.online import check_view
 
     progress = checks.flag("progress", progress)
     view = check_view(view)  # the compiled lane tells it too
-    run = prepare(robot, plant, targets, q0, solver, schedule, s, joint_limits, record)
+    guards = {
+        "max_step": max_step,
+        "max_lost": max_lost,
+        "repeated": repeated,
+        "max_innovation": max_innovation,
+        "max_position_error": max_position_error,
+        "max_orientation_error": max_orientation_error,
+    }
+    run = prepare(
+        robot, plant, targets, q0, solver, schedule, s, joint_limits, record, guards=guards
+    )
     return run_one(run, progress=progress, view=view)
 
 

@@ -88,6 +88,7 @@ def fusable(run: Run, noise: bool = True) -> bool:
     compiled = run.solver.compiled_step()
     return (
         run.record == "grid"
+        and run.guards.off  # the kernels have none of the Tracker's guards
         and (noise or not noisy(run))
         and compiled is not None
         and compiled.core in lockstep.KERNELS

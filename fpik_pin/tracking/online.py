@@ -2,10 +2,10 @@
 
 :class:`Tracker` carries what one run needs between two sensor readings: the solver and its
 state, the last accepted (q, measurement) pair, the commit rule (finite, divergence, joint
-limits), lost readings and, optionally, a bound on each command's change (``max_step``), a
-watchdog on lost readings (``max_lost``), repeated frames counted as lost (``repeated``) and a
-record of every accepted pair. The tracking driver's generic lane is built on it; a real
-control loop uses it directly::
+limits), lost readings, the guards (:mod:`fpik_pin.tracking.guards`, each off by default: a
+bound on each command's change, drops of repeated or impossible readings, watchdogs on lost
+readings and on the tracking error) and a record of the accepted pairs. The tracking driver's
+generic lane is built on it; a real control loop uses it directly::
 
     tracker = fp.Tracker(robot, fp.PseudoinverseSolver())
     tracker.reset(q0, sensor.read())
@@ -33,8 +33,8 @@ from fpik_pin.exceptions import (
 from fpik_pin.kernels.common import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
-from fpik_pin.robot.reach import lever_arms
 from fpik_pin.solvers import PseudoinverseSolver, Solver
+from fpik_pin.tracking import guards as guard
 from fpik_pin.tracking.sensor import (
     check_position_task,
     check_reading,
@@ -59,38 +59,20 @@ def check_view(view: Any) -> Any:
 
 #: A whole turn of a continuous joint [rad].
 TURN = 2.0 * np.pi
-#: What a Tracker does with a reading that repeats the last accepted one (see ``repeated``).
-REPEATED: tuple[str, ...] = ("accept", "drop")
-#: A joint move [rad or m] that changes a pose by far more than a reading's rounding.
-REPEATED_MOVE = 1e-9
 
 
-def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
-    """``max_step``: None, one number > 0, or ``robot.nq`` of them [rad or m], as (nq,) or None.
+class _Guard:
+    """A Tracker attribute that is one of its guards: checked when set (see ``check_guards``)."""
 
-    Raises:
-        ParameterError: Anything else (not numbers, not finite, not > 0, another count).
-    """
-    if value is None:
-        return None
-    wanted = (
-        f"max_step must be None, a number > 0 [rad or m] or {robot.nq} of them (one per joint: "
-        f"{', '.join(robot.joint_names)})"
-    )
-    if checks.is_real(value):
-        return np.full(robot.nq, checks.real("max_step", value, above=0.0))
-    try:
-        bound = checks.real_array("max_step", value)
-    except ParameterError:
-        raise ParameterError(f"{wanted}, got {value!r:.60}") from None
-    if bound.shape != (robot.nq,) or not np.all(np.isfinite(bound)) or not np.all(bound > 0):
-        raise ParameterError(f"{wanted}, got {value!r:.60}")
-    return bound.copy()
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
 
+    def __get__(self, tracker: Any, owner: type | None = None) -> Any:
+        return self if tracker is None else getattr(tracker._guards, self.name)
 
-#: Relative slack on the nominal link lengths in ``max_innovation``'s bound (a real arm's
-#: links differ from the model's by far less).
-LINK_SLACK = 0.1
+    def __set__(self, tracker: Any, value: Any) -> None:
+        options = {**tracker._guards.options(), self.name: value}
+        tracker._guards = guard.check_guards(tracker.robot, **options)
 
 
 class Tracker:
@@ -109,30 +91,26 @@ class Tracker:
         record: Keep the accepted (q, measurement) pairs (:attr:`history`): True, every one,
             about 0.45 KB a pair (8 joints) without bound (a loop at 1 kHz: 1.6 GB an hour);
             or a whole number N >= 1, the last N pairs only.
-        max_step: None (default: no bound), or the largest change of a joint between two
-            consecutive commands [rad or m]: one number for every joint, or one per joint.
-            Each command is moved toward the solver's (clamped) proposal by at most this
-            from the last command sent (q0 after a reset), whether its reading came or not:
-            a bound on the commanded joint speed, max_step / the loop's period. Off the limits
-            at q0, commands go back into them by at most max_step at a time.
-        max_lost: None (default: a run goes on through any number of lost readings, from its
-            last accepted state), or how many readings in a row may be lost: :meth:`observe`
-            raises a :class:`~fpik_pin.exceptions.MeasurementError` on the one after (0: on
-            any lost reading). A watchdog on a sensor that stopped delivering.
+        max_step: None (default), or the largest change of a joint between two consecutive
+            commands [rad or m], one number or one per joint (:meth:`step` bounds it).
+        max_lost: None (default), or how many readings in a row may be lost before
+            :meth:`observe` raises a :class:`~fpik_pin.exceptions.MeasurementError`.
         repeated: ``"accept"`` (default) or ``"drop"``: a reading equal, bit for bit, to the
-            last accepted one although the command moved (some joint by more than
-            :data:`REPEATED_MOVE`) is then lost: a sensor slower than the loop that hands out
-            its last frame again. Taken as the pose at the new command, such frames wrecked the
-            run (a frame every 2.5 steps: pinv's error grew to 27 m on the paper arm, 7 mm when
-            dropped). A real sensor's noise makes two true readings differ.
-        max_innovation: None (default: any finite reading with a rotation is taken), or a
-            distance [m]: a reading whose position moved from the last accepted one by more
-            than this plus the farthest the tool can move between their joint values is lost
-            (a marker swap or a reflection in a motion-capture system). The farthest move is
-            a bound from the nominal model's link lengths, with :data:`LINK_SLACK` on them:
-            the sum over joints of each joint's change times the chain's length beyond it
-            (its travel, for a prismatic joint), so it does not trust the model's directions
-            and a large step never locks the loop out. Set it above the sensor's noise.
+            last accepted one although the command moved is lost (a slow sensor's frame).
+        max_innovation: None (default), or a distance [m]: a reading whose position moved
+            farther than this beyond a link-length bound on the tool's move is lost.
+        max_position_error: None (default), or a bound [m] on the tracking error (an accepted
+            reading's position against its command's target): :meth:`observe` raises a
+            :class:`~fpik_pin.exceptions.TrackingError` beyond it.
+        max_orientation_error: The same [rad], on the angle between the rotations.
+
+            These are the guards, each off by default: the paper's runs and earlier results
+            stay as they were, and the error bounds have no default that fits every task (a
+            run's start error and lag are the user's: a fixed bound would stop legitimate
+            runs or catch nothing). Their rules, in full:
+            :func:`fpik_pin.tracking.guards.check_guards`. Each is an attribute too, checked
+            when set and in force from the next step or reading: e.g. a bound on the error
+            armed once the arm has reached the path.
         view: Anything with ``update(q, target, measured)``, told after every reading, e.g.
             a :class:`fpik_pin.viz.stream.LiveView` (a live meshcat scene at a bounded rate).
 
@@ -145,6 +123,13 @@ class Tracker:
         last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
     """
 
+    max_step = _Guard()
+    max_lost = _Guard()
+    repeated = _Guard()
+    max_innovation = _Guard()
+    max_position_error = _Guard()
+    max_orientation_error = _Guard()
+
     def __init__(
         self,
         robot: Robot,
@@ -156,6 +141,8 @@ class Tracker:
         max_lost: int | None = None,
         repeated: str = "accept",
         max_innovation: float | None = None,
+        max_position_error: float | None = None,
+        max_orientation_error: float | None = None,
         view: Any = None,
     ):
         if not isinstance(robot, Robot):
@@ -171,13 +158,14 @@ class Tracker:
             self._record, self._keep = record, None
         else:
             self._record, self._keep = True, checks.whole("record", record, 1)
-        self.max_step = check_max_step(max_step, robot)
-        self.max_lost = None if max_lost is None else checks.whole("max_lost", max_lost)
-        self.repeated = checks.choice("repeated", repeated, REPEATED)
-        self.max_innovation = (
-            None
-            if max_innovation is None
-            else checks.real("max_innovation", max_innovation, above=0)
+        self._guards = guard.check_guards(
+            robot,
+            max_step=max_step,
+            max_lost=max_lost,
+            repeated=repeated,
+            max_innovation=max_innovation,
+            max_position_error=max_position_error,
+            max_orientation_error=max_orientation_error,
         )
         self.view = check_view(view)
         self._target: np.ndarray | None = None
@@ -253,8 +241,10 @@ class Tracker:
         measured, why = check_reading(measured)
         if measured is None:
             raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
+        self._guards = guard.check_guards(self.robot, **self._guards.options())  # robot may be new
         if self.position_only:
             check_position_task(self.solver.F, self.solver.name)
+            guard.check_orientation_judged(self._guards)
         self.q, self.measured = q0, measured
         self._pending = None
         self._sent = q0.copy()  # the last command: where the arm is asked to be
@@ -273,7 +263,6 @@ class Tracker:
         robot, mode = self._bound
         if self.robot is not robot or self.joint_limits != mode:
             self._bind()
-            self.max_step = check_max_step(self.max_step, self.robot)
 
     def _stop(self) -> None:
         """No run: the state a failed (re)start leaves."""
@@ -345,9 +334,10 @@ class Tracker:
             command += turns
         if code != OK:
             raise StepRejectedError(stop_status(code), code)
-        if self.max_step is not None:
+        bound = self._guards.max_step
+        if bound is not None:
             # From the last command (the arm's goal even when its reading was lost).
-            np.clip(command, self._sent - self.max_step, self._sent + self.max_step, out=command)
+            np.clip(command, self._sent - bound, self._sent + bound, out=command)
             norm = float(np.linalg.norm(command - self.q))
         self._sent = command.copy()
         self.steps += 1
@@ -374,28 +364,41 @@ class Tracker:
             Whether the reading was accepted.
 
         Raises:
-            MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading), or
+            MeasurementError: Not a pose12 at all (a broken sensor, not a lost reading), a
+                position-only reading for a task or a bound that needs the rotation, or
                 more than ``max_lost`` readings lost in a row (the reading is counted first).
+            TrackingError: The accepted reading's tracking error is beyond
+                ``max_position_error`` or ``max_orientation_error`` (the state is this
+                reading's; every later one beyond raises again).
             ConfigurationError: ``at`` of another size than the arm's q.
         """
         if self._pending is None:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
+        guards = self._guards
         if is_position_only(measured) and not self.position_only:
             check_position_task(self.solver.F, self.solver.name)  # refused: nothing changes
+            guard.check_orientation_judged(guards)
             self.position_only = True
         q_at = self._pending if at is None else self._reading_q(at)
         f, why = check_reading(measured)
         self._pending = None
         if f is not None and not np.isfinite(q_at).all():
             f, why = None, "the joint values it was taken at were not finite"
-        if f is not None and self.repeated == "drop" and self._repeats(f, q_at):
+        if (
+            f is not None
+            and guards.repeated == "drop"
+            and guard.repeats(f, q_at, self.measured, self.q)
+        ):
             f, why = None, "it repeated the last accepted reading while the command moved"
-        if f is not None and self.max_innovation is not None:
-            off = self._innovation(f, q_at)
-            if not off <= self.max_innovation:
+        if f is not None and guards.max_innovation is not None:
+            if self._lever is None:
+                self._lever = guard.link_bound(self.robot)
+            off = guard.innovation(f, q_at, self.measured, self.q, self._lever)
+            if not off <= guards.max_innovation:
                 why = (
                     f"its position moved {off:.3g} m farther than the arm can between the two "
-                    f"readings' joint values, more than max_innovation = {self.max_innovation:g} m"
+                    f"readings' joint values, more than max_innovation = "
+                    f"{guards.max_innovation:g} m"
                 )
                 f = None
         if f is None:
@@ -409,22 +412,15 @@ class Tracker:
                 self._history.append((q_at.copy(), f.copy()))
         if self.view is not None:  # last: a view that raises leaves the run's state right
             self.view.update(q_at, self._target, f)
-        if self.max_lost is not None and self.lost_in_a_row > self.max_lost:
+        if guards.max_lost is not None and self.lost_in_a_row > guards.max_lost:
             raise MeasurementError(
                 f"{self.lost_in_a_row} readings lost in a row (the last: {why}), more than "
-                f"max_lost = {self.max_lost}: the sensor has stopped delivering; the tracker "
+                f"max_lost = {guards.max_lost}: the sensor has stopped delivering; the tracker "
                 "holds the state of its last accepted reading"
             )
+        if f is not None:
+            guard.check_error(guards, f, self._target, self.position_only)
         return f is not None
-
-    def _innovation(self, f: np.ndarray, q_at: np.ndarray) -> float:
-        """How far [m] f's position moved beyond the farthest the tool can between the two q."""
-        if self._lever is None:
-            self._lever = lever_arms(self.robot) * (1.0 + LINK_SLACK)
-        moved = np.abs(q_at - self.q)
-        # inf * 0 is NaN: a joint beyond an unbounded prismatic one counts only when it moved.
-        farthest = float(np.sum(moved * self._lever, where=moved > 0))
-        return float(np.linalg.norm(f[9:] - self.measured[9:])) - farthest
 
     def _reading_q(self, at: Any) -> np.ndarray:
         """``at`` as a copy of the arm's q (see :meth:`observe`)."""
@@ -435,11 +431,10 @@ class Tracker:
             )
         return q
 
-    def _repeats(self, f: np.ndarray, command: np.ndarray) -> bool:
-        """Whether f is the last accepted reading again, at a command that moved."""
-        return bool(
-            np.array_equal(f, self.measured) and np.max(np.abs(command - self.q)) > REPEATED_MOVE
-        )
+    @property
+    def guards(self) -> guard.Guards:
+        """The guards in force: checked at the last (re)start, from the attributes."""
+        return self._guards
 
     @property
     def history(self) -> tuple[np.ndarray, np.ndarray]:
@@ -455,9 +450,6 @@ class Tracker:
 
 
 __all__ = [
-    "REPEATED",
-    "REPEATED_MOVE",
     "Tracker",
-    "check_max_step",
     "check_view",
 ]

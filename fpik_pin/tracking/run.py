@@ -19,6 +19,7 @@ from fpik_pin.plant import Plant
 from fpik_pin.pose import check_pose_array
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
+from fpik_pin.tracking.guards import OFF, Guards, check_guards
 from fpik_pin.tracking.schedule import Schedule, iteration_counts
 
 #: What the driver does with joint limits: nothing (the paper), or clamp each proposed q.
@@ -43,6 +44,7 @@ class Run(NamedTuple):
     joint_limits: str
     limits: np.ndarray  # (lower, upper) concatenated, shape (2 nq,)
     record: str = "grid"
+    guards: Guards = OFF  # any other: the generic lane (the compiled one has none)
 
 
 def check_robot(robot: Any) -> None:
@@ -120,11 +122,13 @@ def prepare(
     record: str = "grid",
     *,
     checked: dict[int, np.ndarray] | None = None,
+    guards: dict[str, Any] | None = None,
 ) -> Run:
     """:func:`track`'s inputs checked, defaults filled in, the solver reset at q0.
 
     ``checked`` maps ``id(targets)`` to an already validated copy: runs that share one
-    targets array (a Monte-Carlo over model errors) check it once.
+    targets array (a Monte-Carlo over model errors) check it once. ``guards``: the
+    Tracker's guards by name (:func:`fpik_pin.tracking.guards.check_guards`); None: none.
     """
     from fpik_pin.solvers import FPISolver
 
@@ -145,6 +149,7 @@ def prepare(
             checked[id(targets)] = check_pose_array(targets, "targets")
         targets = checked[id(targets)]
     q = check_inputs(robot, plant, q0)
+    checked_guards = OFF if guards is None else check_guards(robot, **guards)
     K = len(targets)
     s = np.arange(K) * 1e-3 if s is None else check_grid(s, K)
     counts = iteration_counts(schedule, K)
@@ -152,7 +157,10 @@ def prepare(
     if not isinstance(solver, Solver):
         raise ParameterError(f"solver must be a fpik_pin Solver, got {type(solver).__name__}")
     solver.reset(robot, q)
-    return Run(robot, plant, solver, targets, q, s, schedule, counts, joint_limits, limits, record)
+    return Run(
+        robot, plant, solver, targets, q, s, schedule, counts, joint_limits, limits, record,
+        checked_guards,
+    )  # fmt: skip
 
 
 def check_grid(s: Any, K: int) -> np.ndarray:
