@@ -391,6 +391,26 @@ def test_max_lost_raises_once_the_sensor_stops_delivering(nominal, exact):
         fp.Tracker(nominal, max_lost=-1)
 
 
+@pytest.mark.parametrize("name", ["pinv", "broyden"])
+def test_a_lost_reading_costs_one_step_and_no_stale_secant(nominal, exact, name):
+    # Broyden under 30 % lost readings ends 1e-7 m off (2e-14 m without): the same spread
+    # as runs that lose none but get as few iterations per grid point (docs/real-arm.md).
+    # A lost reading's step is taken again from the same pair, so no secant spans it.
+    plant = fp.ModelPlant(exact)
+    targets = np.repeat(scenario1_targets(nominal, 20), 3, axis=0)
+    runs = []
+    for lose in ((), (5, 17, 18, 40)):
+        tracker = fp.Tracker(nominal, fp.make_solver(name), record=True)
+        tracker.reset(Q0, plant.measure(Q0))
+        for i, target in enumerate(targets):
+            if i in lose:
+                tracker.step(target)
+                tracker.observe(None)
+            tracker.observe(plant.measure(tracker.step(target)))
+        runs.append(tracker.history[0])
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
 class SlowSensor:
     """A sensor with a new frame every ``period`` loop steps, its last frame in between."""
 
