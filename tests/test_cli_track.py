@@ -345,10 +345,34 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
         ([*base, *traj, "--perturb-seed", "1", "--length-pct", "150"], "length_pct"),
         (["track", "--robot", "panda", *traj], "--out"),
         (["track", "--robot", "panda", "--out", bad_csv, *traj], "not a directory"),
+        ([*base, *traj, "--max-command-step", "0.1,0.1"], "--max-command-step must be"),
+        ([*base, *traj, "--max-lost", "-1"], "--max-lost"),
+        ([*base, *traj, "--max-position-error", "0"], "--max-position-error"),
     ]
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)
     assert not (tmp_path / "o").exists()  # nothing written for bad input
+
+
+def test_an_error_bound_stops_the_run_and_names_the_likely_cause(tmp_path, capsys):
+    # The twin's home pose is 11 cm off the path's start and its first reading 1 cm: a 1 mm
+    # bound stops the run there; one above the start's error lets it through.
+    code, _, err = run_cli(
+        ["track", "--robot", "ur5", "--perturb-seed", "0", "--trajectory", "line:0,0.05,0",
+         "--out", tmp_path, "--no-plots", "--max-position-error", "1e-3", *SHORT],
+        capsys,
+    )  # fmt: skip
+    assert code == 1, err
+    failure, remedy = err.strip().splitlines()[-2:]
+    assert "watchdog at grid point 0: tracking error" in failure
+    assert remedy.startswith("fpik track: likely remedy: the sensor's registration and the model")
+    code, out, err = run_cli(
+        ["track", "--robot", "ur5", "--perturb-seed", "0", "--trajectory", "line:0,0.05,0",
+         "--out", tmp_path, "--json", "--max-position-error", "0.2", "--max-command-step",
+         "0.05", "--max-lost", "0", "--drop-repeated", *SHORT],
+        capsys,
+    )  # fmt: skip
+    assert code == 0 and json.loads(out)["status"] == "ok", err
 
 
 def test_html_flag(tmp_path, capsys):

@@ -92,6 +92,14 @@ def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
             "position (3), or raise fpik_pin.MeasurementError for a lost reading (counted, "
             "and the run goes on)"
         )
+    if result.status.startswith("watchdog") and "lost in a row" in result.status:
+        return "likely remedy: a sensor that delivers its readings, or a larger --max-lost"
+    if result.status.startswith("watchdog"):  # the error bound: the loop left the path
+        return (
+            "likely remedy: the sensor's registration and the model (--base-frame, --marker, "
+            "the URDF: a joint turning against its command diverges), or an error bound above "
+            "the start's error and the lag (--max-position-error, --max-orientation-error)"
+        )
     if not result.ok:
         return (
             "likely remedy: a smaller step (--solver dls, or a smaller --gain / --lambda-a) "

@@ -13,6 +13,7 @@ import numpy as np
 
 from fpik_pin import atomic
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
+from fpik_pin.cli._guards import add_guard_options, guard_options
 from fpik_pin.cli._options import (
     Models,
     add_model_options,
@@ -96,6 +97,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_model_options(p, nominal_flags=("--nominal", "--urdf"))
     add_plant_options(p)
+    add_guard_options(p)
     g = p.add_argument_group("trajectory")
     g.add_argument(
         "--trajectory",
@@ -289,6 +291,7 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
     models = load_models(args)
     nominal = models.nominal
     plant = sensor_plant(args, models)
+    guards = guard_options(args, nominal)  # checked before anything runs
     if nominal.nq < FULL_POSE_JOINTS and getattr(args, "solver_F", None) is None:
         args.solver_F = list(POSITION_ONLY_F)
         info(
@@ -339,6 +342,7 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
         progress=not args.quiet,  # drawn on a terminal only (fpik_pin.progress)
         joint_limits=args.joint_limits,
         view=view,
+        **guards,
     )
     result.meta.update(
         {
