@@ -123,6 +123,14 @@ def test_an_orientation_bound_needs_readings_with_a_rotation(nominal, exact):
     with pytest.raises(fp.MeasurementError, match="max_orientation_error needs readings"):
         positions.reset(Q0, target[9:])
 
+    class Marker(Sensor):  # one marker: positions only
+        def measure(self, q):
+            return super().measure(q)[9:]
+
+    with pytest.raises(fp.MeasurementError, match="max_orientation_error needs readings"):
+        fp.track(nominal, Marker(exact), scenario1_targets(nominal, 2), Q0,
+                 fp.PseudoinverseSolver(F=POSITION_ONLY_F), max_orientation_error=0.1)  # fmt: skip
+
 
 @pytest.mark.parametrize(
     ("name", "value"),

@@ -117,7 +117,8 @@ class Tracker:
     Attributes:
         q: The last q whose measurement was accepted [rad or m].
         measured: That measurement, pose12.
-        steps: Commands issued. dropped: Readings lost (None, non-finite, not a rotation).
+        steps: Commands issued. dropped: Readings lost (None, non-finite, not a rotation, or
+            dropped by a guard).
         lost_in_a_row: Readings lost since the last accepted one. last_drop: Why the last
             reading was lost ("" before any).
         last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
