@@ -15,6 +15,8 @@ rows of an array at once (a per-row ``log3`` cost more than a whole tracking run
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -159,6 +161,22 @@ def orientation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(skew, axis=-1) / 2.0, cos)
 
 
+def orientation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """:func:`orientation_error` of two pose12 [rad], in scalar arithmetic.
+
+    It runs once per reading (the online loop's ``max_orientation_error``), where numpy's
+    per-call cost over one row would dominate (measured in that loop: 20 µs a reading,
+    against 5 µs).
+    """
+    p, q = a[:9].tolist(), b[:9].tolist()
+    # rel = R_aᵀ R_b: rel[i][j] = sum_k R_a[k][i] R_b[k][j].
+    rel = [[p[i] * q[j] + p[3 + i] * q[3 + j] + p[6 + i] * q[6 + j] for j in range(3)]
+           for i in range(3)]  # fmt: skip
+    x, y, z = rel[2][1] - rel[1][2], rel[0][2] - rel[2][0], rel[1][0] - rel[0][1]
+    cos = (rel[0][0] + rel[1][1] + rel[2][2] - 1.0) / 2.0
+    return math.atan2(math.sqrt(x * x + y * y + z * z) / 2.0, cos)
+
+
 def frobenius_orientation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The paper's orientation error: the Euclidean norm of the 9 rotation entries' difference."""
     return np.linalg.norm(np.asarray(a)[..., :9] - np.asarray(b)[..., :9], axis=-1)
@@ -176,6 +194,7 @@ __all__ = [
     "frobenius_orientation_error",
     "from_quaternion",
     "from_se3",
+    "orientation_angle",
     "orientation_error",
     "pose12",
     "position_error",

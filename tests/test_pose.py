@@ -13,6 +13,7 @@ from fpik_pin.pose import (
     frobenius_orientation_error,
     from_quaternion,
     from_se3,
+    orientation_angle,
     orientation_error,
     pose12,
     position_error,
@@ -53,6 +54,8 @@ def test_orientation_error_is_the_geodesic_angle(rng):
     np.testing.assert_allclose(got, angles, rtol=0, atol=ANGLE_TOL)
     np.testing.assert_allclose(got, expected, rtol=0, atol=LOG3_TOL)
     assert float(orientation_error(a[0], b[0])) == pytest.approx(expected[0], abs=ANGLE_TOL)
+    scalar = [orientation_angle(ra, rb) for ra, rb in zip(a, b, strict=True)]
+    np.testing.assert_allclose(scalar, angles, rtol=0, atol=ANGLE_TOL)
 
 
 def test_position_and_frobenius_errors(rng):

@@ -18,7 +18,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.exceptions import MeasurementError, ParameterError, TrackingError
-from fpik_pin.pose import orientation_error
+from fpik_pin.pose import orientation_angle
 from fpik_pin.robot import Robot
 from fpik_pin.robot.reach import lever_arms
 
@@ -202,7 +202,7 @@ def check_error(guards: Guards, f: np.ndarray, target: np.ndarray, position_only
             )
     bound = guards.max_orientation_error
     if bound is not None and not position_only:
-        error = float(orientation_error(target, f))
+        error = orientation_angle(target, f)
         if not error <= bound:
             raise TrackingError(
                 f"tracking error {error:.3g} rad, beyond max_orientation_error = {bound:g} rad: "
