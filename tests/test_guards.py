@@ -122,6 +122,9 @@ def test_an_orientation_bound_needs_readings_with_a_rotation(nominal, exact):
     )
     with pytest.raises(fp.MeasurementError, match="max_orientation_error needs readings"):
         positions.reset(Q0, target[9:])
+    positions.reset(Q0, target)  # full readings, a position-only task: judged on pose12 targets
+    with pytest.raises(fp.ParameterError, match="no rotation for max_orientation_error"):
+        positions.step(target[9:])
 
     class Marker(Sensor):  # one marker: positions only
         def measure(self, q):

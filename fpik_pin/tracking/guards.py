@@ -149,6 +149,23 @@ def check_guards(
     )
 
 
+class GuardAttribute:
+    """A guard as an attribute of its holder (a Tracker, with ``robot`` and ``_guards``).
+
+    Read from the holder's :class:`Guards`; checked when set, which replaces them whole.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, holder: Any, owner: type | None = None) -> Any:
+        return self if holder is None else getattr(holder._guards, self.name)
+
+    def __set__(self, holder: Any, value: Any) -> None:
+        options = {**holder._guards.options(), self.name: value}
+        holder._guards = check_guards(holder.robot, **options)
+
+
 def check_orientation_judged(guards: Guards) -> None:
     """A position-only sensor's readings have no rotation an orientation bound could judge.
 
@@ -218,6 +235,7 @@ __all__ = [
     "OFF",
     "REPEATED",
     "REPEATED_MOVE",
+    "GuardAttribute",
     "Guards",
     "check_error",
     "check_guards",

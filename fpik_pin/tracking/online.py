@@ -61,20 +61,6 @@ def check_view(view: Any) -> Any:
 TURN = 2.0 * np.pi
 
 
-class _Guard:
-    """A Tracker attribute that is one of its guards: checked when set (see ``check_guards``)."""
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, tracker: Any, owner: type | None = None) -> Any:
-        return self if tracker is None else getattr(tracker._guards, self.name)
-
-    def __set__(self, tracker: Any, value: Any) -> None:
-        options = {**tracker._guards.options(), self.name: value}
-        tracker._guards = guard.check_guards(tracker.robot, **options)
-
-
 class Tracker:
     """One run's state between sensor readings (see the module doc for the loop).
 
@@ -124,12 +110,12 @@ class Tracker:
         last_info: The last step's diagnostics (the solver's, plus ``step_norm``).
     """
 
-    max_step = _Guard()
-    max_lost = _Guard()
-    repeated = _Guard()
-    max_innovation = _Guard()
-    max_position_error = _Guard()
-    max_orientation_error = _Guard()
+    max_step = guard.GuardAttribute()
+    max_lost = guard.GuardAttribute()
+    repeated = guard.GuardAttribute()
+    max_innovation = guard.GuardAttribute()
+    max_position_error = guard.GuardAttribute()
+    max_orientation_error = guard.GuardAttribute()
 
     def __init__(
         self,
@@ -278,6 +264,11 @@ class Tracker:
                 f"a position-only target (3 values) needs a solver that weights no rotation "
                 f"entry, but {self.solver.name}'s F does: give it F = 0 on the 9 rotation "
                 "entries (F=[0]*9+[1]*3), or a pose12 target"
+            )
+        if self._guards.max_orientation_error is not None:  # its rotation would be made up
+            raise ParameterError(
+                "a position-only target (3 values) has no rotation for max_orientation_error "
+                "to judge: give a pose12 target, or leave max_orientation_error None"
             )
         position = checks.real_array("target", target)
         if not np.isfinite(position).all():
