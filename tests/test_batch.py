@@ -280,6 +280,19 @@ def test_a_lockstep_group_refuses_runs_it_cannot_share_a_layout_with(nominal, ex
     _assert_identical(fast.track_compiled([first, same.prepared()])[1], same.run())
 
 
+def test_a_lockstep_group_asks_each_solver_for_its_compiled_step_once(nominal, exact):
+    # Its key check and its list of steps share one call: each packs the constants anew.
+    targets = scenario1_targets(nominal, 4)
+    runs = [TrackTask(nominal, fp.ModelPlant(exact), targets, Q0, fp.DampedLeastSquaresSolver(),
+                      SCHEDULE).prepared() for _ in range(3)]  # fmt: skip
+    calls = []
+    for b, run in enumerate(runs):
+        made = run.solver.compiled_step
+        run.solver.compiled_step = lambda b=b, made=made: calls.append(b) or made()
+    fast.CompiledLane(runs)
+    assert calls == [0, 1, 2]
+
+
 @pytest.mark.parametrize("pool", ["process", "forkserver", "thread"])
 def test_track_batch_on_an_executor_equals_serial_runs(nominal, exact, serial, pool):
     """forkserver: workers that inherit nothing from this process (Python 3.14's default on

@@ -25,7 +25,7 @@ are drawn: :func:`lockstep_key`'s ``noise``), else ``run_chunk`` runs it alone, 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from fpik_pin.robot import KinematicsBuffers
 from fpik_pin.tracking.driver import Outcome, drive
 from fpik_pin.tracking.result import TrackResult
 from fpik_pin.tracking.run import Run, stop_status
+
+if TYPE_CHECKING:
+    from fpik_pin.solvers.base import CompiledStep
 
 #: The largest workspace a lockstep group may allocate [bytes]: every run's row holds its
 #: targets, records and per-iteration diagnostics, and a noisy run's noise drawn ahead.
@@ -84,8 +87,12 @@ def fusable(run: Run, noise: bool = True) -> bool:
 
     ``noise``: whether a noisy model plant may take it (point IK's loop has no noise).
     """
+    return _fusable(run, run.solver.compiled_step(), noise)
+
+
+def _fusable(run: Run, compiled: CompiledStep | None, noise: bool) -> bool:
+    """:func:`fusable` with the solver's ``compiled_step()`` already made."""
     buffers = getattr(run.plant, "kinematics_buffers", None)
-    compiled = run.solver.compiled_step()
     return (
         run.record == "grid"
         and run.guards.off  # the kernels have none of the Tracker's guards
@@ -106,9 +113,14 @@ def lockstep_key(run: Run, noise: bool = False) -> tuple | None:
     starts, after the runs before it in task order: only for a generator no other run
     reads). Default: a noisy run runs alone.
     """
-    if not fusable(run, noise=noise):
+    return _key(run, run.solver.compiled_step(), noise)
+
+
+def _key(run: Run, compiled: CompiledStep | None, noise: bool) -> tuple | None:
+    """:func:`lockstep_key` with the solver's ``compiled_step()`` already made."""
+    if not _fusable(run, compiled, noise):
         return None
-    compiled = run.solver.compiled_step()
+    assert compiled is not None
     return (run.robot.nq, tuple(run.counts), compiled.core, compiled.par.size, compiled.state.size)
 
 
@@ -125,11 +137,13 @@ class CompiledLane:
         first = runs[0]
         if view is not None and len(runs) != 1:
             raise ParameterError(f"a view watches one run, not a group of {len(runs)}")
+        # Made once per run: a solver's compiled_step() packs its constants anew each call.
+        self.compiled = [run.solver.compiled_step() for run in runs]
         if len(runs) > 1:
             # One layout, one kernel and one schedule for all: the first run's.
-            key = lockstep_key(first, noise=True)
+            key = _key(first, self.compiled[0], noise=True)
             for b, run in enumerate(runs[1:], start=1):
-                if key is None or lockstep_key(run, noise=True) != key:
+                if key is None or _key(run, self.compiled[b], noise=True) != key:
                     raise ParameterError(
                         f"run {b} cannot go in lockstep with run 0: the runs of a group share "
                         "nq, the iteration counts, the solver's kernel and its sizes, and take "
@@ -137,7 +151,6 @@ class CompiledLane:
                     )
         self.runs = runs
         self.view = view
-        self.compiled = [run.solver.compiled_step() for run in runs]
         c0 = self.compiled[0]
         n, K = first.robot.nq, len(first.targets)
         self.n, self.K, self.total = n, K, sum(first.counts)
