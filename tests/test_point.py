@@ -73,6 +73,38 @@ def test_point_ik_reads_a_noisy_model_plant_through_measure(panda):
     np.testing.assert_array_equal(a.q, b.q)  # the same loop and readings, bit for bit
 
 
+def test_noise_switched_on_after_a_solve_is_read(panda):
+    # The compiled workspace built noise-free went on ignoring the plant's noise.
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.2)
+    kw = dict(tol_position=1e-3, tol_orientation=1e-3, max_iter=30, restarts=2)
+    rng = np.random.default_rng(6)
+    plant = fp.ModelPlant(panda, rng=rng)
+    point = PointIK(panda, plant, **kw)
+    quiet = point.solve(target, seed)[0]  # builds the compiled workspace
+    plant.noise_std_position = plant.noise_std_rotation = 1e-4
+    noisy = point.solve(target, seed)[0]
+    sensor = NoisySensor(panda, 1e-4, 1e-4, np.random.default_rng(6))
+    _same_solve(noisy, PointIK(panda, sensor, **kw).solve(target, seed)[0])
+    assert rng.bit_generator.state == sensor.rng.bit_generator.state  # read on alike
+    plant.noise_std_position = plant.noise_std_rotation = 0.0
+    _same_solve(point.solve(target, seed)[0], quiet)  # the compiled workspace again
+
+
+def test_a_solver_whose_parameters_lose_their_twin_runs_in_python(panda):
+    # DLS with mu = 0 has no compiled twin: the compiled loop read the missing step.
+    seed = panda.middle_configuration()
+    target = panda.pose12(seed + 0.2)
+    kw = dict(tol_position=TOL, tol_orientation=TOL, max_iter=40)
+    point = PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
+    compiled = point.solve(target, seed)[0]
+    for mu, fresh_plant in ((0.0, Sensor(panda)), (1e-8, fp.ModelPlant(panda))):
+        point.solver.mu = mu
+        fresh = PointIK(panda, fresh_plant, fp.DampedLeastSquaresSolver(mu=mu), **kw)
+        _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
+    _same_solve(point.solve(target, seed)[0], compiled)
+
+
 def test_restarts_are_drawn_within_the_limits_and_repeat(panda):
     seed = panda.middle_configuration()
     # A gain this small leaves every start where it was drawn: the best result is a start.

@@ -156,7 +156,7 @@ class PointIK:
         self._bind_robot()
         self._compiled_starts = CompiledStarts()
         self.compiled_ok: bool | None = None
-        self._lane_of: tuple = (None, None, None)
+        self._lane_of: tuple = (None, None, None, None)
 
     def _bind_robot(self) -> None:
         """The limits and start bounds of ``self.robot`` (again when another robot is set)."""
@@ -271,13 +271,16 @@ class PointIK:
         self.solver.reset(self.robot, q0)
         run = Run(self.robot, self.plant, self.solver, target[None, :], q0, np.zeros(1), None,
                   [self.max_iter], joint_limits, self.limits)  # fmt: skip
-        # Settings are public: a robot, plant or solver set after construction is checked anew.
-        lane_of = (self.robot, self.plant, self.solver)
+        # Settings are public: a robot, plant or solver set after construction, or a solver
+        # whose kernel changed (None: its parameters now have no twin), is checked anew.
+        compiled = self.solver.compiled_step()
+        kernel = None if compiled is None else compiled.core
+        lane_of = (self.robot, self.plant, self.solver, kernel)
         if any(map(operator.is_not, lane_of, self._lane_of)):
-            self.compiled_ok, self._lane_of = fast.fusable(run, noise=False), lane_of
+            self.compiled_ok, self._lane_of = fast.fusable(run), lane_of
         rules = self._start_rules()
-        if self.compiled_ok:
-            result = self._compiled_starts.run(run, rules, deadline)
+        if self.compiled_ok:  # (a plant's noise is read by each start: it may change)
+            result = self._compiled_starts.run(run, compiled, rules, deadline)
             if result is not None:
                 return result
         return generic_start(run, rules, deadline)

@@ -90,14 +90,27 @@ class CompiledStarts:
             and max_iter <= lane.total
         )
 
-    def run(self, run: Run, rules: StartRules, deadline: float | None) -> SolveResult | None:
+    def run(
+        self, run: Run, compiled: CompiledStep | None, rules: StartRules, deadline: float | None
+    ) -> SolveResult | None:
         """One start of ``run`` (its one target) until ``rules`` or ``deadline`` end it.
 
-        None: its workspace (a record per iteration) would exceed the compiled lane's bound
-        (:data:`fast.MAX_WORKSPACE_BYTES`); the caller runs :func:`generic_start`.
+        Args:
+            run: A fusable run (:func:`fast.fusable`).
+            compiled: Its solver's ``compiled_step()`` (made after the solver's reset).
+            rules: What ends the start.
+            deadline: ``time.perf_counter()`` value at which it ends; None: none.
+
+        Returns:
+            Its result; None when the compiled loop cannot take it (the caller runs
+            :func:`generic_start`): its plant is noisy now (the loop has no noise; read at
+            every start, as a plant's noise may be switched on after the first), its
+            solver has no twin for its parameters now, or its workspace would exceed the
+            compiled lane's bound (:data:`fast.MAX_WORKSPACE_BYTES`).
         """
+        if compiled is None or compiled.core not in lockstep.KERNELS or fast.noisy(run):
+            return None
         tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
-        compiled = run.solver.compiled_step()
         if not self._fits(run, compiled, rules.max_iter):
             if fast.row_bytes(run) > fast.MAX_WORKSPACE_BYTES:
                 return None
