@@ -3,9 +3,11 @@ within the limits, early exits on stalls, the time budget, and reuse across targ
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.sensors import POSITION_ONLY_F
-from fpik_pin.tracking import PointIK, solve, solve_with_restarts
+from fpik_pin.tracking import PointIK, point_loop, solve, solve_with_restarts
 from tests.helpers import NoisySensor, Sensor
 
 #: Point IK's tolerances in these tests [m, rad].
@@ -21,6 +23,8 @@ TOL = 1e-6
 #: Lanes differ in rounding only, but a redundant arm's null-space motion amplifies it (DLS
 #: with μ = 1e-8: by up to σ²/μ ~ 1e8): q agrees to this, the reached poses to TOL.
 LANE_TOL = 1e-6
+#: What one compiled solve of a few iterations may allocate [bytes], whatever its max_iter.
+SOLVE_MEMORY = 2**20
 
 
 @pytest.fixture(scope="module")
@@ -240,21 +244,70 @@ def test_a_robot_of_another_size_set_after_a_solve_gets_its_own_limits(panda, no
             _same_solve(point.solve(target, seed)[0], fresh.solve(target, seed)[0])
 
 
-def test_a_max_iter_beyond_the_compiled_workspace_bound_runs_in_python(panda):
-    # A record per iteration: 10^8 of them exceed the compiled lane's bound, which refused
-    # the solve (a ParameterError for a valid max_iter), after a smaller one too.
+def test_a_large_max_iter_costs_no_memory_until_used(panda):
+    # A record per iteration was allocated ahead: 10^7 iterations took 150 MB before the
+    # first, 10^8 exceeded the compiled lane's bound (the solve then ran in Python).
     seed = panda.middle_configuration()
     target = panda.pose12(seed + 0.3)
     kw = dict(restarts=0, tol_position=TOL, tol_orientation=TOL)
     point = PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8), **kw)
     small = point.solve(target, seed)[0]
-    point.max_iter = 10**8
-    big = point.solve(target, seed)[0]
-    generic = PointIK(panda, Sensor(panda), fp.DampedLeastSquaresSolver(mu=1e-8),
-                      max_iter=10**8, **kw)  # fmt: skip
-    _same_solve(big, generic.solve(target, seed)[0])
-    assert big.converged and small.converged
-    np.testing.assert_allclose(big.q, small.q, rtol=0, atol=LANE_TOL)
+    tracemalloc.start()
+    try:
+        point.max_iter = 10**8
+        big = point.solve(target, seed)[0]
+        fresh = PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1e-8),
+                        max_iter=10**8, **kw).solve(target, seed)[0]  # fmt: skip
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < SOLVE_MEMORY
+    assert small.converged
+    _same_solve(big, small)  # the compiled loop, bit for bit
+    _same_solve(fresh, small)
+
+
+class _WatchedFPI(fp.FPISolver):
+    """The FPI with the diagnostics its compiled finish is handed kept in ``seen``."""
+
+    def compiled_step(self):
+        step = super().compiled_step()
+        self.seen = []
+        return dataclasses.replace(step, finish=lambda d: (self.seen.append(d), step.finish(d)))
+
+
+@pytest.mark.parametrize("rows", [8, 24])
+def test_a_start_longer_than_the_records_reuses_them(panda, monkeypatch, rows):
+    # The records' rows are reused round by round: the stall rule, the clock and the
+    # solver's finish see one run of iterations, as with rows for every iteration.
+    seed = panda.middle_configuration()
+    unreachable = panda.pose12(seed).copy()
+    unreachable[9:] += [2.0, 0.0, 0.0]
+    cases = [
+        (_WatchedFPI, panda.pose12(seed + 0.3), dict(max_iter=100)),
+        (_WatchedFPI, panda.pose12(seed + 0.3), dict(max_iter=2 * rows)),
+        (fp.JacobianTransposeSolver, panda.pose12(seed + 0.3), dict(max_iter=400, patience=8)),
+        (lambda: fp.DampedLeastSquaresSolver(mu=0.1), panda.pose12(seed + 0.3), {}),
+        (fp.DampedLeastSquaresSolver, unreachable, dict(max_iter=400, time_budget=10.0)),
+    ]
+    statuses = set()
+    for make, target, kw in cases:
+        kw = dict(tol_position=TOL, tol_orientation=TOL, **kw)
+        whole = PointIK(panda, fp.ModelPlant(panda), make(), **kw)
+        expected = whole.solve(target, seed)[0]
+        statuses.add(expected.status)
+        assert 2 * rows <= expected.iterations
+        with monkeypatch.context() as patch:
+            patch.setattr(point_loop, "RECORD_ROWS", rows)
+            reused = PointIK(panda, fp.ModelPlant(panda), make(), **kw)
+            _same_solve(reused.solve(target, seed)[0], expected)
+        if make is _WatchedFPI:
+            (a,), (b,) = whole.solver.seen, reused.solver.seen
+            assert a.keys() == b.keys()
+            for key in a:
+                assert len(a[key]) == expected.iterations
+                np.testing.assert_array_equal(a[key], b[key])
+    assert statuses == {"converged", "max_iter", "stalled"}
 
 
 _RAISED_MAX_ITER = """
@@ -267,17 +320,24 @@ point = fp.PointIK(panda, fp.ModelPlant(panda), fp.DampedLeastSquaresSolver(mu=1
 point.solve(target, seed)
 point.max_iter = 200
 print(point.solve(target, seed)[0].iterations)
+from fpik_pin.tracking import point_loop
+point_loop.RECORD_ROWS = 16  # a long start in rounds of few rows, each solver's records
+for solver in (fp.FPISolver(), fp.DampedLeastSquaresSolver(mu=1.0)):
+    point = fp.PointIK(panda, fp.ModelPlant(panda), solver, restarts=0, max_iter=100)
+    print(point.solve(target, seed)[0].iterations)
 """
 
 
 def test_raising_max_iter_after_a_solve_stays_within_the_workspace():
     # The compiled loop writes a record per iteration unchecked: a workspace sized for the
-    # first max_iter corrupted the heap (glibc's checks abort the process).
+    # first max_iter corrupted the heap (glibc's checks abort the process); a start longer
+    # than the records reuses their rows.
     env = {**os.environ, "MALLOC_CHECK_": "3"}
     child = subprocess.run([sys.executable, "-c", _RAISED_MAX_ITER], capture_output=True,
                            text=True, env=env, timeout=120)  # fmt: skip
     assert child.returncode == 0, child.stderr[-2000:]
-    assert 2 < int(child.stdout.split()[-1]) <= 200
+    raised, *long = map(int, child.stdout.split())
+    assert 2 < raised <= 200 and long == [100, 100]
 
 
 def test_bad_point_ik_options(panda):

@@ -3,11 +3,11 @@
 The rules (:class:`StartRules`): both tolerances hold (converged), the error stalls
 (``patience``), the iterations run out, the time budget is spent (checked every
 :data:`CLOCK_EVERY` iterations), or the commit rule stops the run. A solver with a compiled
-twin on a noise-free model plant runs the compiled loop when its workspace (a record per
-iteration) fits the compiled lane's bound (:class:`CompiledStarts`: per
+twin on a noise-free model plant runs the compiled loop (:class:`CompiledStarts`: per
 iteration one compiled call, :func:`fpik_pin.kernels.lockstep.point_step`, and the two
-Pinocchio calls; one workspace for every start); any other solver or plant runs the same loop
-in Python (:func:`generic_start`). Restarts, the joint-limit modes and the API are
+Pinocchio calls; one workspace for every start, its records of at most :data:`RECORD_ROWS`
+iterations reused round by round by a longer start); any other solver or plant runs the same
+loop in Python (:func:`generic_start`). Restarts, the joint-limit modes and the API are
 :mod:`fpik_pin.tracking.point`'s.
 """
 
@@ -37,6 +37,11 @@ STALLED = "stalled"
 OUT_OF_TIME = "time budget spent"
 #: The time budget is checked every this many iterations (a clock read costs ~50 ns).
 CLOCK_EVERY = 8
+#: The compiled loop's workspace holds the records (diagnostics) of at most this many
+#: iterations; a longer start reuses them round by round, so a large ``max_iter`` costs no
+#: memory until it is used (10**7 allocated 150 MB before its first iteration). A multiple
+#: of :data:`CLOCK_EVERY`, so the clock is read at the same iterations.
+RECORD_ROWS = 1024
 
 
 @dataclass(frozen=True)
@@ -69,11 +74,12 @@ class CompiledStarts:
     def __init__(self) -> None:
         self.lane: fast.CompiledLane | None = None
 
-    def _fits(self, run: Run, compiled: CompiledStep, max_iter: int) -> bool:
+    def _fits(self, run: Run, compiled: CompiledStep, rows: int) -> bool:
         """Whether the workspace built for an earlier start can take this one.
 
-        The kernel writes a record per iteration without bounds checks: a workspace sized for
-        fewer iterations, another kernel or other state sizes would be written out of bounds.
+        The kernel writes a record row per iteration without bounds checks: a workspace with
+        fewer than ``rows``, another kernel or other state sizes would be written out of
+        bounds.
         """
         lane = self.lane
         if lane is None:
@@ -87,7 +93,7 @@ class CompiledStarts:
             and compiled.par.size == lane.compiled[0].par.size
             and compiled.state.size == lane.compiled[0].state.size
             and len(compiled.diag_keys) + 1 == lane.n_diag
-            and max_iter <= lane.total
+            and rows <= lane.total
         )
 
     def run(
@@ -111,10 +117,12 @@ class CompiledStarts:
         if compiled is None or compiled.core not in lockstep.KERNELS or fast.noisy(run):
             return None
         tol_p, tol_o, patience = rules.tol_p, rules.tol_o, rules.patience
-        if not self._fits(run, compiled, rules.max_iter):
-            if fast.row_bytes(run) > fast.MAX_WORKSPACE_BYTES:
+        rows = min(rules.max_iter, RECORD_ROWS)  # reused round by round by a longer start
+        if not self._fits(run, compiled, rows):
+            sized = run._replace(counts=[rows])
+            if fast.row_bytes(sized) > fast.MAX_WORKSPACE_BYTES:
                 return None
-            self.lane = lane = fast.CompiledLane([run])
+            self.lane = lane = fast.CompiledLane([sized])
             compiled = lane.compiled[0]
             at, w = lane.at, lane.W[0]
             self._views = (w[at["q"] : at["q"] + lane.n], w[at["par"] : at["st"]],
@@ -130,24 +138,40 @@ class CompiledStarts:
             xt[:] = run.targets[0]
             lane.tab[0, T_CLAMP] = run.joint_limits == "clamp"
             lane._kinematics()
-        tab, W, kernel = lane.tab, lane.W, lane.kernel
+        tab, W, kernel, rows = lane.tab, lane.W, lane.kernel, lane.total
         calls = lane._calls  # the one run's Pinocchio calls, unrolled below
         (first, q1), (second, q2) = calls if len(calls) == 2 else (calls[0], (_no_call, None))
         probe = np.array([float(patience), math.inf, 0.0])
         step = lockstep.point_step
-        status, it, code = "max_iter", 0, lockstep.STEPPED
+        status, code = "max_iter", lockstep.STEPPED
         stepped, max_iter = lockstep.STEPPED, rules.max_iter
-        while it < max_iter:
-            code = step(tab, W, it, kernel, tol_p, tol_o, probe)
-            if code != stepped:
-                break
-            it += 1
-            first(q1)
-            second(q2)
-            if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
-                status = OUT_OF_TIME
-                break
-        steps = it
+        at = lane.at
+        w = W[0]
+        o_diag, n_diag = at["diag"], lane.n_diag
+        records: list[np.ndarray] = []  # full records' rows, kept for the solver's finish
+        done = 0  # iterations in earlier rounds of the records' rows
+        while True:
+            # The kernel writes record row r of iteration done + r: r < end <= the rows.
+            r, end = 0, min(rows, max_iter - done)
+            while r < end:
+                code = step(tab, W, r, kernel, tol_p, tol_o, probe)
+                if code != stepped:
+                    break
+                r += 1
+                first(q1)
+                second(q2)
+                # (done is a multiple of CLOCK_EVERY: every RECORD_ROWS-th iteration checks)
+                if deadline is not None and r % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
+                    status = OUT_OF_TIME
+                    break
+            if r < rows or status == OUT_OF_TIME or done + r == max_iter:
+                break  # (a stop, or a start within the rows left, ends before the last row)
+            # The rows are full and the start goes on: keep them if asked, then reuse them.
+            if compiled.finish is not None:
+                records.append(w[o_diag : o_diag + n_diag * rows].copy())
+            done += rows
+            probe[2] -= rows  # the stall rule's last improvement, in the next round's rows
+        steps = it = done + r
         if code == lockstep.REACHED:
             status = "converged"
         elif code == lockstep.STALLED:
@@ -157,11 +181,10 @@ class CompiledStarts:
         ep, eo = lockstep.point_errors(tab, W)
         if status in ("max_iter", OUT_OF_TIME) and ep <= tol_p and eo <= tol_o:
             status = "converged"
-        at = lane.at
-        w = W[0]
         compiled.state[:] = w[at["st"] : at["xm"]]
         if compiled.finish is not None:
-            diag = w[at["diag"] : at["diag"] + lane.n_diag * steps].reshape(steps, -1)
+            last = w[o_diag : o_diag + n_diag * r]
+            diag = (np.concatenate([*records, last]) if records else last).reshape(steps, n_diag)
             keys = (*compiled.diag_keys, "step_norm")
             compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
         if hasattr(run.plant, "calls"):
