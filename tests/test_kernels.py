@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import pickle
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -381,3 +385,61 @@ def test_the_noise_rotation_is_pinocchios_exp3_on_adversarial_vectors():
     for w in vectors:
         np.testing.assert_allclose(np.reshape(exp3(*w), (3, 3)), pin.exp3(w), rtol=0,
                                    atol=EXP3_TOL, err_msg=str(w))  # fmt: skip
+
+
+#: The repository (where the child process finds the package).
+ROOT = Path(__file__).resolve().parents[1]
+_NOISE_OUT_OF_ROWS = """
+import numba, numpy as np
+from fpik_pin.kernels import common as kc
+from fpik_pin.kernels.measure import measure
+
+@numba.njit
+def reading(tab, W, m):
+    measure(tab, 0, W, 0, m)
+    return W[0, 9]
+
+# The plant's joint at the origin, an identity frame offset (at 12), draws of 4 readings.
+joint_R, joint_p = np.asfortranarray(np.eye(3)), np.zeros(3)
+W = np.zeros((1, 24))
+W[0, 12:21] = np.eye(3).reshape(-1)
+draws = np.zeros((4, 6))
+draws[:, 3] = np.arange(4.0)  # reading m moves the position by m along x
+tab = np.zeros((1, kc.TAB_WIDTH), dtype=np.int64)
+tab[0, kc.T_PRJ] = joint_R.ctypes.data
+tab[0, kc.T_PPJ] = joint_p.ctypes.data
+tab[0, kc.T_POFF] = 12
+tab[0, kc.T_NOISE], tab[0, kc.T_NOISE_ROWS] = draws.ctypes.data, len(draws)
+print(*(reading(tab, W, m) for m in range(4)))
+for m in (4, -1):
+    try:
+        reading(tab, W, m)
+    except IndexError:
+        print("IndexError")
+"""
+
+
+def test_a_reading_beyond_the_noise_draws_is_refused_when_numba_checks_bounds(tmp_path):
+    # The normal build does not test the row (the draws are sized for every reading a run
+    # takes); the audit's build (NUMBA_BOUNDSCHECK=1, a cache of its own) refuses one.
+    env = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path)}
+    child = subprocess.run([sys.executable, "-c", _NOISE_OUT_OF_ROWS], capture_output=True,
+                           text=True, env=env, timeout=300, cwd=ROOT)  # fmt: skip
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert child.stdout.split() == ["0.0", "1.0", "2.0", "3.0", "IndexError", "IndexError"]
+
+
+class _ShortDrawsPlant(fp.ModelPlant):
+    """A model plant whose noise drawn ahead is one reading short of what it was asked."""
+
+    def draw_noise(self, measurements):
+        return super().draw_noise(measurements - 1)
+
+
+def test_noise_draws_too_short_for_the_run_are_refused(nominal, exact):
+    rng = np.random.default_rng(2)
+    plant = _ShortDrawsPlant(exact, noise_std_position=1e-4, rng=rng)
+    before = rng.bit_generator.state
+    with pytest.raises(fp.ParameterError, match=r"_ShortDrawsPlant.draw_noise\(\d+\).*shape"):
+        fp.track(nominal, plant, scenario1_targets(nominal, 3), Q0, fp.FPISolver())
+    assert rng.bit_generator.state == before  # nothing read

@@ -38,7 +38,8 @@ FIELDS = (
 )  # fmt: skip
 #: Columns of ``tab``: n, the offsets of FIELDS, the Pinocchio addresses (data.J (6, n), the
 #: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width,
-#: the address of the plant's noise draws (0: a noise-free plant; see kernels.measure).
+#: the address of the plant's noise draws (0: a noise-free plant; see kernels.measure) and
+#: their rows (readings).
 T_N = 0
 T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
     1, 13
@@ -47,7 +48,8 @@ T_J, T_RJ, T_PJ, T_PRJ, T_PPJ = range(13, 18)
 T_CLAMP = 18
 T_NDIAG = 19
 T_NOISE = 20
-TAB_WIDTH = 21
+T_NOISE_ROWS = 21
+TAB_WIDTH = 22
 
 
 def layout(

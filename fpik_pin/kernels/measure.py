@@ -12,11 +12,16 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from fpik_pin.kernels.common import (
     T_MREC,
     T_N,
     T_NOISE,
+    T_NOISE_ROWS,
     T_POFF,
     T_PPJ,
     T_PRJ,
@@ -67,6 +72,29 @@ def add_noise(W, b, o, nz):
         W[b, o + 9 + r] += nz[3 + r]
 
 
+@intrinsic
+def noise_row(typingctx, address, m, rows):
+    """The address of row m of noise draws (``rows`` × 6 float64 at ``address``).
+
+    No test in the normal build (the callers keep m below the rows: a reading per iteration,
+    draws for every reading the run can take); compiled with ``NUMBA_BOUNDSCHECK=1`` an m
+    outside [0, rows) raises IndexError, as :func:`fpik_pin.kernels.rows.rows` does.
+    """
+    if not all(isinstance(a, types.Integer) for a in (address, m, rows)):
+        return None
+    sig = types.CPointer(types.float64)(address, m, rows)
+
+    def codegen(context, builder, signature, args):
+        pairs = zip(args, signature.args, strict=True)
+        base, row, count = (context.cast(builder, v, t, types.int64) for v, t in pairs)
+        if context.enable_boundscheck:
+            cgutils.do_boundscheck(context, builder, row, count, 0)
+        at = builder.add(base, builder.mul(row, ir.Constant(ir.IntType(64), 48)))
+        return builder.inttoptr(at, ir.PointerType(ir.DoubleType()))
+
+    return sig, codegen
+
+
 @inline
 def measure(tab, b, W, o, m):
     """The plant's reading m (0: at q0, then one per iteration) as a pose12 into W[b, o:].
@@ -74,13 +102,15 @@ def measure(tab, b, W, o, m):
     Its parent joint's placement, which the plant's forwardKinematics wrote into Pinocchio's
     memory, composed with the frame offset; for a noisy plant, then its noise draws' row m
     (:meth:`fpik_pin.plant.ModelPlant.draw_noise`), applied as
-    :func:`fpik_pin.plant.with_noise` does. The caller keeps m below the draws' rows.
+    :func:`fpik_pin.plant.with_noise` does. The caller keeps m below the draws' rows
+    (``tab[b, T_NOISE_ROWS]``; checked only under ``NUMBA_BOUNDSCHECK=1``: :func:`noise_row`).
     """
     Rj = numba.farray(_as_pointer(tab[b, T_PRJ]), (3, 3))
     pj = numba.carray(_as_pointer(tab[b, T_PPJ]), (3,))
     frame_pose(Rj, pj, W, b, tab[b, T_POFF], o)
     if tab[b, T_NOISE] != 0:
-        add_noise(W, b, o, numba.carray(_as_pointer(tab[b, T_NOISE] + 48 * m), (6,)))
+        row = noise_row(tab[b, T_NOISE], m, tab[b, T_NOISE_ROWS])
+        add_noise(W, b, o, numba.carray(row, (6,)))
 
 
 @jit
@@ -96,4 +126,4 @@ def lockstep_record(tab, W, k, m):
         measure(tab, b, W, tab[b, T_MREC] + 12 * k, m)
 
 
-__all__ = ["EXP3_TAYLOR", "add_noise", "exp3", "lockstep_record", "measure"]
+__all__ = ["EXP3_TAYLOR", "add_noise", "exp3", "lockstep_record", "measure", "noise_row"]

@@ -70,10 +70,28 @@ def group_size(run: Run) -> int:
 _NONE: list[tuple[int, str]] = []  # iterate()'s "no run stopped" (never mutated)
 
 
-def _address(values: np.ndarray, shape: tuple[int, int]) -> int:
-    """The address of C-ordered float64 ``values`` of ``shape``, which a kernel reads."""
-    if not (values.shape == shape and values.flags.c_contiguous and values.dtype == np.float64):
-        raise RuntimeError(f"noise draws must be C-ordered float64 of shape {shape}")
+def _noise_address(run: Run, draws: Any, rows: int) -> int:
+    """The address of a plant's noise draws (C-ordered float64, ``rows`` × 6), which a kernel reads.
+
+    Raises:
+        ParameterError: The draws are not that: the kernel would read past them (too few
+            rows) or misread them.
+    """
+    values = getattr(draws, "values", None)
+    if not (
+        isinstance(values, np.ndarray)
+        and values.shape == (rows, 6)
+        and values.flags.c_contiguous
+        and values.dtype == np.float64
+    ):
+        got = (
+            f"shape {values.shape}, {values.dtype}" if isinstance(values, np.ndarray)
+            else type(values).__name__
+        )  # fmt: skip
+        raise ParameterError(
+            f"{type(run.plant).__name__}.draw_noise({rows}) gave draws of {got}; the compiled "
+            f"lane reads one row per reading: C-ordered float64 of shape ({rows}, 6)"
+        )
     return values.ctypes.data
 
 
@@ -188,7 +206,8 @@ class CompiledLane:
             w[at["limits"] : at["limits"] + 2 * n] = run.limits
             tab[b, kc.T_CLAMP] = run.joint_limits == "clamp"
             if self.noise[b] is not None:
-                tab[b, kc.T_NOISE] = _address(self.noise[b].values, (1 + self.total, 6))
+                tab[b, kc.T_NOISE] = _noise_address(run, self.noise[b], 1 + self.total)
+                tab[b, kc.T_NOISE_ROWS] = 1 + self.total
             if compiled.exact is not None:
                 # The solver reads the exact model: the plant's Jacobians, no nominal call.
                 w[at["offset"] : at["offset"] + 12] = real.offset
