@@ -183,9 +183,55 @@ def real_array(name: str, value: Any, error: type[Exception] = ParameterError) -
     return arr.astype(float, copy=False)
 
 
+def shape_text(shape: tuple[int | None, ...]) -> str:
+    """A shape as a message says it: ``(3, 6)``, ``(any, 12)`` (None: any length), ``(4,)``."""
+    parts = ["any" if n is None else str(n) for n in shape]
+    return f"({parts[0]},)" if len(parts) == 1 else f"({', '.join(parts)})"
+
+
+def finite_array(
+    name: str,
+    value: Any,
+    shape: tuple[int | None, ...],
+    error: type[Exception] = ParameterError,
+    *,
+    what: str = "numbers",
+) -> np.ndarray:
+    """``value`` as a float array of ``shape`` whose entries are all finite.
+
+    Args:
+        name: The parameter's name, for the message.
+        value: What was given.
+        shape: The shape wanted; an entry None takes any length on that axis.
+        error: The exception raised.
+        what: What the entries are, with their units, for the message (``"twists [m, rad]"``).
+
+    Returns:
+        The array as :func:`real_array` gives it (not a copy when ``value`` is a float array).
+
+    Raises:
+        error: Not real numbers (as :func:`real_array`), another shape, or a NaN or infinite
+            entry (the message names where).
+    """
+    arr = real_array(name, value, error)
+    wanted = f"{name} must be finite {what} of shape {shape_text(shape)}"
+    fits = arr.ndim == len(shape) and all(
+        n is None or n == m for n, m in zip(shape, arr.shape, strict=True)
+    )
+    if not fits:
+        raise error(f"{wanted}, got shape {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        where = np.argwhere(bad)[:4]
+        at = [int(i[0]) if arr.ndim == 1 else tuple(int(x) for x in i) for i in where]
+        raise error(f"{wanted}, got non-finite entries at {at}{' ...' if bad.sum() > 4 else ''}")
+    return arr
+
+
 __all__ = [
     "bounds_text",
     "choice",
+    "finite_array",
     "flag",
     "generator",
     "is_real",
@@ -195,6 +241,7 @@ __all__ = [
     "real",
     "real_array",
     "robot",
+    "shape_text",
     "text",
     "whole",
     "within",

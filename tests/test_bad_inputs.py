@@ -320,7 +320,7 @@ LIBRARY_CASES = [
         "s-wrong-length",
         lambda: run_track(s=np.arange(2) * 1e-3),
         ParameterError,
-        r"s must be finite with shape \(3,\)",
+        r"s must be finite grid values of shape \(3,\), got shape \(2,\)",
     ),
     Case(
         "s-nan",

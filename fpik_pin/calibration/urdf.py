@@ -148,12 +148,7 @@ def _add_tool_frame(root: etree._Element, robot: Robot, placement: pin.SE3) -> N
 
 
 def _twists(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
-    arr = checks.real_array(name, value)
-    if arr.shape != shape or not np.all(np.isfinite(arr)):
-        raise ParameterError(
-            f"{name} must be finite twists [m, rad] of shape {shape}, got shape {arr.shape}"
-        )
-    return arr
+    return checks.finite_array(name, value, shape, what="twists [m, rad]")
 
 
 def corrected_urdf(

@@ -172,9 +172,7 @@ def check_grid(s: Any, K: int) -> np.ndarray:
         ParameterError: Another shape or dtype, a non-finite entry, or a step that is not
             forward.
     """
-    s = checks.real_array("s", s).copy()
-    if s.shape != (K,) or not np.all(np.isfinite(s)):
-        raise ParameterError(f"s must be finite with shape ({K},), got shape {s.shape}")
+    s = checks.finite_array("s", s, (K,), what="grid values").copy()
     steps = np.diff(s)
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0]) + 1
