@@ -44,6 +44,9 @@ SOLVERS = {
     "dls-adaptive": lambda exact, W, F=F: DampedLeastSquaresSolver(
         adaptive=True, sigma_threshold=2.0, F=F, W=W
     ),
+    "dls-error": lambda exact, W, F=F: DampedLeastSquaresSolver(
+        error_damping=True, mu=1e-2, F=F, W=W
+    ),
     "svd": lambda exact, W, F=F: TruncatedSVDSolver(F=F, W=W),
     "svd-cut": lambda exact, W, F=F: TruncatedSVDSolver(threshold=0.3, F=F, W=W),
     "fpi-krylov": lambda exact, W, F=F: KrylovFPISolver(F=F, W=W),

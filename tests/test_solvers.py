@@ -161,6 +161,23 @@ def test_dls_adaptive_damping_grows_near_singularity(nominal):
     assert solver.damping(Jh) > solver.mu
 
 
+def test_dls_error_damping_converges_near_a_singular_solution():
+    # ur5's wrist 3 mrad from straight (σ_min 1.6e-3): a fixed μ = 1e-4 contracts that
+    # direction by μ/(σ² + μ) ≈ 0.97 per step; a damping bounded by |ê|² vanishes with it.
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    q = np.array([0.3, -1.0, 1.2, -0.8, 3e-3, 0.4])
+    start = q + 0.05 * np.array([1, -1, 1, 1, 1, -1])
+    kw = dict(max_iter=200, tol_position=1e-9, tol_orientation=1e-9, joint_limits="ignore")
+    fixed = fp.solve(
+        ur5, fp.ModelPlant(ur5), ur5.pose12(q), start, fp.DampedLeastSquaresSolver(), **kw
+    )
+    assert not fixed.converged
+    for plant in (fp.ModelPlant(ur5), CountingPlant(ur5)):  # the compiled twin, the reference
+        solver = fp.DampedLeastSquaresSolver(error_damping=True)
+        res = fp.solve(ur5, plant, ur5.pose12(q), start, solver, **kw)
+        assert res.converged and res.iterations <= 10
+
+
 def test_svd_drops_small_singular_values(nominal, exact):
     solver = fp.TruncatedSVDSolver(threshold=1e3)
     solver.reset(nominal, Q0)
@@ -397,7 +414,8 @@ def test_declarations_show_in_the_signature_and_docstring():
     import inspect
 
     sig = inspect.signature(fp.DampedLeastSquaresSolver)
-    assert list(sig.parameters) == ["mu", "adaptive", "sigma_threshold", "mu_max", "gain", "F", "W"]
+    names = ["mu", "adaptive", "sigma_threshold", "mu_max", "gain", "error_damping", "F", "W"]
+    assert list(sig.parameters) == names
     assert sig.parameters["mu"].default == 1e-4
     assert next(iter(inspect.signature(fp.OracleSolver).parameters)) == "exact"
     assert "q_pp_max: bound of the tanh limiter [rad or m]" in fp.FPISolver.__doc__

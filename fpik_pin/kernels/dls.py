@@ -4,8 +4,9 @@
 (:mod:`fpik_pin.kernels.task`): a 6×6 Cholesky solve whatever n. The adaptive damping needs
 the smallest singular value only when it may be under the threshold ε: when H Hᵀ − ε² I has
 no Cholesky factor, and then the LQ's bound on σ_min is under ε (then the Jacobi SVD of the
-6×6 L gives it). ``par``: head [gain, mu, adaptive, sigma_threshold,
-mu_max]; ``st``: scratch only. Diagnostic: μ.
+6×6 L gives it). The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
+summed in index order. ``par``: head [gain, mu, adaptive, sigma_threshold, mu_max,
+error_damping]; ``st``: scratch only. Diagnostic: μ.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from fpik_pin.kernels.dense import (
     singular_bounds,
     smallest,
 )
-from fpik_pin.kernels.task import reduced_system, scratch_size
+from fpik_pin.kernels.task import PAR_SF, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
 
@@ -34,7 +35,7 @@ def state_size(n: int) -> int:
 @jit
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
-    n, o_q, o_qn, _, _, o_p = run_offsets(t, b, k)
+    n, o_q, o_qn, o_xm, o_xt, o_p = run_offsets(t, b, k)
     # G (6×6), z (6) and C (6×6) sit between x and the scratch.
     o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 36 + 6 + 36)
     o_G = o_x + n
@@ -67,6 +68,14 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                 smin = smallest(w, b, o_sg)
                 if smin < eps:
                     mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+    if w[b, o_p + 5] != 0.0:
+        o_sf = o_p + PAR_SF
+        ee = 0.0
+        for j in range(12):
+            e = w[b, o_sf + j] * (w[b, o_xt + j] - w[b, o_xm + j])
+            ee += e * e
+        if 0.0 < ee < mu:
+            mu = ee
     for r in range(6):
         w[b, o_G + 7 * r] += mu
     if not cholesky_solve(w, b, o_G, 6, o_y, o_z):

@@ -25,6 +25,15 @@ class DampedLeastSquaresSolver(Solver):
     Klein (1988) in the form given by Chiaverini (1997, IEEE Trans. Robot. Autom. 13(3)):
     μ = (1 - (σ_min/ε)²) μ_max when the smallest task singular value σ_min (the 6th, or the
     nq-th when nq < 6) drops below ε, else 0 (plus the floor ``mu``).
+
+    Error-bounded damping (``error_damping=True``): μ_k = min(μ, |ê|²), ê = F½ (x^N - f(q))
+    the weighted pose error (μ as above when ê = 0: the step is 0 whatever μ). Far from the
+    target it is the damping above; near it the damping vanishes with the error, so the
+    iteration converges as Gauss-Newton's instead of linearly at the rate μ/(σ² + μ) of a
+    task direction of singular value σ (the Levenberg-Marquardt rule μ_k = |e_k|² of
+    Yamashita and Fukushima (2001) and Fan and Yuan (2005), which converges quadratically
+    even where the Jacobian is singular at the solution). What it is for: point IK near
+    singular solutions (a wrist whose axes nearly align).
     """
 
     name: ClassVar[str] = "dls"
@@ -34,6 +43,7 @@ class DampedLeastSquaresSolver(Solver):
     sigma_threshold = Real(0.1, "ε of the adaptive rule", unit="m", gt=0)
     mu_max = Real(1e-2, "μ_max of the adaptive rule", unit="m²", gt=0)
     gain = Real(1.0, "fraction of the step taken", gt=0)
+    error_damping = Flag(False, "damping at most the squared weighted pose error |ê|²")
 
     def damping(self, Jh: np.ndarray) -> float:
         """μ for this Jacobian (constant unless adaptive)."""
@@ -49,6 +59,17 @@ class DampedLeastSquaresSolver(Solver):
         """The damped correction for a pose error and the μ used."""
         Jh, sf, sw = self._scaled_jacobian(J)
         mu = self.damping(Jh)
+        if self.error_damping:
+            e = sf * error
+            ee = float(np.sum(e * e))
+            if 0.0 < ee < mu:
+                # μ may fall to rounding's level, where the n×n system of a redundant arm is
+                # singular: the same step from Ĵ's SVD, Σ v σ/(σ² + μ) uᵀê, over the singular
+                # values above rounding (numpy's pinv cut; the task has 6 at most).
+                U, sigma, Vt = np.linalg.svd(Jh, full_matrices=False)
+                keep = sigma > 1e-15 * max(Jh.shape) * sigma[0]
+                gains = sigma[keep] / (sigma[keep] ** 2 + ee)
+                return sw * (Vt[keep].T @ (gains * (U[:, keep].T @ e))), ee
         A = Jh.T @ Jh + mu * np.eye(Jh.shape[1])
         dq = (
             np.linalg.lstsq(A, Jh.T @ (sf * error), rcond=None)[0]
@@ -69,7 +90,8 @@ class DampedLeastSquaresSolver(Solver):
             or (self.adaptive and self.nq < task.TASK_ROWS)
         ):
             return None
-        head = [self.gain, self.mu, float(self.adaptive), self.sigma_threshold, self.mu_max]
+        head = [self.gain, self.mu, float(self.adaptive), self.sigma_threshold, self.mu_max,
+                float(self.error_damping)]  # fmt: skip
         return CompiledStep(
             kernel.core,
             task.pack(head, self.F, self.W),
