@@ -47,6 +47,7 @@ SOLVERS = {
     "pinv": lambda exact: PseudoinverseSolver(gain=0.7),
     "dls": lambda exact: DampedLeastSquaresSolver(),
     "dls-adaptive": lambda exact: DampedLeastSquaresSolver(adaptive=True, sigma_threshold=2.0),
+    "dls-error": lambda exact: DampedLeastSquaresSolver(error_damping=True, mu=1.0),
     "svd": lambda exact: TruncatedSVDSolver(threshold=0.3),
     "fpi-krylov": lambda exact: KrylovFPISolver(sweeps=3),
     "broyden": lambda exact: BroydenSolver(mu=1e-3),
