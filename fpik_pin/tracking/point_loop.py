@@ -160,7 +160,7 @@ class CompiledStarts:
                 r += 1
                 first(q1)
                 second(q2)
-                # (done is a multiple of CLOCK_EVERY: every RECORD_ROWS-th iteration checks)
+                # (done is a multiple of CLOCK_EVERY: the same iterations read the clock)
                 if deadline is not None and r % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
                     status = OUT_OF_TIME
                     break
