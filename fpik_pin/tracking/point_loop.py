@@ -183,10 +183,17 @@ class CompiledStarts:
             status = "converged"
         compiled.state[:] = w[at["st"] : at["xm"]]
         if compiled.finish is not None:
-            last = w[o_diag : o_diag + n_diag * r]
-            diag = (np.concatenate([*records, last]) if records else last).reshape(steps, n_diag)
+            # One row per diagnostic; each round's records are let go once copied.
+            diag = np.empty((n_diag, steps))
+            records.append(w[o_diag : o_diag + n_diag * r])
+            records.reverse()
+            at_row = 0
+            while records:
+                rec = records.pop().reshape(-1, n_diag)
+                diag[:, at_row : at_row + len(rec)] = rec.T
+                at_row += len(rec)
             keys = (*compiled.diag_keys, "step_norm")
-            compiled.finish({key: diag[:, c].copy() for c, key in enumerate(keys)})
+            compiled.finish({key: diag[c] for c, key in enumerate(keys)})
         if hasattr(run.plant, "calls"):
             run.plant.calls += 1 + steps
         return SolveResult(
