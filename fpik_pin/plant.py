@@ -178,8 +178,24 @@ class ModelPlant:
         if self._noise_free:
             return None
         measurements = checks.whole("measurements", measurements)
-        return NoiseDraws(self._rng, measurements, self.noise_std_rotation,
+        return NoiseDraws(self._generator(), measurements, self.noise_std_rotation,
                           self.noise_std_position)  # fmt: skip
+
+    def _generator(self) -> np.random.Generator:
+        """The noise's generator; a plant built noise-free without one has none to read.
+
+        Raises:
+            ParameterError: Noise switched on after a noise-free construction without ``rng``
+                (a generator made here would restart in every copy of the plant: a batch's
+                chunks would all draw the same noise).
+        """
+        if self._rng is None:
+            raise ParameterError(
+                f"this ModelPlant's noise (noise_std_position={self.noise_std_position:g}, "
+                f"noise_std_rotation={self.noise_std_rotation:g}) was set after it was built "
+                "noise-free without a generator: build it with rng=numpy.random.default_rng(seed)"
+            )
+        return self._rng
 
     @property
     def _noise_free(self) -> bool:
@@ -198,7 +214,7 @@ class ModelPlant:
         self.calls += 1
         if self._noise_free:
             return x
-        return with_noise(x, self._rng, self.noise_std_position, self.noise_std_rotation)
+        return with_noise(x, self._generator(), self.noise_std_position, self.noise_std_rotation)
 
     def params(self) -> dict[str, object]:
         """The plant's description for result metadata."""

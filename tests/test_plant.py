@@ -106,3 +106,14 @@ def test_committed_draws_leave_the_stream_where_measure_would(exact):
         draws.commit(1)
     with pytest.raises(fp.ParameterError, match="used must be in"):
         plant.draw_noise(3).commit(4)
+
+
+def test_noise_set_after_a_noise_free_construction_needs_a_generator(nominal, exact):
+    # It had none: measure raised AttributeError ('NoneType' object has no attribute 'normal').
+    plant = fp.ModelPlant(exact)
+    plant.noise_std_position = 1e-4
+    q = np.full(8, 0.1)
+    with pytest.raises(fp.ParameterError, match="without a generator: build it with rng="):
+        plant.measure(q)
+    with pytest.raises(fp.ParameterError, match="without a generator"):  # the compiled lane
+        fp.track(nominal, plant, exact.pose12(q)[None], q)
