@@ -99,6 +99,12 @@ class GravityCompliancePlant:
             raise MeasurementError(f"plant cannot measure at this q: {exc}") from exc
         self.calls += 1
         if self._rng is None:
+            if self.noise_std_position > 0 or self.noise_std_rotation > 0:
+                # Set after a noise-free construction: it was ignored without a word.
+                raise ParameterError(
+                    "this GravityCompliancePlant's noise was set after it was built noise-free "
+                    "without a generator: build it with rng=numpy.random.default_rng(seed)"
+                )
             return x
         return with_noise(x, self._rng, self.noise_std_position, self.noise_std_rotation)
 

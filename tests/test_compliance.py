@@ -59,3 +59,10 @@ def test_bad_stiffness_and_massless_arms_are_refused(panda, nominal):
         GravityCompliancePlant(panda, [1.0, 2.0])
     with pytest.raises(fp.ParameterError, match="no gravity load"):
         GravityCompliancePlant(nominal, 1000.0)  # the paper's arms have no masses
+
+
+def test_noise_set_after_a_noise_free_construction_is_not_ignored(panda):
+    plant = GravityCompliancePlant(panda, 1000.0)
+    plant.noise_std_rotation = 1e-3  # it read on without noise, without a word
+    with pytest.raises(fp.ParameterError, match="without a generator: build it with rng="):
+        plant.measure(panda.middle_configuration())
