@@ -270,10 +270,7 @@ class Tracker:
                 "a position-only target (3 values) has no rotation for max_orientation_error "
                 "to judge: give a pose12 target, or leave max_orientation_error None"
             )
-        position = checks.real_array("target", target)
-        if not np.isfinite(position).all():
-            raise ParameterError(f"target must be finite, got {position.tolist()}")
-        return stand_in_pose12(position)
+        return stand_in_pose12(checks.finite_array("target", target, (3,), what="positions [m]"))
 
     def step(self, target: np.ndarray, *, checked: bool = False) -> np.ndarray:
         """The next joint command toward ``target`` (pose12), from the last accepted state.
