@@ -243,7 +243,8 @@ def test_joint_values_outside_the_limits_are_reported(arm, data):
     q, X = data
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CalibrationWarning)
-        degrees = fp.calibrate(arm, np.degrees(q), X)  # arm's limits: ±2 rad
+        # arm's limits: ±2 rad; fitted, degrees need corrections beyond max_correction
+        degrees = fp.calibrate(arm, np.degrees(q), X, max_correction=None)
         radians = fp.calibrate(arm, q, X)
     assert f"{SAMPLES} of {SAMPLES} samples have joint values outside" in degrees.warnings[0]
     assert not any("limits" in w for w in radians.warnings)

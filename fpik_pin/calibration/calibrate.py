@@ -21,6 +21,7 @@ import math
 import time
 import warnings
 from collections.abc import Iterable
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,13 @@ from fpik_pin.calibration.identification import (
     residuals_and_jacobian,
 )
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
+from fpik_pin.calibration.plausible import (
+    MAX_CORRECTION,
+    check_change,
+    check_max_correction,
+    check_near,
+    model_change,
+)
 from fpik_pin.calibration.reduction import (
     RANK_TOL,
     condition_number,
@@ -41,10 +49,9 @@ from fpik_pin.calibration.reduction import (
     select_columns,
 )
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
-from fpik_pin.exceptions import ConfigurationError, ParameterError
+from fpik_pin.exceptions import ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
-from fpik_pin.robot.reach import reach as chain_reach
 from fpik_pin.tracking import TrackResult
 
 #: Condition number of the identified columns above which the result warns.
@@ -56,6 +63,10 @@ POOR_EFFECT = 10.0
 CHI2_999 = {3: 16.266, 6: 22.458}
 #: Medians of chi-square with 3 and 6 degrees of freedom (robust noise scale).
 CHI2_MEDIAN = {3: 2.366, 6: 5.348}
+#: A fit whose robust residual scale (from the median sample, ≈ 1 when the noise stds given
+#: are right, whatever a few outliers do) exceeds this is named in a warning: the noise is
+#: larger than stated, or the model cannot explain the data.
+MISFIT_SCALE = 3.0
 #: Seed of the reference poses that define the structural base parameters.
 REFERENCE_SEED = 15
 #: Selection rounds at most (selection at the nominal model, then at each estimate).
@@ -166,6 +177,7 @@ def calibrate(
     rng: np.random.Generator | None = None,
     rank_tol: float = RANK_TOL,
     max_iter: int = 100,
+    max_correction: tuple[float, float] | None = MAX_CORRECTION,
 ) -> CalibrationResult:
     """Identifies kinematic corrections of ``robot`` from measured poses.
 
@@ -186,13 +198,20 @@ def calibrate(
         rng: Chooses the held-out samples (default: seed 0).
         rank_tol: Relative tolerance of the base-parameter selection, in [1e-12, 1].
         max_iter: Levenberg-Marquardt steps per round.
+        max_correction: (shift, turn) or None (no bound): the corrected model's predictions
+            at random poses may differ from the nominal's by at most shift x the arm's reach
+            (RMS position) and, with poses, turn [rad] (RMS orientation); the base
+            registration is left out. More means data of another arm, frame, units or joint
+            order; the default (:data:`~fpik_pin.calibration.plausible.MAX_CORRECTION`)
+            leaves a factor 2 to model errors as large as the paper's nominal arm's.
 
     Returns:
         The result (its ``warnings`` are also issued as :class:`CalibrationWarning`).
 
     Raises:
         ConfigurationError / PoseError: Malformed q or measurements, or data that do not
-            belong to this robot.
+            belong to this robot (positions farther from its predictions than its reach,
+            corrections beyond ``max_correction``).
         ParameterError: Unknown groups, bad noise levels or holdout, or too few samples for
             the parameters asked.
     """
@@ -200,6 +219,7 @@ def calibrate(
     checks.robot("robot", robot)
     rank_tol = checks.real("rank_tol", rank_tol, least=RANK_TOL_MIN, most=1)
     max_iter = checks.whole("max_iter", max_iter, 1, MAX_LM_STEPS)
+    max_correction = check_max_correction(max_correction)
     if rng is not None:
         checks.generator("rng", rng)
     samples = check_samples(
@@ -217,13 +237,8 @@ def calibrate(
     rows = data.rows
     x = np.zeros(len(param))
     before = _residuals(param, x, data)
-    reach = chain_reach(robot)
-    if "base" not in param.groups and np.median(before.position) > reach:
-        raise ConfigurationError(
-            f"the measured positions are {np.median(before.position):.3g} m (median) from "
-            f"{robot.name}'s predictions, more than its reach of {reach:.3g} m: the data do "
-            "not belong to this robot (or they are in another frame: add the base group)"
-        )
+    if "base" not in param.groups:
+        check_near(robot, float(np.median(before.position)))
     check_follows_arm(robot, param.predict(x, data.q)[1], data)
     ref = _reference(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
     base, chosen, reasons = _select(param, x, data, ref, rank_tol)
@@ -254,6 +269,13 @@ def calibrate(
         base, chosen, reasons = new_base, new_chosen, new_reasons
         dropped = [j for j in range(len(param)) if j not in chosen]
         x[dropped] = 0.0
+    # What the fit changed, at random poses and without the base registration.
+    unregistered = np.where([spec.group == "base" for spec in param.specs], 0.0, x)
+    R_nom, p_nom = param.predict(np.zeros(len(param)), ref.q)
+    R_cal, p_cal = param.predict(unregistered, ref.q)
+    pose = data.measure == "pose"
+    change = model_change(robot, (R_nom, p_nom), (R_cal if pose else None, p_cal))
+    check_change(robot, change, max_correction)
     after = _residuals(param, x, data)
     r, J = residuals_and_jacobian(param, x, data)
     r = r.reshape(-1)
@@ -320,6 +342,13 @@ def calibrate(
         notes.append("Levenberg-Marquardt stopped at max_iter before converging")
     if np.any(outliers):
         notes.append(f"{int(outliers.sum())} sample(s) flagged as outliers")
+    if noise > MISFIT_SCALE:
+        notes.append(
+            f"the fit leaves residuals of {noise:.3g} x the noise stds given (median sample; "
+            f"position RMS {after.summary()['position_rms']:.3g} m): the noise is larger than "
+            "stated, or the model cannot explain the data (errors no kinematic model "
+            "expresses, such as compliance; data of another arm or in another joint order)"
+        )
     for note in notes:
         warnings.warn(note, CalibrationWarning, stacklevel=2)
     hb = ha = None
@@ -361,6 +390,7 @@ def calibrate(
         holdout_index=hold_idx,
         warnings=notes,
         wall_time=time.perf_counter() - t0,
+        model_change=asdict(change),
         nominal_urdf=robot.urdf_xml,
         package_dirs=list(robot.package_dirs),
     )

@@ -18,10 +18,12 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import atomic, checks
+from fpik_pin.calibration.plausible import ModelChange
 from fpik_pin.calibration.resultfile import (
     ARRAYS,
     FORMAT,
     MAX_FILE_BYTES,
+    OPTIONAL,
     PLAIN,
     PLAIN_TYPES,
     RESIDUAL_FIELDS,
@@ -117,6 +119,10 @@ class CalibrationResult:
         train_index / holdout_index: Which input samples were fitted / held out.
         warnings: Poor conditioning, parameters the data cannot identify, outliers, ...
         wall_time: Seconds spent.
+        model_change: How far the corrections moved the predictions at random poses (base
+            registration left out): ``position_rms`` [m], ``orientation_rms`` [rad] (None
+            with positions only), ``reach`` [m] (see :mod:`.plausible`); empty in a result
+            saved before it was recorded.
         nominal_urdf: The nominal URDF text. package_dirs: mesh directories.
     """
 
@@ -148,6 +154,7 @@ class CalibrationResult:
     wall_time: float
     nominal_urdf: str
     package_dirs: list[str] = field(default_factory=list)
+    model_change: dict[str, float] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ products
     @property
@@ -221,6 +228,14 @@ class CalibrationResult:
         )
         robot.name = f"{self.robot_info.get('name', robot.name)}_calibrated"
         return robot
+
+    @property
+    def change(self) -> ModelChange | None:
+        """:attr:`model_change` as a :class:`~.plausible.ModelChange` (None if not recorded)."""
+        if not self.model_change:
+            return None
+        c = self.model_change
+        return ModelChange(c["position_rms"], number(c.get("orientation_rms")), c["reach"])
 
     @property
     def base_placement(self) -> np.ndarray:
@@ -321,6 +336,8 @@ class CalibrationResult:
             "warnings": list(self.warnings),
             "wall_time": self.wall_time,
         }
+        if self.model_change:
+            out["model_change"] = dict(self.model_change)
         if self.holdout_after is not None and self.holdout_before is not None:
             out["holdout_before"] = self.holdout_before.summary()
             out["holdout_after"] = self.holdout_after.summary()
@@ -331,7 +348,7 @@ class CalibrationResult:
         """Everything, JSON-ready (arrays as lists, NaN as None)."""
         d = {
             "format": FORMAT,
-            **{k: getattr(self, k) for k in PLAIN},
+            **{k: getattr(self, k) for k in (*PLAIN, *OPTIONAL)},
             "parameters": [asdict(p) for p in self.parameters],
         }
         for key in ARRAYS:
@@ -377,6 +394,7 @@ class CalibrationResult:
             )
         try:
             kw = {k: d[k] for k in PLAIN}
+            kw["model_change"] = _model_change(d.get("model_change", {}))
             kw["parameters"] = [
                 CalibrationParameter(
                     **{**p, "std": number(p["std"]), "effect": number(p["effect"])}
@@ -400,6 +418,21 @@ class CalibrationResult:
         if bad:
             raise ResultFileError(f"calibration file {str(path)!r}: {bad}")
         return cls(**kw)
+
+
+def _model_change(value: Any) -> dict[str, float]:
+    """A loaded ``model_change``: {} (not recorded) or its three numbers."""
+    if value == {}:
+        return {}
+    if not isinstance(value, dict) or not all(
+        is_json(value.get(k), (int, float)) for k in ("position_rms", "reach")
+    ):
+        raise TypeError(f"model_change must hold position_rms and reach, got {str(value)[:60]}")
+    return {
+        "position_rms": float(value["position_rms"]),
+        "orientation_rms": number(value.get("orientation_rms")),
+        "reach": float(value["reach"]),
+    }
 
 
 __all__ = ["FORMAT", "CalibrationParameter", "CalibrationResult", "Residuals"]

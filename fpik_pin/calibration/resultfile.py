@@ -39,6 +39,8 @@ PLAIN = (
     "nominal_urdf",
     "package_dirs",
 )
+#: Plain fields a file written before they existed may lack (the result then has them empty).
+OPTIONAL = ("model_change",)
 #: The fields saved as arrays.
 ARRAYS = (
     "joint_corrections",
@@ -53,6 +55,7 @@ PLAIN_TYPES: dict[str, tuple[type, ...]] = {
     "robot_info": (dict,), "groups": (list,), "measure": (str,), "rank": (int,),
     "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
     "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
+    "model_change": (dict,),
     **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
                                              "residual_scale", "predicted_error", "wall_time")},
 }  # fmt: skip
@@ -139,6 +142,7 @@ __all__ = [
     "ARRAYS",
     "FORMAT",
     "MAX_FILE_BYTES",
+    "OPTIONAL",
     "PLAIN",
     "PLAIN_TYPES",
     "RESIDUALS",

@@ -11,6 +11,7 @@ import numpy as np
 
 from fpik_pin import atomic
 from fpik_pin.calibration.data import SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
+from fpik_pin.calibration.plausible import MAX_CORRECTION
 from fpik_pin.cli import EXIT_FAILED, EXIT_OK, add_common
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
@@ -35,6 +36,8 @@ ORDER = 40
 TWIN_TEST_POSES = 1000
 #: Seed of those configurations.
 TWIN_TEST_SEED = 2024
+#: --max-correction's default as given on the command line.
+_DEFAULT_BOUND = ",".join(f"{v:g}" for v in MAX_CORRECTION)
 #: Default hold-out tolerance, in units of the position noise std.
 TOLERANCE_SIGMAS = 3.0
 
@@ -53,8 +56,9 @@ compared with that arm at {TWIN_TEST_POSES} random q.
 
 exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
 determine the tool position at random poses only to worse than --tolerance (1 std), or the
-hold-out (or, simulated, the twin) position RMS exceeds --tolerance (outputs are written);
-2 bad input.
+fit's residual, the hold-out (or, simulated, the twin) position RMS exceeds --tolerance
+(outputs are written); 2 bad input, including data that need corrections beyond
+--max-correction (data of another arm, frame, units or joint order).
 
 --study writes the calibration experiment (report and figures) into --out: a fixed experiment
 (the paper arm's S1 and S4, a perturbed panda twin) that takes no model, data or
@@ -150,10 +154,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="fraction of the samples kept out of the fit to validate it (default 0)",
     )
     g.add_argument(
+        "--max-correction",
+        type=_max_correction,
+        default=MAX_CORRECTION,
+        metavar="SHIFT,TURN|none",
+        help="refuse a calibration that changes the model's predictions at random poses by "
+        "more than SHIFT x the arm's reach or TURN rad (RMS): data of another arm, frame, "
+        f"units or joint order (default {_DEFAULT_BOUND}; none: no bound)",
+    )
+    g.add_argument(
         "--tolerance",
         type=positive_float,
         metavar="M",
-        help=f"predicted, hold-out (simulated: twin) position RMS [m] above which it fails "
+        help=f"predicted, fit residual, hold-out (simulated: twin) position RMS [m] above "
+        f"which it fails "
         f"(default {TOLERANCE_SIGMAS:g} x the position noise std)",
     )
     g = p.add_argument_group("outputs")
@@ -176,6 +190,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     }
     add_common(p)
     p.set_defaults(handler=run, study_unused=unused)
+
+
+def _max_correction(text: str) -> tuple[float, float] | None:
+    if text.strip().lower() == "none":
+        return None
+    parts = text.split(",")
+    bad = argparse.ArgumentTypeError(
+        f"{text[:40]!r} must be SHIFT,TURN (a fraction of the reach and an angle [rad], both "
+        "> 0) or none"
+    )
+    if len(parts) != 2:
+        raise bad
+    try:
+        return tuple(number_in(above=0.0)(part) for part in parts)
+    except argparse.ArgumentTypeError:
+        raise bad from None
 
 
 def _sigma(args: argparse.Namespace, given: float | None, simulated: float) -> float:
@@ -249,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
             sigma_position=sp,
             sigma_rotation=sr,
             holdout=args.holdout,
+            max_correction=args.max_correction,
         )
     summary = result.summary()
     tolerance = args.tolerance if args.tolerance is not None else TOLERANCE_SIGMAS * sp
@@ -261,6 +292,12 @@ def run(args: argparse.Namespace) -> int:
         failures.append(
             f"the data determine the tool position only to {result.predicted_error:.3g} m "
             f"(1 std, RMS at random poses) > tolerance {tolerance:.3g} m"
+        )
+    fit_rms = result.after.summary()["position_rms"]
+    if fit_rms > tolerance:
+        failures.append(
+            f"the fit leaves position residuals of {fit_rms:.3g} m RMS > tolerance "
+            f"{tolerance:.3g} m (the model does not explain the data)"
         )
     if result.holdout_after is not None:
         rms = result.holdout_after.summary()["position_rms"]
@@ -315,6 +352,8 @@ def _print_summary(args, result, summary) -> None:
         f"  residual position RMS {b['position_rms']:.3g} m -> {a['position_rms']:.3g} m, "
         f"orientation RMS {b['orientation_rms']:.3g} rad -> {a['orientation_rms']:.3g} rad",
     )
+    if result.change is not None:
+        info(args, f"  the calibration changes the model's predictions by {result.change.text()}")
     if "holdout_after" in summary:
         hb, ha = summary["holdout_before"], summary["holdout_after"]
         info(

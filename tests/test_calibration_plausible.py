@@ -1,0 +1,162 @@
+"""Data that are not of the robot: calibration's model-change bound and misfit warning.
+
+Through fp.calibrate, fp.calibrate_results, CalibrationResult.save / load and ``fpik
+calibrate``: data in other units or frames are refused (one line naming max_correction), what
+the data do not measure does not count, a uniformly scaled arm passes the default (documented)
+and a tight bound, and data in another joint order are named in a warning (CLI: exit 1).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import fpik_pin as fp
+from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
+from fpik_pin.calibration.plausible import MAX_CORRECTION
+from fpik_pin.perturb import perturbed_twin
+from tests.helpers import chain_urdf, run_cli
+
+#: Samples per calibration (the arm's 4n + 6 = 22 base parameters need >= 4 poses).
+SAMPLES = 12
+#: A turn of the sensor's frame beyond the default bound's 1 rad [rad].
+FRAME_TURN = 1.5
+#: Scale of the "other arm" of the same structure (ur5 against ur10 is about 0.7).
+ARM_SCALE = 0.7
+#: A bound for a real arm whose errors are known to be small (docs/calibration.md).
+TIGHT = (0.05, 0.05)
+
+
+def _arm(scale: float = 1.0) -> fp.Robot:
+    joints = [
+        ("revolute", np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.0, 1.0])),
+        ("revolute", np.array([0.0, 0.0, 0.2]), np.array([0.0, 1.0, 0.0])),
+        ("revolute", np.array([0.3, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])),
+        ("revolute", np.array([0.25, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])),
+    ]
+    joints = [(kind, scale * xyz, axis) for kind, xyz, axis in joints]
+    urdf = chain_urdf(joints, tool=scale * np.array([0.05, 0.02, 0.1]))
+    return fp.Robot.from_urdf_string(urdf, frame="tool")
+
+
+@pytest.fixture(scope="module")
+def arm() -> fp.Robot:
+    return _arm()
+
+
+@pytest.fixture(scope="module")
+def data(arm):
+    exact, _ = perturbed_twin(arm, np.random.default_rng(5))
+    q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(6))
+    return q, np.array([exact.pose12(qk) for qk in q])
+
+
+def _quiet(*args, **kwargs) -> CalibrationResult:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        return fp.calibrate(*args, **kwargs)
+
+
+def _refused(*args, **kwargs) -> str:
+    with pytest.raises(fp.ConfigurationError) as e:
+        _quiet(*args, **kwargs)
+    text = str(e.value)
+    assert "\n" not in text and "max_correction" in text and "not of this robot" in text
+    return text
+
+
+def _turned(X: np.ndarray, angle: float) -> np.ndarray:
+    """Poses X as a sensor turned by ``angle`` about a fixed axis measures them."""
+    B = pin.exp3(angle * np.array([0.2, 0.3, 1.0]) / np.linalg.norm([0.2, 0.3, 1.0]))
+    out = X.copy()
+    out[:, :9] = (B @ X[:, :9].reshape(-1, 3, 3)).reshape(-1, 9)
+    out[:, 9:] = X[:, 9:] @ B.T
+    return out
+
+
+def test_a_perturbed_twin_is_accepted_and_its_change_recorded(arm, data, tmp_path):
+    result = _quiet(arm, *data)
+    change = result.change
+    assert 0 < change.shift < MAX_CORRECTION[0] and 0 < change.orientation_rms < MAX_CORRECTION[1]
+    loaded = CalibrationResult.load(result.save(tmp_path / "r.json"))
+    assert loaded.change == change and loaded.summary()["model_change"] == result.model_change
+    d = json.loads((tmp_path / "r.json").read_text())
+    del d["model_change"]  # a result saved before the change was recorded
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    assert CalibrationResult.load(tmp_path / "old.json").change is None
+
+
+def test_positions_in_millimetres_are_refused_even_with_a_base_registration(arm, data):
+    X = data[1].copy()
+    X[:, 9:] *= 1000.0
+    text = _refused(arm, data[0], X, params="placements,tool,base")
+    assert f"{arm.name}'s predictions by" in text
+    _quiet(arm, data[0], X, params="placements,tool,base", max_correction=None)
+
+
+def test_a_turned_frame_is_refused_unless_the_base_registers_it(arm, data):
+    X = _turned(data[1], FRAME_TURN)
+    assert "rad RMS" in _refused(arm, data[0], X)
+    registered = _quiet(arm, data[0], X, params="placements,tool,base")
+    assert registered.change.within(MAX_CORRECTION)  # the registration is not counted
+
+
+def test_only_what_is_measured_counts(arm, data):
+    no_turn = (MAX_CORRECTION[0], 1e-9)
+    _refused(arm, *data, max_correction=no_turn)
+    positions = _quiet(arm, *data, measure="position", max_correction=no_turn)
+    assert math.isnan(positions.change.orientation_rms)
+
+
+def test_a_scaled_arm_passes_the_default_and_not_a_tight_bound(arm):
+    q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(7))
+    X = np.array([_arm(ARM_SCALE).pose12(qk) for qk in q])
+    loose = _quiet(arm, q, X)  # the paper's own model error is larger: see the docs
+    assert loose.change.shift > TIGHT[0] and loose.change.orientation_rms < TIGHT[1]
+    _refused(arm, q, X, max_correction=TIGHT)
+
+
+@pytest.mark.parametrize(
+    "value", [0.5, "0.5,1", (0.0, 1.0), (0.5, math.nan), (True, 1.0), (0.5, 1.0, 2.0)], ids=repr
+)
+def test_a_bound_that_is_not_two_positive_numbers_is_refused(arm, data, value):
+    with pytest.raises(fp.ParameterError, match="max_correction") as e:
+        fp.calibrate(arm, *data, max_correction=value)
+    assert "\n" not in str(e.value)
+
+
+def test_data_in_another_joint_order_are_named(arm, data):
+    rng = np.random.default_rng(8)
+    X = data[1] + np.concatenate((np.zeros((SAMPLES, 9)), rng.normal(0, 1e-4, (SAMPLES, 3))), 1)
+    swapped = data[0][:, [0, 2, 1, 3]]
+    with pytest.warns(CalibrationWarning, match="cannot explain the data"):
+        fp.calibrate(arm, swapped, X, max_correction=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibrationWarning)
+        fp.calibrate(arm, data[0], X, measure="position")  # noise at the level stated
+
+
+def test_cli_refuses_a_scaled_arm_with_a_tight_bound(arm, tmp_path, capsys):
+    exact = tmp_path / "small.urdf"
+    exact.write_text(_arm(ARM_SCALE).urdf_xml)
+    nominal = tmp_path / "arm.urdf"
+    nominal.write_text(arm.urdf_xml)
+    argv = ["calibrate", "--urdf", nominal, "--frame", "tool", "--exact", exact, "--excite"]
+    argv += [SAMPLES, "--json"]
+    code, out, _ = run_cli(argv, capsys)
+    assert code == 0 and json.loads(out)["model_change"]["position_rms"] > 0
+    code, out, err = run_cli([*argv, "--max-correction", "0.05,0.05"], capsys)
+    assert code == 2 and not out and len(err.strip().splitlines()) == 1 and "max_correction" in err
+    code, out, err = run_cli([*argv, "--max-correction", "0.05"], capsys)
+    assert code == 2 and "must be SHIFT,TURN" in err and "none" in err
+    swapped = tmp_path / "swapped.npz"
+    q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(9))
+    np.savez(swapped, q=q[:, [0, 2, 1, 3]], measured=np.array([arm.pose12(x) for x in q]))
+    argv = ["calibrate", "--urdf", nominal, "--frame", "tool", "--data", swapped]
+    code, out, err = run_cli([*argv, "--max-correction", "none"], capsys)
+    assert code == 1 and "FAILED: the fit leaves position residuals" in out + err
