@@ -141,6 +141,14 @@ def test_data_in_another_joint_order_are_named(arm, data):
         fp.calibrate(arm, data[0], X, measure="position")  # noise at the level stated
 
 
+def test_calibrate_results_names_a_misspelt_option_and_the_valid_ones(arm):
+    with pytest.raises(fp.ParameterError) as e:
+        fp.calibrate_results(arm, [], sigma_pos=1e-3)
+    text = str(e.value)
+    assert text.startswith("calibrate_results got unknown option 'sigma_pos'; options: ")
+    assert "sigma_position" in text and "max_correction" in text
+
+
 def test_cli_refuses_a_scaled_arm_with_a_tight_bound(arm, tmp_path, capsys):
     exact = tmp_path / "small.urdf"
     exact.write_text(_arm(ARM_SCALE).urdf_xml)

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 import warnings
@@ -410,8 +411,24 @@ def calibrate_results(
         results: One source or several.
         iterations: Use every iteration's pair (True), the grid points' (False), or the
             richer record available (None).
-        **options: Passed to :func:`calibrate`.
+        **options: Passed to :func:`calibrate` (its keyword arguments).
+
+    Raises:
+        ParameterError: An option :func:`calibrate` does not take (the valid ones named),
+            and everything :func:`calibrate` raises.
     """
+    valid = [
+        name
+        for name, p in inspect.signature(calibrate).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    ]
+    unknown = [name for name in options if name not in valid]
+    if unknown:
+        s = "s" if len(unknown) > 1 else ""
+        raise ParameterError(
+            f"calibrate_results got unknown option{s} {', '.join(map(repr, unknown))}; "
+            f"options: {', '.join(valid)}"
+        )
     if isinstance(results, (str, TrackResult)) or not isinstance(results, Iterable):
         results = [results]
     q, measured = load_pairs(robot, results, iterations=iterations)
