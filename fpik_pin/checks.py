@@ -105,6 +105,22 @@ def real(
     return v
 
 
+def positive_pair(name: str, value: Any, meaning: str) -> tuple[float, float]:
+    """``value`` as two finite numbers > 0 (a tuple or list of two), e.g. (shift, turn).
+
+    Args:
+        name: The parameter's name.
+        value: What was given.
+        meaning: What the two are, for the message (e.g. ``"(shift, turn): ..."``).
+
+    Raises:
+        ParameterError: Not a sequence of two, or either not a number > 0.
+    """
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise ParameterError(f"{name} must be {meaning}, both > 0, got {_shown(value)}")
+    return (real(f"{name}[0]", value[0], above=0.0), real(f"{name}[1]", value[1], above=0.0))
+
+
 def flag(name: str, value: Any) -> bool:
     """``value`` checked to be a bool (True or False, numpy's too)."""
     if not isinstance(value, (bool, np.bool_)):
@@ -238,6 +254,7 @@ __all__ = [
     "is_whole",
     "path",
     "paths",
+    "positive_pair",
     "real",
     "real_array",
     "robot",

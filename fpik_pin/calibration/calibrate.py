@@ -35,7 +35,7 @@ from fpik_pin.calibration.identification import (
     regressor,
     residuals_and_jacobian,
 )
-from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization
+from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization, check_prior
 from fpik_pin.calibration.plausible import (
     MAX_CORRECTION,
     check_change,
@@ -179,6 +179,7 @@ def calibrate(
     rank_tol: float = RANK_TOL,
     max_iter: int = 100,
     max_correction: tuple[float, float] | None = MAX_CORRECTION,
+    prior: tuple[float, float] | None = None,
 ) -> CalibrationResult:
     """Identifies kinematic corrections of ``robot`` from measured poses.
 
@@ -205,6 +206,12 @@ def calibrate(
             registration is left out. More means data of another arm, frame, units or joint
             order; the default (:data:`~fpik_pin.calibration.plausible.MAX_CORRECTION`)
             leaves a factor 2 to model errors as large as the paper's nominal arm's.
+        prior: None (default), or (shift, turn): a Gaussian prior centred on the nominal
+            model, every correction parameter in m with std ``shift`` [m], every one in rad
+            with std ``turn`` [rad] (the base registration free): the fit is the most probable
+            model, which keeps parameters the data hardly determine near nominal instead of
+            letting noise set them. Their table rows name it (``prior``); the stds are then
+            the posterior ones.
 
     Returns:
         The result (its ``warnings`` are also issued as :class:`CalibrationWarning`).
@@ -221,6 +228,7 @@ def calibrate(
     rank_tol = checks.real("rank_tol", rank_tol, least=RANK_TOL_MIN, most=1)
     max_iter = checks.whole("max_iter", max_iter, 1, MAX_LM_STEPS)
     max_correction = check_max_correction(max_correction)
+    prior = check_prior(prior)
     if rng is not None:
         checks.generator("rng", rng)
     samples = check_samples(
@@ -232,6 +240,7 @@ def calibrate(
         sigma_rotation=sigma_rotation,
     )
     param = Parameterization(robot, params)
+    weights = param.prior_weights(prior)
     rng = rng if rng is not None else np.random.default_rng(0)
     train_idx, hold_idx = _split(len(samples.q), holdout, rng)
     data = samples.subset(train_idx)
@@ -252,7 +261,7 @@ def calibrate(
     iterations, converged = 0, False
     tried = [set(chosen)]
     for round_ in range(MAX_ROUNDS):
-        fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter)
+        fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter, prior=weights)
         x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
         if round_ == MAX_ROUNDS - 1:
             break  # the result is a fit on the selection it reports, never a zeroed one
@@ -287,7 +296,9 @@ def calibrate(
     effect = np.full(len(param), math.nan)
     predicted = math.nan
     if chosen and dof > 0:
-        _, s, Vt = np.linalg.svd(Js, full_matrices=False)
+        # With a prior, the posterior covariance: its rows join the data's.
+        Jc = Js if weights is None else np.vstack((Js, np.diag(weights[chosen])))
+        _, s, Vt = np.linalg.svd(Jc, full_matrices=False)
         # The covariance is W Wᵀ: squares of W's products are never negative (the covariance
         # formed and sandwiched rounded below zero for nearly dependent columns).
         W = scale * (Vt.T / s)
@@ -310,6 +321,7 @@ def calibrate(
             std=float(std[j]),
             effect=float(effect[j]),
             identified=j in chosen,
+            prior=float(1.0 / weights[j]) if weights is not None and weights[j] > 0 else math.nan,
             reason="" if j in chosen else reasons.get(j, ("redundant", []))[0],
             redundant_with=[names[k] for k in reasons.get(j, ("", []))[1]]
             if j not in chosen

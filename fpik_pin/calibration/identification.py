@@ -152,16 +152,28 @@ def levenberg_marquardt(
     free: Sequence[int],
     *,
     max_iter: int = 100,
+    prior: np.ndarray | None = None,
 ) -> Fit:
-    """Minimizes ½|r(x)|² over the parameters ``free`` (the others stay at x0)."""
+    """Minimizes ½|r(x)|² over the parameters ``free`` (the others stay at x0).
+
+    With ``prior`` (P,) (inverse prior stds, 0 for none), r also holds the rows prior_j x_j:
+    a Gaussian prior centred on the nominal model (Tikhonov regularization).
+    """
     x = np.array(x0, dtype=float)
     free = list(free)
+    w = None if prior is None else np.asarray(prior, dtype=float)[free]
+
+    def stacked(x: np.ndarray) -> np.ndarray:
+        r = residuals(param, x, data).reshape(-1)
+        return r if w is None else np.concatenate((r, w * x[free]))
 
     def linearize(x: np.ndarray) -> tuple[np.ndarray, ...]:
         # J = Q R: the step depends on r only through Qᵀ r, so each damping trial solves a
         # (2P × P) problem instead of one as tall as the data.
         r, J = residuals_and_jacobian(param, x, data)
         r, J = r.reshape(-1), J.reshape(r.size, -1)[:, free]
+        if w is not None:
+            r, J = np.concatenate((r, w * x[free])), np.vstack((J, np.diag(w)))
         P = J.shape[1]
         if J.shape[0] > P:  # the triangular factor of [J r] holds R and Qᵀ r
             T = np.linalg.qr(np.column_stack((J, r)), mode="r")
@@ -192,7 +204,7 @@ def levenberg_marquardt(
             # along the step, by one finite difference, bends the step along a curved valley.
             probe = x.copy()
             probe[free] += GEODESIC_H * step
-            r_h = residuals(param, probe, data).reshape(-1)
+            r_h = stacked(probe)
             curvature = (2.0 / GEODESIC_H) * ((r_h - r) / GEODESIC_H - J @ step)
             try:
                 accel = -np.linalg.solve(A.T @ A, J.T @ curvature)
@@ -200,7 +212,7 @@ def levenberg_marquardt(
                 accel = np.zeros_like(step)
             if np.linalg.norm(accel * scale) <= GEODESIC_RATIO * np.linalg.norm(step * scale):
                 trial[free] += 0.5 * accel
-        r_new = residuals(param, trial, data).reshape(-1)
+        r_new = stacked(trial)
         cost_new = 0.5 * float(r_new @ r_new)
         small = np.linalg.norm(step * scale) <= STEP_TOL * (1.0 + np.linalg.norm(x[free] * scale))
         if np.isfinite(cost_new) and cost_new < cost:

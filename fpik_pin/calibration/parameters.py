@@ -21,10 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from fpik_pin import checks
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.robot import Robot, chain_placements, joint_motion_subspaces
 
@@ -79,6 +81,17 @@ def check_groups(groups: Iterable[str] | str) -> tuple[str, ...]:
         )
         raise ParameterError(f"{what}; groups: {', '.join(GROUPS)}")
     return out
+
+
+def check_prior(value: Any) -> tuple[float, float] | None:
+    """Validates ``prior``: None or (shift std [m], turn std [rad]), two numbers > 0.
+
+    Raises:
+        ParameterError: Anything else.
+    """
+    if value is None:
+        return None
+    return checks.positive_pair("prior", value, "None or (shift [m], turn [rad]) stds")
 
 
 class Parameterization:
@@ -142,6 +155,20 @@ class Parameterization:
         if "tool" in self.groups:
             out.append([k for k, s in enumerate(self.specs) if s.group == "tool"])
         return out
+
+    def prior_weights(self, prior: tuple[float, float] | None) -> np.ndarray | None:
+        """Inverse prior stds per parameter (P,) from (shift std [m], turn std [rad]).
+
+        Every parameter in m gets the first, every one in rad the second; the base
+        registration none (0: the sensor's frame may be anywhere). None gives None.
+        """
+        if prior is None:
+            return None
+        shift, turn = prior
+        return np.array([
+            0.0 if spec.group == "base" else 1.0 / (shift if spec.unit == "m" else turn)
+            for spec in self.specs
+        ])  # fmt: skip
 
     def corrections(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(joint twists (nq, 6), tool twist (6,), base twist (6,)) of parameters p."""
@@ -228,4 +255,5 @@ __all__ = [
     "ParameterSpec",
     "Parameterization",
     "check_groups",
+    "check_prior",
 ]

@@ -26,14 +26,13 @@ the paper's own model error, so no bound that accepts the paper's arm refuses it
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import ConfigurationError, ParameterError
+from fpik_pin.exceptions import ConfigurationError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
 from fpik_pin.robot.reach import reach
@@ -108,16 +107,8 @@ def check_max_correction(value: Any) -> tuple[float, float] | None:
     """
     if value is None:
         return None
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        shown = " ".join(repr(value).split())[:60]
-        raise ParameterError(
-            "max_correction must be None or (shift, turn): a fraction of the reach and an "
-            f"angle [rad], both > 0, got {shown}"
-        )
-    shift, turn = value
-    return (
-        checks.real("max_correction's shift", shift, above=0.0),
-        checks.real("max_correction's turn", turn, above=0.0),
+    return checks.positive_pair(
+        "max_correction", value, "None or (shift, turn): a fraction of the reach and an angle [rad]"
     )
 
 

@@ -58,6 +58,7 @@ class CalibrationParameter:
             would identify it; these data cannot tell it from the ones named); empty if
             identified.
         redundant_with: The identified parameters it cannot be told apart from.
+        prior: The std of the prior the fit put on it [its unit] (NaN: none).
     """
 
     name: str
@@ -69,6 +70,7 @@ class CalibrationParameter:
     reason: str = ""
     effect: float = math.nan
     redundant_with: list[str] = field(default_factory=list)
+    prior: float = math.nan
 
 
 @dataclass
@@ -298,12 +300,16 @@ class CalibrationResult:
 
     # ------------------------------------------------------------------ reporting
     def table(self) -> str:
-        """The parameter table as text."""
+        """The parameter table as text (a ``prior`` column when the fit had one)."""
+        priors = any(math.isfinite(p.prior) for p in self.parameters)
+        head = f" {'prior':>9}" if priors else ""
         lines = [
-            f"{'parameter':<30} {'value':>14} {'std':>11} {'effect [m]':>11}  identified",
+            f"{'parameter':<30} {'value':>14} {'std':>11}{head} {'effect [m]':>11}  identified",
         ]
         for p in self.parameters:
             std = "-" if not math.isfinite(p.std) else f"{p.std:.3g}"
+            if priors:
+                std = f"{std:>11} {'-' if not math.isfinite(p.prior) else f'{p.prior:.3g}':>9}"
             effect = "-" if not math.isfinite(p.effect) else f"{p.effect:.3g}"
             status = "yes" if p.identified else f"no ({p.reason})"
             if p.redundant_with:
@@ -397,7 +403,12 @@ class CalibrationResult:
             kw["model_change"] = _model_change(d.get("model_change", {}))
             kw["parameters"] = [
                 CalibrationParameter(
-                    **{**p, "std": number(p["std"]), "effect": number(p["effect"])}
+                    **{
+                        **p,
+                        "std": number(p["std"]),
+                        "effect": number(p["effect"]),
+                        "prior": number(p.get("prior")),
+                    }
                 )
                 for p in d["parameters"]
             ]

@@ -155,12 +155,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--max-correction",
-        type=_max_correction,
+        type=_pair("SHIFT,TURN (a fraction of the reach and an angle [rad])"),
         default=MAX_CORRECTION,
         metavar="SHIFT,TURN|none",
         help="refuse a calibration that changes the model's predictions at random poses by "
         "more than SHIFT x the arm's reach or TURN rad (RMS): data of another arm, frame, "
         f"units or joint order (default {_DEFAULT_BOUND}; none: no bound)",
+    )
+    g.add_argument(
+        "--prior",
+        type=_pair("M,RAD (standard deviations [m] and [rad])"),
+        metavar="M,RAD",
+        help="a Gaussian prior centred on the nominal model: every correction in m has std M, "
+        "every one in rad std RAD (the base registration is free); keeps parameters the data "
+        "hardly determine near nominal (default: none)",
     )
     g.add_argument(
         "--tolerance",
@@ -192,20 +200,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run, study_unused=unused)
 
 
-def _max_correction(text: str) -> tuple[float, float] | None:
-    if text.strip().lower() == "none":
-        return None
-    parts = text.split(",")
-    bad = argparse.ArgumentTypeError(
-        f"{text[:40]!r} must be SHIFT,TURN (a fraction of the reach and an angle [rad], both "
-        "> 0) or none"
-    )
-    if len(parts) != 2:
-        raise bad
-    try:
-        return tuple(number_in(above=0.0)(part) for part in parts)
-    except argparse.ArgumentTypeError:
-        raise bad from None
+def _pair(meaning: str):
+    """An argparse type: ``A,B``, two numbers > 0, or ``none`` (None)."""
+
+    def parse(text: str) -> tuple[float, float] | None:
+        if text.strip().lower() == "none":
+            return None
+        parts = text.split(",")
+        bad = argparse.ArgumentTypeError(f"{text[:40]!r} must be {meaning}, both > 0, or none")
+        if len(parts) != 2:
+            raise bad
+        try:
+            return tuple(number_in(above=0.0)(part) for part in parts)
+        except argparse.ArgumentTypeError:
+            raise bad from None
+
+    return parse
 
 
 def _sigma(args: argparse.Namespace, given: float | None, simulated: float) -> float:
@@ -280,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
             sigma_rotation=sr,
             holdout=args.holdout,
             max_correction=args.max_correction,
+            prior=args.prior,
         )
     summary = result.summary()
     tolerance = args.tolerance if args.tolerance is not None else TOLERANCE_SIGMAS * sp

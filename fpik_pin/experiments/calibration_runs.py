@@ -95,8 +95,11 @@ def simulated_calibration(
     measure: str = "pose",
     params: str = "placements,tool",
     test_q: np.ndarray | None = None,
+    **options: Any,
 ) -> dict[str, Any]:
     """Calibrates from n excitation poses measured on ``exact`` with noise σ (m and rad).
+
+    ``options`` go to :func:`~fpik_pin.calibrate` (e.g. ``prior``).
 
     Returns:
         The model error against ``exact`` at the test configurations (also divided by σ),
@@ -120,6 +123,7 @@ def simulated_calibration(
         params=params,
         sigma_position=sigma if sigma > 0 else 1e-4,
         sigma_rotation=sigma if sigma > 0 else 1e-4,
+        **options,
     )
     wall = time.perf_counter() - t0
     q_test = test_q if test_q is not None else test_configurations(nominal)
