@@ -263,7 +263,7 @@ def perturb_urdf_string(
     axis_deg: float = DEFAULTS["axis_deg"],
     offset_mm: float = DEFAULTS["offset_mm"],
     length_pct: float = DEFAULTS["length_pct"],
-    tool_mm: float = DEFAULTS["tool_mm"],
+    tool_mm: float | None = None,
     zero_deg: float = ZERO_DEG_DEFAULT,
     source: str = "<string>",
     mesh_filename: Callable[[str], str] | None = None,
@@ -277,7 +277,8 @@ def perturb_urdf_string(
         axis_deg: Largest axis tilt [deg], in [0, 90].
         offset_mm: Largest origin shift [mm], >= 0.
         length_pct: Largest relative change of each origin translation [%], in [0, 100).
-        tool_mm: Largest shift of the tool offset [mm], >= 0.
+        tool_mm: Largest shift of the tool offset [mm], >= 0 (default
+            ``DEFAULTS["tool_mm"]`` where a fixed joint carries the frame, else none).
         zero_deg: Largest joint zero offset [deg], in [0, 180] (revolute and continuous
             joints; 0: none).
         source: How to name the input in messages and in the report.
@@ -289,9 +290,12 @@ def perturb_urdf_string(
     Raises:
         URDFError: The URDF is malformed. FrameNotFoundError: Unknown frame.
         UnsupportedJointError: The chain has a joint the solvers do not handle.
-        ParameterError: A bad magnitude.
+        ParameterError: A bad magnitude, or a tool_mm > 0 given for a frame that no fixed
+            joint carries (a moving joint's own link: no tool offset to shift).
     """
     rng = checks.generator("rng", rng)
+    asked_tool = tool_mm
+    tool_mm = DEFAULTS["tool_mm"] if tool_mm is None else tool_mm
     params = check_magnitudes(axis_deg, offset_mm, length_pct, tool_mm, zero_deg)
     max_zero = math.radians(params.get("zero_deg", 0.0))
     nominal = Robot.from_urdf_string(xml, frame=frame, source=source)
@@ -299,6 +303,14 @@ def perturb_urdf_string(
     check_tree(urdf, source)
     chain = set(nominal.joint_names)
     by_name = {j.name: j for j in urdf.robot.joints}
+    link = _frame_link(urdf, nominal.frame)
+    parent = next((j for j in urdf.robot.joints if j.child == link), None)
+    has_tool = parent is not None and parent.type == "fixed" and parent.name not in chain
+    if not has_tool and asked_tool is not None and params["tool_mm"] > 0:
+        raise ParameterError(
+            f"tool_mm {params['tool_mm']:g}: no fixed joint carries frame {nominal.frame!r} of "
+            f"{source}, so it has no tool offset to shift; give tool_mm 0 or another frame"
+        )
     report = PerturbReport(source=source, frame=nominal.frame, params=params)
     max_tilt = math.radians(params["axis_deg"])
     for name in nominal.joint_names:  # base to tip, the order of Pinocchio's chain model
@@ -333,9 +345,7 @@ def perturb_urdf_string(
                 zero_offset_deg=math.degrees(zero),
             )
         )
-    link = _frame_link(urdf, nominal.frame)
-    parent = next((j for j in urdf.robot.joints if j.child == link), None)
-    if parent is not None and parent.type == "fixed" and parent.name not in chain:
+    if has_tool:
         origin = np.array(parent.origin if parent.origin is not None else np.eye(4), dtype=float)
         shift = rng.uniform(0.0, params["tool_mm"]) * 1e-3 * _random_direction(rng)
         xyz = origin[:3, 3].copy()

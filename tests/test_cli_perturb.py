@@ -108,3 +108,13 @@ def test_perturb_never_writes_the_twin_over_its_nominal_urdf(tmp_path, capsys):
     for out in (nominal, tmp_path / "sub" / ".." / "arm.urdf"):
         assert_bad_input(["perturb", nominal, "-o", out], capsys, "arm.urdf", "nominal")
     assert nominal.read_bytes() == before
+
+
+def test_a_tool_shift_for_a_frame_on_a_moving_joint_is_refused(tmp_path, capsys):
+    out = tmp_path / "so100.urdf"
+    assert_bad_input(
+        ["perturb", "--robot", "so100", "-o", out, "--tool-mm", "5"], capsys, "tool_mm 5"
+    )
+    assert run_cli(["perturb", "--robot", "so100", "-o", out, "--quiet"], capsys)[0] == 0
+    argv = ["calibrate", "--robot", "so100", "--perturb-seed", "0", "--excite", "20", "--quiet"]
+    assert_bad_input([*argv, "--tool-mm", "5"], capsys, "no fixed joint carries frame 'gripper'")

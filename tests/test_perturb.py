@@ -194,3 +194,14 @@ def test_zero_offsets_turn_each_joint_about_its_axis(panda, rng):
         assert np.abs(twin.pose12(q) - panda.pose12(q + offsets)).max() <= 1e-12
     with pytest.raises(ParameterError, match="zero_deg"):
         perturbed_twin(panda, np.random.default_rng(2), zero_deg=200.0)
+
+
+def test_a_tool_shift_is_refused_for_a_frame_no_fixed_joint_carries(panda):
+    so100 = fp.load_robot("so100")  # its gripper frame is the last joint's own link
+    twin, report = perturbed_twin(so100, np.random.default_rng(0))
+    assert report.tool is None and twin.joint_names == so100.joint_names
+    assert perturbed_twin(so100, np.random.default_rng(0), tool_mm=0.0)[1].tool is None
+    with pytest.raises(ParameterError, match="no fixed joint carries frame 'gripper'") as e:
+        perturbed_twin(so100, np.random.default_rng(0), tool_mm=5.0)
+    assert "\n" not in str(e.value) and "tool_mm 0 or another frame" in str(e.value)
+    assert perturbed_twin(panda, np.random.default_rng(0), tool_mm=5.0)[1].tool.shift_mm <= 5.0

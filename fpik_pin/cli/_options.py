@@ -242,10 +242,18 @@ def _load_nominal(args: argparse.Namespace) -> Robot:
     return load_robot(spec, frame=args.frame)
 
 
-def perturb_magnitudes(args: argparse.Namespace) -> dict[str, float]:
-    """The perturbation options given, with the defaults for the rest."""
+def perturb_magnitudes(args: argparse.Namespace) -> dict[str, float | None]:
+    """The perturbation options given, with the defaults for the rest.
+
+    ``tool_mm`` not given stays None: perturb then shifts a tool offset by the default where
+    there is one, and refuses a given one where there is none.
+    """
     return {
-        key: (PERTURB_DEFAULTS[key] if getattr(args, key, None) is None else getattr(args, key))
+        key: (
+            getattr(args, key)
+            if getattr(args, key, None) is not None or key == "tool_mm"
+            else PERTURB_DEFAULTS[key]
+        )
         for key in PERTURB_DEFAULTS
     }
 

@@ -99,9 +99,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--tool-mm",
         type=nonnegative_float,
-        default=DEFAULTS["tool_mm"],
         metavar="MM",
-        help=f"largest tool offset shift [mm] (default {DEFAULTS['tool_mm']:g})",
+        help=f"largest tool offset shift [mm] (default {DEFAULTS['tool_mm']:g}; refused for a "
+        "frame that no fixed joint carries)",
     )
     p.add_argument(
         "--zero-deg",
