@@ -134,8 +134,10 @@ def test_data_in_another_joint_order_are_named(arm, data):
     rng = np.random.default_rng(8)
     X = data[1] + np.concatenate((np.zeros((SAMPLES, 9)), rng.normal(0, 1e-4, (SAMPLES, 3))), 1)
     swapped = data[0][:, [0, 2, 1, 3]]
-    with pytest.warns(CalibrationWarning, match="cannot explain the data"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
         fp.calibrate(arm, swapped, X, max_correction=None)
+    assert any("cannot explain the data" in str(w.message) for w in caught)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibrationWarning)
         fp.calibrate(arm, data[0], X, measure="position")  # noise at the level stated
