@@ -146,6 +146,16 @@ def chain_urdf(
     return buf.getvalue().decode()
 
 
+def effort_only_limits(xml: str) -> str:
+    """``xml`` with every ``<limit>``'s lower and upper removed: what a hand-written URDF with
+    effort-only limits has (Pinocchio reads the range as [0, 0])."""
+    root = etree.fromstring(xml.encode())
+    for limit in root.iter("limit"):
+        limit.attrib.pop("lower", None)
+        limit.attrib.pop("upper", None)
+    return etree.tostring(root, encoding="unicode")
+
+
 def run_cli(argv, capsys):
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()

@@ -16,7 +16,7 @@ import fpik_pin as fp
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.sensors import POSITION_ONLY_F
 from fpik_pin.tracking import PointIK, point_loop, solve, solve_with_restarts
-from tests.helpers import NoisySensor, Sensor
+from tests.helpers import NoisySensor, Sensor, chain_urdf, effort_only_limits
 
 #: Point IK's tolerances in these tests [m, rad].
 TOL = 1e-6
@@ -371,6 +371,18 @@ def test_wrap_turns_converged_joints_into_the_limits_or_restarts():
     for target in targets:
         res, _ = many.solve(target, ur5.middle_configuration())
         assert res.converged and np.all(res.q >= ur5.lower) and np.all(res.q <= ur5.upper)
+
+
+def test_wrap_leaves_joints_without_a_urdf_range_unturned():
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0]),
+             ("revolute", [0, 0, 0.3], [0, 1, 0])]  # fmt: skip
+    arm = fp.Robot.from_urdf_string(effort_only_limits(chain_urdf(chain, tool=[0.1, 0, 0])))
+    q_goal = np.array([7.0, 0.4, -0.6])  # beyond a turn: nothing to wrap it into
+    solver = fp.PseudoinverseSolver(F=POSITION_ONLY_F)
+    point = PointIK(arm, fp.ModelPlant(arm), solver, tol_position=TOL, joint_limits="wrap")
+    res, _ = point.solve(arm.pose12(q_goal), np.array([6.5, 0.3, -0.5]))
+    assert res.converged and np.all(np.isfinite(res.q))
+    assert res.position_error <= TOL
 
 
 @pytest.mark.parametrize("name", ["pinv", "dls", "jt", "fpi-krylov"])

@@ -12,7 +12,7 @@ from fpik_pin.exceptions import (
     ConfigurationError,
     FrameNotFoundError,
 )
-from tests.helpers import FD_TOL, chain_urdf, finite_difference_jacobian
+from tests.helpers import FD_TOL, chain_urdf, effort_only_limits, finite_difference_jacobian
 
 PRISMATIC_CHAIN = [
     ("revolute", [0, 0, 0.3], [0, 0, 1]),
@@ -123,6 +123,24 @@ def test_random_configuration_within_limits(rng):
     assert np.all(qs >= robot.lower) and np.all(qs <= robot.upper)
     mid = robot.middle_configuration()
     np.testing.assert_allclose(mid, 0.5 * (robot.lower + robot.upper))
+
+
+def test_joints_without_a_urdf_range_get_no_limits_and_spread_starts(rng):
+    from fpik_pin.calibration import excitation_poses
+    from fpik_pin.trajectories import home_configuration
+
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0]),
+             ("prismatic", [0, 0, 0.3], [1, 0, 0])]  # fmt: skip
+    arm = fp.Robot.from_urdf_string(effort_only_limits(chain_urdf(chain, tool=[0, 0, 0.1])))
+    assert arm.rangeless_joints == ["j1", "j2", "j3"]
+    assert np.all(arm.lower == -np.inf) and np.all(arm.upper == np.inf)
+    # Drawn in [-pi, pi] as a continuous joint, not all at the [0, 0] "range".
+    qs = np.array([arm.random_configuration(rng) for _ in range(50)])
+    assert np.all(np.abs(qs) <= np.pi) and np.all(qs.std(axis=0) > 0.5)
+    assert np.all(np.abs(home_configuration(arm)) > 0)
+    assert np.linalg.matrix_rank(excitation_poses(arm, 6, rng=rng)) == arm.nq
+    locked = arm.with_locked_joints({"j3": 0.1})
+    assert locked.rangeless_joints == ["j1", "j2"]
 
 
 def test_repr_reports_frame_choice(prismatic_robot):

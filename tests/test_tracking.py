@@ -385,7 +385,7 @@ def test_clamping_leaves_a_joint_without_a_range_free_and_says_so():
     urdf = yourdfpy.URDF.load(io.StringIO(xml), build_scene_graph=False, load_meshes=False)
     urdf.robot.joints[0].limit.lower = urdf.robot.joints[0].limit.upper = None
     arm = fp.Robot.from_urdf_string(urdf.write_xml_string().decode())
-    assert arm.lower[0] == arm.upper[0] == 0.0  # how Pinocchio reads the missing range
+    assert arm.rangeless_joints == ["j1"]  # Pinocchio reads the missing range as [0, 0]
     q0 = np.array([0.3, 0.2])
     targets = np.array([arm.pose12(q0)])
     result = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.PseudoinverseSolver(), SMALL)

@@ -59,6 +59,14 @@ class Robot:
             value [rad or m] (empty for the URDF's own chain): ``urdf_xml`` still moves them.
         full_model: The chain's Pinocchio model before any joint was locked (:attr:`model`
             itself when none was). Read-only, as :attr:`model`: a robot pickles both once.
+        joint_names: The chain's joints, base to tip (q's order).
+        joint_types: ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint.
+        lower: Per joint, its lower limit [rad or m]; -inf without one.
+        upper: Per joint, its upper limit [rad or m]; inf without one.
+        rangeless_joints: Revolute and prismatic joints whose URDF range is empty (lower ==
+            upper; a ``<limit>`` without lower and upper reads as [0, 0]). Their limits are
+            taken as (-inf, inf), as a continuous joint's: clamping into [0, 0] would freeze
+            them, and starts, homes and excitations drawn in it would all be 0.
     """
 
     def __init__(
@@ -259,7 +267,7 @@ class Robot:
 
     def _setup_joints(self) -> None:
         model = self._model
-        names, kinds, lower, upper = [], [], [], []
+        names, kinds, lower, upper, rangeless = [], [], [], [], []
         cont_v, cont_q, plain_v, plain_q = [], [], [], []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
@@ -276,12 +284,17 @@ class Robot:
                 kinds.append("revolute" if short in REVOLUTE else "prismatic")
                 plain_v.append(iv)
                 plain_q.append(iq)
-                lower.append(float(model.lowerPositionLimit[iq]))
-                upper.append(float(model.upperPositionLimit[iq]))
+                lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+                if not lo < hi:  # a <limit> without lower/upper reads as [0, 0]: no range
+                    rangeless.append(model.names[jid])
+                    lo, hi = -np.inf, np.inf
+                lower.append(lo)
+                upper.append(hi)
         self.joint_names: list[str] = names
         self.joint_types: list[str] = kinds
         self.lower = np.array(lower)
         self.upper = np.array(upper)
+        self.rangeless_joints: list[str] = rangeless
         self._has_continuous = bool(cont_v)
         self._cont_v = np.array(cont_v, dtype=int)
         self._cont_q = np.array(cont_q, dtype=int)

@@ -162,8 +162,10 @@ class PointIK:
         """The limits and start bounds of ``self.robot`` (again when another robot is set)."""
         robot = self.robot
         self.limits = check_joint_limits("clamp", robot)
-        self._turns = np.array([t == "revolute" for t in robot.joint_types])
         self._lo_limit = self.limits[: robot.nq].copy()
+        # Whole turns toward a lower limit: none for a joint without one (no range in the URDF).
+        revolute = np.array([t == "revolute" for t in robot.joint_types])
+        self._turns = revolute & np.isfinite(self._lo_limit)
         self._hi_limit = self.limits[robot.nq :].copy()
         # robot.random_configuration's bounds, drawn from with the same call.
         lo = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)

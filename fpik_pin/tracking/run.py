@@ -80,30 +80,27 @@ def check_inputs(robot: Robot, plant: Plant, q0: np.ndarray) -> np.ndarray:
 
 
 def rangeless_joints(robot: Robot) -> list[str]:
-    """Joints whose URDF range is empty (lower >= upper): clamping leaves them free.
+    """Joints whose URDF range is empty (lower == upper): clamping leaves them free.
 
     A URDF ``<limit>`` without lower/upper reads as [0, 0]; clamping into it would freeze the
-    joint, so such a joint is treated like a continuous one (no limit) and runs say so.
+    joint, so :class:`Robot` takes its limits as (-inf, inf) (like a continuous joint's) and
+    runs say so (:attr:`Robot.rangeless_joints`).
     """
-    ranges = zip(robot.joint_names, robot.lower, robot.upper, strict=True)
-    return [name for name, lo, hi in ranges if lo >= hi]
+    return list(robot.rangeless_joints)
 
 
 def check_joint_limits(mode: str, robot: Robot) -> np.ndarray:
     """The (lower, upper) limits a run clamps into, checked for ``mode``, shape (2 nq,).
 
-    Joints without a range (continuous, or lower >= upper: see :func:`rangeless_joints`)
-    get (-inf, inf).
+    Joints without a range (continuous, or an empty URDF range: see :func:`rangeless_joints`)
+    have (-inf, inf).
 
     Raises:
         ParameterError: An unknown mode.
     """
     check_robot(robot)
     checks.choice("joint_limits", mode, JOINT_LIMITS)
-    lower, upper = np.array(robot.lower, dtype=float), np.array(robot.upper, dtype=float)
-    free = lower >= upper
-    lower[free], upper[free] = -np.inf, np.inf
-    return np.ascontiguousarray(np.concatenate((lower, upper)), dtype=float)
+    return np.ascontiguousarray(np.concatenate((robot.lower, robot.upper)), dtype=float)
 
 
 #: At most this many grid points in one run (the bound of generated trajectories too).
