@@ -47,10 +47,9 @@ from fpik_pin.exceptions import ParameterError, URDFError
 from fpik_pin.robot import Robot
 from fpik_pin.urdf import (
     check_tree,
+    mesh_locator,
     parse_urdf,
     read_urdf_text,
-    relocate_meshes,
-    resolve_packages,
 )
 
 #: Default perturbation magnitudes: axis tilt [deg], origin shift [mm], link length [%], tool
@@ -393,15 +392,16 @@ def perturb_urdf_file(
 
     See :func:`perturb_urdf_string`.
 
-    Relative mesh file names are rewritten to point at the same files from the output's
-    directory; ``package://`` and absolute names are kept.
+    Mesh file names are rewritten to name the same files from the output's directory
+    (:func:`fpik_pin.urdf.mesh_locator`: relative names stay relative, a ``package://`` URI
+    that the output's directory does not resolve becomes an absolute path).
 
     Returns:
         The report of what changed.
     """
     path, out_path = checks.path("URDF file", path, URDFError), checks.path("out_path", out_path)
     xml = read_urdf_text(path)
-    mapper = relocate_meshes(path.resolve().parent, out_path.resolve().parent)
+    mapper = mesh_locator([path.resolve().parent], out_path.resolve().parent)
     twin, report = perturb_urdf_string(
         xml, rng, frame=frame, source=str(path), mesh_filename=mapper, **magnitudes
     )
@@ -422,8 +422,8 @@ def perturbed_twin(
 
     Returns:
         (the twin as a Robot with source ``perturbed:<robot.source><label>`` and its URDF
-        text in ``urdf_xml``, with ``package://`` meshes as absolute paths so the text
-        works when written anywhere; the report).
+        text in ``urdf_xml``, with every mesh found as an absolute path (``package://`` and
+        relative names alike) so the text works when written anywhere; the report).
     """
     if not isinstance(robot, Robot):
         raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
@@ -433,7 +433,7 @@ def perturbed_twin(
         rng,
         frame=robot.frame,
         source=robot.source,
-        mesh_filename=resolve_packages(robot.package_dirs),
+        mesh_filename=mesh_locator(robot.package_dirs),
         **magnitudes,
     )
     twin = Robot.from_urdf_string(

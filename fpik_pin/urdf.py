@@ -12,7 +12,7 @@ import io
 import logging
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -297,38 +297,78 @@ def mimic_joint_names(urdf: yourdfpy.URDF) -> set[str]:
     return {j.name for j in urdf.robot.joints if j.mimic is not None}
 
 
-def relocate_meshes(in_dir: Path, out_dir: Path) -> Callable[[str], str]:
-    """Rewrites relative mesh paths so they still point at the same files from ``out_dir``.
+#: The prefix of a ROS package URI.
+PACKAGE = "package://"
 
-    For a URDF read from ``in_dir`` and written to ``out_dir``; ``package://`` and absolute
-    names are kept.
+
+def find_mesh(fname: str, package_dirs: Sequence[str | Path]) -> Path | None:
+    """The file a mesh name names when a URDF is read with ``package_dirs``, or None.
+
+    As Pinocchio looks: an absolute name as it is; a ``package://pkg/rest`` URI as
+    ``dir/pkg/rest`` or ``dir/rest``, and a relative name as ``dir/name``, in each of
+    ``package_dirs`` in turn (a URDF file's own directory, by default). Other URIs: None.
     """
+    if fname.startswith(PACKAGE):
+        rest = fname[len(PACKAGE) :]
+        tails = [rest, rest.split("/", 1)[-1]]
+    elif "://" in fname:
+        return None
+    elif os.path.isabs(fname):
+        return Path(fname) if os.path.isfile(fname) else None
+    else:
+        tails = [fname]
+    for d in package_dirs:
+        for tail in tails:
+            candidate = Path(d) / tail
+            if candidate.is_file():
+                return candidate.resolve()
+    return None
+
+
+def mesh_locator(
+    package_dirs: Sequence[str | Path], out_dir: str | Path | None = None
+) -> Callable[[str], str]:
+    """Rewrites a mesh name so that a URDF written to ``out_dir`` still finds the same file.
+
+    For URDF text read with ``package_dirs`` and written to ``out_dir`` (then read with its
+    own directory, as :meth:`fpik_pin.Robot.from_urdf` does). A name that finds the same file
+    from there is kept (so is a ``package://`` URI a ROS workspace resolves); a relative name
+    becomes the path from ``out_dir`` to its file (the pair can move together); a
+    ``package://`` URI becomes its file's absolute path. With ``out_dir`` None (text kept in
+    memory, written anywhere later) every name found becomes its absolute path. A relative
+    name not found is still re-pointed from the first package directory; other names not
+    found are kept.
+    """
+    dirs = [Path(d) for d in package_dirs]
+    out = None if out_dir is None else Path(out_dir).resolve()
 
     def fix(fname: str) -> str:
-        if "://" in fname or os.path.isabs(fname):
+        found = find_mesh(fname, dirs)
+        relative = "://" not in fname and not os.path.isabs(fname)
+        if found is None:
+            if relative and dirs and out is not None:
+                return os.path.relpath(dirs[0].resolve() / fname, out)
             return fname
-        return os.path.relpath(in_dir / fname, out_dir)
+        if out is not None and find_mesh(fname, [out]) == found:
+            return fname
+        if relative and out is not None:
+            return os.path.relpath(found, out)
+        return str(found)
 
     return fix
 
 
-def resolve_packages(package_dirs: list[str]) -> Callable[[str], str]:
-    """Rewrites ``package://`` mesh URIs to the absolute files they name in ``package_dirs``.
-
-    A twin written anywhere then still finds its meshes; names not found are kept.
-    """
-
-    def fix(fname: str) -> str:
-        if not fname.startswith("package://"):
-            return fname
-        rest = fname[len("package://") :]
-        for d in package_dirs:
-            for candidate in (Path(d) / rest, Path(d) / rest.split("/", 1)[-1]):
-                if candidate.is_file():
-                    return str(candidate.resolve())
-        return fname
-
-    return fix
+def with_mesh_names(xml: str, fix: Callable[[str], str]) -> str:
+    """``xml`` with every ``<mesh filename>`` rewritten by ``fix`` (the rest kept as it is)."""
+    parser = etree.XMLParser(remove_comments=False, resolve_entities=False, load_dtd=False)
+    root = etree.fromstring(xml.encode("utf-8"), parser=parser)
+    meshes = [m for m in root.iter("mesh") if m.get("filename")]
+    if not meshes:
+        return xml
+    for mesh in meshes:
+        mesh.set("filename", fix(mesh.get("filename")))
+    text = etree.tostring(root, encoding="unicode")
+    return '<?xml version="1.0" encoding="utf-8"?>\n' + text + "\n"
 
 
 __all__ = [
@@ -337,9 +377,10 @@ __all__ = [
     "check_joint_elements",
     "check_tree",
     "distinct_joint_names",
+    "find_mesh",
+    "mesh_locator",
     "mimic_joint_names",
     "parse_urdf",
     "read_urdf_text",
-    "relocate_meshes",
-    "resolve_packages",
+    "with_mesh_names",
 ]

@@ -156,6 +156,32 @@ def effort_only_limits(xml: str) -> str:
     return etree.tostring(root, encoding="unicode")
 
 
+def arm_with_meshes(folder: Path) -> Path:
+    """A 2-joint arm file in ``folder`` whose links name meshes three ways: relative
+    (``meshes/box.stl``), by ``package://pkg/...`` (``folder/pkg``) and missing."""
+    for sub in ("meshes", "pkg/meshes"):
+        (folder / sub).mkdir(parents=True, exist_ok=True)
+        (folder / sub / "box.stl").write_text("solid box\nendsolid box\n")
+    xml = chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])],
+                     tool=[0.2, 0, 0])  # fmt: skip
+    root = etree.fromstring(xml.encode())
+    names = {"base": "meshes/box.stl", "l1": "package://pkg/meshes/box.stl", "l2": "gone.stl"}
+    for link, name in names.items():
+        geometry = etree.SubElement(etree.SubElement(root.find(f"link[@name='{link}']"), "visual"),
+                                    "geometry")  # fmt: skip
+        etree.SubElement(geometry, "mesh", filename=name)
+    path = folder / "arm.urdf"
+    path.write_bytes(etree.tostring(root))
+    return path
+
+
+def mesh_names(xml: str) -> dict[str, str]:
+    """Link name -> the mesh file name of its visual."""
+    root = etree.fromstring(xml.encode())
+    return {link.get("name"): mesh.get("filename")
+            for link in root.iter("link") for mesh in link.iter("mesh")}  # fmt: skip
+
+
 def run_cli(argv, capsys):
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()

@@ -88,6 +88,19 @@ def test_simulated_calibration_writes_a_urdf_that_fpik_track_takes(tmp_path, cap
     assert code == 0, err
 
 
+def test_the_calibrated_urdf_finds_its_meshes_from_where_it_is_written(tmp_path, capsys):
+    from tests.helpers import arm_with_meshes, mesh_names
+
+    path = arm_with_meshes(tmp_path)
+    out = tmp_path / "calibrated" / "arm.urdf"
+    code = main(["calibrate", "--urdf", str(path), "--perturb-seed", "0", "--excite", "12",
+                 "-o", str(out), "--quiet"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    names = mesh_names(out.read_text())
+    assert (out.parent / names["base"]).resolve() == (tmp_path / "meshes" / "box.stl").resolve()
+    assert names["l1"] == str((tmp_path / "pkg" / "meshes" / "box.stl").resolve())
+
+
 def test_exit_1_when_the_tolerance_is_not_met(tmp_path, capsys):
     code, stdout, _ = run_cli(
         [

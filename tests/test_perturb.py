@@ -132,6 +132,21 @@ def test_file_version_is_atomic_and_relocates_relative_meshes(tmp_path, rng):
     assert twin.nq == 8
 
 
+def test_twins_name_meshes_that_are_found_from_their_new_place(tmp_path, rng):
+    from fpik_pin.perturb import perturbed_twin
+    from tests.helpers import arm_with_meshes, mesh_names
+
+    path = arm_with_meshes(tmp_path)
+    (tmp_path / "out").mkdir()
+    perturb_urdf_file(path, tmp_path / "out" / "exact.urdf", rng)
+    written = mesh_names((tmp_path / "out" / "exact.urdf").read_text())
+    box = (tmp_path / "meshes" / "box.stl").resolve()
+    assert (tmp_path / "out" / written["base"]).resolve() == box
+    assert written["l1"] == str((tmp_path / "pkg" / "meshes" / "box.stl").resolve())
+    twin, _ = perturbed_twin(fp.Robot.from_urdf(path), rng)  # text written anywhere later
+    assert mesh_names(twin.urdf_xml)["base"] == str(box)
+
+
 def test_report_formats_and_serializes(panda, rng):
     _, report = perturb_urdf_string(panda.urdf_xml, rng, frame=panda.frame)
     text = report.format()

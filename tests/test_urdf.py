@@ -7,8 +7,21 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.exceptions import URDFError
-from fpik_pin.urdf import check_tree, distinct_joint_names, parse_urdf, read_urdf_text
-from tests.helpers import FD_TOL, chain_urdf, finite_difference_jacobian
+from fpik_pin.urdf import (
+    check_tree,
+    distinct_joint_names,
+    mesh_locator,
+    parse_urdf,
+    read_urdf_text,
+    with_mesh_names,
+)
+from tests.helpers import (
+    FD_TOL,
+    arm_with_meshes,
+    chain_urdf,
+    finite_difference_jacobian,
+    mesh_names,
+)
 
 TWO_JOINTS = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
 
@@ -72,3 +85,19 @@ def test_a_joint_named_like_a_link_is_renamed_not_rejected(rng):
         robot.jacobian12(q), finite_difference_jacobian(robot, q), atol=FD_TOL, rtol=0
     )
     fp.Robot.from_urdf_string(xml, frame="l1")  # the link keeps its frame name
+
+
+def test_mesh_names_written_elsewhere_still_find_their_files(tmp_path):
+    path = arm_with_meshes(tmp_path)
+    xml = path.read_text()
+    (tmp_path / "out").mkdir()
+    moved = mesh_names(with_mesh_names(xml, mesh_locator([tmp_path], tmp_path / "out")))
+    assert moved["base"] == "../meshes/box.stl"  # relative stays relative
+    assert moved["l1"] == str((tmp_path / "pkg" / "meshes" / "box.stl").resolve())
+    assert moved["l2"] == "../gone.stl"  # a missing file: still the same place
+    same = mesh_names(with_mesh_names(xml, mesh_locator([tmp_path], tmp_path)))
+    assert same == mesh_names(xml)  # found the same from there: kept, package:// too
+    anywhere = mesh_names(with_mesh_names(xml, mesh_locator([tmp_path])))
+    assert anywhere["base"] == str((tmp_path / "meshes" / "box.stl").resolve())
+    assert anywhere["l2"] == "gone.stl"
+    assert with_mesh_names("<robot name='r'/>", mesh_locator([tmp_path])) == "<robot name='r'/>"

@@ -29,6 +29,7 @@ from fpik_pin.cli._options import (
 )
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.pose import pose12, to_quaternion
+from fpik_pin.urdf import mesh_locator, with_mesh_names
 
 ORDER = 40
 
@@ -337,7 +338,9 @@ def run(args: argparse.Namespace) -> int:
     with atomic.file_set([path for _, path in targets]) as tmps:
         for (key, path), tmp in zip(targets, tmps, strict=True):
             if key == "output":
-                atomic.write_text(tmp, result.urdf())
+                # Its meshes named so that they are found from where it is written.
+                where = mesh_locator(result.package_dirs, path.resolve().parent)
+                atomic.write_text(tmp, with_mesh_names(result.urdf(), where))
             else:
                 result.save(tmp)
             summary[key] = str(path)

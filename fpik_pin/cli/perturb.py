@@ -26,7 +26,7 @@ from fpik_pin.perturb import (
     perturb_urdf_file,
     perturb_urdf_string,
 )
-from fpik_pin.urdf import resolve_packages
+from fpik_pin.urdf import mesh_locator
 
 ORDER = 50
 
@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
             rng,
             frame=nominal.frame,
             source=nominal.source,
-            mesh_filename=resolve_packages(nominal.package_dirs),  # meshes found from anywhere
+            mesh_filename=mesh_locator(nominal.package_dirs, out.resolve().parent),
             **magnitudes,
         )
         atomic.write_text(out, xml)
