@@ -65,8 +65,8 @@ def build_chain(xml: str, frame: str | None, source: str) -> Chain:
     Raises:
         URDFError: Malformed or inconsistent URDF, or rejected by Pinocchio.
         FrameNotFoundError: ``frame`` is not in the model (the message lists the frames).
-        UnsupportedJointError: No movable joint, or a floating, planar, spherical or mimic
-            joint on the chain.
+        UnsupportedJointError: No movable joint, no frame given where two arms branch off,
+            or a floating, planar, spherical or mimic joint on the chain.
     """
     urdf = parse_urdf(xml, source)
     check_tree(urdf, source)
@@ -88,7 +88,7 @@ def build_chain(xml: str, frame: str | None, source: str) -> Chain:
         raise URDFError(f"URDF {source} cannot be read by Pinocchio: {detail}") from failure
     was_default = frame is None
     if frame is None:
-        frame = default_frame(full)
+        frame = default_frame(full, mimic_joint_names(urdf), source)
         _LOG.info("%s: end-effector frame not given, using the chain tip %r", source, frame)
     frame_id(full, frame)  # raises FrameNotFoundError with the valid names
     model = chain_model(full, frame, mimic_joint_names(urdf), source)
@@ -143,8 +143,25 @@ def _frame_depth(model: pin.Model, fid: int) -> int:
     return depth
 
 
-def default_frame(model: pin.Model) -> str:
-    """The tip of the serial chain: the deepest frame of the last joint before any branch."""
+#: A branch with at least this many independent (non-mimic) movable joints is an arm, not a
+#: finger: where two arms branch off, no frame is the chain tip.
+ARM_JOINTS = 2
+
+
+def default_frame(
+    model: pin.Model, mimic: set[str] | frozenset[str] = frozenset(), source: str = "<string>"
+) -> str:
+    """The tip of the serial chain: the deepest frame of the last joint before any branch.
+
+    Branches of fingers (fewer than :data:`ARM_JOINTS` independent joints each, mimic
+    joints not counted) are left to be locked; where two or more branches are arms (two arms
+    on a torso, a hand with jointed fingers), no frame is the tip, and one must be given.
+    ``source`` names the URDF in messages.
+
+    Raises:
+        UnsupportedJointError: No movable joint, or two arms branch off (the message names
+            the frame at the end of each).
+    """
     if model.njoints <= 1:
         raise UnsupportedJointError("the URDF has no movable joint; nothing to solve for")
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
@@ -153,13 +170,36 @@ def default_frame(model: pin.Model) -> str:
     jid = 0
     while len(children[jid]) == 1:
         jid = children[jid][0]
+
+    def subtree(root: int) -> list[int]:
+        out, todo = [], [root]
+        while todo:
+            j = todo.pop()
+            out.append(j)
+            todo.extend(children[j])
+        return out
+
+    arms = [c for c in children[jid]
+            if sum(model.names[j] not in mimic for j in subtree(c)) >= ARM_JOINTS]  # fmt: skip
+    if len(arms) >= 2:
+        tips = [_deepest(model, set(subtree(c))) for c in arms]
+        after = f'after joint "{model.names[jid]}"' if jid else "at its root"
+        raise UnsupportedJointError(
+            f"URDF {source} branches {after} into {len(arms)} arms, so no frame is the chain tip; "
+            f"give the end-effector frame (frame=, --frame), e.g. one of {', '.join(tips)}"
+        )
+    return _deepest(model, {jid})
+
+
+def _deepest(model: pin.Model, joints: set[int]) -> str:
+    """The deepest body (or operational) frame that one of ``joints`` carries."""
     candidates = [
         fid
         for fid, f in enumerate(model.frames)
-        if f.parentJoint == jid and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+        if f.parentJoint in joints and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
     ]
     if not candidates:
-        candidates = [fid for fid, f in enumerate(model.frames) if f.parentJoint == jid]
+        candidates = [fid for fid, f in enumerate(model.frames) if f.parentJoint in joints]
     best = max(candidates, key=lambda fid: (_frame_depth(model, fid), fid))
     return model.frames[best].name
 
@@ -199,6 +239,7 @@ def chain_model(full: pin.Model, frame: str, mimic: set[str], source: str) -> pi
 
 
 __all__ = [
+    "ARM_JOINTS",
     "CONTINUOUS",
     "PRISMATIC",
     "REVOLUTE",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from lxml import etree
 
 import fpik_pin as fp
 from fpik_pin.catalog import example_robot_data_urdf
@@ -57,3 +58,29 @@ def test_build_chain_reports_the_frame_and_whether_it_was_chosen():
 def test_a_frame_on_the_base_is_rejected():
     with pytest.raises(UnsupportedJointError, match="not moved by any joint"):
         fp.Robot.from_urdf_string(chain_urdf(TWO_JOINTS, tool=[0, 0, 0.1]), frame="base")
+
+
+@pytest.mark.parametrize("waist", [False, True])
+def test_two_arms_need_a_frame_and_the_error_names_their_tips(waist):
+    root = etree.fromstring(chain_urdf(TWO_JOINTS, tool=[0, 0, 0.1]).encode())
+    for element in list(root):  # a second copy of the arm on the same base: l1 -> r_l1 ...
+        if element.tag in ("link", "joint") and element.get("name") != "base":
+            copy = etree.fromstring(etree.tostring(element))
+            for node in copy.iter():
+                for key in ("name", "link"):
+                    if node.get(key) and node.get(key) != "base":
+                        node.set(key, "r_" + node.get(key))
+            root.append(copy)
+    where = "at its root"
+    if waist:  # one joint below both arms: its chain alone (1 joint) was the silent default
+        root.append(etree.fromstring('<link name="world"/>'))
+        root.append(etree.fromstring(
+            '<joint name="waist" type="revolute"><parent link="world"/><child link="base"/>'
+            '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        ))  # fmt: skip
+        where = 'after joint "waist"'
+    xml = etree.tostring(root, encoding="unicode")
+    with pytest.raises(UnsupportedJointError, match=f"{where} into 2 arms.*tool, r_tool"):
+        build_chain(xml, None, "<test>")
+    right = build_chain(xml, "r_tool", "<test>")
+    assert right.model.nv == 2 + waist and right.full_model.nv == 4 + waist
