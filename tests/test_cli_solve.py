@@ -262,3 +262,18 @@ def test_a_target_far_out_of_reach_is_bad_input_as_in_track(tmp_path, capsys):
     write_csv(tmp_path / "mm.csv", np.zeros(1), x[None, :])
     argv = ["solve", "--robot", "panda", "--target", tmp_path / "mm.csv"]
     assert_bad_input(argv, capsys, "mm.csv", "from the first joint of panda")
+
+
+def test_the_remedy_line_always_names_a_remedy(tmp_path, capsys):
+    from tests.helpers import chain_urdf
+
+    planar = [("revolute", [0, 0, 0], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 0, 1])]
+    path = tmp_path / "planar.urdf"
+    path.write_text(chain_urdf(planar, tool=[0.3, 0, 0]))
+    # Out of the arm's plane: every start stalls, with the restarts and solver already advised.
+    argv = ["solve", "--urdf", path, "--position", "0.3,0.2,0.1", "--quat", "0,0,0,1",
+            "--F", "0,0,0,0,0,0,0,0,0,1,1,1", "--restarts", "20", "--patience", "5"]  # fmt: skip
+    code, _, err = run_cli(argv, capsys)
+    assert code == 1
+    line = err.strip().splitlines()[-1]
+    assert line.endswith("check that the target is reachable within the joint limits"), line

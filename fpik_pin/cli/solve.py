@@ -240,15 +240,14 @@ def run(args: argparse.Namespace) -> int:
 
 def within_limits(robot, q: np.ndarray) -> bool:
     """Whether q lies within the robot's joint limits (joints without a range always do)."""
-    free = robot.lower >= robot.upper
-    return bool(np.all(free | ((q >= robot.lower) & (q <= robot.upper))))
+    return bool(np.all((q >= robot.lower) & (q <= robot.upper)))
 
 
 def limit_warnings(robot, q: np.ndarray) -> list[str]:
     """One line per joint outside its URDF limits (only with --joint-limits ignore)."""
     out = []
     for name, v, lo, hi in zip(robot.joint_names, q, robot.lower, robot.upper, strict=True):
-        if lo < hi and not lo <= v <= hi:
+        if not lo <= v <= hi:
             out.append(f"{name} = {v:.4g} is outside its limits [{lo:.4g}, {hi:.4g}]")
     return out
 
@@ -256,12 +255,17 @@ def limit_warnings(robot, q: np.ndarray) -> list[str]:
 def _remedy(args: argparse.Namespace, res) -> str:
     """The likely fix of a point IK that did not converge."""
     hints = []
-    if args.restarts == 0:
-        hints.append("--restarts 20 (random starts)")
+    if args.restarts < REMEDY_RESTARTS:
+        hints.append(f"--restarts {REMEDY_RESTARTS} (random starts; now {args.restarts})")
     if res.iterations >= args.max_iter:
         hints.append(f"a larger --max-iter (now {args.max_iter})")
     if args.solver not in ("dls", "pinv"):
         hints.append("--solver pinv")
-    if args.joint_limits == "clamp":
-        hints.append("check that the target is reachable within the joint limits")
+    # Always last, so the line never ends empty: the target may be out of reach.
+    where = "within the joint limits" if args.joint_limits != "ignore" else "at all"
+    hints.append(f"check that the target is reachable {where}")
     return f"not converged ({res.status}); try " + ", or ".join(hints)
+
+
+#: The restarts ``fpik solve``'s remedy line suggests.
+REMEDY_RESTARTS = 20
