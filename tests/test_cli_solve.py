@@ -277,3 +277,10 @@ def test_the_remedy_line_always_names_a_remedy(tmp_path, capsys):
     assert code == 1
     line = err.strip().splitlines()[-1]
     assert line.endswith("check that the target is reachable within the joint limits"), line
+
+
+def test_a_q0_outside_the_limits_is_refused_unless_they_are_ignored(capsys, panda_target):
+    argv = ["solve", "--robot", "panda", *_target_args(panda_target), "--q0", "0,0,0,-4,0,2,0"]
+    assert_bad_input(argv, capsys, "--q0: panda_joint4 = -4 rad is outside its limits")
+    code, out, _ = run_cli([*argv, "--joint-limits", "ignore", "--json"], capsys)
+    assert code in (0, 1) and len(json.loads(out)["q"]) == 7

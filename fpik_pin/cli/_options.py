@@ -313,11 +313,20 @@ def make_plant(args: argparse.Namespace, exact: Robot):
     )
 
 
-def parse_q(text: str | None, robot: Robot, what: str = "--q0") -> np.ndarray | None:
+def parse_q(
+    text: str | None, robot: Robot, what: str = "--q0", *, within_limits: bool = False
+) -> np.ndarray | None:
     """A comma list of joint values [rad or m] for ``robot``, or None for ``home``/absent.
 
+    Args:
+        text: The option's value.
+        robot: The model the values are for.
+        what: How to name the option in messages.
+        within_limits: Refuse values outside the joint limits (a run that clamps into them
+            would jump to the limit at its first command; degrees typed for radians).
+
     Raises:
-        ConfigurationError: Not numbers, wrong count, not finite.
+        ConfigurationError: Not numbers, wrong count, not finite, or outside the limits.
     """
     if text is None or text.strip().lower() == "home":
         return None
@@ -327,7 +336,29 @@ def parse_q(text: str | None, robot: Robot, what: str = "--q0") -> np.ndarray | 
         raise ConfigurationError(f"{what} {text!r} is not a comma list of numbers") from None
     if len(values) != robot.nq:
         raise ConfigurationError(f"{what} has {len(values)} values; {robot.name} has {robot.nq}")
-    return robot.check_q(np.array(values))
+    q = robot.check_q(np.array(values))
+    if within_limits:
+        _check_within_limits(q, robot, what)
+    return q
+
+
+def _check_within_limits(q: np.ndarray, robot: Robot, what: str) -> None:
+    outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
+    if not outside.size:
+        return
+    j = int(outside[0])
+    unit = "m" if robot.joint_types[j] == "prismatic" else "rad"
+    degrees = (
+        f" (degrees? {q[j]:g} deg is {math.radians(q[j]):.4g} rad)"
+        if unit == "rad" and abs(q[j]) > 2 * math.pi
+        else ""
+    )
+    raise ConfigurationError(
+        f"{what}: {robot.joint_names[j]} = {q[j]:g} {unit} is outside its limits "
+        f"[{robot.lower[j]:g}, {robot.upper[j]:g}] {unit}{degrees}"
+        + (f" ({outside.size} joints are)" if outside.size > 1 else "")
+        + "; give values within the limits, in rad and m, or --joint-limits ignore"
+    )
 
 
 # ------------------------------------------------------------------------ output helpers

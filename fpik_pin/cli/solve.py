@@ -63,7 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--q0",
         metavar="Q",
-        help="start configuration, comma list [rad or m] (default 'home': the middle of the "
+        help="start configuration, comma list [rad or m], within the joint limits unless "
+        "--joint-limits ignore (default 'home': the middle of the "
         "joint ranges +- offsets, the least singular with the tool above the base)",
     )
     add_solver_options(p, default="pinv", point_ik=True)
@@ -168,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     check_reach(Trajectory(np.zeros(1), target[None, :], str(source)), nominal)
     plant = sensor_plant(args, models)
     solver = build_solver(args, plant)
-    q0 = parse_q(args.q0, nominal)
+    q0 = parse_q(args.q0, nominal, within_limits=args.joint_limits != "ignore")
     if q0 is None:
         q0 = home_configuration(nominal)
     res, starts = solve_with_restarts(

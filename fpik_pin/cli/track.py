@@ -122,7 +122,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--q0",
         metavar="Q",
-        help="start configuration, comma list [rad or m] (default 'home': the middle of the "
+        help="start configuration, comma list [rad or m], within the joint limits unless "
+        "--joint-limits ignore (default 'home': the middle of the "
         "joint ranges +- offsets, the least singular with the tool above the base; for a file, "
         "the nominal IK of its first pose from there)",
     )
@@ -196,7 +197,7 @@ def _start(args, models: Models):
     """(q0, how it was chosen) before the trajectory is known."""
     from fpik_pin.trajectories import home_configuration
 
-    q0 = parse_q(args.q0, models.nominal)
+    q0 = parse_q(args.q0, models.nominal, within_limits=args.joint_limits != "ignore")
     if q0 is not None:
         return q0, "given"
     return home_configuration(models.nominal), "home"
