@@ -223,9 +223,15 @@ def chain_model(full: pin.Model, frame: str, mimic: set[str], source: str) -> pi
             )
         if short not in REVOLUTE | PRISMATIC | CONTINUOUS:
             kind = short.removeprefix("JointModel")
+            # A mobile or floating base: the arm on a fixed base is what can be solved for.
+            base = (
+                '; to solve for the arm on a fixed base, make it type="fixed"'
+                if full.parents[jid] == 0
+                else ""
+            )
             raise UnsupportedJointError(
                 f'joint "{name}" of {source} is of type {kind}; supported: revolute, '
-                "continuous, prismatic (no floating, planar or spherical joints)"
+                f"continuous, prismatic (no floating, planar or spherical joints){base}"
             )
     locked = [jid for jid in range(1, full.njoints) if jid not in support]
     if not locked:

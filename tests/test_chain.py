@@ -34,7 +34,7 @@ def test_mimic_on_chain_is_rejected_off_chain_is_locked():
 @pytest.mark.parametrize("jtype", ["floating", "planar"])
 def test_floating_and_planar_joints_are_rejected(jtype):
     chain = [(jtype, [0, 0, 0], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
-    with pytest.raises(UnsupportedJointError, match="supported: revolute"):
+    with pytest.raises(UnsupportedJointError, match=r'supported: revolute.*make it type="fixed"'):
         fp.Robot.from_urdf_string(chain_urdf(chain, tool=[0, 0, 0.1]))
 
 
