@@ -342,8 +342,11 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
             "must be the same",
         ),
         ([*base, *traj, "--q0", "1,2"], "7"),
-        ([*base, *traj, "--q0", "0,30,0,-90,0,90,45"], "panda_joint2 = 30 rad is outside its "
-         "limits [-1.7628, 1.7628] rad (degrees? 30 deg is 0.5236 rad) (4 joints are)"),
+        (
+            [*base, *traj, "--q0", "0,30,0,-90,0,90,45"],
+            "panda_joint2 = 30 rad is outside its "
+            "limits [-1.7628, 1.7628] rad (degrees? 30 deg is 0.5236 rad) (4 joints are)",
+        ),
         ([*base, *traj, "--perturb-seed", "1", "--length-pct", "150"], "length_pct"),
         (["track", "--robot", "panda", *traj], "--out"),
         (["track", "--robot", "panda", "--out", bad_csv, *traj], "not a directory"),
