@@ -143,6 +143,24 @@ def test_joints_without_a_urdf_range_get_no_limits_and_spread_starts(rng):
     assert locked.rangeless_joints == ["j1", "j2"]
 
 
+def test_a_one_joint_arm_steps_every_solver_in_the_generic_lane():
+    arm = fp.Robot.from_urdf_string(
+        chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1])], tool=[0.2, 0, 0.1])
+    )
+    J, *_ = arm.world_jacobians(np.array([0.3]))
+    assert J.shape == (6, 1)
+    plant = fp.ModelPlant(arm)
+    target = arm.pose12(np.array([0.5]))
+    for name in fp.SOLVERS:  # the Tracker's path: each solver's own step, one reading each
+        tracker = fp.Tracker(arm, fp.make_solver(name, plant=plant))
+        q = np.array([0.3])
+        tracker.reset(q, plant.measure(q))
+        for _ in range(3):
+            q = tracker.step(target)
+            tracker.observe(plant.measure(q))
+        assert np.isfinite(q).all() and abs(q[0] - 0.3) > 1e-4, name  # it moved toward 0.5
+
+
 def test_repr_reports_frame_choice(prismatic_robot):
     assert "frame='tool' (default)" in repr(prismatic_robot)
 

@@ -28,7 +28,8 @@ class KinematicsBuffers:
 
     def __init__(self, model: pin.Model, data: pin.Data, frame_id: int):
         self._model, self._data, self._fid = model, data, frame_id
-        self.J = data.J
+        # Pinocchio hands one joint's J over as (6,): a (6, 1) view of the same memory.
+        self.J = data.J.reshape(6, model.nv)
         joint = data.oMi[model.frames[frame_id].parentJoint]
         self.joint_R = joint.rotation
         self.joint_p = joint.translation
