@@ -227,6 +227,27 @@ def test_cli_view_wrong_robot(result_file, tmp_path, capsys):
     assert not out.exists()
 
 
+def test_cli_view_draws_a_urdf_arm_at_the_result_frame_or_says_how_to_give_it(
+    tmp_path, capsys, monkeypatch
+):
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    path = tmp_path / "arm.urdf"
+    path.write_text(chain_urdf(chain, tool=[0.2, 0, 0]))
+    arm = fp.Robot.from_urdf(path, frame="l2")  # not the chain tip ("tool")
+    q0 = np.array([0.2, 0.3])
+    res = fp.track(arm, fp.ModelPlant(arm), np.array([arm.pose12(q0)] * 2), q0)
+    res.save(tmp_path / "run.npz")
+    seen = {}
+    monkeypatch.setattr(viz, "write_html", lambda result, robot, out, **kw: seen.update(
+        robot=robot) or Path(out))  # fmt: skip
+    assert main(["view", str(tmp_path / "run.npz"), "--urdf", str(path), "--html", "p.html"]) == 0
+    assert seen["robot"].frame == "l2"  # the result's frame, not the URDF's tip
+    path.unlink()
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(tmp_path / "p.html")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not exist; give the nominal model with --urdf FILE" in err[0]
+
+
 def test_cli_view_html(result_file, tmp_path, capsys):
     out = tmp_path / "sub" / "view.html"
     assert main(["view", str(result_file), "--html", str(out), "--no-ghost"]) == 0

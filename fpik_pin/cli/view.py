@@ -11,7 +11,7 @@ from pathlib import Path
 from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
 from fpik_pin.cli._options import bounded_int, number_in, output_path
-from fpik_pin.exceptions import ParameterError
+from fpik_pin.exceptions import FpikError, FrameNotFoundError, ParameterError, ResultFileError
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
 
@@ -52,7 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "arm (default: the one recorded in the result)",
     )
     who.add_argument("--urdf", metavar="PATH", help="the nominal model from a URDF file")
-    p.add_argument("--frame", help="end-effector frame for --urdf / --robot")
+    p.add_argument(
+        "--frame", help="end-effector frame for --urdf / --robot (default: the result's frame)"
+    )
     p.add_argument(
         "--exact",
         metavar="URDF",
@@ -86,12 +88,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def _nominal(args: argparse.Namespace) -> Robot | None:
-    if args.urdf:
-        return load_robot(Path(args.urdf), frame=args.frame)
-    if args.robot:
-        return load_robot(args.robot, frame=args.frame)
-    return None
+def _nominal(args: argparse.Namespace, result: TrackResult) -> Robot:
+    """The nominal model: --urdf / --robot, else the one the result records.
+
+    Without --frame it is the result's frame (a URDF's chain tip need not be it).
+
+    Raises:
+        ResultFileError: The recorded robot cannot be rebuilt (a URDF moved or deleted); the
+            message names the options that give it.
+    """
+    recorded = result.robot or {}
+    frame = args.frame or recorded.get("frame")
+    if args.urdf or args.robot:
+        spec = Path(args.urdf) if args.urdf else args.robot
+        try:
+            return load_robot(spec, frame=frame)
+        except FrameNotFoundError:
+            if args.frame:
+                raise
+            return load_robot(spec)  # another arm: the result check below names the mismatch
+    source = recorded.get("source")
+    if not isinstance(source, str) or not source:
+        raise ResultFileError("the result does not say which robot it is for; give --robot")
+    try:
+        return load_robot(source, frame=frame)
+    except FpikError as exc:
+        raise ResultFileError(
+            f"the result's robot cannot be rebuilt: {exc}; give the nominal model with "
+            "--urdf FILE (and --frame NAME) or --robot NAME"
+        ) from exc
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,12 +126,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.fps > 0:
         raise ParameterError(f"--fps must be > 0, got {args.fps}")
     result = TrackResult.load(args.result)
-    robot = _nominal(args)
+    robot = _nominal(args, result)
     from fpik_pin import viz
 
     options = {"ghost": not args.no_ghost, "max_frames": args.max_frames, "fps": args.fps}
     if args.exact is not None:
-        frame = args.frame or (robot.frame if robot else (result.robot or {}).get("frame"))
+        frame = args.frame or robot.frame
         options["real_robot"] = load_robot(Path(args.exact), frame=frame)
     # SIGTERM / SIGHUP act like Ctrl-C, so that the meshcat server (a subprocess) is stopped;
     # by default they would end fpik and leave the server running.
