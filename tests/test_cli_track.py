@@ -595,3 +595,17 @@ def test_a_position_only_task_from_the_command_line(tmp_path, capsys):
     assert metrics["solver_params"]["F"] == [0.0] * 9 + [1.0] * 3
     assert metrics["passed"] and not metrics["orientation_judged"]
     assert metrics["position_max"] < 1e-6
+
+
+def test_joint_names_with_commas_and_accents_head_joints_csv_as_csv(tmp_path, capsys):
+    import csv
+
+    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])]
+    xml = chain_urdf(chain, tool=[0.2, 0, 0]).replace('"j1"', '"épaule, 1"')
+    (tmp_path / "arm.urdf").write_text(xml, encoding="utf-8")
+    argv = ["track", "--urdf", tmp_path / "arm.urdf", "--trajectory", "joint:2:0.1sin",
+            "--out", tmp_path / "run", "--no-plots", "--quiet", *SHORT]  # fmt: skip
+    assert run_cli(argv, capsys)[0] == 0
+    with open(tmp_path / "run" / "joints.csv", encoding="utf-8", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["s", "épaule, 1", "j2"] and {len(r) for r in rows} == {3}

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
+import io
 import json
 import sys
 from pathlib import Path
@@ -230,7 +232,10 @@ def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> n
 
 
 def _write_joints_csv(path: Path, result, names: list[str]) -> None:
-    lines = [",".join(["s", *names])]
+    # A URDF name may hold a comma or a quote: the header is quoted as CSV readers expect.
+    header = io.StringIO()
+    csv.writer(header, lineterminator="").writerow(["s", *names])
+    lines = [header.getvalue()]
     for sk, qk in zip(result.s, result.q, strict=True):
         lines.append(",".join(repr(float(v)) for v in (sk, *qk)))
     atomic.write_text(path, "\n".join(lines) + "\n")
