@@ -609,3 +609,19 @@ def test_joint_names_with_commas_and_accents_head_joints_csv_as_csv(tmp_path, ca
     with open(tmp_path / "run" / "joints.csv", encoding="utf-8", newline="") as f:
         rows = list(csv.reader(f))
     assert rows[0] == ["s", "épaule, 1", "j2"] and {len(r) for r in rows} == {3}
+
+
+def test_a_path_the_arm_cannot_reach_is_named_as_the_remedy(tmp_path, capsys):
+    # A planar arm (z axes) and a circle out of its plane: more iterations cannot help.
+    planar = [("revolute", [0, 0, 0], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 0, 1])]
+    (tmp_path / "planar.urdf").write_text(chain_urdf(planar, tool=[0.3, 0, 0]))
+    argv = ["track", "--urdf", tmp_path / "planar.urdf", "--trajectory", "circle:0.05:yz",
+            "--out", tmp_path / "run", "--no-plots", *SHORT]  # fmt: skip
+    code, _, err = run_cli(argv, capsys)
+    assert code == 1
+    remedy = err.strip().splitlines()[-1]
+    assert remedy.startswith("fpik track: likely remedy: a path the arm can reach: at s = ")
+    assert "100 % of the position error" in remedy and "more iterations" not in remedy
+    code, _, err = run_cli([*argv[:4], "circle:0.5:xy", *argv[5:]], capsys)  # 1 m across
+    assert code == 1
+    assert "likely remedy: a path within the arm's reach: the target at s = " in err

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,7 @@ import numpy as np
 from fpik_pin.cli import say
 from fpik_pin.metrics import DROPPED_WARN
 from fpik_pin.robot import Robot
+from fpik_pin.robot.reach import reach
 
 
 def rotation_weighted(F: Any) -> bool:
@@ -72,6 +74,48 @@ def failure_line(result, m: dict[str, Any]) -> str:
             f"{m['orientation_max_s']:g} (tolerance {m['tol_orientation']:.3g} rad)"
         )
     return "; ".join(parts)
+
+
+#: Above this fraction of the worst point's error out of the nominal Jacobian's range, no
+#: joint motion reduces it: the path leaves what the arm reaches, and iterations do not help.
+UNREACHABLE_FRACTION = 0.9
+
+
+def unreachable_fraction(nominal: Robot, result, judged: bool, skip: int) -> tuple[float, float]:
+    """(fraction, s) at the worst grid point: how much of its error no joint can reduce.
+
+    The part of the task's error (the 12 pose12 entries, or the position alone when the
+    rotation is not judged) outside the range of the nominal Jacobian at that q, over the
+    whole error: near 1 where the path leaves the arm's reach (an out-of-plane path for a
+    planar arm, a target beyond the reach), near 0 where the solver only lags.
+    """
+    pe = result.position_error[skip:]
+    if not pe.size or not np.all(np.isfinite(result.q)):
+        return 0.0, math.nan
+    k = skip + int(np.argmax(pe))
+    rows = slice(0, 12) if judged else slice(9, 12)
+    e = (result.targets[k] - result.measured[k])[rows]
+    J = nominal.jacobian12(result.q[k])[rows]
+    norm = float(np.linalg.norm(e))
+    if not norm > 0:
+        return 0.0, float(result.s[k])
+    reducible = J @ np.linalg.lstsq(J, e, rcond=None)[0]
+    return float(np.linalg.norm(e - reducible) / norm), float(result.s[k])
+
+
+def beyond_reach(nominal: Robot, result) -> tuple[float, float, float] | None:
+    """The farthest target when it lies beyond the arm's reach from its first joint, else None.
+
+    Returns:
+        (its distance [m], its s, the reach [m]: :func:`fpik_pin.robot.reach.reach`) or None.
+    """
+    bound = reach(nominal)
+    if not len(result.targets) or not math.isfinite(bound):
+        return None
+    origin = nominal.joint_positions(nominal.neutral())[0]
+    distance = np.linalg.norm(result.targets[:, 9:12] - origin, axis=1)
+    k = int(np.argmax(distance))
+    return (float(distance[k]), float(result.s[k]), bound) if distance[k] > bound else None
 
 
 def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
@@ -138,7 +182,26 @@ def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
         hints.append(
             f"a trajectory or --q0 that keeps {', '.join(held)} off its limit (clamped there)"
         )
-    if not hints or args.solver not in ("fpi", "jt"):
+    skip = m.get("warmup_points", 0)
+    fraction, at = unreachable_fraction(nominal, result, m.get("orientation_judged", True), skip)
+    far = beyond_reach(nominal, result)
+    if far is not None:
+        distance, at, bound = far
+        hints.insert(
+            0,
+            f"a path within the arm's reach: the target at s = {at:.4g} is {distance:.3g} m "
+            f"from its first joint, and {nominal.name} reaches at most {bound:.3g} m",
+        )
+    elif fraction > UNREACHABLE_FRACTION:
+        judged = m.get("orientation_judged", True)
+        hints.insert(
+            0,
+            f"a path the arm can reach: at s = {at:.4g}, {100 * fraction:.0f} % of the "
+            f"{'pose' if judged else 'position'} error is in a direction no joint moves the "
+            "tool (out of reach, or out of a planar arm's plane"
+            + ("; --F 0,0,0,0,0,0,0,0,0,1,1,1 asks for the position only)" if judged else ")"),
+        )
+    elif not hints or args.solver not in ("fpi", "jt"):
         hints.append(f"more iterations per point (--iters, now {args.iters})")
     return "likely remedy: " + "; or ".join(hints)
 
