@@ -101,6 +101,20 @@ def test_the_calibrated_urdf_finds_its_meshes_from_where_it_is_written(tmp_path,
     assert names["l1"] == str((tmp_path / "pkg" / "meshes" / "box.stl").resolve())
 
 
+def test_a_one_joint_arm_calibrates_from_poses_or_positions(tmp_path, capsys):
+    from tests.helpers import chain_urdf
+
+    path = tmp_path / "one.urdf"
+    path.write_text(chain_urdf([("revolute", [0.3, 0, 0], [0, 0, 1])], tool=[0.2, 0, 0.1]))
+    for measure in ("pose", "position"):
+        code = main(["calibrate", "--urdf", str(path), "--perturb-seed", "0", "--excite", "12",
+                     "--measure", measure, "-o", str(tmp_path / "cal.urdf")])  # fmt: skip
+        out = capsys.readouterr().out
+        assert code == 0, out
+        if measure == "position":  # no "nan rad" for what position data cannot measure
+            assert "orientation not measured (position data)" in out and "nan" not in out
+
+
 def test_exit_1_when_the_tolerance_is_not_met(tmp_path, capsys):
     code, stdout, _ = run_cli(
         [

@@ -361,10 +361,15 @@ def _print_summary(args, result, summary) -> None:
         f"position error at random poses {result.predicted_error:.3g} m, "
         f"{result.iterations} LM steps, {result.wall_time:.2f} s",
     )
+    rotation = (
+        "orientation not measured (position data)"
+        if summary["measure"] == "position"
+        else f"orientation RMS {b['orientation_rms']:.3g} rad -> {a['orientation_rms']:.3g} rad"
+    )
     info(
         args,
         f"  residual position RMS {b['position_rms']:.3g} m -> {a['position_rms']:.3g} m, "
-        f"orientation RMS {b['orientation_rms']:.3g} rad -> {a['orientation_rms']:.3g} rad",
+        + rotation,
     )
     if result.change is not None:
         info(args, f"  the calibration changes the model's predictions by {result.change.text()}")

@@ -27,7 +27,8 @@ def joint_motion_subspaces(robot: Robot) -> np.ndarray:
     q = pin.neutral(model)
     out = np.zeros((robot.nq, 6))
     for jid in range(1, model.njoints):
-        J = pin.computeJointJacobian(model, data, q, jid)  # LOCAL frame of joint jid
+        J = pin.computeJointJacobian(model, data, q, jid).reshape(6, model.nv)  # LOCAL, of jid
+        # (one joint: Pinocchio gives a 1-D array)
         out[jid - 1] = J[:, model.joints[jid].idx_v]
     return out
 
