@@ -103,6 +103,10 @@ def unreachable_fraction(nominal: Robot, result, judged: bool, skip: int) -> tup
     return float(np.linalg.norm(e - reducible) / norm), float(result.s[k])
 
 
+#: Relative margin of the reach bound: a target at the arm's full stretch is not beyond it.
+REACH_MARGIN = 1e-6
+
+
 def beyond_reach(nominal: Robot, result) -> tuple[float, float, float] | None:
     """The farthest target when it lies beyond the arm's reach from its first joint, else None.
 
@@ -115,7 +119,8 @@ def beyond_reach(nominal: Robot, result) -> tuple[float, float, float] | None:
     origin = nominal.joint_positions(nominal.neutral())[0]
     distance = np.linalg.norm(result.targets[:, 9:12] - origin, axis=1)
     k = int(np.argmax(distance))
-    return (float(distance[k]), float(result.s[k]), bound) if distance[k] > bound else None
+    beyond = distance[k] > bound * (1 + REACH_MARGIN)  # at full stretch: rounding, not beyond
+    return (float(distance[k]), float(result.s[k]), bound) if beyond else None
 
 
 def remedy(args, nominal: Robot, result, m: dict[str, Any]) -> str:
