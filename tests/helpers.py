@@ -156,12 +156,25 @@ def effort_only_limits(xml: str) -> str:
     return etree.tostring(root, encoding="unicode")
 
 
+#: The smallest mesh file a mesh loader reads: one triangle (ASCII STL) [m].
+TRIANGLE_STL = """solid box
+facet normal 0 0 1
+outer loop
+vertex 0 0 0
+vertex 0.05 0 0
+vertex 0 0.05 0
+endloop
+endfacet
+endsolid box
+"""
+
+
 def arm_with_meshes(folder: Path) -> Path:
     """A 2-joint arm file in ``folder`` whose links name meshes three ways: relative
     (``meshes/box.stl``), by ``package://pkg/...`` (``folder/pkg``) and missing."""
     for sub in ("meshes", "pkg/meshes"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
-        (folder / sub / "box.stl").write_text("solid box\nendsolid box\n")
+        (folder / sub / "box.stl").write_text(TRIANGLE_STL)
     xml = chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0])],
                      tool=[0.2, 0, 0])  # fmt: skip
     root = etree.fromstring(xml.encode())

@@ -607,3 +607,15 @@ def test_a_view_keeps_the_compiled_lane(nominal, exact):
     np.testing.assert_array_equal([u[0] for u in view.updates], seen.q)
     np.testing.assert_array_equal([u[1] for u in view.updates], targets)
     np.testing.assert_array_equal([u[2] for u in view.updates], seen.measured)
+
+
+def test_an_arm_with_a_missing_mesh_is_drawn_as_sticks_and_says_which(tmp_path, caplog):
+    from tests.helpers import arm_with_meshes
+
+    arm = fp.Robot.from_urdf(arm_with_meshes(tmp_path))  # one of its meshes is gone.stl
+    q0 = np.array([0.2, 0.3])
+    res = fp.track(arm, fp.ModelPlant(arm), np.array([arm.pose12(q0)] * 2), q0)
+    with caplog.at_level("WARNING", logger="fpik_pin.viz.figures"):
+        html = viz.write_html(res, arm, tmp_path / "p.html").read_text()
+    assert "meshes not drawn" in caplog.text and "gone.stl" in caplog.text
+    assert "/meshcat/fpik/arm/link_1" in {c.get("path") for c in _commands(html)}

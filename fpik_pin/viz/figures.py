@@ -192,10 +192,16 @@ def mesh_geometry(robot: Robot) -> pin.GeometryModel | None:
                 package_dirs=robot.package_dirs,
             )
     except Exception as exc:  # Pinocchio raises ValueError / RuntimeError for missing meshes
-        _LOG.info("%s: meshes not loadable (%s); drawing simple geometry", robot.name, exc)
+        # A warning: the user named meshes and should know why the arm is drawn without them.
+        where = ", ".join(robot.package_dirs) or "no package directory"
+        why = " ".join(str(exc).split()).rstrip(".")
+        _LOG.warning("%s: meshes not drawn (%s; searched %s)", robot.name, why, where)
         return None
     objects = list(geometry.geometryObjects)
-    if not objects or not all(o.meshPath and os.path.isfile(o.meshPath) for o in objects):
+    missing = [o.meshPath for o in objects if not (o.meshPath and os.path.isfile(o.meshPath))]
+    if not objects or missing:
+        if missing:
+            _LOG.warning("%s: meshes not drawn (%s not found)", robot.name, missing[0])
         return None
     return geometry
 
