@@ -155,7 +155,8 @@ def default_frame(
 
     Branches of fingers (fewer than :data:`ARM_JOINTS` independent joints each, mimic
     joints not counted) are left to be locked; where two or more branches are arms (two arms
-    on a torso, a hand with jointed fingers), no frame is the tip, and one must be given.
+    on a torso, a hand with jointed fingers), no frame is the tip, and one must be given. At
+    the base, one arm beside short branches (a camera's pan joint) is followed.
     ``source`` names the URDF in messages.
 
     Raises:
@@ -167,9 +168,6 @@ def default_frame(
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
     for jid in range(1, model.njoints):
         children[model.parents[jid]].append(jid)
-    jid = 0
-    while len(children[jid]) == 1:
-        jid = children[jid][0]
 
     def subtree(root: int) -> list[int]:
         out, todo = [], [root]
@@ -179,8 +177,21 @@ def default_frame(
             todo.extend(children[j])
         return out
 
-    arms = [c for c in children[jid]
-            if sum(model.names[j] not in mimic for j in subtree(c)) >= ARM_JOINTS]  # fmt: skip
+    def arms_of(jid: int) -> list[int]:
+        return [c for c in children[jid]
+                if sum(model.names[j] not in mimic for j in subtree(c)) >= ARM_JOINTS]  # fmt: skip
+
+    jid = 0
+    while True:
+        while len(children[jid]) == 1:
+            jid = children[jid][0]
+        arms = arms_of(jid)
+        # At the base, one arm beside accessories (a camera's pan joint, a free object):
+        # the arm. Further out, a branch point is the hand (its fingers are locked).
+        if jid == 0 and len(arms) == 1:
+            jid = arms[0]
+            continue
+        break
     if len(arms) >= 2:
         tips = [_deepest(model, set(subtree(c))) for c in arms]
         after = f'after joint "{model.names[jid]}"' if jid else "at its root"

@@ -84,3 +84,14 @@ def test_two_arms_need_a_frame_and_the_error_names_their_tips(waist):
         build_chain(xml, None, "<test>")
     right = build_chain(xml, "r_tool", "<test>")
     assert right.model.nv == 2 + waist and right.full_model.nv == 4 + waist
+
+
+def test_one_arm_beside_a_one_joint_branch_at_the_base_is_the_chain():
+    root = etree.fromstring(chain_urdf(TWO_JOINTS, tool=[0, 0, 0.1]).encode())
+    root.append(etree.fromstring('<link name="camera"/>'))
+    root.append(etree.fromstring(
+        '<joint name="pan" type="continuous"><parent link="base"/><child link="camera"/>'
+        '<axis xyz="0 0 1"/></joint>'
+    ))  # fmt: skip
+    chain = build_chain(etree.tostring(root, encoding="unicode"), None, "<test>")
+    assert chain.frame == "tool" and chain.model.nv == 2  # the pan joint is locked
