@@ -164,7 +164,7 @@ def test_solve_bad_inputs(capsys, panda_target):
         ),
         (["solve", "--robot", "panda", "--position", "0.3,0", "--quat", "0,0,0,1"], "3 values"),
         (["solve", "--robot", "panda", "--position", "0.3,0,nan", "--quat", "0,0,0,1"], "finite"),
-        (["solve", "--robot", "panda", "--position", "0.3,0,0.5"], "--quat"),
+        (["solve", "--robot", "panda", "--position", "0.3,0,0.5", "--F", "1"], "no --quat"),
         (["solve", "--robot", "panda", *t, "--solver", "fpi", "--mu", "1"], "does not apply"),
         (["solve", "--robot", "panda", *t, "--q0", "0,0"], "7"),
         (["solve", "--robot", "panda", *t, "--target", "x.csv"], "not both"),
@@ -284,3 +284,16 @@ def test_a_q0_outside_the_limits_is_refused_unless_they_are_ignored(capsys, pand
     assert_bad_input(argv, capsys, "--q0: panda_joint4 = -4 rad is outside its limits")
     code, out, _ = run_cli([*argv, "--joint-limits", "ignore", "--json"], capsys)
     assert code in (0, 1) and len(json.loads(out)["q"]) == 7
+
+
+def test_a_position_alone_is_a_position_only_target(tmp_path, capsys):
+    from tests.helpers import chain_urdf
+
+    planar = [("revolute", [0, 0, 0], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 0, 1])]
+    path = tmp_path / "planar.urdf"
+    path.write_text(chain_urdf(planar, tool=[0.3, 0, 0]))
+    code, out, _ = run_cli(["solve", "--urdf", path, "--position", "0.2,0.3,0", "--json"], capsys)
+    res = json.loads(out)
+    assert code == 0 and res["converged"] and res["position_error"] <= SOLVE_TOL
+    assert_bad_input(["solve", "--urdf", path, "--position", "0.2,0.3,0", "--F", "1"], capsys,
+                     "--F weights the rotation but no --quat was given")  # fmt: skip

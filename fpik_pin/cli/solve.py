@@ -23,13 +23,15 @@ from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robo
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
 from fpik_pin.exceptions import ParameterError, PoseError
 from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
-from fpik_pin.tracking.sensor import weights_rotation
+from fpik_pin.sensors import POSITION_ONLY_F
+from fpik_pin.tracking.sensor import stand_in_pose12, weights_rotation
 
 ORDER = 30
 
 _EPILOG = """\
 the target: --position X,Y,Z [m] with --quat QX,QY,QZ,QW (a unit quaternion), or --target FILE:
 a trajectory .csv/.npz (see `fpik track --help`) holding one pose, or several and --row.
+--position alone is a position-only target (F = 0 on the rotation unless --F is given).
 
 exit codes: 0 converged; 1 the tolerances were not met within --max-iter (q and the errors are
 still printed); 2 bad input.
@@ -54,7 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = p.add_argument_group("target")
     g.add_argument("--position", type=float_list, metavar="X,Y,Z", help="target position [m]")
     g.add_argument(
-        "--quat", type=float_list, metavar="QX,QY,QZ,QW", help="target orientation, unit quaternion"
+        "--quat",
+        type=float_list,
+        metavar="QX,QY,QZ,QW",
+        help="target orientation, unit quaternion (without it: a position-only target)",
     )
     g.add_argument("--target", metavar="FILE", help="a .csv/.npz trajectory file instead")
     g.add_argument(
@@ -145,12 +150,15 @@ def _target(args: argparse.Namespace) -> np.ndarray:
         return traj.poses[args.row]
     if args.row is not None:
         raise ParameterError("--row only applies with --target")
-    if args.position is None or args.quat is None:
+    if args.position is None:
         raise ParameterError(
-            "give the target as --position X,Y,Z and --quat QX,QY,QZ,QW (or --target FILE)"
+            "give the target as --position X,Y,Z (and --quat QX,QY,QZ,QW for its orientation) "
+            "or --target FILE"
         )
     if len(args.position) != 3:
         raise PoseError(f"--position needs 3 values (x, y, z [m]), got {len(args.position)}")
+    if args.quat is None:  # position-only: the rotation is a stand-in F must not weight
+        return stand_in_pose12(np.array(args.position, dtype=float))
     if len(args.quat) != 4:
         raise PoseError(f"--quat needs 4 values (qx, qy, qz, qw), got {len(args.quat)}")
     return check_pose12(from_quaternion(np.array(args.position), np.array(args.quat), tol=1e-3))
@@ -164,6 +172,14 @@ def run(args: argparse.Namespace) -> int:
     target = _target(args)
     models = load_models(args)
     nominal = models.nominal
+    if args.target is None and args.quat is None:
+        if getattr(args, "solver_F", None) is None:
+            args.solver_F = list(POSITION_ONLY_F)
+        elif weights_rotation(np.asarray(args.solver_F, dtype=float)):
+            raise ParameterError(
+                "--F weights the rotation but no --quat was given; give the orientation with "
+                "--quat, or an --F with zeros on the 9 rotation entries"
+            )
     # As for track's trajectories: a target far beyond the arm is a unit slip (mm for m).
     source = args.target if args.target is not None else "--position"
     check_reach(Trajectory(np.zeros(1), target[None, :], str(source)), nominal)
@@ -264,8 +280,8 @@ def _remedy(args: argparse.Namespace, res) -> str:
         hints.append("--solver pinv")
     # Always last, so the line never ends empty: the target may be out of reach.
     where = "within the joint limits" if args.joint_limits != "ignore" else "at all"
-    hints.append(f"check that the target is reachable {where}")
-    return f"not converged ({res.status}); try " + ", or ".join(hints)
+    tries = "try " + ", or ".join(hints) + ", or " if hints else ""
+    return f"not converged ({res.status}); {tries}check that the target is reachable {where}"
 
 
 #: The restarts ``fpik solve``'s remedy line suggests.
