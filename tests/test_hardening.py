@@ -507,8 +507,8 @@ def test_view_fps_bound_matches_the_scene():
 
 def test_a_run_that_stops_at_the_first_grid_point_is_summarized(tmp_path, capfd):
     """q0 beyond the divergence bound: the run stops at once (exit 1), with no traceback."""
-    q0 = ",".join(["1e5"] * 8)
-    code = main([*_track("--q0", q0), "--out", str(tmp_path / "out")])
+    q0 = ",".join(["1e5"] * 8)  # beyond the limits too: refused unless they are ignored
+    code = main([*_track("--q0", q0, "--joint-limits", "ignore"), "--out", str(tmp_path / "out")])
     out, err = capfd.readouterr()
     assert code == 1 and "Traceback" not in out + err
     assert "run stopped early: diverged at grid point 0" in err
