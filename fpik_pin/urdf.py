@@ -82,6 +82,7 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
         )
     if root.tag != "robot":
         raise URDFError(f"URDF {source} has root element <{root.tag}>; a URDF has <robot>")
+    check_not_xacro(root, source)
     check_joint_elements(root, source)
     try:
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite origins: see _check_joint
@@ -96,6 +97,35 @@ def parse_urdf(xml: str, source: str, **load_options: Any) -> yourdfpy.URDF:
     except Exception as exc:  # lxml and yourdfpy raise many unrelated types
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise URDFError(f"URDF {source} is malformed: {msg}") from exc
+
+
+#: The XML namespace of xacro, ROS's URDF macro language.
+XACRO_NAMESPACE = "http://www.ros.org/wiki/xacro"
+
+
+def check_not_xacro(root: Any, source: str) -> None:
+    """Refuses xacro (macros, properties, ``${...}`` or ``$(...)`` values) before it is read.
+
+    Unexpanded, its numbers and included links read as malformed joints or a missing root.
+
+    Raises:
+        URDFError: The first xacro element or substitution, named, with how to expand it.
+    """
+    found = ""
+    for element in root.iter():
+        tag = element.tag if isinstance(element.tag, str) else ""
+        if tag.startswith("{" + XACRO_NAMESPACE + "}"):
+            found = f"<xacro:{etree.QName(element).localname}>"
+            break
+        value = next((v for v in element.attrib.values() if "${" in v or "$(" in v), None)
+        if value is not None:
+            found = f'"{value:.40}"'
+            break
+    if found:
+        raise URDFError(
+            f"URDF {source} is xacro, not URDF ({found}); expand it first, e.g. "
+            "`xacro arm.urdf.xacro > arm.urdf` (ROS's xacro command)"
+        )
 
 
 #: The largest |origin| entry of a joint [m or rad]: beyond, the numbers overflow downstream.
@@ -375,6 +405,7 @@ __all__ = [
     "URDF_JOINT_TYPES",
     "check_joint",
     "check_joint_elements",
+    "check_not_xacro",
     "check_tree",
     "distinct_joint_names",
     "find_mesh",

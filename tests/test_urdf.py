@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,14 @@ def test_mesh_names_written_elsewhere_still_find_their_files(tmp_path):
     assert anywhere["base"] == str((tmp_path / "meshes" / "box.stl").resolve())
     assert anywhere["l2"] == "gone.stl"
     assert with_mesh_names("<robot name='r'/>", mesh_locator([tmp_path])) == "<robot name='r'/>"
+
+
+@pytest.mark.parametrize(
+    ("body", "found"),
+    [('<xacro:property name="L" value="0.3"/>', "<xacro:property>"),
+     ('<link name="${prefix}base"/>', '"${prefix}base"')],
+)  # fmt: skip
+def test_xacro_is_refused_with_how_to_expand_it(body, found):
+    xml = f'<robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="r">{body}</robot>'
+    with pytest.raises(URDFError, match=r"is xacro, not URDF \(" + re.escape(found)):
+        parse_urdf(xml, "<x>")
