@@ -397,8 +397,9 @@ def with_mesh_names(xml: str, fix: Callable[[str], str]) -> str:
         return xml
     for mesh in meshes:
         mesh.set("filename", fix(mesh.get("filename")))
-    text = etree.tostring(root, encoding="unicode")
-    return '<?xml version="1.0" encoding="utf-8"?>\n' + text + "\n"
+    # The whole document: comments before <robot> are kept too.
+    text = etree.tostring(root.getroottree(), xml_declaration=True, encoding="utf-8")
+    return text.decode("utf-8") + "\n"
 
 
 __all__ = [
