@@ -138,12 +138,14 @@ def choice(name: str, value: Any, choices: Sequence[str]) -> str:
 def path(name: str, value: Any, error: type[Exception] = ParameterError) -> Path:
     """``value`` as a Path: a str or os.PathLike (not bytes, not a number, not empty).
 
+    A leading ``~`` is the user's home directory, as in a shell.
+
     Raises:
         error: Anything else.
     """
     if not isinstance(value, (str, os.PathLike)) or not str(value):
         raise error(f"{name} must be a file path (str or Path), got {_shown(value)}")
-    return Path(value)
+    return Path(value).expanduser()
 
 
 def robot(name: str, value: Any, error: type[Exception] = ParameterError) -> Any:

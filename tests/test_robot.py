@@ -161,6 +161,12 @@ def test_a_one_joint_arm_steps_every_solver_in_the_generic_lane():
         assert np.isfinite(q).all() and abs(q[0] - 0.3) > 1e-4, name  # it moved toward 0.5
 
 
+def test_a_urdf_path_may_start_at_the_home_directory(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    (tmp_path / "arm.urdf").write_text(chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1])]))
+    assert fp.load_robot("~/arm.urdf").source == str((tmp_path / "arm.urdf").resolve())
+
+
 def test_repr_reports_frame_choice(prismatic_robot):
     assert "frame='tool' (default)" in repr(prismatic_robot)
 
