@@ -105,6 +105,13 @@ def load_robot(spec: str | os.PathLike[str], frame: str | None = None) -> Robot:
         return Robot.from_urdf(spec, frame=frame)
     if not isinstance(spec, str):
         raise RobotNotFoundError(repr(spec), robot_names(), hint=_OTHER_SPECS)
+    if spec.lstrip().startswith("<") and "<robot" in spec:  # the file's text, not its name
+        raise RobotNotFoundError(
+            " ".join(spec.split())[:30] + "...",
+            robot_names(),
+            hint="that is URDF text, not a name or path: load it with "
+            "fp.Robot.from_urdf_string(text, frame=...)",
+        )
     if spec.startswith("perturbed:") or "[locked " in spec:
         hint = "a perturbed twin or an arm with locked joints cannot be rebuilt by name; give "
         raise RobotNotFoundError(spec, robot_names(), hint=hint + "its URDF file instead")

@@ -130,3 +130,10 @@ def test_every_command_resolves_robots_through_the_catalog(argv, capsys, tmp_pat
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert 'Robot "pandaa" not available' in err and "paper:exact" in err
+
+
+def test_urdf_text_given_as_a_spec_says_how_to_load_it():
+    xml = '<?xml version="1.0"?>\n<robot name="r">\n  <link name="base"/>\n</robot>\n'
+    with pytest.raises(fp.RobotNotFoundError, match=r"URDF text.*from_urdf_string") as info:
+        fp.load_robot(xml)
+    assert "\n" not in str(info.value)  # one line, not the document
