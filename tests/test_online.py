@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 import fpik_pin as fp
+from fpik_pin.perturb import perturbed_twin
 from fpik_pin.sensors import POSITION_ONLY_F
+from fpik_pin.solvers.fpi import ReferenceFPISolver
+from fpik_pin.solvers.secant import CompiledSecantSolver
 from tests.helpers import Q0, Sensor, scenario1_targets
 
 #: The same numbers as track's generic lane (it is built on the Tracker).
@@ -391,24 +394,70 @@ def test_max_lost_raises_once_the_sensor_stops_delivering(nominal, exact):
         fp.Tracker(nominal, max_lost=-1)
 
 
-@pytest.mark.parametrize("name", ["pinv", "broyden"])
-def test_a_lost_reading_costs_one_step_and_no_stale_secant(nominal, exact, name):
-    # Broyden under 30 % lost readings ends 1e-7 m off (2e-14 m without): the same spread
-    # as runs that lose none but get as few iterations per grid point (docs/real-arm.md).
-    # A lost reading's step is taken again from the same pair, so no secant spans it.
-    plant = fp.ModelPlant(exact)
-    targets = np.repeat(scenario1_targets(nominal, 20), 3, axis=0)
-    runs = []
-    for lose in ((), (5, 17, 18, 40)):
-        tracker = fp.Tracker(nominal, fp.make_solver(name), record=True)
-        tracker.reset(Q0, plant.measure(Q0))
-        for i, target in enumerate(targets):
-            if i in lose:
+#: Solvers that carry state from step to step, and the twins the registry does not list: the
+#: FPI's numpy reference and the secant's compiled twin in the generic lane.
+TWINS = {"fpi-reference": ReferenceFPISolver, "secant-compiled": CompiledSecantSolver}
+#: Counters of what the steps did: a rolled-back step is not counted.
+COUNTERS = ("overflows", "probes", "resets")
+#: Seeded pattern of lost readings: how many readings each step loses before one arrives.
+LOSS_SEED, LOSSES = 7, (0, 0, 0, 0, 1, 1, 2)
+
+
+def _ur5_twin():
+    ur5 = fp.load_robot("ur5")
+    twin, _ = perturbed_twin(ur5, np.random.default_rng(0))
+    q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])  # elbow up, away from singularities
+    qs = q0 + np.outer(np.linspace(0.0, 0.05, 20), np.ones(6))
+    return ur5, twin, q0, np.array([ur5.pose12(q) for q in qs])
+
+
+@pytest.mark.parametrize("arm", ["paper", "ur5"])
+@pytest.mark.parametrize("name", [*fp.SOLVERS, *TWINS])
+def test_a_lost_reading_costs_one_step_and_nothing_else(nominal, exact, arm, name):
+    # A lost step is rolled back (Solver.rollback): the accepted pairs and the solver's
+    # counters are bit for bit those of a run that never took it. Before, the FPI's next step
+    # paired a reading with itself (no counter-rotation: 0.018 rad apart on the paper arm)
+    # and the secant's filters and probe schedule aged a step (3.8e-4 rad).
+    if arm == "paper":
+        robot, real, q0, points = nominal, exact, Q0, scenario1_targets(nominal, 20)
+    else:
+        robot, real, q0, points = _ur5_twin()
+    plant = fp.ModelPlant(real)
+    targets = np.repeat(points, 3, axis=0)
+    losses = np.random.default_rng(LOSS_SEED).choice(LOSSES, size=len(targets))
+    assert np.count_nonzero(losses == 2) >= 3  # lost in a row, too
+    runs, counts = [], []
+    for lose in (np.zeros_like(losses), losses):
+        solver = TWINS[name]() if name in TWINS else fp.make_solver(name, plant=plant)
+        tracker = fp.Tracker(robot, solver, record=True)
+        tracker.reset(q0, plant.measure(q0))
+        for target, lost in zip(targets, lose, strict=True):
+            for _ in range(lost):
                 tracker.step(target)
-                tracker.observe(None)
-            tracker.observe(plant.measure(tracker.step(target)))
+                assert not tracker.observe(None)
+            assert tracker.observe(plant.measure(tracker.step(target)))
+        assert tracker.dropped == lose.sum()
         runs.append(tracker.history[0])
+        counts.append({key: getattr(solver, key) for key in COUNTERS if hasattr(solver, key)})
     np.testing.assert_array_equal(runs[0], runs[1])
+    assert counts[0] == counts[1]
+
+
+def test_a_lost_reading_after_the_solver_left_the_run_rolls_nothing_back(nominal, exact):
+    plant = fp.ModelPlant(exact)
+    solver = fp.FPISolver()
+    tracker = fp.Tracker(nominal, solver)
+    tracker.reset(Q0, plant.measure(Q0))
+    tracker.observe(plant.measure(tracker.step(nominal.pose12(Q0 + 0.01))))
+    tracker.step(nominal.pose12(Q0 + 0.02))
+    other = fp.Tracker(nominal, solver)
+    other.reset(Q0 + 0.1, plant.measure(Q0 + 0.1))  # the solver is this run's now
+    other.observe(plant.measure(other.step(nominal.pose12(Q0))))
+    state = solver.state
+    assert not tracker.observe(None)  # lost: the other run's state is left alone
+    np.testing.assert_array_equal(solver.state.q_prev, state.q_prev)
+    with pytest.raises(fp.ConfigurationError, match="reset for another run"):
+        tracker.step(nominal.pose12(Q0))
 
 
 class SlowSensor:

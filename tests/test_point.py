@@ -444,6 +444,33 @@ def test_wrap_measures_the_moved_q_through_the_sensor_rules(mode):
     assert res.measurements == plant.calls
 
 
+class LosesSome(Sensor):
+    """Returns None for the readings with the call numbers ``lost``."""
+
+    def __init__(self, robot, lost):
+        super().__init__(robot)
+        self.lost = lost
+
+    def measure(self, q):
+        x = super().measure(q)
+        return None if self.calls in self.lost else x
+
+
+@pytest.mark.parametrize("name", ["fpi", "secant", "broyden"])
+def test_a_lost_reading_costs_point_ik_one_iteration_and_nothing_else(panda, name):
+    # Its step is rolled back (Solver.rollback): the FPI's counter-rotation and the secant's
+    # filters and probes go on as if it had never been taken.
+    start = panda.middle_configuration()
+    target = panda.pose12(start + 0.3)
+    lost = (3, 7, 8)  # call 1 is the start's reading
+    kw = dict(tol_position=1e-15, tol_orientation=1e-15)
+    a = solve(panda, Sensor(panda), target, start, fp.make_solver(name), max_iter=12, **kw)
+    b = solve(panda, LosesSome(panda, lost), target, start, fp.make_solver(name),
+              max_iter=12 + len(lost), **kw)  # fmt: skip
+    assert a.status == b.status == "max_iter"
+    np.testing.assert_array_equal(a.q, b.q)
+
+
 def test_an_unknown_point_ik_limit_mode_lists_the_valid_ones(panda):
     with pytest.raises(ParameterError, match="ignore, clamp, wrap"):
         PointIK(panda, fp.ModelPlant(panda), joint_limits="soft")

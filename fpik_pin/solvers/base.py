@@ -24,6 +24,8 @@ import numpy as np
 from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.params import Param, Weights
+from fpik_pin.solvers.run_state import restore as restore_state
+from fpik_pin.solvers.run_state import save as save_state
 
 WeightSpec = float | Sequence[float] | np.ndarray | None
 
@@ -128,6 +130,10 @@ class Solver(abc.ABC):
     #: True for methods that use information the sensor boundary does not give (the oracle):
     #: they are built with the exact model (``exact``), which they may use in ``step``.
     uses_exact_model: ClassVar[bool] = False
+    #: The attributes that carry one step's outcome to the next (a learned model, filters,
+    #: the previous pair, counters of what the steps did): what :meth:`checkpoint` saves. A
+    #: solver whose step depends on nothing but its arguments has none.
+    run_state: ClassVar[tuple[str, ...]] = ()
 
     F = Weights(
         12,
@@ -215,6 +221,7 @@ class Solver(abc.ABC):
         self._ready = False
         #: A new object at every reset: who started a run can tell whether it is still theirs.
         self.run_token: object | None = None
+        self._checkpoint: tuple | None = None
 
     def reset(self, robot: Robot, q0: np.ndarray) -> None:
         """Prepares a run on ``robot`` from ``q0``: sizes W and clears the iteration state.
@@ -224,6 +231,7 @@ class Solver(abc.ABC):
                 is invalid (W: for this robot). ConfigurationError: A bad q0.
         """
         self._ready = False
+        self._checkpoint = None
         if not isinstance(robot, Robot):
             raise ParameterError(f"robot must be a fpik_pin Robot, got {type(robot).__name__}")
         q0 = robot.check_q(q0)
@@ -278,6 +286,31 @@ class Solver(abc.ABC):
         Raises:
             ParameterError: Called before :meth:`reset`.
         """
+
+    def checkpoint(self) -> None:
+        """Saves this run's state (the attributes :attr:`run_state` names) for :meth:`rollback`.
+
+        The online loop calls it before every step (a copy of the state: a few hundred floats
+        for the FPI and the secant, nothing for a stateless solver).
+        """
+        self._checkpoint = (self.run_token, save_state(self, self.run_state))
+
+    def rollback(self) -> None:
+        """This run's state as at the last :meth:`checkpoint`, as if no step since was taken.
+
+        A step whose reading was lost is rolled back, so it costs one step and nothing else:
+        the next step, from the same pair, is the one a run without it would take.
+
+        Raises:
+            ConfigurationError: No checkpoint of this run (none since the last reset).
+        """
+        saved = self._checkpoint
+        if saved is None or saved[0] is not self.run_token:
+            raise ConfigurationError(
+                f"{type(self).__name__}.rollback without a checkpoint of this run: call "
+                "checkpoint() after reset and before the steps to undo"
+            )
+        restore_state(self, saved[1])
 
     def compiled_step(self) -> CompiledStep | None:
         """This run's compiled kernel, or None when the solver has none (the generic lane).

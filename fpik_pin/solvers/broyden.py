@@ -41,6 +41,10 @@ class BroydenSolver(Solver):
     """
 
     name: ClassVar[str] = "broyden"
+    #: What :meth:`step` carries on (the compiled lane's ``_compiled_state`` is not read here).
+    run_state: ClassVar[tuple[str, ...]] = (
+        "_q_prev", "_f_prev", "_B_prev", "_D", "_B", "_error_prev", "resets",
+    )  # fmt: skip
 
     mu = Real(1e-6, "DLS damping of the step on the estimate B", unit="m²", ge=0)
     anchor = Choice("nominal", "what the estimate is anchored to", ANCHORS)

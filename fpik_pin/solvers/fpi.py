@@ -75,6 +75,9 @@ class FPISolver(Solver):
     """
 
     name: ClassVar[str] = "fpi"
+    #: The kernel's state array (the previous q and reading N is turned by, the largest norm
+    #: seen) and the overflow count.
+    run_state: ClassVar[tuple[str, ...]] = ("_st", "overflows")
 
     R_a = Real(
         PAPER_R_A,
@@ -203,6 +206,8 @@ class FPIState:
     f_prev: np.ndarray | None = None
     norm_seen: float = 0.0
 
+    run_state: ClassVar[tuple[str, ...]] = ("q_prev", "f_prev", "norm_seen")
+
 
 def reference_step(
     solver: FPISolver,
@@ -280,6 +285,7 @@ class ReferenceFPISolver(FPISolver):
     """
 
     name: ClassVar[str] = "fpi-reference"
+    run_state: ClassVar[tuple[str, ...]] = ("_ref_state", "overflows")
 
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         super()._reset_state(robot, q0)

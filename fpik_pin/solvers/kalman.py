@@ -22,6 +22,9 @@ class ErrorFilter:
     distance travelled); update with the measured error z = e + noise.
     """
 
+    #: What a step changes (:mod:`fpik_pin.solvers.run_state`).
+    run_state = ("theta", "P", "started")
+
     def __init__(self, n: int, prior: float, noise: float, drift: float):
         """prior: std of G's entries; noise: of a reading; drift: G's change per rad."""
         self.theta = np.zeros((3, n + 1))  # [:, 0] = e, [:, 1:] = G

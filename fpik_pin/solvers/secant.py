@@ -107,6 +107,12 @@ class SecantSolver(Solver):
     """
 
     name: ClassVar[str] = "secant"
+    #: What :meth:`step` carries on: the filters, the last pair, target and command, the
+    #: probe, the probe directions used (the compiled lane's ``_compiled_state`` is not read).
+    run_state: ClassVar[tuple[str, ...]] = (
+        "_filters", "_drawn", "_prev", "_target", "_iteration", "_commanded", "_probe",
+        "_last_probe_dir", "probes",
+    )  # fmt: skip
 
     noise_std = Real(0.0, "noise of the position readings σ_p", unit="m", ge=0)
     noise_std_rotation = Real(
@@ -392,9 +398,14 @@ class CompiledSecantSolver(SecantSolver):
     compiled lane, noisy model plants included, already runs the twin).
     """
 
+    #: The kernel's state up to the probe directions (drawn at reset, never changed; the
+    #: scratch after them is not carried) and the probe count.
+    run_state: ClassVar[tuple[str, ...]] = ("_carried", "probes")
+
     def _reset_state(self, robot: Robot, q0: np.ndarray) -> None:
         super()._reset_state(robot, q0)
         par, st = self._compiled_par, self._compiled_state
+        self._carried = st[: kernel.state_fields(robot.nq)["dirs"]]  # a view: restored in place
         self._workspace = kernel.workspace(robot.nq, par.size, st.size)
         self._diag = np.zeros(len(kernel.DIAG_KEYS))
 

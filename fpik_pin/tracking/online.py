@@ -305,6 +305,7 @@ class Tracker:
             )
         if not checked:
             target = self._checked_target(target)
+        self.solver.checkpoint()  # a lost reading rolls the step back (observe)
         result = self.solver.step(self.robot, self.q, self.measured, target)
         proposal = np.ascontiguousarray(result.q, dtype=float)
         if proposal.shape != self.q.shape:
@@ -338,7 +339,9 @@ class Tracker:
     def observe(self, measured: Any, at: np.ndarray | None = None) -> bool:
         """The reading taken after the last command: accepted, or lost (None or unusable).
 
-        A lost reading keeps the last accepted state, so the next step starts from it.
+        A lost reading keeps the last accepted state and rolls the solver's state back to
+        before the step (:meth:`~fpik_pin.solvers.base.Solver.rollback`): the next step is
+        the one a run that never took the lost step would take.
 
         Args:
             measured: The reading: a pose12, or a position (3 values [m]); None when lost.
@@ -391,6 +394,8 @@ class Tracker:
                 )
                 f = None
         if f is None:
+            if self.solver.run_token is self._run_token:  # else the run is over: step raises
+                self.solver.rollback()
             self.last_drop = why
             self.dropped += 1
             self.lost_in_a_row += 1

@@ -236,6 +236,7 @@ def generic_start(run: Run, rules: StartRules, deadline: float | None) -> SolveR
             elif it - since >= patience:
                 status = STALLED
                 break
+        solver.checkpoint()  # a lost reading rolls the step back, as in the online loop
         q_new, code, _ = commanded(solver.step(robot, q, f, target).q, q, run)
         it += 1
         if code != OK:
@@ -250,6 +251,8 @@ def generic_start(run: Run, rules: StartRules, deadline: float | None) -> SolveR
             check_position_task(solver.F, solver.name)  # raises
         if f_new is not None:
             q, f = q_new, f_new
+        else:
+            solver.rollback()
         if deadline is not None and it % CLOCK_EVERY == 0 and time.perf_counter() > deadline:
             status = OUT_OF_TIME
             break
