@@ -243,7 +243,7 @@ class SecantSolver(Solver):
             q_old, f_old = self._prev
             dq = q - q_old
             if not np.any(dq) and np.array_equal(measured, f_old):
-                return 0.0  # a dropped reading: the driver hands back the same q and pose
+                return 0.0  # the same pair again (a lost step not rolled back; an arm at rest)
             lin.predict(dq)
             ang.predict(dq)
         R_m, R_n = measured[:9].reshape(3, 3), x_nom[:9].reshape(3, 3)
