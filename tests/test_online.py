@@ -427,20 +427,23 @@ def test_a_lost_reading_costs_one_step_and_nothing_else(nominal, exact, arm, nam
     losses = np.random.default_rng(LOSS_SEED).choice(LOSSES, size=len(targets))
     assert np.count_nonzero(losses == 2) >= 3  # lost in a row, too
     runs, counts = [], []
-    for lose in (np.zeros_like(losses), losses):
+    # Lost as a None reading, or never read at all: the next step supersedes the command.
+    for lose, told in ((np.zeros_like(losses), True), (losses, True), (losses, False)):
         solver = TWINS[name]() if name in TWINS else fp.make_solver(name, plant=plant)
         tracker = fp.Tracker(robot, solver, record=True)
         tracker.reset(q0, plant.measure(q0))
         for target, lost in zip(targets, lose, strict=True):
             for _ in range(lost):
                 tracker.step(target)
-                assert not tracker.observe(None)
+                if told:
+                    assert not tracker.observe(None)
             assert tracker.observe(plant.measure(tracker.step(target)))
-        assert tracker.dropped == lose.sum()
+        assert tracker.dropped == (lose.sum() if told else 0)
         runs.append(tracker.history[0])
         counts.append({key: getattr(solver, key) for key in COUNTERS if hasattr(solver, key)})
-    np.testing.assert_array_equal(runs[0], runs[1])
-    assert counts[0] == counts[1]
+    for run, count in zip(runs[1:], counts[1:], strict=True):
+        np.testing.assert_array_equal(runs[0], run)
+        assert counts[0] == count
 
 
 def test_a_lost_reading_after_the_solver_left_the_run_rolls_nothing_back(nominal, exact):

@@ -280,6 +280,9 @@ class Tracker:
                 solver's F weights no rotation entry.
             checked: The target was validated already (the driver checks a trajectory once).
 
+        A command whose reading never came (no :meth:`observe` since) is superseded: the
+        solver's state is rolled back as for a lost reading.
+
         Returns:
             The command q [rad or m] (a copy), within the limits when clamping, and within
             ``max_step`` of the last command when given.
@@ -305,6 +308,8 @@ class Tracker:
             )
         if not checked:
             target = self._checked_target(target)
+        if self._pending is not None:  # the last command's reading never came: superseded
+            self.solver.rollback()
         self.solver.checkpoint()  # a lost reading rolls the step back (observe)
         result = self.solver.step(self.robot, self.q, self.measured, target)
         proposal = np.ascontiguousarray(result.q, dtype=float)
