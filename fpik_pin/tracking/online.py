@@ -293,8 +293,9 @@ class Tracker:
             ParameterError: A target that is not a pose12, or a position-only target for a
                 solver whose F weights the rotation.
             StepRejectedError: The proposal is non-finite or diverged (beyond ±DIVERGED_Q; a
-                continuous joint's angle less whole turns, so it may wind on); the state is
-                unchanged.
+                continuous joint's angle less whole turns, so it may wind on); the
+                Tracker's q and reading are unchanged, the solver's state keeps the step
+                (as the compiled lane's, where a rejected step ends the run).
         """
         from fpik_pin.tracking.run import stop_status
 
