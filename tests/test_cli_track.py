@@ -353,6 +353,7 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
         ([*base, *traj, "--max-command-step", "0.1,0.1"], "--max-command-step must be"),
         ([*base, *traj, "--max-lost", "-1"], "--max-lost"),
         ([*base, *traj, "--max-position-error", "0"], "--max-position-error"),
+        ([*base, *traj, "--max-orientation-error", "4"], "--max-orientation-error must be"),
     ]
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)

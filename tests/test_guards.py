@@ -138,7 +138,8 @@ def test_an_orientation_bound_needs_readings_with_a_rotation(nominal, exact):
 @pytest.mark.parametrize(
     ("name", "value"),
     [("max_position_error", -1.0), ("max_position_error", np.nan),
-     ("max_orientation_error", "0.1"), ("max_lost", -1), ("repeated", "skip"),
+     ("max_orientation_error", "0.1"), ("max_orientation_error", np.pi),
+     ("max_lost", -1), ("repeated", "skip"),
      ("max_step", [0.1, 0.1])],
 )  # fmt: skip
 def test_guards_are_checked_once_for_the_tracker_track_and_a_set_attribute(nominal, name, value):

@@ -74,7 +74,7 @@ def add_guard_options(p: argparse.ArgumentParser) -> None:
         dest="guard_max_orientation_error",
         type=positive_float,
         metavar="RAD",
-        help="stop the run when a reading's orientation error passes RAD [rad]",
+        help="stop the run when a reading's orientation error passes RAD [rad] (< pi)",
     )
 
 

@@ -365,7 +365,7 @@ def track(
             tool's move that a reading's position may jump; farther, it is lost.
         max_position_error: None (default), or a bound [m] on the tracking error of every
             accepted reading against its iteration's target; beyond it the run stops.
-        max_orientation_error: The same [rad], on the rotation's angle.
+        max_orientation_error: The same [rad], on the rotation's angle (< π).
 
             These are the :class:`~fpik_pin.tracking.online.Tracker`'s guards, each off by
             default (their rules in full: :func:`fpik_pin.tracking.guards.check_guards`), for

@@ -12,6 +12,7 @@ paper's runs and every earlier result are unchanged.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -82,9 +83,9 @@ def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
     return bound.copy()
 
 
-def _bound(name: str, value: Any) -> float | None:
-    """None, or a finite number > 0."""
-    return None if value is None else checks.real(name, value, above=0)
+def _bound(name: str, value: Any, below: float | None = None) -> float | None:
+    """None, or a finite number > 0 (and < below, when given)."""
+    return None if value is None else checks.real(name, value, above=0, below=below)
 
 
 def check_guards(
@@ -133,8 +134,9 @@ def check_guards(
             Set it above the run's largest legitimate error: the start's (q0's pose against
             the first target) and the lag behind a moving target, plus the sensor's noise.
         max_orientation_error: The same bound on the geodesic angle [rad] between the reading's
-            rotation and the target's; needs readings with a rotation (a position-only
-            sensor's have none: it is then refused).
+            rotation and the target's, below π (the angle is at most π: a bound of π or more
+            could never fire); needs readings with a rotation (a position-only sensor's have
+            none: it is then refused).
 
     Raises:
         ParameterError: A value outside the rules above, naming it.
@@ -145,7 +147,7 @@ def check_guards(
         checks.choice("repeated", repeated, REPEATED),
         _bound("max_innovation", max_innovation),
         _bound("max_position_error", max_position_error),
-        _bound("max_orientation_error", max_orientation_error),
+        _bound("max_orientation_error", max_orientation_error, below=math.pi),
     )
 
 

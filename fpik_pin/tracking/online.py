@@ -88,7 +88,7 @@ class Tracker:
         max_position_error: None (default), or a bound [m] on the tracking error (an accepted
             reading's position against its command's target): :meth:`observe` raises a
             :class:`~fpik_pin.exceptions.TrackingError` beyond it.
-        max_orientation_error: The same [rad], on the angle between the rotations.
+        max_orientation_error: The same [rad], on the angle between the rotations (< π).
 
             These are the guards, each off by default: the paper's runs and earlier results
             stay as they were, and the error bounds have no default that fits every task (a
