@@ -15,6 +15,8 @@ from tests.helpers import Sensor as CountingPlant
 PINV_TRACKING_TOL = 1e-4  # [m], the issue's bound
 BROYDEN_TRACKING_TOL = 1e-6  # [m]
 FPI_BOUND = 2.0  # [m] the FPI's error must stay below its initial error (~1.6 m) bound
+#: Two lanes' solutions at a singular solution: the null direction is free [rad].
+SINGULAR_LANE_TOL = 1e-4
 
 
 def all_solvers(plant, gain_scale=1.0):
@@ -176,6 +178,28 @@ def test_dls_error_damping_converges_near_a_singular_solution():
         solver = fp.DampedLeastSquaresSolver(error_damping=True)
         res = fp.solve(ur5, plant, ur5.pose12(q), start, solver, **kw)
         assert res.converged and res.iterations <= 10
+
+
+@pytest.mark.parametrize(
+    "q",
+    [[0.3, -1.0, 1.2, -0.8, 0.0, 0.4], [0.3, -1.0, 0.0, -0.8, 0.5, 0.4]],
+    ids=["wrist-straight", "elbow-straight"],
+)
+def test_dls_error_damping_twin_steps_at_an_exactly_singular_solution(q):
+    # μ = |ê|² falls below rounding at a singular solution: the twin's Cholesky of H Hᵀ + μ I
+    # failed and its step was NaN where the reference's SVD converged.
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    q = np.array(q)
+    start = q + 1e-6 * np.linspace(1.0, -1.0, 6)
+    kw = dict(max_iter=50, tol_position=1e-14, tol_orientation=1e-14, joint_limits="ignore")
+    runs = [
+        fp.solve(ur5, plant, ur5.pose12(q), start, fp.DampedLeastSquaresSolver(error_damping=True),
+                 **kw)
+        for plant in (fp.ModelPlant(ur5), CountingPlant(ur5))  # the compiled twin, the reference
+    ]  # fmt: skip
+    for res in runs:
+        assert res.converged, res.status
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=SINGULAR_LANE_TOL)
 
 
 def test_svd_drops_small_singular_values(nominal, exact):

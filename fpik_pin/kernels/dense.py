@@ -149,10 +149,11 @@ def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
 
 
 @inline
-def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z):
-    """The solve z = Σ_kept v_j (u_jᵀ y) / σ_j from :func:`jacobi_svd`'s factors; returns the rank.
+def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z, damping):
+    """The solve z = Σ_kept v_j σ_j (u_jᵀ y) / (σ_j² + damping) from :func:`jacobi_svd`'s factors.
 
-    Kept: σ > keep_rel · σ_max (the pseudoinverse's rule) and σ ≥ keep_abs (truncation).
+    Returns the rank kept: σ > keep_rel · σ_max (the pseudoinverse's rule) and σ ≥ keep_abs
+    (truncation). damping 0: the pseudoinverse's 1 / σ_j.
     """
     smax = 0.0
     for j in range(6):
@@ -168,7 +169,7 @@ def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z):
         c = 0.0
         for r in range(6):
             c += w[b, o_X + 6 * r + j] * w[b, o_y + r]
-        c = c / (sj * sj)
+        c = c / (sj * sj + damping)
         for i in range(6):
             w[b, o_z + i] += c * w[b, o_V + 6 * i + j]
     return rank
@@ -248,6 +249,27 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
         transpose_product(w, b, o_Q, 6, n, o_z, o_x)
         return 6, lo, True
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
-    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z)
+    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z, 0.0)
     transpose_product(w, b, o_Q, 6, n, o_z, o_x)
     return rank, smallest(w, b, o_sg), False
+
+
+@inline
+def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
+    """The solve x = Hᵀ (H Hᵀ + damping I)⁻¹ y from the SVD of H, singular values cut.
+
+    For a damping that may be as small as rounding, where H Hᵀ + damping I has no Cholesky
+    factor at a singular H: Σ v σ (uᵀ y) / (σ² + damping) over σ > keep_rel · σ_max. Scratch
+    at o_s: as :func:`min_norm`'s.
+    """
+    o_Q = o_s
+    o_L = o_Q + 6 * n
+    o_Li = o_L + 36
+    o_X = o_Li + 36
+    o_V = o_X + 36
+    o_sg = o_V + 36
+    o_z = o_sg + 6
+    lq(w, b, o_H, n, o_L, o_Q)
+    jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
+    svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping)
+    transpose_product(w, b, o_Q, 6, n, o_z, o_x)

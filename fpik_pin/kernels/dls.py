@@ -5,8 +5,9 @@
 the smallest singular value only when it may be under the threshold ε: when H Hᵀ − ε² I has
 no Cholesky factor, and then the LQ's bound on σ_min is under ε (then the Jacobi SVD of the
 6×6 L gives it). The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
-summed in index order. ``par``: head [gain, mu, adaptive, sigma_threshold, mu_max,
-error_damping]; ``st``: scratch only. Diagnostic: μ.
+summed in index order; where |ê|² is the smaller, the step is solved from the SVD of L, its
+singular values below rounding cut, as the reference does. ``par``: head [gain, mu,
+adaptive, sigma_threshold, mu_max, error_damping]; ``st``: scratch only. Diagnostic: μ.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
 from fpik_pin.kernels.dense import (
     cholesky_factor,
     cholesky_solve,
+    damped_norm,
     jacobi_svd,
     lq,
     singular_bounds,
@@ -25,6 +27,9 @@ from fpik_pin.kernels.dense import (
 from fpik_pin.kernels.task import PAR_SF, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
+#: The error-bounded damping's solve keeps the singular values of Ĵ (12 × n) above
+#: RCOND · max(12, n) · σ_max (numpy's pinv cut; the reference's too).
+RCOND = 1e-15
 
 
 def state_size(n: int) -> int:
@@ -68,6 +73,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                 smin = smallest(w, b, o_sg)
                 if smin < eps:
                     mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+    bounded = False  # the error bound set μ
     if w[b, o_p + 5] != 0.0:
         o_sf = o_p + PAR_SF
         ee = 0.0
@@ -76,16 +82,22 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             ee += e * e
         if 0.0 < ee < mu:
             mu = ee
-    for r in range(6):
-        w[b, o_G + 7 * r] += mu
-    if not cholesky_solve(w, b, o_G, 6, o_y, o_z):
-        for j in range(6):
-            w[b, o_z + j] = math.nan
-    for x in range(n):
-        s = 0.0
+            bounded = True
+    if bounded:
+        # μ may be at rounding's level, where H Hᵀ + μ I of a singular H has no Cholesky
+        # factor (the step was NaN where the reference's SVD converged): the SVD, cut.
+        damped_norm(w, b, o_H, o_y, n, RCOND * max(12, n), mu, o_x, o_s)
+    else:
         for r in range(6):
-            s += w[b, o_H + r * n + x] * w[b, o_z + r]
-        w[b, o_x + x] = s
+            w[b, o_G + 7 * r] += mu
+        if not cholesky_solve(w, b, o_G, 6, o_y, o_z):
+            for j in range(6):
+                w[b, o_z + j] = math.nan
+        for x in range(n):
+            s = 0.0
+            for r in range(6):
+                s += w[b, o_H + r * n + x] * w[b, o_z + r]
+            w[b, o_x + x] = s
     gain = w[b, o_p]
     for j in range(n):
         w[b, o_qn + j] = w[b, o_q + j] + gain * (w[b, o_sw + j] * w[b, o_x + j])

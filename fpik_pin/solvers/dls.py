@@ -67,7 +67,7 @@ class DampedLeastSquaresSolver(Solver):
                 # singular: the same step from Ĵ's SVD, Σ v σ/(σ² + μ) uᵀê, over the singular
                 # values above rounding (numpy's pinv cut; the task has 6 at most).
                 U, sigma, Vt = np.linalg.svd(Jh, full_matrices=False)
-                keep = sigma > 1e-15 * max(Jh.shape) * sigma[0]
+                keep = sigma > kernel.RCOND * max(Jh.shape) * sigma[0]
                 gains = sigma[keep] / (sigma[keep] ** 2 + ee)
                 return sw * (Vt[keep].T @ (gains * (U[:, keep].T @ e))), ee
         A = Jh.T @ Jh + mu * np.eye(Jh.shape[1])
