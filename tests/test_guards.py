@@ -179,6 +179,20 @@ def test_track_takes_the_guards_in_the_generic_lane(nominal, exact):
     assert len(stopped.q) == 0 and not np.isnan(stopped.q).any()
 
 
+def test_a_guarded_result_records_its_guards_and_reads_them_back(nominal, exact, tmp_path):
+    targets = scenario1_targets(nominal, 3)
+    schedule = fp.Schedule(first=2, first_points=0, rest=2)
+    step = np.linspace(0.01, 0.08, nominal.nq)
+    guarded = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(),
+                       schedule, max_step=step, repeated="drop", max_position_error=100.0)  # fmt: skip
+    guarded.save(tmp_path / "r.npz")
+    meta = fp.TrackResult.load(tmp_path / "r.npz").meta
+    assert meta["guards"] == {"max_step": step.tolist(), "repeated": "drop",
+                              "max_position_error": 100.0}  # fmt: skip
+    plain = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.PseudoinverseSolver(), schedule)
+    assert "guards" not in plain.meta  # the default: results as before
+
+
 class _Stalling(Sensor):
     """Stops delivering after 10 readings; before that, hands out each frame twice."""
 

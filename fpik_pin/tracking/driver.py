@@ -286,7 +286,8 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         plant=plant_params,
         schedule=schedule.to_dict() if isinstance(schedule, Schedule) else {},
         wall_time=wall,
-        meta={"versions": package_versions(), "joint_limits": run.joint_limits},
+        meta={"versions": package_versions(), "joint_limits": run.joint_limits,
+              **({} if run.guards.off else {"guards": run.guards.settings()})},  # fmt: skip
         true_position_error=true_pe,
         true_orientation_error=true_oe,
         iteration_q=out.iteration_q,

@@ -55,6 +55,14 @@ class Guards(NamedTuple):
         """The guards as :class:`~fpik_pin.tracking.online.Tracker`'s keyword arguments."""
         return self._asdict()
 
+    def settings(self) -> dict[str, Any]:
+        """The guards set (not at their defaults), JSON-ready: a result's record of them."""
+        return {
+            name: value.tolist() if isinstance(value, np.ndarray) else value
+            for name, value, default in zip(self._fields, self, OFF, strict=True)
+            if (value is not None if default is None else value != default)
+        }
+
 
 #: No guard: the defaults of the Tracker and of ``track``.
 OFF = Guards()
