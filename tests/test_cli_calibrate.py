@@ -14,6 +14,8 @@ from .test_calibration import _fake_result
 
 #: A simulated noise-free calibration matches its twin to this [m].
 TWIN_TOL = 1e-10
+#: Sensor noise of the data files made here [m] and [rad].
+NOISE = 1e-4
 SHORT = ["--resolution", "0.05", "--iters-first", "20", "--first-points", "2", "--iters", "5"]
 
 
@@ -140,6 +142,28 @@ def test_exit_1_when_the_tolerance_is_not_met(tmp_path, capsys):
     assert code == 1
     failures = json.loads(stdout)["failures"]
     assert any("hold-out" in f for f in failures)
+
+
+def test_one_outlier_is_named_and_does_not_fail_the_fit(tmp_path, capsys):
+    # The fit's residual judged with the flagged outlier in it: one sample 1 cm off among 200
+    # failed a fit that explains the others to 2.2 noise stds (7.2, with it: exit 1, "the
+    # model does not explain the data").
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    twin, _ = perturbed_twin(ur5, np.random.default_rng(1))
+    q = fp.calibration.excitation_poses(ur5, 200, rng=np.random.default_rng(0))
+    plant = fp.ModelPlant(twin, NOISE, NOISE, np.random.default_rng(2))
+    X = np.array([plant.measure(qk) for qk in q])
+    X[7, 9] += 100 * NOISE
+    path = tmp_path / "pairs.npz"
+    np.savez(path, q=q, measured=X)
+    code, stdout, err = run_cli(
+        ["calibrate", "--robot", "ur5", "--data", path, "--sigma-position", NOISE,
+         "--sigma-rotation", NOISE, "--json"],
+        capsys,
+    )  # fmt: skip
+    summary = json.loads(stdout)
+    assert code == 0, summary["failures"]
+    assert "1 sample(s) flagged as outliers" in summary["warnings"]
 
 
 def test_exit_1_when_the_data_cannot_identify_the_model(tmp_path, capsys):

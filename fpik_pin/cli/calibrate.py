@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -57,7 +58,8 @@ compared with that arm at {TWIN_TEST_POSES} random q.
 
 exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
 determine the tool position at random poses only to worse than --tolerance (1 std), or the
-fit's residual, the hold-out (or, simulated, the twin) position RMS exceeds --tolerance
+fit's residual (samples flagged as outliers left out), the hold-out (or, simulated, the
+twin) position RMS exceeds --tolerance
 (outputs are written); 2 bad input, including data that need corrections beyond
 --max-correction (data of another arm, frame, units or joint order).
 
@@ -175,8 +177,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--tolerance",
         type=positive_float,
         metavar="M",
-        help=f"predicted, fit residual, hold-out (simulated: twin) position RMS [m] above "
-        f"which it fails "
+        help=f"predicted, fit residual (without outliers), hold-out (simulated: twin) "
+        f"position RMS [m] above which it fails "
         f"(default {TOLERANCE_SIGMAS:g} x the position noise std)",
     )
     g = p.add_argument_group("outputs")
@@ -305,11 +307,14 @@ def run(args: argparse.Namespace) -> int:
             f"the data determine the tool position only to {result.predicted_error:.3g} m "
             f"(1 std, RMS at random poses) > tolerance {tolerance:.3g} m"
         )
-    fit_rms = result.after.summary()["position_rms"]
+    # Without the samples flagged as outliers: one bad sample is named in the warnings and
+    # would otherwise fail a fit that explains every other sample.
+    kept = result.after.position[~np.asarray(result.outliers, dtype=bool)]
+    fit_rms = float(np.sqrt(np.mean(kept**2))) if kept.size else math.nan
     if fit_rms > tolerance:
         failures.append(
-            f"the fit leaves position residuals of {fit_rms:.3g} m RMS > tolerance "
-            f"{tolerance:.3g} m (the model does not explain the data)"
+            f"the fit leaves position residuals of {fit_rms:.3g} m RMS (outliers left out) > "
+            f"tolerance {tolerance:.3g} m (the model does not explain the data)"
         )
     if result.holdout_after is not None:
         rms = result.holdout_after.summary()["position_rms"]
