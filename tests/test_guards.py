@@ -125,6 +125,11 @@ def test_an_orientation_bound_needs_readings_with_a_rotation(nominal, exact):
     positions.reset(Q0, target)  # full readings, a position-only task: judged on pose12 targets
     with pytest.raises(fp.ParameterError, match="no rotation for max_orientation_error"):
         positions.step(target[9:])
+    positions.max_orientation_error = None
+    positions.reset(Q0, target[9:])
+    with pytest.raises(fp.ParameterError, match="this run's are positions only"):
+        positions.max_orientation_error = 0.1  # set mid-run, it was never judged
+    assert positions.guards.max_orientation_error is None
 
     class Marker(Sensor):  # one marker: positions only
         def measure(self, q):

@@ -160,9 +160,13 @@ def check_guards(
 
 
 class GuardAttribute:
-    """A guard as an attribute of its holder (a Tracker, with ``robot`` and ``_guards``).
+    """A guard as an attribute of its holder (a Tracker: ``robot``, ``_guards``, ``position_only``).
 
     Read from the holder's :class:`Guards`; checked when set, which replaces them whole.
+
+    Raises:
+        ParameterError: A value :func:`check_guards` refuses, or an orientation bound for a
+            run whose readings are positions only (it would never be judged).
     """
 
     def __set_name__(self, owner: type, name: str) -> None:
@@ -173,7 +177,13 @@ class GuardAttribute:
 
     def __set__(self, holder: Any, value: Any) -> None:
         options = {**holder._guards.options(), self.name: value}
-        holder._guards = check_guards(holder.robot, **options)
+        guards = check_guards(holder.robot, **options)
+        if guards.max_orientation_error is not None and getattr(holder, "position_only", False):
+            raise ParameterError(
+                "max_orientation_error needs readings with a rotation, but this run's are "
+                "positions only (3 values): leave it None and bound max_position_error [m]"
+            )
+        holder._guards = guards
 
 
 def check_orientation_judged(guards: Guards) -> None:
