@@ -156,7 +156,7 @@ def test_one_outlier_is_named_and_does_not_fail_the_fit(tmp_path, capsys):
     X[7, 9] += 100 * NOISE
     path = tmp_path / "pairs.npz"
     np.savez(path, q=q, measured=X)
-    code, stdout, err = run_cli(
+    code, stdout, _ = run_cli(
         ["calibrate", "--robot", "ur5", "--data", path, "--sigma-position", NOISE,
          "--sigma-rotation", NOISE, "--json"],
         capsys,

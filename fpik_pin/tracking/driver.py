@@ -266,6 +266,9 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
     ofe = frobenius_orientation_error(T, out.M)
     if out.position_only:  # the readings had no rotation: there is no orientation error to tell
         oe, ofe, true_oe = np.full_like(oe, np.nan), np.full_like(ofe, np.nan), true_oe * np.nan
+    meta = {"versions": package_versions(), "joint_limits": run.joint_limits}
+    if not run.guards.off:  # what the guards set changed of the run
+        meta["guards"] = run.guards.settings()
     result = TrackResult(
         s=run.s[:done].copy(),
         targets=T,
@@ -286,8 +289,7 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         plant=plant_params,
         schedule=schedule.to_dict() if isinstance(schedule, Schedule) else {},
         wall_time=wall,
-        meta={"versions": package_versions(), "joint_limits": run.joint_limits,
-              **({} if run.guards.off else {"guards": run.guards.settings()})},  # fmt: skip
+        meta=meta,
         true_position_error=true_pe,
         true_orientation_error=true_oe,
         iteration_q=out.iteration_q,
