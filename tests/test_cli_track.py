@@ -360,6 +360,16 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
     assert not (tmp_path / "o").exists()  # nothing written for bad input
 
 
+def test_a_bad_guard_is_refused_before_the_sensor_is_connected(tmp_path, capsys):
+    plugin = tmp_path / "arm.py"
+    plugin.write_text(
+        "class Arm:\n    def __init__(self):\n        raise ConnectionError('connected')\n"
+    )
+    argv = ["track", "--robot", "ur5", "--plant", f"{plugin}:Arm", "--trajectory",
+            "line:0,0.05,0", "--out", tmp_path / "o", "--max-command-step", "0.1,0.1"]  # fmt: skip
+    assert_bad_input(argv, capsys, "--max-command-step must be")
+
+
 def test_an_error_bound_stops_the_run_and_names_the_likely_cause(tmp_path, capsys):
     # The twin's home pose is 11 cm off the path's start and its first reading 1 cm: a 1 mm
     # bound stops the run there; one above the start's error lets it through.

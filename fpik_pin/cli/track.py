@@ -296,8 +296,8 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
 
     models = load_models(args)
     nominal = models.nominal
+    guards = guard_options(args, nominal)  # checked before the sensor is connected
     plant = sensor_plant(args, models)
-    guards = guard_options(args, nominal)  # checked before anything runs
     if nominal.nq < FULL_POSE_JOINTS and getattr(args, "solver_F", None) is None:
         args.solver_F = list(POSITION_ONLY_F)
         info(
