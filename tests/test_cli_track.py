@@ -350,7 +350,7 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
         ([*base, *traj, "--perturb-seed", "1", "--length-pct", "150"], "length_pct"),
         (["track", "--robot", "panda", *traj], "--out"),
         (["track", "--robot", "panda", "--out", bad_csv, *traj], "not a directory"),
-        ([*base, *traj, "--max-command-step", "0.1,0.1"], "--max-command-step must be"),
+        ([*base, *traj, "--max-command-step", "0.1,0.1"], "--max-command-step must be a number"),
         ([*base, *traj, "--max-lost", "-1"], "--max-lost"),
         ([*base, *traj, "--max-position-error", "0"], "--max-position-error"),
         ([*base, *traj, "--max-orientation-error", "4"], "--max-orientation-error must be"),

@@ -94,7 +94,8 @@ def guard_options(args: argparse.Namespace, robot: Robot) -> dict[str, Any]:
         text = str(exc)
         for name, flag in FLAGS.items():
             if text.startswith(name):
-                text = flag + text[len(name) :]
+                # A flag left out is the library's None: not a value to offer on the CLI.
+                text = flag + text[len(name) :].replace(" must be None, ", " must be ", 1)
         raise ParameterError(text) from None
     return guards
 
