@@ -89,6 +89,12 @@ def test_a_perturbed_twin_is_accepted_and_its_change_recorded(arm, data, tmp_pat
     del d["model_change"]  # a result saved before the change was recorded
     (tmp_path / "old.json").write_text(json.dumps(d))
     assert CalibrationResult.load(tmp_path / "old.json").change is None
+    for bad in ({"position_rms": 1.0, "reach": 1.0, "orientation_rms": "a"},
+                {"position_rms": -1.0, "reach": 1.0}, {"position_rms": 1.0}):  # fmt: skip
+        d["model_change"] = bad
+        (tmp_path / "bad.json").write_text(json.dumps(d))
+        with pytest.raises(fp.ResultFileError, match="model_change must hold position_rms"):
+            CalibrationResult.load(tmp_path / "bad.json")
 
 
 def test_positions_in_millimetres_are_refused_even_with_a_base_registration(arm, data):

@@ -435,10 +435,19 @@ def _model_change(value: Any) -> dict[str, float]:
     """A loaded ``model_change``: {} (not recorded) or its three numbers."""
     if value == {}:
         return {}
-    if not isinstance(value, dict) or not all(
-        is_json(value.get(k), (int, float)) for k in ("position_rms", "reach")
+
+    def size(v: Any) -> bool:  # a finite number >= 0
+        return is_json(v, (int, float)) and math.isfinite(v) and v >= 0
+
+    if not (
+        isinstance(value, dict)
+        and all(size(value.get(k)) for k in ("position_rms", "reach"))
+        and (value.get("orientation_rms") is None or size(value["orientation_rms"]))
     ):
-        raise TypeError(f"model_change must hold position_rms and reach, got {str(value)[:60]}")
+        raise TypeError(
+            "model_change must hold position_rms and reach [m], numbers >= 0, and "
+            f"orientation_rms [rad], a number >= 0 or null; got {str(value)[:60]}"
+        )
     return {
         "position_rms": float(value["position_rms"]),
         "orientation_rms": number(value.get("orientation_rms")),
