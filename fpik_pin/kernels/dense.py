@@ -228,6 +228,14 @@ def cholesky_solve(w, b, o_A, m, o_r, o_x):
 
 
 @inline
+def _svd_scratch(o_s, n):
+    """The offsets of :func:`min_norm`'s scratch at o_s: Q (6n), L, L⁻¹, U, V (36 each), σ, z."""
+    o_L = o_s + 6 * n
+    o_sg = o_L + 4 * 36
+    return o_s, o_L, o_L + 36, o_L + 72, o_L + 108, o_sg, o_sg + 6
+
+
+@inline
 def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
     """The solve x = pinv(H) y, singular values cut by :func:`svd_solve`'s rule: (rank, σ_min, fast).
 
@@ -235,13 +243,7 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
     else the Jacobi SVD of L. σ_min is exact on the SVD path and a lower bound on the fast
     path. Scratch at o_s: 6n + 4·36 + 12.
     """
-    o_Q = o_s
-    o_L = o_Q + 6 * n
-    o_Li = o_L + 36
-    o_X = o_Li + 36
-    o_V = o_X + 36
-    o_sg = o_V + 36
-    o_z = o_sg + 6
+    o_Q, o_L, o_Li, o_X, o_V, o_sg, o_z = _svd_scratch(o_s, n)
     lq(w, b, o_H, n, o_L, o_Q)
     lo, hi = singular_bounds(w, b, o_L, o_Li)
     if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
@@ -262,13 +264,7 @@ def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
     factor at a singular H: Σ v σ (uᵀ y) / (σ² + damping) over σ > keep_rel · σ_max. Scratch
     at o_s: as :func:`min_norm`'s.
     """
-    o_Q = o_s
-    o_L = o_Q + 6 * n
-    o_Li = o_L + 36
-    o_X = o_Li + 36
-    o_V = o_X + 36
-    o_sg = o_V + 36
-    o_z = o_sg + 6
+    o_Q, o_L, _, o_X, o_V, o_sg, o_z = _svd_scratch(o_s, n)
     lq(w, b, o_H, n, o_L, o_Q)
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
     svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping)
