@@ -310,6 +310,8 @@ def perturb_urdf_string(
             f"tool_mm {params['tool_mm']:g}: no fixed joint carries frame {nominal.frame!r} of "
             f"{source}, so it has no tool offset to shift; give tool_mm 0 or another frame"
         )
+    if not has_tool:  # the magnitude used: the report and the file say no tool moved
+        params["tool_mm"] = 0.0
     report = PerturbReport(source=source, frame=nominal.frame, params=params)
     max_tilt = math.radians(params["axis_deg"])
     for name in nominal.joint_names:  # base to tip, the order of Pinocchio's chain model

@@ -215,6 +215,8 @@ def test_a_tool_shift_is_refused_for_a_frame_no_fixed_joint_carries(panda):
     so100 = fp.load_robot("so100")  # its gripper frame is the last joint's own link
     twin, report = perturbed_twin(so100, np.random.default_rng(0))
     assert report.tool is None and twin.joint_names == so100.joint_names
+    assert report.params["tool_mm"] == 0.0  # the magnitude used, not the default's 10 mm
+    assert "tool shift <= 0 mm" in report.format()
     assert perturbed_twin(so100, np.random.default_rng(0), tool_mm=0.0)[1].tool is None
     with pytest.raises(ParameterError, match="no fixed joint carries frame 'gripper'") as e:
         perturbed_twin(so100, np.random.default_rng(0), tool_mm=5.0)
