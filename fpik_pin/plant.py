@@ -145,16 +145,18 @@ class ModelPlant:
     def kinematics_buffers(self) -> KinematicsBuffers | None:
         """The compiled lane's way past :meth:`measure`, when it measures the same.
 
-        For a ModelPlant (not a subclass overriding :meth:`measure`) of a robot without
-        continuous joints: fresh :class:`~fpik_pin.robot.KinematicsBuffers` of the plant's
-        robot (their own Pinocchio data, never shared with the nominal robot or with another
-        run). After their ``forward(q)``, the parent joint's placement composed with the
-        frame's offset is the pose :meth:`measure` returns, to rounding, before its noise: a
+        For a ModelPlant (not a subclass overriding :meth:`measure`): fresh
+        :class:`~fpik_pin.robot.KinematicsBuffers` of the plant's robot (their own Pinocchio
+        data and configuration, never shared with the nominal robot or with another run).
+        After their ``forward`` of Pinocchio's configuration of q (q itself, or with
+        continuous joints their ``q`` filled through their ``q_map``), the parent joint's
+        placement composed with the frame's offset is the pose :meth:`measure` returns, to
+        rounding, before its noise: a
         :attr:`noisy` plant's caller adds the draws of :meth:`draw_noise` as
         :func:`with_noise` does. The caller adds its measurements to :attr:`calls`. None when
         the shortcut does not apply.
         """
-        if type(self).measure is not ModelPlant.measure or self.robot.has_continuous:
+        if type(self).measure is not ModelPlant.measure:
             return None
         return self.robot.kinematics_buffers()
 

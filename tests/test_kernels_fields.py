@@ -15,7 +15,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.kernels import common as kc
-from fpik_pin.kernels import lockstep
+from fpik_pin.kernels import lockstep, turning
 from fpik_pin.kernels import measure as reading
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers import (
@@ -57,18 +57,19 @@ SOLVERS = {
 }
 
 
-def _chain(n: int) -> fp.Robot:
+def _chain(n: int, continuous: tuple[int, ...] = ()) -> fp.Robot:
     rng = np.random.default_rng(n)
-    joints = [("revolute", [0.0, 0.0, 0.12], rng.standard_normal(3)) for _ in range(n)]
+    joints = [("continuous" if j in continuous else "revolute", [0.0, 0.0, 0.12],
+               rng.standard_normal(3)) for j in range(n)]  # fmt: skip
     return fp.Robot.from_urdf_string(chain_urdf(joints, tool=[0.0, 0.05, 0.1], name=f"c{n}"))
 
 
 @pytest.fixture(scope="module")
 def arms():
-    """(nominal, exact) pairs of 6, 8 and 14 joints."""
+    """(nominal, exact) pairs of 6, 8 and 14 joints, and of 6 with two continuous ones."""
     out = {}
     for name, nominal in (("chain6", _chain(6)), ("paper", fp.paper_arm("nominal")),
-                          ("chain14", _chain(14))):  # fmt: skip
+                          ("chain14", _chain(14)), ("turning6", _chain(6, (0, 4)))):  # fmt: skip
         out[name] = (nominal, perturbed_twin(nominal, np.random.default_rng(1))[0])
     return out
 
@@ -113,8 +114,12 @@ def _track(lane, W, tab):
     q = W[0, tab[0, kc.T_Q] : tab[0, kc.T_Q] + lane.n]
     nominal, real = lane.buffers[0]  # the oracle's kernel reads the plant's Jacobians
     calls = [real.jacobians] if nominal is real else [real.forward, nominal.jacobians]
-    for call in calls:
-        call(q)
+    # With continuous joints the kernel writes each model's own configuration from W's q.
+    models = [real] if nominal is real else [real, nominal]
+    configurations = [model.q if model.continuous else q for model in models]
+    turning.load_configurations(tab, W)
+    for call, qp in zip(calls, configurations, strict=True):
+        call(qp)
     counts = lane.runs[0].counts
     readings = np.cumsum(counts)
     i = 0
@@ -123,8 +128,8 @@ def _track(lane, W, tab):
             if lockstep.lockstep_step(tab, W, i, k, lane.kernel):
                 return
             i += 1
-            for call in calls:
-                call(q)
+            for call, qp in zip(calls, configurations, strict=True):
+                call(qp)
         reading.lockstep_record(tab, W, k, readings[k])
 
 
@@ -133,7 +138,7 @@ def _fields(W, tab, size):
             for j, name in enumerate(kc.FIELDS)}  # fmt: skip
 
 
-@pytest.mark.parametrize("arm", ["chain6", "paper", "chain14"])
+@pytest.mark.parametrize("arm", ["chain6", "paper", "chain14", "turning6"])
 @pytest.mark.parametrize("name", list(SOLVERS))
 def test_every_kernel_stays_inside_its_fields(arms, arm, name):
     nominal, exact = arms[arm]

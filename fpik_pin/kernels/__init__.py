@@ -4,6 +4,8 @@
   the driver's rule for a proposal (finite, then divergence, then the joint-limit clamp) and
   the lockstep loop that calls a solver's kernel for every run of a group.
 * :mod:`~fpik_pin.kernels.measure`: the plant's reading (its frame pose, then its noise).
+* :mod:`~fpik_pin.kernels.turning`: continuous joints: q written as Pinocchio's configuration
+  (cos, sin), the commit rule on angles less whole turns.
 * :mod:`~fpik_pin.kernels.fpi`: the paper's FPI step, twin of
   :func:`fpik_pin.solvers.fpi.reference_step`.
 

@@ -39,7 +39,9 @@ FIELDS = (
 #: Columns of ``tab``: n, the offsets of FIELDS, the Pinocchio addresses (data.J (6, n), the
 #: nominal frame parent joint's rotation and position, the plant's), clamp (1/0), diag width,
 #: the address of the plant's noise draws (0: a noise-free plant; see kernels.measure) and
-#: their rows (readings).
+#: their rows (readings); for models with continuous joints (0: none, Pinocchio reads q
+#: itself; see kernels.turning) the nominal model's and the plant's Pinocchio configuration
+#: (address, size) and map (address), and the map of the joints the commit turns (0: none).
 T_N = 0
 T_Q, T_QN, T_OFF, T_POFF, T_PAR, T_ST, T_XM, T_TARGETS, T_QREC, T_MREC, T_DIAG, T_LIMITS = range(
     1, 13
@@ -49,7 +51,9 @@ T_CLAMP = 18
 T_NDIAG = 19
 T_NOISE = 20
 T_NOISE_ROWS = 21
-TAB_WIDTH = 22
+T_PIN_Q, T_PIN_NQ, T_PIN_MAP, T_PPIN_Q, T_PPIN_NQ, T_PPIN_MAP = range(22, 28)
+T_TURNS = 28
+TAB_WIDTH = 29
 
 
 def layout(

@@ -25,6 +25,7 @@ from fpik_pin.kernels.common import (
     T_QN,
     T_RJ,
     T_TARGETS,
+    T_TURNS,
     T_XM,
     TAB_WIDTH,
     _as_int_pointer,
@@ -36,6 +37,7 @@ from fpik_pin.kernels.common import (
 )
 from fpik_pin.kernels.measure import measure
 from fpik_pin.kernels.rows import rows
+from fpik_pin.kernels.turning import commit_turning, write_configurations
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
 KERNELS = (
@@ -60,7 +62,9 @@ def advance(tab, W, b, i, k, kernel):
     """Run b's kernel (numbered ``kernel``) and the commit rule; returns the rule's code.
 
     The step's norm goes to the last diagnostics column; a run whose proposal fails the rule
-    stops with its code in ``W[b, 1]``.
+    stops with its code in ``W[b, 1]``. A committed q goes on to the Pinocchio configurations
+    of the run's models with continuous joints (:mod:`fpik_pin.kernels.turning`), whose rule
+    the commit then is when the table names turning joints (``T_TURNS``).
     """
     n = tab[b, T_N]
     J6w = numba.farray(_as_pointer(tab[b, T_J]), (6, n))
@@ -85,15 +89,23 @@ def advance(tab, W, b, i, k, kernel):
         secant.core(w, b, tab, J6w, Rj, pj, k, i)
     row = W[b]
     o_qn = tab[b, T_QN]
-    code, norm = commit_rule(
-        row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
-        row, o_qn,
-    )  # fmt: skip
+    if tab[b, T_TURNS] == 0:
+        code, norm = commit_rule(
+            row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
+            row, o_qn,
+        )  # fmt: skip
+    else:  # continuous joints: the rule on angles less whole turns (kernels.turning)
+        turning = numba.carray(_as_int_pointer(tab[b, T_TURNS]), (n,))
+        code, norm = commit_turning(
+            row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
+            row, o_qn, turning,
+        )  # fmt: skip
     W[b, tab[b, T_DIAG] + tab[b, T_NDIAG] * (i + 1) - 1] = norm
     if code == OK:
         o_q = tab[b, T_Q]
         for j in range(n):
             W[b, o_q + j] = W[b, o_qn + j]
+        write_configurations(tab, W, b)  # (nothing without continuous joints)
     else:
         W[b, 0] = 0.0
         W[b, 1] = code

@@ -2,13 +2,17 @@
 
 A run goes here when its solver offers a compiled kernel
 (:meth:`~fpik_pin.solvers.base.Solver.compiled_step`), its plant hands out kinematics buffers
-(:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a model plant), the nominal
-robot has no continuous joints (the kernels write fpik_pin's q as Pinocchio's) and only the
-grid points are recorded. Per iteration, for one run or a lockstep group: one compiled call
+(:meth:`~fpik_pin.plant.ModelPlant.kinematics_buffers`: a model plant) and only the grid
+points are recorded. Per iteration, for one run or a lockstep group: one compiled call
 (:func:`fpik_pin.kernels.lockstep.lockstep_next`) makes every run's measurement, step and commit,
 reading Pinocchio's results in place; then every plant's ``forwardKinematics`` and every
 nominal model's ``computeJointJacobians``, each routine for all runs back to back. The loop,
 statuses and results are the driver's (:func:`fpik_pin.tracking.driver.drive`).
+
+A model with continuous joints reads its own Pinocchio configuration (cos and sin of their
+angles), which the compiled call writes from the committed q; the commit judges their angles
+less whole turns, as the Tracker does (:mod:`fpik_pin.kernels.turning`). Without continuous
+joints Pinocchio reads the run's q in the workspace itself.
 
 The measured frame pose is composed in the kernel from the parent joint's placement and the
 frame's offset, so it can differ from :meth:`ModelPlant.measure` in the last bit. A noisy
@@ -31,7 +35,7 @@ import numpy as np
 
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.kernels import common as kc
-from fpik_pin.kernels import lockstep
+from fpik_pin.kernels import lockstep, turning
 from fpik_pin.kernels import measure as reading
 from fpik_pin.robot import KinematicsBuffers
 from fpik_pin.tracking.driver import Outcome, drive
@@ -117,7 +121,6 @@ def _fusable(run: Run, compiled: CompiledStep | None, noise: bool) -> bool:
         and (noise or not noisy(run))
         and compiled is not None
         and compiled.core in lockstep.KERNELS
-        and not run.robot.has_continuous
         and callable(buffers)
         and isinstance(buffers(), KinematicsBuffers)  # anything else: the generic lane
         and (compiled.exact is None or getattr(run.plant, "robot", None) is compiled.exact)
@@ -149,9 +152,12 @@ class CompiledLane:
         runs: The runs (see :func:`fusable` and :func:`lockstep_key`).
         view: For one run: told its (q, target, measured) at every grid point, e.g. a
             :class:`fpik_pin.viz.stream.LiveView`.
+        turns: Whether a continuous joint's commit is judged on its angle less whole turns,
+            as the Tracker's (tracking; default), or on the angle itself, as point IK's
+            generic loop judges it (:func:`fpik_pin.tracking.run.commanded`).
     """
 
-    def __init__(self, runs: Sequence[Run], view: Any = None):
+    def __init__(self, runs: Sequence[Run], view: Any = None, turns: bool = True):
         first = runs[0]
         if view is not None and len(runs) != 1:
             raise ParameterError(f"a view watches one run, not a group of {len(runs)}")
@@ -189,10 +195,10 @@ class CompiledLane:
         tab[:, kc.T_N] = n
         tab[:, kc.T_Q : kc.T_Q + len(kc.FIELDS)] = [at[name] for name in kc.FIELDS]
         tab[:, kc.T_NDIAG] = self.n_diag
-        self.buffers, self.plants, self.nominals = [], [], []
+        self.buffers, self.plants, self.nominals, self._maps = [], [], [], []
         self.noise = [run.plant.draw_noise(1 + self.total) if noisy(run) else None for run in runs]
         for b, (run, compiled) in enumerate(zip(runs, self.compiled, strict=True)):
-            nominal = run.robot.kinematics_buffers()
+            nominal = own = run.robot.kinematics_buffers()
             real = run.plant.kinematics_buffers()
             w = W[b]
             w[0] = 1.0
@@ -217,14 +223,23 @@ class CompiledLane:
                 if not (array.flags.f_contiguous and array.dtype == np.float64):
                     raise RuntimeError("Pinocchio's arrays are not column-major float64 memory")
                 tab[b, column] = array.ctypes.data
+            # Continuous joints: the kernel writes each model's own configuration from q.
+            plant_q = _configuration(tab, b, kc.T_PPIN_Q, real, q)
+            nominal_q = (
+                plant_q if nominal is real else _configuration(tab, b, kc.T_PIN_Q, nominal, q)
+            )
+            if turns and own.continuous:
+                tab[b, kc.T_TURNS] = own.q_map.ctypes.data
             self.buffers.append((nominal, real))  # keeps the Pinocchio data behind the addresses
+            self._maps.append(own)  # keeps the turning joints' map behind its address
             if nominal is real:
-                self.plants.append((real.jacobians, q))
+                self.plants.append((real.jacobians, plant_q))
                 self.nominals.append(None)
             else:
-                self.plants.append((real.forward, q))
-                self.nominals.append((nominal.jacobians, q))
+                self.plants.append((real.forward, plant_q))
+                self.nominals.append((nominal.jacobians, nominal_q))
         self.W, self.tab = W, tab
+        self._configured = bool(tab[:, kc.T_PIN_Q].any() or tab[:, kc.T_PPIN_Q].any())
         self.kernel = lockstep.kernel_id(c0.core)
         # One array per call (the context: W's and tab's addresses, the kernel, i, k), to the
         # compiled function itself: numba's dispatch of five arguments cost 0.2 µs more.
@@ -252,6 +267,9 @@ class CompiledLane:
         self._calls = calls
 
     def _kinematics(self) -> None:
+        """The live runs' Pinocchio calls at their q (its configurations written first)."""
+        if self._configured:
+            turning.load_configurations(self.tab, self.W)
         for call, q in self._calls:
             call(q)
 
@@ -344,6 +362,22 @@ class CompiledLane:
             np.zeros((0, n)),
             np.zeros((0, 12)),
         )
+
+
+def _configuration(
+    tab: np.ndarray, b: int, column: int, buffers: KinematicsBuffers, q: np.ndarray
+) -> np.ndarray:
+    """The configuration a model's Pinocchio calls read: q, or with continuous joints its own.
+
+    For the latter, run b's table gets (address, size, map address) from ``column`` on.
+    """
+    if not buffers.continuous:
+        return q
+    qp, where = buffers.q, buffers.q_map
+    if not (qp.flags.c_contiguous and qp.dtype == np.float64 and where.dtype == np.int64):
+        raise RuntimeError("a configuration buffer is not contiguous float64 with an int64 map")
+    tab[b, column : column + 3] = qp.ctypes.data, qp.size, where.ctypes.data
+    return qp
 
 
 def track_compiled(

@@ -122,7 +122,8 @@ class CompiledStarts:
             sized = run._replace(counts=[rows])
             if fast.row_bytes(sized) > fast.MAX_WORKSPACE_BYTES:
                 return None
-            self.lane = lane = fast.CompiledLane([sized])
+            # Continuous joints' angles are judged as they are, as generic_start's commit does.
+            self.lane = lane = fast.CompiledLane([sized], turns=False)
             compiled = lane.compiled[0]
             at, w = lane.at, lane.W[0]
             self._views = (w[at["q"] : at["q"] + lane.n], w[at["par"] : at["st"]],
