@@ -20,7 +20,9 @@ from fpik_pin.kernels.common import (
     T_LIMITS,
     T_N,
     T_NDIAG,
+    T_PIN_Q,
     T_PJ,
+    T_PPIN_Q,
     T_Q,
     T_QN,
     T_RJ,
@@ -37,7 +39,7 @@ from fpik_pin.kernels.common import (
 )
 from fpik_pin.kernels.measure import measure
 from fpik_pin.kernels.rows import rows
-from fpik_pin.kernels.turning import commit_turning, write_configurations
+from fpik_pin.kernels.turning import commit_row, store_configurations
 
 #: The compiled kernels, by the number the lockstep loop knows them by.
 KERNELS = (
@@ -95,17 +97,14 @@ def advance(tab, W, b, i, k, kernel):
             row, o_qn,
         )  # fmt: skip
     else:  # continuous joints: the rule on angles less whole turns (kernels.turning)
-        turning = numba.carray(_as_int_pointer(tab[b, T_TURNS]), (n,))
-        code, norm = commit_turning(
-            row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0,
-            row, o_qn, turning,
-        )  # fmt: skip
+        code, norm = commit_row(tab, W, b)
     W[b, tab[b, T_DIAG] + tab[b, T_NDIAG] * (i + 1) - 1] = norm
     if code == OK:
         o_q = tab[b, T_Q]
         for j in range(n):
             W[b, o_q + j] = W[b, o_qn + j]
-        write_configurations(tab, W, b)  # (nothing without continuous joints)
+        if tab[b, T_PIN_Q] != 0 or tab[b, T_PPIN_Q] != 0:  # continuous joints
+            store_configurations(tab, W, b)
     else:
         W[b, 0] = 0.0
         W[b, 1] = code

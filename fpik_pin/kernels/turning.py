@@ -26,6 +26,8 @@ from fpik_pin.kernels.common import (
     DIVERGED_Q,
     NON_FINITE,
     OK,
+    T_CLAMP,
+    T_LIMITS,
     T_N,
     T_PIN_MAP,
     T_PIN_NQ,
@@ -34,6 +36,8 @@ from fpik_pin.kernels.common import (
     T_PPIN_NQ,
     T_PPIN_Q,
     T_Q,
+    T_QN,
+    T_TURNS,
     _as_int_pointer,
     _as_pointer,
     inline,
@@ -74,6 +78,12 @@ def write_configurations(tab, W, b):
 
 
 @jit
+def store_configurations(tab, W, b):
+    """:func:`write_configurations` as a call of its own (the lockstep loop's, on this path only)."""
+    write_configurations(tab, W, b)
+
+
+@jit
 def load_configurations(tab, W):
     """Every live run's q into its models' configurations (a lane's start, a point-IK start)."""
     for b in range(W.shape[0]):
@@ -109,6 +119,23 @@ def commit_turning(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out, turni
     if big > DIVERGED_Q:
         return DIVERGED, math.sqrt(step2)
     return OK, math.sqrt(step2)
+
+
+@jit
+def commit_row(tab, W, b):
+    """:func:`commit_turning` of run b's proposal (qn, committed in place), a call of its own.
+
+    Kept out of the lockstep loop's inlined code: runs without continuous joints pay only the
+    branch that skips it.
+    """
+    n = tab[b, T_N]
+    row = W[b]
+    o_qn = tab[b, T_QN]
+    where = numba.carray(_as_int_pointer(tab[b, T_TURNS]), (n,))
+    return commit_turning(
+        row, o_qn, row, tab[b, T_Q], row, tab[b, T_LIMITS], n, tab[b, T_CLAMP] != 0, row, o_qn,
+        where,
+    )  # fmt: skip
 
 
 @jit
