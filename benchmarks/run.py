@@ -2,8 +2,9 @@
 
     python benchmarks/run.py [--quick] [--quiet] [--skip-paper] [--out PATH]
 
-1. Per-iteration cost of every solver in ``track`` (paper arm, panda) divided by the cost of
-   the bare Pinocchio calls that iteration needs, measured in the same process: the exact
+1. Per-iteration cost of every solver in ``track`` (paper arm, panda, kinova: continuous
+   joints) divided by the cost of the bare Pinocchio calls that iteration needs, measured in
+   the same process: the exact
    model's FK + frame placement (the measurement) and the nominal model's frame Jacobian
    (``computeFrameJacobian``, which includes its FK). Also the FPI's readable numpy
    reference, and many runs together (lockstep, process pool).
@@ -102,6 +103,8 @@ def per_axis_error(robot: fp.Robot, q: np.ndarray, target: np.ndarray) -> tuple[
 def bare_cost(nominal: fp.Robot, exact: fp.Robot, q: np.ndarray, n: int) -> float:
     mn, dn, fn = nominal.model, nominal.model.createData(), nominal._fid
     me, de, fe = exact.model, exact.model.createData(), exact._fid
+    # Pinocchio's configurations (a continuous joint as cos, sin): what each model reads.
+    qn, qe = nominal.pinocchio_configuration(q), exact.pinocchio_configuration(q)
     fk, ufp, cfj, lwa = (
         pin.forwardKinematics,
         pin.updateFramePlacement,
@@ -110,9 +113,9 @@ def bare_cost(nominal: fp.Robot, exact: fp.Robot, q: np.ndarray, n: int) -> floa
     )
     t0 = time.perf_counter()
     for _ in range(n):
-        fk(me, de, q)
+        fk(me, de, qe)
         ufp(me, de, fe)
-        cfj(mn, dn, q, fn, lwa)
+        cfj(mn, dn, qn, fn, lwa)
     return (time.perf_counter() - t0) / n
 
 
@@ -129,6 +132,9 @@ def _setups(quick: bool):
     panda = fp.Robot.from_example_robot_data("panda")
     twin, _ = perturbed_twin(panda, np.random.default_rng(0))
     qp = panda.middle_configuration()
+    kinova = fp.load_robot("kinova")  # three continuous joints
+    kinova_twin, _ = perturbed_twin(kinova, np.random.default_rng(0))
+    qk = kinova.middle_configuration() + 0.3  # the middle itself is singular
     return {
         "paper arm (8 DoF)": (
             nominal,
@@ -142,6 +148,13 @@ def _setups(quick: bool):
             twin,
             _trajectory(panda, qp, points, 1e-3),
             qp,
+            200.0,
+        ),
+        "kinova (6 DoF, 3 continuous, perturbed twin)": (
+            kinova,
+            kinova_twin,
+            _trajectory(kinova, qk, points, 1e-3),
+            qk,
             200.0,
         ),
     }
