@@ -259,6 +259,16 @@ def rodrigues(w, b, o_ea, o_eb, s, c1, o_x, o_out, o_gx, m):
 
 
 @inline
+def commit_status(finite, big, step2):
+    """The commit rule's verdict: (NON_FINITE, DIVERGED beyond ±DIVERGED_Q or OK, |step|)."""
+    if not finite:
+        return NON_FINITE, math.sqrt(step2)
+    if big > DIVERGED_Q:
+        return DIVERGED, math.sqrt(step2)
+    return OK, math.sqrt(step2)
+
+
+@inline
 def commit_rule(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out):
     """The driver's rule for a proposal: non-finite, then diverged, then the clamp.
 
@@ -280,11 +290,7 @@ def commit_rule(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out):
         out[o_out + j] = v
         d = v - q[o_q + j]
         step2 += d * d
-    if not finite:
-        return NON_FINITE, math.sqrt(step2)
-    if big > DIVERGED_Q:
-        return DIVERGED, math.sqrt(step2)
-    return OK, math.sqrt(step2)
+    return commit_status(finite, big, step2)
 
 
 @inline

@@ -22,10 +22,6 @@ import numba
 import numpy as np
 
 from fpik_pin.kernels.common import (
-    DIVERGED,
-    DIVERGED_Q,
-    NON_FINITE,
-    OK,
     T_CLAMP,
     T_LIMITS,
     T_N,
@@ -40,6 +36,7 @@ from fpik_pin.kernels.common import (
     T_TURNS,
     _as_int_pointer,
     _as_pointer,
+    commit_status,
     inline,
     jit,
 )
@@ -114,11 +111,7 @@ def commit_turning(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out, turni
         d = v - (q[o_q + j] - t)
         step2 += d * d
         out[o_out + j] = v + t
-    if not finite:
-        return NON_FINITE, math.sqrt(step2)
-    if big > DIVERGED_Q:
-        return DIVERGED, math.sqrt(step2)
-    return OK, math.sqrt(step2)
+    return commit_status(finite, big, step2)
 
 
 @jit
