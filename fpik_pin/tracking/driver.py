@@ -32,7 +32,6 @@ from fpik_pin.pose import (
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
-from fpik_pin.tracking.guards import check_orientation_judged
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
 from fpik_pin.tracking.run import (
     JointLimits,
@@ -43,7 +42,7 @@ from fpik_pin.tracking.run import (
     stop_status,
 )
 from fpik_pin.tracking.schedule import PAPER_SCHEDULE, Schedule
-from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
+from fpik_pin.tracking.sensor import Reader, first_reading
 
 
 class Outcome(NamedTuple):
@@ -142,9 +141,7 @@ class GenericLane:
             f_new = self.reader.read(command)
             if self.reader.position_only and not tracker.position_only:
                 # The reading reaches the tracker as a pose12 with a made-up rotation.
-                check_position_task(tracker.solver.F, tracker.solver.name)
-                check_orientation_judged(tracker.guards)
-                tracker.position_only = True
+                tracker.switch_to_positions()
         except MeasurementError as exc:  # a plant fault: keep what was tracked, say why
             self.going = False
             return [(0, f"plant fault at grid point {k}: {exc}")]

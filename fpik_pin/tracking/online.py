@@ -230,8 +230,7 @@ class Tracker:
             raise MeasurementError(f"the first measurement (at q0) failed: {why}; cannot start")
         self._guards = guard.check_guards(self.robot, **self._guards.options())  # robot may be new
         if self.position_only:
-            check_position_task(self.solver.F, self.solver.name)
-            guard.check_orientation_judged(self._guards)
+            self.switch_to_positions()
         self.q, self.measured = q0, measured
         self._pending = None
         self._sent = q0.copy()  # the last command: where the arm is asked to be
@@ -374,9 +373,7 @@ class Tracker:
             raise ConfigurationError("Tracker.observe without a command: call step(target) first")
         guards = self._guards
         if is_position_only(measured) and not self.position_only:
-            check_position_task(self.solver.F, self.solver.name)  # refused: nothing changes
-            guard.check_orientation_judged(guards)
-            self.position_only = True
+            self.switch_to_positions()
         q_at = self._pending if at is None else self._reading_q(at)
         f, why = check_reading(measured)
         self._pending = None
@@ -421,6 +418,17 @@ class Tracker:
         if f is not None:
             guard.check_error(guards, f, self._target, self.position_only)
         return f is not None
+
+    def switch_to_positions(self) -> None:
+        """The sensor gives positions only from now on (3 values, or a stand-in rotation).
+
+        Raises:
+            MeasurementError: The solver's F weights the rotation, or an orientation bound
+                is set: the readings lack what the run was set up to use (nothing changes).
+        """
+        check_position_task(self.solver.F, self.solver.name)
+        guard.check_orientation_judged(self._guards)
+        self.position_only = True
 
     def _reading_q(self, at: Any) -> np.ndarray:
         """``at`` as a copy of the arm's q (see :meth:`observe`)."""
