@@ -28,7 +28,7 @@ import pinocchio as pin
 from fpik_pin import checks
 from fpik_pin.chain import CONTINUOUS, REVOLUTE, build_chain, frame_id
 from fpik_pin.exceptions import ConfigurationError, URDFError
-from fpik_pin.robot.buffers import KinematicsBuffers
+from fpik_pin.robot.buffers import KinematicsBuffers, configuration_map
 from fpik_pin.robot.pickling import model_bytes, model_from
 from fpik_pin.urdf import read_urdf_text
 
@@ -268,22 +268,17 @@ class Robot:
     def _setup_joints(self) -> None:
         model = self._model
         names, kinds, lower, upper, rangeless = [], [], [], [], []
-        cont_v, cont_q, plain_v, plain_q = [], [], [], []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             short = joint.shortname()
-            iq, iv = joint.idx_q, joint.idx_v
+            iq = joint.idx_q
             names.append(model.names[jid])
             if short in CONTINUOUS:
                 kinds.append("continuous")
-                cont_v.append(iv)
-                cont_q.append(iq)
                 lower.append(-np.inf)
                 upper.append(np.inf)
             else:
                 kinds.append("revolute" if short in REVOLUTE else "prismatic")
-                plain_v.append(iv)
-                plain_q.append(iq)
                 lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
                 if not lo < hi:  # a <limit> without lower/upper reads as [0, 0]: no range
                     rangeless.append(model.names[jid])
@@ -295,11 +290,13 @@ class Robot:
         self.lower = np.array(lower)
         self.upper = np.array(upper)
         self.rangeless_joints: list[str] = rangeless
-        self._has_continuous = bool(cont_v)
-        self._cont_v = np.array(cont_v, dtype=int)
-        self._cont_q = np.array(cont_q, dtype=int)
-        self._plain_v = np.array(plain_v, dtype=int)
-        self._plain_q = np.array(plain_q, dtype=int)
+        # Where each joint's coordinate sits in Pinocchio's q: the kernels' map, read here too.
+        where = configuration_map(model)
+        self._cont_v = np.flatnonzero(where < 0)
+        self._cont_q = -1 - where[self._cont_v]
+        self._plain_v = np.flatnonzero(where >= 0)
+        self._plain_q = where[self._plain_v]
+        self._has_continuous = bool(self._cont_v.size)
         self._qpin = pin.neutral(model)
         # dx/dq rotation rows: 9x3 map from the angular Jacobian, rebuilt per call from R.
         self._J12 = np.zeros((12, model.nv))
