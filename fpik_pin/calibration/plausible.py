@@ -69,7 +69,7 @@ class ModelChange:
 
     def text(self) -> str:
         """E.g. ``0.187 m RMS (10.7 % of the reach) and 0.01 rad RMS at random poses``."""
-        share = 100 * self.position_rms / self.reach if self.reach > 0 else math.inf
+        share = 100 * self.shift
         turn = (
             f" and {self.orientation_rms:.3g} rad RMS"
             if math.isfinite(self.orientation_rms)
