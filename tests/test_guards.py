@@ -241,3 +241,27 @@ def test_track_batch_runs_guarded_tasks_as_serial_runs(nominal, exact):
         np.testing.assert_array_equal(result.q, serial.q)
         assert result.status == serial.status
     assert batch[2].status.startswith("watchdog at grid point 0")
+
+
+@pytest.mark.parametrize(
+    "guard",
+    [
+        {"max_lost": 3},
+        {"repeated": "drop"},
+        {"max_innovation": 0.1},
+        {"max_position_error": 0.01},
+        {"max_orientation_error": 0.1},
+    ],
+)
+def test_open_loop_refuses_reading_guards(guard):
+    # Its IK reads only the nominal model: a watchdog there would never see the real arm.
+    ur5, twin, q0, targets = _ur5_case()
+    with pytest.raises(fp.ParameterError, match=f"{next(iter(guard))}.*max_step"):
+        fp.track_open_loop(ur5, fp.ModelPlant(twin), targets[:3], q0, **guard)
+
+
+def test_open_loop_takes_max_step():
+    ur5, twin, q0, targets = _ur5_case()
+    one = fp.Schedule(first=1, rest=1)  # one command per grid point
+    r = fp.track_open_loop(ur5, fp.ModelPlant(twin), targets[:3], q0, schedule=one, max_step=1e-3)
+    assert np.all(np.abs(np.diff(np.vstack([q0, r.q]), axis=0)) <= 1e-3 + 1e-15)

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import MeasurementError, StepRejectedError, TrackingError
+from fpik_pin.exceptions import MeasurementError, ParameterError, StepRejectedError, TrackingError
 from fpik_pin.metrics import run_warnings
 from fpik_pin.plant import ModelPlant, Plant
 from fpik_pin.pose import (
@@ -32,6 +32,8 @@ from fpik_pin.pose import (
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
+from fpik_pin.tracking.guards import OFF as OFF_GUARDS
+from fpik_pin.tracking.guards import READING_GUARDS
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
 from fpik_pin.tracking.run import (
     JointLimits,
@@ -417,7 +419,24 @@ def track_open_loop(
     What the model error costs: the trajectory is solved with the nominal model as its own
     plant (default solver: pseudoinverse), and the answers q are measured once each on
     ``plant``. ``measurements`` counts only those K readings of the real arm.
+
+    Raises:
+        ParameterError: A guard that judges readings (``max_lost``, ``repeated``,
+            ``max_innovation``, ``max_position_error``, ``max_orientation_error``): the IK
+            reads no sensor, so it would never act. ``max_step`` bounds the commands and is
+            taken.
     """
+    reading_guards = [
+        name
+        for name in READING_GUARDS
+        if name in kwargs and kwargs[name] != getattr(OFF_GUARDS, name)
+    ]
+    if reading_guards:
+        raise ParameterError(
+            f"track_open_loop takes no reading guard ({', '.join(reading_guards)} given): its "
+            "IK runs on the nominal model and reads no sensor; of the guards only max_step "
+            "applies (use track for a guarded run on the real arm)"
+        )
     solver = solver if solver is not None else PseudoinverseSolver()
     result = track(robot, ModelPlant(robot), targets, q0, solver, schedule, **kwargs)
     reader = Reader(plant)

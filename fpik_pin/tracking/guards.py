@@ -66,6 +66,8 @@ class Guards(NamedTuple):
 
 #: No guard: the defaults of the Tracker and of ``track``.
 OFF = Guards()
+#: The guards that judge readings (all but ``max_step``, which bounds commands).
+READING_GUARDS: tuple[str, ...] = tuple(name for name in Guards._fields if name != "max_step")
 
 
 def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
