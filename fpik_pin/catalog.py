@@ -41,10 +41,13 @@ class ArmSpec:
     Attributes:
         name: The name in example-robot-data's ``ROBOTS`` table.
         frame: The default end-effector frame (flange or hand, never a finger).
+        urdf: The URDF file's name, where example-robot-data's loader names another arm's
+            (None: the loader's own).
     """
 
     name: str
     frame: str
+    urdf: str | None = None
 
 
 # Default end-effector frames: the flange / hand of each serial arm that example-robot-data ships.
@@ -53,7 +56,9 @@ EXAMPLE_ARMS: dict[str, ArmSpec] = {
     for spec in (
         ArmSpec("panda", "panda_hand"),
         ArmSpec("panda_collision", "panda_hand"),
-        ArmSpec("ur3", "tool0"),
+        # example-robot-data 5.0 maps "ur3" to its UR5 loader (ur5_robot.urdf): a UR5's
+        # lengths under a UR3's name. The UR3's own file ships beside it.
+        ArmSpec("ur3", "tool0", urdf="ur3_robot.urdf"),
         ArmSpec("ur3_limited", "tool0"),
         ArmSpec("ur3_gripper", "tool0"),
         ArmSpec("ur5", "tool0"),
@@ -169,7 +174,9 @@ def example_robot_data_urdf(name: str) -> tuple[str, str]:
     if name not in ROBOTS:
         raise RobotNotFoundError(name, sorted(EXAMPLE_ARMS))
     loader = ROBOTS[name]
-    rel = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
+    spec = EXAMPLE_ARMS.get(name)
+    filename = spec.urdf if spec is not None and spec.urdf else loader.urdf_filename
+    rel = str(Path(loader.path) / loader.urdf_subpath / filename)
     model_path = erd.getModelPath(rel)
     return str(Path(model_path) / rel), str(Path(model_path).parent.parent)
 

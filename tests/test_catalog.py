@@ -137,3 +137,13 @@ def test_urdf_text_given_as_a_spec_says_how_to_load_it():
     with pytest.raises(fp.RobotNotFoundError, match=r"URDF text.*from_urdf_string") as info:
         fp.load_robot(xml)
     assert "\n" not in str(info.value)  # one line, not the document
+
+
+def test_each_ur_name_loads_its_own_arm(rng):
+    # example-robot-data 5.0's table maps "ur3" to the UR5 loader; the name must give a UR3.
+    ur3, ur3_limited, ur5 = (load_robot(n) for n in ("ur3", "ur3_limited", "ur5"))
+    q = rng.uniform(ur3_limited.lower, ur3_limited.upper)
+    assert np.allclose(ur3.pose12(q), ur3_limited.pose12(q), atol=SAME_MODEL_TOL)
+    reach = [np.linalg.norm(r.pose12(np.zeros(6))[9:]) for r in (ur3, ur5)]
+    assert reach[1] - reach[0] > 0.3  # UR5 against UR3 at the zero pose [m]
+    assert load_robot(ur3.source).pose12(q) == pytest.approx(ur3.pose12(q), abs=SAME_MODEL_TOL)
