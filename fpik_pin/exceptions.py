@@ -133,10 +133,11 @@ class TrackingError(FpikError):
     """A run's tracking error passed the bound it was given (a watchdog on the loop).
 
     Raised by :meth:`fpik_pin.Tracker.observe` with ``max_position_error`` or
-    ``max_orientation_error`` set: a diverging solver, a model far off, a sensor that moved.
+    ``max_orientation_error`` set: a diverging solver, a model far off, a sensor that moved;
+    and with ``max_model_residual`` set: a reading far from the model's prediction at its q.
 
     Attributes:
-        kind: ``"position"`` [m] or ``"orientation"`` [rad].
+        kind: ``"position"`` [m], ``"orientation"`` [rad] or ``"model"`` [m].
         error: The error of the reading that passed the bound.
         bound: The bound.
     """

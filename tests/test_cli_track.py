@@ -354,6 +354,7 @@ def test_bad_inputs_give_one_line_and_exit_2(tmp_path, capsys):
         ([*base, *traj, "--max-lost", "-1"], "--max-lost"),
         ([*base, *traj, "--max-position-error", "0"], "--max-position-error"),
         ([*base, *traj, "--max-orientation-error", "4"], "--max-orientation-error must be"),
+        ([*base, *traj, "--max-model-residual", "-1"], "--max-model-residual"),
     ]
     for argv, word in cases:
         assert_bad_input(argv, capsys, word)

@@ -145,6 +145,7 @@ def test_an_orientation_bound_needs_readings_with_a_rotation(nominal, exact):
     [("max_position_error", -1.0), ("max_position_error", np.nan),
      ("max_orientation_error", "0.1"), ("max_orientation_error", np.pi),
      ("max_lost", -1), ("repeated", "skip"),
+     ("max_model_residual", 0.0), ("max_model_residual", np.inf),
      ("max_step", [0.1, 0.1])],
 )  # fmt: skip
 def test_guards_are_checked_once_for_the_tracker_track_and_a_set_attribute(nominal, name, value):
@@ -166,7 +167,8 @@ def test_track_takes_the_guards_in_the_generic_lane(nominal, exact):
     compiled = fp.track(nominal, plant, targets, Q0, solver, schedule)
     # Guards that never act: the generic lane's run, the same as the compiled one to rounding.
     watched = dict(max_step=10.0, max_lost=0, repeated="drop", max_position_error=100.0,
-                   max_orientation_error=3.0, max_innovation=100.0)  # fmt: skip
+                   max_orientation_error=3.0, max_innovation=100.0,
+                   max_model_residual=100.0)  # fmt: skip
     plant = fp.ModelPlant(exact, NOISE, 10 * NOISE, np.random.default_rng(3))
     guarded = fp.track(nominal, plant, targets, Q0, solver, schedule, **watched)
     generic = fp.track(
@@ -265,3 +267,50 @@ def test_open_loop_takes_max_step():
     one = fp.Schedule(first=1, rest=1)  # one command per grid point
     r = fp.track_open_loop(ur5, fp.ModelPlant(twin), targets[:3], q0, schedule=one, max_step=1e-3)
     assert np.all(np.abs(np.diff(np.vstack([q0, r.q]), axis=0)) <= 1e-3 + 1e-15)
+
+
+class Drifting:
+    """A sensor that drifts: its readings slide along x by ``rate`` [m] per reading."""
+
+    def __init__(self, robot, rate, noise, rng):
+        self.robot, self.rate, self.noise, self.rng = robot, rate, noise, rng
+        self.nq, self.calls = robot.nq, 0
+
+    def measure(self, q):
+        self.calls += 1
+        f = self.robot.pose12(q)
+        f[9:] += self.rng.normal(0.0, self.noise, 3)
+        f[9] += self.rate * self.calls
+        return f
+
+
+def test_a_drifting_sensor_is_caught_by_the_model_residual_not_the_tracking_error():
+    # The model is the arm's (a calibrated one): the loop follows the sensor, so its error
+    # stays at the noise's level while the arm itself walks away with the drift.
+    ur5, _, q0, targets = _ur5_case()
+    rate, bound = 2e-4, 5e-3  # [m per reading], [m]
+    plant = Drifting(ur5, rate, 1e-5, np.random.default_rng(5))
+    tracker = fp.Tracker(ur5, max_position_error=bound, max_model_residual=bound)
+    tracker.reset(q0, plant.measure(q0))
+    with pytest.raises(fp.TrackingError, match="max_model_residual") as caught:
+        for target in targets:
+            for _ in range(PER_POINT):
+                tracker.observe(plant.measure(tracker.step(target)))
+    assert caught.value.kind == "model" and caught.value.error > bound
+    assert plant.calls == pytest.approx(bound / rate, abs=2)  # caught as the drift passed it
+    truth = np.linalg.norm(ur5.pose12(tracker.q)[9:] - tracker._target[9:])
+    assert truth > 0.8 * bound  # the arm had gone, unseen by the tracking error
+    plant = Drifting(ur5, 0.0, 1e-5, np.random.default_rng(5))  # no drift: the run goes on
+    errors = _loop(fp.Tracker(ur5, max_model_residual=bound), plant, q0, targets)
+    assert errors.size == POINTS * PER_POINT
+
+
+def test_track_stops_a_drifting_run_at_its_grid_point():
+    ur5, _, q0, targets = _ur5_case()
+    schedule = fp.Schedule(first=3, first_points=0, rest=3)
+    plant = Drifting(ur5, 1e-3, 0.0, np.random.default_rng(0))
+    # Reading 1 is q0's; the 11th, grid point 3's first, is 1.1e-2 m off.
+    r = fp.track(ur5, plant, targets, q0, fp.PseudoinverseSolver(), schedule,
+                 max_model_residual=1.05e-2)  # fmt: skip
+    assert r.status.startswith("watchdog at grid point 3: reading") and plant.calls == 11
+    assert len(r.q) == 3 and r.meta["guards"] == {"max_model_residual": 1.05e-2}

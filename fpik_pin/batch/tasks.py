@@ -47,7 +47,7 @@ class TrackTask:
         s: Grid values (default as in ``track``).
         joint_limits: ``"clamp"`` (default) or ``"ignore"`` (as in ``track``).
         max_step, max_lost, repeated, max_innovation, max_position_error,
-            max_orientation_error: The guards, as in ``track`` (each off by default; a task
+            max_orientation_error, max_model_residual: The guards, as in ``track`` (each off by default; a task
             with any of them set runs alone, in the generic lane).
     """
 
@@ -65,6 +65,7 @@ class TrackTask:
     max_innovation: float | None = None
     max_position_error: float | None = None
     max_orientation_error: float | None = None
+    max_model_residual: float | None = None
 
     def __dask_tokenize__(self) -> str:
         """The task's key for dask: a new random token at every submission.

@@ -23,6 +23,7 @@ FLAGS: dict[str, str] = {
     "max_innovation": "--max-innovation",
     "max_position_error": "--max-position-error",
     "max_orientation_error": "--max-orientation-error",
+    "max_model_residual": "--max-model-residual",
 }
 
 
@@ -75,6 +76,14 @@ def add_guard_options(p: argparse.ArgumentParser) -> None:
         type=positive_float,
         metavar="RAD",
         help="stop the run when a reading's orientation error passes RAD [rad] (< pi)",
+    )
+    g.add_argument(
+        "--max-model-residual",
+        dest="guard_max_model_residual",
+        type=positive_float,
+        metavar="M",
+        help="stop the run when a reading lies more than M [m] from the model's tool position "
+        "at its joint values (a sensor that drifted; for a calibrated model)",
     )
 
 

@@ -333,6 +333,7 @@ def track(
     max_innovation: float | None = None,
     max_position_error: float | None = None,
     max_orientation_error: float | None = None,
+    max_model_residual: float | None = None,
 ) -> TrackResult:
     """Tracks a trajectory of target poses with measured-pose feedback.
 
@@ -368,6 +369,9 @@ def track(
         max_position_error: None (default), or a bound [m] on the tracking error of every
             accepted reading against its iteration's target; beyond it the run stops.
         max_orientation_error: The same [rad], on the rotation's angle (< π).
+        max_model_residual: None (default), or a bound [m] on an accepted reading's distance
+            from the nominal model's tool position at its q (a sensor that drifted or
+            slipped); beyond it the run stops.
 
             These are the :class:`~fpik_pin.tracking.online.Tracker`'s guards, each off by
             default (their rules in full: :func:`fpik_pin.tracking.guards.check_guards`), for
@@ -379,7 +383,7 @@ def track(
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
         points already tracked and says why in ``status``; ``q`` never contains NaN. So does
         a run a watchdog stops (``max_lost``, ``max_position_error``,
-        ``max_orientation_error``): its status starts ``"watchdog at grid point k: "``.
+        ``max_orientation_error``, ``max_model_residual``): its status starts ``"watchdog at grid point k: "``.
 
     Raises:
         PoseError: Targets of the wrong shape, non-finite or not rotations.
@@ -398,6 +402,7 @@ def track(
         "max_innovation": max_innovation,
         "max_position_error": max_position_error,
         "max_orientation_error": max_orientation_error,
+        "max_model_residual": max_model_residual,
     }
     run = prepare(
         robot, plant, targets, q0, solver, schedule, s, joint_limits, record, guards=guards
@@ -422,7 +427,8 @@ def track_open_loop(
 
     Raises:
         ParameterError: A guard that judges readings (``max_lost``, ``repeated``,
-            ``max_innovation``, ``max_position_error``, ``max_orientation_error``): the IK
+            ``max_innovation``, ``max_position_error``, ``max_orientation_error``,
+            ``max_model_residual``): the IK
             reads no sensor, so it would never act. ``max_step`` bounds the commands and is
             taken.
     """

@@ -3,8 +3,9 @@
 A real arm may want its loop to bound each command's change (``max_step``), to drop readings
 that cannot be the arm's pose (a slow sensor's repeated frame, ``repeated``; a glitch beyond a
 link-length bound on the tool's move, ``max_innovation``) and to stop when the sensor stops
-delivering (``max_lost``) or the tracking error passes a bound (``max_position_error``,
-``max_orientation_error``). :class:`Guards` holds them checked (:func:`check_guards`, the one
+delivering (``max_lost``), the tracking error passes a bound (``max_position_error``,
+``max_orientation_error``) or the readings leave the model's prediction (``max_model_residual``:
+a sensor that drifts or slipped, which the loop would otherwise follow). :class:`Guards` holds them checked (:func:`check_guards`, the one
 declaration of their rules); :class:`~fpik_pin.tracking.online.Tracker` and
 :func:`~fpik_pin.tracking.track` both take them from here. Every guard is off by default: the
 paper's runs and every earlier result are unchanged.
@@ -41,6 +42,7 @@ class Guards(NamedTuple):
     max_innovation: float | None = None
     max_position_error: float | None = None
     max_orientation_error: float | None = None
+    max_model_residual: float | None = None
 
     @property
     def off(self) -> bool:
@@ -107,6 +109,7 @@ def check_guards(
     max_innovation: float | None = None,
     max_position_error: float | None = None,
     max_orientation_error: float | None = None,
+    max_model_residual: float | None = None,
 ) -> Guards:
     """The guards checked for ``robot``: the one place their rules are declared.
 
@@ -147,6 +150,14 @@ def check_guards(
             rotation and the target's, below π (the angle is at most π: a bound of π or more
             could never fire); needs readings with a rotation (a position-only sensor's have
             none: it is then refused).
+        max_model_residual: None, or a bound [m] on the distance of an accepted reading's
+            position from the nominal model's tool position at the joint values it was taken
+            at; beyond it raises a :class:`~fpik_pin.exceptions.TrackingError`. The loop
+            follows its sensor, so a sensor that drifts or slipped (a bumped camera, a marker
+            that moved on the tool) takes the arm with it while the tracking error stays
+            small: this is the check that sees it. It is for a model that predicts the arm
+            well, e.g. a calibrated one: set it above the model's error (a calibration's
+            hold-out residual) plus the sensor's noise.
 
     Raises:
         ParameterError: A value outside the rules above, naming it.
@@ -158,6 +169,7 @@ def check_guards(
         _bound("max_innovation", max_innovation),
         _bound("max_position_error", max_position_error),
         _bound("max_orientation_error", max_orientation_error, below=math.pi),
+        _bound("max_model_residual", max_model_residual),
     )
 
 
@@ -252,9 +264,31 @@ def check_error(guards: Guards, f: np.ndarray, target: np.ndarray, position_only
             )
 
 
+def check_residual(guards: Guards, f: np.ndarray, q_at: np.ndarray, robot: Robot) -> None:
+    """The model watchdog on an accepted reading f, taken at q_at, against the model's pose.
+
+    Raises:
+        TrackingError: A distance beyond ``max_model_residual`` (kind ``"model"``).
+    """
+    bound = guards.max_model_residual
+    if bound is None:
+        return
+    residual = float(np.linalg.norm(f[9:] - robot.pose12(q_at)[9:]))
+    if not residual <= bound:
+        raise TrackingError(
+            f"reading {residual:.3g} m from the model's tool position at its joint values, "
+            f"beyond max_model_residual = {bound:g} m: the sensor drifted or slipped, or the "
+            "model is not this arm's (the reading is accepted)",
+            "model",
+            residual,
+            bound,
+        )
+
+
 __all__ = [
     "LINK_SLACK",
     "OFF",
+    "READING_GUARDS",
     "REPEATED",
     "REPEATED_MOVE",
     "GuardAttribute",
@@ -263,6 +297,7 @@ __all__ = [
     "check_guards",
     "check_max_step",
     "check_orientation_judged",
+    "check_residual",
     "innovation",
     "link_bound",
     "repeats",

@@ -89,6 +89,9 @@ class Tracker:
             reading's position against its command's target): :meth:`observe` raises a
             :class:`~fpik_pin.exceptions.TrackingError` beyond it.
         max_orientation_error: The same [rad], on the angle between the rotations (< π).
+        max_model_residual: None (default), or a bound [m] on an accepted reading's distance
+            from the model's tool position at its joint values (a sensor that drifted):
+            :meth:`observe` raises a :class:`~fpik_pin.exceptions.TrackingError` beyond it.
 
             These are the guards, each off by default: the paper's runs and earlier results
             stay as they were, and the error bounds have no default that fits every task (a
@@ -116,6 +119,7 @@ class Tracker:
     max_innovation = guard.GuardAttribute()
     max_position_error = guard.GuardAttribute()
     max_orientation_error = guard.GuardAttribute()
+    max_model_residual = guard.GuardAttribute()
 
     def __init__(
         self,
@@ -130,6 +134,7 @@ class Tracker:
         max_innovation: float | None = None,
         max_position_error: float | None = None,
         max_orientation_error: float | None = None,
+        max_model_residual: float | None = None,
         view: Any = None,
     ):
         if not isinstance(robot, Robot):
@@ -153,6 +158,7 @@ class Tracker:
             max_innovation=max_innovation,
             max_position_error=max_position_error,
             max_orientation_error=max_orientation_error,
+            max_model_residual=max_model_residual,
         )
         self.view = check_view(view)
         self._target: np.ndarray | None = None
@@ -365,7 +371,8 @@ class Tracker:
                 position-only reading for a task or a bound that needs the rotation, or
                 more than ``max_lost`` readings lost in a row (the reading is counted first).
             TrackingError: The accepted reading's tracking error is beyond
-                ``max_position_error`` or ``max_orientation_error`` (the state is this
+                ``max_position_error`` or ``max_orientation_error``, or its distance from
+                the model's prediction beyond ``max_model_residual`` (the state is this
                 reading's; every later one beyond raises again).
             ConfigurationError: ``at`` of another size than the arm's q.
         """
@@ -416,6 +423,7 @@ class Tracker:
                 "holds the state of its last accepted reading"
             )
         if f is not None:
+            guard.check_residual(guards, f, q_at, self.robot)
             guard.check_error(guards, f, self._target, self.position_only)
         return f is not None
 
