@@ -16,6 +16,7 @@ RUNS = {
     "mocap_plant.py": ([], "true"),
     "own_urdf_arm.py": ([], "limits respected: True"),
     "monte_carlo_twins.py": (["--twins", "2", "--workers", "1"], "all ok: True"),
+    "calibrate_then_track.py": (["--poses", "30", "--ticks", "200"], "loop stopped at reading"),
 }
 
 
