@@ -2,7 +2,7 @@
 
 The same CGLS sweeps as :func:`fpik_pin.solvers.fpi_krylov.cgls`, on Ĵ = F½ J̆ W½ formed as
 12×n (:func:`fpik_pin.kernels.task.jacobian12`), so the iterates follow the reference's.
-``par``: head [gain, sweeps, tolerance]; ``st``: scratch only. Diagnostic: sweeps run.
+``par``: head [gain, sweeps, tolerance, relative tolerance]; ``st``: scratch only. Diagnostic: sweeps run.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from fpik_pin.kernels.common import (
     T_NDIAG,
     T_OFF,
     T_ST,
+    dot,
     jit,
     run_offsets,
 )
@@ -54,8 +55,12 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         gamma += w[b, o_s + j] * w[b, o_s + j]
     sweeps = int(w[b, o_p + 1])
     tol = w[b, o_p + 2]
+    floor = 0.0  # CGLS_ATOL² |Ĵ|_F²: the normal residual rounding leaves, per |r|²
+    for x in range(12 * n):
+        floor += w[b, o_J + x] * w[b, o_J + x]
+    floor *= w[b, o_p + 3] * w[b, o_p + 3]
     done = 0
-    while done < sweeps and gamma >= tol:
+    while done < sweeps and gamma >= tol and gamma > floor * dot(w, b, o_r, o_r, 12):
         aa = 0.0
         for r in range(12):
             s = 0.0

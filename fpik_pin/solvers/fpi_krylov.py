@@ -22,6 +22,12 @@ from fpik_pin.solvers.params import Integer, Real
 
 #: Stop the sweeps once the normal-equation residual |Ĵᵀ r|² falls below this [m²·...].
 CGLS_TOL = 1e-30
+#: ... or once |Ĵᵀ r| <= CGLS_ATOL |Ĵ|_F |r| (LSQR's stop on the normal equations): the step
+#: has solved the least-squares problem to what rounding allows. CGLS ends there after
+#: rank(Ĵ) sweeps in exact arithmetic; a sweep past it runs on rounding and may throw the
+#: step anywhere (a 1-joint arm's step toward a target 3.7 km away: 93 rad or past 1e4 rad,
+#: by the rounding of the lane).
+CGLS_ATOL = 1e-12
 
 
 def cgls(A: np.ndarray, b: np.ndarray, sweeps: int) -> tuple[np.ndarray, int]:
@@ -35,8 +41,9 @@ def cgls(A: np.ndarray, b: np.ndarray, sweeps: int) -> tuple[np.ndarray, int]:
     s = A.T @ r
     p = s.copy()
     gamma = float(s @ s)
+    floor = CGLS_ATOL * CGLS_ATOL * float(np.sum(A * A))
     done = 0
-    while done < sweeps and gamma >= CGLS_TOL:
+    while done < sweeps and gamma >= CGLS_TOL and gamma > floor * float(r @ r):
         Ap = A @ p
         alpha = gamma / float(Ap @ Ap)
         y += alpha * p
@@ -66,7 +73,7 @@ class KrylovFPISolver(Solver):
             return None
         return CompiledStep(
             kernel.core,
-            task.pack([self.gain, float(self.sweeps), CGLS_TOL], self.F, self.W),
+            task.pack([self.gain, float(self.sweeps), CGLS_TOL, CGLS_ATOL], self.F, self.W),
             np.zeros(kernel.state_size(self.nq)),
             kernel.DIAG_KEYS,
         )
