@@ -32,7 +32,7 @@ class PseudoinverseSolver(Solver):
         return sw * (np.linalg.pinv(Jh, rcond=self.rcond) @ (sf * error))
 
     def compiled_step(self) -> CompiledStep | None:
-        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.pinv`); for nq >= 6."""
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.pinv`)."""
         if type(self).step is not PseudoinverseSolver.step or not _compiles(self.nq, self.rcond):
             return None
         return CompiledStep(
@@ -51,5 +51,5 @@ class PseudoinverseSolver(Solver):
 
 
 def _compiles(nq: int | None, rcond: float) -> bool:
-    # The 6×n form needs nq >= 6 (a full task row space) and an rcond above J̆'s rounding.
-    return nq is not None and nq >= task.TASK_ROWS and rcond >= kernel.MIN_RCOND
+    # An rcond above J̆'s rounding (its structural zero singular values, with six joints or more).
+    return nq is not None and rcond >= kernel.MIN_RCOND

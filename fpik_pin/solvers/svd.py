@@ -26,11 +26,10 @@ class TruncatedSVDSolver(Solver):
     gain = Real(1.0, "fraction of the step taken", gt=0)
 
     def compiled_step(self) -> CompiledStep | None:
-        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.svd`); for nq >= 6."""
+        """The twin of :meth:`step` (:mod:`fpik_pin.kernels.svd`)."""
         if (
             type(self).step is not TruncatedSVDSolver.step
             or self.nq is None
-            or self.nq < task.TASK_ROWS
             or self.threshold < kernel.MIN_THRESHOLD
         ):
             return None

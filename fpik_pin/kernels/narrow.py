@@ -1,0 +1,177 @@
+"""The 6×n task system of an arm with fewer than six joints, compiled: its least-squares solve.
+
+With n < 6 joints the task's H (6×n, :mod:`fpik_pin.kernels.task`) has more rows than
+columns, so :mod:`fpik_pin.kernels.dense`'s LQ of its six rows does not apply (its last
+6 - n rows vanish only to rounding). Here H = Q R instead: Q (6×n) with orthonormal columns
+from two Gram-Schmidt passes over H's columns, R (n×n) upper triangular, and pinv(H) y =
+pinv(R) Qᵀ y. As in :func:`fpik_pin.kernels.dense.min_norm`, a triangular solve when a bound
+shows no singular value is cut, else the one-sided Jacobi SVD of R and its cut solve.
+Matrices are row-major at offsets into row b of the workspace.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fpik_pin.kernels.common import inline
+from fpik_pin.kernels.dense import JACOBI_SWEEPS, JACOBI_TOL
+
+
+@inline
+def qr(w, b, o_H, n, o_Q, o_R):
+    """H = Q R: Q (6×n, orthonormal columns) at o_Q, R (n×n upper triangular) at o_R (H kept).
+
+    A column that vanishes exactly gets a zero column of Q (and a zero row of R).
+    """
+    for x in range(n * n):
+        w[b, o_R + x] = 0.0
+    for j in range(n):
+        for r in range(6):
+            w[b, o_Q + r * n + j] = w[b, o_H + r * n + j]
+        for _ in range(2):
+            for i in range(j):
+                c = 0.0
+                for r in range(6):
+                    c += w[b, o_Q + r * n + i] * w[b, o_Q + r * n + j]
+                w[b, o_R + n * i + j] += c
+                for r in range(6):
+                    w[b, o_Q + r * n + j] -= c * w[b, o_Q + r * n + i]
+        s = 0.0
+        for r in range(6):
+            s += w[b, o_Q + r * n + j] * w[b, o_Q + r * n + j]
+        nrm = math.sqrt(s)
+        w[b, o_R + n * j + j] = nrm
+        inv = 1.0 / nrm if nrm > 0.0 else 0.0
+        for r in range(6):
+            w[b, o_Q + r * n + j] *= inv
+
+
+@inline
+def upper_bounds(w, b, o_R, n, o_Ri):
+    """(lower bound of σ_min, upper bound of σ_max) of the upper-triangular n×n R.
+
+    σ_min = 1/|R⁻¹|₂ ≥ 1/|R⁻¹|_F and σ_max ≤ |R|_F; R⁻¹ is written at o_Ri. A zero on R's
+    diagonal gives (0, |R|_F).
+    """
+    fro = 0.0
+    for x in range(n * n):
+        fro += w[b, o_R + x] * w[b, o_R + x]
+    for i in range(n):
+        if w[b, o_R + n * i + i] == 0.0:
+            return 0.0, math.sqrt(fro)
+    inv = 0.0
+    for c in range(n):  # column c of R⁻¹ by back substitution
+        for i in range(n - 1, -1, -1):
+            if i > c:
+                w[b, o_Ri + n * i + c] = 0.0
+                continue
+            s = 1.0 if i == c else 0.0
+            for j in range(i + 1, c + 1):
+                s -= w[b, o_R + n * i + j] * w[b, o_Ri + n * j + c]
+            v = s / w[b, o_R + n * i + i]
+            w[b, o_Ri + n * i + c] = v
+            inv += v * v
+    if not math.isfinite(inv) or inv == 0.0:
+        return 0.0, math.sqrt(fro)
+    return 1.0 / math.sqrt(inv), math.sqrt(fro)
+
+
+@inline
+def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
+    """One-sided Jacobi SVD of the n×n R: R V = X with orthogonal columns, σ_j = |X[:, j]|.
+
+    X and V (n×n) at o_X and o_V, the σ_j at o_s (in column order, not sorted).
+    """
+    for x in range(n * n):
+        w[b, o_X + x] = w[b, o_R + x]
+        w[b, o_V + x] = 0.0
+    for j in range(n):
+        w[b, o_V + n * j + j] = 1.0
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                al = be = ga = 0.0
+                for r in range(n):
+                    xp = w[b, o_X + n * r + p]
+                    xq = w[b, o_X + n * r + q]
+                    al += xp * xp
+                    be += xq * xq
+                    ga += xp * xq
+                if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
+                    continue
+                rotated = True
+                zeta = (be - al) / (2.0 * ga)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for r in range(n):
+                    xp = w[b, o_X + n * r + p]
+                    xq = w[b, o_X + n * r + q]
+                    w[b, o_X + n * r + p] = c * xp - s * xq
+                    w[b, o_X + n * r + q] = s * xp + c * xq
+                    vp = w[b, o_V + n * r + p]
+                    vq = w[b, o_V + n * r + q]
+                    w[b, o_V + n * r + p] = c * vp - s * vq
+                    w[b, o_V + n * r + q] = s * vp + c * vq
+        if not rotated:
+            break
+    for j in range(n):
+        s = 0.0
+        for r in range(n):
+            s += w[b, o_X + n * r + j] * w[b, o_X + n * r + j]
+        w[b, o_s + j] = math.sqrt(s)
+
+
+@inline
+def min_norm_narrow(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
+    """The solve x = pinv(H) y for the 6×n H of n < 6 joints, cut as ``dense.min_norm`` cuts.
+
+    Singular values are kept when σ > keep_rel · σ_max and σ ≥ keep_abs. Returns (rank,
+    σ_min, fast) as ``min_norm`` does. Scratch at o_s: 6n + 4n² + 2n (within ``min_norm``'s).
+    """
+    o_Q = o_s
+    o_R = o_Q + 6 * n
+    o_Ri = o_R + n * n
+    o_X = o_Ri + n * n
+    o_V = o_X + n * n
+    o_sg = o_V + n * n
+    o_c = o_sg + n
+    qr(w, b, o_H, n, o_Q, o_R)
+    for j in range(n):  # c = Qᵀ y
+        s = 0.0
+        for r in range(6):
+            s += w[b, o_Q + r * n + j] * w[b, o_y + r]
+        w[b, o_c + j] = s
+    lo, hi = upper_bounds(w, b, o_R, n, o_Ri)
+    if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
+        for i in range(n - 1, -1, -1):  # x = R⁻¹ c by back substitution
+            s = w[b, o_c + i]
+            for j in range(i + 1, n):
+                s -= w[b, o_R + n * i + j] * w[b, o_x + j]
+            w[b, o_x + i] = s / w[b, o_R + n * i + i]
+        return n, lo, True
+    jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
+    smax = 0.0
+    smin = math.inf
+    for j in range(n):
+        smax = max(smax, w[b, o_sg + j])
+        smin = min(smin, w[b, o_sg + j])
+    for i in range(n):
+        w[b, o_x + i] = 0.0
+    rank = 0
+    for j in range(n):
+        sj = w[b, o_sg + j]
+        if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
+            continue
+        rank += 1
+        c = 0.0
+        for r in range(n):
+            c += w[b, o_X + n * r + j] * w[b, o_c + r]
+        c = c / (sj * sj)
+        for i in range(n):
+            w[b, o_x + i] += c * w[b, o_V + n * i + j]
+    return rank, smin, False
+
+
+__all__ = ["jacobi_svd_n", "min_norm_narrow", "qr", "upper_bounds"]
