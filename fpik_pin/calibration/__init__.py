@@ -7,7 +7,9 @@ One file per job:
 
 * :mod:`.parameters`: the parameterization and the prediction's exact derivative;
 * :mod:`.reduction`: base parameters by pivoted QR, redundancy, conditioning;
+* :mod:`.selection`: which parameters the data identify (structural, then excited);
 * :mod:`.identification`: weighted residuals and Levenberg-Marquardt;
+* :mod:`.robust`: robust losses (``loss=``), the reweighted fit and the outlier bound;
 * :mod:`.data`: validated samples from arrays, tracking results, ``.npz`` pose pairs and CSV
   files, and whether they follow the arm;
 * :mod:`.calibrate`: the procedure, checks and the result's statistics;
@@ -28,6 +30,7 @@ from fpik_pin.calibration.data import check_samples, load_pairs, read_poses_csv
 from fpik_pin.calibration.excitation import EXCITATION_METHODS, excitation_poses
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, GROUPS
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
+from fpik_pin.calibration.robust import LOSSES
 from fpik_pin.calibration.urdf import corrected_urdf
 
 __all__ = [
@@ -35,6 +38,7 @@ __all__ = [
     "DEFAULT_GROUPS",
     "EXCITATION_METHODS",
     "GROUPS",
+    "LOSSES",
     "CalibrationParameter",
     "CalibrationResult",
     "CalibrationWarning",

@@ -1,12 +1,13 @@
 """``calibrate``: from measured poses to identified corrections, checked and explained.
 
-1. The structural base parameters: the regressor on a rich reference set of random poses
-   (seeded, independent of the data) is reduced by pivoted QR (:mod:`.reduction`). What
+1. The structural base parameters (:mod:`.selection`): the regressor on a rich reference set
+   of random poses (seeded, independent of the data) is reduced by pivoted QR. What
    drops out is redundant for any poses: 4n + 6 remain for a revolute chain with full poses,
    4n + 3 with positions only.
 2. The data's own regressor, restricted to those, is reduced the same way: what drops out now
    is identifiable in principle but not excited by these data.
-3. Levenberg-Marquardt (:mod:`.identification`) over what remains, from the nominal model.
+3. Levenberg-Marquardt (:mod:`.identification`) over what remains, from the nominal model;
+   under a robust ``loss``, reweighted until the weights settle (:mod:`.robust`).
 4. Both selections are repeated at the estimate (the regressor depends on the parameters:
    e.g. a tool point that lies on the last joint's axis in the nominal model but not in the
    real arm); when they change, the fit is repeated from the estimate, at most
@@ -28,13 +29,14 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.calibration.data import check_follows_arm, check_samples, limits_note, load_pairs
-from fpik_pin.calibration.identification import (
-    Samples,
-    levenberg_marquardt,
-    regressor,
-    residuals_and_jacobian,
+from fpik_pin.calibration.data import (
+    check_follows_arm,
+    check_samples,
+    limits_note,
+    load_pairs,
+    split_holdout,
 )
+from fpik_pin.calibration.identification import Samples, regressor, residuals_and_jacobian
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization, check_prior
 from fpik_pin.calibration.plausible import (
     MAX_CORRECTION,
@@ -43,13 +45,18 @@ from fpik_pin.calibration.plausible import (
     check_near,
     model_change,
 )
-from fpik_pin.calibration.reduction import (
-    RANK_TOL,
-    condition_number,
-    redundancy,
-    select_columns,
-)
+from fpik_pin.calibration.reduction import RANK_TOL, condition_number
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
+from fpik_pin.calibration.robust import (
+    CHI2_999,
+    CHI2_MEDIAN,
+    DOWN_WEIGHT,
+    check_loss,
+    outlier_bound,
+    robust_fit,
+    sample_noise,
+)
+from fpik_pin.calibration.selection import reference_samples, select
 from fpik_pin.exceptions import ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
@@ -60,16 +67,10 @@ COND_WARN = 1e6
 #: An identified parameter whose standard deviation moves the tool at random poses by more
 #: than this many position noise stds is reported as poorly determined.
 POOR_EFFECT = 10.0
-#: 99.9 % quantiles of chi-square with 3 and 6 degrees of freedom (outlier bound per sample).
-CHI2_999 = {3: 16.266, 6: 22.458}
-#: Medians of chi-square with 3 and 6 degrees of freedom (robust noise scale).
-CHI2_MEDIAN = {3: 2.366, 6: 5.348}
 #: A fit whose robust residual scale (from the median sample, ≈ 1 when the noise stds given
 #: are right, whatever a few outliers do) exceeds this is named in a warning: the noise is
 #: larger than stated, or the model cannot explain the data.
 MISFIT_SCALE = 3.0
-#: Seed of the reference poses that define the structural base parameters.
-REFERENCE_SEED = 15
 #: Selection rounds at most (selection at the nominal model, then at each estimate).
 MAX_ROUNDS = 3
 #: At most this many Levenberg-Marquardt steps per round (max_iter).
@@ -83,67 +84,6 @@ class CalibrationWarning(UserWarning):
     """Data that identify the model poorly (conditioning, unexcited parameters)."""
 
 
-def _jacobian(
-    param: Parameterization, x: np.ndarray, data: Samples, *, measured: bool = True
-) -> np.ndarray:
-    """The regressor's triangular factor: the same column geometry, at most P rows.
-
-    ``measured=False``: the prediction's derivative alone (reference poses, no measurement).
-    """
-    if measured:
-        _, J = residuals_and_jacobian(param, x, data)
-    else:
-        J = regressor(param, x, data)
-    J = J.reshape(-1, len(param))
-    return np.linalg.qr(J, mode="r") if J.shape[0] > J.shape[1] else J
-
-
-def _reference(robot: Robot, data: Samples, count: int) -> Samples:
-    rng = np.random.default_rng(REFERENCE_SEED)
-    q = np.array([robot.random_configuration(rng) for _ in range(count)])
-    n = len(q)
-    return Samples(
-        q,
-        np.broadcast_to(np.eye(3), (n, 3, 3)).copy(),
-        np.zeros((n, 3)),
-        data.measure,
-        data.sigma_position,
-        data.sigma_rotation,
-    )
-
-
-def _select(
-    param: Parameterization, x: np.ndarray, data: Samples, ref: Samples, tol: float
-) -> tuple[list[int], list[int], dict[int, tuple[str, list[int]]]]:
-    """(structural base set, the data's selection, reason and partners of every other)."""
-    groups = param.priority()
-    J_ref = _jacobian(param, x, ref, measured=False)
-    structural = select_columns(J_ref, groups, tol)
-    reasons: dict[int, tuple[str, list[int]]] = {}
-    for j in range(len(param)):
-        if j in structural.selected:
-            continue
-        if structural.norms[j] <= tol:
-            reasons[j] = ("no effect", [])
-        else:
-            reasons[j] = ("redundant", [k for k, _ in redundancy(J_ref, structural.selected, j)])
-    J = _jacobian(param, x, data)
-    base = structural.selected
-    keep = set(base)
-    sub = [[j for j in g if j in keep] for g in groups]
-    own = select_columns(J[:, sorted(keep)], _reindex(sub, sorted(keep)), tol)
-    chosen = [sorted(keep)[k] for k in own.selected]
-    for j in base:
-        if j not in chosen:
-            reasons[j] = ("not excited", [k for k, _ in redundancy(J, chosen, j)])
-    return base, chosen, reasons
-
-
-def _reindex(groups: list[list[int]], columns: list[int]) -> list[list[int]]:
-    where = {c: k for k, c in enumerate(columns)}
-    return [[where[j] for j in g] for g in groups if g]
-
-
 def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residuals:
     R, pos = param.predict(x, data.q)
     perr = np.linalg.norm(data.p - pos, axis=1)
@@ -152,17 +92,6 @@ def _residuals(param: Parameterization, x: np.ndarray, data: Samples) -> Residua
     model = np.concatenate((R.reshape(-1, 9), pos), axis=1)
     meas = np.concatenate((data.R.reshape(-1, 9), data.p), axis=1)
     return Residuals(perr, orientation_error(model, meas))
-
-
-def _split(n: int, holdout: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    h = checks.real("holdout", holdout, least=0.0, below=1.0)
-    count = round(h * n)
-    if h > 0 and count == 0:
-        count = 1
-    if count >= n:
-        raise ParameterError(f"holdout {h:g} of {n} samples leaves none to fit")
-    order = rng.permutation(n)
-    return np.sort(order[count:]), np.sort(order[:count])
 
 
 def calibrate(
@@ -180,6 +109,7 @@ def calibrate(
     max_iter: int = 100,
     max_correction: tuple[float, float] | None = MAX_CORRECTION,
     prior: tuple[float, float] | None = None,
+    loss: str = "linear",
 ) -> CalibrationResult:
     """Identifies kinematic corrections of ``robot`` from measured poses.
 
@@ -212,6 +142,10 @@ def calibrate(
             model, which keeps parameters the data hardly determine near nominal instead of
             letting noise set them. Their table rows name it (``prior``); the stds are then
             the posterior ones.
+        loss: ``linear`` (default: least squares), or a robust loss that down-weighs samples
+            beyond the outlier bound: ``huber``, ``soft_l1``, ``cauchy`` or ``trim`` (left
+            out); see :mod:`~fpik_pin.calibration.robust`. The result records it and each
+            fitted sample's weight; its stds are then those of the weighted fit.
 
     Returns:
         The result (its ``warnings`` are also issued as :class:`CalibrationWarning`).
@@ -229,6 +163,7 @@ def calibrate(
     max_iter = checks.whole("max_iter", max_iter, 1, MAX_LM_STEPS)
     max_correction = check_max_correction(max_correction)
     prior = check_prior(prior)
+    loss = check_loss(loss)
     if rng is not None:
         checks.generator("rng", rng)
     samples = check_samples(
@@ -242,7 +177,7 @@ def calibrate(
     param = Parameterization(robot, params)
     weights = param.prior_weights(prior)
     rng = rng if rng is not None else np.random.default_rng(0)
-    train_idx, hold_idx = _split(len(samples.q), holdout, rng)
+    train_idx, hold_idx = split_holdout(len(samples.q), holdout, rng)
     data = samples.subset(train_idx)
     rows = data.rows
     x = np.zeros(len(param))
@@ -250,8 +185,8 @@ def calibrate(
     if "base" not in param.groups:
         check_near(robot, float(np.median(before.position)))
     check_follows_arm(robot, param.predict(x, data.q)[1], data)
-    ref = _reference(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
-    base, chosen, reasons = _select(param, x, data, ref, rank_tol)
+    ref = reference_samples(robot, data, max(2 * math.ceil(len(param) / rows) + 10, 30))
+    base, chosen, reasons = select(param, x, data, ref, rank_tol)
     if len(data.q) * rows < len(base):
         need = math.ceil(len(base) / rows)
         raise ParameterError(
@@ -261,11 +196,13 @@ def calibrate(
     iterations, converged = 0, False
     tried = [set(chosen)]
     for round_ in range(MAX_ROUNDS):
-        fit = levenberg_marquardt(param, x, data, chosen, max_iter=max_iter, prior=weights)
+        fit, sample_w = robust_fit(
+            param, x, data, chosen, loss=loss, max_iter=max_iter, prior=weights
+        )
         x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
         if round_ == MAX_ROUNDS - 1:
             break  # the result is a fit on the selection it reports, never a zeroed one
-        new_base, new_chosen, new_reasons = _select(param, x, data, ref, rank_tol)
+        new_base, new_chosen, new_reasons = select(param, x, data, ref, rank_tol)
         if new_chosen == chosen and new_base == base:
             reasons = new_reasons
             break
@@ -288,10 +225,17 @@ def calibrate(
     check_change(robot, change, max_correction)
     after = _residuals(param, x, data)
     r, J = residuals_and_jacobian(param, x, data)
-    r = r.reshape(-1)
-    Js = J.reshape(len(r), -1)[:, chosen]
-    dof = len(r) - len(chosen)
-    scale = math.sqrt(float(r @ r) / dof) if dof > 0 else math.nan
+    per_sample = (r**2).sum(axis=1)
+    if sample_w is None:
+        ssr, equations = float(r.reshape(-1) @ r.reshape(-1)), r.size
+    else:
+        # The weighted fit's covariance; its scale from the influences ψ_i = w_i r_i (bounded
+        # or zero for outliers) over the equations the weights leave (robust.py).
+        ssr, equations = float(sample_w**2 @ per_sample), float(sample_w.sum()) * rows
+        J = J * np.sqrt(sample_w)[:, None, None]
+    Js = J.reshape(r.size, -1)[:, chosen]
+    dof = equations - len(chosen)
+    scale = math.sqrt(ssr / dof) if dof > 0 else math.nan
     std = np.full(len(param), math.nan)
     effect = np.full(len(param), math.nan)
     predicted = math.nan
@@ -308,9 +252,9 @@ def calibrate(
         predicted = math.sqrt(float(np.mean(np.sum((Jp @ W) ** 2, axis=(1, 2)))))
         effect[chosen] = std[chosen] * np.sqrt(np.mean((Jp**2).sum(axis=1), axis=0))
     cond = condition_number(Js)
-    per_sample = (r.reshape(-1, rows) ** 2).sum(axis=1)
-    noise = math.sqrt(np.median(per_sample) / CHI2_MEDIAN[rows])
-    outliers = per_sample > CHI2_999[rows] * max(1.0, noise) ** 2
+    noise = sample_noise(per_sample, rows)
+    outliers = per_sample > outlier_bound(per_sample, rows)
+    sample_w = np.ones(len(data.q)) if sample_w is None else sample_w
     names = param.names
     table = [
         CalibrationParameter(
@@ -354,7 +298,9 @@ def calibrate(
     if not converged:
         notes.append("Levenberg-Marquardt stopped at max_iter before converging")
     if np.any(outliers):
-        notes.append(f"{int(outliers.sum())} sample(s) flagged as outliers")
+        down = int(np.count_nonzero(sample_w < DOWN_WEIGHT))
+        by = f" ({down} down-weighted by the {loss} loss)" if loss != "linear" else ""
+        notes.append(f"{int(outliers.sum())} sample(s) flagged as outliers{by}")
     if noise > MISFIT_SCALE:
         notes.append(
             f"the fit leaves residuals of {noise:.3g} x the noise stds given (median sample; "
@@ -397,6 +343,8 @@ def calibrate(
         before=before,
         after=after,
         outliers=outliers,
+        loss=loss,
+        weights=sample_w,
         holdout_before=hb,
         holdout_after=ha,
         train_index=train_idx,
@@ -447,4 +395,11 @@ def calibrate_results(
     return calibrate(robot, q, measured, **options)
 
 
-__all__ = ["COND_WARN", "CalibrationWarning", "calibrate", "calibrate_results"]
+__all__ = [
+    "CHI2_999",
+    "CHI2_MEDIAN",
+    "COND_WARN",
+    "CalibrationWarning",
+    "calibrate",
+    "calibrate_results",
+]

@@ -26,7 +26,7 @@ import numpy as np
 
 from fpik_pin import checks, npzfile
 from fpik_pin.calibration.identification import Samples
-from fpik_pin.exceptions import ConfigurationError, PoseError, ResultFileError
+from fpik_pin.exceptions import ConfigurationError, ParameterError, PoseError, ResultFileError
 from fpik_pin.plant import MAX_NOISE_POSITION, MAX_NOISE_ROTATION
 from fpik_pin.pose import ORTHONORMAL_TOL
 from fpik_pin.robot import Robot
@@ -363,6 +363,24 @@ def load_pairs(
     return np.vstack(qs), np.vstack(xs)
 
 
+def split_holdout(
+    n: int, holdout: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(fitted, held-out) sample indices: ``holdout`` of n samples, at least one if > 0.
+
+    Raises:
+        ParameterError: holdout outside [0, 1), or one that leaves no sample to fit.
+    """
+    h = checks.real("holdout", holdout, least=0.0, below=1.0)
+    count = round(h * n)
+    if h > 0 and count == 0:
+        count = 1
+    if count >= n:
+        raise ParameterError(f"holdout {h:g} of {n} samples leaves none to fit")
+    order = rng.permutation(n)
+    return np.sort(order[count:]), np.sort(order[:count])
+
+
 __all__ = [
     "DATA_SUFFIXES",
     "MEASURES",
@@ -377,4 +395,5 @@ __all__ = [
     "read_pairs_npz",
     "read_poses_csv",
     "result_pairs",
+    "split_holdout",
 ]

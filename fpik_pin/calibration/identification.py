@@ -153,24 +153,31 @@ def levenberg_marquardt(
     *,
     max_iter: int = 100,
     prior: np.ndarray | None = None,
+    sample_weights: np.ndarray | None = None,
 ) -> Fit:
     """Minimizes ½|r(x)|² over the parameters ``free`` (the others stay at x0).
 
     With ``prior`` (P,) (inverse prior stds, 0 for none), r also holds the rows prior_j x_j:
-    a Gaussian prior centred on the nominal model (Tikhonov regularization).
+    a Gaussian prior centred on the nominal model (Tikhonov regularization). With
+    ``sample_weights`` (N,) (>= 0), sample i's rows are scaled by √w_i (a reweighted fit of
+    :mod:`.robust`).
     """
     x = np.array(x0, dtype=float)
     free = list(free)
     w = None if prior is None else np.asarray(prior, dtype=float)[free]
+    sw = None if sample_weights is None else np.sqrt(np.asarray(sample_weights, dtype=float))
 
     def stacked(x: np.ndarray) -> np.ndarray:
-        r = residuals(param, x, data).reshape(-1)
+        r = residuals(param, x, data)
+        r = (r if sw is None else r * sw[:, None]).reshape(-1)
         return r if w is None else np.concatenate((r, w * x[free]))
 
     def linearize(x: np.ndarray) -> tuple[np.ndarray, ...]:
         # J = Q R: the step depends on r only through Qᵀ r, so each damping trial solves a
         # (2P × P) problem instead of one as tall as the data.
         r, J = residuals_and_jacobian(param, x, data)
+        if sw is not None:
+            r, J = r * sw[:, None], J * sw[:, None, None]
         r, J = r.reshape(-1), J.reshape(r.size, -1)[:, free]
         if w is not None:
             r, J = np.concatenate((r, w * x[free])), np.vstack((J, np.diag(w)))

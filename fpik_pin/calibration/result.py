@@ -30,10 +30,12 @@ from fpik_pin.calibration.resultfile import (
     RESIDUALS,
     inconsistent,
     is_json,
+    model_change_field,
     number,
     numbers,
     to_json,
 )
+from fpik_pin.calibration.robust import DOWN_WEIGHT
 from fpik_pin.calibration.urdf import calibrated_frame, corrected_urdf
 from fpik_pin.exceptions import ConfigurationError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
@@ -111,12 +113,15 @@ class CalibrationResult:
             (the base parameters). n_parameters: Parameters asked for.
         condition: Condition number of the identified columns (unit-norm columns).
         residual_scale: sqrt(SSR / (rows - rank)) of the fit: ≈ 1 when the noise levels
-            given are right.
+            given are right (robust loss: Σ w_i² |r_i|² over Σ w_i rows - rank).
         predicted_error: The tool position's standard deviation at random poses implied by
             the parameters' covariance (RMS [m]): the accuracy to expect away from the data.
         converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
         before: Residuals of the nominal model on the fitted samples. after: of the result.
         outliers: Fitted samples whose residual exceeds the 99.9 % chi-square bound.
+        loss: The fit's loss (``linear``: least squares; see :mod:`.robust`).
+        weights: Each fitted sample's weight in the end (1 for all with ``linear``; 0: left
+            out); the stds are those of the fit with these weights.
         holdout_before / holdout_after: Residuals on the held-out samples (None without).
         train_index / holdout_index: Which input samples were fitted / held out.
         warnings: Poor conditioning, parameters the data cannot identify, outliers, ...
@@ -157,6 +162,8 @@ class CalibrationResult:
     nominal_urdf: str
     package_dirs: list[str] = field(default_factory=list)
     model_change: dict[str, float] = field(default_factory=dict)
+    loss: str = "linear"
+    weights: np.ndarray = field(default_factory=lambda: np.ones(0))
 
     # ------------------------------------------------------------------ products
     @property
@@ -337,6 +344,8 @@ class CalibrationResult:
             "converged": self.converged,
             "iterations": self.iterations,
             "outliers": int(np.count_nonzero(self.outliers)),
+            "loss": self.loss,
+            "down_weighted": int(np.count_nonzero(np.asarray(self.weights) < DOWN_WEIGHT)),
             "before": self.before.summary(),
             "after": self.after.summary(),
             "warnings": list(self.warnings),
@@ -357,7 +366,7 @@ class CalibrationResult:
             **{k: getattr(self, k) for k in (*PLAIN, *OPTIONAL)},
             "parameters": [asdict(p) for p in self.parameters],
         }
-        for key in ARRAYS:
+        for key in (*ARRAYS, "weights"):
             d[key] = np.asarray(getattr(self, key)).tolist()
         for key in RESIDUALS:
             value = getattr(self, key)
@@ -400,7 +409,8 @@ class CalibrationResult:
             )
         try:
             kw = {k: d[k] for k in PLAIN}
-            kw["model_change"] = _model_change(d.get("model_change", {}))
+            kw["model_change"] = model_change_field(d.get("model_change", {}))
+            kw["loss"] = d.get("loss", "linear")
             kw["parameters"] = [
                 CalibrationParameter(
                     **{
@@ -415,6 +425,9 @@ class CalibrationResult:
             for key in ARRAYS:
                 kw[key] = np.array(d[key], dtype=float if "index" not in key else int)
             kw["outliers"] = kw["outliers"].astype(bool)
+            kw["weights"] = (
+                numbers(d["weights"]) if "weights" in d else np.ones(len(kw["train_index"]))
+            )
             for key in RESIDUALS:
                 v = d[key]
                 kw[key] = (
@@ -429,30 +442,6 @@ class CalibrationResult:
         if bad:
             raise ResultFileError(f"calibration file {str(path)!r}: {bad}")
         return cls(**kw)
-
-
-def _model_change(value: Any) -> dict[str, float]:
-    """A loaded ``model_change``: {} (not recorded) or its three numbers."""
-    if value == {}:
-        return {}
-
-    def size(v: Any) -> bool:  # a finite number >= 0
-        return is_json(v, (int, float)) and math.isfinite(v) and v >= 0
-
-    if not (
-        isinstance(value, dict)
-        and all(size(value.get(k)) for k in ("position_rms", "reach"))
-        and (value.get("orientation_rms") is None or size(value["orientation_rms"]))
-    ):
-        raise TypeError(
-            "model_change must hold position_rms and reach [m], numbers >= 0, and "
-            f"orientation_rms [rad], a number >= 0 or null; got {str(value)[:60]}"
-        )
-    return {
-        "position_rms": float(value["position_rms"]),
-        "orientation_rms": number(value.get("orientation_rms")),
-        "reach": float(value["reach"]),
-    }
 
 
 __all__ = ["FORMAT", "CalibrationParameter", "CalibrationResult", "Residuals"]

@@ -15,6 +15,7 @@ import numpy as np
 from fpik_pin import checks
 from fpik_pin.calibration.data import MEASURES, SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
 from fpik_pin.calibration.parameters import GROUPS
+from fpik_pin.calibration.robust import LOSSES
 from fpik_pin.exceptions import ParameterError
 
 #: Format tag of saved results.
@@ -39,8 +40,9 @@ PLAIN = (
     "nominal_urdf",
     "package_dirs",
 )
-#: Plain fields a file written before they existed may lack (the result then has them empty).
-OPTIONAL = ("model_change",)
+#: Fields a file written before they existed may lack: the result then has model_change
+#: empty, loss ``linear`` and every weight 1 (the fit those files come from).
+OPTIONAL = ("model_change", "loss", "weights")
 #: The fields saved as arrays.
 ARRAYS = (
     "joint_corrections",
@@ -55,7 +57,7 @@ PLAIN_TYPES: dict[str, tuple[type, ...]] = {
     "robot_info": (dict,), "groups": (list,), "measure": (str,), "rank": (int,),
     "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
     "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
-    "model_change": (dict,),
+    "model_change": (dict,), "loss": (str,), "weights": (list,),
     **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
                                              "residual_scale", "predicted_error", "wall_time")},
 }  # fmt: skip
@@ -90,6 +92,11 @@ def inconsistent(kw: dict[str, Any]) -> str:
             checks.real(key, kw[key], least=SIGMA_MIN, most=most)
         except ParameterError as exc:  # the noise stds weigh every statistic of the result
             return str(exc)
+    if kw["loss"] not in LOSSES:
+        return f"loss must be one of {', '.join(LOSSES)}, got {kw['loss'][:40]!r}"
+    w = kw["weights"]
+    if w.shape != kw["train_index"].shape or not np.all((w >= 0) & (w <= 1)):
+        return f"weights must be {len(kw['train_index'])} numbers in [0, 1], one per fitted sample"
     for key, shape in (
         ("joint_corrections", (nq, 6)),
         ("tool_correction", (6,)),
@@ -138,6 +145,30 @@ def to_json(obj: Any) -> Any:
     return obj
 
 
+def model_change_field(value: Any) -> dict[str, float]:
+    """A loaded ``model_change``: {} (not recorded) or its three numbers."""
+    if value == {}:
+        return {}
+
+    def size(v: Any) -> bool:  # a finite number >= 0
+        return is_json(v, (int, float)) and math.isfinite(v) and v >= 0
+
+    if not (
+        isinstance(value, dict)
+        and all(size(value.get(k)) for k in ("position_rms", "reach"))
+        and (value.get("orientation_rms") is None or size(value["orientation_rms"]))
+    ):
+        raise TypeError(
+            "model_change must hold position_rms and reach [m], numbers >= 0, and "
+            f"orientation_rms [rad], a number >= 0 or null; got {str(value)[:60]}"
+        )
+    return {
+        "position_rms": float(value["position_rms"]),
+        "orientation_rms": number(value.get("orientation_rms")),
+        "reach": float(value["reach"]),
+    }
+
+
 __all__ = [
     "ARRAYS",
     "FORMAT",
@@ -149,6 +180,7 @@ __all__ = [
     "RESIDUAL_FIELDS",
     "inconsistent",
     "is_json",
+    "model_change_field",
     "number",
     "numbers",
     "to_json",

@@ -77,7 +77,7 @@ examples:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds the ``calibrate`` subcommand."""
-    from fpik_pin.calibration import EXCITATION_METHODS, GROUPS
+    from fpik_pin.calibration import EXCITATION_METHODS, GROUPS, LOSSES
     from fpik_pin.calibration.excitation import MAX_POSES
 
     p = sub.add_parser(
@@ -172,6 +172,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="a Gaussian prior centred on the nominal model: every correction in m has std M, "
         "every one in rad std RAD (the base registration is free); keeps parameters the data "
         "hardly determine near nominal (default: none)",
+    )
+    g.add_argument(
+        "--loss",
+        choices=LOSSES,
+        default="linear",
+        help="linear: least squares (default); huber, soft_l1, cauchy: robust losses that "
+        "down-weigh samples beyond the outlier bound; trim: refit without them "
+        "(cauchy and trim withstand the most, see docs/calibration.md)",
     )
     g.add_argument(
         "--tolerance",
@@ -294,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
             holdout=args.holdout,
             max_correction=args.max_correction,
             prior=args.prior,
+            loss=args.loss,
         )
     summary = result.summary()
     tolerance = args.tolerance if args.tolerance is not None else TOLERANCE_SIGMAS * sp
