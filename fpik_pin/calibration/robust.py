@@ -85,11 +85,23 @@ def outlier_bound(per_sample: np.ndarray, rows: int) -> float:
     return CHI2_999[rows] * max(1.0, sample_noise(per_sample, rows)) ** 2
 
 
-def weights(loss: str, per_sample: np.ndarray, rows: int) -> np.ndarray:
-    """Each sample's weight ρ'(s_i / a²) under ``loss`` (see the module docstring), (N,)."""
-    z = np.asarray(per_sample, dtype=float) / outlier_bound(per_sample, rows)
-    if loss == "linear":
-        return np.ones_like(z)
+def rho(loss: str, z: np.ndarray) -> np.ndarray:
+    """ρ(z) of ``loss`` (the module docstring's table), z = s / a² >= 0; weight(z) is ρ'(z)."""
+    z = np.asarray(z, dtype=float)
+    if loss == "huber":
+        return np.where(z <= 1.0, z, 2.0 * np.sqrt(np.maximum(z, 1.0)) - 1.0)
+    if loss == "soft_l1":
+        return 2.0 * (np.sqrt(1.0 + z) - 1.0)
+    if loss == "cauchy":
+        return np.log1p(z)
+    if loss == "trim":
+        return np.minimum(z, 1.0)
+    return z
+
+
+def weight(loss: str, z: np.ndarray) -> np.ndarray:
+    """ρ'(z) of ``loss``: a sample's weight at z = s / a² (the module docstring's table)."""
+    z = np.asarray(z, dtype=float)
     if loss == "huber":
         return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
     if loss == "soft_l1":
@@ -98,7 +110,12 @@ def weights(loss: str, per_sample: np.ndarray, rows: int) -> np.ndarray:
         return 1.0 / (1.0 + z)
     if loss == "trim":
         return (z <= 1.0).astype(float)
-    raise ParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    return np.ones_like(z)
+
+
+def weights(loss: str, per_sample: np.ndarray, rows: int) -> np.ndarray:
+    """Each sample's weight ρ'(s_i / a²) under ``loss``, a² the outlier bound here, (N,)."""
+    return weight(loss, np.asarray(per_sample, dtype=float) / outlier_bound(per_sample, rows))
 
 
 def robust_fit(
@@ -149,7 +166,9 @@ __all__ = [
     "WEIGHT_TOL",
     "check_loss",
     "outlier_bound",
+    "rho",
     "robust_fit",
     "sample_noise",
+    "weight",
     "weights",
 ]
