@@ -193,11 +193,11 @@ def calibrate(
             f"too few poses: {len(data.q)} fitted samples give {len(data.q) * rows} equations "
             f"for {len(base)} base parameters; at least {need} {data.measure} samples are needed"
         )
-    iterations, converged = 0, False
+    iterations, converged, sample_w = 0, False, None
     tried = [set(chosen)]
     for round_ in range(MAX_ROUNDS):
         fit, sample_w = robust_fit(
-            param, x, data, chosen, loss=loss, max_iter=max_iter, prior=weights
+            param, x, data, chosen, loss=loss, max_iter=max_iter, prior=weights, start=sample_w
         )
         x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
         if round_ == MAX_ROUNDS - 1:

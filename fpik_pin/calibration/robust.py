@@ -21,9 +21,9 @@ trim        z, or 1 beyond 1           1, or 0 beyond 1 (the sample is left out)
 The scale ``a²`` is the outlier bound of :func:`~fpik_pin.calibrate`: the 99.9 % quantile of
 chi-square (3 or 6 degrees of freedom) x max(1, noise)², where ``noise`` is the residual scale
 of the median sample (≈ 1 when the noise stds given are right, whatever a minority of
-outliers does). So a sample is down-weighted exactly when it would be flagged as an outlier
-(``huber``, ``trim``; ``soft_l1`` and ``cauchy`` weigh every sample a little below 1), and data
-whose noise is larger than stated are not down-weighted wholesale.
+outliers does). So ``huber`` and ``trim`` down-weight a sample when it lies beyond the bound
+the outlier flags use, and only then (``soft_l1`` and ``cauchy`` weigh every sample a little
+below 1), and data whose noise is larger than stated are not down-weighted wholesale.
 
 The fit is iteratively reweighted least squares: the plain fit first, then Levenberg-Marquardt
 with each sample's rows scaled by √w_i, the weights recomputed at each estimate (a and the
@@ -127,18 +127,23 @@ def robust_fit(
     loss: str,
     max_iter: int,
     prior: np.ndarray | None,
+    start: np.ndarray | None = None,
 ) -> tuple[Fit, np.ndarray | None]:
     """The fit under ``loss`` and the weights it ended with (None for ``linear``).
 
-    ``iterations`` of the returned fit counts the Levenberg-Marquardt steps of every fit.
+    ``start``: the weights of the first fit (default: the plain fit first), e.g. those a fit on
+    other columns ended with. ``iterations`` of the returned fit counts the
+    Levenberg-Marquardt steps of every fit.
     """
-    fit = levenberg_marquardt(param, x0, data, free, max_iter=max_iter, prior=prior)
     if loss == "linear":
-        return fit, None
+        return levenberg_marquardt(param, x0, data, free, max_iter=max_iter, prior=prior), None
+    fit = levenberg_marquardt(
+        param, x0, data, free, max_iter=max_iter, prior=prior, sample_weights=start
+    )
     rows = data.rows
     need = len(free) / rows  # samples' worth of equations the free parameters need
     steps = fit.iterations
-    w = np.ones(len(data.q))
+    w = np.ones(len(data.q)) if start is None else start
     seen: list[np.ndarray] = []
     for _ in range(MAX_REWEIGHTS):
         s = np.sum(residuals(param, fit.x, data) ** 2, axis=1)
