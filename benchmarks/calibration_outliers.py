@@ -27,7 +27,7 @@ import numpy as np
 import fpik_pin as fp
 from fpik_pin.calibration import LOSSES
 from fpik_pin.experiments import calibration_runs as runs
-from fpik_pin.experiments.calibration_outliers import ROTATION_LEVER, outlier_case
+from fpik_pin.experiments.calibration_outliers import ROTATION_LEVER, WITHOUT, outlier_case
 from fpik_pin.experiments.machine import load_average, machine, versions
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.progress import progress_bar
@@ -37,6 +37,8 @@ ARMS = ("paper", "panda", "ur5", "kinova", "so100")
 MEASURES = ("pose", "position")
 FRACTIONS = (0.0, 0.01, 0.05, 0.1, 0.2)
 SIZES = (1e-3, 1e-2, 1e-1)
+#: The model-error columns: the plain fit without the outliers (the reference), then each loss.
+COLUMNS = (WITHOUT, *LOSSES)
 N, SIGMA = 100, 1e-4
 
 
@@ -81,27 +83,47 @@ def measure_all(arms, seeds, quick):
 def _worst(rows, key, **match):
     names = ("arm", "measure", "fraction", "size", "sigma", "seed")
     picked = [v for k, v in rows.items() if all(k[names.index(m)] == x for m, x in match.items())]
-    return {loss: max(r[loss][key] for r in picked) for loss in LOSSES} if picked else None
+    return {loss: max(r[loss][key] for r in picked) for loss in COLUMNS} if picked else None
 
 
 def report(rows, arms, seeds, quick) -> list[str]:
     head = " | ".join(LOSSES)
-    sep = "|---" * (len(LOSSES) + 3) + "|"
+    cols = " | ".join(COLUMNS)
+    sep = "|---" * (len(COLUMNS) + 3) + "|"
     lines = [
         "## Summary: model error at 1000 random q, position RMS / σ",
         "",
         f"Worst over the arms ({', '.join(arms)}), pose and position data and the seeds; "
-        f"N = {N}, σ = {SIGMA:g} m and rad. `linear` is the plain fit (the default).",
+        f"N = {N}, σ = {SIGMA:g} m and rad. `linear` is the plain fit (the default), "
+        f"`{WITHOUT}` the plain fit on the same data without the outliers (the reference: "
+        "what a robust fit can hope to match).",
         "",
-        f"| outliers | size | cases | {head} |",
+        f"| outliers | size | cases | {cols} |",
         sep,
     ]
     for fraction, size in _cases(quick):
         w = _worst(rows, "position_rms", fraction=fraction, size=size, sigma=SIGMA)
         count = len(arms) * len(MEASURES) * len(seeds)
-        cells = " | ".join(f"{w[loss] / SIGMA:.2f}" for loss in LOSSES)
+        cells = " | ".join(f"{w[loss] / SIGMA:.2f}" for loss in COLUMNS)
         shown = "-" if fraction == 0 else f"{size * 1e3:g} mm"
         lines.append(f"| {100 * fraction:g} % | {shown} | {count} | {cells} |")
+    lines += [
+        "",
+        f"Worst ratio of each fit's error to `{WITHOUT}`'s on the same data (same case and "
+        "seed), over arms, data, sizes and seeds:",
+        "",
+        f"| outliers | {head} |",
+        "|---" * (len(LOSSES) + 1) + "|",
+    ]
+    for fraction in FRACTIONS:
+        picked = [r for k, r in rows.items() if k[2] == fraction and k[4] == SIGMA]
+        if not picked:
+            continue
+        cells = " | ".join(
+            f"{max(r[x]['position_rms'] / r[WITHOUT]['position_rms'] for r in picked):.2f}"
+            for x in LOSSES
+        )
+        lines.append(f"| {100 * fraction:g} % | {cells} |")
     lines += [
         "",
         "## Clean data: the robust fits against the plain one",
@@ -139,16 +161,16 @@ def report(rows, arms, seeds, quick) -> list[str]:
         "random poses from the parameters' covariance; ≈ 1 when the stds are right), over "
         "every case with outliers: median and 90th percentile.",
         "",
-        f"| quantile | {head} |",
-        "|---" * (len(LOSSES) + 1) + "|",
+        f"| quantile | {cols} |",
+        "|---" * (len(COLUMNS) + 1) + "|",
     ]
     ratios = {
         loss: [r[loss]["position_rms"] / r[loss]["predicted"] for k, r in rows.items() if k[2] > 0]
-        for loss in LOSSES
+        for loss in COLUMNS
     }
     for q in (50, 90):
         lines.append(
-            f"| {q} % | " + " | ".join(f"{np.percentile(ratios[x], q):.2f}" for x in LOSSES) + " |"
+            f"| {q} % | " + " | ".join(f"{np.percentile(ratios[x], q):.2f}" for x in COLUMNS) + " |"
         )
     lines += [
         "",
@@ -194,8 +216,8 @@ def report(rows, arms, seeds, quick) -> list[str]:
         "",
         "Position RMS / σ, worst of the seeds.",
         "",
-        f"| arm | data | outliers | size | {head} |",
-        "|---" * (len(LOSSES) + 4) + "|",
+        f"| arm | data | outliers | size | {cols} |",
+        "|---" * (len(COLUMNS) + 4) + "|",
     ]
     for arm in arms:
         for measure in MEASURES:
@@ -210,7 +232,7 @@ def report(rows, arms, seeds, quick) -> list[str]:
                     sigma=SIGMA,
                 )
                 shown = "-" if fraction == 0 else f"{size * 1e3:g} mm"
-                cells = " | ".join(f"{w[x] / SIGMA:.2f}" for x in LOSSES)
+                cells = " | ".join(f"{w[x] / SIGMA:.2f}" for x in COLUMNS)
                 lines.append(f"| {arm} | {measure} | {100 * fraction:g} % | {shown} | {cells} |")
     return [*lines, ""]
 

@@ -23,6 +23,9 @@ from fpik_pin.robot import Robot
 
 #: An outlier moved by d [m] is also turned by d / ROTATION_LEVER [rad] (pose data).
 ROTATION_LEVER = 0.1
+#: The key of the reference in :func:`outlier_case`: the plain fit on the same data without
+#: the outliers (what a robust fit can hope to match).
+WITHOUT = "without"
 
 
 def add_outliers(
@@ -71,7 +74,7 @@ def outlier_case(
     order given, on the same data.
 
     Returns:
-        Per loss: ``position_rms`` / ``position_max`` of the model error at ``q_test`` [m],
+        Per loss, and for :data:`WITHOUT` (the plain fit without the outliers): ``position_rms`` / ``position_max`` of the model error at ``q_test`` [m],
         ``predicted`` (the result's predicted_error [m]), ``wall_time`` [s], ``outliers``
         (flagged), ``caught`` (planted outliers flagged or weighted below
         :data:`~fpik_pin.calibration.robust.DOWN_WEIGHT`), ``false_alarms`` (other samples
@@ -89,23 +92,27 @@ def outlier_case(
     data = X if measure == "pose" else X[:, 9:]
     truth = np.array([exact.pose12(qk) for qk in q_test])
     fitted_sigma = sigma if sigma > 0 else 1e-4
+    keep = np.setdiff1d(np.arange(n), bad)
     out: dict[str, dict[str, Any]] = {}
-    for loss in losses:
+    for loss in (*losses, WITHOUT):
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CalibrationWarning)
             result = calibrate(
                 nominal,
-                q,
-                data,
+                q if loss != WITHOUT else q[keep],
+                data if loss != WITHOUT else data[keep],
                 sigma_position=fitted_sigma,
                 sigma_rotation=fitted_sigma,
-                loss=loss,
+                loss=loss if loss != WITHOUT else "linear",
             )
         wall = time.perf_counter() - t0
         poses = result.predict(q_test)
         err = np.linalg.norm(poses[:, 9:] - truth[:, 9:], axis=1)
-        marked = (np.asarray(result.weights) < DOWN_WEIGHT) | np.asarray(result.outliers)
+        if loss == WITHOUT:
+            marked = np.zeros(n, dtype=bool)  # nothing to catch: the outliers are not there
+        else:
+            marked = (np.asarray(result.weights) < DOWN_WEIGHT) | np.asarray(result.outliers)
         out[loss] = {
             "position_rms": float(np.sqrt(np.mean(err**2))),
             "position_max": float(err.max()),
@@ -120,4 +127,4 @@ def outlier_case(
     return out
 
 
-__all__ = ["ROTATION_LEVER", "add_outliers", "outlier_case"]
+__all__ = ["ROTATION_LEVER", "WITHOUT", "add_outliers", "outlier_case"]
