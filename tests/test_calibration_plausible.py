@@ -85,10 +85,16 @@ def test_a_perturbed_twin_is_accepted_and_its_change_recorded(arm, data, tmp_pat
     assert 0 < change.shift < MAX_CORRECTION[0] and 0 < change.orientation_rms < MAX_CORRECTION[1]
     loaded = CalibrationResult.load(result.save(tmp_path / "r.json"))
     assert loaded.change == change and loaded.summary()["model_change"] == result.model_change
+    assert result.max_correction == loaded.max_correction == MAX_CORRECTION
     d = json.loads((tmp_path / "r.json").read_text())
-    del d["model_change"]  # a result saved before the change was recorded
+    del d["model_change"], d["max_correction"]  # a result saved before they were recorded
     (tmp_path / "old.json").write_text(json.dumps(d))
-    assert CalibrationResult.load(tmp_path / "old.json").change is None
+    old = CalibrationResult.load(tmp_path / "old.json")
+    assert old.change is None and all(math.isnan(v) for v in old.max_correction)
+    for bad in ([0.5], [0.5, -1.0], "0.5,1"):
+        (tmp_path / "bad.json").write_text(json.dumps({**d, "max_correction": bad}))
+        with pytest.raises(fp.ResultFileError, match="max_correction"):
+            CalibrationResult.load(tmp_path / "bad.json")
     for bad in ({"position_rms": 1.0, "reach": 1.0, "orientation_rms": "a"},
                 {"position_rms": -1.0, "reach": 1.0}, {"position_rms": 1.0}):  # fmt: skip
         d["model_change"] = bad

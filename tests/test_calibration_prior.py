@@ -69,13 +69,16 @@ def test_the_prior_keeps_nearly_unidentifiable_turns_near_nominal(so100, tmp_pat
     assert " prior " in held.table().splitlines()[0] and " prior " not in plain.table()
     loaded = CalibrationResult.load(held.save(tmp_path / "held.json"))
     assert [p.prior for p in loaded.parameters] == [p.prior for p in held.parameters]
+    assert held.prior == loaded.prior == PRIOR and plain.prior is None
     d = json.loads((tmp_path / "held.json").read_text())
+    del d["prior"]  # saved before the result recorded it: read from the table
+    (tmp_path / "table.json").write_text(json.dumps(d))
+    assert CalibrationResult.load(tmp_path / "table.json").prior == PRIOR
     for p in d["parameters"]:
         del p["prior"]  # a result saved before priors existed
     (tmp_path / "old.json").write_text(json.dumps(d))
-    assert all(
-        math.isnan(p.prior) for p in CalibrationResult.load(tmp_path / "old.json").parameters
-    )
+    old = CalibrationResult.load(tmp_path / "old.json")
+    assert all(math.isnan(p.prior) for p in old.parameters) and old.prior is None
 
 
 def test_a_tight_prior_pins_the_model_and_a_loose_one_changes_nothing(so100):

@@ -38,7 +38,8 @@ PULL = 5.0
 NOISE_FREE_TOL = 1e-10
 #: Outlier-free noisy data: huber and trim weigh every sample 1 (the plain fit, bit for bit);
 #: soft_l1 and cauchy weigh them a little below 1: their models differ by up to this many σ
-#: (measured here: 0.08 σ and 0.17 σ).
+#: (measured here: 0.08 σ and 0.17 σ; the benchmark's worst over 5 arms, 0.64 σ, leaves the
+#: RMS error at 0.767 σ against the plain fit's 0.745 σ).
 CLEAN_TOL_SIGMAS = 0.5
 #: Robust stds on data with outliers against the plain stds without them (ratio, both ways;
 #: measured: trim 1.0, cauchy 0.94-0.95).

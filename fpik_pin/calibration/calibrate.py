@@ -345,6 +345,8 @@ def calibrate(
         outliers=outliers,
         loss=loss,
         weights=sample_w,
+        max_correction=max_correction,
+        prior=prior,
         holdout_before=hb,
         holdout_after=ha,
         train_index=train_idx,

@@ -28,6 +28,7 @@ from fpik_pin.calibration.resultfile import (
     PLAIN_TYPES,
     RESIDUAL_FIELDS,
     RESIDUALS,
+    fit_options,
     inconsistent,
     is_json,
     model_change_field,
@@ -122,6 +123,8 @@ class CalibrationResult:
         loss: The fit's loss (``linear``: least squares; see :mod:`.robust`).
         weights: Each fitted sample's weight in the end (1 for all with ``linear``; 0: left
             out); the stds are those of the fit with these weights.
+        max_correction: The bound the fit was checked against ((shift, turn); None: none;
+            (nan, nan): not recorded). prior: The prior it ran with ((shift, turn) or None).
         holdout_before / holdout_after: Residuals on the held-out samples (None without).
         train_index / holdout_index: Which input samples were fitted / held out.
         warnings: Poor conditioning, parameters the data cannot identify, outliers, ...
@@ -164,6 +167,8 @@ class CalibrationResult:
     model_change: dict[str, float] = field(default_factory=dict)
     loss: str = "linear"
     weights: np.ndarray = field(default_factory=lambda: np.ones(0))
+    max_correction: tuple[float, float] | None = (math.nan, math.nan)
+    prior: tuple[float, float] | None = None
 
     # ------------------------------------------------------------------ products
     @property
@@ -345,6 +350,8 @@ class CalibrationResult:
             "iterations": self.iterations,
             "outliers": int(np.count_nonzero(self.outliers)),
             "loss": self.loss,
+            "max_correction": None if self.max_correction is None else list(self.max_correction),
+            "prior": None if self.prior is None else list(self.prior),
             "down_weighted": int(np.count_nonzero(np.asarray(self.weights) < DOWN_WEIGHT)),
             "before": self.before.summary(),
             "after": self.after.summary(),
@@ -425,6 +432,7 @@ class CalibrationResult:
             for key in ARRAYS:
                 kw[key] = np.array(d[key], dtype=float if "index" not in key else int)
             kw["outliers"] = kw["outliers"].astype(bool)
+            kw.update(fit_options(d, kw["parameters"]))
             kw["weights"] = (
                 numbers(d["weights"]) if "weights" in d else np.ones(len(kw["train_index"]))
             )

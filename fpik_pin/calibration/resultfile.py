@@ -41,8 +41,9 @@ PLAIN = (
     "package_dirs",
 )
 #: Fields a file written before they existed may lack: the result then has model_change
-#: empty, loss ``linear`` and every weight 1 (the fit those files come from).
-OPTIONAL = ("model_change", "loss", "weights")
+#: empty, loss ``linear`` and every weight 1 (the fit those files come from), max_correction
+#: (nan, nan) (not recorded) and the prior its parameter table shows (:func:`fit_options`).
+OPTIONAL = ("model_change", "loss", "weights", "max_correction", "prior")
 #: The fields saved as arrays.
 ARRAYS = (
     "joint_corrections",
@@ -58,6 +59,7 @@ PLAIN_TYPES: dict[str, tuple[type, ...]] = {
     "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
     "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
     "model_change": (dict,), "loss": (str,), "weights": (list,),
+    "max_correction": (list, type(None)), "prior": (list, type(None)),
     **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
                                              "residual_scale", "predicted_error", "wall_time")},
 }  # fmt: skip
@@ -169,6 +171,42 @@ def model_change_field(value: Any) -> dict[str, float]:
     }
 
 
+def _pair(key: str, value: Any) -> tuple[float, float] | None:
+    """A saved (a, b) of numbers > 0, or None; [null, null] is (nan, nan): not recorded."""
+    if value is None:
+        return None
+    if value == [None, None] and key == "max_correction":
+        return (math.nan, math.nan)
+    if not (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(is_json(v, (int, float)) and math.isfinite(v) and v > 0 for v in value)
+    ):
+        raise TypeError(f"{key} must be null or two numbers > 0, got {str(value)[:60]}")
+    return (float(value[0]), float(value[1]))
+
+
+def fit_options(d: dict[str, Any], parameters: list[Any]) -> dict[str, Any]:
+    """The ``max_correction`` and ``prior`` a loaded result's fit ran with.
+
+    A file without ``prior`` gets the one its parameter table shows (each row's prior std, by
+    unit; None when no row has one, NaN for a unit no row has); a file without
+    ``max_correction`` gets (nan, nan): not recorded.
+    """
+    out = {"max_correction": _pair("max_correction", d.get("max_correction", [None, None]))}
+    if "prior" in d:
+        out["prior"] = _pair("prior", d["prior"])
+        return out
+    stds = {u: [p.prior for p in parameters if p.unit == u and math.isfinite(p.prior)]
+            for u in ("m", "rad")}  # fmt: skip
+    out["prior"] = (
+        tuple(stds[u][0] if stds[u] else math.nan for u in ("m", "rad"))
+        if stds["m"] or stds["rad"]
+        else None
+    )
+    return out
+
+
 __all__ = [
     "ARRAYS",
     "FORMAT",
@@ -178,6 +216,7 @@ __all__ = [
     "PLAIN_TYPES",
     "RESIDUALS",
     "RESIDUAL_FIELDS",
+    "fit_options",
     "inconsistent",
     "is_json",
     "model_change_field",
