@@ -383,8 +383,11 @@ def _ikpy(robot: fp.Robot, urdf_path: str, base: str):
 
 #: The arms of part 3: two of TRAC-IK's usual ones; xarm7, which this benchmark had not used
 #: while the settings above were chosen (checked on it only in the final runs); talos_arm and
-#: z1, which it had never used before this round (the settings unchanged).
-IK_ARMS = ("panda", "ur5", "xarm7", "talos_arm", "z1", "ur3")
+#: z1, which it had never used before this round (the settings unchanged); ur3 (until
+#: 2026-12-15 the catalog's "ur3" was a UR5: example-robot-data maps the name to its UR5
+#: loader); kinova (three continuous joints) and so100 (5 joints), new on 2026-12-15 with
+#: the settings unchanged.
+IK_ARMS = ("panda", "ur5", "xarm7", "talos_arm", "z1", "ur3", "kinova", "so100")
 #: The row judged against issue 18's point-IK goals: the library's and the CLI's default point
 #: IK. (The issue quoted `dls`; with fixed damping it cannot reach 1e-5 near a singular pose
 #: in 40 iterations from any start: 0.2 % of random targets on panda and ur5 fail after 2000
