@@ -45,6 +45,7 @@ from fpik_pin.batch import TrackTask, run_chunk, track_batch
 from fpik_pin.experiments.machine import load_average, machine, versions
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.progress import progress_bar
+from fpik_pin.robot.buffers import configuration_map
 from fpik_pin.solvers.base import Solver
 from fpik_pin.solvers.fpi import AbstractRadiusWarning, ReferenceFPISolver
 from fpik_pin.tracking import fast
@@ -75,14 +76,22 @@ def clik_example(robot: fp.Robot, target: np.ndarray, q0: np.ndarray, tol, max_i
         pin.forwardKinematics(model, data, q)
         oMf = pin.updateFramePlacement(model, data, fid)
         if _per_axis_ok(oMf.rotation, oMf.translation, oMdes, tol):
-            return q, it
+            return _joint_values(robot, q), it
         dMf = oMdes.actInv(oMf)
         err = pin.log6(dMf).vector
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
         J = pin.Jlog6(dMf) @ J
         v = -J.T @ np.linalg.solve(J @ J.T + damp * np.eye(6), err)
         q = pin.integrate(model, q, v * DT)
-    return q, max_iter
+    return _joint_values(robot, q), max_iter
+
+
+def _joint_values(robot: fp.Robot, qp: np.ndarray) -> np.ndarray:
+    """Pinocchio's configuration back to the robot's q (a continuous joint's angle from cos, sin)."""
+    out = np.empty(robot.nq)
+    for j, at in enumerate(configuration_map(robot.model)):
+        out[j] = qp[at] if at >= 0 else np.arctan2(qp[-at], qp[-1 - at])
+    return out
 
 
 def _per_axis_ok(R, p, oMdes, tol) -> bool:
