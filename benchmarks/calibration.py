@@ -208,6 +208,29 @@ def design(models, n, crbs) -> list[str]:
     return [*lines, ""]
 
 
+def design_time(models, sizes=(20, 50)) -> list[str]:
+    lines = [
+        "## Design time",
+        "",
+        "Wall time of one `excitation_poses` call (seed 0, pose data, BLAS on one thread), "
+        "against the random design of the same N timed in the same run.",
+        "",
+        "| arm | method | N | design [s] | random [s] |",
+        "|---|---|---|---|---|",
+    ]
+    for arm, (nom, _) in models.items():
+        for method in ("d-optimal", "i-optimal"):
+            for n in sizes:
+                t = time.perf_counter()
+                fp.excitation_poses(nom, n, method, rng=np.random.default_rng(0))
+                td = time.perf_counter() - t
+                t = time.perf_counter()
+                fp.excitation_poses(nom, n, rng=np.random.default_rng(0))
+                tr = time.perf_counter() - t
+                lines.append(f"| {arm} | {method} | {n} | {td:.2f} | {tr:.4f} |")
+    return [*lines, ""]
+
+
 def goal4(models) -> list[str]:
     lines = [
         "## Goal 4: base parameter counts",
@@ -319,6 +342,7 @@ def main() -> None:
     lines += part
     del all_rows
     lines += design(models, 20, crbs)
+    lines += design_time(models, (20,) if args.quick else (20, 50))
     lines += goal4(models)
     lines += goal6(seeds)
     lines += goal7(3 if args.quick else 5)

@@ -16,7 +16,11 @@ configurations within the limits; from each of ``starts`` initial designs (the g
 then random subsets) Fedorov's exchange replaces one pose at a time by the pool's best given
 the others (rank-6 updates: each candidate's gain is a 6×6 determinant or trace) until no
 swap helps; the best design is then refined by coordinate exchange (each joint of each pose
-tried at fresh random values within its limits), so the poses are not confined to the pool.
+tried at fresh random values within its limits) and last by a continuous search on all the
+poses' joints at once (:func:`_refine`: the criterion's gradient in q, a projected gradient
+method within the limits), so the poses are not confined to the pool. The exchanges find
+the region; the last step is what makes a design a local optimum in q (without it the
+designs stopped 4-5 % of the expected error short of one on the paper arm).
 """
 
 from __future__ import annotations
@@ -52,6 +56,17 @@ EXCHANGE_GAIN = 1e-9
 #: Coordinate-exchange sweeps at most, and the random values tried per joint and pose.
 COORDINATE_SWEEPS = 4
 COORDINATE_TRIALS = 16
+#: Continuous refinement (projected gradient, Barzilai-Borwein steps, non-monotone Armijo
+#: search): iterations at most, the forward-difference step of the regressor's derivative in
+#: q [rad or m], the least projected step [rad or m], the search's memory, slope factor and
+#: halvings, and the least gain of the log criterion over that memory (else it stops).
+REFINE_ITERATIONS = 300
+REFINE_FD_STEP = 1e-6
+REFINE_TOL = 1e-7
+REFINE_MEMORY = 10
+REFINE_ARMIJO = 1e-4
+REFINE_BACKTRACKS = 30
+REFINE_STALL = 1e-6
 #: Reference poses (seeded) of the i-optimal criterion's A.
 I_REFERENCE_POSES = 500
 I_REFERENCE_SEED = 16
@@ -202,6 +217,83 @@ def _coordinate(model, q, J, crit, rng, lo, hi) -> np.ndarray:
     return q
 
 
+def _log_loss(model, q, crit, *, gradient):
+    """The criterion as a loss to minimize (-log det F or log tr(F⁻¹A)) and its q-gradient.
+
+    The gradient comes from the regressor's forward differences in each joint:
+    d loss / dq_kj = -2 Σ (J_k G) ∘ ∂J_k/∂q_j with G = F⁻¹ (D) or F⁻¹AF⁻¹ / tr(F⁻¹A) (I).
+    The gradient is None where the loss is not finite.
+    """
+    n, nq = q.shape
+    J = model.blocks(q)
+    F = _information(J) + crit.eps * np.eye(J.shape[2])
+    try:
+        Fi = np.linalg.inv(F)
+    except np.linalg.LinAlgError:
+        return np.inf, None
+    if crit.method == "d-optimal":
+        sign, logdet = np.linalg.slogdet(F)
+        loss, G = (-logdet if sign > 0 else np.inf), Fi
+    else:
+        FA = Fi @ crit.A
+        t = float(np.trace(FA))
+        loss, G = (np.log(t) if t > 0 else np.inf), FA @ Fi / max(t, 1e-300)
+    if not gradient or not np.isfinite(loss):
+        return float(loss), None
+    JG = J @ G
+    grad = np.empty((n, nq))
+    per = max(1, MAX_POOL // n)  # shifted poses in batches no larger than the largest pool
+    for j0 in range(0, nq, per):
+        cols = np.arange(j0, min(j0 + per, nq))
+        shifted = np.repeat(q[None], len(cols), axis=0)
+        shifted[np.arange(len(cols)), :, cols] += REFINE_FD_STEP
+        dJ = model.blocks(shifted.reshape(-1, nq)).reshape(len(cols), *J.shape) - J[None]
+        grad[:, cols] = -2.0 * np.einsum("kab,jkab->kj", JG, dJ) / REFINE_FD_STEP
+    return float(loss), grad
+
+
+def _refine(model, q, crit, lo, hi) -> np.ndarray:
+    """Every pose refined at once within [lo, hi]: the best design the search saw.
+
+    The spectral projected gradient (Birgin, Martínez & Raydan 2000) on the log criterion:
+    Barzilai-Borwein step lengths, each step projected into the limits and accepted by a
+    non-monotone Armijo test against the last REFINE_MEMORY losses.
+    """
+    x = np.clip(q, lo, hi)
+    f, g = _log_loss(model, x, crit, gradient=True)
+    if g is None:
+        return q
+    recent, best = [f], [f]  # the last losses (the search's ceiling) and the best so far
+    best_x = x
+    span = float(np.max(hi - lo))
+    alpha = 0.1 * span / max(float(np.max(np.abs(g))), 1e-300)
+    for _ in range(REFINE_ITERATIONS):
+        d = np.clip(x - alpha * g, lo, hi) - x
+        if float(np.max(np.abs(d))) <= REFINE_TOL:
+            break
+        slope = float(np.sum(g * d))
+        lam = 1.0
+        for _ in range(REFINE_BACKTRACKS):
+            x_new = np.clip(x + lam * d, lo, hi)  # inside to the last bit
+            f_new, g_new = _log_loss(model, x_new, crit, gradient=True)
+            if g_new is not None and f_new <= max(recent) + REFINE_ARMIJO * lam * slope:
+                break
+            lam *= 0.5
+        else:
+            break
+        s, y = x_new - x, g_new - g
+        sy = float(np.sum(s * y))
+        alpha = min(max(float(np.sum(s * s)) / sy, 1e-12 * span), span) if sy > 0 else span
+        x, f, g = x_new, f_new, g_new
+        recent = [*recent[-(REFINE_MEMORY - 1) :], f]
+        if f < best[-1]:
+            best_x = x
+        best.append(min(f, best[-1]))
+        if len(best) > REFINE_MEMORY and best[-REFINE_MEMORY - 1] - best[-1] <= REFINE_STALL:
+            break  # the log criterion gained less than REFINE_STALL in REFINE_MEMORY steps
+    return best_x
+
+
 def _greedy(J: np.ndarray, n: int, eps: float) -> list[int]:
     M = np.zeros((J.shape[2],) * 2)
     chosen: list[int] = []
@@ -247,7 +339,8 @@ def _design(model: _Model, method: str, n: int, size: int, starts: int, rng) -> 
         if v > best_value:
             best, best_value = chosen, v
     lo, hi = _limits(robot)
-    return _coordinate(model, pool[best], J[best], crit, rng, lo, hi)
+    q = _coordinate(model, pool[best], J[best], crit, rng, lo, hi)
+    return _refine(model, q, crit, lo, hi)
 
 
 def excitation_poses(
