@@ -2,8 +2,8 @@
 
     python benchmarks/run.py [--quick] [--quiet] [--skip-paper] [--out PATH]
 
-1. Per-iteration cost of every solver in ``track`` (paper arm, panda, kinova: continuous
-   joints) divided by the cost of the bare Pinocchio calls that iteration needs, measured in
+1. Per-iteration cost of every solver in ``track`` (paper arm, panda, ur5: a plain 6-joint
+   arm, kinova: continuous joints) divided by the cost of the bare Pinocchio calls that iteration needs, measured in
    the same process: the exact
    model's FK + frame placement (the measurement) and the nominal model's frame Jacobian
    (``computeFrameJacobian``, which includes its FK). Also the FPI's readable numpy
@@ -141,6 +141,9 @@ def _setups(quick: bool):
     panda = fp.Robot.from_example_robot_data("panda")
     twin, _ = perturbed_twin(panda, np.random.default_rng(0))
     qp = panda.middle_configuration()
+    ur5 = fp.Robot.from_example_robot_data("ur5")  # 6 joints: σ_min under ε = 0.1 throughout
+    ur5_twin, _ = perturbed_twin(ur5, np.random.default_rng(0))
+    qu = ur5.middle_configuration() + 0.3  # the middle (q = 0) is singular
     kinova = fp.load_robot("kinova")  # three continuous joints
     kinova_twin, _ = perturbed_twin(kinova, np.random.default_rng(0))
     qk = kinova.middle_configuration() + 0.3  # the middle itself is singular
@@ -157,6 +160,13 @@ def _setups(quick: bool):
             twin,
             _trajectory(panda, qp, points, 1e-3),
             qp,
+            200.0,
+        ),
+        "ur5 (6 DoF, perturbed twin)": (
+            ur5,
+            ur5_twin,
+            _trajectory(ur5, qu, points, 1e-3),
+            qu,
             200.0,
         ),
         "kinova (6 DoF, 3 continuous, perturbed twin)": (
@@ -476,6 +486,63 @@ def ik_goals(rows: list[tuple]) -> list[tuple]:
 
 
 # ----------------------------------------------------------------------------- report
+#: Issue 18's per-iteration caps (ratio in ``track``, in lockstep): the FPI's, every other's.
+FPI_CAPS = (1.7, 1.7)
+CAPS = (3.0, 2.0)
+BASELINES = ("fpi-reference",)
+
+
+def _arm(label: str) -> str:
+    return label.split(" (")[0]
+
+
+def _ratio(v: float) -> str:
+    return "no group" if v == math.inf else f"{v:.2f}"
+
+
+def _goal_met(name: str, ratio: float, lock: float | None) -> bool:
+    cap, cap_lock = FPI_CAPS if name == "fpi" else CAPS
+    return ratio <= cap and lock is not None and lock <= cap_lock
+
+
+def iteration_goals(rows: list[tuple]) -> list[tuple[str, str, str]]:
+    """Part 1's goal rows (goal, measured, met) over every measured arm and solver.
+
+    The worst solver is taken over all arms; a solver without a lockstep group fails the
+    lockstep goal.
+    """
+    fpi = [r for r in rows if r[1] == "fpi"]
+    others = [r for r in rows if r[1] not in ("fpi", *BASELINES)]
+    arms = list(dict.fromkeys(r[0] for r in rows))
+    out = []
+    if fpi:
+        text = "; ".join(
+            f"{_arm(r[0])} {r[3]:.2f} / " + ("-" if r[4] is None else f"{r[4]:.2f}") for r in fpi
+        )
+        met = all(_goal_met("fpi", r[3], r[4]) for r in fpi)
+        out.append(("FPI ≤ 1.7 in `track` / lockstep", text, "yes" if met else "no"))
+    for column, where, cap in ((3, "`track`", CAPS[0]), (4, "lockstep", CAPS[1])):
+        if not others:
+            break
+        value = [math.inf if r[column] is None else r[column] for r in others]
+        worst = max(range(len(others)), key=value.__getitem__)
+        per_arm = []
+        for arm in arms:
+            mine = [i for i, r in enumerate(others) if r[0] == arm]
+            if mine:
+                i = max(mine, key=value.__getitem__)
+                per_arm.append(f"{_arm(arm)} {others[i][1]} {_ratio(value[i])}")
+        over = [f"{r[1]} {_ratio(v)} ({_arm(r[0])})" for r, v in zip(others, value, strict=True)
+                if v > cap]  # fmt: skip
+        text = (
+            f"worst over {len(arms)} arms: {others[worst][1]} {_ratio(value[worst])} "
+            f"({_arm(others[worst][0])}); per arm: " + "; ".join(per_arm)
+        )
+        met = "yes" if not over else "no: " + ", ".join(over)
+        out.append((f"every other solver ≤ {cap:g} in {where}", text, met))
+    return out
+
+
 def write(path: Path, command: str, parts: dict) -> None:
     out = [
         "# fpik_pin speed benchmarks",
@@ -494,6 +561,15 @@ def write(path: Path, command: str, parts: dict) -> None:
     ]
     if "iter" in parts:
         out += [
+            "## Goals of part 1 (issue 18, and issue 13's cost), measured in this run",
+            "",
+            "| goal | measured here | met |",
+            "| --- | --- | --- |",
+            *(f"| {goal} | {text} | {met} |" for goal, text, met in iteration_goals(parts["iter"])),
+            "",
+        ]
+    if "iter" in parts:
+        out += [
             "## 1. Per-iteration cost in `track` (one trajectory)",
             "",
             "Goals (issue 18): every solver ≤ 3 in `track`, ≤ 2 in lockstep groups; the FPI ≤ 1.7.",
@@ -507,12 +583,10 @@ def write(path: Path, command: str, parts: dict) -> None:
         ]
         for label, name, t, ratio, lock, bare in parts["iter"]:
             lk = "-" if lock is None else f"{lock:.2f}"
-            if name == "fpi-reference":
+            if name in BASELINES:
                 met = "(baseline)"
             else:
-                cap = 1.7 if name == "fpi" else 3.0
-                cap_lock = 1.7 if name == "fpi" else 2.0
-                met = "yes" if ratio <= cap and lock is not None and lock <= cap_lock else "no"
+                met = "yes" if _goal_met(name, ratio, lock) else "no"
             out.append(
                 f"| {label} | {name} | {t * 1e6:.2f} | {ratio:.2f} | {lk} | {met} | "
                 f"{bare * 1e6:.2f} |"
