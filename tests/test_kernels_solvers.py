@@ -65,7 +65,13 @@ def arms():
     paper_exact = fp.load_robot("paper:exact")
     panda = fp.Robot.from_example_robot_data("panda")
     panda_exact, _ = perturbed_twin(panda, np.random.default_rng(3))
-    return {"paper": (paper_nominal, paper_exact), "panda": (panda, panda_exact)}
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    ur5_exact, _ = perturbed_twin(ur5, np.random.default_rng(3))
+    return {
+        "paper": (paper_nominal, paper_exact),
+        "panda": (panda, panda_exact),
+        "ur5": (ur5, ur5_exact),
+    }
 
 
 def _weights(robot):
@@ -154,6 +160,57 @@ def test_adaptive_damping_agrees_at_its_threshold(arms, arm):
                 return DampedLeastSquaresSolver(adaptive=True, sigma_threshold=eps, F=F, W=W_)
 
             _assert_step(nominal, exact, make, q, target)
+
+
+def _adaptive(exact, W, F=F):
+    """DLS with its adaptive damping at the default ε (0.1: above σ_min of ur5's task nearly
+    everywhere, so each step takes the smallest-eigenvalue path)."""
+    return DampedLeastSquaresSolver(adaptive=True, F=F, W=W)
+
+
+#: Configurations where the task's smallest singular values vanish [rad]: ur5's wrist (q5 = 0:
+#: joints 4 and 6 aligned; σ6 ~ 1e-16), next to it (σ6 ~ 1e-6), and with the forearm folded
+#: back too (σ5 ~ 2e-3, σ6 ~ 1e-16: two small); panda stretched out (joints 1, 3, 5, 7
+#: aligned: σ6 ~ σ7 ~ 1e-17, repeated) and next to it; the paper arm stretched out.
+SINGULAR_POSES = {
+    "ur5": [
+        np.array([0.3, -1.2, 1.4, -0.6, 0.0, 0.4]),
+        np.array([0.3, -1.2, 1.4, -0.6, 1e-6, 0.4]),
+        np.array([0.3, 0.7, 3.0387, -0.6, 0.0, 0.4]),
+    ],
+    "panda": [np.zeros(7), np.r_[0.0, 1e-6, 0.0, -1e-6, 0.0, 1e-6, 0.0]],
+    "paper": [np.zeros(8)],
+}
+
+
+@pytest.mark.parametrize("arm", ["ur5", "panda", "paper"])
+def test_adaptive_damping_matches_at_the_default_threshold(arms, arm):
+    """σ_min² from the smallest eigenvalue of H Hᵀ against the reference's SVD of Ĵ, on a
+    6-joint, a 7-joint and the 8-joint arm: random poses and exactly or nearly singular ones."""
+    nominal, exact = arms[arm]
+    rng = np.random.default_rng(29)
+    cases = [nominal.random_configuration(rng) for _ in range(4)] + SINGULAR_POSES[arm]
+    for q in cases:
+        for offset in (0.0, 0.05):  # a zero and a small error
+            target = exact.pose12(q + offset * rng.standard_normal(nominal.nq))
+            _assert_step(nominal, exact, _adaptive, q, target)
+
+
+def test_adaptive_damping_runs_match_on_a_six_joint_arm(arms):
+    """A whole ur5 run (σ_min under ε throughout) in the compiled lane against the generic lane."""
+    nominal, exact = arms["ur5"]
+    q0 = nominal.middle_configuration() + 0.3
+    targets = np.array([nominal.pose12(q0 + 0.01 * k) for k in range(12)])
+    twin = _run(nominal, fp.ModelPlant(exact), _adaptive, exact, q0, targets)
+    ref = _run(nominal, Sensor(exact), _adaptive, exact, q0, targets)
+    assert twin.status == ref.status == "ok"
+    assert np.all(twin.diagnostics["mu"] > DampedLeastSquaresSolver.mu.default)  # damped
+    sensitivity = rounding_sensitivity(
+        lambda q_: _run(nominal, Sensor(exact), _adaptive, exact, q_, targets).q, ref.q, q0
+    )
+    tol = max(REFERENCE_TOL, SENSITIVITY_FACTOR * sensitivity)
+    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=tol)
+    np.testing.assert_allclose(twin.diagnostics["mu"], ref.diagnostics["mu"], rtol=1e-9)
 
 
 def _run(nominal, plant, make, exact, q0, targets, joint_limits="ignore"):

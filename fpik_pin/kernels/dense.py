@@ -4,8 +4,9 @@ The Jacobian solvers' kernels (:mod:`fpik_pin.kernels.task` builds their 6×n sy
 solve it with these: an LQ factorization H = L Qr (two Gram-Schmidt passes), bounds on the
 singular values of L, a triangular solve and the product Qᵀz, a one-sided Jacobi SVD of the
 6×6 L and its cut solve (only when the bound says a singular value may be cut:
-:func:`min_norm`), and a Cholesky factorization and solve of a small symmetric positive
-definite matrix. Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
+:func:`min_norm`), a Cholesky factorization and solve of a small symmetric positive
+definite matrix, and the smallest eigenvalue of a 6×6 symmetric positive semidefinite one
+(σ_min² of H from G = H Hᵀ: :func:`smallest_eigenvalue`). Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
 (``np.linalg.svd`` of a 12×8 matrix about 20 µs, ``solve`` of an 8×8 about 1.5 µs;
 benchmarks/run.py measures both). Matrices live row-major at offsets into row b of the
 workspace (see :mod:`fpik_pin.kernels.common`).
@@ -21,6 +22,17 @@ from fpik_pin.kernels.common import dot, inline
 JACOBI_SWEEPS = 40
 #: Columns count as orthogonal when |cos| between them is below this.
 JACOBI_TOL = 1e-15
+#: Power iterations at most before :func:`smallest_eigenvalue` falls back to Jacobi (on 6- and
+#: 7-joint arms a median 5-6, 9-13 at the 90th percentile; some 2 % of poses need more).
+EIG_ITERATIONS = 24
+#: :func:`smallest_eigenvalue`'s tolerances, times trace G: the shift that makes a singular G
+#: factor (above the factor's rounding), the fall of the estimate in one step that ends the
+#: iteration, and the certificate's margin (λ_min within it under the Rayleigh quotient).
+EIG_SHIFT = 16 * 2.0**-52
+EIG_SETTLE = 2.0**-52
+EIG_MARGIN = 4 * 2.0**-52
+#: :func:`smallest_eigenvalue`'s scratch at o_x: x, y (6 each), C⁻¹ and M (36 each).
+EIG_SCRATCH = 84
 
 
 @inline
@@ -269,3 +281,135 @@ def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
     svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping)
     transpose_product(w, b, o_Q, 6, n, o_z, o_x)
+
+
+@inline
+def _shifted_cholesky(w, b, o_G, o_C, shift):
+    """The Cholesky factor of G - shift · I (6×6) at o_C; False when it has none."""
+    for x in range(36):
+        w[b, o_C + x] = w[b, o_G + x]
+    for r in range(6):
+        w[b, o_C + 7 * r] -= shift
+    return cholesky_factor(w, b, o_C, 6)
+
+
+@inline
+def jacobi_smallest_eigenvalue(w, b, o_A):
+    """The smallest eigenvalue of the symmetric 6×6 A by cyclic Jacobi rotations (A overwritten).
+
+    No eigenvectors: each rotation zeroes A[p, q] and turns rows and columns p, q of A. The
+    eigenvalues are A's diagonal at the end, to about eps · |A| absolute.
+    """
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                apq = w[b, o_A + 6 * p + q]
+                app = w[b, o_A + 7 * p]
+                aqq = w[b, o_A + 7 * q]
+                if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
+                    continue
+                rotated = True
+                zeta = (aqq - app) / (2.0 * apq)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                w[b, o_A + 7 * p] = app - t * apq
+                w[b, o_A + 7 * q] = aqq + t * apq
+                w[b, o_A + 6 * p + q] = 0.0
+                w[b, o_A + 6 * q + p] = 0.0
+                for r in range(6):
+                    if r != p and r != q:
+                        arp = w[b, o_A + 6 * r + p]
+                        arq = w[b, o_A + 6 * r + q]
+                        ap = c * arp - s * arq
+                        aq = s * arp + c * arq
+                        w[b, o_A + 6 * r + p] = ap
+                        w[b, o_A + 6 * p + r] = ap
+                        w[b, o_A + 6 * r + q] = aq
+                        w[b, o_A + 6 * q + r] = aq
+        if not rotated:
+            break
+    m = w[b, o_A]
+    for j in range(1, 6):
+        m = min(m, w[b, o_A + 7 * j])
+    return m
+
+
+@inline
+def smallest_eigenvalue(w, b, o_G, o_C, o_x):
+    """λ_min of the symmetric positive semidefinite 6×6 G, to about eps · trace G (G kept).
+
+    σ_min² of H for G = H Hᵀ, without an SVD. Power iteration on M = (G + τI)⁻¹, formed from
+    the Cholesky factor (τ = EIG_SHIFT · trace G, so that a singular G factors), from M's
+    column of largest diagonal, until the estimate 1 / xᵀMx - τ of λ_min falls by less than
+    EIG_SETTLE · trace G in a step. The Rayleigh quotient ρ = xᵀGx ≥ λ_min of the last x is
+    kept when G - (ρ - EIG_MARGIN · trace G) I has a Cholesky factor too: then λ_min lies in
+    that margin under ρ (to rounding). Otherwise (a close second eigenvalue, a start with
+    nothing along the eigenvector) cyclic Jacobi on G. Non-finite G: NaN. Scratch: 36 at
+    o_C, EIG_SCRATCH at o_x.
+    """
+    tr = 0.0
+    for r in range(6):
+        tr += w[b, o_G + 7 * r]
+    if not math.isfinite(tr):
+        return math.nan
+    if tr <= 0.0:  # positive semidefinite with a zero trace: G = 0
+        return 0.0
+    tau = EIG_SHIFT * tr
+    o_y = o_x + 6
+    o_N = o_y + 6  # C⁻¹
+    o_M = o_N + 36
+    settled = False
+    if _shifted_cholesky(w, b, o_G, o_C, -tau):
+        # M = C⁻ᵀ C⁻¹: a matrix-vector product per step instead of two dependent substitutions.
+        for c in range(6):
+            for i in range(c, 6):
+                s = 1.0 if i == c else 0.0
+                for j in range(c, i):
+                    s -= w[b, o_C + 6 * i + j] * w[b, o_N + 6 * j + c]
+                w[b, o_N + 6 * i + c] = s / w[b, o_C + 7 * i]
+        j = 0
+        for r in range(6):
+            for c in range(r + 1):
+                s = 0.0
+                for k in range(r, 6):
+                    s += w[b, o_N + 6 * k + r] * w[b, o_N + 6 * k + c]
+                w[b, o_M + 6 * r + c] = s
+                w[b, o_M + 6 * c + r] = s
+            if w[b, o_M + 7 * r] > w[b, o_M + 7 * j]:
+                j = r
+        # Start: M's column j (one step from the unit vector M stretches most).
+        nn = 0.0
+        for i in range(6):
+            nn += w[b, o_M + 6 * i + j] * w[b, o_M + 6 * i + j]
+        inv = 1.0 / math.sqrt(nn)
+        for i in range(6):
+            w[b, o_x + i] = w[b, o_M + 6 * i + j] * inv
+        estimate = math.inf
+        for _ in range(EIG_ITERATIONS):
+            xy = yy = 0.0
+            for i in range(6):
+                s = 0.0
+                for k in range(6):
+                    s += w[b, o_M + 6 * i + k] * w[b, o_x + k]
+                w[b, o_y + i] = s
+                xy += w[b, o_x + i] * s
+                yy += s * s
+            inv = 1.0 / math.sqrt(yy)
+            for i in range(6):
+                w[b, o_x + i] = w[b, o_y + i] * inv
+            last = estimate
+            estimate = 1.0 / xy - tau
+            if last - estimate <= EIG_SETTLE * tr:
+                settled = True
+                break
+    if settled:
+        rho = 0.0
+        for i in range(6):
+            rho += w[b, o_x + i] * dot(w, b, o_G + 6 * i, o_x, 6)
+        if _shifted_cholesky(w, b, o_G, o_C, rho - EIG_MARGIN * tr):
+            return max(rho, 0.0)
+    for x in range(36):
+        w[b, o_C + x] = w[b, o_G + x]
+    return max(jacobi_smallest_eigenvalue(w, b, o_C), 0.0)

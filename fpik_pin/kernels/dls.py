@@ -2,9 +2,11 @@
 
 ``(ĴᵀĴ + μI)⁻¹ Ĵᵀ ê = Hᵀ (H Hᵀ + μI)⁻¹ y`` on the 6×n form of the weighted system
 (:mod:`fpik_pin.kernels.task`): a 6×6 Cholesky solve whatever n. The adaptive damping needs
-the smallest singular value only when it may be under the threshold ε: when H Hᵀ − ε² I has
-no Cholesky factor, and then the LQ's bound on σ_min is under ε (then the Jacobi SVD of the
-6×6 L gives it). The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
+the smallest singular value only when it may be under the threshold ε, when H Hᵀ − ε² I has
+no Cholesky factor; then σ_min² is the smallest eigenvalue of H Hᵀ (an inverse iteration,
+:func:`fpik_pin.kernels.dense.smallest_eigenvalue`), to about eps · |H|² where the
+reference's SVD of Ĵ has σ_min to eps · |H|: the difference in μ is about
+eps · μ_max |H|² / ε². The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
 summed in index order; where |ê|² is the smaller, the step is solved from the SVD of L, its
 singular values below rounding cut, as the reference does. ``par``: head [gain, mu,
 adaptive, sigma_threshold, mu_max, error_damping]; ``st``: scratch only. Diagnostic: μ.
@@ -19,10 +21,7 @@ from fpik_pin.kernels.dense import (
     cholesky_factor,
     cholesky_solve,
     damped_norm,
-    jacobi_svd,
-    lq,
-    singular_bounds,
-    smallest,
+    smallest_eigenvalue,
 )
 from fpik_pin.kernels.task import PAR_SF, reduced_system, scratch_size
 
@@ -60,19 +59,11 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             w[b, o_C + x] = w[b, o_G + x]
         for r in range(6):
             w[b, o_C + 7 * r] -= eps * eps
-        # H Hᵀ - ε² I positive definite: σ_min > ε, no damping to add and no SVD to pay for.
+        # H Hᵀ - ε² I positive definite: σ_min > ε, no damping to add and nothing to pay for.
         if not cholesky_factor(w, b, o_C, 6):
-            o_Q = o_s
-            o_L = o_Q + 6 * n
-            o_Li = o_L + 36
-            lq(w, b, o_H, n, o_L, o_Q)
-            lo, _ = singular_bounds(w, b, o_L, o_Li)
-            if lo < eps:
-                o_sg = o_Li + 108
-                jacobi_svd(w, b, o_L, o_Li, o_Li + 36, o_sg)
-                smin = smallest(w, b, o_sg)
-                if smin < eps:
-                    mu = mu + (1.0 - (smin / eps) ** 2) * w[b, o_p + 4]
+            smin2 = smallest_eigenvalue(w, b, o_G, o_C, o_s)  # σ_min² (NaN: H not finite)
+            if smin2 < eps * eps:
+                mu = mu + (1.0 - smin2 / (eps * eps)) * w[b, o_p + 4]
     bounded = False  # the error bound set μ
     if w[b, o_p + 5] != 0.0:
         o_sf = o_p + PAR_SF
