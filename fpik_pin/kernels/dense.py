@@ -22,8 +22,8 @@ from fpik_pin.kernels.common import dot, inline
 JACOBI_SWEEPS = 40
 #: Columns count as orthogonal when |cos| between them is below this.
 JACOBI_TOL = 1e-15
-#: Power iterations at most before :func:`smallest_eigenvalue` falls back to Jacobi (on 6- and
-#: 7-joint arms a median 5-6, 9-13 at the 90th percentile; some 2 % of poses need more).
+#: Subspace iteration steps at most before :func:`smallest_eigenvalue` falls back to Jacobi
+#: (each gains the factor (λ_min / λ_3)² on its estimate).
 EIG_ITERATIONS = 24
 #: :func:`smallest_eigenvalue`'s tolerances, times trace G: the shift that makes a singular G
 #: factor (above the factor's rounding), the fall of the estimate in one step that ends the
@@ -31,8 +31,8 @@ EIG_ITERATIONS = 24
 EIG_SHIFT = 16 * 2.0**-52
 EIG_SETTLE = 2.0**-52
 EIG_MARGIN = 4 * 2.0**-52
-#: :func:`smallest_eigenvalue`'s scratch at o_x: x, y (6 each), C⁻¹ and M (36 each).
-EIG_SCRATCH = 84
+#: :func:`smallest_eigenvalue`'s scratch at o_x: two pairs of 6-vectors, C⁻¹ and M (36 each).
+EIG_SCRATCH = 96
 
 
 @inline
@@ -337,17 +337,34 @@ def jacobi_smallest_eigenvalue(w, b, o_A):
 
 
 @inline
+def _orthonormal_pair(w, b, o_Y, o_X):
+    """X = the two 6-vectors at o_Y orthonormalized (Gram-Schmidt, twice for the second)."""
+    inv = 1.0 / math.sqrt(dot(w, b, o_Y, o_Y, 6))
+    for i in range(6):
+        w[b, o_X + i] = w[b, o_Y + i] * inv
+        w[b, o_X + 6 + i] = w[b, o_Y + 6 + i]
+    for _ in range(2):
+        c = dot(w, b, o_X, o_X + 6, 6)
+        for i in range(6):
+            w[b, o_X + 6 + i] -= c * w[b, o_X + i]
+    inv = 1.0 / math.sqrt(dot(w, b, o_X + 6, o_X + 6, 6))
+    for i in range(6):
+        w[b, o_X + 6 + i] *= inv
+
+
+@inline
 def smallest_eigenvalue(w, b, o_G, o_C, o_x):
     """λ_min of the symmetric positive semidefinite 6×6 G, to about eps · trace G (G kept).
 
-    σ_min² of H for G = H Hᵀ, without an SVD. Power iteration on M = (G + τI)⁻¹, formed from
-    the Cholesky factor (τ = EIG_SHIFT · trace G, so that a singular G factors), from M's
-    column of largest diagonal, until the estimate 1 / xᵀMx - τ of λ_min falls by less than
-    EIG_SETTLE · trace G in a step. The Rayleigh quotient ρ = xᵀGx ≥ λ_min of the last x is
-    kept when G - (ρ - EIG_MARGIN · trace G) I has a Cholesky factor too: then λ_min lies in
-    that margin under ρ (to rounding). Otherwise (a close second eigenvalue, a start with
-    nothing along the eigenvector) cyclic Jacobi on G. Non-finite G: NaN. Scratch: 36 at
-    o_C, EIG_SCRATCH at o_x.
+    σ_min² of H for G = H Hᵀ, without an SVD. Subspace iteration with two vectors on
+    M = (G + τI)⁻¹, formed from the Cholesky factor (τ = EIG_SHIFT · trace G, so that a
+    singular G factors), from the unit vectors of M's two largest diagonal entries: the
+    larger Ritz value of M converges at the rate (λ_min / λ_3)², so a close second
+    eigenvalue costs nothing. It ends when the estimate of λ_min falls by less than
+    EIG_SETTLE · trace G in a step. ρ, the smaller Ritz value of G on the last pair (≥ λ_min),
+    is kept when G - (ρ - EIG_MARGIN · trace G) I has a Cholesky factor too: then λ_min lies
+    in that margin under ρ (to rounding). Otherwise (three close eigenvalues) cyclic Jacobi
+    on G. Non-finite G: NaN. Scratch: 36 at o_C, EIG_SCRATCH at o_x.
     """
     tr = 0.0
     for r in range(6):
@@ -357,19 +374,20 @@ def smallest_eigenvalue(w, b, o_G, o_C, o_x):
     if tr <= 0.0:  # positive semidefinite with a zero trace: G = 0
         return 0.0
     tau = EIG_SHIFT * tr
-    o_y = o_x + 6
-    o_N = o_y + 6  # C⁻¹
+    o_X = o_x  # the pair, 6 each
+    o_Y = o_X + 12
+    o_N = o_Y + 12  # C⁻¹
     o_M = o_N + 36
     settled = False
     if _shifted_cholesky(w, b, o_G, o_C, -tau):
-        # M = C⁻ᵀ C⁻¹: a matrix-vector product per step instead of two dependent substitutions.
+        # M = C⁻ᵀ C⁻¹: matrix-vector products per step instead of dependent substitutions.
         for c in range(6):
             for i in range(c, 6):
                 s = 1.0 if i == c else 0.0
                 for j in range(c, i):
                     s -= w[b, o_C + 6 * i + j] * w[b, o_N + 6 * j + c]
                 w[b, o_N + 6 * i + c] = s / w[b, o_C + 7 * i]
-        j = 0
+        j1 = j2 = -1
         for r in range(6):
             for c in range(r + 1):
                 s = 0.0
@@ -377,37 +395,44 @@ def smallest_eigenvalue(w, b, o_G, o_C, o_x):
                     s += w[b, o_N + 6 * k + r] * w[b, o_N + 6 * k + c]
                 w[b, o_M + 6 * r + c] = s
                 w[b, o_M + 6 * c + r] = s
-            if w[b, o_M + 7 * r] > w[b, o_M + 7 * j]:
-                j = r
-        # Start: M's column j (one step from the unit vector M stretches most).
-        nn = 0.0
-        for i in range(6):
-            nn += w[b, o_M + 6 * i + j] * w[b, o_M + 6 * i + j]
-        inv = 1.0 / math.sqrt(nn)
-        for i in range(6):
-            w[b, o_x + i] = w[b, o_M + 6 * i + j] * inv
+            if j1 < 0 or w[b, o_M + 7 * r] > w[b, o_M + 7 * j1]:
+                j1, j2 = r, j1
+            elif j2 < 0 or w[b, o_M + 7 * r] > w[b, o_M + 7 * j2]:
+                j2 = r
+        for i in range(12):
+            w[b, o_X + i] = 0.0
+        w[b, o_X + j1] = 1.0
+        w[b, o_X + 6 + j2] = 1.0
         estimate = math.inf
         for _ in range(EIG_ITERATIONS):
-            xy = yy = 0.0
+            # Y = M X and T = Xᵀ M X (2×2): T's larger eigenvalue estimates 1 / (λ_min + τ).
+            t11 = t12 = t22 = 0.0
             for i in range(6):
-                s = 0.0
+                y1 = y2 = 0.0
                 for k in range(6):
-                    s += w[b, o_M + 6 * i + k] * w[b, o_x + k]
-                w[b, o_y + i] = s
-                xy += w[b, o_x + i] * s
-                yy += s * s
-            inv = 1.0 / math.sqrt(yy)
-            for i in range(6):
-                w[b, o_x + i] = w[b, o_y + i] * inv
+                    y1 += w[b, o_M + 6 * i + k] * w[b, o_X + k]
+                    y2 += w[b, o_M + 6 * i + k] * w[b, o_X + 6 + k]
+                w[b, o_Y + i] = y1
+                w[b, o_Y + 6 + i] = y2
+                t11 += w[b, o_X + i] * y1
+                t12 += w[b, o_X + i] * y2
+                t22 += w[b, o_X + 6 + i] * y2
             last = estimate
-            estimate = 1.0 / xy - tau
+            estimate = 1.0 / (0.5 * (t11 + t22) + math.hypot(0.5 * (t11 - t22), t12)) - tau
+            _orthonormal_pair(w, b, o_Y, o_X)
             if last - estimate <= EIG_SETTLE * tr:
                 settled = True
                 break
     if settled:
-        rho = 0.0
+        # The smaller eigenvalue of Xᵀ G X (2×2).
+        a = c = g = 0.0
         for i in range(6):
-            rho += w[b, o_x + i] * dot(w, b, o_G + 6 * i, o_x, 6)
+            g1 = dot(w, b, o_G + 6 * i, o_X, 6)
+            g2 = dot(w, b, o_G + 6 * i, o_X + 6, 6)
+            a += w[b, o_X + i] * g1
+            c += w[b, o_X + 6 + i] * g2
+            g += w[b, o_X + i] * g2
+        rho = 0.5 * (a + c) - math.hypot(0.5 * (a - c), g)
         if _shifted_cholesky(w, b, o_G, o_C, rho - EIG_MARGIN * tr):
             return max(rho, 0.0)
     for x in range(36):

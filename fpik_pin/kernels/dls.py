@@ -3,7 +3,7 @@
 ``(ĴᵀĴ + μI)⁻¹ Ĵᵀ ê = Hᵀ (H Hᵀ + μI)⁻¹ y`` on the 6×n form of the weighted system
 (:mod:`fpik_pin.kernels.task`): a 6×6 Cholesky solve whatever n. The adaptive damping needs
 the smallest singular value only when it may be under the threshold ε, when H Hᵀ − ε² I has
-no Cholesky factor; then σ_min² is the smallest eigenvalue of H Hᵀ (an inverse iteration,
+no Cholesky factor; then σ_min² is the smallest eigenvalue of H Hᵀ (a subspace iteration,
 :func:`fpik_pin.kernels.dense.smallest_eigenvalue`), to about eps · |H|² where the
 reference's SVD of Ĵ has σ_min to eps · |H|: the difference in μ is about
 eps · μ_max |H|² / ε². The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
