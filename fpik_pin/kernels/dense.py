@@ -4,8 +4,9 @@ The Jacobian solvers' kernels (:mod:`fpik_pin.kernels.task` builds their 6×n sy
 solve it with these: an LQ factorization H = L Qr (two Gram-Schmidt passes), bounds on the
 singular values of L, a triangular solve and the product Qᵀz, a one-sided Jacobi SVD of the
 6×6 L and its cut solve (only when the bound says a singular value may be cut:
-:func:`min_norm`), and a Cholesky factorization and solve of a small symmetric positive
-definite matrix. Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
+:func:`min_norm`), a Cholesky factorization and solve of a small symmetric positive
+definite matrix, and the smallest eigenvalue of a 6×6 symmetric positive semidefinite one
+(σ_min² of H from G = H Hᵀ: :func:`smallest_eigenvalue`). Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
 (``np.linalg.svd`` of a 12×8 matrix about 20 µs, ``solve`` of an 8×8 about 1.5 µs;
 benchmarks/run.py measures both). Matrices live row-major at offsets into row b of the
 workspace (see :mod:`fpik_pin.kernels.common`).
@@ -21,6 +22,17 @@ from fpik_pin.kernels.common import dot, inline
 JACOBI_SWEEPS = 40
 #: Columns count as orthogonal when |cos| between them is below this.
 JACOBI_TOL = 1e-15
+#: Subspace iteration steps at most before :func:`smallest_eigenvalue` falls back to Jacobi
+#: (each gains the factor (λ_min / λ_3)² on its estimate).
+EIG_ITERATIONS = 24
+#: :func:`smallest_eigenvalue`'s tolerances, times trace G: the shift that makes a singular G
+#: factor (above the factor's rounding), the fall of the estimate in one step that ends the
+#: iteration, and the certificate's margin (λ_min within it under the Rayleigh quotient).
+EIG_SHIFT = 16 * 2.0**-52
+EIG_SETTLE = 2.0**-52
+EIG_MARGIN = 4 * 2.0**-52
+#: :func:`smallest_eigenvalue`'s scratch at o_x: two pairs of 6-vectors, C⁻¹ and M (36 each).
+EIG_SCRATCH = 96
 
 
 @inline
@@ -269,3 +281,160 @@ def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
     svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping)
     transpose_product(w, b, o_Q, 6, n, o_z, o_x)
+
+
+@inline
+def _shifted_cholesky(w, b, o_G, o_C, shift):
+    """The Cholesky factor of G - shift · I (6×6) at o_C; False when it has none."""
+    for x in range(36):
+        w[b, o_C + x] = w[b, o_G + x]
+    for r in range(6):
+        w[b, o_C + 7 * r] -= shift
+    return cholesky_factor(w, b, o_C, 6)
+
+
+@inline
+def jacobi_smallest_eigenvalue(w, b, o_A):
+    """The smallest eigenvalue of the symmetric 6×6 A by cyclic Jacobi rotations (A overwritten).
+
+    No eigenvectors: each rotation zeroes A[p, q] and turns rows and columns p, q of A. The
+    eigenvalues are A's diagonal at the end, to about eps · |A| absolute.
+    """
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(5):
+            for q in range(p + 1, 6):
+                apq = w[b, o_A + 6 * p + q]
+                app = w[b, o_A + 7 * p]
+                aqq = w[b, o_A + 7 * q]
+                if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
+                    continue
+                rotated = True
+                zeta = (aqq - app) / (2.0 * apq)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                w[b, o_A + 7 * p] = app - t * apq
+                w[b, o_A + 7 * q] = aqq + t * apq
+                w[b, o_A + 6 * p + q] = 0.0
+                w[b, o_A + 6 * q + p] = 0.0
+                for r in range(6):
+                    if r != p and r != q:
+                        arp = w[b, o_A + 6 * r + p]
+                        arq = w[b, o_A + 6 * r + q]
+                        ap = c * arp - s * arq
+                        aq = s * arp + c * arq
+                        w[b, o_A + 6 * r + p] = ap
+                        w[b, o_A + 6 * p + r] = ap
+                        w[b, o_A + 6 * r + q] = aq
+                        w[b, o_A + 6 * q + r] = aq
+        if not rotated:
+            break
+    m = w[b, o_A]
+    for j in range(1, 6):
+        m = min(m, w[b, o_A + 7 * j])
+    return m
+
+
+@inline
+def _orthonormal_pair(w, b, o_Y, o_X):
+    """X = the two 6-vectors at o_Y orthonormalized (Gram-Schmidt, twice for the second)."""
+    inv = 1.0 / math.sqrt(dot(w, b, o_Y, o_Y, 6))
+    for i in range(6):
+        w[b, o_X + i] = w[b, o_Y + i] * inv
+        w[b, o_X + 6 + i] = w[b, o_Y + 6 + i]
+    for _ in range(2):
+        c = dot(w, b, o_X, o_X + 6, 6)
+        for i in range(6):
+            w[b, o_X + 6 + i] -= c * w[b, o_X + i]
+    inv = 1.0 / math.sqrt(dot(w, b, o_X + 6, o_X + 6, 6))
+    for i in range(6):
+        w[b, o_X + 6 + i] *= inv
+
+
+@inline
+def smallest_eigenvalue(w, b, o_G, o_C, o_x):
+    """λ_min of the symmetric positive semidefinite 6×6 G, to about eps · trace G (G kept).
+
+    σ_min² of H for G = H Hᵀ, without an SVD. Subspace iteration with two vectors on
+    M = (G + τI)⁻¹, formed from the Cholesky factor (τ = EIG_SHIFT · trace G, so that a
+    singular G factors), from the unit vectors of M's two largest diagonal entries: the
+    larger Ritz value of M converges at the rate (λ_min / λ_3)², so a close second
+    eigenvalue costs nothing. It ends when the estimate of λ_min falls by less than
+    EIG_SETTLE · trace G in a step. ρ, the smaller Ritz value of G on the last pair (≥ λ_min),
+    is kept when G - (ρ - EIG_MARGIN · trace G) I has a Cholesky factor too: then λ_min lies
+    in that margin under ρ (to rounding). Otherwise (three close eigenvalues) cyclic Jacobi
+    on G. Non-finite G: NaN. Scratch: 36 at o_C, EIG_SCRATCH at o_x.
+    """
+    tr = 0.0
+    for r in range(6):
+        tr += w[b, o_G + 7 * r]
+    if not math.isfinite(tr):
+        return math.nan
+    if tr <= 0.0:  # positive semidefinite with a zero trace: G = 0
+        return 0.0
+    tau = EIG_SHIFT * tr
+    o_X = o_x  # the pair, 6 each
+    o_Y = o_X + 12
+    o_N = o_Y + 12  # C⁻¹
+    o_M = o_N + 36
+    settled = False
+    if _shifted_cholesky(w, b, o_G, o_C, -tau):
+        # M = C⁻ᵀ C⁻¹: matrix-vector products per step instead of dependent substitutions.
+        for c in range(6):
+            for i in range(c, 6):
+                s = 1.0 if i == c else 0.0
+                for j in range(c, i):
+                    s -= w[b, o_C + 6 * i + j] * w[b, o_N + 6 * j + c]
+                w[b, o_N + 6 * i + c] = s / w[b, o_C + 7 * i]
+        j1 = j2 = -1
+        for r in range(6):
+            for c in range(r + 1):
+                s = 0.0
+                for k in range(r, 6):
+                    s += w[b, o_N + 6 * k + r] * w[b, o_N + 6 * k + c]
+                w[b, o_M + 6 * r + c] = s
+                w[b, o_M + 6 * c + r] = s
+            if j1 < 0 or w[b, o_M + 7 * r] > w[b, o_M + 7 * j1]:
+                j1, j2 = r, j1
+            elif j2 < 0 or w[b, o_M + 7 * r] > w[b, o_M + 7 * j2]:
+                j2 = r
+        for i in range(12):
+            w[b, o_X + i] = 0.0
+        w[b, o_X + j1] = 1.0
+        w[b, o_X + 6 + j2] = 1.0
+        estimate = math.inf
+        for _ in range(EIG_ITERATIONS):
+            # Y = M X and T = Xᵀ M X (2×2): T's larger eigenvalue estimates 1 / (λ_min + τ).
+            t11 = t12 = t22 = 0.0
+            for i in range(6):
+                y1 = y2 = 0.0
+                for k in range(6):
+                    y1 += w[b, o_M + 6 * i + k] * w[b, o_X + k]
+                    y2 += w[b, o_M + 6 * i + k] * w[b, o_X + 6 + k]
+                w[b, o_Y + i] = y1
+                w[b, o_Y + 6 + i] = y2
+                t11 += w[b, o_X + i] * y1
+                t12 += w[b, o_X + i] * y2
+                t22 += w[b, o_X + 6 + i] * y2
+            last = estimate
+            estimate = 1.0 / (0.5 * (t11 + t22) + math.hypot(0.5 * (t11 - t22), t12)) - tau
+            _orthonormal_pair(w, b, o_Y, o_X)
+            if last - estimate <= EIG_SETTLE * tr:
+                settled = True
+                break
+    if settled:
+        # The smaller eigenvalue of Xᵀ G X (2×2).
+        a = c = g = 0.0
+        for i in range(6):
+            g1 = dot(w, b, o_G + 6 * i, o_X, 6)
+            g2 = dot(w, b, o_G + 6 * i, o_X + 6, 6)
+            a += w[b, o_X + i] * g1
+            c += w[b, o_X + 6 + i] * g2
+            g += w[b, o_X + i] * g2
+        rho = 0.5 * (a + c) - math.hypot(0.5 * (a - c), g)
+        if _shifted_cholesky(w, b, o_G, o_C, rho - EIG_MARGIN * tr):
+            return max(rho, 0.0)
+    for x in range(36):
+        w[b, o_C + x] = w[b, o_G + x]
+    return max(jacobi_smallest_eigenvalue(w, b, o_C), 0.0)
