@@ -66,9 +66,9 @@ def _chain(n: int, continuous: tuple[int, ...] = ()) -> fp.Robot:
 
 @pytest.fixture(scope="module")
 def arms():
-    """(nominal, exact) pairs of 6, 8 and 14 joints, and of 6 with two continuous ones."""
+    """(nominal, exact) pairs of 5, 6, 8 and 14 joints, and of 6 with two continuous ones."""
     out = {}
-    for name, nominal in (("chain6", _chain(6)), ("paper", fp.paper_arm("nominal")),
+    for name, nominal in (("chain5", _chain(5)), ("chain6", _chain(6)), ("paper", fp.paper_arm("nominal")),
                           ("chain14", _chain(14)), ("turning6", _chain(6, (0, 4)))):  # fmt: skip
         out[name] = (nominal, perturbed_twin(nominal, np.random.default_rng(1))[0])
     return out
@@ -138,12 +138,10 @@ def _fields(W, tab, size):
             for j, name in enumerate(kc.FIELDS)}  # fmt: skip
 
 
-@pytest.mark.parametrize("arm", ["chain6", "paper", "chain14", "turning6"])
+@pytest.mark.parametrize("arm", ["chain5", "chain6", "paper", "chain14", "turning6"])
 @pytest.mark.parametrize("name", list(SOLVERS))
 def test_every_kernel_stays_inside_its_fields(arms, arm, name):
     nominal, exact = arms[arm]
-    if name == "pinv" and nominal.nq < 6:
-        pytest.skip("pinv compiles for nq >= 6")
     lane = _lane(nominal, exact, SOLVERS[name])
     W, tab, _, size = _moved(lane, None)
     _track(lane, W, tab)

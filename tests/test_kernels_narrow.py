@@ -1,7 +1,8 @@
 """Arms with fewer than six joints: the compiled twins against the readable steps.
 
 Their task system H (6×n) is tall, solved by :mod:`fpik_pin.kernels.narrow`'s QR (pinv,
-truncated SVD, the oracle); every other twin works on any n. The same protocol as
+truncated SVD, the oracle, the adaptive and error-bounded DLS); every other twin works on
+any n. The same protocol as
 ``tests/test_kernels_solvers.py``: one step through the compiled lane (a noise-free
 ModelPlant) and through the generic lane (``tests.helpers.Sensor``), from the same state.
 """
@@ -18,8 +19,6 @@ from fpik_pin.tracking import fast
 from tests.helpers import Sensor, chain_urdf
 from tests.test_kernels_solvers import SOLVERS, _assert_step
 
-#: Solvers whose twin does not take n < 6 (the adaptive damping's σ_min is the n-th).
-GENERIC_BELOW_SIX = {"dls-adaptive"}
 SCHEDULE = fp.Schedule(first=6, first_points=2, rest=3)
 #: Whole runs: the two lanes agree to rounding, relative to the joint scale [rad].
 RUN_TOL = 1e-9
@@ -49,9 +48,9 @@ def _make(name, nominal, exact):
 
 #: The QR solve's users (and the CGLS, whose sweeps pass the rank here) on every arm; the
 #: other twins, which take any n, on so100.
-NARROW = ("pinv", "svd", "svd-cut", "oracle", "fpi-krylov")
+NARROW = ("pinv", "svd", "svd-cut", "oracle", "fpi-krylov", "dls-adaptive", "dls-error")
 CASES = [(arm, name) for arm in ("n1", "planar4") for name in NARROW] + [
-    ("so100", name) for name in sorted(set(SOLVERS) - GENERIC_BELOW_SIX)
+    ("so100", name) for name in sorted(SOLVERS)
 ]
 
 
@@ -76,7 +75,7 @@ def test_twin_steps_match_the_reference_below_six_joints(arms, arm, name):
         _assert_step(nominal, exact, lambda ex, W, nm=nominal: _make(name, nm, ex), q_start, target)
 
 
-@pytest.mark.parametrize("name", ["pinv", "svd", "svd-cut", "oracle"])
+@pytest.mark.parametrize("name", ["pinv", "svd", "svd-cut", "oracle", "dls-adaptive"])
 def test_whole_runs_below_six_joints_match_the_generic_lane(arms, name):
     nominal, exact = arms["so100"]
     q0 = nominal.middle_configuration()

@@ -8,7 +8,8 @@ no Cholesky factor; then σ_min² is the smallest eigenvalue of H Hᵀ (a subspa
 reference's SVD of Ĵ has σ_min to eps · |H|: the difference in μ is about
 eps · μ_max |H|² / ε². The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
 summed in index order; where |ê|² is the smaller, the step is solved from the SVD of L, its
-singular values below rounding cut, as the reference does. ``par``: head [gain, mu,
+singular values below rounding cut, as the reference does. With fewer than six joints the
+task rank's σ is the n-th and H is tall: :mod:`fpik_pin.kernels.narrow`'s QR gives both. ``par``: head [gain, mu,
 adaptive, sigma_threshold, mu_max, error_damping]; ``st``: scratch only. Diagnostic: μ.
 """
 
@@ -23,7 +24,8 @@ from fpik_pin.kernels.dense import (
     damped_norm,
     smallest_eigenvalue,
 )
-from fpik_pin.kernels.task import PAR_SF, reduced_system, scratch_size
+from fpik_pin.kernels.narrow import damped_norm_narrow, smallest_singular_squared
+from fpik_pin.kernels.task import PAR_SF, TASK_ROWS, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
 #: The error-bounded damping's solve keeps the singular values of Ĵ (12 × n) above
@@ -53,7 +55,13 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             w[b, o_G + 6 * r + c] = s
             w[b, o_G + 6 * c + r] = s
     mu = w[b, o_p + 1]
-    if w[b, o_p + 2] != 0.0:
+    if w[b, o_p + 2] != 0.0 and n < TASK_ROWS:
+        # Fewer joints than task rows: H Hᵀ is singular, the task rank's σ is the n-th (QR).
+        eps = w[b, o_p + 3]
+        smin2 = smallest_singular_squared(w, b, o_H, n, eps, o_s)
+        if smin2 < eps * eps:
+            mu = mu + (1.0 - smin2 / (eps * eps)) * w[b, o_p + 4]
+    elif w[b, o_p + 2] != 0.0:
         eps = w[b, o_p + 3]
         for x in range(36):
             w[b, o_C + x] = w[b, o_G + x]
@@ -77,7 +85,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     if bounded:
         # μ may be at rounding's level, where H Hᵀ + μ I of a singular H has no Cholesky
         # factor (the step was NaN where the reference's SVD converged): the SVD, cut.
-        damped_norm(w, b, o_H, o_y, n, RCOND * max(12, n), mu, o_x, o_s)
+        if n < TASK_ROWS:
+            damped_norm_narrow(w, b, o_H, o_y, n, RCOND * 12, mu, o_x, o_s)
+        else:
+            damped_norm(w, b, o_H, o_y, n, RCOND * max(12, n), mu, o_x, o_s)
     else:
         for r in range(6):
             w[b, o_G + 7 * r] += mu

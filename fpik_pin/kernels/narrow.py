@@ -124,33 +124,30 @@ def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
 
 
 @inline
-def min_norm_narrow(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
-    """The solve x = pinv(H) y for the 6×n H of n < 6 joints, cut as ``dense.min_norm`` cuts.
+def _layout(o_s, n):
+    """The scratch at o_s: Q (6n), R, R⁻¹, X, V (n² each), σ and c (n each)."""
+    o_R = o_s + 6 * n
+    o_X = o_R + 2 * n * n
+    o_sg = o_X + 2 * n * n
+    return o_s, o_R, o_R + n * n, o_X, o_X + n * n, o_sg, o_sg + n
 
-    Singular values are kept when σ > keep_rel · σ_max and σ ≥ keep_abs. Returns (rank,
-    σ_min, fast) as ``min_norm`` does. Scratch at o_s: 6n + 4n² + 2n (within ``min_norm``'s).
-    """
-    o_Q = o_s
-    o_R = o_Q + 6 * n
-    o_Ri = o_R + n * n
-    o_X = o_Ri + n * n
-    o_V = o_X + n * n
-    o_sg = o_V + n * n
-    o_c = o_sg + n
+
+@inline
+def _factors(w, b, o_H, o_y, n, o_s):
+    """QR of H and c = Qᵀ y at o_s; returns the offsets (o_R, o_Ri, o_X, o_V, o_sg, o_c)."""
+    o_Q, o_R, o_Ri, o_X, o_V, o_sg, o_c = _layout(o_s, n)
     qr(w, b, o_H, n, o_Q, o_R)
-    for j in range(n):  # c = Qᵀ y
+    for j in range(n):
         s = 0.0
         for r in range(6):
             s += w[b, o_Q + r * n + j] * w[b, o_y + r]
         w[b, o_c + j] = s
-    lo, hi = upper_bounds(w, b, o_R, n, o_Ri)
-    if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
-        for i in range(n - 1, -1, -1):  # x = R⁻¹ c by back substitution
-            s = w[b, o_c + i]
-            for j in range(i + 1, n):
-                s -= w[b, o_R + n * i + j] * w[b, o_x + j]
-            w[b, o_x + i] = s / w[b, o_R + n * i + i]
-        return n, lo, True
+    return o_R, o_Ri, o_X, o_V, o_sg, o_c
+
+
+@inline
+def _cut_solve(w, b, o_R, n, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, damping, o_x):
+    """From R's Jacobi SVD: x = Σ_kept v_j σ_j (u_jᵀ c) / (σ_j² + damping); (rank, σ_min)."""
     jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
     smax = 0.0
     smin = math.inf
@@ -166,12 +163,65 @@ def min_norm_narrow(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
             continue
         rank += 1
         c = 0.0
-        for r in range(n):
+        for r in range(n):  # σ_j u_jᵀ c = X[:, j]ᵀ c
             c += w[b, o_X + n * r + j] * w[b, o_c + r]
-        c = c / (sj * sj)
+        c = c / (sj * sj + damping)
         for i in range(n):
             w[b, o_x + i] += c * w[b, o_V + n * i + j]
+    return rank, smin
+
+
+@inline
+def min_norm_narrow(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
+    """The solve x = pinv(H) y for the 6×n H of n < 6 joints, cut as ``dense.min_norm`` cuts.
+
+    Singular values are kept when σ > keep_rel · σ_max and σ ≥ keep_abs. Returns (rank,
+    σ_min, fast) as ``min_norm`` does. Scratch at o_s: 6n + 4n² + 2n (within ``min_norm``'s).
+    """
+    o_R, o_Ri, o_X, o_V, o_sg, o_c = _factors(w, b, o_H, o_y, n, o_s)
+    lo, hi = upper_bounds(w, b, o_R, n, o_Ri)
+    if lo > 0.0 and lo > keep_rel * hi and lo >= keep_abs:
+        for i in range(n - 1, -1, -1):  # x = R⁻¹ c by back substitution
+            s = w[b, o_c + i]
+            for j in range(i + 1, n):
+                s -= w[b, o_R + n * i + j] * w[b, o_x + j]
+            w[b, o_x + i] = s / w[b, o_R + n * i + i]
+        return n, lo, True
+    rank, smin = _cut_solve(w, b, o_R, n, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, 0.0, o_x)
     return rank, smin, False
 
 
-__all__ = ["jacobi_svd_n", "min_norm_narrow", "qr", "upper_bounds"]
+@inline
+def damped_norm_narrow(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
+    """The damped solve of ``dense.damped_norm`` for the 6×n H of n < 6 joints, from R's SVD."""
+    o_R, _, o_X, o_V, o_sg, o_c = _factors(w, b, o_H, o_y, n, o_s)
+    _cut_solve(w, b, o_R, n, o_X, o_V, o_sg, o_c, keep_rel, 0.0, damping, o_x)
+
+
+@inline
+def smallest_singular_squared(w, b, o_H, n, at_least, o_s):
+    """σ_n² of the 6×n H of n < 6 joints, or a value >= at_least² when σ_n >= at_least.
+
+    The bound 1/|R⁻¹|_F on σ_min decides without an SVD when it reaches ``at_least``; else
+    R's Jacobi SVD gives σ_n. Scratch at o_s: as :func:`min_norm_narrow`'s.
+    """
+    o_Q, o_R, o_Ri, o_X, o_V, o_sg, _ = _layout(o_s, n)
+    qr(w, b, o_H, n, o_Q, o_R)
+    lo, _ = upper_bounds(w, b, o_R, n, o_Ri)
+    if lo >= at_least:
+        return lo * lo
+    jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
+    smin = math.inf
+    for j in range(n):
+        smin = min(smin, w[b, o_sg + j])
+    return smin * smin
+
+
+__all__ = [
+    "damped_norm_narrow",
+    "jacobi_svd_n",
+    "min_norm_narrow",
+    "qr",
+    "smallest_singular_squared",
+    "upper_bounds",
+]

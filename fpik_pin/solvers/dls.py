@@ -81,14 +81,9 @@ class DampedLeastSquaresSolver(Solver):
     def compiled_step(self) -> CompiledStep | None:
         """The twin of :meth:`step` (:mod:`fpik_pin.kernels.dls`).
 
-        For μ > 0 (μ = 0 is a least-squares solve) and, when adaptive, nq >= 6.
+        For μ > 0 (μ = 0 is a least-squares solve).
         """
-        if (
-            type(self).step is not DampedLeastSquaresSolver.step
-            or self.nq is None
-            or self.mu == 0
-            or (self.adaptive and self.nq < task.TASK_ROWS)
-        ):
+        if type(self).step is not DampedLeastSquaresSolver.step or self.nq is None or self.mu == 0:
             return None
         head = [self.gain, self.mu, float(self.adaptive), self.sigma_threshold, self.mu_max,
                 float(self.error_damping)]  # fmt: skip
