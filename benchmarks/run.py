@@ -3,7 +3,7 @@
     python benchmarks/run.py [--quick] [--quiet] [--skip-paper] [--out PATH]
 
 1. Per-iteration cost of every solver in ``track`` (paper arm, panda, ur5: a plain 6-joint
-   arm, kinova: continuous joints) divided by the cost of the bare Pinocchio calls that iteration needs, measured in
+   arm, kinova: continuous joints, so100: 5 joints) divided by the cost of the bare Pinocchio calls that iteration needs, measured in
    the same process: the exact
    model's FK + frame placement (the measurement) and the nominal model's frame Jacobian
    (``computeFrameJacobian``, which includes its FK). Also the FPI's readable numpy
@@ -147,6 +147,9 @@ def _setups(quick: bool):
     kinova = fp.load_robot("kinova")  # three continuous joints
     kinova_twin, _ = perturbed_twin(kinova, np.random.default_rng(0))
     qk = kinova.middle_configuration() + 0.3  # the middle itself is singular
+    so100 = fp.load_robot("so100")  # 5 joints: a tall task system (kernels/narrow.py)
+    so100_twin, _ = perturbed_twin(so100, np.random.default_rng(0))
+    qs = so100.middle_configuration() + 0.2
     return {
         "paper arm (8 DoF)": (
             nominal,
@@ -174,6 +177,13 @@ def _setups(quick: bool):
             kinova_twin,
             _trajectory(kinova, qk, points, 1e-3),
             qk,
+            200.0,
+        ),
+        "so100 (5 DoF, perturbed twin)": (
+            so100,
+            so100_twin,
+            _trajectory(so100, qs, points, 1e-3),
+            qs,
             200.0,
         ),
     }

@@ -9,7 +9,8 @@ reference's SVD of Ĵ has σ_min to eps · |H|: the difference in μ is about
 eps · μ_max |H|² / ε². The error-bounded damping takes min(μ, |ê|²) after that, ê = F½ (x^N - f)
 summed in index order; where |ê|² is the smaller, the step is solved from the SVD of L, its
 singular values below rounding cut, as the reference does. With fewer than six joints the
-task rank's σ is the n-th and H is tall: :mod:`fpik_pin.kernels.narrow`'s QR gives both. ``par``: head [gain, mu,
+task rank's σ is the n-th (the smallest eigenvalue of Hᵀ H, padded to 6×6) and H is tall:
+the error-bounded step takes :mod:`fpik_pin.kernels.narrow`'s QR. ``par``: head [gain, mu,
 adaptive, sigma_threshold, mu_max, error_damping]; ``st``: scratch only. Diagnostic: μ.
 """
 
@@ -24,7 +25,7 @@ from fpik_pin.kernels.dense import (
     damped_norm,
     smallest_eigenvalue,
 )
-from fpik_pin.kernels.narrow import damped_norm_narrow, smallest_singular_squared
+from fpik_pin.kernels.narrow import damped_norm_narrow, padded_gram
 from fpik_pin.kernels.task import PAR_SF, TASK_ROWS, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
@@ -55,21 +56,22 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             w[b, o_G + 6 * r + c] = s
             w[b, o_G + 6 * c + r] = s
     mu = w[b, o_p + 1]
-    if w[b, o_p + 2] != 0.0 and n < TASK_ROWS:
-        # Fewer joints than task rows: H Hᵀ is singular, the task rank's σ is the n-th (QR).
+    if w[b, o_p + 2] != 0.0:
         eps = w[b, o_p + 3]
-        smin2 = smallest_singular_squared(w, b, o_H, n, eps, o_s)
-        if smin2 < eps * eps:
-            mu = mu + (1.0 - smin2 / (eps * eps)) * w[b, o_p + 4]
-    elif w[b, o_p + 2] != 0.0:
-        eps = w[b, o_p + 3]
+        # The matrix whose smallest eigenvalue is the task rank's σ², 6×6: H Hᵀ, or with
+        # fewer joints than task rows (H Hᵀ singular, the n-th σ wanted) Hᵀ H padded with
+        # its trace on the diagonal (no smaller than its largest eigenvalue).
+        o_A, o_t = o_G, o_s  # the matrix, and the eigenvalue's scratch
+        if n < TASK_ROWS:
+            o_A, o_t = o_s, o_s + 36
+            padded_gram(w, b, o_H, n, o_A)
         for x in range(36):
-            w[b, o_C + x] = w[b, o_G + x]
+            w[b, o_C + x] = w[b, o_A + x]
         for r in range(6):
             w[b, o_C + 7 * r] -= eps * eps
-        # H Hᵀ - ε² I positive definite: σ_min > ε, no damping to add and nothing to pay for.
+        # A - ε² I positive definite: σ_min > ε, no damping to add and nothing to pay for.
         if not cholesky_factor(w, b, o_C, 6):
-            smin2 = smallest_eigenvalue(w, b, o_G, o_C, o_s)  # σ_min² (NaN: H not finite)
+            smin2 = smallest_eigenvalue(w, b, o_A, o_C, o_t)  # σ_min² (NaN: H not finite)
             if smin2 < eps * eps:
                 mu = mu + (1.0 - smin2 / (eps * eps)) * w[b, o_p + 4]
     bounded = False  # the error bound set μ

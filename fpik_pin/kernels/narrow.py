@@ -199,29 +199,32 @@ def damped_norm_narrow(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
 
 
 @inline
-def smallest_singular_squared(w, b, o_H, n, at_least, o_s):
-    """σ_n² of the 6×n H of n < 6 joints, or a value >= at_least² when σ_n >= at_least.
+def padded_gram(w, b, o_H, n, o_A):
+    """A = [Hᵀ H, 0; 0, t I] (6×6 at o_A) for the 6×n H of n < 6 joints, t = trace(Hᵀ H).
 
-    The bound 1/|R⁻¹|_F on σ_min decides without an SVD when it reaches ``at_least``; else
-    R's Jacobi SVD gives σ_n. Scratch at o_s: as :func:`min_norm_narrow`'s.
+    A's smallest eigenvalue is Hᵀ H's, σ_n² of H (t is at least Hᵀ H's largest): what
+    ``dense.smallest_eigenvalue`` finds in a 6×6 matrix.
     """
-    o_Q, o_R, o_Ri, o_X, o_V, o_sg, _ = _layout(o_s, n)
-    qr(w, b, o_H, n, o_Q, o_R)
-    lo, _ = upper_bounds(w, b, o_R, n, o_Ri)
-    if lo >= at_least:
-        return lo * lo
-    jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
-    smin = math.inf
-    for j in range(n):
-        smin = min(smin, w[b, o_sg + j])
-    return smin * smin
+    for x in range(36):
+        w[b, o_A + x] = 0.0
+    tr = 0.0
+    for r in range(n):
+        for c in range(r + 1):
+            s = 0.0
+            for x in range(6):
+                s += w[b, o_H + x * n + r] * w[b, o_H + x * n + c]
+            w[b, o_A + 6 * r + c] = s
+            w[b, o_A + 6 * c + r] = s
+        tr += w[b, o_A + 7 * r]
+    for r in range(n, 6):
+        w[b, o_A + 7 * r] = tr
 
 
 __all__ = [
     "damped_norm_narrow",
     "jacobi_svd_n",
     "min_norm_narrow",
+    "padded_gram",
     "qr",
-    "smallest_singular_squared",
     "upper_bounds",
 ]
