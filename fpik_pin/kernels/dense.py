@@ -114,24 +114,24 @@ def transpose_product(w, b, o_A, m, n, o_z, o_x):
 
 
 @inline
-def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
-    """One-sided Jacobi SVD of the 6×6 L: L V = X with orthogonal columns, σ_j = |X[:, j]|.
+def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
+    """One-sided Jacobi SVD of the n×n R: R V = X with orthogonal columns, σ_j = |X[:, j]|.
 
-    X (6×6) at o_X, V (6×6) at o_V, the σ_j at o_s (in column order, not sorted).
+    X and V (n×n) at o_X and o_V, the σ_j at o_s (in column order, not sorted).
     """
-    for x in range(36):
-        w[b, o_X + x] = w[b, o_L + x]
+    for x in range(n * n):
+        w[b, o_X + x] = w[b, o_R + x]
         w[b, o_V + x] = 0.0
-    for j in range(6):
-        w[b, o_V + 7 * j] = 1.0
+    for j in range(n):
+        w[b, o_V + n * j + j] = 1.0
     for _ in range(JACOBI_SWEEPS):
         rotated = False
-        for p in range(5):
-            for q in range(p + 1, 6):
+        for p in range(n - 1):
+            for q in range(p + 1, n):
                 al = be = ga = 0.0
-                for r in range(6):
-                    xp = w[b, o_X + 6 * r + p]
-                    xq = w[b, o_X + 6 * r + q]
+                for r in range(n):
+                    xp = w[b, o_X + n * r + p]
+                    xq = w[b, o_X + n * r + q]
                     al += xp * xp
                     be += xq * xq
                     ga += xp * xq
@@ -142,22 +142,31 @@ def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
                 t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
-                for r in range(6):
-                    xp = w[b, o_X + 6 * r + p]
-                    xq = w[b, o_X + 6 * r + q]
-                    w[b, o_X + 6 * r + p] = c * xp - s * xq
-                    w[b, o_X + 6 * r + q] = s * xp + c * xq
-                    vp = w[b, o_V + 6 * r + p]
-                    vq = w[b, o_V + 6 * r + q]
-                    w[b, o_V + 6 * r + p] = c * vp - s * vq
-                    w[b, o_V + 6 * r + q] = s * vp + c * vq
+                for r in range(n):
+                    xp = w[b, o_X + n * r + p]
+                    xq = w[b, o_X + n * r + q]
+                    w[b, o_X + n * r + p] = c * xp - s * xq
+                    w[b, o_X + n * r + q] = s * xp + c * xq
+                    vp = w[b, o_V + n * r + p]
+                    vq = w[b, o_V + n * r + q]
+                    w[b, o_V + n * r + p] = c * vp - s * vq
+                    w[b, o_V + n * r + q] = s * vp + c * vq
         if not rotated:
             break
-    for j in range(6):
+    for j in range(n):
         s = 0.0
-        for r in range(6):
-            s += w[b, o_X + 6 * r + j] * w[b, o_X + 6 * r + j]
+        for r in range(n):
+            s += w[b, o_X + n * r + j] * w[b, o_X + n * r + j]
         w[b, o_s + j] = math.sqrt(s)
+
+
+@inline
+def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
+    """One-sided Jacobi SVD of the 6×6 L: L V = X with orthogonal columns, σ_j = |X[:, j]|.
+
+    X (6×6) at o_X, V (6×6) at o_V, the σ_j at o_s (in column order, not sorted).
+    """
+    jacobi_svd_n(w, b, o_L, 6, o_X, o_V, o_s)
 
 
 @inline

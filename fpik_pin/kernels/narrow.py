@@ -5,7 +5,8 @@ columns, so :mod:`fpik_pin.kernels.dense`'s LQ of its six rows does not apply (i
 6 - n rows vanish only to rounding). Here H = Q R instead: Q (6×n) with orthonormal columns
 from two Gram-Schmidt passes over H's columns, R (n×n) upper triangular, and pinv(H) y =
 pinv(R) Qᵀ y. As in :func:`fpik_pin.kernels.dense.min_norm`, a triangular solve when a bound
-shows no singular value is cut, else the one-sided Jacobi SVD of R and its cut solve.
+shows no singular value is cut, else the one-sided Jacobi SVD of R (``dense.jacobi_svd_n``, the
+6×6 one's loop for any n) and its cut solve.
 Matrices are row-major at offsets into row b of the workspace.
 """
 
@@ -14,7 +15,7 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import inline
-from fpik_pin.kernels.dense import JACOBI_SWEEPS, JACOBI_TOL
+from fpik_pin.kernels.dense import jacobi_svd_n
 
 
 @inline
@@ -74,53 +75,6 @@ def upper_bounds(w, b, o_R, n, o_Ri):
     if not math.isfinite(inv) or inv == 0.0:
         return 0.0, math.sqrt(fro)
     return 1.0 / math.sqrt(inv), math.sqrt(fro)
-
-
-@inline
-def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
-    """One-sided Jacobi SVD of the n×n R: R V = X with orthogonal columns, σ_j = |X[:, j]|.
-
-    X and V (n×n) at o_X and o_V, the σ_j at o_s (in column order, not sorted).
-    """
-    for x in range(n * n):
-        w[b, o_X + x] = w[b, o_R + x]
-        w[b, o_V + x] = 0.0
-    for j in range(n):
-        w[b, o_V + n * j + j] = 1.0
-    for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(n - 1):
-            for q in range(p + 1, n):
-                al = be = ga = 0.0
-                for r in range(n):
-                    xp = w[b, o_X + n * r + p]
-                    xq = w[b, o_X + n * r + q]
-                    al += xp * xp
-                    be += xq * xq
-                    ga += xp * xq
-                if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
-                    continue
-                rotated = True
-                zeta = (be - al) / (2.0 * ga)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for r in range(n):
-                    xp = w[b, o_X + n * r + p]
-                    xq = w[b, o_X + n * r + q]
-                    w[b, o_X + n * r + p] = c * xp - s * xq
-                    w[b, o_X + n * r + q] = s * xp + c * xq
-                    vp = w[b, o_V + n * r + p]
-                    vq = w[b, o_V + n * r + q]
-                    w[b, o_V + n * r + p] = c * vp - s * vq
-                    w[b, o_V + n * r + q] = s * vp + c * vq
-        if not rotated:
-            break
-    for j in range(n):
-        s = 0.0
-        for r in range(n):
-            s += w[b, o_X + n * r + j] * w[b, o_X + n * r + j]
-        w[b, o_s + j] = math.sqrt(s)
 
 
 @inline
@@ -222,7 +176,6 @@ def padded_gram(w, b, o_H, n, o_A):
 
 __all__ = [
     "damped_norm_narrow",
-    "jacobi_svd_n",
     "min_norm_narrow",
     "padded_gram",
     "qr",
