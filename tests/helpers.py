@@ -6,6 +6,7 @@ import functools
 import io
 import shutil
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import yourdfpy
 from lxml import etree
 
 import fpik_pin as fp
+from fpik_pin.calibration import CalibrationWarning
 from fpik_pin.cli import main
 from fpik_pin.plant import with_noise
 
@@ -249,3 +251,10 @@ def rounding_sensitivity(run, reference, q):
         if nudged.shape == reference.shape:
             worst = max(worst, float(np.abs(nudged - reference).max()))
     return worst
+
+
+def quiet_calibrate(*args, **kwargs) -> fp.CalibrationResult:
+    """``fp.calibrate`` without its CalibrationWarnings (tests that judge the result)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationWarning)
+        return fp.calibrate(*args, **kwargs)

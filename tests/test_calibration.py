@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -26,7 +24,7 @@ from fpik_pin.calibration.parameters import Parameterization
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.plant import ModelPlant
 from fpik_pin.robot import chain_placements, corrected_robot
-from tests.helpers import FK_TOL, chain_urdf
+from tests.helpers import FK_TOL, chain_urdf, quiet_calibrate
 
 #: Noise-free identification: model error at unseen q [m] and [rad] (the issue's goal 1).
 RECOVERY_TOL = 1e-12
@@ -48,12 +46,6 @@ def ur5() -> fp.Robot:
 
 def _measure(exact: fp.Robot, q: np.ndarray) -> np.ndarray:
     return np.array([exact.pose12(qk) for qk in q])
-
-
-def _quiet_calibrate(*args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        return calibrate(*args, **kwargs)
 
 
 def _test_q(robot, seed=99):
@@ -235,7 +227,7 @@ def test_result_round_trips_through_its_file(tmp_path, ur5):
     q = excitation_poses(ur5, 30, rng=np.random.default_rng(8))
     plant = ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(9))
     X = np.array([plant.measure(qk) for qk in q])
-    result = _quiet_calibrate(ur5, q, X, holdout=0.2)
+    result = quiet_calibrate(ur5, q, X, holdout=0.2)
     path = result.save(tmp_path / "cal.json")
     loaded = CalibrationResult.load(path)
     assert loaded.to_dict() == result.to_dict()
@@ -249,7 +241,7 @@ def test_holdout_validates_on_unseen_samples(ur5):
     q = excitation_poses(ur5, 60, rng=np.random.default_rng(10))
     plant = ModelPlant(exact, 1e-4, 1e-4, rng=np.random.default_rng(11))
     X = np.array([plant.measure(qk) for qk in q])
-    result = _quiet_calibrate(ur5, q, X, holdout=0.25, rng=np.random.default_rng(1))
+    result = quiet_calibrate(ur5, q, X, holdout=0.25, rng=np.random.default_rng(1))
     assert len(result.holdout_index) == 15 and len(result.train_index) == 45
     assert not set(result.holdout_index) & set(result.train_index)
     before, after = result.holdout_before.summary(), result.holdout_after.summary()
@@ -300,7 +292,7 @@ def test_prismatic_joints_keep_two_base_parameters_and_are_recovered(rng):
     X = _measure(exact, q)
     q_test = _test_q(nominal)
     for measure, count in (("pose", 4 * 4 + 2 * 2 + 6), ("position", 4 * 4 + 2 * 2 + 3)):
-        result = _quiet_calibrate(nominal, q, X, measure=measure)
+        result = quiet_calibrate(nominal, q, X, measure=measure)
         assert result.structural_rank == result.rank == count
         err = result.error_against(exact, q_test)
         assert err["position_max"] <= RECOVERY_TOL
@@ -314,7 +306,7 @@ def test_locked_joints_are_calibrated_and_locked_again(panda, tmp_path):
     lock = {"panda_joint3": 0.4, "panda_joint7": -0.3}
     nominal, exact = panda.with_locked_joints(lock), _twin(panda).with_locked_joints(lock)
     q = excitation_poses(nominal, 30, rng=np.random.default_rng(21))
-    result = _quiet_calibrate(nominal, q, _measure(exact, q))
+    result = quiet_calibrate(nominal, q, _measure(exact, q))
     assert result.structural_rank == 4 * nominal.nq + 6
     q_test = _test_q(nominal)
     for calibrated in (
@@ -366,7 +358,7 @@ def test_i_optimal_poses_predict_positions_better_than_random_ones(ur5):
 
     cols = [
         k
-        for k, p in enumerate(_quiet_calibrate(ur5, ref, _measure(ur5, ref)).parameters)
+        for k, p in enumerate(quiet_calibrate(ur5, ref, _measure(ur5, ref)).parameters)
         if p.identified
     ]
     D = blocks(ref)[:, :3, cols]
@@ -450,7 +442,7 @@ def test_noisy_barely_moving_joints_are_reported_as_poorly_determined(ur5):
     assert result.predicted_error > 10 * 1e-4
     assert any(p.identified and p.effect > 10 * 1e-4 for p in result.parameters)
     q_good = excitation_poses(ur5, 50, rng=rng)
-    good = _quiet_calibrate(ur5, q_good, np.array([plant.measure(qk) for qk in q_good]))
+    good = quiet_calibrate(ur5, q_good, np.array([plant.measure(qk) for qk in q_good]))
     assert good.predicted_error < 2e-4
     assert not any("poorly determined" in w for w in good.warnings)
 

@@ -7,15 +7,14 @@ exact arm must give back that arm at unseen poses, whatever the arm's frame choi
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
+from fpik_pin.calibration import CalibrationResult, excitation_poses
 from fpik_pin.perturb import perturbed_twin
-from tests.helpers import chain_urdf, run_cli
+from tests.helpers import chain_urdf, quiet_calibrate, run_cli
 
 #: Noise-free identification: the model error at unseen q [m] and [rad].
 RECOVERY_TOL = 1e-12
@@ -23,12 +22,6 @@ RECOVERY_TOL = 1e-12
 TEST_POSES = 100
 #: Perturbation seeds of the position-only recovery (each a different exact arm).
 SEEDS = range(6)
-
-
-def _quiet(*args, **kwargs) -> CalibrationResult:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        return fp.calibrate(*args, **kwargs)
 
 
 def _test_q(robot: fp.Robot, seed: int = 99) -> np.ndarray:
@@ -65,7 +58,7 @@ def test_a_frame_on_the_last_moving_joint_takes_a_tool_correction_as_a_new_frame
     exact = _exact_with_tool(nominal, (0.03, -0.02, 0.05))
     q = excitation_poses(nominal, 30, rng=np.random.default_rng(4), measure=measure)
     X = np.array([exact.pose12(qk) for qk in q])
-    result = _quiet(nominal, q, X if measure == "pose" else X[:, 9:])
+    result = quiet_calibrate(nominal, q, X if measure == "pose" else X[:, 9:])
     assert result.identifiable
     assert result.frame == "l4_calibrated"
     calibrated = result.robot()
@@ -90,7 +83,7 @@ def test_the_added_frame_takes_a_name_the_urdf_does_not_have():
     nominal = fp.Robot.from_urdf_string(_chain(extra=taken), frame="l4")
     exact = _exact_with_tool(fp.Robot.from_urdf_string(_chain(), frame="l4"), (0.0, 0.01, 0.0))
     q = excitation_poses(nominal, 20, rng=np.random.default_rng(5))
-    result = _quiet(nominal, q, np.array([exact.pose12(qk) for qk in q]))
+    result = quiet_calibrate(nominal, q, np.array([exact.pose12(qk) for qk in q]))
     assert result.frame == "l4_calibrated_"
     assert result.robot().frame == "l4_calibrated_"
     assert result.error_against(exact, _test_q(nominal))["position_max"] <= RECOVERY_TOL
@@ -100,7 +93,7 @@ def test_a_frame_carried_by_a_fixed_joint_keeps_its_name():
     nominal = fp.Robot.from_urdf_string(_chain(tool=(0.1, 0.0, 0.05)), frame="tool")
     exact, _ = perturbed_twin(nominal, np.random.default_rng(6))
     q = excitation_poses(nominal, 20, rng=np.random.default_rng(6))
-    result = _quiet(nominal, q, np.array([exact.pose12(qk) for qk in q]))
+    result = quiet_calibrate(nominal, q, np.array([exact.pose12(qk) for qk in q]))
     assert result.frame == "tool" and "tool_calibrated" not in result.urdf()
 
 
@@ -116,7 +109,7 @@ def test_position_only_data_recover_an_arm_whose_tool_point_is_near_the_last_axi
     exact, _ = perturbed_twin(bravo, np.random.default_rng(seed))
     q = excitation_poses(bravo, 30, rng=np.random.default_rng(1000 + seed), measure="position")
     X = np.array([exact.pose12(qk)[9:] for qk in q])
-    result = _quiet(bravo, q, X)
+    result = quiet_calibrate(bravo, q, X)
     assert result.identifiable and result.converged
     assert result.after.summary()["position_max"] <= RECOVERY_TOL
     assert result.error_against(exact, _test_q(bravo))["position_max"] <= RECOVERY_TOL

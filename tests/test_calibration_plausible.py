@@ -20,7 +20,7 @@ import fpik_pin as fp
 from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
 from fpik_pin.calibration.plausible import MAX_CORRECTION
 from fpik_pin.perturb import perturbed_twin
-from tests.helpers import chain_urdf, run_cli
+from tests.helpers import chain_urdf, quiet_calibrate, run_cli
 
 #: Samples per calibration (the arm's 4n + 6 = 22 base parameters need >= 4 poses).
 SAMPLES = 12
@@ -56,15 +56,9 @@ def data(arm):
     return q, np.array([exact.pose12(qk) for qk in q])
 
 
-def _quiet(*args, **kwargs) -> CalibrationResult:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        return fp.calibrate(*args, **kwargs)
-
-
 def _refused(*args, **kwargs) -> str:
     with pytest.raises(fp.ConfigurationError) as e:
-        _quiet(*args, **kwargs)
+        quiet_calibrate(*args, **kwargs)
     text = str(e.value)
     assert "\n" not in text and "max_correction" in text and "not of this robot" in text
     return text
@@ -80,7 +74,7 @@ def _turned(X: np.ndarray, angle: float) -> np.ndarray:
 
 
 def test_a_perturbed_twin_is_accepted_and_its_change_recorded(arm, data, tmp_path):
-    result = _quiet(arm, *data)
+    result = quiet_calibrate(arm, *data)
     change = result.change
     assert 0 < change.shift < MAX_CORRECTION[0] and 0 < change.orientation_rms < MAX_CORRECTION[1]
     loaded = CalibrationResult.load(result.save(tmp_path / "r.json"))
@@ -108,27 +102,27 @@ def test_positions_in_millimetres_are_refused_even_with_a_base_registration(arm,
     X[:, 9:] *= 1000.0
     text = _refused(arm, data[0], X, params="placements,tool,base")
     assert f"{arm.name}'s predictions by" in text
-    _quiet(arm, data[0], X, params="placements,tool,base", max_correction=None)
+    quiet_calibrate(arm, data[0], X, params="placements,tool,base", max_correction=None)
 
 
 def test_a_turned_frame_is_refused_unless_the_base_registers_it(arm, data):
     X = _turned(data[1], FRAME_TURN)
     assert "rad RMS" in _refused(arm, data[0], X)
-    registered = _quiet(arm, data[0], X, params="placements,tool,base")
+    registered = quiet_calibrate(arm, data[0], X, params="placements,tool,base")
     assert registered.change.within(MAX_CORRECTION)  # the registration is not counted
 
 
 def test_only_what_is_measured_counts(arm, data):
     no_turn = (MAX_CORRECTION[0], 1e-9)
     _refused(arm, *data, max_correction=no_turn)
-    positions = _quiet(arm, *data, measure="position", max_correction=no_turn)
+    positions = quiet_calibrate(arm, *data, measure="position", max_correction=no_turn)
     assert math.isnan(positions.change.orientation_rms)
 
 
 def test_a_scaled_arm_passes_the_default_and_not_a_tight_bound(arm):
     q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(7))
     X = np.array([_arm(ARM_SCALE).pose12(qk) for qk in q])
-    loose = _quiet(arm, q, X)  # the paper's own model error is larger: see the docs
+    loose = quiet_calibrate(arm, q, X)  # the paper's own model error is larger: see the docs
     assert loose.change.shift > TIGHT[0] and loose.change.orientation_rms < TIGHT[1]
     _refused(arm, q, X, max_correction=TIGHT)
 

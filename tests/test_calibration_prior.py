@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 
 import numpy as np
 import pytest
 
 import fpik_pin as fp
-from fpik_pin.calibration import CalibrationResult, CalibrationWarning, excitation_poses
+from fpik_pin.calibration import CalibrationResult, excitation_poses
 from fpik_pin.perturb import perturbed_twin
-from tests.helpers import run_cli
+from tests.helpers import quiet_calibrate, run_cli
 
 #: Samples and noise std [m] of so100's position-only calibration (docs/calibration.md).
 SO100_SAMPLES, SIGMA = 20, 1e-4
@@ -33,12 +32,6 @@ ACCURACY_SLACK = 1.1
 PINNED, FREE = (1e-9, 1e-9), (1e3, 1e3)
 #: Agreement of a fit under the loose prior with the plain fit [m and rad].
 SAME_FIT_TOL = 1e-9
-
-
-def _quiet(*args, **kwargs) -> CalibrationResult:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        return fp.calibrate(*args, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +51,8 @@ def _largest_turn(result: CalibrationResult) -> float:
 
 def test_the_prior_keeps_nearly_unidentifiable_turns_near_nominal(so100, tmp_path):
     nominal, exact, q, X, q_test = so100
-    plain = _quiet(nominal, q, X, sigma_position=SIGMA)
-    held = _quiet(nominal, q, X, sigma_position=SIGMA, prior=PRIOR)
+    plain = quiet_calibrate(nominal, q, X, sigma_position=SIGMA)
+    held = quiet_calibrate(nominal, q, X, sigma_position=SIGMA, prior=PRIOR)
     assert _largest_turn(plain) > WILD_TURN > _largest_turn(held)
     error = [r.error_against(exact, q_test)["position_rms"] for r in (plain, held)]
     assert error[1] <= ACCURACY_SLACK * error[0]
@@ -83,17 +76,19 @@ def test_the_prior_keeps_nearly_unidentifiable_turns_near_nominal(so100, tmp_pat
 
 def test_a_tight_prior_pins_the_model_and_a_loose_one_changes_nothing(so100):
     nominal, _, q, X, _ = so100
-    pinned = _quiet(nominal, q, X, sigma_position=SIGMA, prior=PINNED)
+    pinned = quiet_calibrate(nominal, q, X, sigma_position=SIGMA, prior=PINNED)
     assert max(abs(p.value) for p in pinned.parameters) < 1e-6
-    plain = _quiet(nominal, q, X, sigma_position=SIGMA, params="placements")
-    free = _quiet(nominal, q, X, sigma_position=SIGMA, params="placements", prior=FREE)
+    plain = quiet_calibrate(nominal, q, X, sigma_position=SIGMA, params="placements")
+    free = quiet_calibrate(nominal, q, X, sigma_position=SIGMA, params="placements", prior=FREE)
     values = [[p.value for p in r.parameters] for r in (plain, free)]
     np.testing.assert_allclose(values[1], values[0], atol=SAME_FIT_TOL)
 
 
 def test_the_base_registration_has_no_prior(so100):
     nominal, _, q, X, _ = so100
-    result = _quiet(nominal, q, X, sigma_position=SIGMA, params="placements,base", prior=PRIOR)
+    result = quiet_calibrate(
+        nominal, q, X, sigma_position=SIGMA, params="placements,base", prior=PRIOR
+    )
     assert all(math.isnan(p.prior) == (p.group == "base") for p in result.parameters)
 
 

@@ -9,7 +9,6 @@ and hold-out keep their meaning, and a loss the package does not know is refused
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -22,7 +21,7 @@ from fpik_pin.calibration.robust import DOWN_WEIGHT, rho, weight
 from fpik_pin.exceptions import ParameterError, ResultFileError
 from fpik_pin.experiments.calibration_outliers import add_outliers
 from fpik_pin.perturb import perturbed_twin
-from tests.helpers import assert_bad_input, run_cli
+from tests.helpers import assert_bad_input, quiet_calibrate, run_cli
 
 #: Samples, noise std [m and rad] (the issue's example: 40 samples at 1e-4).
 SAMPLES, SIGMA = 40, 1e-4
@@ -50,12 +49,6 @@ FD_STEP, FD_TOL = 1e-6, 1e-7
 TEST_POSES = 200
 
 
-def _quiet(*args, **kwargs) -> CalibrationResult:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        return fp.calibrate(*args, **kwargs)
-
-
 @pytest.fixture(scope="module")
 def ur5():
     nominal = fp.load_robot("ur5")
@@ -80,9 +73,9 @@ def test_outliers_that_pull_the_plain_fit_leave_a_robust_one_accurate(ur5, loss,
     nominal, _, q, clean, dirty, bad, q_test, truth = ur5
     cols = slice(None) if measure == "pose" else slice(9, None)
     keep = np.setdiff1d(np.arange(SAMPLES), bad)
-    without = _error(_quiet(nominal, q[keep], clean[keep][:, cols]), q_test, truth)
-    plain = _error(_quiet(nominal, q, dirty[:, cols]), q_test, truth)
-    result = _quiet(nominal, q, dirty[:, cols], loss=loss)
+    without = _error(quiet_calibrate(nominal, q[keep], clean[keep][:, cols]), q_test, truth)
+    plain = _error(quiet_calibrate(nominal, q, dirty[:, cols]), q_test, truth)
+    result = quiet_calibrate(nominal, q, dirty[:, cols], loss=loss)
     assert plain > PULL * without
     assert _error(result, q_test, truth) <= ACCURACY_SLACK * without
     assert result.loss == loss and result.weights.shape == (SAMPLES,)
@@ -94,11 +87,11 @@ def test_gross_outliers_in_a_fifth_of_the_samples_do_not_move_cauchy_or_trim(ur5
     nominal, _, q, clean, _, _, q_test, truth = ur5
     dirty, bad = add_outliers(clean, 0.2, 0.1, np.random.default_rng(5))
     keep = np.setdiff1d(np.arange(SAMPLES), bad)
-    without = _error(_quiet(nominal, q[keep], clean[keep][:, 9:]), q_test, truth)
+    without = _error(quiet_calibrate(nominal, q[keep], clean[keep][:, 9:]), q_test, truth)
     for loss in ("cauchy", "trim"):
-        result = _quiet(nominal, q, dirty[:, 9:], loss=loss)
+        result = quiet_calibrate(nominal, q, dirty[:, 9:], loss=loss)
         assert _error(result, q_test, truth) <= ACCURACY_SLACK * without, loss
-    trimmed = _quiet(nominal, q, dirty[:, 9:], loss="trim")
+    trimmed = quiet_calibrate(nominal, q, dirty[:, 9:], loss="trim")
     assert np.array_equal(np.flatnonzero(trimmed.weights == 0), bad)
 
 
@@ -106,7 +99,7 @@ def test_gross_outliers_in_a_fifth_of_the_samples_do_not_move_cauchy_or_trim(ur5
 def test_noise_free_data_give_the_plain_model(ur5, loss):
     nominal, exact, q, *_, q_test, _ = ur5
     X = np.array([exact.pose12(qk) for qk in q])
-    plain, robust = _quiet(nominal, q, X), _quiet(nominal, q, X, loss=loss)
+    plain, robust = quiet_calibrate(nominal, q, X), quiet_calibrate(nominal, q, X, loss=loss)
     gap = np.abs(plain.predict(q_test)[:, 9:] - robust.predict(q_test)[:, 9:]).max()
     assert gap <= NOISE_FREE_TOL
 
@@ -114,7 +107,10 @@ def test_noise_free_data_give_the_plain_model(ur5, loss):
 @pytest.mark.parametrize("loss", ROBUST)
 def test_outlier_free_noisy_data_give_the_plain_model(ur5, loss):
     nominal, _, q, clean, *_, q_test, _ = ur5
-    plain, robust = _quiet(nominal, q, clean), _quiet(nominal, q, clean, loss=loss)
+    plain, robust = (
+        quiet_calibrate(nominal, q, clean),
+        quiet_calibrate(nominal, q, clean, loss=loss),
+    )
     a, b = plain.predict(q_test)[:, 9:], robust.predict(q_test)[:, 9:]
     if loss in ("huber", "trim"):  # nothing beyond the bound: every weight stays 1
         assert np.array_equal(a, b) and np.all(robust.weights == 1.0)
@@ -126,9 +122,9 @@ def test_outlier_free_noisy_data_give_the_plain_model(ur5, loss):
 def test_robust_stds_are_those_of_the_fit_without_the_outliers(ur5, loss):
     nominal, _, q, clean, dirty, bad, *_ = ur5
     keep = np.setdiff1d(np.arange(SAMPLES), bad)
-    reference = _quiet(nominal, q[keep], clean[keep])
-    plain = _quiet(nominal, q, dirty)
-    robust = _quiet(nominal, q, dirty, loss=loss)
+    reference = quiet_calibrate(nominal, q[keep], clean[keep])
+    plain = quiet_calibrate(nominal, q, dirty)
+    robust = quiet_calibrate(nominal, q, dirty, loss=loss)
     ref = np.array([p.std for p in reference.parameters if p.identified])
     std = np.array([p.std for p in robust.parameters if p.identified])
     assert np.all(std <= STD_RATIO * ref) and np.all(ref <= STD_RATIO * std)
@@ -147,7 +143,9 @@ def test_noise_larger_than_stated_is_still_named_and_not_down_weighted_wholesale
 
 def test_the_holdout_validates_a_robust_fit_on_unseen_samples(ur5):
     nominal, _, q, _, dirty, bad, *_ = ur5
-    result = _quiet(nominal, q, dirty, loss="trim", holdout=0.25, rng=np.random.default_rng(7))
+    result = quiet_calibrate(
+        nominal, q, dirty, loss="trim", holdout=0.25, rng=np.random.default_rng(7)
+    )
     assert result.weights.shape == result.train_index.shape
     held_bad = np.isin(result.holdout_index, bad)
     ha = result.holdout_after.position[~held_bad]
@@ -158,7 +156,7 @@ def test_the_holdout_validates_a_robust_fit_on_unseen_samples(ur5):
 
 def test_loss_and_weights_survive_save_and_load_and_old_files_load_as_plain(ur5, tmp_path):
     nominal, _, q, _, dirty, *_ = ur5
-    result = _quiet(nominal, q, dirty[:, 9:], loss="huber")
+    result = quiet_calibrate(nominal, q, dirty[:, 9:], loss="huber")
     path = result.save(tmp_path / "r.json")
     back = CalibrationResult.load(path)
     assert back.loss == "huber" and np.array_equal(back.weights, result.weights)
@@ -221,7 +219,7 @@ def test_a_zero_weight_leaves_the_sample_out_of_the_fit(ur5):
     def data(X):
         return Samples(q, X[:, :9].reshape(-1, 3, 3), X[:, 9:], "position", SIGMA, SIGMA)
 
-    fitted = _quiet(nominal, q, clean[:, 9:])  # the columns these data identify
+    fitted = quiet_calibrate(nominal, q, clean[:, 9:])  # the columns these data identify
     free = [j for j, p in enumerate(fitted.parameters) if p.identified]
     x0 = np.array([p.value for p in fitted.parameters])  # near the minimum: one basin
     w = np.ones(SAMPLES)
