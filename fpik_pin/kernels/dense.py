@@ -170,39 +170,40 @@ def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
 
 
 @inline
-def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z, damping):
-    """The solve z = Σ_kept v_j σ_j (u_jᵀ y) / (σ_j² + damping) from :func:`jacobi_svd`'s factors.
+def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z, damping, m):
+    """The solve z = Σ_kept v_j σ_j (u_jᵀ y) / (σ_j² + damping) from :func:`jacobi_svd_n`'s factors.
 
-    Returns the rank kept: σ > keep_rel · σ_max (the pseudoinverse's rule) and σ ≥ keep_abs
-    (truncation). damping 0: the pseudoinverse's 1 / σ_j.
+    For m×m factors (6 from :func:`jacobi_svd`). Returns the rank kept: σ > keep_rel · σ_max
+    (the pseudoinverse's rule) and σ ≥ keep_abs (truncation). damping 0: the pseudoinverse's
+    1 / σ_j.
     """
     smax = 0.0
-    for j in range(6):
+    for j in range(m):
         smax = max(smax, w[b, o_s + j])
-    for i in range(6):
+    for i in range(m):
         w[b, o_z + i] = 0.0
     rank = 0
-    for j in range(6):
+    for j in range(m):
         sj = w[b, o_s + j]
         if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
             continue
         rank += 1
         c = 0.0
-        for r in range(6):
-            c += w[b, o_X + 6 * r + j] * w[b, o_y + r]
+        for r in range(m):
+            c += w[b, o_X + m * r + j] * w[b, o_y + r]
         c = c / (sj * sj + damping)
-        for i in range(6):
-            w[b, o_z + i] += c * w[b, o_V + 6 * i + j]
+        for i in range(m):
+            w[b, o_z + i] += c * w[b, o_V + m * i + j]
     return rank
 
 
 @inline
-def smallest(w, b, o_s):
-    """The smallest of six σ."""
-    m = w[b, o_s]
-    for j in range(1, 6):
-        m = min(m, w[b, o_s + j])
-    return m
+def smallest(w, b, o_s, m):
+    """The smallest of m σ."""
+    s = w[b, o_s]
+    for j in range(1, m):
+        s = min(s, w[b, o_s + j])
+    return s
 
 
 @inline
@@ -272,9 +273,9 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
         transpose_product(w, b, o_Q, 6, n, o_z, o_x)
         return 6, lo, True
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
-    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z, 0.0)
+    rank = svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, keep_abs, o_z, 0.0, 6)
     transpose_product(w, b, o_Q, 6, n, o_z, o_x)
-    return rank, smallest(w, b, o_sg), False
+    return rank, smallest(w, b, o_sg, 6), False
 
 
 @inline
@@ -288,7 +289,7 @@ def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
     o_Q, o_L, _, o_X, o_V, o_sg, o_z = _svd_scratch(o_s, n)
     lq(w, b, o_H, n, o_L, o_Q)
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)
-    svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping)
+    svd_solve(w, b, o_X, o_V, o_sg, o_y, keep_rel, 0.0, o_z, damping, 6)
     transpose_product(w, b, o_Q, 6, n, o_z, o_x)
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import inline
-from fpik_pin.kernels.dense import jacobi_svd_n
+from fpik_pin.kernels.dense import jacobi_svd_n, smallest, svd_solve
 
 
 @inline
@@ -101,28 +101,10 @@ def _factors(w, b, o_H, o_y, n, o_s):
 
 @inline
 def _cut_solve(w, b, o_R, n, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, damping, o_x):
-    """From R's Jacobi SVD: x = Σ_kept v_j σ_j (u_jᵀ c) / (σ_j² + damping); (rank, σ_min)."""
+    """From R's Jacobi SVD, ``dense.svd_solve``'s cut solve of R x = c; (rank, σ_min)."""
     jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
-    smax = 0.0
-    smin = math.inf
-    for j in range(n):
-        smax = max(smax, w[b, o_sg + j])
-        smin = min(smin, w[b, o_sg + j])
-    for i in range(n):
-        w[b, o_x + i] = 0.0
-    rank = 0
-    for j in range(n):
-        sj = w[b, o_sg + j]
-        if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
-            continue
-        rank += 1
-        c = 0.0
-        for r in range(n):  # σ_j u_jᵀ c = X[:, j]ᵀ c
-            c += w[b, o_X + n * r + j] * w[b, o_c + r]
-        c = c / (sj * sj + damping)
-        for i in range(n):
-            w[b, o_x + i] += c * w[b, o_V + n * i + j]
-    return rank, smin
+    rank = svd_solve(w, b, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, o_x, damping, n)
+    return rank, smallest(w, b, o_sg, n)
 
 
 @inline
