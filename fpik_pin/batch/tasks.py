@@ -47,8 +47,8 @@ class TrackTask:
         s: Grid values (default as in ``track``).
         joint_limits: ``"clamp"`` (default) or ``"ignore"`` (as in ``track``).
         max_step, max_lost, repeated, max_innovation, max_position_error,
-            max_orientation_error, max_model_residual: The guards, as in ``track`` (each off by default; a task
-            with any of them set runs alone, in the generic lane).
+            max_orientation_error, max_model_residual: The guards, as in ``track`` (each off
+            by default; a task with any of them set runs alone, in the generic lane).
     """
 
     robot: Robot

@@ -32,8 +32,7 @@ from fpik_pin.pose import (
 from fpik_pin.progress import progress_bar
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
-from fpik_pin.tracking.guards import OFF as OFF_GUARDS
-from fpik_pin.tracking.guards import READING_GUARDS
+from fpik_pin.tracking.guards import Guards, check_guards
 from fpik_pin.tracking.result import TrackResult, package_versions, robot_info
 from fpik_pin.tracking.run import (
     JointLimits,
@@ -383,7 +382,8 @@ def track(
         The result. A run whose step turns non-finite or diverges stops there, keeps the grid
         points already tracked and says why in ``status``; ``q`` never contains NaN. So does
         a run a watchdog stops (``max_lost``, ``max_position_error``,
-        ``max_orientation_error``, ``max_model_residual``): its status starts ``"watchdog at grid point k: "``.
+        ``max_orientation_error``, ``max_model_residual``): its status starts
+        ``"watchdog at grid point k: "``.
 
     Raises:
         PoseError: Targets of the wrong shape, non-finite or not rotations.
@@ -426,16 +426,12 @@ def track_open_loop(
     ``plant``. ``measurements`` counts only those K readings of the real arm.
 
     Raises:
-        ParameterError: A guard that judges readings (``max_lost``, ``repeated``,
-            ``max_innovation``, ``max_position_error``, ``max_orientation_error``,
-            ``max_model_residual``): the IK
-            reads no sensor, so it would never act. ``max_step`` bounds the commands and is
-            taken.
+        ParameterError: A guard that judges readings (any but ``max_step``, which bounds the
+            commands and is taken): the IK reads no sensor, so it would never act.
     """
+    given = {name: kwargs[name] for name in Guards._fields if name in kwargs}
     reading_guards = [
-        name
-        for name in READING_GUARDS
-        if name in kwargs and kwargs[name] != getattr(OFF_GUARDS, name)
+        name for name in check_guards(robot, **given).settings() if name != "max_step"
     ]
     if reading_guards:
         raise ParameterError(

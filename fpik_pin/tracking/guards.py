@@ -4,11 +4,12 @@ A real arm may want its loop to bound each command's change (``max_step``), to d
 that cannot be the arm's pose (a slow sensor's repeated frame, ``repeated``; a glitch beyond a
 link-length bound on the tool's move, ``max_innovation``) and to stop when the sensor stops
 delivering (``max_lost``), the tracking error passes a bound (``max_position_error``,
-``max_orientation_error``) or the readings leave the model's prediction (``max_model_residual``:
-a sensor that drifts or slipped, which the loop would otherwise follow). :class:`Guards` holds them checked (:func:`check_guards`, the one
-declaration of their rules); :class:`~fpik_pin.tracking.online.Tracker` and
-:func:`~fpik_pin.tracking.track` both take them from here. Every guard is off by default: the
-paper's runs and every earlier result are unchanged.
+``max_orientation_error``) or the readings leave the model's prediction
+(``max_model_residual``: a sensor that drifts or slipped, which the loop would otherwise
+follow). :class:`Guards` holds them checked (:func:`check_guards`, the one declaration of
+their rules); :class:`~fpik_pin.tracking.online.Tracker` and :func:`~fpik_pin.tracking.track`
+both take them from here. Every guard is off by default: the paper's runs and every earlier
+result are unchanged.
 """
 
 from __future__ import annotations
@@ -68,8 +69,6 @@ class Guards(NamedTuple):
 
 #: No guard: the defaults of the Tracker and of ``track``.
 OFF = Guards()
-#: The guards that judge readings (all but ``max_step``, which bounds commands).
-READING_GUARDS: tuple[str, ...] = tuple(name for name in Guards._fields if name != "max_step")
 
 
 def check_max_step(value: Any, robot: Robot) -> np.ndarray | None:
@@ -288,7 +287,6 @@ def check_residual(guards: Guards, f: np.ndarray, q_at: np.ndarray, robot: Robot
 __all__ = [
     "LINK_SLACK",
     "OFF",
-    "READING_GUARDS",
     "REPEATED",
     "REPEATED_MOVE",
     "GuardAttribute",
