@@ -114,6 +114,15 @@ def transpose_product(w, b, o_A, m, n, o_z, o_x):
 
 
 @inline
+def jacobi_rotation(app, aqq, apq):
+    """(t, c, s): tan, cos and sin of the Jacobi rotation that zeroes apq between app and aqq."""
+    zeta = (aqq - app) / (2.0 * apq)
+    t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+    c = 1.0 / math.sqrt(1.0 + t * t)
+    return t, c, c * t
+
+
+@inline
 def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
     """One-sided Jacobi SVD of the n×n R: R V = X with orthogonal columns, σ_j = |X[:, j]|.
 
@@ -138,10 +147,7 @@ def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
                 if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
                     continue
                 rotated = True
-                zeta = (be - al) / (2.0 * ga)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
+                _, c, s = jacobi_rotation(al, be, ga)
                 for r in range(n):
                     xp = w[b, o_X + n * r + p]
                     xq = w[b, o_X + n * r + q]
@@ -162,10 +168,7 @@ def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
 
 @inline
 def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
-    """One-sided Jacobi SVD of the 6×6 L: L V = X with orthogonal columns, σ_j = |X[:, j]|.
-
-    X (6×6) at o_X, V (6×6) at o_V, the σ_j at o_s (in column order, not sorted).
-    """
+    """:func:`jacobi_svd_n` of the 6×6 L (X and V 6×6 at o_X and o_V, the σ_j at o_s)."""
     jacobi_svd_n(w, b, o_L, 6, o_X, o_V, o_s)
 
 
@@ -320,10 +323,7 @@ def jacobi_smallest_eigenvalue(w, b, o_A):
                 if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
                     continue
                 rotated = True
-                zeta = (aqq - app) / (2.0 * apq)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
+                t, c, s = jacobi_rotation(app, aqq, apq)
                 w[b, o_A + 7 * p] = app - t * apq
                 w[b, o_A + 7 * q] = aqq + t * apq
                 w[b, o_A + 6 * p + q] = 0.0
