@@ -321,3 +321,42 @@ def test_the_uncertainty_damping_shortens_the_steps_the_model_is_unsure_of(nomin
     r = fp.track(nominal, fp.ModelPlant(exact), targets, Q0, fp.SecantSolver())
     assert r.ok and not r.warnings
     assert r.position_error[-1] < CONVERGED_TOL and r.orientation_error[-1] < CONVERGED_TOL
+
+
+#: A step in 6 rows against the same step in pose12's 12 rows: rounding only [rad].
+ROWS_TOL = 1e-12
+#: ... after a few steps: CGLS's rounding stops (|Aᵀ r| at 1e-12 |A| |r|) may end a sweep
+#: apart in the two forms, and the steps that follow carry that difference on [rad].
+ROWS_RUN_TOL = 1e-8
+
+
+@pytest.mark.parametrize("solver", [fp.SecantSolver, CompiledSecantSolver])
+@pytest.mark.parametrize("arm", ["paper", "so100"])
+def test_the_six_row_steps_are_the_twelve_row_least_squares(nominal, exact, arm, solver, rng):
+    """F's nine rotation weights one number: the steps' 6-row form takes the same steps.
+
+    One ulp off in one rotation weight sends the solver to the 12-row form; a reading that
+    is not a rigid pose away from the target (a rotation error and an unreachable 6-D pose
+    for so100's 5 joints) makes the rows' rest count.
+    """
+    if arm == "so100":
+        nominal = fp.load_robot("so100")
+        exact, _ = perturbed_twin(nominal, np.random.default_rng(4))
+    q = nominal.middle_configuration() + 0.2
+    F = np.array([0.5] * 9 + [1.0, 0.7, 0.9])  # position weights may differ
+    off = F.copy()
+    off[4] = np.nextafter(0.5, 1.0)
+    runs = [solver(F=F, noise_std=1e-4), solver(F=off, noise_std=1e-4)]
+    target = exact.pose12(q + rng.uniform(-0.3, 0.3, nominal.nq))
+    for s in runs:
+        s.reset(nominal, q)
+    qs = [q.copy(), q.copy()]
+    for k in range(8):  # the probe at iteration 1 and its take-back at 2 included
+        steps = [
+            s.step(nominal, qk, exact.pose12(qk), target).q for s, qk in zip(runs, qs, strict=True)
+        ]
+        tol = ROWS_TOL if k < 3 else ROWS_RUN_TOL
+        np.testing.assert_allclose(steps[0], steps[1], rtol=0, atol=tol, err_msg=str(k))
+        qs = steps
+    assert runs[0].probes == runs[1].probes
+    assert runs[0].probes > 0 or nominal.nq <= 6  # the paper arm's probe went through both

@@ -1,21 +1,17 @@
 """The Krylov (CGLS) FPI step compiled: twin of :meth:`fpik_pin.solvers.fpi_krylov.KrylovFPISolver.step`.
 
-The same CGLS sweeps as :func:`fpik_pin.solvers.fpi_krylov.cgls`, on Ĵ = F½ J̆ W½ formed as
+The package's one compiled CGLS (:func:`fpik_pin.kernels.cgls.cgls`) on Ĵ = F½ J̆ W½ formed as
 12×n (:func:`fpik_pin.kernels.task.jacobian12`), so the iterates follow the reference's.
-``par``: head [gain, sweeps, tolerance, relative tolerance]; ``st``: scratch only. Diagnostic: sweeps run.
+``par``: head [gain, sweeps, CGLS_RTOL, CGLS_ATOL, CGLS_FLOOR]; ``st``: scratch only. Diagnostic: sweeps
+run.
 """
 
 from __future__ import annotations
 
-from fpik_pin.kernels.common import (
-    T_DIAG,
-    T_NDIAG,
-    T_OFF,
-    T_ST,
-    dot,
-    jit,
-    run_offsets,
-)
+import math
+
+from fpik_pin.kernels.cgls import cgls
+from fpik_pin.kernels.common import T_DIAG, T_NDIAG, T_OFF, T_ST, jit, run_offsets
 from fpik_pin.kernels.task import frame, jacobian12, offsets, scale, scratch_size, weighted_error
 
 DIAG_KEYS: tuple[str, ...] = ("sweeps",)
@@ -43,48 +39,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     jacobian12(J6w, w, b, o_xn, o_lin, o_J, n)
     scale(w, b, o_J, o_sf, o_sw, o_J, n)
     weighted_error(w, b, o_xt, o_xm, o_sf, o_r)
-    for j in range(n):
-        w[b, o_y + j] = 0.0
-        s = 0.0
-        for r in range(12):
-            s += w[b, o_J + r * n + j] * w[b, o_r + r]
-        w[b, o_s + j] = s
-        w[b, o_pp + j] = s
-    gamma = 0.0
-    for j in range(n):
-        gamma += w[b, o_s + j] * w[b, o_s + j]
-    sweeps = int(w[b, o_p + 1])
-    tol = w[b, o_p + 2]
-    floor = 0.0  # CGLS_ATOL² |Ĵ|_F²: the normal residual rounding leaves, per |r|²
-    for x in range(12 * n):
-        floor += w[b, o_J + x] * w[b, o_J + x]
-    floor *= w[b, o_p + 3] * w[b, o_p + 3]
-    done = 0
-    while done < sweeps and gamma >= tol and gamma > floor * dot(w, b, o_r, o_r, 12):
-        aa = 0.0
-        for r in range(12):
-            s = 0.0
-            for j in range(n):
-                s += w[b, o_J + r * n + j] * w[b, o_pp + j]
-            w[b, o_Ap + r] = s
-            aa += s * s
-        alpha = gamma / aa
-        for j in range(n):
-            w[b, o_y + j] += alpha * w[b, o_pp + j]
-        for r in range(12):
-            w[b, o_r + r] -= alpha * w[b, o_Ap + r]
-        gnew = 0.0
-        for j in range(n):
-            s = 0.0
-            for r in range(12):
-                s += w[b, o_J + r * n + j] * w[b, o_r + r]
-            w[b, o_s + j] = s
-            gnew += s * s
-        beta = gnew / gamma
-        for j in range(n):
-            w[b, o_pp + j] = w[b, o_s + j] + beta * w[b, o_pp + j]
-        gamma = gnew
-        done += 1
+    done = cgls(
+        w, b, o_J, o_r, 12, n, int(w[b, o_p + 1]), w[b, o_p + 4], math.inf, w[b, o_p + 2],
+        w[b, o_p + 3], o_y, o_r, o_s, o_pp, o_Ap, 0.0, 0.0,
+    )  # fmt: skip
     gain = w[b, o_p]
     for j in range(n):
         w[b, o_qn + j] = w[b, o_q + j] + gain * w[b, o_sw + j] * w[b, o_y + j]

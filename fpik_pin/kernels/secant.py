@@ -56,13 +56,13 @@ DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
 #: The constants after the packed weights, by index.
 X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
 X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
-X_RTOL, X_BLOCK, X_CAUTION, X_DAMPING = 17, 18, 19, 20
-EXTRA = 21
+X_RTOL, X_BLOCK, X_CAUTION, X_DAMPING, X_ATOL, X_ROWS6, X_FROT = range(17, 24)
+EXTRA = 24
 #: The constants' names (:func:`pack`'s keys), in ``par`` order.
 CONSTANTS = (
     "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
     "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
-    "caution", "damping",
+    "caution", "damping", "atol", "rows6", "frot",
 )  # fmt: skip
 #: The state's head, by index.
 S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
@@ -110,6 +110,25 @@ def _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang):
     for j in range(n):
         w[b, o_jd + j] = w[b, o_sw + j] * w[b, o_y + j]
     return flin * variance(w, b, o_fl, o_jd, n) + fang * variance(w, b, o_fa, o_jd, n)
+
+
+@inline
+def _rows12(w, b, o_A, o_J6, o_pose, o_sf, o_sw, n):
+    """A = F½ T(R) J6 W½ (12×n): rotation entry (r, c) of column j is (ω_j × R[:, c])_r."""
+    for j in range(n):
+        sw = w[b, o_sw + j]
+        a0 = w[b, o_J6 + 3 * n + j]
+        a1 = w[b, o_J6 + 4 * n + j]
+        a2 = w[b, o_J6 + 5 * n + j]
+        for c in range(3):
+            v0 = w[b, o_pose + c]
+            v1 = w[b, o_pose + 3 + c]
+            v2 = w[b, o_pose + 6 + c]
+            w[b, o_A + c * n + j] = w[b, o_sf + c] * (a1 * v2 - a2 * v1) * sw
+            w[b, o_A + (3 + c) * n + j] = w[b, o_sf + 3 + c] * (a2 * v0 - a0 * v2) * sw
+            w[b, o_A + (6 + c) * n + j] = w[b, o_sf + 6 + c] * (a0 * v1 - a1 * v0) * sw
+        for r in range(3):
+            w[b, o_A + (9 + r) * n + j] = w[b, o_sf + 9 + r] * w[b, o_J6 + r * n + j] * sw
 
 
 @jit
@@ -278,23 +297,55 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                 w[b, o_jr] * g0 + w[b, o_jr + 1] * g1 + w[b, o_jr + 2] * g2
             ) + (w[b, o_er] * a0 + w[b, o_er + 1] * a1 + w[b, o_er + 2] * a2)
     o_pose = o_xm if w[b, o_c + X_RAW] != 0.0 else o_est
-    # A = F½ T(R) J6 W½ (12×n): rotation entry (r, c) of column j is (ω_j × R[:, c])_r.
-    for j in range(n):
-        sw = w[b, o_sw + j]
-        a0 = w[b, o_J6 + 3 * n + j]
-        a1 = w[b, o_J6 + 4 * n + j]
-        a2 = w[b, o_J6 + 5 * n + j]
+    # e = F½ (x^N - pose) ≈ A y, in the reference's 6-row form where F's rotation weights
+    # are one number f (``SecantSolver._task_system``), else in pose12's 12 rows.
+    rows6 = w[b, o_c + X_ROWS6] != 0.0
+    rows = 6 if rows6 else 12
+    rest = 0.0
+    if rows6:
+        f = w[b, o_c + X_FROT]
+        s2f = math.sqrt(2.0 * f)
+        for j in range(n):
+            sw = w[b, o_sw + j]
+            for r in range(3):
+                w[b, o_A + r * n + j] = w[b, o_sf + 9 + r] * w[b, o_J6 + r * n + j] * sw
+                w[b, o_A + (3 + r) * n + j] = s2f * w[b, o_J6 + (3 + r) * n + j] * sw
+        # w_rot = ½ Σ_c R_c × R^N_c (columns of pose's rotation and of the target's).
+        w0 = w1 = w2 = 0.0
         for c in range(3):
-            v0 = w[b, o_pose + c]
-            v1 = w[b, o_pose + 3 + c]
-            v2 = w[b, o_pose + 6 + c]
-            w[b, o_A + c * n + j] = w[b, o_sf + c] * (a1 * v2 - a2 * v1) * sw
-            w[b, o_A + (3 + c) * n + j] = w[b, o_sf + 3 + c] * (a2 * v0 - a0 * v2) * sw
-            w[b, o_A + (6 + c) * n + j] = w[b, o_sf + 6 + c] * (a0 * v1 - a1 * v0) * sw
+            a0, a1, a2 = w[b, o_pose + c], w[b, o_pose + 3 + c], w[b, o_pose + 6 + c]
+            t0, t1, t2 = w[b, o_xt + c], w[b, o_xt + 3 + c], w[b, o_xt + 6 + c]
+            w0 += a1 * t2 - a2 * t1
+            w1 += a2 * t0 - a0 * t2
+            w2 += a0 * t1 - a1 * t0
+        w0 *= 0.5
+        w1 *= 0.5
+        w2 *= 0.5
         for r in range(3):
-            w[b, o_A + (9 + r) * n + j] = w[b, o_sf + 9 + r] * w[b, o_J6 + r * n + j] * sw
+            w[b, o_e + r] = w[b, o_sf + 9 + r] * (w[b, o_xt + 9 + r] - w[b, o_pose + 9 + r])
+        w[b, o_e + 3] = s2f * w0
+        w[b, o_e + 4] = s2f * w1
+        w[b, o_e + 5] = s2f * w2
+        # rest = f |R^N - R - [w]x R|²: the residual no step changes.
+        for r in range(3):
+            for c in range(3):
+                x0, x1, x2 = w[b, o_pose + c], w[b, o_pose + 3 + c], w[b, o_pose + 6 + c]
+                if r == 0:
+                    cr = w1 * x2 - w2 * x1
+                elif r == 1:
+                    cr = w2 * x0 - w0 * x2
+                else:
+                    cr = w0 * x1 - w1 * x0
+                d = w[b, o_xt + 3 * r + c] - w[b, o_pose + 3 * r + c] - cr
+                rest += d * d
+        rest *= f
+    else:
+        _rows12(w, b, o_A, o_J6, o_pose, o_sf, o_sw, n)
+        for x in range(12):
+            w[b, o_e + x] = w[b, o_sf + x] * (w[b, o_xt + x] - w[b, o_pose + x])
     sweeps = int(w[b, o_c + X_SWEEPS])
     rtol = w[b, o_c + X_RTOL]
+    atol = w[b, o_c + X_ATOL]
     for j in range(n):
         w[b, o_off + j] = 0.0
     probe_amp = 0.0
@@ -319,8 +370,11 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         nu = math.sqrt(dot(w, b, o_u, o_u, n))
         for j in range(n):
             w[b, o_u + j] /= nu
-        matvec(w, b, o_A, o_u, o_rhs, n)
-        cgls(w, b, o_A, o_rhs, n, 2 * sweeps, 0.0, math.inf, rtol, o_y, o_r, o_s, o_pp, o_Ap, 0.0)
+        matvec(w, b, o_A, o_u, o_rhs, rows, n)
+        cgls(
+            w, b, o_A, o_rhs, rows, n, 2 * sweeps, 0.0, math.inf, rtol, atol, o_y, o_r, o_s, o_pp,
+            o_Ap, 0.0, 0.0,
+        )  # fmt: skip
         vv = 0.0
         for j in range(n):
             v = w[b, o_u + j] - w[b, o_y + j]
@@ -359,9 +413,8 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                     w[b, o_st + S_PROBE] = 1.0
                     probe_amp = math.sqrt(pp)
     # e = F½ (x^N - pose); the step from the offset: y = offset + cgls(A, e - A offset).
-    matvec(w, b, o_A, o_off, o_Ap, n)
-    for x in range(12):
-        w[b, o_e + x] = w[b, o_sf + x] * (w[b, o_xt + x] - w[b, o_pose + x])
+    matvec(w, b, o_A, o_off, o_Ap, rows, n)
+    for x in range(rows):
         w[b, o_rhs + x] = w[b, o_e + x] - w[b, o_Ap + x]
     Pl = w[b, o_fl + 1 + 3 * m]
     Pa = w[b, o_fa + 1 + 3 * m]
@@ -369,7 +422,10 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     fang = w[b, o_c + X_FANG]
     floor = w[b, o_c + X_DISC2] * (flin * Pl + fang * Pa)
     radius = w[b, o_c + X_RADIUS]
-    cgls(w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_pp, o_Ap, 0.0)
+    cgls(
+        w, b, o_A, o_rhs, rows, n, sweeps, floor, radius, rtol, atol, o_y, o_r, o_s, o_pp, o_Ap,
+        0.0, rest,
+    )  # fmt: skip
     damping = w[b, o_c + X_DAMPING]
     if damping > 0.0:
         # Damped by the filters' variance per unit step along the model's step (the reference).
@@ -378,14 +434,14 @@ def core(w, b, t, J6w, Rj, pj, k, i):
             shift = damping * _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang) / yy
             if shift > 0.0:
                 cgls(
-                    w, b, o_A, o_rhs, n, sweeps, floor, radius, rtol, o_y, o_r, o_s, o_pp, o_Ap,
-                    shift,
+                    w, b, o_A, o_rhs, rows, n, sweeps, floor, radius, rtol, atol, o_y, o_r,
+                    o_s, o_pp, o_Ap, shift, rest,
                 )  # fmt: skip
     caution = w[b, o_c + X_CAUTION]
     if caution > 0.0:
         # The step's predicted-change std against the residual (the reference's rule).
         spread2 = _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang)
-        limit = caution * math.sqrt(dot(w, b, o_rhs, o_rhs, 12))
+        limit = caution * math.sqrt(dot(w, b, o_rhs, o_rhs, rows) + rest)
         if spread2 > limit * limit:
             shorten = limit / math.sqrt(spread2)
             for j in range(n):

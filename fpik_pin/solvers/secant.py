@@ -59,10 +59,16 @@ from fpik_pin.kernels import secant as kernel
 from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.base import CompiledStep, Solver, StepResult, step_arrays
-from fpik_pin.solvers.cgls import CGLS_RTOL, cgls
+from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, cgls
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
-from fpik_pin.solvers.so3 import angular_rows, exp_and_left_jacobian, tangent_map, vee_log
+from fpik_pin.solvers.so3 import (
+    angular_rows,
+    exp_and_left_jacobian,
+    skew,
+    tangent_map,
+    vee_log,
+)
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
@@ -212,9 +218,10 @@ class SecantSolver(Solver):
             "raw": float(self.raw_reading), "prior_l": lin.prior, "noise_l": lin.noise,
             "drift_l": lin.drift, "prior_a": ang.prior, "noise_a": ang.noise,
             "drift_a": ang.drift, "flin": flin,
-            "fang": fang, "rtol": CGLS_RTOL,
+            "fang": fang, "rtol": CGLS_RTOL, "atol": CGLS_ATOL,
             "block": PROBE_BLOCK, "caution": self.step_caution,
             "damping": self.uncertainty_damping,
+            "rows6": float(self._rotation_weight_uniform()), "frot": float(self.F[0]),
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
@@ -289,7 +296,7 @@ class SecantSolver(Solver):
         if self._last_probe_dir is not None:
             u -= (u @ self._last_probe_dir) * self._last_probe_dir
         u /= math.sqrt(float(u @ u))
-        v = u - cgls(A, A @ u, 2 * self.sweeps)
+        v = u - cgls(A, A @ u, 2 * self.sweeps)[0]
         norm = math.sqrt(float(v @ v))
         if norm < 1e-3:  # no null space (non-redundant arm) or lost in rounding
             return None
@@ -319,6 +326,36 @@ class SecantSolver(Solver):
 
     # ------------------------------------------------------------------ the step
 
+    def _task_system(
+        self, pose: np.ndarray, J6: np.ndarray, target: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(A, e, rest): the steps' least squares min |e - A y|² + rest, y = W^-½ Δq.
+
+        The system is F½ (x^N - pose) ≈ F½ T(R) J6 W½ y in pose12's 12 rows. Where F's nine
+        rotation weights are one number f (the default), T(R)'s columns are orthogonal, of
+        square norms F_p (position) and 2 f (rotation), so the same least squares takes 6 rows:
+        A = [F_p½ J_lin; (2f)½ J_ang] W½ and e = [F_p½ Δp; (f/2)½ Σ_c R_c × R^N_c] (the
+        columns R_c of pose's rotation and R^N_c of the target's), plus the part of the
+        residual no step changes, rest = f |R^N - R - [w]x R|² with w = ½ Σ_c R_c × R^N_c.
+        CGLS sees the same AᵀA and Aᵀe, at half the cost per sweep.
+        """
+        sw = np.sqrt(self.W)
+        R = pose[:9].reshape(3, 3)
+        if not self._rotation_weight_uniform():
+            sf = np.sqrt(self.F)
+            return sf[:, None] * (tangent_map(R) @ J6) * sw, sf * (target - pose), 0.0
+        f, sp = float(self.F[0]), np.sqrt(self.F[9:])
+        d = np.concatenate((sp, np.full(3, math.sqrt(2.0 * f))))
+        Rt = target[:9].reshape(3, 3)
+        w = 0.5 * np.cross(R.T, Rt.T).sum(axis=0)
+        e = np.concatenate((sp * (target[9:] - pose[9:]), math.sqrt(2.0 * f) * w))
+        rest = f * float(np.sum((Rt - R - skew(w) @ R) ** 2))
+        return d[:, None] * J6 * sw, e, rest
+
+    def _rotation_weight_uniform(self) -> bool:
+        """Whether F's nine rotation weights are one number (the 6-row form of the steps)."""
+        return bool(np.all(self.F[:9] == self.F[0]))
+
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
@@ -334,8 +371,8 @@ class SecantSolver(Solver):
             self._iteration += 1
         estimate, J6 = self.model(x_nom, J12)
         pose = measured if self.raw_reading else estimate
-        sf, sw = np.sqrt(self.F), np.sqrt(self.W)
-        A = sf[:, None] * (tangent_map(pose[:9].reshape(3, 3)) @ J6) * sw
+        sw = np.sqrt(self.W)
+        A, e, rest = self._task_system(pose, J6, target)
         offset = np.zeros(robot.nq)
         probe_amp = 0.0
         if self._probe is not None:
@@ -350,26 +387,25 @@ class SecantSolver(Solver):
                 self._probe = sw * planned
                 probe_amp = math.sqrt(float(self._probe @ self._probe))
                 self.probes += 1
-        e = sf * (target - pose)
         lin, ang = self._filters
         # Expected |F½ pose12 noise|² of the estimate (a rotation error δω is √2|δω| in R).
         flin, fang = self._pose_weights()
         floor = self.discrepancy**2 * (flin * lin.P[0, 0] + fang * ang.P[0, 0])
         rhs = e - A @ offset
-        y = cgls(A, rhs, self.sweeps, floor, self.max_step)
+        y, _ = cgls(A, rhs, self.sweeps, floor, self.max_step, rest=rest)
         yy = float(y @ y)
         if self.uncertainty_damping > 0.0 and yy > 0.0:
             # Damped by the filters' variance of the pose change per unit step along the step
             # the model proposes: where G is uncertain for what it takes, the step is short.
             shift = self.uncertainty_damping * self._spread2(sw * y) / yy
             if shift > 0.0:
-                y = cgls(A, rhs, self.sweeps, floor, self.max_step, shift)
+                y, _ = cgls(A, rhs, self.sweeps, floor, self.max_step, shift, rest)
         if self.step_caution > 0.0:
             # The filters' std of the step's pose change (|F½ ·|, as the floor), against the
             # residual the step is to remove: a step whose outcome the model cannot predict
             # better than that error is shortened until it can.
             spread2 = self._spread2(sw * y)
-            limit = self.step_caution * math.sqrt(float(rhs @ rhs))
+            limit = self.step_caution * math.sqrt(float(rhs @ rhs) + rest)
             if spread2 > limit * limit:
                 y *= limit / math.sqrt(spread2)
         y += offset
