@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, cgls
+from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, Krylov, cgls, cgls_shifted
 
 #: Agreement with a dense solve of the same system, relative to the largest entry.
 DENSE_TOL = 1e-10
@@ -118,8 +118,27 @@ def _twin(
     w[0, o_rhs:o_y] = rhs
     done = kernel.cgls(
         w, 0, o_A, o_rhs, m, n, sweeps, floor, radius, CGLS_RTOL, CGLS_ATOL, o_y, o_r, o_s, o_p,
-        o_Ap, shift, rest,
+        o_Ap, shift, rest, -1,
     )  # fmt: skip
+    return w[0, o_y : o_y + n].copy(), done
+
+
+def _shifted_twin(A, rhs, sweeps, floor, radius, shift, rest=0.0):
+    """kernels.cgls: an unshifted solve keeping its Krylov space, then cgls_shifted on it."""
+    from fpik_pin.kernels import cgls as kernel
+
+    m, n = A.shape
+    o_A, o_rhs = 0, m * n
+    o_y = o_rhs + m
+    o_r, o_s = o_y + n, o_y + n + m
+    o_p, o_Ap = o_s + n, o_s + 2 * n
+    o_kr = o_Ap + m
+    w = np.full((1, o_kr + kernel.krylov_size(n, sweeps)), np.nan)
+    w[0, o_A:o_rhs] = A.reshape(-1)
+    w[0, o_rhs:o_y] = rhs
+    common = (floor, radius, CGLS_RTOL, CGLS_ATOL, o_y, o_r, o_s, o_p, o_Ap)
+    kernel.cgls(w, 0, o_A, o_rhs, m, n, sweeps, *common, 0.0, rest, o_kr)
+    done = kernel.cgls_shifted(w, 0, o_A, o_rhs, m, n, sweeps, *common, shift, rest, o_kr)
     return w[0, o_y : o_y + n].copy(), done
 
 
@@ -165,3 +184,79 @@ def test_the_compiled_twin_follows_the_reference_on_adversarial_systems():
         assert done == want_done, name
         scale = max(float(np.abs(want).max()), np.finfo(float).tiny)
         np.testing.assert_allclose(got, want, rtol=0, atol=TWIN_TOL * scale, err_msg=name)
+
+
+#: The shifted solve from the kept Krylov space against the direct one: two roundings of one
+#: recurrence (multi-shift CG's scalars against CGLS's vectors), amplified by κ [relative].
+SHIFTED_TOL = 1e-8
+
+
+def _shifted_cases():
+    """Random systems: 6 or 12 rows, any rank, scales 1e-3 to 1e3, shifts 1e-8 to 1e2 of
+    |A|²/n, floors, radii and sweep caps that bind or not."""
+    rng = np.random.default_rng(11)
+    for _ in range(120):
+        m = int(rng.choice([6, 12]))
+        n = int(rng.integers(1, 10))
+        rank = int(rng.integers(1, min(m, n) + 1))
+        A = rng.standard_normal((m, rank)) @ rng.standard_normal((rank, n))
+        A *= 10.0 ** rng.uniform(-3, 3)
+        b = rng.standard_normal(m)
+        shift = 10.0 ** rng.uniform(-8, 2) * float(np.sum(A * A)) / n
+        sweeps = int(rng.integers(1, 8))
+        floor = 0.0 if rng.random() < 0.6 else rng.uniform(0, 1) * float(b @ b)
+        radius = np.inf if rng.random() < 0.6 else 10.0 ** rng.uniform(-3, 1)
+        rest = 0.0 if rng.random() < 0.7 else rng.uniform(0, 1) * float(b @ b)
+        yield A, b, sweeps, floor, radius, shift, rest
+
+
+def test_the_shifted_solve_on_the_kept_space_is_the_direct_shifted_solve():
+    for A, b, sweeps, floor, radius, shift, rest in _shifted_cases():
+        want, want_done = cgls(A, b, sweeps, floor, radius, shift, rest)
+        kept = Krylov()
+        cgls(A, b, sweeps, floor, radius, 0.0, rest, keep=kept)
+        got, done = cgls_shifted(A, b, kept, sweeps, floor, radius, shift, rest)
+        assert done == want_done
+        scale = max(float(np.abs(want).max()), np.finfo(float).tiny)
+        np.testing.assert_allclose(got, want, rtol=0, atol=SHIFTED_TOL * scale)
+
+
+def test_the_kept_space_serves_most_shifted_solves_without_a_product():
+    """Only where the unshifted solve stopped first (floor, radius) does the direct one run."""
+    import fpik_pin.solvers.cgls as module
+
+    direct = 0
+    total = 0
+    for A, b, sweeps, floor, radius, shift, rest in _shifted_cases():
+        kept = Krylov()
+        cgls(A, b, sweeps, floor, radius, 0.0, rest, keep=kept)
+        seen = len(kept.alpha)
+        real = module.cgls
+        calls: list[int] = []
+
+        def counted(*args, calls=calls, real=real, **kwargs):
+            calls.append(1)
+            return real(*args, **kwargs)
+
+        module.cgls = counted
+        try:
+            cgls_shifted(A, b, kept, sweeps, floor, radius, shift, rest)
+        finally:
+            module.cgls = real
+        total += 1
+        direct += bool(calls)
+        if calls:  # the unshifted solve ended before its sweeps by its floor or radius
+            assert seen < sweeps
+    assert direct < 0.2 * total
+
+
+def test_the_compiled_shifted_solve_follows_the_reference():
+    for A, b, sweeps, floor, radius, shift, rest in _shifted_cases():
+        kept = Krylov()
+        cgls(A, b, sweeps, floor, radius, 0.0, rest, keep=kept)
+        want, want_done = cgls_shifted(A, b, kept, sweeps, floor, radius, shift, rest)
+        got, done = _shifted_twin(A, b, sweeps, floor, radius, shift, rest)
+        assert done == want_done
+        scale = max(float(np.abs(want).max()), np.finfo(float).tiny)
+        # The seed's rounding (sums in another order) carried through the shifted recurrence.
+        np.testing.assert_allclose(got, want, rtol=0, atol=SHIFTED_TOL * scale)

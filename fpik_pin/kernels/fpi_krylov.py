@@ -41,7 +41,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     weighted_error(w, b, o_xt, o_xm, o_sf, o_r)
     done = cgls(
         w, b, o_J, o_r, 12, n, int(w[b, o_p + 1]), w[b, o_p + 4], math.inf, w[b, o_p + 2],
-        w[b, o_p + 3], o_y, o_r, o_s, o_pp, o_Ap, 0.0, 0.0,
+        w[b, o_p + 3], o_y, o_r, o_s, o_pp, o_Ap, 0.0, 0.0, -1,
     )  # fmt: skip
     gain = w[b, o_p]
     for j in range(n):

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from fpik_pin.kernels.cgls import cgls, matvec
+from fpik_pin.kernels.cgls import cgls, cgls_shifted, krylov_size, matvec
 from fpik_pin.kernels.common import (
     T_DIAG,
     T_NDIAG,
@@ -79,14 +79,14 @@ def filter_size(n: int) -> int:
     return 1 + 3 * (n + 1) + (n + 1) * (n + 1)
 
 
-def state_size(n: int, block: int) -> int:
-    """Length of ``st`` for n joints and ``block`` probe directions."""
-    return HEAD + 4 * n + 24 + 2 * filter_size(n) + block * n + scratch_size(n)
+def state_size(n: int, block: int, sweeps: int) -> int:
+    """Length of ``st`` for n joints, ``block`` probe directions and ``sweeps`` CGLS sweeps."""
+    return HEAD + 4 * n + 24 + 2 * filter_size(n) + block * n + scratch_size(n, sweeps)
 
 
-def scratch_size(n: int) -> int:
-    """The kernel's scratch for n joints."""
-    return 29 * n + 72 + 45 + 2 * (n + 1) + 2 * (n + 1)
+def scratch_size(n: int, sweeps: int) -> int:
+    """The kernel's scratch for n joints: its vectors, then the first CGLS's Krylov space."""
+    return 29 * n + 72 + 45 + 2 * (n + 1) + 2 * (n + 1) + krylov_size(n, sweeps)
 
 
 @inline
@@ -176,6 +176,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     o_K2 = o_K + 9
     o_E = o_K2 + 9
     o_Jl = o_E + 9
+    o_kr = o_Jl + 9  # the first CGLS's Krylov space, for the shifted one
     frame(J6w, Rj, pj, w, b, t[b, T_OFF], o_xn, o_lin, n)
     realized = w[b, o_st + S_COMMANDED] != 0.0
     if realized:
@@ -373,7 +374,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
         matvec(w, b, o_A, o_u, o_rhs, rows, n)
         cgls(
             w, b, o_A, o_rhs, rows, n, 2 * sweeps, 0.0, math.inf, rtol, atol, o_y, o_r, o_s, o_pp,
-            o_Ap, 0.0, 0.0,
+            o_Ap, 0.0, 0.0, -1,
         )  # fmt: skip
         vv = 0.0
         for j in range(n):
@@ -422,20 +423,20 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     fang = w[b, o_c + X_FANG]
     floor = w[b, o_c + X_DISC2] * (flin * Pl + fang * Pa)
     radius = w[b, o_c + X_RADIUS]
+    damping = w[b, o_c + X_DAMPING]
     cgls(
         w, b, o_A, o_rhs, rows, n, sweeps, floor, radius, rtol, atol, o_y, o_r, o_s, o_pp, o_Ap,
-        0.0, rest,
+        0.0, rest, o_kr if damping > 0.0 else -1,
     )  # fmt: skip
-    damping = w[b, o_c + X_DAMPING]
     if damping > 0.0:
         # Damped by the filters' variance per unit step along the model's step (the reference).
         yy = dot(w, b, o_y, o_y, n)
         if yy > 0.0:
             shift = damping * _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang) / yy
             if shift > 0.0:
-                cgls(
+                cgls_shifted(
                     w, b, o_A, o_rhs, rows, n, sweeps, floor, radius, rtol, atol, o_y, o_r,
-                    o_s, o_pp, o_Ap, shift, rest,
+                    o_s, o_pp, o_Ap, shift, rest, o_kr,
                 )  # fmt: skip
     caution = w[b, o_c + X_CAUTION]
     if caution > 0.0:
@@ -483,10 +484,12 @@ def state_fields(n: int) -> dict[str, int]:
     return out
 
 
-def initial_state(n: int, priors: tuple[float, float], directions: np.ndarray) -> np.ndarray:
+def initial_state(
+    n: int, priors: tuple[float, float], directions: np.ndarray, sweeps: int
+) -> np.ndarray:
     """A run's fresh ``st``: nothing learned, G's covariances prior² I, the probe directions."""
     block = directions.shape[0]
-    st = np.zeros(state_size(n, block))
+    st = np.zeros(state_size(n, block, sweeps))
     m = n + 1
     fields = state_fields(n)
     for name, prior in zip(("lin", "ang"), priors, strict=True):

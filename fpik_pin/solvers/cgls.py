@@ -8,6 +8,7 @@ directions, and the Krylov FPI's steps. :func:`cgls` is the readable reference;
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,6 +23,19 @@ CGLS_RTOL = 1e-28
 CGLS_ATOL = 1e-12
 
 
+@dataclass
+class Krylov:
+    """What an unshifted solve leaves of its Krylov space for :func:`cgls_shifted`.
+
+    The normal residuals s_k and their squares γ_k, and per step its length α_k and A p_k.
+    """
+
+    s: list[np.ndarray] = field(default_factory=list)
+    gamma: list[float] = field(default_factory=list)
+    alpha: list[float] = field(default_factory=list)
+    Ap: list[np.ndarray] = field(default_factory=list)
+
+
 def cgls(
     A: np.ndarray,
     b: np.ndarray,
@@ -30,6 +44,7 @@ def cgls(
     radius: float = math.inf,
     shift: float = 0.0,
     rest: float = 0.0,
+    keep: Krylov | None = None,
 ) -> tuple[np.ndarray, int]:
     """At most ``sweeps`` CGLS iterations for min |A y - b|² + ``shift`` |y|² from y = 0.
 
@@ -41,6 +56,7 @@ def cgls(
     Levenberg-Marquardt's damping (CG on (AᵀA + λ² I) y = Aᵀ b); it keeps y in the row space of
     A as the undamped sweeps do. ``rest`` is a part of the residual's square no y changes, left
     out of A's rows (the rows an orthonormal change of rows drops): the stops see |r|² + rest.
+    ``keep`` (unshifted solves) receives the Krylov space built, for :func:`cgls_shifted`.
 
     Returns:
         (y, the sweeps run).
@@ -50,6 +66,9 @@ def cgls(
     s = A.T @ r
     p = s.copy()
     gamma = gamma0 = float(s @ s)
+    if keep is not None:
+        keep.s.append(s.copy())
+        keep.gamma.append(gamma)
     # |Ā|_F² CGLS_ATOL² for Ā = [A; λ I]: with |r̄|² it bounds what rounding leaves of gamma.
     atol2 = CGLS_ATOL * CGLS_ATOL * (float(np.sum(A * A)) + A.shape[1] * shift)
     done = 0
@@ -68,13 +87,13 @@ def cgls(
         if denom == 0.0:
             break
         alpha = gamma / denom
+        if keep is not None:
+            keep.alpha.append(alpha)
+            keep.Ap.append(Ap)
         y_next = y + alpha * p
         done += 1
         if float(y_next @ y_next) > radius * radius:
-            # The τ ≥ 0 with |y + τ p| = radius (a scalar quadratic).
-            pp, yp, yy = float(p @ p), float(y @ p), float(y @ y)
-            tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
-            y += tau * p
+            y = _to_boundary(y, p, radius)
             break
         y = y_next
         r -= alpha * Ap
@@ -82,9 +101,85 @@ def cgls(
         if shift > 0.0:
             s -= shift * y
         gamma_new = float(s @ s)
+        if keep is not None:
+            keep.s.append(s.copy())
+            keep.gamma.append(gamma_new)
         p = s + (gamma_new / gamma) * p
         gamma = gamma_new
     return y, done
 
 
-__all__ = ["CGLS_ATOL", "CGLS_RTOL", "cgls"]
+def _to_boundary(y: np.ndarray, p: np.ndarray, radius: float) -> np.ndarray:
+    """The point y + τ p, τ ≥ 0, on the sphere |·| = radius (a scalar quadratic): Steihaug's stop."""
+    pp, yp, yy = float(p @ p), float(y @ p), float(y @ y)
+    tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
+    return y + tau * p
+
+
+def cgls_shifted(
+    A: np.ndarray,
+    b: np.ndarray,
+    krylov: Krylov,
+    sweeps: int,
+    floor: float,
+    radius: float,
+    shift: float,
+    rest: float = 0.0,
+) -> tuple[np.ndarray, int]:
+    """``cgls(A, b, sweeps, floor, radius, shift, rest)`` from an unshifted solve's Krylov space.
+
+    No product with A: the shifted system's CG iterates lie in the same Krylov space, so they follow from the
+    unshifted one's by multi-shift CG (Jegerlehner 1996, hep-lat/9612014: its normal
+    residuals are ζ_k s_k, its step lengths and directions scalar recurrences of the
+    unshifted ones), and A p from the kept A p_k. The same stops, in exact arithmetic the
+    same iterates. Where the shifted solve needs a sweep beyond the space kept (the unshifted
+    one stopped at its floor or radius first), the direct shifted solve runs instead.
+    """
+    K = krylov
+    y = np.zeros(A.shape[1])
+    r = b.copy()
+    gamma0 = K.gamma[0]
+    atol2 = CGLS_ATOL * CGLS_ATOL * (float(np.sum(A * A)) + A.shape[1] * shift)
+    # ζ_{j-1}, ζ_j, α_{j-1}, β_{j-1} (ζ_{-1} = ζ_0 = 1, α_{-1} = 1, β_{-1} = 0).
+    z_prev = z = a_prev = 1.0
+    b_prev = 0.0
+    p = Ap = y
+    done = 0
+    while done < sweeps:
+        j = done
+        if j >= len(K.gamma):
+            return cgls(A, b, sweeps, floor, radius, shift, rest)
+        gamma = z * z * K.gamma[j]
+        rr = float(r @ r) + rest
+        if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or rr <= floor:
+            break
+        rr += shift * float(y @ y)
+        if gamma <= atol2 * rr:
+            break
+        if j >= len(K.alpha):
+            return cgls(A, b, sweeps, floor, radius, shift, rest)
+        a = K.alpha[j]
+        if j == 0:
+            p, Ap = K.s[0].copy(), K.Ap[0].copy()
+        else:
+            b_prev = K.gamma[j] / K.gamma[j - 1]
+            bs = (z / z_prev) ** 2 * b_prev
+            p = z * K.s[j] + bs * p
+            Ap = z * (K.Ap[j] - b_prev * K.Ap[j - 1]) + bs * Ap  # A s_j = A p_j - β A p_{j-1}
+        den = a * b_prev * (z_prev - z) + z_prev * a_prev * (1.0 + shift * a)
+        if not (den != 0.0 and math.isfinite(den)):
+            break
+        z_next = z * z_prev * a_prev / den
+        alpha = a * z_next / z
+        y_next = y + alpha * p
+        done += 1
+        if float(y_next @ y_next) > radius * radius:
+            y = _to_boundary(y, p, radius)
+            break
+        y = y_next
+        r = r - alpha * Ap
+        z_prev, z, a_prev = z, z_next, a
+    return y, done
+
+
+__all__ = ["CGLS_ATOL", "CGLS_RTOL", "Krylov", "cgls", "cgls_shifted"]

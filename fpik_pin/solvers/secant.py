@@ -59,7 +59,7 @@ from fpik_pin.kernels import secant as kernel
 from fpik_pin.kernels import task
 from fpik_pin.robot import Robot
 from fpik_pin.solvers.base import CompiledStep, Solver, StepResult, step_arrays
-from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, cgls
+from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, Krylov, cgls, cgls_shifted
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
 from fpik_pin.solvers.so3 import (
@@ -195,7 +195,7 @@ class SecantSolver(Solver):
         self._drawn = 0
         self._compiled_par = self._kernel_constants(robot)
         self._compiled_state = kernel.initial_state(
-            n, (self._filters[0].prior, self._filters[1].prior), self._directions
+            n, (self._filters[0].prior, self._filters[1].prior), self._directions, self.sweeps
         )
         self._prev: tuple[np.ndarray, np.ndarray] | None = None  # q, measured
         self._target: np.ndarray | None = None
@@ -392,14 +392,16 @@ class SecantSolver(Solver):
         flin, fang = self._pose_weights()
         floor = self.discrepancy**2 * (flin * lin.P[0, 0] + fang * ang.P[0, 0])
         rhs = e - A @ offset
-        y, _ = cgls(A, rhs, self.sweeps, floor, self.max_step, rest=rest)
+        krylov = Krylov()
+        y, _ = cgls(A, rhs, self.sweeps, floor, self.max_step, rest=rest, keep=krylov)
         yy = float(y @ y)
         if self.uncertainty_damping > 0.0 and yy > 0.0:
             # Damped by the filters' variance of the pose change per unit step along the step
             # the model proposes: where G is uncertain for what it takes, the step is short.
+            # The same CGLS, shifted, on the Krylov space the first solve built.
             shift = self.uncertainty_damping * self._spread2(sw * y) / yy
             if shift > 0.0:
-                y, _ = cgls(A, rhs, self.sweeps, floor, self.max_step, shift, rest)
+                y, _ = cgls_shifted(A, rhs, krylov, self.sweeps, floor, self.max_step, shift, rest)
         if self.step_caution > 0.0:
             # The filters' std of the step's pose change (|F½ ·|, as the floor), against the
             # residual the step is to remove: a step whose outcome the model cannot predict
