@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fpik_pin.kernels.dense import EIG_SCRATCH, jacobi_smallest_eigenvalue, smallest_eigenvalue
+from fpik_pin.kernels.dense import EIG_SCRATCH, smallest_eigenvalue
 
 #: Agreement with σ_min² from numpy's SVD of H, as a multiple of eps · trace G (the accuracy
 #: the damping needs: an error e in σ_min² moves μ by μ_max e / ε²).
@@ -24,11 +24,6 @@ def _smallest(G: np.ndarray) -> float:
     value = smallest_eigenvalue(w, 1, 0, 36, 72)
     np.testing.assert_array_equal(w[1, :36], G.ravel())
     return value
-
-
-def _jacobi(G: np.ndarray) -> float:
-    w = G.reshape(1, 36).copy()
-    return jacobi_smallest_eigenvalue(w, 0, 0)
 
 
 def _rotation(rng) -> np.ndarray:
@@ -59,7 +54,6 @@ def test_the_smallest_eigenvalue_is_the_svds_on_hard_spectra():
         expected = np.linalg.svd(H, compute_uv=False)[-1] ** 2
         tol = EIG_TOL * np.trace(G)
         assert abs(_smallest(G) - expected) <= tol, name
-        assert abs(max(_jacobi(G), 0.0) - expected) <= tol, name
 
 
 def test_exact_zeros_give_zero():
@@ -73,7 +67,6 @@ def test_exact_zeros_give_zero():
 def test_a_diagonal_gram_matrix_gives_its_smallest_entry():
     G = np.diag([3.0, 2.0, 1.0, 0.5, 0.25, 0.125])
     assert _smallest(G) == pytest.approx(0.125, rel=0, abs=EIG_TOL * np.trace(G))
-    assert _jacobi(G) == 0.125  # already diagonal: no rotation
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])

@@ -2,11 +2,12 @@
 
 The Jacobian solvers' kernels (:mod:`fpik_pin.kernels.task` builds their 6×n system H, y)
 solve it with these: an LQ factorization H = L Qr (two Gram-Schmidt passes), bounds on the
-singular values of L, a triangular solve and the product Qᵀz, a one-sided Jacobi SVD of the
-6×6 L and its cut solve (only when the bound says a singular value may be cut:
-:func:`min_norm`), a Cholesky factorization and solve of a small symmetric positive
-definite matrix, and the smallest eigenvalue of a 6×6 symmetric positive semidefinite one
-(σ_min² of H from G = H Hᵀ: :func:`smallest_eigenvalue`). Written out for 6×6 (or m×m) matrices, they beat numba's LAPACK calls
+singular values of L, a triangular solve and the product Qᵀz, the one-sided Jacobi SVD of the
+6×6 L and its cut solve (:mod:`fpik_pin.kernels.jacobi`; only when the bound says a singular
+value may be cut: :func:`min_norm`), a Cholesky factorization and solve of a small symmetric
+positive definite matrix, and the smallest eigenvalue of a 6×6 symmetric positive
+semidefinite one (σ_min² of H from G = H Hᵀ: :func:`smallest_eigenvalue`). Written out for
+6×6 (or m×m) matrices, they beat numba's LAPACK calls
 (``np.linalg.svd`` of a 12×8 matrix about 20 µs, ``solve`` of an 8×8 about 1.5 µs;
 benchmarks/run.py measures both). Matrices live row-major at offsets into row b of the
 workspace (see :mod:`fpik_pin.kernels.common`).
@@ -17,11 +18,8 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import dot, inline
+from fpik_pin.kernels.jacobi import jacobi_smallest_eigenvalue, jacobi_svd_n, smallest, svd_solve
 
-#: Jacobi sweeps at most (a 6×6 matrix converges in 5-8).
-JACOBI_SWEEPS = 40
-#: Columns count as orthogonal when |cos| between them is below this.
-JACOBI_TOL = 1e-15
 #: Subspace iteration steps at most before :func:`smallest_eigenvalue` falls back to Jacobi
 #: (each gains the factor (λ_min / λ_3)² on its estimate).
 EIG_ITERATIONS = 24
@@ -114,99 +112,9 @@ def transpose_product(w, b, o_A, m, n, o_z, o_x):
 
 
 @inline
-def jacobi_rotation(app, aqq, apq):
-    """(t, c, s): tan, cos and sin of the Jacobi rotation that zeroes apq between app and aqq."""
-    zeta = (aqq - app) / (2.0 * apq)
-    t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-    c = 1.0 / math.sqrt(1.0 + t * t)
-    return t, c, c * t
-
-
-@inline
-def jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_s):
-    """One-sided Jacobi SVD of the n×n R: R V = X with orthogonal columns, σ_j = |X[:, j]|.
-
-    X and V (n×n) at o_X and o_V, the σ_j at o_s (in column order, not sorted).
-    """
-    for x in range(n * n):
-        w[b, o_X + x] = w[b, o_R + x]
-        w[b, o_V + x] = 0.0
-    for j in range(n):
-        w[b, o_V + n * j + j] = 1.0
-    for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(n - 1):
-            for q in range(p + 1, n):
-                al = be = ga = 0.0
-                for r in range(n):
-                    xp = w[b, o_X + n * r + p]
-                    xq = w[b, o_X + n * r + q]
-                    al += xp * xp
-                    be += xq * xq
-                    ga += xp * xq
-                if ga == 0.0 or abs(ga) <= JACOBI_TOL * math.sqrt(al * be):
-                    continue
-                rotated = True
-                _, c, s = jacobi_rotation(al, be, ga)
-                for r in range(n):
-                    xp = w[b, o_X + n * r + p]
-                    xq = w[b, o_X + n * r + q]
-                    w[b, o_X + n * r + p] = c * xp - s * xq
-                    w[b, o_X + n * r + q] = s * xp + c * xq
-                    vp = w[b, o_V + n * r + p]
-                    vq = w[b, o_V + n * r + q]
-                    w[b, o_V + n * r + p] = c * vp - s * vq
-                    w[b, o_V + n * r + q] = s * vp + c * vq
-        if not rotated:
-            break
-    for j in range(n):
-        s = 0.0
-        for r in range(n):
-            s += w[b, o_X + n * r + j] * w[b, o_X + n * r + j]
-        w[b, o_s + j] = math.sqrt(s)
-
-
-@inline
 def jacobi_svd(w, b, o_L, o_X, o_V, o_s):
     """:func:`jacobi_svd_n` of the 6×6 L (X and V 6×6 at o_X and o_V, the σ_j at o_s)."""
     jacobi_svd_n(w, b, o_L, 6, o_X, o_V, o_s)
-
-
-@inline
-def svd_solve(w, b, o_X, o_V, o_s, o_y, keep_rel, keep_abs, o_z, damping, m):
-    """The solve z = Σ_kept v_j σ_j (u_jᵀ y) / (σ_j² + damping) from :func:`jacobi_svd_n`'s factors.
-
-    For m×m factors (6 from :func:`jacobi_svd`). Returns the rank kept: σ > keep_rel · σ_max
-    (the pseudoinverse's rule) and σ ≥ keep_abs (truncation). damping 0: the pseudoinverse's
-    1 / σ_j.
-    """
-    smax = 0.0
-    for j in range(m):
-        smax = max(smax, w[b, o_s + j])
-    for i in range(m):
-        w[b, o_z + i] = 0.0
-    rank = 0
-    for j in range(m):
-        sj = w[b, o_s + j]
-        if not (sj > keep_rel * smax and sj >= keep_abs) or sj == 0.0:
-            continue
-        rank += 1
-        c = 0.0
-        for r in range(m):
-            c += w[b, o_X + m * r + j] * w[b, o_y + r]
-        c = c / (sj * sj + damping)
-        for i in range(m):
-            w[b, o_z + i] += c * w[b, o_V + m * i + j]
-    return rank
-
-
-@inline
-def smallest(w, b, o_s, m):
-    """The smallest of m σ."""
-    s = w[b, o_s]
-    for j in range(1, m):
-        s = min(s, w[b, o_s + j])
-    return s
 
 
 @inline
@@ -304,46 +212,6 @@ def _shifted_cholesky(w, b, o_G, o_C, shift):
     for r in range(6):
         w[b, o_C + 7 * r] -= shift
     return cholesky_factor(w, b, o_C, 6)
-
-
-@inline
-def jacobi_smallest_eigenvalue(w, b, o_A):
-    """The smallest eigenvalue of the symmetric 6×6 A by cyclic Jacobi rotations (A overwritten).
-
-    No eigenvectors: each rotation zeroes A[p, q] and turns rows and columns p, q of A. The
-    eigenvalues are A's diagonal at the end, to about eps · |A| absolute.
-    """
-    for _ in range(JACOBI_SWEEPS):
-        rotated = False
-        for p in range(5):
-            for q in range(p + 1, 6):
-                apq = w[b, o_A + 6 * p + q]
-                app = w[b, o_A + 7 * p]
-                aqq = w[b, o_A + 7 * q]
-                if apq == 0.0 or abs(apq) <= JACOBI_TOL * math.sqrt(abs(app * aqq)):
-                    continue
-                rotated = True
-                t, c, s = jacobi_rotation(app, aqq, apq)
-                w[b, o_A + 7 * p] = app - t * apq
-                w[b, o_A + 7 * q] = aqq + t * apq
-                w[b, o_A + 6 * p + q] = 0.0
-                w[b, o_A + 6 * q + p] = 0.0
-                for r in range(6):
-                    if r != p and r != q:
-                        arp = w[b, o_A + 6 * r + p]
-                        arq = w[b, o_A + 6 * r + q]
-                        ap = c * arp - s * arq
-                        aq = s * arp + c * arq
-                        w[b, o_A + 6 * r + p] = ap
-                        w[b, o_A + 6 * p + r] = ap
-                        w[b, o_A + 6 * r + q] = aq
-                        w[b, o_A + 6 * q + r] = aq
-        if not rotated:
-            break
-    m = w[b, o_A]
-    for j in range(1, 6):
-        m = min(m, w[b, o_A + 7 * j])
-    return m
 
 
 @inline

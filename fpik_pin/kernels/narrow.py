@@ -5,8 +5,8 @@ columns, so :mod:`fpik_pin.kernels.dense`'s LQ of its six rows does not apply (i
 6 - n rows vanish only to rounding). Here H = Q R instead: Q (6×n) with orthonormal columns
 from two Gram-Schmidt passes over H's columns, R (n×n) upper triangular, and pinv(H) y =
 pinv(R) Qᵀ y. As in :func:`fpik_pin.kernels.dense.min_norm`, a triangular solve when a bound
-shows no singular value is cut, else the one-sided Jacobi SVD of R (``dense.jacobi_svd_n``, the
-6×6 one's loop for any n) and its cut solve.
+shows no singular value is cut, else the one-sided Jacobi SVD of R and its cut solve
+(:mod:`fpik_pin.kernels.jacobi`, the loops the 6×6 L's takes too).
 Matrices are row-major at offsets into row b of the workspace.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from fpik_pin.kernels.common import inline
-from fpik_pin.kernels.dense import jacobi_svd_n, smallest, svd_solve
+from fpik_pin.kernels.jacobi import jacobi_svd_n, smallest, svd_solve
 
 
 @inline
@@ -101,7 +101,7 @@ def _factors(w, b, o_H, o_y, n, o_s):
 
 @inline
 def _cut_solve(w, b, o_R, n, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, damping, o_x):
-    """From R's Jacobi SVD, ``dense.svd_solve``'s cut solve of R x = c; (rank, σ_min)."""
+    """From R's Jacobi SVD, ``jacobi.svd_solve``'s cut solve of R x = c; (rank, σ_min)."""
     jacobi_svd_n(w, b, o_R, n, o_X, o_V, o_sg)
     rank = svd_solve(w, b, o_X, o_V, o_sg, o_c, keep_rel, keep_abs, o_x, damping, n)
     return rank, smallest(w, b, o_sg, n)
