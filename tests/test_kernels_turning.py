@@ -20,6 +20,7 @@ import fpik_pin as fp
 from fpik_pin.batch import TrackTask, run_chunk
 from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import turning
+from fpik_pin.kernels.commit import DIVERGED_Q, OK
 from fpik_pin.perturb import perturbed_twin
 from fpik_pin.solvers.base import StepResult
 from fpik_pin.tracking import fast, solve
@@ -147,9 +148,9 @@ def test_the_turning_commit_is_the_trackers_bit_for_bit(arm, mode):
         try:
             command = tracker.step(nominal.pose12(q))
         except fp.StepRejectedError as exc:
-            assert exc.code == code != kc.OK
+            assert exc.code == code != OK
             continue
-        assert code == kc.OK
+        assert code == OK
         np.testing.assert_array_equal(_bits(out), _bits(command))
         assert norm == tracker.last_info["step_norm"]
     assert out.size == n
@@ -202,7 +203,7 @@ def test_a_continuous_joint_winds_on_past_the_divergence_bound_in_both_lanes(arm
     nominal, exact = arm
     j = CONTINUOUS[1]
     q0 = _q0(nominal)
-    q0[j] = kc.DIVERGED_Q - 0.2  # after a long run
+    q0[j] = DIVERGED_Q - 0.2  # after a long run
     roll = np.zeros(nominal.nq)
     roll[j] = 1.0
     targets = np.array([exact.pose12(q0 + roll * 0.05 * k) for k in range(12)])
@@ -210,8 +211,8 @@ def test_a_continuous_joint_winds_on_past_the_divergence_bound_in_both_lanes(arm
             for plant in (fp.ModelPlant(exact), Sensor(exact))]  # fmt: skip
     twin, ref = runs
     assert twin.status == ref.status == "ok"
-    assert twin.q[-1, j] > kc.DIVERGED_Q
-    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=REFERENCE_TOL * kc.DIVERGED_Q)
+    assert twin.q[-1, j] > DIVERGED_Q
+    np.testing.assert_allclose(twin.q, ref.q, rtol=0, atol=REFERENCE_TOL * DIVERGED_Q)
     # Point IK's commit judges the angle itself, in both lanes: the same start diverges.
     kw = dict(tol_position=POINT_TOL, tol_orientation=POINT_TOL, max_iter=20)
     a = solve(nominal, fp.ModelPlant(exact), targets[-1], q0, fp.PseudoinverseSolver(), **kw)

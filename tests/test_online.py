@@ -548,7 +548,7 @@ def test_a_reset_warns_of_joints_the_clamp_leaves_free():
 
 def test_a_continuous_joint_may_wind_on_past_the_divergence_bound():
     # A tool roll that follows a turning target winds up: 1e4 rad at 12.5 rad/s is 13 min.
-    from fpik_pin.kernels.common import DIVERGED_Q
+    from fpik_pin.kernels.commit import DIVERGED_Q
     from fpik_pin.solvers.base import StepResult
     from tests.helpers import chain_urdf
 

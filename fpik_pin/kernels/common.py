@@ -1,4 +1,4 @@
-"""The compiled lane's shared pieces: run-row layout, numba helpers, the commit rule, the loop.
+"""The compiled lane's shared pieces: the run-row layout, numba's settings, the helpers.
 
 A run of the compiled lane lives in one row ``W[b]`` of a float array and one row ``tab[b]``
 of an int64 table: the table holds n, the offsets of the row's fields (:data:`FIELDS`, sized by
@@ -10,9 +10,9 @@ A solver's kernel ("core") has the signature ``core(W, b, tab, J6w, Rj, pj, k, i
 i at grid point k of run b. It reads q, the measured pose, target k, the frame offset, its
 constants and its state at the row's offsets, and writes its proposal to ``qn`` and its
 diagnostics to row i of ``diag`` (all columns but the last, which is the driver's step norm).
-Judging and committing the proposal is the driver's: :func:`commit_rule`, the one definition of
-the order "finite, then divergence, then clamp", used by both lanes. The lockstep loop that
-calls the kernels is :mod:`fpik_pin.kernels.lockstep`.
+Judging and committing the proposal is the driver's: :func:`fpik_pin.kernels.commit.commit_rule`,
+the one definition of the order "finite, then divergence, then clamp", used by both lanes. The
+lockstep loop that calls the kernels is :mod:`fpik_pin.kernels.lockstep`.
 """
 
 from __future__ import annotations
@@ -27,10 +27,6 @@ from numba.extending import intrinsic
 
 from fpik_pin.rotations import DEGENERATE_NORM
 
-#: A joint coordinate beyond this magnitude [rad or m] means the iteration diverged.
-DIVERGED_Q = 1e4
-#: What the commit rule returns.
-OK, NON_FINITE, DIVERGED = 0, 1, 2
 #: The fields of a run's row of ``W``, after the header [active, stop code].
 FIELDS = (
     "q", "qn", "offset", "plant_offset", "par", "st", "xm", "targets", "q_rec", "m_rec", "diag",
@@ -259,41 +255,6 @@ def rodrigues(w, b, o_ea, o_eb, s, c1, o_x, o_out, o_gx, m):
 
 
 @inline
-def commit_status(finite, big, step2):
-    """The commit rule's verdict: (NON_FINITE, DIVERGED beyond ±DIVERGED_Q or OK, |step|)."""
-    if not finite:
-        return NON_FINITE, math.sqrt(step2)
-    if big > DIVERGED_Q:
-        return DIVERGED, math.sqrt(step2)
-    return OK, math.sqrt(step2)
-
-
-@inline
-def commit_rule(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out):
-    """The driver's rule for a proposal: non-finite, then diverged, then the clamp.
-
-    Divergence is judged on the proposal itself, so a blown-up step is reported, not pinned to
-    a limit; the clamp is into [lower, upper] (at lim[o_lim:], n each). Writes the commanded
-    q to out (may be prop) and returns (code, |commanded - q|).
-    """
-    finite = True
-    big = 0.0
-    step2 = 0.0
-    for j in range(n):
-        v = prop[o_prop + j]
-        if not math.isfinite(v):
-            finite = False
-        else:
-            big = max(big, abs(v))
-            if clamp:
-                v = min(max(v, lim[o_lim + j]), lim[o_lim + n + j])
-        out[o_out + j] = v
-        d = v - q[o_q + j]
-        step2 += d * d
-    return commit_status(finite, big, step2)
-
-
-@inline
 def pose_errors(w, b, o_a, o_b):
     """Position [m] and geodesic orientation [rad] errors between pose12 a and b.
 
@@ -374,20 +335,6 @@ def wrap_turns(q, lo, hi, turns, out):
     if not inside:
         return WRAP_OUTSIDE
     return WRAP_MOVED if moved else WRAP_INSIDE
-
-
-@jit
-def commit_proposal(proposal, q, limits, clamp, out):
-    """The commit rule on plain arrays (the generic lane): (code, step norm [rad or m]).
-
-    Raises:
-        IndexError: The arrays' sizes do not match q's (limits: 2 nq), which the rule would
-            read or write out of bounds (a caller's bug: its limits belong to another robot).
-    """
-    n = q.size
-    if proposal.size != n or out.size != n or limits.size != 2 * n:
-        raise IndexError("commit_proposal: proposal, out (nq) and limits (2 nq) do not fit q")
-    return commit_rule(proposal, 0, q, 0, limits, 0, q.size, clamp, out, 0)
 
 
 @intrinsic

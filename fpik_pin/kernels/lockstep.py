@@ -12,8 +12,8 @@ import numba
 import numpy as np
 
 from fpik_pin.kernels import broyden, dls, fpi, fpi_krylov, jt, pinv, secant, svd
+from fpik_pin.kernels.commit import OK, commit_rule
 from fpik_pin.kernels.common import (
-    OK,
     T_CLAMP,
     T_DIAG,
     T_J,
@@ -32,7 +32,6 @@ from fpik_pin.kernels.common import (
     TAB_WIDTH,
     _as_int_pointer,
     _as_pointer,
-    commit_rule,
     inline,
     jit,
     pose_errors,

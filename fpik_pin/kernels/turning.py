@@ -9,7 +9,7 @@ fills them from the run's q after each commit, with libm's cos and sin, as numpy
 
 :func:`commit_turning` is the commit rule of a robot with continuous joints, as
 :meth:`fpik_pin.tracking.Tracker.step` applies it: the rule of
-:func:`~fpik_pin.kernels.common.commit_rule` on the angles less q's whole turns (round half to
+:func:`~fpik_pin.kernels.commit.commit_rule` on the angles less q's whole turns (round half to
 even, as numpy's ``round``), the turns added back after, so such a joint may wind on past
 ``DIVERGED_Q``; the same operations in the same order, so both lanes commit the same bits.
 """
@@ -21,6 +21,7 @@ import math
 import numba
 import numpy as np
 
+from fpik_pin.kernels.commit import commit_status
 from fpik_pin.kernels.common import (
     T_CLAMP,
     T_LIMITS,
@@ -36,7 +37,6 @@ from fpik_pin.kernels.common import (
     T_TURNS,
     _as_int_pointer,
     _as_pointer,
-    commit_status,
     inline,
     jit,
 )
@@ -90,7 +90,7 @@ def load_configurations(tab, W):
 
 @inline
 def commit_turning(prop, o_prop, q, o_q, lim, o_lim, n, clamp, out, o_out, turning):
-    """:func:`~fpik_pin.kernels.common.commit_rule` on angles less q's whole turns.
+    """:func:`~fpik_pin.kernels.commit.commit_rule` on angles less q's whole turns.
 
     ``turning``: a map whose negative entries mark the joints that turn (continuous); their
     turns are 2π round(q / 2π), taken off the proposal and q before the rule and added back

@@ -12,7 +12,7 @@
 """
 
 from fpik_pin.exceptions import StepRejectedError
-from fpik_pin.kernels.common import DIVERGED_Q
+from fpik_pin.kernels.commit import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
 from fpik_pin.tracking.driver import track, track_open_loop
 from fpik_pin.tracking.online import Tracker

@@ -9,7 +9,7 @@ result assembly. What one iteration is comes from a lane: the generic lane (any 
 plant: ``solver.step``, then ``plant.measure``, here) or the compiled lane
 (:mod:`fpik_pin.tracking.fast`: a solver's compiled kernel on a plant that measures by the
 model's forward kinematics, one run or many in lockstep). Both judge a proposal by the same
-rule, :func:`fpik_pin.kernels.common.commit_rule`.
+rule, :func:`fpik_pin.kernels.commit.commit_rule`.
 """
 
 from __future__ import annotations

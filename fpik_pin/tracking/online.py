@@ -30,7 +30,7 @@ from fpik_pin.exceptions import (
     ParameterError,
     StepRejectedError,
 )
-from fpik_pin.kernels.common import OK, commit_proposal
+from fpik_pin.kernels.commit import OK, commit_proposal
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver

@@ -22,7 +22,8 @@ import numpy as np
 
 from fpik_pin.exceptions import MeasurementError
 from fpik_pin.kernels import lockstep
-from fpik_pin.kernels.common import OK, T_CLAMP
+from fpik_pin.kernels.commit import OK
+from fpik_pin.kernels.common import T_CLAMP
 from fpik_pin.pose import orientation_error, position_error
 from fpik_pin.tracking import fast
 from fpik_pin.tracking.result import SolveResult

@@ -14,7 +14,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.exceptions import ConfigurationError, ParameterError
-from fpik_pin.kernels.common import DIVERGED_Q, NON_FINITE, commit_proposal
+from fpik_pin.kernels.commit import DIVERGED_Q, NON_FINITE, commit_proposal
 from fpik_pin.plant import Plant
 from fpik_pin.pose import check_pose_array
 from fpik_pin.robot import Robot
@@ -183,7 +183,7 @@ def check_grid(s: Any, K: int) -> np.ndarray:
 def commanded(proposal: Any, q: np.ndarray, run: Run) -> tuple[np.ndarray, int, float]:
     """Point IK's commit: (the q to command, OK or why not, the step's norm).
 
-    The rule is the compiled lane's (:func:`fpik_pin.kernels.common.commit_rule`).
+    The rule is the compiled lane's (:func:`fpik_pin.kernels.commit.commit_rule`).
     """
     prop = np.ascontiguousarray(proposal, dtype=float)
     if prop.shape != q.shape:
