@@ -9,10 +9,9 @@ import pytest
 import fpik_pin as fp
 from fpik_pin.catalog import EXAMPLE_ARMS
 from fpik_pin.exceptions import (
-    ConfigurationError,
     FrameNotFoundError,
 )
-from tests.helpers import FD_TOL, chain_urdf, effort_only_limits, finite_difference_jacobian
+from tests.helpers import FD_TOL, chain_urdf, finite_difference_jacobian
 
 PRISMATIC_CHAIN = [
     ("revolute", [0, 0, 0.3], [0, 0, 1]),
@@ -110,39 +109,6 @@ def test_frame_override_and_unknown_frame_lists_valid_names():
         )
 
 
-def test_bad_configurations_name_the_expected_size(exact):
-    with pytest.raises(ConfigurationError, match=r"expects shape \(8,\)"):
-        exact.pose12(np.zeros(7))
-    with pytest.raises(ConfigurationError, match="non-finite"):
-        exact.jacobian12(np.array([0, 0, np.nan, 0, 0, 0, 0, 0]))
-
-
-def test_random_configuration_within_limits(rng):
-    robot = fp.Robot.from_example_robot_data("panda")
-    qs = np.array([robot.random_configuration(rng) for _ in range(200)])
-    assert np.all(qs >= robot.lower) and np.all(qs <= robot.upper)
-    mid = robot.middle_configuration()
-    np.testing.assert_allclose(mid, 0.5 * (robot.lower + robot.upper))
-
-
-def test_joints_without_a_urdf_range_get_no_limits_and_spread_starts(rng):
-    from fpik_pin.calibration import excitation_poses
-    from fpik_pin.trajectories import home_configuration
-
-    chain = [("revolute", [0, 0, 0.3], [0, 0, 1]), ("revolute", [0, 0, 0.3], [0, 1, 0]),
-             ("prismatic", [0, 0, 0.3], [1, 0, 0])]  # fmt: skip
-    arm = fp.Robot.from_urdf_string(effort_only_limits(chain_urdf(chain, tool=[0, 0, 0.1])))
-    assert arm.rangeless_joints == ["j1", "j2", "j3"]
-    assert np.all(arm.lower == -np.inf) and np.all(arm.upper == np.inf)
-    # Drawn in [-pi, pi] as a continuous joint, not all at the [0, 0] "range".
-    qs = np.array([arm.random_configuration(rng) for _ in range(50)])
-    assert np.all(np.abs(qs) <= np.pi) and np.all(qs.std(axis=0) > 0.5)
-    assert np.all(np.abs(home_configuration(arm)) > 0)
-    assert np.linalg.matrix_rank(excitation_poses(arm, 6, rng=rng)) == arm.nq
-    locked = arm.with_locked_joints({"j3": 0.1})
-    assert locked.rangeless_joints == ["j1", "j2"]
-
-
 def test_a_one_joint_arm_steps_every_solver_in_the_generic_lane():
     arm = fp.Robot.from_urdf_string(
         chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1])], tool=[0.2, 0, 0.1])
@@ -169,12 +135,6 @@ def test_a_urdf_path_may_start_at_the_home_directory(tmp_path, monkeypatch):
 
 def test_repr_reports_frame_choice(prismatic_robot):
     assert "frame='tool' (default)" in repr(prismatic_robot)
-
-
-def test_has_continuous_is_a_read_only_property(prismatic_robot, exact):
-    assert prismatic_robot.has_continuous and not exact.has_continuous
-    with pytest.raises(AttributeError):
-        exact.has_continuous = True  # type: ignore[misc]
 
 
 def test_geometry_placements_compose_joint_placements_and_offsets(rng):

@@ -1,7 +1,9 @@
 """The robot model: the only package that calls Pinocchio's kinematics.
 
 * :mod:`~fpik_pin.robot.model`: :class:`Robot`, a serial chain with one end-effector frame
-  (``pose12``, ``jacobian12``, placements, configurations).
+  (``pose12``, ``jacobian12``, placements).
+* :mod:`~fpik_pin.robot.joints`: :class:`~fpik_pin.robot.joints.JointSpace`, the chain's
+  joints as q sees them (names, types, limits; q checked, sampled, in Pinocchio's layout).
 * :mod:`~fpik_pin.robot.buffers`: :class:`KinematicsBuffers`, Pinocchio data the compiled
   lane reads in place.
 * :mod:`~fpik_pin.robot.corrections`: chains whose placements carry calibration corrections

@@ -12,13 +12,14 @@ Joint coordinates q always have one entry per degree of freedom (``nq == nv``): 
 (cos, sin). Joints that are not on the chain to the chosen frame (fingers, other arms) are
 locked at their neutral value.
 
-Reading and checking URDF text is :mod:`fpik_pin.urdf`'s job, building the chain's model
-:mod:`fpik_pin.chain`'s, and "which robot is that name" :mod:`fpik_pin.catalog`'s.
+The joints themselves (their names, types and limits, q's checks and sampling, q in
+Pinocchio's layout) are :class:`~fpik_pin.robot.joints.JointSpace`'s, a base of
+:class:`Robot`. Reading and checking URDF text is :mod:`fpik_pin.urdf`'s job, building the
+chain's model :mod:`fpik_pin.chain`'s, and "which robot is that name" :mod:`fpik_pin.catalog`'s.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -26,9 +27,10 @@ import numpy as np
 import pinocchio as pin
 
 from fpik_pin import checks
-from fpik_pin.chain import CONTINUOUS, REVOLUTE, build_chain, frame_id
+from fpik_pin.chain import build_chain, frame_id
 from fpik_pin.exceptions import ConfigurationError, URDFError
-from fpik_pin.robot.buffers import KinematicsBuffers, configuration_map
+from fpik_pin.robot.buffers import KinematicsBuffers
+from fpik_pin.robot.joints import JointSpace
 from fpik_pin.robot.pickling import model_bytes, model_from
 from fpik_pin.urdf import read_urdf_text
 
@@ -37,11 +39,8 @@ _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
-# Sampling range [rad] for joints without finite limits.
-_UNBOUNDED_SAMPLE = math.pi
 
-
-class Robot:
+class Robot(JointSpace):
     """A serial kinematic chain with one end-effector frame, backed by Pinocchio.
 
     Build one with :meth:`from_urdf`, :meth:`from_urdf_string` or
@@ -265,53 +264,7 @@ class Robot:
 
         return example_arm(name, frame)
 
-    def _setup_joints(self) -> None:
-        model = self._model
-        names, kinds, lower, upper, rangeless = [], [], [], [], []
-        for jid in range(1, model.njoints):
-            joint = model.joints[jid]
-            short = joint.shortname()
-            iq = joint.idx_q
-            names.append(model.names[jid])
-            if short in CONTINUOUS:
-                kinds.append("continuous")
-                lower.append(-np.inf)
-                upper.append(np.inf)
-            else:
-                kinds.append("revolute" if short in REVOLUTE else "prismatic")
-                lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
-                if not lo < hi:  # a <limit> without lower/upper reads as [0, 0]: no range
-                    rangeless.append(model.names[jid])
-                    lo, hi = -np.inf, np.inf
-                lower.append(lo)
-                upper.append(hi)
-        self.joint_names: list[str] = names
-        self.joint_types: list[str] = kinds
-        self.lower = np.array(lower)
-        self.upper = np.array(upper)
-        self.rangeless_joints: list[str] = rangeless
-        # Where each joint's coordinate sits in Pinocchio's q: the kernels' map, read here too.
-        where = configuration_map(model)
-        self._cont_v = np.flatnonzero(where < 0)
-        self._cont_q = -1 - where[self._cont_v]
-        self._plain_v = np.flatnonzero(where >= 0)
-        self._plain_q = where[self._plain_v]
-        self._has_continuous = bool(self._cont_v.size)
-        self._qpin = pin.neutral(model)
-        # dx/dq rotation rows: 9x3 map from the angular Jacobian, rebuilt per call from R.
-        self._J12 = np.zeros((12, model.nv))
-
     # ------------------------------------------------------------------ properties
-    @property
-    def nq(self) -> int:
-        """Number of joint coordinates (== degrees of freedom)."""
-        return self._model.nv
-
-    @property
-    def has_continuous(self) -> bool:
-        """Whether a joint is ``continuous``: then Pinocchio's q (cos, sin) differs from q."""
-        return self._has_continuous
-
     @property
     def frame_names(self) -> list[str]:
         """Every frame name of the chain model, in Pinocchio's order."""
@@ -328,83 +281,6 @@ class Robot:
             f"Robot(name={self.name!r}, nq={self.nq}, frame={self.frame!r} ({how}), "
             f"source={self.source!r})"
         )
-
-    # ------------------------------------------------------------------ configurations
-    def check_q(self, q: np.ndarray) -> np.ndarray:
-        """Validates a joint vector.
-
-        Args:
-            q: Joint coordinates [rad or m], shape (nq,).
-
-        Returns:
-            ``q`` as a float array.
-
-        Raises:
-            ConfigurationError: Wrong size or a non-finite entry.
-        """
-        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
-            if np.isfinite(q).all():  # the common case, checked cheaply (hot loops call this)
-                return q
-        if np.iscomplexobj(q):
-            raise ConfigurationError("q has complex entries; joint coordinates are real numbers")
-        try:
-            arr = np.asarray(q)
-            if arr.dtype.kind not in "fiu":  # strings, bools, objects are not joint values
-                raise TypeError(arr.dtype)
-            arr = arr.astype(float, copy=False)
-        except (TypeError, ValueError) as exc:
-            raise ConfigurationError(
-                f"q must be {self.nq} numbers for {self.name}, got {q!r:.60}"
-            ) from exc
-        if arr.shape != (self.nq,):
-            raise ConfigurationError(
-                f"q has shape {arr.shape}; {self.name} expects shape ({self.nq},)"
-            )
-        if not np.all(np.isfinite(arr)):
-            bad = np.flatnonzero(~np.isfinite(arr)).tolist()
-            raise ConfigurationError(f"q has non-finite entries at indices {bad}")
-        return arr
-
-    def neutral(self) -> np.ndarray:
-        """The zero configuration (every joint at 0) [rad or m], shape (nq,)."""
-        return np.zeros(self.nq)
-
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A configuration drawn uniformly within the joint limits.
-
-        Joints without finite limits (or with limits wider than ±π) are drawn in [-π, π].
-
-        Args:
-            rng: The random generator (the only source of randomness).
-
-        Returns:
-            Joint coordinates, shape (nq,).
-        """
-        rng = checks.generator("rng", rng)
-        lo = np.where(np.isfinite(self.lower), self.lower, -_UNBOUNDED_SAMPLE)
-        hi = np.where(np.isfinite(self.upper), self.upper, _UNBOUNDED_SAMPLE)
-        wide = (hi - lo) > 2 * _UNBOUNDED_SAMPLE
-        lo = np.where(wide, -_UNBOUNDED_SAMPLE, lo)
-        hi = np.where(wide, _UNBOUNDED_SAMPLE, hi)
-        return rng.uniform(lo, hi)
-
-    def middle_configuration(self) -> np.ndarray:
-        """The middle of the joint ranges (0 for unbounded or very wide joints)."""
-        finite = np.isfinite(self.lower) & np.isfinite(self.upper)
-        lo = np.where(finite, self.lower, 0.0)
-        hi = np.where(finite, self.upper, 0.0)
-        ok = finite & ((hi - lo) <= 2 * _UNBOUNDED_SAMPLE)
-        return np.where(ok, 0.5 * (lo + hi), 0.0)
-
-    def _to_pin(self, q: np.ndarray) -> np.ndarray:
-        if not self._has_continuous:
-            return q
-        qp = self._qpin
-        qp[self._plain_q] = q[self._plain_v]
-        angles = q[self._cont_v]
-        qp[self._cont_q] = np.cos(angles)
-        qp[self._cont_q + 1] = np.sin(angles)
-        return qp
 
     # ------------------------------------------------------------------ kinematics
     def placement(self, q: np.ndarray) -> pin.SE3:
@@ -536,10 +412,6 @@ class Robot:
         pin.forwardKinematics(self._model, self._data, qp)
         pin.updateGeometryPlacements(self._model, self._data, geometry, geometry_data)
         return [geometry_data.oMg[i].homogeneous for i in range(len(geometry.geometryObjects))]
-
-    def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
-        """``q`` in Pinocchio's own layout for :attr:`model` (cos/sin for continuous joints)."""
-        return np.array(self._to_pin(self.check_q(q)), copy=True)
 
 
 __all__ = ["Robot"]
