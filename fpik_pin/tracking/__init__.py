@@ -3,7 +3,8 @@
 * :mod:`~fpik_pin.tracking.schedule`: iterations per grid point (:class:`Schedule`).
 * :mod:`~fpik_pin.tracking.sensor`: reading the plant (drops, checks).
 * :mod:`~fpik_pin.tracking.driver`: :func:`track`, :func:`track_open_loop`, the one loop and
-  the generic lane.
+  result assembly.
+* :mod:`~fpik_pin.tracking.lane`: what a lane is, and the generic lane (any solver, any plant).
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
 * :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
 * :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`, :class:`PointIK`.

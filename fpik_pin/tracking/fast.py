@@ -38,7 +38,8 @@ from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep, turning
 from fpik_pin.kernels import measure as reading
 from fpik_pin.robot import KinematicsBuffers
-from fpik_pin.tracking.driver import Outcome, drive
+from fpik_pin.tracking.driver import drive
+from fpik_pin.tracking.lane import Outcome
 from fpik_pin.tracking.result import TrackResult
 from fpik_pin.tracking.run import Run, stop_status
 
@@ -274,11 +275,11 @@ class CompiledLane:
             call(q)
 
     def live(self) -> bool:
-        """See :meth:`~fpik_pin.tracking.driver.Lane.live`."""
+        """See :meth:`~fpik_pin.tracking.lane.Lane.live`."""
         return bool(self.live_runs)
 
     def iterate(self, i: int, k: int) -> list[tuple[int, str]]:
-        """See :meth:`~fpik_pin.tracking.driver.Lane.iterate`."""
+        """See :meth:`~fpik_pin.tracking.lane.Lane.iterate`."""
         ctx = self.ctx
         ctx[lockstep.CTX_I], ctx[lockstep.CTX_K] = i, k
         if not self._next(ctx):
@@ -288,7 +289,7 @@ class CompiledLane:
         return self._stops(i, k)
 
     def point(self, i: int, k: int, count: int) -> tuple[int, list[tuple[int, str]]]:
-        """See :meth:`~fpik_pin.tracking.driver.Lane.point`: iterate()'s work, in one loop."""
+        """See :meth:`~fpik_pin.tracking.lane.Lane.point`: iterate()'s work, in one loop."""
         step, ctx = self._next, self.ctx
         ctx[lockstep.CTX_K] = k
         stopped: list[tuple[int, str]] = []
@@ -332,14 +333,14 @@ class CompiledLane:
         return stopped
 
     def record(self, k: int) -> None:
-        """See :meth:`~fpik_pin.tracking.driver.Lane.record`."""
+        """See :meth:`~fpik_pin.tracking.lane.Lane.record`."""
         reading.lockstep_record(self.tab, self.W, k, self._readings[k])
         if self.view is not None:
             q_rec, m_rec = self._watched
             self.view.update(q_rec[k], self.runs[0].targets[k], m_rec[k])
 
     def outcome(self, b: int) -> Outcome:
-        """See :meth:`~fpik_pin.tracking.driver.Lane.outcome`."""
+        """See :meth:`~fpik_pin.tracking.lane.Lane.outcome`."""
         at, n, K = self.at, self.n, self.K
         w, it, d = self.W[b], self.iterations[b], self.done[b]
         compiled, run = self.compiled[b], self.runs[b]
