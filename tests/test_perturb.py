@@ -147,14 +147,6 @@ def test_twins_name_meshes_that_are_found_from_their_new_place(tmp_path, rng):
     assert mesh_names(twin.urdf_xml)["base"] == str(box)
 
 
-def test_report_formats_and_serializes(panda, rng):
-    _, report = perturb_urdf_string(panda.urdf_xml, rng, frame=panda.frame)
-    text = report.format()
-    assert "panda_joint1" in text and "panda_hand_joint" in text
-    d = report.to_dict()
-    assert d["frame"] == "panda_hand" and len(d["joints"]) == 7
-
-
 @pytest.mark.parametrize(
     "kwargs",
     [

@@ -28,7 +28,7 @@ from fpik_pin.exceptions import (
     ParameterError,
 )
 from fpik_pin.perturb import MAGNITUDES as PERTURB_DEFAULTS
-from fpik_pin.perturb import PerturbReport
+from fpik_pin.perturb_report import PerturbReport
 from fpik_pin.plant import MAX_NOISE_POSITION, MAX_NOISE_ROTATION
 from fpik_pin.robot import Robot
 
