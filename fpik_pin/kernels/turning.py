@@ -41,7 +41,7 @@ from fpik_pin.kernels.common import (
     jit,
 )
 
-#: A whole turn of a continuous joint [rad] (the Tracker's ``TURN``).
+#: A whole turn of a continuous joint [rad] (``tracking.commit.TURN``, the Tracker's).
 TURN = 2.0 * math.pi
 
 

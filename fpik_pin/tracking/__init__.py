@@ -6,6 +6,7 @@
   result assembly.
 * :mod:`~fpik_pin.tracking.lane`: what a lane is, and the generic lane (any solver, any plant).
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
+* :mod:`~fpik_pin.tracking.commit`: the commit rule on plain arrays (the Tracker's, point IK's).
 * :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
 * :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`, :class:`PointIK`.
 * :mod:`~fpik_pin.tracking.point_loop`: one start of point IK, compiled or in Python.

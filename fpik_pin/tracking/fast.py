@@ -38,10 +38,11 @@ from fpik_pin.kernels import common as kc
 from fpik_pin.kernels import lockstep, turning
 from fpik_pin.kernels import measure as reading
 from fpik_pin.robot import KinematicsBuffers
+from fpik_pin.tracking.commit import stop_status
 from fpik_pin.tracking.driver import drive
 from fpik_pin.tracking.lane import Outcome
 from fpik_pin.tracking.result import TrackResult
-from fpik_pin.tracking.run import Run, stop_status
+from fpik_pin.tracking.run import Run
 
 if TYPE_CHECKING:
     from fpik_pin.solvers.base import CompiledStep
@@ -155,7 +156,7 @@ class CompiledLane:
             :class:`fpik_pin.viz.stream.LiveView`.
         turns: Whether a continuous joint's commit is judged on its angle less whole turns,
             as the Tracker's (tracking; default), or on the angle itself, as point IK's
-            generic loop judges it (:func:`fpik_pin.tracking.run.commanded`).
+            generic loop judges it (:func:`fpik_pin.tracking.commit.commanded`).
     """
 
     def __init__(self, runs: Sequence[Run], view: Any = None, turns: bool = True):

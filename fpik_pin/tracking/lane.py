@@ -14,7 +14,8 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from fpik_pin.exceptions import MeasurementError, StepRejectedError, TrackingError
-from fpik_pin.tracking.run import Run, stop_status
+from fpik_pin.tracking.commit import stop_status
+from fpik_pin.tracking.run import Run
 from fpik_pin.tracking.sensor import Reader, first_reading
 
 

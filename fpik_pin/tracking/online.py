@@ -30,11 +30,12 @@ from fpik_pin.exceptions import (
     ParameterError,
     StepRejectedError,
 )
-from fpik_pin.kernels.commit import OK, commit_proposal
+from fpik_pin.kernels.commit import OK
 from fpik_pin.pose import check_pose12
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import PseudoinverseSolver, Solver
 from fpik_pin.tracking import guards as guard
+from fpik_pin.tracking.commit import commit_command, stop_status
 from fpik_pin.tracking.sensor import (
     check_position_task,
     check_reading,
@@ -55,10 +56,6 @@ def check_view(view: Any) -> Any:
             f"view must have an update(q, target, measured) method, got {type(view).__name__}"
         )
     return view
-
-
-#: A whole turn of a continuous joint [rad].
-TURN = 2.0 * np.pi
 
 
 class Tracker:
@@ -302,8 +299,6 @@ class Tracker:
                 Tracker's q and reading are unchanged, the solver's state keeps the step
                 (as the compiled lane's, where a rejected step ends the run).
         """
-        from fpik_pin.tracking.run import stop_status
-
         if self.q is None:
             raise ConfigurationError("Tracker.step before reset: call reset(q0, measured) first")
         if self.solver.run_token is not self._run_token:
@@ -318,21 +313,9 @@ class Tracker:
             self.solver.rollback()
         self.solver.checkpoint()  # a lost reading rolls the step back (observe)
         result = self.solver.step(self.robot, self.q, self.measured, target)
-        proposal = np.ascontiguousarray(result.q, dtype=float)
-        if proposal.shape != self.q.shape:
-            raise ConfigurationError(
-                f"solver {self.solver.name} proposed a q of shape {proposal.shape}; "
-                f"expected {self.q.shape}"
-            )
-        command = np.empty_like(self.q)
-        if self._turning is None:
-            code, norm = commit_proposal(proposal, self.q, self._limits, self._clamp, command)
-        else:  # the rule on angles less q's whole turns (their limits are ±inf: no clamp)
-            turns = np.where(self._turning, TURN * np.round(self.q / TURN), 0.0)
-            code, norm = commit_proposal(
-                proposal - turns, self.q - turns, self._limits, self._clamp, command
-            )
-            command += turns
+        command, code, norm = commit_command(
+            self.solver.name, result.q, self.q, self._limits, self._clamp, self._turning
+        )
         if code != OK:
             raise StepRejectedError(stop_status(code), code)
         bound = self._guards.max_step

@@ -26,8 +26,9 @@ from fpik_pin.kernels.commit import OK
 from fpik_pin.kernels.common import T_CLAMP
 from fpik_pin.pose import orientation_error, position_error
 from fpik_pin.tracking import fast
+from fpik_pin.tracking.commit import commanded, stop_status
 from fpik_pin.tracking.result import SolveResult
-from fpik_pin.tracking.run import Run, commanded, stop_status
+from fpik_pin.tracking.run import Run
 from fpik_pin.tracking.sensor import Reader, check_position_task, first_reading
 
 if TYPE_CHECKING:

@@ -1,8 +1,8 @@
-"""A tracking run's inputs checked once, and the verdicts on a solver's proposal.
+"""A tracking run's inputs checked once.
 
-:class:`Run` and :func:`prepare` (q0, plant, targets, grid, schedule, limits, record);
-:func:`commanded` (the generic lane's and point IK's side of the commit rule) and
-:func:`stop_status`, shared by both lanes.
+:class:`Run` and :func:`prepare` (q0, plant, targets, grid, schedule, limits, record). The
+verdicts on a solver's proposal (:func:`commanded`, :func:`stop_status`) are
+:mod:`fpik_pin.tracking.commit`'s, re-exported here.
 """
 
 from __future__ import annotations
@@ -14,11 +14,12 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.exceptions import ConfigurationError, ParameterError
-from fpik_pin.kernels.commit import DIVERGED_Q, NON_FINITE, commit_proposal
+from fpik_pin.kernels.commit import DIVERGED_Q
 from fpik_pin.plant import Plant
 from fpik_pin.pose import check_pose_array
 from fpik_pin.robot import Robot
 from fpik_pin.solvers import Solver
+from fpik_pin.tracking.commit import commanded, stop_status
 from fpik_pin.tracking.guards import OFF, Guards, check_guards
 from fpik_pin.tracking.schedule import Schedule, iteration_counts
 
@@ -178,29 +179,6 @@ def check_grid(s: Any, K: int) -> np.ndarray:
             f"s[{k - 1}] = {float(s[k - 1])!r}"
         )
     return s
-
-
-def commanded(proposal: Any, q: np.ndarray, run: Run) -> tuple[np.ndarray, int, float]:
-    """Point IK's commit: (the q to command, OK or why not, the step's norm).
-
-    The rule is the compiled lane's (:func:`fpik_pin.kernels.commit.commit_rule`).
-    """
-    prop = np.ascontiguousarray(proposal, dtype=float)
-    if prop.shape != q.shape:
-        raise ConfigurationError(
-            f"solver {run.solver.name} proposed a q of shape {prop.shape}; expected {q.shape}"
-        )
-    out = np.empty_like(q)
-    code, norm = commit_proposal(prop, q, run.limits, run.joint_limits == "clamp", out)
-    return out, code, norm
-
-
-def stop_status(code: int, k: int | None = None) -> str:
-    """A run's status for a proposal that was not commanded (at grid point k, if given)."""
-    where = "" if k is None else f" at grid point {k}"
-    if code == NON_FINITE:
-        return f"non-finite step{where}"
-    return f"diverged{where}: |q| > {DIVERGED_Q:g}"
 
 
 __all__ = [
