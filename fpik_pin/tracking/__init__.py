@@ -3,8 +3,10 @@
 * :mod:`~fpik_pin.tracking.schedule`: iterations per grid point (:class:`Schedule`).
 * :mod:`~fpik_pin.tracking.sensor`: reading the plant (drops, checks).
 * :mod:`~fpik_pin.tracking.driver`: :func:`track`, :func:`track_open_loop`, the one loop and
-  the generic lane.
+  result assembly.
+* :mod:`~fpik_pin.tracking.lane`: what a lane is, and the generic lane (any solver, any plant).
 * :mod:`~fpik_pin.tracking.fast`: the compiled lane (one run or many in lockstep).
+* :mod:`~fpik_pin.tracking.commit`: the commit rule on plain arrays (the Tracker's, point IK's).
 * :mod:`~fpik_pin.tracking.online`: :class:`Tracker`, the online loop (reset, step, observe).
 * :mod:`~fpik_pin.tracking.point`: :func:`solve`, :func:`solve_with_restarts`, :class:`PointIK`.
 * :mod:`~fpik_pin.tracking.point_loop`: one start of point IK, compiled or in Python.
@@ -12,7 +14,7 @@
 """
 
 from fpik_pin.exceptions import StepRejectedError
-from fpik_pin.kernels.common import DIVERGED_Q
+from fpik_pin.kernels.commit import DIVERGED_Q
 from fpik_pin.metrics import run_warnings
 from fpik_pin.tracking.driver import track, track_open_loop
 from fpik_pin.tracking.online import Tracker
