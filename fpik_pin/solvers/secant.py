@@ -62,13 +62,8 @@ from fpik_pin.solvers.base import CompiledStep, Solver, StepResult, step_arrays
 from fpik_pin.solvers.cgls import CGLS_ATOL, CGLS_RTOL, Krylov, cgls, cgls_shifted
 from fpik_pin.solvers.kalman import ErrorFilter
 from fpik_pin.solvers.params import Flag, Integer, Real
-from fpik_pin.solvers.so3 import (
-    angular_rows,
-    exp_and_left_jacobian,
-    skew,
-    tangent_map,
-    vee_log,
-)
+from fpik_pin.solvers.pose_rows import rotation_weight_uniform, task_system
+from fpik_pin.solvers.so3 import angular_rows, exp_and_left_jacobian, vee_log
 
 #: Rounding floor of a secant [m, rad]: relative to the arm's reach for positions.
 ROUNDING = 1e-13
@@ -221,7 +216,7 @@ class SecantSolver(Solver):
             "fang": fang, "rtol": CGLS_RTOL, "atol": CGLS_ATOL,
             "block": PROBE_BLOCK, "caution": self.step_caution,
             "damping": self.uncertainty_damping,
-            "rows6": float(self._rotation_weight_uniform()), "frot": float(self.F[0]),
+            "rows6": float(rotation_weight_uniform(self.F)), "frot": float(self.F[0]),
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
@@ -326,36 +321,6 @@ class SecantSolver(Solver):
 
     # ------------------------------------------------------------------ the step
 
-    def _task_system(
-        self, pose: np.ndarray, J6: np.ndarray, target: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, float]:
-        """(A, e, rest): the steps' least squares min |e - A y|² + rest, y = W^-½ Δq.
-
-        The system is F½ (x^N - pose) ≈ F½ T(R) J6 W½ y in pose12's 12 rows. Where F's nine
-        rotation weights are one number f (the default), T(R)'s columns are orthogonal, of
-        square norms F_p (position) and 2 f (rotation), so the same least squares takes 6 rows:
-        A = [F_p½ J_lin; (2f)½ J_ang] W½ and e = [F_p½ Δp; (f/2)½ Σ_c R_c × R^N_c] (the
-        columns R_c of pose's rotation and R^N_c of the target's), plus the part of the
-        residual no step changes, rest = f |R^N - R - [w]x R|² with w = ½ Σ_c R_c × R^N_c.
-        CGLS sees the same AᵀA and Aᵀe, at half the cost per sweep.
-        """
-        sw = np.sqrt(self.W)
-        R = pose[:9].reshape(3, 3)
-        if not self._rotation_weight_uniform():
-            sf = np.sqrt(self.F)
-            return sf[:, None] * (tangent_map(R) @ J6) * sw, sf * (target - pose), 0.0
-        f, sp = float(self.F[0]), np.sqrt(self.F[9:])
-        d = np.concatenate((sp, np.full(3, math.sqrt(2.0 * f))))
-        Rt = target[:9].reshape(3, 3)
-        w = 0.5 * np.cross(R.T, Rt.T).sum(axis=0)
-        e = np.concatenate((sp * (target[9:] - pose[9:]), math.sqrt(2.0 * f) * w))
-        rest = f * float(np.sum((Rt - R - skew(w) @ R) ** 2))
-        return d[:, None] * J6 * sw, e, rest
-
-    def _rotation_weight_uniform(self) -> bool:
-        """Whether F's nine rotation weights are one number (the 6-row form of the steps)."""
-        return bool(np.all(self.F[:9] == self.F[0]))
-
     def step(
         self, robot: Robot, q: np.ndarray, measured: np.ndarray, target: np.ndarray
     ) -> StepResult:
@@ -372,7 +337,7 @@ class SecantSolver(Solver):
         estimate, J6 = self.model(x_nom, J12)
         pose = measured if self.raw_reading else estimate
         sw = np.sqrt(self.W)
-        A, e, rest = self._task_system(pose, J6, target)
+        A, e, rest = task_system(self.F, self.W, pose, J6, target)
         offset = np.zeros(robot.nq)
         probe_amp = 0.0
         if self._probe is not None:
