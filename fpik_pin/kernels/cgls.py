@@ -58,14 +58,7 @@ def cgls(
     o_rhs is o_r. o_kr >= 0: the Krylov space is kept there (:func:`krylov_size`, for
     ``sweeps``). Returns the sweeps run.
     """
-    for j in range(n):
-        w[b, o_y + j] = 0.0
-    rr = 0.0
-    for r in range(m):
-        v = w[b, o_rhs + r]
-        w[b, o_r + r] = v
-        rr += v * v
-    rr += rest
+    rr = _start(w, b, o_rhs, o_y, o_r, m, n, rest)
     gamma = _normal_residual(w, b, o_A, m, n, o_r, o_s, o_y, shift)
     for j in range(n):
         w[b, o_p + j] = w[b, o_s + j]
@@ -78,11 +71,8 @@ def cgls(
     atol2 *= atol * atol
     yy = 0.0  # |y|², kept for the shifted system's |r̄|²
     done = 0
-    # Each pass over a vector also sums what the next test needs (the same sums, in order).
     while done < sweeps:
-        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
-            break
-        if gamma <= atol2 * (rr + shift * yy if shift > 0.0 else rr):
+        if _stop(gamma, gamma0, rr, floor, rtol, atol2, shift, yy):
             break
         denom = 0.0
         for r in range(m):
@@ -103,23 +93,10 @@ def cgls(
             for r in range(m):
                 w[b, o_ak + 12 * k + r] = w[b, o_Ap + r]
             w[b, o_kr + 1] = k + 1.0
-        yy_next = 0.0
-        for j in range(n):
-            v = w[b, o_y + j] + alpha * w[b, o_p + j]
-            yy_next += v * v
         done += 1
-        if yy_next > radius * radius:
-            _to_boundary(w, b, o_y, o_p, n, radius, yy)
+        boundary, yy, rr = _advance(w, b, o_y, o_p, o_r, o_Ap, m, n, alpha, radius, yy, rest)
+        if boundary:
             break
-        for j in range(n):
-            w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
-        yy = yy_next
-        rr = 0.0
-        for r in range(m):
-            v = w[b, o_r + r] - alpha * w[b, o_Ap + r]
-            w[b, o_r + r] = v
-            rr += v * v
-        rr += rest
         gnew = _normal_residual(w, b, o_A, m, n, o_r, o_s, o_y, shift)
         if o_kr >= 0:
             _keep_residual(w, b, o_kr, n, sweeps, o_s, gnew)
@@ -128,6 +105,50 @@ def cgls(
             w[b, o_p + j] = w[b, o_s + j] + beta * w[b, o_p + j]
         gamma = gnew
     return done
+
+
+@inline
+def _start(w, b, o_rhs, o_y, o_r, m, n, rest):
+    """Starts from y = 0 and r = rhs; returns |r|² + rest."""
+    for j in range(n):
+        w[b, o_y + j] = 0.0
+    rr = 0.0
+    for r in range(m):
+        v = w[b, o_rhs + r]
+        w[b, o_r + r] = v
+        rr += v * v
+    return rr + rest
+
+
+@inline
+def _stop(gamma, gamma0, rr, floor, rtol, atol2, shift, yy):
+    """Whether CGLS stops at normal residual² gamma and residual² rr (with the rest)."""
+    if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
+        return True
+    return gamma <= atol2 * (rr + shift * yy if shift > 0.0 else rr)
+
+
+@inline
+def _advance(w, b, o_y, o_p, o_r, o_Ap, m, n, alpha, radius, yy, rest):
+    """The step y += α p, r -= α A p; returns (stopped on the boundary, |y|², |r|² + rest).
+
+    Where y would leave the ball |y| ≤ radius it goes to its boundary instead. Each pass over a vector also sums what the next test needs (the same sums, in order).
+    """
+    yy_next = 0.0
+    for j in range(n):
+        v = w[b, o_y + j] + alpha * w[b, o_p + j]
+        yy_next += v * v
+    if yy_next > radius * radius:
+        _to_boundary(w, b, o_y, o_p, n, radius, yy)
+        return True, yy, 0.0
+    for j in range(n):
+        w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
+    rr = 0.0
+    for r in range(m):
+        v = w[b, o_r + r] - alpha * w[b, o_Ap + r]
+        w[b, o_r + r] = v
+        rr += v * v
+    return False, yy_next, rr + rest
 
 
 @inline
@@ -156,14 +177,7 @@ def cgls_shifted(
     o_g, o_a, o_sk, o_ak = _krylov_offsets(o_kr, n, sweeps)
     n_gamma = int(w[b, o_kr])
     n_alpha = int(w[b, o_kr + 1])
-    for j in range(n):
-        w[b, o_y + j] = 0.0
-    rr = 0.0
-    for r in range(m):
-        v = w[b, o_rhs + r]
-        w[b, o_r + r] = v
-        rr += v * v
-    rr += rest
+    rr = _start(w, b, o_rhs, o_y, o_r, m, n, rest)
     gamma0 = w[b, o_g]
     atol2 = dot(w, b, o_A, o_A, m * n) + n * shift
     atol2 *= atol * atol
@@ -178,9 +192,7 @@ def cgls_shifted(
             direct = True
             break
         gamma = z * z * w[b, o_g + k]
-        if gamma <= rtol * gamma0 or gamma == 0.0 or rr <= floor:
-            break
-        if gamma <= atol2 * (rr + shift * yy):
+        if _stop(gamma, gamma0, rr, floor, rtol, atol2, shift, yy):
             break
         if k >= n_alpha:
             direct = True
@@ -204,23 +216,10 @@ def cgls_shifted(
             break
         z_next = z * z_prev * a_prev / den
         alpha = a * z_next / z
-        yy_next = 0.0
-        for j in range(n):
-            v = w[b, o_y + j] + alpha * w[b, o_p + j]
-            yy_next += v * v
         done += 1
-        if yy_next > radius * radius:
-            _to_boundary(w, b, o_y, o_p, n, radius, yy)
+        boundary, yy, rr = _advance(w, b, o_y, o_p, o_r, o_Ap, m, n, alpha, radius, yy, rest)
+        if boundary:
             break
-        for j in range(n):
-            w[b, o_y + j] = w[b, o_y + j] + alpha * w[b, o_p + j]
-        yy = yy_next
-        rr = 0.0
-        for r in range(m):
-            v = w[b, o_r + r] - alpha * w[b, o_Ap + r]
-            w[b, o_r + r] = v
-            rr += v * v
-        rr += rest
         z_prev = z
         z = z_next
         a_prev = a

@@ -73,12 +73,7 @@ def cgls(
     atol2 = CGLS_ATOL * CGLS_ATOL * (float(np.sum(A * A)) + A.shape[1] * shift)
     done = 0
     while done < sweeps:
-        rr = float(r @ r) + rest
-        if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or rr <= floor:
-            break
-        if shift > 0.0:
-            rr += shift * float(y @ y)  # |r̄|² of the shifted system
-        if gamma <= atol2 * rr:
+        if _stop(gamma, gamma0, float(r @ r) + rest, floor, atol2, shift, y):
             break
         Ap = A @ p
         denom = float(Ap @ Ap)
@@ -90,13 +85,10 @@ def cgls(
         if keep is not None:
             keep.alpha.append(alpha)
             keep.Ap.append(Ap)
-        y_next = y + alpha * p
         done += 1
-        if float(y_next @ y_next) > radius * radius:
-            y = _to_boundary(y, p, radius)
+        y, boundary = _advance(y, r, p, Ap, alpha, radius)
+        if boundary:
             break
-        y = y_next
-        r -= alpha * Ap
         s = A.T @ r
         if shift > 0.0:
             s -= shift * y
@@ -107,6 +99,28 @@ def cgls(
         p = s + (gamma_new / gamma) * p
         gamma = gamma_new
     return y, done
+
+
+def _stop(
+    gamma: float, gamma0: float, rr: float, floor: float, atol2: float, shift: float, y: np.ndarray
+) -> bool:
+    """Whether CGLS stops at normal residual² gamma and residual² rr (the rest in it)."""
+    if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or rr <= floor:
+        return True
+    if shift > 0.0:
+        rr += shift * float(y @ y)  # |r̄|² of the shifted system
+    return gamma <= atol2 * rr
+
+
+def _advance(
+    y: np.ndarray, r: np.ndarray, p: np.ndarray, Ap: np.ndarray, alpha: float, radius: float
+) -> tuple[np.ndarray, bool]:
+    """(y + α p, False) with r -= α A p in place, or y on the ball's boundary and True."""
+    y_next = y + alpha * p
+    if float(y_next @ y_next) > radius * radius:
+        return _to_boundary(y, p, radius), True
+    r -= alpha * Ap
+    return y_next, False
 
 
 def _to_boundary(y: np.ndarray, p: np.ndarray, radius: float) -> np.ndarray:
@@ -150,11 +164,7 @@ def cgls_shifted(
         if j >= len(K.gamma):
             return cgls(A, b, sweeps, floor, radius, shift, rest)
         gamma = z * z * K.gamma[j]
-        rr = float(r @ r) + rest
-        if gamma <= CGLS_RTOL * gamma0 or gamma == 0.0 or rr <= floor:
-            break
-        rr += shift * float(y @ y)
-        if gamma <= atol2 * rr:
+        if _stop(gamma, gamma0, float(r @ r) + rest, floor, atol2, shift, y):
             break
         if j >= len(K.alpha):
             return cgls(A, b, sweeps, floor, radius, shift, rest)
@@ -171,13 +181,10 @@ def cgls_shifted(
             break
         z_next = z * z_prev * a_prev / den
         alpha = a * z_next / z
-        y_next = y + alpha * p
         done += 1
-        if float(y_next @ y_next) > radius * radius:
-            y = _to_boundary(y, p, radius)
+        y, boundary = _advance(y, r, p, Ap, alpha, radius)
+        if boundary:
             break
-        y = y_next
-        r = r - alpha * Ap
         z_prev, z, a_prev = z, z_next, a
     return y, done
 
