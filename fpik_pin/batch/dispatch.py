@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
+from fpik_pin.batch import robot_cache, transport
 from fpik_pin.batch import tasks as batch_tasks
-from fpik_pin.batch import transport
 from fpik_pin.batch.tasks import TaskFailure, TrackTask
 from fpik_pin.exceptions import BatchError, ParameterError
 from fpik_pin.generators import joined, keep_together, shared_state_spans
@@ -203,12 +203,13 @@ def track_batch(
         # Threads share this process's objects: nothing to carry, but a copy each.
         packed = not isinstance(pool, ThreadPoolExecutor)
         alone = threading.Lock()
+        digests = robot_cache.Digests()  # each robot pickled and hashed once per call
         jobs: list[tuple[list[int], Any]] = []  # (task indices, future or exception)
         for first, chunk in zip(starts, chunks, strict=True):
             indices = list(range(first, first + len(chunk)))
             try:
                 if packed:
-                    blob = transport.pack(tasks, indices, out)
+                    blob = transport.pack(tasks, indices, out, digests)
                     if blob is None:  # no task of the chunk pickles
                         continue
                     job = pool.submit(transport.run_packed, blob, lockstep, first, diagnostics)

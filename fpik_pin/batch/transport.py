@@ -1,6 +1,7 @@
 """How a batch's chunks travel to where they run, and their results back.
 
-To a process (a pool's, a cluster's) a chunk goes as one pickle (:class:`Packed`), and its
+To a process (a pool's, a cluster's) a chunk goes as one pickle (:class:`Packed`), its
+robots as references a worker thread reads once (:mod:`fpik_pin.batch.robot_cache`), and its
 results come back as one, without the targets the submitting process has
 (:func:`run_packed`, :func:`restore_targets`). A task that does not pickle fails alone, with
 the later tasks that read a noise generator it reads (:func:`pack`). On a thread a chunk runs
@@ -19,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
+from fpik_pin.batch import robot_cache
 from fpik_pin.batch.tasks import TaskFailure, TrackTask, run_chunk, task_failure
 from fpik_pin.generators import generator_ids
 from fpik_pin.tracking import TrackResult
@@ -41,8 +43,14 @@ class Packed:
         self.data = data
 
     @classmethod
-    def of(cls, obj: object) -> Packed:
-        """``obj`` pickled (raises what ``pickle.dumps`` raises for an object that cannot)."""
+    def of(cls, obj: object, digests: robot_cache.Digests | None = None) -> Packed:
+        """``obj`` pickled (raises what ``pickle.dumps`` raises for an object that cannot).
+
+        With ``digests``, its robots go as references a worker thread reads once
+        (:func:`fpik_pin.batch.robot_cache.dumps`).
+        """
+        if digests is not None:
+            return cls(robot_cache.dumps(obj, digests))
         return cls(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
 
     def unpack(self) -> Any:
@@ -98,15 +106,22 @@ def restore_targets(tasks: Sequence[TrackTask], results: list) -> None:
             result.targets = _task_targets(task)[: result.targets.rows].copy()
 
 
-def pack(tasks: list[TrackTask], indices: list[int], out: list) -> Packed | None:
+def pack(
+    tasks: list[TrackTask],
+    indices: list[int],
+    out: list,
+    digests: robot_cache.Digests | None = None,
+) -> Packed | None:
     """The tasks at ``indices``, packed; a task that does not pickle fails alone.
 
     Such a task's failure goes to ``out`` at its index, and the index leaves ``indices``
     (in place); None when none is left. So do the later tasks that read a noise generator
-    it reads: the serial runs read that stream after it.
+    it reads: the serial runs read that stream after it. ``digests``: the call's robots'
+    digests (one table for all its chunks; default: a table for this chunk).
     """
+    digests = robot_cache.Digests() if digests is None else digests
     try:
-        return Packed.of([tasks[i] for i in indices])
+        return Packed.of([tasks[i] for i in indices], digests)
     except Exception:
         unread: dict[int, int] = {}  # generator id -> the task left out that reads it first
         for i in list(indices):
@@ -125,7 +140,7 @@ def pack(tasks: list[TrackTask], indices: list[int], out: list) -> Packed | None
                 indices.remove(i)
                 for key in keys:
                     unread.setdefault(key, i)
-        return Packed.of([tasks[i] for i in indices]) if indices else None
+        return Packed.of([tasks[i] for i in indices], digests) if indices else None
 
 
 def run_packed(chunk: Packed, lockstep: bool, first: int, diagnostics: bool) -> Packed:
