@@ -42,7 +42,7 @@ import numpy as np
 
 import fpik_pin as fp
 from fpik_pin import cluster
-from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch
+from fpik_pin.batch import LOCKSTEP_MAX_RUNS, TrackTask, run_chunk, track_batch, transport
 from fpik_pin.perturb import perturbed_twin
 
 WORKERS = 2
@@ -229,6 +229,70 @@ def _worker_cpu(client) -> float:
     return sum(client.run(time.process_time).values())
 
 
+def _threads_cpu() -> dict[str, float]:
+    """CPU seconds so far of each thread of this process (Linux), by id: ``task`` in the name of
+    a dask worker's task threads."""
+    import threading
+
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    tick, out = os.sysconf("SC_CLK_TCK"), {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:  # the thread ended
+            continue
+        kind = "task" if "Dask-Default-Threads" in names.get(int(tid), "") else "other"
+        out[f"{kind}-{tid}"] = (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def _split(before: dict, after: dict) -> tuple[float, float]:
+    """(task threads, other threads) CPU seconds between two :func:`_threads_cpu` readings of
+    every worker (by worker)."""
+    parts = [0.0, 0.0]
+    for worker, now in after.items():
+        for tid, cpu in now.items():
+            parts[tid.startswith("other")] += cpu - before.get(worker, {}).get(tid, 0.0)
+    return parts[0], parts[1]
+
+
+_PHASES: list[tuple[float, float, float]] = []
+
+
+def _phased_run_packed(chunk, lockstep, first, diagnostics):
+    """``transport.run_packed`` with its three phases' thread CPU time noted in the worker:
+    reading the chunk, ``run_chunk`` (checks, Pinocchio data, layouts, the loops, results),
+    packing the results."""
+    t0 = time.thread_time()
+    tasks = chunk.unpack()
+    t1 = time.thread_time()
+    results = run_chunk(tasks, lockstep, first, True, diagnostics)
+    t2 = time.thread_time()
+    transport._leave_out_targets(tasks, results)
+    out = transport.Packed.of(results)
+    _PHASES.append((t1 - t0, t2 - t1, time.thread_time() - t2))
+    return out
+
+
+def _phases() -> list[tuple[float, float, float]]:
+    out = list(_PHASES)
+    _PHASES.clear()
+    return out
+
+
+def _phase_sweep(tasks, executor, client) -> list[float]:
+    """One sweep on the LocalCluster with the workers' phases timed (not a timed round):
+    [read chunks, run_chunk, pack results] CPU seconds, both workers."""
+    plain = transport.run_packed
+    transport.run_packed = _phased_run_packed  # the workers import it from this module
+    try:
+        track_batch(tasks, executor, workers=WORKERS)
+    finally:
+        transport.run_packed = plain
+    return np.sum([p for ps in client.run(_phases).values() for p in ps], axis=0).tolist()
+
+
 def sweep(quick: bool) -> dict:
     """The sweep's timings, ratios and checks (see the module doc)."""
     tasks = _tasks(quick)
@@ -254,7 +318,7 @@ def sweep(quick: bool) -> dict:
                      "(no executor: this machine's ceiling)")  # fmt: skip
     pool_label = f"process pool, {WORKERS} workers"
     dask_label = f"dask LocalCluster, {WORKERS} workers"
-    submit_cpu, ref_cpus = [], []
+    submit_cpu, ref_cpus, threads = [], [], []
     try:
         halves += [_Reference(quick, part, WORKERS) for part in range(WORKERS)]
         shares = [[serial[i] for i in _share(len(tasks), part, WORKERS)]
@@ -281,11 +345,17 @@ def sweep(quick: bool) -> dict:
                 rows[ceiling_label]["same"] = ceiling_same
                 wall, out = _timed(lambda: track_batch(tasks, pool, workers=WORKERS))
                 record(pool_label, WORKERS, wall, ref_wall, out=out)
-                cpu0, own0 = _worker_cpu(client), time.process_time()
+                cpu0, thr0 = _worker_cpu(client), client.run(_threads_cpu)
+                own0 = time.process_time()
                 wall, out = _timed(lambda: track_batch(tasks, executor, workers=WORKERS))
-                own, cpu = time.process_time() - own0, _worker_cpu(client) - cpu0
+                own = time.process_time() - own0
+                cpu, thr = _worker_cpu(client) - cpu0, _split(thr0, client.run(_threads_cpu))
                 submit_cpu.append(own)
+                threads.append((thr[0] / ref_cpu, thr[1] / ref_cpu, own / ref_cpu))
                 record(dask_label, WORKERS, wall, ref_wall, cpu, ref_cpu, out)
+            phases = [
+                x / statistics.median(ref_cpus) for x in _phase_sweep(tasks, executor, client)
+            ]
         # The pool's workers' CPU time: a life with the rounds' sweeps minus one without.
         pool_cpu = (_pool_cpu(tasks, rounds) - _pool_cpu(tasks, 0)) / rounds
         rows[pool_label]["cpu"] = [statistics.median(ref_cpus) / pool_cpu]
@@ -306,6 +376,8 @@ def sweep(quick: bool) -> dict:
              for label, row in rows.items()]  # fmt: skip
     return {"tasks": len(tasks), "iterations": its, "solvers": SWEEP_SOLVERS, "rows": table,
             "rounds": rounds, "submit_cpu": statistics.median(submit_cpu),
+            "threads": [statistics.median(t[i] for t in threads) for i in range(3)],
+            "phases": phases,
             "round_ratios": {label: row["ratios"] for label, row in rows.items()},
             "of_ceiling": statistics.median(
                 c / d for c, d in zip(rows[ceiling_label]["walls"], rows[dask_label]["walls"],
@@ -360,6 +432,14 @@ def report(part: dict) -> list[str]:
         f"round (median): {part['of_ceiling']:.2f}. The plain processes' own gap to 1 is the "
         "machine's (its cores slow each other when both are busy); the cluster's gap to them is "
         "the executor's (pickling, scheduling, the submitting process, the chunks' tail).",
+        "- Where the LocalCluster's CPU goes, as fractions of the reference's CPU time in the "
+        "same round (medians; per thread, from /proc): the workers' task threads "
+        f"{part['threads'][0]:.3f}, the workers' other threads (dask's event loops: messages, "
+        f"heartbeats, sending results) {part['threads'][1]:.3f}, the submitting process "
+        f"{part['threads'][2]:.3f}. One more sweep with the task threads' phases timed (not "
+        "a round): reading the chunks (tasks, robots, plants) "
+        f"{part['phases'][0]:.3f}, `run_chunk` (checks, Pinocchio data, layouts, the loops, "
+        f"results) {part['phases'][1]:.3f}, packing the results {part['phases'][2]:.3f}.",
         "",
     ]
     return out
