@@ -22,7 +22,8 @@ from its workers.
 
 One job a module: :mod:`~fpik_pin.batch.tasks` (:class:`TrackTask`, :func:`run_chunk`: a
 chunk run in one process), :mod:`~fpik_pin.batch.transport` (a chunk carried to a worker
-process or thread and its results back), :mod:`~fpik_pin.batch.dispatch` (:func:`track_batch`:
+process or thread and its results back), :mod:`~fpik_pin.batch.robot_cache` (the robots a
+worker thread reads once and keeps between chunks), :mod:`~fpik_pin.batch.dispatch` (:func:`track_batch`:
 the chunks cut and submitted to an executor).
 """
 
