@@ -36,7 +36,12 @@ from fpik_pin.calibration.data import (
     load_pairs,
     split_holdout,
 )
-from fpik_pin.calibration.identification import Samples, regressor, residuals_and_jacobian
+from fpik_pin.calibration.identification import (
+    STOPS,
+    Samples,
+    regressor,
+    residuals_and_jacobian,
+)
 from fpik_pin.calibration.parameters import DEFAULT_GROUPS, Parameterization, check_prior
 from fpik_pin.calibration.plausible import (
     MAX_CORRECTION,
@@ -193,13 +198,13 @@ def calibrate(
             f"too few poses: {len(data.q)} fitted samples give {len(data.q) * rows} equations "
             f"for {len(base)} base parameters; at least {need} {data.measure} samples are needed"
         )
-    iterations, converged, sample_w = 0, False, None
+    iterations, stop, sample_w = 0, "nothing", None
     tried = [set(chosen)]
     for round_ in range(MAX_ROUNDS):
         fit, sample_w = robust_fit(
             param, x, data, chosen, loss=loss, max_iter=max_iter, prior=weights, start=sample_w
         )
-        x, iterations, converged = fit.x, iterations + fit.iterations, fit.converged
+        x, iterations, stop = fit.x, iterations + fit.iterations, fit.stop
         if round_ == MAX_ROUNDS - 1:
             break  # the result is a fit on the selection it reports, never a zeroed one
         new_base, new_chosen, new_reasons = select(param, x, data, ref, rank_tol)
@@ -295,8 +300,11 @@ def calibrate(
             "identified values are sensitive to noise (use more varied poses, e.g. "
             "excitation_poses(..., method='d-optimal'))"
         )
-    if not converged:
-        notes.append("Levenberg-Marquardt stopped at max_iter before converging")
+    if not STOPS[stop][0]:
+        notes.append(
+            f"Levenberg-Marquardt did not converge: it stopped by {stop!r} ({STOPS[stop][1]}); "
+            "the identified values may not be a minimum of the fit"
+        )
     if np.any(outliers):
         down = int(np.count_nonzero(sample_w < DOWN_WEIGHT))
         by = f" ({down} down-weighted by the {loss} loss)" if loss != "linear" else ""
@@ -338,7 +346,8 @@ def calibrate(
         condition=cond,
         residual_scale=scale,
         predicted_error=predicted,
-        converged=converged,
+        converged=STOPS[stop][0],
+        stop=stop,
         iterations=iterations,
         before=before,
         after=after,

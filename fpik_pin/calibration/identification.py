@@ -41,6 +41,21 @@ GEODESIC_H = 0.1
 GEODESIC_RATIO = 0.75
 #: Convergence: a cost decrease below this fraction of the cost.
 COST_TOL = 1e-12
+#: Stationarity where the damping gives up: every column's cosine with the residuals,
+#: |J_jᵀ r| / (|J_j| |r|), at most this (MINPACK's and scipy's gtol measure).
+GRADIENT_TOL = 1e-8
+#: Why a run stopped (:attr:`Fit.stop`): each name, whether it counts as converged, and what
+#: it means.
+STOPS: dict[str, tuple[bool, str]] = {
+    "step": (True, "the step became negligible against the parameters"),
+    "cost": (True, "the cost decrease became negligible (or the cost reached 0)"),
+    "rate": (True, "what is left to gain at the current linear rate is negligible"),
+    "gradient": (True, "no damped step lowers the cost, and the gradient is zero: a minimum"),
+    "nothing": (True, "no parameter to fit"),
+    "damping": (False, "no damped step lowers the cost, but the gradient is not zero: a stall"),
+    "slow": (False, f"{STALL_STEPS} accepted steps in a row each gained too little"),
+    "iterations": (False, "max_iter steps without meeting a convergence test"),
+}
 
 
 @dataclass
@@ -133,7 +148,7 @@ class Fit:
     Attributes:
         x: The parameters at the end (all P; only ``free`` ones changed).
         cost: ½|r|² at the end. cost0: at the start.
-        iterations: Steps tried. converged: Whether a convergence test was met.
+        iterations: Steps tried. stop: Which test ended the run (a name of :data:`STOPS`).
         history: The cost after each accepted step.
     """
 
@@ -141,8 +156,21 @@ class Fit:
     cost: float
     cost0: float
     iterations: int
-    converged: bool
+    stop: str
     history: list[float] = field(default_factory=list)
+
+    @property
+    def converged(self) -> bool:
+        """Whether the test that ended the run is a convergence test (:data:`STOPS`)."""
+        return STOPS[self.stop][0]
+
+
+def gradient_cosine(J: np.ndarray, r: np.ndarray) -> float:
+    """max_j |J_jᵀ r| / (|J_j| |r|): 0 at a stationary point, whatever the scale (0 for r = 0)."""
+    norms = np.linalg.norm(J, axis=0) * np.linalg.norm(r)
+    g = np.abs(J.T @ r)
+    cos = np.divide(g, norms, out=np.zeros_like(g), where=norms > 0)
+    return float(np.max(cos, initial=0.0))
 
 
 def levenberg_marquardt(
@@ -196,7 +224,7 @@ def levenberg_marquardt(
     lam, nu = LAMBDA0, 2.0
     slow, last_decrease = 0, 0.0
     history = [cost]
-    converged = False
+    stop = "iterations" if free else "nothing"
     it = 0
     while it < max_iter and free:
         it += 1
@@ -232,36 +260,41 @@ def levenberg_marquardt(
             cost = cost_new
             history.append(cost)
             if small or decrease <= COST_TOL * cost_new or cost == 0.0:
-                converged = True
+                stop = "step" if small else "cost"
                 break
             # Linear convergence: the decreases shrink by `ratio` per step, so what is left
             # to gain is about decrease * ratio / (1 - ratio).
             ratio = decrease / last_decrease if last_decrease > 0 else 1.0
             last_decrease = decrease
             if ratio < 1.0 and decrease * ratio / (1.0 - ratio) <= REMAINING_TOL * cost:
-                converged = True
+                stop = "rate"
                 break
             slow = slow + 1 if decrease <= STALL_TOL * cost_new else 0
             if slow >= STALL_STEPS:
-                break  # creeping along a flat valley: stop, not converged
+                stop = "slow"  # creeping along a flat valley: not converged
+                break
             R, Qr, scale, J, r = linearize(x)
             scale[scale == 0] = 1.0
         else:
             if small:
-                converged = True
+                stop = "step"
                 break
             lam *= nu
             nu *= 2.0
             if lam > LAMBDA_MAX:
-                converged = True  # no direction improves the cost: a (local) minimum
+                # No damped step lowers the cost: a minimum only if the gradient vanishes.
+                stop = "gradient" if gradient_cosine(J, r) <= GRADIENT_TOL else "damping"
                 break
-    return Fit(x, cost, cost0, it, converged, history)
+    return Fit(x, cost, cost0, it, stop, history)
 
 
 __all__ = [
+    "GRADIENT_TOL",
     "LAMBDA0",
+    "STOPS",
     "Fit",
     "Samples",
+    "gradient_cosine",
     "levenberg_marquardt",
     "regressor",
     "residuals",

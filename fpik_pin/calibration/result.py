@@ -28,6 +28,7 @@ from fpik_pin.calibration.resultfile import (
     PLAIN_TYPES,
     RESIDUAL_FIELDS,
     RESIDUALS,
+    UNRECORDED,
     fit_options,
     inconsistent,
     is_json,
@@ -118,6 +119,9 @@ class CalibrationResult:
         predicted_error: The tool position's standard deviation at random poses implied by
             the parameters' covariance (RMS [m]): the accuracy to expect away from the data.
         converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
+        stop: Which test ended the last fit (:data:`~.identification.STOPS`: ``step``,
+            ``cost``, ``rate``, ``gradient`` or ``nothing`` converged; ``damping`` (a stall),
+            ``slow`` or ``iterations`` did not); ``unrecorded`` in a file saved before.
         before: Residuals of the nominal model on the fitted samples. after: of the result.
         outliers: Fitted samples whose residual exceeds the 99.9 % chi-square bound.
         loss: The fit's loss (``linear``: least squares; see :mod:`.robust`).
@@ -169,6 +173,7 @@ class CalibrationResult:
     weights: np.ndarray = field(default_factory=lambda: np.ones(0))
     max_correction: tuple[float, float] | None = (math.nan, math.nan)
     prior: tuple[float, float] | None = None
+    stop: str = UNRECORDED
 
     # ------------------------------------------------------------------ products
     @property
@@ -347,6 +352,7 @@ class CalibrationResult:
             "residual_scale": self.residual_scale,
             "predicted_error": self.predicted_error,
             "converged": self.converged,
+            "stop": self.stop,
             "iterations": self.iterations,
             "outliers": int(np.count_nonzero(self.outliers)),
             "loss": self.loss,
@@ -418,6 +424,7 @@ class CalibrationResult:
             kw = {k: d[k] for k in PLAIN}
             kw["model_change"] = model_change_field(d.get("model_change", {}))
             kw["loss"] = d.get("loss", "linear")
+            kw["stop"] = d.get("stop", UNRECORDED)
             kw["parameters"] = [
                 CalibrationParameter(
                     **{

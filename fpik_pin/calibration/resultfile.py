@@ -14,6 +14,7 @@ import numpy as np
 
 from fpik_pin import checks
 from fpik_pin.calibration.data import MEASURES, SIGMA_MIN, SIGMA_POSITION_MAX, SIGMA_ROTATION_MAX
+from fpik_pin.calibration.identification import STOPS
 from fpik_pin.calibration.parameters import GROUPS
 from fpik_pin.calibration.robust import LOSSES
 from fpik_pin.exceptions import ParameterError
@@ -42,8 +43,9 @@ PLAIN = (
 )
 #: Fields a file written before they existed may lack: the result then has model_change
 #: empty, loss ``linear`` and every weight 1 (the fit those files come from), max_correction
-#: (nan, nan) (not recorded) and the prior its parameter table shows (:func:`fit_options`).
-OPTIONAL = ("model_change", "loss", "weights", "max_correction", "prior")
+#: (nan, nan) (not recorded), the prior its parameter table shows (:func:`fit_options`) and
+#: stop ``unrecorded``.
+OPTIONAL = ("model_change", "loss", "weights", "max_correction", "prior", "stop")
 #: The fields saved as arrays.
 ARRAYS = (
     "joint_corrections",
@@ -58,11 +60,13 @@ PLAIN_TYPES: dict[str, tuple[type, ...]] = {
     "robot_info": (dict,), "groups": (list,), "measure": (str,), "rank": (int,),
     "structural_rank": (int,), "n_parameters": (int,), "converged": (bool,),
     "iterations": (int,), "warnings": (list,), "nominal_urdf": (str,), "package_dirs": (list,),
-    "model_change": (dict,), "loss": (str,), "weights": (list,),
+    "model_change": (dict,), "loss": (str,), "weights": (list,), "stop": (str,),
     "max_correction": (list, type(None)), "prior": (list, type(None)),
     **{k: (int, float, type(None)) for k in ("sigma_position", "sigma_rotation", "condition",
                                              "residual_scale", "predicted_error", "wall_time")},
 }  # fmt: skip
+#: ``stop`` of a result saved before the stop was recorded.
+UNRECORDED = "unrecorded"
 #: A calibration file larger than this is refused before it is parsed [bytes].
 MAX_FILE_BYTES = 256 << 20
 #: The Residuals fields (None when there was no hold-out).
@@ -94,6 +98,10 @@ def inconsistent(kw: dict[str, Any]) -> str:
             checks.real(key, kw[key], least=SIGMA_MIN, most=most)
         except ParameterError as exc:  # the noise stds weigh every statistic of the result
             return str(exc)
+    if kw["stop"] not in (*STOPS, UNRECORDED):
+        return f"stop must be one of {', '.join((*STOPS, UNRECORDED))}, got {kw['stop'][:40]!r}"
+    if kw["stop"] != UNRECORDED and kw["converged"] != STOPS[kw["stop"]][0]:
+        return f"converged = {kw['converged']} contradicts stop = {kw['stop']!r}"
     if kw["loss"] not in LOSSES:
         return f"loss must be one of {', '.join(LOSSES)}, got {kw['loss'][:40]!r}"
     w = kw["weights"]
@@ -216,6 +224,7 @@ __all__ = [
     "PLAIN_TYPES",
     "RESIDUALS",
     "RESIDUAL_FIELDS",
+    "UNRECORDED",
     "fit_options",
     "inconsistent",
     "is_json",

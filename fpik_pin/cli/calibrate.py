@@ -373,7 +373,7 @@ def _print_summary(args, result, summary) -> None:
         f"{result.rank} of {result.structural_rank} base parameters identified "
         f"({summary['parameters']} asked), condition {result.condition:.3g}, predicted "
         f"position error at random poses {result.predicted_error:.3g} m, "
-        f"{result.iterations} LM steps, {result.wall_time:.2f} s",
+        f"{result.iterations} LM steps ({_stop_text(result)}), {result.wall_time:.2f} s",
     )
     rotation = (
         "orientation not measured (position data)"
@@ -424,6 +424,11 @@ def _print_summary(args, result, summary) -> None:
         info(args, f"wrote {summary['output']}")
     if not getattr(args, "quiet", False) and not args.json:
         print(result.table())
+
+
+def _stop_text(result) -> str:
+    """E.g. ``converged: stopped by step`` or ``NOT converged: stopped by damping``."""
+    return f"{'converged' if result.converged else 'NOT converged'}: stopped by {result.stop}"
 
 
 def _run_study(args: argparse.Namespace) -> int:
