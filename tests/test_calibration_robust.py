@@ -47,6 +47,8 @@ STD_RATIO = 1.3
 FD_STEP, FD_TOL = 1e-6, 1e-7
 #: Test poses for the model error.
 TEST_POSES = 200
+#: The last joint's angle in every sample but one [rad], and that one's index.
+WRIST, LONE = 0.3, 7
 
 
 @pytest.fixture(scope="module")
@@ -234,3 +236,26 @@ def test_a_zero_weight_leaves_the_sample_out_of_the_fit(ur5):
     plain = levenberg_marquardt(param, x0, data(dirty), free)
     assert np.allclose(weighted.x, left_out.x, rtol=0, atol=1e-9)
     assert np.array_equal(ones.x, plain.x)
+
+
+@pytest.mark.parametrize("measure", ["pose", "position"])
+def test_an_outlier_that_alone_excites_parameters_does_not_identify_them(ur5, measure):
+    nominal, exact, q, *_ = ur5
+    q = q.copy()
+    q[:, -1] = WRIST  # the last joint never moves ...
+    q[LONE, -1] = -WRIST  # ... but in one sample, whose reading is grossly wrong
+    plant = fp.ModelPlant(exact, SIGMA, SIGMA, rng=np.random.default_rng(8))
+    X = np.array([plant.measure(qk) for qk in q])
+    X[LONE, 9:] += 0.05 * np.array([0.6, -0.8, 0.0])
+    cols = slice(None) if measure == "pose" else slice(9, None)
+    keep = np.setdiff1d(np.arange(SAMPLES), [LONE])
+    without = quiet_calibrate(nominal, q[keep], X[keep][:, cols])
+    trimmed = quiet_calibrate(nominal, q, X[:, cols], loss="trim")
+    assert trimmed.weights[LONE] == 0.0
+    # The selection of the fit without that sample, and its conditioning and stds.
+    assert [p.identified for p in trimmed.parameters] == [p.identified for p in without.parameters]
+    assert any(p.reason == "not excited" for p in trimmed.parameters)
+    assert trimmed.condition <= STD_RATIO * without.condition
+    std = np.array([p.std for p in trimmed.parameters if p.identified])
+    ref = np.array([p.std for p in without.parameters if p.identified])
+    assert np.all(std <= STD_RATIO * ref) and np.all(ref <= STD_RATIO * std)

@@ -207,7 +207,8 @@ def calibrate(
         x, iterations, stop = fit.x, iterations + fit.iterations, fit.stop
         if round_ == MAX_ROUNDS - 1:
             break  # the result is a fit on the selection it reports, never a zeroed one
-        new_base, new_chosen, new_reasons = select(param, x, data, ref, rank_tol)
+        # At the estimate, and with the weights the fit ended with (robust loss).
+        new_base, new_chosen, new_reasons = select(param, x, data, ref, rank_tol, sample_w)
         if new_chosen == chosen and new_base == base:
             reasons = new_reasons
             break

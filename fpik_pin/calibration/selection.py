@@ -4,7 +4,9 @@ The structural base parameters come from the regressor on a rich reference set o
 poses (seeded by :data:`REFERENCE_SEED`, independent of the data), reduced by pivoted QR
 (:mod:`.reduction`): what drops out is redundant for any poses. The data's own regressor,
 restricted to those, is reduced the same way: what drops out now is identifiable in principle
-but not excited by these data.
+but not excited by these data. Under a robust loss the data's rows are scaled by √w_i, as in
+the weighted fit: a sample the loss leaves out (or nearly) excites nothing, so an outlier
+cannot make a parameter look identifiable that only it determines.
 """
 
 from __future__ import annotations
@@ -21,16 +23,24 @@ REFERENCE_SEED = 15
 
 
 def jacobian_factor(
-    param: Parameterization, x: np.ndarray, data: Samples, *, measured: bool = True
+    param: Parameterization,
+    x: np.ndarray,
+    data: Samples,
+    *,
+    measured: bool = True,
+    weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """The regressor's triangular factor: the same column geometry, at most P rows.
 
     ``measured=False``: the prediction's derivative alone (reference poses, no measurement).
+    ``weights`` (N,): each sample's weight in the fit (its rows scaled by √w_i).
     """
     if measured:
         _, J = residuals_and_jacobian(param, x, data)
     else:
         J = regressor(param, x, data)
+    if weights is not None:
+        J = J * np.sqrt(np.asarray(weights, dtype=float))[:, None, None]
     J = J.reshape(-1, len(param))
     return np.linalg.qr(J, mode="r") if J.shape[0] > J.shape[1] else J
 
@@ -51,9 +61,17 @@ def reference_samples(robot: Robot, data: Samples, count: int) -> Samples:
 
 
 def select(
-    param: Parameterization, x: np.ndarray, data: Samples, ref: Samples, tol: float
+    param: Parameterization,
+    x: np.ndarray,
+    data: Samples,
+    ref: Samples,
+    tol: float,
+    weights: np.ndarray | None = None,
 ) -> tuple[list[int], list[int], dict[int, tuple[str, list[int]]]]:
-    """(structural base set, the data's selection, reason and partners of every other)."""
+    """(structural base set, the data's selection, reason and partners of every other).
+
+    ``weights``: the robust fit's sample weights (None: every sample at full weight).
+    """
     groups = param.priority()
     J_ref = jacobian_factor(param, x, ref, measured=False)
     structural = select_columns(J_ref, groups, tol)
@@ -65,7 +83,7 @@ def select(
             reasons[j] = ("no effect", [])
         else:
             reasons[j] = ("redundant", [k for k, _ in redundancy(J_ref, structural.selected, j)])
-    J = jacobian_factor(param, x, data)
+    J = jacobian_factor(param, x, data, weights=weights)
     base = structural.selected
     keep = set(base)
     sub = [[j for j in g if j in keep] for g in groups]
