@@ -150,10 +150,45 @@ def test_the_holdout_validates_a_robust_fit_on_unseen_samples(ur5):
     )
     assert result.weights.shape == result.train_index.shape
     held_bad = np.isin(result.holdout_index, bad)
+    assert held_bad.any()  # the case: outliers among the held-out samples
     ha = result.holdout_after.position[~held_bad]
     assert np.sqrt(np.mean(ha**2)) <= 3 * SIGMA < result.holdout_before.summary()["position_rms"]
     trained_bad = np.isin(result.train_index, bad)
     assert np.all(result.weights[trained_bad] == 0) and np.all(result.weights[~trained_bad] == 1)
+    # The check rejects exactly the held-out outliers, as the fit rejected the fitted ones.
+    check = result.holdout
+    assert np.array_equal(check.rejected, result.holdout_index[held_bad])
+    assert check.position_rms == pytest.approx(np.sqrt(np.mean(ha**2)), rel=1e-12)
+    assert result.holdout_after.summary()["position_rms"] > 3 * SIGMA  # the raw figure, kept
+    kept = result.summary()["holdout_kept"]
+    assert kept["rejected"] == kept["outliers"] == sorted(int(i) for i in check.rejected)
+    assert kept["samples"] == len(result.holdout_index) - int(held_bad.sum())
+
+
+def test_the_linear_holdout_rejects_nothing_and_flags_the_outliers(ur5):
+    nominal, _, q, _, dirty, bad, *_ = ur5
+    result = quiet_calibrate(nominal, q, dirty, holdout=0.25, rng=np.random.default_rng(7))
+    check = result.holdout
+    assert not check.rejected.size and check.kept.all()
+    assert check.position_rms == result.holdout_after.summary()["position_rms"]
+    assert set(check.index[check.outliers]) <= set(bad) and check.outliers.any()
+
+
+def test_cli_holdout_judges_a_robust_fit_without_the_held_out_outliers(ur5, tmp_path, capsys):
+    nominal, _, q, _, dirty, bad, *_ = ur5
+    pairs = tmp_path / "pairs.npz"
+    np.savez(pairs, q=q, measured=dirty)
+    result = quiet_calibrate(nominal, q, dirty, loss="trim", holdout=0.25)  # the CLI's split
+    assert np.isin(result.holdout_index, bad).any()
+    argv = ["calibrate", "--robot", "ur5", "--data", pairs, "--holdout", "0.25", "--loss", "trim"]
+    code, out, _ = run_cli([*argv, "--json"], capsys)
+    summary = json.loads(out)
+    assert code == 0, summary["failures"]
+    assert summary["holdout_after"]["position_rms"] > summary["tolerance"]  # raw: the outliers
+    assert summary["holdout_kept"]["position_rms"] <= summary["tolerance"]
+    assert summary["holdout_kept"]["rejected"] == [int(i) for i in result.holdout.rejected]
+    _, out, err = run_cli(argv, capsys)
+    assert "the trim loss rejects (samples" in out + err
 
 
 def test_loss_and_weights_survive_save_and_load_and_old_files_load_as_plain(ur5, tmp_path):

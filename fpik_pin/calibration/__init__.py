@@ -14,6 +14,8 @@ One file per job:
   files, and whether they follow the arm;
 * :mod:`.calibrate`: the procedure, checks and the result's statistics;
 * :mod:`.excitation`: random, D-optimal and I-optimal excitation poses;
+* :mod:`.plausible`: whether the data are of this robot (the model-change bound);
+* :mod:`.validation`: the hold-out check, judged as the fit's loss judges;
 * :mod:`.result`: :class:`CalibrationResult` (table, residuals, ``robot()``, ``urdf()``, files);
 * :mod:`.resultfile`: the result's JSON form and the checks of a loaded one;
 * :mod:`.urdf`: corrections written into joint origins (a tool correction that no fixed joint
@@ -32,6 +34,7 @@ from fpik_pin.calibration.parameters import DEFAULT_GROUPS, GROUPS
 from fpik_pin.calibration.result import CalibrationParameter, CalibrationResult, Residuals
 from fpik_pin.calibration.robust import LOSSES
 from fpik_pin.calibration.urdf import corrected_urdf
+from fpik_pin.calibration.validation import HoldOut
 
 __all__ = [
     "COND_WARN",
@@ -42,6 +45,7 @@ __all__ = [
     "CalibrationParameter",
     "CalibrationResult",
     "CalibrationWarning",
+    "HoldOut",
     "Residuals",
     "calibrate",
     "calibrate_results",

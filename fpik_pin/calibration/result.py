@@ -39,6 +39,7 @@ from fpik_pin.calibration.resultfile import (
 )
 from fpik_pin.calibration.robust import DOWN_WEIGHT
 from fpik_pin.calibration.urdf import calibrated_frame, corrected_urdf
+from fpik_pin.calibration.validation import HoldOut, holdout_check
 from fpik_pin.exceptions import ConfigurationError, ResultFileError
 from fpik_pin.pose import orientation_error, pose12
 from fpik_pin.robot import Robot
@@ -129,7 +130,8 @@ class CalibrationResult:
             out); the stds are those of the fit with these weights.
         max_correction: The bound the fit was checked against ((shift, turn); None: none;
             (nan, nan): not recorded). prior: The prior it ran with ((shift, turn) or None).
-        holdout_before / holdout_after: Residuals on the held-out samples (None without).
+        holdout_before / holdout_after: Residuals on the held-out samples (None without);
+            :attr:`holdout` judges them as the fit's loss does.
         train_index / holdout_index: Which input samples were fitted / held out.
         warnings: Poor conditioning, parameters the data cannot identify, outliers, ...
         wall_time: Seconds spent.
@@ -247,6 +249,14 @@ class CalibrationResult:
         )
         robot.name = f"{self.robot_info.get('name', robot.name)}_calibrated"
         return robot
+
+    @property
+    def holdout(self) -> HoldOut | None:
+        """The hold-out check (:mod:`.validation`; None without a hold-out).
+
+        Which held-out samples the fit's loss rejects, and the figures over the others.
+        """
+        return holdout_check(self)
 
     @property
     def change(self) -> ModelChange | None:
@@ -369,6 +379,7 @@ class CalibrationResult:
         if self.holdout_after is not None and self.holdout_before is not None:
             out["holdout_before"] = self.holdout_before.summary()
             out["holdout_after"] = self.holdout_after.summary()
+            out["holdout_kept"] = self.holdout.summary()
         return out
 
     # ------------------------------------------------------------------ files

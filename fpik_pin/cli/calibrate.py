@@ -58,9 +58,9 @@ compared with that arm at {TWIN_TEST_POSES} random q.
 
 exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
 determine the tool position at random poses only to worse than --tolerance (1 std), or the
-fit's residual (samples flagged as outliers left out), the hold-out (or, simulated, the
-twin) position RMS exceeds --tolerance
-(outputs are written); 2 bad input, including data that need corrections beyond
+fit's residual (samples flagged as outliers left out), the hold-out (under a robust --loss
+without the held-out samples it rejects) or, simulated, the twin position RMS exceeds
+--tolerance (outputs are written); 2 bad input, including data that need corrections beyond
 --max-correction (data of another arm, frame, units or joint order).
 
 --study writes the calibration experiment (report and figures) into --out: a fixed experiment
@@ -325,10 +325,19 @@ def run(args: argparse.Namespace) -> int:
             f"the fit leaves position residuals of {fit_rms:.3g} m RMS (outliers left out) > "
             f"tolerance {tolerance:.3g} m (the model does not explain the data)"
         )
-    if result.holdout_after is not None:
-        rms = result.holdout_after.summary()["position_rms"]
-        if rms > tolerance:
-            failures.append(f"hold-out position RMS {rms:.3g} m > tolerance {tolerance:.3g} m")
+    held = result.holdout
+    if held is not None:
+        # Over the held-out samples the fit's loss keeps (all with the linear loss).
+        rms, rejected = held.position_rms, len(held.rejected)
+        without = f" (without the {rejected} the {result.loss} loss rejects)" if rejected else ""
+        if not held.kept.any():
+            failures.append(
+                f"the {result.loss} loss rejects every held-out sample: the hold-out checks nothing"
+            )
+        elif rms > tolerance:
+            failures.append(
+                f"hold-out position RMS {rms:.3g} m{without} > tolerance {tolerance:.3g} m"
+            )
     if args.excite is not None:
         rng = np.random.default_rng(TWIN_TEST_SEED)
         qt = np.array([nominal.random_configuration(rng) for _ in range(TWIN_TEST_POSES)])
@@ -388,12 +397,26 @@ def _print_summary(args, result, summary) -> None:
     if result.change is not None:
         info(args, f"  the calibration changes the model's predictions by {result.change.text()}")
     if "holdout_after" in summary:
-        hb, ha = summary["holdout_before"], summary["holdout_after"]
+        hb, ha, kept = summary["holdout_before"], summary["holdout_after"], summary["holdout_kept"]
         info(
             args,
             f"  hold-out ({summary['holdout_samples']} samples) position RMS "
             f"{hb['position_rms']:.3g} m -> {ha['position_rms']:.3g} m",
         )
+        if kept["rejected"]:
+            info(
+                args,
+                f"    without the {len(kept['rejected'])} the {result.loss} loss rejects "
+                f"(samples {', '.join(map(str, kept['rejected']))}): "
+                f"{kept['position_rms']:.3g} m over {kept['samples']}",
+            )
+        elif kept["outliers"]:
+            info(
+                args,
+                f"    {len(kept['outliers'])} held-out sample(s) beyond the outlier bound "
+                f"(samples {', '.join(map(str, kept['outliers']))}); a robust --loss leaves "
+                "them out of the hold-out check",
+            )
     if "against_exact" in summary:
         t = summary["against_exact"]
         info(
