@@ -2,8 +2,10 @@
 
 Through fp.calibrate, fp.calibrate_results, CalibrationResult.save / load and ``fpik
 calibrate``: data in other units or frames are refused (one line naming max_correction), what
-the data do not measure does not count, a uniformly scaled arm passes the default (documented)
-and a tight bound, and data in another joint order are named in a warning (CLI: exit 1).
+the data do not measure does not count, an arm of the same structure and another size (a
+scaled arm, the UR3, UR5 and UR10 against each other) is refused by its size while the paper's
+exact arm and perturbed twins pass, and data in another joint order are named in a warning
+(CLI: exit 1).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ FRAME_TURN = 1.5
 ARM_SCALE = 0.7
 #: A bound for a real arm whose errors are known to be small (docs/calibration.md).
 TIGHT = (0.05, 0.05)
+#: A size bound loose enough for ARM_SCALE.
+LOOSE_SIZE = (0.5, 1.0, 0.5)
 
 
 def _arm(scale: float = 1.0) -> fp.Robot:
@@ -85,7 +89,15 @@ def test_a_perturbed_twin_is_accepted_and_its_change_recorded(arm, data, tmp_pat
     (tmp_path / "old.json").write_text(json.dumps(d))
     old = CalibrationResult.load(tmp_path / "old.json")
     assert old.change is None and all(math.isnan(v) for v in old.max_correction)
-    for bad in ([0.5], [0.5, -1.0], "0.5,1"):
+    # Saved before the size was recorded: two bounds and a model change without a size.
+    d["max_correction"] = [0.5, 1.0]
+    d["model_change"] = {k: v for k, v in result.model_change.items() if k != "size"}
+    (tmp_path / "old.json").write_text(json.dumps(d))
+    old = CalibrationResult.load(tmp_path / "old.json")
+    assert old.max_correction[:2] == (0.5, 1.0) and math.isnan(old.max_correction[2])
+    assert math.isnan(old.change.size) and old.change.within(MAX_CORRECTION)
+    assert 1 / (1 + MAX_CORRECTION[2]) < change.size < 1 + MAX_CORRECTION[2]
+    for bad in ([0.5], [0.5, -1.0], "0.5,1", [0.5, 1.0, 0.2, 1.0]):
         (tmp_path / "bad.json").write_text(json.dumps({**d, "max_correction": bad}))
         with pytest.raises(fp.ResultFileError, match="max_correction"):
             CalibrationResult.load(tmp_path / "bad.json")
@@ -119,18 +131,55 @@ def test_only_what_is_measured_counts(arm, data):
     assert math.isnan(positions.change.orientation_rms)
 
 
-def test_a_scaled_arm_passes_the_default_and_not_a_tight_bound(arm):
+def test_a_scaled_arm_is_refused_by_its_size_unless_the_size_bound_is_loosened(arm):
     q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(7))
     X = np.array([_arm(ARM_SCALE).pose12(qk) for qk in q])
-    loose = quiet_calibrate(arm, q, X)  # the paper's own model error is larger: see the docs
-    assert loose.change.shift > TIGHT[0] and loose.change.orientation_rms < TIGHT[1]
-    _refused(arm, q, X, max_correction=TIGHT)
+    text = _refused(arm, q, X)
+    assert f"{ARM_SCALE:.3g} x its size" in text and "another arm of its family" in text
+    # Within shift and turn: only the size tells (a perfect fit, no turn).
+    loose = quiet_calibrate(arm, q, X, max_correction=LOOSE_SIZE)
+    assert loose.change.shift < MAX_CORRECTION[0] and loose.change.orientation_rms < TIGHT[1]
+    assert loose.change.size == pytest.approx(ARM_SCALE, rel=1e-9)
+    assert loose.max_correction == LOOSE_SIZE
+    _refused(arm, q, X, max_correction=TIGHT)  # a pair keeps the default size bound
 
 
 @pytest.mark.parametrize(
-    "value", [0.5, "0.5,1", (0.0, 1.0), (0.5, math.nan), (True, 1.0), (0.5, 1.0, 2.0)], ids=repr
+    ("data", "model", "measure"),
+    [("ur10", "ur5", "pose"), ("ur5", "ur10", "position"), ("ur3", "ur5", "pose")],
 )
-def test_a_bound_that_is_not_two_positive_numbers_is_refused(arm, data, value):
+def test_data_of_another_size_of_the_same_arm_are_refused(data, model, measure):
+    nominal, other = fp.load_robot(model), fp.load_robot(data)
+    q = excitation_poses(nominal, SAMPLES, rng=np.random.default_rng(10))
+    X = np.array([other.pose12(qk) for qk in q])
+    X = X if measure == "pose" else X[:, 9:]
+    assert "x its size" in _refused(nominal, q, X)
+    fitted = quiet_calibrate(nominal, q, X, max_correction=None)  # a perfect fit otherwise
+    assert fitted.after.position.max() <= 1e-9
+    assert fitted.change.within(MAX_CORRECTION[:2])
+
+
+@pytest.mark.parametrize("measure", ["pose", "position"])
+def test_the_paper_arms_model_error_and_perturbed_twins_pass_the_size_bound(measure):
+    cols = slice(None) if measure == "pose" else slice(9, None)
+    nominal, exact = fp.paper_arm("nominal"), fp.paper_arm("exact")
+    cases = [(nominal, exact), (exact, nominal)]
+    for name, seed in (("ur5", 1), ("so100", 2), ("panda", 3)):
+        robot = fp.load_robot(name)
+        cases.append((robot, perturbed_twin(robot, np.random.default_rng(seed))[0]))
+    for robot, truth in cases:
+        q = excitation_poses(robot, 2 * SAMPLES, rng=np.random.default_rng(11))
+        X = np.array([truth.pose12(qk) for qk in q])[:, cols]
+        change = quiet_calibrate(robot, q, X).change
+        assert change.size_change < MAX_CORRECTION[2], (robot.name, change)
+
+
+@pytest.mark.parametrize(
+    "value",
+    [0.5, "0.5,1", (0.0, 1.0), (0.5, math.nan), (True, 1.0), (0.5, 1.0, 0.0), (1.0,) * 4],
+    ids=repr,
+)
+def test_a_bound_that_is_not_two_or_three_positive_numbers_is_refused(arm, data, value):
     with pytest.raises(fp.ParameterError, match="max_correction") as e:
         fp.calibrate(arm, *data, max_correction=value)
     assert "\n" not in str(e.value)
@@ -164,12 +213,16 @@ def test_cli_refuses_a_scaled_arm_with_a_tight_bound(arm, tmp_path, capsys):
     nominal.write_text(arm.urdf_xml)
     argv = ["calibrate", "--urdf", nominal, "--frame", "tool", "--exact", exact, "--excite"]
     argv += [SAMPLES, "--json"]
-    code, out, _ = run_cli(argv, capsys)
-    assert code == 0 and json.loads(out)["model_change"]["position_rms"] > 0
-    code, out, err = run_cli([*argv, "--max-correction", "0.05,0.05"], capsys)
-    assert code == 2 and not out and len(err.strip().splitlines()) == 1 and "max_correction" in err
+    for bound in ([], ["--max-correction", "0.05,0.05"]):
+        code, out, err = run_cli([*argv, *bound], capsys)
+        assert code == 2 and not out and len(err.strip().splitlines()) == 1, err
+        assert "max_correction" in err and "x its size" in err
+    code, out, _ = run_cli([*argv, "--max-correction", "0.5,1,0.5"], capsys)
+    summary = json.loads(out)
+    assert code == 0 and summary["model_change"]["size"] == pytest.approx(ARM_SCALE, rel=1e-6)
+    assert summary["max_correction"] == [0.5, 1.0, 0.5]
     code, out, err = run_cli([*argv, "--max-correction", "0.05"], capsys)
-    assert code == 2 and "must be SHIFT,TURN" in err and "none" in err
+    assert code == 2 and "must be SHIFT,TURN[,SIZE]" in err and "none" in err
     swapped = tmp_path / "swapped.npz"
     q = excitation_poses(arm, SAMPLES, rng=np.random.default_rng(9))
     np.savez(swapped, q=q[:, [0, 2, 1, 3]], measured=np.array([arm.pose12(x) for x in q]))

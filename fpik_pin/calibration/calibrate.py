@@ -112,7 +112,7 @@ def calibrate(
     rng: np.random.Generator | None = None,
     rank_tol: float = RANK_TOL,
     max_iter: int = 100,
-    max_correction: tuple[float, float] | None = MAX_CORRECTION,
+    max_correction: tuple[float, ...] | None = MAX_CORRECTION,
     prior: tuple[float, float] | None = None,
     loss: str = "linear",
 ) -> CalibrationResult:
@@ -135,12 +135,15 @@ def calibrate(
         rng: Chooses the held-out samples (default: seed 0).
         rank_tol: Relative tolerance of the base-parameter selection, in [1e-12, 1].
         max_iter: Levenberg-Marquardt steps per round.
-        max_correction: (shift, turn) or None (no bound): the corrected model's predictions
-            at random poses may differ from the nominal's by at most shift x the arm's reach
-            (RMS position) and, with poses, turn [rad] (RMS orientation); the base
-            registration is left out. More means data of another arm, frame, units or joint
-            order; the default (:data:`~fpik_pin.calibration.plausible.MAX_CORRECTION`)
-            leaves a factor 2 to model errors as large as the paper's nominal arm's.
+        max_correction: (shift, turn, size), (shift, turn) (the default size) or None (no
+            bound): the corrected model's predictions at random poses may differ from the
+            nominal's by at most shift x the arm's reach (RMS position) and, with poses, turn
+            [rad] (RMS orientation), and the arm's size (the spread of its tool positions) may
+            grow or shrink by a factor 1 + size at most; the base registration is left out.
+            More means data of another arm, frame, units or joint order; the default
+            (:data:`~fpik_pin.calibration.plausible.MAX_CORRECTION`, (0.5, 1.0, 0.2)) leaves
+            a factor 2 to model errors as large as the paper's nominal arm's
+            (:mod:`~fpik_pin.calibration.plausible`).
         prior: None (default), or (shift, turn): a Gaussian prior centred on the nominal
             model, every correction parameter in m with std ``shift`` [m], every one in rad
             with std ``turn`` [rad] (the base registration free): the fit is the most probable

@@ -128,8 +128,8 @@ class CalibrationResult:
         loss: The fit's loss (``linear``: least squares; see :mod:`.robust`).
         weights: Each fitted sample's weight in the end (1 for all with ``linear``; 0: left
             out); the stds are those of the fit with these weights.
-        max_correction: The bound the fit was checked against ((shift, turn); None: none;
-            (nan, nan): not recorded). prior: The prior it ran with ((shift, turn) or None).
+        max_correction: The bound the fit was checked against ((shift, turn, size); None:
+            none; NaN: not recorded, e.g. the size in a file saved before it was). prior: The prior it ran with ((shift, turn) or None).
         holdout_before / holdout_after: Residuals on the held-out samples (None without);
             :attr:`holdout` judges them as the fit's loss does.
         train_index / holdout_index: Which input samples were fitted / held out.
@@ -173,7 +173,7 @@ class CalibrationResult:
     model_change: dict[str, float] = field(default_factory=dict)
     loss: str = "linear"
     weights: np.ndarray = field(default_factory=lambda: np.ones(0))
-    max_correction: tuple[float, float] | None = (math.nan, math.nan)
+    max_correction: tuple[float, ...] | None = (math.nan, math.nan, math.nan)
     prior: tuple[float, float] | None = None
     stop: str = UNRECORDED
 
@@ -264,7 +264,9 @@ class CalibrationResult:
         if not self.model_change:
             return None
         c = self.model_change
-        return ModelChange(c["position_rms"], number(c.get("orientation_rms")), c["reach"])
+        return ModelChange(
+            c["position_rms"], number(c.get("orientation_rms")), c["reach"], number(c.get("size"))
+        )
 
     @property
     def base_placement(self) -> np.ndarray:

@@ -156,7 +156,7 @@ def to_json(obj: Any) -> Any:
 
 
 def model_change_field(value: Any) -> dict[str, float]:
-    """A loaded ``model_change``: {} (not recorded) or its three numbers."""
+    """A loaded ``model_change``: {} (not recorded) or its numbers (size NaN: not recorded)."""
     if value == {}:
         return {}
 
@@ -166,32 +166,39 @@ def model_change_field(value: Any) -> dict[str, float]:
     if not (
         isinstance(value, dict)
         and all(size(value.get(k)) for k in ("position_rms", "reach"))
-        and (value.get("orientation_rms") is None or size(value["orientation_rms"]))
+        and all(value.get(k) is None or size(value[k]) for k in ("orientation_rms", "size"))
     ):
         raise TypeError(
             "model_change must hold position_rms and reach [m], numbers >= 0, and "
-            f"orientation_rms [rad], a number >= 0 or null; got {str(value)[:60]}"
+            f"orientation_rms [rad] and size, numbers >= 0 or null; got {str(value)[:60]}"
         )
     return {
         "position_rms": float(value["position_rms"]),
         "orientation_rms": number(value.get("orientation_rms")),
         "reach": float(value["reach"]),
+        "size": number(value.get("size")),
     }
 
 
-def _pair(key: str, value: Any) -> tuple[float, float] | None:
-    """A saved (a, b) of numbers > 0, or None; [null, null] is (nan, nan): not recorded."""
+def _pair(key: str, value: Any) -> tuple[float, ...] | None:
+    """A saved (a, b) of numbers > 0, or None; [null, null] is (nan, nan): not recorded.
+
+    ``max_correction`` has a third number, its size bound (a file saved before it has two:
+    the size bound is NaN, not recorded).
+    """
     if value is None:
         return None
-    if value == [None, None] and key == "max_correction":
-        return (math.nan, math.nan)
+    corr = key == "max_correction"
+    if corr and isinstance(value, list) and value[:2] == [None, None] and len(value) in (2, 3):
+        return (math.nan, math.nan, math.nan)
     if not (
         isinstance(value, list)
-        and len(value) == 2
+        and len(value) in ((2, 3) if corr else (2,))
         and all(is_json(v, (int, float)) and math.isfinite(v) and v > 0 for v in value)
     ):
-        raise TypeError(f"{key} must be null or two numbers > 0, got {str(value)[:60]}")
-    return (float(value[0]), float(value[1]))
+        count = "two or three" if corr else "two"
+        raise TypeError(f"{key} must be null or {count} numbers > 0, got {str(value)[:60]}")
+    return (*map(float, value), math.nan) if corr and len(value) == 2 else tuple(map(float, value))
 
 
 def fit_options(d: dict[str, Any], parameters: list[Any]) -> dict[str, Any]:
@@ -199,7 +206,7 @@ def fit_options(d: dict[str, Any], parameters: list[Any]) -> dict[str, Any]:
 
     A file without ``prior`` gets the one its parameter table shows (each row's prior std, by
     unit; None when no row has one, NaN for a unit no row has); a file without
-    ``max_correction`` gets (nan, nan): not recorded.
+    ``max_correction`` gets (nan, nan, nan): not recorded.
     """
     out = {"max_correction": _pair("max_correction", d.get("max_correction", [None, None]))}
     if "prior" in d:

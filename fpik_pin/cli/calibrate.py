@@ -158,12 +158,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--max-correction",
-        type=_pair("SHIFT,TURN (a fraction of the reach and an angle [rad])"),
+        type=_pair(
+            "SHIFT,TURN[,SIZE] (a fraction of the reach, an angle [rad], a fraction of the "
+            "arm's size)",
+            counts=(2, 3),
+        ),
         default=MAX_CORRECTION,
-        metavar="SHIFT,TURN|none",
+        metavar="SHIFT,TURN[,SIZE]|none",
         help="refuse a calibration that changes the model's predictions at random poses by "
-        "more than SHIFT x the arm's reach or TURN rad (RMS): data of another arm, frame, "
-        f"units or joint order (default {_DEFAULT_BOUND}; none: no bound)",
+        "more than SHIFT x the arm's reach or TURN rad (RMS), or makes the arm more than "
+        "1 + SIZE times larger or smaller: data of another arm, frame, units or joint order "
+        f"(default {_DEFAULT_BOUND}; without SIZE its default; none: no bound)",
     )
     g.add_argument(
         "--prior",
@@ -211,15 +216,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run, study_unused=unused)
 
 
-def _pair(meaning: str):
-    """An argparse type: ``A,B``, two numbers > 0, or ``none`` (None)."""
+def _pair(meaning: str, counts: tuple[int, ...] = (2,)):
+    """An argparse type: ``A,B`` (or as many numbers as ``counts`` allows), > 0, or ``none``."""
 
-    def parse(text: str) -> tuple[float, float] | None:
+    def parse(text: str) -> tuple[float, ...] | None:
         if text.strip().lower() == "none":
             return None
         parts = text.split(",")
-        bad = argparse.ArgumentTypeError(f"{text[:40]!r} must be {meaning}, both > 0, or none")
-        if len(parts) != 2:
+        every = "both" if counts == (2,) else "each"
+        bad = argparse.ArgumentTypeError(f"{text[:40]!r} must be {meaning}, {every} > 0, or none")
+        if len(parts) not in counts:
             raise bad
         try:
             return tuple(number_in(above=0.0)(part) for part in parts)
