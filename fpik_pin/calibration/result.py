@@ -22,19 +22,17 @@ from fpik_pin.calibration.plausible import ModelChange
 from fpik_pin.calibration.resultfile import (
     ARRAYS,
     FORMAT,
-    MAX_FILE_BYTES,
     OPTIONAL,
     PLAIN,
-    PLAIN_TYPES,
     RESIDUAL_FIELDS,
     RESIDUALS,
     UNRECORDED,
     fit_options,
     inconsistent,
-    is_json,
     model_change_field,
     number,
     numbers,
+    read_json,
     to_json,
 )
 from fpik_pin.calibration.robust import DOWN_WEIGHT
@@ -412,27 +410,7 @@ class CalibrationResult:
             ResultFileError: Missing, unreadable or not a calibration result.
         """
         path = checks.path("calibration file", path, ResultFileError)
-        if path.is_dir():
-            raise ResultFileError(f"calibration file {str(path)!r} is a directory, not a file")
-        if not path.is_file():
-            raise ResultFileError(f"calibration file {str(path)!r} does not exist")
-        try:
-            with path.open("rb") as fh:
-                data = fh.read(MAX_FILE_BYTES + 1)
-            if len(data) > MAX_FILE_BYTES:
-                raise ValueError(f"larger than {MAX_FILE_BYTES} bytes")
-            d = json.loads(data.decode("utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-            why = " ".join(str(exc).split())[:100] or type(exc).__name__
-            raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {why}") from exc
-        if not isinstance(d, dict) or d.get("format") != FORMAT:
-            raise ResultFileError(f"{str(path)!r} is not a fpik_pin calibration ({FORMAT})")
-        wrong = [k for k, kinds in PLAIN_TYPES.items() if k in d and not is_json(d[k], kinds)]
-        if wrong:
-            raise ResultFileError(
-                f"calibration file {str(path)!r} has {wrong[0]} = {str(d[wrong[0]])[:40]!r}, "
-                f"not {' or '.join(t.__name__ for t in PLAIN_TYPES[wrong[0]])}"
-            )
+        d = read_json(path)
         try:
             kw = {k: d[k] for k in PLAIN}
             kw["model_change"] = model_change_field(d.get("model_change", {}))

@@ -7,7 +7,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,7 +19,7 @@ from fpik_pin.calibration.data import MEASURES, SIGMA_MIN, SIGMA_POSITION_MAX, S
 from fpik_pin.calibration.identification import STOPS
 from fpik_pin.calibration.parameters import GROUPS
 from fpik_pin.calibration.robust import LOSSES
-from fpik_pin.exceptions import ParameterError
+from fpik_pin.exceptions import ParameterError, ResultFileError
 
 #: Format tag of saved results.
 FORMAT = "fpik_pin.calibration/1"
@@ -71,6 +73,37 @@ UNRECORDED = "unrecorded"
 MAX_FILE_BYTES = 256 << 20
 #: The Residuals fields (None when there was no hold-out).
 RESIDUALS = ("before", "after", "holdout_before", "holdout_after")
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """The JSON of a saved result, its format tag and the plain fields' types checked.
+
+    Raises:
+        ResultFileError: Missing, a directory, too large, unreadable, not a calibration, or a
+            plain field of the wrong JSON type.
+    """
+    if path.is_dir():
+        raise ResultFileError(f"calibration file {str(path)!r} is a directory, not a file")
+    if not path.is_file():
+        raise ResultFileError(f"calibration file {str(path)!r} does not exist")
+    try:
+        with path.open("rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ValueError(f"larger than {MAX_FILE_BYTES} bytes")
+        d = json.loads(data.decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        why = " ".join(str(exc).split())[:100] or type(exc).__name__
+        raise ResultFileError(f"calibration file {str(path)!r} is unreadable: {why}") from exc
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ResultFileError(f"{str(path)!r} is not a fpik_pin calibration ({FORMAT})")
+    wrong = [k for k, kinds in PLAIN_TYPES.items() if k in d and not is_json(d[k], kinds)]
+    if wrong:
+        raise ResultFileError(
+            f"calibration file {str(path)!r} has {wrong[0]} = {str(d[wrong[0]])[:40]!r}, "
+            f"not {' or '.join(t.__name__ for t in PLAIN_TYPES[wrong[0]])}"
+        )
+    return d
 
 
 def inconsistent(kw: dict[str, Any]) -> str:
@@ -238,5 +271,6 @@ __all__ = [
     "model_change_field",
     "number",
     "numbers",
+    "read_json",
     "to_json",
 ]
