@@ -26,8 +26,10 @@ An arm of the same structure and another size is the case those two cannot see: 
 ur10 change its predictions by 17 % of the reach and 0 rad, less than the paper's own model
 error, and the fit is perfect. Its size can: the UR3, UR5 and UR10 differ by factors of 1.44
 to 2.35. The bound ``size`` is the largest link-length error of the model errors this toolkit
-is built for, the paper's exact arm (links 10-20 % longer): an arm whose every link is at most
-20 % longer or shorter is at most 1.2 times larger or smaller (0.2). Measured (N = 50): the
+is built for, the paper's exact arm (links 10-20 % longer), as a size: every link 20 % longer
+makes an arm exactly 1.2 times larger (0.2). Links changed by different factors within that
+change the size less wherever measured (it is not a theorem: two links whose motions cancel
+could do more). Measured (N = 50): the
 paper's arm's size changes by 8.5-10.1 %, twins' with the default magnitudes (±10 % lengths)
 by at most 5.2 % (13 arms, seeds 1-3, poses and positions), ur5's and ur10's against each
 other by a factor 1.44 (both ways).

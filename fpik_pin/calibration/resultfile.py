@@ -45,7 +45,7 @@ PLAIN = (
 )
 #: Fields a file written before they existed may lack: the result then has model_change
 #: empty, loss ``linear`` and every weight 1 (the fit those files come from), max_correction
-#: (nan, nan) (not recorded), the prior its parameter table shows (:func:`fit_options`) and
+#: (nan, nan, nan) (not recorded; two numbers: the size bound nan), the prior its parameter table shows (:func:`fit_options`) and
 #: stop ``unrecorded``.
 OPTIONAL = ("model_change", "loss", "weights", "max_correction", "prior", "stop")
 #: The fields saved as arrays.
