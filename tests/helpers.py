@@ -258,3 +258,20 @@ def quiet_calibrate(*args, **kwargs) -> fp.CalibrationResult:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CalibrationWarning)
         return fp.calibrate(*args, **kwargs)
+
+
+def noisy_twin_samples(
+    name: str, samples: int, sigma: float
+) -> tuple[fp.Robot, fp.Robot, np.ndarray, np.ndarray]:
+    """A catalog arm, its perturbed twin and the twin's noisy readings at excitation poses.
+
+    Seeds: the twin 0, the poses 1, the noise 2. Returns (nominal, exact, q, measured pose12).
+    """
+    from fpik_pin.calibration import excitation_poses
+    from fpik_pin.perturb import perturbed_twin
+
+    nominal = fp.load_robot(name)
+    exact, _ = perturbed_twin(nominal, np.random.default_rng(0))
+    q = excitation_poses(nominal, samples, rng=np.random.default_rng(1))
+    plant = fp.ModelPlant(exact, sigma, sigma, rng=np.random.default_rng(2))
+    return nominal, exact, q, np.array([plant.measure(qk) for qk in q])

@@ -16,12 +16,10 @@ import fpik_pin as fp
 from fpik_pin.calibration import (
     CalibrationResult,
     CalibrationWarning,
-    excitation_poses,
     identification,
 )
 from fpik_pin.calibration.identification import STOPS, gradient_cosine
-from fpik_pin.perturb import perturbed_twin
-from tests.helpers import quiet_calibrate, run_cli
+from tests.helpers import noisy_twin_samples, quiet_calibrate, run_cli
 
 #: Samples per fit (ur5's 30 base parameters need >= 5 poses).
 SAMPLES = 20
@@ -31,11 +29,8 @@ SIGMA = 1e-4
 
 @pytest.fixture(scope="module")
 def ur5():
-    nominal = fp.load_robot("ur5")
-    exact, _ = perturbed_twin(nominal, np.random.default_rng(0))
-    q = excitation_poses(nominal, SAMPLES, rng=np.random.default_rng(1))
-    plant = fp.ModelPlant(exact, SIGMA, SIGMA, rng=np.random.default_rng(2))
-    return nominal, q, np.array([plant.measure(qk) for qk in q])
+    nominal, _, q, measured = noisy_twin_samples("ur5", SAMPLES, SIGMA)
+    return nominal, q, measured
 
 
 @pytest.fixture

@@ -16,8 +16,7 @@ import pytest
 
 import fpik_pin as fp
 from fpik_pin.calibration import CalibrationResult, excitation_poses
-from fpik_pin.perturb import perturbed_twin
-from tests.helpers import quiet_calibrate, run_cli
+from tests.helpers import noisy_twin_samples, quiet_calibrate, run_cli
 
 #: Samples and noise std [m] of so100's position-only calibration (docs/calibration.md).
 SO100_SAMPLES, SIGMA = 20, 1e-4
@@ -36,11 +35,8 @@ SAME_FIT_TOL = 1e-9
 
 @pytest.fixture(scope="module")
 def so100():
-    nominal = fp.load_robot("so100")
-    exact, _ = perturbed_twin(nominal, np.random.default_rng(0))
-    q = excitation_poses(nominal, SO100_SAMPLES, rng=np.random.default_rng(1))
-    plant = fp.ModelPlant(exact, SIGMA, SIGMA, rng=np.random.default_rng(2))
-    X = np.array([plant.measure(qk)[9:] for qk in q])
+    nominal, exact, q, measured = noisy_twin_samples("so100", SO100_SAMPLES, SIGMA)
+    X = measured[:, 9:]
     q_test = excitation_poses(nominal, 200, rng=np.random.default_rng(3))
     return nominal, exact, q, X, q_test
 

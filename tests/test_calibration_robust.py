@@ -20,8 +20,7 @@ from fpik_pin.calibration.parameters import Parameterization
 from fpik_pin.calibration.robust import DOWN_WEIGHT, rho, weight
 from fpik_pin.exceptions import ParameterError, ResultFileError
 from fpik_pin.experiments.calibration_outliers import add_outliers
-from fpik_pin.perturb import perturbed_twin
-from tests.helpers import assert_bad_input, quiet_calibrate, run_cli
+from tests.helpers import assert_bad_input, noisy_twin_samples, quiet_calibrate, run_cli
 
 #: Samples, noise std [m and rad] (the issue's example: 40 samples at 1e-4).
 SAMPLES, SIGMA = 40, 1e-4
@@ -53,11 +52,7 @@ WRIST, LONE = 0.3, 7
 
 @pytest.fixture(scope="module")
 def ur5():
-    nominal = fp.load_robot("ur5")
-    exact, _ = perturbed_twin(nominal, np.random.default_rng(0))
-    q = excitation_poses(nominal, SAMPLES, rng=np.random.default_rng(1))
-    plant = fp.ModelPlant(exact, SIGMA, SIGMA, rng=np.random.default_rng(2))
-    clean = np.array([plant.measure(qk) for qk in q])
+    nominal, exact, q, clean = noisy_twin_samples("ur5", SAMPLES, SIGMA)
     dirty, bad = add_outliers(clean, 0.1, 0.01, np.random.default_rng(3))
     q_test = excitation_poses(nominal, TEST_POSES, rng=np.random.default_rng(4))
     truth = np.array([exact.pose12(qk) for qk in q_test])
