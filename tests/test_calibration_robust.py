@@ -289,3 +289,18 @@ def test_an_outlier_that_alone_excites_parameters_does_not_identify_them(ur5, me
     std = np.array([p.std for p in trimmed.parameters if p.identified])
     ref = np.array([p.std for p in without.parameters if p.identified])
     assert np.all(std <= STD_RATIO * ref) and np.all(ref <= STD_RATIO * std)
+
+
+def test_refits_that_end_before_the_weights_settle_are_not_converged(ur5, monkeypatch):
+    """One refit allowed: cauchy's weights still move after it, so the fit says so and warns."""
+    import fpik_pin.calibration.robust as robust
+
+    nominal, _, q, _, dirty, _, _, _ = ur5
+    settled = quiet_calibrate(nominal, q, dirty, loss="cauchy")
+    assert settled.converged and settled.stop != "reweighting"
+    monkeypatch.setattr(robust, "MAX_REWEIGHTS", 1)
+    with pytest.warns(CalibrationWarning) as caught:  # the outliers are named too
+        cut = fp.calibrate(nominal, q, dirty, loss="cauchy")
+    assert any("weights settled" in str(w.message) for w in caught)
+    assert cut.stop == "reweighting" and not cut.converged
+    assert quiet_calibrate(nominal, q, dirty).stop != "reweighting"  # the plain fit has none

@@ -305,8 +305,9 @@ def calibrate(
             "excitation_poses(..., method='d-optimal'))"
         )
     if not STOPS[stop][0]:
+        what = "the robust fit" if stop == "reweighting" else "Levenberg-Marquardt"
         notes.append(
-            f"Levenberg-Marquardt did not converge: it stopped by {stop!r} ({STOPS[stop][1]}); "
+            f"{what} did not converge: it stopped by {stop!r} ({STOPS[stop][1]}); "
             "the identified values may not be a minimum of the fit"
         )
     if np.any(outliers):

@@ -55,6 +55,7 @@ STOPS: dict[str, tuple[bool, str]] = {
     "damping": (False, "no damped step lowers the cost, but the gradient is not zero: a stall"),
     "slow": (False, f"{STALL_STEPS} accepted steps in a row each gained too little"),
     "iterations": (False, "max_iter steps without meeting a convergence test"),
+    "reweighting": (False, "the robust loss's refits ended before its weights settled"),
 }
 
 

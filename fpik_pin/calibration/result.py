@@ -120,7 +120,8 @@ class CalibrationResult:
         converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
         stop: Which test ended the last fit (:data:`~.identification.STOPS`: ``step``,
             ``cost``, ``rate``, ``gradient`` or ``nothing`` converged; ``damping`` (a stall),
-            ``slow`` or ``iterations`` did not); ``unrecorded`` in a file saved before.
+            ``slow``, ``iterations`` or ``reweighting`` (a robust loss's weights still moving
+            after its refits) did not); ``unrecorded`` in a file saved before.
         before: Residuals of the nominal model on the fitted samples. after: of the result.
         outliers: Fitted samples whose residual exceeds the 99.9 % chi-square bound.
         loss: The fit's loss (``linear``: least squares; see :mod:`.robust`).

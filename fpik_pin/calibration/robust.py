@@ -133,7 +133,8 @@ def robust_fit(
 
     ``start``: the weights of the first fit (default: the plain fit first), e.g. those a fit on
     other columns ended with. ``iterations`` of the returned fit counts the
-    Levenberg-Marquardt steps of every fit.
+    Levenberg-Marquardt steps of every fit; its ``stop`` is ``"reweighting"`` when
+    :data:`MAX_REWEIGHTS` refits end with the weights still moving (not converged).
     """
     if loss == "linear":
         return levenberg_marquardt(param, x0, data, free, max_iter=max_iter, prior=prior), None
@@ -158,6 +159,9 @@ def robust_fit(
         )
         steps += fit.iterations
         w = new
+    else:
+        if fit.converged:  # each refit converged, the weights never did
+            fit.stop = "reweighting"
     fit.iterations = steps
     return fit, w
 
