@@ -66,7 +66,10 @@ def local_cluster(n_workers: int | None = None, *, pin: bool = False, **kwargs: 
 
     Worker processes of one thread each (the runs hold the GIL between their compiled
     calls, so more threads per worker would not run more of them at once), with
-    :data:`WORKER_CONFIG` for the scheduler, the nannies and the workers, no dashboard.
+    :data:`WORKER_CONFIG` for the scheduler, the nannies and the workers. The scheduler's
+    HTTP routes go to a free port: dask starts them even when told there is no dashboard
+    (``dashboard_address=None`` means its default, port 8787: dask/distributed#8136), so a
+    second cluster would warn about the port.
 
     Args:
         n_workers: Worker processes, a whole number >= 1 (default: one per CPU).
@@ -104,7 +107,7 @@ def local_cluster(n_workers: int | None = None, *, pin: bool = False, **kwargs: 
         # Passing preload replaces dask's configured list: start from it.
         preload = kwargs.get("preload", dask.config.get("distributed.worker.preload")) or []
         kwargs["preload"] = [*([preload] if isinstance(preload, str) else preload), __name__]
-    kwargs.setdefault("dashboard_address", None)
+    kwargs.setdefault("dashboard_address", ":0")
     with dask.config.set(WORKER_CONFIG):
         # Each nanny hands its worker this config, at start and at every restart: a copy, as
         # leaving dask.config.set restores the nested settings in place.

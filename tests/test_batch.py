@@ -388,7 +388,9 @@ def test_dask_local_cluster_equals_serial_runs(nominal, exact, serial):
         client.restart()  # a nanny's new worker keeps the settings and its CPU
         restarted = client.run(settings)
         cpus_after = client.run(_cpus)
+        link = cluster.dashboard_link
     assert threads == {1}
+    assert ":8787/" not in link  # dask's HTTP routes on a free port: a second cluster fits
     assert list(workers.values()) == list(restarted.values()) == [fc.WORKER_CONFIG] * 2
     # Each worker on one CPU, the two on different ones where there are two.
     ours = _cpus()
