@@ -66,8 +66,6 @@ class JointSpace:
         self._plain_q = where[self._plain_v]
         self._has_continuous = bool(self._cont_v.size)
         self._qpin = pin.neutral(model)
-        # dx/dq rotation rows: 9x3 map from the angular Jacobian, rebuilt per call from R.
-        self._J12 = np.zeros((12, model.nv))
 
     @property
     def nq(self) -> int:
