@@ -25,13 +25,16 @@ def matvec(w, b, o_A, o_x, o_out, m, n):
 @inline
 def krylov_size(n, sweeps):
     """Length of the store :func:`cgls` keeps its Krylov space in (``solvers.cgls.Krylov``)."""
-    return 2 + (2 * sweeps + 1) + (sweeps + 1) * n + sweeps * 12
+    return 3 + (2 * sweeps + 1) + (sweeps + 1) * n + sweeps * 12
 
 
 @inline
 def _krylov_offsets(o_kr, n, sweeps):
-    """The store's parts: (γ_k, α_k, s_k (n each), A p_k (12 each)); counts at o_kr, o_kr + 1."""
-    o_g = o_kr + 2
+    """The store's parts: (γ_k, α_k, s_k (n each), A p_k (12 each)).
+
+    Before them: the counts of γ_k and α_k kept (o_kr, o_kr + 1) and |A|_F² (o_kr + 2).
+    """
+    o_g = o_kr + 3
     o_a = o_g + sweeps + 1
     o_sk = o_a + sweeps
     return o_g, o_a, o_sk, o_sk + (sweeps + 1) * n
@@ -45,6 +48,22 @@ def _keep_residual(w, b, o_kr, n, sweeps, o_s, gamma):
     for j in range(n):
         w[b, o_sk + k * n + j] = w[b, o_s + j]
     w[b, o_kr] = k + 1.0
+
+
+@inline
+def _keep_step(w, b, o_kr, m, n, sweeps, alpha, o_Ap):
+    _, o_a, _, o_ak = _krylov_offsets(o_kr, n, sweeps)
+    k = int(w[b, o_kr + 1])
+    w[b, o_a + k] = alpha
+    for r in range(m):
+        w[b, o_ak + 12 * k + r] = w[b, o_Ap + r]
+    w[b, o_kr + 1] = k + 1.0
+
+
+@inline
+def _atol2(norm2, n, shift, atol):
+    """atol² |Ā|_F² for Ā = [A; λ I] (``solvers.cgls._atol2``)."""
+    return atol * atol * (norm2 + n * shift)
 
 
 @inline
@@ -63,12 +82,13 @@ def cgls(
     for j in range(n):
         w[b, o_p + j] = w[b, o_s + j]
     gamma0 = gamma
+    norm2 = dot(w, b, o_A, o_A, m * n)
     if o_kr >= 0:
         w[b, o_kr] = 0.0
         w[b, o_kr + 1] = 0.0
+        w[b, o_kr + 2] = norm2
         _keep_residual(w, b, o_kr, n, sweeps, o_s, gamma)
-    atol2 = dot(w, b, o_A, o_A, m * n) + n * shift
-    atol2 *= atol * atol
+    atol2 = _atol2(norm2, n, shift, atol)
     yy = 0.0  # |y|², kept for the shifted system's |r̄|²
     done = 0
     while done < sweeps:
@@ -87,12 +107,7 @@ def cgls(
             break
         alpha = gamma / denom
         if o_kr >= 0:
-            _, o_a, _, o_ak = _krylov_offsets(o_kr, n, sweeps)
-            k = int(w[b, o_kr + 1])
-            w[b, o_a + k] = alpha
-            for r in range(m):
-                w[b, o_ak + 12 * k + r] = w[b, o_Ap + r]
-            w[b, o_kr + 1] = k + 1.0
+            _keep_step(w, b, o_kr, m, n, sweeps, alpha, o_Ap)
         done += 1
         boundary, yy, rr = _advance(w, b, o_y, o_p, o_r, o_Ap, m, n, alpha, radius, yy, rest)
         if boundary:
@@ -132,7 +147,8 @@ def _stop(gamma, gamma0, rr, floor, rtol, atol2, shift, yy):
 def _advance(w, b, o_y, o_p, o_r, o_Ap, m, n, alpha, radius, yy, rest):
     """The step y += α p, r -= α A p; returns (stopped on the boundary, |y|², |r|² + rest).
 
-    Where y would leave the ball |y| ≤ radius it goes to its boundary instead. Each pass over a vector also sums what the next test needs (the same sums, in order).
+    Where y would leave the ball |y| ≤ radius it goes to its boundary instead. Each pass over
+    a vector also sums what the next test needs (the same sums, in order).
     """
     yy_next = 0.0
     for j in range(n):
@@ -179,8 +195,7 @@ def cgls_shifted(
     n_alpha = int(w[b, o_kr + 1])
     rr = _start(w, b, o_rhs, o_y, o_r, m, n, rest)
     gamma0 = w[b, o_g]
-    atol2 = dot(w, b, o_A, o_A, m * n) + n * shift
-    atol2 *= atol * atol
+    atol2 = _atol2(w[b, o_kr + 2], n, shift, atol)
     yy = 0.0
     z_prev = z = a_prev = 1.0
     b_prev = 0.0

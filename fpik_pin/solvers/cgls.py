@@ -27,9 +27,11 @@ CGLS_ATOL = 1e-12
 class Krylov:
     """What an unshifted solve leaves of its Krylov space for :func:`cgls_shifted`.
 
-    The normal residuals s_k and their squares γ_k, and per step its length α_k and A p_k.
+    The normal residuals s_k and their squares γ_k, per step its length α_k and A p_k, and
+    |A|_F² (for the shifted solve's rounding stop).
     """
 
+    norm2: float = 0.0
     s: list[np.ndarray] = field(default_factory=list)
     gamma: list[float] = field(default_factory=list)
     alpha: list[float] = field(default_factory=list)
@@ -66,11 +68,12 @@ def cgls(
     s = A.T @ r
     p = s.copy()
     gamma = gamma0 = float(s @ s)
+    norm2 = float(np.sum(A * A))
     if keep is not None:
+        keep.norm2 = norm2
         keep.s.append(s.copy())
         keep.gamma.append(gamma)
-    # |Ā|_F² CGLS_ATOL² for Ā = [A; λ I]: with |r̄|² it bounds what rounding leaves of gamma.
-    atol2 = CGLS_ATOL * CGLS_ATOL * (float(np.sum(A * A)) + A.shape[1] * shift)
+    atol2 = _atol2(norm2, A.shape[1], shift)
     done = 0
     while done < sweeps:
         if _stop(gamma, gamma0, float(r @ r) + rest, floor, atol2, shift, y):
@@ -101,6 +104,14 @@ def cgls(
     return y, done
 
 
+def _atol2(norm2: float, n: int, shift: float) -> float:
+    """CGLS_ATOL² |Ā|_F² for Ā = [A; λ I], |A|_F² = norm2 with n columns.
+
+    With |r̄|² it bounds what rounding leaves of the normal residual's square.
+    """
+    return CGLS_ATOL * CGLS_ATOL * (norm2 + n * shift)
+
+
 def _stop(
     gamma: float, gamma0: float, rr: float, floor: float, atol2: float, shift: float, y: np.ndarray
 ) -> bool:
@@ -124,7 +135,7 @@ def _advance(
 
 
 def _to_boundary(y: np.ndarray, p: np.ndarray, radius: float) -> np.ndarray:
-    """The point y + τ p, τ ≥ 0, on the sphere |·| = radius (a scalar quadratic): Steihaug's stop."""
+    """The point y + τ p, τ ≥ 0, on the sphere |·| = radius: Steihaug's stop."""
     pp, yp, yy = float(p @ p), float(y @ p), float(y @ y)
     tau = (-yp + math.sqrt(max(yp * yp + pp * (radius * radius - yy), 0.0))) / pp
     return y + tau * p
@@ -142,8 +153,8 @@ def cgls_shifted(
 ) -> tuple[np.ndarray, int]:
     """``cgls(A, b, sweeps, floor, radius, shift, rest)`` from an unshifted solve's Krylov space.
 
-    No product with A: the shifted system's CG iterates lie in the same Krylov space, so they follow from the
-    unshifted one's by multi-shift CG (Jegerlehner 1996, hep-lat/9612014: its normal
+    No product with A: the shifted system's CG iterates lie in the same Krylov space, so they
+    follow from the unshifted one's by multi-shift CG (Jegerlehner 1996, hep-lat/9612014: its normal
     residuals are ζ_k s_k, its step lengths and directions scalar recurrences of the
     unshifted ones), and A p from the kept A p_k. The same stops, in exact arithmetic the
     same iterates. Where the shifted solve needs a sweep beyond the space kept (the unshifted
@@ -153,7 +164,7 @@ def cgls_shifted(
     y = np.zeros(A.shape[1])
     r = b.copy()
     gamma0 = K.gamma[0]
-    atol2 = CGLS_ATOL * CGLS_ATOL * (float(np.sum(A * A)) + A.shape[1] * shift)
+    atol2 = _atol2(K.norm2, A.shape[1], shift)
     # ζ_{j-1}, ζ_j, α_{j-1}, β_{j-1} (ζ_{-1} = ζ_0 = 1, α_{-1} = 1, β_{-1} = 0).
     z_prev = z = a_prev = 1.0
     b_prev = 0.0
