@@ -57,13 +57,13 @@ DIAG_KEYS: tuple[str, ...] = ("probe", "filter_gain", "correction_norm")
 #: The constants after the packed weights, by index.
 X_SWEEPS, X_PROBE_AT, X_NEED, X_SNR, X_PMIN, X_PMAX, X_DISC2, X_RADIUS, X_RAW = range(9)
 X_PRIOR_L, X_NOISE_L, X_DRIFT_L, X_PRIOR_A, X_NOISE_A, X_DRIFT_A, X_FLIN, X_FANG = range(9, 17)
-X_RTOL, X_BLOCK, X_CAUTION, X_DAMPING, X_ATOL, X_ROWS6, X_FROT = range(17, 24)
-EXTRA = 24
+X_RTOL, X_BLOCK, X_CAUTION, X_DAMPING, X_ATOL, X_ROWS6 = range(17, 23)
+EXTRA = 23
 #: The constants' names (:func:`pack`'s keys), in ``par`` order.
 CONSTANTS = (
     "sweeps", "probe_at", "need", "snr", "pmin", "pmax", "disc2", "radius", "raw", "prior_l",
     "noise_l", "drift_l", "prior_a", "noise_a", "drift_a", "flin", "fang", "rtol", "block",
-    "caution", "damping", "atol", "rows6", "frot",
+    "caution", "damping", "atol", "rows6",
 )  # fmt: skip
 #: The state's head, by index.
 S_PREV, S_TARGET, S_ITER, S_COMMANDED, S_PROBE, S_LASTDIR, S_DRAWN = range(7)
@@ -117,7 +117,7 @@ def _spread2(w, b, o_fl, o_fa, o_sw, o_y, o_jd, n, flin, fang):
 def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
     n, o_q, o_qn, o_xm, o_xt, o_p = run_offsets(t, b, k)
-    o_sf, o_sw, _, _ = offsets(w, b, t, n)
+    o_sf, o_sw, o_F, _ = offsets(w, b, t, n)
     m = n + 1
     o_c = o_p + PAR_HEAD + 24 + 2 * n
     o_lo = o_c + EXTRA
@@ -283,7 +283,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     # e = F½ (x^N - pose) ≈ A y: 6 rows where F's rotation weights are one number.
     rows6 = w[b, o_c + X_ROWS6] != 0.0
     rows = 6 if rows6 else 12
-    rest = task_system(w, b, o_A, o_e, o_J6, o_pose, o_xt, o_sf, o_sw, n, rows6, w[b, o_c + X_FROT])
+    rest = task_system(w, b, o_A, o_e, o_J6, o_pose, o_xt, o_sf, o_sw, n, rows6, w[b, o_F])
     sweeps = int(w[b, o_c + X_SWEEPS])
     rtol = w[b, o_c + X_RTOL]
     atol = w[b, o_c + X_ATOL]

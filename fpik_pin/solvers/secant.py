@@ -216,7 +216,7 @@ class SecantSolver(Solver):
             "fang": fang, "rtol": CGLS_RTOL, "atol": CGLS_ATOL,
             "block": PROBE_BLOCK, "caution": self.step_caution,
             "damping": self.uncertainty_damping,
-            "rows6": float(rotation_weight_uniform(self.F)), "frot": float(self.F[0]),
+            "rows6": float(rotation_weight_uniform(self.F)),
         }  # fmt: skip
         return kernel.pack(task.pack([], self.F, self.W), constants, robot.lower, robot.upper)
 
