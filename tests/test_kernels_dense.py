@@ -46,12 +46,16 @@ def _spectra(rng):
         yield f"scale {scale:g}", scale * np.r_[1e-3, 0.02, 0.1, 0.5, 1.0, 2.0]
 
 
-def test_the_smallest_eigenvalue_is_the_svds_on_hard_spectra():
+def _hard_grams():
+    """(name, G = H Hᵀ, σ_min(H)²) for H with the hard spectra above, in random axes."""
     rng = np.random.default_rng(18)
     for name, squares in _spectra(rng):
         H = _rotation(rng) @ np.diag(np.sqrt(squares)) @ _rotation(rng)
-        G = H @ H.T
-        expected = np.linalg.svd(H, compute_uv=False)[-1] ** 2
+        yield name, H @ H.T, np.linalg.svd(H, compute_uv=False)[-1] ** 2
+
+
+def test_the_smallest_eigenvalue_is_the_svds_on_hard_spectra():
+    for name, G, expected in _hard_grams():
         tol = EIG_TOL * np.trace(G)
         assert abs(_smallest(G) - expected) <= tol, name
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from fpik_pin.kernels.jacobi import jacobi_smallest_eigenvalue
-from tests.test_kernels_dense import EIG_TOL, _rotation, _spectra
+from tests.test_kernels_dense import EIG_TOL, _hard_grams
 
 
 def _jacobi(G: np.ndarray) -> float:
@@ -20,11 +20,7 @@ def _jacobi(G: np.ndarray) -> float:
 
 
 def test_the_jacobi_sweep_is_the_svds_on_hard_spectra():
-    rng = np.random.default_rng(18)
-    for name, squares in _spectra(rng):
-        H = _rotation(rng) @ np.diag(np.sqrt(squares)) @ _rotation(rng)
-        G = H @ H.T
-        expected = np.linalg.svd(H, compute_uv=False)[-1] ** 2
+    for name, G, expected in _hard_grams():
         assert abs(max(_jacobi(G), 0.0) - expected) <= EIG_TOL * np.trace(G), name
 
 
