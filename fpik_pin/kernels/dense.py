@@ -19,6 +19,7 @@ import math
 
 from fpik_pin.kernels.common import dot, inline
 from fpik_pin.kernels.jacobi import jacobi_smallest_eigenvalue, jacobi_svd_n, smallest, svd_solve
+from fpik_pin.kernels.narrow import damped_norm_narrow, min_norm_narrow
 
 #: Subspace iteration steps at most before :func:`smallest_eigenvalue` falls back to Jacobi
 #: (each gains the factor (λ_min / λ_3)² on its estimate).
@@ -174,8 +175,11 @@ def min_norm(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s):
 
     The fast path (LQ and a triangular solve) when the bound on σ_min shows nothing is cut,
     else the Jacobi SVD of L. σ_min is exact on the SVD path and a lower bound on the fast
-    path. Scratch at o_s: 6n + 4·36 + 12.
+    path. With n < 6 joints H is tall: :func:`~fpik_pin.kernels.narrow.min_norm_narrow`'s QR of
+    its columns. Scratch at o_s: 6n + 4·36 + 12.
     """
+    if n < 6:
+        return min_norm_narrow(w, b, o_H, o_y, n, keep_rel, keep_abs, o_x, o_s)
     o_Q, o_L, o_Li, o_X, o_V, o_sg, o_z = _svd_scratch(o_s, n)
     lq(w, b, o_H, n, o_L, o_Q)
     lo, hi = singular_bounds(w, b, o_L, o_Li)
@@ -194,9 +198,13 @@ def damped_norm(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s):
     """The solve x = Hᵀ (H Hᵀ + damping I)⁻¹ y from the SVD of H, singular values cut.
 
     For a damping that may be as small as rounding, where H Hᵀ + damping I has no Cholesky
-    factor at a singular H: Σ v σ (uᵀ y) / (σ² + damping) over σ > keep_rel · σ_max. Scratch
-    at o_s: as :func:`min_norm`'s.
+    factor at a singular H: Σ v σ (uᵀ y) / (σ² + damping) over σ > keep_rel · σ_max (with
+    n < 6 joints from R's SVD, :mod:`fpik_pin.kernels.narrow`). Scratch at o_s: as
+    :func:`min_norm`'s.
     """
+    if n < 6:
+        damped_norm_narrow(w, b, o_H, o_y, n, keep_rel, damping, o_x, o_s)
+        return
     o_Q, o_L, _, o_X, o_V, o_sg, o_z = _svd_scratch(o_s, n)
     lq(w, b, o_H, n, o_L, o_Q)
     jacobi_svd(w, b, o_L, o_X, o_V, o_sg)

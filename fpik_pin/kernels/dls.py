@@ -25,7 +25,7 @@ from fpik_pin.kernels.dense import (
     damped_norm,
     smallest_eigenvalue,
 )
-from fpik_pin.kernels.narrow import damped_norm_narrow, padded_gram
+from fpik_pin.kernels.narrow import padded_gram
 from fpik_pin.kernels.task import PAR_SF, TASK_ROWS, reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("mu",)
@@ -87,10 +87,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     if bounded:
         # μ may be at rounding's level, where H Hᵀ + μ I of a singular H has no Cholesky
         # factor (the step was NaN where the reference's SVD converged): the SVD, cut.
-        if n < TASK_ROWS:
-            damped_norm_narrow(w, b, o_H, o_y, n, RCOND * 12, mu, o_x, o_s)
-        else:
-            damped_norm(w, b, o_H, o_y, n, RCOND * max(12, n), mu, o_x, o_s)
+        damped_norm(w, b, o_H, o_y, n, RCOND * max(12, n), mu, o_x, o_s)
     else:
         for r in range(6):
             w[b, o_G + 7 * r] += mu

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from fpik_pin.kernels.common import T_DIAG, T_NDIAG, jit, run_offsets
 from fpik_pin.kernels.dense import min_norm
-from fpik_pin.kernels.narrow import min_norm_narrow
-from fpik_pin.kernels.task import TASK_ROWS, reduced_system, scratch_size
+from fpik_pin.kernels.task import reduced_system, scratch_size
 
 DIAG_KEYS: tuple[str, ...] = ("rank",)
 #: Smallest threshold the kernel takes (J̆'s structural zero singular values lie far below).
@@ -28,10 +27,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     """Iteration i of run b at grid point k (see :mod:`fpik_pin.kernels.common`)."""
     n, o_q, o_qn, _, _, o_p = run_offsets(t, b, k)
     o_sw, o_H, o_y, o_x, o_s = reduced_system(J6w, Rj, pj, w, b, t, k, n, 0)
-    if n < TASK_ROWS:  # fewer joints than task rows: H is tall
-        rank, _, _ = min_norm_narrow(w, b, o_H, o_y, n, 0.0, w[b, o_p + 1], o_x, o_s)
-    else:
-        rank, _, _ = min_norm(w, b, o_H, o_y, n, 0.0, w[b, o_p + 1], o_x, o_s)
+    rank, _, _ = min_norm(w, b, o_H, o_y, n, 0.0, w[b, o_p + 1], o_x, o_s)
     gain = w[b, o_p]
     for j in range(n):
         w[b, o_qn + j] = w[b, o_q + j] + gain * (w[b, o_sw + j] * w[b, o_x + j])
