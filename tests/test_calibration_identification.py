@@ -63,12 +63,15 @@ def test_a_damping_stall_is_not_converged_and_is_reported(ur5, stalled, tmp_path
     pairs = tmp_path / "pairs.npz"
     np.savez(pairs, q=q, measured=X)
     argv = ["calibrate", "--robot", "ur5", "--data", pairs]
-    _, out, _ = run_cli([*argv, "--json"], capsys)
+    code, out, _ = run_cli([*argv, "--json"], capsys)
     summary = json.loads(out)
     assert summary["stop"] == "damping" and summary["converged"] is False
     assert any("stopped by 'damping'" in w for w in summary["warnings"])
-    _, out, err = run_cli(argv, capsys)
-    assert "NOT converged: stopped by damping" in out + err
+    # A stalled fit fails the run, with the stop named, though the data identify everything.
+    assert code == 1 and summary["identifiable"]
+    assert "the fit did not converge (stopped by damping)" in summary["failures"]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 1 and "NOT converged: stopped by damping" in out + err
 
 
 def test_old_files_load_with_the_stop_unrecorded_and_a_contradiction_is_refused(ur5, tmp_path):

@@ -57,12 +57,13 @@ measured on the exact arm (--exact URDF, --perturb-seed N, or the paper's exact 
 --robot {PAPER_ROBOT}) with the sensor noise of --noise-position/--noise-rotation; the result is
 compared with that arm at {TWIN_TEST_POSES} random q.
 
-exit codes: 0 calibrated; 1 the data cannot identify every base parameter of --params, or
-determine the tool position at random poses only to worse than --tolerance (1 std), or the
-fit's residual (samples flagged as outliers left out), the hold-out (under a robust --loss
-without the held-out samples it rejects) or, simulated, the twin position RMS exceeds
---tolerance (outputs are written); 2 bad input, including data that need corrections beyond
---max-correction (data of another arm, frame, units or joint order).
+exit codes: 0 calibrated; 1 the fit did not converge (its stop is named), the data cannot
+identify every base parameter of --params, or determine the tool position at random poses only
+to worse than --tolerance (1 std), or the fit's residual (samples flagged as outliers left
+out), the hold-out (under a robust --loss without the held-out samples it rejects) or,
+simulated, the twin position RMS exceeds --tolerance (outputs are written); 2 bad input,
+including data that need corrections beyond --max-correction (data of another arm, frame, units
+or joint order).
 
 --study writes the calibration experiment (report and figures) into --out: a fixed experiment
 (the paper arm's S1 and S4, a perturbed panda twin) that takes no model, data or
@@ -314,6 +315,9 @@ def run(args: argparse.Namespace) -> int:
     summary = result.summary()
     tolerance = args.tolerance if args.tolerance is not None else TOLERANCE_SIGMAS * sp
     failures = []
+    if not result.converged:
+        # A stalled or cut-short fit: its model is not the data's least-squares answer.
+        failures.append(f"the fit did not converge (stopped by {result.stop})")
     if not result.identifiable:
         failures.append(
             f"the data identify {result.rank} of {result.structural_rank} base parameters"
