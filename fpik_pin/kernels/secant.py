@@ -3,14 +3,14 @@
 The same arithmetic as the reference, written out on offsets into the run's row: the two Kalman
 filters of the tangent-space model error (prediction along the joint step, the Joseph-form
 update, each a rank-1 product and one scalar division), the model's pose and 6×n Jacobian
-(SO(3)'s exponential and left Jacobian in closed form), its 12×n weighted pose12 form, the CGLS
-sweeps with the discrepancy stop and the trust radius, the cautious shortening of the step,
-and the null-space probes (the filters
-are :mod:`fpik_pin.kernels.kalman`, the sweeps :mod:`fpik_pin.kernels.cgls`). The probe
-directions are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors
-drawn from the seeded generator at reset (held in the state), used in turn by a counter. Like
-the reference, nothing here inverts, factorizes or decomposes a matrix (no LAPACK call; a test
-reads the compiled code for numba's LAPACK wrappers).
+(SO(3)'s exponential and left Jacobian in closed form, :mod:`fpik_pin.kernels.so3`), its 12×n
+weighted pose12 form, the CGLS sweeps with the discrepancy stop and the trust radius, the
+cautious shortening of the step, and the null-space probes (the filters are
+:mod:`fpik_pin.kernels.kalman`, the sweeps :mod:`fpik_pin.kernels.cgls`). The probe directions
+are the reference's: a block of :data:`~fpik_pin.solvers.secant.PROBE_BLOCK` vectors drawn from
+the seeded generator at reset (held in the state), used in turn by a counter. Like the
+reference, nothing here inverts, factorizes or decomposes a matrix (no LAPACK call; a test reads
+the compiled code for numba's LAPACK wrappers).
 
 The angular rows of the nominal frame Jacobian are Pinocchio's (``data.J``), where the reference
 derives them from the pose12 Jacobian; the products sum in loop order, where numpy's BLAS may
@@ -49,6 +49,7 @@ from fpik_pin.kernels.kalman import update as filter_update
 from fpik_pin.kernels.kalman import variance
 from fpik_pin.kernels.pose_rows import task_system
 from fpik_pin.kernels.rows import rows
+from fpik_pin.kernels.so3 import exp_and_left_jacobian, vee_log
 from fpik_pin.kernels.task import HEAD as PAR_HEAD
 from fpik_pin.kernels.task import frame, offsets
 
@@ -88,18 +89,6 @@ def state_size(n: int, block: int, sweeps: int) -> int:
 def scratch_size(n: int, sweeps: int) -> int:
     """The kernel's scratch for n joints: its vectors, then the first CGLS's Krylov space."""
     return 29 * n + 72 + 45 + 2 * (n + 1) + 2 * (n + 1) + krylov_size(n, sweeps)
-
-
-@inline
-def _vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
-    """The rotation vector of Q (``solvers.so3.vee_log``)."""
-    v0 = 0.5 * (q21 - q12)
-    v1 = 0.5 * (q02 - q20)
-    v2 = 0.5 * (q10 - q01)
-    s = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    c = 0.5 * (q00 + q11 + q22 - 1.0)
-    f = 1.0 + s * s / 6.0 if s < 1e-12 else math.atan2(s, c) / s
-    return v0 * f, v1 * f, v2 * f
 
 
 @inline
@@ -196,7 +185,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
                 for x in range(3):
                     s += w[b, o_xm + 3 * r + x] * w[b, o_xn + 3 * c + x]
                 w[b, o_Q + 3 * r + c] = s
-        z0, z1, z2 = _vee_log(
+        z0, z1, z2 = vee_log(
             w[b, o_Q], w[b, o_Q + 1], w[b, o_Q + 2], w[b, o_Q + 3], w[b, o_Q + 4],
             w[b, o_Q + 5], w[b, o_Q + 6], w[b, o_Q + 7], w[b, o_Q + 8],
         )  # fmt: skip
@@ -219,40 +208,7 @@ def core(w, b, t, J6w, Rj, pj, k, i):
     e0 = w[b, o_tha]
     e1 = w[b, o_tha + m]
     e2 = w[b, o_tha + 2 * m]
-    theta2 = e0 * e0 + e1 * e1 + e2 * e2
-    w[b, o_K] = 0.0
-    w[b, o_K + 1] = -e2
-    w[b, o_K + 2] = e1
-    w[b, o_K + 3] = e2
-    w[b, o_K + 4] = 0.0
-    w[b, o_K + 5] = -e0
-    w[b, o_K + 6] = -e1
-    w[b, o_K + 7] = e0
-    w[b, o_K + 8] = 0.0
-    for r in range(3):
-        for c in range(3):
-            w[b, o_K2 + 3 * r + c] = (
-                w[b, o_K + 3 * r] * w[b, o_K + c]
-                + w[b, o_K + 3 * r + 1] * w[b, o_K + 3 + c]
-                + w[b, o_K + 3 * r + 2] * w[b, o_K + 6 + c]
-            )
-    small = theta2 < 1e-12
-    if not small:
-        th = math.sqrt(theta2)
-        sn, cs = math.sin(th), math.cos(th)
-        ca = sn / th
-        cb = (1.0 - cs) / theta2
-        jb = (th - sn) / (theta2 * th)
-    for x in range(9):
-        eye = 1.0 if x % 4 == 0 else 0.0
-        kx = w[b, o_K + x]
-        k2 = w[b, o_K2 + x]
-        if small:  # the series, as the reference writes it
-            w[b, o_E + x] = eye + kx + 0.5 * k2
-            w[b, o_Jl + x] = eye + 0.5 * kx + k2 / 6.0
-        else:
-            w[b, o_E + x] = eye + ca * kx + cb * k2
-            w[b, o_Jl + x] = eye + cb * kx + jb * k2
+    exp_and_left_jacobian(w, b, e0, e1, e2, o_K, o_K2, o_E, o_Jl)
     for r in range(3):
         E0 = w[b, o_E + 3 * r]
         E1 = w[b, o_E + 3 * r + 1]

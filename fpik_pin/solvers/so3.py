@@ -2,7 +2,9 @@
 
 The rotation vector of a rotation (the log map, angles below π), SO(3)'s exponential and left
 Jacobian in closed form, a twist's pose12 change at a rotation, and the angular rows of a
-frame Jacobian from its pose12 form. :mod:`fpik_pin.kernels.secant` has their compiled forms.
+frame Jacobian from its pose12 form. Their compiled forms: the log, exponential and left
+Jacobian in :mod:`fpik_pin.kernels.so3`; the tangent map is written into the task system's rows
+by :mod:`fpik_pin.kernels.pose_rows`; the kernel takes the angular rows from Pinocchio.
 """
 
 from __future__ import annotations
