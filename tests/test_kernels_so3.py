@@ -27,7 +27,7 @@ def _directions(rng, k):
 def _angles():
     """Zero, denormal-small, both sides of the series switch, moderate, near and past π."""
     return [
-        0.0, 1e-300, 1e-12, 0.5 * SWITCH, SWITCH * (1 - 1e-12), SWITCH * (1 + 1e-12),
+        0.0, 1e-300, 1e-12, 0.5 * SWITCH, SWITCH * (1 - 1e-12), SWITCH, SWITCH * (1 + 1e-12),
         2.0 * SWITCH, 1e-4, 0.3, 1.0, 2.5, math.pi - 1e-6, math.pi, 4.0, 10.0,
     ]  # fmt: skip
 
@@ -78,3 +78,16 @@ def test_vee_log_matches_the_reference(theta):
         assert np.max(np.abs(got - ref)) <= tol
         assert np.max(np.abs(got - theta * u)) <= max(tol, 1e-12)
 
+
+@pytest.mark.parametrize("theta", [SWITCH * (1 + 1e-9), 2.0 * SWITCH, 1e-5, 1e-4, 1e-3])
+def test_left_jacobian_keeps_its_digits_just_past_the_series(theta):
+    """1 - cos θ cancels there; J_l's K term must not (it did by 5e-11 at θ = 1e-6)."""
+    rng = np.random.default_rng(6)
+    t2 = theta * theta
+    a = 0.5 - t2 / 24.0 + t2 * t2 / 720.0  # the Taylor series, exact to rounding here
+    c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+    for u in _directions(rng, 4):
+        K = so3.skew(theta * u)
+        series = np.eye(3) + a * K + c * (K @ K)
+        for Jl in (so3.exp_and_left_jacobian(theta * u)[1], _twin_exp(theta * u)[1]):
+            assert np.max(np.abs(Jl - series)) <= ROUNDING

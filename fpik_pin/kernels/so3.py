@@ -56,9 +56,10 @@ def exp_and_left_jacobian(w, b, e0, e1, e2, o_K, o_K2, o_E, o_Jl):
     ca = cb = jb = 0.0
     if not small:
         th = math.sqrt(theta2)
-        sn, cs = math.sin(th), math.cos(th)
+        sn = math.sin(th)
         ca = sn / th
-        cb = (1.0 - cs) / theta2
+        h = math.sin(0.5 * th) / th  # the half angle, as the reference (no 1 - cos θ)
+        cb = 2.0 * h * h
         jb = (th - sn) / (theta2 * th)
     for x in range(9):
         eye = 1.0 if x % 4 == 0 else 0.0

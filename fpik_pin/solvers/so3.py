@@ -57,9 +57,13 @@ def exp_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if theta2 < 1e-12:
         return np.eye(3) + K + 0.5 * K2, np.eye(3) + 0.5 * K + K2 / 6.0
     theta = math.sqrt(theta2)
-    s, c = math.sin(theta), math.cos(theta)
-    R = np.eye(3) + (s / theta) * K + ((1.0 - c) / theta2) * K2
-    Jl = np.eye(3) + ((1.0 - c) / theta2) * K + ((theta - s) / (theta2 * theta)) * K2
+    s = math.sin(theta)
+    # (1 - cos θ) / θ² by the half angle: 1 - cos θ cancels to a relative 1e-4 near θ = 1e-6,
+    # which J_l's K term would carry (its K² terms are small enough not to mind).
+    h = math.sin(0.5 * theta) / theta
+    b = 2.0 * h * h
+    R = np.eye(3) + (s / theta) * K + b * K2
+    Jl = np.eye(3) + b * K + ((theta - s) / (theta2 * theta)) * K2
     return R, Jl
 
 
