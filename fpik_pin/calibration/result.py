@@ -117,6 +117,8 @@ class CalibrationResult:
             given are right (robust loss: Σ w_i² |r_i|² over Σ w_i rows - rank).
         predicted_error: The tool position's standard deviation at random poses implied by
             the parameters' covariance (RMS [m]): the accuracy to expect away from the data.
+            It covers the identified parameters only: the error of one left at its nominal
+            value (not excited, or redundant with one that took its effect) is not in it.
         converged: Whether Levenberg-Marquardt met a convergence test. iterations: its steps.
         stop: Which test ended the last fit (:data:`~.identification.STOPS`: ``step``,
             ``cost``, ``rate``, ``gradient`` or ``nothing`` converged; ``damping`` (a stall),
