@@ -26,6 +26,24 @@ def test_unknown_command_is_one_line_and_exit_2(capsys):
     assert len(err) == 1 and "invalid choice" in err[0]
 
 
+@pytest.mark.parametrize(
+    "argv, first",
+    [
+        (["frobnicate"], "fpik: error: argument COMMAND"),
+        (["demo", "--seed", "abc"], "fpik demo: error: argument --seed"),
+        (["track", "--robot", "paper"], "fpik track: error: the following arguments"),
+        (["robots", "--frobnicate"], "fpik robots: error: unrecognized arguments: --frobnicate"),
+        (["demo", "--seed", "1", "extra"], "fpik demo: error: unrecognized arguments: extra"),
+    ],
+)
+def test_usage_errors_read_like_every_other_bad_input(argv, first, capsys):
+    """Usage errors had no "error:" (``fpik demo: argument --seed: ...``) and an unknown option
+    was blamed on bare ``fpik``; every bad-input line is now ``fpik CMD: error: ...``."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(first), err
+
+
 def test_help_and_version_exit_0(capsys):
     assert main(["--help"]) == 0
     assert "paper" in capsys.readouterr().out

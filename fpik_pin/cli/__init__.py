@@ -43,7 +43,18 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise _UsageError(f"{self.prog}: {message}")
+        # "error:" as every other bad-input line has it, so one pattern finds them all.
+        raise _UsageError(f"{self.prog}: error: {message}")
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        """As argparse's, but unknown arguments are named by the subcommand they were given to."""
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            command = getattr(parsed, "command", None)
+            commands = [a for a in self._actions if isinstance(a, argparse._SubParsersAction)]
+            parser = commands[0].choices[command] if commands and command else self
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        return parsed
 
 
 class _UsageError(Exception):
