@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 import fpik_pin as fp
 from fpik_pin.cli import main
@@ -254,3 +255,33 @@ def test_a_base_registration_is_judged_with_it_and_printed_for_track(capsys):
     base = np.array(summary["base_frame"])
     assert base.shape == (7,) and abs(np.linalg.norm(base[3:]) - 1) <= TWIN_TOL
     assert "--base-frame" in run_cli([*argv, "--params", "base,placements"], capsys)[1]
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--out", "study"], ("--out", "--study")),
+        (["--quick"], ("--quick", "--study")),
+    ],
+)
+def test_study_options_without_study_are_refused(tmp_path, capsys, extra, words):
+    # They were ignored: --out wrote nothing and the user got no study.
+    argv = ["calibrate", "--robot", "ur5", "--perturb-seed", "0", "--excite", "20"]
+    assert_bad_input([*argv, *extra], capsys, *words)
+
+
+@pytest.mark.parametrize(
+    "extra, flags",
+    [
+        (["--noise-position", "1e-3"], ("--noise-position", "--sigma-position")),
+        (["--noise-rotation", "1e-3", "--noise-seed", "4"], ("--noise-rotation", "--noise-seed")),
+        (["--excite-seed", "3"], ("--excite-seed", "--excite N")),
+        (["--excite-method", "d-optimal"], ("--excite-method",)),
+    ],
+)
+def test_simulation_options_with_data_are_refused(tmp_path, capsys, extra, flags):
+    # With --data they changed nothing: the fit used its own noise std, not --noise-position.
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    q = fp.calibration.excitation_poses(ur5, 20, rng=np.random.default_rng(0))
+    path = _fake_result(ur5, q, np.array([ur5.pose12(qk) for qk in q])).save(tmp_path / "r.npz")
+    assert_bad_input(["calibrate", "--robot", "ur5", "--data", path, *extra], capsys, *flags)

@@ -35,6 +35,15 @@ from fpik_pin.urdf import mesh_locator, with_mesh_names
 
 ORDER = 40
 
+#: The options of a simulated calibration (--excite): its sensor noise and its poses.
+_SIMULATION_ONLY = (
+    "noise_position",
+    "noise_rotation",
+    "noise_seed",
+    "excite_method",
+    "excite_seed",
+)
+
 #: Random configurations at which a simulated calibration is compared with its twin.
 TWIN_TEST_POSES = 1000
 #: Seed of those configurations.
@@ -214,8 +223,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         for a in p._actions
         if a.option_strings and a.dest not in study_own
     }
+    # What only --excite reads: given with --data it would be ignored
+    simulation_only = {
+        a.dest: (a.option_strings[0], a.default) for a in p._actions if a.dest in _SIMULATION_ONLY
+    }
     add_common(p)
-    p.set_defaults(handler=run, study_unused=unused)
+    p.set_defaults(handler=run, study_unused=unused, simulation_only=simulation_only)
 
 
 def _pair(meaning: str, counts: tuple[int, ...] = (2,)):
@@ -253,6 +266,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("give the nominal model: --robot NAME or --urdf/--nominal URDF")
     if (args.data is None) == (args.excite is None):
         raise ParameterError("give --data FILE ... or --excite N (one of them)")
+    _check_unused(args)
     for target in (args.output, args.save):  # a directory in the way: before the work
         if target:
             atomic.check_target(Path(target))
@@ -383,6 +397,29 @@ def run(args: argparse.Namespace) -> int:
     else:
         print_summary(args, result, summary)
     return EXIT_FAILED if failures else EXIT_OK
+
+
+def _check_unused(args: argparse.Namespace) -> None:
+    """Refuses options a calibration (not --study) would silently ignore.
+
+    Raises:
+        ParameterError: --out or --quick without --study, or a simulation option with --data.
+    """
+    study = [flag for flag, given in (("--out", args.out), ("--quick", args.quick)) if given]
+    if study:
+        raise ParameterError(
+            f"{', '.join(study)}: options of --study only; a calibration writes -o "
+            "CALIBRATED.urdf and --save RESULT.json"
+        )
+    if args.data is None:
+        return
+    given = [flag for dest, (flag, default) in args.simulation_only.items()
+             if getattr(args, dest) != default]  # fmt: skip
+    if given:
+        raise ParameterError(
+            f"{', '.join(given)}: options of the simulation (--excite N) only; the noise std "
+            "of --data is --sigma-position / --sigma-rotation"
+        )
 
 
 def _run_study(args: argparse.Namespace) -> int:
