@@ -534,6 +534,21 @@ def test_track_view_streams_and_keeps_json_on_stdout(tmp_path):
     assert re.search(r"meshcat viewer: http://127\.0\.0\.1:\d+", proc.stderr), proc.stderr
 
 
+def test_view_fps_without_view_is_refused(tmp_path, capsys):
+    """--view-fps alone was accepted and did nothing (no viewer was started)."""
+    argv = ["track", "--robot", "ur5", "--trajectory", "line:0,0.01,0", "--view-fps", "5",
+            "--out", tmp_path / "o", *SHORT]  # fmt: skip
+    assert_bad_input(argv, capsys, "--view-fps", "--view")
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_view_rate_default_is_the_viewer_s():
+    from fpik_pin.cli.track import VIEW_FPS
+    from fpik_pin.viz.stream import MAX_FPS
+
+    assert VIEW_FPS == MAX_FPS
+
+
 def test_track_view_on_a_terminal_keeps_the_scene_until_enter(tmp_path, capsys, monkeypatch):
     """Closing the viewer ends its server and the browser's scene: on a terminal, fpik track
     --view waits for Enter after writing its outputs, then closes it."""

@@ -54,6 +54,8 @@ TOL_POSITION = 1e-3
 TOL_ORIENTATION = 1e-2
 #: With simulated noise, the default thresholds grow by this many noise std.
 TOL_NOISE_SIGMAS = 6.0
+#: --view's default frame rate [1/s] (viz.stream.MAX_FPS, not imported: it loads meshcat).
+VIEW_FPS = 20.0
 
 
 # ------------------------------------------------------------------------ the command
@@ -171,9 +173,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--view-fps",
         type=positive_float,
-        default=20.0,
         metavar="N",
-        help="with --view: at most N frames per second (default 20)",
+        help=f"with --view: at most N frames per second (default {VIEW_FPS:g})",
     )
     g.add_argument("--no-plots", action="store_true", help="skip errors.png and joints.png")
     g.add_argument(
@@ -294,6 +295,8 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
     from fpik_pin.plots import error_figure, joints_figure, save_png
     from fpik_pin.tracking import Schedule, track
 
+    if args.view_fps is not None and not args.view:
+        raise ParameterError("--view-fps sets the live viewer's frame rate: use it with --view")
     models = load_models(args)
     nominal = models.nominal
     guards = guard_options(args, nominal)  # checked before the sensor is connected
@@ -332,7 +335,7 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
         from fpik_pin.viz.stream import LiveView
 
         real_arm = models.exact if models.exact is not models.nominal else None
-        view = LiveView(nominal, real_arm, max_fps=args.view_fps)
+        view = LiveView(nominal, real_arm, max_fps=args.view_fps or VIEW_FPS)
         stack.callback(view.close)
         # Printed even with --quiet; with --json on stderr, so that stdout stays JSON.
         print(f"meshcat viewer: {view.url()}", file=sys.stderr if args.json else sys.stdout,
