@@ -109,3 +109,21 @@ def test_an_empty_output_path_is_bad_input(argv, tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "empty" in err[0], err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_every_subcommand_help_describes_it():
+    """``fpik demo --help`` had no description, only its options."""
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, command in sub.choices.items():
+        assert command.description and len(command.description) > 40, name
+
+
+@pytest.mark.parametrize("command, option", [("track", "--trajectory"), ("solve", "--target")])
+def test_trajectory_file_options_name_every_format_they_read(command, option):
+    """--trajectory and --target read TUM files, which their help left out."""
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    (action,) = [a for a in sub.choices[command]._actions if option in a.option_strings]
+    for fmt in (".csv", ".npz", "TUM", ".tum", ".txt"):
+        assert fmt in action.help, (option, fmt)

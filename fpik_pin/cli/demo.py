@@ -16,7 +16,13 @@ ORDER = 90
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds the ``demo`` subcommand."""
-    p = sub.add_parser("demo", help="print the paper arms' tool poses at a few configurations")
+    p = sub.add_parser(
+        "demo",
+        help="print the paper arms' tool poses at a few configurations",
+        description="Print the tool position [m] of the paper's nominal and exact 8-DoF arms "
+        "at q = 0 and three random configurations, and how far apart they are: a quick check "
+        "that the installation works.",
+    )
     p.add_argument(
         "--seed",
         type=nonnegative_int,

@@ -30,7 +30,8 @@ ORDER = 30
 
 _EPILOG = """\
 the target: --position X,Y,Z [m] with --quat QX,QY,QZ,QW (a unit quaternion), or --target FILE:
-a trajectory .csv/.npz (see `fpik track --help`) holding one pose, or several and --row.
+a trajectory .csv/.npz/TUM file (see `fpik track --help`) holding one pose, or several and
+--row.
 --position alone is a position-only target (F = 0 on the rotation unless --F is given).
 
 exit codes: 0 converged; 1 the tolerances were not met within --max-iter (q and the errors are
@@ -61,7 +62,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="QX,QY,QZ,QW",
         help="target orientation, unit quaternion (without it: a position-only target)",
     )
-    g.add_argument("--target", metavar="FILE", help="a .csv/.npz trajectory file instead")
+    g.add_argument(
+        "--target", metavar="FILE", help="a .csv, .npz or TUM (.tum, .txt) trajectory file instead"
+    )
     g.add_argument(
         "--row", type=nonnegative_int, metavar="K", help="the pose of --target to use (0-based)"
     )

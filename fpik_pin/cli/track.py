@@ -107,7 +107,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--trajectory",
         required=True,
         metavar="T",
-        help="a .csv or .npz file, or a spec joint:..., line:..., circle:... (see below)",
+        help="a .csv, .npz or TUM (.tum, .txt) file, or a spec joint:..., line:..., "
+        "circle:... (see below)",
     )
     g.add_argument(
         "--duration",
