@@ -22,3 +22,13 @@ def test_readme_has_an_install_section_naming_every_extra():
     assert extras
     for name in extras:
         assert f'".[{name}]"' in body or f"`{name}`" in body, name
+
+
+def test_readme_names_every_solver_class_and_its_cli_name():
+    """The README's solver list had left out SecantSolver (`secant`)."""
+    import fpik_pin as fp
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Using the library", 1)[1].split("\n## ", 1)[0]
+    for name, cls in fp.SOLVERS.items():
+        assert f"`{cls.__name__}` (`{name}`" in section, name
