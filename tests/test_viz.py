@@ -257,6 +257,15 @@ def test_cli_view_html(result_file, tmp_path, capsys):
     assert not any(str(p).startswith("/meshcat/fpik/ghost") for p in paths)
 
 
+def test_cli_view_refuses_no_wait_with_html(result_file, tmp_path, capsys):
+    """--no-wait (live mode only) was accepted with --html and did nothing."""
+    out = tmp_path / "view.html"
+    assert main(["view", str(result_file), "--html", str(out), "--no-wait"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--no-wait" in err[0] and "--html" in err[0], err
+    assert not out.exists()
+
+
 def test_cli_view_live_prints_the_url(result_file, capsys, monkeypatch):
     started = []
     new = live.new_visualizer

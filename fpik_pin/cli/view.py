@@ -125,6 +125,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--max-frames must be >= 1, got {args.max_frames}")
     if not args.fps > 0:
         raise ParameterError(f"--fps must be > 0, got {args.fps}")
+    if args.no_wait and args.html:
+        raise ParameterError(
+            "--no-wait applies to the live viewer; --html writes its page and returns"
+        )
     result = TrackResult.load(args.result)
     robot = _nominal(args, result)
     from fpik_pin import viz
