@@ -127,3 +127,31 @@ def test_trajectory_file_options_name_every_format_they_read(command, option):
     (action,) = [a for a in sub.choices[command]._actions if option in a.option_strings]
     for fmt in (".csv", ".npz", "TUM", ".tum", ".txt"):
         assert fmt in action.help, (option, fmt)
+
+
+#: A complete ``fpik track`` command line but for the option under test.
+TRACK_UR5 = ["track", "--robot", "ur5", "--trajectory", "line:0,0,0.1", "--out", "o"]
+
+
+@pytest.mark.parametrize(
+    "argv, dest, value",
+    [
+        (["solve", "--robot", "panda", "--position", "-0.4,0.1,0.5"], "position", [-0.4, 0.1, 0.5]),
+        (["solve", "--robot", "panda", "--position", "-1e-1,0,0.5"], "position", [-0.1, 0, 0.5]),
+        (["solve", "--robot", "panda", "--quat", "-.5,.5,.5,.5"], "quat", [-0.5, 0.5, 0.5, 0.5]),
+        ([*TRACK_UR5, "--q0", "-0.1,0,0,0,0,0"], "q0", "-0.1,0,0,0,0,0"),
+    ],
+)
+def test_a_comma_list_may_start_with_a_minus_sign(argv, dest, value):
+    """``--position -0.4,0.1,0.5`` was "expected one argument": argparse before Python 3.13
+    took the value for an unknown option."""
+    args = build_parser().parse_args(argv)
+    got = getattr(args, dest)
+    assert (got == value) if isinstance(value, str) else np.allclose(got, value)
+
+
+def test_a_negative_comma_list_gets_the_option_s_own_message(capsys):
+    argv = ["calibrate", "--robot", "ur5", "--perturb-seed", "0", "--excite", "20"]
+    assert main([*argv, "--prior", "-1,2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--prior" in err[0] and "> 0" in err[0], err

@@ -17,6 +17,7 @@ import importlib
 import logging
 import os
 import pkgutil
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -39,8 +40,19 @@ EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 
 
+#: What argparse takes for a value, not an option, although it starts with "-": a negative
+#: number, also a comma list (``--position -0.4,0.1,0.5``) or in e-notation, which argparse
+#: before Python 3.13 reads as an unknown option ("expected one argument"). No fpik option is
+#: a dash followed by a digit.
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUE
 
     def error(self, message: str) -> None:  # type: ignore[override]
         # "error:" as every other bad-input line has it, so one pattern finds them all.
