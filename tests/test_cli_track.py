@@ -18,6 +18,8 @@ from tests.helpers import EXACT, NOMINAL, assert_bad_input, chain_urdf, fpik_scr
 
 #: A short run: 21 grid points, a small schedule.
 SHORT = ["--resolution", "0.05", "--iters-first", "20", "--first-points", "2", "--iters", "5"]
+#: SHORT's schedule alone, for a trajectory file (it brings its own s grid).
+SHORT_SCHEDULE = SHORT[2:]
 #: pinv with measured feedback tracks a reachable path to round-off [m].
 TRACKED_TOL = 1e-6
 #: pinv with the nominal Jacobian of the 10 m paper arm converges linearly: 5 iterations
@@ -205,7 +207,7 @@ def test_csv_and_npz_trajectories(tmp_path, capsys):
                 "--out",
                 out,
                 "--quiet",
-                *SHORT,
+                *SHORT_SCHEDULE,
             ],
             capsys,
         )
@@ -213,6 +215,18 @@ def test_csv_and_npz_trajectories(tmp_path, capsys):
         metrics = check_outputs(out, 7, 15)
         assert metrics["position_max_all"] < TRACKED_TOL
         np.testing.assert_allclose(fp.TrackResult.load(out / "result.npz").s, s)
+
+
+@pytest.mark.parametrize("grid", [["--duration", "2"], ["--resolution", "0.01"]])
+def test_a_grid_option_with_a_trajectory_file_is_refused(tmp_path, capsys, grid):
+    """--duration / --resolution with a file were accepted and ignored (its own s was used)."""
+    panda = fp.Robot.from_example_robot_data("panda")
+    q0 = panda.middle_configuration()
+    write_csv(tmp_path / "t.csv", np.arange(3.0), np.array([panda.pose12(q0)] * 3))
+    argv = ["track", "--robot", "panda", "--trajectory", tmp_path / "t.csv",
+            "--out", tmp_path / "o", *grid]  # fmt: skip
+    assert_bad_input(argv, capsys, grid[0], "t.csv", "generated")
+    assert not (tmp_path / "o").exists()
 
 
 def test_unreachable_circle_runs_to_the_end_and_reports(tmp_path, capsys):

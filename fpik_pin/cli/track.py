@@ -54,6 +54,8 @@ TOL_POSITION = 1e-3
 TOL_ORIENTATION = 1e-2
 #: With simulated noise, the default thresholds grow by this many noise std.
 TOL_NOISE_SIGMAS = 6.0
+#: A generated trajectory's default s range and grid spacing (the paper's).
+DURATION, RESOLUTION = 1.0, 1e-3
 #: --view's default frame rate [1/s] (viz.stream.MAX_FPS, not imported: it loads meshcat).
 VIEW_FPS = 20.0
 
@@ -113,16 +115,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument(
         "--duration",
         type=positive_float,
-        default=1.0,
         metavar="S",
-        help="s range of a generated trajectory (default 1)",
+        help=f"s range of a generated trajectory (default {DURATION:g})",
     )
     g.add_argument(
         "--resolution",
         type=positive_float,
-        default=1e-3,
         metavar="DS",
-        help="grid spacing of a generated trajectory (default 1e-3, the paper's)",
+        help=f"grid spacing of a generated trajectory (default {RESOLUTION:g}, the paper's)",
     )
     g.add_argument(
         "--q0",
@@ -205,6 +205,29 @@ def _start(args, models: Models):
     if q0 is not None:
         return q0, "given"
     return home_configuration(models.nominal), "home"
+
+
+def _grid(args: argparse.Namespace) -> tuple[float, float]:
+    """(duration, resolution) of a generated trajectory."""
+    duration = DURATION if args.duration is None else args.duration
+    return duration, RESOLUTION if args.resolution is None else args.resolution
+
+
+def _check_grid_of_file(args: argparse.Namespace) -> None:
+    """A trajectory file brings its own s: --duration and --resolution would be ignored.
+
+    Raises:
+        ParameterError: --duration or --resolution with a trajectory file.
+    """
+    from fpik_pin import trajectories
+
+    given = [f for f, v in (("--duration", args.duration), ("--resolution", args.resolution))
+             if v is not None]  # fmt: skip
+    if given and not trajectories.is_generated(args.trajectory):
+        raise ParameterError(
+            f"{', '.join(given)}: options of a generated trajectory (joint:, line:, circle:) "
+            f"only; the file {args.trajectory} brings its own s grid"
+        )
 
 
 def _refine_start(args, nominal: Robot, q0: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -312,7 +335,8 @@ def _run(args: argparse.Namespace, stack: contextlib.ExitStack) -> tuple[int, Li
     solver = build_solver(args, plant)
     schedule = Schedule(first=args.iters_first, first_points=args.first_points, rest=args.iters)
     q0, q0_kind = _start(args, models)
-    traj = trajectories.load(args.trajectory, nominal, q0, args.duration, args.resolution)
+    traj = trajectories.load(args.trajectory, nominal, q0, *_grid(args))
+    _check_grid_of_file(args)  # after the load: a bad spec or file is named as such first
     if not trajectories.is_generated(args.trajectory):
         traj.poses = targets_to_robot(args, traj.poses)
     if not trajectories.is_generated(args.trajectory) and q0_kind == "home":
