@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from fpik_pin.cli._solver_options import (
     solver_options,
 )
 from fpik_pin.solvers import Flag, Real, StepResult
+from tests.helpers import assert_bad_input, run_cli
 
 #: The solver flags the CLI had before they were generated: they must keep working.
 FLAGS_BEFORE = (
@@ -125,3 +127,30 @@ def test_differing_rules_of_one_name_are_checked_by_the_chosen_solver(monkeypatc
 def test_a_switch_and_a_value_under_one_name_cannot_share_a_flag():
     with pytest.raises(TypeError, match="gain"):
         solver_options({"toy-loose": LooseGain, "toy-switch": SwitchGain})
+
+
+@pytest.mark.parametrize("command", ["solve", "track"])
+def test_a_noise_seed_without_noise_is_refused(tmp_path, capsys, command):
+    """--noise-seed with no --noise-position / --noise-rotation was accepted and seeded nothing."""
+    track = ["track", "--robot", "ur5", "--trajectory", "line:0,0.01,0", "--out", tmp_path / "o"]
+    solve = ["solve", "--robot", "ur5", "--position", "0.3,0.1,0.4"]
+    argv = track if command == "track" else solve
+    assert_bad_input([*argv, "--noise-seed", "3"], capsys, "--noise-seed", "--noise-position")
+
+
+def test_a_noise_seed_with_a_plug_in_plant_is_refused(tmp_path, capsys):
+    argv = ["solve", "--robot", "ur5", "--position", "0.3,0.1,0.4", "--noise-seed", "3",
+            "--plant", "tests.helpers:Sensor"]  # fmt: skip
+    assert_bad_input(argv, capsys, "--plant replaces --noise-seed")
+
+
+def test_a_noise_seed_seeds_the_noise(capsys):
+    """Given with noise, the seed is taken: two seeds, two readings (the default is seed 0)."""
+    base = ["solve", "--robot", "ur5", "--position", "0.3,0.1,0.4", "--noise-position", "1e-3",
+            "--max-iter", "3", "--json"]  # fmt: skip
+    runs = {}
+    for seed in ([], ["--noise-seed", "0"], ["--noise-seed", "5"]):
+        code, out, err = run_cli([*base, *seed], capsys)
+        assert code in (0, 1), err
+        runs[tuple(seed)] = json.loads(out)["q"]
+    assert runs[()] == runs[("--noise-seed", "0")] != runs[("--noise-seed", "5")]

@@ -231,9 +231,8 @@ def add_model_options(
     g.add_argument(
         "--noise-seed",
         type=nonnegative_int,
-        default=0,
         metavar="N",
-        help="sensor noise seed >= 0 (default 0)",
+        help="with --noise-position / --noise-rotation: sensor noise seed >= 0 (default 0)",
     )
 
 
@@ -305,11 +304,17 @@ def make_plant(args: argparse.Namespace, exact: Robot):
     from fpik_pin.plant import ModelPlant
 
     noisy = args.noise_position > 0 or args.noise_rotation > 0
+    if args.noise_seed is not None and not noisy:
+        raise ParameterError(
+            "--noise-seed seeds the simulated sensor noise: use it with --noise-position / "
+            "--noise-rotation"
+        )
+    seed = 0 if args.noise_seed is None else args.noise_seed
     return ModelPlant(
         exact,
         noise_std_position=args.noise_position,
         noise_std_rotation=args.noise_rotation,
-        rng=np.random.default_rng(args.noise_seed) if noisy else None,
+        rng=np.random.default_rng(seed) if noisy else None,
     )
 
 

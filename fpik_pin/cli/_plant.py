@@ -96,6 +96,7 @@ def sensor_plant(args: argparse.Namespace, models: Models) -> Any:
             ("--perturb-seed", args.perturb_seed is not None),
             ("--noise-position", args.noise_position > 0),
             ("--noise-rotation", args.noise_rotation > 0),
+            ("--noise-seed", args.noise_seed is not None),
         )
         if given
     ]
