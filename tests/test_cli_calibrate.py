@@ -285,3 +285,19 @@ def test_simulation_options_with_data_are_refused(tmp_path, capsys, extra, flags
     q = fp.calibration.excitation_poses(ur5, 20, rng=np.random.default_rng(0))
     path = _fake_result(ur5, q, np.array([ur5.pose12(qk) for qk in q])).save(tmp_path / "r.npz")
     assert_bad_input(["calibrate", "--robot", "ur5", "--data", path, *extra], capsys, *flags)
+
+
+@pytest.mark.parametrize("mode", [[], ["--quiet"], ["--json"]])
+def test_a_failed_calibration_says_why_on_stderr_last(tmp_path, capsys, mode):
+    """Exit 1 gave its reason only in stdout's summary, and with --quiet nowhere at all."""
+    ur5 = fp.Robot.from_example_robot_data("ur5")
+    q = np.tile(ur5.middle_configuration(), (30, 1))
+    q[:, 0] += np.linspace(-1, 1, 30)  # only the first joint moves: not identifiable
+    path = _fake_result(ur5, q, np.array([ur5.pose12(qk) for qk in q])).save(tmp_path / "r.npz")
+    code, out, err = run_cli(["calibrate", "--robot", "ur5", "--data", path, *mode], capsys)
+    assert code == 1
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("fpik calibrate: FAILED: the data identify"), err
+    assert "FAILED" not in out
+    if mode == ["--quiet"]:
+        assert out == ""

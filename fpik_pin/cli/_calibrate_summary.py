@@ -68,8 +68,6 @@ def print_summary(args: Any, result: Any, summary: dict[str, Any]) -> None:
         )
     for note in result.warnings:
         info(args, f"  warning: {note}")
-    for failure in summary["failures"]:
-        info(args, f"  FAILED: {failure}")
     if summary["frame"] != result.robot_info["frame"]:
         info(
             args,

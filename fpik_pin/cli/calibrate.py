@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import warnings
 from pathlib import Path
 
@@ -396,6 +397,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(jsonable(summary), indent=2))
     else:
         print_summary(args, result, summary)
+    # On stderr and last, even with --quiet or --json, as fpik track's: why the exit code is 1.
+    for failure in failures:
+        print(f"fpik calibrate: FAILED: {failure}", file=sys.stderr)
     return EXIT_FAILED if failures else EXIT_OK
 
 
