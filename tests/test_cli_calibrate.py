@@ -262,10 +262,11 @@ def test_a_base_registration_is_judged_with_it_and_printed_for_track(capsys):
     [
         (["--out", "study"], ("--out", "--study")),
         (["--quick"], ("--quick", "--study")),
+        (["--grid-only"], ("--grid-only", "--data")),
     ],
 )
-def test_study_options_without_study_are_refused(tmp_path, capsys, extra, words):
-    # They were ignored: --out wrote nothing and the user got no study.
+def test_options_this_calibration_would_ignore_are_refused(tmp_path, capsys, extra, words):
+    # They were ignored: --out wrote nothing and the user got no study; --excite has no grid.
     argv = ["calibrate", "--robot", "ur5", "--perturb-seed", "0", "--excite", "20"]
     assert_bad_input([*argv, *extra], capsys, *words)
 

@@ -407,7 +407,8 @@ def _check_unused(args: argparse.Namespace) -> None:
     """Refuses options a calibration (not --study) would silently ignore.
 
     Raises:
-        ParameterError: --out or --quick without --study, or a simulation option with --data.
+        ParameterError: --out or --quick without --study, a simulation option with --data or
+            --grid-only without it.
     """
     study = [flag for flag, given in (("--out", args.out), ("--quick", args.quick)) if given]
     if study:
@@ -416,6 +417,11 @@ def _check_unused(args: argparse.Namespace) -> None:
             "CALIBRATED.urdf and --save RESULT.json"
         )
     if args.data is None:
+        if args.grid_only:
+            raise ParameterError(
+                "--grid-only: an option of --data (tracking results) only; --excite N "
+                "simulates one pair per pose"
+            )
         return
     given = [flag for dest, (flag, default) in args.simulation_only.items()
              if getattr(args, dest) != default]  # fmt: skip
