@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from lxml import etree
 
 import fpik_pin as fp
@@ -118,3 +119,16 @@ def test_a_tool_shift_for_a_frame_on_a_moving_joint_is_refused(tmp_path, capsys)
     assert run_cli(["perturb", "--robot", "so100", "-o", out, "--quiet"], capsys)[0] == 0
     argv = ["calibrate", "--robot", "so100", "--perturb-seed", "0", "--excite", "20", "--quiet"]
     assert_bad_input([*argv, "--tool-mm", "5"], capsys, "no fixed joint carries frame 'gripper'")
+
+
+@pytest.mark.parametrize("name", ["paper", "paper:nominal"])
+def test_the_paper_arm_is_refused_with_a_way_that_needs_no_repository(tmp_path, capsys, name):
+    """The message named only robots/8dof_nominal.urdf, which a pip-installed package lacks."""
+    code, _, err = run_cli(["perturb", "--robot", name, "-o", tmp_path / "x.urdf"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "write_arm_urdfs(DIR)" in err and "paper:exact" in err
+    from fpik_pin.paper_arms import write_arm_urdfs
+
+    nominal, _ = write_arm_urdfs(tmp_path)  # the way it names works from an installed package
+    code, _, err = run_cli(["perturb", nominal, "-o", tmp_path / "x.urdf", "--quiet"], capsys)
+    assert code == 0, err

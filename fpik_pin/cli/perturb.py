@@ -132,9 +132,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if args.robot is not None:
         if args.robot == PAPER_ROBOT or args.robot.startswith(PAPER_PREFIX):
+            # robots/ is the repository's, not an installed package's: say how to write it.
             raise ParameterError(
-                f"--robot {args.robot}: the paper's exact arm already exists (robots/8dof_exact.urdf); "
-                "give robots/8dof_nominal.urdf as NOMINAL.urdf to perturb it"
+                f"--robot {args.robot}: the paper's exact arm already exists (--robot "
+                "paper:exact); to perturb the nominal arm give its URDF as NOMINAL.urdf "
+                "(robots/8dof_nominal.urdf of the repository, or written by "
+                "fpik_pin.paper_arms.write_arm_urdfs(DIR))"
             )
         nominal = load_robot(args.robot, frame=args.frame)
         xml, report = perturb_urdf_string(
