@@ -297,3 +297,12 @@ def test_a_position_alone_is_a_position_only_target(tmp_path, capsys):
     assert code == 0 and res["converged"] and res["position_error"] <= SOLVE_TOL
     assert_bad_input(["solve", "--urdf", path, "--position", "0.2,0.3,0", "--F", "1"], capsys,
                      "--F weights the rotation but no --quat was given")  # fmt: skip
+
+
+def test_a_quiet_solve_that_did_not_converge_still_says_why(capsys):
+    """With --quiet, exit 1 came with q on stdout and no reason anywhere."""
+    argv = ["solve", "--robot", "ur5", "--position", "5,0,0", "--max-iter", "5", "--quiet"]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 1 and len(out.strip().split(",")) == 6  # --quiet: still just q
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fpik solve: not converged"), err

@@ -253,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
     for warning in out["warnings"]:
         if not args.quiet:
             print(f"fpik solve: warning: {warning}", file=sys.stderr)
-    if not res.converged and not args.quiet:
+    if not res.converged:  # even with --quiet, as fpik track's: why the exit code is 1
         print(f"fpik solve: {_remedy(args, res)}", file=sys.stderr)
     return EXIT_OK if res.converged else EXIT_FAILED
 
