@@ -257,6 +257,16 @@ def test_cli_view_html(result_file, tmp_path, capsys):
     assert not any(str(p).startswith("/meshcat/fpik/ghost") for p in paths)
 
 
+def test_cli_view_names_an_exact_urdf_of_another_arm(result_file, tmp_path, capsys):
+    """--exact of another arm said only 'Frame "tool" not found; frames: ...', not which file."""
+    other = tmp_path / "other.urdf"
+    other.write_text(chain_urdf([("revolute", [0, 0, 0.3], [0, 0, 1])]))  # no frame "tool"
+    argv = ["view", str(result_file), "--html", str(tmp_path / "v.html"), "--exact", str(other)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--exact {other} has no frame" in err[0], err
+
+
 def test_cli_view_refuses_no_wait_with_html(result_file, tmp_path, capsys):
     """--no-wait (live mode only) was accepted with --html and did nothing."""
     out = tmp_path / "view.html"

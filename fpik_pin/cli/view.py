@@ -11,7 +11,13 @@ from pathlib import Path
 from fpik_pin.catalog import load_robot
 from fpik_pin.cli import add_common, say
 from fpik_pin.cli._options import bounded_int, number_in, output_path
-from fpik_pin.exceptions import FpikError, FrameNotFoundError, ParameterError, ResultFileError
+from fpik_pin.exceptions import (
+    ConfigurationError,
+    FpikError,
+    FrameNotFoundError,
+    ParameterError,
+    ResultFileError,
+)
 from fpik_pin.robot import Robot
 from fpik_pin.tracking import TrackResult
 
@@ -136,7 +142,13 @@ def run(args: argparse.Namespace) -> int:
     options = {"ghost": not args.no_ghost, "max_frames": args.max_frames, "fps": args.fps}
     if args.exact is not None:
         frame = args.frame or robot.frame
-        options["real_robot"] = load_robot(Path(args.exact), frame=frame)
+        try:
+            options["real_robot"] = load_robot(Path(args.exact), frame=frame)
+        except FrameNotFoundError as exc:  # as fpik track says it: which file, which frame
+            raise ConfigurationError(
+                f'--exact {args.exact} has no frame "{frame}" (the nominal model\'s end-effector '
+                "frame); the two must describe the same arm"
+            ) from exc
     # SIGTERM / SIGHUP act like Ctrl-C, so that the meshcat server (a subprocess) is stopped;
     # by default they would end fpik and leave the server running.
     previous = {sig: signal.signal(sig, _interrupt) for sig in _STOP_SIGNALS}
