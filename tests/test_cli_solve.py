@@ -277,6 +277,24 @@ def test_the_remedy_line_always_names_a_remedy(tmp_path, capsys):
     assert code == 1
     line = err.strip().splitlines()[-1]
     assert line.endswith("check that the target is reachable within the joint limits"), line
+    assert "--position alone" not in line  # the task is position-only already
+
+
+def test_a_full_pose_for_an_arm_of_fewer_than_six_joints_suggests_the_position_alone(
+    tmp_path, capsys
+):
+    from tests.helpers import chain_urdf
+
+    planar = [("revolute", [0, 0, 0], [0, 0, 1]), ("revolute", [0.3, 0, 0], [0, 0, 1])]
+    path = tmp_path / "planar.urdf"
+    path.write_text(chain_urdf(planar, tool=[0.3, 0, 0]))
+    # In the arm's plane and within reach, but turned about x: no q holds that rotation.
+    argv = ["solve", "--urdf", path, "--position", "0.2,0.3,0", "--quat", "0.7071068,0,0,0.7071068",
+            "--restarts", "2", "--max-iter", "50"]  # fmt: skip
+    code, _, err = run_cli(argv, capsys)
+    assert code == 1
+    line = err.strip().splitlines()[-1]
+    assert "--position alone (a 2-joint arm reaches few full poses" in line, line
 
 
 def test_a_q0_outside_the_limits_is_refused_unless_they_are_ignored(capsys, panda_target):

@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--workers",
         type=bounded_int(1, 1024),
         default=None,
-        help="processes (default: all cores)",
+        help="processes (default: the machine's cores, at most 8)",
     )
     p.add_argument("--no-html", action="store_true", help="skip the standalone meshcat pages")
     p.add_argument(

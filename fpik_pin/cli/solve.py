@@ -21,6 +21,7 @@ from fpik_pin.cli._options import (
 )
 from fpik_pin.cli._plant import add_plant_options, sensor_plant, targets_to_robot
 from fpik_pin.cli._solver_options import add_solver_options, build_solver
+from fpik_pin.cli.track import FULL_POSE_JOINTS
 from fpik_pin.exceptions import ParameterError, PoseError
 from fpik_pin.pose import check_pose12, from_quaternion, to_quaternion
 from fpik_pin.sensors import POSITION_ONLY_F
@@ -254,7 +255,10 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"fpik solve: warning: {warning}", file=sys.stderr)
     if not res.converged:  # even with --quiet, as fpik track's: why the exit code is 1
-        print(f"fpik solve: {_remedy(args, res)}", file=sys.stderr)
+        print(
+            f"fpik solve: {_remedy(args, res, nominal.nq, weights_rotation(solver.F))}",
+            file=sys.stderr,
+        )
     return EXIT_OK if res.converged else EXIT_FAILED
 
 
@@ -272,9 +276,22 @@ def limit_warnings(robot, q: np.ndarray) -> list[str]:
     return out
 
 
-def _remedy(args: argparse.Namespace, res) -> str:
-    """The likely fix of a point IK that did not converge."""
+def _remedy(args: argparse.Namespace, res, joints: int, rotation: bool) -> str:
+    """The likely fix of a point IK that did not converge.
+
+    Args:
+        args: The parsed options.
+        res: The point IK's result.
+        joints: The arm's movable joints.
+        rotation: Whether the task weights the orientation.
+    """
     hints = []
+    if rotation and joints < FULL_POSE_JOINTS:
+        # A full pose has 6 dimensions: such an arm reaches only a thin set of them.
+        hints.append(
+            f"--position alone (a {joints}-joint arm reaches few full poses; "
+            "fpik track drops the rotation for it)"
+        )
     if args.restarts < REMEDY_RESTARTS:
         hints.append(f"--restarts {REMEDY_RESTARTS} (random starts; now {args.restarts})")
     if res.iterations >= args.max_iter:

@@ -105,7 +105,7 @@ def reproduce_paper(
         out: Output directory (created).
         quick: Short trajectories (every figure still written; for tests and smoke checks).
         progress: tqdm progress bar over the runs (on a terminal only).
-        workers: Processes (default: the machine's cores).
+        workers: Processes (default: the machine's cores, at most 8).
         html: Write a standalone meshcat page per paper scenario (if visualization is available).
         command: The command line quoted in the report.
         reuse: Do not run: load ``out/results/*.npz`` from an earlier run and rebuild the
