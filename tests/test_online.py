@@ -357,7 +357,8 @@ def test_max_step_per_joint_and_from_outside_the_limits(nominal, exact):
     q0 = Q0.copy()
     q0[0] = nominal.upper[0] + 0.5  # a warm start beyond the limit
     tracker = fp.Tracker(nominal, fp.PseudoinverseSolver(), max_step=bound)
-    tracker.reset(q0, exact.pose12(q0))
+    with pytest.warns(UserWarning, match="q0 of .* is outside the joint limits: joint1"):
+        tracker.reset(q0, exact.pose12(q0))
     sent = q0
     for _ in range(60):
         q_cmd = tracker.step(nominal.pose12(Q0))
@@ -600,3 +601,20 @@ def test_a_robot_or_limit_mode_set_after_construction_is_the_one_used(nominal, e
     bounded.robot = panda
     with pytest.raises(fp.ParameterError, match="max_step"):
         bounded.reset(q, panda.pose12(q))
+
+
+def test_a_reset_outside_the_limits_warns_naming_the_joint():
+    import warnings
+
+    arm = fp.Robot.from_example_robot_data("panda")
+    q0 = arm.middle_configuration()
+    q0[0] = 90.0  # degrees given as radians
+    with pytest.warns(
+        UserWarning, match=r"q0 of .* is outside the joint limits: panda_joint1 = 90 rad.*degrees\?"
+    ):
+        fp.Tracker(arm).reset(q0, arm.pose12(q0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fp.Tracker(arm, joint_limits="ignore").reset(q0, arm.pose12(q0))
+        inside = arm.middle_configuration()
+        fp.Tracker(arm).reset(inside, arm.pose12(inside))

@@ -53,3 +53,26 @@ def test_has_continuous_is_a_read_only_property(prismatic_robot, exact):
     assert prismatic_robot.has_continuous and not exact.has_continuous
     with pytest.raises(AttributeError):
         exact.has_continuous = True  # type: ignore[misc]
+
+
+def test_outside_limits_names_the_first_joint_its_unit_and_how_many(prismatic_robot):
+    panda = fp.Robot.from_example_robot_data("panda")
+    inside = panda.middle_configuration()
+    assert panda.outside_limits(inside) is None
+    assert panda.outside_limits(panda.upper.copy()) is None  # the limits themselves are in
+    q = inside.copy()
+    q[3], q[5] = -4.0, 40.0
+    where = panda.outside_limits(q)
+    assert where.startswith("panda_joint4 = -4 rad is outside its limits [")
+    assert where.endswith("rad (2 joints are)")
+    q = inside.copy()
+    q[0] = 90.0  # degrees given as radians
+    assert "(degrees? 90 deg is 1.571 rad)" in panda.outside_limits(q)
+    arm = prismatic_robot
+    q = arm.middle_configuration()
+    q[1] = arm.upper[1] + 0.5  # the prismatic joint, in m
+    assert arm.outside_limits(q).startswith(f"{arm.joint_names[1]} = ")
+    assert " m is outside its limits [" in arm.outside_limits(q)
+    q = arm.middle_configuration()
+    q[3] = 1e6  # a continuous joint has no limits
+    assert arm.outside_limits(q) is None

@@ -394,3 +394,19 @@ def test_clamping_leaves_a_joint_without_a_range_free_and_says_so():
     assert not any("left its limits" in w for w in result.warnings)  # no range, no limit
     ignored = fp.track(arm, fp.ModelPlant(arm), targets, q0, None, SMALL, joint_limits="ignore")
     assert not any("no range" in w for w in ignored.warnings)
+
+
+def test_a_q0_outside_the_limits_is_named_in_the_results_warnings():
+    arm = fp.Robot.from_example_robot_data("panda")
+    inside = arm.middle_configuration()
+    q0 = inside.copy()
+    q0[3] = arm.upper[3] + 0.3  # beyond panda_joint4's upper limit
+    targets = np.array([arm.pose12(inside)])
+    run = fp.track(arm, fp.ModelPlant(arm), targets, q0, fp.PseudoinverseSolver(), SMALL)
+    said = [w for w in run.warnings if w.startswith("q0 is outside the joint limits")]
+    assert len(said) == 1 and "panda_joint4" in said[0] and "clamped" in said[0]
+    assert np.all(run.q <= arm.upper) and np.all(run.q >= arm.lower)  # the clamp held
+    free = fp.track(arm, fp.ModelPlant(arm), targets, q0, None, SMALL, joint_limits="ignore")
+    assert not any(w.startswith("q0 is outside") for w in free.warnings)
+    within = fp.track(arm, fp.ModelPlant(arm), targets, inside, None, SMALL)
+    assert not any(w.startswith("q0 is outside") for w in within.warnings)

@@ -348,22 +348,12 @@ def parse_q(
 
 
 def _check_within_limits(q: np.ndarray, robot: Robot, what: str) -> None:
-    outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
-    if not outside.size:
-        return
-    j = int(outside[0])
-    unit = "m" if robot.joint_types[j] == "prismatic" else "rad"
-    degrees = (
-        f" (degrees? {q[j]:g} deg is {math.radians(q[j]):.4g} rad)"
-        if unit == "rad" and abs(q[j]) > 2 * math.pi
-        else ""
-    )
-    raise ConfigurationError(
-        f"{what}: {robot.joint_names[j]} = {q[j]:g} {unit} is outside its limits "
-        f"[{robot.lower[j]:g}, {robot.upper[j]:g}] {unit}{degrees}"
-        + (f" ({outside.size} joints are)" if outside.size > 1 else "")
-        + "; give values within the limits, in rad and m, or --joint-limits ignore"
-    )
+    where = robot.outside_limits(q)
+    if where is not None:
+        raise ConfigurationError(
+            f"{what}: {where}; give values within the limits, in rad and m, or --joint-limits "
+            "ignore"
+        )
 
 
 # ------------------------------------------------------------------------ output helpers

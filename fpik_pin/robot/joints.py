@@ -113,6 +113,35 @@ class JointSpace:
             raise ConfigurationError(f"q has non-finite entries at indices {bad}")
         return arr
 
+    def outside_limits(self, q: np.ndarray) -> str | None:
+        """Where q leaves the URDF limits, in words; None when it does not.
+
+        The first joint outside them, with its value, limits and unit (and a hint when a
+        revolute value beyond a turn would be within them read as degrees), then how many
+        joints are; joints without a range never are.
+
+        Args:
+            q: Joint coordinates [rad or m], shape (nq,), checked.
+        """
+        q = self.check_q(q)
+        outside = np.flatnonzero((q < self.lower) | (q > self.upper))
+        if not outside.size:
+            return None
+        j = int(outside[0])
+        unit = "m" if self.joint_types[j] == "prismatic" else "rad"
+        degrees = (
+            f" (degrees? {q[j]:g} deg is {math.radians(q[j]):.4g} rad)"
+            if unit == "rad"
+            and abs(q[j]) > 2 * math.pi
+            and self.lower[j] <= math.radians(q[j]) <= self.upper[j]
+            else ""
+        )
+        return (
+            f"{self.joint_names[j]} = {q[j]:g} {unit} is outside its limits "
+            f"[{self.lower[j]:g}, {self.upper[j]:g}] {unit}{degrees}"
+            + (f" ({outside.size} joints are)" if outside.size > 1 else "")
+        )
+
     def neutral(self) -> np.ndarray:
         """The zero configuration (every joint at 0) [rad or m], shape (nq,)."""
         return np.zeros(self.nq)

@@ -161,6 +161,11 @@ def assemble(run: Run, out: Outcome, status: str, wall: float) -> TrackResult:
         result.warnings.append(
             f"joints {', '.join(free)} have no range in the URDF (lower >= upper): not clamped"
         )
+    where = robot.outside_limits(run.q0) if run.joint_limits == "clamp" else None
+    if where is not None:  # the arm jumped into them at the first command
+        result.warnings.append(
+            f"q0 is outside the joint limits: {where}; the first command was clamped into them"
+        )
     return result
 
 

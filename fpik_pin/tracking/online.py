@@ -216,6 +216,14 @@ class Tracker:
                 stacklevel=2,
             )
             self._free = []
+        where = self.robot.outside_limits(q0) if self.joint_limits == "clamp" else None
+        if where is not None:  # a unit slip, or limits the arm does not have: say it
+            warnings.warn(
+                f"q0 of {self.robot.name} is outside the joint limits: {where}; the next "
+                "command is clamped into them",
+                UserWarning,
+                stacklevel=2,
+            )
 
     def start(self, q0: np.ndarray, measured: np.ndarray) -> None:
         """:meth:`reset` for a solver already reset at q0 and a checked first reading.
