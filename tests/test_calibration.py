@@ -517,6 +517,11 @@ def test_bad_inputs_raise_one_line_errors(tmp_path, ur5):
     with pytest.raises(fp.ResultFileError) as e:
         calibrate_results(ur5, other)
     assert "does not match" in _one_line(e)
+    # The same joints measured at another frame: the message names the frame to load it with.
+    wrist = fp.Robot.from_example_robot_data("panda", frame="panda_link7")
+    with pytest.raises(fp.ResultFileError) as e:
+        calibrate_results(wrist, other)
+    assert f'--frame "{panda.frame}", frame="{panda.frame}"' in _one_line(e)
     with pytest.raises(fp.ParameterError) as e:
         calibrate(ur5, q, X, holdout=1.0)
     _one_line(e)

@@ -193,7 +193,8 @@ def _check_result_robot(result: TrackResult, robot: Robot, where: str) -> None:
     if frame is not None and frame != robot.frame:
         raise ResultFileError(
             f'{where} measured frame "{frame}"; {robot.name} uses frame "{robot.frame}": the '
-            "robot does not match the data (choose the same frame)"
+            f'robot does not match the data (load it with the same frame: --frame "{frame}", '
+            f'frame="{frame}")'
         )
     if result.q.ndim != 2 or result.q.shape[1] != robot.nq:
         raise ResultFileError(
