@@ -229,3 +229,24 @@ def test_cli_refuses_a_scaled_arm_with_a_tight_bound(arm, tmp_path, capsys):
     argv = ["calibrate", "--urdf", nominal, "--frame", "tool", "--data", swapped]
     code, out, err = run_cli([*argv, "--max-correction", "none"], capsys)
     assert code == 1 and "FAILED: the fit leaves position residuals" in out + err
+
+
+@pytest.mark.parametrize(
+    ("bad", "words"),
+    [
+        ((1.0,), "got (1.0,)"),
+        ((0.5, 1.0, 0.2, 9.0), "got (0.5, 1.0, 0.2, 9.0)"),
+        ("0.5", "got '0.5'"),
+        ((0.5, -1.0), "max_correction[1]"),
+        ((0.5, 1.0, 0.0), "max_correction[2]"),
+    ],
+)
+def test_a_bad_max_correction_is_named_with_what_it_takes(bad, words):
+    from fpik_pin.calibration.plausible import check_max_correction
+
+    with pytest.raises(fp.ParameterError) as e:
+        check_max_correction(bad)
+    text = str(e.value)
+    assert "\n" not in text and "max_correction" in text and words in text
+    if len(bad) not in (2, 3) or isinstance(bad, str):
+        assert "(shift, turn[, size])" in text and "each > 0" in text

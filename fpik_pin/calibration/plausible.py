@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from fpik_pin import checks
-from fpik_pin.exceptions import ConfigurationError
+from fpik_pin.exceptions import ConfigurationError, ParameterError
 from fpik_pin.pose import orientation_error
 from fpik_pin.robot import Robot
 from fpik_pin.robot.reach import reach
@@ -156,10 +156,12 @@ def check_max_correction(value: Any) -> tuple[float, float, float] | None:
     """
     if value is None:
         return None
-    if isinstance(value, (list, tuple)) and len(value) == 3:
-        shift, turn = checks.positive_pair("max_correction", value[:2], MEANING)
+    if not isinstance(value, (list, tuple)) or len(value) not in (2, 3):
+        raise ParameterError(f"max_correction must be {MEANING}, each > 0, got {value!r:.60}")
+    shift, turn = checks.positive_pair("max_correction", value[:2], MEANING)
+    if len(value) == 3:
         return shift, turn, checks.real("max_correction[2]", value[2], above=0.0)
-    return (*checks.positive_pair("max_correction", value, MEANING), MAX_CORRECTION[2])
+    return shift, turn, MAX_CORRECTION[2]
 
 
 def check_near(robot: Robot, median_distance: float) -> None:
