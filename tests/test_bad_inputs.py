@@ -670,3 +670,9 @@ def test_trajectory_in_millimetres_is_caught_by_the_library():
     far = trajectories.Trajectory(np.zeros(1), good_targets(1), "far")
     far.poses[0, 9:] = [3.0 * reach, 0.0, 0.0]
     assert trajectories.check_reach(far, nominal()) is far
+    # Distances whose squares overflow are still told in metres, not as "inf m".
+    for huge in (1e200, 1e308):
+        far.poses[0, 9:] = [huge, -huge, 0.0] if huge < 1e300 else [huge, 0.0, 0.0]
+        with pytest.raises(TrajectoryError) as e:
+            trajectories.check_reach(far, nominal())
+        assert "inf" not in str(e.value) and "e+" in str(e.value).split(" m from")[0]

@@ -75,8 +75,12 @@ def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) ->
     if not math.isfinite(bound):
         return traj
     origin = robot.joint_positions(robot.neutral())[0]
-    with np.errstate(over="ignore"):  # a distance beyond 1e154 m is inf: out of reach too
-        distance = np.linalg.norm(traj.poses[:, 9:12] - origin, axis=1)
+    offset = traj.poses[:, 9:12] - origin
+    # Scaled by the largest component: squares of 1e200 m would overflow to an "inf m" message.
+    scale = np.max(np.abs(offset), axis=1, keepdims=True)
+    with np.errstate(over="ignore", invalid="ignore"):  # past 1.8e308 m it is inf all the same
+        unit = np.where(scale > 0, offset / np.where(scale > 0, scale, 1.0), 0.0)
+        distance = scale[:, 0] * np.linalg.norm(unit, axis=1)
     k = int(np.argmax(distance))
     if distance[k] > factor * bound:
         raise TrajectoryError(
