@@ -355,6 +355,17 @@ def _tracik(robot: fp.Robot, urdf: str, base: str, tol):
     return run
 
 
+def _from_pinocchio(model, qp: np.ndarray) -> np.ndarray:
+    """Pinocchio's q of a chain model in fpik's layout (a continuous joint's angle from its cos, sin)."""
+    q = np.empty(model.nv)
+    for joint in model.joints[1:]:
+        if joint.nq == 2:
+            q[joint.idx_v] = math.atan2(qp[joint.idx_q + 1], qp[joint.idx_q])
+        else:
+            q[joint.idx_v] = qp[joint.idx_q]
+    return q
+
+
 def _pink(robot: fp.Robot, tol):
     import pink
     import pink.exceptions
@@ -362,7 +373,8 @@ def _pink(robot: fp.Robot, tol):
     model = robot.model
 
     def run(target, seed):
-        config = pink.Configuration(model, model.createData(), seed.copy())
+        # pink works in Pinocchio's q: a continuous joint is (cos, sin) there.
+        config = pink.Configuration(model, model.createData(), robot.pinocchio_configuration(seed))
         task = pink.tasks.FrameTask(robot.frame, position_cost=1.0, orientation_cost=1.0)
         task.set_target(fp.pose.to_se3(target))
         for _ in range(200):
@@ -374,7 +386,7 @@ def _pink(robot: fp.Robot, tol):
             except pink.exceptions.NoSolutionFound:
                 break  # the QP has no solution within the limits from here: a failure
             config.integrate_inplace(v, 1.0)
-        return config.q
+        return _from_pinocchio(model, config.q)
 
     return run
 
