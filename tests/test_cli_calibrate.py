@@ -61,6 +61,7 @@ def test_simulated_calibration_writes_a_urdf_that_fpik_track_takes(tmp_path, cap
     assert summary["against_exact"]["poses"] == 1000
     assert summary["against_exact"]["position_max"] <= TWIN_TOL
     assert "<calibration" not in out.read_text()
+    assert summary["default_frame"] == summary["frame"] == "tool0"  # its chain tip: no note
     loaded = fp.calibration.CalibrationResult.load(save)
     assert loaded.rank == 30
     twin, _ = perturbed_twin(
@@ -302,3 +303,17 @@ def test_a_failed_calibration_says_why_on_stderr_last(tmp_path, capsys, mode):
     assert "FAILED" not in out
     if mode == ["--quiet"]:
         assert out == ""
+
+
+def test_a_calibrated_urdf_whose_chain_tip_lies_past_the_frame_says_which_frame_to_give(
+    tmp_path, capsys
+):
+    out = tmp_path / "panda_calibrated.urdf"
+    argv = ["calibrate", "--robot", "panda", "--perturb-seed", "3", "--excite", "40", "-o", out]
+    code, stdout, err = run_cli(argv, capsys)
+    assert code == 0, err
+    assert fp.Robot.from_urdf(out).frame == "panda_hand_tcp"  # the file's own default
+    assert (
+        f'note: {out} loads with frame "panda_hand_tcp" by default; give --frame panda_hand '
+        "(frame= in Python) for the calibrated frame"
+    ) in stdout

@@ -26,6 +26,7 @@ def test_perturb_a_urdf_file(tmp_path, capsys):
         "tool_mm": 10.0,
     }
     twin = fp.Robot.from_urdf(out, frame="tool")
+    assert report["default_frame"] == "tool"  # the chain tip: no note needed
     nominal = fp.paper_arm("nominal")
     assert twin.joint_names == nominal.joint_names
     q = np.full(8, 0.2)
@@ -64,6 +65,14 @@ def test_perturb_panda_keeps_mimic_and_prints_the_changes(tmp_path, capsys):
     assert mimic is not None and mimic.get("joint") == "panda_finger_joint1"
     twin = fp.Robot.from_urdf(out, frame="panda_hand")
     assert twin.nq == 7
+    # The file's own chain tip lies past the frame perturbed: the run says which --frame to give.
+    assert fp.Robot.from_urdf(out).frame == "panda_hand_tcp"
+    assert stdout.strip().splitlines()[-1] == (
+        f'note: {out} loads with frame "panda_hand_tcp" by default; give --frame panda_hand '
+        "(frame= in Python) for the frame perturbed here"
+    )
+    code, stdout, _ = run_cli(["perturb", "--robot", "panda", "-o", out, "--json"], capsys)
+    assert json.loads(stdout)["default_frame"] == "panda_hand_tcp"
     code, stdout, _ = run_cli(["perturb", "--robot", "panda", "-o", out, "--quiet"], capsys)
     assert code == 0 and stdout == ""
 

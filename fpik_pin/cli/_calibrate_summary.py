@@ -77,6 +77,14 @@ def print_summary(args: Any, result: Any, summary: dict[str, Any]) -> None:
         )
     if "output" in summary:
         info(args, f"wrote {summary['output']}")
+    tip = summary.get("default_frame", summary["frame"])
+    if tip != summary["frame"]:
+        loads = f'loads with frame "{tip}" by default' if tip else "needs a frame to load"
+        info(
+            args,
+            f"note: {summary['output']} {loads}; give --frame {summary['frame']} (frame= in "
+            "Python) for the calibrated frame",
+        )
     if not getattr(args, "quiet", False) and not args.json:
         print(result.table())
 

@@ -357,6 +357,20 @@ def _check_within_limits(q: np.ndarray, robot: Robot, what: str) -> None:
 
 
 # ------------------------------------------------------------------------ output helpers
+def default_frame_of(path: Path) -> str | None:
+    """The frame a URDF file loads with when none is given (its chain tip); None: it needs one.
+
+    A tree with several arms has no default frame (loading it names the choices).
+    """
+    from fpik_pin.exceptions import FpikError
+    from fpik_pin.robot import Robot
+
+    try:
+        return Robot.from_urdf(path).frame
+    except FpikError:
+        return None
+
+
 def jsonable(obj: Any) -> Any:
     """``obj`` with numpy values made plain and NaN / inf replaced by None (strict JSON)."""
     if isinstance(obj, dict):

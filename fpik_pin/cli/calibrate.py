@@ -21,6 +21,7 @@ from fpik_pin.cli._options import (
     add_model_options,
     bounded_int,
     check_outputs_spare_inputs,
+    default_frame_of,
     info,
     jsonable,
     load_models,
@@ -393,6 +394,8 @@ def run(args: argparse.Namespace) -> int:
             else:
                 result.save(tmp)
             summary[key] = str(path)
+    if "output" in summary:  # it loads with its chain tip, which may lie past result.frame
+        summary["default_frame"] = default_frame_of(Path(summary["output"]))
     if args.json:
         print(json.dumps(jsonable(summary), indent=2))
     else:

@@ -14,6 +14,7 @@ from fpik_pin.cli import EXIT_OK, add_common, say
 from fpik_pin.cli._options import (
     PAPER_ROBOT,
     check_outputs_spare_inputs,
+    default_frame_of,
     jsonable,
     nonnegative_float,
     nonnegative_int,
@@ -151,9 +152,23 @@ def run(args: argparse.Namespace) -> int:
         atomic.write_text(out, xml)
     else:
         report = perturb_urdf_file(args.nominal, out, rng, frame=args.frame, **magnitudes)
+    # The written file loads with its chain tip as the frame, which may lie past the one
+    # perturbed (panda: panda_hand_tcp, not panda_hand): say which --frame keeps the run's.
+    tip = default_frame_of(out)
     if args.json:
-        print(json.dumps(jsonable({**report.to_dict(), "output": str(out)}), indent=2))
+        print(
+            json.dumps(
+                jsonable({**report.to_dict(), "output": str(out), "default_frame": tip}), indent=2
+            )
+        )
     else:
         say(args, report.format())
         say(args, f"wrote {out}")
+        if tip != report.frame:
+            loads = f'loads with frame "{tip}" by default' if tip else "needs a frame to load"
+            say(
+                args,
+                f"note: {out} {loads}; give --frame {report.frame} (frame= in Python) for the "
+                "frame perturbed here",
+            )
     return EXIT_OK
