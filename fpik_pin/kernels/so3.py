@@ -13,8 +13,10 @@ import math
 
 from fpik_pin.kernels.common import inline
 
-#: Below this θ² [rad²] the exponential and J_l take their series (the reference's switch).
+#: Below this θ² [rad²] the exponential and J_l take their series (the reference's too).
 SMALL_THETA2 = 1e-12
+#: Below this sin θ the log takes its series (the reference's too).
+SMALL_SINE = 1e-12
 
 
 @inline
@@ -25,7 +27,7 @@ def vee_log(q00, q01, q02, q10, q11, q12, q20, q21, q22):
     v2 = 0.5 * (q10 - q01)
     s = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     c = 0.5 * (q00 + q11 + q22 - 1.0)
-    f = 1.0 + s * s / 6.0 if s < 1e-12 else math.atan2(s, c) / s
+    f = 1.0 + s * s / 6.0 if s < SMALL_SINE else math.atan2(s, c) / s
     return v0 * f, v1 * f, v2 * f
 
 
@@ -73,4 +75,4 @@ def exp_and_left_jacobian(w, b, e0, e1, e2, o_K, o_K2, o_E, o_Jl):
             w[b, o_Jl + x] = eye + cb * kx + jb * k2
 
 
-__all__ = ["SMALL_THETA2", "exp_and_left_jacobian", "vee_log"]
+__all__ = ["SMALL_SINE", "SMALL_THETA2", "exp_and_left_jacobian", "vee_log"]

@@ -13,13 +13,15 @@ import math
 
 import numpy as np
 
+from fpik_pin.kernels.so3 import SMALL_SINE, SMALL_THETA2
+
 
 def vee_log(Q: np.ndarray) -> np.ndarray:
     """The rotation vector ω [rad] with exp([ω]x) = Q, for rotations of angle < π."""
     v = 0.5 * np.array([Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]])
     s = math.sqrt(float(v @ v))
     c = 0.5 * (Q[0, 0] + Q[1, 1] + Q[2, 2] - 1.0)
-    if s < 1e-12:
+    if s < SMALL_SINE:
         return v * (1.0 + s * s / 6.0)
     return v * (math.atan2(s, c) / s)
 
@@ -54,7 +56,7 @@ def exp_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     theta2 = float(w @ w)
     K = skew(w)
     K2 = K @ K
-    if theta2 < 1e-12:
+    if theta2 < SMALL_THETA2:
         return np.eye(3) + K + 0.5 * K2, np.eye(3) + 0.5 * K + K2 / 6.0
     theta = math.sqrt(theta2)
     s = math.sin(theta)
