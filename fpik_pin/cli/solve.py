@@ -264,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
 
 def within_limits(robot, q: np.ndarray) -> bool:
     """Whether q lies within the robot's joint limits (joints without a range always do)."""
-    return bool(np.all((q >= robot.lower) & (q <= robot.upper)))
+    return robot.outside_limits(q) is None
 
 
 def limit_warnings(robot, q: np.ndarray) -> list[str]:

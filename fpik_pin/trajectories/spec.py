@@ -78,8 +78,8 @@ def check_reach(traj: Trajectory, robot: Robot, factor: float = REACH_FACTOR) ->
     offset = traj.poses[:, 9:12] - origin
     # Scaled by the largest component: squares of 1e200 m would overflow to an "inf m" message.
     scale = np.max(np.abs(offset), axis=1, keepdims=True)
-    with np.errstate(over="ignore", invalid="ignore"):  # past 1.8e308 m it is inf all the same
-        unit = np.where(scale > 0, offset / np.where(scale > 0, scale, 1.0), 0.0)
+    unit = offset / np.where(scale > 0, scale, 1.0)  # a zero offset stays zero
+    with np.errstate(over="ignore"):  # past 1.8e308 m it is inf all the same
         distance = scale[:, 0] * np.linalg.norm(unit, axis=1)
     k = int(np.argmax(distance))
     if distance[k] > factor * bound:
